@@ -1,0 +1,60 @@
+cmake_minimum_required(VERSION 3.25)
+project(genudc VERSION 0.1 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(GENUDC_SANITIZE "Build with AddressSanitizer + UBSan" OFF)
+
+include(third_party/deps.cmake)
+
+# Portable baseline: any x86-64 with AVX2 + FMA. AVX-512 code lives only in *_avx512.cpp translation
+# units (compiled with their own flags) and is chosen at run time (tensor/cpu.h).
+set(GENUDC_BASE_FLAGS -mavx2 -mfma -mf16c)
+set(GENUDC_AVX512_FLAGS -mavx512f -mavx512dq -mavx512bw -mavx512vl -mavx2 -mfma)
+add_compile_options(${GENUDC_BASE_FLAGS} -Wall -Wextra -Wno-maybe-uninitialized -Wno-unused-parameter)
+if(CMAKE_BUILD_TYPE STREQUAL "Release")
+  add_compile_options(-O3)
+endif()
+if(GENUDC_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_compile_definitions(GENUDC_NO_ALLOC_CACHE)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# genudc_add_library(name dir deps...): every .cpp below dir; *_avx512.cpp get the AVX-512 flags.
+function(genudc_add_library name dir)
+  file(GLOB_RECURSE srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*.cpp)
+  list(FILTER srcs EXCLUDE REGEX "/cli/")
+  foreach(s IN LISTS srcs)
+    if(s MATCHES "_avx512\\.cpp$")
+      set_source_files_properties(${s} PROPERTIES COMPILE_OPTIONS "${GENUDC_AVX512_FLAGS}")
+    endif()
+  endforeach()
+  if(srcs)
+    add_library(${name} STATIC ${srcs})
+    target_include_directories(${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+    target_link_libraries(${name} PUBLIC ${ARGN})
+  else()  # a folder with headers only (so far)
+    add_library(${name} INTERFACE)
+    target_include_directories(${name} INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
+    target_link_libraries(${name} INTERFACE ${ARGN})
+  endif()
+endfunction()
+
+genudc_add_library(genudc_tensor tensor OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json xsimd_headers)
+genudc_add_library(genudc_udc udc genudc_tensor Eigen3::Eigen OpenMeshCore nanoflann::nanoflann)
+genudc_add_library(genudc_nn nn genudc_tensor)
+genudc_add_library(genudc_train train genudc_nn genudc_udc)
+
+file(GLOB cli_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/train/cli/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/bench/*.cpp)
+add_executable(genudc ${cli_srcs})
+target_link_libraries(genudc PRIVATE genudc_train CLI11::CLI11)
+
+enable_testing()
+add_subdirectory(tests)

@@ -1,0 +1,33 @@
+# genudc — the two commands: `make demo` (the main job on the embedded default) and `make test`.
+BUILD   ?= build
+JOBS    ?= 2
+CMAKE   ?= cmake
+GENUDC  := $(BUILD)/genudc
+
+.PHONY: all deps build test demo bench test-sanitize clean
+
+all: build
+
+deps:
+	@bash third_party/install_deps.sh
+
+build: deps
+	@$(CMAKE) -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release > $(BUILD).configure.log 2>&1 || (cat $(BUILD).configure.log; exit 1)
+	@$(CMAKE) --build $(BUILD) -j$(JOBS)
+
+test: build
+	cd $(BUILD) && OMP_NUM_THREADS=2 ctest --output-on-failure -j$(JOBS) --timeout 900
+
+demo: build
+	OMP_NUM_THREADS=2 bash docs/demo.sh $(GENUDC) demo_out
+
+bench: build
+	OMP_NUM_THREADS=2 $(GENUDC) bench ops --json $(BUILD)/bench_ops.json
+
+test-sanitize: deps
+	@$(CMAKE) -S . -B build-sanitize -DCMAKE_BUILD_TYPE=RelWithDebInfo -DGENUDC_SANITIZE=ON > build-sanitize.configure.log 2>&1 || (cat build-sanitize.configure.log; exit 1)
+	@$(CMAKE) --build build-sanitize -j$(JOBS)
+	cd build-sanitize && OMP_NUM_THREADS=2 ASAN_OPTIONS=detect_leaks=0 GENUDC_QUICK=1 ctest --output-on-failure -j$(JOBS) --timeout 1800
+
+clean:
+	rm -rf $(BUILD) build-sanitize $(BUILD).configure.log build-sanitize.configure.log

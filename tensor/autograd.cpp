@@ -1,0 +1,106 @@
+#include "autograd.h"
+
+#include <stdexcept>
+#include <unordered_set>
+
+#include "storage.h"
+
+namespace genudc {
+
+static thread_local bool g_grad_enabled = true;
+
+bool grad_enabled() { return g_grad_enabled; }
+NoGradGuard::NoGradGuard() : prev_(g_grad_enabled) { g_grad_enabled = false; }
+NoGradGuard::~NoGradGuard() { g_grad_enabled = prev_; }
+
+bool needs_grad(std::initializer_list<const Tensor*> inputs) {
+  if (!g_grad_enabled) return false;
+  for (const Tensor* t : inputs)
+    if (t && t->defined() && t->requires_grad()) return true;
+  return false;
+}
+
+bool needs_grad(const std::vector<Tensor>& inputs) {
+  if (!g_grad_enabled) return false;
+  for (const Tensor& t : inputs)
+    if (t.defined() && t.requires_grad()) return true;
+  return false;
+}
+
+void record(Tensor& out, const char* name, const std::vector<Tensor>& inputs,
+            std::function<void(const Tensor& grad_out)> backward) {
+  auto node = std::make_shared<Node>();
+  node->name = name;
+  for (const Tensor& t : inputs)
+    if (t.defined() && t.requires_grad()) node->inputs.push_back(t);
+  node->backward = std::move(backward);
+  out.impl()->requires_grad = true;
+  out.impl()->grad_fn = std::move(node);
+}
+
+void accumulate_grad(const Tensor& input, const Tensor& g) {
+  check_same_shape(std::string("accumulate_grad into ") +
+                       (input.grad_fn() ? input.grad_fn()->name : "leaf"),
+                   input.shape(), g.shape());
+  TensorImpl* impl = input.impl();
+  if (!impl->grad.defined()) {
+    // Adopt g when nobody else can see its buffer (a fresh temporary); otherwise copy it.
+    const bool sole_owner = g.impl_ptr().use_count() == 1 && g.impl()->storage.use_count() == 1;
+    impl->grad = (sole_owner && g.is_contiguous() && !g.grad_fn()) ? g : g.clone();
+    return;
+  }
+  Tensor& acc = impl->grad;
+  float* a = acc.data();
+  const Tensor gc = g.is_contiguous() ? g : g.clone();
+  const float* b = gc.data();
+  const int64_t n = acc.numel();
+#pragma omp parallel for simd schedule(static) if (n > 65536)
+  for (int64_t i = 0; i < n; ++i) a[i] += b[i];
+}
+
+void run_backward(const Tensor& root, const Tensor& grad_root) {
+  check_same_shape("backward seed", root.shape(), grad_root.shape());
+  if (!root.requires_grad())
+    throw std::logic_error("backward: the output does not require grad (no input needs a gradient)");
+  NoGradGuard no_grad;
+
+  // Topological order by iterative DFS over tensors that have a grad_fn.
+  // Strong references: running a node frees its inputs' last other owners.
+  std::vector<std::shared_ptr<TensorImpl>> order;
+  std::unordered_set<TensorImpl*> seen;
+  std::vector<std::pair<std::shared_ptr<TensorImpl>, size_t>> stack;
+  if (root.grad_fn()) {
+    stack.push_back({root.impl_ptr(), 0});
+    seen.insert(root.impl());
+  }
+  while (!stack.empty()) {
+    const std::vector<Tensor>& inputs = stack.back().first->grad_fn->inputs;
+    size_t& next = stack.back().second;
+    if (next < inputs.size()) {
+      const std::shared_ptr<TensorImpl>& child = inputs[next++].impl_ptr();
+      if (child->grad_fn && seen.insert(child.get()).second) stack.push_back({child, 0});
+    } else {
+      order.push_back(stack.back().first);
+      stack.pop_back();
+    }
+  }
+
+  accumulate_grad(root, grad_root);
+  for (auto it = order.rbegin(); it != order.rend(); ++it) {
+    TensorImpl* t = it->get();
+    std::shared_ptr<Node> node = t->grad_fn;
+    Tensor g = t->grad;
+    t->grad = Tensor();  // intermediate gradients are not kept
+    if (g.defined()) {  // else no gradient reached this tensor
+      if (!node->backward)
+        throw std::logic_error(std::string("backward: the graph through '") + node->name +
+                               "' was already freed by an earlier backward()");
+      node->backward(g);
+    }
+    // Free what backward saved and cut the graph: a second backward through it is an error.
+    node->backward = nullptr;
+    node->inputs.clear();
+  }
+}
+
+}  // namespace genudc

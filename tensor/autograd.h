@@ -1,0 +1,63 @@
+// genudc autograd: a dynamic tape.
+//
+// An op whose inputs need gradients records a Node on its output: the inputs (edges of the graph), the
+// name, and a backward function that captures only what it needs (saved tensors, shapes, scalars).
+// Tensor::backward() orders the graph topologically (DFS) and calls the nodes in reverse. Each backward
+// function receives d(loss)/d(output) and must ACCUMULATE into its inputs with accumulate_grad(); it
+// runs with gradient recording off. After a node ran, its backward function is destroyed, which frees
+// the buffers it saved, and the intermediate output's gradient is dropped: after a step only leaves
+// (parameters) hold gradients.
+//
+// How an op records itself (see tensor/ops/*.cpp):
+//
+//   Tensor out = Tensor::empty(shape);
+//   ... forward kernel ...
+//   if (needs_grad({a, b}))
+//     record(out, "mul", {a, b}, [a, b](const Tensor& g) {
+//       if (a.requires_grad()) accumulate_grad(a, g * b);   // shapes reduced to a's shape
+//       if (b.requires_grad()) accumulate_grad(b, g * a);
+//     });
+#pragma once
+#include <functional>
+#include <initializer_list>
+#include <vector>
+
+#include "tensor.h"
+
+namespace genudc {
+
+struct Node {
+  const char* name = "";
+  std::vector<Tensor> inputs;  // only inputs that require grad are kept
+  std::function<void(const Tensor& grad_out)> backward;
+};
+
+// Gradient recording is on by default; NoGradGuard turns it off for its scope (per thread).
+bool grad_enabled();
+class NoGradGuard {
+ public:
+  NoGradGuard();
+  ~NoGradGuard();
+  NoGradGuard(const NoGradGuard&) = delete;
+  NoGradGuard& operator=(const NoGradGuard&) = delete;
+
+ private:
+  bool prev_;
+};
+
+// True when recording is on and any input requires grad.
+bool needs_grad(std::initializer_list<const Tensor*> inputs);
+bool needs_grad(const std::vector<Tensor>& inputs);
+inline bool needs_grad(std::initializer_list<Tensor> inputs) { return needs_grad(std::vector<Tensor>(inputs)); }
+
+// Makes `out` a non-leaf requiring grad whose gradient flows to `inputs` through `backward`.
+void record(Tensor& out, const char* name, const std::vector<Tensor>& inputs,
+            std::function<void(const Tensor& grad_out)> backward);
+
+// input.grad += g (g must have input's shape; it is copied or added, never aliased).
+void accumulate_grad(const Tensor& input, const Tensor& g);
+
+// Runs reverse-mode differentiation from `root` seeded with `grad_root` (same shape as root).
+void run_backward(const Tensor& root, const Tensor& grad_root);
+
+}  // namespace genudc

@@ -1,0 +1,172 @@
+// Tensor core: shapes, views, allocator, RNG, autograd tape mechanics, safetensors container.
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <cstdio>
+
+#include "tensor/autograd.h"
+#include "tensor/fileio.h"
+#include "tensor/rng.h"
+#include "tensor/safetensors.h"
+#include "tensor/storage.h"
+#include "tensor/tensor.h"
+
+using namespace genudc;
+
+TEST_CASE("tensor: creation, strides, alignment", "[tensor]") {
+  Tensor t = Tensor::zeros({2, 3, 4});
+  REQUIRE(t.numel() == 24);
+  REQUIRE(t.strides()[0] == 12);
+  REQUIRE(t.strides()[1] == 4);
+  REQUIRE(t.strides()[2] == 1);
+  REQUIRE(t.is_contiguous());
+  REQUIRE(reinterpret_cast<uintptr_t>(t.data()) % 64 == 0);
+  REQUIRE(t.size(-1) == 4);
+  REQUIRE_THROWS_AS(Tensor::zeros({1, 1, 1, 1, 1, 1}), std::invalid_argument);
+  REQUIRE_THROWS_WITH(check_same_shape("add", Shape{2, 3}, Shape{3, 2}),
+                      Catch::Contains("(2, 3)") && Catch::Contains("(3, 2)"));
+}
+
+TEST_CASE("tensor: views share storage; strided copy is in logical order", "[tensor]") {
+  Tensor t = Tensor::from_vector({2, 3}, {0, 1, 2, 3, 4, 5});
+  // transpose view: shape (3, 2), strides (1, 3)
+  Tensor tt = make_view(t, Shape{3, 2}, {1, 3, 0, 0, 0}, 0);
+  REQUIRE_FALSE(tt.is_contiguous());
+  REQUIRE(tt.at({2, 1}) == 5.0f);
+  REQUIRE(tt.to_vector() == std::vector<float>{0, 3, 1, 4, 2, 5});
+  t.data()[1] = 10.0f;
+  REQUIRE(tt.at({1, 0}) == 10.0f);
+  Tensor c = tt.contiguous();
+  REQUIRE(c.is_contiguous());
+  REQUIRE(c.to_vector() == std::vector<float>{0, 3, 10, 4, 2, 5});
+}
+
+TEST_CASE("allocator: freed blocks are reused and accounted", "[tensor]") {
+  allocator_release_cache();
+  const size_t live0 = allocator_stats().live_bytes;
+  float* p;
+  {
+    Tensor a = Tensor::empty({1 << 20});
+    p = a.data();
+    REQUIRE(allocator_stats().live_bytes >= live0 + (4u << 20));
+  }
+  REQUIRE(allocator_stats().live_bytes == live0);
+  Tensor b = Tensor::empty({1 << 20});
+#ifndef GENUDC_NO_ALLOC_CACHE
+  REQUIRE(b.data() == p);  // same block, no fresh page faults
+#endif
+}
+
+TEST_CASE("rng: seeded, reproducible, sane moments", "[tensor]") {
+  Rng a(42), b(42), c(43);
+  REQUIRE(a.next_u64() == b.next_u64());
+  REQUIRE(a.next_u64() != c.next_u64());
+  double s = 0, s2 = 0;
+  const int n = 200000;
+  for (int i = 0; i < n; ++i) {
+    double x = a.normal();
+    s += x;
+    s2 += x * x;
+  }
+  REQUIRE(std::abs(s / n) < 0.01);
+  REQUIRE(std::abs(s2 / n - 1.0) < 0.02);
+  for (int i = 0; i < 1000; ++i) REQUIRE(a.below(7) < 7);
+  auto st = a.state();
+  float u1 = a.uniform();
+  a.set_state(st);
+  REQUIRE(a.uniform() == u1);
+}
+
+// A hand-written op for testing the tape without the op library: y = x * k (elementwise scale).
+static Tensor scale_for_test(const Tensor& x, float k) {
+  Tensor y = Tensor::empty(x.shape());
+  for (int64_t i = 0; i < x.numel(); ++i) y.data()[i] = x.data()[i] * k;
+  if (needs_grad({&x}))
+    record(y, "scale_for_test", {x}, [x, k](const Tensor& g) {
+      Tensor gx = Tensor::empty(x.shape());
+      for (int64_t i = 0; i < x.numel(); ++i) gx.data()[i] = g.data()[i] * k;
+      accumulate_grad(x, gx);
+    });
+  return y;
+}
+
+// w = a + b for same-shape tensors, to build a fan-out graph.
+static Tensor add_for_test(const Tensor& a, const Tensor& b) {
+  Tensor w = Tensor::empty(a.shape());
+  for (int64_t i = 0; i < a.numel(); ++i) w.data()[i] = a.data()[i] + b.data()[i];
+  if (needs_grad({&a, &b}))
+    record(w, "add_for_test", {a, b}, [a, b](const Tensor& g) {
+      if (a.requires_grad()) accumulate_grad(a, g);
+      if (b.requires_grad()) accumulate_grad(b, g);
+    });
+  return w;
+}
+
+TEST_CASE("autograd: chain rule through a shared intermediate (fan-out)", "[autograd]") {
+  Tensor x = Tensor::from_vector({3}, {1, 2, 3}).set_requires_grad();
+  Tensor y = scale_for_test(x, 2.0f);
+  Tensor w = add_for_test(scale_for_test(y, 3.0f), scale_for_test(y, 5.0f));  // w = 16 x
+  REQUIRE(y.grad_fn() != nullptr);
+  w.backward(Tensor::from_vector({3}, {1, 2, 3}));
+  REQUIRE(x.grad().to_vector() == std::vector<float>{16, 32, 48});
+  REQUIRE_FALSE(y.grad().defined());  // intermediate gradients are dropped
+}
+
+TEST_CASE("autograd: second backward through a freed graph throws", "[autograd]") {
+  Tensor x = Tensor::from_vector({2}, {1, 2}).set_requires_grad();
+  Tensor y = scale_for_test(x, 2.0f);
+  Tensor z = scale_for_test(y, 1.0f);
+  z.backward(Tensor::ones({2}));
+  REQUIRE_THROWS_WITH(z.backward(Tensor::ones({2})), Catch::Contains("already freed"));
+}
+
+TEST_CASE("autograd: backward accumulates into a leaf; no_grad records nothing", "[autograd]") {
+  Tensor x = Tensor::from_vector({2}, {1, 2}).set_requires_grad();
+  x.set_grad(Tensor::from_vector({2}, {10, 20}));
+  scale_for_test(x, 3.0f).backward(Tensor::ones({2}));
+  REQUIRE(x.grad().to_vector() == std::vector<float>{13, 23});
+  {
+    NoGradGuard ng;
+    Tensor y = scale_for_test(x, 3.0f);
+    REQUIRE_FALSE(y.requires_grad());
+  }
+  REQUIRE(grad_enabled());
+}
+
+TEST_CASE("autograd: saved buffers are released after backward", "[autograd]") {
+  Tensor x = Tensor::ones({1 << 18}).set_requires_grad();
+  const size_t before = allocator_stats().live_bytes;
+  {
+    Tensor y = scale_for_test(x, 2.0f);
+    Tensor z = scale_for_test(y, 2.0f);
+    z.backward(Tensor::ones(z.shape()));
+  }
+  // only x.grad (1 MiB) remains beyond what existed before
+  REQUIRE(allocator_stats().live_bytes == before + (size_t(1) << 20));
+}
+
+TEST_CASE("safetensors: round trip and validation", "[io]") {
+  const std::string path = "test_st_roundtrip.safetensors";
+  SafeTensors st;
+  std::vector<float> f = {1.5f, -2.0f, 3.25f, 0.0f, 7.0f, 8.0f};
+  std::vector<uint8_t> u = {0, 1, 1};
+  st.add("V", DType::F32, {2, 3}, f.data());
+  st.add("F", DType::U8, {3}, u.data());
+  st.metadata["resolution"] = "64";
+  save_safetensors(path, st);
+  SafeTensors r = load_safetensors(path);
+  REQUIRE(r.meta("resolution") == "64");
+  const StTensor& v = r.get("V", DType::F32, {2, 3});
+  REQUIRE(std::vector<float>(v.f32(), v.f32() + 6) == f);
+  REQUIRE_THROWS_WITH(r.get("V", DType::U8), Catch::Contains("dtype F32"));
+  REQUIRE_THROWS_WITH(r.get("V", DType::F32, {3, 2}), Catch::Contains("(2, 3)"));
+  REQUIRE_THROWS_WITH(r.get("W", DType::F32), Catch::Contains("missing tensor 'W'"));
+
+  std::vector<uint8_t> bytes = read_file_bytes(path);
+  std::vector<uint8_t> cut(bytes.begin(), bytes.end() - 5);
+  REQUIRE_THROWS_WITH(parse_safetensors(cut, "cut.udc"), Catch::StartsWith("cut.udc: "));
+  std::vector<uint8_t> bad = bytes;
+  bad[0] = 0xff;  // header length beyond the file
+  REQUIRE_THROWS_WITH(parse_safetensors(bad, "bad.udc"), Catch::Contains("header length"));
+  REQUIRE_THROWS_WITH(parse_safetensors({1, 2, 3}, "tiny.udc"), Catch::Contains("truncated"));
+  std::remove(path.c_str());
+}

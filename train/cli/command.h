@@ -1,0 +1,46 @@
+// The genudc command line: each command lives in its own file and registers itself here.
+//
+//   static genudc::CommandRegistrar reg("fit", "Fit meshes to UDC grids", [](CLI::App& cmd) {
+//     auto opt = std::make_shared<FitOptions>();
+//     cmd.add_option("inputs", opt->inputs, "Mesh files or folders")->required();
+//     cmd.callback([opt] { run_fit(*opt); });   // throw std::exception on errors
+//   });
+//
+// A parent of "bench" makes it `genudc bench <name>`. An exception escaping a callback is printed
+// as one line "genudc <command>: error: <what>" and the exit code is 1. A callback that wants a
+// different exit code (e.g. 2 when some inputs of a batch failed) throws ExitCode.
+#pragma once
+#include <CLI/CLI.hpp>
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace genudc {
+
+struct CommandSpec {
+  std::string parent;  // "" for top-level, "bench" for `genudc bench <name>`
+  std::string name, description;
+  std::function<void(CLI::App&)> setup;
+};
+
+std::vector<CommandSpec>& command_registry();
+
+struct CommandRegistrar {
+  CommandRegistrar(std::string name, std::string description, std::function<void(CLI::App&)> setup) {
+    command_registry().push_back({"", std::move(name), std::move(description), std::move(setup)});
+  }
+  CommandRegistrar(std::string parent, std::string name, std::string description,
+                   std::function<void(CLI::App&)> setup) {
+    command_registry().push_back({std::move(parent), std::move(name), std::move(description), std::move(setup)});
+  }
+};
+
+// Thrown by a command to exit with a specific code after it has printed its own messages.
+struct ExitCode {
+  int code;
+};
+
+// Adds --threads N to `cmd`, applied (set_num_threads) before the callback runs.
+void add_threads_option(CLI::App& cmd);
+
+}  // namespace genudc
