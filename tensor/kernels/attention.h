@@ -1,0 +1,27 @@
+// Scaled dot-product attention kernels, channel-major as NCDHW gives them:
+// q, k, v, o: (B, Dh, T) contiguous, B = N * heads, Dh = channels per head, T = tokens (D*H*W).
+// o[b, :, i] = sum_j softmax_j(scale * q[b, :, i] . k[b, :, j]) v[b, :, j].
+// fwd OVERWRITES o and lse (B, T): lse[b, i] = log sum_j exp(scale * q_i . k_j), saved for backward.
+// bwd ACCUMULATES into gq, gk, gv. The fast kernels never build the T x T matrix (online softmax).
+#pragma once
+#include <cstdint>
+
+namespace genudc {
+
+struct AttentionShape {
+  int B, Dh, T;
+  float scale;  // usually 1/sqrt(Dh)
+  double flops_fwd() const { return 4.0 * B * double(T) * T * Dh; }
+};
+
+void attention_fwd(const AttentionShape& s, const float* q, const float* k, const float* v, float* o, float* lse);
+void attention_bwd(const AttentionShape& s, const float* q, const float* k, const float* v, const float* o,
+                   const float* lse, const float* go, float* gq, float* gk, float* gv);
+
+template <class T>
+void attention_fwd_ref(const AttentionShape& s, const T* q, const T* k, const T* v, T* o, T* lse);
+template <class T>
+void attention_bwd_ref(const AttentionShape& s, const T* q, const T* k, const T* v, const T* o, const T* lse,
+                       const T* go, T* gq, T* gk, T* gv);
+
+}  // namespace genudc

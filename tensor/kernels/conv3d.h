@@ -1,0 +1,33 @@
+// conv3d kernels on raw NCDHW buffers. The dispatched entry points pick the first fast kernel that
+// accepts the shape (AVX-512 or AVX2, tensor/cpu.h) and fall back to the scalar reference.
+// Contracts: fwd OVERWRITES y; bwd_data and bwd_weights ACCUMULATE (+=) into gx / gw / gb.
+// The reference kernels are templates (float for the fallback, double for gradient checks).
+#pragma once
+#include <cstdint>
+
+namespace genudc {
+
+struct Conv3dShape {
+  int N, Cin, Cout;  // batch, input and output channels
+  int D, H, W;       // input extents
+  int K;             // kernel extent (cubic): 1 or 3
+  int stride;        // 1 or 2
+  int pad;           // 0 or 1 (zero padding, every side)
+  int OD() const { return (D + 2 * pad - K) / stride + 1; }
+  int OH() const { return (H + 2 * pad - K) / stride + 1; }
+  int OW() const { return (W + 2 * pad - K) / stride + 1; }
+  double flops() const { return 2.0 * N * Cout * Cin * K * K * K * double(OD()) * OH() * OW(); }
+};
+
+// x: (N, Cin, D, H, W)  w: (Cout, Cin, K, K, K)  b: (Cout) or null  y: (N, Cout, OD, OH, OW)
+void conv3d_fwd(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y);
+// gy: (N, Cout, OD, OH, OW)  w  ->  gx: (N, Cin, D, H, W) +=
+void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, float* gx);
+// x, gy  ->  gw: (Cout, Cin, K, K, K) +=,  gb: (Cout) += (gb may be null)
+void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb);
+
+template <class T> void conv3d_fwd_ref(const Conv3dShape& s, const T* x, const T* w, const T* b, T* y);
+template <class T> void conv3d_bwd_data_ref(const Conv3dShape& s, const T* gy, const T* w, T* gx);
+template <class T> void conv3d_bwd_weights_ref(const Conv3dShape& s, const T* x, const T* gy, T* gw, T* gb);
+
+}  // namespace genudc

@@ -1,0 +1,16 @@
+// Single-precision GEMM on row-major buffers: C = alpha * op(A) @ op(B) + beta * C, where op(A) is
+// (M, K) and op(B) is (K, N); trans_a / trans_b mean A is stored (K, M) / B is stored (N, K).
+// lda/ldb/ldc are row strides in elements. beta = 0 overwrites C (NaN in C does not propagate).
+#pragma once
+#include <cstdint>
+
+namespace genudc {
+
+void gemm(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, float alpha, const float* A, int64_t lda,
+          const float* B, int64_t ldb, float beta, float* C, int64_t ldc);
+
+template <class T>
+void gemm_ref(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, T alpha, const T* A, int64_t lda,
+              const T* B, int64_t ldb, T beta, T* C, int64_t ldc);
+
+}  // namespace genudc

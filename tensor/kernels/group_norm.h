@@ -1,0 +1,28 @@
+// GroupNorm kernels: x, y: (N, C, S) with S = prod of spatial extents, C % G == 0.
+// y = (x - mean_g) * rstd_g * gamma_c + beta_c; mean, rstd: (N, G) saved for backward.
+// gamma / beta may be null (1 and 0). With `silu` set, y = silu(norm(x)) (the fused ResBlock pattern).
+// fwd OVERWRITES y, mean, rstd; bwd ACCUMULATES into gx, ggamma, gbeta (each may be null: not wanted).
+#pragma once
+#include <cstdint>
+
+namespace genudc {
+
+struct GroupNormShape {
+  int N, C, G;
+  int64_t S;
+  float eps;
+  bool silu;  // fused SiLU after the affine
+};
+
+void group_norm_fwd(const GroupNormShape& s, const float* x, const float* gamma, const float* beta, float* y,
+                    float* mean, float* rstd);
+void group_norm_bwd(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
+                    const float* mean, const float* rstd, const float* gy, float* gx, float* ggamma, float* gbeta);
+
+template <class T>
+void group_norm_fwd_ref(const GroupNormShape& s, const T* x, const T* gamma, const T* beta, T* y, T* mean, T* rstd);
+template <class T>
+void group_norm_bwd_ref(const GroupNormShape& s, const T* x, const T* gamma, const T* beta, const T* mean,
+                        const T* rstd, const T* gy, T* gx, T* ggamma, T* gbeta);
+
+}  // namespace genudc
