@@ -1,0 +1,78 @@
+// Helpers shared by the kernel tests: random buffers, a double-precision central-difference gradient
+// of a random projection <f(x), R>, and a worst-element comparison that names the index.
+#pragma once
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <cstdint>
+#include <functional>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "tensor/rng.h"
+
+namespace genudc::testing {
+
+template <class T>
+std::vector<T> random_vec(size_t n, Rng& rng, double lo = -1.0, double hi = 1.0) {
+  std::vector<T> v(n);
+  for (auto& e : v) e = T(lo + (hi - lo) * rng.uniform_double());
+  return v;
+}
+
+inline std::vector<float> to_float(const std::vector<double>& v) { return std::vector<float>(v.begin(), v.end()); }
+
+// d<f(x), R>/dx by central differences (double), for every element of x (keep x small).
+inline std::vector<double> numeric_grad(std::vector<double>& x, const std::vector<double>& R,
+                                        const std::function<std::vector<double>()>& f, double eps = 1e-6) {
+  std::vector<double> g(x.size());
+  auto proj = [&] {
+    const std::vector<double> y = f();
+    double acc = 0.0;
+    for (size_t i = 0; i < y.size(); ++i) acc += y[i] * R[i];
+    return acc;
+  };
+  for (size_t i = 0; i < x.size(); ++i) {
+    const double saved = x[i];
+    x[i] = saved + eps;
+    const double up = proj();
+    x[i] = saved - eps;
+    const double down = proj();
+    x[i] = saved;
+    g[i] = (up - down) / (2 * eps);
+  }
+  return g;
+}
+
+// Worst |got - want| / (atol + rtol * |want|) over all elements; > 1 fails. NaN in got fails.
+struct Worst {
+  double ratio = 0.0;
+  size_t index = 0;
+  double got = 0.0, want = 0.0;
+  std::string str() const {
+    return "worst element " + std::to_string(index) + ": got " + std::to_string(got) + " want " +
+           std::to_string(want) + " (error ratio " + std::to_string(ratio) + ")";
+  }
+};
+
+template <class A, class B>
+Worst worst_error(const std::vector<A>& got, const std::vector<B>& want, double atol, double rtol) {
+  Worst w;
+  REQUIRE(got.size() == want.size());
+  for (size_t i = 0; i < got.size(); ++i) {
+    const double g = double(got[i]), t = double(want[i]);
+    const double r = std::isfinite(g) ? std::abs(g - t) / (atol + rtol * std::abs(t)) : std::numeric_limits<double>::infinity();
+    if (r > w.ratio || (i == 0 && !std::isfinite(r))) w = {r, i, g, t};
+  }
+  return w;
+}
+
+#define GENUDC_CHECK_CLOSE(got, want, atol, rtol)                          \
+  do {                                                                     \
+    const auto worst_ = genudc::testing::worst_error(got, want, atol, rtol); \
+    INFO(worst_.str());                                                    \
+    CHECK(worst_.ratio <= 1.0);                                            \
+  } while (0)
+
+}  // namespace genudc::testing
