@@ -5,6 +5,8 @@
 #pragma once
 #include <cstdint>
 
+#include "tensor/cpu.h"
+
 namespace genudc {
 
 struct Conv3dShape {
@@ -25,6 +27,12 @@ void conv3d_fwd(const Conv3dShape& s, const float* x, const float* w, const floa
 void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, float* gx);
 // x, gy  ->  gw: (Cout, Cin, K, K, K) +=,  gb: (Cout) += (gb may be null)
 void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb);
+
+// The SIMD kernels for one ISA (what the dispatchers call for best_isa()); tests use them to cover
+// both ISAs. They return false, touching nothing, when they do not accept the shape.
+bool conv3d_fwd_simd(Isa isa, const Conv3dShape& s, const float* x, const float* w, const float* b, float* y);
+bool conv3d_bwd_data_simd(Isa isa, const Conv3dShape& s, const float* gy, const float* w, float* gx);
+bool conv3d_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb);
 
 template <class T> void conv3d_fwd_ref(const Conv3dShape& s, const T* x, const T* w, const T* b, T* y);
 template <class T> void conv3d_bwd_data_ref(const Conv3dShape& s, const T* gy, const T* w, T* gx);

@@ -1,21 +1,10 @@
-// Dispatched kernel entry points: an ordered list of fast kernels, each accepting or refusing the
-// shape, ending in the float reference. (So far only the references are in the list.)
+// Dispatched entry points of the kernels that have no fast path yet: they call the float reference.
+// (conv3d dispatches in conv3d_fast.cpp.)
 #include "attention.h"
-#include "conv3d.h"
 #include "gemm.h"
 #include "group_norm.h"
 
 namespace genudc {
-
-void conv3d_fwd(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y) {
-  conv3d_fwd_ref<float>(s, x, w, b, y);
-}
-void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, float* gx) {
-  conv3d_bwd_data_ref<float>(s, gy, w, gx);
-}
-void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb) {
-  conv3d_bwd_weights_ref<float>(s, x, gy, gw, gb);
-}
 
 void gemm(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, float alpha, const float* A, int64_t lda,
           const float* B, int64_t ldb, float beta, float* C, int64_t ldc) {

@@ -1,0 +1,9 @@
+// conv3d SIMD drivers instantiated for AVX-512 (this TU is built with the AVX-512 flags).
+#include "conv3d_simd.h"
+
+namespace genudc::conv3d_detail {
+
+void conv3d_gather_avx512(const GatherPlan& p) { Conv3dSimd<xsimd::avx512bw>::gather(p); }
+void conv3d_wgrad_avx512(const WgradPlan& p) { Conv3dSimd<xsimd::avx512bw>::wgrad(p); }
+
+}  // namespace genudc::conv3d_detail

@@ -1,0 +1,60 @@
+// Internal to the conv3d kernels: the channel-blocked buffers and the two SIMD drivers the
+// dispatcher (conv3d_fast.cpp) hands them to. Not part of the public kernel API.
+//
+// Blocked activation ("NCdhw16c" / "NCdhw8c"): (N, NB, Z, Y, X, CBW) with zero margins around the
+// volume; CBW = VB (16 floats for AVX-512, 8 for AVX2), or C itself when C < VB (the Cin = 3 layer
+// then packs densely). Packed weights: (OB, SB, K*K*K, CBW, VB): VB output channels innermost, so one
+// aligned load gives the weights of VB outputs for one (input channel, tap).
+#pragma once
+#include <cstdint>
+
+namespace genudc::conv3d_detail {
+
+struct BlockedGrid {  // (N, NB, Z, Y, X, CBW), 64-byte aligned
+  float* data = nullptr;
+  int N = 0, NB = 0, CBW = 0, Z = 0, Y = 0, X = 0;
+  int64_t block() const { return int64_t(Z) * Y * X * CBW; }  // floats per channel block
+  int64_t batch() const { return block() * NB; }               // floats per batch item
+};
+
+// A gather convolution, the shared core of forward and backward-data:
+//   forward  (transposed = false): dst[n, o, z, y, x] = sum src[n, c, z*s - P + kd, ...] * w[o, c, kd, kh, kw]
+//   bwd_data (transposed = true):  dst[n, o, z, y, x] += sum over taps with (z + P - kd) % s == 0 of
+//                                  src[n, c, (z + P - kd) / s, ...] * w[o, c, kd, kh, kw]
+// src carries `margin` zero cells per side, so every tap of every row reads inside the buffer.
+struct GatherPlan {
+  BlockedGrid src;
+  const float* w = nullptr;  // (OB, SB = src.NB, K*K*K, src.CBW, VB)
+  int OB = 0, K = 0, stride = 1, pad = 0, margin = 0;
+  bool transposed = false;
+  float* dst = nullptr;  // NCDHW (N, Oc, DZ, DY, DX)
+  int Oc = 0, DZ = 0, DY = 0, DX = 0;
+  const float* bias = nullptr;  // (Oc) or null; forward only
+  bool accumulate = false;      // += into dst (backward) or = (forward)
+  float* rowbuf = nullptr;      // per-thread scratch, rowbuf_floats each
+  int64_t rowbuf_floats = 0;
+};
+
+// Backward-weights: part[task] (KK, CBW, NOC * VB) accumulates x (x) gy over the rows of one chunk.
+struct WgradPlan {
+  BlockedGrid x;   // margin = pad
+  BlockedGrid gy;  // (N, OB, OD, OH, OW, VB), no margin
+  int K = 0, stride = 1;
+  int chunks = 1;        // row chunks per (oc group, ic block): tasks = groups * x.NB * chunks
+  float* part = nullptr; // (tasks, KK, CBW, NOC * VB), zeroed by the caller
+};
+
+// Register tiles: a gather tile is UR output positions x kGatherNoc blocks of VB output channels; a
+// backward-weights tile is up to 8 input channels x kWgradNoc blocks of VB output channels.
+constexpr int kGatherNoc = 2;
+constexpr int kWgradNoc = 2;
+inline int vector_floats(bool avx512) { return avx512 ? 16 : 8; }  // VB
+// rowbuf floats per thread: one destination row rounded up to whole tiles (UR <= 16).
+inline int64_t gather_row_floats(bool avx512, int DX) { return int64_t(DX + 16) * kGatherNoc * vector_floats(avx512); }
+
+void conv3d_gather_avx512(const GatherPlan& p);
+void conv3d_gather_avx2(const GatherPlan& p);
+void conv3d_wgrad_avx512(const WgradPlan& p);
+void conv3d_wgrad_avx2(const WgradPlan& p);
+
+}  // namespace genudc::conv3d_detail

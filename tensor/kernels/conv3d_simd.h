@@ -1,0 +1,207 @@
+// conv3d SIMD drivers, written once over the xsimd Arch and instantiated in conv3d_avx512.cpp and
+// conv3d_avx2.cpp (each TU built with its own flags). Everything here is a template over Arch, so the
+// two instantiations never share a symbol. Buffers and layouts: conv3d_plan.h.
+#pragma once
+#include <omp.h>
+
+#include <cstdint>
+#include <xsimd/xsimd.hpp>
+
+#include "conv3d_plan.h"
+
+namespace genudc::conv3d_detail {
+
+template <class Arch>
+struct Conv3dSimd {
+  using B = xsimd::batch<float, Arch>;
+  static constexpr int VB = int(B::size);
+  static constexpr int kUr2 = VB == 16 ? 8 : 6;   // positions per tile with 2 output blocks
+  static constexpr int kUr1 = VB == 16 ? 16 : 12; // positions per tile with 1 output block
+
+  // One register tile: acc[j][b] (VB outputs of block b at position j) = sum over source blocks, taps
+  // and channels of src[j * jstep + c] * w[b][c]. out: (UR, NOC, VB).
+  template <int UR, int NOC>
+  static void gather_tile(const GatherPlan& p, const float* src, const float* w, int ntaps, const int64_t* src_off,
+                          const int64_t* w_off, int64_t jstep, float* out) {
+    const int CBW = p.src.CBW;
+    const int64_t src_block = p.src.block(), w_block = int64_t(p.K) * p.K * p.K * CBW * VB;
+    const int64_t w_ob = w_block * p.src.NB;
+    B acc[UR][NOC];
+    for (int j = 0; j < UR; ++j)
+      for (int b = 0; b < NOC; ++b) acc[j][b] = B(0.f);
+    for (int sb = 0; sb < p.src.NB; ++sb) {
+      for (int t = 0; t < ntaps; ++t) {
+        const float* xs = src + sb * src_block + src_off[t];
+        const float* ws = w + sb * w_block + w_off[t];
+        for (int c = 0; c < CBW; ++c) {
+          B w_oc[NOC];
+          for (int b = 0; b < NOC; ++b) w_oc[b] = B::load_aligned(ws + b * w_ob + c * VB);
+          for (int j = 0; j < UR; ++j) {
+            const B x_bcast(xs[j * jstep + c]);
+            for (int b = 0; b < NOC; ++b) acc[j][b] = xsimd::fma(x_bcast, w_oc[b], acc[j][b]);
+          }
+        }
+      }
+    }
+    for (int j = 0; j < UR; ++j)
+      for (int b = 0; b < NOC; ++b) acc[j][b].store_aligned(out + (j * NOC + b) * VB);
+  }
+
+  // Source coordinate of destination coordinate d through tap k, or -1 when the tap skips d
+  // (bwd_data with stride 2: only taps with (d + P - k) % s == 0 reach d). Margins included.
+  static int src_coord(const GatherPlan& p, int d, int k) {
+    if (!p.transposed) return d * p.stride - p.pad + k + p.margin;
+    const int t = d + p.pad - k;
+    if (((t % p.stride) + p.stride) % p.stride != 0) return -1;
+    return t / p.stride + p.margin;  // exact division (t may be negative)
+  }
+
+  // Destination row (n, blocks ob0 .. ob0+NOC-1, z, y): tiles of UR positions into rowbuf, then a
+  // transposing store into NCDHW (+ bias, or += when accumulating).
+  template <int UR, int NOC>
+  static void gather_row(const GatherPlan& p, int n, int ob0, int z, int y, float* rowbuf) {
+    const int K = p.K, CBW = p.src.CBW, s = p.stride;
+    const int classes = p.transposed ? s : 1;  // bwd_data: x positions of one parity share their taps
+    const float* src_n = p.src.data + n * p.src.batch();
+    const float* w = p.w + ob0 * (p.src.NB * int64_t(K) * K * K * CBW * VB);
+    for (int cls = 0; cls < classes; ++cls) {
+      const int npos = p.transposed ? (p.DX - cls + s - 1) / s : p.DX;
+      if (npos <= 0) continue;
+      int64_t src_off[27], w_off[27];
+      int ntaps = 0;
+      for (int kd = 0; kd < K; ++kd) {
+        const int sz = src_coord(p, z, kd);
+        if (sz < 0) continue;
+        for (int kh = 0; kh < K; ++kh) {
+          const int sy = src_coord(p, y, kh);
+          if (sy < 0) continue;
+          for (int kw = 0; kw < K; ++kw) {
+            const int sx = src_coord(p, cls, kw);  // source x of the class's first position
+            if (sx < 0) continue;
+            src_off[ntaps] = ((int64_t(sz) * p.src.Y + sy) * p.src.X + sx) * CBW;
+            w_off[ntaps] = int64_t((kd * K + kh) * K + kw) * CBW * VB;
+            ++ntaps;
+          }
+        }
+      }
+      const int64_t jstep = p.transposed ? CBW : int64_t(s) * CBW;  // source floats per destination step
+      for (int x0 = 0; x0 < npos; x0 += UR)
+        gather_tile<UR, NOC>(p, src_n + x0 * jstep, w, ntaps, src_off, w_off, jstep, rowbuf + x0 * NOC * VB);
+      store_row<NOC>(p, n, ob0, z, y, cls, npos, rowbuf);
+    }
+  }
+
+  template <int NOC>
+  static void store_row(const GatherPlan& p, int n, int ob0, int z, int y, int cls, int npos, const float* rowbuf) {
+    const int xstep = p.transposed ? p.stride : 1;
+    for (int b = 0; b < NOC; ++b)
+      for (int o = 0; o < VB; ++o) {
+        const int oc = (ob0 + b) * VB + o;
+        if (oc >= p.Oc) return;
+        float* d = p.dst + (((int64_t(n) * p.Oc + oc) * p.DZ + z) * p.DY + y) * p.DX + cls;
+        const float* r = rowbuf + b * VB + o;
+        if (p.accumulate) {
+          for (int i = 0; i < npos; ++i) d[i * xstep] += r[i * NOC * VB];
+        } else {
+          const float bias = p.bias ? p.bias[oc] : 0.f;
+          for (int i = 0; i < npos; ++i) d[i * xstep] = r[i * NOC * VB] + bias;
+        }
+      }
+  }
+
+  // Parallel over (n, group of NOC output blocks, z): each task owns its destination rows.
+  static void gather(const GatherPlan& p) {
+    constexpr int NOC = kGatherNoc;
+    const int groups = (p.OB + NOC - 1) / NOC;
+    const int64_t tasks = int64_t(p.src.N) * groups * p.DZ;
+#pragma omp parallel for schedule(static)
+    for (int64_t t = 0; t < tasks; ++t) {
+      const int z = int(t % p.DZ), g = int((t / p.DZ) % groups), n = int(t / (int64_t(p.DZ) * groups));
+      float* rowbuf = p.rowbuf + omp_get_thread_num() * p.rowbuf_floats;
+      const int ob0 = g * NOC, nob = p.OB - ob0 < NOC ? p.OB - ob0 : NOC;
+      for (int y = 0; y < p.DY; ++y) {
+        if (nob == NOC) {
+          gather_row<kUr2, NOC>(p, n, ob0, z, y, rowbuf);
+        } else {
+          for (int b = 0; b < nob; ++b) gather_row<kUr1, 1>(p, n, ob0 + b, z, y, rowbuf);
+        }
+      }
+    }
+  }
+
+  // Backward-weights tile: part[i][b] (VB outputs) += sum over ow of x[ow * xstep + i] * gy[b][ow].
+  // part rows are `pstride` floats apart (one row per input channel).
+  template <int ICT, int NOC>
+  static void wgrad_tile(const float* xs, int64_t xstep, const float* gys, int64_t gy_ob, int OW, float* part,
+                         int64_t pstride) {
+    B acc[ICT][NOC];
+    for (int i = 0; i < ICT; ++i)
+      for (int b = 0; b < NOC; ++b) acc[i][b] = B::load_aligned(part + i * pstride + b * VB);
+    for (int ow = 0; ow < OW; ++ow) {
+      B g_oc[NOC];
+      for (int b = 0; b < NOC; ++b) g_oc[b] = B::load_aligned(gys + b * gy_ob + ow * VB);
+      for (int i = 0; i < ICT; ++i) {
+        const B x_bcast(xs[ow * xstep + i]);
+        for (int b = 0; b < NOC; ++b) acc[i][b] = xsimd::fma(x_bcast, g_oc[b], acc[i][b]);
+      }
+    }
+    for (int i = 0; i < ICT; ++i)
+      for (int b = 0; b < NOC; ++b) acc[i][b].store_aligned(part + i * pstride + b * VB);
+  }
+
+  template <int NOC>
+  static void wgrad_channels(int cnt, const float* xs, int64_t xstep, const float* gys, int64_t gy_ob, int OW,
+                             float* part, int64_t pstride) {
+    for (int ic0 = 0; ic0 < cnt; ic0 += 8) {
+      const float* x = xs + ic0;
+      float* pt = part + ic0 * pstride;
+      switch (cnt - ic0 < 8 ? cnt - ic0 : 8) {
+        case 1: wgrad_tile<1, NOC>(x, xstep, gys, gy_ob, OW, pt, pstride); break;
+        case 2: wgrad_tile<2, NOC>(x, xstep, gys, gy_ob, OW, pt, pstride); break;
+        case 3: wgrad_tile<3, NOC>(x, xstep, gys, gy_ob, OW, pt, pstride); break;
+        case 4: wgrad_tile<4, NOC>(x, xstep, gys, gy_ob, OW, pt, pstride); break;
+        case 5: wgrad_tile<5, NOC>(x, xstep, gys, gy_ob, OW, pt, pstride); break;
+        case 6: wgrad_tile<6, NOC>(x, xstep, gys, gy_ob, OW, pt, pstride); break;
+        case 7: wgrad_tile<7, NOC>(x, xstep, gys, gy_ob, OW, pt, pstride); break;
+        default: wgrad_tile<8, NOC>(x, xstep, gys, gy_ob, OW, pt, pstride); break;
+      }
+    }
+  }
+
+  // Parallel over (group of NOC output blocks, input block, row chunk); each task owns its part.
+  static void wgrad(const WgradPlan& p) {
+    constexpr int NOC = kWgradNoc;
+    const int K = p.K, KK = K * K * K, CBW = p.x.CBW, OB = p.gy.NB;
+    const int OD = p.gy.Z, OH = p.gy.Y, OW = p.gy.X;
+    const int groups = (OB + NOC - 1) / NOC;
+    const int64_t rows = int64_t(p.gy.N) * OD * OH, part_task = int64_t(KK) * CBW * NOC * VB;
+    const int64_t tasks = int64_t(groups) * p.x.NB * p.chunks;
+#pragma omp parallel for schedule(static)
+    for (int64_t t = 0; t < tasks; ++t) {
+      const int chunk = int(t % p.chunks), ib = int((t / p.chunks) % p.x.NB), g = int(t / (int64_t(p.chunks) * p.x.NB));
+      const int ob0 = g * NOC, nob = OB - ob0 < NOC ? OB - ob0 : NOC;
+      const int64_t pstride = int64_t(nob) * VB;
+      float* part = p.part + t * part_task;
+      const int64_t r_begin = rows * chunk / p.chunks, r_end = rows * (chunk + 1) / p.chunks;
+      for (int64_t r = r_begin; r < r_end; ++r) {
+        const int oh = int(r % OH), od = int((r / OH) % OD), n = int(r / (int64_t(OH) * OD));
+        const float* gys = p.gy.data + n * p.gy.batch() + ob0 * p.gy.block() + (int64_t(od) * OH + oh) * OW * VB;
+        const float* x_nb = p.x.data + n * p.x.batch() + ib * p.x.block();
+        for (int kd = 0; kd < K; ++kd)
+          for (int kh = 0; kh < K; ++kh)
+            for (int kw = 0; kw < K; ++kw) {
+              const int tap = (kd * K + kh) * K + kw;
+              const int sz = od * p.stride + kd, sy = oh * p.stride + kh;  // margin = pad cancels -pad
+              const float* xs = x_nb + ((int64_t(sz) * p.x.Y + sy) * p.x.X + kw) * CBW;
+              float* pt = part + int64_t(tap) * CBW * pstride;
+              if (nob == NOC)
+                wgrad_channels<NOC>(CBW, xs, int64_t(p.stride) * CBW, gys, p.gy.block(), OW, pt, pstride);
+              else
+                wgrad_channels<1>(CBW, xs, int64_t(p.stride) * CBW, gys, p.gy.block(), OW, pt, pstride);
+            }
+      }
+    }
+  }
+};
+
+}  // namespace genudc::conv3d_detail

@@ -1,0 +1,117 @@
+// conv3d SIMD kernels (both ISAs) against the reference over an edge sweep: channels below, at and
+// above the block, Cin = 3, odd extents, stride 2 with padding, k1 and k3, N > 1. Forward outputs
+// are pre-filled with NaN (every element must be written); backward buffers hold random values
+// (the kernels must add to them).
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "tensor/cpu.h"
+#include "tensor/kernels/conv3d.h"
+#include "test_kernels_util.h"
+
+using namespace genudc;
+using namespace genudc::testing;
+
+namespace {
+
+std::string shape_name(const Conv3dShape& s) {
+  return "n" + std::to_string(s.N) + "_ic" + std::to_string(s.Cin) + "oc" + std::to_string(s.Cout) + "_d" +
+         std::to_string(s.D) + "h" + std::to_string(s.H) + "w" + std::to_string(s.W) + "_k" + std::to_string(s.K) +
+         "s" + std::to_string(s.stride) + "p" + std::to_string(s.pad);
+}
+
+std::vector<Isa> isas_here() {
+  std::vector<Isa> v = {Isa::avx2};
+  if (best_isa() == Isa::avx512) v.push_back(Isa::avx512);
+  return v;
+}
+
+void check_conv3d(Isa isa, const Conv3dShape& s, Rng& rng) {
+  INFO(isa_name(isa) << " " << shape_name(s));
+  const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * s.K * s.K * s.K;
+  const size_t ny = size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW();
+  const auto x = random_vec<float>(nx, rng), w = random_vec<float>(nw, rng), b = random_vec<float>(s.Cout, rng);
+  const auto gy = random_vec<float>(ny, rng);
+  const double tol = 2e-5 * std::sqrt(double(s.Cin * s.K * s.K * s.K));
+
+  std::vector<float> y_ref(ny), y(ny, NAN);
+  conv3d_fwd_ref<float>(s, x.data(), w.data(), b.data(), y_ref.data());
+  REQUIRE(conv3d_fwd_simd(isa, s, x.data(), w.data(), b.data(), y.data()));
+  GENUDC_CHECK_CLOSE(y, y_ref, tol, 1e-5);
+
+  const auto gx0 = random_vec<float>(nx, rng);
+  auto gx_ref = gx0, gx = gx0;
+  conv3d_bwd_data_ref<float>(s, gy.data(), w.data(), gx_ref.data());
+  REQUIRE(conv3d_bwd_data_simd(isa, s, gy.data(), w.data(), gx.data()));
+  GENUDC_CHECK_CLOSE(gx, gx_ref, 2e-5 * std::sqrt(double(s.Cout * s.K * s.K * s.K)), 1e-5);
+
+  const auto gw0 = random_vec<float>(nw, rng), gb0 = random_vec<float>(s.Cout, rng);
+  auto gw_ref = gw0, gw = gw0, gb_ref = gb0, gb = gb0;
+  conv3d_bwd_weights_ref<float>(s, x.data(), gy.data(), gw_ref.data(), gb_ref.data());
+  REQUIRE(conv3d_bwd_weights_simd(isa, s, x.data(), gy.data(), gw.data(), gb.data()));
+  const double tol_w = 2e-5 * std::sqrt(double(ny / s.Cout));
+  GENUDC_CHECK_CLOSE(gw, gw_ref, tol_w, 1e-5);
+  GENUDC_CHECK_CLOSE(gb, gb_ref, tol_w, 1e-5);
+}
+
+}  // namespace
+
+TEST_CASE("kernels conv3d: channels below, at and above the block (k3 s1 p1, odd extents)", "[kernels][conv3d]") {
+  Rng rng(1);
+  for (Isa isa : isas_here())
+    for (int c : {5, 8, 16, 19, 33}) check_conv3d(isa, Conv3dShape{1, c, c + 3, 5, 6, 7, 3, 1, 1}, rng);
+}
+
+TEST_CASE("kernels conv3d: stride 2 with padding at every border, odd and even extents", "[kernels][conv3d]") {
+  Rng rng(2);
+  for (Isa isa : isas_here()) {
+    check_conv3d(isa, Conv3dShape{2, 17, 18, 7, 6, 9, 3, 2, 1}, rng);
+    check_conv3d(isa, Conv3dShape{1, 8, 16, 8, 8, 8, 3, 2, 1}, rng);
+    check_conv3d(isa, Conv3dShape{1, 6, 9, 5, 7, 6, 3, 2, 0}, rng);
+  }
+}
+
+TEST_CASE("kernels conv3d: k1 (plain, stride 2, padded), k3 without padding", "[kernels][conv3d]") {
+  Rng rng(3);
+  for (Isa isa : isas_here()) {
+    check_conv3d(isa, Conv3dShape{2, 20, 12, 3, 4, 5, 1, 1, 0}, rng);
+    check_conv3d(isa, Conv3dShape{1, 16, 33, 5, 6, 7, 1, 2, 0}, rng);
+    check_conv3d(isa, Conv3dShape{1, 7, 5, 3, 3, 4, 1, 1, 1}, rng);
+    check_conv3d(isa, Conv3dShape{2, 9, 17, 6, 5, 7, 3, 1, 0}, rng);
+  }
+}
+
+TEST_CASE("kernels conv3d: the Cin = 3 input layer and a long row (W > tile)", "[kernels][conv3d]") {
+  Rng rng(4);
+  for (Isa isa : isas_here()) {
+    check_conv3d(isa, Conv3dShape{2, 3, 32, 6, 5, 9, 3, 1, 1}, rng);
+    check_conv3d(isa, Conv3dShape{1, 3, 20, 4, 3, 37, 3, 2, 1}, rng);
+    check_conv3d(isa, Conv3dShape{1, 32, 32, 3, 3, 41, 3, 1, 1}, rng);
+  }
+}
+
+TEST_CASE("kernels conv3d: same result on 1 and 2 threads", "[kernels][conv3d]") {
+  Rng rng(5);
+  const Conv3dShape s{2, 24, 40, 6, 7, 8, 3, 1, 1};
+  const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * 27;
+  const size_t ny = size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW();
+  const auto x = random_vec<float>(nx, rng), w = random_vec<float>(nw, rng), gy = random_vec<float>(ny, rng);
+  std::vector<float> out[2];
+  for (int threads : {1, 2}) {
+    const int saved = num_threads();
+    set_num_threads(threads);
+    std::vector<float> y(ny), gx(nx, 0.f), gw(nw, 0.f), gb(s.Cout, 0.f);
+    conv3d_fwd(s, x.data(), w.data(), nullptr, y.data());
+    conv3d_bwd_data(s, gy.data(), w.data(), gx.data());
+    conv3d_bwd_weights(s, x.data(), gy.data(), gw.data(), gb.data());
+    set_num_threads(saved);
+    out[threads - 1] = y;
+    out[threads - 1].insert(out[threads - 1].end(), gx.begin(), gx.end());
+    out[threads - 1].insert(out[threads - 1].end(), gw.begin(), gw.end());
+    out[threads - 1].insert(out[threads - 1].end(), gb.begin(), gb.end());
+  }
+  CHECK(out[0] == out[1]);
+}
