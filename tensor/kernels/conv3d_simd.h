@@ -18,28 +18,24 @@ struct Conv3dSimd {
   static constexpr int kUr2 = VB == 16 ? 8 : 6;   // positions per tile with 2 output blocks
   static constexpr int kUr1 = VB == 16 ? 16 : 12; // positions per tile with 1 output block
 
-  // One register tile: acc[j][b] (VB outputs of block b at position j) = sum over source blocks, taps
-  // and channels of src[j * jstep + c] * w[b][c]. out: (UR, NOC, VB).
+  // One register tile over one source block and a group of taps (one kd): acc[j][b] (VB outputs of
+  // block b at position j) = sum over taps and channels of src[j * jstep + c] * w[b][c], added to
+  // what `out` holds unless `first`. out: (UR, NOC, VB).
   template <int UR, int NOC>
-  static void gather_tile(const GatherPlan& p, const float* src, const float* w, int ntaps, const int64_t* src_off,
-                          const int64_t* w_off, int64_t jstep, float* out) {
-    const int CBW = p.src.CBW;
-    const int64_t src_block = p.src.block(), w_block = int64_t(p.K) * p.K * p.K * CBW * VB;
-    const int64_t w_ob = w_block * p.src.NB;
+  static void gather_tile(const float* xs0, const float* ws0, int64_t w_ob, int CBW, int ntaps,
+                          const int64_t* src_off, const int64_t* w_off, int64_t jstep, bool first, float* out) {
     B acc[UR][NOC];
     for (int j = 0; j < UR; ++j)
-      for (int b = 0; b < NOC; ++b) acc[j][b] = B(0.f);
-    for (int sb = 0; sb < p.src.NB; ++sb) {
-      for (int t = 0; t < ntaps; ++t) {
-        const float* xs = src + sb * src_block + src_off[t];
-        const float* ws = w + sb * w_block + w_off[t];
-        for (int c = 0; c < CBW; ++c) {
-          B w_oc[NOC];
-          for (int b = 0; b < NOC; ++b) w_oc[b] = B::load_aligned(ws + b * w_ob + c * VB);
-          for (int j = 0; j < UR; ++j) {
-            const B x_bcast(xs[j * jstep + c]);
-            for (int b = 0; b < NOC; ++b) acc[j][b] = xsimd::fma(x_bcast, w_oc[b], acc[j][b]);
-          }
+      for (int b = 0; b < NOC; ++b) acc[j][b] = first ? B(0.f) : B::load_aligned(out + (j * NOC + b) * VB);
+    for (int t = 0; t < ntaps; ++t) {
+      const float* xs = xs0 + src_off[t];
+      const float* ws = ws0 + w_off[t];
+      for (int c = 0; c < CBW; ++c) {
+        B w_oc[NOC];
+        for (int b = 0; b < NOC; ++b) w_oc[b] = B::load_aligned(ws + b * w_ob + c * VB);
+        for (int j = 0; j < UR; ++j) {
+          const B x_bcast(xs[j * jstep + c]);
+          for (int b = 0; b < NOC; ++b) acc[j][b] = xsimd::fma(x_bcast, w_oc[b], acc[j][b]);
         }
       }
     }
@@ -56,22 +52,26 @@ struct Conv3dSimd {
     return t / p.stride + p.margin;  // exact division (t may be negative)
   }
 
-  // Destination row (n, blocks ob0 .. ob0+NOC-1, z, y): tiles of UR positions into rowbuf, then a
-  // transposing store into NCDHW (+ bias, or += when accumulating).
+  // Destination row (n, blocks ob0 .. ob0+NOC-1, z, y) into rowbuf, then a transposing store into
+  // NCDHW (+ bias, or += when accumulating). Loop order: source block, kd, x tile, so the weights of
+  // one (block, kd) (NOC x 9 x CBW x VB floats, 18 KiB on AVX-512) stay in L1 across the row.
   template <int UR, int NOC>
   static void gather_row(const GatherPlan& p, int n, int ob0, int z, int y, float* rowbuf) {
     const int K = p.K, CBW = p.src.CBW, s = p.stride;
     const int classes = p.transposed ? s : 1;  // bwd_data: x positions of one parity share their taps
+    const int64_t src_block = p.src.block(), w_block = int64_t(K) * K * K * CBW * VB, w_ob = w_block * p.src.NB;
     const float* src_n = p.src.data + n * p.src.batch();
-    const float* w = p.w + ob0 * (p.src.NB * int64_t(K) * K * K * CBW * VB);
+    const float* w = p.w + ob0 * w_ob;
+    const int64_t jstep = p.transposed ? CBW : int64_t(s) * CBW;  // source floats per destination step
     for (int cls = 0; cls < classes; ++cls) {
       const int npos = p.transposed ? (p.DX - cls + s - 1) / s : p.DX;
       if (npos <= 0) continue;
       int64_t src_off[27], w_off[27];
-      int ntaps = 0;
+      int group_begin[4] = {0, 0, 0, 0}, ngroups = 0, ntaps = 0;  // taps grouped by kd
       for (int kd = 0; kd < K; ++kd) {
         const int sz = src_coord(p, z, kd);
         if (sz < 0) continue;
+        group_begin[ngroups] = ntaps;
         for (int kh = 0; kh < K; ++kh) {
           const int sy = src_coord(p, y, kh);
           if (sy < 0) continue;
@@ -83,10 +83,19 @@ struct Conv3dSimd {
             ++ntaps;
           }
         }
+        if (ntaps > group_begin[ngroups]) ++ngroups;
       }
-      const int64_t jstep = p.transposed ? CBW : int64_t(s) * CBW;  // source floats per destination step
-      for (int x0 = 0; x0 < npos; x0 += UR)
-        gather_tile<UR, NOC>(p, src_n + x0 * jstep, w, ntaps, src_off, w_off, jstep, rowbuf + x0 * NOC * VB);
+      group_begin[ngroups] = ntaps;
+      if (ntaps == 0) {  // no tap reaches this row (bwd_data, stride 2): the contribution is zero
+        for (int64_t i = 0; i < int64_t(npos) * NOC * VB; ++i) rowbuf[i] = 0.f;
+      }
+      for (int sb = 0; sb < p.src.NB; ++sb)
+        for (int g = 0; g < ngroups; ++g) {
+          const int t0 = group_begin[g], nt = group_begin[g + 1] - t0;
+          for (int x0 = 0; x0 < npos; x0 += UR)
+            gather_tile<UR, NOC>(src_n + sb * src_block + x0 * jstep, w + sb * w_block, w_ob, CBW, nt, src_off + t0,
+                                 w_off + t0, jstep, sb == 0 && g == 0, rowbuf + x0 * NOC * VB);
+        }
       store_row<NOC>(p, n, ob0, z, y, cls, npos, rowbuf);
     }
   }

@@ -1,0 +1,259 @@
+// `genudc bench ops [--threads T] [--only NAME] [--repeats R] [--json FILE]`: the kernel shapes of
+// issue 3 (and the models), forward and forward+backward, median of R repeats after a warm-up. Prints
+// ms, GFLOP/s and % of the FMA peak measured at start; GroupNorm also in GB/s against the measured
+// copy bandwidth. bench/torch_compare.py runs the same shapes in PyTorch.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "train/cli/command.h"
+#include "tensor/cpu.h"
+#include "tensor/fileio.h"
+#include "tensor/kernels/attention.h"
+#include "tensor/kernels/conv3d.h"
+#include "tensor/kernels/fma_peak.h"
+#include "tensor/kernels/gemm.h"
+#include "tensor/kernels/group_norm.h"
+#include "tensor/rng.h"
+#include "tensor/tensor.h"
+
+namespace genudc {
+namespace {
+
+struct BenchOptions {
+  std::string only, json;
+  int repeats = 5;
+};
+
+// One benchmark case: a name, its JSON fields, and the work of each pass.
+struct Case {
+  std::string name;           // e.g. "conv3d_64-64_32^3"
+  nlohmann::json fields;      // op and shape fields of the JSON record
+  double flops_fwd = 0, flops_fwdbwd = 0;  // useful FLOPs per pass
+  double bytes_fwd = 0, bytes_fwdbwd = 0;  // minimal streamed bytes (memory-bound ops), else 0
+  std::function<void()> fwd, fwdbwd;
+};
+
+Tensor random_tensor(int64_t n, Rng& rng) { return Tensor::uniform(Shape{n}, -1.f, 1.f, rng); }
+
+double median_ms(const std::function<void()>& f, int repeats) {
+  f();  // warm-up (also fills the allocator cache)
+  std::vector<double> ms;
+  for (int r = 0; r < repeats; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    f();
+    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  }
+  std::sort(ms.begin(), ms.end());
+  return ms[ms.size() / 2];
+}
+
+// conv3d forward; forward+backward = forward, backward-data (skipped for the Cin = 3 input layer,
+// whose input never needs a gradient) and backward-weights with bias.
+Case conv_case(const std::string& name, Conv3dShape s, Rng& rng) {
+  const int64_t nx = int64_t(s.N) * s.Cin * s.D * s.H * s.W, nw = int64_t(s.Cout) * s.Cin * s.K * s.K * s.K;
+  const int64_t ny = int64_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW();
+  Tensor x = random_tensor(nx, rng), w = random_tensor(nw, rng), b = random_tensor(s.Cout, rng);
+  Tensor gy = random_tensor(ny, rng), y = Tensor::empty(Shape{ny}), gx = Tensor::zeros(Shape{nx});
+  Tensor gw = Tensor::zeros(Shape{nw}), gb = Tensor::zeros(Shape{s.Cout});
+  const bool data_grad = s.Cin > 3;
+  Case c;
+  c.name = name;
+  c.fields = {{"op", "conv3d"}, {"n", s.N}, {"cin", s.Cin}, {"cout", s.Cout}, {"d", s.D}, {"h", s.H},
+              {"w", s.W}, {"k", s.K}, {"stride", s.stride}};
+  c.flops_fwd = s.flops();
+  c.flops_fwdbwd = s.flops() * (data_grad ? 3 : 2);
+  c.fwd = [=]() mutable { conv3d_fwd(s, x.data(), w.data(), b.data(), y.data()); };
+  c.fwdbwd = [=]() mutable {
+    conv3d_fwd(s, x.data(), w.data(), b.data(), y.data());
+    if (data_grad) conv3d_bwd_data(s, gy.data(), w.data(), gx.data());
+    conv3d_bwd_weights(s, x.data(), gy.data(), gw.data(), gb.data());
+  };
+  return c;
+}
+
+// Nearest up x2 (C, D, H, W) -> (C, 2D, 2H, 2W) and its backward (sum over each 2x2x2 block).
+void upsample2x(const float* x, int C, int D, int H, int W, float* y) {
+#pragma omp parallel for collapse(2) schedule(static)
+  for (int c = 0; c < C; ++c)
+    for (int z = 0; z < 2 * D; ++z)
+      for (int yy = 0; yy < 2 * H; ++yy)
+        for (int xx = 0; xx < 2 * W; ++xx)
+          y[((int64_t(c) * 2 * D + z) * 2 * H + yy) * 2 * W + xx] = x[((int64_t(c) * D + z / 2) * H + yy / 2) * W + xx / 2];
+}
+void upsample2x_bwd(const float* gy, int C, int D, int H, int W, float* gx) {
+#pragma omp parallel for collapse(2) schedule(static)
+  for (int c = 0; c < C; ++c)
+    for (int z = 0; z < D; ++z)
+      for (int yy = 0; yy < H; ++yy)
+        for (int xx = 0; xx < W; ++xx) {
+          float acc = 0.f;
+          for (int e = 0; e < 8; ++e)
+            acc += gy[((int64_t(c) * 2 * D + 2 * z + (e >> 2)) * 2 * H + 2 * yy + ((e >> 1) & 1)) * 2 * W + 2 * xx + (e & 1)];
+          gx[((int64_t(c) * D + z) * H + yy) * W + xx] += acc;
+        }
+}
+
+Case upconv_case(Rng& rng) {
+  const int C = 64, D = 16;
+  const Conv3dShape s{1, C, C, 2 * D, 2 * D, 2 * D, 3, 1, 1};
+  Case c = conv_case("upsample_conv3d_64-64_16^3", s, rng);
+  const int64_t nsmall = int64_t(C) * D * D * D, nbig = nsmall * 8, nw = int64_t(C) * C * 27;
+  Tensor xs = random_tensor(nsmall, rng), xb = Tensor::empty(Shape{nbig}), w = random_tensor(nw, rng);
+  Tensor b = random_tensor(C, rng), y = Tensor::empty(Shape{nbig}), gy = random_tensor(nbig, rng);
+  Tensor gxb = Tensor::zeros(Shape{nbig}), gxs = Tensor::zeros(Shape{nsmall}), gw = Tensor::zeros(Shape{nw});
+  Tensor gb = Tensor::zeros(Shape{C});
+  c.fields = {{"op", "upsample_conv3d"}, {"n", 1}, {"cin", C}, {"cout", C}, {"d", D}, {"h", D}, {"w", D},
+              {"k", 3}, {"stride", 1}};
+  c.fwd = [=]() mutable {
+    upsample2x(xs.data(), C, D, D, D, xb.data());
+    conv3d_fwd(s, xb.data(), w.data(), b.data(), y.data());
+  };
+  c.fwdbwd = [=]() mutable {
+    upsample2x(xs.data(), C, D, D, D, xb.data());
+    conv3d_fwd(s, xb.data(), w.data(), b.data(), y.data());
+    gxb.fill_(0.f);
+    conv3d_bwd_data(s, gy.data(), w.data(), gxb.data());
+    conv3d_bwd_weights(s, xb.data(), gy.data(), gw.data(), gb.data());
+    upsample2x_bwd(gxb.data(), C, D, D, D, gxs.data());
+  };
+  return c;
+}
+
+Case attention_case(int T, int C, Rng& rng) {
+  const AttentionShape s{1, C, T, 1.f / std::sqrt(float(C))};
+  const int64_t n = int64_t(C) * T;
+  Tensor q = random_tensor(n, rng), k = random_tensor(n, rng), v = random_tensor(n, rng), go = random_tensor(n, rng);
+  Tensor o = Tensor::empty(Shape{n}), lse = Tensor::empty(Shape{T});
+  Tensor gq = Tensor::zeros(Shape{n}), gk = Tensor::zeros(Shape{n}), gv = Tensor::zeros(Shape{n});
+  Case c;
+  c.name = "attention_" + std::to_string(T) + "tok_c" + std::to_string(C);
+  c.fields = {{"op", "attention"}, {"n", 1}, {"tokens", T}, {"c", C}};
+  c.flops_fwd = s.flops_fwd();
+  c.flops_fwdbwd = 3 * s.flops_fwd();  // backward: dV, dP, dQ, dK (the score recompute is not counted)
+  c.fwd = [=]() mutable { attention_fwd(s, q.data(), k.data(), v.data(), o.data(), lse.data()); };
+  c.fwdbwd = [=]() mutable {
+    attention_fwd(s, q.data(), k.data(), v.data(), o.data(), lse.data());
+    attention_bwd(s, q.data(), k.data(), v.data(), o.data(), lse.data(), go.data(), gq.data(), gk.data(), gv.data());
+  };
+  return c;
+}
+
+Case group_norm_case(bool silu, Rng& rng) {
+  const GroupNormShape s{1, 64, 32, 32 * 32 * 32, 1e-5f, silu};
+  const int64_t n = int64_t(s.C) * s.S;
+  Tensor x = random_tensor(n, rng), gamma = random_tensor(s.C, rng), beta = random_tensor(s.C, rng);
+  Tensor y = Tensor::empty(Shape{n}), gy = random_tensor(n, rng), gx = Tensor::zeros(Shape{n});
+  Tensor mean = Tensor::empty(Shape{s.G}), rstd = Tensor::empty(Shape{s.G});
+  Tensor gg = Tensor::zeros(Shape{s.C}), gbe = Tensor::zeros(Shape{s.C});
+  Case c;
+  c.name = silu ? "group_norm_silu_64ch_32^3" : "group_norm_64ch_32^3";
+  c.fields = {{"op", silu ? "group_norm_silu" : "group_norm"}, {"n", 1}, {"c", s.C}, {"groups", s.G},
+              {"d", 32}, {"h", 32}, {"w", 32}};
+  c.bytes_fwd = 8.0 * n;      // read x, write y
+  c.bytes_fwdbwd = 28.0 * n;  // + backward: read x, gy twice (statistics, then gx), write gx
+  c.fwd = [=]() mutable {
+    group_norm_fwd(s, x.data(), gamma.data(), beta.data(), y.data(), mean.data(), rstd.data());
+  };
+  c.fwdbwd = [=]() mutable {
+    group_norm_fwd(s, x.data(), gamma.data(), beta.data(), y.data(), mean.data(), rstd.data());
+    group_norm_bwd(s, x.data(), gamma.data(), beta.data(), mean.data(), rstd.data(), gy.data(), gx.data(),
+                   gg.data(), gbe.data());
+  };
+  return c;
+}
+
+Case gemm_case(int M, int N, int K, Rng& rng) {
+  Tensor a = random_tensor(int64_t(M) * K, rng), b = random_tensor(int64_t(K) * N, rng);
+  Tensor cm = Tensor::empty(Shape{int64_t(M) * N});
+  Tensor gc = random_tensor(int64_t(M) * N, rng), ga = Tensor::zeros(Shape{int64_t(M) * K}), gb = Tensor::zeros(Shape{int64_t(K) * N});
+  Case c;
+  c.name = "gemm_" + std::to_string(M) + "x" + std::to_string(N) + "x" + std::to_string(K);
+  c.fields = {{"op", "gemm"}, {"m", M}, {"n", N}, {"k", K}};
+  c.flops_fwd = 2.0 * M * N * K;
+  c.flops_fwdbwd = 6.0 * M * N * K;
+  c.fwd = [=]() mutable { gemm(false, false, M, N, K, 1.f, a.data(), K, b.data(), N, 0.f, cm.data(), N); };
+  c.fwdbwd = [=]() mutable {
+    gemm(false, false, M, N, K, 1.f, a.data(), K, b.data(), N, 0.f, cm.data(), N);
+    gemm(false, true, M, K, N, 1.f, gc.data(), N, b.data(), N, 1.f, ga.data(), K);  // gA += gC B^T
+    gemm(true, false, K, N, M, 1.f, a.data(), K, gc.data(), N, 1.f, gb.data(), N);  // gB += A^T gC
+  };
+  return c;
+}
+
+std::vector<Case> all_cases(Rng& rng) {
+  std::vector<Case> v;
+  v.push_back(conv_case("conv3d_64-64_32^3", {1, 64, 64, 32, 32, 32, 3, 1, 1}, rng));
+  v.push_back(conv_case("conv3d_32-32_64^3", {1, 32, 32, 64, 64, 64, 3, 1, 1}, rng));
+  v.push_back(conv_case("conv3d_3-32_64^3", {1, 3, 32, 64, 64, 64, 3, 1, 1}, rng));
+  v.push_back(conv_case("conv3d_64-64_8^3", {1, 64, 64, 8, 8, 8, 3, 1, 1}, rng));
+  v.push_back(conv_case("conv3d_64-64_16^3", {1, 64, 64, 16, 16, 16, 3, 1, 1}, rng));
+  v.push_back(conv_case("conv3d_s2_64-64_32^3", {1, 64, 64, 32, 32, 32, 3, 2, 1}, rng));
+  v.push_back(conv_case("conv3d_128-128_16^3_n4", {4, 128, 128, 16, 16, 16, 3, 1, 1}, rng));
+  v.push_back(conv_case("conv3d_k1_128-64_16^3", {1, 128, 64, 16, 16, 16, 1, 1, 0}, rng));
+  v.push_back(upconv_case(rng));
+  v.push_back(attention_case(4096, 64, rng));
+  v.push_back(attention_case(512, 256, rng));
+  v.push_back(group_norm_case(false, rng));
+  v.push_back(group_norm_case(true, rng));
+  v.push_back(gemm_case(4096, 192, 64, rng));
+  return v;
+}
+
+void run_bench_ops(const BenchOptions& opt) {
+  const int threads = num_threads();
+  const Isa isa = best_isa();
+  const double peak = measure_fma_peak_gflops(isa, threads), bw = measure_copy_bandwidth_gbs(threads);
+  std::printf("genudc bench ops: isa=%s threads=%d  FMA peak %.0f GFLOP/s  copy bandwidth %.1f GB/s  "
+              "(median of %d after a warm-up)\n",
+              isa_name(isa), threads, peak, bw, opt.repeats);
+  std::printf("%-30s %-7s %10s %10s %8s\n", "case", "pass", "ms", "GFLOP/s", "% peak");
+  Rng rng(1234);
+  nlohmann::json records = nlohmann::json::array();
+  int matched = 0;
+  for (Case& c : all_cases(rng)) {
+    if (!opt.only.empty() && c.name.find(opt.only) == std::string::npos) continue;
+    ++matched;
+    for (int pass = 0; pass < 2; ++pass) {
+      const double ms = median_ms(pass ? c.fwdbwd : c.fwd, opt.repeats);
+      const double flops = pass ? c.flops_fwdbwd : c.flops_fwd, bytes = pass ? c.bytes_fwdbwd : c.bytes_fwd;
+      const double gflops = flops / (ms * 1e6);
+      nlohmann::json r = c.fields;
+      r["pass"] = pass ? "fwdbwd" : "fwd";
+      r["threads"] = threads;
+      r["ms"] = ms;
+      r["gflops"] = gflops;
+      if (bytes > 0) {
+        const double gbs = bytes / (ms * 1e6);
+        r["gbs"] = gbs;
+        std::printf("%-30s %-7s %10.3f %10s %7.0f%% of copy bandwidth (%.1f GB/s)\n", c.name.c_str(),
+                    pass ? "fwdbwd" : "fwd", ms, "-", 100 * gbs / bw, gbs);
+      } else {
+        std::printf("%-30s %-7s %10.3f %10.1f %7.1f%%\n", c.name.c_str(), pass ? "fwdbwd" : "fwd", ms, gflops,
+                    100 * gflops / peak);
+      }
+      std::fflush(stdout);
+      records.push_back(r);
+    }
+  }
+  if (matched == 0) throw std::invalid_argument("--only " + opt.only + ": no benchmark case matches");
+  if (!opt.json.empty()) write_file_atomic(opt.json, records.dump(1) + "\n");
+}
+
+CommandRegistrar reg("bench", "ops", "Kernel benchmarks (conv3d, attention, GroupNorm, GEMM) vs the FMA peak",
+                     [](CLI::App& cmd) {
+                       auto opt = std::make_shared<BenchOptions>();
+                       add_threads_option(cmd);
+                       cmd.add_option("--only", opt->only, "Run only the cases whose name contains this");
+                       cmd.add_option("--repeats", opt->repeats, "Timed repeats per pass (median)")
+                           ->check(CLI::Range(1, 1000));
+                       cmd.add_option("--json", opt->json, "Write the records as JSON to this file");
+                       cmd.callback([opt] { run_bench_ops(*opt); });
+                     });
+
+}  // namespace
+}  // namespace genudc

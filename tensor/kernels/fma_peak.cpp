@@ -1,0 +1,54 @@
+#include "fma_peak.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstring>
+
+#include "fma_peak_simd.h"
+#include "tensor/tensor.h"
+
+namespace genudc {
+
+namespace fma_peak_detail {
+double fma_loop_avx2(long iters, float seed) { return fma_loop<xsimd::fma3<xsimd::avx2>>(iters, seed); }
+}  // namespace fma_peak_detail
+
+namespace {
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+}  // namespace
+
+double measure_fma_peak_gflops(Isa isa, int threads) {
+  const long iters = 2'000'000;  // x 16 chains x VB lanes x 2 flops per thread
+  const int lanes = isa == Isa::avx512 ? 16 : 8;
+  double best = 0.0, sink = 0.0;
+  for (int rep = 0; rep < 5; ++rep) {
+    const auto t0 = std::chrono::steady_clock::now();
+#pragma omp parallel num_threads(threads) reduction(+ : sink)
+    sink += isa == Isa::avx512 ? fma_peak_detail::fma_loop_avx512(iters, float(omp_get_thread_num()))
+                               : fma_peak_detail::fma_loop_avx2(iters, float(omp_get_thread_num()));
+    const double s = seconds_since(t0);
+    best = std::max(best, double(iters) * 16 * lanes * 2 * threads / s * 1e-9);
+  }
+  return sink == 12345.678 ? 0.0 : best;  // sink keeps the loops from being optimised away
+}
+
+double measure_copy_bandwidth_gbs(int threads) {
+  const int64_t n = int64_t(64) << 20;  // 64 Mi floats = 256 MiB each
+  Tensor a = Tensor::full(Shape{n}, 1.f), b = Tensor::zeros(Shape{n});
+  const float* src = a.data();
+  float* dst = b.data();
+  double best = 0.0;
+  for (int rep = 0; rep < 4; ++rep) {
+    const auto t0 = std::chrono::steady_clock::now();
+#pragma omp parallel for num_threads(threads) schedule(static)
+    for (int64_t i = 0; i < n; i += 16384) std::memcpy(dst + i, src + i, std::min<int64_t>(16384, n - i) * 4);
+    best = std::max(best, 2.0 * n * 4 / seconds_since(t0) * 1e-9);
+  }
+  return best;
+}
+
+}  // namespace genudc
