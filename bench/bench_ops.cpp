@@ -185,22 +185,26 @@ Case gemm_case(int M, int N, int K, Rng& rng) {
   return c;
 }
 
-std::vector<Case> all_cases(Rng& rng) {
-  std::vector<Case> v;
-  v.push_back(conv_case("conv3d_64-64_32^3", {1, 64, 64, 32, 32, 32, 3, 1, 1}, rng));
-  v.push_back(conv_case("conv3d_32-32_64^3", {1, 32, 32, 64, 64, 64, 3, 1, 1}, rng));
-  v.push_back(conv_case("conv3d_3-32_64^3", {1, 3, 32, 64, 64, 64, 3, 1, 1}, rng));
-  v.push_back(conv_case("conv3d_64-64_8^3", {1, 64, 64, 8, 8, 8, 3, 1, 1}, rng));
-  v.push_back(conv_case("conv3d_64-64_16^3", {1, 64, 64, 16, 16, 16, 3, 1, 1}, rng));
-  v.push_back(conv_case("conv3d_s2_64-64_32^3", {1, 64, 64, 32, 32, 32, 3, 2, 1}, rng));
-  v.push_back(conv_case("conv3d_128-128_16^3_n4", {4, 128, 128, 16, 16, 16, 3, 1, 1}, rng));
-  v.push_back(conv_case("conv3d_k1_128-64_16^3", {1, 128, 64, 16, 16, 16, 1, 1, 0}, rng));
-  v.push_back(upconv_case(rng));
-  v.push_back(attention_case(4096, 64, rng));
-  v.push_back(attention_case(512, 256, rng));
-  v.push_back(group_norm_case(false, rng));
-  v.push_back(group_norm_case(true, rng));
-  v.push_back(gemm_case(4096, 192, 64, rng));
+// Every case, built lazily (each allocates its tensors only when selected).
+std::vector<std::pair<std::string, std::function<Case(Rng&)>>> all_cases() {
+  std::vector<std::pair<std::string, std::function<Case(Rng&)>>> v;
+  auto conv = [&v](const std::string& name, Conv3dShape s) {
+    v.push_back({name, [name, s](Rng& rng) { return conv_case(name, s, rng); }});
+  };
+  conv("conv3d_64-64_32^3", {1, 64, 64, 32, 32, 32, 3, 1, 1});
+  conv("conv3d_32-32_64^3", {1, 32, 32, 64, 64, 64, 3, 1, 1});
+  conv("conv3d_3-32_64^3", {1, 3, 32, 64, 64, 64, 3, 1, 1});
+  conv("conv3d_64-64_8^3", {1, 64, 64, 8, 8, 8, 3, 1, 1});
+  conv("conv3d_64-64_16^3", {1, 64, 64, 16, 16, 16, 3, 1, 1});
+  conv("conv3d_s2_64-64_32^3", {1, 64, 64, 32, 32, 32, 3, 2, 1});
+  conv("conv3d_128-128_16^3_n4", {4, 128, 128, 16, 16, 16, 3, 1, 1});
+  conv("conv3d_k1_128-64_16^3", {1, 128, 64, 16, 16, 16, 1, 1, 0});
+  v.push_back({"upsample_conv3d_64-64_16^3", [](Rng& rng) { return upconv_case(rng); }});
+  v.push_back({"attention_4096tok_c64", [](Rng& rng) { return attention_case(4096, 64, rng); }});
+  v.push_back({"attention_512tok_c256", [](Rng& rng) { return attention_case(512, 256, rng); }});
+  v.push_back({"group_norm_64ch_32^3", [](Rng& rng) { return group_norm_case(false, rng); }});
+  v.push_back({"group_norm_silu_64ch_32^3", [](Rng& rng) { return group_norm_case(true, rng); }});
+  v.push_back({"gemm_4096x192x64", [](Rng& rng) { return gemm_case(4096, 192, 64, rng); }});
   return v;
 }
 
@@ -215,9 +219,10 @@ void run_bench_ops(const BenchOptions& opt) {
   Rng rng(1234);
   nlohmann::json records = nlohmann::json::array();
   int matched = 0;
-  for (Case& c : all_cases(rng)) {
-    if (!opt.only.empty() && c.name.find(opt.only) == std::string::npos) continue;
+  for (const auto& [name, build] : all_cases()) {
+    if (!opt.only.empty() && name.find(opt.only) == std::string::npos) continue;
     ++matched;
+    const Case c = build(rng);
     for (int pass = 0; pass < 2; ++pass) {
       const double ms = median_ms(pass ? c.fwdbwd : c.fwd, opt.repeats);
       const double flops = pass ? c.flops_fwdbwd : c.flops_fwd, bytes = pass ? c.bytes_fwdbwd : c.bytes_fwd;

@@ -1,15 +1,9 @@
 // Dispatched entry points of the kernels that have no fast path yet: they call the float reference.
-// (conv3d dispatches in conv3d_fast.cpp.)
+// (conv3d and gemm dispatch in conv3d_fast.cpp and gemm_fast.cpp.)
 #include "attention.h"
-#include "gemm.h"
 #include "group_norm.h"
 
 namespace genudc {
-
-void gemm(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, float alpha, const float* A, int64_t lda,
-          const float* B, int64_t ldb, float beta, float* C, int64_t ldc) {
-  gemm_ref<float>(trans_a, trans_b, M, N, K, alpha, A, lda, B, ldb, beta, C, ldc);
-}
 
 void attention_fwd(const AttentionShape& s, const float* q, const float* k, const float* v, float* o, float* lse) {
   attention_fwd_ref<float>(s, q, k, v, o, lse);

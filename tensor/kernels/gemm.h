@@ -4,10 +4,17 @@
 #pragma once
 #include <cstdint>
 
+#include "tensor/cpu.h"
+
 namespace genudc {
 
 void gemm(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, float alpha, const float* A, int64_t lda,
           const float* B, int64_t ldb, float beta, float* C, int64_t ldc);
+
+// The SIMD GEMM for one ISA (what gemm() runs for best_isa()); tests cover both ISAs with it.
+// Accepts every shape (returns true).
+bool gemm_simd(Isa isa, bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, float alpha, const float* A,
+               int64_t lda, const float* B, int64_t ldb, float beta, float* C, int64_t ldc);
 
 template <class T>
 void gemm_ref(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, T alpha, const T* A, int64_t lda,

@@ -1,0 +1,42 @@
+// GEMM dispatcher: packs alpha * op(B) into NR-wide panels (from the caching allocator) and runs
+// the SIMD driver of the best ISA; empty problems and K = 0 are handled here.
+#include <algorithm>
+
+#include "gemm.h"
+#include "gemm_plan.h"
+#include "tensor/cpu.h"
+#include "tensor/tensor.h"
+
+namespace genudc {
+
+bool gemm_simd(Isa isa, bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, float alpha, const float* A,
+               int64_t lda, const float* B, int64_t ldb, float beta, float* C, int64_t ldc) {
+  if (M <= 0 || N <= 0) return true;
+  const bool avx512 = isa == Isa::avx512;
+  const int NR = gemm_detail::gemm_panel_width(avx512);
+  const int64_t panels = (N + NR - 1) / NR;
+  Tensor bp = Tensor::empty(Shape{std::max<int64_t>(1, panels * K * NR)});
+  float* Bp = bp.data();
+  // Bp[jp][k][jj] = alpha * op(B)[k][jp * NR + jj], op(B)[k][j] = B[k * ldb + j] or B[j * ldb + k]
+#pragma omp parallel for schedule(static)
+  for (int64_t jp = 0; jp < panels; ++jp)
+    for (int64_t k = 0; k < K; ++k)
+      for (int jj = 0; jj < NR; ++jj) {
+        const int64_t j = jp * NR + jj;
+        Bp[(jp * K + k) * NR + jj] = j < N ? alpha * (trans_b ? B[j * ldb + k] : B[k * ldb + j]) : 0.f;
+      }
+  gemm_detail::GemmPlan p;
+  p.M = M, p.N = N, p.K = K, p.A = A, p.lda = lda, p.trans_a = trans_a, p.Bp = Bp, p.beta = beta, p.C = C, p.ldc = ldc;
+  if (avx512)
+    gemm_detail::gemm_avx512(p);
+  else
+    gemm_detail::gemm_avx2(p);
+  return true;
+}
+
+void gemm(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, float alpha, const float* A, int64_t lda,
+          const float* B, int64_t ldb, float beta, float* C, int64_t ldc) {
+  gemm_simd(best_isa(), trans_a, trans_b, M, N, K, alpha, A, lda, B, ldb, beta, C, ldc);
+}
+
+}  // namespace genudc

@@ -1,0 +1,22 @@
+// Internal to the GEMM kernels: the packed problem the SIMD drivers (gemm_simd.h) run.
+#pragma once
+#include <cstdint>
+
+namespace genudc::gemm_detail {
+
+struct GemmPlan {
+  int64_t M = 0, N = 0, K = 0;
+  const float* A = nullptr;  // op(A) (M, K): A[i * lda + k], or A[k * lda + i] when trans_a
+  int64_t lda = 0;
+  bool trans_a = false;
+  const float* Bp = nullptr;  // alpha * op(B) in panels (ceil(N / NR), K, NR), NR = 2 vectors
+  float beta = 0.f;
+  float* C = nullptr;  // (M, N), row stride ldc
+  int64_t ldc = 0;
+};
+
+inline int gemm_panel_width(bool avx512) { return avx512 ? 32 : 16; }  // NR
+void gemm_avx512(const GemmPlan& p);
+void gemm_avx2(const GemmPlan& p);
+
+}  // namespace genudc::gemm_detail

@@ -1,0 +1,48 @@
+// SIMD GEMM (both ISAs) against the reference: row and column tails below / at / above the register
+// tile, all four transpose combinations, strided leading dimensions, beta 0 over NaN, beta != 0.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <vector>
+
+#include "tensor/cpu.h"
+#include "tensor/kernels/gemm.h"
+#include "test_kernels_util.h"
+
+using namespace genudc;
+using namespace genudc::testing;
+
+TEST_CASE("kernels gemm: SIMD matches the reference over tails, transposes, strides, beta", "[kernels][gemm]") {
+  Rng rng(21);
+  std::vector<Isa> isas = {Isa::avx2};
+  if (best_isa() == Isa::avx512) isas.push_back(Isa::avx512);
+  struct Dims { int64_t M, N, K; };
+  for (Isa isa : isas)
+    for (const Dims d : {Dims{1, 1, 1}, Dims{5, 7, 3}, Dims{12, 32, 16}, Dims{13, 33, 17}, Dims{25, 70, 64},
+                         Dims{6, 16, 0}, Dims{37, 15, 129}})
+      for (int ta = 0; ta < 2; ++ta)
+        for (int tb = 0; tb < 2; ++tb)
+          for (float beta : {0.f, 0.5f}) {
+            INFO(isa_name(isa) << " M" << d.M << " N" << d.N << " K" << d.K << " ta" << ta << " tb" << tb << " beta "
+                               << beta);
+            const int64_t lda = (ta ? d.M : d.K) + 3, ldb = (tb ? d.K : d.N) + 2, ldc = d.N + 5;
+            const auto A = random_vec<float>((ta ? d.K : d.M) * lda, rng);
+            const auto Bm = random_vec<float>((tb ? d.N : d.K) * ldb, rng);
+            auto C0 = random_vec<float>(d.M * ldc, rng);
+            if (beta == 0.f)
+              for (auto& e : C0) e = NAN;
+            auto C_ref = C0, C = C0;
+            gemm_ref<float>(ta, tb, d.M, d.N, d.K, 1.5f, A.data(), lda, Bm.data(), ldb, beta, C_ref.data(), ldc);
+            gemm_simd(isa, ta, tb, d.M, d.N, d.K, 1.5f, A.data(), lda, Bm.data(), ldb, beta, C.data(), ldc);
+            // the columns between N and ldc are not C's: they must be left exactly as they were
+            bool padding_kept = true;
+            for (int64_t i = 0; i < d.M; ++i)
+              for (int64_t j = d.N; j < ldc; ++j) {
+                const float was = C0[i * ldc + j], now = C[i * ldc + j];
+                padding_kept = padding_kept && (std::isnan(was) ? std::isnan(now) : now == was);
+                C[i * ldc + j] = C_ref[i * ldc + j] = 0.f;
+              }
+            CHECK(padding_kept);
+            GENUDC_CHECK_CLOSE(C, C_ref, 1e-5 * std::sqrt(double(d.K + 1)), 1e-5);
+          }
+}
