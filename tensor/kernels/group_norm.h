@@ -5,6 +5,8 @@
 #pragma once
 #include <cstdint>
 
+#include "tensor/cpu.h"
+
 namespace genudc {
 
 struct GroupNormShape {
@@ -18,6 +20,13 @@ void group_norm_fwd(const GroupNormShape& s, const float* x, const float* gamma,
                     float* mean, float* rstd);
 void group_norm_bwd(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
                     const float* mean, const float* rstd, const float* gy, float* gx, float* ggamma, float* gbeta);
+
+// The SIMD kernels for one ISA (what the entry points run for best_isa()); false = shape refused.
+bool group_norm_fwd_simd(Isa isa, const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
+                         float* y, float* mean, float* rstd);
+bool group_norm_bwd_simd(Isa isa, const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
+                         const float* mean, const float* rstd, const float* gy, float* gx, float* ggamma,
+                         float* gbeta);
 
 template <class T>
 void group_norm_fwd_ref(const GroupNormShape& s, const T* x, const T* gamma, const T* beta, T* y, T* mean, T* rstd);

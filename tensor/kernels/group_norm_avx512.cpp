@@ -1,0 +1,15 @@
+// GroupNorm SIMD drivers instantiated for AVX-512 (this TU is built with the AVX-512 flags).
+#include "group_norm_plan.h"
+#include "group_norm_simd.h"
+
+namespace genudc::group_norm_detail {
+void group_norm_fwd_avx512(const GroupNormShape& s, const float* x, const float* gamma, const float* beta, float* y,
+                           float* mean, float* rstd) {
+  GroupNormSimd<xsimd::avx512bw>::fwd(s, x, gamma, beta, y, mean, rstd);
+}
+void group_norm_bwd_avx512(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
+                           const float* mean, const float* rstd, const float* gy, float* gx, float* part,
+                           float* scratch) {
+  GroupNormSimd<xsimd::avx512bw>::bwd(s, x, gamma, beta, mean, rstd, gy, gx, part, scratch);
+}
+}  // namespace genudc::group_norm_detail

@@ -1,0 +1,62 @@
+// GroupNorm dispatcher: the SIMD drivers for the best ISA, then the fixed-order reduction of the
+// per-(n, c) sums into ggamma / gbeta.
+#include <omp.h>
+
+#include "group_norm.h"
+#include "group_norm_plan.h"
+#include "tensor/tensor.h"
+
+namespace genudc {
+
+namespace {
+bool simd_accepts(const GroupNormShape& s) { return s.N > 0 && s.G > 0 && s.C % s.G == 0 && s.S > 0; }
+}  // namespace
+
+bool group_norm_fwd_simd(Isa isa, const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
+                         float* y, float* mean, float* rstd) {
+  if (!simd_accepts(s)) return false;
+  if (isa == Isa::avx512)
+    group_norm_detail::group_norm_fwd_avx512(s, x, gamma, beta, y, mean, rstd);
+  else
+    group_norm_detail::group_norm_fwd_avx2(s, x, gamma, beta, y, mean, rstd);
+  return true;
+}
+
+bool group_norm_bwd_simd(Isa isa, const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
+                         const float* mean, const float* rstd, const float* gy, float* gx, float* ggamma,
+                         float* gbeta) {
+  if (!simd_accepts(s)) return false;
+  Tensor part_t = Tensor::empty(Shape{int64_t(s.N) * s.C * 2});
+  float* part = part_t.data();  // (N, C, 2): sum gz, sum gz * xhat
+  const int64_t group_floats = int64_t(s.C / s.G) * s.S;
+  Tensor scratch_t = Tensor::empty(Shape{s.silu ? group_floats * omp_get_max_threads() : 1});
+  float* scratch = scratch_t.data();
+  if (isa == Isa::avx512)
+    group_norm_detail::group_norm_bwd_avx512(s, x, gamma, beta, mean, rstd, gy, gx, part, scratch);
+  else
+    group_norm_detail::group_norm_bwd_avx2(s, x, gamma, beta, mean, rstd, gy, gx, part, scratch);
+  for (int c = 0; c < s.C; ++c) {
+    float sgz = 0.f, sgzx = 0.f;
+    for (int n = 0; n < s.N; ++n) {
+      sgz += part[(int64_t(n) * s.C + c) * 2];
+      sgzx += part[(int64_t(n) * s.C + c) * 2 + 1];
+    }
+    if (gbeta) gbeta[c] += sgz;
+    if (ggamma) ggamma[c] += sgzx;
+  }
+  return true;
+}
+
+void group_norm_fwd(const GroupNormShape& s, const float* x, const float* gamma, const float* beta, float* y,
+                    float* mean, float* rstd) {
+  if (!group_norm_fwd_simd(best_isa(), s, x, gamma, beta, y, mean, rstd))
+    group_norm_fwd_ref<float>(s, x, gamma, beta, y, mean, rstd);
+}
+
+void group_norm_bwd(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
+                    const float* mean, const float* rstd, const float* gy, float* gx, float* ggamma, float* gbeta) {
+  if (!group_norm_bwd_simd(best_isa(), s, x, gamma, beta, mean, rstd, gy, gx, ggamma, gbeta))
+    group_norm_bwd_ref<float>(s, x, gamma, beta, mean, rstd, gy, gx, ggamma, gbeta);
+}
+
+}  // namespace genudc

@@ -1,0 +1,19 @@
+// Internal to the GroupNorm kernels: the per-ISA SIMD drivers (group_norm_simd.h).
+#pragma once
+#include "group_norm.h"
+
+namespace genudc::group_norm_detail {
+
+// bwd writes per-(n, c) partial sums to part (N, C, 2): sum gz, sum gz * xhat; gx += (may be null).
+void group_norm_fwd_avx512(const GroupNormShape& s, const float* x, const float* gamma, const float* beta, float* y,
+                           float* mean, float* rstd);
+void group_norm_bwd_avx512(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
+                           const float* mean, const float* rstd, const float* gy, float* gx, float* part,
+                           float* scratch);
+void group_norm_fwd_avx2(const GroupNormShape& s, const float* x, const float* gamma, const float* beta, float* y,
+                         float* mean, float* rstd);
+void group_norm_bwd_avx2(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
+                         const float* mean, const float* rstd, const float* gy, float* gx, float* part,
+                           float* scratch);
+
+}  // namespace genudc::group_norm_detail
