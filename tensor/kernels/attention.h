@@ -6,6 +6,8 @@
 #pragma once
 #include <cstdint>
 
+#include "tensor/cpu.h"
+
 namespace genudc {
 
 struct AttentionShape {
@@ -17,6 +19,12 @@ struct AttentionShape {
 void attention_fwd(const AttentionShape& s, const float* q, const float* k, const float* v, float* o, float* lse);
 void attention_bwd(const AttentionShape& s, const float* q, const float* k, const float* v, const float* o,
                    const float* lse, const float* go, float* gq, float* gk, float* gv);
+
+// The fused SIMD kernels for one ISA (what the entry points run for best_isa()); false = refused.
+bool attention_fwd_simd(Isa isa, const AttentionShape& s, const float* q, const float* k, const float* v, float* o,
+                        float* lse);
+bool attention_bwd_simd(Isa isa, const AttentionShape& s, const float* q, const float* k, const float* v,
+                        const float* o, const float* lse, const float* go, float* gq, float* gk, float* gv);
 
 template <class T>
 void attention_fwd_ref(const AttentionShape& s, const T* q, const T* k, const T* v, T* o, T* lse);

@@ -1,0 +1,145 @@
+// Attention dispatcher: zero-padded channel-major and token-major copies of the operands (from the
+// caching allocator), the SIMD drivers for the best ISA, and the transposing write-back.
+#include <omp.h>
+
+#include <cmath>
+#include <cstring>
+
+#include "attention.h"
+#include "attention_plan.h"
+#include "tensor/tensor.h"
+
+namespace genudc {
+
+using attention_detail::AttnPlan;
+using attention_detail::kAttnBlock;
+
+namespace {
+
+struct Padded {
+  int B, Dh, T, Dpad, Tpad;
+  int64_t floats() const { return int64_t(B) * Dpad * Tpad; }
+};
+
+Padded padded_dims(const AttentionShape& s, bool avx512) {
+  const int VB = avx512 ? 16 : 8;
+  return {s.B, s.Dh, s.T, (s.Dh + VB - 1) / VB * VB, (s.T + kAttnBlock - 1) / kAttnBlock * kAttnBlock};
+}
+
+// src (B, Dh, T) -> channel-major (B, Dpad, Tpad), zeros in the padding
+Tensor channel_major(const Padded& d, const float* src) {
+  Tensor t = Tensor::empty(Shape{d.floats()});
+  float* dst = t.data();
+#pragma omp parallel for collapse(2) schedule(static)
+  for (int b = 0; b < d.B; ++b)
+    for (int c = 0; c < d.Dpad; ++c) {
+      float* row = dst + (int64_t(b) * d.Dpad + c) * d.Tpad;
+      if (c < d.Dh) std::memcpy(row, src + (int64_t(b) * d.Dh + c) * d.T, sizeof(float) * d.T);
+      std::memset(row + (c < d.Dh ? d.T : 0), 0, sizeof(float) * (c < d.Dh ? d.Tpad - d.T : d.Tpad));
+    }
+  return t;
+}
+
+// src (B, Dh, T) -> token-major (B, Tpad, Dpad), zeros in the padding
+Tensor token_major(const Padded& d, const float* src) {
+  Tensor t = Tensor::zeros(Shape{d.floats()});
+  float* dst = t.data();
+#pragma omp parallel for collapse(2) schedule(static)
+  for (int b = 0; b < d.B; ++b)
+    for (int i = 0; i < d.T; ++i)
+      for (int c = 0; c < d.Dh; ++c) dst[(int64_t(b) * d.Tpad + i) * d.Dpad + c] = src[(int64_t(b) * d.Dh + c) * d.T + i];
+  return t;
+}
+
+// dst (B, Dh, T) (+)= token-major src (B, Tpad, Dpad)
+void add_from_token_major(const Padded& d, const float* src, float* dst, bool accumulate) {
+#pragma omp parallel for collapse(2) schedule(static)
+  for (int b = 0; b < d.B; ++b)
+    for (int c = 0; c < d.Dh; ++c)
+      for (int i = 0; i < d.T; ++i) {
+        float& out = dst[(int64_t(b) * d.Dh + c) * d.T + i];
+        const float v = src[(int64_t(b) * d.Tpad + i) * d.Dpad + c];
+        out = accumulate ? out + v : v;
+      }
+}
+
+AttnPlan base_plan(const AttentionShape& s, const Padded& d, Tensor& scratch) {
+  AttnPlan p;
+  p.B = s.B, p.T = s.T, p.Tpad = d.Tpad, p.Dpad = d.Dpad, p.scale = s.scale;
+  p.scratch_floats = attention_detail::attention_scratch_floats(d.Dpad);
+  scratch = Tensor::empty(Shape{p.scratch_floats * omp_get_max_threads()});
+  p.scratch = scratch.data();
+  return p;
+}
+
+}  // namespace
+
+bool attention_fwd_simd(Isa isa, const AttentionShape& s, const float* q, const float* k, const float* v, float* o,
+                        float* lse) {
+  if (s.B <= 0 || s.Dh <= 0 || s.T <= 0) return false;
+  const bool avx512 = isa == Isa::avx512;
+  const Padded d = padded_dims(s, avx512);
+  Tensor scratch, qc = channel_major(d, q), kc = channel_major(d, k), vt = token_major(d, v);
+  Tensor ot = Tensor::empty(Shape{d.floats()}), lse_p = Tensor::empty(Shape{int64_t(d.B) * d.Tpad});
+  AttnPlan p = base_plan(s, d, scratch);
+  p.q = qc.data(), p.k = kc.data(), p.vt = vt.data(), p.ot = ot.data(), p.lse_out = lse_p.data();
+  if (avx512)
+    attention_detail::attention_fwd_avx512(p);
+  else
+    attention_detail::attention_fwd_avx2(p);
+  add_from_token_major(d, ot.data(), o, false);
+  for (int b = 0; b < d.B; ++b)
+    std::memcpy(lse + int64_t(b) * d.T, lse_p.data() + int64_t(b) * d.Tpad, sizeof(float) * d.T);
+  return true;
+}
+
+bool attention_bwd_simd(Isa isa, const AttentionShape& s, const float* q, const float* k, const float* v,
+                        const float* o, const float* lse, const float* go, float* gq, float* gk, float* gv) {
+  if (s.B <= 0 || s.Dh <= 0 || s.T <= 0) return false;
+  const bool avx512 = isa == Isa::avx512;
+  const Padded d = padded_dims(s, avx512);
+  const int threads = omp_get_max_threads();
+  Tensor scratch, qc = channel_major(d, q), kc = channel_major(d, k), vc = channel_major(d, v);
+  Tensor goc = channel_major(d, go), qt = token_major(d, q), kt = token_major(d, k), got = token_major(d, go);
+  Tensor lse_p = Tensor::empty(Shape{int64_t(d.B) * d.Tpad}), delta = Tensor::zeros(Shape{int64_t(d.B) * d.Tpad});
+  // lse padded with +inf (P = 0 on padded queries); delta[b, i] = sum_c go[b, c, i] * o[b, c, i]
+  float* lp = lse_p.data();
+  float* dl = delta.data();
+#pragma omp parallel for schedule(static)
+  for (int b = 0; b < d.B; ++b)
+    for (int i = 0; i < d.Tpad; ++i) {
+      lp[int64_t(b) * d.Tpad + i] = i < d.T ? lse[int64_t(b) * d.T + i] : INFINITY;
+      if (i >= d.T) continue;
+      float acc = 0.f;
+      for (int c = 0; c < d.Dh; ++c) {
+        const int64_t e = (int64_t(b) * d.Dh + c) * d.T + i;
+        acc += go[e] * o[e];
+      }
+      dl[int64_t(b) * d.Tpad + i] = acc;
+    }
+  Tensor dkt = Tensor::zeros(Shape{d.floats()}), dvt = Tensor::zeros(Shape{d.floats()});
+  Tensor dq_priv = Tensor::zeros(Shape{d.floats() * threads});
+  AttnPlan p = base_plan(s, d, scratch);
+  p.q = qc.data(), p.k = kc.data(), p.v = vc.data(), p.go = goc.data();
+  p.qt = qt.data(), p.kt = kt.data(), p.got = got.data(), p.lse = lp, p.delta = dl;
+  p.dkt = dkt.data(), p.dvt = dvt.data(), p.dqt_priv = dq_priv.data();
+  if (avx512)
+    attention_detail::attention_bwd_avx512(p);
+  else
+    attention_detail::attention_bwd_avx2(p);
+  for (int th = 0; th < threads; ++th) add_from_token_major(d, dq_priv.data() + th * d.floats(), gq, true);
+  add_from_token_major(d, dkt.data(), gk, true);
+  add_from_token_major(d, dvt.data(), gv, true);
+  return true;
+}
+
+void attention_fwd(const AttentionShape& s, const float* q, const float* k, const float* v, float* o, float* lse) {
+  if (!attention_fwd_simd(best_isa(), s, q, k, v, o, lse)) attention_fwd_ref<float>(s, q, k, v, o, lse);
+}
+void attention_bwd(const AttentionShape& s, const float* q, const float* k, const float* v, const float* o,
+                   const float* lse, const float* go, float* gq, float* gk, float* gv) {
+  if (!attention_bwd_simd(best_isa(), s, q, k, v, o, lse, go, gq, gk, gv))
+    attention_bwd_ref<float>(s, q, k, v, o, lse, go, gq, gk, gv);
+}
+
+}  // namespace genudc

@@ -1,0 +1,37 @@
+// Internal to the attention kernels: the padded, blocked problem the SIMD drivers (attention_simd.h)
+// run. Tokens are padded to Tpad (a multiple of kAttnBlock) and channels to Dpad (a multiple of
+// the vector width) with zeros; padded keys are masked out of the softmax, padded queries ignored.
+#pragma once
+#include <cstdint>
+
+namespace genudc::attention_detail {
+
+constexpr int kAttnBlock = 96;  // queries per query block = keys per key block
+
+struct AttnPlan {
+  int B = 0, T = 0, Tpad = 0, Dpad = 0;
+  float scale = 1.f;
+  // channel-major (B, Dpad, Tpad) and token-major (B, Tpad, Dpad) padded copies
+  const float *q = nullptr, *k = nullptr, *v = nullptr, *go = nullptr;
+  const float *qt = nullptr, *kt = nullptr, *got = nullptr, *vt = nullptr;
+  // forward outputs: ot (B, Tpad, Dpad) token-major, lse (B, Tpad)
+  float* ot = nullptr;
+  float* lse_out = nullptr;
+  // backward inputs (B, Tpad): lse (+inf on padded queries), delta = sum_d go * o
+  const float *lse = nullptr, *delta = nullptr;
+  // backward outputs, token-major (B, Tpad, Dpad), zeroed by the caller: dkt, dvt owned per key
+  // block; dqt_priv one copy per thread (threads, B, Tpad, Dpad), summed by the caller in thread order
+  float *dkt = nullptr, *dvt = nullptr, *dqt_priv = nullptr;
+  float* scratch = nullptr;  // per thread: scratch_floats
+  int64_t scratch_floats = 0;
+};
+
+inline int64_t attention_scratch_floats(int Dpad) {
+  return 2 * int64_t(kAttnBlock) * kAttnBlock + 2 * int64_t(kAttnBlock) * Dpad + 4 * kAttnBlock;
+}
+void attention_fwd_avx512(const AttnPlan& p);
+void attention_fwd_avx2(const AttnPlan& p);
+void attention_bwd_avx512(const AttnPlan& p);
+void attention_bwd_avx2(const AttnPlan& p);
+
+}  // namespace genudc::attention_detail

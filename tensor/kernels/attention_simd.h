@@ -1,0 +1,148 @@
+// Fused attention SIMD drivers over the xsimd Arch (instantiated in attention_avx512.cpp /
+// attention_avx2.cpp). Blocks of kAttnBlock queries x kAttnBlock keys: scores live only in a
+// per-thread block buffer (never T x T). Forward: online softmax (running max m and sum l per
+// query, output rescaled when the max grows). Backward (FlashAttention-2 style): one task per key
+// block recomputes P from the saved lse, owns dK and dV of its keys, and adds dQ into a
+// per-thread copy. Every product is the one small GEMM below.
+#pragma once
+#include <omp.h>
+
+#include <cmath>
+#include <cstdint>
+#include <xsimd/xsimd.hpp>
+
+#include "attention_plan.h"
+
+namespace genudc::attention_detail {
+
+template <class Arch>
+struct AttentionSimd {
+  using B = xsimd::batch<float, Arch>;
+  static constexpr int VB = int(B::size), MR = VB == 16 ? 6 : 3, BLK = kAttnBlock;
+  static_assert(BLK % MR == 0 && BLK % VB == 0, "blocks must hold whole register tiles");
+
+  // C (M, N) (+)= A (M, K) @ Bm (K, N): A[i][k] = a[i * ars + k * acs] (any strides), Bm and C row-major
+  // (ldb, ldc). M % MR == 0, N % VB == 0. Register tile MR x NV vectors.
+  template <int NV>
+  static void mm_tile(int64_t K, const float* a, int64_t ars, int64_t acs, const float* bm, int64_t ldb, float* c,
+                      int64_t ldc, bool accumulate) {
+    B acc[MR][NV];
+    for (int r = 0; r < MR; ++r)
+      for (int v = 0; v < NV; ++v) acc[r][v] = accumulate ? B::load_unaligned(c + r * ldc + v * VB) : B(0.f);
+    for (int64_t k = 0; k < K; ++k) {
+      B b_vec[NV];
+      for (int v = 0; v < NV; ++v) b_vec[v] = B::load_unaligned(bm + k * ldb + v * VB);
+      for (int r = 0; r < MR; ++r) {
+        const B a_bcast(a[r * ars + k * acs]);
+        for (int v = 0; v < NV; ++v) acc[r][v] = xsimd::fma(a_bcast, b_vec[v], acc[r][v]);
+      }
+    }
+    for (int r = 0; r < MR; ++r)
+      for (int v = 0; v < NV; ++v) acc[r][v].store_unaligned(c + r * ldc + v * VB);
+  }
+  static void mm(int64_t M, int64_t N, int64_t K, const float* a, int64_t ars, int64_t acs, const float* bm,
+                 int64_t ldb, float* c, int64_t ldc, bool accumulate) {
+    for (int64_t i = 0; i < M; i += MR) {
+      int64_t j = 0;
+      for (; j + 4 * VB <= N; j += 4 * VB)
+        mm_tile<4>(K, a + i * ars, ars, acs, bm + j, ldb, c + i * ldc + j, ldc, accumulate);
+      for (; j < N; j += VB) mm_tile<1>(K, a + i * ars, ars, acs, bm + j, ldb, c + i * ldc + j, ldc, accumulate);
+    }
+  }
+
+  static float hmax(const B& v) {
+    alignas(64) float t[VB];
+    v.store_aligned(t);
+    float m = t[0];
+    for (int i = 1; i < VB; ++i) m = t[i] > m ? t[i] : m;
+    return m;
+  }
+
+  // s (BLK, BLK) = scores of query block i0 against key block j0 (unscaled): Q^T K over channels.
+  static void scores(const AttnPlan& p, int b, int64_t i0, int64_t j0, float* s) {
+    const int64_t plane = int64_t(p.Dpad) * p.Tpad;
+    mm(BLK, BLK, p.Dpad, p.q + b * plane + i0, 1, p.Tpad, p.k + b * plane + j0, p.Tpad, s, BLK, false);
+  }
+
+  static void fwd(const AttnPlan& p) {
+    const int64_t blocks = p.Tpad / BLK, D = p.Dpad;
+#pragma omp parallel for schedule(static)
+    for (int64_t t = 0; t < p.B * blocks; ++t) {
+      const int b = int(t / blocks);
+      const int64_t i0 = (t % blocks) * BLK;
+      float* s = p.scratch + omp_get_thread_num() * p.scratch_floats;  // (BLK, BLK) scores, then P
+      float* o = s + 2 * BLK * BLK;                                  // (BLK, D) unnormalised output
+      float* m = o + 2 * BLK * D;                                    // (BLK) running max (scaled)
+      float* l = m + BLK;                                            // (BLK) running sum
+      for (int64_t e = 0; e < BLK * D; ++e) o[e] = 0.f;
+      for (int r = 0; r < BLK; ++r) m[r] = -INFINITY, l[r] = 0.f;
+      for (int64_t j0 = 0; j0 < p.Tpad; j0 += BLK) {
+        scores(p, b, i0, j0, s);
+        const int valid = int(p.T - j0 < BLK ? p.T - j0 : BLK);  // keys past T are padding
+        for (int r = 0; r < BLK; ++r) {
+          float* sr = s + r * BLK;
+          for (int j = valid; j < BLK; ++j) sr[j] = -INFINITY;
+          B mx_v(-INFINITY);
+          for (int j = 0; j < BLK; j += VB) mx_v = xsimd::max(mx_v, B::load_aligned(sr + j));
+          const float mx = std::fmax(m[r], p.scale * hmax(mx_v));
+          const float alpha = std::exp(m[r] - mx);  // 0 on the first block (m = -inf)
+          B sum_v(0.f);
+          for (int j = 0; j < BLK; j += VB) {
+            const B e = xsimd::exp(xsimd::fms(B(p.scale), B::load_aligned(sr + j), B(mx)));
+            e.store_aligned(sr + j);
+            sum_v += e;
+          }
+          l[r] = l[r] * alpha + xsimd::hadd(sum_v);
+          m[r] = mx;
+          if (alpha != 1.f)
+            for (int64_t d = 0; d < D; d += VB) (B::load_aligned(o + r * D + d) * B(alpha)).store_aligned(o + r * D + d);
+        }
+        // o += P (BLK, BLK keys) @ Vt (keys, D)
+        mm(BLK, D, BLK, s, BLK, 1, p.vt + (b * p.Tpad + j0) * D, D, o, D, true);
+      }
+      for (int r = 0; r < BLK; ++r) {
+        const B inv(1.f / l[r]);
+        for (int64_t d = 0; d < D; d += VB)
+          (B::load_aligned(o + r * D + d) * inv).store_unaligned(p.ot + (b * p.Tpad + i0 + r) * D + d);
+        p.lse_out[b * p.Tpad + i0 + r] = m[r] + std::log(l[r]);
+      }
+    }
+  }
+
+  static void bwd(const AttnPlan& p) {
+    const int64_t blocks = p.Tpad / BLK, D = p.Dpad, plane = D * p.Tpad;
+#pragma omp parallel for schedule(static)
+    for (int64_t t = 0; t < p.B * blocks; ++t) {
+      const int b = int(t / blocks);
+      const int64_t j0 = (t % blocks) * BLK;
+      const int th = omp_get_thread_num();
+      float* pm = p.scratch + th * p.scratch_floats;  // (BLK, BLK): S, then P
+      float* ds = pm + BLK * BLK;                      // (BLK, BLK): dP, then scale * dS
+      float* dqt = p.dqt_priv + int64_t(th) * p.B * p.Tpad * D;
+      const int valid = int(p.T - j0 < BLK ? p.T - j0 : BLK);
+      for (int64_t i0 = 0; i0 < p.Tpad; i0 += BLK) {
+        scores(p, b, i0, j0, pm);
+        // dP = GO^T V over channels
+        mm(BLK, BLK, D, p.go + b * plane + i0, 1, p.Tpad, p.v + b * plane + j0, p.Tpad, ds, BLK, false);
+        for (int r = 0; r < BLK; ++r) {
+          const B lse(p.lse[b * p.Tpad + i0 + r]), delta(p.delta[b * p.Tpad + i0 + r]);
+          float* pr = pm + r * BLK;
+          float* dr = ds + r * BLK;
+          for (int j = 0; j < BLK; j += VB) {
+            const B pv = xsimd::exp(xsimd::fms(B(p.scale), B::load_aligned(pr + j), lse));
+            pv.store_aligned(pr + j);
+            (B(p.scale) * pv * (B::load_aligned(dr + j) - delta)).store_aligned(dr + j);
+          }
+          for (int j = valid; j < BLK; ++j) pr[j] = dr[j] = 0.f;  // padded keys
+        }
+        const int64_t row0 = (b * p.Tpad + i0) * D;
+        // dVt (keys, D) += P^T @ GOt;  dKt += dS^T @ Qt;  dQt (queries, D) += dS @ Kt
+        mm(BLK, D, BLK, pm, 1, BLK, p.got + row0, D, p.dvt + (b * p.Tpad + j0) * D, D, true);
+        mm(BLK, D, BLK, ds, 1, BLK, p.qt + row0, D, p.dkt + (b * p.Tpad + j0) * D, D, true);
+        mm(BLK, D, BLK, ds, BLK, 1, p.kt + (b * p.Tpad + j0) * D, D, dqt + row0, D, true);
+      }
+    }
+  }
+};
+
+}  // namespace genudc::attention_detail
