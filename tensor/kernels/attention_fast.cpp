@@ -21,28 +21,37 @@ struct Padded {
   int64_t floats() const { return int64_t(B) * Dpad * Tpad; }
 };
 
+// A zero-filled workspace from the caching allocator (memset: Tensor::zeros fills element by element).
+Tensor zeroed(int64_t floats) {
+  Tensor t = Tensor::empty(Shape{floats});
+  std::memset(t.data(), 0, sizeof(float) * floats);
+  return t;
+}
+
 Padded padded_dims(const AttentionShape& s, bool avx512) {
   const int VB = avx512 ? 16 : 8;
   return {s.B, s.Dh, s.T, (s.Dh + VB - 1) / VB * VB, (s.T + kAttnBlock - 1) / kAttnBlock * kAttnBlock};
 }
 
-// src (B, Dh, T) -> channel-major (B, Dpad, Tpad), zeros in the padding
+// src (B, Dh, T) -> channel-major in token blocks (B, Tpad / kAttnBlock, Dpad, kAttnBlock), zeros in the
+// padding. (A plain (Dpad, Tpad) plane would put the channel rows of a block 4 * Tpad bytes apart:
+// with Tpad = 4096 they all fall in the same L1 sets.)
 Tensor channel_major(const Padded& d, const float* src) {
-  Tensor t = Tensor::empty(Shape{d.floats()});
+  Tensor t = zeroed(d.floats());
   float* dst = t.data();
+  const int blocks = d.Tpad / kAttnBlock;
 #pragma omp parallel for collapse(2) schedule(static)
   for (int b = 0; b < d.B; ++b)
-    for (int c = 0; c < d.Dpad; ++c) {
-      float* row = dst + (int64_t(b) * d.Dpad + c) * d.Tpad;
-      if (c < d.Dh) std::memcpy(row, src + (int64_t(b) * d.Dh + c) * d.T, sizeof(float) * d.T);
-      std::memset(row + (c < d.Dh ? d.T : 0), 0, sizeof(float) * (c < d.Dh ? d.Tpad - d.T : d.Tpad));
-    }
+    for (int c = 0; c < d.Dh; ++c)
+      for (int i = 0; i < d.T; ++i)
+        dst[((int64_t(b) * blocks + i / kAttnBlock) * d.Dpad + c) * kAttnBlock + i % kAttnBlock] =
+            src[(int64_t(b) * d.Dh + c) * d.T + i];
   return t;
 }
 
 // src (B, Dh, T) -> token-major (B, Tpad, Dpad), zeros in the padding
 Tensor token_major(const Padded& d, const float* src) {
-  Tensor t = Tensor::zeros(Shape{d.floats()});
+  Tensor t = zeroed(d.floats());
   float* dst = t.data();
 #pragma omp parallel for collapse(2) schedule(static)
   for (int b = 0; b < d.B; ++b)
@@ -101,7 +110,7 @@ bool attention_bwd_simd(Isa isa, const AttentionShape& s, const float* q, const 
   const int threads = omp_get_max_threads();
   Tensor scratch, qc = channel_major(d, q), kc = channel_major(d, k), vc = channel_major(d, v);
   Tensor goc = channel_major(d, go), qt = token_major(d, q), kt = token_major(d, k), got = token_major(d, go);
-  Tensor lse_p = Tensor::empty(Shape{int64_t(d.B) * d.Tpad}), delta = Tensor::zeros(Shape{int64_t(d.B) * d.Tpad});
+  Tensor lse_p = Tensor::empty(Shape{int64_t(d.B) * d.Tpad}), delta = zeroed(int64_t(d.B) * d.Tpad);
   // lse padded with +inf (P = 0 on padded queries); delta[b, i] = sum_c go[b, c, i] * o[b, c, i]
   float* lp = lse_p.data();
   float* dl = delta.data();
@@ -117,8 +126,8 @@ bool attention_bwd_simd(Isa isa, const AttentionShape& s, const float* q, const 
       }
       dl[int64_t(b) * d.Tpad + i] = acc;
     }
-  Tensor dkt = Tensor::zeros(Shape{d.floats()}), dvt = Tensor::zeros(Shape{d.floats()});
-  Tensor dq_priv = Tensor::zeros(Shape{d.floats() * threads});
+  Tensor dkt = zeroed(d.floats()), dvt = zeroed(d.floats());
+  Tensor dq_priv = zeroed(d.floats() * threads);
   AttnPlan p = base_plan(s, d, scratch);
   p.q = qc.data(), p.k = kc.data(), p.v = vc.data(), p.go = goc.data();
   p.qt = qt.data(), p.kt = kt.data(), p.got = got.data(), p.lse = lp, p.delta = dl;

@@ -11,7 +11,8 @@ constexpr int kAttnBlock = 96;  // queries per query block = keys per key block
 struct AttnPlan {
   int B = 0, T = 0, Tpad = 0, Dpad = 0;
   float scale = 1.f;
-  // channel-major (B, Dpad, Tpad) and token-major (B, Tpad, Dpad) padded copies
+  // channel-major in token blocks (B, Tpad / kAttnBlock, Dpad, kAttnBlock) and token-major
+  // (B, Tpad, Dpad) padded copies
   const float *q = nullptr, *k = nullptr, *v = nullptr, *go = nullptr;
   const float *qt = nullptr, *kt = nullptr, *got = nullptr, *vt = nullptr;
   // forward outputs: ot (B, Tpad, Dpad) token-major, lse (B, Tpad)

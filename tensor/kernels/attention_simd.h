@@ -60,8 +60,11 @@ struct AttentionSimd {
 
   // s (BLK, BLK) = scores of query block i0 against key block j0 (unscaled): Q^T K over channels.
   static void scores(const AttnPlan& p, int b, int64_t i0, int64_t j0, float* s) {
-    const int64_t plane = int64_t(p.Dpad) * p.Tpad;
-    mm(BLK, BLK, p.Dpad, p.q + b * plane + i0, 1, p.Tpad, p.k + b * plane + j0, p.Tpad, s, BLK, false);
+    mm(BLK, BLK, p.Dpad, block(p, p.q, b, i0), 1, BLK, block(p, p.k, b, j0), BLK, s, BLK, false);
+  }
+  // token block starting at token t0 of a blocked channel-major operand: (Dpad, BLK)
+  static const float* block(const AttnPlan& p, const float* x, int b, int64_t t0) {
+    return x + (int64_t(b) * (p.Tpad / BLK) + t0 / BLK) * p.Dpad * BLK;
   }
 
   static void fwd(const AttnPlan& p) {
@@ -110,7 +113,7 @@ struct AttentionSimd {
   }
 
   static void bwd(const AttnPlan& p) {
-    const int64_t blocks = p.Tpad / BLK, D = p.Dpad, plane = D * p.Tpad;
+    const int64_t blocks = p.Tpad / BLK, D = p.Dpad;
 #pragma omp parallel for schedule(static)
     for (int64_t t = 0; t < p.B * blocks; ++t) {
       const int b = int(t / blocks);
@@ -123,7 +126,7 @@ struct AttentionSimd {
       for (int64_t i0 = 0; i0 < p.Tpad; i0 += BLK) {
         scores(p, b, i0, j0, pm);
         // dP = GO^T V over channels
-        mm(BLK, BLK, D, p.go + b * plane + i0, 1, p.Tpad, p.v + b * plane + j0, p.Tpad, ds, BLK, false);
+        mm(BLK, BLK, D, block(p, p.go, b, i0), 1, BLK, block(p, p.v, b, j0), BLK, ds, BLK, false);
         for (int r = 0; r < BLK; ++r) {
           const B lse(p.lse[b * p.Tpad + i0 + r]), delta(p.delta[b * p.Tpad + i0 + r]);
           float* pr = pm + r * BLK;

@@ -38,9 +38,14 @@ double measure_fma_peak_gflops(Isa isa, int threads) {
 
 double measure_copy_bandwidth_gbs(int threads) {
   const int64_t n = int64_t(64) << 20;  // 64 Mi floats = 256 MiB each
-  Tensor a = Tensor::full(Shape{n}, 1.f), b = Tensor::zeros(Shape{n});
+  Tensor a = Tensor::empty(Shape{n}), b = Tensor::empty(Shape{n});
   const float* src = a.data();
   float* dst = b.data();
+#pragma omp parallel for num_threads(threads) schedule(static)
+  for (int64_t i = 0; i < n; i += 16384) {  // first touch by the threads that copy
+    std::memset(a.data() + i, 0, std::min<int64_t>(16384, n - i) * 4);
+    std::memset(dst + i, 0, std::min<int64_t>(16384, n - i) * 4);
+  }
   double best = 0.0;
   for (int rep = 0; rep < 4; ++rep) {
     const auto t0 = std::chrono::steady_clock::now();
