@@ -1,0 +1,160 @@
+#!/usr/bin/env python3
+"""Runs `genudc bench ops --json` and the same shapes in PyTorch, in one session, and prints
+PyTorch ms / genudc ms per op and pass (> 1: genudc is faster).
+
+    LD_LIBRARY_PATH=/usr/lib/x86_64-linux-gnu/openblas-openmp python3 bench/torch_compare.py \
+        [--genudc build/genudc] [--threads 2] [--only NAME] [--repeats 5] [--markdown]
+
+PyTorch is the informed user's configuration (../shared/reference/perf_anchors.md): Debian
+python3-torch with OpenBLAS-OpenMP and torch.set_num_threads(threads). The script re-executes itself
+with that LD_LIBRARY_PATH when it is missing. Pass definitions match bench/bench_ops.cpp: fwdbwd =
+forward + backward of every input that needs a gradient (not the Cin = 3 input layer's data).
+"""
+import argparse
+import json
+import os
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+OPENBLAS = "/usr/lib/x86_64-linux-gnu/openblas-openmp"
+
+
+def median_ms(fn, repeats):
+    fn()  # warm-up
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append((time.perf_counter() - t0) * 1e3)
+    return statistics.median(times)
+
+
+def torch_case(torch, rec):
+    """Returns (fwd, fwdbwd) closures for one genudc record."""
+    F = torch.nn.functional
+    op = rec["op"]
+    if op in ("conv3d", "upsample_conv3d"):
+        n, cin, cout, k, s = rec["n"], rec["cin"], rec["cout"], rec["k"], rec["stride"]
+        pad = 1 if k == 3 else 0
+        x = torch.rand(n, cin, rec["d"], rec["h"], rec["w"]) * 2 - 1
+        x.requires_grad_(cin > 3)
+        w = (torch.rand(cout, cin, k, k, k) * 2 - 1).requires_grad_()
+        b = (torch.rand(cout) * 2 - 1).requires_grad_()
+        if op == "upsample_conv3d":
+            f = lambda: F.conv3d(F.interpolate(x, scale_factor=2, mode="nearest"), w, b, s, pad)
+        else:
+            f = lambda: F.conv3d(x, w, b, s, pad)
+        with torch.no_grad():
+            gy = torch.rand_like(f())
+    elif op == "attention":
+        t, c = rec["tokens"], rec["c"]
+        q, k_, v = [(torch.rand(1, c, t) * 2 - 1).requires_grad_() for _ in range(3)]
+        scale = 1.0 / c ** 0.5
+
+        def f():  # (B, Dh, T) channel-major, as genudc's kernel
+            p = torch.softmax(torch.bmm(q.transpose(1, 2), k_) * scale, dim=-1)  # (B, T, T)
+            return torch.bmm(v, p.transpose(1, 2))
+
+        gy = torch.rand(1, c, t)
+    elif op in ("group_norm", "group_norm_silu"):
+        x = (torch.rand(rec["n"], rec["c"], rec["d"], rec["h"], rec["w"]) * 2 - 1).requires_grad_()
+        g = (torch.rand(rec["c"]) * 2 - 1).requires_grad_()
+        be = (torch.rand(rec["c"]) * 2 - 1).requires_grad_()
+        if op == "group_norm":
+            f = lambda: F.group_norm(x, rec["groups"], g, be, 1e-5)
+        else:
+            f = lambda: F.silu(F.group_norm(x, rec["groups"], g, be, 1e-5))
+        gy = torch.rand_like(x)
+    elif op == "gemm":
+        a = (torch.rand(rec["m"], rec["k"]) * 2 - 1).requires_grad_()
+        bm = (torch.rand(rec["k"], rec["n"]) * 2 - 1).requires_grad_()
+        f = lambda: a @ bm
+        gy = torch.rand(rec["m"], rec["n"])
+    else:
+        return None
+
+    def fwd():
+        with torch.no_grad():
+            f()
+
+    def fwdbwd():
+        f().backward(gy)
+
+    return fwd, fwdbwd
+
+
+def shape_str(rec):
+    op = rec["op"]
+    if op in ("conv3d", "upsample_conv3d"):
+        up = "up2x+" if op == "upsample_conv3d" else ""
+        n = f" n{rec['n']}" if rec["n"] > 1 else ""
+        return f"{up}conv3d k{rec['k']} s{rec['stride']} {rec['cin']}->{rec['cout']} {rec['d']}^3{n}"
+    if op == "attention":
+        return f"attention {rec['tokens']} tok C={rec['c']}"
+    if op.startswith("group_norm"):
+        return f"{op} {rec['groups']}g {rec['c']}ch {rec['d']}^3"
+    return f"gemm {rec['m']}x{rec['n']}x{rec['k']}"
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--genudc", default=os.path.join(os.path.dirname(__file__), "..", "build", "genudc"))
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--only", default="")
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--markdown", action="store_true", help="print a Markdown table")
+    args = ap.parse_args()
+
+    if OPENBLAS not in os.environ.get("LD_LIBRARY_PATH", "") and os.path.isdir(OPENBLAS):
+        env = dict(os.environ, LD_LIBRARY_PATH=OPENBLAS + ":" + os.environ.get("LD_LIBRARY_PATH", ""))
+        os.execve(sys.executable, [sys.executable] + sys.argv, env)
+    try:
+        import torch
+    except ImportError:
+        sys.exit("torch_compare.py: error: PyTorch is not installed (apt-get install python3-torch libopenblas0-openmp)")
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out_json = os.path.join(tmp, "genudc.json")
+        cmd = [args.genudc, "bench", "ops", "--threads", str(args.threads), "--repeats", str(args.repeats),
+               "--json", out_json] + (["--only", args.only] if args.only else [])
+        env = dict(os.environ, OMP_NUM_THREADS=str(args.threads))
+        run = subprocess.run(cmd, capture_output=True, text=True, env=env)
+        if run.returncode != 0:
+            sys.exit(f"torch_compare.py: error: {' '.join(cmd)} failed:\n{run.stderr}")
+        sys.stderr.write(run.stdout)
+        records = json.load(open(out_json))
+    peak = float(re.search(r"FMA peak ([0-9.]+)", run.stdout).group(1))
+
+    rows = []
+    cache = {}
+    for rec in records:
+        key = json.dumps({k: v for k, v in rec.items() if k not in ("pass", "ms", "gflops", "gbs", "threads")})
+        if key not in cache:
+            cache[key] = torch_case(torch, rec)
+        fns = cache[key]
+        if fns is None:
+            continue
+        t_ms = median_ms(fns[0] if rec["pass"] == "fwd" else fns[1], args.repeats)
+        pct = f"{100 * rec['gflops'] / peak:.0f}%" if "gbs" not in rec else f"{rec['gbs']:.1f} GB/s"
+        rows.append((shape_str(rec), rec["pass"], rec["ms"], t_ms, t_ms / rec["ms"], pct))
+
+    print(f"threads={args.threads}  torch {torch.__version__}  genudc FMA peak {peak:.0f} GFLOP/s")
+    if args.markdown:
+        print("| op | pass | genudc ms | PyTorch ms | PyTorch / genudc | genudc % of peak |")
+        print("|---|---|---:|---:|---:|---:|")
+        for r in rows:
+            print(f"| {r[0]} | {r[1]} | {r[2]:.2f} | {r[3]:.2f} | {r[4]:.2f}x | {r[5]} |")
+    else:
+        print(f"{'op':42} {'pass':7} {'genudc ms':>10} {'torch ms':>10} {'torch/genudc':>13} {'% peak':>10}")
+        for r in rows:
+            print(f"{r[0]:42} {r[1]:7} {r[2]:10.2f} {r[3]:10.2f} {r[4]:12.2f}x {r[5]:>10}")
+
+
+if __name__ == "__main__":
+    main()
