@@ -4,6 +4,7 @@
 #pragma once
 #include <omp.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <xsimd/xsimd.hpp>
 
@@ -17,6 +18,7 @@ struct Conv3dSimd {
   static constexpr int VB = int(B::size);
   static constexpr int kUr2 = VB == 16 ? 8 : 6;   // positions per tile with 2 output blocks
   static constexpr int kUr1 = VB == 16 ? 16 : 12; // positions per tile with 1 output block
+  static constexpr int kWgradRows = 4;             // output rows per backward-weights tile
 
   // One register tile over one source block and a group of taps (one kd): acc[j][b] (VB outputs of
   // block b at position j) = sum over taps and channels of src[j * jstep + c] * w[b][c], added to
@@ -138,42 +140,57 @@ struct Conv3dSimd {
     }
   }
 
-  // Backward-weights tile: part[i][b] (VB outputs) += sum over ow of x[ow * xstep + i] * gy[b][ow].
-  // part rows are `pstride` floats apart (one row per input channel).
+  // Backward-weights tile: part[i][b] (VB outputs) += sum over `rows` output rows and ow of
+  // x[r * x_row + ow * xstep + i] * gy[b][r * gy_row + ow]. part rows are `pstride` floats apart (one
+  // row per input channel). Several output rows per call amortise the accumulator loads and stores.
   template <int ICT, int NOC>
-  static void wgrad_tile(const float* xs, int64_t xstep, const float* gys, int64_t gy_ob, int OW, float* part,
-                         int64_t pstride) {
+  static void wgrad_tile(const float* xs, int64_t xstep, int64_t x_row, const float* gys, int64_t gy_ob,
+                         int64_t gy_row, int rows, int OW, float* part, int64_t pstride) {
     B acc[ICT][NOC];
     for (int i = 0; i < ICT; ++i)
       for (int b = 0; b < NOC; ++b) acc[i][b] = B::load_aligned(part + i * pstride + b * VB);
-    for (int ow = 0; ow < OW; ++ow) {
-      B g_oc[NOC];
-      for (int b = 0; b < NOC; ++b) g_oc[b] = B::load_aligned(gys + b * gy_ob + ow * VB);
-      for (int i = 0; i < ICT; ++i) {
-        const B x_bcast(xs[ow * xstep + i]);
-        for (int b = 0; b < NOC; ++b) acc[i][b] = xsimd::fma(x_bcast, g_oc[b], acc[i][b]);
+    for (int r = 0; r < rows; ++r) {
+      const float* xr = xs + r * x_row;
+      const float* gr = gys + r * gy_row;
+      for (int ow = 0; ow < OW; ++ow) {
+        B g_oc[NOC];
+        for (int b = 0; b < NOC; ++b) g_oc[b] = B::load_aligned(gr + b * gy_ob + ow * VB);
+        for (int i = 0; i < ICT; ++i) {
+          const B x_bcast(xr[ow * xstep + i]);
+          for (int b = 0; b < NOC; ++b) acc[i][b] = xsimd::fma(x_bcast, g_oc[b], acc[i][b]);
+        }
       }
     }
     for (int i = 0; i < ICT; ++i)
       for (int b = 0; b < NOC; ++b) acc[i][b].store_aligned(part + i * pstride + b * VB);
   }
 
+  struct WgradRows {  // the operands of one wgrad_channels call
+    const float* xs;
+    int64_t xstep, x_row;
+    const float* gys;
+    int64_t gy_ob, gy_row;
+    int rows, OW;
+  };
+
   template <int NOC>
-  static void wgrad_channels(int cnt, const float* xs, int64_t xstep, const float* gys, int64_t gy_ob, int OW,
-                             float* part, int64_t pstride) {
+  static void wgrad_channels(int cnt, const WgradRows& a, float* part, int64_t pstride) {
     for (int ic0 = 0; ic0 < cnt; ic0 += 8) {
-      const float* x = xs + ic0;
+      const float* x = a.xs + ic0;
       float* pt = part + ic0 * pstride;
+#define GENUDC_WGRAD_TILE(n) \
+  wgrad_tile<n, NOC>(x, a.xstep, a.x_row, a.gys, a.gy_ob, a.gy_row, a.rows, a.OW, pt, pstride)
       switch (cnt - ic0 < 8 ? cnt - ic0 : 8) {
-        case 1: wgrad_tile<1, NOC>(x, xstep, gys, gy_ob, OW, pt, pstride); break;
-        case 2: wgrad_tile<2, NOC>(x, xstep, gys, gy_ob, OW, pt, pstride); break;
-        case 3: wgrad_tile<3, NOC>(x, xstep, gys, gy_ob, OW, pt, pstride); break;
-        case 4: wgrad_tile<4, NOC>(x, xstep, gys, gy_ob, OW, pt, pstride); break;
-        case 5: wgrad_tile<5, NOC>(x, xstep, gys, gy_ob, OW, pt, pstride); break;
-        case 6: wgrad_tile<6, NOC>(x, xstep, gys, gy_ob, OW, pt, pstride); break;
-        case 7: wgrad_tile<7, NOC>(x, xstep, gys, gy_ob, OW, pt, pstride); break;
-        default: wgrad_tile<8, NOC>(x, xstep, gys, gy_ob, OW, pt, pstride); break;
+        case 1: GENUDC_WGRAD_TILE(1); break;
+        case 2: GENUDC_WGRAD_TILE(2); break;
+        case 3: GENUDC_WGRAD_TILE(3); break;
+        case 4: GENUDC_WGRAD_TILE(4); break;
+        case 5: GENUDC_WGRAD_TILE(5); break;
+        case 6: GENUDC_WGRAD_TILE(6); break;
+        case 7: GENUDC_WGRAD_TILE(7); break;
+        default: GENUDC_WGRAD_TILE(8); break;
       }
+#undef GENUDC_WGRAD_TILE
     }
   }
 
@@ -192,8 +209,9 @@ struct Conv3dSimd {
       const int64_t pstride = int64_t(nob) * VB;
       float* part = p.part + t * part_task;
       const int64_t r_begin = rows * chunk / p.chunks, r_end = rows * (chunk + 1) / p.chunks;
-      for (int64_t r = r_begin; r < r_end; ++r) {
+      for (int64_t r = r_begin; r < r_end;) {
         const int oh = int(r % OH), od = int((r / OH) % OD), n = int(r / (int64_t(OH) * OD));
+        const int rows = int(std::min<int64_t>({kWgradRows, OH - oh, r_end - r}));  // same (n, od) plane
         const float* gys = p.gy.data + n * p.gy.batch() + ob0 * p.gy.block() + (int64_t(od) * OH + oh) * OW * VB;
         const float* x_nb = p.x.data + n * p.x.batch() + ib * p.x.block();
         for (int kd = 0; kd < K; ++kd)
@@ -201,13 +219,21 @@ struct Conv3dSimd {
             for (int kw = 0; kw < K; ++kw) {
               const int tap = (kd * K + kh) * K + kw;
               const int sz = od * p.stride + kd, sy = oh * p.stride + kh;  // margin = pad cancels -pad
-              const float* xs = x_nb + ((int64_t(sz) * p.x.Y + sy) * p.x.X + kw) * CBW;
+              const WgradRows a{x_nb + ((int64_t(sz) * p.x.Y + sy) * p.x.X + kw) * CBW,
+                                int64_t(p.stride) * CBW,
+                                int64_t(p.stride) * p.x.X * CBW,
+                                gys,
+                                p.gy.block(),
+                                int64_t(OW) * VB,
+                                rows,
+                                OW};
               float* pt = part + int64_t(tap) * CBW * pstride;
               if (nob == NOC)
-                wgrad_channels<NOC>(CBW, xs, int64_t(p.stride) * CBW, gys, p.gy.block(), OW, pt, pstride);
+                wgrad_channels<NOC>(CBW, a, pt, pstride);
               else
-                wgrad_channels<1>(CBW, xs, int64_t(p.stride) * CBW, gys, p.gy.block(), OW, pt, pstride);
+                wgrad_channels<1>(CBW, a, pt, pstride);
             }
+        r += rows;
       }
     }
   }
