@@ -47,16 +47,16 @@ BlockedGrid pack_grid(const float* src, int N, int C, int D, int H, int W, int C
     for (int nb = 0; nb < g.NB; ++nb)
       for (int z = 0; z < g.Z; ++z) {
         float* dz = g.data + n * g.batch() + nb * g.block() + z * plane;
-        std::memset(dz, 0, plane * sizeof(float));
+        const int cnt = std::min(CBW, C - nb * CBW);  // real channels in this block
+        if (z < M || z >= D + M || cnt < CBW || M > 0) std::memset(dz, 0, plane * sizeof(float));
         if (z < M || z >= D + M) continue;
-        for (int y = M; y < H + M; ++y)
-          for (int c = 0; c < CBW; ++c) {
-            const int ch = nb * CBW + c;
-            if (ch >= C) break;
-            const float* s = src + (((int64_t(n) * C + ch) * D + (z - M)) * H + (y - M)) * W;
-            float* d = dz + (int64_t(y) * g.X + M) * CBW + c;
-            for (int x = 0; x < W; ++x) d[x * CBW] = s[x];
-          }
+        for (int y = M; y < H + M; ++y) {
+          const float* s = src + (((int64_t(n) * C + nb * CBW) * D + (z - M)) * H + (y - M)) * W;
+          const int64_t cs = int64_t(D) * H * W;  // channel stride of the source
+          float* d = dz + (int64_t(y) * g.X + M) * CBW;
+          for (int x = 0; x < W; ++x)  // contiguous writes; `cnt` source streams
+            for (int c = 0; c < cnt; ++c) d[x * CBW + c] = s[c * cs + x];
+        }
       }
   return g;
 }
