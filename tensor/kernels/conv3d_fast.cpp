@@ -8,6 +8,7 @@
 
 #include "conv3d.h"
 #include "conv3d_plan.h"
+#include "gemm.h"
 #include "tensor/cpu.h"
 #include "tensor/tensor.h"
 
@@ -110,23 +111,37 @@ void run_gather(const Conv3dShape& s, bool avx512, const float* src, bool transp
     conv3d_detail::conv3d_gather_avx2(p);
 }
 
-}  // namespace
+// 1x1x1, stride 1, no padding: per batch item a GEMM over (channels, voxels), no repacking.
+bool is_pointwise(const Conv3dShape& s) { return s.K == 1 && s.stride == 1 && s.pad == 0; }
 
-bool conv3d_fwd_simd(Isa isa, const Conv3dShape& s, const float* x, const float* w, const float* b, float* y) {
-  if (!simd_accepts(s)) return false;
-  run_gather(s, isa == Isa::avx512, x, false, w, b, y);
-  return true;
+// y_n (Cout, S) = w (Cout, Cin) @ x_n (Cin, S) + b
+void pointwise_fwd(Isa isa, const Conv3dShape& s, const float* x, const float* w, const float* b, float* y) {
+  const int64_t S = int64_t(s.D) * s.H * s.W;
+  for (int n = 0; n < s.N; ++n) {
+    float* yn = y + n * s.Cout * S;
+    if (b) {
+      for (int oc = 0; oc < s.Cout; ++oc) std::fill(yn + oc * S, yn + (oc + 1) * S, b[oc]);
+    }
+    gemm_simd(isa, false, false, s.Cout, S, s.Cin, 1.f, w, s.Cin, x + n * s.Cin * S, S, b ? 1.f : 0.f, yn, S);
+  }
 }
 
-bool conv3d_bwd_data_simd(Isa isa, const Conv3dShape& s, const float* gy, const float* w, float* gx) {
-  if (!simd_accepts(s)) return false;
-  run_gather(s, isa == Isa::avx512, gy, true, w, nullptr, gx);
-  return true;
+// gx_n (Cin, S) += w^T @ gy_n (Cout, S)
+void pointwise_bwd_data(Isa isa, const Conv3dShape& s, const float* gy, const float* w, float* gx) {
+  const int64_t S = int64_t(s.D) * s.H * s.W;
+  for (int n = 0; n < s.N; ++n)
+    gemm_simd(isa, true, false, s.Cin, S, s.Cout, 1.f, w, s.Cin, gy + n * s.Cout * S, S, 1.f, gx + n * s.Cin * S, S);
 }
 
-bool conv3d_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb) {
-  if (!simd_accepts(s)) return false;
-  const bool avx512 = isa == Isa::avx512;
+// gw (Cout, Cin) += sum_n gy_n (Cout, S) @ x_n^T
+void pointwise_bwd_weights(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw) {
+  const int64_t S = int64_t(s.D) * s.H * s.W;
+  for (int n = 0; n < s.N; ++n)
+    gemm_simd(isa, false, true, s.Cout, s.Cin, S, 1.f, gy + n * s.Cout * S, S, x + n * s.Cin * S, S, 1.f, gw, s.Cin);
+}
+
+// Backward-weights through the channel-blocked layout (every shape but the pointwise one).
+void wgrad_blocked(bool avx512, const Conv3dShape& s, const float* x, const float* gy, float* gw) {
   const int VB = conv3d_detail::vector_floats(avx512), NOC = conv3d_detail::kWgradNoc;
   const int OD = s.OD(), OH = s.OH(), OW = s.OW(), KK = s.K * s.K * s.K;
   WgradPlan p;
@@ -164,8 +179,11 @@ bool conv3d_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, cons
       }
     }
   }
-  if (!gb) return true;
-  const int64_t OS = int64_t(OD) * OH * OW;
+}
+
+// gb (Cout) += sum over n and positions of gy
+void add_bias_grad(const Conv3dShape& s, const float* gy, float* gb) {
+  const int64_t OS = int64_t(s.OD()) * s.OH() * s.OW();
 #pragma omp parallel for schedule(static)
   for (int oc = 0; oc < s.Cout; ++oc) {
     double acc = 0.0;
@@ -177,6 +195,35 @@ bool conv3d_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, cons
     }
     gb[oc] += float(acc);
   }
+}
+}  // namespace
+
+bool conv3d_fwd_simd(Isa isa, const Conv3dShape& s, const float* x, const float* w, const float* b, float* y) {
+  if (!simd_accepts(s)) return false;
+  if (is_pointwise(s))
+    pointwise_fwd(isa, s, x, w, b, y);
+  else
+    run_gather(s, isa == Isa::avx512, x, false, w, b, y);
+  return true;
+}
+
+bool conv3d_bwd_data_simd(Isa isa, const Conv3dShape& s, const float* gy, const float* w, float* gx) {
+  if (!simd_accepts(s)) return false;
+  if (is_pointwise(s))
+    pointwise_bwd_data(isa, s, gy, w, gx);
+  else
+    run_gather(s, isa == Isa::avx512, gy, true, w, nullptr, gx);
+  return true;
+}
+
+bool conv3d_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb) {
+  if (!simd_accepts(s)) return false;
+  if (is_pointwise(s)) {
+    pointwise_bwd_weights(isa, s, x, gy, gw);
+  } else {
+    wgrad_blocked(isa == Isa::avx512, s, x, gy, gw);
+  }
+  if (gb) add_bias_grad(s, gy, gb);
   return true;
 }
 
