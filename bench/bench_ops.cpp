@@ -27,6 +27,7 @@ namespace {
 struct BenchOptions {
   std::string only, json;
   int repeats = 5;
+  std::string clock = "wall";  // or "cpu": this thread's CPU time (1 thread only)
 };
 
 // One benchmark case: a name, its JSON fields, and the work of each pass.
@@ -40,13 +41,15 @@ struct Case {
 
 Tensor random_tensor(int64_t n, Rng& rng) { return Tensor::uniform(Shape{n}, -1.f, 1.f, rng); }
 
-double median_ms(const std::function<void()>& f, int repeats) {
+double median_ms(const std::function<void()>& f, int repeats, bool cpu_clock) {
   f();  // warm-up (also fills the allocator cache)
   std::vector<double> ms;
   for (int r = 0; r < repeats; ++r) {
     const auto t0 = std::chrono::steady_clock::now();
+    const double c0 = thread_cpu_seconds();
     f();
-    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    ms.push_back(cpu_clock ? (thread_cpu_seconds() - c0) * 1e3
+                           : std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
   }
   std::sort(ms.begin(), ms.end());
   return ms[ms.size() / 2];
@@ -211,10 +214,12 @@ std::vector<std::pair<std::string, std::function<Case(Rng&)>>> all_cases() {
 void run_bench_ops(const BenchOptions& opt) {
   const int threads = num_threads();
   const Isa isa = best_isa();
-  const double peak = measure_fma_peak_gflops(isa, threads), bw = measure_copy_bandwidth_gbs(threads);
-  std::printf("genudc bench ops: isa=%s threads=%d  FMA peak %.0f GFLOP/s  copy bandwidth %.1f GB/s  "
+  const bool cpu_clock = opt.clock == "cpu";
+  if (cpu_clock && threads != 1) throw std::invalid_argument("--clock cpu needs --threads 1");
+  const double peak = measure_fma_peak_gflops(isa, threads, cpu_clock), bw = measure_copy_bandwidth_gbs(threads);
+  std::printf("genudc bench ops: isa=%s threads=%d clock=%s  FMA peak %.0f GFLOP/s  copy bandwidth %.1f GB/s  "
               "(median of %d after a warm-up)\n",
-              isa_name(isa), threads, peak, bw, opt.repeats);
+              isa_name(isa), threads, opt.clock.c_str(), peak, bw, opt.repeats);
   std::printf("%-30s %-7s %10s %10s %8s\n", "case", "pass", "ms", "GFLOP/s", "% peak");
   Rng rng(1234);
   nlohmann::json records = nlohmann::json::array();
@@ -224,7 +229,7 @@ void run_bench_ops(const BenchOptions& opt) {
     ++matched;
     const Case c = build(rng);
     for (int pass = 0; pass < 2; ++pass) {
-      const double ms = median_ms(pass ? c.fwdbwd : c.fwd, opt.repeats);
+      const double ms = median_ms(pass ? c.fwdbwd : c.fwd, opt.repeats, cpu_clock);
       const double flops = pass ? c.flops_fwdbwd : c.flops_fwd, bytes = pass ? c.bytes_fwdbwd : c.bytes_fwd;
       const double gflops = flops / (ms * 1e6);
       nlohmann::json r = c.fields;
@@ -257,6 +262,9 @@ CommandRegistrar reg("bench", "ops", "Kernel benchmarks (conv3d, attention, Grou
                        cmd.add_option("--repeats", opt->repeats, "Timed repeats per pass (median)")
                            ->check(CLI::Range(1, 1000));
                        cmd.add_option("--json", opt->json, "Write the records as JSON to this file");
+                       cmd.add_option("--clock", opt->clock,
+                                      "wall, or cpu: the thread's CPU time (needs --threads 1; robust on a busy machine)")
+                           ->check(CLI::IsMember({"wall", "cpu"}));
                        cmd.callback([opt] { run_bench_ops(*opt); });
                      });
 

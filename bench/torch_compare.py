@@ -1,9 +1,9 @@
-#!/usr/bin/env python3
+#!/usr/bin/python3
 """Runs `genudc bench ops --json` and the same shapes in PyTorch, in one session, and prints
 PyTorch ms / genudc ms per op and pass (> 1: genudc is faster).
 
-    LD_LIBRARY_PATH=/usr/lib/x86_64-linux-gnu/openblas-openmp python3 bench/torch_compare.py \
-        [--genudc build/genudc] [--threads 2] [--only NAME] [--repeats 5] [--markdown]
+    LD_LIBRARY_PATH=/usr/lib/x86_64-linux-gnu/openblas-openmp /usr/bin/python3 bench/torch_compare.py \
+        [--genudc build/genudc] [--threads 2] [--only NAME] [--repeats 5] [--markdown] [--clock cpu]
 
 PyTorch is the informed user's configuration (../shared/reference/perf_anchors.md): Debian
 python3-torch with OpenBLAS-OpenMP and torch.set_num_threads(threads). The script re-executes itself
@@ -23,13 +23,13 @@ import time
 OPENBLAS = "/usr/lib/x86_64-linux-gnu/openblas-openmp"
 
 
-def median_ms(fn, repeats):
+def median_ms(fn, repeats, clock=time.perf_counter):
     fn()  # warm-up
     times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        times.append((time.perf_counter() - t0) * 1e3)
+        times.append((clock() - t0) * 1e3)
     return statistics.median(times)
 
 
@@ -107,7 +107,12 @@ def main():
     ap.add_argument("--only", default="")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--markdown", action="store_true", help="print a Markdown table")
+    ap.add_argument("--clock", choices=["wall", "cpu"], default="wall",
+                    help="cpu: both sides timed by their thread's CPU time, 1 thread (robust on a busy machine)")
     args = ap.parse_args()
+    if args.clock == "cpu" and args.threads != 1:
+        sys.exit("torch_compare.py: error: --clock cpu needs --threads 1")
+    clock = time.thread_time if args.clock == "cpu" else time.perf_counter
 
     if OPENBLAS not in os.environ.get("LD_LIBRARY_PATH", "") and os.path.isdir(OPENBLAS):
         env = dict(os.environ, LD_LIBRARY_PATH=OPENBLAS + ":" + os.environ.get("LD_LIBRARY_PATH", ""))
@@ -122,7 +127,7 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         out_json = os.path.join(tmp, "genudc.json")
         cmd = [args.genudc, "bench", "ops", "--threads", str(args.threads), "--repeats", str(args.repeats),
-               "--json", out_json] + (["--only", args.only] if args.only else [])
+               "--json", out_json, "--clock", args.clock] + (["--only", args.only] if args.only else [])
         env = dict(os.environ, OMP_NUM_THREADS=str(args.threads))
         run = subprocess.run(cmd, capture_output=True, text=True, env=env)
         if run.returncode != 0:
@@ -140,11 +145,11 @@ def main():
         fns = cache[key]
         if fns is None:
             continue
-        t_ms = median_ms(fns[0] if rec["pass"] == "fwd" else fns[1], args.repeats)
+        t_ms = median_ms(fns[0] if rec["pass"] == "fwd" else fns[1], args.repeats, clock)
         pct = f"{100 * rec['gflops'] / peak:.0f}%" if "gbs" not in rec else f"{rec['gbs']:.1f} GB/s"
         rows.append((shape_str(rec), rec["pass"], rec["ms"], t_ms, t_ms / rec["ms"], pct))
 
-    print(f"threads={args.threads}  torch {torch.__version__}  genudc FMA peak {peak:.0f} GFLOP/s")
+    print(f"threads={args.threads} clock={args.clock}  torch {torch.__version__}  genudc FMA peak {peak:.0f} GFLOP/s")
     if args.markdown:
         print("| op | pass | genudc ms | PyTorch ms | PyTorch / genudc | genudc % of peak |")
         print("|---|---|---:|---:|---:|---:|")

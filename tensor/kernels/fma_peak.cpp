@@ -1,6 +1,7 @@
 #include "fma_peak.h"
 
 #include <omp.h>
+#include <time.h>
 
 #include <algorithm>
 #include <chrono>
@@ -21,16 +22,23 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
 }
 }  // namespace
 
-double measure_fma_peak_gflops(Isa isa, int threads) {
+double thread_cpu_seconds() {
+  timespec t;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
+}
+
+double measure_fma_peak_gflops(Isa isa, int threads, bool cpu_clock) {
   const long iters = 2'000'000;  // x 16 chains x VB lanes x 2 flops per thread
   const int lanes = isa == Isa::avx512 ? 16 : 8;
   double best = 0.0, sink = 0.0;
   for (int rep = 0; rep < 5; ++rep) {
     const auto t0 = std::chrono::steady_clock::now();
+    const double c0 = thread_cpu_seconds();
 #pragma omp parallel num_threads(threads) reduction(+ : sink)
     sink += isa == Isa::avx512 ? fma_peak_detail::fma_loop_avx512(iters, float(omp_get_thread_num()))
                                : fma_peak_detail::fma_loop_avx2(iters, float(omp_get_thread_num()));
-    const double s = seconds_since(t0);
+    const double s = cpu_clock ? thread_cpu_seconds() - c0 : seconds_since(t0);
     best = std::max(best, double(iters) * 16 * lanes * 2 * threads / s * 1e-9);
   }
   return sink == 12345.678 ? 0.0 : best;  // sink keeps the loops from being optimised away

@@ -5,7 +5,10 @@
 
 namespace genudc {
 
-double measure_fma_peak_gflops(Isa isa, int threads);  // best of a few 0.1 s runs
+// Best of a few runs. cpu_clock: time by the calling thread's CPU clock (threads must be 1): on a
+// shared, oversubscribed machine that measures the core, not the queue.
+double measure_fma_peak_gflops(Isa isa, int threads, bool cpu_clock = false);
+double thread_cpu_seconds();  // CLOCK_THREAD_CPUTIME_ID
 double measure_copy_bandwidth_gbs(int threads);       // bytes read + written per second, 256 MiB copy
 
 namespace fma_peak_detail {
