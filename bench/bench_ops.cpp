@@ -216,7 +216,7 @@ void run_bench_ops(const BenchOptions& opt) {
   const Isa isa = best_isa();
   const bool cpu_clock = opt.clock == "cpu";
   if (cpu_clock && threads != 1) throw std::invalid_argument("--clock cpu needs --threads 1");
-  const double peak = measure_fma_peak_gflops(isa, threads, cpu_clock), bw = measure_copy_bandwidth_gbs(threads);
+  const double peak = measure_fma_peak_gflops(isa, threads, cpu_clock), bw = measure_copy_bandwidth_gbs(threads, cpu_clock);
   std::printf("genudc bench ops: isa=%s threads=%d clock=%s  FMA peak %.0f GFLOP/s  copy bandwidth %.1f GB/s  "
               "(median of %d after a warm-up)\n",
               isa_name(isa), threads, opt.clock.c_str(), peak, bw, opt.repeats);

@@ -46,6 +46,8 @@ struct AttentionSimd {
       int64_t j = 0;
       for (; j + 4 * VB <= N; j += 4 * VB)
         mm_tile<4>(K, a + i * ars, ars, acs, bm + j, ldb, c + i * ldc + j, ldc, accumulate);
+      for (; j + 2 * VB <= N; j += 2 * VB)
+        mm_tile<2>(K, a + i * ars, ars, acs, bm + j, ldb, c + i * ldc + j, ldc, accumulate);
       for (; j < N; j += VB) mm_tile<1>(K, a + i * ars, ars, acs, bm + j, ldb, c + i * ldc + j, ldc, accumulate);
     }
   }

@@ -44,7 +44,7 @@ double measure_fma_peak_gflops(Isa isa, int threads, bool cpu_clock) {
   return sink == 12345.678 ? 0.0 : best;  // sink keeps the loops from being optimised away
 }
 
-double measure_copy_bandwidth_gbs(int threads) {
+double measure_copy_bandwidth_gbs(int threads, bool cpu_clock) {
   const int64_t n = int64_t(64) << 20;  // 64 Mi floats = 256 MiB each
   Tensor a = Tensor::empty(Shape{n}), b = Tensor::empty(Shape{n});
   const float* src = a.data();
@@ -57,9 +57,11 @@ double measure_copy_bandwidth_gbs(int threads) {
   double best = 0.0;
   for (int rep = 0; rep < 4; ++rep) {
     const auto t0 = std::chrono::steady_clock::now();
+    const double c0 = thread_cpu_seconds();
 #pragma omp parallel for num_threads(threads) schedule(static)
     for (int64_t i = 0; i < n; i += 16384) std::memcpy(dst + i, src + i, std::min<int64_t>(16384, n - i) * 4);
-    best = std::max(best, 2.0 * n * 4 / seconds_since(t0) * 1e-9);
+    const double s = cpu_clock ? thread_cpu_seconds() - c0 : seconds_since(t0);
+    best = std::max(best, 2.0 * n * 4 / s * 1e-9);
   }
   return best;
 }

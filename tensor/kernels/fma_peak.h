@@ -9,7 +9,7 @@ namespace genudc {
 // shared, oversubscribed machine that measures the core, not the queue.
 double measure_fma_peak_gflops(Isa isa, int threads, bool cpu_clock = false);
 double thread_cpu_seconds();  // CLOCK_THREAD_CPUTIME_ID
-double measure_copy_bandwidth_gbs(int threads);       // bytes read + written per second, 256 MiB copy
+double measure_copy_bandwidth_gbs(int threads, bool cpu_clock = false);  // bytes read + written per s, 256 MiB copy
 
 namespace fma_peak_detail {
 double fma_loop_avx512(long iters, float seed);  // returns a checksum (keeps the loop alive)
