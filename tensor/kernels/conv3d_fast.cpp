@@ -49,8 +49,18 @@ BlockedGrid pack_grid(const float* src, int N, int C, int D, int H, int W, int C
       for (int z = 0; z < g.Z; ++z) {
         float* dz = g.data + n * g.batch() + nb * g.block() + z * plane;
         const int cnt = std::min(CBW, C - nb * CBW);  // real channels in this block
-        if (z < M || z >= D + M || cnt < CBW || M > 0) std::memset(dz, 0, plane * sizeof(float));
-        if (z < M || z >= D + M) continue;
+        if (z < M || z >= D + M || cnt < CBW) {  // margin plane, or a channel tail to zero
+          std::memset(dz, 0, plane * sizeof(float));
+          if (z < M || z >= D + M) continue;
+        } else if (M > 0) {  // zero only the margins the copy below leaves
+          const int64_t row = int64_t(g.X) * CBW;
+          std::memset(dz, 0, M * row * sizeof(float));
+          std::memset(dz + (H + M) * row, 0, M * row * sizeof(float));
+          for (int y = M; y < H + M; ++y) {
+            std::memset(dz + y * row, 0, int64_t(M) * CBW * sizeof(float));
+            std::memset(dz + y * row + int64_t(W + M) * CBW, 0, int64_t(M) * CBW * sizeof(float));
+          }
+        }
         for (int y = M; y < H + M; ++y) {
           const float* s = src + (((int64_t(n) * C + nb * CBW) * D + (z - M)) * H + (y - M)) * W;
           const int64_t cs = int64_t(D) * H * W;  // channel stride of the source
