@@ -1,5 +1,5 @@
-// GEMM dispatcher: packs alpha * op(B) into NR-wide panels (from the caching allocator) and runs
-// the SIMD driver of the best ISA; empty problems and K = 0 are handled here.
+// GEMM dispatcher: packs the op(B) panels the driver cannot read in place (transposed B, the
+// partial last panel) into a caching-allocator buffer and runs the SIMD driver of the best ISA.
 #include <algorithm>
 
 #include "gemm.h"
@@ -15,18 +15,22 @@ bool gemm_simd(Isa isa, bool trans_a, bool trans_b, int64_t M, int64_t N, int64_
   const bool avx512 = isa == Isa::avx512;
   const int NR = gemm_detail::gemm_panel_width(avx512);
   const int64_t panels = (N + NR - 1) / NR;
+  // Packed panels: all of them when B is transposed, else only the partial last one.
+  const bool direct = !trans_b;
+  const int64_t first_packed = direct ? N / NR : 0;
   Tensor bp = Tensor::empty(Shape{std::max<int64_t>(1, panels * K * NR)});
   float* Bp = bp.data();
-  // Bp[jp][k][jj] = alpha * op(B)[k][jp * NR + jj], op(B)[k][j] = B[k * ldb + j] or B[j * ldb + k]
+  // Bp[jp][k][jj] = op(B)[k][jp * NR + jj], op(B)[k][j] = B[k * ldb + j] or B[j * ldb + k]
 #pragma omp parallel for schedule(static)
-  for (int64_t jp = 0; jp < panels; ++jp)
+  for (int64_t jp = first_packed; jp < panels; ++jp)
     for (int64_t k = 0; k < K; ++k)
       for (int jj = 0; jj < NR; ++jj) {
         const int64_t j = jp * NR + jj;
-        Bp[(jp * K + k) * NR + jj] = j < N ? alpha * (trans_b ? B[j * ldb + k] : B[k * ldb + j]) : 0.f;
+        Bp[(jp * K + k) * NR + jj] = j < N ? (trans_b ? B[j * ldb + k] : B[k * ldb + j]) : 0.f;
       }
   gemm_detail::GemmPlan p;
-  p.M = M, p.N = N, p.K = K, p.A = A, p.lda = lda, p.trans_a = trans_a, p.Bp = Bp, p.beta = beta, p.C = C, p.ldc = ldc;
+  p.M = M, p.N = N, p.K = K, p.A = A, p.lda = lda, p.trans_a = trans_a;
+  p.B = B, p.ldb = ldb, p.direct = direct, p.Bp = Bp, p.alpha = alpha, p.beta = beta, p.C = C, p.ldc = ldc;
   if (avx512)
     gemm_detail::gemm_avx512(p);
   else

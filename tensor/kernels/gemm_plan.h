@@ -9,8 +9,13 @@ struct GemmPlan {
   const float* A = nullptr;  // op(A) (M, K): A[i * lda + k], or A[k * lda + i] when trans_a
   int64_t lda = 0;
   bool trans_a = false;
-  const float* Bp = nullptr;  // alpha * op(B) in panels (ceil(N / NR), K, NR), NR = 2 vectors
-  float beta = 0.f;
+  // op(B) (K, N). Full NR-wide panels are read straight from B (row stride ldb) when `direct`
+  // (op(B) = B, not transposed); the others come packed from Bp: (panels, K, NR), zero columns past N.
+  const float* B = nullptr;
+  int64_t ldb = 0;
+  bool direct = false;
+  const float* Bp = nullptr;
+  float alpha = 1.f, beta = 0.f;
   float* C = nullptr;  // (M, N), row stride ldc
   int64_t ldc = 0;
 };

@@ -1,7 +1,8 @@
 // GEMM SIMD driver over the xsimd Arch (instantiated in gemm_avx512.cpp / gemm_avx2.cpp).
-// C (M, N) = alpha * op(A) @ op(B) + beta * C with op(B) pre-packed (gemm_fast.cpp) into panels
-// Bp: (ceil(N / NR), K, NR), alpha folded in, zero columns past N. Register tile: MR rows x NR = 2
-// vectors; the accumulators stay in registers over the whole K. Each C tile is owned by one task.
+// C (M, N) = alpha * op(A) @ op(B) + beta * C. op(B) is read in NR-wide panels, straight from B when
+// it is not transposed and the panel is full, else from the packed copy Bp (gemm_fast.cpp). Register
+// tile: MR rows x NR = 2 vectors; the accumulators stay in registers over the whole K. Each C tile
+// is owned by one task.
 #pragma once
 #include <cstdint>
 #include <xsimd/xsimd.hpp>
@@ -17,15 +18,17 @@ struct GemmSimd {
 
   template <int R>
   static void tile(const GemmPlan& p, int64_t i0, int64_t jp) {
-    const float* bp = p.Bp + jp * p.K * NR;
     const int64_t j0 = jp * NR, nr = p.N - j0 < NR ? p.N - j0 : NR;
+    const bool from_b = p.direct && nr == NR;
+    const float* bp = from_b ? p.B + j0 : p.Bp + jp * p.K * NR;
+    const int64_t bstride = from_b ? p.ldb : NR;
     // op(A)[i][k]: A[i * lda + k], or A[k * lda + i] when trans_a
     const int64_t a_row = p.trans_a ? 1 : p.lda, a_col = p.trans_a ? p.lda : 1;
     const float* a = p.A + i0 * a_row;
     B acc[R][2];
     for (int r = 0; r < R; ++r) acc[r][0] = acc[r][1] = B(0.f);
     for (int64_t k = 0; k < p.K; ++k) {
-      const B b0 = B::load_aligned(bp + k * NR), b1 = B::load_aligned(bp + k * NR + VB);
+      const B b0 = B::load_unaligned(bp + k * bstride), b1 = B::load_unaligned(bp + k * bstride + VB);
       for (int r = 0; r < R; ++r) {
         const B a_bcast(a[r * a_row + k * a_col]);
         acc[r][0] = xsimd::fma(a_bcast, b0, acc[r][0]);
@@ -34,6 +37,8 @@ struct GemmSimd {
     }
     for (int r = 0; r < R; ++r) {
       float* c = p.C + (i0 + r) * p.ldc + j0;
+      acc[r][0] *= B(p.alpha);
+      acc[r][1] *= B(p.alpha);
       if (nr == NR) {
         for (int h = 0; h < 2; ++h) {
           B v = acc[r][h];
