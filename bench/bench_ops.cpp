@@ -216,6 +216,10 @@ void run_bench_ops(const BenchOptions& opt) {
   const Isa isa = best_isa();
   const bool cpu_clock = opt.clock == "cpu";
   if (cpu_clock && threads != 1) throw std::invalid_argument("--clock cpu needs --threads 1");
+  const auto cases = all_cases();
+  auto selected = [&opt](const std::string& name) { return opt.only.empty() || name.find(opt.only) != std::string::npos; };
+  if (std::none_of(cases.begin(), cases.end(), [&](const auto& c) { return selected(c.first); }))
+    throw std::invalid_argument("--only " + opt.only + ": no benchmark case matches");
   const double peak = measure_fma_peak_gflops(isa, threads, cpu_clock), bw = measure_copy_bandwidth_gbs(threads, cpu_clock);
   std::printf("genudc bench ops: isa=%s threads=%d clock=%s  FMA peak %.0f GFLOP/s  copy bandwidth %.1f GB/s  "
               "(median of %d after a warm-up)\n",
@@ -223,10 +227,8 @@ void run_bench_ops(const BenchOptions& opt) {
   std::printf("%-30s %-7s %10s %10s %8s\n", "case", "pass", "ms", "GFLOP/s", "% peak");
   Rng rng(1234);
   nlohmann::json records = nlohmann::json::array();
-  int matched = 0;
-  for (const auto& [name, build] : all_cases()) {
-    if (!opt.only.empty() && name.find(opt.only) == std::string::npos) continue;
-    ++matched;
+  for (const auto& [name, build] : cases) {
+    if (!selected(name)) continue;
     const Case c = build(rng);
     for (int pass = 0; pass < 2; ++pass) {
       const double ms = median_ms(pass ? c.fwdbwd : c.fwd, opt.repeats, cpu_clock);
@@ -250,7 +252,6 @@ void run_bench_ops(const BenchOptions& opt) {
       records.push_back(r);
     }
   }
-  if (matched == 0) throw std::invalid_argument("--only " + opt.only + ": no benchmark case matches");
   if (!opt.json.empty()) write_file_atomic(opt.json, records.dump(1) + "\n");
 }
 

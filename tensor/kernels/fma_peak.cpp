@@ -29,8 +29,8 @@ double thread_cpu_seconds() {
 }
 
 double measure_fma_peak_gflops(Isa isa, int threads, bool cpu_clock) {
-  const long iters = 2'000'000;  // x 16 chains x VB lanes x 2 flops per thread
-  const int lanes = isa == Isa::avx512 ? 16 : 8;
+  const long iters = 2'000'000;  // x chains x VB lanes x 2 flops per thread
+  const int lanes = isa == Isa::avx512 ? 16 : 8, chains = fma_peak_detail::fma_chains(lanes);
   double best = 0.0, sink = 0.0;
   for (int rep = 0; rep < 5; ++rep) {
     const auto t0 = std::chrono::steady_clock::now();
@@ -39,7 +39,7 @@ double measure_fma_peak_gflops(Isa isa, int threads, bool cpu_clock) {
     sink += isa == Isa::avx512 ? fma_peak_detail::fma_loop_avx512(iters, float(omp_get_thread_num()))
                                : fma_peak_detail::fma_loop_avx2(iters, float(omp_get_thread_num()));
     const double s = cpu_clock ? thread_cpu_seconds() - c0 : seconds_since(t0);
-    best = std::max(best, double(iters) * 16 * lanes * 2 * threads / s * 1e-9);
+    best = std::max(best, double(iters) * chains * lanes * 2 * threads / s * 1e-9);
   }
   return sink == 12345.678 ? 0.0 : best;  // sink keeps the loops from being optimised away
 }

@@ -12,6 +12,7 @@ double thread_cpu_seconds();  // CLOCK_THREAD_CPUTIME_ID
 double measure_copy_bandwidth_gbs(int threads, bool cpu_clock = false);  // bytes read + written per s, 256 MiB copy
 
 namespace fma_peak_detail {
+constexpr int fma_chains(int lanes) { return lanes == 16 ? 16 : 12; }
 double fma_loop_avx512(long iters, float seed);  // returns a checksum (keeps the loop alive)
 double fma_loop_avx2(long iters, float seed);
 }  // namespace fma_peak_detail
