@@ -18,6 +18,7 @@
 #include "tensor/kernels/fma_peak.h"
 #include "tensor/kernels/gemm.h"
 #include "tensor/kernels/group_norm.h"
+#include "tensor/progress.h"
 #include "tensor/rng.h"
 #include "tensor/tensor.h"
 
@@ -227,8 +228,10 @@ void run_bench_ops(const BenchOptions& opt) {
   std::printf("%-30s %-7s %10s %10s %8s\n", "case", "pass", "ms", "GFLOP/s", "% peak");
   Rng rng(1234);
   nlohmann::json records = nlohmann::json::array();
+  Progress progress("bench ops", std::count_if(cases.begin(), cases.end(), [&](const auto& c) { return selected(c.first); }));
   for (const auto& [name, build] : cases) {
     if (!selected(name)) continue;
+    progress.set_status(name);
     const Case c = build(rng);
     for (int pass = 0; pass < 2; ++pass) {
       const double ms = median_ms(pass ? c.fwdbwd : c.fwd, opt.repeats, cpu_clock);
@@ -251,7 +254,9 @@ void run_bench_ops(const BenchOptions& opt) {
       std::fflush(stdout);
       records.push_back(r);
     }
+    progress.tick();
   }
+  progress.finish();
   if (!opt.json.empty()) write_file_atomic(opt.json, records.dump(1) + "\n");
 }
 
