@@ -1,0 +1,75 @@
+// GroupNorm (optionally fused with SiLU) over (N, C, ...) and softmax over the last dim.
+// GroupNorm saves x (the input, alive anyway) and the per-(n, group) mean and rstd; it never keeps
+// the normalised tensor.
+#include <stdexcept>
+
+#include "../autograd.h"
+#include "../kernels/group_norm.h"
+#include "../ops.h"
+#include "norm_ref.h"
+
+namespace genudc {
+
+static Tensor group_norm_impl(const char* name, const Tensor& x, int groups, const Tensor& gamma,
+                              const Tensor& beta, float eps, bool fused_silu) {
+  if (x.dim() < 2) throw std::invalid_argument(std::string(name) + ": expects (N, C, ...), got " + x.shape().str());
+  const int64_t C = x.size(1);
+  if (groups <= 0 || C % groups != 0)
+    throw std::invalid_argument(std::string(name) + ": " + std::to_string(C) + " channels not divisible into " +
+                                std::to_string(groups) + " groups");
+  for (const Tensor* p : {&gamma, &beta})
+    if (p->defined()) check_same_shape(std::string(name) + " affine", p->shape(), Shape{C});
+  const Tensor xc = x.contiguous().detach();
+  const Tensor gc = gamma.defined() ? gamma.contiguous().detach() : Tensor();
+  const Tensor bc = beta.defined() ? beta.contiguous().detach() : Tensor();
+  GroupNormShape s{int(x.size(0)), int(C), groups, x.numel() / (x.size(0) * C), eps, fused_silu};
+  Tensor y = Tensor::empty(x.shape());
+  Tensor mean = Tensor::empty({s.N, s.G}), rstd = Tensor::empty({s.N, s.G});
+  group_norm_fwd(s, xc.data(), gc.defined() ? gc.data() : nullptr, bc.defined() ? bc.data() : nullptr, y.data(),
+                 mean.data(), rstd.data());
+  if (needs_grad({&x, &gamma, &beta}))
+    record(y, name, {x, gamma, beta}, [x, gamma, beta, xc, gc, bc, mean, rstd, s](const Tensor& g) {
+      const Tensor gy = g.contiguous();
+      const bool want_x = x.requires_grad();
+      const bool want_g = gamma.defined() && gamma.requires_grad();
+      const bool want_b = beta.defined() && beta.requires_grad();
+      Tensor gx = want_x ? Tensor::zeros(x.shape()) : Tensor();
+      Tensor ggamma = want_g ? Tensor::zeros(gamma.shape()) : Tensor();
+      Tensor gbeta = want_b ? Tensor::zeros(beta.shape()) : Tensor();
+      group_norm_bwd(s, xc.data(), gc.defined() ? gc.data() : nullptr, bc.defined() ? bc.data() : nullptr,
+                     mean.data(), rstd.data(), gy.data(), want_x ? gx.data() : nullptr,
+                     want_g ? ggamma.data() : nullptr, want_b ? gbeta.data() : nullptr);
+      if (want_x) accumulate_grad(x, gx);
+      if (want_g) accumulate_grad(gamma, ggamma);
+      if (want_b) accumulate_grad(beta, gbeta);
+    });
+  return y;
+}
+
+Tensor group_norm(const Tensor& x, int groups, const Tensor& gamma, const Tensor& beta, float eps) {
+  return group_norm_impl("group_norm", x, groups, gamma, beta, eps, false);
+}
+
+Tensor group_norm_silu(const Tensor& x, int groups, const Tensor& gamma, const Tensor& beta, float eps) {
+  return group_norm_impl("group_norm_silu", x, groups, gamma, beta, eps, true);
+}
+
+Tensor softmax(const Tensor& x) {
+  if (x.dim() < 1 || x.size(-1) == 0) throw std::invalid_argument("softmax: needs a non-empty last dim, got " + x.shape().str());
+  const Tensor xc = x.contiguous();
+  const int64_t L = x.size(-1), R = x.numel() / L;
+  Tensor y = Tensor::empty(x.shape());
+  softmax_fwd_ref(R, L, xc.data(), y.data());
+  if (needs_grad({&x})) {
+    const Tensor ys = y.detach();
+    record(y, "softmax", {x}, [x, ys, R, L](const Tensor& g) {
+      const Tensor gy = g.contiguous();
+      Tensor gx = Tensor::zeros(x.shape());
+      softmax_bwd_ref(R, L, ys.data(), gy.data(), gx.data());
+      accumulate_grad(x, gx);
+    });
+  }
+  return y;
+}
+
+}  // namespace genudc

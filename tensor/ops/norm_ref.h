@@ -1,0 +1,42 @@
+// Reference kernels of softmax over the last dim, templated on T. The float op runs the same loops,
+// parallel over rows. (GroupNorm's kernels are in tensor/kernels/group_norm.h.)
+#pragma once
+#include <cmath>
+#include <cstdint>
+
+namespace genudc {
+
+// x, y: (R, L) rows; y = exp(x - max) / sum
+template <class T>
+void softmax_fwd_ref(int64_t R, int64_t L, const T* x, T* y) {
+#pragma omp parallel for schedule(static) if (R * L > 32768)
+  for (int64_t r = 0; r < R; ++r) {
+    const T* xr = x + r * L;
+    T* yr = y + r * L;
+    T m = xr[0];
+    for (int64_t i = 1; i < L; ++i) m = xr[i] > m ? xr[i] : m;
+    double s = 0;
+    for (int64_t i = 0; i < L; ++i) {
+      yr[i] = std::exp(xr[i] - m);
+      s += double(yr[i]);
+    }
+    const T inv = T(1.0 / s);
+    for (int64_t i = 0; i < L; ++i) yr[i] *= inv;
+  }
+}
+
+// gx += y * (gy - <gy, y>) per row (needs only the output y)
+template <class T>
+void softmax_bwd_ref(int64_t R, int64_t L, const T* y, const T* gy, T* gx) {
+#pragma omp parallel for schedule(static) if (R * L > 32768)
+  for (int64_t r = 0; r < R; ++r) {
+    const T* yr = y + r * L;
+    const T* gr = gy + r * L;
+    T* xr = gx + r * L;
+    double dot = 0;
+    for (int64_t i = 0; i < L; ++i) dot += double(gr[i]) * double(yr[i]);
+    for (int64_t i = 0; i < L; ++i) xr[i] += yr[i] * (gr[i] - T(dot));
+  }
+}
+
+}  // namespace genudc
