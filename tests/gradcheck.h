@@ -53,10 +53,10 @@ struct OpCase {
 
 struct Options {
   uint64_t seed = 1234;
-  double rel_step = 1e-6;      // h = rel_step * max(|x|, step_floor)
-  double step_floor = 1e-1;
+  double rel_step = 1e-5;      // h = rel_step * max(|x|, step_floor)
+  double step_floor = 1.0;
   double tol = 1e-6;           // gradient: relative error
-  double atol = 1e-9;          // gradient: absolute error
+  double atol = 1e-8;          // gradient: absolute error (rounding of a scalar loss over ~1k terms)
   double fwd_tol = 2e-5;       // wiring: |float - double| <= fwd_tol * max(1, max |double|)
   double bwd_tol = 5e-5;       // wiring: same for gradients
   size_t max_checked = 2000;   // perturbed elements, over all inputs
@@ -80,12 +80,6 @@ inline std::string index_str(const Shape& s, int64_t flat) {
   for (size_t i = 0; i < idx.size(); ++i) os << (i ? ", " : "") << idx[i];
   os << "]";
   return os.str();
-}
-
-inline double dot(const DVec& a, const DVec& b) {
-  double s = 0;
-  for (size_t i = 0; i < a.size(); ++i) s += a[i] * b[i];
-  return s;
 }
 
 inline DVec to_dvec(const Tensor& t) {
