@@ -1,0 +1,659 @@
+#include "mesh_io.h"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <cstring>
+#include <unordered_map>
+
+#include "tensor/fileio.h"
+
+namespace genudc {
+
+namespace {
+
+// ---------------------------------------------------------------------------------------------
+// Text scanning
+
+bool is_space(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\f' || c == '\v'; }
+
+// One line of a text file split into whitespace-separated tokens.
+struct LineReader {
+  const char* p;
+  const char* end;
+  int64_t line_no = 0;
+  LineReader(const char* b, const char* e) : p(b), end(e) {}
+  // The next line (without '\n'); false at end of file.
+  bool next(const char*& lb, const char*& le) {
+    if (p >= end) return false;
+    lb = p;
+    const void* nl = std::memchr(p, '\n', size_t(end - p));
+    le = nl ? static_cast<const char*>(nl) : end;
+    p = nl ? le + 1 : end;
+    ++line_no;
+    return true;
+  }
+};
+
+// Splits [b, e) into tokens, stopping at '#' (comment).
+void tokenize(const char* b, const char* e, std::vector<std::pair<const char*, const char*>>& out) {
+  out.clear();
+  while (b < e) {
+    while (b < e && is_space(*b)) ++b;
+    if (b >= e || *b == '#') break;
+    const char* s = b;
+    while (b < e && !is_space(*b)) ++b;
+    out.emplace_back(s, b);
+  }
+}
+
+bool parse_double(const char* b, const char* e, double& v) {
+  if (b < e && *b == '+') ++b;
+  auto r = std::from_chars(b, e, v);
+  return r.ec == std::errc() && r.ptr == e;
+}
+
+bool parse_int64(const char* b, const char* e, int64_t& v) {
+  if (b < e && *b == '+') ++b;
+  auto r = std::from_chars(b, e, v);
+  return r.ec == std::errc() && r.ptr == e;
+}
+
+std::string at_line(int64_t line) { return "line " + std::to_string(line) + ": "; }
+
+std::string token_str(const std::pair<const char*, const char*>& t) {
+  std::string s(t.first, t.second);
+  return s.size() > 40 ? s.substr(0, 40) + "..." : s;
+}
+
+// Checks one coordinate; `where` prefixes the message.
+void check_coordinate(double v, const std::string& source, const std::string& where) {
+  if (!std::isfinite(v)) throw FileError(source, where + "coordinate is NaN or infinite");
+  if (std::fabs(v) > kMaxMeshCoordinate)
+    throw FileError(source, where + "coordinate " + std::to_string(v) + " exceeds 1e15 in magnitude");
+}
+
+// Appends the fan triangulation of polygon `poly` (already 0-based, checked later).
+void add_polygon(TriMesh& m, const std::vector<int64_t>& poly) {
+  for (size_t i = 1; i + 1 < poly.size(); ++i)
+    m.faces.push_back({int32_t(poly[0]), int32_t(poly[i]), int32_t(poly[i + 1])});
+}
+
+// ---------------------------------------------------------------------------------------------
+// OBJ: "v x y z [w | r g b]", "f a b c ..." with "i", "i/t", "i//n", "i/t/n", negative = relative.
+
+TriMesh parse_obj(const char* b, const char* e, const std::string& src) {
+  TriMesh m;
+  m.source = src;
+  LineReader lr(b, e);
+  std::vector<std::pair<const char*, const char*>> tok;
+  std::vector<int64_t> poly;
+  int64_t max_index = -1, max_index_line = 0;  // positive indices may point forward: checked at the end
+  const char *lb, *le;
+  while (lr.next(lb, le)) {
+    tokenize(lb, le, tok);
+    if (tok.empty()) continue;
+    const std::string key(tok[0].first, tok[0].second);
+    if (key == "v") {
+      if (tok.size() < 4) throw FileError(src, at_line(lr.line_no) + "vertex with fewer than 3 coordinates");
+      Vec3d p;
+      for (int c = 0; c < 3; ++c) {
+        if (!parse_double(tok[1 + c].first, tok[1 + c].second, p[c]))
+          throw FileError(src, at_line(lr.line_no) + "bad vertex coordinate '" + token_str(tok[1 + c]) + "'");
+        check_coordinate(p[c], src, at_line(lr.line_no));
+      }
+      m.vertices.push_back(p);
+    } else if (key == "f") {
+      // Faces of 1 or 2 vertices (real files have some) are lines without area: indices are still
+      // checked, but they add no triangle.
+      if (tok.size() < 2) throw FileError(src, at_line(lr.line_no) + "face without vertices");
+      poly.clear();
+      for (size_t t = 1; t < tok.size(); ++t) {
+        const char* slash = std::find(tok[t].first, tok[t].second, '/');
+        int64_t idx;
+        if (!parse_int64(tok[t].first, slash, idx) || idx == 0)
+          throw FileError(src, at_line(lr.line_no) + "bad face index '" + token_str(tok[t]) + "'");
+        const int64_t nv = int64_t(m.vertices.size());
+        const int64_t zero_based = idx > 0 ? idx - 1 : nv + idx;
+        if (zero_based < 0 || (idx < 0 && zero_based >= nv))
+          throw FileError(src, at_line(lr.line_no) + "face index " + std::to_string(idx) + " out of range (" +
+                                   std::to_string(nv) + " vertices so far)");
+        if (zero_based > INT32_MAX) throw FileError(src, at_line(lr.line_no) + "face index too large");
+        if (zero_based > max_index) {
+          max_index = zero_based;
+          max_index_line = lr.line_no;
+        }
+        poly.push_back(zero_based);
+      }
+      add_polygon(m, poly);
+    }
+    // vt, vn, g, o, s, usemtl, mtllib, l, p: not geometry we need.
+  }
+  if (max_index >= int64_t(m.vertices.size()))
+    throw FileError(src, at_line(max_index_line) + "face index " + std::to_string(max_index + 1) + " out of range (" +
+                             std::to_string(m.vertices.size()) + " vertices)");
+  return m;
+}
+
+// ---------------------------------------------------------------------------------------------
+// OFF: [C|N|ST...]OFF header, "nv nf ne", nv vertex lines (first 3 numbers), nf face lines
+// "n i1 .. in [colour]". Line-based, so trailing colours on face lines are ignored.
+
+TriMesh parse_off(const char* b, const char* e, const std::string& src) {
+  TriMesh m;
+  m.source = src;
+  LineReader lr(b, e);
+  std::vector<std::pair<const char*, const char*>> tok;
+  const char *lb, *le;
+  auto next_tokens = [&]() {  // next line with tokens; false at EOF
+    while (lr.next(lb, le)) {
+      tokenize(lb, le, tok);
+      if (!tok.empty()) return true;
+    }
+    return false;
+  };
+  if (!next_tokens()) throw FileError(src, "empty OFF file");
+  const std::string head(tok[0].first, tok[0].second);
+  if (head.size() < 3 || head.compare(head.size() - 3, 3, "OFF") != 0)
+    throw FileError(src, "not an OFF file (first word '" + token_str(tok[0]) + "')");
+  if (head.find("4") != std::string::npos || head.find('n') != std::string::npos)
+    throw FileError(src, "unsupported OFF variant '" + head + "' (only 3D OFF/COFF/NOFF/STOFF)");
+  if (tok.size() >= 2 && std::string(tok[1].first, tok[1].second) == "BINARY")
+    throw FileError(src, "binary OFF is not supported");
+  std::vector<std::pair<const char*, const char*>> counts(tok.begin() + 1, tok.end());
+  if (counts.empty()) {
+    if (!next_tokens()) throw FileError(src, "truncated OFF file: no vertex/face counts");
+    counts = tok;
+  }
+  int64_t nv, nf;
+  if (counts.size() < 2 || !parse_int64(counts[0].first, counts[0].second, nv) ||
+      !parse_int64(counts[1].first, counts[1].second, nf) || nv < 0 || nf < 0)
+    throw FileError(src, at_line(lr.line_no) + "bad OFF counts line");
+  if (nv > INT32_MAX || nf > INT32_MAX) throw FileError(src, "OFF counts too large");
+  // A vertex line is at least 6 bytes: an absurd count cannot be a real file.
+  if (nv > (e - b) || nf > (e - b)) throw FileError(src, "OFF header counts exceed the file size");
+  m.vertices.resize(size_t(nv));
+  for (int64_t i = 0; i < nv; ++i) {
+    if (!next_tokens())
+      throw FileError(src, "truncated OFF file: header says " + std::to_string(nv) + " vertices, found " +
+                               std::to_string(i));
+    if (tok.size() < 3) throw FileError(src, at_line(lr.line_no) + "vertex with fewer than 3 coordinates");
+    for (int c = 0; c < 3; ++c) {
+      if (!parse_double(tok[c].first, tok[c].second, m.vertices[size_t(i)][c]))
+        throw FileError(src, at_line(lr.line_no) + "bad vertex coordinate '" + token_str(tok[c]) + "'");
+      check_coordinate(m.vertices[size_t(i)][c], src, at_line(lr.line_no));
+    }
+  }
+  std::vector<int64_t> poly;
+  for (int64_t f = 0; f < nf; ++f) {
+    if (!next_tokens())
+      throw FileError(src, "truncated OFF file: header says " + std::to_string(nf) + " faces, found " +
+                               std::to_string(f));
+    int64_t n;
+    if (!parse_int64(tok[0].first, tok[0].second, n) || n < 1 || int64_t(tok.size()) < n + 1)
+      throw FileError(src, at_line(lr.line_no) + "bad face line (needs a count >= 1 and that many indices)");
+    poly.clear();
+    for (int64_t t = 1; t <= n; ++t) {
+      int64_t idx;
+      if (!parse_int64(tok[size_t(t)].first, tok[size_t(t)].second, idx))
+        throw FileError(src, at_line(lr.line_no) + "bad face index '" + token_str(tok[size_t(t)]) + "'");
+      if (idx < 0 || idx >= nv)
+        throw FileError(src, at_line(lr.line_no) + "face index " + std::to_string(idx) + " out of range (" +
+                                 std::to_string(nv) + " vertices)");
+      poly.push_back(idx);
+    }
+    add_polygon(m, poly);
+  }
+  return m;
+}
+
+// ---------------------------------------------------------------------------------------------
+// STL. Binary: 80-byte header, uint32 count, count x 50 bytes. ASCII: "solid", "vertex x y z" x 3
+// per facet. A file that starts with "solid" but whose size matches the binary layout is binary
+// (many exporters write "solid" into the binary header).
+
+struct PosHash {
+  size_t operator()(const Vec3d& p) const {
+    uint64_t h = 1469598103934665603ULL;
+    for (double v : p) {
+      uint64_t bits;
+      std::memcpy(&bits, &v, 8);
+      if (v == 0) bits = 0;  // +0 and -0 weld
+      h = (h ^ bits) * 1099511628211ULL;
+    }
+    return size_t(h ^ (h >> 29));
+  }
+};
+
+// Welds corners by exact position and appends the triangle.
+struct Welder {
+  TriMesh& m;
+  std::unordered_map<Vec3d, int32_t, PosHash> ids;
+  explicit Welder(TriMesh& mesh) : m(mesh) {}
+  int32_t id(const Vec3d& p) {
+    auto it = ids.emplace(p, int32_t(m.vertices.size()));
+    if (it.second) m.vertices.push_back(p);
+    return it.first->second;
+  }
+};
+
+TriMesh parse_stl_binary(const uint8_t* b, size_t size, const std::string& src) {
+  TriMesh m;
+  m.source = src;
+  if (size < 84) throw FileError(src, "truncated binary STL: " + std::to_string(size) + " bytes, header needs 84");
+  uint32_t n;
+  std::memcpy(&n, b + 80, 4);
+  const uint64_t need = 84 + 50ULL * n;
+  if (size < need)
+    throw FileError(src, "truncated binary STL: header says " + std::to_string(n) + " triangles (" +
+                             std::to_string(need) + " bytes), file has " + std::to_string(size) + " bytes");
+  Welder w(m);
+  m.faces.reserve(n);
+  w.ids.reserve(size_t(n) * 2);
+  const std::string where;
+  for (uint32_t t = 0; t < n; ++t) {
+    const uint8_t* rec = b + 84 + 50ULL * t + 12;  // skip the normal
+    Tri tri;
+    for (int c = 0; c < 3; ++c) {
+      float xyz[3];
+      std::memcpy(xyz, rec + 12 * c, 12);
+      Vec3d p{xyz[0], xyz[1], xyz[2]};
+      for (double v : p) check_coordinate(v, src, "triangle " + std::to_string(t) + ": ");
+      tri[c] = w.id(p);
+    }
+    m.faces.push_back(tri);
+  }
+  return m;
+}
+
+TriMesh parse_stl_ascii(const char* b, const char* e, const std::string& src) {
+  TriMesh m;
+  m.source = src;
+  Welder w(m);
+  LineReader lr(b, e);
+  std::vector<std::pair<const char*, const char*>> tok;
+  const char *lb, *le;
+  Tri tri{};
+  int corner = 0;
+  int64_t facets_open = 0;
+  while (lr.next(lb, le)) {
+    tokenize(lb, le, tok);
+    if (tok.empty()) continue;
+    const std::string key(tok[0].first, tok[0].second);
+    if (key == "facet") {
+      if (corner != 0) throw FileError(src, at_line(lr.line_no) + "facet with fewer than 3 vertices");
+      ++facets_open;
+    } else if (key == "vertex") {
+      if (tok.size() < 4) throw FileError(src, at_line(lr.line_no) + "vertex with fewer than 3 coordinates");
+      if (corner == 3) throw FileError(src, at_line(lr.line_no) + "facet with more than 3 vertices");
+      Vec3d p;
+      for (int c = 0; c < 3; ++c) {
+        if (!parse_double(tok[1 + c].first, tok[1 + c].second, p[c]))
+          throw FileError(src, at_line(lr.line_no) + "bad vertex coordinate '" + token_str(tok[1 + c]) + "'");
+        check_coordinate(p[c], src, at_line(lr.line_no));
+      }
+      tri[corner++] = w.id(p);
+    } else if (key == "endfacet") {
+      if (corner != 3) throw FileError(src, at_line(lr.line_no) + "facet without exactly 3 vertices");
+      m.faces.push_back(tri);
+      corner = 0;
+      --facets_open;
+    }
+  }
+  if (corner != 0 || facets_open != 0) throw FileError(src, "truncated ASCII STL: last facet is incomplete");
+  return m;
+}
+
+TriMesh parse_stl(const std::vector<uint8_t>& bytes, const std::string& src) {
+  const size_t size = bytes.size();
+  bool binary = true;
+  if (size >= 5 && std::memcmp(bytes.data(), "solid", 5) == 0) {
+    binary = false;
+    if (size >= 84) {  // binary file with "solid" in its header?
+      uint32_t n;
+      std::memcpy(&n, bytes.data() + 80, 4);
+      if (84 + 50ULL * n == size) binary = true;
+    }
+  }
+  if (binary) return parse_stl_binary(bytes.data(), size, src);
+  const char* b = reinterpret_cast<const char*>(bytes.data());
+  return parse_stl_ascii(b, b + size, src);
+}
+
+// ---------------------------------------------------------------------------------------------
+// PLY: header of elements and (list) properties; ascii, binary_little_endian or binary_big_endian.
+// Reads x, y, z of "vertex" and the first list property of "face"; other elements are skipped.
+
+enum class PlyType { I8, U8, I16, U16, I32, U32, F32, F64 };
+
+bool ply_type(const std::string& s, PlyType& t) {
+  static const std::pair<const char*, PlyType> names[] = {
+      {"char", PlyType::I8},     {"int8", PlyType::I8},     {"uchar", PlyType::U8},   {"uint8", PlyType::U8},
+      {"short", PlyType::I16},   {"int16", PlyType::I16},   {"ushort", PlyType::U16}, {"uint16", PlyType::U16},
+      {"int", PlyType::I32},     {"int32", PlyType::I32},   {"uint", PlyType::U32},   {"uint32", PlyType::U32},
+      {"float", PlyType::F32},   {"float32", PlyType::F32}, {"double", PlyType::F64}, {"float64", PlyType::F64}};
+  for (const auto& n : names)
+    if (s == n.first) {
+      t = n.second;
+      return true;
+    }
+  return false;
+}
+
+size_t ply_size(PlyType t) {
+  switch (t) {
+    case PlyType::I8:
+    case PlyType::U8: return 1;
+    case PlyType::I16:
+    case PlyType::U16: return 2;
+    case PlyType::I32:
+    case PlyType::U32:
+    case PlyType::F32: return 4;
+    case PlyType::F64: return 8;
+  }
+  return 0;
+}
+
+struct PlyProperty {
+  std::string name;
+  bool is_list = false;
+  PlyType count_type = PlyType::U8, type = PlyType::F32;
+};
+
+struct PlyElement {
+  std::string name;
+  int64_t count = 0;
+  std::vector<PlyProperty> props;
+};
+
+// Reads binary values of one PLY file with the file's byte order; throws on truncation.
+struct PlyBinary {
+  const uint8_t* p;
+  const uint8_t* end;
+  bool big_endian;
+  const std::string& src;
+  double read(PlyType t) {
+    const size_t n = ply_size(t);
+    if (size_t(end - p) < n) throw FileError(src, "truncated binary PLY data");
+    uint8_t buf[8];
+    std::memcpy(buf, p, n);
+    if (big_endian)
+      for (size_t i = 0; i < n / 2; ++i) std::swap(buf[i], buf[n - 1 - i]);
+    p += n;
+    switch (t) {
+      case PlyType::I8: return double(int8_t(buf[0]));
+      case PlyType::U8: return double(buf[0]);
+      case PlyType::I16: { int16_t v; std::memcpy(&v, buf, 2); return v; }
+      case PlyType::U16: { uint16_t v; std::memcpy(&v, buf, 2); return v; }
+      case PlyType::I32: { int32_t v; std::memcpy(&v, buf, 4); return v; }
+      case PlyType::U32: { uint32_t v; std::memcpy(&v, buf, 4); return v; }
+      case PlyType::F32: { float v; std::memcpy(&v, buf, 4); return v; }
+      case PlyType::F64: { double v; std::memcpy(&v, buf, 8); return v; }
+    }
+    return 0;
+  }
+};
+
+// Reads ASCII values as a token stream.
+struct PlyAscii {
+  const char* p;
+  const char* end;
+  const std::string& src;
+  double read(PlyType) {
+    while (p < end && (is_space(*p) || *p == '\n')) ++p;
+    if (p >= end) throw FileError(src, "truncated ASCII PLY data");
+    const char* s = p;
+    while (p < end && !is_space(*p) && *p != '\n') ++p;
+    double v;
+    if (!parse_double(s, p, v)) throw FileError(src, "bad number '" + std::string(s, std::min(p, s + 40)) + "' in PLY data");
+    return v;
+  }
+};
+
+template <class Reader>
+void read_ply_body(Reader& rd, const std::vector<PlyElement>& elements, TriMesh& m, const std::string& src) {
+  std::vector<int64_t> poly;
+  for (const PlyElement& el : elements) {
+    const bool is_vertex = el.name == "vertex", is_face = el.name == "face";
+    int xyz[3] = {-1, -1, -1};
+    int face_list = -1;
+    for (size_t k = 0; k < el.props.size(); ++k) {
+      const PlyProperty& pr = el.props[k];
+      if (is_vertex && !pr.is_list && pr.name.size() == 1 && pr.name[0] >= 'x' && pr.name[0] <= 'z')
+        xyz[pr.name[0] - 'x'] = int(k);
+      if (is_face && pr.is_list && face_list < 0) face_list = int(k);
+    }
+    if (is_vertex && (xyz[0] < 0 || xyz[1] < 0 || xyz[2] < 0))
+      throw FileError(src, "PLY vertex element lacks x, y or z");
+    if (is_face && face_list < 0) throw FileError(src, "PLY face element has no vertex index list");
+    if (is_vertex) m.vertices.resize(size_t(el.count));
+    for (int64_t i = 0; i < el.count; ++i) {
+      for (size_t k = 0; k < el.props.size(); ++k) {
+        const PlyProperty& pr = el.props[k];
+        if (!pr.is_list) {
+          const double v = rd.read(pr.type);
+          for (int c = 0; c < 3; ++c)
+            if (is_vertex && xyz[c] == int(k)) {
+              check_coordinate(v, src, "vertex " + std::to_string(i) + ": ");
+              m.vertices[size_t(i)][c] = v;
+            }
+          continue;
+        }
+        const double nd = rd.read(pr.count_type);
+        if (!(nd >= 0) || nd > 1e6 || nd != std::floor(nd))
+          throw FileError(src, el.name + " " + std::to_string(i) + ": bad list length");
+        const int64_t n = int64_t(nd);
+        const bool take = is_face && int(k) == face_list;
+        if (take) {
+          poly.clear();
+        }
+        for (int64_t t = 0; t < n; ++t) {
+          const double idx = rd.read(pr.type);
+          if (!take) continue;
+          if (!(idx >= 0) || idx >= double(m.vertices.size()) || idx != std::floor(idx))
+            throw FileError(src, "face " + std::to_string(i) + ": index " + std::to_string(idx) +
+                                     " out of range (" + std::to_string(m.vertices.size()) + " vertices)");
+          poly.push_back(int64_t(idx));
+        }
+        if (take) add_polygon(m, poly);
+      }
+    }
+  }
+}
+
+TriMesh parse_ply(const std::vector<uint8_t>& bytes, const std::string& src) {
+  TriMesh m;
+  m.source = src;
+  const char* b = reinterpret_cast<const char*>(bytes.data());
+  const char* e = b + bytes.size();
+  LineReader lr(b, e);
+  std::vector<std::pair<const char*, const char*>> tok;
+  const char *lb, *le;
+  if (!lr.next(lb, le) || std::string(lb, le).rfind("ply", 0) != 0) throw FileError(src, "not a PLY file (no 'ply' magic)");
+  std::string format;
+  std::vector<PlyElement> elements;
+  bool header_done = false;
+  while (lr.next(lb, le)) {
+    tokenize(lb, le, tok);
+    if (tok.empty()) continue;
+    std::vector<std::string> w;
+    for (auto& t : tok) w.emplace_back(t.first, t.second);
+    if (w[0] == "end_header") {
+      header_done = true;
+      break;
+    }
+    if (w[0] == "format" && w.size() >= 2) {
+      format = w[1];
+    } else if (w[0] == "element" && w.size() >= 3) {
+      PlyElement el;
+      el.name = w[1];
+      if (!parse_int64(tok[2].first, tok[2].second, el.count) || el.count < 0 || el.count > INT32_MAX)
+        throw FileError(src, at_line(lr.line_no) + "bad element count");
+      elements.push_back(el);
+    } else if (w[0] == "property") {
+      if (elements.empty()) throw FileError(src, at_line(lr.line_no) + "property before any element");
+      PlyProperty pr;
+      if (w.size() >= 5 && w[1] == "list") {
+        pr.is_list = true;
+        if (!ply_type(w[2], pr.count_type) || !ply_type(w[3], pr.type))
+          throw FileError(src, at_line(lr.line_no) + "unknown PLY list type");
+        pr.name = w[4];
+      } else if (w.size() >= 3 && ply_type(w[1], pr.type)) {
+        pr.name = w[2];
+      } else {
+        throw FileError(src, at_line(lr.line_no) + "bad PLY property line");
+      }
+      elements.back().props.push_back(pr);
+    } else if (w[0] != "comment" && w[0] != "obj_info") {
+      throw FileError(src, at_line(lr.line_no) + "unknown PLY header line '" + w[0] + "'");
+    }
+  }
+  if (!header_done) throw FileError(src, "truncated PLY header (no end_header)");
+  const uint8_t* body = reinterpret_cast<const uint8_t*>(lr.p);
+  // The vertex element must come before faces so indices can be checked.
+  bool seen_vertex = false;
+  for (const PlyElement& el : elements) {
+    if (el.name == "vertex") seen_vertex = true;
+    if (el.name == "face" && !seen_vertex) throw FileError(src, "PLY face element before vertex element");
+  }
+  if (format == "ascii") {
+    PlyAscii rd{lr.p, e, src};
+    read_ply_body(rd, elements, m, src);
+  } else if (format == "binary_little_endian" || format == "binary_big_endian") {
+    PlyBinary rd{body, bytes.data() + bytes.size(), format == "binary_big_endian", src};
+    read_ply_body(rd, elements, m, src);
+  } else {
+    throw FileError(src, "unknown PLY format '" + format + "'");
+  }
+  return m;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Writers
+
+void append_double(std::string& s, double v) {
+  char buf[32];
+  auto r = std::to_chars(buf, buf + sizeof buf, v);
+  s.append(buf, r.ptr);
+}
+
+void append_int(std::string& s, int64_t v) {
+  char buf[24];
+  auto r = std::to_chars(buf, buf + sizeof buf, v);
+  s.append(buf, r.ptr);
+}
+
+}  // namespace
+
+std::string file_extension(const std::string& path) {
+  const size_t slash = path.find_last_of('/');
+  const size_t dot = path.find_last_of('.');
+  if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) return "";
+  std::string ext = path.substr(dot + 1);
+  for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
+  return ext;
+}
+
+bool is_mesh_file(const std::string& path) {
+  const std::string ext = file_extension(path);
+  return ext == "obj" || ext == "off" || ext == "ply" || ext == "stl";
+}
+
+void validate_mesh(const TriMesh& m) {
+  const std::string& src = m.source.empty() ? std::string("<mesh>") : m.source;
+  if (m.faces.empty()) throw FileError(src, m.vertices.empty() ? "no vertices and no faces" : "no faces");
+  for (size_t i = 0; i < m.vertices.size(); ++i)
+    for (double v : m.vertices[i]) check_coordinate(v, src, "vertex " + std::to_string(i) + ": ");
+  const int64_t nv = int64_t(m.vertices.size());
+  for (size_t f = 0; f < m.faces.size(); ++f)
+    for (int32_t idx : m.faces[f])
+      if (idx < 0 || idx >= nv)
+        throw FileError(src, "face " + std::to_string(f) + ": index " + std::to_string(idx) + " out of range (" +
+                                 std::to_string(nv) + " vertices)");
+}
+
+TriMesh parse_mesh(const std::vector<uint8_t>& bytes, const std::string& format, const std::string& source) {
+  if (bytes.empty()) throw FileError(source, "empty file");
+  const char* b = reinterpret_cast<const char*>(bytes.data());
+  const char* e = b + bytes.size();
+  TriMesh m;
+  if (format == "obj") {
+    m = parse_obj(b, e, source);
+  } else if (format == "off") {
+    m = parse_off(b, e, source);
+  } else if (format == "stl") {
+    m = parse_stl(bytes, source);
+  } else if (format == "ply") {
+    m = parse_ply(bytes, source);
+  } else {
+    throw FileError(source, "unknown mesh format '" + format + "' (expected obj, off, ply or stl)");
+  }
+  validate_mesh(m);
+  return m;
+}
+
+TriMesh read_mesh(const std::string& path) {
+  const std::string ext = file_extension(path);
+  if (!is_mesh_file(path)) throw FileError(path, "unknown mesh extension '" + ext + "' (expected .obj .off .ply .stl)");
+  return parse_mesh(read_file_bytes(path), ext, path);
+}
+
+std::string mesh_to_obj(const TriMesh& m) {
+  std::string s;
+  s.reserve(m.vertices.size() * 40 + m.faces.size() * 24);
+  for (const Vec3d& p : m.vertices) {
+    s += "v ";
+    append_double(s, p[0]);
+    s += ' ';
+    append_double(s, p[1]);
+    s += ' ';
+    append_double(s, p[2]);
+    s += '\n';
+  }
+  for (const Tri& t : m.faces) {
+    s += "f ";
+    append_int(s, int64_t(t[0]) + 1);
+    s += ' ';
+    append_int(s, int64_t(t[1]) + 1);
+    s += ' ';
+    append_int(s, int64_t(t[2]) + 1);
+    s += '\n';
+  }
+  return s;
+}
+
+std::vector<uint8_t> mesh_to_ply(const TriMesh& m) {
+  std::string head = "ply\nformat binary_little_endian 1.0\ncomment genudc\nelement vertex ";
+  append_int(head, int64_t(m.vertices.size()));
+  head += "\nproperty double x\nproperty double y\nproperty double z\nelement face ";
+  append_int(head, int64_t(m.faces.size()));
+  head += "\nproperty list uchar int vertex_indices\nend_header\n";
+  std::vector<uint8_t> out(head.begin(), head.end());
+  const size_t off = out.size();
+  out.resize(off + m.vertices.size() * 24 + m.faces.size() * 13);
+  uint8_t* p = out.data() + off;
+  for (const Vec3d& v : m.vertices) {
+    std::memcpy(p, v.data(), 24);  // x86-64: little endian
+    p += 24;
+  }
+  for (const Tri& t : m.faces) {
+    *p++ = 3;
+    std::memcpy(p, t.data(), 12);
+    p += 12;
+  }
+  return out;
+}
+
+void write_mesh(const std::string& path, const TriMesh& mesh) {
+  const std::string ext = file_extension(path);
+  if (ext == "obj") {
+    write_file_atomic(path, mesh_to_obj(mesh));
+  } else if (ext == "ply") {
+    const std::vector<uint8_t> b = mesh_to_ply(mesh);
+    write_file_atomic(path, b.data(), b.size());
+  } else {
+    throw FileError(path, "cannot write mesh format '" + ext + "' (use .obj or .ply)");
+  }
+}
+
+}  // namespace genudc
