@@ -1,0 +1,85 @@
+// genudc optimiser pieces: AdamW (as torch.optim.AdamW), gradient clipping by global norm (as
+// torch.nn.utils.clip_grad_norm_), and an EMA of the parameters with swap-in for sampling.
+//
+// AdamW step t (per parameter p with gradient g; parameters without a gradient are skipped, as in PyTorch):
+//   p -= lr * weight_decay * p                          (decoupled decay)
+//   m = b1 m + (1 - b1) g;  v = b2 v + (1 - b2) g^2
+//   p -= lr / (1 - b1^t) * m / (sqrt(v / (1 - b2^t)) + eps)
+// Deterministic: element-wise loops with static schedules only.
+#pragma once
+#include <array>
+#include <cstdint>
+#include <string>
+
+#include "nn/module.h"
+
+namespace genudc::nn {
+
+struct AdamWOptions {
+  explicit AdamWOptions(float lr = 1e-3f) : lr_(lr) {}
+  GENUDC_ARG(float, lr);
+  GENUDC_ARG(float, beta1) = 0.9f;
+  GENUDC_ARG(float, beta2) = 0.999f;
+  GENUDC_ARG(float, eps) = 1e-8f;
+  GENUDC_ARG(float, weight_decay) = 1e-2f;
+};
+
+class AdamW {
+ public:
+  // params: usually module.named_parameters(); the names key the exported state.
+  AdamW(NamedTensors params, const AdamWOptions& opt);
+  void step();
+  void zero_grad();  // drops the parameters' gradients
+  void set_lr(float lr) { opt_.lr(lr); }  // per step, e.g. for warm-up
+  float lr() const { return opt_.lr(); }
+  const AdamWOptions& options() const { return opt_; }
+  int64_t step_count() const { return step_; }
+
+  // State for checkpoints: "m.<name>", "v.<name>" (same shapes as the parameters) and the step.
+  NamedTensors state() const;
+  // Restores the state; the tensors must be exactly those of state() (names and shapes), else throws
+  // std::invalid_argument naming the tensor.
+  void load_state(const NamedTensors& state, int64_t step);
+  const NamedTensors& params() const { return params_; }
+
+ private:
+  NamedTensors params_;
+  std::vector<Tensor> m_, v_;
+  AdamWOptions opt_;
+  int64_t step_ = 0;
+};
+
+// Scales all gradients by max_norm / (norm + 1e-6) when their global L2 norm exceeds max_norm.
+// Returns the norm before clipping (accumulated in double, in parameter order: deterministic).
+float clip_grad_norm(const std::vector<Tensor>& params, float max_norm);
+
+// Exponential moving average of a module's parameters: shadow = decay * shadow + (1 - decay) * p.
+class Ema {
+ public:
+  Ema(const Module& model, float decay);  // shadow = current parameters
+  void update(const Module& model);
+  // Exchanges the module's parameter values with the shadow (call twice to restore).
+  void swap(Module& model);
+  float decay() const { return decay_; }
+  const NamedTensors& shadow() const { return shadow_; }  // names = the module's parameter names
+  void load_shadow(const NamedTensors& shadow);            // exact names and shapes, else throws
+
+ private:
+  float decay_;
+  NamedTensors shadow_;
+};
+
+// Swaps the EMA weights in for a scope (sampling), and back out at its end.
+class EmaScope {
+ public:
+  EmaScope(Ema& ema, Module& model) : ema_(ema), model_(model) { ema_.swap(model_); }
+  ~EmaScope() { ema_.swap(model_); }
+  EmaScope(const EmaScope&) = delete;
+  EmaScope& operator=(const EmaScope&) = delete;
+
+ private:
+  Ema& ema_;
+  Module& model_;
+};
+
+}  // namespace genudc::nn
