@@ -7,4 +7,4 @@ target_compile_definitions(genudc_tests PRIVATE
   GENUDC_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   GENUDC_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
 include(Catch)
-catch_discover_tests(genudc_tests DISCOVERY_MODE PRE_TEST PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
+catch_discover_tests(genudc_tests DISCOVERY_MODE PRE_TEST PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2;OMP_WAIT_POLICY=passive")

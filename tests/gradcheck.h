@@ -18,12 +18,14 @@
 #include <algorithm>
 #include <cmath>
 #include <functional>
+#include <memory>
 #include <numeric>
 #include <sstream>
 #include <string>
 #include <vector>
 
 #include "tensor/autograd.h"
+#include "tensor/cpu.h"
 #include "tensor/ops.h"
 #include "tensor/rng.h"
 #include "tensor/tensor.h"
@@ -105,6 +107,17 @@ inline double wiring_error(const DVec& got, const DVec& want, int64_t& worst) {
   return std::max(e, 0.0);
 }
 
+// The double references run thousands of times on tiny shapes: one thread avoids paying an OpenMP
+// fork per call. Restores the thread count on scope exit.
+class SingleThreadScope {
+ public:
+  SingleThreadScope() : prev_(num_threads()) { set_num_threads(1); }
+  ~SingleThreadScope() { set_num_threads(prev_); }
+
+ private:
+  int prev_;
+};
+
 inline Report gradcheck(const OpCase& c, const Options& o = Options()) {
   Report rep;
   std::ostringstream msg;
@@ -122,6 +135,7 @@ inline Report gradcheck(const OpCase& c, const Options& o = Options()) {
 
   // ---- 1. gradient of the double reference against central differences
   std::vector<DVec> ana(n_in);
+  auto single_thread = std::make_unique<SingleThreadScope>();
   for (size_t i = 0; i < n_in; ++i)
     if (c.inputs[i].grad) ana[i].assign(x[i].size(), 0.0);
   {
@@ -173,6 +187,8 @@ inline Report gradcheck(const OpCase& c, const Options& o = Options()) {
       << index_str(c.inputs[worst_at.first].shape, worst_at.second) << ": numeric " << worst_num << " analytic "
       << worst_ana << "\n";
   rep.ok = grad_ok;
+
+  single_thread.reset();  // the float op runs with the caller's threads
 
   // ---- 2. the float op's forward against the double reference
   std::vector<Tensor> leaves(n_in);
