@@ -308,3 +308,33 @@ TEST_CASE("attention3d: gradient checks, single and multi-head", "[ops][attentio
   REQUIRE_GRADCHECK(attention_case({2, 6, 1, 5, 3}, 3));
   REQUIRE_GRADCHECK(attention_case({1, 6, 3, 3, 1}, 2));
 }
+
+TEST_CASE("ops: after backward only the leaves' gradients remain (saved buffers are released)", "[ops][memory]") {
+  Rng rng(11);
+  // a ResBlock-like graph: h = conv(silu(gn(x))) + temb; y = attention(h, h, h) + x; loss = mse(y, 0)
+  Tensor x = Tensor::normal({2, 6, 4, 3, 5}, 0, 1, rng).set_requires_grad();
+  Tensor gamma = Tensor::ones({6}).set_requires_grad(), beta = Tensor::zeros({6}).set_requires_grad();
+  Tensor w = Tensor::normal({6, 6, 3, 3, 3}, 0, 0.1f, rng).set_requires_grad();
+  Tensor b = Tensor::zeros({6}).set_requires_grad();
+  Tensor temb = Tensor::normal({2, 6, 1, 1, 1}, 0, 1, rng).set_requires_grad();
+  const Tensor target = Tensor::zeros(x.shape());
+  const std::vector<Tensor*> leaves = {&x, &gamma, &beta, &w, &b, &temb};
+  size_t grad_bytes = 0;  // what the leaves' gradients take, measured through the allocator
+  for (const Tensor* t : leaves) {
+    const size_t before = allocator_stats().live_bytes;
+    const Tensor probe = Tensor::empty(t->shape());
+    grad_bytes += allocator_stats().live_bytes - before;
+  }
+  const size_t live0 = allocator_stats().live_bytes;
+  {
+    const Tensor h = add(conv3d(silu(group_norm(x, 3, gamma, beta)), w, b, 1, 1), temb);
+    const Tensor y = add(attention3d(h, h, h, 2), x);
+    mse_loss(y, target).backward();
+  }
+  REQUIRE(allocator_stats().live_bytes == live0 + grad_bytes);
+  for (Tensor* t : leaves) {
+    REQUIRE(t->grad().defined());
+    t->zero_grad();
+  }
+  REQUIRE(allocator_stats().live_bytes == live0);
+}
