@@ -1,0 +1,71 @@
+// `genudc roundtrip MESH [-r 64] [--json FILE]`: fit -> extract -> point-to-surface Chamfer distance
+// to the input (100k points per direction) and timings.
+#include <cstdio>
+#include <memory>
+#include <nlohmann/json.hpp>
+
+#include "command.h"
+#include "tensor/fileio.h"
+#include "udc/mesh_io.h"
+#include "udc/roundtrip.h"
+
+namespace genudc {
+namespace {
+
+struct RoundTripOptions {
+  std::string mesh, json;
+  int resolution = 64, points = 100000;
+  uint64_t seed = 1;
+  bool orient = false, shape_diagonal = false;
+};
+
+void run_roundtrip(const RoundTripOptions& o) {
+  const TriMesh mesh = read_mesh(o.mesh);
+  ExtractOptions eo;
+  eo.orient = o.orient;
+  eo.shape_diagonal = o.shape_diagonal;
+  const RoundTripResult r = roundtrip(mesh, o.resolution, o.points, o.seed, eo);
+  std::printf("%s  X=%d  faces %lld -> %lld  flagged %lld\n", o.mesh.c_str(), r.X, (long long)r.faces_in,
+              (long long)r.faces_out, (long long)r.flagged_edges);
+  std::printf("Chamfer-L1 %.4f cells (longest side / %d)  %.4f cells64  %.3e diag;  CD-L2 %.3e diag^2\n",
+              r.l1_cells(), r.X, r.l1_cells64(), r.l1_diag(), r.l2_diag());
+  std::printf("fit %.2f ms  extract %.2f ms  distances %.0f ms\n", r.fit_ms, r.extract_ms, r.distance_ms);
+  if (!o.json.empty()) {
+    nlohmann::json j = {{"file", o.mesh},
+                        {"resolution", r.X},
+                        {"points", o.points},
+                        {"faces_in", r.faces_in},
+                        {"faces_out", r.faces_out},
+                        {"vertices_out", r.vertices_out},
+                        {"flagged_edges", r.flagged_edges},
+                        {"chamfer_l1_cells", r.l1_cells()},
+                        {"chamfer_l1_cells64", r.l1_cells64()},
+                        {"chamfer_l1_unit_diag", r.l1_diag()},
+                        {"chamfer_l2_unit_diag", r.l2_diag()},
+                        {"chamfer_l1_input_units", r.chamfer.l1()},
+                        {"chamfer_l2_input_units", r.chamfer.l2()},
+                        {"fit_ms", r.fit_ms},
+                        {"extract_ms", r.extract_ms},
+                        {"distance_ms", r.distance_ms}};
+    write_file_atomic(o.json, j.dump(2) + "\n");
+  }
+}
+
+CommandRegistrar reg("roundtrip", "Fit a mesh, extract it again and measure the Chamfer distance to the input",
+                     [](CLI::App& cmd) {
+                       auto o = std::make_shared<RoundTripOptions>();
+                       cmd.add_option("mesh", o->mesh, "Mesh file (.obj .off .ply .stl)")->required();
+                       cmd.add_option("-r,--resolution", o->resolution, "Grid resolution X")
+                           ->check(CLI::Range(2, 512));
+                       cmd.add_option("--points", o->points, "Sample points per direction")
+                           ->check(CLI::PositiveNumber);
+                       cmd.add_option("--seed", o->seed, "Sampling seed");
+                       cmd.add_flag("--orient", o->orient, "Orient the extracted faces consistently");
+                       cmd.add_flag("--shape-diagonal", o->shape_diagonal, "Split quads along the shorter diagonal");
+                       cmd.add_option("--json", o->json, "Write the figures to this JSON file");
+                       add_threads_option(cmd);
+                       cmd.callback([o] { run_roundtrip(*o); });
+                     });
+
+}  // namespace
+}  // namespace genudc

@@ -1,0 +1,327 @@
+#include "fit.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include "tensor/fileio.h"
+
+namespace genudc {
+
+int64_t UdcGrid::flagged_edges() const {
+  int64_t n = 0;
+  for (uint8_t f : F) n += f;
+  return n;
+}
+
+UdcGrid make_empty_grid(int X) {
+  UdcGrid g;
+  g.X = X;
+  g.F.assign(3 * g.cells(), 0);
+  g.V.assign(3 * g.cells(), 0.5f);
+  return g;
+}
+
+UdcTransform normalization_for(const TriMesh& mesh, int X) {
+  Vec3d lo{INFINITY, INFINITY, INFINITY}, hi{-INFINITY, -INFINITY, -INFINITY};
+  for (const Tri& t : mesh.faces)
+    for (int32_t v : t)
+      for (int a = 0; a < 3; ++a) {
+        lo[a] = std::min(lo[a], mesh.vertices[size_t(v)][a]);
+        hi[a] = std::max(hi[a], mesh.vertices[size_t(v)][a]);
+      }
+  const double side = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]});
+  if (!(side > 0) || !std::isfinite(side))
+    throw FileError(mesh.source.empty() ? "<mesh>" : mesh.source, "mesh has zero extent (all faces in one point)");
+  UdcTransform t;
+  t.scale = (double(X) - 2 * kFitMarginCells) / side;
+  for (int a = 0; a < 3; ++a) t.offset[a] = 0.5 * double(X) - 0.5 * (lo[a] + hi[a]) * t.scale;
+  return t;
+}
+
+namespace {
+
+constexpr int kFixBits = 20;
+constexpr int64_t kFix = int64_t(1) << kFixBits;  // fixed-point units per cell
+
+int64_t floor_div(int64_t a, int64_t b) {  // b > 0
+  const int64_t q = a / b;
+  return (a % b != 0 && a < 0) ? q - 1 : q;
+}
+
+// Sign of the doubled signed area of (origin, p1, p2), with the simulation-of-simplicity tie break
+// of Bridson's SDFGen: antisymmetric in (p1, p2), so a point on an edge shared by two triangles is
+// inside exactly one of them. 0 only when p1 == p2.
+int orientation(int64_t x1, int64_t y1, int64_t x2, int64_t y2, int64_t& det) {
+  det = x1 * y2 - y1 * x2;
+  if (det > 0) return 1;
+  if (det < 0) return -1;
+  if (y2 > y1) return 1;
+  if (y2 < y1) return -1;
+  if (x1 > x2) return 1;
+  if (x1 < x2) return -1;
+  return 0;
+}
+
+// Lattice columns [jw0, jw1] (cells) that may hold a point of triangle (A, B, C) projected to (u, w),
+// on the row u = pu (fixed point). Conservative: the exact orientation tests decide.
+bool row_extent(const std::array<int64_t, 3>& A, const std::array<int64_t, 3>& B, const std::array<int64_t, 3>& C,
+                int u, int w, int64_t pu, int64_t& jw0, int64_t& jw1) {
+  double lo = INFINITY, hi = -INFINITY;
+  const std::array<int64_t, 3>* P[3] = {&A, &B, &C};
+  for (int e = 0; e < 3; ++e) {
+    const auto& p = *P[e];
+    const auto& q = *P[(e + 1) % 3];
+    const int64_t pmin = std::min(p[u], q[u]), pmax = std::max(p[u], q[u]);
+    if (pu < pmin || pu > pmax) continue;
+    double x;
+    if (p[u] == q[u]) {
+      lo = std::min(lo, double(std::min(p[w], q[w])));
+      hi = std::max(hi, double(std::max(p[w], q[w])));
+      continue;
+    }
+    x = double(p[w]) + double(pu - p[u]) * double(q[w] - p[w]) / double(q[u] - p[u]);
+    lo = std::min(lo, x);
+    hi = std::max(hi, x);
+  }
+  if (lo > hi) return false;
+  jw0 = int64_t(std::ceil((lo - 8.0) / double(kFix)));
+  jw1 = int64_t(std::floor((hi + 8.0) / double(kFix)));
+  return jw0 <= jw1;
+}
+
+// QEF sums of one cube, positions relative to its min corner.
+struct CubeQef {
+  double ata[6] = {0, 0, 0, 0, 0, 0};  // xx xy xz yy yz zz of sum n n^T
+  double atb[3] = {0, 0, 0};           // sum n (n . p)
+  double mass[3] = {0, 0, 0};          // sum p
+  int count = 0;
+  void add(const double n[3], const double p[3]) {
+    const double d = n[0] * p[0] + n[1] * p[1] + n[2] * p[2];
+    ata[0] += n[0] * n[0];
+    ata[1] += n[0] * n[1];
+    ata[2] += n[0] * n[2];
+    ata[3] += n[1] * n[1];
+    ata[4] += n[1] * n[2];
+    ata[5] += n[2] * n[2];
+    for (int a = 0; a < 3; ++a) {
+      atb[a] += n[a] * d;
+      mass[a] += p[a];
+    }
+    ++count;
+  }
+};
+
+constexpr double kEigenCutoff = 0.05;  // eigen-directions below this fraction of the largest are dropped
+
+bool inside_cube(const Eigen::Vector3d& x) {
+  return (x.array() >= kFitInset).all() && (x.array() <= 1.0 - kFitInset).all();
+}
+
+// The cube's vertex in [kFitInset, 1 - kFitInset]^3.
+Eigen::Vector3d solve_qef(const CubeQef& q) {
+  Eigen::Vector3d m(q.mass[0], q.mass[1], q.mass[2]);
+  m /= double(q.count);
+  m = m.cwiseMax(kFitInset).cwiseMin(1.0 - kFitInset);
+  Eigen::Matrix3d A;
+  A << q.ata[0], q.ata[1], q.ata[2], q.ata[1], q.ata[3], q.ata[4], q.ata[2], q.ata[4], q.ata[5];
+  const Eigen::Vector3d r = Eigen::Vector3d(q.atb[0], q.atb[1], q.atb[2]) - A * m;  // gradient at m
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+  es.computeDirect(A);
+  const Eigen::Vector3d sigma = es.eigenvalues();  // ascending
+  const Eigen::Matrix3d& U = es.eigenvectors();
+  const Eigen::Vector3d ur = U.transpose() * r;
+  const double smax = sigma[2];
+  if (!(smax > 0)) return m;
+  auto at = [&](double lambda) {  // minimiser of the QEF + lambda |v - m|^2 (kept directions only)
+    Eigen::Vector3d d = Eigen::Vector3d::Zero();
+    for (int i = 0; i < 3; ++i)
+      if (sigma[i] >= kEigenCutoff * smax) d += U.col(i) * (ur[i] / (sigma[i] + lambda));
+    return Eigen::Vector3d(m + d);
+  };
+  Eigen::Vector3d x = at(0);
+  if (inside_cube(x)) return x;
+  double lo = 0, hi = smax;
+  for (int it = 0; it < 64 && !inside_cube(at(hi)); ++it) hi *= 4;
+  if (!inside_cube(at(hi))) return m;
+  for (int it = 0; it < 20; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    if (inside_cube(at(mid))) {
+      hi = mid;
+    } else {
+      lo = mid;
+    }
+  }
+  return at(hi);
+}
+
+// Per-thread scratch kept between fits: slot[cube] = 1 + index into qefs (0 = no crossing yet).
+// After a fit only the touched entries are reset, so a fit costs nothing per untouched cube.
+struct FitScratch {
+  std::vector<int32_t> slot;
+  std::vector<CubeQef> qefs;
+  std::vector<int32_t> cube_of;  // cube index of each qef
+  std::vector<std::array<int64_t, 3>> q;
+  void begin(size_t cells) {
+    if (slot.size() < cells) slot.resize(cells, 0);  // all entries are 0 between fits
+    qefs.clear();
+    cube_of.clear();
+  }
+  void end() {
+    for (int32_t c : cube_of) slot[size_t(c)] = 0;
+  }
+};
+
+FitScratch& fit_scratch() {
+  static thread_local FitScratch s;
+  return s;
+}
+
+}  // namespace
+
+UdcGrid fit_udc(const TriMesh& mesh, int X, FitStats* stats) {
+  return fit_udc_with(mesh, X, normalization_for(mesh, X), stats);
+}
+
+UdcGrid fit_udc_with(const TriMesh& mesh, int X, const UdcTransform& transform, FitStats* stats) {
+  UdcGrid grid;
+  fit_udc_into(mesh, X, transform, grid, stats);
+  return grid;
+}
+
+void fit_udc_into(const TriMesh& mesh, int X, const UdcTransform& transform, UdcGrid& grid, FitStats* stats) {
+  if (X < 2 || X > kFitMaxResolution)
+    throw std::invalid_argument("fit: resolution " + std::to_string(X) + " outside [2, 512]");
+  grid.X = X;
+  const size_t nc = grid.cells();
+  grid.F.assign(3 * nc, 0);
+  grid.V.assign(3 * nc, 0.5f);
+  grid.transform = transform;
+  grid.source = mesh.source;
+  FitScratch& scratch = fit_scratch();
+  scratch.begin(nc);
+  std::vector<int32_t>& slot = scratch.slot;
+  std::vector<CubeQef>& qefs = scratch.qefs;
+  std::vector<int32_t>& cube_of = scratch.cube_of;
+
+  // Fixed-point grid coordinates of every vertex: q = round(g * 2^20).
+  std::vector<std::array<int64_t, 3>>& q = scratch.q;
+  q.resize(mesh.vertices.size());
+  for (size_t v = 0; v < mesh.vertices.size(); ++v) {
+    const Vec3d g = transform.to_grid(mesh.vertices[v]);
+    for (int a = 0; a < 3; ++a) {
+      if (!(g[a] >= -double(X) && g[a] <= 2.0 * double(X)))
+        throw std::invalid_argument(mesh.source + ": vertex " + std::to_string(v) +
+                                    " lies far outside the grid of the given transform");
+      q[v][a] = std::llround(g[a] * double(kFix));
+    }
+  }
+
+  int64_t crossings = 0, flagged = 0;
+  const int64_t Xi = X;
+
+  for (const Tri& tri : mesh.faces) {
+    const auto& A = q[size_t(tri[0])];
+    const auto& B = q[size_t(tri[1])];
+    const auto& C = q[size_t(tri[2])];
+    // Unit normal from the snapped positions (exact inputs, double arithmetic).
+    double e1[3], e2[3];
+    for (int a = 0; a < 3; ++a) {
+      e1[a] = double(B[a] - A[a]);
+      e2[a] = double(C[a] - A[a]);
+    }
+    double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
+    const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+    if (!(len > 0)) continue;  // degenerate in 3D: zero area in every projection
+    for (double& c : n) c /= len;
+
+    for (int a = 0; a < 3; ++a) {  // lines parallel to axis a
+      const int u = (a + 1) % 3, w = (a + 2) % 3;
+      // Lattice lines (ju, jw) inside the projected bounding box, restricted to inner edges [1, X).
+      const int64_t umin = std::max<int64_t>(1, -floor_div(-std::min({A[u], B[u], C[u]}), kFix));
+      const int64_t umax = std::min<int64_t>(Xi - 1, floor_div(std::max({A[u], B[u], C[u]}), kFix));
+      if (umin > umax) continue;
+      const int64_t wmin = std::max<int64_t>(1, -floor_div(-std::min({A[w], B[w], C[w]}), kFix));
+      const int64_t wmax = std::min<int64_t>(Xi - 1, floor_div(std::max({A[w], B[w], C[w]}), kFix));
+      if (wmin > wmax) continue;
+      if ((B[u] - A[u]) * (C[w] - A[w]) - (B[w] - A[w]) * (C[u] - A[u]) == 0) continue;  // parallel to the line
+      for (int64_t ju = umin; ju <= umax; ++ju) {
+        // Candidate lines of this row: the triangle's w-extent on the line u = ju, widened by a few
+        // fixed-point units against rounding (the exact test below decides).
+        int64_t jw0, jw1;
+        if (!row_extent(A, B, C, u, w, ju * kFix, jw0, jw1)) continue;
+        jw0 = std::max(jw0, wmin);
+        jw1 = std::min(jw1, wmax);
+        for (int64_t jw = jw0; jw <= jw1; ++jw) {
+          const int64_t pu = ju * kFix, pw = jw * kFix;
+          const int64_t au = A[u] - pu, aw = A[w] - pw, bu = B[u] - pu, bw = B[w] - pw, cu = C[u] - pu, cw = C[w] - pw;
+          int64_t da, db, dc;  // da: weight of A = signed area (P, B, C), ...
+          const int sa = orientation(bu, bw, cu, cw, da);
+          if (sa == 0) continue;
+          const int sb = orientation(cu, cw, au, aw, db);
+          if (sb != sa) continue;
+          const int sc = orientation(au, aw, bu, bw, dc);
+          if (sc != sa) continue;
+          __int128 sum = __int128(da) + db + dc;
+          __int128 num = __int128(da) * A[a] + __int128(db) * B[a] + __int128(dc) * C[a];
+          if (sum < 0) {
+            sum = -sum;
+            num = -num;
+          }
+          if (sum == 0) continue;
+          // Half-open ownership: the crossing belongs to edge floor(t), t in cells.
+          __int128 den = sum * kFix;
+          __int128 fl = num / den;
+          if (num % den != 0 && num < 0) fl -= 1;
+          if (fl < 0 || fl >= Xi) continue;
+          const int64_t i = int64_t(fl);
+          const double t = double(num) / double(sum) / double(kFix);
+          int node[3];
+          node[a] = int(i);
+          node[u] = int(ju);
+          node[w] = int(jw);
+          uint8_t& flag = grid.F[grid.at(a, node[0], node[1], node[2])];
+          flagged += 1 - flag;
+          flag = 1;
+          ++crossings;
+          double p[3];
+          p[a] = t;
+          p[u] = double(ju);
+          p[w] = double(jw);
+          for (int du = 0; du < 2; ++du)
+            for (int dw = 0; dw < 2; ++dw) {
+              int cube[3] = {node[0], node[1], node[2]};
+              cube[u] -= du;
+              cube[w] -= dw;
+              const size_t ci = (size_t(cube[0]) * size_t(X) + size_t(cube[1])) * size_t(X) + size_t(cube[2]);
+              int32_t& s = slot[ci];
+              if (s == 0) {
+                qefs.emplace_back();
+                cube_of.push_back(int32_t(ci));
+                s = int32_t(qefs.size());
+              }
+              const double local[3] = {p[0] - cube[0], p[1] - cube[1], p[2] - cube[2]};
+              qefs[size_t(s - 1)].add(n, local);
+            }
+        }
+      }
+    }
+  }
+
+  for (size_t s = 0; s < qefs.size(); ++s) {
+    const Eigen::Vector3d x = solve_qef(qefs[s]);
+    for (int a = 0; a < 3; ++a) {
+      const float v = std::min(std::max(float(x[a]), float(kFitInset)), float(1.0 - kFitInset));
+      grid.V[size_t(a) * nc + size_t(cube_of[s])] = v;
+    }
+  }
+  if (stats) {
+    stats->crossings = crossings;
+    stats->flagged_edges = flagged;
+    stats->used_cubes = int64_t(qefs.size());
+  }
+  scratch.end();
+}
+
+}  // namespace genudc

@@ -1,0 +1,48 @@
+// Mesh -> UDC fitting.
+//
+// 1. Normalisation: the bounding box is centred in the grid and its longest side scaled to
+//    X - 2 * kFitMarginCells, so all geometry stays off the boundary (non-inner) edges.
+// 2. Exact triangle / grid-line intersections. Grid coordinates are snapped to a fixed-point lattice
+//    (2^-20 cell), so the 2D point-in-triangle orientation tests and the position along the line are
+//    computed exactly in integers. Ties use simulation of simplicity (a lattice line through a shared
+//    triangle edge or vertex hits exactly one of the triangles on either side) and half-open edge
+//    ownership along the line (a crossing exactly on node i belongs to edge [i, i+1)). A triangle
+//    parallel to a line (zero projected area) never hits it.
+// 3. Per cube, the QEF  sum_t (n_t . (v - p_t))^2  over the crossings on its 12 edges, solved with an
+//    Eigen 3x3 eigen-decomposition around the mass point (directions with tiny eigenvalues are
+//    dropped), then regularised toward the mass point (smallest lambda, by bisection) until the vertex
+//    lies in [kFitInset, 1 - kFitInset]^3 — strictly inside the cube.
+// Cost: O(faces + crossings), crossings ~ surface area in cells^2, so linear in faces + X^2.
+#pragma once
+#include <string>
+
+#include "mesh.h"
+#include "udc_grid.h"
+
+namespace genudc {
+
+constexpr double kFitMarginCells = 1.5;   // empty cells kept around the bounding box (each side)
+constexpr double kFitInset = 1.0 / 1024;  // vertices stay this far (cell units) inside their cube
+constexpr int kFitMaxResolution = 512;    // fixed-point products stay inside int64 up to here
+
+// The transform that centres the bounding box of `mesh` in a grid of resolution X with the margin.
+// Throws FileError (naming mesh.source) for a mesh of zero extent.
+UdcTransform normalization_for(const TriMesh& mesh, int X);
+
+struct FitStats {
+  int64_t crossings = 0;      // triangle/edge intersections found
+  int64_t flagged_edges = 0;  // edges with F = 1
+  int64_t used_cubes = 0;     // cubes with at least one crossing on their edges
+};
+
+// Fits `mesh` at resolution X (2..512) with normalization_for(mesh, X).
+UdcGrid fit_udc(const TriMesh& mesh, int X, FitStats* stats = nullptr);
+// Fits with a given transform (re-fitting an extracted mesh, grid-unit meshes: scale 1, offset 0).
+// Geometry outside the grid is ignored; throws std::invalid_argument when it lies absurdly far away.
+UdcGrid fit_udc_with(const TriMesh& mesh, int X, const UdcTransform& transform, FitStats* stats = nullptr);
+// The same, writing into `out` and reusing its buffers (batch fitting and benchmarks: fresh pages
+// cost more than the fit itself on some machines). Scratch memory is kept per thread.
+void fit_udc_into(const TriMesh& mesh, int X, const UdcTransform& transform, UdcGrid& out,
+                  FitStats* stats = nullptr);
+
+}  // namespace genudc
