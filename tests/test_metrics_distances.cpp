@@ -1,0 +1,282 @@
+// Chamfer and EMD against independent values; point-cloud reading; the pairwise-matrix driver.
+#include <catch2/catch.hpp>
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <numeric>
+
+#include "tensor/cpu.h"
+#include "tensor/fileio.h"
+#include "tensor/rng.h"
+#include "udc/metrics/chamfer.h"
+#include "udc/metrics/emd.h"
+
+using namespace genudc;
+
+namespace {
+
+bool quick() { return std::getenv("GENUDC_QUICK") != nullptr; }
+
+PointCloud random_cloud(Rng& rng, int n, float lo = -1, float hi = 1) {
+  PointCloud p(n);
+  for (Vec3f& q : p)
+    for (float& v : q) v = rng.uniform(lo, hi);
+  return p;
+}
+
+// Points on two different surfaces (unit sphere vs cube surface): a shape-like pair for EMD.
+void sphere_and_cube(Rng& rng, int n, PointCloud& sphere, PointCloud& cube) {
+  sphere.resize(n);
+  cube.resize(n);
+  for (int i = 0; i < n; ++i) {
+    float x = rng.normal(), y = rng.normal(), z = rng.normal();
+    const float l = std::sqrt(x * x + y * y + z * z);
+    sphere[i] = {x / l, y / l, z / l};
+    const int f = int(rng.below(6));
+    const float u = rng.uniform(-1, 1), v = rng.uniform(-1, 1), w = (f & 1) ? 1.f : -1.f;
+    cube[i] = f / 2 == 0 ? Vec3f{w, u, v} : f / 2 == 1 ? Vec3f{u, w, v} : Vec3f{u, v, w};
+  }
+}
+
+std::string tmp_path(const std::string& name) {
+  const char* t = std::getenv("TMPDIR");
+  return std::string(t ? t : "/tmp") + "/genudc_test_" + name;
+}
+
+void write_bytes(const std::string& path, const std::string& bytes) { write_file_atomic(path, bytes); }
+
+std::string npy_bytes(const std::string& descr, const std::string& shape, const void* data, size_t nbytes) {
+  std::string header = "{'descr': '" + descr + "', 'fortran_order': False, 'shape': " + shape + ", }";
+  while ((10 + header.size() + 1) % 64 != 0) header += ' ';
+  header += '\n';
+  std::string out = "\x93NUMPY";
+  out += char(1);
+  out += char(0);
+  out += char(header.size() & 0xFF);
+  out += char(header.size() >> 8);
+  out += header;
+  out.append(static_cast<const char*>(data), nbytes);
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("chamfer: known values", "[metrics]") {
+  // A = {0}, B = {(1,0,0), (0,2,0)}: A->B = 1, B->A = (1 + 4) / 2.
+  const PointCloud a = {{0, 0, 0}}, b = {{1, 0, 0}, {0, 2, 0}};
+  REQUIRE(chamfer_reference(a, b) == Approx(3.5));
+  REQUIRE(chamfer(a, b) == Approx(3.5));
+  // A unit grid and its copy shifted by t (|t| < 1/2): every nearest neighbour is the shifted twin.
+  PointCloud g, h;
+  const float t[3] = {0.1f, -0.2f, 0.05f};
+  for (int x = 0; x < 5; ++x)
+    for (int y = 0; y < 4; ++y)
+      for (int z = 0; z < 3; ++z) {
+        g.push_back({float(x), float(y), float(z)});
+        h.push_back({x + t[0], y + t[1], z + t[2]});
+      }
+  const double expect = 2 * (0.1 * 0.1 + 0.2 * 0.2 + 0.05 * 0.05);
+  REQUIRE(chamfer_reference(g, h) == Approx(expect).epsilon(1e-5));
+  REQUIRE(chamfer(g, h) == Approx(expect).epsilon(1e-5));
+  REQUIRE(chamfer(g, g) == 0);
+}
+
+TEST_CASE("chamfer: SIMD kernels match the reference over a size sweep", "[metrics]") {
+  Rng rng(7);
+  const int sizes[] = {1, 2, 15, 16, 17, 63, 64, 65, 130, 301};
+  const bool has512 = best_isa() == Isa::avx512;
+  double worst = 0;
+  for (int na : sizes)
+    for (int nb : sizes) {
+      const PointCloud a = random_cloud(rng, na), b = random_cloud(rng, nb, -0.5f, 1.5f);
+      const ChamferCloud ca = chamfer_prepare(a), cb = chamfer_prepare(b);
+      for (int isa = 0; isa < (has512 ? 2 : 1); ++isa) {
+        std::vector<float> min_a(na, NAN), min_b(cb.x.size(), NAN), scratch(16 * size_t(na), NAN);
+        (isa ? detail::chamfer_minima_avx512 : detail::chamfer_minima_avx2)(
+            ca.x.data(), ca.y.data(), ca.z.data(), na, cb.x.data(), cb.y.data(), cb.z.data(), int(cb.x.size()),
+            min_a.data(), min_b.data(), scratch.data());
+        for (int i = 0; i < na; ++i) {  // brute force per point, double
+          double best = INFINITY;
+          for (int j = 0; j < nb; ++j) {
+            const double dx = double(a[i][0]) - b[j][0], dy = double(a[i][1]) - b[j][1], dz = double(a[i][2]) - b[j][2];
+            best = std::min(best, dx * dx + dy * dy + dz * dz);
+          }
+          worst = std::max(worst, std::abs(min_a[i] - best) / (best + 1e-6));
+        }
+        for (int j = 0; j < nb; ++j) {
+          double best = INFINITY;
+          for (int i = 0; i < na; ++i) {
+            const double dx = double(a[i][0]) - b[j][0], dy = double(a[i][1]) - b[j][1], dz = double(a[i][2]) - b[j][2];
+            best = std::min(best, dx * dx + dy * dy + dz * dz);
+          }
+          worst = std::max(worst, std::abs(min_b[j] - best) / (best + 1e-6));
+        }
+      }
+      REQUIRE(chamfer(ca, cb) == Approx(chamfer_reference(a, b)).epsilon(1e-5));
+    }
+  INFO("worst relative error of a per-point minimum: " << worst);
+  REQUIRE(worst < 1e-4);
+}
+
+TEST_CASE("emd: exact assignment equals brute force over all permutations", "[metrics]") {
+  Rng rng(11);
+  for (int n = 1; n <= 7; ++n)
+    for (int rep = 0; rep < 4; ++rep) {
+      std::vector<double> cost(size_t(n) * n);
+      for (double& c : cost) c = rep == 0 ? double(rng.below(4)) : rng.uniform_double();  // rep 0: many ties
+      std::vector<int> perm(n);
+      std::iota(perm.begin(), perm.end(), 0);
+      double best = INFINITY;
+      do {
+        double s = 0;
+        for (int i = 0; i < n; ++i) s += cost[size_t(i) * n + perm[i]];
+        best = std::min(best, s);
+      } while (std::next_permutation(perm.begin(), perm.end()));
+      std::vector<int> match;
+      const double got = assignment_exact(cost, n, &match);
+      REQUIRE(got == Approx(best).margin(1e-12));
+      std::vector<int> sorted = match;  // a permutation whose cost is the returned total
+      std::sort(sorted.begin(), sorted.end());
+      double s = 0;
+      for (int i = 0; i < n; ++i) {
+        REQUIRE(sorted[i] == i);
+        s += cost[size_t(i) * n + match[i]];
+      }
+      REQUIRE(s == Approx(got).margin(1e-12));
+    }
+  // And on point clouds (EMD = mean Euclidean distance of the best bijection).
+  for (int n = 2; n <= 6; ++n) {
+    const PointCloud a = random_cloud(rng, n), b = random_cloud(rng, n);
+    std::vector<int> perm(n);
+    std::iota(perm.begin(), perm.end(), 0);
+    double best = INFINITY;
+    do {
+      double s = 0;
+      for (int i = 0; i < n; ++i) {
+        const double dx = double(a[i][0]) - b[perm[i]][0], dy = double(a[i][1]) - b[perm[i]][1],
+                     dz = double(a[i][2]) - b[perm[i]][2];
+        s += std::sqrt(dx * dx + dy * dy + dz * dz);
+      }
+      best = std::min(best, s / n);
+    } while (std::next_permutation(perm.begin(), perm.end()));
+    REQUIRE(emd_exact(a, b) == Approx(best).epsilon(1e-12));
+    REQUIRE(emd_auction(a, b) == Approx(best).epsilon(1e-3));
+  }
+}
+
+TEST_CASE("emd: known values (permutation, translation)", "[metrics]") {
+  Rng rng(3);
+  const PointCloud a = random_cloud(rng, 200);
+  PointCloud shuffled = a, moved = a;
+  for (size_t i = shuffled.size() - 1; i > 0; --i) std::swap(shuffled[i], shuffled[rng.below(i + 1)]);
+  const float t[3] = {0.3f, -0.1f, 0.2f};
+  for (Vec3f& p : moved)
+    for (int k = 0; k < 3; ++k) p[k] += t[k];
+  // Any bijection has mean |a - b| >= |mean(a - b)| = |t|, and the identity attains it.
+  const double norm_t = std::sqrt(0.3 * 0.3 + 0.1 * 0.1 + 0.2 * 0.2);
+  REQUIRE(emd_exact(a, shuffled) == Approx(0).margin(1e-12));
+  REQUIRE(emd_exact(a, moved) == Approx(norm_t).epsilon(1e-6));
+  AuctionStats st;
+  REQUIRE(emd_auction(a, shuffled, {}, &st) <= st.eps_final);
+  REQUIRE(emd_auction(a, moved, {}, &st) == Approx(norm_t).margin(st.eps_final));
+  REQUIRE_THROWS_AS(emd_exact(a, random_cloud(rng, 10)), std::invalid_argument);
+}
+
+TEST_CASE("emd: auction is within its bound of exact on 2048-point shapes", "[metrics]") {
+  const int n = quick() ? 512 : 2048;
+  Rng rng(5);
+  PointCloud sphere, cube;
+  sphere_and_cube(rng, n, sphere, cube);
+  const double exact = emd_exact(sphere, cube);
+  AuctionStats st;
+  const double approx = emd_auction(sphere, cube, {}, &st);
+  const double rel = (approx - exact) / exact;
+  INFO("n " << n << " exact " << exact << " auction " << approx << " relative error " << rel << " bound eps_final "
+            << st.eps_final << " phases " << st.phases << " bids/n " << double(st.bids) / n);
+  REQUIRE(approx >= exact - 1e-6);               // float costs; never meaningfully below the optimum
+  REQUIRE(approx - exact <= st.eps_final + 1e-6);  // the auction's guarantee
+  REQUIRE(rel < 1e-3);                           // the stated accuracy (docs/eval.md)
+}
+
+TEST_CASE("metrics: pairwise matrices are deterministic across thread counts", "[metrics]") {
+  Rng rng(9);
+  std::vector<PointCloud> set;
+  for (int i = 0; i < 6; ++i) set.push_back(random_cloud(rng, 100 + 13 * i));
+  std::vector<ChamferCloud> prepared;
+  for (const PointCloud& p : set) prepared.push_back(chamfer_prepare(p));
+  const int saved = num_threads();
+  set_num_threads(1);
+  const std::vector<double> one = chamfer_matrix(prepared, prepared, true);
+  set_num_threads(2);
+  const std::vector<double> two = chamfer_matrix(prepared, prepared, true);
+  set_num_threads(saved);
+  REQUIRE(one == two);
+  for (int i = 0; i < 6; ++i) {
+    REQUIRE(one[i * 6 + i] == 0);
+    for (int j = 0; j < 6; ++j) REQUIRE(one[i * 6 + j] == one[j * 6 + i]);
+  }
+  REQUIRE(one[1] == Approx(chamfer_reference(set[0], set[1])).epsilon(1e-5));
+  std::vector<PointCloud> emd_set(set.begin(), set.begin() + 3);
+  for (PointCloud& p : emd_set) p.resize(100);
+  const std::vector<double> e1 = emd_matrix(emd_set, emd_set, true, EmdMethod::auction);
+  const std::vector<double> e2 = emd_matrix(emd_set, emd_set, true, EmdMethod::auction);
+  REQUIRE(e1 == e2);
+  REQUIRE(e1[1] == Approx(emd_exact(emd_set[0], emd_set[1])).epsilon(1e-3));
+}
+
+TEST_CASE("pointcloud: .npy and .xyz are read and validated", "[metrics]") {
+  const float f4[6] = {1, 2, 3, 4, 5, 6};
+  const double f8[6] = {-1, -2, -3, 0.5, 0.25, 0.125};
+  const std::string p4 = tmp_path("pc4.npy"), p8 = tmp_path("pc8.npy"), px = tmp_path("pc.xyz");
+  write_bytes(p4, npy_bytes("<f4", "(2, 3)", f4, sizeof f4));
+  write_bytes(p8, npy_bytes("<f8", "(2, 3)", f8, sizeof f8));
+  write_bytes(px, "# comment\n1 2 3 0 0 1\n\n4.5, 5, 6\n");
+  const PointCloud a = read_point_cloud(p4), b = read_point_cloud(p8), c = read_point_cloud(px);
+  REQUIRE(a.size() == 2);
+  REQUIRE(a[1][2] == 6);
+  REQUIRE(b[1][2] == 0.125f);
+  REQUIRE(c.size() == 2);
+  REQUIRE(c[1][0] == 4.5f);
+  const std::string bad = tmp_path("bad.npy");
+  auto expect_error = [&](const std::string& bytes, const std::string& what) {
+    write_bytes(bad, bytes);
+    REQUIRE_THROWS_WITH(read_point_cloud(bad), Catch::Contains(bad) && Catch::Contains(what));
+  };
+  expect_error(npy_bytes("<f4", "(2, 3)", f4, 20), "truncated");
+  expect_error(npy_bytes("<i4", "(2, 3)", f4, sizeof f4), "dtype");
+  expect_error(npy_bytes("<f4", "(3, 2)", f4, sizeof f4), "shape");
+  expect_error(npy_bytes("<f4", "(6,)", f4, sizeof f4), "shape");
+  expect_error("NOTNUMPY", "magic");
+  const float nan_data[6] = {1, 2, NAN, 4, 5, 6};
+  expect_error(npy_bytes("<f4", "(2, 3)", nan_data, sizeof nan_data), "non-finite");
+  const std::string badx = tmp_path("bad.xyz");
+  write_bytes(badx, "1 2 3\n1 2\n");
+  REQUIRE_THROWS_WITH(read_point_cloud(badx), Catch::Contains(badx) && Catch::Contains("line 2"));
+  write_bytes(badx, "1 2 nan\n");
+  REQUIRE_THROWS_WITH(read_point_cloud(badx), Catch::Contains("non-finite"));
+  for (const std::string& p : {p4, p8, px, bad, badx}) std::remove(p.c_str());
+}
+
+TEST_CASE("pointcloud: normalisations", "[metrics]") {
+  PointCloud pc = {{1, 1, 1}, {3, 2, 1.5f}, {2, 1.5f, 1}};
+  PointCloud b = pc, m = pc, s = pc, pm = pc, pp = pc;
+  normalize_cloud(b, Normalization::bbox, false);
+  normalize_cloud(m, Normalization::max_extent, false);
+  normalize_cloud(s, Normalization::unit_sphere, false);
+  normalize_cloud(pm, Normalization::paper, true);
+  normalize_cloud(pp, Normalization::paper, false);
+  // bbox centre (2, 1.5, 1.25), max extent 2 (x).
+  REQUIRE(b[0][0] == Approx(-1));
+  REQUIRE(b[1][0] == Approx(1));
+  REQUIRE(b[1][1] == Approx(0.5));
+  REQUIRE(m[1][0] == Approx(0.5));
+  REQUIRE(pm[1][0] == Approx(0.5));
+  REQUIRE(pp[1][0] == Approx(1));
+  double r = 0;
+  for (const Vec3f& p : s) r = std::max(r, std::sqrt(double(p[0]) * p[0] + double(p[1]) * p[1] + double(p[2]) * p[2]));
+  REQUIRE(r == Approx(1));
+  REQUIRE(parse_normalization("paper") == Normalization::paper);
+  REQUIRE_THROWS_AS(parse_normalization("global"), std::invalid_argument);
+}
