@@ -83,15 +83,32 @@ void scan_triangle(ScreenVertex a, ScreenVertex b, ScreenVertex c, int width, in
   // (q.sx - p.sx)(s.sy - p.sy) - (q.sy - p.sy)(s.sx - p.sx) > 0, which is e.a s.sx + e.b s.sy + e.c.
   const Edge e0 = make_edge(b, c), e1 = make_edge(c, a), e2 = make_edge(a, b);
   const double inv_area = 1.0 / area;
+  auto inside = [&](int x, double py, double& w0, double& w1, double& w2) {
+    const double px = x + 0.5;
+    w0 = e0.a * px + e0.b * py + e0.c;
+    w1 = e1.a * px + e1.b * py + e1.c;
+    w2 = e2.a * px + e2.b * py + e2.c;
+    if (w0 < 0 || w1 < 0 || w2 < 0) return false;
+    return !((w0 == 0 && !e0.top_left) || (w1 == 0 && !e1.top_left) || (w2 == 0 && !e2.top_left));
+  };
   for (int y = y0; y <= y1; ++y) {
     const double py = y + 0.5;
-    for (int x = x0; x <= x1; ++x) {
-      const double px = x + 0.5;
-      const double w0 = e0.a * px + e0.b * py + e0.c;
-      double w1 = e1.a * px + e1.b * py + e1.c;
-      double w2 = e2.a * px + e2.b * py + e2.c;
-      if (w0 < 0 || w1 < 0 || w2 < 0) continue;
-      if ((w0 == 0 && !e0.top_left) || (w1 == 0 && !e1.top_left) || (w2 == 0 && !e2.top_left)) continue;
+    // The covered pixels of a row are contiguous (convexity). Solve each edge for its crossing to
+    // get the span, then settle both ends with the exact per-pixel test above.
+    double lo = x0, hi = x1 + 1;
+    for (const Edge* e : {&e0, &e1, &e2}) {
+      const double rest = e->b * py + e->c;  // e(x) = a x + rest, over pixel centres x + 0.5
+      if (e->a > 0) lo = std::max(lo, -rest / e->a - 0.5);
+      else if (e->a < 0) hi = std::min(hi, -rest / e->a - 0.5);
+      else if (rest < 0) lo = hi + 1;  // horizontal edge with the row outside
+    }
+    if (!(lo <= hi + 1)) continue;
+    int xs = std::max(x0, int(std::floor(lo)) - 1), xe = std::min(x1, int(std::ceil(hi)) + 1);
+    double w0, w1, w2;
+    while (xs <= xe && !inside(xs, py, w0, w1, w2)) ++xs;
+    while (xe >= xs && !inside(xe, py, w0, w1, w2)) --xe;
+    for (int x = xs; x <= xe; ++x) {
+      inside(x, py, w0, w1, w2);
       // Weights in the caller's vertex order (a, b, c).
       if (swapped) std::swap(w1, w2);
       visit(x, y, w0 * inv_area, w1 * inv_area, w2 * inv_area);
