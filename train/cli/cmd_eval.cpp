@@ -1,0 +1,99 @@
+// `genudc eval`: MMD / COV / 1-NNA over CD, EMD and LFD, and JSD, between a generated and a reference
+// set (folders of meshes or point clouds). Protocol and conventions: docs/eval.md.
+#include <nlohmann/json.hpp>
+
+#include <cstdio>
+#include <memory>
+#include <sstream>
+
+#include "command.h"
+#include "tensor/cpu.h"
+#include "tensor/fileio.h"
+#include "udc/metrics/evaluate.h"
+
+namespace {
+
+struct EvalOptions {
+  std::string gen, ref, metrics = "cd,emd,lfd,jsd", norm = "paper", emd = "approx", json;
+  int points = 2048, lfd_px = 256;
+  uint64_t seed = 0;
+};
+
+void run_eval(const EvalOptions& o) {
+  using namespace genudc;
+  EvalProtocol p;
+  p.points = o.points;
+  p.norm = parse_normalization(o.norm);
+  p.seed = o.seed;
+  p.emd = parse_emd_method(o.emd);
+  p.lfd.image_px = o.lfd_px;
+  p.metrics.clear();
+  std::stringstream ss(o.metrics);
+  for (std::string m; std::getline(ss, m, ',');) {
+    if (m != "cd" && m != "emd" && m != "lfd" && m != "jsd")
+      throw std::invalid_argument("--metrics: unknown metric '" + m + "' (cd, emd, lfd, jsd)");
+    p.metrics.insert(m);
+  }
+  if (p.metrics.empty()) throw std::invalid_argument("--metrics: nothing to compute");
+  const EvalSet gen = load_eval_set("gen", list_shape_files(o.gen), p, 1, true);
+  const EvalSet ref = load_eval_set("ref", list_shape_files(o.ref), p, 2, true);
+  if (p.metrics.count("emd") && p.points > 4096 && p.emd == EmdMethod::exact)
+    std::fprintf(stderr, "note: exact EMD is O(n^3) per pair; --points %d will be slow\n", p.points);
+  const EvalResult r = evaluate(gen, ref, p, true);
+
+  std::printf("genudc eval: %zu generated vs %zu reference shapes, %d points, normalisation %s, EMD %s, seed %llu\n",
+              gen.clouds.size(), ref.clouds.size(), p.points, normalization_name(p.norm), emd_method_name(p.emd),
+              (unsigned long long)p.seed);
+  std::printf("%s", format_table(r, "gen").c_str());
+  if (!o.json.empty()) {
+    nlohmann::json j;
+    for (const auto& [k, v] : r.values) j[k] = v;
+    nlohmann::json proto = {{"points", p.points},
+                            {"normalization", normalization_name(p.norm)},
+                            {"normalization_rule", p.norm == Normalization::paper
+                                                       ? "meshes: bbox centre, max extent 1 ([-0.5, 0.5]); point clouds: bbox centre, max extent 2 ([-1, 1])"
+                                                       : "per shape, on the sampled points"},
+                            {"emd_method", emd_method_name(p.emd)},
+                            {"seed", p.seed},
+                            {"n_gen", gen.clouds.size()},
+                            {"n_ref", ref.clouds.size()},
+                            {"metrics", std::vector<std::string>(p.metrics.begin(), p.metrics.end())},
+                            {"sampling", "area-weighted surface sampling, seeded per shape"},
+                            {"cd", "squared nearest-neighbour distances, sum of the two directional means"},
+                            {"jsd_grid", "28^3 points i/27 - 0.5 within radius 0.5, counts over the set, base 2"},
+                            {"nna_tie_rule", "all points at the minimal distance vote equally; at distance 0 the point itself votes too"},
+                            {"threads", num_threads()}};
+    if (p.emd == EmdMethod::auction) {
+      const AuctionOptions a;
+      proto["emd_auction_eps_final_rel"] = a.eps_final_rel;
+      proto["emd_auction_eps_factor"] = a.eps_factor;
+    }
+    if (p.metrics.count("lfd")) proto["lfd_image_px"] = p.lfd.image_px;
+    j["protocol"] = proto;
+    j["gen_files"] = gen.paths;
+    j["ref_files"] = ref.paths;
+    j["seconds"] = r.seconds;
+    write_file_atomic(o.json, j.dump(2) + "\n");
+    std::printf("wrote %s\n", o.json.c_str());
+  }
+}
+
+genudc::CommandRegistrar reg("eval", "Evaluate a generated set against a reference set (MMD/COV/1-NNA over CD, EMD, LFD; JSD)",
+                             [](CLI::App& cmd) {
+                               auto o = std::make_shared<EvalOptions>();
+                               cmd.add_option("--gen", o->gen, "Folder of generated meshes or point clouds")->required();
+                               cmd.add_option("--ref", o->ref, "Folder of reference meshes or point clouds")->required();
+                               cmd.add_option("--points", o->points, "Points per shape (default 2048)")
+                                   ->check(CLI::Range(16, 1 << 20));
+                               cmd.add_option("--metrics", o->metrics, "Comma list of cd, emd, lfd, jsd (default all)");
+                               cmd.add_option("--norm", o->norm, "none | bbox | max_extent | unit_sphere | paper (default)");
+                               cmd.add_option("--seed", o->seed, "Sampling seed (default 0)");
+                               cmd.add_option("--emd", o->emd, "approx (auction, default) | exact (Hungarian)");
+                               cmd.add_option("--lfd-px", o->lfd_px, "LFD silhouette resolution (default 256)")
+                                   ->check(CLI::Range(16, 2048));
+                               cmd.add_option("--json", o->json, "Write every value (unscaled) and the protocol here");
+                               genudc::add_threads_option(cmd);
+                               cmd.callback([o] { run_eval(*o); });
+                             });
+
+}  // namespace

@@ -1,0 +1,52 @@
+// The whole evaluation protocol behind `genudc eval`: load two sets of shapes, sample and normalise
+// them, compute the requested distance matrices (gen-gen, ref-ref, gen-ref) and the set metrics.
+#pragma once
+#include <cstdint>
+#include <map>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "emd.h"
+#include "lfd.h"
+#include "pointcloud.h"
+
+namespace genudc {
+
+struct EvalProtocol {
+  int points = 2048;
+  std::set<std::string> metrics = {"cd", "emd", "lfd", "jsd"};
+  Normalization norm = Normalization::paper;
+  uint64_t seed = 0;
+  EmdMethod emd = EmdMethod::auction;
+  LfdOptions lfd;
+};
+
+// A set of shapes: every mesh (OBJ/OFF/PLY/STL) or point cloud (.npy/.xyz) of a folder, sorted by
+// name. Meshes are sampled (area-weighted, seeded per shape) and kept for LFD.
+struct EvalSet {
+  std::string name;                  // "gen" / "ref"
+  std::vector<std::string> paths;
+  std::vector<PointCloud> clouds;    // normalised, `points` each
+  std::vector<TriMesh> meshes;       // empty entries for point-cloud inputs
+  std::vector<bool> from_mesh;
+};
+
+std::vector<std::string> list_shape_files(const std::string& dir);  // throws FileError if none
+// Reads, samples and normalises. `tag` separates the seeds of the two sets.
+EvalSet load_eval_set(const std::string& name, const std::vector<std::string>& paths, const EvalProtocol& p, uint64_t tag,
+                      bool progress);
+// The same for shapes already in memory (benchmarks, tests).
+EvalSet make_eval_set(const std::string& name, const std::vector<TriMesh>& meshes, const EvalProtocol& p, uint64_t tag);
+
+struct EvalResult {
+  std::map<std::string, double> values;   // mmd_cd, cov_cd, nna_cd, ..., jsd (unscaled, fractions)
+  std::map<std::string, double> seconds;  // time per stage
+};
+
+EvalResult evaluate(const EvalSet& gen, const EvalSet& ref, const EvalProtocol& p, bool progress);
+
+// The paper-style table (MMD-CD x10^3, MMD-EMD x10, MMD-LFD, COV %, 1-NNA %, JSD x10^3).
+std::string format_table(const EvalResult& r, const std::string& row_name);
+
+}  // namespace genudc
