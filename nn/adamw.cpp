@@ -19,11 +19,15 @@ AdamW::AdamW(NamedTensors params, const AdamWOptions& opt) : params_(std::move(p
 
 void AdamW::step() {
   ++step_;
-  const float lr = opt_.lr(), b1 = opt_.beta1(), b2 = opt_.beta2(), eps = opt_.eps();
-  const float decay = 1.0f - lr * opt_.weight_decay();
-  const float bias1 = 1.0f - std::pow(b1, float(step_));
-  const float bias2_sqrt = std::sqrt(1.0f - std::pow(b2, float(step_)));
-  const float step_size = lr / bias1;
+  // Scalars as torch.optim.AdamW forms them (double), applied in float in the same operation order.
+  const double lr = opt_.lr(), b1 = opt_.beta1(), b2 = opt_.beta2();
+  const float decay = float(1.0 - lr * opt_.weight_decay());
+  const float beta1 = float(b1), one_minus_b1 = float(1.0 - b1);
+  const float beta2 = float(b2), one_minus_b2 = float(1.0 - b2);
+  const double bias1 = 1.0 - std::pow(b1, double(step_));
+  const float bias2_sqrt = float(std::sqrt(1.0 - std::pow(b2, double(step_))));
+  const float neg_step_size = float(-(lr / bias1));
+  const float eps = float(opt_.eps());
   for (size_t i = 0; i < params_.size(); ++i) {
     Tensor& p = params_[i].second;
     const Tensor g = p.grad();
@@ -34,14 +38,13 @@ void AdamW::step() {
     float* V = v_[i].data();
     const float* G = gc.data();
     const int64_t n = p.numel();
-    // Same operation order as torch.optim.AdamW (single-tensor path), in float.
 #pragma omp parallel for simd schedule(static) if (n > 65536)
     for (int64_t j = 0; j < n; ++j) {
-      P[j] *= decay;
-      M[j] = M[j] * b1 + G[j] * (1.0f - b1);
-      V[j] = V[j] * b2 + G[j] * G[j] * (1.0f - b2);
+      P[j] *= decay;                                   // param.mul_(1 - lr * wd)
+      M[j] = M[j] * beta1 + one_minus_b1 * G[j];       // exp_avg.mul_(b1).add_(g, alpha=1-b1)
+      V[j] = V[j] * beta2 + one_minus_b2 * G[j] * G[j];  // exp_avg_sq.mul_(b2).addcmul_(g, g, value=1-b2)
       const float denom = std::sqrt(V[j]) / bias2_sqrt + eps;
-      P[j] += -step_size * (M[j] / denom);
+      P[j] = P[j] + neg_step_size * M[j] / denom;     // param.addcdiv_(exp_avg, denom, value=-step_size)
     }
   }
 }

@@ -15,13 +15,14 @@
 
 namespace genudc::nn {
 
+// Hyper-parameters in double, as in PyTorch (the scalars are formed in double, then applied in float).
 struct AdamWOptions {
-  explicit AdamWOptions(float lr = 1e-3f) : lr_(lr) {}
-  GENUDC_ARG(float, lr);
-  GENUDC_ARG(float, beta1) = 0.9f;
-  GENUDC_ARG(float, beta2) = 0.999f;
-  GENUDC_ARG(float, eps) = 1e-8f;
-  GENUDC_ARG(float, weight_decay) = 1e-2f;
+  explicit AdamWOptions(double lr = 1e-3) : lr_(lr) {}
+  GENUDC_ARG(double, lr);
+  GENUDC_ARG(double, beta1) = 0.9;
+  GENUDC_ARG(double, beta2) = 0.999;
+  GENUDC_ARG(double, eps) = 1e-8;
+  GENUDC_ARG(double, weight_decay) = 1e-2;
 };
 
 class AdamW {
@@ -30,8 +31,8 @@ class AdamW {
   AdamW(NamedTensors params, const AdamWOptions& opt);
   void step();
   void zero_grad();  // drops the parameters' gradients
-  void set_lr(float lr) { opt_.lr(lr); }  // per step, e.g. for warm-up
-  float lr() const { return opt_.lr(); }
+  void set_lr(double lr) { opt_.lr(lr); }  // per step, e.g. for warm-up
+  double lr() const { return opt_.lr(); }
   const AdamWOptions& options() const { return opt_; }
   int64_t step_count() const { return step_; }
 

@@ -137,7 +137,7 @@ TEST_CASE("golden nn: AdamW steps and clip_grad_norm vs PyTorch", "[nn][golden]"
   Tensor p0 = get("adamw.p0.init"), p1 = get("adamw.p1.init");
   p0.set_requires_grad(true);
   p1.set_requires_grad(true);
-  AdamW opt({{"p0", p0}, {"p1", p1}}, AdamWOptions(0.05f).weight_decay(0.1f));
+  AdamW opt({{"p0", p0}, {"p1", p1}}, AdamWOptions(0.05).weight_decay(0.1));
   for (int s = 0; s < 3; ++s) {
     const std::string k = "adamw.step" + std::to_string(s);
     p0.set_grad(get(k + ".g0"));

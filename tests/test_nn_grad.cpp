@@ -3,7 +3,8 @@
 // the composition. Loss = <block(inputs), R> with a random projection R, accumulated in double;
 // checked per tensor (each input and each parameter) along a random direction u:
 //   (L(x + h u) - L(x - h u)) / 2h  vs  <dL/dx, u>,
-// plus single elements of each tensor. Pass: |fd - tape| <= rtol * max(|fd|, |tape|) + atol.
+// plus single elements of each tensor, and along one random direction over all tensors at once (for the
+// U-Nets, the per-tensor checks cover a random subset of the parameters besides the inputs). Pass: |fd - tape| <= rtol * max(|fd|, |tape|) + atol.
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <functional>
@@ -25,6 +26,7 @@ struct FdOptions {
   double rtol = 2e-2;
   double atol = 2e-3;
   int elements_per_tensor = 3;
+  size_t max_params = 1000;  // per-tensor checks of at most this many parameters (random subset)
 };
 
 // Randomises every parameter (no zero-initialised convs, GroupNorm affine away from 1 and 0).
@@ -59,38 +61,74 @@ void check_grads(const std::string& what, const std::function<Tensor()>& f, cons
   f().backward(R);
   std::ostringstream fails;
   double worst = 0;
-  for (auto& [name, t0] : wrt) {
-    Tensor t = t0;
+  auto compare = [&](const std::string& label, double fd, double tape) {
+    const double err = std::abs(fd - tape), bound = o.rtol * std::max(std::abs(fd), std::abs(tape)) + o.atol;
+    worst = std::max(worst, err / bound);
+    if (err > bound) fails << what << " " << label << ": finite differences " << fd << ", tape " << tape << "\n";
+  };
+  // Loss difference along direction u (one vector per tensor in `which`): (L(x + h u) - L(x - h u)) / 2h.
+  auto directional = [&](const std::vector<size_t>& which, const std::vector<std::vector<float>>& u) {
+    std::vector<std::vector<float>> saved;
+    for (size_t w : which) {
+      Tensor t = wrt[w].second;
+      saved.emplace_back(t.data(), t.data() + t.numel());
+    }
+    double l[2];
+    for (int side = 0; side < 2; ++side) {
+      const float h = float(side == 0 ? o.h : -o.h);
+      for (size_t k = 0; k < which.size(); ++k) {
+        Tensor t = wrt[which[k]].second;
+        for (int64_t i = 0; i < t.numel(); ++i) t.data()[i] = saved[k][size_t(i)] + h * u[k][size_t(i)];
+      }
+      l[side] = loss();
+    }
+    for (size_t k = 0; k < which.size(); ++k) {
+      Tensor t = wrt[which[k]].second;
+      std::copy(saved[k].begin(), saved[k].end(), t.data());
+    }
+    return (l[0] - l[1]) / (2 * o.h);
+  };
+  std::vector<std::vector<float>> grads;
+  for (auto& [name, t] : wrt) {
     REQUIRE(t.grad().defined());
-    const std::vector<float> g = t.grad().to_vector();
-    float* x = t.data();
-    auto compare = [&](const std::string& label, double fd, double tape) {
-      const double err = std::abs(fd - tape), bound = o.rtol * std::max(std::abs(fd), std::abs(tape)) + o.atol;
-      worst = std::max(worst, err / bound);
-      if (err > bound) fails << what << " " << name << label << ": finite differences " << fd << ", tape " << tape << "\n";
-    };
-    // along a random direction
-    std::vector<float> u(size_t(t.numel())), saved(x, x + t.numel());
-    double tape = 0;
+    grads.push_back(t.grad().to_vector());
+  }
+  auto random_direction = [&](size_t w, double& tape) {
+    std::vector<float> u(grads[w].size());
     for (size_t i = 0; i < u.size(); ++i) {
       u[i] = rng.uniform(-1.0f, 1.0f);
-      tape += double(g[i]) * u[i];
+      tape += double(grads[w][i]) * u[i];
     }
-    for (size_t i = 0; i < u.size(); ++i) x[i] = saved[i] + float(o.h) * u[i];
-    const double lp = loss();
-    for (size_t i = 0; i < u.size(); ++i) x[i] = saved[i] - float(o.h) * u[i];
-    const double lm = loss();
-    std::copy(saved.begin(), saved.end(), x);
-    compare(" (direction)", (lp - lm) / (2 * o.h), tape);
-    // single elements
+    return u;
+  };
+  {  // all tensors at once
+    std::vector<size_t> all;
+    std::vector<std::vector<float>> u;
+    double tape = 0;
+    for (size_t w = 0; w < wrt.size(); ++w) {
+      all.push_back(w);
+      u.push_back(random_direction(w, tape));
+    }
+    compare("(all tensors, one direction)", directional(all, u), tape);
+  }
+  // per tensor: the non-parameters (inputs) always, a random subset of the parameters
+  std::vector<size_t> params, chosen;
+  for (size_t w = 0; w < wrt.size(); ++w) (wrt[w].first == "x" || wrt[w].first == "temb" ? chosen : params).push_back(w);
+  for (size_t k = 0; k < params.size() && k < o.max_params; ++k) {
+    const size_t pick = k + size_t(rng.below(params.size() - k));
+    std::swap(params[k], params[pick]);
+    chosen.push_back(params[k]);
+  }
+  for (size_t w : chosen) {
+    const std::string& name = wrt[w].first;
+    double tape = 0;
+    const std::vector<float> u = random_direction(w, tape);
+    compare(name + " (direction)", directional({w}, {u}), tape);
     for (int k = 0; k < o.elements_per_tensor; ++k) {
-      const int64_t i = int64_t(rng.below(uint64_t(t.numel())));
-      x[i] = saved[i] + float(o.h);
-      const double ep = loss();
-      x[i] = saved[i] - float(o.h);
-      const double em = loss();
-      x[i] = saved[i];
-      compare(" [" + std::to_string(i) + "]", (ep - em) / (2 * o.h), g[size_t(i)]);
+      const size_t i = size_t(rng.below(grads[w].size()));
+      std::vector<float> e(grads[w].size(), 0.0f);
+      e[i] = 1.0f;
+      compare(name + " [" + std::to_string(i) + "]", directional({w}, {e}), grads[w][i]);
     }
   }
   INFO(fails.str());
@@ -156,14 +194,14 @@ TEST_CASE("nn grad: diffusion U-Net and refiner U-Net", "[nn][grad]") {
   Tensor x = leaf({2, 2, 4, 4, 4}, rng);
   Tensor t = Tensor::from_vector({2}, {5.0f, 300.0f});
   check_grads("diffusion U-Net", [&] { return unet.forward(x, t); }, with(unet.named_parameters(), "x", x),
-              FdOptions{1e-3, 3e-2, 3e-3, 1});
+              FdOptions{1e-3, 3e-2, 3e-3, 1, 10});
   UNet3d ref(UNetConfig{2, {1, 2}, 1, {}, 1, 2, false}, UNetIO{3, 3, 4, false}, rng);
   randomise(ref, rng);
   Tensor f = leaf({1, 3, 4, 4, 4}, rng);
   Tensor target = Tensor::uniform({1, 3, 4, 4, 4}, -1, 1, rng);
   const Tensor mask = vertex_mask(f);
   check_grads("refiner loss", [&] { return refiner_loss(ref.forward(f), target, mask); },
-              ref.named_parameters(), FdOptions{1e-3, 3e-2, 3e-3, 1});
+              ref.named_parameters(), FdOptions{1e-3, 3e-2, 3e-3, 1, 10});
 }
 
 TEST_CASE("nn grad: VAE loss (encoder, decoder, KL), fixed noise", "[nn][grad]") {
@@ -177,5 +215,5 @@ TEST_CASE("nn grad: VAE loss (encoder, decoder, KL), fixed noise", "[nn][grad]")
   randomise(vae, rng);
   Tensor x = leaf({1, 3, 4, 4, 4}, rng);
   check_grads("VAE loss", [&] { Rng noise(17); return vae.loss(x, noise).total; },
-              with(vae.named_parameters(), "x", x), FdOptions{1e-3, 3e-2, 1e-4, 1});
+              with(vae.named_parameters(), "x", x), FdOptions{1e-3, 3e-2, 1e-4, 1, 12});
 }

@@ -142,7 +142,7 @@ TEST_CASE("nn config: presets, JSON round trip, strict errors", "[nn]") {
   REQUIRE(err(R"({"resolution": 32.5})") == "cfg.json: model.resolution: expected an integer, got 32.5");
   REQUIRE(err(R"({"joint_fv": 1})") == "cfg.json: model.joint_fv: expected true or false, got 1");
   REQUIRE(err(R"({"resolution": -4})") == "cfg.json: model.resolution: must be positive, got -4");
-  REQUIRE_THAT(err(R"({"resolution": 20})"), Catch::StartsWith("cfg.json: model.vae.channel_mults: 2 downsamplings"));
+  REQUIRE_THAT(err(R"({"resolution": 18})"), Catch::StartsWith("cfg.json: model.vae.channel_mults: 2 downsamplings need the resolution 18"));
   REQUIRE_THAT(err(R"({"resolution": 32, "diffusion": {"attention_resolutions": [3]}})"),
                Catch::StartsWith("cfg.json: model.diffusion.attention_resolutions: 3 is not"));
   REQUIRE_THAT(err(R"({"refiner": {"heads": 3}})"), Catch::StartsWith("cfg.json: model.refiner.heads:"));

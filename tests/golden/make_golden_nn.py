@@ -282,7 +282,8 @@ tensors = {}
 
 
 def put(name, t):
-    tensors[name] = np.ascontiguousarray(t.detach().cpu().numpy() if torch.is_tensor(t) else t, dtype=np.float32)
+    a = t.detach().cpu().numpy() if torch.is_tensor(t) else t
+    tensors[name] = np.array(a, dtype=np.float32, copy=True)  # a snapshot, not a view of a live tensor
 
 
 def fnv1a(s):
