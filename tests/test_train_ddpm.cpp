@@ -75,7 +75,7 @@ TEST_CASE("ddpm: forward noising matches mean sqrt(ab) x0 and variance 1 - ab", 
   REQUIRE_THROWS_WITH(q_sample(s, x0, eps, {0, 1, 2, 3, 1000}), Catch::Contains("outside"));
 }
 
-TEST_CASE("ddpm: noise_batch draws t over [0, T) and returns consistent x_t", "[train][ddpm]") {
+TEST_CASE("ddpm: noise_batch draws t in 0..T-1 and returns consistent x_t", "[train][ddpm]") {
   DdpmSchedule s = DdpmSchedule::linear(50);
   Rng rng(3);
   Tensor x0 = Tensor::uniform({400, 2}, -1, 1, rng);
