@@ -1,16 +1,18 @@
 #include "extract.h"
 
 #include <algorithm>
-#include <cstdlib>
-#include <memory>
 
 namespace genudc {
 
 namespace {
 
-struct FreeDeleter {
-  void operator()(void* p) const { std::free(p); }
-};
+// Per-thread cube -> vertex map kept between calls (all zero between calls: only the used entries
+// are reset), so an extraction costs nothing per unused cube.
+std::vector<int32_t>& vertex_id_scratch(size_t cells) {
+  static thread_local std::vector<int32_t> vid;
+  if (vid.size() < cells) vid.resize(cells, 0);
+  return vid;
+}
 
 double dist2(const Vec3d& a, const Vec3d& b) {
   const double x = a[0] - b[0], y = a[1] - b[1], z = a[2] - b[2];
@@ -23,8 +25,8 @@ TriMesh extract_mesh(const UdcGrid& g, const ExtractOptions& opt) {
   const int X = g.X;
   const size_t nc = g.cells();
   // vid[cube] = 1 + vertex index (0 = unused). Pass 1 marks the cubes around flagged inner edges.
-  std::unique_ptr<int32_t[], FreeDeleter> vid(static_cast<int32_t*>(std::calloc(nc, sizeof(int32_t))));
-  if (!vid) throw std::bad_alloc();
+  std::vector<int32_t>& vid = vertex_id_scratch(nc);
+  std::vector<size_t> used;
   auto cube = [X](int i, int j, int k) { return (size_t(i) * size_t(X) + size_t(j)) * size_t(X) + size_t(k); };
   // The 4 cubes around inner edge (c, i, j, k) in cyclic order; the reference's two triangles
   // (§1.6) are (q0, q1, q2) and (q0, q2, q3) for every axis: diagonal from the (-1,-1) cube to (0,0).
@@ -51,17 +53,20 @@ TriMesh extract_mesh(const UdcGrid& g, const ExtractOptions& opt) {
   int64_t n_quads = 0;
   for_each_flagged([&](int c, int i, int j, int k) {
     quad(c, i, j, k, q);
-    for (size_t s : q) vid[s] = 1;
+    for (size_t s : q)
+      if (!vid[s]) {
+        vid[s] = 1;
+        used.push_back(s);
+      }
     ++n_quads;
   });
+  std::sort(used.begin(), used.end());  // vertices numbered in (i, j, k) order
   TriMesh m;
   m.source = g.source;
-  int32_t next = 0;
-  for (size_t s = 0; s < nc; ++s)
-    if (vid[s]) vid[s] = ++next;
-  m.vertices.resize(size_t(next));
-  for (size_t s = 0; s < nc; ++s) {
-    if (!vid[s]) continue;
+  m.vertices.resize(used.size());
+  for (size_t v = 0; v < used.size(); ++v) {
+    const size_t s = used[v];
+    vid[s] = int32_t(v + 1);
     const int i = int(s / (size_t(X) * X)), j = int((s / size_t(X)) % size_t(X)), k = int(s % size_t(X));
     Vec3d p{i + double(g.V[s]), j + double(g.V[nc + s]), k + double(g.V[2 * nc + s])};
     m.vertices[size_t(vid[s] - 1)] = opt.grid_units ? p : g.transform.to_input(p);
@@ -81,6 +86,7 @@ TriMesh extract_mesh(const UdcGrid& g, const ExtractOptions& opt) {
       m.faces.push_back({v[1], v[2], v[3]});
     }
   });
+  for (size_t s : used) vid[s] = 0;
   if (opt.orient) orient_components(m);
   return m;
 }
@@ -108,7 +114,7 @@ void orient_components(TriMesh& m) {
   for (size_t s = 0; s < he.size();) {
     size_t e = s;
     while (e < he.size() && he[e].key == he[s].key) ++e;
-    if (e - s >= 2) groups.emplace_back(s, e);
+    if (e - s == 2) groups.emplace_back(s, e);  // manifold edges only: non-manifold ones carry no order
     s = e;
   }
   // For each face, its (neighbour, same_direction) pairs.

@@ -9,8 +9,8 @@
 namespace genudc {
 
 struct ExtractOptions {
-  // Reorient triangles so that each edge-connected component is consistently wound (breadth-first
-  // over shared edges; for a closed component the normals point outwards, by signed volume).
+  // Reorient triangles so that each component is consistently wound (breadth-first over edges shared
+  // by exactly two triangles; the component's normals point outwards, by signed volume).
   // Off: the reference's fixed winding, normal along +axis of the quad's edge.
   bool orient = false;
   // Split each quad along its shorter diagonal instead of the fixed (-1,-1)-(0,0) one.

@@ -50,17 +50,27 @@ int64_t floor_div(int64_t a, int64_t b) {  // b > 0
   return (a % b != 0 && a < 0) ? q - 1 : q;
 }
 
-// Sign of the doubled signed area of (origin, p1, p2), with the simulation-of-simplicity tie break
-// of Bridson's SDFGen: antisymmetric in (p1, p2), so a point on an edge shared by two triangles is
-// inside exactly one of them. 0 only when p1 == p2.
-int orientation(int64_t x1, int64_t y1, int64_t x2, int64_t y2, int64_t& det) {
-  det = x1 * y2 - y1 * x2;
-  if (det > 0) return 1;
-  if (det < 0) return -1;
-  if (y2 > y1) return 1;
-  if (y2 < y1) return -1;
-  if (x1 > x2) return 1;
-  if (x1 < x2) return -1;
+// Simulation of simplicity: every decision is made for the mesh translated by an infinitesimal
+// s = (e_x, e_y, e_z), e_x >> e_y >> e_z > 0, so no mesh feature lies exactly on a grid line or node
+// and all decisions (2D point-in-triangle per axis, edge ownership along the line) are those of one
+// real, slightly moved mesh: a closed surface stays closed, a shared edge or vertex is crossed once.
+//
+// Sign of the doubled signed area of (origin, b + s2, c + s2), s2 = (s_u, s_w) the translation in the
+// projection plane: det(b, c) + s_u (c_w - b_w) + s_w (b_u - c_u). `u_dominant`: s_u >> s_w.
+// Antisymmetric in (b, c); 0 only when b == c.
+int orientation(int64_t bu, int64_t bw, int64_t cu, int64_t cw, bool u_dominant, int64_t& det) {
+  det = bu * cw - bw * cu;
+  if (det != 0) return det > 0 ? 1 : -1;
+  const int64_t t1 = u_dominant ? cw - bw : bu - cu;
+  if (t1 != 0) return t1 > 0 ? 1 : -1;
+  const int64_t t2 = u_dominant ? bu - cu : cw - bw;
+  return t2 > 0 ? 1 : (t2 < 0 ? -1 : 0);
+}
+
+// Sign of n . s for the exact (unnormalised) normal n: its first nonzero component in x, y, z order.
+int normal_dot_shift_sign(const __int128 n[3]) {
+  for (int a = 0; a < 3; ++a)
+    if (n[a] != 0) return n[a] > 0 ? 1 : -1;
   return 0;
 }
 
@@ -218,7 +228,7 @@ void fit_udc_into(const TriMesh& mesh, int X, const UdcTransform& transform, Udc
     }
   }
 
-  int64_t crossings = 0, flagged = 0;
+  int64_t crossings_axis[3] = {0, 0, 0}, flagged = 0;
   const int64_t Xi = X;
 
   for (const Tri& tri : mesh.faces) {
@@ -235,6 +245,13 @@ void fit_udc_into(const TriMesh& mesh, int X, const UdcTransform& transform, Udc
     const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
     if (!(len > 0)) continue;  // degenerate in 3D: zero area in every projection
     for (double& c : n) c /= len;
+    // Exact normal (fixed-point cross product) for the tie rules.
+    __int128 nx[3];
+    for (int a = 0; a < 3; ++a) {
+      const int b1 = (a + 1) % 3, b2 = (a + 2) % 3;
+      nx[a] = __int128(B[b1] - A[b1]) * (C[b2] - A[b2]) - __int128(B[b2] - A[b2]) * (C[b1] - A[b1]);
+    }
+    const int ns = normal_dot_shift_sign(nx);
 
     for (int a = 0; a < 3; ++a) {  // lines parallel to axis a
       const int u = (a + 1) % 3, w = (a + 2) % 3;
@@ -245,7 +262,12 @@ void fit_udc_into(const TriMesh& mesh, int X, const UdcTransform& transform, Udc
       const int64_t wmin = std::max<int64_t>(1, -floor_div(-std::min({A[w], B[w], C[w]}), kFix));
       const int64_t wmax = std::min<int64_t>(Xi - 1, floor_div(std::max({A[w], B[w], C[w]}), kFix));
       if (wmin > wmax) continue;
-      if ((B[u] - A[u]) * (C[w] - A[w]) - (B[w] - A[w]) * (C[u] - A[u]) == 0) continue;  // parallel to the line
+      if (nx[a] == 0) continue;  // parallel to the line: zero projected area
+      // The translation's components in the projection plane (u, w): e_y >> e_z for x-lines,
+      // e_x >> e_z for y-lines (w = x dominates), e_x >> e_y for z-lines.
+      const bool u_dominant = (a != 1);
+      // Where a crossing lies exactly on node i, the moved mesh crosses at i + (n . s) / n_a.
+      const bool node_hit_goes_up = (ns > 0) == (nx[a] > 0);
       for (int64_t ju = umin; ju <= umax; ++ju) {
         // Candidate lines of this row: the triangle's w-extent on the line u = ju, widened by a few
         // fixed-point units against rounding (the exact test below decides).
@@ -257,11 +279,11 @@ void fit_udc_into(const TriMesh& mesh, int X, const UdcTransform& transform, Udc
           const int64_t pu = ju * kFix, pw = jw * kFix;
           const int64_t au = A[u] - pu, aw = A[w] - pw, bu = B[u] - pu, bw = B[w] - pw, cu = C[u] - pu, cw = C[w] - pw;
           int64_t da, db, dc;  // da: weight of A = signed area (P, B, C), ...
-          const int sa = orientation(bu, bw, cu, cw, da);
+          const int sa = orientation(bu, bw, cu, cw, u_dominant, da);
           if (sa == 0) continue;
-          const int sb = orientation(cu, cw, au, aw, db);
+          const int sb = orientation(cu, cw, au, aw, u_dominant, db);
           if (sb != sa) continue;
-          const int sc = orientation(au, aw, bu, bw, dc);
+          const int sc = orientation(au, aw, bu, bw, u_dominant, dc);
           if (sc != sa) continue;
           __int128 sum = __int128(da) + db + dc;
           __int128 num = __int128(da) * A[a] + __int128(db) * B[a] + __int128(dc) * C[a];
@@ -270,10 +292,13 @@ void fit_udc_into(const TriMesh& mesh, int X, const UdcTransform& transform, Udc
             num = -num;
           }
           if (sum == 0) continue;
-          // Half-open ownership: the crossing belongs to edge floor(t), t in cells.
-          __int128 den = sum * kFix;
+          // The crossing at t (cells) belongs to edge floor(t); exactly on a node, to the edge the
+          // moved mesh crosses.
+          const __int128 den = sum * kFix;
           __int128 fl = num / den;
-          if (num % den != 0 && num < 0) fl -= 1;
+          const __int128 rem = num % den;
+          if (rem != 0 && num < 0) fl -= 1;
+          if (rem == 0 && !node_hit_goes_up) fl -= 1;
           if (fl < 0 || fl >= Xi) continue;
           const int64_t i = int64_t(fl);
           const double t = double(num) / double(sum) / double(kFix);
@@ -284,7 +309,7 @@ void fit_udc_into(const TriMesh& mesh, int X, const UdcTransform& transform, Udc
           uint8_t& flag = grid.F[grid.at(a, node[0], node[1], node[2])];
           flagged += 1 - flag;
           flag = 1;
-          ++crossings;
+          ++crossings_axis[a];
           double p[3];
           p[a] = t;
           p[u] = double(ju);
@@ -317,7 +342,8 @@ void fit_udc_into(const TriMesh& mesh, int X, const UdcTransform& transform, Udc
     }
   }
   if (stats) {
-    stats->crossings = crossings;
+    stats->crossings = crossings_axis[0] + crossings_axis[1] + crossings_axis[2];
+    for (int a = 0; a < 3; ++a) stats->crossings_axis[a] = crossings_axis[a];
     stats->flagged_edges = flagged;
     stats->used_cubes = int64_t(qefs.size());
   }

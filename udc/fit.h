@@ -4,9 +4,10 @@
 //    X - 2 * kFitMarginCells, so all geometry stays off the boundary (non-inner) edges.
 // 2. Exact triangle / grid-line intersections. Grid coordinates are snapped to a fixed-point lattice
 //    (2^-20 cell), so the 2D point-in-triangle orientation tests and the position along the line are
-//    computed exactly in integers. Ties use simulation of simplicity (a lattice line through a shared
-//    triangle edge or vertex hits exactly one of the triangles on either side) and half-open edge
-//    ownership along the line (a crossing exactly on node i belongs to edge [i, i+1)). A triangle
+//    computed exactly in integers. Ties use simulation of simplicity: every decision is made for the
+//    mesh translated by an infinitesimal (e_x >> e_y >> e_z > 0). A lattice line through a shared
+//    triangle edge or vertex hits exactly one triangle on either side, a crossing exactly on a grid
+//    node goes to the one edge the moved mesh crosses, and a closed surface stays closed. A triangle
 //    parallel to a line (zero projected area) never hits it.
 // 3. Per cube, the QEF  sum_t (n_t . (v - p_t))^2  over the crossings on its 12 edges, solved with an
 //    Eigen 3x3 eigen-decomposition around the mass point (directions with tiny eigenvalues are
@@ -31,6 +32,7 @@ UdcTransform normalization_for(const TriMesh& mesh, int X);
 
 struct FitStats {
   int64_t crossings = 0;      // triangle/edge intersections found
+  int64_t crossings_axis[3] = {0, 0, 0};  // of them on x, y, z edges
   int64_t flagged_edges = 0;  // edges with F = 1
   int64_t used_cubes = 0;     // cubes with at least one crossing on their edges
 };
