@@ -1,0 +1,75 @@
+// `genudc info FILE`: what a file holds, by content. A safetensors file is a .udc grid when it has
+// the .udc metadata key (other kinds, e.g. checkpoints, get their own branch in describe_safetensors);
+// otherwise its tensors and metadata are listed. Mesh files (by extension) get counts and bounds.
+#include <cmath>
+#include <cstdio>
+#include <memory>
+
+#include "command.h"
+#include "tensor/fileio.h"
+#include "tensor/safetensors.h"
+#include "udc/mesh_io.h"
+#include "udc/udc_file.h"
+
+namespace genudc {
+namespace {
+
+void describe_udc(const std::string& path, const SafeTensors& st) {
+  const UdcGrid g = udc_from_safetensors(st);
+  int64_t axis[3] = {0, 0, 0}, used = 0;
+  const size_t nc = g.cells();
+  for (int c = 0; c < 3; ++c)
+    for (size_t e = 0; e < nc; ++e) axis[c] += g.F[size_t(c) * nc + e];
+  for (size_t e = 0; e < nc; ++e)
+    used += (g.V[e] != 0.5f || g.V[nc + e] != 0.5f || g.V[2 * nc + e] != 0.5f);
+  std::printf("%s: UDC grid, format version %s\n", path.c_str(), st.meta(kUdcFormatKey).c_str());
+  std::printf("  resolution      %d^3  (F: U8 3x%dx%dx%d, V: F32 3x%dx%dx%d)\n", g.X, g.X, g.X, g.X, g.X, g.X, g.X);
+  std::printf("  flagged edges   %lld  (x %lld, y %lld, z %lld)\n", (long long)(axis[0] + axis[1] + axis[2]),
+              (long long)axis[0], (long long)axis[1], (long long)axis[2]);
+  std::printf("  cubes with V != 0.5   %lld of %zu\n", (long long)used, nc);
+  std::printf("  transform       grid = input * %.17g + (%.17g, %.17g, %.17g)\n", g.transform.scale,
+              g.transform.offset[0], g.transform.offset[1], g.transform.offset[2]);
+  std::printf("  source          %s\n", g.source.empty() ? "(none)" : g.source.c_str());
+}
+
+void describe_generic(const std::string& path, const SafeTensors& st) {
+  std::printf("%s: safetensors, %zu tensors\n", path.c_str(), st.tensors().size());
+  for (const auto& t : st.tensors()) {
+    std::string shape;
+    for (int64_t d : t.second.shape) shape += (shape.empty() ? "" : "x") + std::to_string(d);
+    std::printf("  %-32s %s %s\n", t.first.c_str(), dtype_name(t.second.dtype), shape.c_str());
+  }
+  for (const auto& m : st.metadata) std::printf("  meta %s = %.80s\n", m.first.c_str(), m.second.c_str());
+}
+
+// Dispatch on the content of a safetensors file.
+void describe_safetensors(const std::string& path, const SafeTensors& st) {
+  if (is_udc(st)) return describe_udc(path, st);
+  describe_generic(path, st);
+}
+
+void describe_mesh(const std::string& path) {
+  const TriMesh m = read_mesh(path);
+  Vec3d lo{INFINITY, INFINITY, INFINITY}, hi{-INFINITY, -INFINITY, -INFINITY};
+  for (const Vec3d& p : m.vertices)
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = std::min(lo[a], p[a]);
+      hi[a] = std::max(hi[a], p[a]);
+    }
+  std::printf("%s: mesh, %zu vertices, %zu triangles\n", path.c_str(), m.vertices.size(), m.faces.size());
+  std::printf("  bounds  (%g, %g, %g) .. (%g, %g, %g)\n", lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]);
+}
+
+void run_info(const std::string& path) {
+  if (is_mesh_file(path)) return describe_mesh(path);
+  describe_safetensors(path, load_safetensors(path));
+}
+
+CommandRegistrar reg("info", "Describe a .udc file (or another safetensors file, or a mesh)", [](CLI::App& cmd) {
+  auto path = std::make_shared<std::string>();
+  cmd.add_option("file", *path, "File to describe")->required();
+  cmd.callback([path] { run_info(*path); });
+});
+
+}  // namespace
+}  // namespace genudc
