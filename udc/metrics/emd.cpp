@@ -138,13 +138,44 @@ void distance_row_avx2(float px, float py, float pz, const float* bx, const floa
 
 }  // namespace detail
 
+namespace {
+
+// Largest over 16 interleaved lanes of each lane's smallest (rank 1) or second-smallest (rank 2)
+// value: at least 16 * rank entries of the row are <= it. Plain lane loops, which the compiler vectorises.
+float lane_threshold(const float* row, int m, int rank) {
+  float m1[16], m2[16];
+  for (int l = 0; l < 16; ++l) m1[l] = m2[l] = INFINITY;
+  for (int k = 0; k < m; k += 16)
+    for (int l = 0; l < 16; ++l) {
+      const float v = row[k + l];
+      m2[l] = std::min(m2[l], std::max(m1[l], v));
+      m1[l] = std::min(m1[l], v);
+    }
+  float t = -INFINITY;
+  for (int l = 0; l < 16; ++l) t = std::max(t, rank == 1 ? m1[l] : m2[l]);
+  return t;
+}
+
+
+int collect_below_scalar(const float* row, int n, float tau, int* idx, float* cost) {
+  int c = 0;
+  for (int j = 0; j < n; ++j)
+    if (row[j] <= tau) {
+      idx[c] = j;
+      cost[c++] = row[j];
+    }
+  return c;
+}
+
+}  // namespace
+
 double emd_auction(const PointCloud& a, const PointCloud& b, const AuctionOptions& opt, AuctionStats* stats) {
   check_pair(a, b);
   if (!(opt.eps_final_rel > 0) || !(opt.eps_factor > 1)) throw std::invalid_argument("emd auction: bad options");
   const int n = int(a.size());
-  const int m = (n + 15) / 16 * 16;  // columns padded for the SIMD scan; padding is never affordable
-  thread_local std::vector<float> cost, price, bx, by, bz;
-  thread_local std::vector<int> owner, assigned, stack;
+  const int m = (n + 15) / 16 * 16;  // columns padded for the SIMD scans
+  thread_local std::vector<float> price, bx, by, bz, row, values, cand_cost, tau, scratch_cost;
+  thread_local std::vector<int> owner, assigned, stack, cand_idx, cand_count, scratch_idx;
   // b as x[], y[], z[]; the padding columns sit 1e15 away (never affordable, finite).
   bx.assign(m, 1e15f);
   by.assign(m, 1e15f);
@@ -164,9 +195,48 @@ double emd_auction(const PointCloud& a, const PointCloud& b, const AuctionOption
   const bool avx512 = best_isa() == Isa::avx512;
   const auto scan = avx512 ? detail::row_two_min_avx512 : detail::row_two_min_avx2;
   const auto distance_row = avx512 ? detail::distance_row_avx512 : detail::distance_row_avx2;
-  cost.resize(size_t(n) * m);
-  for (int i = 0; i < n; ++i) distance_row(a[i][0], a[i][1], a[i][2], bx.data(), by.data(), bz.data(), m, &cost[size_t(i) * m]);
+  const auto collect_below = avx512 ? detail::collect_below_avx512 : collect_below_scalar;
+
+  // Candidates: for each a_i the objects whose value cost + price was <= tau_i when the list was
+  // built (at least 32 of them). Prices never fall during the auction, so every other object is still
+  // worth more than tau_i: when a bid's second-best value over the candidates is <= tau_i, the
+  // candidates hold the true best and second best, and the bid is exactly the one a full scan would
+  // make. Otherwise the bid rescans the whole row and rebuilds the list with the current prices.
+  // No n x n matrix is stored.
+  constexpr int kCap = 96;
+  row.resize(m);
+  values.resize(m);
+  scratch_idx.resize(m);
+  scratch_cost.resize(m);
+  tau.assign(n, -INFINITY);
+  cand_count.assign(n, 0);
+  cand_idx.resize(size_t(n) * kCap);
+  cand_cost.resize(size_t(n) * kCap);
   price.assign(m, 0.f);
+  // row holds the costs of a_i; rebuild i's candidates from them and the current prices.
+  auto rebuild = [&](int i) {
+    for (int j = 0; j < m; ++j) values[j] = row[j] + price[j];
+    int c = 0;
+    float t = INFINITY;
+    for (int rank = 2; rank >= 1; --rank) {  // >= 32 candidates, or >= 16 if that overflows kCap
+      t = lane_threshold(values.data(), m, rank);
+      c = collect_below(values.data(), n, t, scratch_idx.data(), scratch_cost.data());
+      if (c <= kCap) break;
+    }
+    if (c > kCap) c = 0;  // pathological ties: this row always rescans
+    int* idx = &cand_idx[size_t(i) * kCap];
+    float* cst = &cand_cost[size_t(i) * kCap];
+    for (int k = 0; k < c; ++k) {
+      idx[k] = scratch_idx[k];
+      cst[k] = row[idx[k]];
+    }
+    cand_count[i] = c;
+    tau[i] = c == 0 ? -INFINITY : c == n ? INFINITY : t;  // all candidates: nothing outside to bound
+  };
+  for (int i = 0; i < n; ++i) {
+    distance_row(a[i][0], a[i][1], a[i][2], bx.data(), by.data(), bz.data(), m, row.data());
+    rebuild(i);
+  }
   owner.assign(m, -1);
   assigned.assign(n, -1);
   const double eps_final = std::max(opt.eps_final_rel * diameter, 1e-30);
@@ -184,7 +254,25 @@ double emd_auction(const PointCloud& a, const PointCloud& b, const AuctionOption
     while (!stack.empty()) {
       const int i = stack.back();
       stack.pop_back();
-      const detail::TwoMin r = scan(&cost[size_t(i) * m], price.data(), m);
+      detail::TwoMin r{INFINITY, INFINITY, -1};
+      const int* idx = &cand_idx[size_t(i) * kCap];
+      const float* cst = &cand_cost[size_t(i) * kCap];
+      for (int k = 0; k < cand_count[i]; ++k) {  // ascending object index: ties keep the lowest
+        const float v = cst[k] + price[idx[k]];
+        if (v < r.best) {
+          r.second = r.best;
+          r.best = v;
+          r.arg = idx[k];
+        } else if (v < r.second) {
+          r.second = v;
+        }
+      }
+      if (!(r.second <= tau[i])) {
+        distance_row(a[i][0], a[i][1], a[i][2], bx.data(), by.data(), bz.data(), m, row.data());
+        r = scan(row.data(), price.data(), m);
+        rebuild(i);
+        ++st.full_scans;
+      }
       price[r.arg] += (r.second - r.best) + e;  // the bid: raise the price until i is indifferent, plus eps
       if (owner[r.arg] >= 0) {
         assigned[owner[r.arg]] = -1;
@@ -198,7 +286,11 @@ double emd_auction(const PointCloud& a, const PointCloud& b, const AuctionOption
     eps = std::max(eps / opt.eps_factor, eps_final);
   }
   double total = 0;
-  for (int i = 0; i < n; ++i) total += cost[size_t(i) * m + assigned[i]];
+  for (int i = 0; i < n; ++i) {
+    const Vec3f &p = a[i], &q = b[assigned[i]];
+    const double dx = double(p[0]) - q[0], dy = double(p[1]) - q[1], dz = double(p[2]) - q[2];
+    total += std::sqrt(dx * dx + dy * dy + dz * dz);
+  }
   if (stats) *stats = st;
   return total / n;
 }

@@ -2,7 +2,8 @@
 // distance over an optimal bijection, EMD(A, B) = min_pi 1/n sum_i |a_i - b_pi(i)|.
 //   exact:   Hungarian algorithm (shortest augmenting paths with potentials, O(n^3), double) — the
 //            reference, used by the tests and by `genudc eval --emd exact`.
-//   auction: Bertsekas' forward auction with epsilon scaling (float costs, SIMD bid scans). Its
+//   auction: Bertsekas' forward auction with epsilon scaling (float costs, per-point candidate lists
+//            with an exactness test, SIMD full-row rescans when the test fails). Its
 //            matching costs at most n * eps_final more than the optimum, i.e. the mean is at most
 //            eps_final above the exact EMD (the tests and `genudc bench eval` measure the actual gap).
 #pragma once
@@ -31,6 +32,7 @@ struct AuctionOptions {
 struct AuctionStats {
   int phases = 0;
   int64_t bids = 0;
+  int64_t full_scans = 0;  // bids whose candidate list could not prove its choice (rescanned the row)
   double eps_final = 0;  // absolute: bound on (auction EMD - exact EMD)
 };
 
@@ -52,6 +54,8 @@ TwoMin row_two_min_avx2(const float* cost, const float* price, int n);
 TwoMin row_two_min_avx512(const float* cost, const float* price, int n);
 // out[j] = |p - b_j| for j in [0, m), m a multiple of 16, b as x[], y[], z[].
 void distance_row_avx2(float px, float py, float pz, const float* bx, const float* by, const float* bz, int m, float* out);
+// Copies the j < n with row[j] <= tau, in ascending order, to idx/cost; returns how many.
+int collect_below_avx512(const float* row, int n, float tau, int* idx, float* cost);
 void distance_row_avx512(float px, float py, float pz, const float* bx, const float* by, const float* bz, int m, float* out);
 }  // namespace detail
 

@@ -39,6 +39,23 @@ TwoMin row_two_min_avx512(const float* cost, const float* price, int n) {
   return r;
 }
 
+int collect_below_avx512(const float* row, int n, float tau, int* idx, float* cost) {
+  const __m512 t = _mm512_set1_ps(tau);
+  __m512i j = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  const __m512i step = _mm512_set1_epi32(16);
+  int c = 0;
+  for (int k = 0; k < n; k += 16) {
+    const __mmask16 valid = n - k >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << (n - k)) - 1);
+    const __m512 v = _mm512_maskz_loadu_ps(valid, row + k);
+    const __mmask16 below = _mm512_mask_cmp_ps_mask(valid, v, t, _CMP_LE_OQ);
+    _mm512_mask_compressstoreu_epi32(idx + c, below, j);
+    _mm512_mask_compressstoreu_ps(cost + c, below, v);
+    c += __builtin_popcount(below);
+    j = _mm512_add_epi32(j, step);
+  }
+  return c;
+}
+
 void distance_row_avx512(float px, float py, float pz, const float* bx, const float* by, const float* bz, int m, float* out) {
   const __m512 x = _mm512_set1_ps(px), y = _mm512_set1_ps(py), z = _mm512_set1_ps(pz);
   for (int j = 0; j < m; j += 16) {
