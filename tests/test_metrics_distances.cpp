@@ -200,6 +200,79 @@ TEST_CASE("emd: auction is within its bound of exact on 2048-point shapes", "[me
   REQUIRE(rel < 1e-3);                           // the stated accuracy (docs/eval.md)
 }
 
+// The plain dense auction (every bid scans its whole row), written independently of the library's
+// candidate-list version, with the same float arithmetic, bid order and tie rule.
+static double dense_auction(const PointCloud& a, const PointCloud& b, const AuctionOptions& opt) {
+  const int n = int(a.size());
+  double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+  for (int j = 0; j < n; ++j)
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = std::min({lo[k], double(a[j][k]), double(b[j][k])});
+      hi[k] = std::max({hi[k], double(a[j][k]), double(b[j][k])});
+    }
+  const double diameter = std::sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
+                                    (hi[2] - lo[2]) * (hi[2] - lo[2]));
+  std::vector<float> cost(size_t(n) * n), price(n, 0.f);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      const float dx = a[i][0] - b[j][0], dy = a[i][1] - b[j][1], dz = a[i][2] - b[j][2];
+      cost[size_t(i) * n + j] = std::sqrt(std::fma(dz, dz, std::fma(dy, dy, dx * dx)));
+    }
+  std::vector<int> owner(n), assigned(n);
+  const double eps_final = opt.eps_final_rel * diameter;
+  double eps = std::max(diameter / opt.eps_factor, eps_final);
+  for (;;) {
+    std::fill(owner.begin(), owner.end(), -1);
+    std::vector<int> stack;
+    for (int i = n - 1; i >= 0; --i) stack.push_back(i);
+    while (!stack.empty()) {
+      const int i = stack.back();
+      stack.pop_back();
+      float best = INFINITY, second = INFINITY;
+      int arg = -1;
+      for (int j = 0; j < n; ++j) {
+        const float v = cost[size_t(i) * n + j] + price[j];
+        if (v < best) {
+          second = best;
+          best = v;
+          arg = j;
+        } else if (v < second) {
+          second = v;
+        }
+      }
+      price[arg] += (second - best) + float(eps);
+      if (owner[arg] >= 0) stack.push_back(owner[arg]);
+      owner[arg] = i;
+      assigned[i] = arg;
+    }
+    if (eps <= eps_final) break;
+    eps = std::max(eps / opt.eps_factor, eps_final);
+  }
+  double total = 0;
+  for (int i = 0; i < n; ++i) {
+    const double dx = double(a[i][0]) - b[assigned[i]][0], dy = double(a[i][1]) - b[assigned[i]][1],
+                 dz = double(a[i][2]) - b[assigned[i]][2];
+    total += std::sqrt(dx * dx + dy * dy + dz * dz);
+  }
+  return total / n;
+}
+
+TEST_CASE("emd: candidate-list auction makes exactly the dense auction's bids", "[metrics]") {
+  Rng rng(21);
+  for (int n : {5, 33, 300}) {
+    PointCloud sphere, cube;
+    sphere_and_cube(rng, n, sphere, cube);
+    for (double rel : {5e-4, 1e-2}) {
+      AuctionOptions opt;
+      opt.eps_final_rel = rel;
+      AuctionStats st;
+      const double fast = emd_auction(sphere, cube, opt, &st);
+      INFO("n " << n << " eps_final_rel " << rel << " bids " << st.bids << " full rescans " << st.full_scans);
+      REQUIRE(fast == dense_auction(sphere, cube, opt));  // bit for bit
+    }
+  }
+}
+
 TEST_CASE("metrics: pairwise matrices are deterministic across thread counts", "[metrics]") {
   Rng rng(9);
   std::vector<PointCloud> set;
