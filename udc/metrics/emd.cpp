@@ -167,6 +167,21 @@ int collect_below_scalar(const float* row, int n, float tau, int* idx, float* co
   return c;
 }
 
+detail::TwoMin candidates_two_min_scalar(const float* cost, const int* idx, const float* price, int count) {
+  detail::TwoMin r{INFINITY, INFINITY, -1};
+  for (int k = 0; k < count; ++k) {  // ascending object index: ties keep the lowest
+    const float v = cost[k] + price[idx[k]];
+    if (v < r.best) {
+      r.second = r.best;
+      r.best = v;
+      r.arg = idx[k];
+    } else if (v < r.second) {
+      r.second = v;
+    }
+  }
+  return r;
+}
+
 }  // namespace
 
 double emd_auction(const PointCloud& a, const PointCloud& b, const AuctionOptions& opt, AuctionStats* stats) {
@@ -196,6 +211,7 @@ double emd_auction(const PointCloud& a, const PointCloud& b, const AuctionOption
   const auto scan = avx512 ? detail::row_two_min_avx512 : detail::row_two_min_avx2;
   const auto distance_row = avx512 ? detail::distance_row_avx512 : detail::distance_row_avx2;
   const auto collect_below = avx512 ? detail::collect_below_avx512 : collect_below_scalar;
+  const auto candidates_two_min = avx512 ? detail::candidates_two_min_avx512 : candidates_two_min_scalar;
 
   // Candidates: for each a_i the objects whose value cost + price was <= tau_i when the list was
   // built (at least 32 of them). Prices never fall during the auction, so every other object is still
@@ -206,8 +222,8 @@ double emd_auction(const PointCloud& a, const PointCloud& b, const AuctionOption
   constexpr int kCap = 96;
   row.resize(m);
   values.resize(m);
-  scratch_idx.resize(m);
-  scratch_cost.resize(m);
+  scratch_idx.resize(m + 16);
+  scratch_cost.resize(m + 16);
   tau.assign(n, -INFINITY);
   cand_count.assign(n, 0);
   cand_idx.resize(size_t(n) * kCap);
@@ -254,19 +270,8 @@ double emd_auction(const PointCloud& a, const PointCloud& b, const AuctionOption
     while (!stack.empty()) {
       const int i = stack.back();
       stack.pop_back();
-      detail::TwoMin r{INFINITY, INFINITY, -1};
-      const int* idx = &cand_idx[size_t(i) * kCap];
-      const float* cst = &cand_cost[size_t(i) * kCap];
-      for (int k = 0; k < cand_count[i]; ++k) {  // ascending object index: ties keep the lowest
-        const float v = cst[k] + price[idx[k]];
-        if (v < r.best) {
-          r.second = r.best;
-          r.best = v;
-          r.arg = idx[k];
-        } else if (v < r.second) {
-          r.second = v;
-        }
-      }
+      detail::TwoMin r = candidates_two_min(&cand_cost[size_t(i) * kCap], &cand_idx[size_t(i) * kCap], price.data(),
+                                            cand_count[i]);
       if (!(r.second <= tau[i])) {
         distance_row(a[i][0], a[i][1], a[i][2], bx.data(), by.data(), bz.data(), m, row.data());
         r = scan(row.data(), price.data(), m);

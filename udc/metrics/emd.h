@@ -54,7 +54,11 @@ TwoMin row_two_min_avx2(const float* cost, const float* price, int n);
 TwoMin row_two_min_avx512(const float* cost, const float* price, int n);
 // out[j] = |p - b_j| for j in [0, m), m a multiple of 16, b as x[], y[], z[].
 void distance_row_avx2(float px, float py, float pz, const float* bx, const float* by, const float* bz, int m, float* out);
-// Copies the j < n with row[j] <= tau, in ascending order, to idx/cost; returns how many.
+// Over candidate k < count of v_k = cost[k] + price[idx[k]] (idx ascending): as row_two_min, with
+// arg the object index idx[k].
+TwoMin candidates_two_min_avx512(const float* cost, const int* idx, const float* price, int count);
+// Copies the j < n with row[j] <= tau, in ascending order, to idx/cost (which need n + 16 slots);
+// returns how many.
 int collect_below_avx512(const float* row, int n, float tau, int* idx, float* cost);
 void distance_row_avx512(float px, float py, float pz, const float* bx, const float* by, const float* bz, int m, float* out);
 }  // namespace detail

@@ -1,11 +1,43 @@
 // Auction bid scan, AVX-512: per lane running (smallest, its index, second smallest) of cost + price.
 #include <immintrin.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 
 #include "emd.h"
 
 namespace genudc::detail {
+
+namespace {
+
+// Horizontal minima by halving (GCC 12's _mm512_reduce_min_* warn about uninitialised temporaries).
+float hmin(__m512 v) {
+  const __m256 a = _mm256_min_ps(_mm512_castps512_ps256(v), _mm512_extractf32x8_ps(v, 1));
+  __m128 b = _mm_min_ps(_mm256_castps256_ps128(a), _mm256_extractf128_ps(a, 1));
+  b = _mm_min_ps(b, _mm_movehl_ps(b, b));
+  return _mm_cvtss_f32(_mm_min_ss(b, _mm_shuffle_ps(b, b, 1)));
+}
+int hmin(__m512i v) {
+  const __m256i a = _mm256_min_epi32(_mm512_castsi512_si256(v), _mm512_extracti32x8_epi32(v, 1));
+  __m128i b = _mm_min_epi32(_mm256_castsi256_si128(a), _mm256_extracti128_si256(a, 1));
+  b = _mm_min_epi32(b, _mm_shuffle_epi32(b, 0x4E));
+  return _mm_cvtsi128_si32(_mm_min_epi32(b, _mm_shuffle_epi32(b, 0xB1)));
+}
+
+// Lanes -> (smallest value, lowest index attaining it, second smallest). Lane indices are distinct.
+TwoMin reduce_lanes(__m512 m1, __m512 m2, __m512i arg) {
+  TwoMin r;
+  r.best = hmin(m1);
+  const __mmask16 at_best = _mm512_cmp_ps_mask(m1, _mm512_set1_ps(r.best), _CMP_EQ_OQ);
+  r.arg = hmin(_mm512_mask_blend_epi32(at_best, _mm512_set1_epi32(INT32_MAX), arg));
+  const __mmask16 lane = _mm512_mask_cmpeq_epi32_mask(at_best, arg, _mm512_set1_epi32(r.arg));
+  const float others = hmin(_mm512_mask_blend_ps(lane, m1, _mm512_set1_ps(INFINITY)));
+  r.second = std::min(hmin(m2), others);
+  return r;
+}
+
+}  // namespace
 
 TwoMin row_two_min_avx512(const float* cost, const float* price, int n) {
   __m512 m1 = _mm512_set1_ps(INFINITY), m2 = m1;
@@ -19,24 +51,24 @@ TwoMin row_two_min_avx512(const float* cost, const float* price, int n) {
     idx = _mm512_mask_blend_epi32(lt, idx, j);
     j = _mm512_add_epi32(j, step);
   }
-  alignas(64) float a1[16], a2[16];
-  alignas(64) int ai[16];
-  _mm512_store_ps(a1, m1);
-  _mm512_store_ps(a2, m2);
-  _mm512_store_si512(ai, idx);
-  TwoMin r{INFINITY, INFINITY, 0};
-  int lane = 0;
-  for (int l = 0; l < 16; ++l)
-    if (a1[l] < r.best || (a1[l] == r.best && ai[l] < r.arg)) {
-      r.best = a1[l];
-      r.arg = ai[l];
-      lane = l;
-    }
-  for (int l = 0; l < 16; ++l) {
-    r.second = std::fmin(r.second, a2[l]);
-    if (l != lane) r.second = std::fmin(r.second, a1[l]);
+  return reduce_lanes(m1, m2, idx);
+}
+
+TwoMin candidates_two_min_avx512(const float* cost, const int* idx, const float* price, int count) {
+  const __m512 inf = _mm512_set1_ps(INFINITY);
+  __m512 m1 = inf, m2 = inf;
+  __m512i arg = _mm512_set1_epi32(-1);
+  for (int k = 0; k < count; k += 16) {
+    const __mmask16 valid = count - k >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << (count - k)) - 1);
+    const __m512i j = _mm512_maskz_loadu_epi32(valid, idx + k);
+    const __m512 p = _mm512_mask_i32gather_ps(inf, valid, j, price, 4);
+    const __m512 v = _mm512_mask_add_ps(inf, valid, _mm512_maskz_loadu_ps(valid, cost + k), p);
+    const __mmask16 lt = _mm512_cmp_ps_mask(v, m1, _CMP_LT_OQ);
+    m2 = _mm512_min_ps(m2, _mm512_max_ps(m1, v));
+    m1 = _mm512_min_ps(m1, v);
+    arg = _mm512_mask_blend_epi32(lt, arg, j);
   }
-  return r;
+  return reduce_lanes(m1, m2, arg);
 }
 
 int collect_below_avx512(const float* row, int n, float tau, int* idx, float* cost) {
@@ -48,8 +80,10 @@ int collect_below_avx512(const float* row, int n, float tau, int* idx, float* co
     const __mmask16 valid = n - k >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << (n - k)) - 1);
     const __m512 v = _mm512_maskz_loadu_ps(valid, row + k);
     const __mmask16 below = _mm512_mask_cmp_ps_mask(valid, v, t, _CMP_LE_OQ);
-    _mm512_mask_compressstoreu_epi32(idx + c, below, j);
-    _mm512_mask_compressstoreu_ps(cost + c, below, v);
+    // Compress in registers, then a plain store (a compressing store to memory is slow on Intel);
+    // the caller's buffers have 16 spare slots.
+    _mm512_storeu_si512(idx + c, _mm512_maskz_compress_epi32(below, j));
+    _mm512_storeu_ps(cost + c, _mm512_maskz_compress_ps(below, v));
     c += __builtin_popcount(below);
     j = _mm512_add_epi32(j, step);
   }
