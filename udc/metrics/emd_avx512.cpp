@@ -1,4 +1,6 @@
 // Auction bid scan, AVX-512: per lane running (smallest, its index, second smallest) of cost + price.
+// GCC 12's AVX-512 headers trip -Wuninitialized on their own _mm512_undefined_* temporaries.
+#pragma GCC diagnostic ignored "-Wuninitialized"
 #include <immintrin.h>
 
 #include <algorithm>
@@ -11,15 +13,15 @@ namespace genudc::detail {
 
 namespace {
 
-// Horizontal minima by halving (GCC 12's _mm512_reduce_min_* warn about uninitialised temporaries).
+// Horizontal minima by halving.
 float hmin(__m512 v) {
-  const __m256 a = _mm256_min_ps(_mm512_castps512_ps256(v), _mm512_extractf32x8_ps(v, 1));
+  const __m256 a = _mm512_castps512_ps256(_mm512_min_ps(v, _mm512_shuffle_f32x4(v, v, 0x4E)));
   __m128 b = _mm_min_ps(_mm256_castps256_ps128(a), _mm256_extractf128_ps(a, 1));
   b = _mm_min_ps(b, _mm_movehl_ps(b, b));
   return _mm_cvtss_f32(_mm_min_ss(b, _mm_shuffle_ps(b, b, 1)));
 }
 int hmin(__m512i v) {
-  const __m256i a = _mm256_min_epi32(_mm512_castsi512_si256(v), _mm512_extracti32x8_epi32(v, 1));
+  const __m256i a = _mm512_castsi512_si256(_mm512_min_epi32(v, _mm512_shuffle_i32x4(v, v, 0x4E)));
   __m128i b = _mm_min_epi32(_mm256_castsi256_si128(a), _mm256_extracti128_si256(a, 1));
   b = _mm_min_epi32(b, _mm_shuffle_epi32(b, 0x4E));
   return _mm_cvtsi128_si32(_mm_min_epi32(b, _mm_shuffle_epi32(b, 0xB1)));
