@@ -97,6 +97,7 @@ void read_config(const json& j, const std::string& where, UNetConfig& c) {
   r.read("heads", c.heads);
   r.read("max_groups", c.max_groups);
   r.read("zero_init_out", c.zero_init_out);
+  r.read("mid_attention", c.mid_attention);
   r.finish();
 }
 
@@ -184,7 +185,8 @@ void to_json(json& j, const UNetConfig& c) {
            {"attention_resolutions", c.attention_resolutions},
            {"heads", c.heads},
            {"max_groups", c.max_groups},
-           {"zero_init_out", c.zero_init_out}};
+           {"zero_init_out", c.zero_init_out},
+           {"mid_attention", c.mid_attention}};
 }
 
 void to_json(json& j, const ModelConfig& c) {
@@ -223,19 +225,19 @@ ModelConfig model_preset(const std::string& name) {
     // The paper's setup: F 3 x 64^3 -> latent 64 x 16^3 (paper-128: 64 x 32^3).
     c.resolution = name == "paper-64" ? 64 : 128;
     c.vae = VaeConfig{64, 32, {1, 2, 4}, 1, 32, 1e-6f};
-    c.diffusion = UNetConfig{64, {1, 2, 4}, 2, {8, 4}, 4, 32, true};
-    if (name == "paper-128") c.diffusion = UNetConfig{64, {1, 2, 2, 4}, 2, {8, 4}, 4, 32, true};
-    c.refiner = UNetConfig{32, {1, 2, 4, 4}, 1, {}, 1, 32, false};
+    c.diffusion = UNetConfig{64, {1, 2, 4}, 2, {8, 4}, 4, 32, true, true};
+    if (name == "paper-128") c.diffusion = UNetConfig{64, {1, 2, 2, 4}, 2, {8, 4}, 4, 32, true, true};
+    c.refiner = UNetConfig{32, {1, 2, 4, 4}, 1, {}, 1, 32, false, false};
   } else if (name == "tiny-32") {
     c.resolution = 32;  // latent 8 x 8^3
     c.vae = VaeConfig{8, 16, {1, 2, 2}, 1, 8, 1e-6f};
-    c.diffusion = UNetConfig{32, {1, 2}, 1, {4}, 2, 8, true};
-    c.refiner = UNetConfig{16, {1, 2, 2}, 1, {}, 1, 8, false};
+    c.diffusion = UNetConfig{32, {1, 2}, 1, {4}, 2, 8, true, true};
+    c.refiner = UNetConfig{16, {1, 2, 2}, 1, {}, 1, 8, false, false};
   } else if (name == "tiny-16") {
     c.resolution = 16;  // latent 4 x 4^3
     c.vae = VaeConfig{4, 16, {1, 2, 2}, 1, 8, 1e-6f};
-    c.diffusion = UNetConfig{32, {1, 2}, 1, {2}, 2, 8, true};
-    c.refiner = UNetConfig{16, {1, 2}, 1, {}, 1, 8, false};
+    c.diffusion = UNetConfig{32, {1, 2}, 1, {2}, 2, 8, true, true};
+    c.refiner = UNetConfig{16, {1, 2}, 1, {}, 1, 8, false, false};
   } else {
     std::string names;
     for (const auto& n : model_preset_names()) names += (names.empty() ? "" : ", ") + n;

@@ -9,7 +9,8 @@
 //    "vae":       {"latent_channels": 64, "base_channels": 32, "channel_mults": [1, 2, 4],
 //                  "num_res_blocks": 1, "max_groups": 32, "kl_weight": 1e-6},
 //    "diffusion": {"base_channels": 128, "channel_mults": [1, 2, 2], "num_res_blocks": 2,
-//                  "attention_resolutions": [8, 4], "heads": 4, "max_groups": 32, "zero_init_out": true},
+//                  "attention_resolutions": [8, 4], "heads": 4, "max_groups": 32, "zero_init_out": true,
+//                  "mid_attention": true},
 //    "refiner":   {...same keys as diffusion...}}
 //
 // Missing keys take the defaults below. Presets: "paper-64", "paper-128", "tiny-32", "tiny-16".
@@ -43,6 +44,7 @@ struct UNetConfig {
   int heads = 1;
   int max_groups = 32;
   bool zero_init_out = true;  // zero the output conv and each ResBlock's conv2 (ADM)
+  bool mid_attention = true;  // an attention block between the two middle ResBlocks
 };
 
 struct ModelConfig {

@@ -50,7 +50,8 @@ UNet3d::UNet3d(const UNetConfig& cfg, const UNetIO& io, Rng& rng) : cfg_(cfg), i
 
   Module& mid = register_group("mid");
   mid_res1_ = &mid.register_module("res1", std::make_unique<ResBlock>(res_opt(ch, ch), rng));
-  mid_attn_ = &mid.register_module("attn", std::make_unique<AttentionBlock>(ch, cfg.heads, cfg.max_groups, rng));
+  if (cfg.mid_attention)
+    mid_attn_ = &mid.register_module("attn", std::make_unique<AttentionBlock>(ch, cfg.heads, cfg.max_groups, rng));
   mid_res2_ = &mid.register_module("res2", std::make_unique<ResBlock>(res_opt(ch, ch), rng));
 
   auto& up = register_module("up", std::make_unique<ModuleList<Level>>());
@@ -104,7 +105,9 @@ Tensor UNet3d::forward(const Tensor& x, const Tensor& t) const {
       skips.push_back(h);
     }
   }
-  h = mid_res2_->forward(mid_attn_->forward(mid_res1_->forward(h, temb)), temb);
+  h = mid_res1_->forward(h, temb);
+  if (mid_attn_) h = mid_attn_->forward(h);
+  h = mid_res2_->forward(h, temb);
   for (const Level* level : up_) {
     for (size_t i = 0; i < level->res->size(); ++i) {
       h = concat({h, skips.back()}, 1);  // U-Net skip: (N, C + Cskip, ...)

@@ -1,9 +1,9 @@
 // genudc 3D U-Net (ADM layout) for the latent diffusion (time-conditioned, eps-prediction) and the
 // vertex refiner (F -> V, no time).
 //
-//   conv_in (in -> base)
+//   conv_in (in -> base * mults[0])
 //   down.{l}: res.{r} (+ attn.{r} at attention resolutions) for r < num_res_blocks; down (l < L-1)
-//   mid: res1, attn, res2
+//   mid: res1, attn (if mid_attention), res2
 //   up.{i} (i = 0 .. L-1, deepest level first): res.{r} over concat(h, skip) for r <= num_res_blocks
 //          (+ attn.{r}); up (all but the last)
 //   norm_out, conv_out (out channels; zero-init when config.zero_init_out)
@@ -45,7 +45,7 @@ class UNet3d : public Module {
   Conv3d* conv_in_;
   std::vector<Level*> down_, up_;  // up_ in execution order (deepest level first)
   ResBlock* mid_res1_;
-  AttentionBlock* mid_attn_;
+  AttentionBlock* mid_attn_ = nullptr;
   ResBlock* mid_res2_;
   GroupNorm* norm_out_;
   Conv3d* conv_out_;

@@ -145,7 +145,8 @@ class UNet3d(nn.Module):
             self.down.append(lv)
         self.mid = Group()
         self.mid.res1 = ResBlock(ch, ch, temb, mg)
-        self.mid.attn = AttentionBlock(ch, heads, mg)
+        if cfg["mid_attention"]:
+            self.mid.attn = AttentionBlock(ch, heads, mg)
         self.mid.res2 = ResBlock(ch, ch, temb, mg)
         self.up = nn.ModuleList()
         for l in reversed(range(len(mults))):
@@ -179,7 +180,10 @@ class UNet3d(nn.Module):
             if hasattr(lv, "down"):
                 h = lv.down(h)
                 skips.append(h)
-        h = self.mid.res2(self.mid.attn(self.mid.res1(h, temb)), temb)
+        h = self.mid.res1(h, temb)
+        if hasattr(self.mid, "attn"):
+            h = self.mid.attn(h)
+        h = self.mid.res2(h, temb)
         for lv in self.up:
             for i, rb in enumerate(lv.res):
                 h = rb(torch.cat([h, skips.pop()], dim=1), temb)
@@ -325,9 +329,11 @@ CFG = {
     "vae": {"latent_channels": 2, "base_channels": 2, "channel_mults": [1, 2, 2], "num_res_blocks": 1,
             "max_groups": 2, "kl_weight": 0.01},
     "diffusion": {"base_channels": 2, "channel_mults": [1, 2], "num_res_blocks": 1, "attention_resolutions": [2],
-                  "heads": 2, "max_groups": 2, "zero_init_out": False},
+                  "heads": 2, "max_groups": 2, "zero_init_out": False,
+                  "mid_attention": True},
     "refiner": {"base_channels": 2, "channel_mults": [1, 2], "num_res_blocks": 1, "attention_resolutions": [],
-                "heads": 1, "max_groups": 2, "zero_init_out": False},
+                "heads": 1, "max_groups": 2, "zero_init_out": False,
+                "mid_attention": False},
 }
 X, C = CFG["resolution"], CFG["vae"]["latent_channels"]
 
