@@ -34,10 +34,10 @@ class StrictReader {
       out = int(x);
     }
   }
-  void read(const char* key, float& out) {
+  void read(const char* key, double& out) {
     if (const json* v = find(key)) {
       if (!v->is_number()) bad(at(key), "expected a number, got " + v->dump());
-      out = v->get<float>();
+      out = v->get<double>();
     }
   }
   void read(const char* key, bool& out) {
@@ -224,18 +224,18 @@ ModelConfig model_preset(const std::string& name) {
   if (name == "paper-64" || name == "paper-128") {
     // The paper's setup: F 3 x 64^3 -> latent 64 x 16^3 (paper-128: 64 x 32^3).
     c.resolution = name == "paper-64" ? 64 : 128;
-    c.vae = VaeConfig{64, 32, {1, 2, 4}, 1, 32, 1e-6f};
+    c.vae = VaeConfig{64, 32, {1, 2, 4}, 1, 32, 1e-6};
     c.diffusion = UNetConfig{64, {1, 2, 4}, 2, {8, 4}, 4, 32, true, true};
     if (name == "paper-128") c.diffusion = UNetConfig{64, {1, 2, 2, 4}, 2, {8, 4}, 4, 32, true, true};
     c.refiner = UNetConfig{32, {1, 2, 4, 4}, 1, {}, 1, 32, false, false};
   } else if (name == "tiny-32") {
     c.resolution = 32;  // latent 8 x 8^3
-    c.vae = VaeConfig{8, 16, {1, 2, 2}, 1, 8, 1e-6f};
+    c.vae = VaeConfig{8, 16, {1, 2, 2}, 1, 8, 1e-6};
     c.diffusion = UNetConfig{32, {1, 2}, 1, {4}, 2, 8, true, true};
     c.refiner = UNetConfig{16, {1, 2, 2}, 1, {}, 1, 8, false, false};
   } else if (name == "tiny-16") {
     c.resolution = 16;  // latent 4 x 4^3
-    c.vae = VaeConfig{4, 16, {1, 2, 2}, 1, 8, 1e-6f};
+    c.vae = VaeConfig{4, 16, {1, 2, 2}, 1, 8, 1e-6};
     c.diffusion = UNetConfig{32, {1, 2}, 1, {2}, 2, 8, true, true};
     c.refiner = UNetConfig{16, {1, 2}, 1, {}, 1, 8, false, false};
   } else {

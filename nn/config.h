@@ -31,7 +31,7 @@ struct VaeConfig {
   std::vector<int> channel_mults{1, 2, 4};  // widths base * mult per level; levels - 1 downsamplings
   int num_res_blocks = 1;                   // per level
   int max_groups = 32;
-  float kl_weight = 1e-6f;                  // loss = mse + kl_weight * mean KL
+  double kl_weight = 1e-6;                  // loss = mse + kl_weight * mean KL
 };
 
 // A 3D U-Net (ADM layout): levels with num_res_blocks ResBlocks each, attention at the listed spatial

@@ -117,7 +117,7 @@ VaeLoss Vae::loss(const Tensor& x, Rng& rng) const {
   VaeLoss out;
   out.recon = mse_loss(decode(z), x);
   out.kl = kl_normal(p.mu, p.logvar);
-  out.total = out.recon + scale(out.kl, cfg_.vae.kl_weight);
+  out.total = out.recon + scale(out.kl, float(cfg_.vae.kl_weight));
   return out;
 }
 
