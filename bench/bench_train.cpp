@@ -1,0 +1,169 @@
+// `genudc bench train --config paper-64|tiny-32|FILE [--repeats R] [--torch auto|on|off] [--json FILE]`:
+// seconds per training step and peak resident memory of each stage (vae, diffusion, refiner) at batch 1
+// and at the preset's batch, each measured in a fresh child process (so peaks do not mix), next to the
+// same architecture in PyTorch (bench/torch_compare_train.py, same process layout, 2 threads).
+//
+// Internal mode (one measurement, one JSON line on stdout): --measure STAGE --batch B.
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <nlohmann/json.hpp>
+
+#include "tensor/cpu.h"
+#include "tensor/fileio.h"
+#include "train/cli/command.h"
+#include "train/toy_grids.h"
+#include "train/trainer.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+
+struct BenchTrainOptions {
+  std::string config = "tiny-32";
+  int repeats = 3;
+  std::string torch = "auto";
+  std::string json_out;
+  std::string measure;  // internal
+  int batch = 0;        // internal
+};
+
+std::string self_exe() { return fs::read_symlink("/proc/self/exe").string(); }
+
+// A preset name is looked up as configs/<name>.json beside the working directory, then beside the binary.
+std::string resolve_config(const std::string& c) {
+  if (fs::exists(c)) return c;
+  for (const fs::path& base : {fs::current_path(), fs::path(self_exe()).parent_path().parent_path()})
+    if (fs::exists(base / "configs" / (c + ".json"))) return (base / "configs" / (c + ".json")).string();
+  throw genudc::FileError(c, "no such config file or preset (configs/<name>.json)");
+}
+
+double peak_rss_mb() {  // VmHWM of this process
+  std::ifstream in("/proc/self/status");
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind("VmHWM:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
+  return 0;
+}
+
+void measure(const BenchTrainOptions& o) {
+  genudc::RunConfig cfg = genudc::load_run_config(resolve_config(o.config));
+  genudc::StageConfig& sc = cfg.stage(o.measure);
+  sc.batch_size = o.batch;
+  sc.warmup_steps = 0;
+  const auto data = genudc::random_box_grids(cfg.model.resolution, std::max(8, o.batch), 1);
+  genudc::StepRunner runner(o.measure, cfg, data);
+  runner.step();  // warm-up: allocator cache, first-touch
+  std::vector<double> times;
+  float loss = 0;
+  for (int r = 0; r < o.repeats; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    loss = runner.step();
+    times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  }
+  std::sort(times.begin(), times.end());
+  json j = {{"stage", o.measure},        {"batch", o.batch},
+            {"sec_per_step", times[times.size() / 2]}, {"peak_rss_mb", peak_rss_mb()},
+            {"params", runner.parameter_count()},       {"loss", loss},
+            {"threads", genudc::num_threads()}};
+  std::printf("%s\n", j.dump().c_str());
+}
+
+// Runs `cmd` and parses the last line of its stdout as JSON (null JSON on failure).
+json run_json(const std::string& cmd) {
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return nullptr;
+  std::string out, last;
+  char buf[4096];
+  while (fgets(buf, sizeof buf, p)) out += buf;
+  const int rc = pclose(p);
+  size_t end = out.find_last_not_of("\n");
+  if (rc != 0 || end == std::string::npos) return nullptr;
+  size_t start = out.rfind('\n', end);
+  last = out.substr(start == std::string::npos ? 0 : start + 1, end + 1 - (start == std::string::npos ? 0 : start + 1));
+  try {
+    return json::parse(last);
+  } catch (...) {
+    return nullptr;
+  }
+}
+
+std::string quote(const std::string& s) { return "'" + s + "'"; }
+
+void run_bench(const BenchTrainOptions& o) {
+  const std::string cfg_path = resolve_config(o.config);
+  const genudc::RunConfig cfg = genudc::load_run_config(cfg_path);
+  const fs::path script = fs::path(self_exe()).parent_path().parent_path() / "bench" / "torch_compare_train.py";
+  const fs::path script_cwd = fs::current_path() / "bench" / "torch_compare_train.py";
+  const std::string torch_script = fs::exists(script_cwd) ? script_cwd.string() : script.string();
+  bool use_torch = o.torch != "off" && fs::exists(torch_script);
+  if (o.torch == "on" && !use_torch) throw genudc::FileError(torch_script, "not found (--torch on)");
+  const int threads = genudc::num_threads();
+  std::printf("genudc bench train: config %s (X = %d), %d threads, median of %d steps after 1 warm-up step\n",
+              cfg_path.c_str(), cfg.model.resolution, threads, o.repeats);
+  std::printf("%-10s %5s %12s %12s %7s %11s %11s %7s\n", "stage", "batch", "genudc s", "torch s", "ratio",
+              "genudc MiB", "torch MiB", "ratio");
+  json rows = json::array();
+  std::vector<std::string> stages{"vae", "diffusion"};
+  if (!cfg.model.joint_fv) stages.push_back("refiner");
+  for (const std::string& stage : stages) {
+    std::vector<int> batches{1};
+    if (cfg.stage(stage).batch_size != 1) batches.push_back(cfg.stage(stage).batch_size);
+    for (int b : batches) {
+      const std::string args = " --config " + quote(cfg_path) + " --measure " + stage + " --batch " + std::to_string(b) +
+                               " --repeats " + std::to_string(o.repeats);
+      json ours = run_json(quote(self_exe()) + " bench train --threads " + std::to_string(threads) + args);
+      json theirs = nullptr;
+      if (use_torch) {
+        theirs = run_json("OMP_NUM_THREADS=" + std::to_string(threads) +
+                          " LD_LIBRARY_PATH=/usr/lib/x86_64-linux-gnu/openblas-openmp /usr/bin/python3 " +
+                          quote(torch_script) + args + " --threads " + std::to_string(threads) + " 2>/dev/null");
+        if (theirs.is_null() && o.torch == "on") throw std::runtime_error("torch_compare_train.py failed");
+      }
+      if (ours.is_null()) throw std::runtime_error("measurement of " + stage + " at batch " + std::to_string(b) + " failed");
+      const double s = ours["sec_per_step"], m = ours["peak_rss_mb"];
+      char ts[32] = "-", tm[32] = "-", rs[32] = "-", rm[32] = "-";
+      if (!theirs.is_null()) {
+        const double s2 = theirs["sec_per_step"], m2 = theirs["peak_rss_mb"];
+        std::snprintf(ts, sizeof ts, "%.4f", s2);
+        std::snprintf(tm, sizeof tm, "%.0f", m2);
+        std::snprintf(rs, sizeof rs, "%.2f", s / s2);
+        std::snprintf(rm, sizeof rm, "%.2f", m / m2);
+      }
+      std::printf("%-10s %5d %12.4f %12s %7s %11.0f %11s %7s\n", stage.c_str(), b, s, ts, rs, m, tm, rm);
+      std::fflush(stdout);
+      rows.push_back({{"stage", stage}, {"batch", b}, {"genudc", ours}, {"torch", theirs}});
+    }
+  }
+  std::printf("ratio = genudc / torch (targets: time < 1, memory <= 0.70)\n");
+  if (!o.json_out.empty())
+    genudc::write_file_atomic(o.json_out, json{{"config", cfg_path}, {"threads", threads}, {"rows", rows}}.dump(2) + "\n");
+}
+
+genudc::CommandRegistrar reg("bench", "train", "Seconds per step and peak memory of each training stage vs PyTorch",
+                             [](CLI::App& cmd) {
+                               auto o = std::make_shared<BenchTrainOptions>();
+                               cmd.add_option("--config", o->config, "paper-64 | tiny-32 | ... or a config file");
+                               cmd.add_option("--repeats", o->repeats, "Timed steps (median)")->check(CLI::PositiveNumber);
+                               cmd.add_option("--torch", o->torch, "PyTorch comparison: auto | on | off")
+                                   ->check(CLI::IsMember({"auto", "on", "off"}));
+                               cmd.add_option("--json", o->json_out, "Write the table as JSON");
+                               cmd.add_option("--measure", o->measure, "(internal) measure one stage")
+                                   ->check(CLI::IsMember({"vae", "diffusion", "refiner"}));
+                               cmd.add_option("--batch", o->batch, "(internal) batch of --measure");
+                               genudc::add_threads_option(cmd);
+                               cmd.callback([o] {
+                                 if (!o->measure.empty())
+                                   measure(*o);
+                                 else
+                                   run_bench(*o);
+                               });
+                             });
+
+}  // namespace

@@ -1,0 +1,147 @@
+// Training loop: loss falls, --resume is bitwise identical to an uninterrupted run, checkpoints are
+// validated, latent statistics round-trip. Data: boxes drawn as UDC grids (no fitting needed).
+#include <catch2/catch.hpp>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <unistd.h>
+
+#include "tensor/fileio.h"
+#include "tensor/rng.h"
+#include "train/toy_grids.h"
+#include "train/trainer.h"
+
+using namespace genudc;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::vector<GridSample> box_dataset(int X, int count, uint64_t seed) { return random_box_grids(X, count, seed); }
+
+RunConfig tiny_config() {
+  RunConfig c;
+  c.name = "test";
+  c.model = nn::model_preset("tiny-16");
+  c.data.holdout_fraction = 0.2;
+  for (StageConfig* s : {&c.vae, &c.diffusion, &c.refiner}) {
+    s->steps = 6;
+    s->batch_size = 2;
+    s->lr = 2e-3f;
+    s->warmup_steps = 2;
+    s->checkpoint_every = 4;
+  }
+  c.ddpm.latent_copies = 2;
+  return c;
+}
+
+std::string fresh_dir(const std::string& name) {
+  const fs::path p = fs::temp_directory_path() / ("genudc_test_train_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(p);
+  return p.string();
+}
+
+TrainResult run(const std::string& stage, const RunConfig& c, const std::vector<GridSample>& data,
+                const std::string& dir, int64_t steps, bool resume) {
+  TrainOptions o;
+  o.run_dir = dir;
+  o.steps = steps;
+  o.resume = resume;
+  o.progress = false;
+  return train_stage(stage, c, data, o);
+}
+
+}  // namespace
+
+TEST_CASE("train: warm-up, loss log CSV, latent statistics", "[train][loop]") {
+  StageConfig s;
+  s.lr = 1e-3f;
+  s.warmup_steps = 4;
+  REQUIRE(warmup_lr(s, 0) == Approx(2.5e-4f));
+  REQUIRE(warmup_lr(s, 3) == 1e-3f);
+  REQUIRE(warmup_lr(s, 100) == 1e-3f);
+  LossRow r;
+  r.step = 1;
+  r.loss = 0.1f;
+  r.lr = 1e-3f;
+  r.grad_norm = 2.5f;
+  r.extra = {0.1f, 3.0f};
+  REQUIRE(loss_log_csv("vae", {r}) == "step,loss,lr,grad_norm,recon,kl\n1,0.100000001,0.00100000005,2.5,0.100000001,3\n");
+
+  Rng rng(2);
+  Tensor z = Tensor::uniform({3, 2, 2, 2, 2}, -5, 7, rng);
+  const std::vector<float> orig = z.to_vector();
+  LatentStats st = LatentStats::of(z);
+  st.normalize(z);
+  for (float v : z.to_vector()) REQUIRE((v >= -1.0001f && v <= 1.0001f));
+  LatentStats back = LatentStats::from_string(st.to_string());
+  REQUIRE(back.min == st.min);
+  REQUIRE(back.max == st.max);
+  back.denormalize(z);
+  const std::vector<float> again = z.to_vector();
+  for (size_t i = 0; i < orig.size(); ++i) REQUIRE(again[i] == Approx(orig[i]).margin(1e-5));
+  REQUIRE_THROWS(LatentStats::from_string("1,2;0"));
+  REQUIRE_THROWS(LatentStats::from_string("3;1"));
+}
+
+TEST_CASE("train: a short refiner run lowers its loss by 3x", "[train][loop]") {
+  const auto data = box_dataset(16, 6, 1);
+  RunConfig c = tiny_config();
+  c.refiner.steps = 40;
+  c.refiner.lr = 3e-3f;
+  c.refiner.checkpoint_every = 1000;
+  const std::string dir = fresh_dir("refiner");
+  TrainResult r = run("refiner", c, data, dir, -1, false);
+  REQUIRE(r.log.size() == 40);
+  double first = 0, last = 0;
+  for (int i = 0; i < 5; ++i) first += r.log[size_t(i)].loss / 5.0;
+  for (int i = 35; i < 40; ++i) last += r.log[size_t(i)].loss / 5.0;
+  INFO("mean loss of the first 5 steps " << first << ", of the last 5 " << last);
+  REQUIRE(last < first / 3);
+  REQUIRE(fs::exists(checkpoint_path(dir, "refiner")));
+  REQUIRE(read_file_text(loss_csv_path(dir, "refiner")) == loss_log_csv("refiner", r.log));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("train: --resume continues every stage bit for bit", "[train][loop]") {
+  const auto data = box_dataset(16, 5, 2);
+  const RunConfig c = tiny_config();
+  const std::string a = fresh_dir("straight"), b = fresh_dir("resumed");
+  for (const std::string stage : {"vae", "diffusion", "refiner"}) {
+    INFO(stage);
+    TrainResult straight = run(stage, c, data, a, 6, false);
+    run(stage, c, data, b, 3, false);
+    REQUIRE_THROWS_WITH(run(stage, c, data, b, 6, false), Catch::Contains("--resume"));
+    TrainResult resumed = run(stage, c, data, b, 6, true);
+    REQUIRE(resumed.start_step == 3);
+    REQUIRE(loss_log_csv(stage, resumed.log) == loss_log_csv(stage, straight.log));
+    REQUIRE(read_file_bytes(checkpoint_path(a, stage)) == read_file_bytes(checkpoint_path(b, stage)));
+  }
+  fs::remove_all(a);
+  fs::remove_all(b);
+}
+
+TEST_CASE("train: bad checkpoints and mismatched configs are rejected with the file named", "[train][loop]") {
+  const auto data = box_dataset(16, 4, 3);
+  RunConfig c = tiny_config();
+  const std::string dir = fresh_dir("corrupt");
+  run("vae", c, data, dir, 2, false);
+  const std::string ckpt = checkpoint_path(dir, "vae");
+  const std::vector<uint8_t> good = read_file_bytes(ckpt);
+  // truncated
+  write_file_atomic(ckpt, good.data(), good.size() / 2);
+  REQUIRE_THROWS_WITH(run("vae", c, data, dir, 4, true), Catch::Contains(ckpt));
+  // a checkpoint of another stage in its place
+  write_file_atomic(ckpt, good.data(), good.size());
+  run("refiner", c, data, dir, 1, false);
+  fs::copy_file(checkpoint_path(dir, "refiner"), ckpt, fs::copy_options::overwrite_existing);
+  REQUIRE_THROWS_WITH(run("vae", c, data, dir, 4, true), Catch::Contains(ckpt));
+  // a different run config for the same folder
+  RunConfig other = c;
+  other.model.vae.base_channels = 8;
+  REQUIRE_THROWS_WITH(run("vae", other, data, dir, 4, true), Catch::Contains("different config"));
+  // data of another resolution
+  REQUIRE_THROWS_WITH(run("vae", c, box_dataset(8, 2, 1), dir, 4, true), Catch::Contains("resolution"));
+  // resume with nothing to resume
+  REQUIRE_THROWS_WITH(run("diffusion", c, data, fresh_dir("empty"), 4, true), Catch::Contains("vae.ckpt"));
+  fs::remove_all(dir);
+}

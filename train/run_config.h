@@ -1,0 +1,68 @@
+// A run config (configs/*.json) fully defines a training run: the model architecture (nn/config.h),
+// the data options, the hyper-parameters of each stage, the diffusion schedule and the sampler.
+//
+//   {"name": "tiny-32",
+//    "model": {...nn::ModelConfig...},
+//    "data":  {"augment": true, "holdout_fraction": 0.1, "seed": 1},
+//    "ddpm":  {"timesteps": 1000, "beta_start": 1e-4, "beta_end": 0.02, "ema_decay": 0.999,
+//              "latent_copies": 4},
+//    "train": {"vae": {...StageConfig...}, "diffusion": {...}, "refiner": {...}},
+//    "sample": {"sampler": "ddim", "steps": 50, "clip_x0": true}}
+//
+// Parsing is strict (unknown keys, wrong types, bad values throw std::invalid_argument naming the file
+// and the key, e.g. "configs/tiny-32.json: train.vae.lr: must be > 0"). Missing keys take the defaults.
+#pragma once
+#include <cstdint>
+#include <string>
+
+#include "nn/config.h"
+
+namespace genudc {
+
+struct StageConfig {
+  int64_t steps = 1000;
+  int batch_size = 4;
+  float lr = 1e-4f;
+  int64_t warmup_steps = 100;  // linear warm-up from lr / warmup to lr
+  float weight_decay = 0.0f;
+  float grad_clip = 1.0f;      // global L2 norm; 0 = off
+  int64_t checkpoint_every = 200;
+  uint64_t seed = 1;           // model init, noise draws and the data order of this stage
+};
+
+struct DataConfig {
+  bool augment = true;            // random one of the 48 cube symmetries per training sample
+  double holdout_fraction = 0.1;  // held-out split (never trained on)
+  uint64_t seed = 1;              // the split
+};
+
+struct DdpmConfig {
+  int timesteps = 1000;
+  double beta_start = 1e-4, beta_end = 0.02;
+  float ema_decay = 0.999f;
+  int latent_copies = 1;  // latents cached per training shape: identity + (copies - 1) random symmetries
+};
+
+struct SampleConfig {
+  std::string sampler = "ddim";  // "ddpm" (all T steps) or "ddim"
+  int steps = 50;                // DDIM steps
+  bool clip_x0 = true;
+};
+
+struct RunConfig {
+  std::string name;
+  nn::ModelConfig model;
+  DataConfig data;
+  DdpmConfig ddpm;
+  StageConfig vae, diffusion, refiner;
+  SampleConfig sample;
+
+  const StageConfig& stage(const std::string& name) const;  // "vae", "diffusion", "refiner"
+  StageConfig& stage(const std::string& name);
+};
+
+RunConfig run_config_from_json_text(const std::string& text, const std::string& source);
+RunConfig load_run_config(const std::string& path);  // FileError / std::invalid_argument naming path
+std::string run_config_to_json_text(const RunConfig& c);  // pretty JSON, round-trips exactly
+
+}  // namespace genudc

@@ -1,0 +1,143 @@
+#include "sample.h"
+
+#include <algorithm>
+#include <filesystem>
+#include <stdexcept>
+
+#include "nn/checkpoint.h"
+#include "nn/unet.h"
+#include "nn/vae.h"
+#include "tensor/autograd.h"
+#include "tensor/fileio.h"
+#include "tensor/ops.h"
+#include "tensor/progress.h"
+#include "train/ddpm.h"
+#include "train/run_config.h"
+#include "train/trainer.h"
+
+namespace genudc {
+
+namespace fs = std::filesystem;
+
+std::vector<uint8_t> threshold_faces(const float* f_hat, int X) {
+  const int64_t n = X, n3 = n * n * n;
+  std::vector<uint8_t> F(size_t(3 * n3), 0);
+  for (int c = 0; c < 3; ++c)
+    for (int64_t i = 0; i < n; ++i)
+      for (int64_t j = 0; j < n; ++j)
+        for (int64_t k = 0; k < n; ++k) {
+          const int64_t p[3] = {i, j, k};
+          if (p[(c + 1) % 3] < 1 || p[(c + 2) % 3] < 1) continue;
+          const int64_t idx = c * n3 + (i * n + j) * n + k;
+          F[size_t(idx)] = f_hat[idx] > 0.0f;
+        }
+  return F;
+}
+
+std::vector<float> vertices_from_output(const float* v_out, const std::vector<uint8_t>& F, int X) {
+  const int64_t n = X, n3 = n * n * n;
+  auto flag = [&](int c, int64_t i, int64_t j, int64_t k) {
+    return i < n && j < n && k < n && F[size_t(c * n3 + (i * n + j) * n + k)] != 0;
+  };
+  std::vector<float> V(size_t(3 * n3));
+  for (int64_t i = 0; i < n; ++i)
+    for (int64_t j = 0; j < n; ++j)
+      for (int64_t k = 0; k < n; ++k) {
+        // The 12 edges of cube (i, j, k): 4 per axis, leaving the nodes of the cube's face at the min side.
+        bool used = false;
+        for (int d = 0; d < 4 && !used; ++d) {
+          const int64_t a = d & 1, b = d >> 1;
+          used = flag(0, i, j + a, k + b) || flag(1, i + a, j, k + b) || flag(2, i + a, j + b, k);
+        }
+        for (int c = 0; c < 3; ++c) {
+          const int64_t idx = c * n3 + (i * n + j) * n + k;
+          V[size_t(idx)] = used ? std::clamp(0.5f * (v_out[idx] + 1.0f), 0.0f, 1.0f) : 0.5f;
+        }
+      }
+  return V;
+}
+
+namespace {
+
+template <class M>
+nn::Metadata load_into(const std::string& path, M& model, const RunConfig& cfg, nn::Ema* ema = nullptr) {
+  if (!fs::exists(path)) throw FileError(path, "missing: train this stage first");
+  nn::LoadOptions lo;
+  lo.ema = ema;
+  lo.expected_config = nn::model_config_to_string(cfg.model);
+  return nn::load_checkpoint(path, model, lo);
+}
+
+}  // namespace
+
+std::vector<GridSample> generate(const GenerateOptions& opt) {
+  const RunConfig cfg = load_run_config((fs::path(opt.run_dir) / "config.json").string());
+  const std::string sampler = opt.sampler.empty() ? cfg.sample.sampler : opt.sampler;
+  const int steps = opt.steps > 0 ? opt.steps : cfg.sample.steps;
+  if (sampler != "ddpm" && sampler != "ddim") throw std::invalid_argument("--sampler must be ddpm or ddim");
+  if (opt.n < 1 || opt.batch < 1) throw std::invalid_argument("--n and the batch must be >= 1");
+  const int X = cfg.model.resolution;
+  Rng init(0);
+  nn::Vae vae(cfg.model, init);
+  load_into(checkpoint_path(opt.run_dir, "vae"), vae, cfg);
+  std::unique_ptr<nn::UNet3d> eps_net = nn::make_diffusion_unet(cfg.model, init);
+  nn::Ema ema(*eps_net, cfg.ddpm.ema_decay);
+  const std::string dpath = checkpoint_path(opt.run_dir, "diffusion");
+  const nn::Metadata dmeta = load_into(dpath, *eps_net, cfg, &ema);
+  if (!dmeta.count("latent_stats")) throw FileError(dpath, "no latent statistics");
+  const LatentStats stats = LatentStats::from_string(dmeta.at("latent_stats"));
+  std::unique_ptr<nn::UNet3d> refiner;
+  if (!cfg.model.joint_fv) {
+    refiner = nn::make_refiner(cfg.model, init);
+    load_into(checkpoint_path(opt.run_dir, "refiner"), *refiner, cfg);
+    refiner->eval();
+  }
+  vae.eval();
+  eps_net->eval();
+  nn::EmaScope use_ema(ema, *eps_net);
+  NoGradGuard no_grad;
+
+  const DdpmSchedule schedule = DdpmSchedule::linear(cfg.ddpm.timesteps, cfg.ddpm.beta_start, cfg.ddpm.beta_end);
+  EpsModel model = [&](const Tensor& x, const std::vector<int>& t) {
+    std::vector<float> tv(t.begin(), t.end());
+    return eps_net->forward(x, Tensor::from_vector({int64_t(t.size())}, tv));
+  };
+  const int64_t evals_per_batch = sampler == "ddpm" ? schedule.T : steps;
+  const int batches = (opt.n + opt.batch - 1) / opt.batch;
+  Progress bar("sample " + sampler, evals_per_batch * batches, opt.progress);
+  SamplerOptions so;
+  so.clip_x0 = cfg.sample.clip_x0;
+  so.progress = &bar;
+  std::vector<GridSample> out;
+  const int64_t per = 3 * int64_t(X) * X * X;
+  for (int b = 0; b < batches; ++b) {
+    const int count = std::min(opt.batch, opt.n - b * opt.batch);
+    Shape shape = cfg.model.latent_shape();
+    std::vector<int64_t> dims = shape.vec();
+    dims.insert(dims.begin(), count);
+    Rng rng(opt.seed * 0x9e3779b97f4a7c15ULL + uint64_t(b));
+    Tensor z = sampler == "ddpm" ? sample_ddpm(schedule, model, Shape(dims), rng, so)
+                                 : sample_ddim(schedule, model, Shape(dims), steps, rng, so);
+    stats.denormalize(z);
+    Tensor dec = vae.decode(z).contiguous();  // (count, 3 or 6, X, X, X)
+    Tensor vout;
+    std::vector<std::vector<uint8_t>> faces;
+    for (int s = 0; s < count; ++s) faces.push_back(threshold_faces(dec.data() + s * dec.numel() / count, X));
+    if (refiner) {
+      Tensor fin = Tensor::empty({count, 3, X, X, X});
+      for (int s = 0; s < count; ++s)
+        for (int64_t i = 0; i < per; ++i) fin.data()[s * per + i] = faces[size_t(s)][size_t(i)] ? 1.0f : -1.0f;
+      vout = refiner->forward(fin).contiguous();
+    }
+    for (int s = 0; s < count; ++s) {
+      const float* v = refiner ? vout.data() + s * per : dec.data() + s * 2 * per + per;  // joint: channels 3..5
+      char name[32];
+      std::snprintf(name, sizeof name, "sample_%04d", b * opt.batch + s);
+      out.push_back({X, faces[size_t(s)], vertices_from_output(v, faces[size_t(s)], X), name});
+    }
+  }
+  bar.finish();
+  return out;
+}
+
+}  // namespace genudc
