@@ -21,7 +21,18 @@ std::vector<GridSample> box_dataset(int X, int count, uint64_t seed) { return ra
 RunConfig tiny_config() {
   RunConfig c;
   c.name = "test";
+  // Smaller than tiny-16 so that the loop tests run in seconds on the reference kernels: X = 8,
+  // latent 2 x 2^3, widths 4-8.
   c.model = nn::model_preset("tiny-16");
+  c.model.resolution = 8;
+  c.model.vae.latent_channels = 2;
+  c.model.vae.base_channels = 4;
+  c.model.vae.max_groups = 2;
+  c.model.diffusion.base_channels = 8;
+  c.model.diffusion.attention_resolutions = {1};
+  c.model.diffusion.max_groups = 2;
+  c.model.refiner.base_channels = 4;
+  c.model.refiner.max_groups = 2;
   c.data.holdout_fraction = 0.2;
   for (StageConfig* s : {&c.vae, &c.diffusion, &c.refiner}) {
     s->steps = 6;
@@ -84,10 +95,10 @@ TEST_CASE("train: warm-up, loss log CSV, latent statistics", "[train][loop]") {
 }
 
 TEST_CASE("train: a short refiner run lowers its loss by 3x", "[train][loop]") {
-  const auto data = box_dataset(16, 6, 1);
+  const auto data = box_dataset(8, 6, 1);
   RunConfig c = tiny_config();
   c.refiner.steps = 40;
-  c.refiner.lr = 3e-3f;
+  c.refiner.lr = 1e-2f;
   c.refiner.checkpoint_every = 1000;
   const std::string dir = fresh_dir("refiner");
   TrainResult r = run("refiner", c, data, dir, -1, false);
@@ -103,7 +114,7 @@ TEST_CASE("train: a short refiner run lowers its loss by 3x", "[train][loop]") {
 }
 
 TEST_CASE("train: --resume continues every stage bit for bit", "[train][loop]") {
-  const auto data = box_dataset(16, 5, 2);
+  const auto data = box_dataset(8, 5, 2);
   const RunConfig c = tiny_config();
   const std::string a = fresh_dir("straight"), b = fresh_dir("resumed");
   for (const std::string stage : {"vae", "diffusion", "refiner"}) {
@@ -121,7 +132,7 @@ TEST_CASE("train: --resume continues every stage bit for bit", "[train][loop]") 
 }
 
 TEST_CASE("train: bad checkpoints and mismatched configs are rejected with the file named", "[train][loop]") {
-  const auto data = box_dataset(16, 4, 3);
+  const auto data = box_dataset(8, 4, 3);
   RunConfig c = tiny_config();
   const std::string dir = fresh_dir("corrupt");
   run("vae", c, data, dir, 2, false);
@@ -140,7 +151,7 @@ TEST_CASE("train: bad checkpoints and mismatched configs are rejected with the f
   other.model.vae.base_channels = 8;
   REQUIRE_THROWS_WITH(run("vae", other, data, dir, 4, true), Catch::Contains("different config"));
   // data of another resolution
-  REQUIRE_THROWS_WITH(run("vae", c, box_dataset(8, 2, 1), dir, 4, true), Catch::Contains("resolution"));
+  REQUIRE_THROWS_WITH(run("vae", c, box_dataset(12, 2, 1), dir, 4, true), Catch::Contains("resolution"));
   // resume with nothing to resume
   REQUIRE_THROWS_WITH(run("diffusion", c, data, fresh_dir("empty"), 4, true), Catch::Contains("vae.ckpt"));
   fs::remove_all(dir);

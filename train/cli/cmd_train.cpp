@@ -1,0 +1,67 @@
+// `genudc train vae|diffusion|refiner --data DIR --config FILE --out RUN_DIR [--steps N] [--resume]
+//  [--json SUMMARY]`: one training stage (train/trainer.h).
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <nlohmann/json.hpp>
+
+#include "command.h"
+#include "tensor/fileio.h"
+#include "train/trainer.h"
+
+namespace {
+
+struct TrainCliOptions {
+  std::string stage, data, config, out, json;
+  int64_t steps = -1;
+  bool resume = false;
+};
+
+void run_train(const TrainCliOptions& o) {
+  std::string config = o.config;
+  const std::string saved = (std::filesystem::path(o.out) / "config.json").string();
+  if (config.empty()) {
+    if (!std::filesystem::exists(saved)) throw std::invalid_argument("--config is required for a new run folder");
+    config = saved;
+  }
+  const genudc::RunConfig cfg = genudc::load_run_config(config);
+  const std::vector<genudc::GridSample> data = genudc::load_udc_folder(o.data);
+  genudc::TrainOptions t;
+  t.run_dir = o.out;
+  t.steps = o.steps;
+  t.resume = o.resume;
+  const genudc::TrainResult r = genudc::train_stage(o.stage, cfg, data, t);
+  const int64_t ran = r.steps - r.start_step;
+  const float first = r.log.empty() ? 0.0f : r.log.front().loss, last = r.log.empty() ? 0.0f : r.log.back().loss;
+  std::printf("%s: steps %lld -> %lld in %.1f s (%.2f steps/s), loss %.5g -> %.5g, %d shapes, checkpoint %s\n",
+              o.stage.c_str(), (long long)r.start_step, (long long)r.steps, r.seconds,
+              r.seconds > 0 ? double(ran) / r.seconds : 0.0, double(first), double(last), int(data.size()),
+              r.checkpoint.c_str());
+  if (!o.json.empty()) {
+    nlohmann::json j = {{"stage", o.stage},        {"start_step", r.start_step},
+                        {"steps", r.steps},        {"seconds", r.seconds},
+                        {"first_loss", first},     {"last_loss", last},
+                        {"shapes", data.size()},   {"checkpoint", r.checkpoint},
+                        {"loss_csv", genudc::loss_csv_path(o.out, o.stage)}};
+    genudc::write_file_atomic(o.json, j.dump(2) + "\n");
+  }
+}
+
+genudc::CommandRegistrar reg("train", "Train one stage: the VAE, the latent diffusion or the vertex refiner",
+                             [](CLI::App& cmd) {
+                               auto o = std::make_shared<TrainCliOptions>();
+                               cmd.add_option("stage", o->stage, "vae | diffusion | refiner")
+                                   ->required()
+                                   ->check(CLI::IsMember({"vae", "diffusion", "refiner"}));
+                               cmd.add_option("--data", o->data, "Folder of .udc files (genudc fit)")->required();
+                               cmd.add_option("--config", o->config, "Run config (configs/*.json); default: RUN_DIR/config.json");
+                               cmd.add_option("--out", o->out, "Run folder (checkpoints, loss logs)")->required();
+                               cmd.add_option("--steps", o->steps, "Total steps of the stage (default: the config's)")
+                                   ->check(CLI::PositiveNumber);
+                               cmd.add_flag("--resume", o->resume, "Continue from RUN_DIR/<stage>.ckpt");
+                               cmd.add_option("--json", o->json, "Write a JSON summary of the run here");
+                               genudc::add_threads_option(cmd);
+                               cmd.callback([o] { run_train(*o); });
+                             });
+
+}  // namespace
