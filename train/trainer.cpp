@@ -18,6 +18,7 @@
 #include "tensor/progress.h"
 #include "tensor/safetensors.h"
 #include "train/ddpm.h"
+#include "train/loss_plot.h"
 
 namespace genudc {
 
@@ -388,6 +389,9 @@ TrainResult train_stage(const std::string& stage, const RunConfig& cfg, const st
   }
   bar.finish();
   if (res.start_step >= res.steps && !res.log.empty()) write_file_atomic(loss_csv_path(opt.run_dir, stage), loss_log_csv(stage, res.log));
+  std::vector<float> losses;
+  for (const LossRow& r : res.log) losses.push_back(r.loss);
+  write_loss_plot((fs::path(opt.run_dir) / (stage + "_loss.png")).string(), losses);
   res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return res;
 }
