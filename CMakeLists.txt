@@ -17,7 +17,7 @@ include(third_party/deps.cmake)
 # units (compiled with their own flags) and is chosen at run time (tensor/cpu.h).
 set(GENUDC_BASE_FLAGS -mavx2 -mfma -mf16c)
 set(GENUDC_AVX512_FLAGS -mavx512f -mavx512dq -mavx512bw -mavx512vl -mavx2 -mfma)
-add_compile_options(${GENUDC_BASE_FLAGS} -Wall -Wextra -Wno-maybe-uninitialized -Wno-unused-parameter)
+add_compile_options(${GENUDC_BASE_FLAGS} -fno-trapping-math -Wall -Wextra -Wno-maybe-uninitialized -Wno-unused-parameter)
 if(CMAKE_BUILD_TYPE STREQUAL "Release")
   add_compile_options(-O3)
 endif()

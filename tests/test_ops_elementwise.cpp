@@ -2,6 +2,7 @@
 // float wiring and accumulation (tests/gradcheck.h), broadcasting cases, views, errors.
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <limits>
 
 #include "gradcheck.h"
 #include "tensor/ops.h"
@@ -219,4 +220,27 @@ TEST_CASE("element-wise ops: large inputs (parallel path) match the reference bi
   unary_fwd_ref<UnaryOp::silu>(int64_t(xv.size()), xv.data(), s.data());
   binary_fwd_ref<BinaryOp::mul>(x.shape(), x.shape(), s.data(), b.shape(), bv.data(), want.data());
   REQUIRE(y == want);
+}
+
+TEST_CASE("exp_fast: accuracy against libm in double, range ends, NaN", "[ops][elementwise]") {
+  double worst = 0;
+  float worst_x = 0;
+  for (int i = 0; i <= 200000; ++i) {
+    const float x = -87.0f + 175.0f * float(i) / 200000.0f;  // [-87, 88]
+    const double want = std::exp(double(x));
+    const double rel = std::abs(double(exp_fast(x)) - want) / want;
+    if (rel > worst) worst = rel, worst_x = x;
+  }
+  INFO("worst relative error " << worst << " at x = " << worst_x);
+  REQUIRE(worst < 2.5e-7);  // ~2 ulp
+  REQUIRE(exp_fast(0.0f) == 1.0f);
+  REQUIRE(exp_fast(-100.0f) == 0.0f);
+  REQUIRE(exp_fast(-std::numeric_limits<float>::infinity()) == 0.0f);
+  REQUIRE(std::isinf(exp_fast(100.0f)));
+  REQUIRE(std::isinf(exp_fast(std::numeric_limits<float>::infinity())));
+  REQUIRE(std::isnan(exp_fast(std::numeric_limits<float>::quiet_NaN())));
+  // the ops built on it saturate cleanly
+  const std::vector<float> s = sigmoid(Tensor::from_vector({3}, {-100, 0, 100})).to_vector();
+  REQUIRE(s == std::vector<float>{0.0f, 0.5f, 1.0f});
+  REQUIRE(silu(Tensor::from_vector({1}, {-100})).item() == 0.0f);
 }

@@ -204,9 +204,8 @@ static Tensor unary_saving_input(const char* name, const Tensor& a) {
   if (needs_grad({&a})) {
     const Tensor xs = a.contiguous().detach();
     record(y, name, {a}, [a, xs](const Tensor& g) {
-      accumulate_grad(a, map2(g, xs, [](float gi, float xi) {
-                        return gi * unary_deriv<op>(xi, unary_value<op>(xi));
-                      }));
+      // log and silu derivatives use only x: y is not recomputed
+      accumulate_grad(a, map2(g, xs, [](float gi, float xi) { return gi * unary_deriv<op>(xi, 0.0f); }));
     });
   }
   return y;

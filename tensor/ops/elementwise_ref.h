@@ -7,24 +7,25 @@
 #include <cstdint>
 
 #include "../tensor.h"
+#include "fast_math.h"
 
 namespace genudc {
 
 enum class UnaryOp { neg, exp, log, sqrt, sigmoid, tanh, silu };
 
+// exp, sigmoid and silu use exp_t: the vectorisable exp_fast in float, std::exp in double.
 template <UnaryOp op, class T>
 inline T unary_value(T x) {
-  using std::exp;
   if constexpr (op == UnaryOp::neg) return -x;
-  if constexpr (op == UnaryOp::exp) return exp(x);
+  if constexpr (op == UnaryOp::exp) return exp_t(x);
   if constexpr (op == UnaryOp::log) return std::log(x);
   if constexpr (op == UnaryOp::sqrt) return std::sqrt(x);
-  if constexpr (op == UnaryOp::sigmoid) return T(1) / (T(1) + exp(-x));
+  if constexpr (op == UnaryOp::sigmoid) return T(1) / (T(1) + exp_t(-x));
   if constexpr (op == UnaryOp::tanh) return std::tanh(x);
-  if constexpr (op == UnaryOp::silu) return x / (T(1) + exp(-x));
+  if constexpr (op == UnaryOp::silu) return x / (T(1) + exp_t(-x));
 }
 
-// d f / d x at x, with y = f(x).
+// d f / d x at x, with y = f(x). exp, sqrt, sigmoid and tanh use only y; log and silu only x.
 template <UnaryOp op, class T>
 inline T unary_deriv(T x, T y) {
   if constexpr (op == UnaryOp::neg) return T(-1);
@@ -34,7 +35,7 @@ inline T unary_deriv(T x, T y) {
   if constexpr (op == UnaryOp::sigmoid) return y * (T(1) - y);
   if constexpr (op == UnaryOp::tanh) return T(1) - y * y;
   if constexpr (op == UnaryOp::silu) {
-    const T s = T(1) / (T(1) + std::exp(-x));
+    const T s = T(1) / (T(1) + exp_t(-x));
     return s * (T(1) + x * (T(1) - s));
   }
 }

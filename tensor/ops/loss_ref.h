@@ -4,6 +4,8 @@
 #include <cmath>
 #include <cstdint>
 
+#include "fast_math.h"
+
 namespace genudc {
 
 enum class LossKind { mse, l1, kl_normal };
@@ -13,14 +15,14 @@ template <LossKind k, class T>
 inline T loss_term(T a, T b) {
   if constexpr (k == LossKind::mse) return (a - b) * (a - b);
   if constexpr (k == LossKind::l1) return std::abs(a - b);
-  if constexpr (k == LossKind::kl_normal) return T(0.5) * (a * a + std::exp(b) - T(1) - b);
+  if constexpr (k == LossKind::kl_normal) return T(0.5) * (a * a + exp_t(b) - T(1) - b);
 }
 // d term / d a and d term / d b
 template <LossKind k, class T>
 inline void loss_term_grad(T a, T b, T& da, T& db) {
   if constexpr (k == LossKind::mse) da = T(2) * (a - b), db = -da;
   if constexpr (k == LossKind::l1) da = T((a > b) - (a < b)), db = -da;
-  if constexpr (k == LossKind::kl_normal) da = a, db = T(0.5) * (std::exp(b) - T(1));
+  if constexpr (k == LossKind::kl_normal) da = a, db = T(0.5) * (exp_t(b) - T(1));
 }
 
 // out = mult * sum_i term(a_i, b_i)
