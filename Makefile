@@ -12,7 +12,7 @@ deps:
 	@bash third_party/install_deps.sh
 
 build: deps
-	@$(CMAKE) -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release > $(BUILD).configure.log 2>&1 || (cat $(BUILD).configure.log; exit 1)
+	@mkdir -p $(BUILD) && $(CMAKE) -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release > $(BUILD)/configure.log 2>&1 || (cat $(BUILD)/configure.log; exit 1)
 	@$(CMAKE) --build $(BUILD) -j$(JOBS)
 
 test: build
@@ -25,9 +25,9 @@ bench: build
 	OMP_NUM_THREADS=2 $(GENUDC) bench ops --json $(BUILD)/bench_ops.json
 
 test-sanitize: deps
-	@$(CMAKE) -S . -B build-sanitize -DCMAKE_BUILD_TYPE=RelWithDebInfo -DGENUDC_SANITIZE=ON > build-sanitize.configure.log 2>&1 || (cat build-sanitize.configure.log; exit 1)
+	@mkdir -p build-sanitize && $(CMAKE) -S . -B build-sanitize -DCMAKE_BUILD_TYPE=RelWithDebInfo -DGENUDC_SANITIZE=ON > build-sanitize/configure.log 2>&1 || (cat build-sanitize/configure.log; exit 1)
 	@$(CMAKE) --build build-sanitize -j$(JOBS)
 	cd build-sanitize && OMP_NUM_THREADS=2 ASAN_OPTIONS=detect_leaks=0 GENUDC_QUICK=1 ctest --output-on-failure -j$(JOBS) --timeout 1800
 
 clean:
-	rm -rf $(BUILD) build-sanitize $(BUILD).configure.log build-sanitize.configure.log
+	rm -rf $(BUILD) build-sanitize
