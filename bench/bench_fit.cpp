@@ -1,7 +1,7 @@
 // `genudc bench fit [MESH...] [--repeats N] [--json FILE]`: per mesh, the median of N repeats of
 // loading, fitting at 64^3 / 128^3 / 256^3 and extracting at 64^3, on one thread (the fitter is
 // single-threaded per mesh; batches run meshes in parallel). Buffers are reused between repeats, as
-// in a batch. Default meshes: every file in <repo>/../shared/data/meshes.
+// in a batch, after one untimed warm-up run. Default meshes: every file in <repo>/../shared/data/meshes.
 #include <algorithm>
 #include <chrono>
 #include <ctime>
@@ -39,6 +39,7 @@ struct Timing {
 
 template <class Fn>
 Timing median_ms(int repeats, Fn&& fn) {
+  fn();  // warm-up, not timed: first-touch page faults of the buffers
   std::vector<double> cpu, wall;
   for (int r = 0; r < repeats; ++r) {
     const double c0 = thread_cpu_ms();
