@@ -211,7 +211,7 @@ TEST_CASE("element-wise ops accept strided views and keep the gradient path", "[
   REQUIRE(row.grad().to_vector() == std::vector<float>{1 + 4 + 7 + 10, 2 + 5 + 8 + 11, 3 + 6 + 9 + 12});
 }
 
-TEST_CASE("element-wise ops: large inputs (parallel path) match the reference bit for bit", "[ops][elementwise]") {
+TEST_CASE("element-wise ops: large inputs (parallel, coalesced path) match the reference", "[ops][elementwise]") {
   Rng rng(7);
   const Tensor x = Tensor::normal({2, 8, 16, 16, 16}, 0, 1, rng), b = Tensor::normal({1, 8, 1, 1, 1}, 0, 1, rng);
   const std::vector<float> y = mul(silu(x), b).to_vector();
@@ -219,7 +219,10 @@ TEST_CASE("element-wise ops: large inputs (parallel path) match the reference bi
   std::vector<float> s(xv.size()), want(xv.size());
   unary_fwd_ref<UnaryOp::silu>(int64_t(xv.size()), xv.data(), s.data());
   binary_fwd_ref<BinaryOp::mul>(x.shape(), x.shape(), s.data(), b.shape(), bv.data(), want.data());
-  REQUIRE(y == want);
+  // same formulas; vectorised and scalar code may differ in the last bit (contraction, libm)
+  size_t bad = 0;
+  for (size_t i = 0; i < y.size(); ++i) bad += !(std::abs(y[i] - want[i]) <= 1e-6f * (1.0f + std::abs(want[i])));
+  REQUIRE(bad == 0);
 }
 
 TEST_CASE("exp_fast: accuracy against libm in double, range ends, NaN", "[ops][elementwise]") {
