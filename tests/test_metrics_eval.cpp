@@ -6,6 +6,7 @@
 
 #include "tensor/fileio.h"
 #include "udc/mesh_io.h"
+#include "udc/udc_file.h"
 #include "udc/metrics/evaluate.h"
 
 using namespace genudc;
@@ -82,5 +83,23 @@ TEST_CASE("eval: folders of meshes and point clouds, with clear errors", "[metri
   p.metrics = {"lfd"};
   REQUIRE_THROWS_WITH(load_eval_set("gen", files, p, 1, false), Catch::Contains("b.xyz") && Catch::Contains("LFD needs meshes"));
   REQUIRE_THROWS_WITH(list_shape_files((dir / "missing").string()), Catch::Contains("not a folder"));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("eval: .udc grids are read through extraction", "[metrics]") {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / "genudc_test_eval_udc";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  UdcGrid g = make_empty_grid(4);
+  g.F[g.at(0, 1, 1, 1)] = 1;  // one flagged inner x-edge: one quad, 2 triangles
+  g.F[g.at(1, 1, 1, 2)] = 1;
+  save_udc((dir / "a.udc").string(), g);
+  const std::vector<std::string> files = list_shape_files(dir.string());
+  REQUIRE(files.size() == 1);
+  const TriMesh m = read_shape_mesh(files[0]);
+  REQUIRE(m.faces.size() == 4);
+  save_udc((dir / "b.udc").string(), make_empty_grid(4));
+  REQUIRE_THROWS_WITH(read_shape_mesh((dir / "b.udc").string()), Catch::Contains("b.udc") && Catch::Contains("no flagged"));
   fs::remove_all(dir);
 }

@@ -10,7 +10,9 @@
 #include "jsd.h"
 #include "tensor/fileio.h"
 #include "tensor/progress.h"
+#include "udc/extract.h"
 #include "udc/mesh_io.h"
+#include "udc/udc_file.h"
 
 namespace genudc {
 
@@ -38,6 +40,16 @@ PointCloud cloud_of_points(PointCloud pc, int points, Rng& rng, const std::strin
 
 }  // namespace
 
+bool is_shape_mesh_file(const std::string& path) { return is_mesh_file(path) || file_extension(path) == "udc"; }
+
+TriMesh read_shape_mesh(const std::string& path) {
+  if (file_extension(path) != "udc") return read_mesh(path);
+  TriMesh m = extract_mesh(load_udc(path));
+  m.source = path;
+  if (m.faces.empty()) throw FileError(path, "the UDC grid has no flagged edges (empty mesh)");
+  return m;
+}
+
 std::vector<std::string> list_shape_files(const std::string& dir) {
   namespace fs = std::filesystem;
   std::error_code ec;
@@ -46,11 +58,11 @@ std::vector<std::string> list_shape_files(const std::string& dir) {
   for (const auto& e : fs::directory_iterator(dir, ec)) {
     if (!e.is_regular_file()) continue;
     const std::string p = e.path().string();
-    if (is_mesh_file(p) || is_point_cloud_path(p)) out.push_back(p);
+    if (is_shape_mesh_file(p) || is_point_cloud_path(p)) out.push_back(p);
   }
   if (ec) throw FileError(dir, ec.message());
   std::sort(out.begin(), out.end());
-  if (out.empty()) throw FileError(dir, "no meshes (.obj .off .ply .stl) or point clouds (.npy .xyz) in the folder");
+  if (out.empty()) throw FileError(dir, "no meshes (.obj .off .ply .stl .udc) or point clouds (.npy .xyz) in the folder");
   return out;
 }
 
@@ -71,7 +83,7 @@ EvalSet load_eval_set(const std::string& name, const std::vector<std::string>& p
       if (is_point_cloud_path(paths[i])) {
         s.clouds[i] = cloud_of_points(read_point_cloud(paths[i]), p.points, rng, paths[i]);
       } else {
-        s.meshes[i] = read_mesh(paths[i]);
+        s.meshes[i] = read_shape_mesh(paths[i]);
         s.clouds[i] = sample_surface(s.meshes[i], p.points, rng);
         s.from_mesh[i] = true;
       }

@@ -22,8 +22,8 @@ struct EvalProtocol {
   LfdOptions lfd;
 };
 
-// A set of shapes: every mesh (OBJ/OFF/PLY/STL) or point cloud (.npy/.xyz) of a folder, sorted by
-// name. Meshes are sampled (area-weighted, seeded per shape) and kept for LFD.
+// A set of shapes: every mesh (OBJ/OFF/PLY/STL), .udc grid or point cloud (.npy/.xyz) of a folder,
+// sorted by name. Meshes are sampled (area-weighted, seeded per shape) and kept for LFD.
 struct EvalSet {
   std::string name;                  // "gen" / "ref"
   std::vector<std::string> paths;
@@ -31,6 +31,11 @@ struct EvalSet {
   std::vector<TriMesh> meshes;       // empty entries for point-cloud inputs
   std::vector<bool> from_mesh;
 };
+
+// A mesh file (.obj .off .ply .stl) or a .udc grid, extracted to its mesh (udc/extract.h, in the
+// input's units). Throws FileError naming the file.
+TriMesh read_shape_mesh(const std::string& path);
+bool is_shape_mesh_file(const std::string& path);  // mesh or .udc, by extension
 
 std::vector<std::string> list_shape_files(const std::string& dir);  // throws FileError if none
 // Reads, samples and normalises. `tag` separates the seeds of the two sets.
