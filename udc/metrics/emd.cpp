@@ -140,22 +140,25 @@ void distance_row_avx2(float px, float py, float pz, const float* bx, const floa
 
 namespace {
 
-// Largest over 16 interleaved lanes of each lane's smallest (rank 1) or second-smallest (rank 2)
-// value: at least 16 * rank entries of the row are <= it. Plain lane loops, which the compiler vectorises.
+// Largest over 16 interleaved lanes of each lane's rank-th smallest value (rank 1..4): at least
+// 16 * rank entries of the row are <= it. Plain lane loops, which the compiler vectorises.
 float lane_threshold(const float* row, int m, int rank) {
-  float m1[16], m2[16];
-  for (int l = 0; l < 16; ++l) m1[l] = m2[l] = INFINITY;
+  float s[4][16];
+  for (auto& lane : s)
+    for (float& v : lane) v = INFINITY;
   for (int k = 0; k < m; k += 16)
-    for (int l = 0; l < 16; ++l) {
-      const float v = row[k + l];
-      m2[l] = std::min(m2[l], std::max(m1[l], v));
-      m1[l] = std::min(m1[l], v);
+    for (int l = 0; l < 16; ++l) {  // insert row[k + l] into the lane's sorted four smallest
+      float v = row[k + l];
+      for (int r = 0; r < 4; ++r) {
+        const float lo = std::min(s[r][l], v);
+        v = std::max(s[r][l], v);
+        s[r][l] = lo;
+      }
     }
   float t = -INFINITY;
-  for (int l = 0; l < 16; ++l) t = std::max(t, rank == 1 ? m1[l] : m2[l]);
+  for (int l = 0; l < 16; ++l) t = std::max(t, s[rank - 1][l]);
   return t;
 }
-
 
 int collect_below_scalar(const float* row, int n, float tau, int* idx, float* cost) {
   int c = 0;
@@ -219,7 +222,7 @@ double emd_auction(const PointCloud& a, const PointCloud& b, const AuctionOption
   // candidates hold the true best and second best, and the bid is exactly the one a full scan would
   // make. Otherwise the bid rescans the whole row and rebuilds the list with the current prices.
   // No n x n matrix is stored.
-  constexpr int kCap = 96;
+  constexpr int kCap = 192;
   row.resize(m);
   values.resize(m);
   scratch_idx.resize(m + 16);
@@ -234,10 +237,10 @@ double emd_auction(const PointCloud& a, const PointCloud& b, const AuctionOption
     for (int j = 0; j < m; ++j) values[j] = row[j] + price[j];
     int c = 0;
     float t = INFINITY;
-    for (int rank = 2; rank >= 1; --rank) {  // >= 32 candidates, or >= 16 if that overflows kCap
+    for (int rank = 4; rank >= 1; rank /= 2) {  // >= 64 candidates, fewer if that overflows kCap
       t = lane_threshold(values.data(), m, rank);
       c = collect_below(values.data(), n, t, scratch_idx.data(), scratch_cost.data());
-      if (c <= kCap) break;
+      if (c <= kCap || rank == 1) break;
     }
     if (c > kCap) c = 0;  // pathological ties: this row always rescans
     int* idx = &cand_idx[size_t(i) * kCap];
