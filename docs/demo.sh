@@ -12,11 +12,11 @@ CONFIG=${DEMO_CONFIG:-$HERE/configs/tiny-16.json}
 CATEGORY=${DEMO_CATEGORY:-chair}
 N_SHAPES=${DEMO_SHAPES:-24}
 RES=$(sed -n 's/.*"resolution": *\([0-9]*\).*/\1/p' "$CONFIG" | head -1)
-VAE_STEPS=${DEMO_VAE_STEPS:-120}
-DIFF_STEPS=${DEMO_DIFFUSION_STEPS:-300}
-REF_STEPS=${DEMO_REFINER_STEPS:-60}
+VAE_STEPS=${DEMO_VAE_STEPS:-100}
+DIFF_STEPS=${DEMO_DIFFUSION_STEPS:-250}
+REF_STEPS=${DEMO_REFINER_STEPS:-40}
 N_SAMPLES=${DEMO_SAMPLES:-8}
-REAL=${DEMO_REAL_MESH:-$HERE/../shared/data/meshes/cc0_79_chair.obj}
+REAL=${DEMO_REAL_MESH:-${GENUDC_SHARED_DIR:-$HERE/../shared}/data/meshes/cc0_79_chair.obj}
 
 rm -rf "$OUT"
 mkdir -p "$OUT"/{data,run,samples,real}
