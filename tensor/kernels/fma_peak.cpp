@@ -1,6 +1,7 @@
 #include "fma_peak.h"
 
 #include <omp.h>
+#include <time.h>
 
 #include <algorithm>
 #include <chrono>
@@ -21,32 +22,46 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
 }
 }  // namespace
 
-double measure_fma_peak_gflops(Isa isa, int threads) {
-  const long iters = 2'000'000;  // x 16 chains x VB lanes x 2 flops per thread
-  const int lanes = isa == Isa::avx512 ? 16 : 8;
+double thread_cpu_seconds() {
+  timespec t;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
+}
+
+double measure_fma_peak_gflops(Isa isa, int threads, bool cpu_clock) {
+  const long iters = 2'000'000;  // x chains x VB lanes x 2 flops per thread
+  const int lanes = isa == Isa::avx512 ? 16 : 8, chains = fma_peak_detail::fma_chains(lanes);
   double best = 0.0, sink = 0.0;
   for (int rep = 0; rep < 5; ++rep) {
     const auto t0 = std::chrono::steady_clock::now();
+    const double c0 = thread_cpu_seconds();
 #pragma omp parallel num_threads(threads) reduction(+ : sink)
     sink += isa == Isa::avx512 ? fma_peak_detail::fma_loop_avx512(iters, float(omp_get_thread_num()))
                                : fma_peak_detail::fma_loop_avx2(iters, float(omp_get_thread_num()));
-    const double s = seconds_since(t0);
-    best = std::max(best, double(iters) * 16 * lanes * 2 * threads / s * 1e-9);
+    const double s = cpu_clock ? thread_cpu_seconds() - c0 : seconds_since(t0);
+    best = std::max(best, double(iters) * chains * lanes * 2 * threads / s * 1e-9);
   }
   return sink == 12345.678 ? 0.0 : best;  // sink keeps the loops from being optimised away
 }
 
-double measure_copy_bandwidth_gbs(int threads) {
+double measure_copy_bandwidth_gbs(int threads, bool cpu_clock) {
   const int64_t n = int64_t(64) << 20;  // 64 Mi floats = 256 MiB each
-  Tensor a = Tensor::full(Shape{n}, 1.f), b = Tensor::zeros(Shape{n});
+  Tensor a = Tensor::empty(Shape{n}), b = Tensor::empty(Shape{n});
   const float* src = a.data();
   float* dst = b.data();
+#pragma omp parallel for num_threads(threads) schedule(static)
+  for (int64_t i = 0; i < n; i += 16384) {  // first touch by the threads that copy
+    std::memset(a.data() + i, 0, std::min<int64_t>(16384, n - i) * 4);
+    std::memset(dst + i, 0, std::min<int64_t>(16384, n - i) * 4);
+  }
   double best = 0.0;
   for (int rep = 0; rep < 4; ++rep) {
     const auto t0 = std::chrono::steady_clock::now();
+    const double c0 = thread_cpu_seconds();
 #pragma omp parallel for num_threads(threads) schedule(static)
     for (int64_t i = 0; i < n; i += 16384) std::memcpy(dst + i, src + i, std::min<int64_t>(16384, n - i) * 4);
-    best = std::max(best, 2.0 * n * 4 / seconds_since(t0) * 1e-9);
+    const double s = cpu_clock ? thread_cpu_seconds() - c0 : seconds_since(t0);
+    best = std::max(best, 2.0 * n * 4 / s * 1e-9);
   }
   return best;
 }

@@ -5,10 +5,14 @@
 
 namespace genudc {
 
-double measure_fma_peak_gflops(Isa isa, int threads);  // best of a few 0.1 s runs
-double measure_copy_bandwidth_gbs(int threads);       // bytes read + written per second, 256 MiB copy
+// Best of a few runs. cpu_clock: time by the calling thread's CPU clock (threads must be 1): on a
+// shared, oversubscribed machine that measures the core, not the queue.
+double measure_fma_peak_gflops(Isa isa, int threads, bool cpu_clock = false);
+double thread_cpu_seconds();  // CLOCK_THREAD_CPUTIME_ID
+double measure_copy_bandwidth_gbs(int threads, bool cpu_clock = false);  // bytes read + written per s, 256 MiB copy
 
 namespace fma_peak_detail {
+constexpr int fma_chains(int lanes) { return lanes == 16 ? 16 : 12; }
 double fma_loop_avx512(long iters, float seed);  // returns a checksum (keeps the loop alive)
 double fma_loop_avx2(long iters, float seed);
 }  // namespace fma_peak_detail
