@@ -261,7 +261,9 @@ void Tensor::copy_(const Tensor& src) {
 void Tensor::fill_(float value) {
   float* p = data();
   if (is_contiguous()) {
-    for (int64_t i = 0; i < numel(); ++i) p[i] = value;
+    const int64_t n = numel();
+#pragma omp parallel for simd schedule(static) if (n > (1 << 18))
+    for (int64_t i = 0; i < n; ++i) p[i] = value;
     return;
   }
   for_each_offset(shape(), strides(), [&](int64_t off) { p[off] = value; });
