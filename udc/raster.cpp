@@ -103,7 +103,9 @@ void scan_triangle(ScreenVertex a, ScreenVertex b, ScreenVertex c, int width, in
       else if (rest < 0) lo = hi + 1;  // horizontal edge with the row outside
     }
     if (!(lo <= hi + 1)) continue;
-    int xs = std::max(x0, int(std::floor(lo)) - 1), xe = std::min(x1, int(std::ceil(hi)) + 1);
+    // Clamp in double first: a near-vertical edge can put lo / hi far outside the int range.
+    int xs = int(std::clamp(std::floor(lo) - 1, double(x0), double(x1) + 1));
+    int xe = int(std::clamp(std::ceil(hi) + 1, double(x0) - 1, double(x1)));
     double w0, w1, w2;
     while (xs <= xe && !inside(xs, py, w0, w1, w2)) ++xs;
     while (xe >= xs && !inside(xe, py, w0, w1, w2)) --xe;
