@@ -52,12 +52,12 @@ void set_golden(Module& m) {
   }
 }
 
-// |got - want| <= tol * max(1, max |want|) everywhere; reports the worst element.
+// |got - want| <= tol * max(0.01, max |want|) everywhere; reports the worst element.
 void check_close(const std::string& what, const Tensor& got, const Tensor& want, double tol = 2e-4) {
   INFO(what << ": got " << got.shape().str() << ", want " << want.shape().str());
   REQUIRE(got.shape() == want.shape());
   const std::vector<float> g = got.to_vector(), w = want.to_vector();
-  double scale = 1e-3, worst = 0;
+  double scale = 1e-2, worst = 0;  // floor: near-zero gradients are sums that cancel to float noise
   size_t at = 0;
   for (float v : w) scale = std::max(scale, double(std::abs(v)));
   for (size_t i = 0; i < w.size(); ++i) {
