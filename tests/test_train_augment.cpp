@@ -8,6 +8,8 @@
 
 #include "tensor/rng.h"
 #include "train/augment.h"
+#include "udc/extract.h"
+#include "udc/udc_grid.h"
 
 using namespace genudc;
 
@@ -109,4 +111,32 @@ TEST_CASE("augment: a flip applied twice is the identity, bit for bit", "[train]
   }
   std::vector<uint8_t> small(10);
   REQUIRE_THROWS(apply_symmetry(grid_symmetry(1), X, small, V, F1, V1));
+}
+
+TEST_CASE("augment: extracting an augmented grid gives the mirrored, permuted mesh", "[train][augment]") {
+  const int X = 7;
+  Rng rng(21);
+  std::vector<uint8_t> F;
+  std::vector<float> V;
+  random_grid(X, rng, F, V);
+  UdcGrid g;
+  g.X = X;
+  g.F = F;
+  g.V = V;
+  ExtractOptions eo;
+  eo.grid_units = true;
+  const TriMesh base = extract_mesh(g, eo);
+  REQUIRE(!base.faces.empty());
+  for (int s : {1, 2, 4, 7, 8, 13, 22, 47}) {
+    INFO("symmetry " << s);
+    const GridSymmetry sym = grid_symmetry(s);
+    UdcGrid a = g;
+    apply_symmetry(sym, X, g.F, g.V, a.F, a.V);
+    const TriMesh m = extract_mesh(a, eo);
+    REQUIRE(m.faces.size() == base.faces.size());
+    std::multiset<std::array<long, 3>> want, got;
+    for (const Vec3d& v : base.vertices) want.insert(key(map_point(sym, X, {v[0], v[1], v[2]})));
+    for (const Vec3d& v : m.vertices) got.insert(key({v[0], v[1], v[2]}));
+    REQUIRE(got == want);
+  }
 }
