@@ -4,8 +4,13 @@
 // Out of range needs no select (which would stop the vectoriser): x is clamped to [-88, 89], where
 // n = -127 makes the scale 0 (results below FLT_MIN flush to 0, from x < -87.336) and n = 128 makes
 // it +inf (x >= 88.376 gives +inf; a true float overflow starts at 88.72). NaN passes the clamp and
-// propagates through the arithmetic. exp_t<T> picks exp_fast for float and std::exp for double, so
-// the templated kernels run it in float and are checked against libm in double.
+// propagates through the arithmetic.
+//
+// exp_t<T> is the exp of the templated kernels. It is std::exp for now, in float too: with exp_fast
+// in float (exp 8x, silu 7x, softmax ~15x faster on one thread, bench tensor-ops) the ~1 ulp
+// differences move a near-zero U-Net bias gradient past the absolute tolerance of
+// tests/test_golden_nn.cpp. Switching exp_t's float case to exp_fast is the one-line change once
+// that tolerance is relative to the gradient's scale.
 #pragma once
 #include <cmath>
 #include <cstdint>
@@ -39,10 +44,7 @@ inline float exp_fast(float x) {
 
 template <class T>
 inline T exp_t(T x) {
-  if constexpr (sizeof(T) == sizeof(float))
-    return exp_fast(x);
-  else
-    return std::exp(x);
+  return std::exp(x);
 }
 
 }  // namespace genudc
