@@ -120,6 +120,105 @@ TEST_CASE("chamfer: SIMD kernels match the reference over a size sweep", "[metri
   REQUIRE(worst < 1e-4);
 }
 
+// Values drawn from a few levels so that ties (equal best, best = second) are common.
+static std::vector<float> tied_values(Rng& rng, int n, int levels) {
+  std::vector<float> v(n);
+  for (float& x : v) x = float(int(rng.uniform(0, float(levels)))) * 0.25f;
+  return v;
+}
+
+TEST_CASE("emd: auction kernels match their references over a size sweep", "[metrics]") {
+  Rng rng(17);
+  const bool has512 = best_isa() == Isa::avx512;
+  for (int n : {1, 2, 15, 16, 17, 31, 33, 64, 100, 257}) {
+    const int m = (n + 15) / 16 * 16;
+    for (int levels : {3, 50, 100000}) {
+      std::vector<float> cost = tied_values(rng, m, levels), price = tied_values(rng, m, levels);
+      for (int j = n; j < m; ++j) cost[j] = 1e15f;  // the padding, as the auction lays it out
+      // Full-row two-min, reference: lowest index of the smallest value, a duplicate counts as second.
+      detail::TwoMin ref{INFINITY, INFINITY, -1};
+      for (int j = 0; j < m; ++j) {
+        const float v = cost[j] + price[j];
+        if (v < ref.best) {
+          ref.second = ref.best;
+          ref.best = v;
+          ref.arg = j;
+        } else if (v < ref.second) {
+          ref.second = v;
+        }
+      }
+      for (int isa = 0; isa < (has512 ? 2 : 1); ++isa) {
+        std::vector<float> values(m, NAN);
+        const detail::TwoMin r = (isa ? detail::row_two_min_avx512 : detail::row_two_min_avx2)(cost.data(), price.data(), m,
+                                                                                                values.data());
+        INFO("n " << n << " levels " << levels << " isa " << isa);
+        REQUIRE(r.best == ref.best);
+        REQUIRE(r.second == ref.second);
+        REQUIRE(r.arg == ref.arg);
+        for (int j = 0; j < m; ++j) REQUIRE(values[j] == cost[j] + price[j]);
+      }
+      // Collect below a threshold, with and without the early stop.
+      std::vector<float> values(m);
+      for (int j = 0; j < m; ++j) values[j] = cost[j] + price[j];
+      for (float tau : {-1.f, ref.best, ref.second, 0.5f * (ref.best + ref.second) + 0.3f, 1e30f})
+        for (int limit : {0, 5, n}) {
+          std::vector<int> idx_ref(limit + 16, -7), idx(limit + 16, -7);
+          std::vector<float> c_ref(limit + 16, NAN), c(limit + 16, NAN);
+          const int k_ref = detail::collect_below_scalar(values.data(), cost.data(), n, tau, limit, idx_ref.data(), c_ref.data());
+          int expected = 0;
+          for (int j = 0; j < n; ++j) expected += values[j] <= tau;
+          INFO("n " << n << " tau " << tau << " limit " << limit);
+          REQUIRE(k_ref == std::min(expected, limit + 1));
+          for (int k = 0; k < std::min(k_ref, limit); ++k) REQUIRE(values[idx_ref[k]] <= tau);
+          if (has512) {
+            const int k512 = detail::collect_below_avx512(values.data(), cost.data(), n, tau, limit, idx.data(), c.data());
+            if (expected <= limit) {
+              REQUIRE(k512 == expected);
+              for (int k = 0; k < expected; ++k) {
+                REQUIRE(idx[k] == idx_ref[k]);
+                REQUIRE(c[k] == c_ref[k]);
+              }
+            } else {
+              REQUIRE(k512 > limit);
+              REQUIRE(k512 <= expected);
+            }
+          }
+        }
+      // Two-min over an ascending candidate list.
+      for (int count : {0, 1, std::min(n, 5), std::min(n, 17), n}) {
+        std::vector<int> idx(n);
+        std::iota(idx.begin(), idx.end(), 0);
+        std::vector<int> pick;
+        for (int j = 0; j < n && int(pick.size()) < count; ++j)
+          if (n - j <= count - int(pick.size()) || rng.uniform(0, 1) < 0.5f) pick.push_back(j);
+        std::vector<float> pc(pick.size());
+        for (size_t k = 0; k < pick.size(); ++k) pc[k] = cost[pick[k]];
+        const detail::TwoMin r_ref = detail::candidates_two_min_scalar(pc.data(), pick.data(), price.data(), int(pick.size()));
+        if (has512) {
+          const detail::TwoMin r = detail::candidates_two_min_avx512(pc.data(), pick.data(), price.data(), int(pick.size()));
+          INFO("n " << n << " count " << pick.size());
+          REQUIRE(r.best == r_ref.best);
+          REQUIRE(r.second == r_ref.second);
+          REQUIRE(r.arg == r_ref.arg);
+        }
+      }
+    }
+  }
+  // Distance rows: both ISAs, bit for bit the same.
+  const PointCloud b = random_cloud(rng, 48);
+  std::vector<float> bx(48), by(48), bz(48), d2(48, NAN), d5(48, NAN);
+  for (int j = 0; j < 48; ++j) bx[j] = b[j][0], by[j] = b[j][1], bz[j] = b[j][2];
+  detail::distance_row_avx2(0.25f, -0.5f, 0.125f, bx.data(), by.data(), bz.data(), 48, d2.data());
+  for (int j = 0; j < 48; ++j) {
+    const float dx = 0.25f - bx[j], dy = -0.5f - by[j], dz = 0.125f - bz[j];
+    REQUIRE(d2[j] == std::sqrt(std::fma(dz, dz, std::fma(dy, dy, dx * dx))));
+  }
+  if (has512) {
+    detail::distance_row_avx512(0.25f, -0.5f, 0.125f, bx.data(), by.data(), bz.data(), 48, d5.data());
+    REQUIRE(d5 == d2);
+  }
+}
+
 TEST_CASE("emd: exact assignment equals brute force over all permutations", "[metrics]") {
   Rng rng(11);
   for (int n = 1; n <= 7; ++n)
@@ -200,27 +299,21 @@ TEST_CASE("emd: auction is within its bound of exact on 2048-point shapes", "[me
   REQUIRE(rel < 1e-3);                           // the stated accuracy (docs/eval.md)
 }
 
-// The plain dense auction (every bid scans its whole row), written independently of the library's
-// candidate-list version, with the same float arithmetic, bid order and tie rule.
-static double dense_auction(const PointCloud& a, const PointCloud& b, const AuctionOptions& opt) {
+// The plain dense auction (every bid scans its whole row of a stored cost matrix), written
+// independently of the library's candidate-list version, with the same float arithmetic, bid order,
+// tie rule and coarse warm start (docs/eval.md). Phases eps_start, eps_start / factor, ... eps_end,
+// from the prices in `price`; returns the object of each person.
+static std::vector<int> dense_auction(const PointCloud& a, const PointCloud& b, std::vector<float>& price, double eps_start,
+                                      double eps_end, double factor) {
   const int n = int(a.size());
-  double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
-  for (int j = 0; j < n; ++j)
-    for (int k = 0; k < 3; ++k) {
-      lo[k] = std::min({lo[k], double(a[j][k]), double(b[j][k])});
-      hi[k] = std::max({hi[k], double(a[j][k]), double(b[j][k])});
-    }
-  const double diameter = std::sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
-                                    (hi[2] - lo[2]) * (hi[2] - lo[2]));
-  std::vector<float> cost(size_t(n) * n), price(n, 0.f);
+  std::vector<float> cost(size_t(n) * n);
   for (int i = 0; i < n; ++i)
     for (int j = 0; j < n; ++j) {
       const float dx = a[i][0] - b[j][0], dy = a[i][1] - b[j][1], dz = a[i][2] - b[j][2];
       cost[size_t(i) * n + j] = std::sqrt(std::fma(dz, dz, std::fma(dy, dy, dx * dx)));
     }
   std::vector<int> owner(n), assigned(n);
-  const double eps_final = opt.eps_final_rel * diameter;
-  double eps = std::max(diameter / opt.eps_factor, eps_final);
+  double eps = std::max(eps_start, eps_end);
   for (;;) {
     std::fill(owner.begin(), owner.end(), -1);
     std::vector<int> stack;
@@ -245,9 +338,46 @@ static double dense_auction(const PointCloud& a, const PointCloud& b, const Auct
       owner[arg] = i;
       assigned[i] = arg;
     }
-    if (eps <= eps_final) break;
-    eps = std::max(eps / opt.eps_factor, eps_final);
+    if (eps <= eps_end) break;
+    eps = std::max(eps / factor, eps_end);
   }
+  return assigned;
+}
+
+static double dense_emd(const PointCloud& a, const PointCloud& b, const AuctionOptions& opt) {
+  const int n = int(a.size());
+  double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+  for (int j = 0; j < n; ++j)
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = std::min({lo[k], double(a[j][k]), double(b[j][k])});
+      hi[k] = std::max({hi[k], double(a[j][k]), double(b[j][k])});
+    }
+  const double diameter = std::sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
+                                    (hi[2] - lo[2]) * (hi[2] - lo[2]));
+  const double eps_final = opt.eps_final_rel * diameter, eps_coarse = std::max(opt.coarse_eps_rel * diameter, eps_final);
+  double eps = std::max(diameter / opt.eps_factor, eps_final);
+  std::vector<float> price(n, 0.f);
+  const int nc = opt.coarse_ratio > 1 ? n / opt.coarse_ratio : 0;
+  if (nc >= 64 && eps_coarse < eps) {  // warm start: evenly strided subsamples, prices extended 1-Lipschitz
+    PointCloud ac, bc;
+    for (int k = 0; k < nc; ++k) {
+      ac.push_back(a[size_t(k) * n / nc]);
+      bc.push_back(b[size_t(k) * n / nc]);
+    }
+    std::vector<float> coarse(nc, 0.f);
+    dense_auction(ac, bc, coarse, eps, eps_coarse, opt.eps_factor);
+    for (int j = 0; j < n; ++j) {
+      price[j] = -INFINITY;
+      for (int k = 0; k < nc; ++k) {
+        const float dx = b[j][0] - bc[k][0], dy = b[j][1] - bc[k][1], dz = b[j][2] - bc[k][2];
+        price[j] = std::max(price[j], coarse[k] - std::sqrt(std::fma(dz, dz, std::fma(dy, dy, dx * dx))));
+      }
+    }
+    const float lowest = *std::min_element(price.begin(), price.end());
+    for (float& p : price) p -= lowest;
+    eps = eps_coarse;
+  }
+  const std::vector<int> assigned = dense_auction(a, b, price, eps, eps_final, opt.eps_factor);
   double total = 0;
   for (int i = 0; i < n; ++i) {
     const double dx = double(a[i][0]) - b[assigned[i]][0], dy = double(a[i][1]) - b[assigned[i]][1],
@@ -259,17 +389,21 @@ static double dense_auction(const PointCloud& a, const PointCloud& b, const Auct
 
 TEST_CASE("emd: candidate-list auction makes exactly the dense auction's bids", "[metrics]") {
   Rng rng(21);
-  for (int n : {5, 33, 300}) {
+  for (int n : {5, 33, 300, 700}) {  // 700: the coarse warm start (700 / 8 >= 64 points) runs
     PointCloud sphere, cube;
     sphere_and_cube(rng, n, sphere, cube);
-    for (double rel : {5e-4, 1e-2}) {
-      AuctionOptions opt;
-      opt.eps_final_rel = rel;
-      AuctionStats st;
-      const double fast = emd_auction(sphere, cube, opt, &st);
-      INFO("n " << n << " eps_final_rel " << rel << " bids " << st.bids << " full rescans " << st.full_scans);
-      REQUIRE(fast == dense_auction(sphere, cube, opt));  // bit for bit
-    }
+    for (int coarse_ratio : {8, 1})
+      for (double rel : {5e-4, 1e-2}) {
+        AuctionOptions opt;
+        opt.eps_final_rel = rel;
+        opt.coarse_ratio = coarse_ratio;
+        AuctionStats st;
+        const double fast = emd_auction(sphere, cube, opt, &st);
+        INFO("n " << n << " coarse_ratio " << coarse_ratio << " eps_final_rel " << rel << " bids " << st.bids
+                  << " coarse bids " << st.coarse_bids << " full rescans " << st.full_scans);
+        REQUIRE((st.coarse_bids > 0) == (n == 700 && coarse_ratio == 8));
+        REQUIRE(fast == dense_emd(sphere, cube, opt));  // bit for bit
+      }
   }
 }
 

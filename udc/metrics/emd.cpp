@@ -95,12 +95,13 @@ double emd_exact(const PointCloud& a, const PointCloud& b) {
 
 namespace detail {
 
-TwoMin row_two_min_avx2(const float* cost, const float* price, int n) {
+TwoMin row_two_min_avx2(const float* cost, const float* price, int n, float* values) {
   __m256 m1 = _mm256_set1_ps(INFINITY), m2 = m1;
   __m256i idx = _mm256_setzero_si256(), j = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
   const __m256i step = _mm256_set1_epi32(8);
   for (int k = 0; k < n; k += 8) {
     const __m256 v = _mm256_add_ps(_mm256_loadu_ps(cost + k), _mm256_loadu_ps(price + k));
+    _mm256_storeu_ps(values + k, v);
     const __m256 lt = _mm256_cmp_ps(v, m1, _CMP_LT_OQ);
     m2 = _mm256_min_ps(m2, _mm256_max_ps(m1, v));
     m1 = _mm256_min_ps(m1, v);
@@ -138,34 +139,14 @@ void distance_row_avx2(float px, float py, float pz, const float* bx, const floa
 
 }  // namespace detail
 
-namespace {
+namespace detail {
 
-// Largest over 16 interleaved lanes of each lane's rank-th smallest value (rank 1..4): at least
-// 16 * rank entries of the row are <= it. Plain lane loops, which the compiler vectorises.
-float lane_threshold(const float* row, int m, int rank) {
-  float s[4][16];
-  for (auto& lane : s)
-    for (float& v : lane) v = INFINITY;
-  for (int k = 0; k < m; k += 16)
-    for (int l = 0; l < 16; ++l) {  // insert row[k + l] into the lane's sorted four smallest
-      float v = row[k + l];
-      for (int r = 0; r < 4; ++r) {
-        const float lo = std::min(s[r][l], v);
-        v = std::max(s[r][l], v);
-        s[r][l] = lo;
-      }
-    }
-  float t = -INFINITY;
-  for (int l = 0; l < 16; ++l) t = std::max(t, s[rank - 1][l]);
-  return t;
-}
-
-int collect_below_scalar(const float* row, int n, float tau, int* idx, float* cost) {
+int collect_below_scalar(const float* values, const float* cost, int n, float tau, int limit, int* idx, float* cost_out) {
   int c = 0;
-  for (int j = 0; j < n; ++j)
-    if (row[j] <= tau) {
+  for (int j = 0; j < n && c <= limit; ++j)
+    if (values[j] <= tau) {
       idx[c] = j;
-      cost[c++] = row[j];
+      cost_out[c++] = cost[j];
     }
   return c;
 }
@@ -185,117 +166,208 @@ detail::TwoMin candidates_two_min_scalar(const float* cost, const int* idx, cons
   return r;
 }
 
+}  // namespace detail
+
+namespace {
+
+double joint_diameter(const PointCloud& a, const PointCloud& b) {
+  double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+  for (const PointCloud* c : {&a, &b})
+    for (const Vec3f& p : *c)
+      for (int k = 0; k < 3; ++k) {
+        lo[k] = std::min(lo[k], double(p[k]));
+        hi[k] = std::max(hi[k], double(p[k]));
+      }
+  return std::sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) + (hi[2] - lo[2]) * (hi[2] - lo[2]));
+}
+
+// One auction solve: persons a_i bid for objects b_j, value = |a_i - b_j| + price_j (lower is better).
+// Candidates: for each a_i the objects whose value was <= tau_i when its list was built. Prices never
+// fall, so every other object is still worth more than tau_i: when a bid's second-best value over the
+// candidates is <= tau_i, the candidates hold the true best and second best, and the bid is exactly
+// the one a full scan would make. Otherwise the bid rescans the row (one SIMD distance pass, one
+// value pass) and rebuilds the list as {j : value_j <= best + delta_i}, delta_i adapted per person
+// so that lists hold about kTarget objects. No n x n matrix is stored.
+class Auction {
+ public:
+  static constexpr int kTarget = 64, kCap = 192, kStride = kCap + 16;  // + 16: room for a SIMD store
+
+  // Lays out b (x[], y[], z[], padded to 16 with objects 1e15 away: never affordable, finite) and
+  // sets the starting prices (zero when init is empty).
+  void reset(const PointCloud& a, const PointCloud& b, double diameter, const std::vector<float>& init) {
+    k_ = kernels();
+    a_ = &a;
+    n_ = int(a.size());
+    m_ = (n_ + 15) / 16 * 16;
+    bx_.assign(m_, 1e15f);
+    by_.assign(m_, 1e15f);
+    bz_.assign(m_, 1e15f);
+    for (int j = 0; j < n_; ++j) {
+      bx_[j] = b[j][0];
+      by_[j] = b[j][1];
+      bz_[j] = b[j][2];
+    }
+    price.assign(m_, 0.f);
+    std::copy(init.begin(), init.end(), price.begin());
+    row_.resize(m_);
+    values_.resize(m_);
+    cand_idx_.resize(size_t(n_) * kStride);
+    cand_cost_.resize(size_t(n_) * kStride);
+    cand_count_.assign(n_, 0);
+    tau_.assign(n_, -INFINITY);
+    delta_.assign(n_, float(diameter * std::sqrt(double(kTarget) / n_) * 0.5));
+    owner_.assign(m_, -1);
+    assigned.assign(n_, -1);
+  }
+
+  // Epsilon phases eps_start, eps_start / factor, ... down to eps_end (the last phase runs at eps_end).
+  void run(double eps_start, double eps_end, double factor, int64_t& bids, int64_t& full_scans, int& phases) {
+    for (double eps = std::max(eps_start, eps_end);; eps = std::max(eps / factor, eps_end)) {
+      ++phases;
+      run_phase(float(eps), bids, full_scans);
+      if (eps <= eps_end) break;
+    }
+  }
+
+  std::vector<float> price;  // of the objects (padding included)
+  std::vector<int> assigned;  // object of each person after run()
+
+ private:
+  // A phase: everyone unassigned, prices kept (epsilon scaling), bid until all are assigned.
+  void run_phase(float eps, int64_t& bids, int64_t& full_scans) {
+    std::fill(owner_.begin(), owner_.end(), -1);
+    std::fill(assigned.begin(), assigned.end(), -1);
+    stack_.resize(n_);
+    for (int i = 0; i < n_; ++i) stack_[i] = n_ - 1 - i;
+    while (!stack_.empty()) {
+      const int i = stack_.back();
+      stack_.pop_back();
+      int* idx = &cand_idx_[size_t(i) * kStride];
+      float* cost = &cand_cost_[size_t(i) * kStride];
+      detail::TwoMin r = k_.candidates_two_min(cost, idx, price.data(), cand_count_[i]);
+      if (!(r.second <= tau_[i])) {
+        r = rescan(i, idx, cost);
+        ++full_scans;
+      }
+      price[r.arg] += (r.second - r.best) + eps;  // the bid: raise the price until i is indifferent, plus eps
+      if (owner_[r.arg] >= 0) {
+        assigned[owner_[r.arg]] = -1;
+        stack_.push_back(owner_[r.arg]);
+      }
+      owner_[r.arg] = i;
+      assigned[i] = r.arg;
+      ++bids;
+    }
+  }
+
+  // The exact best and second best of a_i over all objects; rebuilds i's candidates around them.
+  detail::TwoMin rescan(int i, int* idx, float* cost) {
+    const Vec3f& p = (*a_)[i];
+    k_.distance_row(p[0], p[1], p[2], bx_.data(), by_.data(), bz_.data(), m_, row_.data());
+    const detail::TwoMin r = k_.scan(row_.data(), price.data(), m_, values_.data());
+    for (int tries = 0;; ++tries) {
+      const float t = r.best + delta_[i];
+      const int c = k_.collect_below(values_.data(), row_.data(), n_, t, kCap, idx, cost);
+      if (c > kCap && tries < 40) {  // too many: a tighter margin
+        delta_[i] *= 0.5f;
+        continue;
+      }
+      if (c < std::min(kTarget / 4, n_) && tries < 3) {  // too few to last: a wider one
+        delta_[i] *= 2.f;
+        continue;
+      }
+      if (c > kCap) {  // pathological ties at the best value: no list, this person always rescans
+        cand_count_[i] = 0;
+        tau_[i] = -INFINITY;
+        return r;
+      }
+      cand_count_[i] = c;
+      tau_[i] = c == n_ ? INFINITY : t;  // all objects: nothing outside to bound
+      delta_[i] *= std::clamp(std::sqrt(float(kTarget) / float(c)), 0.7f, 1.4f);
+      return r;
+    }
+  }
+
+  struct Kernels {
+    detail::TwoMin (*scan)(const float*, const float*, int, float*);
+    void (*distance_row)(float, float, float, const float*, const float*, const float*, int, float*);
+    int (*collect_below)(const float*, const float*, int, float, int, int*, float*);
+    detail::TwoMin (*candidates_two_min)(const float*, const int*, const float*, int);
+  };
+  static Kernels kernels() {
+    if (best_isa() == Isa::avx512)
+      return {detail::row_two_min_avx512, detail::distance_row_avx512, detail::collect_below_avx512,
+              detail::candidates_two_min_avx512};
+    return {detail::row_two_min_avx2, detail::distance_row_avx2, detail::collect_below_scalar,
+            detail::candidates_two_min_scalar};
+  }
+
+  Kernels k_{};
+  const PointCloud* a_ = nullptr;
+  int n_ = 0, m_ = 0;
+  std::vector<float> bx_, by_, bz_, row_, values_, cand_cost_, tau_, delta_;
+  std::vector<int> owner_, stack_, cand_idx_, cand_count_;
+};
+
+// The coarse warm start: prices of b from the auction between evenly strided subsamples of nc points,
+// extended to every b_j as max_k (p_k - |b_j - b_k|) and shifted so that the smallest is 0.
+std::vector<float> coarse_prices(const PointCloud& a, const PointCloud& b, int nc, double diameter, double eps_start,
+                                 double eps_end, double factor, AuctionStats& st) {
+  const int n = int(a.size());
+  PointCloud ac(nc), bc(nc);
+  for (int k = 0; k < nc; ++k) {
+    ac[k] = a[size_t(k) * n / nc];
+    bc[k] = b[size_t(k) * n / nc];
+  }
+  thread_local Auction coarse;
+  coarse.reset(ac, bc, diameter, {});
+  int64_t scans = 0;
+  int phases = 0;
+  coarse.run(eps_start, eps_end, factor, st.coarse_bids, scans, phases);
+  // |b_j - b_k| by the auction's distance kernel, b_k as padded x[], y[], z[] (padding 1e15 away).
+  const int mc = (nc + 15) / 16 * 16;
+  std::vector<float> cx(mc, 1e15f), cy(mc, 1e15f), cz(mc, 1e15f), dist(mc), p(n);
+  for (int k = 0; k < nc; ++k) {
+    cx[k] = bc[k][0];
+    cy[k] = bc[k][1];
+    cz[k] = bc[k][2];
+  }
+  const auto distance_row = best_isa() == Isa::avx512 ? detail::distance_row_avx512 : detail::distance_row_avx2;
+  for (int j = 0; j < n; ++j) {
+    distance_row(b[j][0], b[j][1], b[j][2], cx.data(), cy.data(), cz.data(), mc, dist.data());
+    float hi = -INFINITY;
+    for (int k = 0; k < nc; ++k) hi = std::max(hi, coarse.price[k] - dist[k]);
+    p[j] = hi;
+  }
+  const float lowest = *std::min_element(p.begin(), p.end());
+  for (float& v : p) v -= lowest;
+  return p;
+}
+
 }  // namespace
 
 double emd_auction(const PointCloud& a, const PointCloud& b, const AuctionOptions& opt, AuctionStats* stats) {
   check_pair(a, b);
-  if (!(opt.eps_final_rel > 0) || !(opt.eps_factor > 1)) throw std::invalid_argument("emd auction: bad options");
+  if (!(opt.eps_final_rel > 0) || !(opt.eps_factor > 1) || !(opt.coarse_eps_rel > 0))
+    throw std::invalid_argument("emd auction: bad options");
   const int n = int(a.size());
-  const int m = (n + 15) / 16 * 16;  // columns padded for the SIMD scans
-  thread_local std::vector<float> price, bx, by, bz, row, values, cand_cost, tau, scratch_cost;
-  thread_local std::vector<int> owner, assigned, stack, cand_idx, cand_count, scratch_idx;
-  // b as x[], y[], z[]; the padding columns sit 1e15 away (never affordable, finite).
-  bx.assign(m, 1e15f);
-  by.assign(m, 1e15f);
-  bz.assign(m, 1e15f);
-  double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
-  for (int j = 0; j < n; ++j) {
-    bx[j] = b[j][0];
-    by[j] = b[j][1];
-    bz[j] = b[j][2];
-    for (int k = 0; k < 3; ++k) {
-      lo[k] = std::min({lo[k], double(a[j][k]), double(b[j][k])});
-      hi[k] = std::max({hi[k], double(a[j][k]), double(b[j][k])});
-    }
-  }
-  const double diameter = std::sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
-                                    (hi[2] - lo[2]) * (hi[2] - lo[2]));
-  const bool avx512 = best_isa() == Isa::avx512;
-  const auto scan = avx512 ? detail::row_two_min_avx512 : detail::row_two_min_avx2;
-  const auto distance_row = avx512 ? detail::distance_row_avx512 : detail::distance_row_avx2;
-  const auto collect_below = avx512 ? detail::collect_below_avx512 : collect_below_scalar;
-  const auto candidates_two_min = avx512 ? detail::candidates_two_min_avx512 : candidates_two_min_scalar;
-
-  // Candidates: for each a_i the objects whose value cost + price was <= tau_i when the list was
-  // built (at least 32 of them). Prices never fall during the auction, so every other object is still
-  // worth more than tau_i: when a bid's second-best value over the candidates is <= tau_i, the
-  // candidates hold the true best and second best, and the bid is exactly the one a full scan would
-  // make. Otherwise the bid rescans the whole row and rebuilds the list with the current prices.
-  // No n x n matrix is stored.
-  constexpr int kCap = 192;
-  row.resize(m);
-  values.resize(m);
-  scratch_idx.resize(m + 16);
-  scratch_cost.resize(m + 16);
-  tau.assign(n, -INFINITY);
-  cand_count.assign(n, 0);
-  cand_idx.resize(size_t(n) * kCap);
-  cand_cost.resize(size_t(n) * kCap);
-  price.assign(m, 0.f);
-  // row holds the costs of a_i; rebuild i's candidates from them and the current prices.
-  auto rebuild = [&](int i) {
-    for (int j = 0; j < m; ++j) values[j] = row[j] + price[j];
-    int c = 0;
-    float t = INFINITY;
-    for (int rank = 4; rank >= 1; rank /= 2) {  // >= 64 candidates, fewer if that overflows kCap
-      t = lane_threshold(values.data(), m, rank);
-      c = collect_below(values.data(), n, t, scratch_idx.data(), scratch_cost.data());
-      if (c <= kCap || rank == 1) break;
-    }
-    if (c > kCap) c = 0;  // pathological ties: this row always rescans
-    int* idx = &cand_idx[size_t(i) * kCap];
-    float* cst = &cand_cost[size_t(i) * kCap];
-    for (int k = 0; k < c; ++k) {
-      idx[k] = scratch_idx[k];
-      cst[k] = row[idx[k]];
-    }
-    cand_count[i] = c;
-    tau[i] = c == 0 ? -INFINITY : c == n ? INFINITY : t;  // all candidates: nothing outside to bound
-  };
-  for (int i = 0; i < n; ++i) {
-    distance_row(a[i][0], a[i][1], a[i][2], bx.data(), by.data(), bz.data(), m, row.data());
-    rebuild(i);
-  }
-  owner.assign(m, -1);
-  assigned.assign(n, -1);
-  const double eps_final = std::max(opt.eps_final_rel * diameter, 1e-30);
-  double eps = std::max(diameter / opt.eps_factor, eps_final);
+  const double diameter = joint_diameter(a, b);
   AuctionStats st;
-  st.eps_final = eps_final;
-  for (;;) {
-    ++st.phases;
-    // A phase: everyone unassigned, prices kept (epsilon scaling), bid until all are assigned.
-    std::fill(owner.begin(), owner.end(), -1);
-    std::fill(assigned.begin(), assigned.end(), -1);
-    stack.resize(n);
-    for (int i = 0; i < n; ++i) stack[i] = n - 1 - i;
-    const float e = float(eps);
-    while (!stack.empty()) {
-      const int i = stack.back();
-      stack.pop_back();
-      detail::TwoMin r = candidates_two_min(&cand_cost[size_t(i) * kCap], &cand_idx[size_t(i) * kCap], price.data(),
-                                            cand_count[i]);
-      if (!(r.second <= tau[i])) {
-        distance_row(a[i][0], a[i][1], a[i][2], bx.data(), by.data(), bz.data(), m, row.data());
-        r = scan(row.data(), price.data(), m);
-        rebuild(i);
-        ++st.full_scans;
-      }
-      price[r.arg] += (r.second - r.best) + e;  // the bid: raise the price until i is indifferent, plus eps
-      if (owner[r.arg] >= 0) {
-        assigned[owner[r.arg]] = -1;
-        stack.push_back(owner[r.arg]);
-      }
-      owner[r.arg] = i;
-      assigned[i] = r.arg;
-      ++st.bids;
-    }
-    if (eps <= eps_final) break;
-    eps = std::max(eps / opt.eps_factor, eps_final);
+  st.eps_final = std::max(opt.eps_final_rel * diameter, 1e-30);
+  double eps = std::max(diameter / opt.eps_factor, st.eps_final);
+  std::vector<float> init;
+  const int nc = opt.coarse_ratio > 1 ? n / opt.coarse_ratio : 0;
+  const double eps_coarse = std::max(opt.coarse_eps_rel * diameter, st.eps_final);
+  if (nc >= 64 && eps_coarse < eps) {
+    init = coarse_prices(a, b, nc, diameter, eps, eps_coarse, opt.eps_factor, st);
+    eps = eps_coarse;
   }
+  thread_local Auction fine;
+  fine.reset(a, b, diameter, init);
+  fine.run(eps, st.eps_final, opt.eps_factor, st.bids, st.full_scans, st.phases);
   double total = 0;
   for (int i = 0; i < n; ++i) {
-    const Vec3f &p = a[i], &q = b[assigned[i]];
+    const Vec3f &p = a[i], &q = b[fine.assigned[i]];
     const double dx = double(p[0]) - q[0], dy = double(p[1]) - q[1], dz = double(p[2]) - q[2];
     total += std::sqrt(dx * dx + dy * dy + dz * dz);
   }

@@ -2,10 +2,15 @@
 // distance over an optimal bijection, EMD(A, B) = min_pi 1/n sum_i |a_i - b_pi(i)|.
 //   exact:   Hungarian algorithm (shortest augmenting paths with potentials, O(n^3), double) — the
 //            reference, used by the tests and by `genudc eval --emd exact`.
-//   auction: Bertsekas' forward auction with epsilon scaling (float costs, per-point candidate lists
-//            with an exactness test, SIMD full-row rescans when the test fails). Its
-//            matching costs at most n * eps_final more than the optimum, i.e. the mean is at most
-//            eps_final above the exact EMD (the tests and `genudc bench eval` measure the actual gap).
+//   auction: Bertsekas' forward auction with epsilon scaling, warm-started from a coarse solve
+//            (float costs, per-point candidate lists with an exactness test, SIMD full-row rescans
+//            when the test fails). Its matching costs at most n * eps_final more than the optimum,
+//            i.e. the mean is at most eps_final above the exact EMD (the tests and `genudc bench eval`
+//            measure the actual gap).
+// The warm start: the auction on an evenly strided subsample of n / coarse_ratio points of each cloud
+// runs the first, coarse epsilon phases; its prices, extended to all of b as the largest 1-Lipschitz
+// function below them (p_j = max_k p_k - |b_j - b_k|), start the full auction at coarse_eps_rel. Only
+// the starting prices change: the guarantee is that of any auction (it holds for every start).
 #pragma once
 #include <cstdint>
 #include <string>
@@ -26,13 +31,16 @@ const char* emd_method_name(EmdMethod m);              // "exact-hungarian" | "a
 double assignment_exact(const std::vector<double>& cost, int n, std::vector<int>* match = nullptr);
 
 struct AuctionOptions {
-  double eps_final_rel = 5e-4;  // eps_final = eps_final_rel * (diagonal of the joint bounding box)
-  double eps_factor = 8;        // eps divides by this between phases
+  double eps_final_rel = 5e-4;     // eps_final = eps_final_rel * D, D = diagonal of the joint bounding box
+  double eps_factor = 8;           // eps starts at D / eps_factor and divides by it between phases
+  int coarse_ratio = 8;            // warm start from n / coarse_ratio points (off: <= 1, or fewer than 64)
+  double coarse_eps_rel = 1. / 64;  // the coarse solve ends, the full one starts, at coarse_eps_rel * D
 };
 struct AuctionStats {
-  int phases = 0;
-  int64_t bids = 0;
+  int phases = 0;          // of the full-size auction
+  int64_t bids = 0;        // of the full-size auction
   int64_t full_scans = 0;  // bids whose candidate list could not prove its choice (rescanned the row)
+  int64_t coarse_bids = 0;
   double eps_final = 0;  // absolute: bound on (auction EMD - exact EMD)
 };
 
@@ -44,22 +52,25 @@ std::vector<double> emd_matrix(const std::vector<PointCloud>& a, const std::vect
                                EmdMethod method, Progress* progress = nullptr);
 
 namespace detail {
-// Over j in [0, n) (n a multiple of 16) of v_j = cost[j] + price[j]: the smallest value, its lowest
-// index, and the second smallest value (a duplicate of the smallest counts).
+// Over j in [0, n) (n a multiple of 16) of v_j = cost[j] + price[j], stored to values[j]: the smallest
+// value, its lowest index, and the second smallest value (a duplicate of the smallest counts).
 struct TwoMin {
   float best, second;
   int arg;
 };
-TwoMin row_two_min_avx2(const float* cost, const float* price, int n);
-TwoMin row_two_min_avx512(const float* cost, const float* price, int n);
+TwoMin row_two_min_avx2(const float* cost, const float* price, int n, float* values);
+TwoMin row_two_min_avx512(const float* cost, const float* price, int n, float* values);
 // out[j] = |p - b_j| for j in [0, m), m a multiple of 16, b as x[], y[], z[].
 void distance_row_avx2(float px, float py, float pz, const float* bx, const float* by, const float* bz, int m, float* out);
 // Over candidate k < count of v_k = cost[k] + price[idx[k]] (idx ascending): as row_two_min, with
-// arg the object index idx[k].
+// arg the object index idx[k]. The scalar version is the reference and the AVX2 path.
+TwoMin candidates_two_min_scalar(const float* cost, const int* idx, const float* price, int count);
 TwoMin candidates_two_min_avx512(const float* cost, const int* idx, const float* price, int count);
-// Copies the j < n with row[j] <= tau, in ascending order, to idx/cost (which need n + 16 slots);
-// returns how many.
-int collect_below_avx512(const float* row, int n, float tau, int* idx, float* cost);
+// The j < n with values[j] <= tau, in ascending order: j to idx, cost[j] to cost_out (both need
+// limit + 16 slots). Returns how many, or stops early with a count > limit once there are more (the
+// SIMD version may then count up to 15 more). Scalar: the reference and the AVX2 path.
+int collect_below_scalar(const float* values, const float* cost, int n, float tau, int limit, int* idx, float* cost_out);
+int collect_below_avx512(const float* values, const float* cost, int n, float tau, int limit, int* idx, float* cost_out);
 void distance_row_avx512(float px, float py, float pz, const float* bx, const float* by, const float* bz, int m, float* out);
 }  // namespace detail
 

@@ -41,12 +41,13 @@ TwoMin reduce_lanes(__m512 m1, __m512 m2, __m512i arg) {
 
 }  // namespace
 
-TwoMin row_two_min_avx512(const float* cost, const float* price, int n) {
+TwoMin row_two_min_avx512(const float* cost, const float* price, int n, float* values) {
   __m512 m1 = _mm512_set1_ps(INFINITY), m2 = m1;
   __m512i idx = _mm512_setzero_si512(), j = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
   const __m512i step = _mm512_set1_epi32(16);
   for (int k = 0; k < n; k += 16) {
     const __m512 v = _mm512_add_ps(_mm512_loadu_ps(cost + k), _mm512_loadu_ps(price + k));
+    _mm512_storeu_ps(values + k, v);
     const __mmask16 lt = _mm512_cmp_ps_mask(v, m1, _CMP_LT_OQ);
     m2 = _mm512_min_ps(m2, _mm512_max_ps(m1, v));
     m1 = _mm512_min_ps(m1, v);
@@ -73,21 +74,18 @@ TwoMin candidates_two_min_avx512(const float* cost, const int* idx, const float*
   return reduce_lanes(m1, m2, arg);
 }
 
-int collect_below_avx512(const float* row, int n, float tau, int* idx, float* cost) {
+int collect_below_avx512(const float* values, const float* cost, int n, float tau, int limit, int* idx, float* cost_out) {
   const __m512 t = _mm512_set1_ps(tau);
-  __m512i j = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-  const __m512i step = _mm512_set1_epi32(16);
+  const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
   int c = 0;
-  for (int k = 0; k < n; k += 16) {
+  for (int k = 0; k < n && c <= limit; k += 16) {
     const __mmask16 valid = n - k >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << (n - k)) - 1);
-    const __m512 v = _mm512_maskz_loadu_ps(valid, row + k);
-    const __mmask16 below = _mm512_mask_cmp_ps_mask(valid, v, t, _CMP_LE_OQ);
-    // Compress in registers, then a plain store (a compressing store to memory is slow on Intel);
-    // the caller's buffers have 16 spare slots.
-    _mm512_storeu_si512(idx + c, _mm512_maskz_compress_epi32(below, j));
-    _mm512_storeu_ps(cost + c, _mm512_maskz_compress_ps(below, v));
+    const __mmask16 below = _mm512_mask_cmp_ps_mask(valid, _mm512_maskz_loadu_ps(valid, values + k), t, _CMP_LE_OQ);
+    // No branch on `below` (hits are sparse and random: a branch mispredicts). Compress in registers, then a plain store (a compressing store to memory is slow on Intel and
+    // AMD); the caller's buffers have 16 spare slots.
+    _mm512_storeu_si512(idx + c, _mm512_maskz_compress_epi32(below, _mm512_add_epi32(lane, _mm512_set1_epi32(k))));
+    _mm512_storeu_ps(cost_out + c, _mm512_maskz_compress_ps(below, _mm512_maskz_loadu_ps(valid, cost + k)));
     c += __builtin_popcount(below);
-    j = _mm512_add_epi32(j, step);
   }
   return c;
 }
