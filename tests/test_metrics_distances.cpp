@@ -162,7 +162,7 @@ TEST_CASE("emd: auction kernels match their references over a size sweep", "[met
       for (int j = 0; j < m; ++j) values[j] = cost[j] + price[j];
       for (float tau : {-1.f, ref.best, ref.second, 0.5f * (ref.best + ref.second) + 0.3f, 1e30f})
         for (int limit : {0, 5, n}) {
-          std::vector<int> idx_ref(limit + 16, -7), idx(limit + 16, -7);
+          std::vector<uint16_t> idx_ref(limit + 16, 7777), idx(limit + 16, 7777);
           std::vector<float> c_ref(limit + 16, NAN), c(limit + 16, NAN);
           const int k_ref = detail::collect_below_scalar(values.data(), cost.data(), n, tau, limit, idx_ref.data(), c_ref.data());
           int expected = 0;
@@ -186,11 +186,9 @@ TEST_CASE("emd: auction kernels match their references over a size sweep", "[met
         }
       // Two-min over an ascending candidate list.
       for (int count : {0, 1, std::min(n, 5), std::min(n, 17), n}) {
-        std::vector<int> idx(n);
-        std::iota(idx.begin(), idx.end(), 0);
-        std::vector<int> pick;
+        std::vector<uint16_t> pick;
         for (int j = 0; j < n && int(pick.size()) < count; ++j)
-          if (n - j <= count - int(pick.size()) || rng.uniform(0, 1) < 0.5f) pick.push_back(j);
+          if (n - j <= count - int(pick.size()) || rng.uniform(0, 1) < 0.5f) pick.push_back(uint16_t(j));
         std::vector<float> pc(pick.size());
         for (size_t k = 0; k < pick.size(); ++k) pc[k] = cost[pick[k]];
         const detail::TwoMin r_ref = detail::candidates_two_min_scalar(pc.data(), pick.data(), price.data(), int(pick.size()));

@@ -141,17 +141,17 @@ void distance_row_avx2(float px, float py, float pz, const float* bx, const floa
 
 namespace detail {
 
-int collect_below_scalar(const float* values, const float* cost, int n, float tau, int limit, int* idx, float* cost_out) {
+int collect_below_scalar(const float* values, const float* cost, int n, float tau, int limit, uint16_t* idx, float* cost_out) {
   int c = 0;
   for (int j = 0; j < n && c <= limit; ++j)
     if (values[j] <= tau) {
-      idx[c] = j;
+      idx[c] = uint16_t(j);
       cost_out[c++] = cost[j];
     }
   return c;
 }
 
-detail::TwoMin candidates_two_min_scalar(const float* cost, const int* idx, const float* price, int count) {
+detail::TwoMin candidates_two_min_scalar(const float* cost, const uint16_t* idx, const float* price, int count) {
   detail::TwoMin r{INFINITY, INFINITY, -1};
   for (int k = 0; k < count; ++k) {  // ascending object index: ties keep the lowest
     const float v = cost[k] + price[idx[k]];
@@ -242,7 +242,7 @@ class Auction {
     while (!stack_.empty()) {
       const int i = stack_.back();
       stack_.pop_back();
-      int* idx = &cand_idx_[size_t(i) * kStride];
+      uint16_t* idx = &cand_idx_[size_t(i) * kStride];
       float* cost = &cand_cost_[size_t(i) * kStride];
       detail::TwoMin r = k_.candidates_two_min(cost, idx, price.data(), cand_count_[i]);
       if (!(r.second <= tau_[i])) {
@@ -261,7 +261,7 @@ class Auction {
   }
 
   // The exact best and second best of a_i over all objects; rebuilds i's candidates around them.
-  detail::TwoMin rescan(int i, int* idx, float* cost) {
+  detail::TwoMin rescan(int i, uint16_t* idx, float* cost) {
     const Vec3f& p = (*a_)[i];
     k_.distance_row(p[0], p[1], p[2], bx_.data(), by_.data(), bz_.data(), m_, row_.data());
     const detail::TwoMin r = k_.scan(row_.data(), price.data(), m_, values_.data());
@@ -291,8 +291,8 @@ class Auction {
   struct Kernels {
     detail::TwoMin (*scan)(const float*, const float*, int, float*);
     void (*distance_row)(float, float, float, const float*, const float*, const float*, int, float*);
-    int (*collect_below)(const float*, const float*, int, float, int, int*, float*);
-    detail::TwoMin (*candidates_two_min)(const float*, const int*, const float*, int);
+    int (*collect_below)(const float*, const float*, int, float, int, uint16_t*, float*);
+    detail::TwoMin (*candidates_two_min)(const float*, const uint16_t*, const float*, int);
   };
   static Kernels kernels() {
     if (best_isa() == Isa::avx512)
@@ -306,7 +306,8 @@ class Auction {
   const PointCloud* a_ = nullptr;
   int n_ = 0, m_ = 0;
   std::vector<float> bx_, by_, bz_, row_, values_, cand_cost_, tau_, delta_;
-  std::vector<int> owner_, stack_, cand_idx_, cand_count_;
+  std::vector<int> owner_, stack_, cand_count_;
+  std::vector<uint16_t> cand_idx_;
 };
 
 // The coarse warm start: prices of b from the auction between evenly strided subsamples of nc points,
@@ -350,6 +351,9 @@ double emd_auction(const PointCloud& a, const PointCloud& b, const AuctionOption
   check_pair(a, b);
   if (!(opt.eps_final_rel > 0) || !(opt.eps_factor > 1) || !(opt.coarse_eps_rel > 0))
     throw std::invalid_argument("emd auction: bad options");
+  if (a.size() > size_t(detail::kMaxAuctionPoints))
+    throw std::invalid_argument("emd auction: at most " + std::to_string(detail::kMaxAuctionPoints) + " points per cloud (got " +
+                                std::to_string(a.size()) + "); use fewer --points");
   const int n = int(a.size());
   const double diameter = joint_diameter(a, b);
   AuctionStats st;

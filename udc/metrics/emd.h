@@ -62,16 +62,20 @@ TwoMin row_two_min_avx2(const float* cost, const float* price, int n, float* val
 TwoMin row_two_min_avx512(const float* cost, const float* price, int n, float* values);
 // out[j] = |p - b_j| for j in [0, m), m a multiple of 16, b as x[], y[], z[].
 void distance_row_avx2(float px, float py, float pz, const float* bx, const float* by, const float* bz, int m, float* out);
+// Candidate lists hold 16-bit object indices (a sixth less memory traffic per bid than 32-bit with
+// the float cost beside them); the auction therefore takes at most kMaxAuctionPoints points.
+constexpr int kMaxAuctionPoints = 65536;
 // Over candidate k < count of v_k = cost[k] + price[idx[k]] (idx ascending): as row_two_min, with
 // arg the object index idx[k]. The scalar version is the reference and the AVX2 path.
-TwoMin candidates_two_min_scalar(const float* cost, const int* idx, const float* price, int count);
-TwoMin candidates_two_min_avx512(const float* cost, const int* idx, const float* price, int count);
+TwoMin candidates_two_min_scalar(const float* cost, const uint16_t* idx, const float* price, int count);
+TwoMin candidates_two_min_avx512(const float* cost, const uint16_t* idx, const float* price, int count);
 // The j < n with values[j] <= tau, in ascending order: j to idx, cost[j] to cost_out (both need
 // limit + 16 slots). Returns how many, or stops early with a count > limit once there are more (the
 // SIMD version may then count up to 15 more). Scalar: the reference and the AVX2 path.
-int collect_below_scalar(const float* values, const float* cost, int n, float tau, int limit, int* idx, float* cost_out);
-int collect_below_avx512(const float* values, const float* cost, int n, float tau, int limit, int* idx, float* cost_out);
+int collect_below_scalar(const float* values, const float* cost, int n, float tau, int limit, uint16_t* idx, float* cost_out);
+int collect_below_avx512(const float* values, const float* cost, int n, float tau, int limit, uint16_t* idx, float* cost_out);
 void distance_row_avx512(float px, float py, float pz, const float* bx, const float* by, const float* bz, int m, float* out);
+
 }  // namespace detail
 
 }  // namespace genudc

@@ -57,13 +57,13 @@ TwoMin row_two_min_avx512(const float* cost, const float* price, int n, float* v
   return reduce_lanes(m1, m2, idx);
 }
 
-TwoMin candidates_two_min_avx512(const float* cost, const int* idx, const float* price, int count) {
+TwoMin candidates_two_min_avx512(const float* cost, const uint16_t* idx, const float* price, int count) {
   const __m512 inf = _mm512_set1_ps(INFINITY);
   __m512 m1 = inf, m2 = inf;
   __m512i arg = _mm512_set1_epi32(-1);
   for (int k = 0; k < count; k += 16) {
     const __mmask16 valid = count - k >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << (count - k)) - 1);
-    const __m512i j = _mm512_maskz_loadu_epi32(valid, idx + k);
+    const __m512i j = _mm512_cvtepu16_epi32(_mm256_maskz_loadu_epi16(valid, idx + k));
     const __m512 p = _mm512_mask_i32gather_ps(inf, valid, j, price, 4);
     const __m512 v = _mm512_mask_add_ps(inf, valid, _mm512_maskz_loadu_ps(valid, cost + k), p);
     const __mmask16 lt = _mm512_cmp_ps_mask(v, m1, _CMP_LT_OQ);
@@ -74,7 +74,7 @@ TwoMin candidates_two_min_avx512(const float* cost, const int* idx, const float*
   return reduce_lanes(m1, m2, arg);
 }
 
-int collect_below_avx512(const float* values, const float* cost, int n, float tau, int limit, int* idx, float* cost_out) {
+int collect_below_avx512(const float* values, const float* cost, int n, float tau, int limit, uint16_t* idx, float* cost_out) {
   const __m512 t = _mm512_set1_ps(tau);
   const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
   int c = 0;
@@ -83,7 +83,8 @@ int collect_below_avx512(const float* values, const float* cost, int n, float ta
     const __mmask16 below = _mm512_mask_cmp_ps_mask(valid, _mm512_maskz_loadu_ps(valid, values + k), t, _CMP_LE_OQ);
     // No branch on `below` (hits are sparse and random: a branch mispredicts). Compress in registers, then a plain store (a compressing store to memory is slow on Intel and
     // AMD); the caller's buffers have 16 spare slots.
-    _mm512_storeu_si512(idx + c, _mm512_maskz_compress_epi32(below, _mm512_add_epi32(lane, _mm512_set1_epi32(k))));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(idx + c),
+                        _mm512_cvtepi32_epi16(_mm512_maskz_compress_epi32(below, _mm512_add_epi32(lane, _mm512_set1_epi32(k)))));
     _mm512_storeu_ps(cost_out + c, _mm512_maskz_compress_ps(below, _mm512_maskz_loadu_ps(valid, cost + k)));
     c += __builtin_popcount(below);
   }
