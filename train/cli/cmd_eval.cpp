@@ -67,6 +67,9 @@ void run_eval(const EvalOptions& o) {
       const AuctionOptions a;
       proto["emd_auction_eps_final_rel"] = a.eps_final_rel;
       proto["emd_auction_eps_factor"] = a.eps_factor;
+      proto["emd_auction_coarse_ratio"] = a.coarse_ratio;
+      proto["emd_auction_coarse_eps_rel"] = a.coarse_eps_rel;
+      proto["emd_auction_bound"] = "auction EMD - exact EMD <= eps_final_rel * diagonal of the pair's joint bounding box";
     }
     if (p.metrics.count("lfd")) proto["lfd_image_px"] = p.lfd.image_px;
     j["protocol"] = proto;
