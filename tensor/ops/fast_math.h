@@ -6,15 +6,13 @@
 // it +inf (x >= 88.376 gives +inf; a true float overflow starts at 88.72). NaN passes the clamp and
 // propagates through the arithmetic.
 //
-// exp_t<T> is the exp of the templated kernels. It is std::exp for now, in float too: with exp_fast
-// in float (exp 8x, silu 7x, softmax ~15x faster on one thread, bench tensor-ops) the ~1 ulp
-// differences move a near-zero U-Net bias gradient past the absolute tolerance of
-// tests/test_golden_nn.cpp. Switching exp_t's float case to exp_fast is the one-line change once
-// that tolerance is relative to the gradient's scale.
+// exp_t<T> is the exp of the templated kernels: exp_fast in float (it vectorises; libm's expf does
+// not), std::exp in double (the gradient checks' reference precision).
 #pragma once
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <type_traits>
 
 namespace genudc {
 
@@ -44,7 +42,10 @@ inline float exp_fast(float x) {
 
 template <class T>
 inline T exp_t(T x) {
-  return std::exp(x);
+  if constexpr (std::is_same_v<T, float>)
+    return exp_fast(x);
+  else
+    return std::exp(x);
 }
 
 }  // namespace genudc
