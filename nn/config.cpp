@@ -1,10 +1,11 @@
 #include "nn/config.h"
 
 #include <cmath>
-#include <set>
 #include <stdexcept>
 
 #include <nlohmann/json.hpp>
+
+#include "tensor/json_reader.h"
 
 namespace genudc::nn {
 
@@ -20,65 +21,14 @@ void read_config(const json& j, const std::string& where, VaeConfig& c);
 void read_config(const json& j, const std::string& where, UNetConfig& c);
 void read_config(const json& j, const std::string& where, ModelConfig& c);
 
-// Reads the keys of one JSON object strictly: wrong types and unknown keys are errors.
-class StrictReader {
- public:
-  StrictReader(const json& j, std::string where) : j_(j), where_(std::move(where)) {
-    if (!j.is_object()) bad(where_, "expected a JSON object, got " + j.dump());
-  }
-  void read(const char* key, int& out) {
-    if (const json* v = find(key)) {
-      if (!v->is_number_integer()) bad(at(key), "expected an integer, got " + v->dump());
-      const int64_t x = v->get<int64_t>();
-      if (x < -(int64_t(1) << 31) || x >= (int64_t(1) << 31)) bad(at(key), "out of range: " + v->dump());
-      out = int(x);
-    }
-  }
-  void read(const char* key, double& out) {
-    if (const json* v = find(key)) {
-      if (!v->is_number()) bad(at(key), "expected a number, got " + v->dump());
-      out = v->get<double>();
-    }
-  }
-  void read(const char* key, bool& out) {
-    if (const json* v = find(key)) {
-      if (!v->is_boolean()) bad(at(key), "expected true or false, got " + v->dump());
-      out = v->get<bool>();
-    }
-  }
-  void read(const char* key, std::vector<int>& out) {
-    if (const json* v = find(key)) {
-      if (!v->is_array()) bad(at(key), "expected an array of integers, got " + v->dump());
-      out.clear();
-      for (const json& e : *v) {
-        if (!e.is_number_integer()) bad(at(key), "expected an array of integers, got " + v->dump());
-        out.push_back(e.get<int>());
-      }
-    }
-  }
-  template <class T>
-  void read_object(const char* key, T& out) {
-    if (const json* v = find(key)) read_config(*v, at(key), out);
-  }
-  void finish() const {
-    for (auto it = j_.begin(); it != j_.end(); ++it)
-      if (!seen_.count(it.key())) bad(at(it.key()), "unknown key");
-  }
-  std::string at(const std::string& key) const { return where_ + "." + key; }
-
- private:
-  const json* find(const char* key) {
-    seen_.insert(key);
-    auto it = j_.find(key);
-    return it == j_.end() ? nullptr : &*it;
-  }
-  const json& j_;
-  std::string where_;
-  std::set<std::string> seen_;
-};
+// A nested config object: read by its own read_config, errors named "<where>.<key>".
+template <class T>
+void read_object(StrictJsonReader& r, const char* key, T& out) {
+  if (const json* v = r.child(key)) read_config(*v, r.at(key), out);
+}
 
 void read_config(const json& j, const std::string& where, VaeConfig& c) {
-  StrictReader r(j, where);
+  StrictJsonReader r(j, where);
   r.read("latent_channels", c.latent_channels);
   r.read("base_channels", c.base_channels);
   r.read("channel_mults", c.channel_mults);
@@ -89,7 +39,7 @@ void read_config(const json& j, const std::string& where, VaeConfig& c) {
 }
 
 void read_config(const json& j, const std::string& where, UNetConfig& c) {
-  StrictReader r(j, where);
+  StrictJsonReader r(j, where);
   r.read("base_channels", c.base_channels);
   r.read("channel_mults", c.channel_mults);
   r.read("num_res_blocks", c.num_res_blocks);
@@ -102,12 +52,12 @@ void read_config(const json& j, const std::string& where, UNetConfig& c) {
 }
 
 void read_config(const json& j, const std::string& where, ModelConfig& c) {
-  StrictReader r(j, where);
+  StrictJsonReader r(j, where);
   r.read("resolution", c.resolution);
   r.read("joint_fv", c.joint_fv);
-  r.read_object("vae", c.vae);
-  r.read_object("diffusion", c.diffusion);
-  r.read_object("refiner", c.refiner);
+  read_object(r, "vae", c.vae);
+  read_object(r, "diffusion", c.diffusion);
+  read_object(r, "refiner", c.refiner);
   r.finish();
 }
 

@@ -156,3 +156,35 @@ TEST_CASE("train: bad checkpoints and mismatched configs are rejected with the f
   REQUIRE_THROWS_WITH(run("diffusion", c, data, fresh_dir("empty"), 4, true), Catch::Contains("vae.ckpt"));
   fs::remove_all(dir);
 }
+
+TEST_CASE("train: run configs are read strictly, errors name the file and the key", "[train]") {
+  auto err = [](const std::string& text) {
+    try {
+      run_config_from_json_text(text, "run.json");
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  REQUIRE(err(R"({"name": "x"})") == "no error");
+  REQUIRE(err(R"({"nmae": "x"})") == "run.json: nmae: unknown key");
+  REQUIRE(err(R"({"train": {"vae": {"step": 3}}})") == "run.json: train.vae.step: unknown key");
+  REQUIRE(err(R"({"train": {"vea": {}}})") == "run.json: train.vea: unknown key");
+  REQUIRE(err(R"({"train": {"vae": {"steps": 2.5}}})") == "run.json: train.vae.steps: expected an integer, got 2.5");
+  REQUIRE(err(R"({"train": {"vae": {"batch_size": 4294967296}}})") == "run.json: train.vae.batch_size: out of range: 4294967296");
+  REQUIRE(err(R"({"data": {"seed": -1}})") == "run.json: data.seed: out of range: -1");
+  REQUIRE(err(R"({"data": {"augment": "yes"}})") == "run.json: data.augment: expected true or false, got \"yes\"");
+  REQUIRE(err(R"({"sample": {"sampler": 3}})") == "run.json: sample.sampler: expected a string, got 3");
+  REQUIRE(err(R"({"sample": {"sampler": "euler"}})") == "run.json: sample.sampler: must be \"ddpm\" or \"ddim\"");
+  REQUIRE(err(R"({"ddpm": []})") == "run.json: ddpm: expected a JSON object, got []");
+  REQUIRE(err(R"({"model": {"resolutoin": 32}})") == "run.json: model.resolutoin: unknown key");
+  REQUIRE(err("{").rfind("run.json: invalid JSON", 0) == 0);
+  int shipped = 0;  // every config the project ships reads cleanly
+  for (const auto& e : std::filesystem::directory_iterator(std::string(GENUDC_SOURCE_DIR) + "/configs"))
+    if (e.path().extension() == ".json") {
+      INFO(e.path());
+      REQUIRE_NOTHROW(load_run_config(e.path().string()));
+      ++shipped;
+    }
+  REQUIRE(shipped >= 4);
+}

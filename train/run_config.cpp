@@ -1,10 +1,10 @@
 #include "run_config.h"
 
 #include <nlohmann/json.hpp>
-#include <set>
 #include <stdexcept>
 
 #include "tensor/fileio.h"
+#include "tensor/json_reader.h"
 
 namespace genudc {
 
@@ -12,63 +12,21 @@ using json = nlohmann::json;
 
 namespace {
 
-// Strict reader of one JSON object: every key must be read, types must match.
-class ObjectReader {
- public:
-  ObjectReader(const json& j, std::string where) : j_(j), where_(std::move(where)) {
-    if (!j.is_object()) fail(where_, "must be an object");
-  }
-  ~ObjectReader() noexcept(false) {
-    if (std::uncaught_exceptions()) return;
-    for (auto it = j_.begin(); it != j_.end(); ++it)
-      if (!seen_.count(it.key())) fail(at(it.key()), "unknown key");
-  }
-  template <class T>
-  void get(const char* key, T& out) {
-    seen_.insert(key);
-    if (!j_.contains(key)) return;
-    const json& v = j_.at(key);
-    if constexpr (std::is_same_v<T, bool>) {
-      if (!v.is_boolean()) fail(at(key), "must be true or false");
-    } else if constexpr (std::is_integral_v<T>) {
-      if (!v.is_number_integer()) fail(at(key), "must be an integer");
-      if (std::is_unsigned_v<T> && v.get<int64_t>() < 0) fail(at(key), "must be >= 0");
-    } else if constexpr (std::is_floating_point_v<T>) {
-      if (!v.is_number()) fail(at(key), "must be a number");
-    } else if constexpr (std::is_same_v<T, std::string>) {
-      if (!v.is_string()) fail(at(key), "must be a string");
-    }
-    out = v.get<T>();
-  }
-  const json* child(const char* key) {
-    seen_.insert(key);
-    return j_.contains(key) ? &j_.at(key) : nullptr;
-  }
-  std::string at(const std::string& key) const { return where_.empty() ? key : where_ + "." + key; }
-  [[noreturn]] static void fail(const std::string& where, const std::string& problem) {
-    throw std::invalid_argument(where + ": " + problem);
-  }
-
- private:
-  const json& j_;
-  std::string where_;
-  std::set<std::string> seen_;
-};
-
 void require(bool ok, const std::string& where, const std::string& problem) {
-  if (!ok) ObjectReader::fail(where, problem);
+  if (!ok) StrictJsonReader::fail(where, problem);
 }
 
 void read_stage(const json& j, const std::string& where, StageConfig& s) {
-  ObjectReader r(j, where);
-  r.get("steps", s.steps);
-  r.get("batch_size", s.batch_size);
-  r.get("lr", s.lr);
-  r.get("warmup_steps", s.warmup_steps);
-  r.get("weight_decay", s.weight_decay);
-  r.get("grad_clip", s.grad_clip);
-  r.get("checkpoint_every", s.checkpoint_every);
-  r.get("seed", s.seed);
+  StrictJsonReader r(j, where);
+  r.read("steps", s.steps);
+  r.read("batch_size", s.batch_size);
+  r.read("lr", s.lr);
+  r.read("warmup_steps", s.warmup_steps);
+  r.read("weight_decay", s.weight_decay);
+  r.read("grad_clip", s.grad_clip);
+  r.read("checkpoint_every", s.checkpoint_every);
+  r.read("seed", s.seed);
+  r.finish();
   require(s.steps >= 1, where + ".steps", "must be >= 1");
   require(s.batch_size >= 1, where + ".batch_size", "must be >= 1");
   require(s.lr > 0 && s.lr < 1, where + ".lr", "must be in (0, 1)");
@@ -87,23 +45,25 @@ json stage_json(const StageConfig& s) {
 
 RunConfig parse(const json& j, const std::string& src) {
   RunConfig c;
-  ObjectReader r(j, "");
-  r.get("name", c.name);
+  StrictJsonReader r(j, "");
+  r.read("name", c.name);
   if (const json* m = r.child("model")) c.model = nn::model_config_from_json(*m, "model");
   if (const json* d = r.child("data")) {
-    ObjectReader rd(*d, "data");
-    rd.get("augment", c.data.augment);
-    rd.get("holdout_fraction", c.data.holdout_fraction);
-    rd.get("seed", c.data.seed);
+    StrictJsonReader rd(*d, "data");
+    rd.read("augment", c.data.augment);
+    rd.read("holdout_fraction", c.data.holdout_fraction);
+    rd.read("seed", c.data.seed);
+    rd.finish();
     require(c.data.holdout_fraction >= 0 && c.data.holdout_fraction < 1, "data.holdout_fraction", "must be in [0, 1)");
   }
   if (const json* d = r.child("ddpm")) {
-    ObjectReader rd(*d, "ddpm");
-    rd.get("timesteps", c.ddpm.timesteps);
-    rd.get("beta_start", c.ddpm.beta_start);
-    rd.get("beta_end", c.ddpm.beta_end);
-    rd.get("ema_decay", c.ddpm.ema_decay);
-    rd.get("latent_copies", c.ddpm.latent_copies);
+    StrictJsonReader rd(*d, "ddpm");
+    rd.read("timesteps", c.ddpm.timesteps);
+    rd.read("beta_start", c.ddpm.beta_start);
+    rd.read("beta_end", c.ddpm.beta_end);
+    rd.read("ema_decay", c.ddpm.ema_decay);
+    rd.read("latent_copies", c.ddpm.latent_copies);
+    rd.finish();
     require(c.ddpm.timesteps >= 2, "ddpm.timesteps", "must be >= 2");
     require(c.ddpm.beta_start > 0 && c.ddpm.beta_start <= c.ddpm.beta_end && c.ddpm.beta_end < 1, "ddpm.beta_start",
             "need 0 < beta_start <= beta_end < 1");
@@ -111,19 +71,22 @@ RunConfig parse(const json& j, const std::string& src) {
     require(c.ddpm.latent_copies >= 1 && c.ddpm.latent_copies <= 48, "ddpm.latent_copies", "must be in [1, 48]");
   }
   if (const json* t = r.child("train")) {
-    ObjectReader rt(*t, "train");
+    StrictJsonReader rt(*t, "train");
     if (const json* s = rt.child("vae")) read_stage(*s, "train.vae", c.vae);
     if (const json* s = rt.child("diffusion")) read_stage(*s, "train.diffusion", c.diffusion);
     if (const json* s = rt.child("refiner")) read_stage(*s, "train.refiner", c.refiner);
+    rt.finish();
   }
   if (const json* s = r.child("sample")) {
-    ObjectReader rs(*s, "sample");
-    rs.get("sampler", c.sample.sampler);
-    rs.get("steps", c.sample.steps);
-    rs.get("clip_x0", c.sample.clip_x0);
+    StrictJsonReader rs(*s, "sample");
+    rs.read("sampler", c.sample.sampler);
+    rs.read("steps", c.sample.steps);
+    rs.read("clip_x0", c.sample.clip_x0);
+    rs.finish();
     require(c.sample.sampler == "ddpm" || c.sample.sampler == "ddim", "sample.sampler", "must be \"ddpm\" or \"ddim\"");
     require(c.sample.steps >= 1 && c.sample.steps <= c.ddpm.timesteps, "sample.steps", "must be in [1, timesteps]");
   }
+  r.finish();
   return c;
 }
 
