@@ -24,19 +24,13 @@ UdcGrid make_empty_grid(int X) {
 }
 
 UdcTransform normalization_for(const TriMesh& mesh, int X) {
-  Vec3d lo{INFINITY, INFINITY, INFINITY}, hi{-INFINITY, -INFINITY, -INFINITY};
-  for (const Tri& t : mesh.faces)
-    for (int32_t v : t)
-      for (int a = 0; a < 3; ++a) {
-        lo[a] = std::min(lo[a], mesh.vertices[size_t(v)][a]);
-        hi[a] = std::max(hi[a], mesh.vertices[size_t(v)][a]);
-      }
-  const double side = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]});
+  const Box3d box = face_bounds(mesh);
+  const double side = box.longest_side();
   if (!(side > 0) || !std::isfinite(side))
     throw FileError(mesh.source.empty() ? "<mesh>" : mesh.source, "mesh has zero extent (all faces in one point)");
   UdcTransform t;
   t.scale = (double(X) - 2 * kFitMarginCells) / side;
-  for (int a = 0; a < 3; ++a) t.offset[a] = 0.5 * double(X) - 0.5 * (lo[a] + hi[a]) * t.scale;
+  for (int a = 0; a < 3; ++a) t.offset[a] = 0.5 * double(X) - 0.5 * (box.lo[a] + box.hi[a]) * t.scale;
   return t;
 }
 

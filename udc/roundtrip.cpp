@@ -28,16 +28,9 @@ RoundTripResult roundtrip(const TriMesh& mesh, int X, int n_points, uint64_t see
   r.faces_out = int64_t(out.faces.size());
   r.vertices_out = int64_t(out.vertices.size());
   r.flagged_edges = grid.flagged_edges();
-  Vec3d lo{INFINITY, INFINITY, INFINITY}, hi{-INFINITY, -INFINITY, -INFINITY};
-  for (const Tri& t : mesh.faces)
-    for (int32_t v : t)
-      for (int a = 0; a < 3; ++a) {
-        lo[a] = std::min(lo[a], mesh.vertices[size_t(v)][a]);
-        hi[a] = std::max(hi[a], mesh.vertices[size_t(v)][a]);
-      }
-  r.longest_side = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]});
-  r.diagonal = std::sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
-                         (hi[2] - lo[2]) * (hi[2] - lo[2]));
+  const Box3d box = face_bounds(mesh);
+  r.longest_side = box.longest_side();
+  r.diagonal = box.diagonal();
   t0 = std::chrono::steady_clock::now();
   if (out.faces.empty()) {
     r.chamfer.l1_ab = r.chamfer.l1_ba = r.chamfer.l2_ab = r.chamfer.l2_ba = INFINITY;
