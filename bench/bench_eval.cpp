@@ -70,16 +70,7 @@ std::vector<TriMesh> make_shapes(const std::string& dir, int n, uint64_t seed) {
   std::vector<TriMesh> out;
   for (int i = 0; i < n; ++i) {
     TriMesh m = base[(i * 7 + int(seed)) % base.size()];
-    double q[4], len = 0;
-    for (double& x : q) {
-      x = rng.normal();
-      len += x * x;
-    }
-    len = std::sqrt(len);
-    const double w = q[0] / len, x = q[1] / len, y = q[2] / len, z = q[3] / len;
-    const double r[9] = {1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
-                         2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
-                         2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)};
+    const std::array<double, 9> r = random_rotation(rng);
     const double s[3] = {rng.uniform(0.8f, 1.25f), rng.uniform(0.8f, 1.25f), rng.uniform(0.8f, 1.25f)};
     for (Vec3d& v : m.vertices) {
       const Vec3d p = v;

@@ -56,4 +56,17 @@ uint64_t Rng::below(uint64_t n) {
   return uint64_t(m >> 64);
 }
 
+std::array<double, 9> random_rotation(Rng& rng) {
+  double q[4], len = 0;
+  for (double& x : q) {
+    x = rng.normal();
+    len += x * x;
+  }
+  len = std::sqrt(len);
+  const double w = q[0] / len, x = q[1] / len, y = q[2] / len, z = q[3] / len;
+  return {1 - 2 * (y * y + z * z), 2 * (x * y - z * w),     2 * (x * z + y * w),  //
+          2 * (x * y + z * w),     1 - 2 * (x * x + z * z), 2 * (y * z - x * w),  //
+          2 * (x * z - y * w),     2 * (y * z + x * w),     1 - 2 * (x * x + y * y)};
+}
+
 }  // namespace genudc

@@ -23,4 +23,7 @@ class Rng {
   std::array<uint64_t, 4> s_{};
 };
 
+// A rotation uniform over SO(3) (a normalised Gaussian quaternion, 4 normal() draws), row-major 3x3.
+std::array<double, 9> random_rotation(Rng& rng);
+
 }  // namespace genudc

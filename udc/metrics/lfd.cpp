@@ -121,18 +121,7 @@ const std::vector<Mat3>& light_field_rotations() {
   static const std::vector<Mat3> rs = [] {
     std::vector<Mat3> rs = {{1, 0, 0, 0, 1, 0, 0, 0, 1}};
     Rng rng(0x4c4644);  // "LFD"
-    while (int(rs.size()) < kLfdLightFields) {
-      double q[4], n = 0;
-      for (double& x : q) {
-        x = rng.normal();
-        n += x * x;
-      }
-      n = std::sqrt(n);
-      const double w = q[0] / n, x = q[1] / n, y = q[2] / n, z = q[3] / n;
-      rs.push_back({1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),  //
-                    2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),  //
-                    2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)});
-    }
+    while (int(rs.size()) < kLfdLightFields) rs.push_back(random_rotation(rng));
     return rs;
   }();
   return rs;
