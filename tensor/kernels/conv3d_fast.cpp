@@ -1,6 +1,7 @@
 // conv3d dispatcher: repacks NCDHW into channel-blocked buffers, packs the weights once per call and
 // runs the SIMD drivers (conv3d_simd.h) for the best ISA; shapes no fast kernel accepts go to the
 // reference (conv3d_ref.cpp). Workspace comes from the caching allocator (Tensor::empty).
+#include <immintrin.h>
 #include <omp.h>
 
 #include <algorithm>
@@ -26,6 +27,43 @@ constexpr int64_t kSlackFloats = (16 * 2 + 4) * 16;
 bool simd_accepts(const Conv3dShape& s) {
   return s.N > 0 && s.Cin > 0 && s.Cout > 0 && (s.K == 1 || s.K == 3) && (s.stride == 1 || s.stride == 2) &&
          (s.pad == 0 || s.pad == 1) && s.OD() > 0 && s.OH() > 0 && s.OW() > 0;
+}
+
+// d[x * CBW + c] = s[c * cs + x] for x < W, c < cnt: one row of NCDHW into the blocked layout. Full
+// blocks of 8 channels go through 8x8 in-register transposes (AVX2, also the AVX-512 path's: the
+// copy is memory-bound); the tails are scalar.
+void transpose_row(const float* s, int64_t cs, int W, int cnt, int CBW, float* d) {
+  int c0 = 0;
+  for (; c0 + 8 <= cnt; c0 += 8) {
+    const float* sc = s + c0 * cs;
+    int x = 0;
+    for (; x + 8 <= W; x += 8) {
+      __m256 r[8];
+      for (int c = 0; c < 8; ++c) r[c] = _mm256_loadu_ps(sc + c * cs + x);
+      const __m256 t0 = _mm256_unpacklo_ps(r[0], r[1]), t1 = _mm256_unpackhi_ps(r[0], r[1]);
+      const __m256 t2 = _mm256_unpacklo_ps(r[2], r[3]), t3 = _mm256_unpackhi_ps(r[2], r[3]);
+      const __m256 t4 = _mm256_unpacklo_ps(r[4], r[5]), t5 = _mm256_unpackhi_ps(r[4], r[5]);
+      const __m256 t6 = _mm256_unpacklo_ps(r[6], r[7]), t7 = _mm256_unpackhi_ps(r[6], r[7]);
+      const __m256 u0 = _mm256_shuffle_ps(t0, t2, 0x44), u1 = _mm256_shuffle_ps(t0, t2, 0xEE);
+      const __m256 u2 = _mm256_shuffle_ps(t1, t3, 0x44), u3 = _mm256_shuffle_ps(t1, t3, 0xEE);
+      const __m256 u4 = _mm256_shuffle_ps(t4, t6, 0x44), u5 = _mm256_shuffle_ps(t4, t6, 0xEE);
+      const __m256 u6 = _mm256_shuffle_ps(t5, t7, 0x44), u7 = _mm256_shuffle_ps(t5, t7, 0xEE);
+      // column x + k of the 8 channels: u_k's low half with u_{k+4}'s low half, etc.
+      float* dx = d + int64_t(x) * CBW + c0;
+      _mm256_storeu_ps(dx + 0 * CBW, _mm256_permute2f128_ps(u0, u4, 0x20));
+      _mm256_storeu_ps(dx + 1 * CBW, _mm256_permute2f128_ps(u1, u5, 0x20));
+      _mm256_storeu_ps(dx + 2 * CBW, _mm256_permute2f128_ps(u2, u6, 0x20));
+      _mm256_storeu_ps(dx + 3 * CBW, _mm256_permute2f128_ps(u3, u7, 0x20));
+      _mm256_storeu_ps(dx + 4 * CBW, _mm256_permute2f128_ps(u0, u4, 0x31));
+      _mm256_storeu_ps(dx + 5 * CBW, _mm256_permute2f128_ps(u1, u5, 0x31));
+      _mm256_storeu_ps(dx + 6 * CBW, _mm256_permute2f128_ps(u2, u6, 0x31));
+      _mm256_storeu_ps(dx + 7 * CBW, _mm256_permute2f128_ps(u3, u7, 0x31));
+    }
+    for (; x < W; ++x)
+      for (int c = 0; c < 8; ++c) d[int64_t(x) * CBW + c0 + c] = sc[c * cs + x];
+  }
+  for (int x = 0; x < W; ++x)
+    for (int c = c0; c < cnt; ++c) d[int64_t(x) * CBW + c] = s[c * cs + x];
 }
 
 struct Workspace {  // a caching-allocator buffer and an aligned pointer into it
@@ -64,9 +102,7 @@ BlockedGrid pack_grid(const float* src, int N, int C, int D, int H, int W, int C
         for (int y = M; y < H + M; ++y) {
           const float* s = src + (((int64_t(n) * C + nb * CBW) * D + (z - M)) * H + (y - M)) * W;
           const int64_t cs = int64_t(D) * H * W;  // channel stride of the source
-          float* d = dz + (int64_t(y) * g.X + M) * CBW;
-          for (int x = 0; x < W; ++x)  // contiguous writes; `cnt` source streams
-            for (int c = 0; c < cnt; ++c) d[x * CBW + c] = s[c * cs + x];
+          transpose_row(s, cs, W, cnt, CBW, dz + (int64_t(y) * g.X + M) * CBW);
         }
       }
   return g;
