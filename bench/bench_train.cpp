@@ -70,6 +70,7 @@ void measure(const BenchTrainOptions& o) {
   std::sort(times.begin(), times.end());
   json j = {{"stage", o.measure},        {"batch", o.batch},
             {"sec_per_step", times[times.size() / 2]}, {"peak_rss_mb", peak_rss_mb()},
+            {"peak_live_tensor_mb", double(genudc::allocator_stats().peak_live_bytes) / (1 << 20)},
             {"params", runner.parameter_count()},       {"loss", loss},
             {"threads", genudc::num_threads()}};
   std::printf("%s\n", j.dump().c_str());

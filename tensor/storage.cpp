@@ -12,6 +12,7 @@ namespace genudc {
 namespace {
 
 constexpr size_t kAlign = 64;
+constexpr size_t kReuseLargerAbove = size_t(1) << 20;
 
 size_t size_class(size_t bytes) {
   if (bytes < kAlign) bytes = kAlign;
@@ -47,20 +48,29 @@ std::shared_ptr<Storage> allocate_storage(size_t numel) {
   Cache& c = cache();
   {
     std::lock_guard<std::mutex> lock(c.mu);
+    // The block of this size class; failing that, for a large request, the smallest cached block of
+    // at most twice its size (a freed activation serving a gradient of another shape keeps the
+    // resident set near the live peak instead of caching blocks no later request fits).
     auto it = c.free_blocks.find(bytes);
+    if ((it == c.free_blocks.end() || it->second.empty()) && bytes > kReuseLargerAbove) {
+      it = c.free_blocks.upper_bound(bytes);
+      while (it != c.free_blocks.end() && it->second.empty()) ++it;
+      if (it != c.free_blocks.end() && it->first > 2 * bytes) it = c.free_blocks.end();
+    }
     if (it != c.free_blocks.end() && !it->second.empty()) {
       s->data = it->second.back();
       it->second.pop_back();
-      c.stats.cached_bytes -= bytes;
+      s->capacity_bytes = it->first;
+      c.stats.cached_bytes -= it->first;
     }
-    c.stats.live_bytes += bytes;
+    c.stats.live_bytes += s->capacity_bytes;
     if (c.stats.live_bytes > c.stats.peak_live_bytes) c.stats.peak_live_bytes = c.stats.live_bytes;
   }
   if (!s->data) {
     s->data = static_cast<float*>(std::aligned_alloc(kAlign, bytes));
     if (!s->data) {
       std::lock_guard<std::mutex> lock(c.mu);
-      c.stats.live_bytes -= bytes;
+      c.stats.live_bytes -= s->capacity_bytes;
       throw std::bad_alloc();
     }
   }
