@@ -13,6 +13,7 @@
 #include "tensor/cpu.h"
 #include "tensor/fileio.h"
 #include "tensor/rng.h"
+#include "bench/timing.h"
 #include "train/cli/command.h"
 #include "udc/mesh_io.h"
 #include "udc/metrics/chamfer.h"
@@ -27,15 +28,8 @@ using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 template <class F>
-double median_seconds(int repeats, F&& f) {
-  std::vector<double> t;
-  for (int r = 0; r < repeats; ++r) {
-    const auto t0 = Clock::now();
-    f();
-    t.push_back(since(t0));
-  }
-  std::sort(t.begin(), t.end());
-  return t[t.size() / 2];
+double median_seconds(int repeats, F&& f) {  // no warm-up: an exact EMD pair takes seconds
+  return bench::median_timing(repeats, bench::CpuClock::thread, f, false).wall_ms * 1e-3;
 }
 
 // The bundled meshes (or, without them, procedural tori), each randomly rotated and stretched so that

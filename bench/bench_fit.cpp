@@ -4,12 +4,12 @@
 // in a batch, after one untimed warm-up run. Default meshes: every file in <repo>/../shared/data/meshes.
 #include <algorithm>
 #include <chrono>
-#include <ctime>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
 #include <nlohmann/json.hpp>
 
+#include "bench/timing.h"
 #include "train/cli/command.h"
 #include "tensor/fileio.h"
 #include "udc/extract.h"
@@ -19,38 +19,19 @@
 namespace genudc {
 namespace {
 
+using bench::Timing;
+
 struct BenchFitOptions {
   std::vector<std::string> meshes;
   std::string json;
   int repeats = 9;
 };
 
-double thread_cpu_ms() {
-  timespec ts;
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return double(ts.tv_sec) * 1e3 + double(ts.tv_nsec) * 1e-6;
-}
-
 // Median over repeats of the thread's CPU time (the machine is shared: wall time of a 5 ms job is
 // mostly other processes' time slices) and of the wall time.
-struct Timing {
-  double cpu_ms = 0, wall_ms = 0;
-};
-
 template <class Fn>
 Timing median_ms(int repeats, Fn&& fn) {
-  fn();  // warm-up, not timed: first-touch page faults of the buffers
-  std::vector<double> cpu, wall;
-  for (int r = 0; r < repeats; ++r) {
-    const double c0 = thread_cpu_ms();
-    const auto t0 = std::chrono::steady_clock::now();
-    fn();
-    wall.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-    cpu.push_back(thread_cpu_ms() - c0);
-  }
-  std::sort(cpu.begin(), cpu.end());
-  std::sort(wall.begin(), wall.end());
-  return {cpu[cpu.size() / 2], wall[wall.size() / 2]};
+  return bench::median_timing(repeats, bench::CpuClock::thread, fn);
 }
 
 double median_of(std::vector<double> v) {

@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "bench/timing.h"
 #include "train/cli/command.h"
 #include "tensor/cpu.h"
 #include "tensor/fileio.h"
@@ -43,17 +44,8 @@ struct Case {
 Tensor random_tensor(int64_t n, Rng& rng) { return Tensor::uniform(Shape{n}, -1.f, 1.f, rng); }
 
 double median_ms(const std::function<void()>& f, int repeats, bool cpu_clock) {
-  f();  // warm-up (also fills the allocator cache)
-  std::vector<double> ms;
-  for (int r = 0; r < repeats; ++r) {
-    const auto t0 = std::chrono::steady_clock::now();
-    const double c0 = thread_cpu_seconds();
-    f();
-    ms.push_back(cpu_clock ? (thread_cpu_seconds() - c0) * 1e3
-                           : std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-  }
-  std::sort(ms.begin(), ms.end());
-  return ms[ms.size() / 2];
+  const bench::Timing t = bench::median_timing(repeats, bench::CpuClock::thread, f);
+  return cpu_clock ? t.cpu_ms : t.wall_ms;
 }
 
 // conv3d forward; forward+backward = forward, backward-data (skipped for the Cin = 3 input layer,

@@ -8,7 +8,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <ctime>
 #include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -23,10 +22,13 @@
 #include "tensor/ops/reduce_ref.h"
 #include "tensor/ops/resample_ref.h"
 #include "tensor/rng.h"
+#include "bench/timing.h"
 #include "train/cli/command.h"
 
 namespace genudc {
 namespace {
+
+using bench::Timing;
 
 struct Options {
   int repeats = 7;
@@ -40,30 +42,10 @@ struct Case {
   std::function<void()> ref;    // the scalar reference doing the same work (may be empty)
 };
 
-double cpu_now_ms() {
-  timespec t;
-  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
-  return double(t.tv_sec) * 1e3 + double(t.tv_nsec) * 1e-6;
-}
-
 // Median wall ms and median process CPU ms (all threads) of `repeats` runs after a warm-up. On a
 // shared, oversubscribed machine the CPU time is the steadier figure for one thread.
-struct Timing {
-  double wall_ms, cpu_ms;
-};
 Timing median_ms(const std::function<void()>& f, int repeats) {
-  f();  // warm-up (fills the allocator cache)
-  std::vector<double> wall, cpu;
-  for (int r = 0; r < repeats; ++r) {
-    const double c0 = cpu_now_ms();
-    const auto t0 = std::chrono::steady_clock::now();
-    f();
-    wall.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-    cpu.push_back(cpu_now_ms() - c0);
-  }
-  std::sort(wall.begin(), wall.end());
-  std::sort(cpu.begin(), cpu.end());
-  return {wall[wall.size() / 2], cpu[cpu.size() / 2]};
+  return bench::median_timing(repeats, bench::CpuClock::process, f);
 }
 
 std::vector<Case> make_cases(Rng& rng) {
