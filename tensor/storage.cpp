@@ -54,7 +54,7 @@ std::shared_ptr<Storage> allocate_storage(size_t numel) {
     auto it = c.free_blocks.find(bytes);
     if ((it == c.free_blocks.end() || it->second.empty()) && bytes > kReuseLargerAbove) {
       it = c.free_blocks.upper_bound(bytes);
-      while (it != c.free_blocks.end() && it->second.empty()) ++it;
+      while (it != c.free_blocks.end() && it->first <= 2 * bytes && it->second.empty()) ++it;
       if (it != c.free_blocks.end() && it->first > 2 * bytes) it = c.free_blocks.end();
     }
     if (it != c.free_blocks.end() && !it->second.empty()) {
