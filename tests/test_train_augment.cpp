@@ -79,6 +79,32 @@ TEST_CASE("augment: the 48 symmetries are distinct, index 0 is the identity", "[
   REQUIRE_THROWS(grid_symmetry(48));
 }
 
+TEST_CASE("augment: the modes keep the up axis upright, mirror flips only the mirror axis", "[train][augment]") {
+  const int X = 7;
+  const std::array<double, 3> p{1.25, 2.5, 4.75};
+  for (int up = 0; up < 3; ++up) {
+    INFO("up axis " << up);
+    const int side = (up + 1) % 3;
+    REQUIRE(allowed_symmetries(AugmentMode::none, up, side) == std::vector<int>{0});
+    REQUIRE(allowed_symmetries(AugmentMode::all, up, side).size() == 48);
+    const std::vector<int> rot = allowed_symmetries(AugmentMode::up_rotations, up, side);
+    const std::vector<int> mir = allowed_symmetries(AugmentMode::mirror, up, side);
+    REQUIRE(rot.size() == 8);
+    REQUIRE(mir.size() == 2);
+    REQUIRE_THROWS(allowed_symmetries(AugmentMode::mirror, up, up));
+    REQUIRE(rot.front() == 0);
+    REQUIRE(mir.front() == 0);
+    for (int s : rot) REQUIRE(map_point(grid_symmetry(s), X, p)[size_t(up)] == p[size_t(up)]);  // height kept
+    for (size_t i = 1; i < mir.size(); ++i) {  // a mirror moves exactly one horizontal coordinate
+      const std::array<double, 3> q = map_point(grid_symmetry(mir[i]), X, p);
+      for (int a = 0; a < 3; ++a) REQUIRE((q[size_t(a)] != p[size_t(a)]) == (a == side));
+    }
+    for (int s : mir) REQUIRE(std::find(rot.begin(), rot.end(), s) != rot.end());
+  }
+  for (const char* name : {"none", "mirror", "up-rotations", "all"}) REQUIRE(augment_mode_name(parse_augment_mode(name)) == name);
+  REQUIRE_THROWS_WITH(parse_augment_mode("sideways"), "unknown augmentation 'sideways' (known: none, mirror, up-rotations, all)");
+}
+
 TEST_CASE("augment: every symmetry of (F, V) gives the mapped surface", "[train][augment]") {
   for (int X : {4, 5}) {
     Rng rng{uint64_t(X)};

@@ -173,7 +173,11 @@ TEST_CASE("train: run configs are read strictly, errors name the file and the ke
   REQUIRE(err(R"({"train": {"vae": {"steps": 2.5}}})") == "run.json: train.vae.steps: expected an integer, got 2.5");
   REQUIRE(err(R"({"train": {"vae": {"batch_size": 4294967296}}})") == "run.json: train.vae.batch_size: out of range: 4294967296");
   REQUIRE(err(R"({"data": {"seed": -1}})") == "run.json: data.seed: out of range: -1");
-  REQUIRE(err(R"({"data": {"augment": "yes"}})") == "run.json: data.augment: expected true or false, got \"yes\"");
+  REQUIRE(err(R"({"data": {"augment": "yes"}})") ==
+          "run.json: data.augment: unknown augmentation 'yes' (known: none, mirror, up-rotations, all)");
+  REQUIRE(err(R"({"data": {"augment": 3}})") ==
+          "run.json: data.augment: expected \"none\", \"mirror\", \"up-rotations\" or \"all\", got 3");
+  REQUIRE(err(R"({"data": {"up_axis": 3}})") == "run.json: data.up_axis: must be 0, 1 or 2");
   REQUIRE(err(R"({"sample": {"sampler": 3}})") == "run.json: sample.sampler: expected a string, got 3");
   REQUIRE(err(R"({"sample": {"sampler": "euler"}})") == "run.json: sample.sampler: must be \"ddpm\" or \"ddim\"");
   REQUIRE(err(R"({"ddpm": []})") == "run.json: ddpm: expected a JSON object, got []");

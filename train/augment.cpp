@@ -17,6 +17,45 @@ GridSymmetry grid_symmetry(int index) {
   return s;
 }
 
+AugmentMode parse_augment_mode(const std::string& name) {
+  if (name == "none") return AugmentMode::none;
+  if (name == "mirror") return AugmentMode::mirror;
+  if (name == "up-rotations") return AugmentMode::up_rotations;
+  if (name == "all") return AugmentMode::all;
+  throw std::invalid_argument("unknown augmentation '" + name + "' (known: none, mirror, up-rotations, all)");
+}
+
+std::string augment_mode_name(AugmentMode m) {
+  switch (m) {
+    case AugmentMode::none: return "none";
+    case AugmentMode::mirror: return "mirror";
+    case AugmentMode::up_rotations: return "up-rotations";
+    case AugmentMode::all: return "all";
+  }
+  return "?";
+}
+
+std::vector<int> allowed_symmetries(AugmentMode m, int up_axis, int mirror_axis) {
+  if (up_axis < 0 || up_axis > 2 || mirror_axis < 0 || mirror_axis > 2 || up_axis == mirror_axis)
+    throw std::invalid_argument("up and mirror axes must be two different axes of 0, 1, 2");
+  std::vector<int> out;
+  for (int i = 0; i < kNumGridSymmetries; ++i) {
+    const GridSymmetry s = grid_symmetry(i);
+    const bool keeps_up = s.perm[up_axis] == up_axis && !s.flip[up_axis];  // new up axis = old, not flipped
+    const int flips = int(s.flip[0]) + int(s.flip[1]) + int(s.flip[2]);
+    const bool unpermuted = s.perm == std::array<int, 3>{0, 1, 2};
+    bool ok = false;
+    switch (m) {
+      case AugmentMode::none: ok = i == 0; break;
+      case AugmentMode::mirror: ok = unpermuted && (flips == 0 || (flips == 1 && s.flip[mirror_axis])); break;
+      case AugmentMode::up_rotations: ok = keeps_up; break;
+      case AugmentMode::all: ok = true; break;
+    }
+    if (ok) out.push_back(i);
+  }
+  return out;
+}
+
 std::array<double, 3> map_point(const GridSymmetry& s, int X, const std::array<double, 3>& p) {
   std::array<double, 3> q{};
   for (int a = 0; a < 3; ++a) q[a] = s.flip[a] ? X - p[s.perm[a]] : p[s.perm[a]];

@@ -15,6 +15,7 @@
 #pragma once
 #include <array>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 namespace genudc {
@@ -28,6 +29,23 @@ struct GridSymmetry {
 constexpr int kNumGridSymmetries = 48;
 // Symmetry `index` in [0, 48): index / 8 picks the permutation (0 = identity), index % 8 the flip bits.
 GridSymmetry grid_symmetry(int index);
+
+// Which symmetries training may draw (data.augment in the run config). Aligned categories (ShapeNet-
+// style data, synthetic furniture) have an up axis that augmentation must keep, or the model learns
+// chairs lying on their side:
+//   none          the identity only;
+//   mirror        the identity and the left-right mirror (flip of the mirror axis, a horizontal axis):
+//                 a true symmetry of most furniture; mirrors along the front-back axis would make
+//                 chairs face backwards, which aligned data never shows;
+//   up-rotations  the 8 symmetries that map the up axis to itself, upright (the 4 quarter turns about
+//                 the up axis and their mirror images);
+//   all           all 48 (for data without a preferred orientation).
+enum class AugmentMode { none, mirror, up_rotations, all };
+AugmentMode parse_augment_mode(const std::string& name);  // throws std::invalid_argument naming the choices
+std::string augment_mode_name(AugmentMode m);
+// The symmetry indices a mode allows, ascending (so index 0, the identity, comes first); up_axis and
+// mirror_axis in 0..2 and different.
+std::vector<int> allowed_symmetries(AugmentMode m, int up_axis, int mirror_axis = 0);
 
 // Where a point of [0, X]^3 (grid units) goes.
 std::array<double, 3> map_point(const GridSymmetry& s, int X, const std::array<double, 3>& p);

@@ -58,9 +58,12 @@ Split make_split(int n, double holdout_fraction, uint64_t seed) {
   return s;
 }
 
-BatchSampler::BatchSampler(std::vector<int> items, int batch_size, uint64_t seed, bool augment)
-    : items_(std::move(items)), batch_size_(batch_size), seed_(seed), augment_(augment) {
+BatchSampler::BatchSampler(std::vector<int> items, int batch_size, uint64_t seed, std::vector<int> symmetries)
+    : items_(std::move(items)), batch_size_(batch_size), seed_(seed), symmetries_(std::move(symmetries)) {
   if (items_.empty()) throw std::invalid_argument("BatchSampler: no training items");
+  if (symmetries_.empty()) throw std::invalid_argument("BatchSampler: empty symmetry set");
+  for (int s : symmetries_)
+    if (s < 0 || s >= kNumGridSymmetries) throw std::invalid_argument("BatchSampler: symmetry index out of range");
   if (batch_size_ < 1) throw std::invalid_argument("BatchSampler: batch size must be >= 1");
 }
 
@@ -83,9 +86,9 @@ std::vector<BatchSampler::Pick> BatchSampler::batch(int64_t step) const {
       perm = permutation(epoch);
     }
     int sym = 0;
-    if (augment_) {
+    if (symmetries_.size() > 1) {
       Rng rng(mix(seed_ ^ 0xa5a5a5a5ULL, uint64_t(j)));
-      sym = int(rng.below(kNumGridSymmetries));
+      sym = symmetries_[size_t(rng.below(symmetries_.size()))];
     }
     out.push_back({perm[size_t(j % n)], sym});
   }

@@ -1,5 +1,5 @@
 // The training data: a folder of .udc grids (udc/udc_file.h), a seeded held-out split, a seeded
-// shuffled order and optional augmentation by the 48 cube symmetries (train/augment.h).
+// shuffled order and optional augmentation by a set of the 48 cube symmetries (train/augment.h).
 //
 // The batch of a step is a pure function of (seed, step): sample j = step * batch + b is item
 // perm_e[j % n] of epoch e = j / n, where perm_e is a shuffle seeded by (seed, e), and its symmetry is
@@ -35,7 +35,9 @@ Split make_split(int n, double holdout_fraction, uint64_t seed);
 
 class BatchSampler {
  public:
-  BatchSampler(std::vector<int> items, int batch_size, uint64_t seed, bool augment);
+  // symmetries: the indices a sample may get (train/augment.h allowed_symmetries), drawn uniformly;
+  // {0} = no augmentation.
+  BatchSampler(std::vector<int> items, int batch_size, uint64_t seed, std::vector<int> symmetries = {0});
   struct Pick {
     int item;      // index into the samples
     int symmetry;  // 0 = identity
@@ -48,7 +50,7 @@ class BatchSampler {
   std::vector<int> items_;
   int batch_size_;
   uint64_t seed_;
-  bool augment_;
+  std::vector<int> symmetries_;
 };
 
 // Network inputs of a batch (N = picks.size()), each symmetry applied:

@@ -50,10 +50,24 @@ RunConfig parse(const json& j, const std::string& src) {
   if (const json* m = r.child("model")) c.model = nn::model_config_from_json(*m, "model");
   if (const json* d = r.child("data")) {
     StrictJsonReader rd(*d, "data");
-    rd.read("augment", c.data.augment);
+    if (const json* a = rd.child("augment")) {  // a mode name; true / false as in older configs (all / none)
+      if (a->is_boolean()) c.data.augment = a->get<bool>() ? AugmentMode::all : AugmentMode::none;
+      else if (a->is_string()) {
+        try {
+          c.data.augment = parse_augment_mode(a->get<std::string>());
+        } catch (const std::invalid_argument& e) {
+          StrictJsonReader::fail("data.augment", e.what());
+        }
+      } else StrictJsonReader::fail("data.augment", "expected \"none\", \"mirror\", \"up-rotations\" or \"all\", got " + a->dump());
+    }
+    rd.read("up_axis", c.data.up_axis);
+    rd.read("mirror_axis", c.data.mirror_axis);
     rd.read("holdout_fraction", c.data.holdout_fraction);
     rd.read("seed", c.data.seed);
     rd.finish();
+    require(c.data.up_axis >= 0 && c.data.up_axis <= 2, "data.up_axis", "must be 0, 1 or 2");
+    require(c.data.mirror_axis >= 0 && c.data.mirror_axis <= 2 && c.data.mirror_axis != c.data.up_axis,
+            "data.mirror_axis", "must be 0, 1 or 2 and differ from data.up_axis");
     require(c.data.holdout_fraction >= 0 && c.data.holdout_fraction < 1, "data.holdout_fraction", "must be in [0, 1)");
   }
   if (const json* d = r.child("ddpm")) {
@@ -92,6 +106,8 @@ RunConfig parse(const json& j, const std::string& src) {
 
 }  // namespace
 
+std::vector<int> augment_symmetries(const DataConfig& d) { return allowed_symmetries(d.augment, d.up_axis, d.mirror_axis); }
+
 const StageConfig& RunConfig::stage(const std::string& n) const {
   if (n == "vae") return vae;
   if (n == "diffusion") return diffusion;
@@ -121,7 +137,11 @@ RunConfig load_run_config(const std::string& path) { return run_config_from_json
 std::string run_config_to_json_text(const RunConfig& c) {
   json j = {{"name", c.name},
             {"model", json(c.model)},
-            {"data", {{"augment", c.data.augment}, {"holdout_fraction", c.data.holdout_fraction}, {"seed", c.data.seed}}},
+            {"data",
+             {{"augment", augment_mode_name(c.data.augment)},
+              {"up_axis", c.data.up_axis},
+              {"mirror_axis", c.data.mirror_axis},
+              {"holdout_fraction", c.data.holdout_fraction}, {"seed", c.data.seed}}},
             {"ddpm",
              {{"timesteps", c.ddpm.timesteps},
               {"beta_start", c.ddpm.beta_start},

@@ -3,7 +3,7 @@
 //
 //   {"name": "tiny-32",
 //    "model": {...nn::ModelConfig...},
-//    "data":  {"augment": true, "holdout_fraction": 0.1, "seed": 1},
+//    "data":  {"augment": "mirror", "up_axis": 1, "mirror_axis": 0, "holdout_fraction": 0.1, "seed": 1},
 //    "ddpm":  {"timesteps": 1000, "beta_start": 1e-4, "beta_end": 0.02, "ema_decay": 0.999,
 //              "latent_copies": 4},
 //    "train": {"vae": {...StageConfig...}, "diffusion": {...}, "refiner": {...}},
@@ -14,8 +14,10 @@
 #pragma once
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "nn/config.h"
+#include "train/augment.h"
 
 namespace genudc {
 
@@ -31,16 +33,22 @@ struct StageConfig {
 };
 
 struct DataConfig {
-  bool augment = true;            // random one of the 48 cube symmetries per training sample
+  AugmentMode augment = AugmentMode::mirror;  // which symmetries a training sample may get (train/augment.h)
+  int up_axis = 1;                // grid axis that points up (1 = y: synthetic shapes, OBJ convention)
+  int mirror_axis = 0;            // the left-right axis that "mirror" flips (0 = x for shapes facing z)
   double holdout_fraction = 0.1;  // held-out split (never trained on)
   uint64_t seed = 1;              // the split
 };
+
+// allowed_symmetries of the data config's mode and axes.
+std::vector<int> augment_symmetries(const DataConfig& d);
 
 struct DdpmConfig {
   int timesteps = 1000;
   double beta_start = 1e-4, beta_end = 0.02;
   float ema_decay = 0.999f;
-  int latent_copies = 1;  // latents cached per training shape: identity + (copies - 1) random symmetries
+  int latent_copies = 1;  // latents cached per training shape: identity + (copies - 1) distinct symmetries
+                          // of data.augment (at most as many as the mode allows)
 };
 
 struct SampleConfig {

@@ -116,7 +116,7 @@ class VaeStage : public Stage {
  public:
   VaeStage(const RunConfig& cfg, const std::vector<GridSample>& data, const Split& split, Rng& init)
       : data_(data),
-        sampler_(split.train, cfg.vae.batch_size, cfg.vae.seed, cfg.data.augment),
+        sampler_(split.train, cfg.vae.batch_size, cfg.vae.seed, augment_symmetries(cfg.data)),
         joint_(cfg.model.joint_fv),
         vae_(cfg.model, init) {}
   nn::Module& model() override { return vae_; }
@@ -147,7 +147,8 @@ class RefinerStage : public Stage {
  public:
   RefinerStage(const RunConfig& cfg, const std::vector<GridSample>& data, const Split& split, Rng& init)
       : data_(data),
-        sampler_(split.train, cfg.refiner.batch_size, cfg.refiner.seed, cfg.data.augment),
+        sampler_(split.train, cfg.refiner.batch_size, cfg.refiner.seed,
+                 augment_symmetries(cfg.data)),
         net_(nn::make_refiner(cfg.model, init)) {}
   nn::Module& model() override { return *net_; }
   Tensor loss(int64_t step, Rng&, std::vector<float>&) override {
@@ -169,16 +170,23 @@ Tensor cached_latents(const RunConfig& cfg, const std::vector<GridSample>& data,
   const std::string vae_ckpt = checkpoint_path(run_dir, "vae");
   if (!fs::exists(vae_ckpt)) throw FileError(vae_ckpt, "missing: train the vae stage first");
   const nn::Metadata vae_meta = nn::read_checkpoint_metadata(vae_ckpt);
-  // Picks: every training item, copy 0 as is, copies 1.. with a seeded random non-identity symmetry.
+  // Picks: every training item, copy 0 as is, copies 1.. with distinct non-identity symmetries of the
+  // augmentation mode (a seeded shuffle per item); never more copies than the mode has symmetries.
   std::vector<BatchSampler::Pick> picks;
   std::string items;
-  for (int item : split.train)
-    for (int c = 0; c < cfg.ddpm.latent_copies; ++c) {
-      Rng r(cfg.data.seed * 1000003ULL + uint64_t(item) * 131ULL + uint64_t(c));
-      const int sym = c == 0 ? 0 : 1 + int(r.below(kNumGridSymmetries - 1));
+  const std::vector<int> allowed = augment_symmetries(cfg.data);
+  const std::vector<int> others(allowed.begin() + 1, allowed.end());  // allowed[0] is the identity
+  for (int item : split.train) {
+    std::vector<int> order = others;
+    Rng r(cfg.data.seed * 1000003ULL + uint64_t(item) * 131ULL);
+    for (size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[size_t(r.below(i))]);
+    const size_t copies = std::min(size_t(cfg.ddpm.latent_copies), allowed.size());
+    for (size_t c = 0; c < copies; ++c) {
+      const int sym = c == 0 ? 0 : order[c - 1];
       picks.push_back({item, sym});
       items += data[size_t(item)].name + ":" + std::to_string(sym) + ";";
     }
+  }
   const std::string key = "vae_step=" + vae_meta.at("step") + " vae_last=" + vae_meta.at("last_loss");
   const std::string path = latent_cache_path(run_dir);
   if (fs::exists(path)) {
@@ -240,7 +248,7 @@ class DiffusionStage : public Stage {
       : schedule_(DdpmSchedule::linear(cfg.ddpm.timesteps, cfg.ddpm.beta_start, cfg.ddpm.beta_end)),
         latents_(std::move(latents)),
         stats_(LatentStats::of(latents_)),
-        sampler_(all_rows(latents_.size(0)), cfg.diffusion.batch_size, cfg.diffusion.seed, false),
+        sampler_(all_rows(latents_.size(0)), cfg.diffusion.batch_size, cfg.diffusion.seed),
         net_(nn::make_diffusion_unet(cfg.model, init)),
         ema_(*net_, cfg.ddpm.ema_decay) {
     stats_.normalize(latents_);
@@ -391,7 +399,7 @@ TrainResult train_stage(const std::string& stage, const RunConfig& cfg, const st
   if (res.start_step >= res.steps && !res.log.empty()) write_file_atomic(loss_csv_path(opt.run_dir, stage), loss_log_csv(stage, res.log));
   std::vector<float> losses;
   for (const LossRow& r : res.log) losses.push_back(r.loss);
-  write_loss_plot((fs::path(opt.run_dir) / (stage + "_loss.png")).string(), losses);
+  write_loss_plot((fs::path(opt.run_dir) / (stage + "_loss.png")).string(), losses, stage_loss_labels(stage));
   res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return res;
 }
