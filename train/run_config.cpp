@@ -96,9 +96,11 @@ RunConfig parse(const json& j, const std::string& src) {
     rs.read("sampler", c.sample.sampler);
     rs.read("steps", c.sample.steps);
     rs.read("clip_x0", c.sample.clip_x0);
+    rs.read("f_threshold", c.sample.f_threshold);
     rs.finish();
     require(c.sample.sampler == "ddpm" || c.sample.sampler == "ddim", "sample.sampler", "must be \"ddpm\" or \"ddim\"");
     require(c.sample.steps >= 1 && c.sample.steps <= c.ddpm.timesteps, "sample.steps", "must be in [1, timesteps]");
+    require(c.sample.f_threshold > -1 && c.sample.f_threshold < 1, "sample.f_threshold", "must be in (-1, 1)");
   }
   r.finish();
   return c;
@@ -149,7 +151,11 @@ std::string run_config_to_json_text(const RunConfig& c) {
               {"ema_decay", c.ddpm.ema_decay},
               {"latent_copies", c.ddpm.latent_copies}}},
             {"train", {{"vae", stage_json(c.vae)}, {"diffusion", stage_json(c.diffusion)}, {"refiner", stage_json(c.refiner)}}},
-            {"sample", {{"sampler", c.sample.sampler}, {"steps", c.sample.steps}, {"clip_x0", c.sample.clip_x0}}}};
+            {"sample",
+             {{"sampler", c.sample.sampler},
+              {"steps", c.sample.steps},
+              {"clip_x0", c.sample.clip_x0},
+              {"f_threshold", c.sample.f_threshold}}}};
   return j.dump(2) + "\n";
 }
 

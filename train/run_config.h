@@ -7,7 +7,7 @@
 //    "ddpm":  {"timesteps": 1000, "beta_start": 1e-4, "beta_end": 0.02, "ema_decay": 0.999,
 //              "latent_copies": 4},
 //    "train": {"vae": {...StageConfig...}, "diffusion": {...}, "refiner": {...}},
-//    "sample": {"sampler": "ddim", "steps": 50, "clip_x0": true}}
+//    "sample": {"sampler": "ddim", "steps": 50, "clip_x0": true, "f_threshold": 0}}
 //
 // Parsing is strict (unknown keys, wrong types, bad values throw std::invalid_argument naming the file
 // and the key, e.g. "configs/tiny-32.json: train.vae.lr: must be > 0"). Missing keys take the defaults.
@@ -55,6 +55,7 @@ struct SampleConfig {
   std::string sampler = "ddim";  // "ddpm" (all T steps) or "ddim"
   int steps = 50;                // DDIM steps
   bool clip_x0 = true;
+  float f_threshold = 0.0f;      // decoder output above which an edge is flagged (outputs ~ 2F - 1)
 };
 
 struct RunConfig {

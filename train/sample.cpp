@@ -4,9 +4,6 @@
 #include <filesystem>
 #include <stdexcept>
 
-#include "nn/checkpoint.h"
-#include "nn/unet.h"
-#include "nn/vae.h"
 #include "tensor/autograd.h"
 #include "tensor/fileio.h"
 #include "tensor/ops.h"
@@ -19,7 +16,7 @@ namespace genudc {
 
 namespace fs = std::filesystem;
 
-std::vector<uint8_t> threshold_faces(const float* f_hat, int X) {
+std::vector<uint8_t> threshold_faces(const float* f_hat, int X, float threshold) {
   const int64_t n = X, n3 = n * n * n;
   std::vector<uint8_t> F(size_t(3 * n3), 0);
   for (int c = 0; c < 3; ++c)
@@ -29,7 +26,7 @@ std::vector<uint8_t> threshold_faces(const float* f_hat, int X) {
           const int64_t p[3] = {i, j, k};
           if (p[(c + 1) % 3] < 1 || p[(c + 2) % 3] < 1) continue;
           const int64_t idx = c * n3 + (i * n + j) * n + k;
-          F[size_t(idx)] = f_hat[idx] > 0.0f;
+          F[size_t(idx)] = f_hat[idx] > threshold;
         }
   return F;
 }
@@ -57,50 +54,46 @@ std::vector<float> vertices_from_output(const float* v_out, const std::vector<ui
   return V;
 }
 
-namespace {
-
-template <class M>
-nn::Metadata load_into(const std::string& path, M& model, const RunConfig& cfg, nn::Ema* ema = nullptr) {
-  if (!fs::exists(path)) throw FileError(path, "missing: train this stage first");
-  nn::LoadOptions lo;
-  lo.ema = ema;
-  lo.expected_config = nn::model_config_to_string(cfg.model);
-  return nn::load_checkpoint(path, model, lo);
+std::vector<GridSample> decode_latents(const Pipeline& p, const Tensor& z, const std::string& prefix, int first) {
+  NoGradGuard no_grad;
+  const int X = p.cfg.model.resolution, count = int(z.size(0));
+  const int64_t per = 3 * int64_t(X) * X * X;
+  Tensor dec = p.vae->decode(z).contiguous();  // (count, 3 or 6, X, X, X)
+  std::vector<std::vector<uint8_t>> faces;
+  for (int s = 0; s < count; ++s) faces.push_back(threshold_faces(dec.data() + s * dec.numel() / count, X, p.cfg.sample.f_threshold));
+  Tensor vout;
+  if (p.refiner) {
+    Tensor fin = Tensor::empty({count, 3, X, X, X});
+    for (int s = 0; s < count; ++s)
+      for (int64_t i = 0; i < per; ++i) fin.data()[s * per + i] = faces[size_t(s)][size_t(i)] ? 1.0f : -1.0f;
+    vout = p.refiner->forward(fin).contiguous();
+  }
+  std::vector<GridSample> out;
+  for (int s = 0; s < count; ++s) {
+    const float* v = p.refiner ? vout.data() + s * per : dec.data() + s * 2 * per + per;  // joint: channels 3..5
+    char name[64];
+    std::snprintf(name, sizeof name, "%s%04d", prefix.c_str(), first + s);
+    out.push_back({X, faces[size_t(s)], vertices_from_output(v, faces[size_t(s)], X), name});
+  }
+  return out;
 }
 
-}  // namespace
+std::vector<GridSample> generate(const GenerateOptions& opt, Tensor* latents) {
+  return generate(load_pipeline(opt.dir), opt, latents);
+}
 
-std::vector<GridSample> generate(const GenerateOptions& opt) {
-  const RunConfig cfg = load_run_config((fs::path(opt.run_dir) / "config.json").string());
+std::vector<GridSample> generate(const Pipeline& p, const GenerateOptions& opt, Tensor* latents) {
+  const RunConfig& cfg = p.cfg;
   const std::string sampler = opt.sampler.empty() ? cfg.sample.sampler : opt.sampler;
   const int steps = opt.steps > 0 ? opt.steps : cfg.sample.steps;
   if (sampler != "ddpm" && sampler != "ddim") throw std::invalid_argument("--sampler must be ddpm or ddim");
   if (opt.n < 1 || opt.batch < 1) throw std::invalid_argument("--n and the batch must be >= 1");
-  const int X = cfg.model.resolution;
-  Rng init(0);
-  nn::Vae vae(cfg.model, init);
-  load_into(checkpoint_path(opt.run_dir, "vae"), vae, cfg);
-  std::unique_ptr<nn::UNet3d> eps_net = nn::make_diffusion_unet(cfg.model, init);
-  nn::Ema ema(*eps_net, cfg.ddpm.ema_decay);
-  const std::string dpath = checkpoint_path(opt.run_dir, "diffusion");
-  const nn::Metadata dmeta = load_into(dpath, *eps_net, cfg, &ema);
-  if (!dmeta.count("latent_stats")) throw FileError(dpath, "no latent statistics");
-  const LatentStats stats = LatentStats::from_string(dmeta.at("latent_stats"));
-  std::unique_ptr<nn::UNet3d> refiner;
-  if (!cfg.model.joint_fv) {
-    refiner = nn::make_refiner(cfg.model, init);
-    load_into(checkpoint_path(opt.run_dir, "refiner"), *refiner, cfg);
-    refiner->eval();
-  }
-  vae.eval();
-  eps_net->eval();
-  nn::EmaScope use_ema(ema, *eps_net);
+  if (!p.eps_net) throw FileError(p.dir, "has no diffusion stage");
   NoGradGuard no_grad;
-
   const DdpmSchedule schedule = DdpmSchedule::linear(cfg.ddpm.timesteps, cfg.ddpm.beta_start, cfg.ddpm.beta_end);
   EpsModel model = [&](const Tensor& x, const std::vector<int>& t) {
     std::vector<float> tv(t.begin(), t.end());
-    return eps_net->forward(x, Tensor::from_vector({int64_t(t.size())}, tv));
+    return p.eps_net->forward(x, Tensor::from_vector({int64_t(t.size())}, tv));
   };
   const int64_t evals_per_batch = sampler == "ddpm" ? schedule.T : steps;
   const int batches = (opt.n + opt.batch - 1) / opt.batch;
@@ -109,32 +102,23 @@ std::vector<GridSample> generate(const GenerateOptions& opt) {
   so.clip_x0 = cfg.sample.clip_x0;
   so.progress = &bar;
   std::vector<GridSample> out;
-  const int64_t per = 3 * int64_t(X) * X * X;
+  const Shape shape = cfg.model.latent_shape();
+  if (latents) {
+    std::vector<int64_t> all = shape.vec();
+    all.insert(all.begin(), opt.n);
+    *latents = Tensor::empty(Shape(all));
+  }
   for (int b = 0; b < batches; ++b) {
     const int count = std::min(opt.batch, opt.n - b * opt.batch);
-    Shape shape = cfg.model.latent_shape();
     std::vector<int64_t> dims = shape.vec();
     dims.insert(dims.begin(), count);
     Rng rng(opt.seed * 0x9e3779b97f4a7c15ULL + uint64_t(b));
     Tensor z = sampler == "ddpm" ? sample_ddpm(schedule, model, Shape(dims), rng, so)
                                  : sample_ddim(schedule, model, Shape(dims), steps, rng, so);
-    stats.denormalize(z);
-    Tensor dec = vae.decode(z).contiguous();  // (count, 3 or 6, X, X, X)
-    Tensor vout;
-    std::vector<std::vector<uint8_t>> faces;
-    for (int s = 0; s < count; ++s) faces.push_back(threshold_faces(dec.data() + s * dec.numel() / count, X));
-    if (refiner) {
-      Tensor fin = Tensor::empty({count, 3, X, X, X});
-      for (int s = 0; s < count; ++s)
-        for (int64_t i = 0; i < per; ++i) fin.data()[s * per + i] = faces[size_t(s)][size_t(i)] ? 1.0f : -1.0f;
-      vout = refiner->forward(fin).contiguous();
-    }
-    for (int s = 0; s < count; ++s) {
-      const float* v = refiner ? vout.data() + s * per : dec.data() + s * 2 * per + per;  // joint: channels 3..5
-      char name[32];
-      std::snprintf(name, sizeof name, "sample_%04d", b * opt.batch + s);
-      out.push_back({X, faces[size_t(s)], vertices_from_output(v, faces[size_t(s)], X), name});
-    }
+    z = z.contiguous();
+    if (latents) std::copy(z.data(), z.data() + z.numel(), latents->data() + int64_t(b) * opt.batch * shape.numel());
+    p.stats.denormalize(z);
+    for (GridSample& s : decode_latents(p, z, "sample_", b * opt.batch)) out.push_back(std::move(s));
   }
   bar.finish();
   return out;

@@ -1,4 +1,4 @@
-// Generation from a trained run folder: latent DDPM/DDIM -> VAE decoder -> F (thresholded at 0, inner
+// Generation from a trained run folder or a shipped model folder (train/pipeline.h): latent DDPM/DDIM -> VAE decoder -> F (thresholded at 0, inner
 // edges only) -> vertex refiner -> V. With model.joint_fv (the ablation) V comes from the decoder's
 // last three channels instead and no refiner is used. The diffusion uses its EMA weights.
 #pragma once
@@ -7,11 +7,12 @@
 #include <vector>
 
 #include "train/dataset.h"
+#include "train/pipeline.h"
 
 namespace genudc {
 
 struct GenerateOptions {
-  std::string run_dir;
+  std::string dir;       // run folder or model folder
   int n = 8;
   std::string sampler;   // "ddpm" | "ddim"; empty = the config's
   int steps = 0;         // DDIM steps; 0 = the config's
@@ -20,12 +21,18 @@ struct GenerateOptions {
   bool progress = true;
 };
 
-// Shapes named "sample_0000", ...; sample i depends on (seed, i) and the batch size.
-std::vector<GridSample> generate(const GenerateOptions& opt);
+// Shapes named "sample_0000", ...; sample i depends on (seed, i) and the batch size. `latents`, when
+// given, receives the sampled latents (n, c, r, r, r) in the diffusion's normalised space.
+std::vector<GridSample> generate(const GenerateOptions& opt, Tensor* latents = nullptr);
+// The same with an already loaded pipeline (opt.dir unused).
+std::vector<GridSample> generate(const Pipeline& p, const GenerateOptions& opt, Tensor* latents = nullptr);
+// F and V of decoded latents: z (N, c, r, r, r) in the VAE's latent space (de-normalised).
+std::vector<GridSample> decode_latents(const Pipeline& p, const Tensor& z, const std::string& name_prefix, int first_index);
 
-// F (3 X^3) from decoder outputs f_hat (3 X^3, values around -1 / +1): 1 where f_hat > 0 on inner
-// edges (F[c, i, j, k] with the two other node coordinates >= 1), 0 elsewhere.
-std::vector<uint8_t> threshold_faces(const float* f_hat, int X);
+// F (3 X^3) from decoder outputs f_hat (3 X^3, values around -1 / +1): 1 where f_hat > threshold on
+// inner edges (F[c, i, j, k] with the two other node coordinates >= 1), 0 elsewhere. The pipeline
+// uses the run config's sample.f_threshold (default 0).
+std::vector<uint8_t> threshold_faces(const float* f_hat, int X, float threshold = 0.0f);
 // V (3 X^3 in [0, 1]) from refiner outputs in [-1, 1] ((v + 1) / 2, clamped); cubes that carry no
 // vertex get 0.5, as the fitter writes them.
 std::vector<float> vertices_from_output(const float* v_out, const std::vector<uint8_t>& F, int X);

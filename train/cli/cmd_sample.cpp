@@ -1,11 +1,14 @@
-// `genudc sample --run RUN_DIR --n N -o DIR [--sampler ddpm|ddim] [--steps S] [--seed S] [--postprocess]`:
-// generated shapes as .udc files and extracted OBJ meshes (grid units, oriented per component).
+// `genudc sample (--model MODEL_DIR | --run RUN_DIR) --n N -o DIR [--sampler ddpm|ddim] [--steps S]
+// [--seed S] [--postprocess] [--min-component R]`: generated shapes as .udc files and extracted OBJ
+// meshes (grid units, oriented per component). MODEL_DIR is a shipped model folder (models/, genudc
+// export), RUN_DIR a training run folder.
 #include <cstdio>
 #include <filesystem>
 #include <memory>
 
 #include "command.h"
 #include "train/sample.h"
+#include "udc/components.h"
 #include "udc/extract.h"
 #include "udc/mesh_io.h"
 #include "udc/postprocess.h"
@@ -15,21 +18,25 @@ namespace {
 
 struct SampleCliOptions {
   genudc::GenerateOptions gen;
-  std::string out;
+  std::string run, model, out;
   bool postprocess = false;
+  double min_component = 0.05;
 };
 
-void run_sample(const SampleCliOptions& o) {
+void run_sample(SampleCliOptions o) {
+  if (o.run.empty() == o.model.empty()) throw std::invalid_argument("give exactly one of --model and --run");
+  o.gen.dir = o.model.empty() ? o.run : o.model;
   const std::vector<genudc::GridSample> shapes = genudc::generate(o.gen);
   std::filesystem::create_directories(o.out);
-  int64_t faces = 0, empty = 0;
+  int64_t faces = 0, empty = 0, removed = 0;
   for (const genudc::GridSample& s : shapes) {
     genudc::UdcGrid g;
     g.X = s.X;
     g.F = s.F;
     g.V = s.V;
-    g.source = "genudc sample --run " + o.gen.run_dir;
+    g.source = "genudc sample " + o.gen.dir;
     if (o.postprocess) genudc::postprocess_flags(g);
+    if (o.min_component > 0) removed += genudc::remove_small_components(g, o.min_component);
     const std::string base = (std::filesystem::path(o.out) / s.name).string();
     genudc::save_udc(base + ".udc", g);
     genudc::ExtractOptions eo;
@@ -43,14 +50,18 @@ void run_sample(const SampleCliOptions& o) {
     }
     genudc::write_mesh(base + ".obj", m);
   }
-  std::printf("wrote %zu samples to %s (.udc + .obj), %lld triangles in all, %lld empty\n", shapes.size(),
-              o.out.c_str(), (long long)faces, (long long)empty);
+  std::printf("wrote %zu samples to %s (.udc + .obj), %lld triangles in all, %lld empty", shapes.size(), o.out.c_str(),
+              (long long)faces, (long long)empty);
+  if (o.min_component > 0)
+    std::printf(", %lld quads in pieces < %g x the largest removed", (long long)removed, o.min_component);
+  std::printf("\n");
 }
 
-genudc::CommandRegistrar reg("sample", "Generate shapes from a trained run: .udc files and extracted OBJ meshes",
+genudc::CommandRegistrar reg("sample", "Generate shapes from a shipped model or a training run: .udc files and OBJ meshes",
                              [](CLI::App& cmd) {
                                auto o = std::make_shared<SampleCliOptions>();
-                               cmd.add_option("--run", o->gen.run_dir, "Run folder (genudc train --out)")->required();
+                               cmd.add_option("--model", o->model, "Model folder (models/NAME, genudc export)");
+                               cmd.add_option("--run", o->run, "Run folder (genudc train --out)");
                                cmd.add_option("--n", o->gen.n, "Number of shapes")->check(CLI::PositiveNumber);
                                cmd.add_option("-o,--out", o->out, "Output folder")->required();
                                cmd.add_option("--sampler", o->gen.sampler, "ddpm (all T steps) | ddim (default: the config's)")
@@ -62,6 +73,11 @@ genudc::CommandRegistrar reg("sample", "Generate shapes from a trained run: .udc
                                    ->check(CLI::PositiveNumber);
                                cmd.add_flag("--postprocess", o->postprocess,
                                             "Remove dangling quads and fill small holes (udc/postprocess.h)");
+                               cmd.add_option("--min-component", o->min_component,
+                                              "Remove surface pieces smaller than this fraction of the largest "
+                                              "(by area; 0 keeps everything)")
+                                   ->check(CLI::Range(0.0, 1.0))
+                                   ->capture_default_str();
                                genudc::add_threads_option(cmd);
                                cmd.callback([o] { run_sample(*o); });
                              });
