@@ -30,7 +30,6 @@ endif()
 # genudc_add_library(name dir deps...): every .cpp below dir; *_avx512.cpp get the AVX-512 flags.
 function(genudc_add_library name dir)
   file(GLOB_RECURSE srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*.cpp)
-  list(FILTER srcs EXCLUDE REGEX "/cli/")
   foreach(s IN LISTS srcs)
     if(s MATCHES "_avx512\\.cpp$")
       set_source_files_properties(${s} PROPERTIES COMPILE_OPTIONS "${GENUDC_AVX512_FLAGS}")
@@ -47,14 +46,18 @@ function(genudc_add_library name dir)
   endif()
 endfunction()
 
+# One library per layer; a layer includes only the layers before it:
+# tensor -> nn -> udc -> train -> eval -> cli (bench beside cli). udc uses tensor only; eval uses udc.
 genudc_add_library(genudc_tensor tensor OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json xsimd_headers)
-genudc_add_library(genudc_udc udc genudc_tensor Eigen3::Eigen OpenMeshCore nanoflann::nanoflann)
 genudc_add_library(genudc_nn nn genudc_tensor)
+genudc_add_library(genudc_udc udc genudc_tensor Eigen3::Eigen OpenMeshCore nanoflann::nanoflann)
 genudc_add_library(genudc_train train genudc_nn genudc_udc)
+genudc_add_library(genudc_eval eval genudc_udc)
 
-file(GLOB cli_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/train/cli/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/bench/*.cpp)
+# The genudc command line: cli/ (the commands) and bench/ (`genudc bench ...`).
+file(GLOB cli_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/bench/*.cpp)
 add_executable(genudc ${cli_srcs})
-target_link_libraries(genudc PRIVATE genudc_train CLI11::CLI11)
+target_link_libraries(genudc PRIVATE genudc_train genudc_eval CLI11::CLI11)
 
 enable_testing()
 add_subdirectory(tests)

@@ -14,11 +14,11 @@
 #include "tensor/fileio.h"
 #include "tensor/rng.h"
 #include "bench/timing.h"
-#include "train/cli/command.h"
+#include "cli/command.h"
 #include "udc/mesh_io.h"
-#include "udc/metrics/chamfer.h"
-#include "udc/metrics/emd.h"
-#include "udc/metrics/evaluate.h"
+#include "eval/chamfer.h"
+#include "eval/emd.h"
+#include "eval/evaluate.h"
 
 namespace {
 

@@ -10,7 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "bench/timing.h"
-#include "train/cli/command.h"
+#include "cli/command.h"
 #include "tensor/fileio.h"
 #include "udc/extract.h"
 #include "udc/fit.h"

@@ -11,7 +11,7 @@
 #include <vector>
 
 #include "bench/timing.h"
-#include "train/cli/command.h"
+#include "cli/command.h"
 #include "tensor/cpu.h"
 #include "tensor/fileio.h"
 #include "tensor/kernels/attention.h"

@@ -23,7 +23,7 @@
 #include "tensor/ops/resample_ref.h"
 #include "tensor/rng.h"
 #include "bench/timing.h"
-#include "train/cli/command.h"
+#include "cli/command.h"
 
 namespace genudc {
 namespace {

@@ -16,7 +16,7 @@
 
 #include "tensor/cpu.h"
 #include "tensor/fileio.h"
-#include "train/cli/command.h"
+#include "cli/command.h"
 #include "train/toy_grids.h"
 #include "train/trainer.h"
 

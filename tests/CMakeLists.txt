@@ -11,7 +11,7 @@ foreach(src IN LISTS test_srcs)
 endforeach()
 
 add_executable(genudc_tests ${test_srcs})
-target_link_libraries(genudc_tests PRIVATE genudc_train Catch2::Catch2WithMain)
+target_link_libraries(genudc_tests PRIVATE genudc_train genudc_eval Catch2::Catch2WithMain)
 target_include_directories(genudc_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_precompile_headers(genudc_tests PRIVATE <catch2/catch.hpp>)
 target_compile_definitions(genudc_tests PRIVATE

@@ -10,8 +10,8 @@
 #include "tensor/cpu.h"
 #include "tensor/fileio.h"
 #include "tensor/rng.h"
-#include "udc/metrics/chamfer.h"
-#include "udc/metrics/emd.h"
+#include "eval/chamfer.h"
+#include "eval/emd.h"
 
 using namespace genudc;
 

@@ -7,7 +7,7 @@
 #include "tensor/fileio.h"
 #include "udc/mesh_io.h"
 #include "udc/udc_file.h"
-#include "udc/metrics/evaluate.h"
+#include "eval/evaluate.h"
 
 using namespace genudc;
 

@@ -3,7 +3,7 @@
 #include <cmath>
 #include <set>
 
-#include "udc/metrics/lfd.h"
+#include "eval/lfd.h"
 
 using namespace genudc;
 

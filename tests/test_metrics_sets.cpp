@@ -2,8 +2,8 @@
 #include <catch2/catch.hpp>
 #include <cmath>
 
-#include "udc/metrics/distribution.h"
-#include "udc/metrics/jsd.h"
+#include "eval/distribution.h"
+#include "eval/jsd.h"
 
 using namespace genudc;
 

@@ -1,5 +1,5 @@
 // A z-buffer triangle rasteriser on the CPU: depth + face id per pixel, orthographic or perspective
-// camera. Used for the LFD silhouettes (udc/metrics/lfd.h) and the shaded previews (udc/render.h).
+// camera. Used for the LFD silhouettes (eval/lfd.h) and the shaded previews (udc/render.h).
 //
 // Conventions: pixel (x, y) has its centre at (x + 0.5, y + 0.5), y grows downwards, a pixel is
 // covered when its centre is inside the triangle or on a top-left edge (so two triangles sharing an

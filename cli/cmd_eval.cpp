@@ -9,7 +9,7 @@
 #include "command.h"
 #include "tensor/cpu.h"
 #include "tensor/fileio.h"
-#include "udc/metrics/evaluate.h"
+#include "eval/evaluate.h"
 
 namespace {
 

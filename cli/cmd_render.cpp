@@ -5,7 +5,7 @@
 #include <memory>
 
 #include "command.h"
-#include "udc/metrics/evaluate.h"
+#include "eval/evaluate.h"
 #include "udc/png.h"
 #include "udc/render.h"
 
