@@ -19,13 +19,6 @@ Tensor Module::register_parameter(const std::string& name, Tensor t) {
   return leaf;
 }
 
-Tensor Module::register_buffer(const std::string& name, Tensor t) {
-  check_name(name);
-  Tensor b = t.detach();
-  buffers_.emplace_back(name, b);
-  return b;
-}
-
 void Module::add_child(const std::string& name, std::unique_ptr<Module> child) {
   check_name(name);
   child->train(training_);

@@ -54,7 +54,6 @@ class Module {
 
   // Registers `t` as parameter `name` (a leaf: history dropped, requires_grad set) and returns it.
   Tensor register_parameter(const std::string& name, Tensor t);
-  Tensor register_buffer(const std::string& name, Tensor t);
   // Takes ownership of a child; returns a reference that lives as long as this module.
   template <class M>
   M& register_module(const std::string& name, std::unique_ptr<M> child) {

@@ -59,22 +59,14 @@ static void commit_temp(const std::string& tmp, const std::string& path) {
 }
 
 void write_file_atomic(const std::string& path, const void* bytes, size_t size) {
-  write_file_atomic_with(path, [&](const std::string& tmp) {
-    FILE* f = std::fopen(tmp.c_str(), "wb");
-    if (!f) throw FileError(path, std::string("cannot write: ") + std::strerror(errno));
-    const size_t w = size ? std::fwrite(bytes, 1, size, f) : 0;
-    const bool ok = (w == size) && std::fflush(f) == 0;
-    if (std::fclose(f) != 0 || !ok) throw FileError(path, "write failed (disk full?)");
-  });
-}
-
-void write_file_atomic_with(const std::string& path, const std::function<void(const std::string&)>& writer) {
   const std::string tmp = temp_name_for(path);
-  try {
-    writer(tmp);
-  } catch (...) {
+  FILE* f = std::fopen(tmp.c_str(), "wb");
+  if (!f) throw FileError(path, std::string("cannot write: ") + std::strerror(errno));
+  const size_t w = size ? std::fwrite(bytes, 1, size, f) : 0;
+  const bool ok = (w == size) && std::fflush(f) == 0;
+  if (std::fclose(f) != 0 || !ok) {
     std::remove(tmp.c_str());
-    throw;
+    throw FileError(path, "write failed (disk full?)");
   }
   commit_temp(tmp, path);
 }

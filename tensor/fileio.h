@@ -3,7 +3,6 @@
 // half-written output behind.
 #pragma once
 #include <cstdint>
-#include <functional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -25,8 +24,5 @@ void write_file_atomic(const std::string& path, const void* bytes, size_t size);
 inline void write_file_atomic(const std::string& path, const std::string& text) {
   write_file_atomic(path, text.data(), text.size());
 }
-// Atomic write of a file produced by `writer(tmp_path)` (for libraries that write by path):
-// the writer writes the temporary path, which is renamed to `path` only if it returns normally.
-void write_file_atomic_with(const std::string& path, const std::function<void(const std::string&)>& writer);
 
 }  // namespace genudc

@@ -110,13 +110,4 @@ Tensor batch_f(const std::vector<GridSample>& data, const std::vector<BatchSampl
   return f;
 }
 
-Tensor batch_v(const std::vector<GridSample>& data, const std::vector<BatchSampler::Pick>& picks) {
-  check_picks(data, picks);
-  const int64_t X = data[size_t(picks[0].item)].X, N = int64_t(picks.size()), per = 3 * X * X * X;
-  Tensor v = Tensor::empty({N, 3, X, X, X});
-  for (int64_t n = 0; n < N; ++n)
-    fill(data[size_t(picks[size_t(n)].item)], picks[size_t(n)].symmetry, nullptr, v.data() + n * per);
-  return v;
-}
-
 }  // namespace genudc

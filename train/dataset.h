@@ -54,7 +54,6 @@ class BatchSampler {
 // Network inputs of a batch (N = picks.size()), each symmetry applied:
 //   F -> (N, 3, X, X, X) with 2F - 1 (values -1 / +1); V -> (N, 3, X, X, X) with 2V - 1 (in [-1, 1]).
 Tensor batch_f(const std::vector<GridSample>& data, const std::vector<BatchSampler::Pick>& picks);
-Tensor batch_v(const std::vector<GridSample>& data, const std::vector<BatchSampler::Pick>& picks);
 // Both at once (one symmetry application per sample).
 void batch_fv(const std::vector<GridSample>& data, const std::vector<BatchSampler::Pick>& picks, Tensor& f, Tensor& v);
 
