@@ -2,14 +2,23 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 
 namespace genudc {
 
 using Clock = std::chrono::steady_clock;
 
-Progress::Progress(std::string label, int64_t total, bool enabled)
-    : label_(std::move(label)), total_(total), enabled_(enabled), tty_(isatty(2)) {
+// Off a terminal: one line per tenth of the total (rounded up, at least one tick).
+static int64_t tenth(int64_t total) { return std::max<int64_t>(1, (total + 9) / 10); }
+
+Progress::Progress(std::string label, int64_t total, bool enabled, std::FILE* out)
+    : label_(std::move(label)),
+      total_(total),
+      next_line_at_(tenth(total)),
+      out_(out),
+      enabled_(enabled),
+      tty_(isatty(fileno(out))) {
   start_ = last_draw_ = Clock::now();
 }
 
@@ -20,8 +29,17 @@ void Progress::tick(int64_t n) {
   done_ += n;
   const auto now = Clock::now();
   const double since = std::chrono::duration<double>(now - last_draw_).count();
-  if (since >= (tty_ ? 0.1 : 10.0)) {
+  if (tty_) {
+    if (since >= 0.1) {
+      last_draw_ = now;
+      draw(false);
+    }
+    return;
+  }
+  if (done_ >= total_) return;  // the final line comes from finish()
+  if (done_ >= next_line_at_ || since >= 30.0) {
     last_draw_ = now;
+    next_line_at_ = (done_ / tenth(total_) + 1) * tenth(total_);
     draw(false);
   }
 }
@@ -58,10 +76,10 @@ void Progress::draw(bool final_line) {
   std::string bar(kWidth, '.');
   for (int i = 0; i < int(frac * kWidth + 1e-9) && i < kWidth; ++i) bar[i] = '#';
   const std::string eta = final_line ? hms(elapsed) : "ETA " + hms(rate > 0 ? (total_ - done_) / rate : -1);
-  std::fprintf(stderr, "%s%s [%s] %lld/%lld  %.3g it/s  %s  %s%s", tty_ ? "\r" : "", label_.c_str(), bar.c_str(),
+  std::fprintf(out_, "%s%s [%s] %lld/%lld  %.3g it/s  %s  %s%s", tty_ ? "\r" : "", label_.c_str(), bar.c_str(),
                static_cast<long long>(done_), static_cast<long long>(total_), rate, eta.c_str(), status_.c_str(),
                (tty_ && !final_line) ? "\x1b[K" : "\n");
-  std::fflush(stderr);
+  std::fflush(out_);
 }
 
 }  // namespace genudc

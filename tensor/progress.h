@@ -1,9 +1,12 @@
 // A progress bar on stderr: "label [#####.....] 41/100  12.3 it/s  ETA 0:05  <status>".
-// Redraws at most 10 times a second on a terminal; elsewhere (logs, CI) prints a line at most every
-// 10 seconds and at the end. Thread-safe: tick() may be called from OpenMP workers.
+// On a terminal it redraws in place at most 10 times a second. Elsewhere (logs, CI) every draw is
+// a line of its own, so it prints one line each time another ~10 % of the total is done or 30 s
+// have passed since the last line, whichever comes first, and the final line: about 11 lines for
+// a fast job, however many ticks. Thread-safe: tick() may be called from OpenMP workers.
 #pragma once
 #include <chrono>
 #include <cstdint>
+#include <cstdio>
 #include <mutex>
 #include <string>
 
@@ -11,7 +14,8 @@ namespace genudc {
 
 class Progress {
  public:
-  Progress(std::string label, int64_t total, bool enabled = true);
+  // `out` is where the bar goes (stderr; tests pass a file); terminal or not is isatty(fileno(out)).
+  Progress(std::string label, int64_t total, bool enabled = true, std::FILE* out = stderr);
   ~Progress();  // finishes the bar
   void tick(int64_t n = 1);
   void set_status(const std::string& status);  // short text after the ETA (e.g. "loss 0.0213")
@@ -21,6 +25,8 @@ class Progress {
   void draw(bool final_line);
   std::string label_, status_;
   int64_t total_, done_ = 0;
+  int64_t next_line_at_;  // off a terminal: done_ at which the next ~10 % line is due
+  std::FILE* out_;
   bool enabled_, tty_, finished_ = false;
   std::chrono::steady_clock::time_point start_, last_draw_;
   std::mutex mu_;
