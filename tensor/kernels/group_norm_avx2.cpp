@@ -1,5 +1,5 @@
 // GroupNorm SIMD drivers instantiated for AVX2 + FMA.
-#include "group_norm_plan.h"
+#include "group_norm_drivers.h"
 #include "group_norm_simd.h"
 
 namespace genudc::group_norm_detail {

@@ -3,7 +3,7 @@
 #include <omp.h>
 
 #include "group_norm.h"
-#include "group_norm_plan.h"
+#include "group_norm_drivers.h"
 #include "tensor/tensor.h"
 
 namespace genudc {

@@ -1,4 +1,5 @@
-// Internal to the GroupNorm kernels: the per-ISA SIMD drivers (group_norm_simd.h).
+// Internal to the GroupNorm kernels: declarations of the per-ISA SIMD drivers (group_norm_simd.h),
+// defined in group_norm_avx512.cpp / group_norm_avx2.cpp and called by group_norm_fast.cpp.
 #pragma once
 #include "group_norm.h"
 
