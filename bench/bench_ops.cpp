@@ -1,7 +1,8 @@
 // `genudc bench ops [--threads T] [--only NAME] [--repeats R] [--json FILE]`: the kernel shapes of
-// issue 3 (and the models), forward and forward+backward, median of R repeats after a warm-up. Prints
-// ms, GFLOP/s and % of the FMA peak measured at start; GroupNorm also in GB/s against the measured
-// copy bandwidth. bench/torch_compare.py runs the same shapes in PyTorch.
+// the models that docs/kernels.md states its speed targets for (conv3d, upsample + conv, attention,
+// GroupNorm, GEMM; all_cases() below), forward and forward+backward, median of R repeats after a
+// warm-up. Prints ms, GFLOP/s and % of the FMA peak measured at start; GroupNorm also in GB/s against
+// the measured copy bandwidth. bench/torch_compare.py runs the same shapes in PyTorch.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>

@@ -5,7 +5,7 @@ PyTorch ms / genudc ms per op and pass (> 1: genudc is faster).
     LD_LIBRARY_PATH=/usr/lib/x86_64-linux-gnu/openblas-openmp /usr/bin/python3 bench/torch_compare.py \
         [--genudc build/genudc] [--threads 2] [--only NAME] [--repeats 5] [--markdown] [--clock cpu]
 
-PyTorch is the informed user's configuration (../shared/reference/perf_anchors.md): Debian
+PyTorch is the informed user's configuration: Debian
 python3-torch with OpenBLAS-OpenMP and torch.set_num_threads(threads). The script re-executes itself
 with that LD_LIBRARY_PATH when it is missing. Pass definitions match bench/bench_ops.cpp: fwdbwd =
 forward + backward of every input that needs a gradient (not the Cin = 3 input layer's data).

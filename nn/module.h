@@ -1,4 +1,6 @@
-// genudc nn: a PyTorch-shaped module API without its machinery (style_anchors.md §13).
+// genudc nn: a module API shaped like the PyTorch C++ frontend (register_parameter / register_module,
+// named_parameters(), train()/eval(), options structs with chained setters and PyTorch's defaults)
+// without its machinery: no ModuleHolder / TORCH_MODULE / AnyModule, plain classes instead.
 //
 // A Module owns its parameters (leaf Tensors with requires_grad), its buffers (non-trainable tensors
 // saved in checkpoints) and its children (std::unique_ptr, registered by name). named_parameters()

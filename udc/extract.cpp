@@ -28,8 +28,9 @@ TriMesh extract_mesh(const UdcGrid& g, const ExtractOptions& opt) {
   std::vector<int32_t>& vid = vertex_id_scratch(nc);
   std::vector<size_t> used;
   auto cube = [X](int i, int j, int k) { return (size_t(i) * size_t(X) + size_t(j)) * size_t(X) + size_t(k); };
-  // The 4 cubes around inner edge (c, i, j, k) in cyclic order; the reference's two triangles
-  // (§1.6) are (q0, q1, q2) and (q0, q2, q3) for every axis: diagonal from the (-1,-1) cube to (0,0).
+  // The 4 cubes around inner edge (c, i, j, k) in cyclic order; NDC's two triangles
+  // (cutils.pyx::dual_contouring_undc) are (q0, q1, q2) and (q0, q2, q3) for every axis: a fixed
+  // diagonal from the (-1,-1) cube to (0,0), no shortest-diagonal test.
   auto quad = [&](int c, int i, int j, int k, size_t q[4]) {
     if (c == 0) {  // x-edge: [v(i,j-1,k-1), v(i,j,k-1), v(i,j,k)], [v(i,j-1,k-1), v(i,j,k), v(i,j-1,k)]
       q[0] = cube(i, j - 1, k - 1), q[1] = cube(i, j, k - 1), q[2] = cube(i, j, k), q[3] = cube(i, j - 1, k);

@@ -1,7 +1,7 @@
-// UDC -> mesh extraction (reference §1.6): one vertex per cube touching a flagged inner edge, at
-// (i, j, k) + V[:, i, j, k]; two triangles per flagged inner edge over the 4 cubes around it. Only
-// vertices that faces use are emitted, numbered in (i, j, k) order. Flags on non-inner (padding)
-// edges are ignored.
+// UDC -> mesh extraction, as NDC's cutils.pyx::dual_contouring_undc: one vertex per cube touching a
+// flagged inner edge, at (i, j, k) + V[:, i, j, k]; two triangles per flagged inner edge over the 4
+// cubes around it. Only vertices that faces use are emitted, numbered in (i, j, k) order. Flags on
+// non-inner (padding) edges are ignored.
 #pragma once
 #include "mesh.h"
 #include "udc_grid.h"

@@ -1,4 +1,4 @@
-// UNDC post-processing of the edge flags (reference §1.7, NDC modelpc.py::postprocessing).
+// UNDC post-processing of the edge flags (as NDC modelpc.py::postprocessing).
 //
 // A grid face (the square shared by two face-adjacent cubes) has 4 grid edges; its count is how many
 // of them are flagged. A quad (flagged edge) has 4 sides, one per grid face containing its edge; a

@@ -4,7 +4,7 @@
 // i, j, k in [0, X). Layouts (channel first, k fastest):
 //   F: (3, X, X, X) uint8, F[c, i, j, k] = 1 when the grid edge leaving node (i, j, k) along axis c is
 //      crossed by the surface. Only inner edges (the 4 cubes around them exist) can be 1: for c = x,
-//      i in [0, X), j, k in [1, X); the other entries are zero padding (reference §1.6).
+//      i in [0, X), j, k in [1, X); the other entries are zero padding (NDC's UNDC layout).
 //   V: (3, X, X, X) float32 in [0, 1], V[c, i, j, k] = position of cube (i, j, k)'s vertex along axis c,
 //      relative to the cube's min corner; 0.5 for cubes without crossings.
 #pragma once
