@@ -1,8 +1,9 @@
 // A progress bar on stderr: "label [#####.....] 41/100  12.3 it/s  ETA 0:05  <status>".
 // On a terminal it redraws in place at most 10 times a second. Elsewhere (logs, CI) every draw is
 // a line of its own, so it prints one line each time another ~10 % of the total is done or 30 s
-// have passed since the last line, whichever comes first, and the final line: about 11 lines for
-// a fast job, however many ticks. Thread-safe: tick() may be called from OpenMP workers.
+// have passed since the last line, whichever comes first, and the final line: at most 10 lines for
+// a job shorter than 30 s (at 10 %, ..., 90 % and the final one), however many ticks.
+// Thread-safe: tick() may be called from OpenMP workers.
 #pragma once
 #include <chrono>
 #include <cstdint>
