@@ -15,6 +15,7 @@ namespace {
 
 struct EvalOptions {
   std::string gen, ref, metrics = "cd,emd,lfd,jsd", norm = "paper", emd = "approx", json;
+  int up_axis = 1;
   int points = 2048, lfd_px = 256;
   uint64_t seed = 0;
 };
@@ -27,11 +28,12 @@ void run_eval(const EvalOptions& o) {
   p.seed = o.seed;
   p.emd = parse_emd_method(o.emd);
   p.lfd.image_px = o.lfd_px;
+  p.up_axis = o.up_axis;
   p.metrics.clear();
   std::stringstream ss(o.metrics);
   for (std::string m; std::getline(ss, m, ',');) {
-    if (m != "cd" && m != "emd" && m != "lfd" && m != "jsd")
-      throw std::invalid_argument("--metrics: unknown metric '" + m + "' (cd, emd, lfd, jsd)");
+    if (m != "cd" && m != "emd" && m != "lfd" && m != "jsd" && m != "clean" && m != "upright")
+      throw std::invalid_argument("--metrics: unknown metric '" + m + "' (cd, emd, lfd, jsd, clean, upright)");
     p.metrics.insert(m);
   }
   if (p.metrics.empty()) throw std::invalid_argument("--metrics: nothing to compute");
@@ -72,6 +74,12 @@ void run_eval(const EvalOptions& o) {
       proto["emd_auction_bound"] = "auction EMD - exact EMD <= eps_final_rel * diagonal of the pair's joint bounding box";
     }
     if (p.metrics.count("lfd")) proto["lfd_image_px"] = p.lfd.image_px;
+    if (p.metrics.count("clean"))
+      proto["clean"] = "per generated mesh: share of its area in pieces (vertex-connected) below 5 % of its largest piece";
+    if (p.metrics.count("upright")) {
+      proto["up_axis"] = p.up_axis;
+      proto["upright"] = "the best of 24 axis rotations (Chamfer, 512-point subsample, to the nearest reference) keeps +up";
+    }
     j["protocol"] = proto;
     j["gen_files"] = gen.paths;
     j["ref_files"] = ref.paths;
@@ -88,7 +96,10 @@ genudc::CommandRegistrar reg("eval", "Evaluate a generated set against a referen
                                cmd.add_option("--ref", o->ref, "Folder of reference meshes or point clouds")->required();
                                cmd.add_option("--points", o->points, "Points per shape (default 2048)")
                                    ->check(CLI::Range(16, 1 << 20));
-                               cmd.add_option("--metrics", o->metrics, "Comma list of cd, emd, lfd, jsd (default all)");
+                               cmd.add_option("--metrics", o->metrics, "Comma list of cd, emd, lfd, jsd, clean, upright (default cd,emd,lfd,jsd)");
+                               cmd.add_option("--up-axis", o->up_axis, "Up axis of the data for upright (0 x, 1 y, 2 z)")
+                                   ->check(CLI::Range(0, 2))
+                                   ->capture_default_str();
                                cmd.add_option("--norm", o->norm, "none | bbox | max_extent | unit_sphere | paper (default)");
                                cmd.add_option("--seed", o->seed, "Sampling seed (default 0)");
                                cmd.add_option("--emd", o->emd, "approx (auction, default) | exact (Hungarian)");

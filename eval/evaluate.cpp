@@ -8,6 +8,7 @@
 #include "chamfer.h"
 #include "distribution.h"
 #include "jsd.h"
+#include "shape_quality.h"
 #include "tensor/fileio.h"
 #include "tensor/progress.h"
 #include "udc/extract.h"
@@ -161,6 +162,19 @@ EvalResult evaluate(const EvalSet& gen, const EvalSet& ref, const EvalProtocol& 
     });
     r.seconds["lfd"] += r.seconds["lfd_render"];
   }
+  if (p.metrics.count("clean")) {
+    for (size_t i = 0; i < gen.meshes.size(); ++i)
+      if (!gen.from_mesh[i]) throw FileError(gen.paths[i], "clean needs meshes, this is a point cloud");
+    const Cleanliness c = cleanliness(gen.meshes);
+    r.values["clean_median"] = c.median;
+    r.values["clean_mean"] = c.mean;
+    r.values["clean_share_le_1pct"] = c.share_at_most_1pct;
+  }
+  if (p.metrics.count("upright")) {
+    const auto t0 = std::chrono::steady_clock::now();
+    r.values["upright"] = upright_fraction(gen.clouds, ref.clouds, p.up_axis);
+    r.seconds["upright"] = seconds_since(t0);
+  }
   if (p.metrics.count("jsd")) {
     const auto t0 = std::chrono::steady_clock::now();
     r.values["jsd"] = jsd_between_sets(gen.clouds, ref.clouds);
@@ -193,6 +207,12 @@ std::string format_table(const EvalResult& r, const std::string& row_name) {
                 cells[1].c_str(), cells[2].c_str(), cells[3].c_str(), cells[4].c_str(), cells[5].c_str(), cells[6].c_str(),
                 cells[7].c_str(), cells[8].c_str(), cells[9].c_str());
   out += line;
+  if (r.values.count("clean_median") || r.values.count("upright")) {
+    std::snprintf(line, sizeof line, "%-12s | small pieces: median %s %%, mean %s %%, shapes <= 1 %%: %s %% | upright %s %%\n", "",
+                  cell("clean_median", 100, "%.2f").c_str(), cell("clean_mean", 100, "%.2f").c_str(),
+                  cell("clean_share_le_1pct", 100, "%.1f").c_str(), cell("upright", 100, "%.1f").c_str());
+    out += line;
+  }
   return out;
 }
 

@@ -20,6 +20,7 @@ struct EvalProtocol {
   uint64_t seed = 0;
   EmdMethod emd = EmdMethod::auction;
   LfdOptions lfd;
+  int up_axis = 1;  // for "upright" (eval/shape_quality.h)
 };
 
 // A set of shapes: every mesh (OBJ/OFF/PLY/STL), .udc grid or point cloud (.npy/.xyz) of a folder,
