@@ -302,7 +302,8 @@ void check_run_dir(const RunConfig& cfg, const std::string& run_dir) {
   const std::string path = (fs::path(run_dir) / "config.json").string();
   const std::string text = run_config_to_json_text(cfg);
   if (fs::exists(path)) {
-    if (read_file_text(path) != text)
+    // Compared as parsed: a folder written before a key with a default existed still matches.
+    if (run_config_to_json_text(load_run_config(path)) != text)
       throw FileError(path, "this run folder was made with a different config; use a new --out folder");
     return;
   }
