@@ -11,7 +11,10 @@
 #include "udc/components.h"
 #include "udc/extract.h"
 #include "udc/mesh_io.h"
+#include "udc/png.h"
 #include "udc/postprocess.h"
+#include "udc/render.h"
+#include "udc/text.h"
 #include "udc/udc_file.h"
 
 namespace {
@@ -19,30 +22,56 @@ namespace {
 struct SampleCliOptions {
   genudc::GenerateOptions gen;
   std::string run, model, out;
-  bool postprocess = false;
+  bool postprocess = false, trajectory = false;
   double min_component = 0.05;
 };
+
+// The grid after the options' clean-up.
+genudc::UdcGrid cleaned(const genudc::GridSample& s, const SampleCliOptions& o, int64_t* removed) {
+  genudc::UdcGrid g;
+  g.X = s.X;
+  g.F = s.F;
+  g.V = s.V;
+  g.source = "genudc sample " + o.gen.dir;
+  if (o.postprocess) genudc::postprocess_flags(g);
+  if (o.min_component > 0) *removed += genudc::remove_small_components(g, o.min_component);
+  return g;
+}
+
+genudc::TriMesh mesh_of(const genudc::UdcGrid& g) {
+  genudc::ExtractOptions eo;
+  eo.orient = true;
+  eo.grid_units = true;
+  return genudc::extract_mesh(g, eo);
+}
+
+// One PNG strip per sample: its decoded x0 estimate at each recorded timestep, labelled with t.
+void write_trajectory(const genudc::Trajectory& tr, const SampleCliOptions& o, const std::string& path) {
+  constexpr int kCell = 160;
+  std::vector<genudc::TriMesh> meshes;
+  int64_t removed = 0;
+  for (const genudc::GridSample& f : tr.frames) meshes.push_back(mesh_of(cleaned(f, o, &removed)));
+  genudc::RgbImage img = genudc::render_grid_image(meshes, int(meshes.size()), 1, kCell);
+  const uint8_t ink[3] = {0, 0, 0};
+  for (size_t i = 0; i < tr.t.size(); ++i) genudc::draw_text(img, int(i) * kCell + 6, 6, "T=" + std::to_string(tr.t[i]), ink, 2);
+  genudc::write_png(path, img.width, img.height, 3, img.rgb.data());
+}
 
 void run_sample(SampleCliOptions o) {
   if (o.run.empty() == o.model.empty()) throw std::invalid_argument("give exactly one of --model and --run");
   o.gen.dir = o.model.empty() ? o.run : o.model;
-  const std::vector<genudc::GridSample> shapes = genudc::generate(o.gen);
+  o.gen.trajectory_frames = o.trajectory ? 10 : 0;
+  std::vector<genudc::Trajectory> trajectories;
+  const std::vector<genudc::GridSample> shapes = genudc::generate(o.gen, nullptr, &trajectories);
   std::filesystem::create_directories(o.out);
   int64_t faces = 0, empty = 0, removed = 0;
-  for (const genudc::GridSample& s : shapes) {
-    genudc::UdcGrid g;
-    g.X = s.X;
-    g.F = s.F;
-    g.V = s.V;
-    g.source = "genudc sample " + o.gen.dir;
-    if (o.postprocess) genudc::postprocess_flags(g);
-    if (o.min_component > 0) removed += genudc::remove_small_components(g, o.min_component);
+  for (size_t i = 0; i < shapes.size(); ++i) {
+    const genudc::GridSample& s = shapes[i];
+    const genudc::UdcGrid g = cleaned(s, o, &removed);
     const std::string base = (std::filesystem::path(o.out) / s.name).string();
     genudc::save_udc(base + ".udc", g);
-    genudc::ExtractOptions eo;
-    eo.orient = true;
-    eo.grid_units = true;
-    genudc::TriMesh m = genudc::extract_mesh(g, eo);
+    if (i < trajectories.size()) write_trajectory(trajectories[i], o, base + "_trajectory.png");
+    const genudc::TriMesh m = mesh_of(g);
     faces += int64_t(m.faces.size());
     if (m.faces.empty()) {
       ++empty;  // nothing to write as a mesh
@@ -78,6 +107,9 @@ genudc::CommandRegistrar reg("sample", "Generate shapes from a shipped model or 
                                               "(by area; 0 keeps everything)")
                                    ->check(CLI::Range(0.0, 1.0))
                                    ->capture_default_str();
+                               cmd.add_flag("--trajectory", o->trajectory,
+                                            "Also write NAME_trajectory.png: the decoded x0 estimate at 10 timesteps, "
+                                            "noise to shape");
                                genudc::add_threads_option(cmd);
                                cmd.callback([o] { run_sample(*o); });
                              });

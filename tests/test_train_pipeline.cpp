@@ -2,6 +2,7 @@
 // bit for bit; the diagnosis counts what it claims to count; old run folders stay readable.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <filesystem>
 #include <unistd.h>
 
@@ -82,6 +83,20 @@ TEST_CASE("pipeline: an exported model folder samples the run's shapes bit for b
   for (size_t i = 0; i < a.size(); ++i) {
     REQUIRE(a[i].F == b[i].F);
     REQUIRE(a[i].V == b[i].V);
+  }
+  // Trajectories: 4 frames per sample, t descending, the last frame is the sample itself (DDIM ends
+  // with x = x0 exactly).
+  g.trajectory_frames = 4;
+  std::vector<Trajectory> tr;
+  const std::vector<GridSample> c = generate(load_pipeline(model), g, nullptr, &tr);
+  REQUIRE(tr.size() == 3);
+  for (size_t i = 0; i < tr.size(); ++i) {
+    REQUIRE(tr[i].frames.size() == 4);
+    REQUIRE(std::is_sorted(tr[i].t.rbegin(), tr[i].t.rend()));
+    REQUIRE(tr[i].t.back() == 0);
+    REQUIRE(tr[i].frames.back().F == c[i].F);
+    REQUIRE(tr[i].frames.back().V == c[i].V);
+    REQUIRE(c[i].F == a[i].F);  // recording the trajectory does not change the samples
   }
   REQUIRE_THROWS_WITH(export_pipeline(model, fresh_dir("again")), Catch::Contains("already a model folder"));
   fs::remove(fs::path(model) / "refiner.safetensors");

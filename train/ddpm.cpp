@@ -108,6 +108,7 @@ Tensor sample_ddpm(const DdpmSchedule& s, const EpsModel& model, const Shape& sh
     const double ab = s.alpha_bar[t], ab_prev = t > 0 ? s.alpha_bar[t - 1] : 1.0;
     // Posterior q(x_{t-1} | x_t, x0) = N(c0 x0 + ct x_t, beta~_t).
     Tensor x0 = predict_x0(x, eps, ab, N, opt.clip_x0);
+    if (opt.on_x0) opt.on_x0(t, x0);
     const double c0 = std::sqrt(ab_prev) * s.beta[t] / (1.0 - ab);
     const double ct = std::sqrt(s.alpha[t]) * (1.0 - ab_prev) / (1.0 - ab);
     x = axpby(std::vector<double>(N, c0), x0, std::vector<double>(N, ct), x);
@@ -138,6 +139,7 @@ Tensor sample_ddim(const DdpmSchedule& s, const EpsModel& model, const Shape& sh
     Tensor eps = eval_model(model, x, t, shape);
     const double ab = s.alpha_bar[t], ab_prev = i > 0 ? s.alpha_bar[ts[size_t(i - 1)]] : 1.0;
     Tensor x0 = predict_x0(x, eps, ab, N, opt.clip_x0);
+    if (opt.on_x0) opt.on_x0(t, x0);
     if (opt.clip_x0) {  // keep eps consistent with the clipped x0
       std::vector<double> a(N, 1.0 / std::sqrt(1.0 - ab)), b(N, -std::sqrt(ab) / std::sqrt(1.0 - ab));
       eps = axpby(a, x, b, x0);

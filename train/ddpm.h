@@ -49,6 +49,9 @@ struct SamplerOptions {
   bool clip_x0 = true;          // clip the x0 estimate to [-1, 1]
   double eta = 0.0;             // DDIM only
   Progress* progress = nullptr;  // ticked once per network evaluation when set
+  // Called after every network evaluation with the timestep and the x0 estimate (clipped when
+  // clip_x0): what the sample would be if the sampler stopped here (genudc sample --trajectory).
+  std::function<void(int t, const Tensor& x0)> on_x0;
 };
 
 // Ancestral DDPM over all T steps. shape: (N, C, D, H, W) of the samples.

@@ -78,11 +78,12 @@ std::vector<GridSample> decode_latents(const Pipeline& p, const Tensor& z, const
   return out;
 }
 
-std::vector<GridSample> generate(const GenerateOptions& opt, Tensor* latents) {
-  return generate(load_pipeline(opt.dir), opt, latents);
+std::vector<GridSample> generate(const GenerateOptions& opt, Tensor* latents, std::vector<Trajectory>* trajectories) {
+  return generate(load_pipeline(opt.dir), opt, latents, trajectories);
 }
 
-std::vector<GridSample> generate(const Pipeline& p, const GenerateOptions& opt, Tensor* latents) {
+std::vector<GridSample> generate(const Pipeline& p, const GenerateOptions& opt, Tensor* latents,
+                                 std::vector<Trajectory>* trajectories) {
   const RunConfig& cfg = p.cfg;
   const std::string sampler = opt.sampler.empty() ? cfg.sample.sampler : opt.sampler;
   const int steps = opt.steps > 0 ? opt.steps : cfg.sample.steps;
@@ -113,12 +114,34 @@ std::vector<GridSample> generate(const Pipeline& p, const GenerateOptions& opt, 
     std::vector<int64_t> dims = shape.vec();
     dims.insert(dims.begin(), count);
     Rng rng(opt.seed * 0x9e3779b97f4a7c15ULL + uint64_t(b));
+    // Trajectory: the x0 estimates at `frames` evenly spaced network evaluations, the last one included.
+    std::vector<std::pair<int, Tensor>> x0s;
+    const int frames = trajectories ? opt.trajectory_frames : 0;
+    int64_t eval_index = 0;
+    if (frames > 0)
+      so.on_x0 = [&](int t, const Tensor& x0) {
+        const int64_t k = eval_index++;
+        for (int f = 0; f < frames; ++f)
+          if (k == (evals_per_batch - 1) * (f + 1) / frames) x0s.push_back({t, x0.clone()});
+      };
     Tensor z = sampler == "ddpm" ? sample_ddpm(schedule, model, Shape(dims), rng, so)
                                  : sample_ddim(schedule, model, Shape(dims), steps, rng, so);
     z = z.contiguous();
     if (latents) std::copy(z.data(), z.data() + z.numel(), latents->data() + int64_t(b) * opt.batch * shape.numel());
     p.stats.denormalize(z);
     for (GridSample& s : decode_latents(p, z, "sample_", b * opt.batch)) out.push_back(std::move(s));
+    if (frames > 0) {
+      const size_t first = trajectories->size();
+      trajectories->resize(first + size_t(count));
+      for (auto& [t, x0] : x0s) {
+        p.stats.denormalize(x0);
+        std::vector<GridSample> shapes = decode_latents(p, x0, "frame_", 0);
+        for (int s = 0; s < count; ++s) {
+          (*trajectories)[first + size_t(s)].t.push_back(t);
+          (*trajectories)[first + size_t(s)].frames.push_back(std::move(shapes[size_t(s)]));
+        }
+      }
+    }
   }
   bar.finish();
   return out;

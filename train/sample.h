@@ -19,13 +19,24 @@ struct GenerateOptions {
   uint64_t seed = 1;
   int batch = 4;         // samples per network evaluation
   bool progress = true;
+  int trajectory_frames = 0;  // > 0: also decode the x0 estimate at this many evenly spaced steps
+};
+
+// One sample's way from noise to its shape: the decoded x0 estimate at a few timesteps (largest t
+// first; the last frame is the sample itself).
+struct Trajectory {
+  std::vector<int> t;
+  std::vector<GridSample> frames;
 };
 
 // Shapes named "sample_0000", ...; sample i depends on (seed, i) and the batch size. `latents`, when
 // given, receives the sampled latents (n, c, r, r, r) in the diffusion's normalised space.
-std::vector<GridSample> generate(const GenerateOptions& opt, Tensor* latents = nullptr);
+// `trajectories`, when given and opt.trajectory_frames > 0, receives one Trajectory per sample.
+std::vector<GridSample> generate(const GenerateOptions& opt, Tensor* latents = nullptr,
+                                 std::vector<Trajectory>* trajectories = nullptr);
 // The same with an already loaded pipeline (opt.dir unused).
-std::vector<GridSample> generate(const Pipeline& p, const GenerateOptions& opt, Tensor* latents = nullptr);
+std::vector<GridSample> generate(const Pipeline& p, const GenerateOptions& opt, Tensor* latents = nullptr,
+                                 std::vector<Trajectory>* trajectories = nullptr);
 // F and V of decoded latents: z (N, c, r, r, r) in the VAE's latent space (de-normalised).
 std::vector<GridSample> decode_latents(const Pipeline& p, const Tensor& z, const std::string& name_prefix, int first_index);
 

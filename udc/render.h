@@ -6,14 +6,10 @@
 #include <string>
 #include <vector>
 
+#include "image.h"
 #include "mesh.h"
 
 namespace genudc {
-
-struct RgbImage {
-  int width = 0, height = 0;
-  std::vector<uint8_t> rgb;  // (height, width, 3)
-};
 
 // One mesh in a px x px image (white background; an empty mesh gives a blank image).
 RgbImage render_mesh(const TriMesh& mesh, int px);

@@ -3,17 +3,10 @@
 #pragma once
 #include <cstdint>
 #include <string>
-#include <vector>
+
+#include "image.h"
 
 namespace genudc {
-
-struct RgbImage {
-  int width = 0, height = 0;
-  std::vector<uint8_t> rgb;  // (height, width, 3), white when made
-  RgbImage(int w, int h) : width(w), height(h), rgb(size_t(w) * size_t(h) * 3, 255) {}
-  void set(int x, int y, const uint8_t c[3]);  // clipped to the image
-  void line(int x0, int y0, int x1, int y1, const uint8_t c[3]);  // Bresenham
-};
 
 // Each glyph is 5 x 7 pixels plus 1 pixel of spacing, all times `scale`.
 int text_width(const std::string& s, int scale = 1);
