@@ -4,7 +4,8 @@ JOBS    ?= 2
 CMAKE   ?= cmake
 GENUDC  := $(BUILD)/genudc
 
-.PHONY: all deps build test demo bench test-sanitize clean
+DATA    ?= data
+.PHONY: all deps build test demo bench test-sanitize clean bench-data-procedural bench-data-real model-chairs-32
 
 all: build
 
@@ -23,6 +24,16 @@ demo: build
 
 bench: build
 	OMP_NUM_THREADS=2 $(GENUDC) bench ops --json $(BUILD)/bench_ops.json
+
+# Generation benchmarks (docs/results.md): data in $(DATA)/, one command each.
+bench-data-procedural: build
+	bash bench/benchmark_data.sh $(GENUDC) procedural $(DATA)/procedural
+bench-data-real: build
+	bash bench/benchmark_data.sh $(GENUDC) real $(DATA)/real
+
+# Retrains the shipped model models/chairs-32 from scratch (hours on 2 cores), exports and evaluates it.
+model-chairs-32: build
+	DATA=$(DATA) bash bench/train_model.sh $(GENUDC) chairs-32
 
 test-sanitize: deps
 	@mkdir -p build-sanitize && $(CMAKE) -S . -B build-sanitize -DCMAKE_BUILD_TYPE=RelWithDebInfo -DGENUDC_SANITIZE=ON > build-sanitize/configure.log 2>&1 || (cat build-sanitize/configure.log; exit 1)

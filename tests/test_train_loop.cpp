@@ -92,6 +92,28 @@ TEST_CASE("train: warm-up, loss log CSV, latent statistics", "[train][loop]") {
   for (size_t i = 0; i < orig.size(); ++i) REQUIRE(again[i] == Approx(orig[i]).margin(1e-5));
   REQUIRE_THROWS(LatentStats::from_string("1,2;0"));
   REQUIRE_THROWS(LatentStats::from_string("3;1"));
+  // std: unit variance per channel, |z_norm| <= bound, exact round trip through the string.
+  Tensor w = Tensor::from_vector({2, 2, 1, 1, 2}, {1, 2, 10, 30, 3, 4, 50, 70});
+  const std::vector<float> w0 = w.to_vector();
+  LatentStats sd = LatentStats::of(w, "std");
+  REQUIRE(sd.mode == "std");
+  REQUIRE(sd.mean[0] == Approx(2.5));
+  REQUIRE(sd.mean[1] == Approx(40));
+  REQUIRE(sd.std[0] == Approx(std::sqrt(1.25)));
+  REQUIRE(sd.bound == Approx(1.5 / std::sqrt(1.25)));
+  LatentStats sd2 = LatentStats::from_string(sd.to_string());
+  REQUIRE(sd2.to_string() == sd.to_string());
+  sd2.normalize(w);
+  double m = 0, v = 0;
+  for (int i : {0, 1, 4, 5}) m += w.to_vector()[size_t(i)] / 4;
+  for (int i : {0, 1, 4, 5}) v += (w.to_vector()[size_t(i)] - m) * (w.to_vector()[size_t(i)] - m) / 4;
+  REQUIRE(m == Approx(0).margin(1e-6));
+  REQUIRE(v == Approx(1));
+  for (float x : w.to_vector()) REQUIRE(std::fabs(x) <= sd.bound * 1.0001f);
+  sd2.denormalize(w);
+  for (size_t i = 0; i < w0.size(); ++i) REQUIRE(w.to_vector()[i] == Approx(w0[i]));
+  REQUIRE_THROWS(LatentStats::of(w, "robust"));
+  REQUIRE_THROWS(LatentStats::from_string("std;1;0;1"));  // zero std
 }
 
 TEST_CASE("train: a short refiner run lowers its loss by 3x", "[train][loop]") {

@@ -58,9 +58,9 @@ Tensor axpby(const std::vector<double>& a, const Tensor& x, const std::vector<do
 
 Tensor normal_like(const Shape& shape, Rng& rng) { return Tensor::normal(shape, 0.0f, 1.0f, rng); }
 
-void clip_inplace(Tensor& x) {
+void clip_inplace(Tensor& x, float bound) {
   float* p = x.data();
-  for (int64_t i = 0; i < x.numel(); ++i) p[i] = std::min(1.0f, std::max(-1.0f, p[i]));
+  for (int64_t i = 0; i < x.numel(); ++i) p[i] = std::min(bound, std::max(-bound, p[i]));
 }
 
 Tensor eval_model(const EpsModel& model, const Tensor& x, int t, const Shape& shape) {
@@ -71,10 +71,10 @@ Tensor eval_model(const EpsModel& model, const Tensor& x, int t, const Shape& sh
 }
 
 // x0 estimate from x_t and eps: (x_t - sqrt(1 - ab) eps) / sqrt(ab).
-Tensor predict_x0(const Tensor& x, const Tensor& eps, double ab, int64_t N, bool clip) {
+Tensor predict_x0(const Tensor& x, const Tensor& eps, double ab, int64_t N, bool clip, double bound) {
   std::vector<double> a(N, 1.0 / std::sqrt(ab)), b(N, -std::sqrt(1.0 - ab) / std::sqrt(ab));
   Tensor x0 = axpby(a, x, b, eps);
-  if (clip) clip_inplace(x0);
+  if (clip) clip_inplace(x0, float(bound));
   return x0;
 }
 
@@ -107,7 +107,7 @@ Tensor sample_ddpm(const DdpmSchedule& s, const EpsModel& model, const Shape& sh
     Tensor eps = eval_model(model, x, t, shape);
     const double ab = s.alpha_bar[t], ab_prev = t > 0 ? s.alpha_bar[t - 1] : 1.0;
     // Posterior q(x_{t-1} | x_t, x0) = N(c0 x0 + ct x_t, beta~_t).
-    Tensor x0 = predict_x0(x, eps, ab, N, opt.clip_x0);
+    Tensor x0 = predict_x0(x, eps, ab, N, opt.clip_x0, opt.clip_bound);
     if (opt.on_x0) opt.on_x0(t, x0);
     const double c0 = std::sqrt(ab_prev) * s.beta[t] / (1.0 - ab);
     const double ct = std::sqrt(s.alpha[t]) * (1.0 - ab_prev) / (1.0 - ab);
@@ -138,7 +138,7 @@ Tensor sample_ddim(const DdpmSchedule& s, const EpsModel& model, const Shape& sh
     const int t = ts[size_t(i)];
     Tensor eps = eval_model(model, x, t, shape);
     const double ab = s.alpha_bar[t], ab_prev = i > 0 ? s.alpha_bar[ts[size_t(i - 1)]] : 1.0;
-    Tensor x0 = predict_x0(x, eps, ab, N, opt.clip_x0);
+    Tensor x0 = predict_x0(x, eps, ab, N, opt.clip_x0, opt.clip_bound);
     if (opt.on_x0) opt.on_x0(t, x0);
     if (opt.clip_x0) {  // keep eps consistent with the clipped x0
       std::vector<double> a(N, 1.0 / std::sqrt(1.0 - ab)), b(N, -std::sqrt(ab) / std::sqrt(1.0 - ab));

@@ -46,7 +46,8 @@ NoisedBatch noise_batch(const DdpmSchedule& s, const Tensor& x0, Rng& rng);
 using EpsModel = std::function<Tensor(const Tensor& x_t, const std::vector<int>& t)>;
 
 struct SamplerOptions {
-  bool clip_x0 = true;          // clip the x0 estimate to [-1, 1]
+  bool clip_x0 = true;          // clip the x0 estimate to [-clip_bound, clip_bound]
+  double clip_bound = 1.0;
   double eta = 0.0;             // DDIM only
   Progress* progress = nullptr;  // ticked once per network evaluation when set
   // Called after every network evaluation with the timestep and the x0 estimate (clipped when

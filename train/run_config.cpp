@@ -77,11 +77,13 @@ RunConfig parse(const json& j, const std::string& src) {
     rd.read("beta_end", c.ddpm.beta_end);
     rd.read("ema_decay", c.ddpm.ema_decay);
     rd.read("latent_copies", c.ddpm.latent_copies);
+    rd.read("latent_norm", c.ddpm.latent_norm);
     rd.finish();
     require(c.ddpm.timesteps >= 2, "ddpm.timesteps", "must be >= 2");
     require(c.ddpm.beta_start > 0 && c.ddpm.beta_start <= c.ddpm.beta_end && c.ddpm.beta_end < 1, "ddpm.beta_start",
             "need 0 < beta_start <= beta_end < 1");
     require(c.ddpm.ema_decay >= 0 && c.ddpm.ema_decay < 1, "ddpm.ema_decay", "must be in [0, 1)");
+    require(c.ddpm.latent_norm == "minmax" || c.ddpm.latent_norm == "std", "ddpm.latent_norm", "must be \"minmax\" or \"std\"");
     require(c.ddpm.latent_copies >= 1 && c.ddpm.latent_copies <= 48, "ddpm.latent_copies", "must be in [1, 48]");
   }
   if (const json* t = r.child("train")) {
@@ -149,7 +151,8 @@ std::string run_config_to_json_text(const RunConfig& c) {
               {"beta_start", c.ddpm.beta_start},
               {"beta_end", c.ddpm.beta_end},
               {"ema_decay", c.ddpm.ema_decay},
-              {"latent_copies", c.ddpm.latent_copies}}},
+              {"latent_copies", c.ddpm.latent_copies},
+              {"latent_norm", c.ddpm.latent_norm}}},
             {"train", {{"vae", stage_json(c.vae)}, {"diffusion", stage_json(c.diffusion)}, {"refiner", stage_json(c.refiner)}}},
             {"sample",
              {{"sampler", c.sample.sampler},

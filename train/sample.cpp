@@ -101,6 +101,7 @@ std::vector<GridSample> generate(const Pipeline& p, const GenerateOptions& opt, 
   Progress bar("sample " + sampler, evals_per_batch * batches, opt.progress);
   SamplerOptions so;
   so.clip_x0 = cfg.sample.clip_x0;
+  so.clip_bound = p.stats.bound;
   so.progress = &bar;
   std::vector<GridSample> out;
   const Shape shape = cfg.model.latent_shape();

@@ -75,14 +75,25 @@ std::string checkpoint_path(const std::string& run_dir, const std::string& stage
 std::string loss_csv_path(const std::string& run_dir, const std::string& stage);
 std::string latent_cache_path(const std::string& run_dir);
 
-// Per-channel min-max statistics of the cached latents: z_norm = 2 (z - min) / (max - min) - 1.
+// Per-channel statistics of the cached latents and the normalisation the diffusion trains in
+// (ddpm.latent_norm):
+//   minmax  z_norm = 2 (z - min) / (max - min) - 1: the cache spans [-1, 1] exactly;
+//   std     z_norm = (z - mean) / std: unit variance per channel, as latent diffusion scales its
+//           latents; `bound` = the largest |z_norm| of the cache, the sampler's x0 clip.
+// With minmax the cache's spread can be far below the noise's (one outlier stretches the range), so
+// that the diffusion sees almost only noise; `genudc diagnose` shows the spread.
 struct LatentStats {
-  std::vector<float> min, max;  // one per latent channel
+  std::string mode = "minmax";  // "minmax" | "std"
+  std::vector<float> min, max;  // minmax: one per latent channel
+  std::vector<float> mean, std; // std: one per latent channel
+  float bound = 1.0f;           // |z_norm| <= bound over the cache
   void normalize(Tensor& z) const;    // in place, z (N, c, ...)
   void denormalize(Tensor& z) const;  // in place
-  std::string to_string() const;      // "min0,min1,...;max0,max1,..." in round-trip form
+  // minmax: "min0,min1,...;max0,max1,..."; std: "std;mean0,...;std0,...;bound"; round-trip floats.
+  std::string to_string() const;
   static LatentStats from_string(const std::string& s);  // throws std::invalid_argument
-  static LatentStats of(const Tensor& z);                // over all items and voxels of each channel
+  // Over all items and voxels of each channel.
+  static LatentStats of(const Tensor& z, const std::string& mode = "minmax");
 };
 
 }  // namespace genudc
