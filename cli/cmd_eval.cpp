@@ -2,6 +2,7 @@
 // set (folders of meshes or point clouds). Protocol and conventions: docs/eval.md.
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cstdio>
 #include <memory>
 #include <sstream>
@@ -9,16 +10,55 @@
 #include "command.h"
 #include "tensor/cpu.h"
 #include "tensor/fileio.h"
+#include "eval/chamfer.h"
 #include "eval/evaluate.h"
+#include "udc/png.h"
+#include "udc/render.h"
+#include "udc/text.h"
 
 namespace {
 
 struct EvalOptions {
   std::string gen, ref, metrics = "cd,emd,lfd,jsd", norm = "paper", emd = "approx", json;
   int up_axis = 1;
+  std::string nearest_png;
+  int nearest_count = 16;
   int points = 2048, lfd_px = 256;
   uint64_t seed = 0;
 };
+
+using namespace genudc;
+
+// The first `count` generated shapes (top row) above their nearest reference shapes by Chamfer
+// distance (bottom row), each labelled with that distance x 1e3: shows whether samples are copies.
+void write_nearest_picture(const EvalSet& gen, const EvalSet& ref, int count, const std::string& path) {
+  count = std::min<int>(count, int(gen.clouds.size()));
+  std::vector<ChamferCloud> g, f;
+  for (int i = 0; i < count; ++i) g.push_back(chamfer_prepare(gen.clouds[size_t(i)]));
+  for (const PointCloud& c : ref.clouds) f.push_back(chamfer_prepare(c));
+  const std::vector<double> d = chamfer_matrix(g, f, false);
+  std::vector<TriMesh> meshes(static_cast<size_t>(2 * count));
+  std::vector<double> best(static_cast<size_t>(count));
+  for (int i = 0; i < count; ++i) {
+    const auto row = d.begin() + int64_t(i) * int64_t(f.size());
+    const size_t j = size_t(std::min_element(row, row + int64_t(f.size())) - row);
+    best[size_t(i)] = d[size_t(i) * f.size() + j];
+    if (!gen.from_mesh[size_t(i)] || !ref.from_mesh[j]) throw std::invalid_argument("--nearest needs meshes on both sides");
+    meshes[size_t(i)] = gen.meshes[size_t(i)];
+    meshes[size_t(count + i)] = ref.meshes[j];
+  }
+  constexpr int kCell = 160;
+  RgbImage img = render_grid_image(meshes, count, 2, kCell);
+  const uint8_t ink[3] = {0, 0, 0};
+  for (int i = 0; i < count; ++i) {
+    char label[32];
+    std::snprintf(label, sizeof label, "CD %.2f", best[size_t(i)] * 1e3);
+    draw_text(img, i * kCell + 4, kCell + 4, label, ink, 2);
+  }
+  draw_text(img, 4, 4, "GEN", ink, 2);
+  write_png(path, img.width, img.height, 3, img.rgb.data());
+  std::printf("wrote %s (generated above, nearest reference below, CD x1e3)\n", path.c_str());
+}
 
 void run_eval(const EvalOptions& o) {
   using namespace genudc;
@@ -47,6 +87,7 @@ void run_eval(const EvalOptions& o) {
               gen.clouds.size(), ref.clouds.size(), p.points, normalization_name(p.norm), emd_method_name(p.emd),
               (unsigned long long)p.seed);
   std::printf("%s", format_table(r, "gen").c_str());
+  if (!o.nearest_png.empty()) write_nearest_picture(gen, ref, o.nearest_count, o.nearest_png);
   if (!o.json.empty()) {
     nlohmann::json j;
     for (const auto& [k, v] : r.values) j[k] = v;
@@ -106,6 +147,11 @@ genudc::CommandRegistrar reg("eval", "Evaluate a generated set against a referen
                                cmd.add_option("--lfd-px", o->lfd_px, "LFD silhouette resolution (default 256)")
                                    ->check(CLI::Range(16, 2048));
                                cmd.add_option("--json", o->json, "Write every value (unscaled) and the protocol here");
+                               cmd.add_option("--nearest", o->nearest_png,
+                                              "Write a PNG: the first generated shapes above their nearest references (CD)");
+                               cmd.add_option("--nearest-count", o->nearest_count, "Shapes in the --nearest picture")
+                                   ->check(CLI::Range(1, 64))
+                                   ->capture_default_str();
                                genudc::add_threads_option(cmd);
                                cmd.callback([o] { run_eval(*o); });
                              });

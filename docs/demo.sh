@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
 # make demo: the whole GenUDC pipeline on this machine, from nothing (only the repo and ../shared):
+#   0. sample and render 16 shapes from the shipped pretrained model (models/chairs-32, seconds);
 #   synthesise a category -> fit UDC grids -> train VAE, latent diffusion, vertex refiner (tiny-16)
 #   -> sample -> extract -> render; plus fit / round-trip / render one bundled real mesh.
 # Output: $OUT/ with meshes, PNG grids, loss curves (CSV + PNG) and summary.json.
@@ -24,6 +25,17 @@ mkdir -p "$OUT"/{data,run,samples,real}
 now() { date +%s.%N; }
 elapsed() { awk -v a="$1" -v b="$(now)" 'BEGIN { printf "%.1f", b - a }'; }
 T0=$(now)
+
+MODEL=${DEMO_MODEL:-$HERE/models/chairs-32}
+T_PRETRAINED=0
+if [ -f "$MODEL/config.json" ]; then
+  echo "== 0. sample 16 shapes from the shipped model $(basename "$MODEL") (no training)"
+  t=$(now)
+  "$GENUDC" sample --model "$MODEL" --n 16 -o "$OUT/pretrained" --seed 1 --trajectory
+  "$GENUDC" render "$OUT"/pretrained/sample_*.obj -o "$OUT/pretrained_samples.png" --grid 8x2 --size 160
+  cp "$OUT/pretrained/sample_0000_trajectory.png" "$OUT/pretrained_trajectory.png"
+  T_PRETRAINED=$(elapsed "$t")
+fi
 
 echo "== 1. synthesise $N_SHAPES ${CATEGORY}s"
 t=$(now); "$GENUDC" synth --category "$CATEGORY" --n "$N_SHAPES" -o "$OUT/data/meshes" --seed 1; T_SYNTH=$(elapsed "$t")
@@ -73,12 +85,13 @@ cat > "$OUT/summary.json" <<EOF
   "category": "$CATEGORY",
   "shapes": $N_SHAPES,
   "resolution": $RES,
-  "seconds": {"synth": $T_SYNTH, "fit": $T_FIT, "train_vae": $T_VAE, "train_diffusion": $T_DIFF,
+  "seconds": {"pretrained_sample": $T_PRETRAINED, "synth": $T_SYNTH, "fit": $T_FIT, "train_vae": $T_VAE, "train_diffusion": $T_DIFF,
               "train_refiner": $T_REF, "sample": $T_SAMPLE, "real_mesh": $T_REAL, "total": $(elapsed "$T0")},
   "stages": {"vae": $(jsonfile "$OUT/run/vae.json"), "diffusion": $(jsonfile "$OUT/run/diffusion.json"),
              "refiner": $(jsonfile "$OUT/run/refiner.json")},
   "real_mesh_roundtrip": $(jsonfile "$OUT/real/roundtrip.json"),
-  "paths": {"training_shapes_png": "training_shapes.png", "samples_png": "samples.png",
+  "paths": {"pretrained_samples_png": "pretrained_samples.png", "pretrained_trajectory_png": "pretrained_trajectory.png",
+            "training_shapes_png": "training_shapes.png", "samples_png": "samples.png",
             "training_vs_samples_png": "training_vs_samples.png", "real_png": "real.png",
             "loss_csv": ["vae_loss.csv", "diffusion_loss.csv", "refiner_loss.csv"],
             "loss_png": ["vae_loss.png", "diffusion_loss.png", "refiner_loss.png"],
