@@ -2,6 +2,7 @@
 // [--samples N] [--seed S] [--json OUT]`: each stage measured on shapes it was not trained on
 // (train/diagnose.h), printed as a table and written as JSON.
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -9,13 +10,17 @@
 #include "command.h"
 #include "tensor/fileio.h"
 #include "train/diagnose.h"
+#include "train/sample.h"
+#include "udc/components.h"
+#include "udc/extract.h"
+#include "udc/mesh_io.h"
 
 namespace {
 
 using nlohmann::json;
 
 struct DiagnoseOptions {
-  std::string run, model, data, json_out;
+  std::string run, model, data, json_out, recon_out;
   std::string stages = "vae,refiner,diffusion";
   int samples = 32;
   uint64_t seed = 1;
@@ -72,6 +77,23 @@ void run_diagnose(const DiagnoseOptions& o) {
     std::printf("latents  mean/std data vs %d samples:%s\n", d.samples, line.str().c_str());
     j["latents"] = {{"samples", d.samples}, {"seed", o.seed}, {"channels", ch}};
   }
+  if (!o.recon_out.empty()) {
+    std::filesystem::create_directories(o.recon_out);
+    int64_t removed = 0;
+    for (const genudc::GridSample& s : genudc::reconstruct(p, shapes, true)) {
+      genudc::UdcGrid g;
+      g.X = s.X;
+      g.F = s.F;
+      g.V = s.V;
+      removed += genudc::remove_small_components(g, 0.05);
+      genudc::ExtractOptions eo;
+      eo.orient = true;
+      eo.grid_units = true;
+      const genudc::TriMesh m = genudc::extract_mesh(g, eo);
+      if (!m.faces.empty()) genudc::write_mesh((std::filesystem::path(o.recon_out) / (s.name + ".obj")).string(), m);
+    }
+    std::printf("wrote the VAE + refiner reconstructions to %s (as genudc sample cleans them)\n", o.recon_out.c_str());
+  }
   if (!o.json_out.empty()) genudc::write_file_atomic(o.json_out, j.dump(2) + "\n");
 }
 
@@ -86,6 +108,9 @@ genudc::CommandRegistrar reg("diagnose", "Measure each stage of a trained pipeli
                                    ->check(CLI::PositiveNumber)->capture_default_str();
                                cmd.add_option("--seed", o->seed, "Seed of the sampled latents");
                                cmd.add_option("--json", o->json_out, "Write the figures as JSON");
+                               cmd.add_option("--write-recon", o->recon_out,
+                                              "Write each shape through VAE + refiner as OBJ here (a perfect "
+                                              "diffusion's samples; evaluate them like samples)");
                                genudc::add_threads_option(cmd);
                                cmd.callback([o] { run_diagnose(*o); });
                              });

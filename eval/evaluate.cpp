@@ -63,6 +63,19 @@ std::vector<std::string> list_shape_files(const std::string& dir) {
   }
   if (ec) throw FileError(dir, ec.message());
   std::sort(out.begin(), out.end());
+  // `genudc sample` writes each shape twice, NAME.udc and NAME.obj: count it once, as the mesh.
+  std::set<std::string> mesh_stems;
+  for (const std::string& p : out)
+    if (fs::path(p).extension() != ".udc") mesh_stems.insert(fs::path(p).replace_extension().string());
+  const size_t before = out.size();
+  out.erase(std::remove_if(out.begin(), out.end(),
+                           [&](const std::string& p) {
+                             return fs::path(p).extension() == ".udc" && mesh_stems.count(fs::path(p).replace_extension().string());
+                           }),
+            out.end());
+  if (out.size() < before)
+    std::fprintf(stderr, "eval: %s: %zu shapes are there as a mesh and as a .udc grid; using the meshes\n", dir.c_str(),
+                 before - out.size());
   if (out.empty()) throw FileError(dir, "no meshes (.obj .off .ply .stl .udc) or point clouds (.npy .xyz) in the folder");
   return out;
 }

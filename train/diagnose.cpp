@@ -113,6 +113,24 @@ VaeDiagnosis diagnose_vae(const Pipeline& p, const std::vector<GridSample>& shap
   return d;
 }
 
+std::vector<GridSample> reconstruct(const Pipeline& p, const std::vector<GridSample>& shapes, bool progress) {
+  NoGradGuard no_grad;
+  std::vector<GridSample> out;
+  Progress bar("reconstruct", int64_t(shapes.size()), progress);
+  for (size_t b = 0; b < shapes.size(); b += kChunk) {
+    const size_t count = std::min<size_t>(kChunk, shapes.size() - b);
+    const Tensor mu = p.vae->encode_latent(batch_f(shapes, picks_of(b, count))).contiguous();
+    std::vector<GridSample> rec = decode_latents(p, mu, "recon_", int(b));
+    for (size_t s = 0; s < count; ++s) {
+      rec[s].name = shapes[b + s].name;
+      out.push_back(std::move(rec[s]));
+    }
+    bar.tick(int64_t(count));
+  }
+  bar.finish();
+  return out;
+}
+
 RefinerDiagnosis diagnose_refiner(const Pipeline& p, const std::vector<GridSample>& shapes, bool progress) {
   if (!p.refiner) throw std::invalid_argument("diagnose: this pipeline has no refiner (joint_fv)");
   NoGradGuard no_grad;

@@ -45,6 +45,9 @@ struct LatentDiagnosis {
 };
 
 VaeDiagnosis diagnose_vae(const Pipeline& p, const std::vector<GridSample>& shapes, bool progress);
+// The shapes through the VAE (mu) and the refiner, as `genudc sample` would make them from their
+// latents: with a perfect diffusion model, samples could be no closer to the data than these.
+std::vector<GridSample> reconstruct(const Pipeline& p, const std::vector<GridSample>& shapes, bool progress);
 RefinerDiagnosis diagnose_refiner(const Pipeline& p, const std::vector<GridSample>& shapes, bool progress);
 // Encodes `shapes` and samples `n` latents (the config's sampler, seeded).
 LatentDiagnosis diagnose_latents(const Pipeline& p, const std::vector<GridSample>& shapes, int n, uint64_t seed, bool progress);
