@@ -1,5 +1,6 @@
 // `genudc roundtrip MESH [-r 64] [--json FILE]`: fit -> extract -> point-to-surface Chamfer distance
-// to the input (100k points per direction) and timings.
+// to the input (100k points per direction), normal consistency (oriented too with --orient), F-scores
+// at 0.5 and 1 cell, the output's mesh quality, and timings.
 #include <cstdio>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -29,8 +30,21 @@ void run_roundtrip(const RoundTripOptions& o) {
               (long long)r.faces_out, (long long)r.flagged_edges);
   std::printf("Chamfer-L1 %.4f cells (longest side / %d)  %.4f cells64  %.3e diag;  CD-L2 %.3e diag^2\n",
               r.l1_cells(), r.X, r.l1_cells64(), r.l1_diag(), r.l2_diag());
-  std::printf("fit %.2f ms  extract %.2f ms  distances %.0f ms\n", r.fit_ms, r.extract_ms, r.distance_ms);
+  const MeshQuality& q = r.quality;
+  std::printf("normal consistency %.4f", r.nc());
+  if (o.orient) std::printf("  oriented %.4f", r.nc_oriented());
+  std::printf(";  F-score@0.5 cell %.4f (P %.4f R %.4f)  F@1 cell %.4f\n", r.f_half_cell(),
+              r.surface.fscore[0].precision, r.surface.fscore[0].recall, r.f_one_cell());
+  std::printf("output: %lld components, %lld boundary edges, %lld non-manifold edges, %lld non-manifold vertices, "
+              "orientation %s (%lld inconsistent edges)\n",
+              (long long)q.components, (long long)q.boundary_edges, (long long)q.non_manifold_edges,
+              (long long)q.non_manifold_vertices, q.consistently_oriented() ? "consistent" : "inconsistent",
+              (long long)q.inconsistent_edges);
+  std::printf("fit %.2f ms  extract %.2f ms  metrics %.0f ms\n", r.fit_ms, r.extract_ms, r.distance_ms);
   if (!o.json.empty()) {
+    auto fscore = [](const FScore& f) {
+      return nlohmann::json{{"f", f.f()}, {"precision", f.precision}, {"recall", f.recall}, {"threshold", f.threshold}};
+    };
     nlohmann::json j = {{"file", o.mesh},
                         {"resolution", r.X},
                         {"points", o.points},
@@ -44,9 +58,23 @@ void run_roundtrip(const RoundTripOptions& o) {
                         {"chamfer_l2_unit_diag", r.l2_diag()},
                         {"chamfer_l1_input_units", r.chamfer.l1()},
                         {"chamfer_l2_input_units", r.chamfer.l2()},
+                        {"cell_input_units", r.cell},
+                        {"normal_consistency", r.nc()},
+                        {"normal_consistency_ab", r.surface.nc_ab},
+                        {"normal_consistency_ba", r.surface.nc_ba},
+                        {"fscore_half_cell", fscore(r.surface.fscore[0])},
+                        {"fscore_one_cell", fscore(r.surface.fscore[1])},
+                        {"quality", {{"edges", q.edges},
+                                     {"boundary_edges", q.boundary_edges},
+                                     {"non_manifold_edges", q.non_manifold_edges},
+                                     {"non_manifold_vertices", q.non_manifold_vertices},
+                                     {"components", q.components},
+                                     {"inconsistent_edges", q.inconsistent_edges},
+                                     {"consistently_oriented", q.consistently_oriented()}}},
                         {"fit_ms", r.fit_ms},
                         {"extract_ms", r.extract_ms},
                         {"distance_ms", r.distance_ms}};
+    if (o.orient) j["normal_consistency_oriented"] = r.nc_oriented();
     write_file_atomic(o.json, j.dump(2) + "\n");
   }
 }

@@ -32,11 +32,16 @@ RoundTripResult roundtrip(const TriMesh& mesh, int X, int n_points, uint64_t see
   r.longest_side = box.longest_side();
   r.diagonal = box.diagonal();
   t0 = std::chrono::steady_clock::now();
+  r.cell = 1.0 / grid.transform.scale;
   if (out.faces.empty()) {
     r.chamfer.l1_ab = r.chamfer.l1_ba = r.chamfer.l2_ab = r.chamfer.l2_ba = INFINITY;
+    r.surface.chamfer = r.chamfer;
+    r.surface.fscore = {FScore{0.5 * r.cell}, FScore{r.cell}};
   } else {
-    r.chamfer = chamfer_point_to_surface(mesh, out, n_points, seed);
+    r.surface = compare_surfaces(mesh, out, n_points, seed, {0.5 * r.cell, r.cell});
+    r.chamfer = r.surface.chamfer;
   }
+  r.quality = mesh_quality(out);
   r.distance_ms = ms_since(t0);
   return r;
 }

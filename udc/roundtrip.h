@@ -1,11 +1,13 @@
 // Fit -> extract -> distance to the input: the fidelity measure of the UDC representation, shared by
-// `genudc roundtrip`, `genudc bench fit` and the tests.
+// `genudc roundtrip`, `genudc bench roundtrip` and the tests. Besides Chamfer: normal consistency,
+// F-scores at 0.5 and 1 grid cell (udc/surface_metrics.h, same samples) and the output's mesh quality.
 #pragma once
 #include <cstdint>
 
 #include "extract.h"
 #include "mesh.h"
 #include "surface_distance.h"
+#include "surface_metrics.h"
 
 namespace genudc {
 
@@ -14,7 +16,16 @@ struct RoundTripResult {
   int64_t faces_in = 0, faces_out = 0, vertices_out = 0, flagged_edges = 0;
   double fit_ms = 0, extract_ms = 0, distance_ms = 0;
   double longest_side = 0, diagonal = 0;  // of the input's bounding box, input units
+  double cell = 0;                        // one grid cell in input units (1 / transform scale)
   ChamferResult chamfer;                  // input units
+  // Normal consistency (unoriented; oriented = signed cos, meaningful with ExtractOptions::orient)
+  // and F-scores at 0.5 and 1 cell (fscore[0], fscore[1]); input = reference (recall side).
+  SurfaceComparison surface;
+  MeshQuality quality;  // of the extracted mesh
+  double nc() const { return surface.nc(); }
+  double nc_oriented() const { return surface.nc_oriented(); }
+  double f_half_cell() const { return surface.fscore.at(0).f(); }
+  double f_one_cell() const { return surface.fscore.at(1).f(); }
   // Chamfer-L1 in cells of this resolution (longest side / X) and in cells of 64^3 (longest side / 64).
   double l1_cells() const { return chamfer.l1() / (longest_side / X); }
   double l1_cells64() const { return chamfer.l1() / (longest_side / 64); }

@@ -128,8 +128,9 @@ struct SurfaceDistance::Impl {
     return id;
   }
 
-  double query(const Vec3d& p) const {
+  double query(const Vec3d& p, int32_t* best_face = nullptr) const {
     double best = INFINITY;
+    if (best_face) *best_face = -1;
     if (nodes.empty()) return best;
     int32_t stack[128];
     int sp = 0;
@@ -139,9 +140,14 @@ struct SurfaceDistance::Impl {
       if (nd.box.dist2(p) >= best) continue;
       if (nd.left < 0) {
         for (int32_t i = nd.begin; i < nd.end; ++i) {
-          const Tri& t = mesh.faces[size_t(order[size_t(i)])];
-          best = std::min(best, point_triangle_dist2(p, mesh.vertices[size_t(t[0])], mesh.vertices[size_t(t[1])],
-                                                     mesh.vertices[size_t(t[2])]));
+          const int32_t f = order[size_t(i)];
+          const Tri& t = mesh.faces[size_t(f)];
+          const double d = point_triangle_dist2(p, mesh.vertices[size_t(t[0])], mesh.vertices[size_t(t[1])],
+                                                mesh.vertices[size_t(t[2])]);
+          if (d < best) {
+            best = d;
+            if (best_face) *best_face = f;
+          }
         }
         continue;
       }
@@ -162,6 +168,7 @@ struct SurfaceDistance::Impl {
 SurfaceDistance::SurfaceDistance(const TriMesh& mesh) : impl_(std::make_unique<Impl>(mesh)) {}
 SurfaceDistance::~SurfaceDistance() = default;
 double SurfaceDistance::distance_squared(const Vec3d& p) const { return impl_->query(p); }
+double SurfaceDistance::closest_face(const Vec3d& p, int32_t* face) const { return impl_->query(p, face); }
 
 namespace {
 

@@ -17,6 +17,9 @@ class SurfaceDistance {
   explicit SurfaceDistance(const TriMesh& mesh);  // keeps a reference: `mesh` must outlive this
   ~SurfaceDistance();
   double distance_squared(const Vec3d& p) const;
+  // The same, and the index of the closest triangle in *face (-1 for a mesh without faces; on a tie,
+  // the first one the search meets).
+  double closest_face(const Vec3d& p, int32_t* face) const;
 
  private:
   struct Impl;

@@ -1,0 +1,140 @@
+// Surface metrics (udc/surface_metrics.h): normal consistency and F-score of a round trip, the
+// closest-face query, and mesh-quality counts on small hand-made meshes.
+#include <catch2/catch.hpp>
+#include <cmath>
+
+#include "udc/roundtrip.h"
+#include "udc/surface_metrics.h"
+
+using namespace genudc;
+
+namespace {
+
+TriMesh make_mesh(std::vector<Vec3d> v, std::vector<Tri> f) {
+  TriMesh m;
+  m.vertices = std::move(v);
+  m.faces = std::move(f);
+  m.source = "<test mesh>";
+  return m;
+}
+
+// Closed axis-aligned box, outward winding, 12 triangles.
+TriMesh box(const Vec3d& lo, const Vec3d& hi) {
+  std::vector<Vec3d> v;
+  for (int c = 0; c < 8; ++c) v.push_back({c & 1 ? hi[0] : lo[0], c & 2 ? hi[1] : lo[1], c & 4 ? hi[2] : lo[2]});
+  return make_mesh(v, {{0, 2, 1}, {1, 2, 3}, {4, 5, 6}, {5, 7, 6}, {0, 1, 4}, {1, 5, 4},
+                       {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}});
+}
+
+// The 4 faces of tetrahedron (a, b, c, d), consistently wound (every edge traversed both ways).
+void add_tet(std::vector<Tri>& f, int32_t a, int32_t b, int32_t c, int32_t d) {
+  f.push_back({a, c, b});
+  f.push_back({a, b, d});
+  f.push_back({a, d, c});
+  f.push_back({b, c, d});
+}
+
+}  // namespace
+
+TEST_CASE("surface metrics: a closed box round trip has NC above 0.99 and F at one cell of 1", "[udc][metrics]") {
+  const TriMesh m = box({-0.3, 0.1, 0.2}, {0.7, 0.8, 0.7});
+  for (bool orient : {false, true}) {
+    ExtractOptions eo;
+    eo.orient = orient;
+    const RoundTripResult r = roundtrip(m, 32, 20000, 3, eo);
+    INFO("orient " << orient << ": NC " << r.nc() << " oriented " << r.nc_oriented() << " F@0.5 "
+                   << r.f_half_cell() << " F@1 " << r.f_one_cell());
+    REQUIRE(r.cell == Approx(1.0 / 29.0));  // longest side 1 -> X - 3 cells
+    REQUIRE(r.nc() > 0.99);
+    REQUIRE(r.f_one_cell() == 1.0);
+    REQUIRE(r.f_half_cell() > 0.99);
+    REQUIRE(r.surface.skipped == 0);
+    REQUIRE(r.quality.boundary_edges == 0);
+    REQUIRE(r.quality.non_manifold_edges == 0);
+    REQUIRE(r.quality.non_manifold_vertices == 0);
+    REQUIRE(r.quality.components == 1);
+    if (orient) {
+      REQUIRE(r.quality.consistently_oriented());
+      REQUIRE(r.nc_oriented() > 0.99);  // outward like the input
+    }
+  }
+}
+
+TEST_CASE("surface metrics: compare_surfaces keeps the Chamfer of chamfer_point_to_surface bit for bit", "[udc][metrics]") {
+  const TriMesh a = box({0, 0, 0}, {1, 1, 1}), b = box({0.05, 0, 0}, {1, 1.1, 1});
+  const ChamferResult c = chamfer_point_to_surface(a, b, 5000, 11);
+  const SurfaceComparison s = compare_surfaces(a, b, 5000, 11, {0.01, 0.2});
+  REQUIRE(s.chamfer.l1_ab == c.l1_ab);
+  REQUIRE(s.chamfer.l1_ba == c.l1_ba);
+  REQUIRE(s.chamfer.l2_ab == c.l2_ab);
+  REQUIRE(s.chamfer.l2_ba == c.l2_ba);
+  // Every point of b is within 0.2 of a and the other way round; at 0.01 the moved faces are out.
+  REQUIRE(s.fscore[1].f() == 1.0);
+  REQUIRE(s.fscore[0].precision < 0.9);
+  REQUIRE(s.fscore[0].recall < 0.9);
+  // A mesh against itself: NC 1 both ways, oriented too.
+  const SurfaceComparison self = compare_surfaces(a, a, 3000, 5, {1e-9});
+  REQUIRE(self.nc() == Approx(1.0).margin(1e-12));
+  REQUIRE(self.nc_oriented() == Approx(1.0).margin(1e-12));
+  REQUIRE(self.fscore[0].f() == 1.0);
+  // Flipped winding: unoriented NC unchanged, oriented -1.
+  TriMesh flipped = a;
+  for (Tri& t : flipped.faces) std::swap(t[1], t[2]);
+  const SurfaceComparison fl = compare_surfaces(a, flipped, 3000, 5, {1e-9});
+  REQUIRE(fl.nc() == Approx(1.0).margin(1e-12));
+  REQUIRE(fl.nc_oriented() == Approx(-1.0).margin(1e-12));
+}
+
+TEST_CASE("surface metrics: closest_face finds the face the point lies over", "[udc][metrics]") {
+  const TriMesh a = box({0, 0, 0}, {1, 1, 1});
+  const SurfaceDistance sd(a);
+  int32_t f = -7;
+  REQUIRE(sd.closest_face({0.5, 0.5, -0.25}, &f) == Approx(0.0625));
+  REQUIRE((f == 0 || f == 1));  // the two triangles of z = 0
+  REQUIRE(sd.distance_squared({0.5, 0.5, -0.25}) == Approx(0.0625));
+  const TriMesh empty = make_mesh({}, {});
+  const SurfaceDistance se(empty);
+  REQUIRE(std::isinf(se.closest_face({0, 0, 0}, &f)));
+  REQUIRE(f == -1);
+}
+
+TEST_CASE("mesh quality: one triangle, a three-sheet edge, two tetrahedra on one vertex", "[udc][metrics]") {
+  const MeshQuality one = mesh_quality(make_mesh({{0, 0, 0}, {1, 0, 0}, {0, 1, 0}}, {{0, 1, 2}}));
+  REQUIRE(one.edges == 3);
+  REQUIRE(one.boundary_edges == 3);
+  REQUIRE(one.components == 1);
+  REQUIRE(one.non_manifold_edges == 0);
+  REQUIRE(one.non_manifold_vertices == 0);
+  REQUIRE(one.consistently_oriented());
+
+  // Three triangles on the edge (0, 1).
+  const MeshQuality three = mesh_quality(make_mesh({{0, 0, 0}, {1, 0, 0}, {0.5, 1, 0}, {0.5, 0, 1}, {0.5, -1, -1}},
+                                                   {{0, 1, 2}, {1, 0, 3}, {0, 1, 4}}));
+  REQUIRE(three.non_manifold_edges == 1);
+  REQUIRE(three.non_manifold_vertices == 0);
+  REQUIRE(three.boundary_edges == 6);
+  REQUIRE(three.components == 1);
+
+  // Two closed tetrahedra touching at vertex 0.
+  std::vector<Tri> f;
+  add_tet(f, 0, 1, 2, 3);
+  add_tet(f, 0, 4, 5, 6);
+  const TriMesh two = make_mesh({{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}, {-1, 0, 0}, {0, -1, 0}, {0, 0, -1}}, f);
+  const MeshQuality q = mesh_quality(two);
+  REQUIRE(q.non_manifold_vertices == 1);
+  REQUIRE(q.non_manifold_edges == 0);
+  REQUIRE(q.boundary_edges == 0);
+  REQUIRE(q.edges == 12);
+  REQUIRE(q.components == 1);  // connected through the shared vertex
+  REQUIRE(q.consistently_oriented());
+
+  // One face flipped: its 3 edges are traversed twice in the same direction.
+  TriMesh bad = two;
+  std::swap(bad.faces[0][1], bad.faces[0][2]);
+  REQUIRE(mesh_quality(bad).inconsistent_edges == 3);
+  // Two separate triangles, one of them degenerate (repeated index: ignored).
+  const MeshQuality sep = mesh_quality(
+      make_mesh({{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {5, 0, 0}, {6, 0, 0}, {5, 1, 0}}, {{0, 1, 2}, {3, 4, 5}, {3, 3, 4}}));
+  REQUIRE(sep.components == 2);
+  REQUIRE(sep.boundary_edges == 6);
+}

@@ -1,0 +1,59 @@
+// Surface fidelity beyond distance: normal consistency and F-score between two triangle meshes, from
+// the same area-weighted samples and exact closest points as chamfer_point_to_surface (udc/surface_distance.h),
+// and the mesh-quality counts of one mesh (manifoldness, boundary, components, orientation).
+//
+// Definitions (a = reference, e.g. the input of a round trip; b = the mesh compared with it):
+//  - Samples: n per mesh, area-weighted, a with Rng(seed), b with Rng(seed + 1) (the Chamfer samples).
+//  - Normal consistency: for a sample on face f of one mesh and the closest face g of the other mesh,
+//    |cos| between the unit normals of f and g (oriented: the signed cos). nc_ab is the mean over the
+//    samples of a, nc_ba over those of b, nc() their average. A sample whose closest face has zero area
+//    (no normal) is left out of the mean (counted in `skipped`).
+//  - F-score at threshold t: recall = share of a's samples within distance < t of b, precision = share of
+//    b's samples within < t of a, F = 2PR / (P + R) (0 when both are 0).
+#pragma once
+#include <cstdint>
+#include <vector>
+
+#include "mesh.h"
+#include "surface_distance.h"
+
+namespace genudc {
+
+struct FScore {
+  double threshold = 0;  // in the meshes' units
+  double precision = 0, recall = 0;
+  double f() const { return precision + recall > 0 ? 2 * precision * recall / (precision + recall) : 0.0; }
+};
+
+struct SurfaceComparison {
+  ChamferResult chamfer;
+  double nc_ab = 0, nc_ba = 0;                    // unoriented (mean |cos|)
+  double nc_oriented_ab = 0, nc_oriented_ba = 0;  // oriented (mean cos)
+  int64_t skipped = 0;                            // samples left out of the normal means (both directions)
+  std::vector<FScore> fscore;                     // one per threshold asked for
+  double nc() const { return 0.5 * (nc_ab + nc_ba); }
+  double nc_oriented() const { return 0.5 * (nc_oriented_ab + nc_oriented_ba); }
+};
+
+// Chamfer (bit-identical to chamfer_point_to_surface(a, b, n, seed)), normal consistency and F-scores
+// at `thresholds`. Parallel over points (OpenMP, static schedule, deterministic).
+SurfaceComparison compare_surfaces(const TriMesh& a, const TriMesh& b, int n, uint64_t seed,
+                                   const std::vector<double>& thresholds);
+
+// Topology of a triangle mesh by vertex index (positions are not compared; faces with a repeated
+// vertex index are ignored).
+struct MeshQuality {
+  int64_t edges = 0;                // undirected edges
+  int64_t boundary_edges = 0;       // used by exactly one face
+  int64_t non_manifold_edges = 0;   // used by three faces or more
+  int64_t non_manifold_vertices = 0;  // faces around the vertex form more than one fan (edge-connected
+                                      // through edges at the vertex): e.g. two cones touching at a tip
+  int64_t components = 0;           // of faces, connected through shared vertices
+  int64_t inconsistent_edges = 0;   // edges of two faces that traverse them in the same direction
+  bool consistently_oriented() const { return inconsistent_edges == 0; }
+  bool manifold() const { return non_manifold_edges == 0 && non_manifold_vertices == 0; }
+};
+
+MeshQuality mesh_quality(const TriMesh& mesh);
+
+}  // namespace genudc
