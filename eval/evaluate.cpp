@@ -59,6 +59,7 @@ std::vector<std::string> list_shape_files(const std::string& dir) {
   for (const auto& e : fs::directory_iterator(dir, ec)) {
     if (!e.is_regular_file()) continue;
     const std::string p = e.path().string();
+    if (skip_stale_temporary(p)) continue;
     if (is_shape_mesh_file(p) || is_point_cloud_path(p)) out.push_back(p);
   }
   if (ec) throw FileError(dir, ec.message());

@@ -19,10 +19,19 @@ class FileError : public std::runtime_error {
 std::vector<uint8_t> read_file_bytes(const std::string& path);  // throws FileError
 std::string read_file_text(const std::string& path);             // throws FileError
 
-// Writes `bytes` to `path` atomically. Throws FileError.
+// Writes `bytes` to `path` atomically. Throws FileError. The temporary beside `path` is named
+// ".NAME.tmp-PID-XXXXXXXX" (NAME = the file name with its extension): hidden, and with an extension
+// no reader takes as input, so a leftover of a killed process never looks like an input file.
 void write_file_atomic(const std::string& path, const void* bytes, size_t size);
 inline void write_file_atomic(const std::string& path, const std::string& text) {
   write_file_atomic(path, text.data(), text.size());
 }
+
+// True if the file name (no folder) is a temporary of write_file_atomic: the current pattern above or
+// the older "NAME.tmpPID.XXXXXXXX.EXT", which kept the real extension.
+bool is_temporary_file_name(const std::string& filename);
+// For folder scans: true if `path` is a stale temporary of write_file_atomic, after one line on
+// stderr ("warning: PATH: skipping a stale temporary file of an interrupted write"). Skip it then.
+bool skip_stale_temporary(const std::string& path);
 
 }  // namespace genudc
