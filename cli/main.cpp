@@ -13,9 +13,14 @@ std::vector<CommandSpec>& command_registry() {
 }
 
 void add_threads_option(CLI::App& cmd) {
-  cmd.add_option_function<int>("--threads", [](int n) { set_num_threads(n); },
-                               "OpenMP threads (default: OMP_NUM_THREADS or all cores)")
-      ->check(CLI::PositiveNumber);
+  cmd.add_option_function<long long>(
+         "--threads",
+         [](long long n) {
+           const std::string problem = thread_count_problem(n);
+           if (!problem.empty()) throw CLI::ValidationError("--threads", problem);
+           set_num_threads(int(n));
+         },
+         "OpenMP threads, 1.." + std::to_string(kMaxThreads) + " (default: OMP_NUM_THREADS or all cores)");
 }
 
 }  // namespace genudc

@@ -22,6 +22,11 @@ Isa best_isa() {
 const char* isa_name(Isa isa) { return isa == Isa::avx512 ? "avx512" : "avx2"; }
 
 int num_threads() { return omp_get_max_threads(); }
-void set_num_threads(int n) { omp_set_num_threads(n < 1 ? 1 : n); }
+void set_num_threads(int n) { omp_set_num_threads(n < 1 ? 1 : n > kMaxThreads ? kMaxThreads : n); }
+
+std::string thread_count_problem(long long n) {
+  if (n >= 1 && n <= kMaxThreads) return "";
+  return "must be 1.." + std::to_string(kMaxThreads) + ", got " + std::to_string(n);
+}
 
 }  // namespace genudc

@@ -4,6 +4,7 @@
 #include <cstdio>
 
 #include "tensor/autograd.h"
+#include "tensor/cpu.h"
 #include "tensor/fileio.h"
 #include "tensor/rng.h"
 #include "tensor/safetensors.h"
@@ -169,4 +170,18 @@ TEST_CASE("safetensors: round trip and validation", "[io]") {
   REQUIRE_THROWS_WITH(parse_safetensors(bad, "bad.udc"), Catch::Contains("header length"));
   REQUIRE_THROWS_WITH(parse_safetensors({1, 2, 3}, "tiny.udc"), Catch::Contains("truncated"));
   std::remove(path.c_str());
+}
+
+TEST_CASE("threads: counts outside 1..kMaxThreads are refused with the range, set_num_threads clamps", "[tensor][threads]") {
+  REQUIRE(thread_count_problem(1).empty());
+  REQUIRE(thread_count_problem(kMaxThreads).empty());
+  for (long long bad : {0LL, -3LL, (long long)kMaxThreads + 1, 1LL << 40}) {
+    INFO(bad);
+    REQUIRE_THAT(thread_count_problem(bad), Catch::Contains("1.." + std::to_string(kMaxThreads)) &&
+                                                Catch::Contains(std::to_string(bad)));
+  }
+  const int saved = num_threads();
+  set_num_threads(1 << 30);  // no parallel region runs before the restore
+  REQUIRE(num_threads() == kMaxThreads);
+  set_num_threads(saved);
 }
