@@ -19,6 +19,7 @@ struct RenderOptions {
 
 void run_render(const RenderOptions& o) {
   using namespace genudc;
+  check_png_path(o.out);
   int cols = int(std::ceil(std::sqrt(double(o.meshes.size())))), rows = 0;
   if (!o.grid.empty()) {
     char x = 0, tail = 0;

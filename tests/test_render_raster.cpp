@@ -256,3 +256,20 @@ TEST_CASE("render: preview is two-sided, grid lays out cells", "[render]") {
     for (int x = 48; x < 96; ++x) REQUIRE(g.rgb[(size_t(y) * 96 + x) * 3] == 255);
   REQUIRE_THROWS_AS(render_grid_image({cube, cube, cube}, 1, 2, 16), std::invalid_argument);
 }
+
+TEST_CASE("png: an output name other than .png is refused before anything is written", "[render][hostile]") {
+  const uint8_t px[4] = {0, 64, 128, 255};
+  const std::string dir = std::string(std::getenv("TMPDIR") ? std::getenv("TMPDIR") : "/tmp");
+  for (const std::string name : {"genudc_test_png.jpg", "genudc_test_png.png.jpeg", "genudc_test_png"}) {
+    INFO(name);
+    const std::string path = dir + "/" + name;
+    std::remove(path.c_str());
+    REQUIRE_THROWS_WITH(check_png_path(path), Catch::Contains(path) && Catch::Contains(".png"));
+    REQUIRE_THROWS_WITH(write_png(path, 2, 2, 1, px), Catch::Contains(path) && Catch::Contains("only PNG"));
+    std::FILE* f = std::fopen(path.c_str(), "rb");
+    REQUIRE(f == nullptr);
+  }
+  REQUIRE_THROWS_WITH(check_png_path("out/x.jpg"), Catch::Contains("cannot write .jpg"));
+  check_png_path("out/x.png");
+  check_png_path("out.d/X.PNG");
+}

@@ -1,6 +1,7 @@
 #include "png.h"
 
 #include <array>
+#include <cctype>
 #include <stdexcept>
 
 #include "tensor/fileio.h"
@@ -100,7 +101,17 @@ std::vector<uint8_t> encode_png(int width, int height, int channels, const uint8
   return png;
 }
 
+void check_png_path(const std::string& path) {
+  const size_t slash = path.find_last_of('/'), dot = path.find_last_of('.');
+  std::string ext = dot == std::string::npos || (slash != std::string::npos && dot < slash) ? "" : path.substr(dot);
+  for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
+  if (ext != ".png")
+    throw FileError(path, ext.empty() ? "the output needs the .png extension (only PNG is written)"
+                                      : "cannot write " + ext + ": only PNG is written; name the output .png");
+}
+
 void write_png(const std::string& path, int width, int height, int channels, const uint8_t* pixels) {
+  check_png_path(path);
   const std::vector<uint8_t> bytes = encode_png(width, height, channels, pixels);
   write_file_atomic(path, bytes.data(), bytes.size());
 }
