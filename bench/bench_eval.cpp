@@ -12,6 +12,7 @@
 
 #include "tensor/cpu.h"
 #include "tensor/fileio.h"
+#include "tensor/json_text.h"
 #include "tensor/rng.h"
 #include "bench/timing.h"
 #include "cli/command.h"
@@ -141,7 +142,7 @@ void run(const BenchOptions& o) {
     j[m + "_total_s"] = s;
     if (r.seconds.count("lfd_render")) j["lfd_render_s"] = r.seconds.at("lfd_render");
   }
-  if (!o.json.empty()) write_file_atomic(o.json, j.dump(2) + "\n");
+  if (!o.json.empty()) write_file_atomic(o.json, json_text(j, 2) + "\n");
 }
 
 genudc::CommandRegistrar reg("bench", "eval", "Evaluator timings: 100 x 100 shapes, 2048 points, CD/EMD/LFD/JSD",

@@ -12,6 +12,7 @@
 #include "bench/timing.h"
 #include "cli/command.h"
 #include "tensor/fileio.h"
+#include "tensor/json_text.h"
 #include "udc/extract.h"
 #include "udc/fit.h"
 #include "udc/mesh_io.h"
@@ -98,7 +99,7 @@ void run_bench_fit(BenchFitOptions o) {
                                            {"fit128", median_of(col[3])},
                                            {"fit256", median_of(col[4])},
                                            {"extract64", median_of(col[5])}}}};
-    write_file_atomic(o.json, j.dump(2) + "\n");
+    write_file_atomic(o.json, json_text(j, 2) + "\n");
   }
 }
 

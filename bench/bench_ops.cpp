@@ -15,6 +15,7 @@
 #include "cli/command.h"
 #include "tensor/cpu.h"
 #include "tensor/fileio.h"
+#include "tensor/json_text.h"
 #include "tensor/kernels/attention.h"
 #include "tensor/kernels/conv3d.h"
 #include "tensor/kernels/fma_peak.h"
@@ -250,7 +251,7 @@ void run_bench_ops(const BenchOptions& opt) {
     progress.tick();
   }
   progress.finish();
-  if (!opt.json.empty()) write_file_atomic(opt.json, records.dump(1) + "\n");
+  if (!opt.json.empty()) write_file_atomic(opt.json, json_text(records, 1) + "\n");
 }
 
 CommandRegistrar reg("bench", "ops", "Kernel benchmarks (conv3d, attention, GroupNorm, GEMM) vs the FMA peak",

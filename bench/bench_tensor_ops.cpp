@@ -16,6 +16,7 @@
 #include "tensor/autograd.h"
 #include "tensor/cpu.h"
 #include "tensor/fileio.h"
+#include "tensor/json_text.h"
 #include "tensor/ops.h"
 #include "tensor/ops/elementwise_ref.h"
 #include "tensor/ops/norm_ref.h"
@@ -126,7 +127,7 @@ void run(const Options& o) {
     if (c.ref) r["ref_cpu_ms"] = ref.cpu_ms, r["speedup_vs_ref_cpu"] = ref.cpu_ms / t.cpu_ms;
     records.push_back(r);
   }
-  if (!o.json.empty()) write_file_atomic(o.json, records.dump(2) + "\n");
+  if (!o.json.empty()) write_file_atomic(o.json, json_text(records, 2) + "\n");
 }
 
 const CommandRegistrar reg("bench", "tensor-ops", "Memory-bound primitive ops (tensor/ops) vs their scalar references",

@@ -16,6 +16,7 @@
 
 #include "tensor/cpu.h"
 #include "tensor/fileio.h"
+#include "tensor/json_text.h"
 #include "cli/command.h"
 #include "train/toy_grids.h"
 #include "train/trainer.h"
@@ -73,7 +74,7 @@ void measure(const BenchTrainOptions& o) {
             {"peak_live_tensor_mb", double(genudc::allocator_stats().peak_live_bytes) / (1 << 20)},
             {"params", runner.parameter_count()},       {"loss", loss},
             {"threads", genudc::num_threads()}};
-  std::printf("%s\n", j.dump().c_str());
+  std::printf("%s\n", genudc::json_text(j).c_str());
 }
 
 // Runs `cmd` and parses the last line of its stdout as JSON (null JSON on failure).
@@ -144,7 +145,8 @@ void run_bench(const BenchTrainOptions& o) {
   }
   std::printf("ratio = genudc / torch (targets: time < 1, memory <= 0.70)\n");
   if (!o.json_out.empty())
-    genudc::write_file_atomic(o.json_out, json{{"config", cfg_path}, {"threads", threads}, {"rows", rows}}.dump(2) + "\n");
+    genudc::write_file_atomic(o.json_out,
+                              genudc::json_text(json{{"config", cfg_path}, {"threads", threads}, {"rows", rows}}, 2) + "\n");
 }
 
 genudc::CommandRegistrar reg("bench", "train", "Seconds per step and peak memory of each training stage vs PyTorch",

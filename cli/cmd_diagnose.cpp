@@ -8,6 +8,7 @@
 
 #include "command.h"
 #include "tensor/fileio.h"
+#include "tensor/json_text.h"
 #include "train/diagnose.h"
 
 namespace {
@@ -72,7 +73,7 @@ void run_diagnose(const DiagnoseOptions& o) {
     std::printf("latents  mean/std data vs %d samples:%s\n", d.samples, line.str().c_str());
     j["latents"] = {{"samples", d.samples}, {"seed", o.seed}, {"channels", ch}};
   }
-  if (!o.json_out.empty()) genudc::write_file_atomic(o.json_out, j.dump(2) + "\n");
+  if (!o.json_out.empty()) genudc::write_file_atomic(o.json_out, genudc::json_text(j, 2) + "\n");
 }
 
 genudc::CommandRegistrar reg("diagnose", "Measure each stage of a trained pipeline on held-out .udc grids",

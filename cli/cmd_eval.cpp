@@ -9,6 +9,7 @@
 #include "command.h"
 #include "tensor/cpu.h"
 #include "tensor/fileio.h"
+#include "tensor/json_text.h"
 #include "eval/evaluate.h"
 
 namespace {
@@ -84,7 +85,7 @@ void run_eval(const EvalOptions& o) {
     j["gen_files"] = gen.paths;
     j["ref_files"] = ref.paths;
     j["seconds"] = r.seconds;
-    write_file_atomic(o.json, j.dump(2) + "\n");
+    write_file_atomic(o.json, json_text(j, 2) + "\n");
     std::printf("wrote %s\n", o.json.c_str());
   }
 }

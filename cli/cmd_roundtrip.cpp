@@ -6,6 +6,7 @@
 
 #include "command.h"
 #include "tensor/fileio.h"
+#include "tensor/json_text.h"
 #include "udc/mesh_io.h"
 #include "udc/roundtrip.h"
 
@@ -47,7 +48,7 @@ void run_roundtrip(const RoundTripOptions& o) {
                         {"fit_ms", r.fit_ms},
                         {"extract_ms", r.extract_ms},
                         {"distance_ms", r.distance_ms}};
-    write_file_atomic(o.json, j.dump(2) + "\n");
+    write_file_atomic(o.json, json_text(j, 2) + "\n");
   }
 }
 

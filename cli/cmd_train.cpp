@@ -7,6 +7,7 @@
 
 #include "command.h"
 #include "tensor/fileio.h"
+#include "tensor/json_text.h"
 #include "train/trainer.h"
 
 namespace {
@@ -43,7 +44,7 @@ void run_train(const TrainCliOptions& o) {
                         {"first_loss", first},     {"last_loss", last},
                         {"shapes", data.size()},   {"checkpoint", r.checkpoint},
                         {"loss_csv", genudc::loss_csv_path(o.out, o.stage)}};
-    genudc::write_file_atomic(o.json, j.dump(2) + "\n");
+    genudc::write_file_atomic(o.json, genudc::json_text(j, 2) + "\n");
   }
 }
 

@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "tensor/json_reader.h"
+#include "tensor/json_text.h"
 
 namespace genudc::nn {
 
@@ -165,7 +166,7 @@ ModelConfig model_config_from_json(const json& j, const std::string& where) {
   return c;
 }
 
-std::string model_config_to_string(const ModelConfig& c) { return json(c).dump(); }
+std::string model_config_to_string(const ModelConfig& c) { return json_text(json(c)); }
 
 std::vector<std::string> model_preset_names() { return {"paper-64", "paper-128", "tiny-32", "tiny-16"}; }
 

@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "fileio.h"
+#include "json_text.h"
 
 namespace genudc {
 
@@ -89,7 +90,7 @@ void save_safetensors(const std::string& path, const SafeTensors& st) {
     header[name] = {{"dtype", dtype_name(t.dtype)}, {"shape", t.shape}, {"data_offsets", {offset, offset + t.bytes.size()}}};
     offset += t.bytes.size();
   }
-  std::string h = header.dump();
+  std::string h = json_text(header);
   while ((8 + h.size()) % 8) h += ' ';  // keep the data 8-byte aligned
   std::vector<uint8_t> out(8 + h.size() + offset);
   const uint64_t hlen = h.size();

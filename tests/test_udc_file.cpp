@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "tensor/fileio.h"
+#include "tensor/json_text.h"
 #include "udc/batch.h"
 #include "udc/extract.h"
 #include "udc/fit.h"
@@ -169,4 +170,26 @@ TEST_CASE("batch: a folder of good and bad meshes writes the good ones and repor
   REQUIRE(j["failed"] == 7);
   for (const char* key : {"file", "ok", "error", "faces", "flagged_edges", "vertices", "load_ms", "fit_ms", "output"})
     REQUIRE(j["meshes"][0].contains(key));
+}
+
+TEST_CASE("json output: strings that are not UTF-8 become U+FFFD, never an exception", "[udc][json][hostile]") {
+  const std::string raw = "chair\xff\xfe.obj";  // a file name with raw bytes
+  const nlohmann::json j = {{"file", raw}, {"error", raw + ": bad"}};
+  REQUIRE_THROWS(j.dump(2));  // what nlohmann does by default (type_error.316)
+  std::string text;
+  REQUIRE_NOTHROW(text = json_text(j, 2));
+  REQUIRE_THAT(text, Catch::Contains("chair\xef\xbf\xbd\xef\xbf\xbd.obj"));
+  REQUIRE(nlohmann::json::parse(text)["file"] == "chair\xef\xbf\xbd\xef\xbf\xbd.obj");
+  REQUIRE(json_text(nlohmann::json{{"a", 1}}) == "{\"a\":1}");
+
+  // The fit summary and a .udc whose source name has raw bytes.
+  FitRecord r;
+  r.file = "in/" + raw;
+  r.error = r.file + ": empty file";
+  REQUIRE(nlohmann::json::parse(fit_summary_json({r}, 16))["meshes"][0]["file"] == "in/chair\xef\xbf\xbd\xef\xbf\xbd.obj");
+  TempDir d;
+  UdcGrid g = small_fitted_grid();
+  g.source = raw;
+  save_udc(d.file("a.udc"), g);
+  REQUIRE(load_udc(d.file("a.udc")).source == "chair\xef\xbf\xbd\xef\xbf\xbd.obj");
 }

@@ -5,6 +5,7 @@
 
 #include "tensor/fileio.h"
 #include "tensor/json_reader.h"
+#include "tensor/json_text.h"
 
 namespace genudc {
 
@@ -159,7 +160,7 @@ std::string run_config_to_json_text(const RunConfig& c) {
               {"steps", c.sample.steps},
               {"clip_x0", c.sample.clip_x0},
               {"f_threshold", c.sample.f_threshold}}}};
-  return j.dump(2) + "\n";
+  return json_text(j, 2) + "\n";
 }
 
 }  // namespace genudc

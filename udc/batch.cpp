@@ -9,6 +9,7 @@
 #include "fit.h"
 #include "mesh_io.h"
 #include "tensor/fileio.h"
+#include "tensor/json_text.h"
 #include "tensor/progress.h"
 #include "udc_file.h"
 
@@ -114,7 +115,7 @@ std::string fit_summary_json(const std::vector<FitRecord>& records, int X) {
                       {"output", r.output}});
   }
   nlohmann::json j = {{"resolution", X}, {"ok", ok}, {"failed", int64_t(records.size()) - ok}, {"meshes", meshes}};
-  return j.dump(2) + "\n";
+  return json_text(j, 2) + "\n";
 }
 
 }  // namespace genudc
