@@ -214,3 +214,20 @@ TEST_CASE("train: run configs are read strictly, errors name the file and the ke
     }
   REQUIRE(shipped >= 4);
 }
+
+TEST_CASE("train: --resume with fewer steps than the checkpoint is an error naming both, equal steps do nothing", "[train][loop]") {
+  const auto data = box_dataset(8, 4, 3);
+  const RunConfig c = tiny_config();
+  const std::string dir = fresh_dir("fewer_steps");
+  run("vae", c, data, dir, 4, false);
+  const std::string ckpt = checkpoint_path(dir, "vae");
+  const std::vector<uint8_t> before = read_file_bytes(ckpt);
+  REQUIRE_THROWS_WITH(run("vae", c, data, dir, 2, true),
+                      Catch::Contains(ckpt) && Catch::Contains("step 4") && Catch::Contains("--steps 2"));
+  REQUIRE(read_file_bytes(ckpt) == before);
+  const TrainResult same = run("vae", c, data, dir, 4, true);
+  REQUIRE(same.start_step == 4);
+  REQUIRE(same.log.size() == 4);
+  REQUIRE(read_file_bytes(ckpt) == before);
+  fs::remove_all(dir);
+}

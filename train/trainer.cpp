@@ -367,6 +367,10 @@ TrainResult train_stage(const std::string& stage, const RunConfig& cfg, const st
     nn::rng_state_from_string(m.at("rng"), rng);
     res.log = parse_log_csv(m.at("loss_log"), res.checkpoint);
     if (int64_t(res.log.size()) != res.start_step) throw FileError(res.checkpoint, "loss log does not match the step");
+    if (res.start_step > res.steps)
+      throw FileError(res.checkpoint, "is at step " + std::to_string(res.start_step) + ", beyond " +
+                                          (opt.steps > 0 ? "--steps " : "the config's steps ") + std::to_string(res.steps) +
+                                          ": give at least " + std::to_string(res.start_step) + " steps to resume it");
   }
   const std::vector<Tensor> params = model.parameters();
   auto save = [&](int64_t step) {
