@@ -1,5 +1,7 @@
 #include "nn/checkpoint.h"
 
+#include <cctype>
+#include <cerrno>
 #include <cinttypes>
 #include <cmath>
 #include <cstdio>
@@ -102,10 +104,7 @@ Metadata load_checkpoint(const std::string& path, Module& model, const LoadOptio
   int64_t optim_step = 0;
   if (opt.optimizer) {
     optim = read_all(st, "optim.", opt.optimizer->state(), used);
-    const std::string& s = st.meta("optim.step");
-    char* end = nullptr;
-    optim_step = std::strtoll(s.c_str(), &end, 10);
-    if (s.empty() || *end != '\0' || optim_step < 0) throw FileError(path, "bad metadata optim.step '" + s + "'");
+    optim_step = metadata_int(st.metadata, "optim.step", path);
   }
   if (opt.ema) ema = read_all(st, "ema.", opt.ema->shadow(), used);
   for (const auto& [name, t] : st.tensors()) {
@@ -127,6 +126,23 @@ Metadata read_checkpoint_metadata(const std::string& path) {
   if (fmt == st.metadata.end() || fmt->second != kFormat)
     throw FileError(path, std::string("not a genudc checkpoint (metadata 'format' is not '") + kFormat + "')");
   return st.metadata;
+}
+
+const std::string& metadata_entry(const Metadata& m, const std::string& key, const std::string& path) {
+  auto it = m.find(key);
+  if (it == m.end()) throw FileError(path, "metadata has no '" + key + "'");
+  return it->second;
+}
+
+int64_t metadata_int(const Metadata& m, const std::string& key, const std::string& path, int64_t min) {
+  const std::string& s = metadata_entry(m, key, path);
+  char* end = nullptr;
+  errno = 0;
+  const long long v = std::strtoll(s.c_str(), &end, 10);
+  if (s.empty() || std::isspace(static_cast<unsigned char>(s[0])) || *end != '\0' || errno == ERANGE || v < min)
+    throw FileError(path, "metadata '" + key + "' is not a whole number >= " + std::to_string(min) + ": '" +
+                              s.substr(0, 40) + (s.size() > 40 ? "...'" : "'"));
+  return int64_t(v);
 }
 
 std::string rng_state_to_string(const Rng& rng) {

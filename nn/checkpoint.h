@@ -39,6 +39,11 @@ Metadata load_checkpoint(const std::string& path, Module& model, const LoadOptio
 // Only the metadata (e.g. to read the config before building the model). Validates the container.
 Metadata read_checkpoint_metadata(const std::string& path);
 
+// Metadata entries for readers, with errors that name the file and the key (never map::at / stoll):
+// FileError "<path>: metadata has no 'key'" or "<path>: metadata 'key' is not a whole number >= min: '...'".
+const std::string& metadata_entry(const Metadata& m, const std::string& key, const std::string& path);
+int64_t metadata_int(const Metadata& m, const std::string& key, const std::string& path, int64_t min = 0);
+
 // Rng state as 4 hex words "xxxxxxxxxxxxxxxx:..." and back (throws std::invalid_argument).
 std::string rng_state_to_string(const Rng& rng);
 void rng_state_from_string(const std::string& s, Rng& rng);

@@ -8,6 +8,7 @@
 
 #include "tensor/fileio.h"
 #include "tensor/rng.h"
+#include "tensor/safetensors.h"
 #include "train/toy_grids.h"
 #include "train/trainer.h"
 
@@ -229,5 +230,43 @@ TEST_CASE("train: --resume with fewer steps than the checkpoint is an error nami
   REQUIRE(same.start_step == 4);
   REQUIRE(same.log.size() == 4);
   REQUIRE(read_file_bytes(ckpt) == before);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("train: malformed checkpoint metadata is an error naming the file and the key", "[train][loop]") {
+  const auto data = box_dataset(8, 4, 3);
+  const RunConfig c = tiny_config();
+  const std::string dir = fresh_dir("bad_meta");
+  run("vae", c, data, dir, 2, false);
+  const std::string ckpt = checkpoint_path(dir, "vae");
+  const SafeTensors good = load_safetensors(ckpt);
+  struct Case {
+    std::string key, value, expect;  // value "" with expect "no": the key is removed
+  };
+  const std::vector<Case> cases = {{"step", "", "metadata has no 'step'"},
+                                   {"step", "abc", "metadata 'step' is not a whole number"},
+                                   {"step", "-1", "metadata 'step' is not a whole number"},
+                                   {"step", "99999999999999999999999", "metadata 'step' is not a whole number"},
+                                   {"rng", "", "metadata has no 'rng'"},
+                                   {"rng", "zz", "metadata 'rng'"},
+                                   {"loss_log", "", "metadata has no 'loss_log'"},
+                                   {"loss_log", "step,loss,lr,grad_norm\nx,1,2,3\ny,1,2,3\n", "metadata 'loss_log'"}};
+  for (const Case& k : cases) {
+    INFO(k.key << " = '" << k.value << "'");
+    SafeTensors bad = good;
+    if (k.value.empty())
+      bad.metadata.erase(k.key);
+    else
+      bad.metadata[k.key] = k.value;
+    save_safetensors(ckpt, bad);
+    REQUIRE_THROWS_AS(run("vae", c, data, dir, 4, true), FileError);
+    REQUIRE_THROWS_WITH(run("vae", c, data, dir, 4, true), Catch::StartsWith(ckpt + ": ") && Catch::Contains(k.expect));
+  }
+  // The diffusion stage reads the VAE checkpoint's step for its latent cache.
+  SafeTensors no_step = good;
+  no_step.metadata.erase("step");
+  save_safetensors(ckpt, no_step);
+  REQUIRE_THROWS_WITH(run("diffusion", c, data, dir, 2, false),
+                      Catch::StartsWith(ckpt + ": ") && Catch::Contains("metadata has no 'step'"));
   fs::remove_all(dir);
 }

@@ -71,10 +71,9 @@ void export_pipeline(const std::string& run_dir, const std::string& out_dir) {
   auto save = [&](const std::string& stage, const nn::Module& model, nn::Metadata extra) {
     const std::string from = weights_path(run_dir, stage, false);
     const nn::Metadata src = nn::read_checkpoint_metadata(from);
-    if (!src.count("step")) throw FileError(from, "has no step in its metadata");
     extra["config"] = nn::model_config_to_string(p.cfg.model);
     extra["stage"] = stage;
-    extra["step"] = src.at("step");
+    extra["step"] = std::to_string(nn::metadata_int(src, "step", from));
     extra["last_loss"] = src.count("last_loss") ? src.at("last_loss") : "";
     extra["weights"] = stage == "diffusion" ? "ema" : "final";
     nn::save_checkpoint(weights_path(out_dir, stage, true), model, extra);

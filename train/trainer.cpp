@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <limits>
 #include <memory>
@@ -65,19 +66,27 @@ std::vector<std::string> extra_names(const std::string& stage) {
   return {};
 }
 
-std::vector<LossRow> parse_log_csv(const std::string& text, const std::string& where) {
+// The "loss_log" metadata of checkpoint `path`; errors are FileError naming the file and the line.
+std::vector<LossRow> parse_log_csv(const std::string& text, const std::string& path) {
   std::vector<LossRow> log;
   const std::vector<std::string> lines = split_str(text, '\n');
   for (size_t i = 1; i < lines.size(); ++i) {  // line 0 is the header
     if (lines[i].empty()) continue;
+    const std::string where = "metadata 'loss_log' line " + std::to_string(i + 1);
     const std::vector<std::string> f = split_str(lines[i], ',');
-    if (f.size() < 4) throw std::invalid_argument(where + ": bad loss log line " + std::to_string(i + 1));
+    if (f.size() < 4) throw FileError(path, where + ": fewer than 4 fields");
     LossRow r;
-    r.step = std::stoll(f[0]);
-    r.loss = parse_float(f[1], where);
-    r.lr = parse_float(f[2], where);
-    r.grad_norm = parse_float(f[3], where);
-    for (size_t k = 4; k < f.size(); ++k) r.extra.push_back(parse_float(f[k], where));
+    char* end = nullptr;
+    r.step = std::strtoll(f[0].c_str(), &end, 10);
+    if (f[0].empty() || *end != '\0') throw FileError(path, where + ": bad step '" + f[0].substr(0, 40) + "'");
+    try {
+      r.loss = parse_float(f[1], where);
+      r.lr = parse_float(f[2], where);
+      r.grad_norm = parse_float(f[3], where);
+      for (size_t k = 4; k < f.size(); ++k) r.extra.push_back(parse_float(f[k], where));
+    } catch (const std::invalid_argument& e) {
+      throw FileError(path, e.what());
+    }
     log.push_back(r);
   }
   return log;
@@ -187,7 +196,8 @@ Tensor cached_latents(const RunConfig& cfg, const std::vector<GridSample>& data,
       items += data[size_t(item)].name + ":" + std::to_string(sym) + ";";
     }
   }
-  const std::string key = "vae_step=" + vae_meta.at("step") + " vae_last=" + vae_meta.at("last_loss");
+  const std::string key = "vae_step=" + nn::metadata_entry(vae_meta, "step", vae_ckpt) +
+                          " vae_last=" + nn::metadata_entry(vae_meta, "last_loss", vae_ckpt);
   const std::string path = latent_cache_path(run_dir);
   if (fs::exists(path)) {
     SafeTensors st = load_safetensors(path);
@@ -363,9 +373,13 @@ TrainResult train_stage(const std::string& stage, const RunConfig& cfg, const st
     if (m.count("stage") == 0 || m.at("stage") != stage)
       throw FileError(res.checkpoint, "is not a " + stage + " checkpoint");
     impl->check_meta(m, res.checkpoint);
-    res.start_step = std::stoll(m.at("step"));
-    nn::rng_state_from_string(m.at("rng"), rng);
-    res.log = parse_log_csv(m.at("loss_log"), res.checkpoint);
+    res.start_step = nn::metadata_int(m, "step", res.checkpoint);
+    try {
+      nn::rng_state_from_string(nn::metadata_entry(m, "rng", res.checkpoint), rng);
+    } catch (const std::invalid_argument& e) {
+      throw FileError(res.checkpoint, std::string("metadata 'rng': ") + e.what());
+    }
+    res.log = parse_log_csv(nn::metadata_entry(m, "loss_log", res.checkpoint), res.checkpoint);
     if (int64_t(res.log.size()) != res.start_step) throw FileError(res.checkpoint, "loss log does not match the step");
     if (res.start_step > res.steps)
       throw FileError(res.checkpoint, "is at step " + std::to_string(res.start_step) + ", beyond " +
