@@ -13,6 +13,7 @@
 #include "bench/timing.h"
 #include "cli/command.h"
 #include "tensor/fileio.h"
+#include "tensor/json_text.h"
 #include "udc/batch.h"
 #include "udc/fit.h"
 #include "udc/mesh_io.h"
@@ -98,7 +99,7 @@ void run_bench_roundtrip(BenchRoundTripOptions o) {
     nlohmann::json j = {{"resolution", o.resolution}, {"points", o.points}, {"seed", o.seed},
                         {"orient", o.orient},         {"shape_diagonal", o.shape_diagonal},
                         {"meshes", rows},             {"summary", summary}};
-    write_file_atomic(o.json, j.dump(2) + "\n");
+    write_file_atomic(o.json, json_text(j, 2) + "\n");
   }
 }
 

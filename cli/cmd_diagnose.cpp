@@ -9,6 +9,7 @@
 
 #include "command.h"
 #include "tensor/fileio.h"
+#include "tensor/json_text.h"
 #include "train/diagnose.h"
 #include "train/sample.h"
 #include "udc/components.h"
@@ -94,7 +95,7 @@ void run_diagnose(const DiagnoseOptions& o) {
     }
     std::printf("wrote the VAE + refiner reconstructions to %s (as genudc sample cleans them)\n", o.recon_out.c_str());
   }
-  if (!o.json_out.empty()) genudc::write_file_atomic(o.json_out, j.dump(2) + "\n");
+  if (!o.json_out.empty()) genudc::write_file_atomic(o.json_out, genudc::json_text(j, 2) + "\n");
 }
 
 genudc::CommandRegistrar reg("diagnose", "Measure each stage of a trained pipeline on held-out .udc grids",

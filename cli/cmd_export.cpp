@@ -11,6 +11,7 @@
 #include "eval/pointcloud.h"
 #include "eval/shape_quality.h"
 #include "tensor/fileio.h"
+#include "tensor/json_text.h"
 #include "tensor/rng.h"
 #include "train/sample.h"
 #include "udc/components.h"
@@ -68,7 +69,7 @@ void write_check(const std::string& model_dir, const std::string& data_dir) {
   const double upright = upright_fraction(gen, ref, p.cfg.data.up_axis);
   const nlohmann::json j = {{"n", 4}, {"seed", 1}, {"mean_flagged_edges", flagged}, {"upright_measured", upright},
                             {"min_upright", std::max(0.0, upright - 0.25)}, {"reference_clouds", clouds}};
-  write_file_atomic(model_dir + "/check.json", j.dump() + "\n");
+  write_file_atomic(model_dir + "/check.json", json_text(j, -1) + "\n");
   std::printf("wrote %s/check.json: mean flagged edges %.1f, upright %.2f on 4 samples\n", model_dir.c_str(), flagged, upright);
 }
 

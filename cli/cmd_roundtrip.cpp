@@ -7,6 +7,7 @@
 
 #include "command.h"
 #include "tensor/fileio.h"
+#include "tensor/json_text.h"
 #include "udc/mesh_io.h"
 #include "udc/roundtrip.h"
 
@@ -75,7 +76,7 @@ void run_roundtrip(const RoundTripOptions& o) {
                         {"extract_ms", r.extract_ms},
                         {"distance_ms", r.distance_ms}};
     if (o.orient) j["normal_consistency_oriented"] = r.nc_oriented();
-    write_file_atomic(o.json, j.dump(2) + "\n");
+    write_file_atomic(o.json, json_text(j, 2) + "\n");
   }
 }
 

@@ -8,6 +8,8 @@
 
 #include "fit.h"
 #include "mesh_io.h"
+#include "tensor/fileio.h"
+#include "tensor/json_text.h"
 #include "tensor/progress.h"
 #include "udc_file.h"
 
@@ -26,7 +28,8 @@ std::vector<std::string> collect_mesh_inputs(const std::vector<std::string>& inp
     std::vector<std::string> found;
     for (auto it = fs::recursive_directory_iterator(in, fs::directory_options::skip_permission_denied, ec);
          !ec && it != fs::recursive_directory_iterator(); it.increment(ec))
-      if (it->is_regular_file(ec) && is_mesh_file(it->path().string())) found.push_back(it->path().string());
+      if (it->is_regular_file(ec) && !skip_stale_temporary(it->path().string()) && is_mesh_file(it->path().string()))
+        found.push_back(it->path().string());
     std::sort(found.begin(), found.end());
     out.insert(out.end(), found.begin(), found.end());
   }
@@ -112,7 +115,7 @@ std::string fit_summary_json(const std::vector<FitRecord>& records, int X) {
                       {"output", r.output}});
   }
   nlohmann::json j = {{"resolution", X}, {"ok", ok}, {"failed", int64_t(records.size()) - ok}, {"meshes", meshes}};
-  return j.dump(2) + "\n";
+  return json_text(j, 2) + "\n";
 }
 
 }  // namespace genudc
