@@ -82,10 +82,7 @@ void run_diagnose(const DiagnoseOptions& o) {
     std::filesystem::create_directories(o.recon_out);
     int64_t removed = 0;
     for (const genudc::GridSample& s : genudc::reconstruct(p, shapes, true)) {
-      genudc::UdcGrid g;
-      g.X = s.X;
-      g.F = s.F;
-      g.V = s.V;
+      genudc::UdcGrid g = genudc::to_udc_grid(s);
       removed += genudc::remove_small_components(g, 0.05);
       genudc::ExtractOptions eo;
       eo.orient = true;

@@ -26,12 +26,8 @@ struct ExportOptions {
   std::string run, out, check_data;
 };
 
-PointCloud cloud_of(const GridSample& s, int points) {
-  UdcGrid g;
-  g.X = s.X;
-  g.F = s.F;
-  g.V = s.V;
-  remove_small_components(g, kSmallPieceRelative);
+// The normalised point cloud of a shape after the clean-up genudc sample applies.
+PointCloud cloud_of(const UdcGrid& g, int points) {
   Rng rng(1);
   PointCloud pc = sample_surface(extract_mesh(g), points, rng);
   normalize_cloud(pc, Normalization::paper, true);
@@ -49,19 +45,18 @@ void write_check(const std::string& model_dir, const std::string& data_dir) {
   double flagged = 0;
   std::vector<PointCloud> gen;
   for (const GridSample& s : shapes) {
-    UdcGrid grid;
-    grid.X = s.X;
-    grid.F = s.F;
-    grid.V = s.V;
+    UdcGrid grid = to_udc_grid(s);
     remove_small_components(grid, kSmallPieceRelative);
     flagged += double(grid.flagged_edges()) / double(shapes.size());
-    gen.push_back(cloud_of(s, 2048));
+    gen.push_back(cloud_of(grid, 2048));
   }
   const std::vector<GridSample> data = load_udc_folder(data_dir);
   std::vector<PointCloud> ref;
   nlohmann::json clouds = nlohmann::json::array();
   for (size_t i = 0; i < data.size() && ref.size() < 8; i += std::max<size_t>(1, data.size() / 8)) {
-    ref.push_back(cloud_of(data[i], 256));
+    UdcGrid grid = to_udc_grid(data[i]);
+    remove_small_components(grid, kSmallPieceRelative);
+    ref.push_back(cloud_of(grid, 256));
     nlohmann::json c = nlohmann::json::array();
     for (const Vec3f& q : ref.back()) c.push_back({std::round(q[0] * 1e4f) / 1e4f, std::round(q[1] * 1e4f) / 1e4f, std::round(q[2] * 1e4f) / 1e4f});
     clouds.push_back(c);

@@ -28,10 +28,7 @@ struct SampleCliOptions {
 
 // The grid after the options' clean-up.
 genudc::UdcGrid cleaned(const genudc::GridSample& s, const SampleCliOptions& o, int64_t* removed) {
-  genudc::UdcGrid g;
-  g.X = s.X;
-  g.F = s.F;
-  g.V = s.V;
+  genudc::UdcGrid g = genudc::to_udc_grid(s);
   g.source = "genudc sample " + o.gen.dir;
   if (o.postprocess) genudc::postprocess_flags(g);
   if (o.min_component > 0) *removed += genudc::remove_small_components(g, o.min_component);

@@ -38,10 +38,7 @@ TEST_CASE("models: every shipped model loads, samples and reaches its recorded f
     double flagged = 0;
     std::vector<PointCloud> clouds;
     for (const GridSample& s : shapes) {
-      UdcGrid grid;
-      grid.X = s.X;
-      grid.F = s.F;
-      grid.V = s.V;
+      UdcGrid grid = to_udc_grid(s);
       remove_small_components(grid, kSmallPieceRelative);
       const int64_t f = grid.flagged_edges();
       REQUIRE(f > 0);

@@ -11,6 +11,7 @@
 #include "tensor/safetensors.h"
 #include "train/toy_grids.h"
 #include "train/trainer.h"
+#include "train_test_util.h"
 
 using namespace genudc;
 namespace fs = std::filesystem;
@@ -20,20 +21,7 @@ namespace {
 std::vector<GridSample> box_dataset(int X, int count, uint64_t seed) { return random_box_grids(X, count, seed); }
 
 RunConfig tiny_config() {
-  RunConfig c;
-  c.name = "test";
-  // Smaller than tiny-16 so that the loop tests run in seconds on the reference kernels: X = 8,
-  // latent 2 x 2^3, widths 4-8.
-  c.model = nn::model_preset("tiny-16");
-  c.model.resolution = 8;
-  c.model.vae.latent_channels = 2;
-  c.model.vae.base_channels = 4;
-  c.model.vae.max_groups = 2;
-  c.model.diffusion.base_channels = 8;
-  c.model.diffusion.attention_resolutions = {1};
-  c.model.diffusion.max_groups = 2;
-  c.model.refiner.base_channels = 4;
-  c.model.refiner.max_groups = 2;
+  RunConfig c = train_test::tiny_model_config();
   c.data.holdout_fraction = 0.2;
   for (StageConfig* s : {&c.vae, &c.diffusion, &c.refiner}) {
     s->steps = 6;

@@ -12,25 +12,15 @@
 #include "train/sample.h"
 #include "train/toy_grids.h"
 #include "train/trainer.h"
+#include "train_test_util.h"
 
 using namespace genudc;
 namespace fs = std::filesystem;
 
 namespace {
 
-RunConfig tiny_config() {  // as in test_train_loop.cpp: X = 8, a few steps per stage
-  RunConfig c;
-  c.name = "test";
-  c.model = nn::model_preset("tiny-16");
-  c.model.resolution = 8;
-  c.model.vae.latent_channels = 2;
-  c.model.vae.base_channels = 4;
-  c.model.vae.max_groups = 2;
-  c.model.diffusion.base_channels = 8;
-  c.model.diffusion.attention_resolutions = {1};
-  c.model.diffusion.max_groups = 2;
-  c.model.refiner.base_channels = 4;
-  c.model.refiner.max_groups = 2;
+RunConfig tiny_config() {  // a few steps per stage
+  RunConfig c = train_test::tiny_model_config();
   for (StageConfig* s : {&c.vae, &c.diffusion, &c.refiner}) {
     s->steps = 4;
     s->batch_size = 2;

@@ -58,6 +58,14 @@ Split make_split(int n, double holdout_fraction, uint64_t seed) {
   return s;
 }
 
+UdcGrid to_udc_grid(const GridSample& s) {
+  UdcGrid g;
+  g.X = s.X;
+  g.F = s.F;
+  g.V = s.V;
+  return g;
+}
+
 BatchSampler::BatchSampler(std::vector<int> items, int batch_size, uint64_t seed, std::vector<int> symmetries)
     : items_(std::move(items)), batch_size_(batch_size), seed_(seed), symmetries_(std::move(symmetries)) {
   if (items_.empty()) throw std::invalid_argument("BatchSampler: no training items");

@@ -12,6 +12,7 @@
 
 #include "tensor/tensor.h"
 #include "train/augment.h"
+#include "udc/udc_grid.h"
 
 namespace genudc {
 
@@ -22,6 +23,9 @@ struct GridSample {
   std::vector<float> V;
   std::string name;  // file stem
 };
+
+// The shape as a UdcGrid in grid units (identity transform): to extract, clean or save it.
+UdcGrid to_udc_grid(const GridSample& s);
 
 // Reads every *.udc below `dir` (sorted by path). Throws FileError for an unreadable or invalid file,
 // an empty folder, or grids of different resolutions (naming both files).

@@ -22,9 +22,7 @@ std::vector<BatchSampler::Pick> picks_of(size_t first, size_t count) {
 }
 
 UdcGrid grid_of(const GridSample& s, const std::vector<float>& V) {
-  UdcGrid g;
-  g.X = s.X;
-  g.F = s.F;
+  UdcGrid g = to_udc_grid(s);
   g.V = V;
   return g;
 }
