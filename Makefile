@@ -5,7 +5,7 @@ CMAKE   ?= cmake
 GENUDC  := $(BUILD)/genudc
 
 DATA    ?= data
-.PHONY: all deps build test demo bench test-sanitize clean bench-data-procedural bench-data-real model-chairs-32
+.PHONY: all deps build test demo bench test-sanitize clean bench-data-procedural bench-data-real model-chairs-32 model-real-chairs-32 ablation-chairs-32-joint
 
 all: build
 
@@ -34,6 +34,11 @@ bench-data-real: build
 # Retrains the shipped model models/chairs-32 from scratch (hours on 2 cores), exports and evaluates it.
 model-chairs-32: build
 	DATA=$(DATA) bash bench/train_model.sh $(GENUDC) chairs-32
+# The same for models/real-chairs-32 (the 64 Sweet Home 3D chairs) and for the joint F+V ablation.
+model-real-chairs-32: build
+	DATA=$(DATA) bash bench/train_model.sh $(GENUDC) real-chairs-32
+ablation-chairs-32-joint: build
+	DATA=$(DATA) bash bench/train_model.sh $(GENUDC) chairs-32-joint
 
 test-sanitize: deps
 	@mkdir -p build-sanitize && $(CMAKE) -S . -B build-sanitize -DCMAKE_BUILD_TYPE=RelWithDebInfo -DGENUDC_SANITIZE=ON > build-sanitize/configure.log 2>&1 || (cat build-sanitize/configure.log; exit 1)

@@ -6,7 +6,11 @@
 # run each, so the exported weights should be the same bits (compare with cmp). Env: DATA (default
 # data/), RUNS (default runs/).
 #
-#   chairs-32   procedural chairs (bench/benchmark_data.sh procedural), configs/chairs-32.json
+#   chairs-32        procedural chairs (bench/benchmark_data.sh procedural), configs/chairs-32.json
+#   real-chairs-32   the 64 Sweet Home 3D chairs (bench/benchmark_data.sh real), configs/real-chairs-32.json;
+#                    64 samples evaluated against the run's training split and its held-out split
+#   chairs-32-joint  the ablation (joint F+V latent diffusion, no refiner) on the procedural chairs; not
+#                    shipped, evaluated like chairs-32
 set -euo pipefail
 GENUDC=${1:?usage: train_model.sh GENUDC NAME}
 NAME=${2:?usage: train_model.sh GENUDC NAME}
@@ -21,8 +25,23 @@ case "$NAME" in
     TEST=$DATA/procedural/test_meshes
     # stage threads (as the shipped model was trained)
     STAGES=("vae 1" "refiner 1" "diffusion 2")
+    N_SAMPLES=200
     ;;
-  *) echo "train_model.sh: unknown model '$NAME' (known: chairs-32)" >&2; exit 2 ;;
+  real-chairs-32)
+    bash "$HERE/bench/benchmark_data.sh" "$GENUDC" real "$DATA/real"
+    TRAIN=$DATA/real/train_udc
+    TEST=""  # the run's own held-out split (RUN/split.json), below
+    STAGES=("vae 1" "refiner 1" "diffusion 1")
+    N_SAMPLES=64
+    ;;
+  chairs-32-joint)
+    bash "$HERE/bench/benchmark_data.sh" "$GENUDC" procedural "$DATA/procedural"
+    TRAIN=$DATA/procedural/train_udc
+    TEST=$DATA/procedural/test_meshes
+    STAGES=("vae 1" "diffusion 1")
+    N_SAMPLES=200
+    ;;
+  *) echo "train_model.sh: unknown model '$NAME' (known: chairs-32, real-chairs-32, chairs-32-joint)" >&2; exit 2 ;;
 esac
 RUN=$RUNS/$NAME
 mkdir -p "$RUN"
@@ -33,6 +52,18 @@ for s in "${STAGES[@]}"; do
     --threads "$threads" "${resume[@]}" --json "$RUN/$stage.json"
 done
 "$GENUDC" export --run "$RUN" -o "$RUN/model" --check-data "$TRAIN"
-"$GENUDC" sample --model "$RUN/model" --n 200 -o "$RUN/samples" --seed 1 --threads 2
-"$GENUDC" eval --gen "$RUN/samples" --ref "$TEST" --metrics cd,emd,lfd,jsd,clean,upright --threads 2 --json "$RUN/eval.json"
+"$GENUDC" sample --model "$RUN/model" --n "$N_SAMPLES" -o "$RUN/samples" --seed 1 --threads 2
+METRICS=cd,emd,lfd,jsd,clean,upright
+if [ -n "$TEST" ]; then
+  "$GENUDC" eval --gen "$RUN/samples" --ref "$TEST" --metrics $METRICS --threads 2 --json "$RUN/eval.json"
+else
+  # the run's split by name: links to the .udc grids of each side
+  for side in train holdout; do
+    rm -rf "$RUN/ref_$side"; mkdir -p "$RUN/ref_$side"
+    # split.json lists one name per line under "train": [...] and "holdout": [...]
+    awk -v side="\"$side\":" '$1 == side {on = 1; next} /\]/ {on = 0} on {gsub(/[",[:space:]]/, ""); print}' "$RUN/split.json" |
+      while read -r stem; do ln -s "$TRAIN/$stem.udc" "$RUN/ref_$side/$stem.udc"; done
+    "$GENUDC" eval --gen "$RUN/samples" --ref "$RUN/ref_$side" --metrics $METRICS --threads 2 --json "$RUN/eval_$side.json"
+  done
+fi
 echo "retrained $NAME in $RUN (model folder: $RUN/model); compare with models/$NAME"

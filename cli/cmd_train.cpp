@@ -1,5 +1,6 @@
 // `genudc train vae|diffusion|refiner --data DIR --config FILE --out RUN_DIR [--steps N] [--resume]
-//  [--json SUMMARY]`: one training stage (train/trainer.h).
+//  [--json SUMMARY]`: one training stage (train/trainer.h). Also writes RUN_DIR/split.json (the names of the
+//  training and held-out shapes).
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -18,6 +19,16 @@ struct TrainCliOptions {
   bool resume = false;
 };
 
+// RUN_DIR/split.json: the file stems of the training and held-out shapes, so that held-out figures can be
+// computed on exactly the shapes the run never saw (docs/results.md).
+void write_split(const std::string& run_dir, const genudc::RunConfig& cfg, const std::vector<genudc::GridSample>& data) {
+  const genudc::Split split = genudc::make_split(int(data.size()), cfg.data.holdout_fraction, cfg.data.seed);
+  nlohmann::json j = {{"train", nlohmann::json::array()}, {"holdout", nlohmann::json::array()}};
+  for (int i : split.train) j["train"].push_back(data[size_t(i)].name);
+  for (int i : split.holdout) j["holdout"].push_back(data[size_t(i)].name);
+  genudc::write_file_atomic((std::filesystem::path(run_dir) / "split.json").string(), genudc::json_text(j, 2) + "\n");
+}
+
 void run_train(const TrainCliOptions& o) {
   std::string config = o.config;
   const std::string saved = (std::filesystem::path(o.out) / "config.json").string();
@@ -32,6 +43,7 @@ void run_train(const TrainCliOptions& o) {
   t.steps = o.steps;
   t.resume = o.resume;
   const genudc::TrainResult r = genudc::train_stage(o.stage, cfg, data, t);
+  write_split(o.out, cfg, data);
   const int64_t ran = r.steps - r.start_step;
   const float first = r.log.empty() ? 0.0f : r.log.front().loss, last = r.log.empty() ? 0.0f : r.log.back().loss;
   std::printf("%s: steps %lld -> %lld in %.1f s (%.2f steps/s), loss %.5g -> %.5g, %d shapes, checkpoint %s\n",
