@@ -1,6 +1,6 @@
 // `genudc bench roundtrip [MESH_OR_DIR...] [-r 64] [--points 50000] [--json FILE]`: the round trip
 // (udc/roundtrip.h) of every mesh as a markdown table — normal consistency, F-score at 0.5 and 1 cell,
-// Chamfer-L1 in cells, the output's mesh quality and the fit time (median CPU ms of the thread over
+// Chamfer-L1 in cells, sharp-edge Chamfer (unit diagonal^2) and F-score (NDC), the output's mesh quality and the fit time (median CPU ms of the thread over
 // --repeats warm fits) — followed by the median, p10 and p90 over the meshes. Default meshes: every
 // file in <repo>/../shared/data/meshes. Run with --threads 1 for the fit times of one thread.
 #include <algorithm>
@@ -32,6 +32,7 @@ struct BenchRoundTripOptions {
 
 // q-quantile by the lower nearest rank: sorted[floor(q (n - 1))] (p90 of the round-trip tests).
 double quantile(std::vector<double> v, double q) {
+  v.erase(std::remove_if(v.begin(), v.end(), [](double x) { return std::isnan(x); }), v.end());  // undefined ECD
   if (v.empty()) return NAN;
   std::sort(v.begin(), v.end());
   return v[size_t(q * double(v.size() - 1))];
@@ -50,9 +51,9 @@ void run_bench_roundtrip(BenchRoundTripOptions o) {
               "F at 0.5 / 1 cell (1 / transform scale), fit = median thread CPU ms of %d warm fits\n\n",
               o.resolution, o.points, int(o.seed), o.orient ? ", --orient" : "",
               o.shape_diagonal ? ", --shape-diagonal" : "", o.repeats);
-  std::printf("| mesh | faces | NC | F@0.5 | F@1 | CD-L1 | comp. | bnd. edges | n.m. edges | n.m. verts | fit ms |\n");
-  std::printf("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
-  enum { kNc, kF05, kF1, kCd, kFit, kCols };
+  std::printf("| mesh | faces | NC | F@0.5 | F@1 | CD-L1 | ECD | EF1 | comp. | bnd. edges | n.m. edges | n.m. verts | fit ms |\n");
+  std::printf("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+  enum { kNc, kF05, kF1, kCd, kEcd, kEf, kFit, kCols };
   std::vector<double> col[kCols];
   nlohmann::json rows = nlohmann::json::array();
   UdcGrid grid;
@@ -65,11 +66,12 @@ void run_bench_roundtrip(BenchRoundTripOptions o) {
                        }).cpu_ms;
     const MeshQuality& q = r.quality;
     const std::string name = std::filesystem::path(path).filename().string();
-    std::printf("| %s | %zu | %.4f | %.4f | %.4f | %.4f | %lld | %lld | %lld | %lld | %.2f |\n", name.c_str(),
-                mesh.faces.size(), r.nc(), r.f_half_cell(), r.f_one_cell(), r.l1_cells(), (long long)q.components,
+    std::printf("| %s | %zu | %.4f | %.4f | %.4f | %.4f | %.2e | %.4f | %lld | %lld | %lld | %lld | %.2f |\n",
+                name.c_str(), mesh.faces.size(), r.nc(), r.f_half_cell(), r.f_one_cell(), r.l1_cells(),
+                r.edge_chamfer(), r.edge_f(), (long long)q.components,
                 (long long)q.boundary_edges, (long long)q.non_manifold_edges, (long long)q.non_manifold_vertices, fit);
     std::fflush(stdout);
-    const double vals[kCols] = {r.nc(), r.f_half_cell(), r.f_one_cell(), r.l1_cells(), fit};
+    const double vals[kCols] = {r.nc(), r.f_half_cell(), r.f_one_cell(), r.l1_cells(), r.edge_chamfer(), r.edge_f(), fit};
     for (int c = 0; c < kCols; ++c) col[c].push_back(vals[c]);
     nlohmann::json row = {{"file", path},
                           {"faces", mesh.faces.size()},
@@ -77,6 +79,8 @@ void run_bench_roundtrip(BenchRoundTripOptions o) {
                           {"fscore_half_cell", r.f_half_cell()},
                           {"fscore_one_cell", r.f_one_cell()},
                           {"chamfer_l1_cells", r.l1_cells()},
+                          {"edge_chamfer_unit_diag2", r.edge_chamfer()},
+                          {"edge_fscore", r.edge_f()},
                           {"components", q.components},
                           {"boundary_edges", q.boundary_edges},
                           {"non_manifold_edges", q.non_manifold_edges},
@@ -90,10 +94,11 @@ void run_bench_roundtrip(BenchRoundTripOptions o) {
   for (const auto& [label, qv] : {std::pair<const char*, double>{"median", 0.5}, {"p10", 0.1}, {"p90", 0.9}}) {
     double s[kCols];
     for (int c = 0; c < kCols; ++c) s[c] = quantile(col[c], qv);
-    std::printf("| **%s** (%zu meshes) | | %.4f | %.4f | %.4f | %.4f | | | | | %.2f |\n", label, files.size(), s[kNc],
-                s[kF05], s[kF1], s[kCd], s[kFit]);
+    std::printf("| **%s** (%zu meshes) | | %.4f | %.4f | %.4f | %.4f | %.2e | %.4f | | | | | %.2f |\n", label,
+                files.size(), s[kNc], s[kF05], s[kF1], s[kCd], s[kEcd], s[kEf], s[kFit]);
     summary[label] = {{"normal_consistency", s[kNc]}, {"fscore_half_cell", s[kF05]}, {"fscore_one_cell", s[kF1]},
-                      {"chamfer_l1_cells", s[kCd]},   {"fit_cpu_ms", s[kFit]}};
+                      {"chamfer_l1_cells", s[kCd]},   {"edge_chamfer_unit_diag2", s[kEcd]},
+                      {"edge_fscore", s[kEf]},        {"fit_cpu_ms", s[kFit]}};
   }
   if (!o.json.empty()) {
     nlohmann::json j = {{"resolution", o.resolution}, {"points", o.points}, {"seed", o.seed},

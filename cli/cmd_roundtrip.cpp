@@ -1,6 +1,6 @@
 // `genudc roundtrip MESH [-r 64] [--json FILE]`: fit -> extract -> point-to-surface Chamfer distance
 // to the input (100k points per direction), normal consistency (oriented too with --orient), F-scores
-// at 0.5 and 1 cell, the output's mesh quality, and timings.
+// at 0.5 and 1 cell, sharp-edge Chamfer and F-score (NDC), the output's mesh quality, and timings.
 #include <cstdio>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -36,6 +36,9 @@ void run_roundtrip(const RoundTripOptions& o) {
   if (o.orient) std::printf("  oriented %.4f", r.nc_oriented());
   std::printf(";  F-score@0.5 cell %.4f (P %.4f R %.4f)  F@1 cell %.4f\n", r.f_half_cell(),
               r.surface.fscore[0].precision, r.surface.fscore[0].recall, r.f_one_cell());
+  const EdgeComparison& e = r.surface.edges;
+  std::printf("sharp edges (NDC, unit diagonal): ECD %.3e  EF1 %.4f (P %.4f R %.4f)  edge samples %lld in, %lld out\n",
+              e.ecd, e.f(), e.precision, e.recall, (long long)e.edge_samples_a, (long long)e.edge_samples_b);
   std::printf("output: %lld components, %lld boundary edges, %lld non-manifold edges, %lld non-manifold vertices, "
               "orientation %s (%lld inconsistent edges)\n",
               (long long)q.components, (long long)q.boundary_edges, (long long)q.non_manifold_edges,
@@ -65,6 +68,11 @@ void run_roundtrip(const RoundTripOptions& o) {
                         {"normal_consistency_ba", r.surface.nc_ba},
                         {"fscore_half_cell", fscore(r.surface.fscore[0])},
                         {"fscore_one_cell", fscore(r.surface.fscore[1])},
+                        {"edge_chamfer_unit_diag2", e.ecd},
+                        {"edge_fscore", {{"f", e.f()}, {"precision", e.precision}, {"recall", e.recall},
+                                         {"threshold_unit_diag", kEdgeFThreshold}}},
+                        {"edge_samples_in", e.edge_samples_a},
+                        {"edge_samples_out", e.edge_samples_b},
                         {"quality", {{"edges", q.edges},
                                      {"boundary_edges", q.boundary_edges},
                                      {"non_manifold_edges", q.non_manifold_edges},

@@ -38,7 +38,7 @@ RoundTripResult roundtrip(const TriMesh& mesh, int X, int n_points, uint64_t see
     r.surface.chamfer = r.chamfer;
     r.surface.fscore = {FScore{0.5 * r.cell}, FScore{r.cell}};
   } else {
-    r.surface = compare_surfaces(mesh, out, n_points, seed, {0.5 * r.cell, r.cell});
+    r.surface = compare_surfaces(mesh, out, n_points, seed, {0.5 * r.cell, r.cell}, r.diagonal);
     r.chamfer = r.surface.chamfer;
   }
   r.quality = mesh_quality(out);

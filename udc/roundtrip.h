@@ -1,6 +1,7 @@
 // Fit -> extract -> distance to the input: the fidelity measure of the UDC representation, shared by
 // `genudc roundtrip`, `genudc bench roundtrip` and the tests. Besides Chamfer: normal consistency,
-// F-scores at 0.5 and 1 grid cell (udc/surface_metrics.h, same samples) and the output's mesh quality.
+// F-scores at 0.5 and 1 grid cell (udc/surface_metrics.h, same samples), sharp-edge Chamfer and F-score
+// (udc/edge_metrics.h, lengths in input bounding-box diagonals, as NDC) and the output's mesh quality.
 #pragma once
 #include <cstdint>
 
@@ -26,6 +27,9 @@ struct RoundTripResult {
   double nc_oriented() const { return surface.nc_oriented(); }
   double f_half_cell() const { return surface.fscore.at(0).f(); }
   double f_one_cell() const { return surface.fscore.at(1).f(); }
+  // Sharp edges as NDC reports them, lengths in units of the input's bounding-box diagonal.
+  double edge_chamfer() const { return surface.edges.ecd; }
+  double edge_f() const { return surface.edges.f(); }
   // Chamfer-L1 in cells of this resolution (longest side / X) and in cells of 64^3 (longest side / 64).
   double l1_cells() const { return chamfer.l1() / (longest_side / X); }
   double l1_cells64() const { return chamfer.l1() / (longest_side / 64); }

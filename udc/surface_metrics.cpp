@@ -86,7 +86,7 @@ struct DisjointSets {
 }  // namespace
 
 SurfaceComparison compare_surfaces(const TriMesh& a, const TriMesh& b, int n, uint64_t seed,
-                                   const std::vector<double>& thresholds) {
+                                   const std::vector<double>& thresholds, double edge_unit) {
   Rng ra(seed), rb(seed + 1);
   std::vector<int> fa, fb;
   const std::vector<Vec3f> pa = sample_surface(a, n, ra, &fa), pb = sample_surface(b, n, rb, &fb);
@@ -105,6 +105,19 @@ SurfaceComparison compare_surfaces(const TriMesh& a, const TriMesh& b, int n, ui
     s.recall = ab.within[t];     // reference samples the other mesh covers
     s.precision = ba.within[t];  // samples of the other mesh near the reference
     r.fscore.push_back(s);
+  }
+  if (edge_unit > 0) {
+    auto with_normals = [](const std::vector<Vec3f>& p, const std::vector<int>& f, const std::vector<Vec3d>& nf,
+                           std::vector<Vec3d>& pd, std::vector<Vec3d>& nd) {
+      for (size_t i = 0; i < p.size(); ++i) {
+        pd.push_back({p[i][0], p[i][1], p[i][2]});
+        nd.push_back(nf[size_t(f[i])]);
+      }
+    };
+    std::vector<Vec3d> pad, nad, pbd, nbd;
+    with_normals(pa, fa, na, pad, nad);
+    with_normals(pb, fb, nb, pbd, nbd);
+    r.edges = compare_sharp_edges(pad, nad, pbd, nbd, edge_unit);
   }
   return r;
 }

@@ -14,6 +14,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "edge_metrics.h"
 #include "mesh.h"
 #include "surface_distance.h"
 
@@ -31,14 +32,17 @@ struct SurfaceComparison {
   double nc_oriented_ab = 0, nc_oriented_ba = 0;  // oriented (mean cos)
   int64_t skipped = 0;                            // samples left out of the normal means (both directions)
   std::vector<FScore> fscore;                     // one per threshold asked for
+  EdgeComparison edges;                           // sharp features (udc/edge_metrics.h), when asked for
   double nc() const { return 0.5 * (nc_ab + nc_ba); }
   double nc_oriented() const { return 0.5 * (nc_oriented_ab + nc_oriented_ba); }
 };
 
 // Chamfer (bit-identical to chamfer_point_to_surface(a, b, n, seed)), normal consistency and F-scores
-// at `thresholds`. Parallel over points (OpenMP, static schedule, deterministic).
+// at `thresholds`; with edge_unit > 0 also the sharp-edge metrics of the same samples, lengths in
+// edge_unit (NDC: the reference's bounding-box diagonal). Parallel over points (OpenMP, static
+// schedule, deterministic).
 SurfaceComparison compare_surfaces(const TriMesh& a, const TriMesh& b, int n, uint64_t seed,
-                                   const std::vector<double>& thresholds);
+                                   const std::vector<double>& thresholds, double edge_unit = 0);
 
 // Topology of a triangle mesh by vertex index (positions are not compared; faces with a repeated
 // vertex index are ignored).
