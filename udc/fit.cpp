@@ -3,7 +3,6 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
 #include <stdexcept>
 
 #include "tensor/fileio.h"
@@ -147,8 +146,6 @@ Eigen::Vector3d solve_qef(const CubeQef& q) {
   };
   Eigen::Vector3d x = at(0);
   if (inside_cube(x)) return x;
-  static const bool clamp = std::getenv("GENUDC_CLAMP") != nullptr;
-  if (clamp) return x.cwiseMax(kFitInset).cwiseMin(1.0 - kFitInset);
   double lo = 0, hi = smax;
   for (int it = 0; it < 64 && !inside_cube(at(hi)); ++it) hi *= 4;
   if (!inside_cube(at(hi))) return m;
@@ -165,27 +162,15 @@ Eigen::Vector3d solve_qef(const CubeQef& q) {
 
 // Per-thread scratch kept between fits: slot[cube] = 1 + index into qefs (0 = no crossing yet).
 // After a fit only the touched entries are reset, so a fit costs nothing per untouched cube.
-// One crossing of a triangle with a lattice line: line = (axis * X + ju) * X + jw, on edge `edge`
-// of that line at t cells.
-struct Crossing {
-  int32_t line, face, edge;
-  double t;
-};
-
 struct FitScratch {
   std::vector<int32_t> slot;
   std::vector<CubeQef> qefs;
   std::vector<int32_t> cube_of;  // cube index of each qef
   std::vector<std::array<int64_t, 3>> q;
-  std::vector<std::array<double, 3>> normal;  // unit normal per face
-  std::vector<Crossing> crossings, by_line;
-  std::vector<int32_t> line_start;  // counting sort by line: 3 X^2 + 1 offsets
-  std::vector<std::array<double, 3>> pos;  // crossing positions of one line (grid units)
   void begin(size_t cells) {
     if (slot.size() < cells) slot.resize(cells, 0);  // all entries are 0 between fits
     qefs.clear();
     cube_of.clear();
-    crossings.clear();
   }
   void end() {
     for (int32_t c : cube_of) slot[size_t(c)] = 0;
@@ -195,106 +180,6 @@ struct FitScratch {
 FitScratch& fit_scratch() {
   static thread_local FitScratch s;
   return s;
-}
-
-double thin_max_cells() {
-  static const double v = std::getenv("GENUDC_THIN") ? std::atof(std::getenv("GENUDC_THIN")) : 0.0;
-  return v;
-}
-
-// Thin parts: two consecutive crossings of one line with nearly parallel (unsigned) normals whose
-// distance along the normal is below kThinCells are the two sides of a part thinner than a cell
-// (or of a gap). Both are moved half that distance along their normal, onto the mid-surface, so the
-// cubes whose edges see only one side and those that see both place their vertices on one surface.
-void move_thin_pairs(Crossing* c, int n, int a, const std::vector<std::array<double, 3>>& normal,
-                     std::array<double, 3>* p) {
-  const double hmax = thin_max_cells();
-  if (hmax <= 0) return;
-  for (int k = 0; k + 1 < n; ++k) {
-    const auto& n1 = normal[size_t(c[k].face)];
-    const auto& n2 = normal[size_t(c[k + 1].face)];
-    const double cs = n1[0] * n2[0] + n1[1] * n2[1] + n1[2] * n2[2];
-    if (std::fabs(cs) < 0.9) continue;
-    const double d = c[k + 1].t - c[k].t;  // >= 0
-    const double h1 = d * std::fabs(n1[a]), h2 = d * std::fabs(n2[a]);
-    if (0.5 * (h1 + h2) >= hmax) continue;
-    double s1 = n1[a] >= 0 ? 0.5 * h1 : -0.5 * h1;  // toward +axis, i.e. toward the second crossing
-    double s2 = n2[a] >= 0 ? -0.5 * h2 : 0.5 * h2;
-    static const bool one_side = std::getenv("GENUDC_THIN_SIDE") != nullptr;
-    if (one_side) {
-      // keep the side with the larger coordinate along the dominant axis of the normal
-      const double m[3] = {std::fabs(n1[0]), std::fabs(n1[1]), std::fabs(n1[2])};
-      const int dom = m[0] >= m[1] && m[0] >= m[2] ? 0 : (m[1] >= m[2] ? 1 : 2);
-      // the second crossing lies at +d e_a from the first: its coordinate along dom is larger iff
-      // (e_a . n-plane offset) ... decide by the offset of the two planes along n1, seen along dom
-      const double off = d * n1[a];          // plane2 - plane1 along n1
-      const bool second_up = off * n1[dom] > 0;
-      if (second_up) {
-        s1 *= 2;
-        s2 = 0;
-      } else {
-        s2 *= 2;
-        s1 = 0;
-      }
-    }
-    for (int e = 0; e < 3; ++e) {
-      p[k][e] += s1 * n1[e];
-      p[k + 1][e] += s2 * n2[e];
-    }
-    ++k;  // each crossing is in one pair at most
-  }
-}
-
-// The crossings, sorted by line (counting sort) and along each line, go into the QEFs of the 4 cubes
-// around their edge.
-void accumulate_qefs(FitScratch& s, int X) {
-  const size_t lines = size_t(3) * size_t(X) * size_t(X);
-  s.line_start.assign(lines + 1, 0);
-  for (const Crossing& c : s.crossings) ++s.line_start[size_t(c.line) + 1];
-  for (size_t l = 0; l < lines; ++l) s.line_start[l + 1] += s.line_start[l];
-  s.by_line.resize(s.crossings.size());
-  {
-    std::vector<int32_t>& next = s.line_start;  // advanced while placing, restored below
-    for (const Crossing& c : s.crossings) s.by_line[size_t(next[size_t(c.line)]++)] = c;
-    for (size_t l = lines; l > 0; --l) next[l] = next[l - 1];
-    next[0] = 0;
-  }
-  std::vector<std::array<double, 3>>& pos = s.pos;
-  for (size_t l = 0; l < lines; ++l) {
-    const int b = s.line_start[l], n = s.line_start[l + 1] - b;
-    if (n == 0) continue;
-    Crossing* c = s.by_line.data() + b;
-    for (int k = 1; k < n; ++k)  // few crossings per line: insertion sort by t
-      for (int j = k; j > 0 && c[j].t < c[j - 1].t; --j) std::swap(c[j], c[j - 1]);
-    const int a = int(l / (size_t(X) * size_t(X))), u = (a + 1) % 3, w = (a + 2) % 3;
-    const int ju = int(l / size_t(X) % size_t(X)), jw = int(l % size_t(X));
-    pos.resize(size_t(n));
-    for (int k = 0; k < n; ++k) {
-      pos[size_t(k)][a] = c[k].t;
-      pos[size_t(k)][u] = ju;
-      pos[size_t(k)][w] = jw;
-    }
-    move_thin_pairs(c, n, a, s.normal, pos.data());
-    for (int k = 0; k < n; ++k) {
-      const double* nk = s.normal[size_t(c[k].face)].data();
-      for (int du = 0; du < 2; ++du)
-        for (int dw = 0; dw < 2; ++dw) {
-          int cube[3];
-          cube[a] = c[k].edge;
-          cube[u] = ju - du;
-          cube[w] = jw - dw;
-          const size_t ci = (size_t(cube[0]) * size_t(X) + size_t(cube[1])) * size_t(X) + size_t(cube[2]);
-          int32_t& sl = s.slot[ci];
-          if (sl == 0) {
-            s.qefs.emplace_back();
-            s.cube_of.push_back(int32_t(ci));
-            sl = int32_t(s.qefs.size());
-          }
-          const double local[3] = {pos[size_t(k)][0] - cube[0], pos[size_t(k)][1] - cube[1], pos[size_t(k)][2] - cube[2]};
-          s.qefs[size_t(sl - 1)].add(nk, local);
-        }
-    }
-  }
 }
 
 }  // namespace
@@ -320,6 +205,7 @@ void fit_udc_into(const TriMesh& mesh, int X, const UdcTransform& transform, Udc
   grid.source = mesh.source;
   FitScratch& scratch = fit_scratch();
   scratch.begin(nc);
+  std::vector<int32_t>& slot = scratch.slot;
   std::vector<CubeQef>& qefs = scratch.qefs;
   std::vector<int32_t>& cube_of = scratch.cube_of;
 
@@ -336,7 +222,6 @@ void fit_udc_into(const TriMesh& mesh, int X, const UdcTransform& transform, Udc
     }
   }
 
-  scratch.normal.resize(mesh.faces.size());
   int64_t crossings_axis[3] = {0, 0, 0}, flagged = 0;
   const int64_t Xi = X;
 
@@ -354,7 +239,6 @@ void fit_udc_into(const TriMesh& mesh, int X, const UdcTransform& transform, Udc
     const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
     if (!(len > 0)) continue;  // degenerate in 3D: zero area in every projection
     for (double& c : n) c /= len;
-    scratch.normal[size_t(&tri - mesh.faces.data())] = {n[0], n[1], n[2]};
     // Exact normal (fixed-point cross product) for the tie rules.
     __int128 nx[3];
     for (int a = 0; a < 3; ++a) {
@@ -420,12 +304,29 @@ void fit_udc_into(const TriMesh& mesh, int X, const UdcTransform& transform, Udc
           flagged += 1 - flag;
           flag = 1;
           ++crossings_axis[a];
-          scratch.crossings.push_back({int32_t((a * Xi + ju) * Xi + jw), int32_t(&tri - mesh.faces.data()), int32_t(i), t});
+          double p[3];
+          p[a] = t;
+          p[u] = double(ju);
+          p[w] = double(jw);
+          for (int du = 0; du < 2; ++du)
+            for (int dw = 0; dw < 2; ++dw) {
+              int cube[3] = {node[0], node[1], node[2]};
+              cube[u] -= du;
+              cube[w] -= dw;
+              const size_t ci = (size_t(cube[0]) * size_t(X) + size_t(cube[1])) * size_t(X) + size_t(cube[2]);
+              int32_t& s = slot[ci];
+              if (s == 0) {
+                qefs.emplace_back();
+                cube_of.push_back(int32_t(ci));
+                s = int32_t(qefs.size());
+              }
+              const double local[3] = {p[0] - cube[0], p[1] - cube[1], p[2] - cube[2]};
+              qefs[size_t(s - 1)].add(n, local);
+            }
         }
       }
     }
   }
-  accumulate_qefs(scratch, X);
 
   for (size_t s = 0; s < qefs.size(); ++s) {
     const Eigen::Vector3d x = solve_qef(qefs[s]);
