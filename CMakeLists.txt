@@ -10,6 +10,7 @@ endif()
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(GENUDC_SANITIZE "Build with AddressSanitizer + UBSan" OFF)
+option(GENUDC_FUZZ "Build the libFuzzer targets of tests/fuzz (clang; `make fuzz`)" OFF)
 
 include(third_party/deps.cmake)
 
@@ -23,6 +24,12 @@ if(CMAKE_BUILD_TYPE STREQUAL "Release")
 endif()
 if(GENUDC_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_compile_definitions(GENUDC_NO_ALLOC_CACHE)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(GENUDC_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined
+                      -Wno-unknown-warning-option)
   add_compile_definitions(GENUDC_NO_ALLOC_CACHE)
   add_link_options(-fsanitize=address,undefined)
 endif()
@@ -61,3 +68,6 @@ target_link_libraries(genudc PRIVATE genudc_train genudc_eval CLI11::CLI11)
 
 enable_testing()
 add_subdirectory(tests)
+if(GENUDC_FUZZ)
+  add_subdirectory(tests/fuzz)
+endif()

@@ -5,7 +5,7 @@ CMAKE   ?= cmake
 GENUDC  := $(BUILD)/genudc
 
 DATA    ?= data
-.PHONY: all deps build test demo bench test-sanitize clean bench-data-procedural bench-data-real model-chairs-32
+.PHONY: all deps build test demo bench test-sanitize fuzz clean bench-data-procedural bench-data-real model-chairs-32
 
 all: build
 
@@ -40,5 +40,14 @@ test-sanitize: deps
 	@$(CMAKE) --build build-sanitize -j$(JOBS)
 	cd build-sanitize && OMP_NUM_THREADS=2 ASAN_OPTIONS=detect_leaks=0 GENUDC_QUICK=1 ctest --output-on-failure -j$(JOBS) --timeout 1800
 
+# libFuzzer targets for every loader (docs/robustness.md): clang 14, ASan + UBSan, FUZZ_SECONDS each.
+FUZZ_BUILD   ?= build-fuzz
+FUZZ_SECONDS ?= 45
+fuzz: deps
+	@mkdir -p $(FUZZ_BUILD) && $(CMAKE) -S . -B $(FUZZ_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DGENUDC_FUZZ=ON \
+	  -DCMAKE_CXX_COMPILER=clang++-14 > $(FUZZ_BUILD)/configure.log 2>&1 || (cat $(FUZZ_BUILD)/configure.log; exit 1)
+	@$(CMAKE) --build $(FUZZ_BUILD) -j$(JOBS) --target genudc_fuzzers
+	bash tests/fuzz/run.sh $(FUZZ_BUILD) $(FUZZ_SECONDS)
+
 clean:
-	rm -rf $(BUILD) build-sanitize
+	rm -rf $(BUILD) build-sanitize $(FUZZ_BUILD)

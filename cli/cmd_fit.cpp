@@ -25,7 +25,7 @@ void run_fit(const FitOptions& o) {
   for (const FitRecord& r : records)
     if (!r.ok) {
       ++failed;
-      std::fprintf(stderr, "genudc fit: failed: %s\n", r.error.c_str());
+      std::fprintf(stderr, "genudc fit: failed: %s\n", printable(r.error).c_str());
     }
   if (!o.json.empty()) write_file_atomic(o.json, fit_summary_json(records, o.resolution));
   std::printf("fit %zu meshes at %d^3: %zu written to %s, %d failed\n", records.size(), o.resolution,

@@ -6,7 +6,12 @@
 #include <memory>
 
 #include "command.h"
+#include "nn/checkpoint.h"
+#include "nn/unet.h"
+#include "nn/vae.h"
 #include "tensor/fileio.h"
+#include "tensor/json_text.h"
+#include "tensor/rng.h"
 #include "tensor/safetensors.h"
 #include "udc/mesh_io.h"
 #include "udc/udc_file.h"
@@ -42,9 +47,45 @@ void describe_generic(const std::string& path, const SafeTensors& st) {
   for (const auto& m : st.metadata) std::printf("  meta %s = %.80s\n", m.first.c_str(), m.second.c_str());
 }
 
+// A genudc checkpoint (run folder .ckpt or model folder .safetensors) is validated before it is
+// listed: the model of its config and stage is built and the file loaded into it (every tensor
+// present with its shape, no unexpected one, no NaN/inf; optimiser and EMA state when present).
+void validate_checkpoint(const std::string& path, const SafeTensors& st) {
+  const std::string& stage = nn::metadata_entry(st.metadata, "stage", path);
+  nn::ModelConfig cfg;
+  try {
+    cfg = nn::model_config_from_json(parse_json_bounded(nn::metadata_entry(st.metadata, "config", path)), "config");
+    cfg.validate();
+  } catch (const FileError&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw FileError(path, std::string("metadata 'config': ") + e.what());
+  }
+  Rng init(0);
+  std::unique_ptr<nn::Module> model;
+  if (stage == "vae") model = std::make_unique<nn::Vae>(cfg, init);
+  else if (stage == "diffusion") model = nn::make_diffusion_unet(cfg, init);
+  else if (stage == "refiner") model = nn::make_refiner(cfg, init);
+  else throw FileError(path, "metadata 'stage' is not vae, diffusion or refiner: '" + stage.substr(0, 40) + "'");
+  bool optim = false, ema = false;
+  for (const auto& t : st.tensors()) {
+    optim |= t.first.rfind("optim.", 0) == 0;
+    ema |= t.first.rfind("ema.", 0) == 0;
+  }
+  nn::AdamW adamw(model->named_parameters(), nn::AdamWOptions());
+  nn::Ema shadow(*model, 0.5f);
+  nn::LoadOptions lo;
+  lo.expected_config = nn::model_config_to_string(cfg);
+  lo.optimizer = optim ? &adamw : nullptr;
+  lo.ema = ema ? &shadow : nullptr;
+  nn::load_checkpoint(path, *model, lo);
+}
+
 // Dispatch on the content of a safetensors file.
 void describe_safetensors(const std::string& path, const SafeTensors& st) {
   if (is_udc(st)) return describe_udc(path, st);
+  if (st.metadata.count("format") && st.metadata.at("format").rfind("genudc-checkpoint", 0) == 0)
+    validate_checkpoint(path, st);
   describe_generic(path, st);
 }
 

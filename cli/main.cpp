@@ -1,9 +1,12 @@
 // genudc: the command-line entry point. Commands register themselves (command.h).
+#include <csignal>
 #include <cstdio>
 #include <map>
+#include <new>
 
 #include "command.h"
 #include "tensor/cpu.h"
+#include "tensor/fileio.h"
 
 namespace genudc {
 
@@ -23,10 +26,25 @@ void add_threads_option(CLI::App& cmd) {
          "OpenMP threads, 1.." + std::to_string(kMaxThreads) + " (default: OMP_NUM_THREADS or all cores)");
 }
 
+// "genudc fit", "genudc bench ops": the command that ran, for error lines.
+static std::string command_name(const CLI::App& app) {
+  std::string cmd = "genudc";
+  for (const CLI::App* sub = &app; sub && !sub->get_subcommands().empty();) {
+    sub = sub->get_subcommands().front();
+    cmd += " " + sub->get_name();
+  }
+  return cmd;
+}
+
 }  // namespace genudc
 
 int main(int argc, char** argv) {
   using namespace genudc;
+  // A file-size limit (ulimit -f) or a closed pipe must not kill the process silently: with the
+  // signals ignored, the write fails with EFBIG / EPIPE and the writer reports it naming the file
+  // (write_file_atomic: nothing is left under the real name).
+  std::signal(SIGXFSZ, SIG_IGN);
+  std::signal(SIGPIPE, SIG_IGN);
   CLI::App app{"genudc: Unsigned Dual Contouring meshes: fitting, extraction, generation (VAE + latent DDPM + "
                "vertex refiner) and evaluation, on a from-scratch CPU engine."};
   app.require_subcommand(1);
@@ -46,13 +64,16 @@ int main(int argc, char** argv) {
     return app.exit(e);
   } catch (const ExitCode& e) {
     return e.code;
+  } catch (const std::bad_alloc&) {
+    // Readers check declared sizes before allocating; this is the last resort: name the whole command
+    // line, so the files involved are named.
+    std::string line;
+    for (int i = 1; i < argc; ++i) line += std::string(i > 1 ? " " : "") + argv[i];
+    std::fprintf(stderr, "%s: error: out of memory (std::bad_alloc) running: genudc %s\n", command_name(app).c_str(),
+                 printable(line).c_str());
+    return 1;
   } catch (const std::exception& e) {
-    std::string cmd = "genudc";
-    for (const CLI::App* sub = &app; sub && !sub->get_subcommands().empty();) {
-      sub = sub->get_subcommands().front();
-      cmd += " " + sub->get_name();
-    }
-    std::fprintf(stderr, "%s: error: %s\n", cmd.c_str(), e.what());
+    std::fprintf(stderr, "%s: error: %s\n", command_name(app).c_str(), printable(e.what()).c_str());
     return 1;
   }
   return 0;

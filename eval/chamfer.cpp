@@ -30,6 +30,7 @@ double chamfer_reference(const PointCloud& a, const PointCloud& b) {
 
 ChamferCloud chamfer_prepare(const PointCloud& pc) {
   if (pc.empty()) throw std::invalid_argument("chamfer: empty point cloud");
+  check_cloud(pc, "chamfer");
   ChamferCloud c;
   c.n = int(pc.size());
   const size_t padded = (pc.size() + ChamferCloud::kChamferPad - 1) / ChamferCloud::kChamferPad * ChamferCloud::kChamferPad;

@@ -79,6 +79,8 @@ static void check_pair(const PointCloud& a, const PointCloud& b) {
   if (a.empty() || a.size() != b.size())
     throw std::invalid_argument("emd: the two clouds need the same, non-zero number of points (" + std::to_string(a.size()) +
                                 " vs " + std::to_string(b.size()) + ")");
+  check_cloud(a, "emd");  // NaN/inf or float-limit costs would never settle (auction) or corrupt the matching
+  check_cloud(b, "emd");
 }
 
 double emd_exact(const PointCloud& a, const PointCloud& b) {

@@ -57,8 +57,9 @@ std::vector<std::string> list_shape_files(const std::string& dir) {
   if (!fs::is_directory(dir, ec)) throw FileError(dir, "not a folder");
   std::vector<std::string> out;
   for (const auto& e : fs::directory_iterator(dir, ec)) {
-    if (!e.is_regular_file()) continue;
     const std::string p = e.path().string();
+    if (is_shape_mesh_file(p) || is_point_cloud_path(p)) check_not_broken_symlink(p);
+    if (!e.is_regular_file()) continue;
     if (skip_stale_temporary(p)) continue;
     if (is_shape_mesh_file(p) || is_point_cloud_path(p)) out.push_back(p);
   }

@@ -49,6 +49,7 @@ std::vector<int64_t> jsd_grid_counts(const std::vector<PointCloud>& set) {
   static const GridTree tree(3, g, nanoflann::KDTreeSingleIndexAdaptorParams(10));
   const int r = kJsdResolution;
   std::vector<int64_t> counts(g.points.size(), 0);
+  for (const PointCloud& pc : set) check_cloud(pc, "jsd");  // a NaN would index outside the grid
   for (const PointCloud& pc : set)
     for (const Vec3f& p : pc) {
       // The nearest grid point of the full grid is the nearest kept one whenever it is kept.

@@ -41,6 +41,16 @@ std::string npy_field(const std::string& header, const std::string& key, const s
   return header.substr(p, e - p);
 }
 
+// The float the metrics compute with: finite, and within kMaxPointCoordinate so that squared distances
+// and their sums stay finite in float (a double such as 1e39 is finite, its float is not).
+float checked_coordinate(double v, const std::string& path, const std::string& where) {
+  const float f = float(v);
+  if (!std::isfinite(f)) throw FileError(path, where + "non-finite value (as float32, the type the metrics use)");
+  if (std::fabs(f) > kMaxPointCoordinate)
+    throw FileError(path, where + "coordinate " + std::to_string(v) + " exceeds 1e12 in magnitude");
+  return f;
+}
+
 PointCloud read_npy(const std::string& path) {
   const std::vector<uint8_t> bytes = read_file_bytes(path);
   if (bytes.size() < 10 || std::memcmp(bytes.data(), "\x93NUMPY", 6) != 0) throw FileError(path, "not a .npy file (bad magic)");
@@ -72,6 +82,9 @@ PointCloud read_npy(const std::string& path) {
   if (std::sscanf(shape.c_str(), "(%lld, %lld%c", &n, &c, &tail) != 3 || tail != ')' || n < 1 || c != 3)
     throw FileError(path, "shape " + shape + " is not (N, 3) with N >= 1");
   const size_t data_at = header_at + header_len;
+  if (uint64_t(n) > (bytes.size() - data_at) / (3 * item))  // before multiplying: a header can claim 2^62 points
+    throw FileError(path, "truncated: shape " + shape + " needs more data than the file's " +
+                              std::to_string(bytes.size() - data_at) + " bytes");
   const size_t need = size_t(n) * 3 * item;
   if (bytes.size() - data_at < need)
     throw FileError(path, "truncated: " + std::to_string(bytes.size() - data_at) + " data bytes, shape needs " + std::to_string(need));
@@ -87,8 +100,7 @@ PointCloud read_npy(const std::string& path) {
     } else {
       std::memcpy(&v, d + 8 * i, 8);
     }
-    if (!std::isfinite(v)) throw FileError(path, "non-finite value at point " + std::to_string(i / 3));
-    pc[i / 3][i % 3] = float(v);
+    pc[i / 3][i % 3] = checked_coordinate(v, path, "point " + std::to_string(i / 3) + ": ");
   }
   return pc;
 }
@@ -114,8 +126,7 @@ PointCloud read_xyz(const std::string& path) {
       char* next = nullptr;
       const double v = std::strtod(s, &next);
       if (next == s) throw FileError(path, "line " + std::to_string(line_no) + ": expected 3 numbers");
-      if (!std::isfinite(v)) throw FileError(path, "line " + std::to_string(line_no) + ": non-finite value");
-      p[k] = float(v);
+      p[k] = checked_coordinate(v, path, "line " + std::to_string(line_no) + ": ");
       s = next;
     }
     pc.push_back(p);
@@ -132,6 +143,14 @@ PointCloud read_point_cloud(const std::string& path) {
   if (ends_with(path, ".npy")) return read_npy(path);
   if (ends_with(path, ".xyz")) return read_xyz(path);
   throw FileError(path, "not a point cloud (expected .npy or .xyz)");
+}
+
+void check_cloud(const PointCloud& pc, const char* what) {
+  for (size_t i = 0; i < pc.size(); ++i)
+    for (int k = 0; k < 3; ++k)
+      if (!(std::fabs(pc[i][k]) <= kMaxPointCoordinate))
+        throw std::invalid_argument(std::string(what) + ": point " + std::to_string(i) +
+                                    " has a coordinate that is NaN, infinite or beyond 1e12");
 }
 
 Normalization parse_normalization(const std::string& name) {

@@ -16,7 +16,12 @@ using PointCloud = std::vector<Vec3f>;
 // .npy (version 1/2/3 header, '<f4' or '<f8', C order, shape (N, 3)) or .xyz (one "x y z" per line,
 // '#' comments, extra columns such as normals ignored). Throws FileError "<path>: <problem>" for a bad
 // header, dtype, shape, truncation, a non-numeric line or a non-finite value.
+// Coordinates are checked as float32 (the type the metrics use): finite and |x| <= kMaxPointCoordinate.
 PointCloud read_point_cloud(const std::string& path);
+constexpr float kMaxPointCoordinate = 1e12f;  // well inside chamfer_prepare's 1e15 padding
+// Entry guard of the metrics: throws std::invalid_argument "<what>: point i has a coordinate that is
+// NaN, infinite or beyond 1e12" (the loaders already refuse such files; this catches computed clouds).
+void check_cloud(const PointCloud& pc, const char* what);
 bool is_point_cloud_path(const std::string& path);  // by extension: .npy / .xyz
 
 // Normalisations (per shape). paper: meshes into [-0.5, 0.5] (bbox centre, max extent 1), point clouds

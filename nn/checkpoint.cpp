@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "tensor/fileio.h"
+#include "tensor/json_text.h"
 #include "tensor/rng.h"
 #include "tensor/safetensors.h"
 
@@ -71,8 +72,8 @@ static void check_config(const SafeTensors& st, const std::string& expected) {
   if (it == st.metadata.end()) throw FileError(st.source, "no 'config' in the metadata");
   nlohmann::json have, want;
   try {
-    have = nlohmann::json::parse(it->second);
-  } catch (const nlohmann::json::exception& e) {
+    have = parse_json_bounded(it->second);
+  } catch (const std::invalid_argument& e) {
     throw FileError(st.source, std::string("metadata 'config' is not valid JSON: ") + e.what());
   }
   want = nlohmann::json::parse(expected);  // the caller's own config: a parse error is a logic error
@@ -84,8 +85,8 @@ static void check_config(const SafeTensors& st, const std::string& expected) {
                                 ? want.at(nlohmann::json::json_pointer(where)) : nlohmann::json("(absent)");
   const nlohmann::json ph = have.contains(nlohmann::json::json_pointer(where))
                                 ? have.at(nlohmann::json::json_pointer(where)) : nlohmann::json("(absent)");
-  throw FileError(st.source, "the checkpoint's config differs at '" + where + "': it has " + ph.dump() +
-                                 ", expected " + pw.dump());
+  throw FileError(st.source, "the checkpoint's config differs at '" + where + "': it has " + json_excerpt(ph) +
+                                 ", expected " + json_excerpt(pw));
 }
 
 Metadata load_checkpoint(const std::string& path, Module& model, const LoadOptions& opt) {

@@ -62,20 +62,29 @@ void read_config(const json& j, const std::string& where, ModelConfig& c) {
   r.finish();
 }
 
+// Sizes are positive and at most kMaxSize (4096): a hostile config fails here instead of allocating
+// a model of 2^40 weights (or overflowing int in channel products) later.
+constexpr int kMaxSize = 4096;
 void positive(const std::string& where, int v) {
   if (v <= 0) bad(where, "must be positive, got " + std::to_string(v));
+  if (v > kMaxSize) bad(where, "must be at most " + std::to_string(kMaxSize) + ", got " + std::to_string(v));
 }
 
-void validate_mults(const std::string& where, const std::vector<int>& mults) {
-  if (mults.empty()) bad(where, "must list at least one level");
-  for (int m : mults) positive(where, m);
+// Level widths base * mult, each at most kMaxSize.
+void validate_mults(const std::string& where, const std::vector<int>& mults, int base) {
+  if (mults.empty() || mults.size() > 9) bad(where, "must list 1 to 9 levels");
+  for (int m : mults) {
+    positive(where, m);
+    if (int64_t(m) * base > kMaxSize)
+      bad(where, "level width " + std::to_string(int64_t(m) * base) + " exceeds " + std::to_string(kMaxSize));
+  }
 }
 
 // Checks a U-Net over a cube of extent `res`; returns nothing, throws naming "<where>.<field>".
 void validate_unet(const std::string& where, const UNetConfig& c, int res) {
   positive(where + ".base_channels", c.base_channels);
   if (c.base_channels % 2 != 0) bad(where + ".base_channels", "must be even (timestep embedding)");
-  validate_mults(where + ".channel_mults", c.channel_mults);
+  validate_mults(where + ".channel_mults", c.channel_mults, c.base_channels);
   positive(where + ".num_res_blocks", c.num_res_blocks);
   positive(where + ".heads", c.heads);
   positive(where + ".max_groups", c.max_groups);
@@ -108,9 +117,10 @@ Shape ModelConfig::latent_shape() const {
 
 void ModelConfig::validate() const {
   positive("model.resolution", resolution);
+  if (resolution > 512) bad("model.resolution", "must be at most 512, got " + std::to_string(resolution));
   positive("model.vae.latent_channels", vae.latent_channels);
   positive("model.vae.base_channels", vae.base_channels);
-  validate_mults("model.vae.channel_mults", vae.channel_mults);
+  validate_mults("model.vae.channel_mults", vae.channel_mults, vae.base_channels);
   positive("model.vae.num_res_blocks", vae.num_res_blocks);
   positive("model.vae.max_groups", vae.max_groups);
   if (!std::isfinite(vae.kl_weight) || vae.kl_weight < 0)

@@ -7,24 +7,78 @@
 #include <cctype>
 #include <cerrno>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <random>
 
 namespace genudc {
 
+std::string printable(const std::string& s) {
+  std::string out;
+  out.reserve(s.size());
+  for (const char ch : s) {
+    const unsigned char c = static_cast<unsigned char>(ch);
+    if (c >= 0x20 && c != 0x7f) {
+      out += ch;
+    } else {
+      char buf[8];
+      std::snprintf(buf, sizeof buf, "\\x%02x", c);
+      out += buf;
+    }
+  }
+  return out;
+}
+
+uint64_t max_input_file_bytes() {
+  static const uint64_t limit = [] {
+    const char* env = std::getenv("GENUDC_MAX_INPUT_BYTES");
+    char* end = nullptr;
+    const unsigned long long v = env ? std::strtoull(env, &end, 10) : 0;
+    return env && end != env && *end == '\0' && v > 0 ? uint64_t(v) : kDefaultMaxInputBytes;
+  }();
+  return limit;
+}
+
 std::vector<uint8_t> read_file_bytes(const std::string& path) {
+  // O_NONBLOCK: opening a FIFO must not wait for a writer; fstat of the opened file (not stat of the
+  // name) is the one that counts, so a swap between the check and the read changes nothing.
+  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+  if (fd < 0) {
+    const int err = errno;
+    if (err == ENOENT) check_not_broken_symlink(path);
+    throw FileError(path, std::strerror(err));
+  }
+  struct Closer {
+    int fd;
+    ~Closer() { ::close(fd); }
+  } closer{fd};
   struct stat st;
-  if (stat(path.c_str(), &st) != 0) throw FileError(path, std::strerror(errno));
+  if (::fstat(fd, &st) != 0) throw FileError(path, std::strerror(errno));
   if (S_ISDIR(st.st_mode)) throw FileError(path, "is a directory");
-  FILE* f = std::fopen(path.c_str(), "rb");
-  if (!f) throw FileError(path, std::strerror(errno));
+  if (!S_ISREG(st.st_mode)) throw FileError(path, "not a regular file (a device, FIFO or socket cannot be read as input)");
+  const uint64_t limit = max_input_file_bytes();
+  if (uint64_t(st.st_size) > limit)
+    throw FileError(path, "file is " + std::to_string(st.st_size) + " bytes, more than the limit of " +
+                              std::to_string(limit) + " (GENUDC_MAX_INPUT_BYTES)");
   std::vector<uint8_t> data;
-  uint8_t buf[1 << 16];
-  size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) data.insert(data.end(), buf, buf + n);
-  const bool err = std::ferror(f);
-  std::fclose(f);
-  if (err) throw FileError(path, "read error");
+  try {
+    data.resize(size_t(st.st_size));
+  } catch (const std::bad_alloc&) {
+    throw FileError(path, "out of memory reading " + std::to_string(st.st_size) + " bytes");
+  }
+  size_t got = 0;
+  while (got < data.size()) {
+    const ssize_t n = ::read(fd, data.data() + got, data.size() - got);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) throw FileError(path, std::string("read error: ") + std::strerror(errno));
+    if (n == 0) throw FileError(path, "file shrank while being read");
+    got += size_t(n);
+  }
+  uint8_t probe;
+  ssize_t more;
+  while ((more = ::read(fd, &probe, 1)) < 0 && errno == EINTR) {
+  }
+  if (more > 0) throw FileError(path, "file grew while being read (is another process writing it?)");
   return data;
 }
 
@@ -73,8 +127,14 @@ bool is_temporary_file_name(const std::string& name) {
 bool skip_stale_temporary(const std::string& path) {
   const size_t slash = path.find_last_of('/');
   if (!is_temporary_file_name(slash == std::string::npos ? path : path.substr(slash + 1))) return false;
-  std::fprintf(stderr, "warning: %s: skipping a stale temporary file of an interrupted write\n", path.c_str());
+  std::fprintf(stderr, "warning: %s: skipping a stale temporary file of an interrupted write\n", printable(path).c_str());
   return true;
+}
+
+void check_not_broken_symlink(const std::string& path) {
+  struct stat st;
+  if (::lstat(path.c_str(), &st) == 0 && S_ISLNK(st.st_mode) && ::stat(path.c_str(), &st) != 0)
+    throw FileError(path, "broken symbolic link (its target does not exist)");
 }
 
 static void commit_temp(const std::string& tmp, const std::string& path) {
@@ -96,9 +156,12 @@ void write_file_atomic(const std::string& path, const void* bytes, size_t size) 
   if (!f) throw FileError(path, std::string("cannot write: ") + std::strerror(errno));
   const size_t w = size ? std::fwrite(bytes, 1, size, f) : 0;
   const bool ok = (w == size) && std::fflush(f) == 0;
-  if (std::fclose(f) != 0 || !ok) {
+  int err = ok ? 0 : errno;
+  if (std::fclose(f) != 0 && ok) err = errno;
+  if (!ok || err) {
     std::remove(tmp.c_str());
-    throw FileError(path, "write failed (disk full?)");
+    throw FileError(path, std::string("write failed, nothing written: ") +
+                              (err == EFBIG ? "file too large (file-size limit, ulimit -f)" : std::strerror(err)));
   }
   commit_temp(tmp, path);
 }

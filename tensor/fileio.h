@@ -9,14 +9,23 @@
 
 namespace genudc {
 
-// Errors about one file: what() is "<path>: <problem>".
+// `s` with control characters (newline, tab, escape, DEL, ...) written as \xNN: text quoted from a
+// file or a file name stays on one line and cannot drive the terminal.
+std::string printable(const std::string& s);
+
+// Errors about one file: what() is "<path>: <problem>", one line (printable()).
 class FileError : public std::runtime_error {
  public:
   FileError(const std::string& path, const std::string& problem)
-      : std::runtime_error(path + ": " + problem) {}
+      : std::runtime_error(printable(path + ": " + problem)) {}
 };
 
+// Whole-file reads: regular files only (a device, FIFO or socket is an error, never a hang), at most
+// max_input_file_bytes(); a broken symbolic link, a directory or a file that changes size while read
+// is a FileError naming the path.
 std::vector<uint8_t> read_file_bytes(const std::string& path);  // throws FileError
+constexpr uint64_t kDefaultMaxInputBytes = uint64_t(8) << 30;    // 8 GiB
+uint64_t max_input_file_bytes();  // GENUDC_MAX_INPUT_BYTES (bytes) or kDefaultMaxInputBytes
 std::string read_file_text(const std::string& path);             // throws FileError
 
 // Writes `bytes` to `path` atomically. Throws FileError. The temporary beside `path` is named
@@ -33,5 +42,8 @@ bool is_temporary_file_name(const std::string& filename);
 // For folder scans: true if `path` is a stale temporary of write_file_atomic, after one line on
 // stderr ("warning: PATH: skipping a stale temporary file of an interrupted write"). Skip it then.
 bool skip_stale_temporary(const std::string& path);
+// For folder scans: throws FileError "<path>: broken symbolic link (its target does not exist)" when
+// `path` is one: an input the user put there must not vanish silently from the scan.
+void check_not_broken_symlink(const std::string& path);
 
 }  // namespace genudc

@@ -11,7 +11,7 @@
 #include <type_traits>
 #include <vector>
 
-#include <nlohmann/json.hpp>
+#include "json_text.h"
 
 namespace genudc {
 
@@ -20,7 +20,7 @@ class StrictJsonReader {
   using json = nlohmann::json;
 
   StrictJsonReader(const json& j, std::string where) : j_(j), where_(std::move(where)) {
-    if (!j.is_object()) fail(where_, "expected a JSON object, got " + j.dump());
+    if (!j.is_object()) fail(where_, "expected a JSON object, got " + json_excerpt(j));
   }
 
   // Leaves `out` as it is when the key is absent. T: bool, an integer type, a floating type,
@@ -30,22 +30,22 @@ class StrictJsonReader {
     const json* v = child(key);
     if (!v) return;
     if constexpr (std::is_same_v<T, bool>) {
-      if (!v->is_boolean()) fail(at(key), "expected true or false, got " + v->dump());
+      if (!v->is_boolean()) fail(at(key), "expected true or false, got " + json_excerpt(*v));
       out = v->get<bool>();
     } else if constexpr (std::is_integral_v<T>) {
       out = integer<T>(*v, at(key));
     } else if constexpr (std::is_floating_point_v<T>) {
-      if (!v->is_number()) fail(at(key), "expected a number, got " + v->dump());
+      if (!v->is_number()) fail(at(key), "expected a number, got " + json_excerpt(*v));
       out = v->get<T>();
     } else if constexpr (std::is_same_v<T, std::string>) {
-      if (!v->is_string()) fail(at(key), "expected a string, got " + v->dump());
+      if (!v->is_string()) fail(at(key), "expected a string, got " + json_excerpt(*v));
       out = v->get<std::string>();
     } else {
       static_assert(std::is_same_v<T, std::vector<int>>, "StrictJsonReader::read: unsupported type");
-      if (!v->is_array()) fail(at(key), "expected an array of integers, got " + v->dump());
+      if (!v->is_array()) fail(at(key), "expected an array of integers, got " + json_excerpt(*v));
       out.clear();
       for (const json& e : *v) {
-        if (!e.is_number_integer()) fail(at(key), "expected an array of integers, got " + v->dump());
+        if (!e.is_number_integer()) fail(at(key), "expected an array of integers, got " + json_excerpt(*v));
         out.push_back(integer<int>(e, at(key)));
       }
     }
@@ -73,12 +73,12 @@ class StrictJsonReader {
  private:
   template <class T>
   static T integer(const json& v, const std::string& where) {
-    if (!v.is_number_integer()) fail(where, "expected an integer, got " + v.dump());
+    if (!v.is_number_integer()) fail(where, "expected an integer, got " + json_excerpt(v));
     const bool fits = v.is_number_unsigned() ? v.get<uint64_t>() <= uint64_t(std::numeric_limits<T>::max())
                                              : v.get<int64_t>() >= int64_t(std::numeric_limits<T>::min()) &&
                                                    (v.get<int64_t>() < 0 ||
                                                     uint64_t(v.get<int64_t>()) <= uint64_t(std::numeric_limits<T>::max()));
-    if (!fits) fail(where, "out of range: " + v.dump());
+    if (!fits) fail(where, "out of range: " + json_excerpt(v));
     return v.is_number_unsigned() ? T(v.get<uint64_t>()) : T(v.get<int64_t>());
   }
 

@@ -1,6 +1,7 @@
 #include "safetensors.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <nlohmann/json.hpp>
 
@@ -82,7 +83,29 @@ const std::string& SafeTensors::meta(const std::string& key) const {
   return it->second;
 }
 
+// Index of the first NaN/inf element of a float tensor, or -1.
+static int64_t first_non_finite(const StTensor& t) {
+  const int64_t n = t.numel();
+  for (int64_t i = 0; i < n; ++i) {
+    double v;
+    if (t.dtype == DType::F32) {
+      float f;
+      std::memcpy(&f, t.bytes.data() + 4 * i, 4);
+      v = f;
+    } else if (t.dtype == DType::F64) {
+      std::memcpy(&v, t.bytes.data() + 8 * i, 8);
+    } else {
+      return -1;
+    }
+    if (!std::isfinite(v)) return i;
+  }
+  return -1;
+}
+
 void save_safetensors(const std::string& path, const SafeTensors& st) {
+  for (const auto& [name, t] : st.tensors())  // no output holds NaN/inf: refuse before writing anything
+    if (const int64_t i = first_non_finite(t); i >= 0)
+      throw FileError(path, "refusing to write: tensor '" + name + "' element " + std::to_string(i) + " is NaN or infinite");
   json header = json::object();
   if (!st.metadata.empty()) header["__metadata__"] = st.metadata;
   uint64_t offset = 0;
@@ -113,7 +136,7 @@ SafeTensors parse_safetensors(const std::vector<uint8_t>& bytes, const std::stri
     throw fail("header length " + std::to_string(hlen) + " exceeds the file size (truncated or not safetensors)");
   json header;
   try {
-    header = json::parse(bytes.begin() + 8, bytes.begin() + 8 + long(hlen));
+    header = parse_json_bounded(bytes.begin() + 8, bytes.begin() + 8 + long(hlen));
   } catch (const std::exception& e) {
     throw fail(std::string("malformed JSON header: ") + e.what());
   }
@@ -143,11 +166,17 @@ SafeTensors parse_safetensors(const std::vector<uint8_t>& bytes, const std::stri
       std::vector<uint64_t> off = v.at("data_offsets").get<std::vector<uint64_t>>();
       if (off.size() != 2 || off[0] > off[1] || off[1] > data_size)
         throw fail("tensor '" + name + "' has data offsets outside the file (truncated?)");
+      if (shape.size() > 8) throw fail("tensor '" + name + "' has " + std::to_string(shape.size()) + " dimensions (at most 8)");
       int64_t numel = 1;
       for (int64_t d : shape) {
         if (d < 0) throw fail("tensor '" + name + "' has a negative extent");
+        // numel * 8 bytes must fit the file: an overflowing product is a corrupt header
+        if (d > 0 && numel > int64_t(data_size / 8 + 1) / d + 1)
+          throw fail("tensor '" + name + "' of shape " + shape_str(shape) + " is larger than the file");
         numel *= d;
       }
+      if (uint64_t(numel) > data_size)
+        throw fail("tensor '" + name + "' of shape " + shape_str(shape) + " is larger than the file");
       if (uint64_t(numel) * dtype_size(dt) != off[1] - off[0])
         throw fail("tensor '" + name + "' of shape " + shape_str(shape) + " needs " +
                    std::to_string(uint64_t(numel) * dtype_size(dt)) + " bytes, has " +

@@ -16,6 +16,8 @@ target_include_directories(genudc_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_precompile_headers(genudc_tests PRIVATE <catch2/catch.hpp>)
 target_compile_definitions(genudc_tests PRIVATE
   GENUDC_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-  GENUDC_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+  GENUDC_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
+  GENUDC_BINARY="$<TARGET_FILE:genudc>")  # the fault-injection tests run the real command line
+add_dependencies(genudc_tests genudc)
 include(Catch)
 catch_discover_tests(genudc_tests DISCOVERY_MODE PRE_TEST PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")

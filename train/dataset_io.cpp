@@ -14,9 +14,11 @@ std::vector<GridSample> load_udc_folder(const std::string& dir) {
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) throw FileError(dir, "not a directory");
   std::vector<std::string> paths;
-  for (const auto& e : fs::recursive_directory_iterator(dir))
+  for (const auto& e : fs::recursive_directory_iterator(dir)) {
+    if (e.path().extension() == ".udc") check_not_broken_symlink(e.path().string());
     if (e.is_regular_file() && !skip_stale_temporary(e.path().string()) && e.path().extension() == ".udc")
       paths.push_back(e.path().string());
+  }
   std::sort(paths.begin(), paths.end());
   if (paths.empty()) throw FileError(dir, "no .udc files (run `genudc fit MESHES -o " + dir + "` first)");
   std::vector<GridSample> out;

@@ -13,6 +13,9 @@ using json = nlohmann::json;
 
 namespace {
 
+constexpr int64_t kMaxSteps = 1000000000;
+constexpr int kMaxBatchSize = 4096;
+
 void require(bool ok, const std::string& where, const std::string& problem) {
   if (!ok) StrictJsonReader::fail(where, problem);
 }
@@ -28,13 +31,14 @@ void read_stage(const json& j, const std::string& where, StageConfig& s) {
   r.read("checkpoint_every", s.checkpoint_every);
   r.read("seed", s.seed);
   r.finish();
-  require(s.steps >= 1, where + ".steps", "must be >= 1");
-  require(s.batch_size >= 1, where + ".batch_size", "must be >= 1");
+  // Upper bounds too: a hostile config must fail here, not allocate a batch of 2^31 grids later.
+  require(s.steps >= 1 && s.steps <= kMaxSteps, where + ".steps", "must be in [1, 1e9]");
+  require(s.batch_size >= 1 && s.batch_size <= kMaxBatchSize, where + ".batch_size", "must be in [1, 4096]");
   require(s.lr > 0 && s.lr < 1, where + ".lr", "must be in (0, 1)");
-  require(s.warmup_steps >= 0, where + ".warmup_steps", "must be >= 0");
-  require(s.weight_decay >= 0, where + ".weight_decay", "must be >= 0");
-  require(s.grad_clip >= 0, where + ".grad_clip", "must be >= 0 (0 = off)");
-  require(s.checkpoint_every >= 1, where + ".checkpoint_every", "must be >= 1");
+  require(s.warmup_steps >= 0 && s.warmup_steps <= kMaxSteps, where + ".warmup_steps", "must be in [0, 1e9]");
+  require(s.weight_decay >= 0 && s.weight_decay <= 1e3, where + ".weight_decay", "must be in [0, 1000]");
+  require(s.grad_clip >= 0 && s.grad_clip <= 1e30, where + ".grad_clip", "must be in [0, 1e30] (0 = off)");
+  require(s.checkpoint_every >= 1 && s.checkpoint_every <= kMaxSteps, where + ".checkpoint_every", "must be in [1, 1e9]");
 }
 
 json stage_json(const StageConfig& s) {
@@ -80,7 +84,7 @@ RunConfig parse(const json& j, const std::string& src) {
     rd.read("latent_copies", c.ddpm.latent_copies);
     rd.read("latent_norm", c.ddpm.latent_norm);
     rd.finish();
-    require(c.ddpm.timesteps >= 2, "ddpm.timesteps", "must be >= 2");
+    require(c.ddpm.timesteps >= 2 && c.ddpm.timesteps <= 100000, "ddpm.timesteps", "must be in [2, 100000]");
     require(c.ddpm.beta_start > 0 && c.ddpm.beta_start <= c.ddpm.beta_end && c.ddpm.beta_end < 1, "ddpm.beta_start",
             "need 0 < beta_start <= beta_end < 1");
     require(c.ddpm.ema_decay >= 0 && c.ddpm.ema_decay < 1, "ddpm.ema_decay", "must be in [0, 1)");
@@ -124,8 +128,8 @@ StageConfig& RunConfig::stage(const std::string& n) { return const_cast<StageCon
 RunConfig run_config_from_json_text(const std::string& text, const std::string& source) {
   json j;
   try {
-    j = json::parse(text);
-  } catch (const json::parse_error& e) {
+    j = parse_json_bounded(text);
+  } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(source + ": invalid JSON: " + e.what());
   }
   try {

@@ -27,9 +27,11 @@ std::vector<std::string> collect_mesh_inputs(const std::vector<std::string>& inp
     }
     std::vector<std::string> found;
     for (auto it = fs::recursive_directory_iterator(in, fs::directory_options::skip_permission_denied, ec);
-         !ec && it != fs::recursive_directory_iterator(); it.increment(ec))
+         !ec && it != fs::recursive_directory_iterator(); it.increment(ec)) {
+      if (is_mesh_file(it->path().string())) check_not_broken_symlink(it->path().string());
       if (it->is_regular_file(ec) && !skip_stale_temporary(it->path().string()) && is_mesh_file(it->path().string()))
         found.push_back(it->path().string());
+    }
     std::sort(found.begin(), found.end());
     out.insert(out.end(), found.begin(), found.end());
   }

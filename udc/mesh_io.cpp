@@ -170,8 +170,10 @@ TriMesh parse_off(const char* b, const char* e, const std::string& src) {
       !parse_int64(counts[1].first, counts[1].second, nf) || nv < 0 || nf < 0)
     throw FileError(src, at_line(lr.line_no) + "bad OFF counts line");
   if (nv > INT32_MAX || nf > INT32_MAX) throw FileError(src, "OFF counts too large");
-  // A vertex line is at least 6 bytes: an absurd count cannot be a real file.
-  if (nv > (e - b) || nf > (e - b)) throw FileError(src, "OFF header counts exceed the file size");
+  // A vertex line is at least 6 bytes ("0 0 0\n"), a face line 4 ("1 0\n"): checked before allocating.
+  if (nv > (e - b + 1) / 6 || nf > (e - b + 1) / 4)
+    throw FileError(src, "OFF header counts (" + std::to_string(nv) + " vertices, " + std::to_string(nf) +
+                             " faces) exceed what the file's " + std::to_string(e - b) + " bytes can hold");
   m.vertices.resize(size_t(nv));
   for (int64_t i = 0; i < nv; ++i) {
     if (!next_tokens())
@@ -204,6 +206,9 @@ TriMesh parse_off(const char* b, const char* e, const std::string& src) {
     }
     add_polygon(m, poly);
   }
+  if (next_tokens())
+    throw FileError(src, at_line(lr.line_no) + "data after the " + std::to_string(nf) +
+                             " faces the header declares (wrong counts?)");
   return m;
 }
 
@@ -410,6 +415,18 @@ struct PlyAscii {
   }
 };
 
+// Each element needs at least this many bytes of body: its fixed-size values and list counts (binary),
+// or one character and a separator per property (ASCII). Checked before anything is allocated.
+void check_ply_counts(const std::vector<PlyElement>& elements, bool ascii, uint64_t body_bytes, const std::string& src) {
+  for (const PlyElement& el : elements) {
+    uint64_t min_bytes = 0;
+    for (const PlyProperty& pr : el.props) min_bytes += ascii ? 2 : ply_size(pr.is_list ? pr.count_type : pr.type);
+    if (uint64_t(el.count) * std::max<uint64_t>(min_bytes, 1) > body_bytes + 1)
+      throw FileError(src, "PLY header declares " + std::to_string(el.count) + " '" + el.name.substr(0, 40) +
+                               "' elements, more than the file's " + std::to_string(body_bytes) + " data bytes can hold");
+  }
+}
+
 template <class Reader>
 void read_ply_body(Reader& rd, const std::vector<PlyElement>& elements, TriMesh& m, const std::string& src) {
   std::vector<int64_t> poly;
@@ -510,18 +527,23 @@ TriMesh parse_ply(const std::vector<uint8_t>& bytes, const std::string& src) {
   }
   if (!header_done) throw FileError(src, "truncated PLY header (no end_header)");
   const uint8_t* body = reinterpret_cast<const uint8_t*>(lr.p);
+  check_ply_counts(elements, format == "ascii", uint64_t(e - lr.p), src);
   // The vertex element must come before faces so indices can be checked.
   bool seen_vertex = false;
   for (const PlyElement& el : elements) {
     if (el.name == "vertex") seen_vertex = true;
     if (el.name == "face" && !seen_vertex) throw FileError(src, "PLY face element before vertex element");
   }
+  const std::string extra = "data after the elements the header declares (wrong counts?)";
   if (format == "ascii") {
     PlyAscii rd{lr.p, e, src};
     read_ply_body(rd, elements, m, src);
+    while (rd.p < e && (is_space(*rd.p) || *rd.p == '\n')) ++rd.p;
+    if (rd.p != e) throw FileError(src, extra);
   } else if (format == "binary_little_endian" || format == "binary_big_endian") {
     PlyBinary rd{body, bytes.data() + bytes.size(), format == "binary_big_endian", src};
     read_ply_body(rd, elements, m, src);
+    if (rd.p != rd.end) throw FileError(src, extra);
   } else {
     throw FileError(src, "unknown PLY format '" + format + "'");
   }
@@ -646,6 +668,10 @@ std::vector<uint8_t> mesh_to_ply(const TriMesh& m) {
 
 void write_mesh(const std::string& path, const TriMesh& mesh) {
   const std::string ext = file_extension(path);
+  for (size_t i = 0; i < mesh.vertices.size(); ++i)  // no output holds NaN/inf
+    for (double v : mesh.vertices[i])
+      if (!std::isfinite(v))
+        throw FileError(path, "refusing to write: vertex " + std::to_string(i) + " has a NaN or infinite coordinate");
   if (ext == "obj") {
     write_file_atomic(path, mesh_to_obj(mesh));
   } else if (ext == "ply") {

@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "fit.h"
+#include "mesh_io.h"
 #include "tensor/fileio.h"
 
 namespace genudc {
@@ -45,7 +46,12 @@ SafeTensors udc_to_safetensors(const UdcGrid& g) {
   return st;
 }
 
-void save_udc(const std::string& path, const UdcGrid& grid) { save_safetensors(path, udc_to_safetensors(grid)); }
+void save_udc(const std::string& path, const UdcGrid& grid) {
+  const UdcTransform& t = grid.transform;
+  if (!std::isnormal(t.scale) || !std::isfinite(t.offset[0]) || !std::isfinite(t.offset[1]) || !std::isfinite(t.offset[2]))
+    throw FileError(path, "refusing to write: the grid transform is not finite (scale " + fmt17(t.scale) + ")");
+  save_safetensors(path, udc_to_safetensors(grid));
+}
 
 UdcGrid udc_from_safetensors(const SafeTensors& st) {
   const std::string& src = st.source;
@@ -74,6 +80,13 @@ UdcGrid udc_from_safetensors(const SafeTensors& st) {
       throw FileError(src, "metadata 'transform_offset' must hold 3 numbers");
     for (int a = 0; a < 3; ++a) g.transform.offset[a] = parse_meta_double(st, "transform_offset", parts[a]);
   }
+  // Extraction maps grid points p in [0, X]^3 back by (p - offset) / scale: a denormal or tiny scale,
+  // or a huge offset, would give infinite or absurd mesh coordinates. Same bound as the mesh readers.
+  if (!std::isnormal(g.transform.scale))
+    throw FileError(src, "metadata 'transform_scale' is denormal: '" + st.meta("transform_scale") + "'");
+  for (int a = 0; a < 3; ++a)
+    if (!((X + std::fabs(g.transform.offset[a])) / g.transform.scale <= kMaxMeshCoordinate))
+      throw FileError(src, "metadata 'transform_scale' / 'transform_offset' map the grid beyond 1e15 mesh units");
   g.source = st.metadata.count("source") ? st.meta("source") : "";
   for (int c = 0; c < 3; ++c)
     for (int i = 0; i < X; ++i)

@@ -1,0 +1,42 @@
+#!/usr/bin/env bash
+# Runs every libFuzzer target of tests/fuzz for SECONDS each (`make fuzz`; docs/robustness.md).
+#   bash tests/fuzz/run.sh BUILD_DIR [SECONDS] [TARGET...]
+# Seeds: the project's own writers (fuzz_seeds) plus, when present, small meshes of ../shared/data/meshes
+# (copied at run time, never committed). Corpora grow in BUILD_DIR/fuzz/corpus/<target>; a crash, a
+# sanitizer report, a hang (-timeout) or an allocation above -malloc_limit_mb leaves
+# BUILD_DIR/fuzz/artifacts/<target>/crash-* (or timeout-*, oom-*) and makes the script exit 1.
+# One line per target: executions survived, corpus size, result.
+set -uo pipefail
+build=${1:?usage: run.sh BUILD_DIR [SECONDS] [TARGET...]}
+seconds=${2:-45}
+shift $(( $# >= 2 ? 2 : 1 ))
+targets=("$@")
+[ ${#targets[@]} -eq 0 ] && targets=(mesh_obj mesh_off mesh_ply mesh_stl udc checkpoint run_config pointcloud)
+here=$(cd "$(dirname "$0")" && pwd)
+bin=$build/tests/fuzz
+work=$build/fuzz
+mkdir -p "$work/seeds" "$work/corpus" "$work/artifacts" "$work/tmp"
+"$bin/fuzz_seeds" "$work/seeds" && "$bin/fuzz_seeds_checkpoint" "$work/seeds" || exit 1
+shared=$here/../../../shared/data/meshes
+if [ -d "$shared" ]; then
+  for f in "$shared"/*; do
+    [ -f "$f" ] && [ "$(stat -c %s "$f")" -le 65536 ] || continue
+    ext=$(echo "${f##*.}" | tr 'A-Z' 'a-z')
+    case $ext in obj|off|ply|stl) cp "$f" "$work/seeds/mesh_$ext/" ;; esac
+  done
+fi
+cp "$here"/../../configs/*.json "$work/seeds/run_config/" 2>/dev/null
+status=0
+for t in "${targets[@]}"; do
+  mkdir -p "$work/corpus/$t" "$work/artifacts/$t"
+  log=$work/$t.log
+  TMPDIR=$work/tmp ASAN_OPTIONS=detect_leaks=0 OMP_NUM_THREADS=1 "$bin/fuzz_$t" "$work/corpus/$t" "$work/seeds/$t" \
+    -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=1024 -max_len=65536 \
+    -print_final_stats=1 -artifact_prefix="$work/artifacts/$t/" > "$log" 2>&1
+  rc=$?
+  execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$')
+  n=$(ls "$work/corpus/$t" | wc -l)
+  if [ $rc -eq 0 ]; then result=ok; else result="FAILED (exit $rc, see $log)"; status=1; fi
+  printf '%-12s %10s executions  %5d corpus files  %s\n' "$t" "${execs:-?}" "$n" "$result"
+done
+exit $status
