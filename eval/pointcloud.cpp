@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <stdexcept>
@@ -46,8 +47,11 @@ std::string npy_field(const std::string& header, const std::string& key, const s
 float checked_coordinate(double v, const std::string& path, const std::string& where) {
   const float f = float(v);
   if (!std::isfinite(f)) throw FileError(path, where + "non-finite value (as float32, the type the metrics use)");
-  if (std::fabs(f) > kMaxPointCoordinate)
-    throw FileError(path, where + "coordinate " + std::to_string(v) + " exceeds 1e12 in magnitude");
+  if (std::fabs(f) > kMaxPointCoordinate) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.6g", v);
+    throw FileError(path, where + "coordinate " + buf + " exceeds 1e12 in magnitude");
+  }
   return f;
 }
 

@@ -20,6 +20,7 @@
 #include "tensor/fileio.h"
 #include "train/run_config.h"
 #include "train_test_util.h"
+#include "udc/batch.h"
 #include "udc/mesh_io.h"
 #include "udc/udc_file.h"
 #include "udc_test_util.h"

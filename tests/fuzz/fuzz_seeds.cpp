@@ -1,11 +1,10 @@
-// Writes the seed corpora of the fuzz targets (checkpoints: fuzz_seeds_checkpoint.cpp) with the project's own writers (plus a few tiny
+// Writes the seed corpora of the fuzz targets (checkpoints and run configs: fuzz_seeds_nn.cpp) with the project's own writers (plus a few tiny
 // hand-written variants the writers never produce: ASCII PLY, OFF, STL, .xyz, .npy).
 // Usage: fuzz_seeds OUT_DIR  -> OUT_DIR/<target>/<seed files>
 #include <filesystem>
 #include <string>
 
 #include "tensor/fileio.h"
-#include "train/run_config.h"
 #include "udc/mesh_io.h"
 #include "udc/udc_file.h"
 
@@ -31,7 +30,7 @@ std::string npy(const std::string& descr, const std::string& shape, const std::s
 int main(int argc, char** argv) {
   if (argc != 2) return 2;
   const fs::path out = argv[1];
-  for (const char* t : {"mesh_obj", "mesh_off", "mesh_ply", "mesh_stl", "udc", "run_config", "pointcloud"})
+  for (const char* t : {"mesh_obj", "mesh_off", "mesh_ply", "mesh_stl", "udc", "pointcloud"})
     fs::create_directories(out / t);
   auto put = [&](const char* target, const char* name, const std::string& bytes) {
     write_file_atomic((out / target / name).string(), bytes);
@@ -72,11 +71,6 @@ int main(int argc, char** argv) {
   g.transform.offset = {0.5, 0.25, 0.125};
   g.source = "tet.obj";
   save_udc((out / "udc" / "grid4.udc").string(), g);
-
-  put("run_config", "default.json", run_config_to_json_text(RunConfig()));
-  put("run_config", "small.json",
-      R"({"name": "t", "model": {"resolution": 16}, "train": {"vae": {"steps": 2, "batch_size": 1}},)"
-      R"( "data": {"augment": "mirror"}, "sample": {"steps": 5}})");
 
   put("pointcloud", "a.xyz", "# x y z\n0 0 0\n1 2 3 0 0 1\n-1.5e-3, 2, 4\n");
   const float f4[6] = {0, 0, 0, 1, 2, 3};

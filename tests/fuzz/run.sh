@@ -15,8 +15,9 @@ targets=("$@")
 here=$(cd "$(dirname "$0")" && pwd)
 bin=$build/tests/fuzz
 work=$build/fuzz
-mkdir -p "$work/seeds" "$work/corpus" "$work/artifacts" "$work/tmp"
-"$bin/fuzz_seeds" "$work/seeds" && "$bin/fuzz_seeds_checkpoint" "$work/seeds" || exit 1
+mkdir -p "$work/seeds/run_config" "$work/corpus" "$work/artifacts" "$work/tmp"
+"$bin/fuzz_seeds" "$work/seeds" || exit 1
+[ -x "$bin/fuzz_seeds_nn" ] && { "$bin/fuzz_seeds_nn" "$work/seeds" || exit 1; }
 shared=$here/../../../shared/data/meshes
 if [ -d "$shared" ]; then
   for f in "$shared"/*; do
@@ -28,6 +29,7 @@ fi
 cp "$here"/../../configs/*.json "$work/seeds/run_config/" 2>/dev/null
 status=0
 for t in "${targets[@]}"; do
+  if [ ! -x "$bin/fuzz_$t" ]; then printf '%-12s not built\n' "$t"; status=1; continue; fi
   mkdir -p "$work/corpus/$t" "$work/artifacts/$t"
   log=$work/$t.log
   TMPDIR=$work/tmp ASAN_OPTIONS=detect_leaks=0 OMP_NUM_THREADS=1 "$bin/fuzz_$t" "$work/corpus/$t" "$work/seeds/$t" \
