@@ -170,12 +170,10 @@ SafeTensors parse_safetensors(const std::vector<uint8_t>& bytes, const std::stri
       int64_t numel = 1;
       for (int64_t d : shape) {
         if (d < 0) throw fail("tensor '" + name + "' has a negative extent");
-        // numel * 8 bytes must fit the file: an overflowing product is a corrupt header
-        if (d > 0 && numel > int64_t(data_size / 8 + 1) / d + 1)
+        if (__builtin_mul_overflow(numel, d, &numel))  // a product beyond int64 is a corrupt header
           throw fail("tensor '" + name + "' of shape " + shape_str(shape) + " is larger than the file");
-        numel *= d;
       }
-      if (uint64_t(numel) > data_size)
+      if (uint64_t(numel) > data_size)  // before numel * dtype_size, which could wrap
         throw fail("tensor '" + name + "' of shape " + shape_str(shape) + " is larger than the file");
       if (uint64_t(numel) * dtype_size(dt) != off[1] - off[0])
         throw fail("tensor '" + name + "' of shape " + shape_str(shape) + " needs " +

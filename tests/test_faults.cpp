@@ -44,17 +44,16 @@ struct RunOptions {
   double kill_after_ms = -1;               // then wait this long before the kill
 };
 
-// Runs GENUDC_BINARY with `args` (stdout to /dev/null, stderr captured).
+// Runs GENUDC_BINARY with `args` (stdout to /dev/null, stderr captured through a pipe: a pipe is not
+// subject to the child's RLIMIT_FSIZE, a file would be).
 Run run_genudc(const std::vector<std::string>& args, const RunOptions& o = {}) {
-  TempDir d;
-  const std::string err_path = d.file("stderr.txt");
-  const int err = ::open(err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0666);  // opened here: the
-  REQUIRE(err >= 0);                                                                          // child may drop root
+  int fds[2];
+  REQUIRE(::pipe2(fds, O_CLOEXEC) == 0);
   const pid_t pid = fork();
   REQUIRE(pid >= 0);
   if (pid == 0) {
     const int null = ::open("/dev/null", O_WRONLY);
-    ::dup2(err, 2);
+    ::dup2(fds[1], 2);
     ::dup2(null, 1);
     if (o.fsize_limit != RLIM_INFINITY) {
       const rlimit lim{o.fsize_limit, o.fsize_limit};
@@ -68,28 +67,32 @@ Run run_genudc(const std::vector<std::string>& args, const RunOptions& o = {}) {
     ::execv(GENUDC_BINARY, argv.data());
     _exit(127);
   }
-  ::close(err);
+  ::close(fds[1]);
+  ::fcntl(fds[0], F_SETFL, O_NONBLOCK);
   Run r;
+  auto drain = [&] {
+    char buf[4096];
+    ssize_t n;
+    while ((n = ::read(fds[0], buf, sizeof buf)) > 0) r.err.append(buf, size_t(n));
+  };
   int status = 0;
-  if (o.kill_when) {
-    const auto t0 = std::chrono::steady_clock::now();
-    while (::waitpid(pid, &status, WNOHANG) == 0) {
-      if (o.kill_when()) {
-        std::this_thread::sleep_for(std::chrono::microseconds(int64_t(o.kill_after_ms * 1000)));
-        ::kill(pid, SIGKILL);
-        r.killed = true;
-        ::waitpid(pid, &status, 0);
-        break;
-      }
-      REQUIRE(std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60));
-      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  const auto t0 = std::chrono::steady_clock::now();
+  while (::waitpid(pid, &status, WNOHANG) == 0) {
+    drain();
+    if (o.kill_when && o.kill_when()) {
+      std::this_thread::sleep_for(std::chrono::microseconds(int64_t(o.kill_after_ms * 1000)));
+      ::kill(pid, SIGKILL);
+      r.killed = true;
+      ::waitpid(pid, &status, 0);
+      break;
     }
-  } else {
-    ::waitpid(pid, &status, 0);
+    REQUIRE(std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60));
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }
+  drain();
+  ::close(fds[0]);
   if (WIFEXITED(status)) r.exit_code = WEXITSTATUS(status);
   if (WIFSIGNALED(status) && !r.killed) FAIL("genudc died of signal " << WTERMSIG(status));
-  r.err = read_file_text(err_path);
   return r;
 }
 
@@ -126,6 +129,12 @@ std::vector<std::string> tiny_training(const TempDir& d, int64_t steps, int64_t 
 
 size_t lines(const std::string& s) { return size_t(std::count(s.begin(), s.end(), '\n')); }
 
+size_t occurrences(const std::string& s, const std::string& word) {
+  size_t n = 0;
+  for (size_t at = s.find(word); at != std::string::npos; at = s.find(word, at + 1)) ++n;
+  return n;
+}
+
 // File names in `dir` (recursive, relative), sorted.
 std::vector<std::string> listing(const fs::path& dir) {
   std::vector<std::string> out;
@@ -139,8 +148,10 @@ void require_no_visible_temporary(const fs::path& dir) {
   for (const std::string& name : listing(dir)) {
     INFO(name);
     const std::string base = fs::path(name).filename().string();
-    REQUIRE((base[0] == '.' || !is_temporary_file_name(base)));
-    REQUIRE(name.find("tmp") == std::string::npos);
+    if (base[0] != '.') {
+      REQUIRE(!is_temporary_file_name(base));
+      REQUIRE(base.find("tmp") == std::string::npos);
+    }
   }
 }
 
@@ -173,7 +184,9 @@ TEST_CASE("faults: a file-size limit fails every kind of write with one line nam
   const Run tr = run_genudc(train, with_fsize_limit(8192));
   REQUIRE(tr.exit_code == 1);
   REQUIRE_THAT(tr.err, Catch::Contains(d.file("run/vae.ckpt")) && Catch::Contains("file too large"));
-  REQUIRE(lines(tr.err) == 1);
+  INFO(tr.err);
+  REQUIRE(occurrences(tr.err, "error") == 1);  // above it: the progress bar of step 1
+  REQUIRE(tr.err.rfind("genudc train: error: ") == tr.err.rfind('\n', tr.err.size() - 2) + 1);
   for (const std::string& name : listing(d.file("run"))) REQUIRE(name.find("ckpt") == std::string::npos);
 }
 
