@@ -102,10 +102,7 @@ static int64_t first_non_finite(const StTensor& t) {
   return -1;
 }
 
-void save_safetensors(const std::string& path, const SafeTensors& st) {
-  for (const auto& [name, t] : st.tensors())  // no output holds NaN/inf: refuse before writing anything
-    if (const int64_t i = first_non_finite(t); i >= 0)
-      throw FileError(path, "refusing to write: tensor '" + name + "' element " + std::to_string(i) + " is NaN or infinite");
+std::vector<uint8_t> safetensors_bytes(const SafeTensors& st) {
   json header = json::object();
   if (!st.metadata.empty()) header["__metadata__"] = st.metadata;
   uint64_t offset = 0;
@@ -124,6 +121,14 @@ void save_safetensors(const std::string& path, const SafeTensors& st) {
     if (!t.bytes.empty()) std::memcpy(out.data() + pos, t.bytes.data(), t.bytes.size());
     pos += t.bytes.size();
   }
+  return out;
+}
+
+void save_safetensors(const std::string& path, const SafeTensors& st) {
+  for (const auto& [name, t] : st.tensors())  // no output holds NaN/inf: refuse before writing anything
+    if (const int64_t i = first_non_finite(t); i >= 0)
+      throw FileError(path, "refusing to write: tensor '" + name + "' element " + std::to_string(i) + " is NaN or infinite");
+  const std::vector<uint8_t> out = safetensors_bytes(st);
   write_file_atomic(path, out.data(), out.size());
 }
 

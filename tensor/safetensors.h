@@ -41,8 +41,11 @@ class SafeTensors {
   std::map<std::string, StTensor> tensors_;
 };
 
-// Atomic write (temporary file + rename). Throws FileError.
+// Atomic write (temporary file + rename). Throws FileError, also for a NaN/inf in a float tensor
+// (no output holds one).
 void save_safetensors(const std::string& path, const SafeTensors& st);
+// The file's bytes, without the value check (tests craft hostile files with it).
+std::vector<uint8_t> safetensors_bytes(const SafeTensors& st);
 // Throws FileError "<path>: <problem>" for any malformed or truncated file.
 SafeTensors load_safetensors(const std::string& path);
 SafeTensors parse_safetensors(const std::vector<uint8_t>& bytes, const std::string& source);

@@ -10,13 +10,20 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
+#include <cstring>
 #include <chrono>
 #include <filesystem>
 #include <functional>
 #include <random>
 #include <thread>
 
+#include <nlohmann/json.hpp>
+
 #include "nn/checkpoint.h"
+#include "nn/vae.h"
+#include "tensor/rng.h"
+#include "tensor/safetensors.h"
 #include "tensor/fileio.h"
 #include "train/run_config.h"
 #include "train_test_util.h"
@@ -255,4 +262,43 @@ TEST_CASE("faults: SIGKILL during checkpoint writes leaves a loadable checkpoint
   INFO(done.err);
   REQUIRE(done.exit_code == 0);
   REQUIRE(nn::metadata_int(nn::read_checkpoint_metadata(ckpt), "step", ckpt) == step + 2);
+}
+
+TEST_CASE("faults: genudc info validates a checkpoint before listing it", "[faults]") {
+  TempDir d;
+  const RunConfig cfg = train_test::tiny_model_config();
+  Rng rng(1);
+  nn::Vae vae(cfg.model, rng);
+  const std::string ok = d.file("ok.ckpt");
+  nn::save_checkpoint(ok, vae, {{"config", nn::model_config_to_string(cfg.model)}, {"stage", "vae"}});
+  REQUIRE(run_genudc({"info", ok}).exit_code == 0);
+
+  // a NaN weight, written past the writers (which refuse it)
+  std::vector<uint8_t> bytes = read_file_bytes(ok);
+  uint64_t hlen = 0;
+  for (int i = 0; i < 8; ++i) hlen |= uint64_t(bytes[size_t(i)]) << (8 * i);
+  const nlohmann::json header = nlohmann::json::parse(bytes.begin() + 8, bytes.begin() + 8 + long(hlen));
+  const std::string first = header.begin().key() == "__metadata__" ? std::next(header.begin()).key() : header.begin().key();
+  const float nan = std::nanf("");
+  std::memcpy(bytes.data() + 8 + hlen + header[first]["data_offsets"][0].get<uint64_t>(), &nan, 4);
+  write_file_atomic(d.file("nan.ckpt"), bytes.data(), bytes.size());
+  // a missing tensor; a wrong stage
+  const SafeTensors st = load_safetensors(ok);
+  SafeTensors missing, stage;
+  missing.metadata = stage.metadata = st.metadata;
+  stage.metadata["stage"] = "refiner";
+  for (const auto& [name, t] : st.tensors()) {
+    if (name != first) missing.add(name, t.dtype, t.shape, t.bytes.data());
+    stage.add(name, t.dtype, t.shape, t.bytes.data());
+  }
+  save_safetensors(d.file("missing.ckpt"), missing);
+  save_safetensors(d.file("stage.ckpt"), stage);
+  for (const auto& [file, problem] : std::vector<std::pair<std::string, std::string>>{
+           {"nan.ckpt", "non-finite"}, {"missing.ckpt", "missing tensor '" + first + "'"}, {"stage.ckpt", "tensor"}}) {
+    const Run r = run_genudc({"info", d.file(file)});
+    INFO(r.err);
+    REQUIRE(r.exit_code == 1);
+    REQUIRE(lines(r.err) == 1);
+    REQUIRE_THAT(r.err, Catch::Contains(d.file(file)) && Catch::Contains(problem));
+  }
 }

@@ -168,7 +168,8 @@ TEST_CASE("checkpoint: corrupted files are rejected with one line naming the fil
       bad.add(name, t.dtype, t.shape, b.data());
     }
     const std::string p = dir.file("nan.safetensors");
-    save_safetensors(p, bad);
+    const std::vector<uint8_t> bytes = safetensors_bytes(bad);  // save_safetensors refuses NaN
+    write_file_atomic(p, bytes.data(), bytes.size());
     REQUIRE(load_error(p, target) ==
             p + ": tensor 'model.conv_out.bias' has a non-finite value (nan) at element 1");
   }

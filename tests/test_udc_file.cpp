@@ -80,7 +80,8 @@ TEST_CASE("udc_file: the loader rejects bad content with one clear error", "[udc
     SafeTensors out = udc_to_safetensors(x);
     if (c.bad_metadata) c.bad_metadata(out);
     const std::string p = d.file(c.name + ".udc");
-    save_safetensors(p, out);
+    const std::vector<uint8_t> bytes = safetensors_bytes(out);  // unchecked: save_safetensors refuses NaN
+    write_file_atomic(p, bytes.data(), bytes.size());
     const std::string err = load_error(p);
     REQUIRE(err.rfind(p + ": ", 0) == 0);
     REQUIRE_THAT(err, Catch::Contains(c.expect));

@@ -106,8 +106,9 @@ TriMesh parse_off(const char* b, const char* e, const std::string& src) {
       !parse_int64(counts[1].first, counts[1].second, nf) || nv < 0 || nf < 0)
     throw FileError(src, at_line(lr.line_no) + "bad OFF counts line");
   if (nv > INT32_MAX || nf > INT32_MAX) throw FileError(src, "OFF counts too large");
-  // A vertex line is at least 6 bytes ("0 0 0\n"), a face line 4 ("1 0\n"): checked before allocating.
-  if (nv > (e - b + 1) / 6 || nf > (e - b + 1) / 4)
+  // A vertex line takes at least 6 bytes ("0 0 0\n"), a face line 4 ("1 0\n"): counts beyond half the
+  // file size cannot be real, and are refused before allocating (a truncated file says so below).
+  if (nv > (e - b) / 2 || nf > (e - b) / 2)
     throw FileError(src, "OFF header counts (" + std::to_string(nv) + " vertices, " + std::to_string(nf) +
                              " faces) exceed what the file's " + std::to_string(e - b) + " bytes can hold");
   m.vertices.resize(size_t(nv));

@@ -104,7 +104,9 @@ void check_ply_counts(const std::vector<PlyElement>& elements, bool ascii, uint6
   for (const PlyElement& el : elements) {
     uint64_t min_bytes = 0;
     for (const PlyProperty& pr : el.props) min_bytes += ascii ? 2 : ply_size(pr.is_list ? pr.count_type : pr.type);
-    if (uint64_t(el.count) * std::max<uint64_t>(min_bytes, 1) > body_bytes + 1)
+    // 4x slack: a slightly truncated file gets the precise "truncated" error while reading; an absurd
+    // count (2^31 vertices in a small file) never reaches the allocation
+    if (uint64_t(el.count) * std::max<uint64_t>(min_bytes, 1) > 4 * body_bytes + 64)
       throw FileError(src, "PLY header declares " + std::to_string(el.count) + " '" + el.name.substr(0, 40) +
                                "' elements, more than the file's " + std::to_string(body_bytes) + " data bytes can hold");
   }
