@@ -36,7 +36,7 @@ void run_diagnose(const DiagnoseOptions& o) {
   const bool want_ref = o.stages.find("refiner") != std::string::npos;
   const bool want_diff = o.stages.find("diffusion") != std::string::npos;
   const genudc::Pipeline p = genudc::load_pipeline(dir, want_diff);
-  const std::vector<genudc::GridSample> shapes = genudc::load_udc_folder(o.data);
+  const std::vector<genudc::UdcGrid> shapes = genudc::load_udc_folder(o.data);
   if (shapes.front().X != p.cfg.model.resolution)
     throw genudc::FileError(o.data, "grids are " + std::to_string(shapes.front().X) + "^3, the model wants " +
                                         std::to_string(p.cfg.model.resolution) + "^3");
@@ -81,8 +81,8 @@ void run_diagnose(const DiagnoseOptions& o) {
   if (!o.recon_out.empty()) {
     std::filesystem::create_directories(o.recon_out);
     int64_t removed = 0;
-    for (const genudc::GridSample& s : genudc::reconstruct(p, shapes, true)) {
-      genudc::UdcGrid g = genudc::to_udc_grid(s);
+    for (const genudc::UdcGrid& s : genudc::reconstruct(p, shapes, true)) {
+      genudc::UdcGrid g = s;
       removed += genudc::remove_small_components(g, 0.05);
       genudc::ExtractOptions eo;
       eo.orient = true;

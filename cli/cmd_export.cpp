@@ -29,7 +29,9 @@ struct ExportOptions {
 // The normalised point cloud of a shape after the clean-up genudc sample applies.
 PointCloud cloud_of(const UdcGrid& g, int points) {
   Rng rng(1);
-  PointCloud pc = sample_surface(extract_mesh(g), points, rng);
+  ExtractOptions eo;
+  eo.grid_units = true;  // the clouds are normalised: the grid's own transform does not matter
+  PointCloud pc = sample_surface(extract_mesh(g, eo), points, rng);
   normalize_cloud(pc, Normalization::paper, true);
   return pc;
 }
@@ -41,20 +43,20 @@ void write_check(const std::string& model_dir, const std::string& data_dir) {
   g.seed = 1;
   g.batch = 4;
   g.progress = false;
-  const std::vector<GridSample> shapes = generate(p, g);
+  const std::vector<UdcGrid> shapes = generate(p, g);
   double flagged = 0;
   std::vector<PointCloud> gen;
-  for (const GridSample& s : shapes) {
-    UdcGrid grid = to_udc_grid(s);
+  for (const UdcGrid& s : shapes) {
+    UdcGrid grid = s;
     remove_small_components(grid, kSmallPieceRelative);
     flagged += double(grid.flagged_edges()) / double(shapes.size());
     gen.push_back(cloud_of(grid, 2048));
   }
-  const std::vector<GridSample> data = load_udc_folder(data_dir);
+  const std::vector<UdcGrid> data = load_udc_folder(data_dir);
   std::vector<PointCloud> ref;
   nlohmann::json clouds = nlohmann::json::array();
   for (size_t i = 0; i < data.size() && ref.size() < 8; i += std::max<size_t>(1, data.size() / 8)) {
-    UdcGrid grid = to_udc_grid(data[i]);
+    UdcGrid grid = data[i];
     remove_small_components(grid, kSmallPieceRelative);
     ref.push_back(cloud_of(grid, 256));
     nlohmann::json c = nlohmann::json::array();

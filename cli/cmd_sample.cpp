@@ -27,8 +27,8 @@ struct SampleCliOptions {
 };
 
 // The grid after the options' clean-up.
-genudc::UdcGrid cleaned(const genudc::GridSample& s, const SampleCliOptions& o, int64_t* removed) {
-  genudc::UdcGrid g = genudc::to_udc_grid(s);
+genudc::UdcGrid cleaned(const genudc::UdcGrid& s, const SampleCliOptions& o, int64_t* removed) {
+  genudc::UdcGrid g = s;
   g.source = "genudc sample " + o.gen.dir;
   if (o.postprocess) genudc::postprocess_flags(g);
   if (o.min_component > 0) *removed += genudc::remove_small_components(g, o.min_component);
@@ -47,7 +47,7 @@ void write_trajectory(const genudc::Trajectory& tr, const SampleCliOptions& o, c
   constexpr int kCell = 160;
   std::vector<genudc::TriMesh> meshes;
   int64_t removed = 0;
-  for (const genudc::GridSample& f : tr.frames) meshes.push_back(mesh_of(cleaned(f, o, &removed)));
+  for (const genudc::UdcGrid& f : tr.frames) meshes.push_back(mesh_of(cleaned(f, o, &removed)));
   genudc::RgbImage img = genudc::render_grid_image(meshes, int(meshes.size()), 1, kCell);
   const uint8_t ink[3] = {0, 0, 0};
   for (size_t i = 0; i < tr.t.size(); ++i) genudc::draw_text(img, int(i) * kCell + 6, 6, "T=" + std::to_string(tr.t[i]), ink, 2);
@@ -59,11 +59,11 @@ void run_sample(SampleCliOptions o) {
   o.gen.dir = o.model.empty() ? o.run : o.model;
   o.gen.trajectory_frames = o.trajectory ? 10 : 0;
   std::vector<genudc::Trajectory> trajectories;
-  const std::vector<genudc::GridSample> shapes = genudc::generate(o.gen, nullptr, &trajectories);
+  const std::vector<genudc::UdcGrid> shapes = genudc::generate(o.gen, nullptr, &trajectories);
   std::filesystem::create_directories(o.out);
   int64_t faces = 0, empty = 0, removed = 0;
   for (size_t i = 0; i < shapes.size(); ++i) {
-    const genudc::GridSample& s = shapes[i];
+    const genudc::UdcGrid& s = shapes[i];
     const genudc::UdcGrid g = cleaned(s, o, &removed);
     const std::string base = (std::filesystem::path(o.out) / s.name).string();
     genudc::save_udc(base + ".udc", g);

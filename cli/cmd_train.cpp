@@ -26,7 +26,7 @@ void run_train(const TrainCliOptions& o) {
     config = saved;
   }
   const genudc::RunConfig cfg = genudc::load_run_config(config);
-  const std::vector<genudc::GridSample> data = genudc::load_udc_folder(o.data);
+  const std::vector<genudc::UdcGrid> data = genudc::load_udc_folder(o.data);
   genudc::TrainOptions t;
   t.run_dir = o.out;
   t.steps = o.steps;

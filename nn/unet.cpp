@@ -129,33 +129,6 @@ std::unique_ptr<UNet3d> make_refiner(const ModelConfig& cfg, Rng& rng) {
   return std::make_unique<UNet3d>(cfg.refiner, UNetIO{3, 3, cfg.resolution, false}, rng);
 }
 
-Tensor vertex_mask(const Tensor& f) {
-  if (f.dim() != 5 || f.size(1) != 3)
-    throw std::invalid_argument("vertex_mask: expected F (N, 3, X, Y, Z), got " + f.shape().str());
-  const Tensor fc = f.contiguous();
-  const int64_t n = f.size(0), X = f.size(2), Y = f.size(3), Z = f.size(4);
-  Tensor mask = Tensor::zeros({n, 1, X, Y, Z});
-  const float* F = fc.data();
-  float* M = mask.data();
-  // flagged(c, i, j, k): F[b, c, i, j, k] > 0, false outside the array.
-  auto flagged = [&](int64_t b, int64_t c, int64_t i, int64_t j, int64_t k) {
-    if (i >= X || j >= Y || k >= Z) return false;
-    return F[(((b * 3 + c) * X + i) * Y + j) * Z + k] > 0.0f;
-  };
-  for (int64_t b = 0; b < n; ++b)
-    for (int64_t i = 0; i < X; ++i)
-      for (int64_t j = 0; j < Y; ++j)
-        for (int64_t k = 0; k < Z; ++k) {
-          const bool any =
-              flagged(b, 0, i, j, k) || flagged(b, 0, i, j + 1, k) || flagged(b, 0, i, j, k + 1) ||
-              flagged(b, 0, i, j + 1, k + 1) || flagged(b, 1, i, j, k) || flagged(b, 1, i + 1, j, k) ||
-              flagged(b, 1, i, j, k + 1) || flagged(b, 1, i + 1, j, k + 1) || flagged(b, 2, i, j, k) ||
-              flagged(b, 2, i + 1, j, k) || flagged(b, 2, i, j + 1, k) || flagged(b, 2, i + 1, j + 1, k);
-          M[((b * X + i) * Y + j) * Z + k] = any ? 1.0f : 0.0f;
-        }
-  return mask;
-}
-
 Tensor refiner_loss(const Tensor& pred, const Tensor& target, const Tensor& mask) {
   check_same_shape("refiner_loss", pred.shape(), target.shape());
   if (mask.dim() != 5 || mask.size(1) != 1 || mask.size(0) != pred.size(0) || mask.size(2) != pred.size(2) ||

@@ -53,17 +53,15 @@ class UNet3d : public Module {
 
 // The latent diffusion eps-model of a config: in = out = latent_channels at latent_resolution, with time.
 std::unique_ptr<UNet3d> make_diffusion_unet(const ModelConfig& cfg, Rng& rng);
-// The vertex refiner: F (3 x X^3 in [-1, 1]) -> V (3 x X^3 in [-1, 1], i.e. 2 v - 1). No time.
+// The vertex refiner: encoded F (N, 3, X, X, X) -> encoded V (N, 3, X, X, X); the grid layout is
+// udc/udc_grid.h's, the +-1 encoding train/dataset.h's. No time.
 std::unique_ptr<UNet3d> make_refiner(const ModelConfig& cfg, Rng& rng);
 
-// Cubes that carry a vertex: cube (i, j, k) has one iff any of its 12 edges is flagged (F > 0), with
-// F[c, i, j, k] = the edge leaving node (i, j, k) along axis c (x edges of the cube: (i,j,k), (i,j+1,k),
-// (i,j,k+1), (i,j+1,k+1); edges outside the array count as unflagged). f (N, 3, X, X, X) -> (N, 1, X, X, X)
-// of 0/1. No autograd.
-Tensor vertex_mask(const Tensor& f);
 // Refiner loss: MSE over the cubes that carry a vertex (docs/models.md says why):
 // sum(mask * (pred - target)^2) / (3 * sum(mask)); 0 (with gradient 0) when the mask is empty.
-// pred, target (N, 3, X, X, X), mask (N, 1, X, X, X).
+// pred, target (N, 3, X, X, X), mask (N, 1, X, X, X) of 0/1. The mask comes from the caller
+// (train/dataset.h vertex_mask): which cubes carry a vertex is the grid layout's business, and nn
+// does not know the layout (it sits below udc).
 Tensor refiner_loss(const Tensor& pred, const Tensor& target, const Tensor& mask);
 
 }  // namespace genudc::nn

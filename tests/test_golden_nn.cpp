@@ -13,6 +13,7 @@
 #include "nn/vae.h"
 #include "tensor/ops.h"
 #include "tensor/rng.h"
+#include "train/dataset.h"
 #include "tensor/safetensors.h"
 
 using namespace genudc;

@@ -81,7 +81,7 @@ TEST_CASE("temporaries: folder scans skip stale temporaries of both patterns, on
   save_udc(d.file("good.udc"), empty_grid(4));
   d.write("good.tmp4242.0badf00d.udc", "half-written");  // older pattern: kept the extension
   d.write(".good.udc.tmp-4242-0badf00d", "half-written");
-  std::vector<GridSample> loaded;
+  std::vector<UdcGrid> loaded;
   const std::string err = stderr_of([&] { loaded = load_udc_folder(d.path.string()); });
   REQUIRE(loaded.size() == 1);
   REQUIRE(loaded[0].name == "good");

@@ -33,12 +33,12 @@ TEST_CASE("models: every shipped model loads, samples and reaches its recorded f
     g.seed = check.at("seed").get<uint64_t>();
     g.batch = g.n;
     g.progress = false;
-    const std::vector<GridSample> shapes = generate(p, g);
+    const std::vector<UdcGrid> shapes = generate(p, g);
     REQUIRE(int(shapes.size()) == g.n);
     double flagged = 0;
     std::vector<PointCloud> clouds;
-    for (const GridSample& s : shapes) {
-      UdcGrid grid = to_udc_grid(s);
+    for (const UdcGrid& s : shapes) {
+      UdcGrid grid = s;
       remove_small_components(grid, kSmallPieceRelative);
       const int64_t f = grid.flagged_edges();
       REQUIRE(f > 0);

@@ -15,6 +15,7 @@
 #include "tensor/autograd.h"
 #include "tensor/ops.h"
 #include "tensor/rng.h"
+#include "train/dataset.h"
 
 using namespace genudc;
 using namespace genudc::nn;

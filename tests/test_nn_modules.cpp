@@ -12,7 +12,6 @@
 #include "tensor/ops.h"
 #include "tensor/rng.h"
 #include "tensor/storage.h"
-#include "udc/extract.h"
 
 using namespace genudc;
 using namespace genudc::nn;
@@ -186,54 +185,6 @@ TEST_CASE("nn: timestep embedding values", "[nn]") {
   const std::vector<double> want{1, 1, 0, 0, std::cos(10.0), std::cos(0.1), std::sin(10.0), std::sin(0.1)};
   for (size_t i = 0; i < v.size(); ++i) REQUIRE(v[i] == Approx(want[i]).margin(1e-6));
   REQUIRE_THROWS(timestep_embedding(Tensor::zeros({2}), 3));
-}
-
-TEST_CASE("nn: vertex mask marks the 4 cubes around a flagged edge", "[nn]") {
-  Tensor f = Tensor::full({1, 3, 4, 4, 4}, -1.0f);
-  f.data()[((0 * 4 + 1) * 4 + 2) * 4 + 3] = 1.0f;  // x edge leaving node (1, 2, 3)
-  const Tensor m = vertex_mask(f);
-  REQUIRE(m.shape() == Shape{1, 1, 4, 4, 4});
-  int count = 0;
-  for (int i = 0; i < 4; ++i)
-    for (int j = 0; j < 4; ++j)
-      for (int k = 0; k < 4; ++k) {
-        const bool want = i == 1 && (j == 1 || j == 2) && (k == 2 || k == 3);
-        REQUIRE((m.at({0, 0, i, j, k}) == 1.0f) == want);
-        count += want;
-      }
-  REQUIRE(count == 4);
-  // A z edge at the grid's last node plane only touches the cubes inside the array.
-  Tensor g = Tensor::full({1, 3, 4, 4, 4}, -1.0f);
-  g.data()[((2 * 4 + 0) * 4 + 0) * 4 + 0] = 1.0f;  // z edge leaving node (0, 0, 0)
-  double s = 0;
-  for (float v : vertex_mask(g).to_vector()) s += v;
-  REQUIRE(s == 1.0);
-  REQUIRE(vertex_mask(g).at({0, 0, 0, 0, 0}) == 1.0f);
-}
-
-TEST_CASE("nn: vertex mask = the cubes whose vertices udc extraction emits", "[nn]") {
-  // Random inner flags on a UdcGrid; extraction in grid units with V = 0.5 puts each vertex at its
-  // cube's centre, so floor(position) names the cube.
-  const int X = 6;
-  UdcGrid grid = make_empty_grid(X);
-  Rng rng(21);
-  Tensor f = Tensor::full({1, 3, X, X, X}, -1.0f);
-  for (int c = 0; c < 3; ++c)
-    for (int i = 0; i < X; ++i)
-      for (int j = 0; j < X; ++j)
-        for (int k = 0; k < X; ++k)
-          if (grid.inner_edge(c, i, j, k) && rng.uniform() < 0.06f) {
-            grid.F[grid.at(c, i, j, k)] = 1;
-            f.data()[grid.at(c, i, j, k)] = 1.0f;
-          }
-  REQUIRE(grid.flagged_edges() > 10);
-  ExtractOptions eo;
-  eo.grid_units = true;
-  const TriMesh mesh = extract_mesh(grid, eo);
-  std::vector<float> want(size_t(X * X * X), 0.0f);
-  for (const Vec3d& p : mesh.vertices)
-    want[size_t((int(std::floor(p[0])) * X + int(std::floor(p[1]))) * X + int(std::floor(p[2])))] = 1.0f;
-  REQUIRE(vertex_mask(f).to_vector() == want);
 }
 
 TEST_CASE("nn: refiner loss averages over the masked cubes only", "[nn]") {

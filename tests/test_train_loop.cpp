@@ -18,7 +18,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::vector<GridSample> box_dataset(int X, int count, uint64_t seed) { return random_box_grids(X, count, seed); }
+std::vector<UdcGrid> box_dataset(int X, int count, uint64_t seed) { return random_box_grids(X, count, seed); }
 
 RunConfig tiny_config() {
   RunConfig c = train_test::tiny_model_config();
@@ -40,7 +40,7 @@ std::string fresh_dir(const std::string& name) {
   return p.string();
 }
 
-TrainResult run(const std::string& stage, const RunConfig& c, const std::vector<GridSample>& data,
+TrainResult run(const std::string& stage, const RunConfig& c, const std::vector<UdcGrid>& data,
                 const std::string& dir, int64_t steps, bool resume) {
   TrainOptions o;
   o.run_dir = dir;

@@ -38,7 +38,7 @@ std::string fresh_dir(const std::string& name) {
 }
 
 // A trained tiny run folder (all three stages).
-std::string trained_run(const std::vector<GridSample>& data) {
+std::string trained_run(const std::vector<UdcGrid>& data) {
   const std::string dir = fresh_dir("run");
   TrainOptions o;
   o.run_dir = dir;
@@ -50,7 +50,7 @@ std::string trained_run(const std::vector<GridSample>& data) {
 }  // namespace
 
 TEST_CASE("pipeline: an exported model folder samples the run's shapes bit for bit", "[train][pipeline]") {
-  const std::vector<GridSample> data = random_box_grids(8, 6, 4);
+  const std::vector<UdcGrid> data = random_box_grids(8, 6, 4);
   const std::string run = trained_run(data), model = fresh_dir("model");
   export_pipeline(run, model);
   for (const char* stage : {"vae", "diffusion", "refiner"}) {
@@ -66,9 +66,9 @@ TEST_CASE("pipeline: an exported model folder samples the run's shapes bit for b
   g.seed = 9;
   g.progress = false;
   g.dir = run;
-  const std::vector<GridSample> a = generate(g);
+  const std::vector<UdcGrid> a = generate(g);
   g.dir = model;
-  const std::vector<GridSample> b = generate(g);
+  const std::vector<UdcGrid> b = generate(g);
   REQUIRE(a.size() == 3);
   for (size_t i = 0; i < a.size(); ++i) {
     REQUIRE(a[i].F == b[i].F);
@@ -78,7 +78,7 @@ TEST_CASE("pipeline: an exported model folder samples the run's shapes bit for b
   // with x = x0 exactly).
   g.trajectory_frames = 4;
   std::vector<Trajectory> tr;
-  const std::vector<GridSample> c = generate(load_pipeline(model), g, nullptr, &tr);
+  const std::vector<UdcGrid> c = generate(load_pipeline(model), g, nullptr, &tr);
   REQUIRE(tr.size() == 3);
   for (size_t i = 0; i < tr.size(); ++i) {
     REQUIRE(tr[i].frames.size() == 4);
@@ -97,12 +97,12 @@ TEST_CASE("pipeline: an exported model folder samples the run's shapes bit for b
 }
 
 TEST_CASE("pipeline: diagnosis counts edges and vertices of the shapes it is given", "[train][pipeline]") {
-  const std::vector<GridSample> data = random_box_grids(8, 5, 6);
+  const std::vector<UdcGrid> data = random_box_grids(8, 5, 6);
   const std::string run = trained_run(data);
   const Pipeline p = load_pipeline(run);
   const VaeDiagnosis v = diagnose_vae(p, data, false);
   int64_t flagged = 0;
-  for (const GridSample& s : data)
+  for (const UdcGrid& s : data)
     for (uint8_t f : s.F) flagged += f;
   REQUIRE(v.shapes == 5);
   REQUIRE(v.true_pos + v.false_neg == flagged);
@@ -126,7 +126,7 @@ TEST_CASE("pipeline: diagnosis counts edges and vertices of the shapes it is giv
 }
 
 TEST_CASE("pipeline: a run folder written before a defaulted key existed still resumes", "[train][pipeline]") {
-  const std::vector<GridSample> data = random_box_grids(8, 4, 2);
+  const std::vector<UdcGrid> data = random_box_grids(8, 4, 2);
   const std::string dir = fresh_dir("oldcfg");
   TrainOptions o;
   o.run_dir = dir;

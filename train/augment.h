@@ -1,8 +1,7 @@
 // Data augmentation by the 48 symmetries of the cube (6 axis permutations x 8 flips) on UDC grids.
 //
-// Layout (udc/udc_file.h): F (3, X, X, X) uint8, F[c, i, j, k] = the grid edge leaving node (i, j, k)
-// along axis c (nodes 0..X, entries that are not inner edges are 0); V (3, X, X, X) float in [0, 1],
-// V[c, i, j, k] = coordinate c of cube (i, j, k)'s vertex relative to the cube.
+// F and V in the layout of udc/udc_grid.h (F[c, i, j, k]: the edge leaving node (i, j, k) along c;
+// V[c, i, j, k]: coordinate c of cube (i, j, k)'s vertex relative to the cube).
 //
 // A symmetry maps a point p of the grid box [0, X]^3 (grid units) to q with
 //   q[a] = flip[a] ? X - p[perm[a]] : p[perm[a]]      (new axis a is old axis perm[a]).

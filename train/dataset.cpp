@@ -17,14 +17,14 @@ void shuffle(std::vector<int>& v, Rng& rng) {
 
 uint64_t mix(uint64_t a, uint64_t b) { return a * 0x9e3779b97f4a7c15ULL ^ (b + 0x632be59bd9b4e019ULL + (a << 6) + (a >> 2)); }
 
-void check_picks(const std::vector<GridSample>& data, const std::vector<BatchSampler::Pick>& picks) {
+void check_picks(const std::vector<UdcGrid>& data, const std::vector<BatchSampler::Pick>& picks) {
   if (picks.empty()) throw std::invalid_argument("empty batch");
   for (const auto& p : picks)
     if (p.item < 0 || size_t(p.item) >= data.size()) throw std::invalid_argument("batch item out of range");
 }
 
 // Copies sample `pick` (symmetry applied) into f / v rows as 2x - 1 (either may be null).
-void fill(const GridSample& s, int symmetry, float* f, float* v) {
+void fill(const UdcGrid& s, int symmetry, float* f, float* v) {
   std::vector<uint8_t> F;
   std::vector<float> V;
   const std::vector<uint8_t>* pf = &s.F;
@@ -56,14 +56,6 @@ Split make_split(int n, double holdout_fraction, uint64_t seed) {
   std::sort(s.train.begin(), s.train.end());
   std::sort(s.holdout.begin(), s.holdout.end());
   return s;
-}
-
-UdcGrid to_udc_grid(const GridSample& s) {
-  UdcGrid g;
-  g.X = s.X;
-  g.F = s.F;
-  g.V = s.V;
-  return g;
 }
 
 BatchSampler::BatchSampler(std::vector<int> items, int batch_size, uint64_t seed, std::vector<int> symmetries)
@@ -103,7 +95,7 @@ std::vector<BatchSampler::Pick> BatchSampler::batch(int64_t step) const {
   return out;
 }
 
-void batch_fv(const std::vector<GridSample>& data, const std::vector<BatchSampler::Pick>& picks, Tensor& f, Tensor& v) {
+void batch_fv(const std::vector<UdcGrid>& data, const std::vector<BatchSampler::Pick>& picks, Tensor& f, Tensor& v) {
   check_picks(data, picks);
   const int64_t X = data[size_t(picks[0].item)].X, N = int64_t(picks.size()), per = 3 * X * X * X;
   f = Tensor::empty({N, 3, X, X, X});
@@ -112,13 +104,29 @@ void batch_fv(const std::vector<GridSample>& data, const std::vector<BatchSample
     fill(data[size_t(picks[size_t(n)].item)], picks[size_t(n)].symmetry, f.data() + n * per, v.data() + n * per);
 }
 
-Tensor batch_f(const std::vector<GridSample>& data, const std::vector<BatchSampler::Pick>& picks) {
+Tensor batch_f(const std::vector<UdcGrid>& data, const std::vector<BatchSampler::Pick>& picks) {
   check_picks(data, picks);
   const int64_t X = data[size_t(picks[0].item)].X, N = int64_t(picks.size()), per = 3 * X * X * X;
   Tensor f = Tensor::empty({N, 3, X, X, X});
   for (int64_t n = 0; n < N; ++n)
     fill(data[size_t(picks[size_t(n)].item)], picks[size_t(n)].symmetry, f.data() + n * per, nullptr);
   return f;
+}
+
+Tensor vertex_mask(const Tensor& f) {
+  if (f.dim() != 5 || f.size(1) != 3 || f.size(2) != f.size(3) || f.size(2) != f.size(4))
+    throw std::invalid_argument("vertex_mask: expected F (N, 3, X, X, X), got " + f.shape().str());
+  const Tensor fc = f.contiguous();
+  const int64_t n = f.size(0), X = f.size(2), n3 = X * X * X;
+  Tensor mask = Tensor::zeros({n, 1, X, X, X});
+  for (int64_t b = 0; b < n; ++b) {
+    const float* F = fc.data() + b * 3 * n3;
+    float* M = mask.data() + b * n3;
+    for (int i = 0; i < X; ++i)
+      for (int j = 0; j < X; ++j)
+        for (int k = 0; k < X; ++k) M[(i * X + j) * X + k] = cube_has_vertex(F, int(X), i, j, k) ? 1.0f : 0.0f;
+  }
+  return mask;
 }
 
 }  // namespace genudc

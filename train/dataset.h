@@ -16,20 +16,9 @@
 
 namespace genudc {
 
-// One shape: F (3 X^3, 0/1) and V (3 X^3 in [0, 1]) in the layout of udc/udc_file.h.
-struct GridSample {
-  int X = 0;
-  std::vector<uint8_t> F;
-  std::vector<float> V;
-  std::string name;  // file stem
-};
-
-// The shape as a UdcGrid in grid units (identity transform): to extract, clean or save it.
-UdcGrid to_udc_grid(const GridSample& s);
-
-// Reads every *.udc below `dir` (sorted by path). Throws FileError for an unreadable or invalid file,
+// Reads every *.udc below `dir` (sorted by path), each grid named by its file stem (UdcGrid::name). Throws FileError for an unreadable or invalid file,
 // an empty folder, or grids of different resolutions (naming both files).
-std::vector<GridSample> load_udc_folder(const std::string& dir);
+std::vector<UdcGrid> load_udc_folder(const std::string& dir);
 
 struct Split {
   std::vector<int> train, holdout;  // indices into the samples, each sorted
@@ -57,10 +46,15 @@ class BatchSampler {
   std::vector<int> symmetries_;
 };
 
-// Network inputs of a batch (N = picks.size()), each symmetry applied:
+// Network inputs of a batch (N = picks.size()), each symmetry applied, F and V in the layout of
+// udc/udc_grid.h encoded as
 //   F -> (N, 3, X, X, X) with 2F - 1 (values -1 / +1); V -> (N, 3, X, X, X) with 2V - 1 (in [-1, 1]).
-Tensor batch_f(const std::vector<GridSample>& data, const std::vector<BatchSampler::Pick>& picks);
+Tensor batch_f(const std::vector<UdcGrid>& data, const std::vector<BatchSampler::Pick>& picks);
 // Both at once (one symmetry application per sample).
-void batch_fv(const std::vector<GridSample>& data, const std::vector<BatchSampler::Pick>& picks, Tensor& f, Tensor& v);
+void batch_fv(const std::vector<UdcGrid>& data, const std::vector<BatchSampler::Pick>& picks, Tensor& f, Tensor& v);
+
+// The refiner loss mask (nn::refiner_loss) of encoded F: f (N, 3, X, X, X) -> (N, 1, X, X, X), 1 for the
+// cubes that carry a vertex (udc/udc_grid.h cube_has_vertex), 0 elsewhere. No autograd.
+Tensor vertex_mask(const Tensor& f);
 
 }  // namespace genudc

@@ -10,7 +10,7 @@ namespace genudc {
 
 namespace fs = std::filesystem;
 
-std::vector<GridSample> load_udc_folder(const std::string& dir) {
+std::vector<UdcGrid> load_udc_folder(const std::string& dir) {
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) throw FileError(dir, "not a directory");
   std::vector<std::string> paths;
@@ -19,13 +19,14 @@ std::vector<GridSample> load_udc_folder(const std::string& dir) {
       paths.push_back(e.path().string());
   std::sort(paths.begin(), paths.end());
   if (paths.empty()) throw FileError(dir, "no .udc files (run `genudc fit MESHES -o " + dir + "` first)");
-  std::vector<GridSample> out;
+  std::vector<UdcGrid> out;
   for (const std::string& p : paths) {
     UdcGrid g = load_udc(p);
     if (!out.empty() && g.X != out.front().X)
       throw FileError(p, "resolution " + std::to_string(g.X) + " differs from " + std::to_string(out.front().X) +
                              " of " + paths.front());
-    out.push_back({g.X, std::move(g.F), std::move(g.V), fs::path(p).stem().string()});
+    g.name = fs::path(p).stem().string();
+    out.push_back(std::move(g));
   }
   return out;
 }

@@ -21,8 +21,8 @@ std::vector<BatchSampler::Pick> picks_of(size_t first, size_t count) {
   return p;
 }
 
-UdcGrid grid_of(const GridSample& s, const std::vector<float>& V) {
-  UdcGrid g = to_udc_grid(s);
+UdcGrid grid_of(const UdcGrid& s, const std::vector<float>& V) {
+  UdcGrid g = s;
   g.V = V;
   return g;
 }
@@ -64,7 +64,7 @@ Quantiles Quantiles::of(std::vector<double> v) {
   return q;
 }
 
-VaeDiagnosis diagnose_vae(const Pipeline& p, const std::vector<GridSample>& shapes, bool progress) {
+VaeDiagnosis diagnose_vae(const Pipeline& p, const std::vector<UdcGrid>& shapes, bool progress) {
   if (p.cfg.model.joint_fv) throw std::invalid_argument("diagnose: the joint_fv ablation's VAE is not diagnosed yet");
   NoGradGuard no_grad;
   VaeDiagnosis d;
@@ -76,7 +76,7 @@ VaeDiagnosis diagnose_vae(const Pipeline& p, const std::vector<GridSample>& shap
     const size_t count = std::min<size_t>(kChunk, shapes.size() - b);
     Tensor dec = p.vae->decode(p.vae->encode_latent(batch_f(shapes, picks_of(b, count)))).contiguous();
     for (size_t s = 0; s < count; ++s) {
-      const GridSample& gt = shapes[b + s];
+      const UdcGrid& gt = shapes[b + s];
       const float* f_hat = dec.data() + int64_t(s) * dec.numel() / int64_t(count);
       const std::vector<uint8_t> F = threshold_faces(f_hat, gt.X, p.cfg.sample.f_threshold);
       for (size_t k = 0; k < d.thresholds.size(); ++k) {
@@ -111,14 +111,14 @@ VaeDiagnosis diagnose_vae(const Pipeline& p, const std::vector<GridSample>& shap
   return d;
 }
 
-std::vector<GridSample> reconstruct(const Pipeline& p, const std::vector<GridSample>& shapes, bool progress) {
+std::vector<UdcGrid> reconstruct(const Pipeline& p, const std::vector<UdcGrid>& shapes, bool progress) {
   NoGradGuard no_grad;
-  std::vector<GridSample> out;
+  std::vector<UdcGrid> out;
   Progress bar("reconstruct", int64_t(shapes.size()), progress);
   for (size_t b = 0; b < shapes.size(); b += kChunk) {
     const size_t count = std::min<size_t>(kChunk, shapes.size() - b);
     const Tensor mu = p.vae->encode_latent(batch_f(shapes, picks_of(b, count))).contiguous();
-    std::vector<GridSample> rec = decode_latents(p, mu, "recon_", int(b));
+    std::vector<UdcGrid> rec = decode_latents(p, mu, "recon_", int(b));
     for (size_t s = 0; s < count; ++s) {
       rec[s].name = shapes[b + s].name;
       out.push_back(std::move(rec[s]));
@@ -129,7 +129,7 @@ std::vector<GridSample> reconstruct(const Pipeline& p, const std::vector<GridSam
   return out;
 }
 
-RefinerDiagnosis diagnose_refiner(const Pipeline& p, const std::vector<GridSample>& shapes, bool progress) {
+RefinerDiagnosis diagnose_refiner(const Pipeline& p, const std::vector<UdcGrid>& shapes, bool progress) {
   if (!p.refiner) throw std::invalid_argument("diagnose: this pipeline has no refiner (joint_fv)");
   NoGradGuard no_grad;
   RefinerDiagnosis d;
@@ -139,7 +139,7 @@ RefinerDiagnosis diagnose_refiner(const Pipeline& p, const std::vector<GridSampl
     const size_t count = std::min<size_t>(kChunk, shapes.size() - b);
     Tensor out = p.refiner->forward(batch_f(shapes, picks_of(b, count))).contiguous();
     for (size_t s = 0; s < count; ++s) {
-      const GridSample& gt = shapes[b + s];
+      const UdcGrid& gt = shapes[b + s];
       const int64_t n3 = int64_t(gt.X) * gt.X * gt.X;
       const std::vector<float> V = vertices_from_output(out.data() + int64_t(s) * 3 * n3, gt.F, gt.X);
       ExtractOptions eo;
@@ -167,7 +167,7 @@ RefinerDiagnosis diagnose_refiner(const Pipeline& p, const std::vector<GridSampl
   return d;
 }
 
-LatentDiagnosis diagnose_latents(const Pipeline& p, const std::vector<GridSample>& shapes, int n, uint64_t seed, bool progress) {
+LatentDiagnosis diagnose_latents(const Pipeline& p, const std::vector<UdcGrid>& shapes, int n, uint64_t seed, bool progress) {
   NoGradGuard no_grad;
   LatentDiagnosis d;
   const Shape ls = p.cfg.model.latent_shape();

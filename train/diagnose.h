@@ -44,12 +44,12 @@ struct LatentDiagnosis {
   std::vector<double> data_mean, data_std, sample_mean, sample_std;  // per channel
 };
 
-VaeDiagnosis diagnose_vae(const Pipeline& p, const std::vector<GridSample>& shapes, bool progress);
+VaeDiagnosis diagnose_vae(const Pipeline& p, const std::vector<UdcGrid>& shapes, bool progress);
 // The shapes through the VAE (mu) and the refiner, as `genudc sample` would make them from their
 // latents: with a perfect diffusion model, samples could be no closer to the data than these.
-std::vector<GridSample> reconstruct(const Pipeline& p, const std::vector<GridSample>& shapes, bool progress);
-RefinerDiagnosis diagnose_refiner(const Pipeline& p, const std::vector<GridSample>& shapes, bool progress);
+std::vector<UdcGrid> reconstruct(const Pipeline& p, const std::vector<UdcGrid>& shapes, bool progress);
+RefinerDiagnosis diagnose_refiner(const Pipeline& p, const std::vector<UdcGrid>& shapes, bool progress);
 // Encodes `shapes` and samples `n` latents (the config's sampler, seeded).
-LatentDiagnosis diagnose_latents(const Pipeline& p, const std::vector<GridSample>& shapes, int n, uint64_t seed, bool progress);
+LatentDiagnosis diagnose_latents(const Pipeline& p, const std::vector<UdcGrid>& shapes, int n, uint64_t seed, bool progress);
 
 }  // namespace genudc

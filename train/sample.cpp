@@ -16,45 +16,7 @@ namespace genudc {
 
 namespace fs = std::filesystem;
 
-std::vector<uint8_t> threshold_faces(const float* f_hat, int X, float threshold) {
-  const int64_t n = X, n3 = n * n * n;
-  std::vector<uint8_t> F(size_t(3 * n3), 0);
-  for (int c = 0; c < 3; ++c)
-    for (int64_t i = 0; i < n; ++i)
-      for (int64_t j = 0; j < n; ++j)
-        for (int64_t k = 0; k < n; ++k) {
-          const int64_t p[3] = {i, j, k};
-          if (p[(c + 1) % 3] < 1 || p[(c + 2) % 3] < 1) continue;
-          const int64_t idx = c * n3 + (i * n + j) * n + k;
-          F[size_t(idx)] = f_hat[idx] > threshold;
-        }
-  return F;
-}
-
-std::vector<float> vertices_from_output(const float* v_out, const std::vector<uint8_t>& F, int X) {
-  const int64_t n = X, n3 = n * n * n;
-  auto flag = [&](int c, int64_t i, int64_t j, int64_t k) {
-    return i < n && j < n && k < n && F[size_t(c * n3 + (i * n + j) * n + k)] != 0;
-  };
-  std::vector<float> V(size_t(3 * n3));
-  for (int64_t i = 0; i < n; ++i)
-    for (int64_t j = 0; j < n; ++j)
-      for (int64_t k = 0; k < n; ++k) {
-        // The 12 edges of cube (i, j, k): 4 per axis, leaving the nodes of the cube's face at the min side.
-        bool used = false;
-        for (int d = 0; d < 4 && !used; ++d) {
-          const int64_t a = d & 1, b = d >> 1;
-          used = flag(0, i, j + a, k + b) || flag(1, i + a, j, k + b) || flag(2, i + a, j + b, k);
-        }
-        for (int c = 0; c < 3; ++c) {
-          const int64_t idx = c * n3 + (i * n + j) * n + k;
-          V[size_t(idx)] = used ? std::clamp(0.5f * (v_out[idx] + 1.0f), 0.0f, 1.0f) : 0.5f;
-        }
-      }
-  return V;
-}
-
-std::vector<GridSample> decode_latents(const Pipeline& p, const Tensor& z, const std::string& prefix, int first) {
+std::vector<UdcGrid> decode_latents(const Pipeline& p, const Tensor& z, const std::string& prefix, int first) {
   NoGradGuard no_grad;
   const int X = p.cfg.model.resolution, count = int(z.size(0));
   const int64_t per = 3 * int64_t(X) * X * X;
@@ -68,21 +30,26 @@ std::vector<GridSample> decode_latents(const Pipeline& p, const Tensor& z, const
       for (int64_t i = 0; i < per; ++i) fin.data()[s * per + i] = faces[size_t(s)][size_t(i)] ? 1.0f : -1.0f;
     vout = p.refiner->forward(fin).contiguous();
   }
-  std::vector<GridSample> out;
+  std::vector<UdcGrid> out;
   for (int s = 0; s < count; ++s) {
     const float* v = p.refiner ? vout.data() + s * per : dec.data() + s * 2 * per + per;  // joint: channels 3..5
     char name[64];
     std::snprintf(name, sizeof name, "%s%04d", prefix.c_str(), first + s);
-    out.push_back({X, faces[size_t(s)], vertices_from_output(v, faces[size_t(s)], X), name});
+    UdcGrid g;
+    g.X = X;
+    g.F = faces[size_t(s)];
+    g.V = vertices_from_output(v, g.F, X);
+    g.name = name;
+    out.push_back(std::move(g));
   }
   return out;
 }
 
-std::vector<GridSample> generate(const GenerateOptions& opt, Tensor* latents, std::vector<Trajectory>* trajectories) {
+std::vector<UdcGrid> generate(const GenerateOptions& opt, Tensor* latents, std::vector<Trajectory>* trajectories) {
   return generate(load_pipeline(opt.dir), opt, latents, trajectories);
 }
 
-std::vector<GridSample> generate(const Pipeline& p, const GenerateOptions& opt, Tensor* latents,
+std::vector<UdcGrid> generate(const Pipeline& p, const GenerateOptions& opt, Tensor* latents,
                                  std::vector<Trajectory>* trajectories) {
   const RunConfig& cfg = p.cfg;
   const std::string sampler = opt.sampler.empty() ? cfg.sample.sampler : opt.sampler;
@@ -103,7 +70,7 @@ std::vector<GridSample> generate(const Pipeline& p, const GenerateOptions& opt, 
   so.clip_x0 = cfg.sample.clip_x0;
   so.clip_bound = p.stats.bound;
   so.progress = &bar;
-  std::vector<GridSample> out;
+  std::vector<UdcGrid> out;
   const Shape shape = cfg.model.latent_shape();
   if (latents) {
     std::vector<int64_t> all = shape.vec();
@@ -130,13 +97,13 @@ std::vector<GridSample> generate(const Pipeline& p, const GenerateOptions& opt, 
     z = z.contiguous();
     if (latents) std::copy(z.data(), z.data() + z.numel(), latents->data() + int64_t(b) * opt.batch * shape.numel());
     p.stats.denormalize(z);
-    for (GridSample& s : decode_latents(p, z, "sample_", b * opt.batch)) out.push_back(std::move(s));
+    for (UdcGrid& s : decode_latents(p, z, "sample_", b * opt.batch)) out.push_back(std::move(s));
     if (frames > 0) {
       const size_t first = trajectories->size();
       trajectories->resize(first + size_t(count));
       for (auto& [t, x0] : x0s) {
         p.stats.denormalize(x0);
-        std::vector<GridSample> shapes = decode_latents(p, x0, "frame_", 0);
+        std::vector<UdcGrid> shapes = decode_latents(p, x0, "frame_", 0);
         for (int s = 0; s < count; ++s) {
           (*trajectories)[first + size_t(s)].t.push_back(t);
           (*trajectories)[first + size_t(s)].frames.push_back(std::move(shapes[size_t(s)]));

@@ -8,6 +8,7 @@
 
 #include "train/dataset.h"
 #include "train/pipeline.h"
+#include "udc/udc_grid.h"
 
 namespace genudc {
 
@@ -26,26 +27,18 @@ struct GenerateOptions {
 // first; the last frame is the sample itself).
 struct Trajectory {
   std::vector<int> t;
-  std::vector<GridSample> frames;
+  std::vector<UdcGrid> frames;
 };
 
 // Shapes named "sample_0000", ...; sample i depends on (seed, i) and the batch size. `latents`, when
 // given, receives the sampled latents (n, c, r, r, r) in the diffusion's normalised space.
 // `trajectories`, when given and opt.trajectory_frames > 0, receives one Trajectory per sample.
-std::vector<GridSample> generate(const GenerateOptions& opt, Tensor* latents = nullptr,
+std::vector<UdcGrid> generate(const GenerateOptions& opt, Tensor* latents = nullptr,
                                  std::vector<Trajectory>* trajectories = nullptr);
 // The same with an already loaded pipeline (opt.dir unused).
-std::vector<GridSample> generate(const Pipeline& p, const GenerateOptions& opt, Tensor* latents = nullptr,
+std::vector<UdcGrid> generate(const Pipeline& p, const GenerateOptions& opt, Tensor* latents = nullptr,
                                  std::vector<Trajectory>* trajectories = nullptr);
 // F and V of decoded latents: z (N, c, r, r, r) in the VAE's latent space (de-normalised).
-std::vector<GridSample> decode_latents(const Pipeline& p, const Tensor& z, const std::string& name_prefix, int first_index);
-
-// F (3 X^3) from decoder outputs f_hat (3 X^3, values around -1 / +1): 1 where f_hat > threshold on
-// inner edges (F[c, i, j, k] with the two other node coordinates >= 1), 0 elsewhere. The pipeline
-// uses the run config's sample.f_threshold (default 0).
-std::vector<uint8_t> threshold_faces(const float* f_hat, int X, float threshold = 0.0f);
-// V (3 X^3 in [0, 1]) from refiner outputs in [-1, 1] ((v + 1) / 2, clamped); cubes that carry no
-// vertex get 0.5, as the fitter writes them.
-std::vector<float> vertices_from_output(const float* v_out, const std::vector<uint8_t>& F, int X);
+std::vector<UdcGrid> decode_latents(const Pipeline& p, const Tensor& z, const std::string& name_prefix, int first_index);
 
 }  // namespace genudc

@@ -7,11 +7,12 @@
 
 namespace genudc {
 
-GridSample box_grid(int X, const std::array<int, 3>& lo, const std::array<int, 3>& hi, const std::string& name) {
+UdcGrid box_grid(int X, const std::array<int, 3>& lo, const std::array<int, 3>& hi, const std::string& name) {
   for (int a = 0; a < 3; ++a)
     if (lo[a] < 0 || lo[a] >= hi[a] || hi[a] > X - 1) throw std::invalid_argument("box_grid: bad box bounds");
   const int64_t n = X, n3 = n * n * n;
-  GridSample g{X, std::vector<uint8_t>(size_t(3 * n3), 0), std::vector<float>(size_t(3 * n3), 0.5f), name};
+  UdcGrid g = make_empty_grid(X);
+  g.name = name;
   // Node p is inside when lo < p <= hi on every axis: the surface passes through the centres of the
   // cubes lo .. hi, between the nodes lo and lo + 1 (and hi and hi + 1).
   auto inside = [&](const int64_t p[3]) {
@@ -32,10 +33,10 @@ GridSample box_grid(int X, const std::array<int, 3>& lo, const std::array<int, 3
   return g;
 }
 
-std::vector<GridSample> random_box_grids(int X, int count, uint64_t seed) {
+std::vector<UdcGrid> random_box_grids(int X, int count, uint64_t seed) {
   if (X < 6) throw std::invalid_argument("random_box_grids: X must be >= 6");
   Rng rng(seed);
-  std::vector<GridSample> out;
+  std::vector<UdcGrid> out;
   for (int s = 0; s < count; ++s) {
     std::array<int, 3> lo{}, hi{};
     for (int a = 0; a < 3; ++a) {

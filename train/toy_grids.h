@@ -11,9 +11,9 @@ namespace genudc {
 
 // The closed surface around the cubes [lo, hi) (per axis, 0 <= lo < hi <= X - 1): every inner grid edge
 // whose two nodes lie on different sides of it is flagged; every vertex is at its cube's centre (0.5).
-GridSample box_grid(int X, const std::array<int, 3>& lo, const std::array<int, 3>& hi, const std::string& name);
+UdcGrid box_grid(int X, const std::array<int, 3>& lo, const std::array<int, 3>& hi, const std::string& name);
 
 // `count` boxes of seeded random sizes and positions inside [1, X - 2].
-std::vector<GridSample> random_box_grids(int X, int count, uint64_t seed);
+std::vector<UdcGrid> random_box_grids(int X, int count, uint64_t seed);
 
 }  // namespace genudc

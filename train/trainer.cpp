@@ -123,7 +123,7 @@ class Stage {
 
 class VaeStage : public Stage {
  public:
-  VaeStage(const RunConfig& cfg, const std::vector<GridSample>& data, const Split& split, Rng& init)
+  VaeStage(const RunConfig& cfg, const std::vector<UdcGrid>& data, const Split& split, Rng& init)
       : data_(data),
         sampler_(split.train, cfg.vae.batch_size, cfg.vae.seed, augment_symmetries(cfg.data)),
         joint_(cfg.model.joint_fv),
@@ -146,7 +146,7 @@ class VaeStage : public Stage {
   }
 
  private:
-  const std::vector<GridSample>& data_;
+  const std::vector<UdcGrid>& data_;
   BatchSampler sampler_;
   bool joint_;
   nn::Vae vae_;
@@ -154,7 +154,7 @@ class VaeStage : public Stage {
 
 class RefinerStage : public Stage {
  public:
-  RefinerStage(const RunConfig& cfg, const std::vector<GridSample>& data, const Split& split, Rng& init)
+  RefinerStage(const RunConfig& cfg, const std::vector<UdcGrid>& data, const Split& split, Rng& init)
       : data_(data),
         sampler_(split.train, cfg.refiner.batch_size, cfg.refiner.seed,
                  augment_symmetries(cfg.data)),
@@ -163,18 +163,18 @@ class RefinerStage : public Stage {
   Tensor loss(int64_t step, Rng&, std::vector<float>&) override {
     Tensor f, v;
     batch_fv(data_, sampler_.batch(step), f, v);
-    return nn::refiner_loss(net_->forward(f), v, nn::vertex_mask(f));
+    return nn::refiner_loss(net_->forward(f), v, vertex_mask(f));
   }
 
  private:
-  const std::vector<GridSample>& data_;
+  const std::vector<UdcGrid>& data_;
   BatchSampler sampler_;
   std::unique_ptr<nn::UNet3d> net_;
 };
 
 // The VAE input of the training items (and their cached symmetric copies), encoded to mu.
 // Cache: RUN_DIR/latents.safetensors with the items and the VAE checkpoint's step in its metadata.
-Tensor cached_latents(const RunConfig& cfg, const std::vector<GridSample>& data, const Split& split,
+Tensor cached_latents(const RunConfig& cfg, const std::vector<UdcGrid>& data, const Split& split,
                       const std::string& run_dir, bool show_progress) {
   const std::string vae_ckpt = checkpoint_path(run_dir, "vae");
   if (!fs::exists(vae_ckpt)) throw FileError(vae_ckpt, "missing: train the vae stage first");
@@ -334,7 +334,7 @@ std::string loss_log_csv(const std::string& stage, const std::vector<LossRow>& l
   return s;
 }
 
-TrainResult train_stage(const std::string& stage, const RunConfig& cfg, const std::vector<GridSample>& data,
+TrainResult train_stage(const std::string& stage, const RunConfig& cfg, const std::vector<UdcGrid>& data,
                         const TrainOptions& opt) {
   const StageConfig& sc = cfg.stage(stage);
   if (stage == "refiner" && cfg.model.joint_fv)
@@ -426,7 +426,7 @@ TrainResult train_stage(const std::string& stage, const RunConfig& cfg, const st
 // ------------------------------------------------------------------------------------ StepRunner
 
 struct StepRunner::Impl {
-  Impl(const std::string& stage, const RunConfig& c, const std::vector<GridSample>& data)
+  Impl(const std::string& stage, const RunConfig& c, const std::vector<UdcGrid>& data)
       : cfg(c), sc(c.stage(stage)), init(sc.seed), rng(sc.seed ^ 0x7a11ULL) {
     split.train.resize(data.size());
     for (size_t i = 0; i < data.size(); ++i) split.train[i] = int(i);
@@ -453,7 +453,7 @@ struct StepRunner::Impl {
   int64_t step = 0;
 };
 
-StepRunner::StepRunner(const std::string& stage, const RunConfig& cfg, const std::vector<GridSample>& data)
+StepRunner::StepRunner(const std::string& stage, const RunConfig& cfg, const std::vector<UdcGrid>& data)
     : impl_(std::make_unique<Impl>(stage, cfg, data)) {}
 StepRunner::~StepRunner() = default;
 

@@ -46,7 +46,7 @@ struct TrainResult {
 
 // Trains `stage` ("vae", "diffusion", "refiner") on `data` (all shapes; the config's split decides
 // which are trained on). Writes RUN_DIR/config.json on first use and refuses a different config later.
-TrainResult train_stage(const std::string& stage, const RunConfig& cfg, const std::vector<GridSample>& data,
+TrainResult train_stage(const std::string& stage, const RunConfig& cfg, const std::vector<UdcGrid>& data,
                         const TrainOptions& opt);
 
 // Optimisation steps of one stage outside a run folder, for `genudc bench train`: the same step as
@@ -54,7 +54,7 @@ TrainResult train_stage(const std::string& stage, const RunConfig& cfg, const st
 // the diffusion stage trains on random latents of the config's latent shape (no VAE needed).
 class StepRunner {
  public:
-  StepRunner(const std::string& stage, const RunConfig& cfg, const std::vector<GridSample>& data);
+  StepRunner(const std::string& stage, const RunConfig& cfg, const std::vector<UdcGrid>& data);
   ~StepRunner();
   float step();  // returns the loss
   int64_t parameter_count() const;

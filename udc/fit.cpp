@@ -9,20 +9,6 @@
 
 namespace genudc {
 
-int64_t UdcGrid::flagged_edges() const {
-  int64_t n = 0;
-  for (uint8_t f : F) n += f;
-  return n;
-}
-
-UdcGrid make_empty_grid(int X) {
-  UdcGrid g;
-  g.X = X;
-  g.F.assign(3 * g.cells(), 0);
-  g.V.assign(3 * g.cells(), 0.5f);
-  return g;
-}
-
 UdcTransform normalization_for(const TriMesh& mesh, int X) {
   const Box3d box = face_bounds(mesh);
   const double side = box.longest_side();

@@ -1,4 +1,6 @@
-// The UDC grid of one shape and the transform between the mesh's units and grid units.
+// The UDC grid of one shape and the transform between the mesh's units and grid units. This header
+// owns the F/V layout: every other folder (the network encoding in train/dataset.h, the symmetries in
+// train/augment.h, generation in train/sample.h) refers here instead of describing it again.
 //
 // Grid units: node (i, j, k) sits at (i, j, k), cube (i, j, k) spans [i, i+1] x [j, j+1] x [k, k+1],
 // i, j, k in [0, X). Layouts (channel first, k fastest):
@@ -7,6 +9,9 @@
 //      i in [0, X), j, k in [1, X); the other entries are zero padding (NDC's UNDC layout).
 //   V: (3, X, X, X) float32 in [0, 1], V[c, i, j, k] = position of cube (i, j, k)'s vertex along axis c,
 //      relative to the cube's min corner; 0.5 for cubes without crossings.
+// A cube carries a vertex iff any of its 12 edges is flagged: the x edges leaving nodes (i, j+a, k+b),
+// the y edges leaving (i+a, j, k+b) and the z edges leaving (i+a, j+b, k), a, b in {0, 1} (edges past
+// the array count as unflagged).
 #pragma once
 #include <array>
 #include <cstdint>
@@ -35,7 +40,8 @@ struct UdcGrid {
   std::vector<uint8_t> F;  // (3, X, X, X)
   std::vector<float> V;    // (3, X, X, X)
   UdcTransform transform;  // input units -> grid units
-  std::string source;      // file name of the mesh it was fitted from
+  std::string source;      // file name of the mesh it was fitted from (stored in .udc)
+  std::string name;        // short name in logs and output files: a dataset file's stem, "sample_0000"; not stored
 
   size_t cells() const { return size_t(X) * size_t(X) * size_t(X); }
   // Flat index of (c, i, j, k) in F and V.
@@ -56,5 +62,27 @@ struct UdcGrid {
 
 // Empty grid of resolution X: F all zero, V all 0.5.
 UdcGrid make_empty_grid(int X);
+
+// Does cube (i, j, k) carry a vertex (any of its 12 edges flagged, see the layout above)? F (3, X, X, X);
+// an entry counts as flagged when > 0 (so the network's +-1 encoding of F works as well as 0 / 1).
+template <class T>
+bool cube_has_vertex(const T* F, int X, int i, int j, int k) {
+  const size_t n3 = size_t(X) * size_t(X) * size_t(X);
+  auto flag = [&](int c, int a, int b, int d) {
+    return a < X && b < X && d < X && F[c * n3 + (size_t(a) * size_t(X) + size_t(b)) * size_t(X) + size_t(d)] > 0;
+  };
+  for (int e = 0; e < 4; ++e) {
+    const int a = e & 1, b = e >> 1;
+    if (flag(0, i, j + a, k + b) || flag(1, i + a, j, k + b) || flag(2, i + a, j + b, k)) return true;
+  }
+  return false;
+}
+
+// F from a decoder's outputs f_hat (3, X, X, X), values around -1 / +1: 1 where f_hat > threshold on
+// inner edges, 0 on the padding.
+std::vector<uint8_t> threshold_faces(const float* f_hat, int X, float threshold = 0.0f);
+// V from a refiner's outputs v_out (3, X, X, X) in [-1, 1]: (v + 1) / 2 clamped to [0, 1] on cubes that
+// carry a vertex under F, 0.5 elsewhere (as the fitter writes them).
+std::vector<float> vertices_from_output(const float* v_out, const std::vector<uint8_t>& F, int X);
 
 }  // namespace genudc
