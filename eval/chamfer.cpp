@@ -1,13 +1,11 @@
 #include "chamfer.h"
 
-#include <immintrin.h>
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
 
-#include "tensor/cpu.h"
+#include "point_kernels.h"
 
 namespace genudc {
 
@@ -46,51 +44,13 @@ ChamferCloud chamfer_prepare(const PointCloud& pc) {
   return c;
 }
 
-namespace detail {
-
-// AVX2 (8 lanes): the same tile as the AVX-512 kernel with 16 points of b per tile (16 ymm registers).
-void chamfer_minima_avx2(const float* ax, const float* ay, const float* az, int na, const float* bx, const float* by,
-                         const float* bz, int nb, float* min_a, float* min_b, float* scratch) {
-  const __m256 inf = _mm256_set1_ps(INFINITY);
-  for (int i = 0; i < na; ++i) _mm256_storeu_ps(scratch + 8 * i, inf);
-  for (int j = 0; j < nb; j += 16) {
-    const __m256 qx0 = _mm256_loadu_ps(bx + j), qx1 = _mm256_loadu_ps(bx + j + 8);
-    const __m256 qy0 = _mm256_loadu_ps(by + j), qy1 = _mm256_loadu_ps(by + j + 8);
-    const __m256 qz0 = _mm256_loadu_ps(bz + j), qz1 = _mm256_loadu_ps(bz + j + 8);
-    __m256 mb0 = inf, mb1 = inf;
-    for (int i = 0; i < na; ++i) {
-      const __m256 px = _mm256_broadcast_ss(ax + i), py = _mm256_broadcast_ss(ay + i), pz = _mm256_broadcast_ss(az + i);
-      __m256 dx = _mm256_sub_ps(px, qx0), dy = _mm256_sub_ps(py, qy0), dz = _mm256_sub_ps(pz, qz0);
-      const __m256 d0 = _mm256_fmadd_ps(dz, dz, _mm256_fmadd_ps(dy, dy, _mm256_mul_ps(dx, dx)));
-      dx = _mm256_sub_ps(px, qx1);
-      dy = _mm256_sub_ps(py, qy1);
-      dz = _mm256_sub_ps(pz, qz1);
-      const __m256 d1 = _mm256_fmadd_ps(dz, dz, _mm256_fmadd_ps(dy, dy, _mm256_mul_ps(dx, dx)));
-      mb0 = _mm256_min_ps(mb0, d0);
-      mb1 = _mm256_min_ps(mb1, d1);
-      float* acc = scratch + 8 * i;
-      _mm256_storeu_ps(acc, _mm256_min_ps(_mm256_loadu_ps(acc), _mm256_min_ps(d0, d1)));
-    }
-    _mm256_storeu_ps(min_b + j, mb0);
-    _mm256_storeu_ps(min_b + j + 8, mb1);
-  }
-  for (int i = 0; i < na; ++i) {
-    float lanes[8];
-    _mm256_storeu_ps(lanes, _mm256_loadu_ps(scratch + 8 * i));
-    min_a[i] = *std::min_element(lanes, lanes + 8);
-  }
-}
-
-}  // namespace detail
-
 void chamfer_minima(const ChamferCloud& a, const ChamferCloud& b, std::vector<float>& min_a, std::vector<float>& min_b) {
   if (a.n <= 0 || b.n <= 0) throw std::invalid_argument("chamfer: empty point cloud");
   thread_local std::vector<float> scratch, mb;
   scratch.resize(size_t(a.n) * 16);
   mb.resize(b.x.size());
   min_a.resize(a.n);
-  const auto kernel = best_isa() == Isa::avx512 ? detail::chamfer_minima_avx512 : detail::chamfer_minima_avx2;
-  kernel(a.x.data(), a.y.data(), a.z.data(), a.n, b.x.data(), b.y.data(), b.z.data(), int(b.x.size()), min_a.data(),
+  point_kernels().chamfer_minima(a.x.data(), a.y.data(), a.z.data(), a.n, b.x.data(), b.y.data(), b.z.data(), int(b.x.size()), min_a.data(),
          mb.data(), scratch.data());
   min_b.assign(mb.begin(), mb.begin() + b.n);
 }

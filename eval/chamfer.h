@@ -19,7 +19,7 @@ struct ChamferCloud {
 };
 ChamferCloud chamfer_prepare(const PointCloud& pc);
 
-// Fast: fused tile + running-min SIMD kernel (AVX-512 or AVX2 by best_isa()); never forms the
+// Fast: fused tile + running-min SIMD kernel (point_kernels.h, AVX-512 or AVX2 by best_isa()); never forms the
 // na x nb matrix. One thread per call (matrices parallelise over pairs).
 double chamfer(const ChamferCloud& a, const ChamferCloud& b);
 inline double chamfer(const PointCloud& a, const PointCloud& b) { return chamfer(chamfer_prepare(a), chamfer_prepare(b)); }
@@ -30,14 +30,5 @@ void chamfer_minima(const ChamferCloud& a, const ChamferCloud& b, std::vector<fl
 // The full matrix between two sets (symmetric when `same_set`: a == b).
 std::vector<double> chamfer_matrix(const std::vector<ChamferCloud>& a, const std::vector<ChamferCloud>& b, bool same_set,
                                    Progress* progress = nullptr);
-
-namespace detail {
-// Kernels: ax/ay/az with na points (any na >= 1), bx/by/bz with nb points (nb a multiple of 64);
-// write min_a (na) and min_b (nb). scratch: at least 16 * na floats.
-void chamfer_minima_avx2(const float* ax, const float* ay, const float* az, int na, const float* bx, const float* by,
-                         const float* bz, int nb, float* min_a, float* min_b, float* scratch);
-void chamfer_minima_avx512(const float* ax, const float* ay, const float* az, int na, const float* bx, const float* by,
-                           const float* bz, int nb, float* min_a, float* min_b, float* scratch);
-}  // namespace detail
 
 }  // namespace genudc

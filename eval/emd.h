@@ -4,7 +4,7 @@
 //            reference, used by the tests and by `genudc eval --emd exact`.
 //   auction: Bertsekas' forward auction with epsilon scaling, warm-started from a coarse solve
 //            (float costs, per-point candidate lists with an exactness test, SIMD full-row rescans
-//            when the test fails). Its matching costs at most n * eps_final more than the optimum,
+//            when the test fails; kernels in point_kernels.h). Its matching costs at most n * eps_final more than the optimum,
 //            i.e. the mean is at most eps_final above the exact EMD (the tests and `genudc bench eval`
 //            measure the actual gap).
 // The warm start: the auction on an evenly strided subsample of n / coarse_ratio points of each cloud
@@ -44,6 +44,9 @@ struct AuctionStats {
   double eps_final = 0;  // absolute: bound on (auction EMD - exact EMD)
 };
 
+// Throws std::invalid_argument unless a and b have the same, non-zero number of points.
+void check_emd_pair(const PointCloud& a, const PointCloud& b);
+
 double emd_exact(const PointCloud& a, const PointCloud& b);
 double emd_auction(const PointCloud& a, const PointCloud& b, const AuctionOptions& opt = {}, AuctionStats* stats = nullptr);
 double emd(const PointCloud& a, const PointCloud& b, EmdMethod method);
@@ -51,31 +54,8 @@ double emd(const PointCloud& a, const PointCloud& b, EmdMethod method);
 std::vector<double> emd_matrix(const std::vector<PointCloud>& a, const std::vector<PointCloud>& b, bool same_set,
                                EmdMethod method, Progress* progress = nullptr);
 
-namespace detail {
-// Over j in [0, n) (n a multiple of 16) of v_j = cost[j] + price[j], stored to values[j]: the smallest
-// value, its lowest index, and the second smallest value (a duplicate of the smallest counts).
-struct TwoMin {
-  float best, second;
-  int arg;
-};
-TwoMin row_two_min_avx2(const float* cost, const float* price, int n, float* values);
-TwoMin row_two_min_avx512(const float* cost, const float* price, int n, float* values);
-// out[j] = |p - b_j| for j in [0, m), m a multiple of 16, b as x[], y[], z[].
-void distance_row_avx2(float px, float py, float pz, const float* bx, const float* by, const float* bz, int m, float* out);
-// Candidate lists hold 16-bit object indices (a sixth less memory traffic per bid than 32-bit with
-// the float cost beside them); the auction therefore takes at most kMaxAuctionPoints points.
+// Candidate lists hold 16-bit object indices (point_kernels.h; a sixth less memory traffic per bid than
+// 32-bit with the float cost beside them): the auction takes at most kMaxAuctionPoints points.
 constexpr int kMaxAuctionPoints = 65536;
-// Over candidate k < count of v_k = cost[k] + price[idx[k]] (idx ascending): as row_two_min, with
-// arg the object index idx[k]. The scalar version is the reference and the AVX2 path.
-TwoMin candidates_two_min_scalar(const float* cost, const uint16_t* idx, const float* price, int count);
-TwoMin candidates_two_min_avx512(const float* cost, const uint16_t* idx, const float* price, int count);
-// The j < n with values[j] <= tau, in ascending order: j to idx, cost[j] to cost_out (both need
-// limit + 16 slots). Returns how many, or stops early with a count > limit once there are more (the
-// SIMD version may then count up to 15 more). Scalar: the reference and the AVX2 path.
-int collect_below_scalar(const float* values, const float* cost, int n, float tau, int limit, uint16_t* idx, float* cost_out);
-int collect_below_avx512(const float* values, const float* cost, int n, float tau, int limit, uint16_t* idx, float* cost_out);
-void distance_row_avx512(float px, float py, float pz, const float* bx, const float* by, const float* bz, int m, float* out);
-
-}  // namespace detail
 
 }  // namespace genudc

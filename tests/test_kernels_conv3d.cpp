@@ -23,12 +23,6 @@ std::string shape_name(const Conv3dShape& s) {
          "s" + std::to_string(s.stride) + "p" + std::to_string(s.pad);
 }
 
-std::vector<Isa> isas_here() {
-  std::vector<Isa> v = {Isa::avx2};
-  if (best_isa() == Isa::avx512) v.push_back(Isa::avx512);
-  return v;
-}
-
 void check_conv3d(Isa isa, const Conv3dShape& s, Rng& rng) {
   INFO(isa_name(isa) << " " << shape_name(s));
   const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * s.K * s.K * s.K;

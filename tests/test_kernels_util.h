@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "tensor/cpu.h"
 #include "tensor/rng.h"
 
 namespace genudc::testing {
@@ -18,6 +19,13 @@ template <class T>
 std::vector<T> random_vec(size_t n, Rng& rng, double lo = -1.0, double hi = 1.0) {
   std::vector<T> v(n);
   for (auto& e : v) e = T(lo + (hi - lo) * rng.uniform_double());
+  return v;
+}
+
+// The ISAs whose kernels run on this machine (AVX2 always; AVX-512 where the CPU has it).
+inline std::vector<Isa> isas_here() {
+  std::vector<Isa> v = {Isa::avx2};
+  if (best_isa() == Isa::avx512) v.push_back(Isa::avx512);
   return v;
 }
 

@@ -12,6 +12,8 @@
 #include "tensor/rng.h"
 #include "eval/chamfer.h"
 #include "eval/emd.h"
+#include "eval/point_kernels.h"
+#include "test_kernels_util.h"
 
 using namespace genudc;
 
@@ -83,36 +85,39 @@ TEST_CASE("chamfer: known values", "[metrics]") {
   REQUIRE(chamfer(g, g) == 0);
 }
 
+// The Chamfer kernel of each ISA against the scalar reference, bit for bit (the same fma chain per
+// squared distance), and the reference against a double brute force; sizes around the tile widths.
 TEST_CASE("chamfer: SIMD kernels match the reference over a size sweep", "[metrics]") {
   Rng rng(7);
   const int sizes[] = {1, 2, 15, 16, 17, 63, 64, 65, 130, 301};
-  const bool has512 = best_isa() == Isa::avx512;
   double worst = 0;
   for (int na : sizes)
     for (int nb : sizes) {
       const PointCloud a = random_cloud(rng, na), b = random_cloud(rng, nb, -0.5f, 1.5f);
       const ChamferCloud ca = chamfer_prepare(a), cb = chamfer_prepare(b);
-      for (int isa = 0; isa < (has512 ? 2 : 1); ++isa) {
-        std::vector<float> min_a(na, NAN), min_b(cb.x.size(), NAN), scratch(16 * size_t(na), NAN);
-        (isa ? detail::chamfer_minima_avx512 : detail::chamfer_minima_avx2)(
-            ca.x.data(), ca.y.data(), ca.z.data(), na, cb.x.data(), cb.y.data(), cb.z.data(), int(cb.x.size()),
-            min_a.data(), min_b.data(), scratch.data());
-        for (int i = 0; i < na; ++i) {  // brute force per point, double
-          double best = INFINITY;
-          for (int j = 0; j < nb; ++j) {
-            const double dx = double(a[i][0]) - b[j][0], dy = double(a[i][1]) - b[j][1], dz = double(a[i][2]) - b[j][2];
-            best = std::min(best, dx * dx + dy * dy + dz * dz);
-          }
-          worst = std::max(worst, std::abs(min_a[i] - best) / (best + 1e-6));
-        }
+      const int mb = int(cb.x.size());
+      auto run = [&](const PointKernels& k, std::vector<float>& min_a, std::vector<float>& min_b) {
+        min_a.assign(na, NAN);
+        min_b.assign(mb, NAN);
+        std::vector<float> scratch(16 * size_t(na), NAN);
+        k.chamfer_minima(ca.x.data(), ca.y.data(), ca.z.data(), na, cb.x.data(), cb.y.data(), cb.z.data(), mb,
+                         min_a.data(), min_b.data(), scratch.data());
+      };
+      std::vector<float> ref_a, ref_b, min_a, min_b;
+      run(point_kernels_ref(), ref_a, ref_b);
+      for (Isa isa : testing::isas_here()) {
+        INFO(isa_name(isa) << " na " << na << " nb " << nb);
+        run(point_kernels(isa), min_a, min_b);
+        REQUIRE(min_a == ref_a);
+        REQUIRE(min_b == ref_b);
+      }
+      for (int i = 0; i < na; ++i) {  // the reference against a double brute force per point
+        double best = INFINITY;
         for (int j = 0; j < nb; ++j) {
-          double best = INFINITY;
-          for (int i = 0; i < na; ++i) {
-            const double dx = double(a[i][0]) - b[j][0], dy = double(a[i][1]) - b[j][1], dz = double(a[i][2]) - b[j][2];
-            best = std::min(best, dx * dx + dy * dy + dz * dz);
-          }
-          worst = std::max(worst, std::abs(min_b[j] - best) / (best + 1e-6));
+          const double dx = double(a[i][0]) - b[j][0], dy = double(a[i][1]) - b[j][1], dz = double(a[i][2]) - b[j][2];
+          best = std::min(best, dx * dx + dy * dy + dz * dz);
         }
+        worst = std::max(worst, std::abs(ref_a[i] - best) / (best + 1e-6));
       }
       REQUIRE(chamfer(ca, cb) == Approx(chamfer_reference(a, b)).epsilon(1e-5));
     }
@@ -127,94 +132,86 @@ static std::vector<float> tied_values(Rng& rng, int n, int levels) {
   return v;
 }
 
+static void require_same(const TwoMin& got, const TwoMin& want) {
+  REQUIRE(got.best == want.best);
+  REQUIRE(got.second == want.second);
+  REQUIRE(got.arg == want.arg);
+}
+
+// The auction kernels of each ISA against the scalar references over sizes around the vector widths
+// and with many ties; results must be identical (the auction's bids then are).
 TEST_CASE("emd: auction kernels match their references over a size sweep", "[metrics]") {
   Rng rng(17);
-  const bool has512 = best_isa() == Isa::avx512;
+  const PointKernels& ref = point_kernels_ref();
   for (int n : {1, 2, 15, 16, 17, 31, 33, 64, 100, 257}) {
     const int m = (n + 15) / 16 * 16;
     for (int levels : {3, 50, 100000}) {
       std::vector<float> cost = tied_values(rng, m, levels), price = tied_values(rng, m, levels);
       for (int j = n; j < m; ++j) cost[j] = 1e15f;  // the padding, as the auction lays it out
-      // Full-row two-min, reference: lowest index of the smallest value, a duplicate counts as second.
-      detail::TwoMin ref{INFINITY, INFINITY, -1};
-      for (int j = 0; j < m; ++j) {
-        const float v = cost[j] + price[j];
-        if (v < ref.best) {
-          ref.second = ref.best;
-          ref.best = v;
-          ref.arg = j;
-        } else if (v < ref.second) {
-          ref.second = v;
-        }
-      }
-      for (int isa = 0; isa < (has512 ? 2 : 1); ++isa) {
-        std::vector<float> values(m, NAN);
-        const detail::TwoMin r = (isa ? detail::row_two_min_avx512 : detail::row_two_min_avx2)(cost.data(), price.data(), m,
-                                                                                                values.data());
-        INFO("n " << n << " levels " << levels << " isa " << isa);
-        REQUIRE(r.best == ref.best);
-        REQUIRE(r.second == ref.second);
-        REQUIRE(r.arg == ref.arg);
-        for (int j = 0; j < m; ++j) REQUIRE(values[j] == cost[j] + price[j]);
-      }
-      // Collect below a threshold, with and without the early stop.
-      std::vector<float> values(m);
-      for (int j = 0; j < m; ++j) values[j] = cost[j] + price[j];
-      for (float tau : {-1.f, ref.best, ref.second, 0.5f * (ref.best + ref.second) + 0.3f, 1e30f})
-        for (int limit : {0, 5, n}) {
-          std::vector<uint16_t> idx_ref(limit + 16, 7777), idx(limit + 16, 7777);
-          std::vector<float> c_ref(limit + 16, NAN), c(limit + 16, NAN);
-          const int k_ref = detail::collect_below_scalar(values.data(), cost.data(), n, tau, limit, idx_ref.data(), c_ref.data());
-          int expected = 0;
-          for (int j = 0; j < n; ++j) expected += values[j] <= tau;
-          INFO("n " << n << " tau " << tau << " limit " << limit);
-          REQUIRE(k_ref == std::min(expected, limit + 1));
-          for (int k = 0; k < std::min(k_ref, limit); ++k) REQUIRE(values[idx_ref[k]] <= tau);
-          if (has512) {
-            const int k512 = detail::collect_below_avx512(values.data(), cost.data(), n, tau, limit, idx.data(), c.data());
-            if (expected <= limit) {
-              REQUIRE(k512 == expected);
-              for (int k = 0; k < expected; ++k) {
-                REQUIRE(idx[k] == idx_ref[k]);
-                REQUIRE(c[k] == c_ref[k]);
-              }
-            } else {
-              REQUIRE(k512 > limit);
-              REQUIRE(k512 <= expected);
-            }
-          }
-        }
-      // Two-min over an ascending candidate list.
+      std::vector<float> values(m, NAN);
+      const TwoMin row = ref.row_two_min(cost.data(), price.data(), m, values.data());
+      // Collect below a threshold, with and without the early stop; two-min over an ascending list.
+      const std::vector<float> taus{-1.f, row.best, row.second, 0.5f * (row.best + row.second) + 0.3f, 1e30f};
+      std::vector<std::vector<uint16_t>> picks;
       for (int count : {0, 1, std::min(n, 5), std::min(n, 17), n}) {
         std::vector<uint16_t> pick;
         for (int j = 0; j < n && int(pick.size()) < count; ++j)
           if (n - j <= count - int(pick.size()) || rng.uniform(0, 1) < 0.5f) pick.push_back(uint16_t(j));
-        std::vector<float> pc(pick.size());
-        for (size_t k = 0; k < pick.size(); ++k) pc[k] = cost[pick[k]];
-        const detail::TwoMin r_ref = detail::candidates_two_min_scalar(pc.data(), pick.data(), price.data(), int(pick.size()));
-        if (has512) {
-          const detail::TwoMin r = detail::candidates_two_min_avx512(pc.data(), pick.data(), price.data(), int(pick.size()));
-          INFO("n " << n << " count " << pick.size());
-          REQUIRE(r.best == r_ref.best);
-          REQUIRE(r.second == r_ref.second);
-          REQUIRE(r.arg == r_ref.arg);
+        picks.push_back(pick);
+      }
+      for (Isa isa : testing::isas_here()) {
+        const PointKernels& k = point_kernels(isa);
+        INFO(isa_name(isa) << " n " << n << " levels " << levels);
+        std::vector<float> v(m, NAN);
+        require_same(k.row_two_min(cost.data(), price.data(), m, v.data()), row);
+        REQUIRE(v == values);
+        for (float tau : taus)
+          for (int limit : {0, 5, n}) {
+            std::vector<uint16_t> idx_ref(limit + 16, 7777), idx(limit + 16, 7777);
+            std::vector<float> c_ref(limit + 16, NAN), c(limit + 16, NAN);
+            const int k_ref = ref.collect_below(values.data(), cost.data(), n, tau, limit, idx_ref.data(), c_ref.data());
+            int expected = 0;
+            for (int j = 0; j < n; ++j) expected += values[j] <= tau;
+            INFO("tau " << tau << " limit " << limit);
+            REQUIRE(k_ref == std::min(expected, limit + 1));
+            for (int q = 0; q < std::min(k_ref, limit); ++q) REQUIRE(values[idx_ref[q]] <= tau);
+            const int got = k.collect_below(values.data(), cost.data(), n, tau, limit, idx.data(), c.data());
+            if (expected <= limit) {
+              REQUIRE(got == expected);
+              for (int q = 0; q < expected; ++q) {
+                REQUIRE(idx[q] == idx_ref[q]);
+                REQUIRE(c[q] == c_ref[q]);
+              }
+            } else {  // stopped early: a SIMD kernel may count up to 15 more
+              REQUIRE(got > limit);
+              REQUIRE(got <= std::min(expected, limit + 16));
+            }
+          }
+        for (const std::vector<uint16_t>& pick : picks) {
+          std::vector<float> pc(pick.size());
+          for (size_t q = 0; q < pick.size(); ++q) pc[q] = cost[pick[q]];
+          INFO("count " << pick.size());
+          require_same(k.candidates_two_min(pc.data(), pick.data(), price.data(), int(pick.size())),
+                       ref.candidates_two_min(pc.data(), pick.data(), price.data(), int(pick.size())));
         }
+        // Distance rows, bit for bit.
+        const PointCloud b = random_cloud(rng, m);
+        std::vector<float> bx(m), by(m), bz(m), d_ref(m, NAN), d(m, NAN);
+        for (int j = 0; j < m; ++j) bx[j] = b[j][0], by[j] = b[j][1], bz[j] = b[j][2];
+        ref.distance_row(0.25f, -0.5f, 0.125f, bx.data(), by.data(), bz.data(), m, d_ref.data());
+        k.distance_row(0.25f, -0.5f, 0.125f, bx.data(), by.data(), bz.data(), m, d.data());
+        REQUIRE(d == d_ref);
       }
     }
   }
-  // Distance rows: both ISAs, bit for bit the same.
-  const PointCloud b = random_cloud(rng, 48);
-  std::vector<float> bx(48), by(48), bz(48), d2(48, NAN), d5(48, NAN);
-  for (int j = 0; j < 48; ++j) bx[j] = b[j][0], by[j] = b[j][1], bz[j] = b[j][2];
-  detail::distance_row_avx2(0.25f, -0.5f, 0.125f, bx.data(), by.data(), bz.data(), 48, d2.data());
-  for (int j = 0; j < 48; ++j) {
-    const float dx = 0.25f - bx[j], dy = -0.5f - by[j], dz = 0.125f - bz[j];
-    REQUIRE(d2[j] == std::sqrt(std::fma(dz, dz, std::fma(dy, dy, dx * dx))));
-  }
-  if (has512) {
-    detail::distance_row_avx512(0.25f, -0.5f, 0.125f, bx.data(), by.data(), bz.data(), 48, d5.data());
-    REQUIRE(d5 == d2);
-  }
+  // The reference row two-min and distance by hand.
+  const float cost[16] = {3, 1, 2, 1, 5, 5, 5, 5, 5, 5, 5, 5, 5, 5, 5, 5}, price[16] = {};
+  float values[16];
+  require_same(ref.row_two_min(cost, price, 16, values), TwoMin{1, 1, 1});
+  const float bx[16] = {3}, by[16] = {4}, bz[16] = {0};
+  float d[16];
+  ref.distance_row(0, 0, 0, bx, by, bz, 16, d);
+  REQUIRE(d[0] == 5.0f);
 }
 
 TEST_CASE("emd: exact assignment equals brute force over all permutations", "[metrics]") {
