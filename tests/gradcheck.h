@@ -24,6 +24,7 @@
 #include <string>
 #include <vector>
 
+#include "compare.h"
 #include "tensor/autograd.h"
 #include "tensor/cpu.h"
 #include "tensor/ops.h"
@@ -93,18 +94,12 @@ inline Tensor to_tensor(const Shape& s, const DVec& v) {
   return Tensor::from_vector(s, std::vector<float>(v.begin(), v.end()));
 }
 
-// Compares `got` (float) with `want` (double) relative to max(1, max |want|); returns the worst
-// scaled error and writes its index.
+// Compares `got` (float) with `want` (double) relative to max(1, max |want|) (compare.h); returns
+// the worst scaled error and writes its index.
 inline double wiring_error(const DVec& got, const DVec& want, int64_t& worst) {
-  double scale = 1.0;
-  for (double w : want) scale = std::max(scale, std::abs(w));
-  double e = -1;
-  worst = 0;
-  for (size_t i = 0; i < want.size(); ++i) {
-    const double d = std::isfinite(got[i]) ? std::abs(got[i] - want[i]) / scale : INFINITY;
-    if (d > e) e = d, worst = int64_t(i);
-  }
-  return std::max(e, 0.0);
+  const testing::Worst w = testing::worst_error(got, want, testing::Tolerance{0, 0, 1, 1});
+  worst = int64_t(w.index);
+  return w.ratio;
 }
 
 // The double references run thousands of times on tiny shapes: one thread avoids paying an OpenMP

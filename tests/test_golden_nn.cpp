@@ -3,6 +3,8 @@
 // in the script), must reproduce PyTorch's outputs and every parameter gradient; AdamW (3 steps) and
 // clip_grad_norm must reproduce torch.optim.AdamW and torch.nn.utils.clip_grad_norm_.
 #include <catch2/catch.hpp>
+
+#include "compare.h"
 #include <cmath>
 #include <nlohmann/json.hpp>
 #include <set>
@@ -53,21 +55,14 @@ void set_golden(Module& m) {
   }
 }
 
-// |got - want| <= tol * max(0.01, max |want|) everywhere; reports the worst element.
+// |got - want| <= tol * max(0.01, max |want|) everywhere (compare.h; the floor: near-zero gradients
+// are sums that cancel to float noise); reports the worst element.
 void check_close(const std::string& what, const Tensor& got, const Tensor& want, double tol = 2e-4) {
   INFO(what << ": got " << got.shape().str() << ", want " << want.shape().str());
   REQUIRE(got.shape() == want.shape());
-  const std::vector<float> g = got.to_vector(), w = want.to_vector();
-  double scale = 1e-2, worst = 0;  // floor: near-zero gradients are sums that cancel to float noise
-  size_t at = 0;
-  for (float v : w) scale = std::max(scale, double(std::abs(v)));
-  for (size_t i = 0; i < w.size(); ++i) {
-    const double e = std::isfinite(g[i]) ? std::abs(double(g[i]) - w[i]) : INFINITY;
-    if (e > worst) worst = e, at = i;
-  }
-  INFO(what << ": worst |diff| " << worst << " at flat index " << at << " (got " << g[at] << ", want " << w[at]
-            << "), scale " << scale);
-  REQUIRE(worst <= tol * scale);
+  const testing::Worst w = testing::worst_error(got.to_vector(), want.to_vector(), testing::Tolerance{0, 0, tol, 1e-2});
+  INFO(what << ": " << w.str());
+  REQUIRE(w.ok());
 }
 
 // Every parameter has a fixture gradient "<prefix>.grad.<name>" and vice versa; compares them all.

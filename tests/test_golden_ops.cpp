@@ -3,6 +3,8 @@
 // gradient gy, the output y and grad_<input> for every input. We run our float ops forward and
 // backward on the same inputs and compare within float tolerance.
 #include <catch2/catch.hpp>
+
+#include "compare.h"
 #include <cmath>
 #include <functional>
 #include <map>
@@ -33,22 +35,13 @@ struct Golden {
   float meta_float(const std::string& k) const { return std::stof(st.meta(k)); }
 };
 
-// Worst |got - want| relative to max |want| (so small entries of a large tensor do not dominate).
+// Worst |got - want| relative to max |want| (compare.h: so small entries of a large tensor do not
+// dominate).
 double scaled_error(const Tensor& got, const Tensor& want, std::string& where) {
   REQUIRE(got.shape() == want.shape());
-  const std::vector<float> g = got.to_vector(), w = want.to_vector();
-  double scale = 1e-30, worst = 0;
-  for (float v : w) scale = std::max(scale, double(std::abs(v)));
-  for (size_t i = 0; i < w.size(); ++i) {
-    const double e = std::isfinite(g[i]) ? std::abs(double(g[i]) - double(w[i])) / scale : INFINITY;
-    if (e > worst) {
-      worst = e;
-      std::ostringstream os;
-      os << "flat index " << i << ": ours " << g[i] << " torch " << w[i];
-      where = os.str();
-    }
-  }
-  return worst;
+  const testing::Worst w = testing::worst_error(got.to_vector(), want.to_vector(), testing::Tolerance{0, 0, 1, 1e-30});
+  where = w.str();
+  return w.ratio;
 }
 
 // Runs `op` on the fixture's inputs, then backward with gy; compares y and every grad_<input>.

@@ -16,9 +16,7 @@ using namespace genudc::testing;
 
 TEST_CASE("kernels attention: fused SIMD matches the reference (blocks, tails, B > 1)", "[kernels][attention]") {
   Rng rng(41);
-  std::vector<Isa> isas = {Isa::avx2};
-  if (best_isa() == Isa::avx512) isas.push_back(Isa::avx512);
-  for (Isa isa : isas)
+  for (Isa isa : isas_here())
     for (const AttentionShape s : {AttentionShape{1, 4, 7, 0.5f}, AttentionShape{2, 16, 96, 0.25f},
                                    AttentionShape{2, 19, 200, 0.23f}, AttentionShape{1, 8, 97, 3.0f}}) {
       INFO(isa_name(isa) << " B" << s.B << " Dh" << s.Dh << " T" << s.T << " scale " << s.scale);

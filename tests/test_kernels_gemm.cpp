@@ -14,10 +14,8 @@ using namespace genudc::testing;
 
 TEST_CASE("kernels gemm: SIMD matches the reference over tails, transposes, strides, beta", "[kernels][gemm]") {
   Rng rng(21);
-  std::vector<Isa> isas = {Isa::avx2};
-  if (best_isa() == Isa::avx512) isas.push_back(Isa::avx512);
   struct Dims { int64_t M, N, K; };
-  for (Isa isa : isas)
+  for (Isa isa : isas_here())
     for (const Dims d : {Dims{1, 1, 1}, Dims{5, 7, 3}, Dims{12, 32, 16}, Dims{13, 33, 17}, Dims{25, 70, 64},
                          Dims{6, 16, 0}, Dims{37, 15, 129}})
       for (int ta = 0; ta < 2; ++ta)

@@ -15,9 +15,7 @@ using namespace genudc::testing;
 
 TEST_CASE("kernels group_norm: SIMD matches the reference (tails, groups, silu, null affine)", "[kernels][group_norm]") {
   Rng rng(31);
-  std::vector<Isa> isas = {Isa::avx2};
-  if (best_isa() == Isa::avx512) isas.push_back(Isa::avx512);
-  for (Isa isa : isas)
+  for (Isa isa : isas_here())
     for (const GroupNormShape base : {GroupNormShape{2, 6, 3, 5, 1e-5f, false}, GroupNormShape{1, 8, 8, 16, 1e-5f, false},
                                       GroupNormShape{2, 12, 4, 37, 1e-5f, false}, GroupNormShape{1, 4, 1, 125, 1e-3f, false}})
       for (bool silu : {false, true})

@@ -1,5 +1,5 @@
 // Helpers shared by the kernel tests: random buffers, a double-precision central-difference gradient
-// of a random projection <f(x), R>, and a worst-element comparison that names the index.
+// of a random projection <f(x), R>, the ISAs to cover; comparisons in compare.h.
 #pragma once
 #include <catch2/catch.hpp>
 
@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "tensor/cpu.h"
+#include "compare.h"
 #include "tensor/rng.h"
 
 namespace genudc::testing {
@@ -52,35 +53,5 @@ inline std::vector<double> numeric_grad(std::vector<double>& x, const std::vecto
   }
   return g;
 }
-
-// Worst |got - want| / (atol + rtol * |want|) over all elements; > 1 fails. NaN in got fails.
-struct Worst {
-  double ratio = 0.0;
-  size_t index = 0;
-  double got = 0.0, want = 0.0;
-  std::string str() const {
-    return "worst element " + std::to_string(index) + ": got " + std::to_string(got) + " want " +
-           std::to_string(want) + " (error ratio " + std::to_string(ratio) + ")";
-  }
-};
-
-template <class A, class B>
-Worst worst_error(const std::vector<A>& got, const std::vector<B>& want, double atol, double rtol) {
-  Worst w;
-  REQUIRE(got.size() == want.size());
-  for (size_t i = 0; i < got.size(); ++i) {
-    const double g = double(got[i]), t = double(want[i]);
-    const double r = std::isfinite(g) ? std::abs(g - t) / (atol + rtol * std::abs(t)) : std::numeric_limits<double>::infinity();
-    if (r > w.ratio || (i == 0 && !std::isfinite(r))) w = {r, i, g, t};
-  }
-  return w;
-}
-
-#define GENUDC_CHECK_CLOSE(got, want, atol, rtol)                          \
-  do {                                                                     \
-    const auto worst_ = genudc::testing::worst_error(got, want, atol, rtol); \
-    INFO(worst_.str());                                                    \
-    CHECK(worst_.ratio <= 1.0);                                            \
-  } while (0)
 
 }  // namespace genudc::testing

@@ -6,6 +6,8 @@
 // plus single elements of each tensor, and along one random direction over all tensors at once (for the
 // U-Nets, the per-tensor checks cover a random subset of the parameters besides the inputs). Pass: |fd - tape| <= rtol * max(|fd|, |tape|) + atol.
 #include <catch2/catch.hpp>
+
+#include "compare.h"
 #include <cmath>
 #include <functional>
 #include <sstream>
@@ -63,9 +65,9 @@ void check_grads(const std::string& what, const std::function<Tensor()>& f, cons
   std::ostringstream fails;
   double worst = 0;
   auto compare = [&](const std::string& label, double fd, double tape) {
-    const double err = std::abs(fd - tape), bound = o.rtol * std::max(std::abs(fd), std::abs(tape)) + o.atol;
-    worst = std::max(worst, err / bound);
-    if (err > bound) fails << what << " " << label << ": finite differences " << fd << ", tape " << tape << "\n";
+    const double r = testing::error_ratio(tape, fd, testing::Tolerance{o.atol, o.rtol});  // compare.h
+    worst = std::max(worst, r);
+    if (!(r <= 1)) fails << what << " " << label << ": finite differences " << fd << ", tape " << tape << "\n";
   };
   // Loss difference along direction u (one vector per tensor in `which`): (L(x + h u) - L(x - h u)) / 2h.
   auto directional = [&](const std::vector<size_t>& which, const std::vector<std::vector<float>>& u) {
