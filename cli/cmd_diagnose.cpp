@@ -11,7 +11,7 @@
 #include "tensor/fileio.h"
 #include "tensor/json_text.h"
 #include "train/diagnose.h"
-#include "train/sample.h"
+#include "train/generate.h"
 #include "udc/components.h"
 #include "udc/extract.h"
 #include "udc/mesh_io.h"

@@ -13,10 +13,10 @@
 #include "tensor/fileio.h"
 #include "tensor/json_text.h"
 #include "tensor/rng.h"
-#include "train/sample.h"
+#include "train/generate.h"
 #include "udc/components.h"
 #include "udc/extract.h"
-#include "udc/sample.h"
+#include "udc/surface_sample.h"
 
 namespace {
 

@@ -7,7 +7,7 @@
 #include <memory>
 
 #include "command.h"
-#include "train/sample.h"
+#include "train/generate.h"
 #include "udc/components.h"
 #include "udc/extract.h"
 #include "udc/mesh_io.h"

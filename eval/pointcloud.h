@@ -5,7 +5,7 @@
 #include <string>
 #include <vector>
 
-#include "udc/sample.h"
+#include "udc/surface_sample.h"
 
 namespace genudc {
 

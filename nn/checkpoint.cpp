@@ -34,7 +34,6 @@ void save_checkpoint(const std::string& path, const Module& model, const Metadat
       throw std::invalid_argument(std::string("save_checkpoint: metadata key '") + reserved + "' is reserved");
   st.metadata["format"] = kFormat;
   add_all(st, "model.", model.named_parameters());
-  add_all(st, "model.", model.named_buffers());
   if (optimizer) {
     add_all(st, "optim.", optimizer->state());
     st.metadata["optim.step"] = std::to_string(optimizer->step_count());
@@ -97,9 +96,8 @@ Metadata load_checkpoint(const std::string& path, Module& model, const LoadOptio
 
   // Validate everything before touching the model.
   std::set<std::string> used;
-  const NamedTensors params = model.named_parameters(), buffers = model.named_buffers();
+  const NamedTensors params = model.named_parameters();
   const NamedTensors p = read_all(st, "model.", params, used);
-  const NamedTensors b = read_all(st, "model.", buffers, used);
   NamedTensors optim, ema;
   int64_t optim_step = 0;
   if (opt.optimizer) {
@@ -114,7 +112,6 @@ Metadata load_checkpoint(const std::string& path, Module& model, const LoadOptio
   }
 
   for (size_t i = 0; i < params.size(); ++i) Tensor(params[i].second).copy_(p[i].second);
-  for (size_t i = 0; i < buffers.size(); ++i) Tensor(buffers[i].second).copy_(b[i].second);
   if (opt.optimizer) opt.optimizer->load_state(optim, optim_step);
   if (opt.ema) opt.ema->load_shadow(ema);
   return st.metadata;

@@ -1,6 +1,6 @@
 // genudc checkpoints: one safetensors file per save, written atomically (temporary file + rename).
 //
-// Tensors (all F32): "model.<param>" and "model.<buffer>", optional "optim.m.<param>",
+// Tensors (all F32): "model.<param>", optional "optim.m.<param>",
 // "optim.v.<param>" (AdamW state), optional "ema.<param>". Metadata (string -> string): the caller's
 // entries (e.g. "config" = model_config_to_string(cfg), "step", "rng" = rng_state_to_string(rng)) plus
 // "format" = "genudc-checkpoint-1", "optim.step" when the optimiser is saved, "ema.decay" with the EMA.

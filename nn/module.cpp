@@ -25,20 +25,14 @@ void Module::add_child(const std::string& name, std::unique_ptr<Module> child) {
   children_.emplace_back(name, std::move(child));
 }
 
-void Module::collect(const std::string& prefix, bool buffers, NamedTensors& out) const {
-  for (const auto& [name, t] : buffers ? buffers_ : params_) out.emplace_back(prefix + name, t);
-  for (const auto& [name, child] : children_) child->collect(prefix + name + ".", buffers, out);
+void Module::collect(const std::string& prefix, NamedTensors& out) const {
+  for (const auto& [name, t] : params_) out.emplace_back(prefix + name, t);
+  for (const auto& [name, child] : children_) child->collect(prefix + name + ".", out);
 }
 
 NamedTensors Module::named_parameters() const {
   NamedTensors out;
-  collect("", false, out);
-  return out;
-}
-
-NamedTensors Module::named_buffers() const {
-  NamedTensors out;
-  collect("", true, out);
+  collect("", out);
   return out;
 }
 

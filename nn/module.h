@@ -2,8 +2,7 @@
 // named_parameters(), train()/eval(), options structs with chained setters and PyTorch's defaults)
 // without its machinery: no ModuleHolder / TORCH_MODULE / AnyModule, plain classes instead.
 //
-// A Module owns its parameters (leaf Tensors with requires_grad), its buffers (non-trainable tensors
-// saved in checkpoints) and its children (std::unique_ptr, registered by name). named_parameters()
+// A Module owns its parameters (leaf Tensors with requires_grad) and its children (std::unique_ptr, registered by name). named_parameters()
 // walks them in registration order with dotted names ("down.0.res.1.conv1.weight"): the names are the
 // checkpoint keys and the keys of the PyTorch golden fixtures. Modules are neither copyable nor
 // movable (parents keep plain pointers to their children); build them in place or hold them by
@@ -46,7 +45,6 @@ class Module {
   // Parameters of this module and (recursively) its children, in registration order, dotted names.
   NamedTensors named_parameters() const;
   std::vector<Tensor> parameters() const;
-  NamedTensors named_buffers() const;
   int64_t parameter_count() const;  // total number of scalars
 
   void train(bool on = true);  // recursive
@@ -68,9 +66,9 @@ class Module {
 
  private:
   void add_child(const std::string& name, std::unique_ptr<Module> child);
-  void collect(const std::string& prefix, bool buffers, NamedTensors& out) const;
+  void collect(const std::string& prefix, NamedTensors& out) const;
 
-  NamedTensors params_, buffers_;
+  NamedTensors params_;
   std::vector<std::pair<std::string, std::unique_ptr<Module>>> children_;
   bool training_ = true;
 };

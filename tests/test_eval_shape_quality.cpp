@@ -5,7 +5,7 @@
 #include "eval/shape_quality.h"
 #include "tensor/rng.h"
 #include "train/synth.h"
-#include "udc/sample.h"
+#include "udc/surface_sample.h"
 
 using namespace genudc;
 

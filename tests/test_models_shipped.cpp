@@ -10,10 +10,10 @@
 #include "eval/shape_quality.h"
 #include "tensor/fileio.h"
 #include "tensor/rng.h"
-#include "train/sample.h"
+#include "train/generate.h"
 #include "udc/components.h"
 #include "udc/extract.h"
-#include "udc/sample.h"
+#include "udc/surface_sample.h"
 
 using namespace genudc;
 namespace fs = std::filesystem;

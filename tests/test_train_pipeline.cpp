@@ -9,7 +9,7 @@
 #include "tensor/fileio.h"
 #include "train/diagnose.h"
 #include "train/pipeline.h"
-#include "train/sample.h"
+#include "train/generate.h"
 #include "train/toy_grids.h"
 #include "train/trainer.h"
 #include "train_test_util.h"

@@ -5,7 +5,7 @@
 
 #include "tensor/autograd.h"
 #include "tensor/progress.h"
-#include "train/sample.h"
+#include "train/generate.h"
 #include "udc/extract.h"
 #include "udc/surface_distance.h"
 

@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "mesh.h"
-#include "sample.h"
+#include "surface_sample.h"
 
 namespace genudc {
 

@@ -4,7 +4,7 @@
 #include <cmath>
 #include <numeric>
 
-#include "sample.h"
+#include "surface_sample.h"
 #include "tensor/rng.h"
 
 namespace genudc {

@@ -1,6 +1,6 @@
 // The UDC grid of one shape and the transform between the mesh's units and grid units. This header
 // owns the F/V layout: every other folder (the network encoding in train/dataset.h, the symmetries in
-// train/augment.h, generation in train/sample.h) refers here instead of describing it again.
+// train/augment.h, generation in train/generate.h) refers here instead of describing it again.
 //
 // Grid units: node (i, j, k) sits at (i, j, k), cube (i, j, k) spans [i, i+1] x [j, j+1] x [k, k+1],
 // i, j, k in [0, X). Layouts (channel first, k fastest):

@@ -1,4 +1,4 @@
-#include "sample.h"
+#include "surface_sample.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "sample.h"
+#include "generate.h"
 
 #include <algorithm>
 #include <filesystem>
