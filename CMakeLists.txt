@@ -50,7 +50,7 @@ endfunction()
 # tensor -> nn -> udc -> train -> eval -> cli (bench beside cli). udc uses tensor only; eval uses udc.
 genudc_add_library(genudc_tensor tensor OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json xsimd_headers)
 genudc_add_library(genudc_nn nn genudc_tensor)
-genudc_add_library(genudc_udc udc genudc_tensor Eigen3::Eigen OpenMeshCore nanoflann::nanoflann)
+genudc_add_library(genudc_udc udc genudc_tensor Eigen3::Eigen OpenMeshCore OpenMeshTools nanoflann::nanoflann)
 genudc_add_library(genudc_train train genudc_nn genudc_udc)
 genudc_add_library(genudc_eval eval genudc_udc)
 

@@ -1,11 +1,13 @@
 // `genudc extract FILE.udc -o OUT.obj|OUT.ply [--orient] [--postprocess] [--shape-diagonal]
-// [--units input|grid]`: .udc -> triangle mesh.
+// [--units input|grid] [--smooth N] [--decimate RATIO]`: .udc -> triangle mesh, optionally smoothed
+// and decimated with OpenMesh (udc/mesh_processing.h).
 #include <cstdio>
 #include <memory>
 
 #include "command.h"
 #include "udc/extract.h"
 #include "udc/mesh_io.h"
+#include "udc/mesh_processing.h"
 #include "udc/postprocess.h"
 #include "udc/udc_file.h"
 
@@ -15,7 +17,15 @@ namespace {
 struct ExtractCmdOptions {
   std::string input, output, units = "input";
   bool orient = false, postprocess = false, shape_diagonal = false;
+  int smooth = 0;        // Laplacian iterations
+  double decimate = 1;   // fraction of the triangles to keep
 };
+
+void report_split(const MeshProcessStats& s) {
+  if (s.split_faces > 0 || s.flipped_faces > 0)
+    std::printf("  (half-edge view: %lld non-manifold faces kept apart and fixed, %lld attached reversed)\n",
+                (long long)s.split_faces, (long long)s.flipped_faces);
+}
 
 void run_extract(const ExtractCmdOptions& o) {
   UdcGrid grid = load_udc(o.input);
@@ -28,7 +38,18 @@ void run_extract(const ExtractCmdOptions& o) {
   eo.orient = o.orient;
   eo.shape_diagonal = o.shape_diagonal;
   eo.grid_units = (o.units == "grid");
-  const TriMesh mesh = extract_mesh(grid, eo);
+  TriMesh mesh = extract_mesh(grid, eo);
+  if (o.smooth > 0) {
+    const MeshProcessStats s = smooth_mesh(mesh, o.smooth);
+    std::printf("smooth: %d Laplacian iterations (OpenMesh)\n", o.smooth);
+    report_split(s);
+  }
+  if (o.decimate < 1) {
+    const MeshProcessStats s = decimate_mesh(mesh, o.decimate);
+    std::printf("decimate: %lld -> %lld triangles (OpenMesh quadric)\n", (long long)s.faces_before,
+                (long long)s.faces_after);
+    report_split(s);
+  }
   write_mesh(o.output, mesh);
   std::printf("%s: %zu vertices, %zu triangles (%s units) -> %s\n", o.input.c_str(), mesh.vertices.size(),
               mesh.faces.size(), o.units.c_str(), o.output.c_str());
@@ -41,6 +62,11 @@ CommandRegistrar reg("extract", "Extract the triangle mesh of a .udc file", [](C
   cmd.add_flag("--orient", o->orient, "Consistent face orientation per connected component (outwards)");
   cmd.add_flag("--postprocess", o->postprocess, "Remove dangling quads and fill small holes in F first");
   cmd.add_flag("--shape-diagonal", o->shape_diagonal, "Split each quad along its shorter diagonal");
+  cmd.add_option("--smooth", o->smooth,
+                 "Laplacian smoothing iterations (OpenMesh, uniform weights; boundary and non-manifold vertices stay)")
+      ->check(CLI::Range(0, 10000));
+  cmd.add_option("--decimate", o->decimate, "Keep this fraction of the triangles (OpenMesh quadric decimation), in (0, 1]")
+      ->check(CLI::Range(1e-9, 1.0));
   cmd.add_option("--units", o->units, "Output units: input (the fitted mesh's) or grid")
       ->check(CLI::IsMember({"input", "grid"}));
   cmd.callback([o] { run_extract(*o); });

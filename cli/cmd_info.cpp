@@ -1,6 +1,9 @@
 // `genudc info FILE`: what a file holds, by content. A safetensors file is a .udc grid when it has
 // the .udc metadata key (other kinds, e.g. checkpoints, get their own branch in describe_safetensors);
-// otherwise its tensors and metadata are listed. Mesh files (by extension) get counts and bounds.
+// otherwise its tensors and metadata are listed. Mesh files (by extension) get counts, bounds and a
+// topology report: boundary and non-manifold edges and vertices, components, orientation,
+// watertightness (udc/surface_metrics.h mesh_quality) and what OpenMesh's half-edge view of the mesh
+// has to split off or reverse (udc/mesh_processing.h).
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -9,6 +12,8 @@
 #include "tensor/fileio.h"
 #include "tensor/safetensors.h"
 #include "udc/mesh_io.h"
+#include "udc/mesh_processing.h"
+#include "udc/surface_metrics.h"
 #include "udc/udc_file.h"
 
 namespace genudc {
@@ -58,6 +63,17 @@ void describe_mesh(const std::string& path) {
     }
   std::printf("%s: mesh, %zu vertices, %zu triangles\n", path.c_str(), m.vertices.size(), m.faces.size());
   std::printf("  bounds  (%g, %g, %g) .. (%g, %g, %g)\n", lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]);
+  const MeshQuality q = mesh_quality(m);
+  const MeshProcessStats h = halfedge_view(m);
+  std::printf("  edges   %lld: %lld boundary, %lld non-manifold (3+ faces); %lld non-manifold vertices\n",
+              (long long)q.edges, (long long)q.boundary_edges, (long long)q.non_manifold_edges,
+              (long long)q.non_manifold_vertices);
+  std::printf("  components %lld; consistently oriented: %s (%lld edges traversed the same way by both faces)\n",
+              (long long)q.components, q.consistently_oriented() ? "yes" : "no", (long long)q.inconsistent_edges);
+  std::printf("  watertight (closed, manifold, oriented): %s\n",
+              q.manifold() && q.boundary_edges == 0 && q.consistently_oriented() && !m.faces.empty() ? "yes" : "no");
+  std::printf("  half-edge view (OpenMesh): %lld faces kept apart (non-manifold), %lld attached reversed\n",
+              (long long)h.split_faces, (long long)h.flipped_faces);
 }
 
 void run_info(const std::string& path) {
