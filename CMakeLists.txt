@@ -12,6 +12,7 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 option(GENUDC_SANITIZE "Build with AddressSanitizer + UBSan" OFF)
 
 include(third_party/deps.cmake)
+include(GNUInstallDirs)
 
 # Portable baseline: any x86-64 with AVX2 + FMA. AVX-512 code lives only in *_avx512.cpp translation
 # units (compiled with their own flags) and is chosen at run time (tensor/cpu.h).
@@ -37,11 +38,13 @@ function(genudc_add_library name dir)
   endforeach()
   if(srcs)
     add_library(${name} STATIC ${srcs})
-    target_include_directories(${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+    target_include_directories(${name} PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
+                                              $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/genudc>)
     target_link_libraries(${name} PUBLIC ${ARGN})
   else()  # a folder with headers only (so far)
     add_library(${name} INTERFACE)
-    target_include_directories(${name} INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
+    target_include_directories(${name} INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
+                                                 $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/genudc>)
     target_link_libraries(${name} INTERFACE ${ARGN})
   endif()
 endfunction()
@@ -58,6 +61,26 @@ genudc_add_library(genudc_eval eval genudc_udc)
 file(GLOB cli_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/bench/*.cpp)
 add_executable(genudc ${cli_srcs})
 target_link_libraries(genudc PRIVATE genudc_train genudc_eval CLI11::CLI11)
+
+# Embedding (docs/embedding.md): `cmake --install` puts the libraries, their headers (as
+# include/genudc/<layer>/*.h, included as "udc/fit.h") and genudcConfig.cmake, so that
+# find_package(genudc) + target_link_libraries(app genudc::genudc) work.
+add_library(genudc_all INTERFACE)
+set_target_properties(genudc_all PROPERTIES EXPORT_NAME genudc)
+target_link_libraries(genudc_all INTERFACE genudc_train genudc_eval)
+install(TARGETS genudc_tensor genudc_nn genudc_udc genudc_train genudc_eval genudc_all xsimd_headers
+        EXPORT genudcTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(TARGETS genudc RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+foreach(layer tensor nn udc train eval)
+  install(DIRECTORY ${layer} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/genudc FILES_MATCHING PATTERN "*.h")
+endforeach()
+install(EXPORT genudcTargets NAMESPACE genudc:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/genudc)
+include(CMakePackageConfigHelpers)
+configure_package_config_file(cmake/genudcConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/genudcConfig.cmake
+                              INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/genudc)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/genudcConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/genudcConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/genudcConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/genudc)
 
 enable_testing()
 add_subdirectory(tests)

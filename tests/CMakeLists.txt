@@ -19,3 +19,10 @@ target_compile_definitions(genudc_tests PRIVATE
   GENUDC_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
 include(Catch)
 catch_discover_tests(genudc_tests DISCOVERY_MODE PRE_TEST PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
+
+# The embedding example, built against `cmake --install` of this build (tests/install_example.cmake).
+add_test(NAME install_example
+         COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+                 -DWORK_DIR=${PROJECT_BINARY_DIR}/install_example
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/install_example.cmake)
+set_tests_properties(install_example PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2" TIMEOUT 600)
