@@ -1,5 +1,5 @@
 // Helpers shared by the kernel tests: random buffers, a double-precision central-difference gradient
-// of a random projection <f(x), R>, and a worst-element comparison that names the index.
+// of a random projection <f(x), R>, the ISAs to cover; comparisons in compare.h.
 #pragma once
 #include <catch2/catch.hpp>
 
@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include "tensor/cpu.h"
+#include "compare.h"
 #include "tensor/rng.h"
 
 namespace genudc::testing {
@@ -18,6 +20,13 @@ template <class T>
 std::vector<T> random_vec(size_t n, Rng& rng, double lo = -1.0, double hi = 1.0) {
   std::vector<T> v(n);
   for (auto& e : v) e = T(lo + (hi - lo) * rng.uniform_double());
+  return v;
+}
+
+// The ISAs whose kernels run on this machine (AVX2 always; AVX-512 where the CPU has it).
+inline std::vector<Isa> isas_here() {
+  std::vector<Isa> v = {Isa::avx2};
+  if (best_isa() == Isa::avx512) v.push_back(Isa::avx512);
   return v;
 }
 
@@ -44,35 +53,5 @@ inline std::vector<double> numeric_grad(std::vector<double>& x, const std::vecto
   }
   return g;
 }
-
-// Worst |got - want| / (atol + rtol * |want|) over all elements; > 1 fails. NaN in got fails.
-struct Worst {
-  double ratio = 0.0;
-  size_t index = 0;
-  double got = 0.0, want = 0.0;
-  std::string str() const {
-    return "worst element " + std::to_string(index) + ": got " + std::to_string(got) + " want " +
-           std::to_string(want) + " (error ratio " + std::to_string(ratio) + ")";
-  }
-};
-
-template <class A, class B>
-Worst worst_error(const std::vector<A>& got, const std::vector<B>& want, double atol, double rtol) {
-  Worst w;
-  REQUIRE(got.size() == want.size());
-  for (size_t i = 0; i < got.size(); ++i) {
-    const double g = double(got[i]), t = double(want[i]);
-    const double r = std::isfinite(g) ? std::abs(g - t) / (atol + rtol * std::abs(t)) : std::numeric_limits<double>::infinity();
-    if (r > w.ratio || (i == 0 && !std::isfinite(r))) w = {r, i, g, t};
-  }
-  return w;
-}
-
-#define GENUDC_CHECK_CLOSE(got, want, atol, rtol)                          \
-  do {                                                                     \
-    const auto worst_ = genudc::testing::worst_error(got, want, atol, rtol); \
-    INFO(worst_.str());                                                    \
-    CHECK(worst_.ratio <= 1.0);                                            \
-  } while (0)
 
 }  // namespace genudc::testing
