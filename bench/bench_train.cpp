@@ -19,7 +19,7 @@
 #include "tensor/json_text.h"
 #include "cli/command.h"
 #include "train/toy_grids.h"
-#include "train/trainer.h"
+#include "train/step_runner.h"
 
 namespace {
 

@@ -15,7 +15,7 @@
 #include "nn/unet.h"
 #include "nn/vae.h"
 #include "train/run_config.h"
-#include "train/trainer.h"
+#include "train/latent_stats.h"
 
 namespace genudc {
 

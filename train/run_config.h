@@ -47,7 +47,7 @@ struct DdpmConfig {
   int timesteps = 1000;
   double beta_start = 1e-4, beta_end = 0.02;
   float ema_decay = 0.999f;
-  std::string latent_norm = "minmax";  // "minmax" | "std" (train/trainer.h LatentStats)
+  std::string latent_norm = "minmax";  // "minmax" | "std" (train/latent_stats.h)
   int latent_copies = 1;  // latents cached per training shape: identity + (copies - 1) distinct symmetries
                           // of data.augment (at most as many as the mode allows)
 };

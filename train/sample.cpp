@@ -10,7 +10,6 @@
 #include "tensor/progress.h"
 #include "train/ddpm.h"
 #include "train/run_config.h"
-#include "train/trainer.h"
 
 namespace genudc {
 

@@ -1,0 +1,50 @@
+#include "train/step_runner.h"
+
+#include <algorithm>
+
+#include "train/optim_step.h"
+#include "train/stage.h"
+
+namespace genudc {
+
+struct StepRunner::State {
+  State(const std::string& name, const RunConfig& c, const std::vector<GridSample>& data)
+      : cfg(c), sc(c.stage(name)), init(sc.seed), rng(loop_rng_seed(sc)) {
+    split.train.resize(data.size());
+    for (size_t i = 0; i < data.size(); ++i) split.train[i] = int(i);
+    auto random_latents = [&] {
+      std::vector<int64_t> dims = cfg.model.latent_shape().vec();
+      dims.insert(dims.begin(), int64_t(std::max<int>(8, sc.batch_size)));
+      return Tensor::normal(Shape(dims), 0, 1, init);
+    };
+    stage = make_stage(name, cfg, data, split, init, random_latents);
+    stage->model().train();
+    optim = std::make_unique<nn::AdamW>(stage->model().named_parameters(),
+                                        nn::AdamWOptions(sc.lr).weight_decay(sc.weight_decay));
+    params = stage->model().parameters();
+  }
+  RunConfig cfg;
+  StageConfig sc;
+  Rng init, rng;
+  Split split;
+  std::unique_ptr<Stage> stage;
+  std::unique_ptr<nn::AdamW> optim;
+  std::vector<Tensor> params;
+  int64_t step = 0;
+};
+
+StepRunner::StepRunner(const std::string& stage, const RunConfig& cfg, const std::vector<GridSample>& data)
+    : state_(std::make_unique<State>(stage, cfg, data)) {}
+StepRunner::~StepRunner() = default;
+
+float StepRunner::step() {
+  LossRow row;
+  row.lr = warmup_lr(state_->sc, state_->step);
+  optimisation_step(*state_->stage, *state_->optim, state_->params, state_->sc, state_->step, state_->rng, row);
+  ++state_->step;
+  return row.loss;
+}
+
+int64_t StepRunner::parameter_count() const { return state_->stage->model().parameter_count(); }
+
+}  // namespace genudc
