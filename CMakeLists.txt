@@ -49,6 +49,12 @@ endfunction()
 # One library per layer; a layer includes only the layers before it:
 # tensor -> nn -> udc -> train -> eval -> cli (bench beside cli). udc uses tensor only; eval uses udc.
 genudc_add_library(genudc_tensor tensor OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json xsimd_headers)
+if(GENUDC_WITH_MPI)  # only tensor/distributed.cpp sees MPI; without it that file is the one-process fallback
+  set_source_files_properties(tensor/distributed.cpp PROPERTIES
+    COMPILE_DEFINITIONS GENUDC_WITH_MPI INCLUDE_DIRECTORIES "${MPI_CXX_INCLUDE_DIRS}"
+    COMPILE_OPTIONS "${MPI_CXX_COMPILE_OPTIONS}")
+  target_link_libraries(genudc_tensor PRIVATE MPI::MPI_CXX)
+endif()
 genudc_add_library(genudc_nn nn genudc_tensor)
 genudc_add_library(genudc_udc udc genudc_tensor Eigen3::Eigen OpenMeshCore nanoflann::nanoflann)
 genudc_add_library(genudc_train train genudc_nn genudc_udc)

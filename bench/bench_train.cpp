@@ -3,7 +3,8 @@
 // and at the preset's batch, each measured in a fresh child process (so peaks do not mix), next to the
 // same architecture in PyTorch (bench/torch_compare_train.py, same process layout, 2 threads).
 //
-// Internal mode (one measurement, one JSON line on stdout): --measure STAGE --batch B.
+// Internal mode (one measurement, one JSON line on stdout): --measure STAGE --batch B [--shards K], also
+// under mpirun (bench/distributed.sh: 1 vs 2 ranks).
 #include <unistd.h>
 
 #include <algorithm>
@@ -15,6 +16,7 @@
 #include <nlohmann/json.hpp>
 
 #include "tensor/cpu.h"
+#include "tensor/distributed.h"
 #include "tensor/fileio.h"
 #include "tensor/json_text.h"
 #include "cli/command.h"
@@ -33,6 +35,8 @@ struct BenchTrainOptions {
   std::string json_out;
   std::string measure;  // internal
   int batch = 0;        // internal
+  int shards = 1;       // internal: train.<stage>.shards (mpirun -np N needs N <= shards)
+  bool sizes = false;   // internal: only the parameter count and the bytes summed over ranks per step
 };
 
 std::string self_exe() { return fs::read_symlink("/proc/self/exe").string(); }
@@ -57,9 +61,15 @@ void measure(const BenchTrainOptions& o) {
   genudc::RunConfig cfg = genudc::load_run_config(resolve_config(o.config));
   genudc::StageConfig& sc = cfg.stage(o.measure);
   sc.batch_size = o.batch;
+  sc.shards = o.shards;
   sc.warmup_steps = 0;
   const auto data = genudc::random_box_grids(cfg.model.resolution, std::max(8, o.batch), 1);
   genudc::StepRunner runner(o.measure, cfg, data);
+  if (o.sizes) {
+    std::printf("%s\n", genudc::json_text(json{{"stage", o.measure}, {"params", runner.parameter_count()},
+                                                {"reduced_bytes_per_step", runner.reduced_bytes()}}).c_str());
+    return;
+  }
   runner.step();  // warm-up: allocator cache, first-touch
   std::vector<double> times;
   float loss = 0;
@@ -73,8 +83,9 @@ void measure(const BenchTrainOptions& o) {
             {"sec_per_step", times[times.size() / 2]}, {"peak_rss_mb", peak_rss_mb()},
             {"peak_live_tensor_mb", double(genudc::allocator_stats().peak_live_bytes) / (1 << 20)},
             {"params", runner.parameter_count()},       {"loss", loss},
-            {"threads", genudc::num_threads()}};
-  std::printf("%s\n", genudc::json_text(j).c_str());
+            {"threads", genudc::num_threads()},         {"ranks", genudc::dist::size()},
+            {"shards", o.shards},                       {"reduced_bytes_per_step", runner.reduced_bytes()}};
+  if (genudc::dist::is_root()) std::printf("%s\n", genudc::json_text(j).c_str());
 }
 
 // Runs `cmd` and parses the last line of its stdout as JSON (null JSON on failure).
@@ -160,6 +171,9 @@ genudc::CommandRegistrar reg("bench", "train", "Seconds per step and peak memory
                                cmd.add_option("--measure", o->measure, "(internal) measure one stage")
                                    ->check(CLI::IsMember({"vae", "diffusion", "refiner"}));
                                cmd.add_option("--batch", o->batch, "(internal) batch of --measure");
+                               cmd.add_option("--shards", o->shards, "(internal) gradient shards of --measure (bench/distributed.sh)")
+                                   ->check(CLI::PositiveNumber);
+                               cmd.add_flag("--sizes", o->sizes, "(internal) with --measure: sizes only, no steps");
                                genudc::add_threads_option(cmd);
                                cmd.callback([o] {
                                  if (!o->measure.empty())

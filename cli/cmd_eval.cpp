@@ -9,6 +9,7 @@
 
 #include "command.h"
 #include "tensor/cpu.h"
+#include "tensor/distributed.h"
 #include "tensor/fileio.h"
 #include "eval/chamfer.h"
 #include "tensor/json_text.h"
@@ -78,11 +79,15 @@ void run_eval(const EvalOptions& o) {
     p.metrics.insert(m);
   }
   if (p.metrics.empty()) throw std::invalid_argument("--metrics: nothing to compute");
-  const EvalSet gen = load_eval_set("gen", list_shape_files(o.gen), p, 1, true);
-  const EvalSet ref = load_eval_set("ref", list_shape_files(o.ref), p, 2, true);
+  EvalSet gen, ref;
+  dist::agree([&] {  // every rank loads both sets (a bad file anywhere stops all); the matrices are split
+    gen = load_eval_set("gen", list_shape_files(o.gen), p, 1, true);
+    ref = load_eval_set("ref", list_shape_files(o.ref), p, 2, true);
+  });
   if (p.metrics.count("emd") && p.points > 4096 && p.emd == EmdMethod::exact)
     std::fprintf(stderr, "note: exact EMD is O(n^3) per pair; --points %d will be slow\n", p.points);
   const EvalResult r = evaluate(gen, ref, p, true);
+  if (!dist::is_root()) return;  // rank 0 alone reports and writes
 
   std::printf("genudc eval: %zu generated vs %zu reference shapes, %d points, normalisation %s, EMD %s, seed %llu\n",
               gen.clouds.size(), ref.clouds.size(), p.points, normalization_name(p.norm), emd_method_name(p.emd),

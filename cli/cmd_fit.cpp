@@ -4,6 +4,7 @@
 #include <memory>
 
 #include "command.h"
+#include "tensor/distributed.h"
 #include "tensor/fileio.h"
 #include "udc/batch.h"
 
@@ -20,14 +21,24 @@ struct FitOptions {
 void run_fit(const FitOptions& o) {
   const std::vector<std::string> files = collect_mesh_inputs(o.inputs);
   if (files.empty()) throw std::runtime_error("no mesh files (.obj .off .ply .stl) found in the inputs");
-  const std::vector<FitRecord> records = fit_batch(files, o.out_dir, o.resolution, !o.quiet);
+  // Under MPI each rank fits a contiguous share of the files into OUTDIR (a folder every rank can
+  // write); the records are gathered in input order.
+  const dist::Range mine = dist::my_share(int64_t(files.size()));
+  std::vector<FitRecord> records;
+  dist::agree([&] { records = fit_batch(files, o.out_dir, o.resolution, !o.quiet, mine.first, mine.last); });
+  if (dist::size() > 1) {
+    const std::vector<FitRecord> own(records.begin() + mine.first, records.begin() + mine.last);
+    records.clear();
+    for (const std::string& part : dist::all_gather(fit_records_to_json(own)))
+      for (FitRecord& r : fit_records_from_json(part)) records.push_back(std::move(r));
+  }
   int failed = 0;
   for (const FitRecord& r : records)
     if (!r.ok) {
       ++failed;
-      std::fprintf(stderr, "genudc fit: failed: %s\n", r.error.c_str());
+      if (dist::is_root()) std::fprintf(stderr, "genudc fit: failed: %s\n", r.error.c_str());
     }
-  if (!o.json.empty()) write_file_atomic(o.json, fit_summary_json(records, o.resolution));
+  if (!o.json.empty() && dist::is_root()) write_file_atomic(o.json, fit_summary_json(records, o.resolution));
   std::printf("fit %zu meshes at %d^3: %zu written to %s, %d failed\n", records.size(), o.resolution,
               records.size() - size_t(failed), o.out_dir.c_str(), failed);
   if (failed) throw ExitCode{2};

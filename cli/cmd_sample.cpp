@@ -7,6 +7,7 @@
 #include <memory>
 
 #include "command.h"
+#include "tensor/distributed.h"
 #include "train/sample.h"
 #include "udc/components.h"
 #include "udc/extract.h"
@@ -58,8 +59,14 @@ void run_sample(SampleCliOptions o) {
   if (o.run.empty() == o.model.empty()) throw std::invalid_argument("give exactly one of --model and --run");
   o.gen.dir = o.model.empty() ? o.run : o.model;
   o.gen.trajectory_frames = o.trajectory ? 10 : 0;
+  // Under MPI each rank generates and writes a contiguous share of the batches (OUTDIR: a folder every
+  // rank can write); rank 0 reports the totals.
+  const genudc::dist::Range share = genudc::dist::my_share((o.gen.n + o.gen.batch - 1) / o.gen.batch);
+  o.gen.first_batch = int(share.first);
+  o.gen.last_batch = int(share.last);
   std::vector<genudc::Trajectory> trajectories;
-  const std::vector<genudc::GridSample> shapes = genudc::generate(o.gen, nullptr, &trajectories);
+  std::vector<genudc::GridSample> shapes;
+  genudc::dist::agree([&] { shapes = genudc::generate(o.gen, nullptr, &trajectories); });
   std::filesystem::create_directories(o.out);
   int64_t faces = 0, empty = 0, removed = 0;
   for (size_t i = 0; i < shapes.size(); ++i) {
@@ -76,10 +83,13 @@ void run_sample(SampleCliOptions o) {
     }
     genudc::write_mesh(base + ".obj", m);
   }
-  std::printf("wrote %zu samples to %s (.udc + .obj), %lld triangles in all, %lld empty", shapes.size(), o.out.c_str(),
-              (long long)faces, (long long)empty);
+  const std::vector<double> counts = genudc::dist::all_gather(std::vector<double>{double(shapes.size()), double(faces), double(empty), double(removed)});
+  double total[4] = {0, 0, 0, 0};
+  for (size_t i = 0; i < counts.size(); ++i) total[i % 4] += counts[i];
+  std::printf("wrote %lld samples to %s (.udc + .obj), %lld triangles in all, %lld empty", (long long)total[0], o.out.c_str(),
+              (long long)total[1], (long long)total[2]);
   if (o.min_component > 0)
-    std::printf(", %lld quads in pieces < %g x the largest removed", (long long)removed, o.min_component);
+    std::printf(", %lld quads in pieces < %g x the largest removed", (long long)total[3], o.min_component);
   std::printf("\n");
 }
 

@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "command.h"
+#include "tensor/distributed.h"
 #include "tensor/fileio.h"
 #include "tensor/json_text.h"
 #include "train/trainer.h"
@@ -22,11 +23,16 @@ void run_train(const TrainCliOptions& o) {
   std::string config = o.config;
   const std::string saved = (std::filesystem::path(o.out) / "config.json").string();
   if (config.empty()) {
-    if (!std::filesystem::exists(saved)) throw std::invalid_argument("--config is required for a new run folder");
+    if (!std::filesystem::exists(saved))
+      throw genudc::dist::AgreedError("--config is required for a new run folder");  // seen by every rank
     config = saved;
   }
-  const genudc::RunConfig cfg = genudc::load_run_config(config);
-  const std::vector<genudc::GridSample> data = genudc::load_udc_folder(o.data);
+  genudc::RunConfig cfg;
+  std::vector<genudc::GridSample> data;
+  genudc::dist::agree([&] {  // a bad file on any rank stops all ranks with one message
+    cfg = genudc::load_run_config(config);
+    data = genudc::load_udc_folder(o.data);
+  });
   genudc::TrainOptions t;
   t.run_dir = o.out;
   t.steps = o.steps;
@@ -38,7 +44,7 @@ void run_train(const TrainCliOptions& o) {
               o.stage.c_str(), (long long)r.start_step, (long long)r.steps, r.seconds,
               r.seconds > 0 ? double(ran) / r.seconds : 0.0, double(first), double(last), int(data.size()),
               r.checkpoint.c_str());
-  if (!o.json.empty()) {
+  if (!o.json.empty() && genudc::dist::is_root()) {
     nlohmann::json j = {{"stage", o.stage},        {"start_step", r.start_step},
                         {"steps", r.steps},        {"seconds", r.seconds},
                         {"first_loss", first},     {"last_loss", last},

@@ -2,8 +2,13 @@
 #include <cstdio>
 #include <map>
 
+#include <chrono>
+#include <sstream>
+#include <thread>
+
 #include "command.h"
 #include "tensor/cpu.h"
+#include "tensor/distributed.h"
 
 namespace genudc {
 
@@ -25,8 +30,21 @@ void add_threads_option(CLI::App& cmd) {
 
 }  // namespace genudc
 
+// The command line as "genudc train vae" for error messages.
+std::string command_name(const CLI::App& app) {
+  std::string cmd = "genudc";
+  for (const CLI::App* sub = &app; sub && !sub->get_subcommands().empty();) {
+    sub = sub->get_subcommands().front();
+    cmd += " " + sub->get_name();
+  }
+  return cmd;
+}
+
 int main(int argc, char** argv) {
   using namespace genudc;
+  // Under mpirun (docs/distributed.md): rank 0 alone prints; the other ranks' stdout goes nowhere.
+  dist::Session mpi(argc, argv);
+  if (!dist::is_root() && !std::freopen("/dev/null", "w", stdout)) return 1;
   CLI::App app{"genudc: Unsigned Dual Contouring meshes: fitting, extraction, generation (VAE + latent DDPM + "
                "vertex refiner) and evaluation, on a from-scratch CPU engine."};
   app.require_subcommand(1);
@@ -43,17 +61,23 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    if (dist::is_root()) return app.exit(e);
+    std::ostringstream sink;  // every rank parses the same line: rank 0 speaks for them
+    return app.exit(e, sink, sink);
   } catch (const ExitCode& e) {
     return e.code;
-  } catch (const std::exception& e) {
-    std::string cmd = "genudc";
-    for (const CLI::App* sub = &app; sub && !sub->get_subcommands().empty();) {
-      sub = sub->get_subcommands().front();
-      cmd += " " + sub->get_name();
-    }
-    std::fprintf(stderr, "%s: error: %s\n", cmd.c_str(), e.what());
+  } catch (const dist::AgreedError& e) {  // the same error on every rank
+    if (dist::is_root()) std::fprintf(stderr, "%s: error: %s\n", command_name(app).c_str(), e.what());
     return 1;
+  } catch (const std::exception& e) {
+    if (dist::size() == 1) {
+      std::fprintf(stderr, "%s: error: %s\n", command_name(app).c_str(), e.what());
+      return 1;
+    }
+    // One rank failed on its own (or all did outside dist::agree): rank 0 reports at once, another rank
+    // after a second, so that an error every rank hits is printed once before MPI_Abort ends the job.
+    if (!dist::is_root()) std::this_thread::sleep_for(std::chrono::seconds(1));
+    dist::abort(command_name(app), e.what(), 1);
   }
   return 0;
 }

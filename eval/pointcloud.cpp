@@ -8,6 +8,7 @@
 #include <cstring>
 #include <stdexcept>
 
+#include "tensor/distributed.h"
 #include "tensor/fileio.h"
 #include "tensor/progress.h"
 
@@ -184,28 +185,37 @@ void normalize_cloud(PointCloud& pc, Normalization n, bool from_mesh) {
     for (int k = 0; k < 3; ++k) p[k] = float((p[k] - c[k]) * s);
 }
 
-std::vector<double> pairwise_matrix(int na, int nb, bool symmetric, const std::function<double(int, int)>& dist,
+std::vector<double> pairwise_matrix(int na, int nb, bool symmetric, const std::function<double(int, int)>& distance,
                                     Progress* progress) {
   if (symmetric && na != nb) throw std::invalid_argument("pairwise_matrix: symmetric needs a square matrix");
   std::vector<std::pair<int, int>> pairs;
   for (int i = 0; i < na; ++i)
     for (int j = symmetric ? i + 1 : 0; j < nb; ++j) pairs.push_back({i, j});
-  std::vector<double> d(size_t(na) * nb, 0.0);
-  std::string error;
+  // Under MPI each rank computes a contiguous share of the pairs; the values are gathered in pair order.
+  const dist::Range mine = dist::my_share(int64_t(pairs.size()));
+  std::vector<double> values(size_t(mine.size()));
+  dist::agree([&] {
+    std::string error;
 #pragma omp parallel for schedule(static)
-  for (long long p = 0; p < (long long)pairs.size(); ++p) {
-    const auto [i, j] = pairs[p];
-    try {
-      const double v = dist(i, j);
-      d[size_t(i) * nb + j] = v;
-      if (symmetric) d[size_t(j) * nb + i] = v;
-    } catch (const std::exception& e) {
+    for (long long p = 0; p < (long long)mine.size(); ++p) {
+      const auto [i, j] = pairs[size_t(mine.first + p)];
+      try {
+        values[size_t(p)] = distance(i, j);
+      } catch (const std::exception& e) {
 #pragma omp critical(genudc_pairwise_error)
-      if (error.empty()) error = e.what();
+        if (error.empty()) error = e.what();
+      }
+      if (progress) progress->tick();
     }
-    if (progress) progress->tick();
+    if (!error.empty()) throw std::runtime_error(error);
+  });
+  values = dist::all_gather(values);
+  std::vector<double> d(size_t(na) * nb, 0.0);
+  for (size_t p = 0; p < pairs.size(); ++p) {
+    const auto [i, j] = pairs[p];
+    d[size_t(i) * nb + j] = values[p];
+    if (symmetric) d[size_t(j) * nb + i] = values[p];
   }
-  if (!error.empty()) throw std::runtime_error(error);
   return d;
 }
 

@@ -31,7 +31,8 @@ void normalize_cloud(PointCloud& pc, Normalization n, bool from_mesh);
 
 // D (na x nb, row-major) with D[i * nb + j] = dist(i, j), pairs spread over OpenMP threads with a
 // static schedule (each entry computed by exactly one deterministic call). symmetric: na == nb and
-// dist(i, j) == dist(j, i): only i < j is computed, mirrored, and the diagonal is 0.
+// dist(i, j) == dist(j, i): only i < j is computed, mirrored, and the diagonal is 0. Under MPI a
+// collective (tensor/distributed.h): each rank computes a contiguous share of the pairs, all get D.
 std::vector<double> pairwise_matrix(int na, int nb, bool symmetric, const std::function<double(int, int)>& dist,
                                     Progress* progress = nullptr);
 

@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cstdio>
 
+#include "tensor/distributed.h"
+
 namespace genudc {
 
 using Clock = std::chrono::steady_clock;
@@ -17,7 +19,7 @@ Progress::Progress(std::string label, int64_t total, bool enabled, std::FILE* ou
       total_(total),
       next_line_at_(tenth(total)),
       out_(out),
-      enabled_(enabled),
+      enabled_(enabled && dist::is_root()),  // one bar per job: rank 0's
       tty_(isatty(fileno(out))) {
   start_ = last_draw_ = Clock::now();
 }

@@ -16,6 +16,7 @@ namespace genudc {
 class Progress {
  public:
   // `out` is where the bar goes (stderr; tests pass a file); terminal or not is isatty(fileno(out)).
+  // Under MPI only rank 0 shows its bar (tensor/distributed.h).
   Progress(std::string label, int64_t total, bool enabled = true, std::FILE* out = stderr);
   ~Progress();  // finishes the bar
   void tick(int64_t n = 1);

@@ -17,5 +17,12 @@ target_precompile_headers(genudc_tests PRIVATE <catch2/catch.hpp>)
 target_compile_definitions(genudc_tests PRIVATE
   GENUDC_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   GENUDC_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+# test_distributed.cpp runs the command line, under mpirun when genudc has MPI.
+add_dependencies(genudc_tests genudc)
+set(dist_defs GENUDC_BINARY="$<TARGET_FILE:genudc>")
+if(GENUDC_WITH_MPI)
+  list(APPEND dist_defs GENUDC_MPIEXEC="${MPIEXEC_EXECUTABLE}")
+endif()
+set_source_files_properties(test_distributed.cpp PROPERTIES COMPILE_DEFINITIONS "${dist_defs}" SKIP_PRECOMPILE_HEADERS ON)
 include(Catch)
 catch_discover_tests(genudc_tests DISCOVERY_MODE PRE_TEST PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")

@@ -7,6 +7,7 @@
 #include "nn/checkpoint.h"
 #include "nn/vae.h"
 #include "tensor/autograd.h"
+#include "tensor/distributed.h"
 #include "tensor/fileio.h"
 #include "tensor/progress.h"
 #include "tensor/rng.h"
@@ -18,7 +19,9 @@ namespace genudc {
 
 namespace fs = std::filesystem;
 
-Tensor cached_latents(const RunConfig& cfg, const std::vector<GridSample>& data, const Split& split,
+namespace {
+
+Tensor encode_or_load(const RunConfig& cfg, const std::vector<GridSample>& data, const Split& split,
                       const std::string& run_dir, bool show_progress) {
   const std::string vae_ckpt = checkpoint_path(run_dir, "vae");
   if (!fs::exists(vae_ckpt)) throw FileError(vae_ckpt, "missing: train the vae stage first");
@@ -85,6 +88,22 @@ Tensor cached_latents(const RunConfig& cfg, const std::vector<GridSample>& data,
   st.add("latents", DType::F32, dims, all.data());
   save_safetensors(path, st);
   return all;
+}
+
+}  // namespace
+
+Tensor cached_latents(const RunConfig& cfg, const std::vector<GridSample>& data, const Split& split,
+                      const std::string& run_dir, bool show_progress) {
+  if (dist::size() == 1) return encode_or_load(cfg, data, split, run_dir, show_progress);
+  Tensor z;  // rank 0 encodes (or reads) and writes the cache; the others receive the latents
+  dist::agree([&] {
+    if (dist::is_root()) z = encode_or_load(cfg, data, split, run_dir, show_progress);
+  });
+  std::vector<float> flat = dist::is_root() ? z.to_vector() : std::vector<float>();
+  dist::broadcast(flat, 0);
+  std::vector<int64_t> dims = cfg.model.latent_shape().vec();
+  dims.insert(dims.begin(), int64_t(flat.size()) / cfg.model.latent_shape().numel());
+  return Tensor::from_vector(Shape(dims), flat);
 }
 
 }  // namespace genudc

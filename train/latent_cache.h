@@ -13,7 +13,8 @@
 namespace genudc {
 
 // (M, c, r, r, r): M = the training items times their copies. FileError when RUN_DIR/vae.ckpt is
-// missing or a cache file is bad.
+// missing or a cache file is bad. Under MPI (tensor/distributed.h) a collective: rank 0 encodes or
+// reads the cache and writes it, every rank gets the latents.
 Tensor cached_latents(const RunConfig& cfg, const std::vector<GridSample>& data, const Split& split,
                       const std::string& run_dir, bool show_progress);
 

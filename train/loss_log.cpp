@@ -30,16 +30,14 @@ float parse_float_field(const std::string& s, const std::string& what) {
   return v;
 }
 
-namespace {
-std::vector<std::string> extra_names(const std::string& stage) {
+std::vector<std::string> loss_extra_names(const std::string& stage) {
   if (stage == "vae") return {"recon", "kl"};
   return {};
 }
-}  // namespace
 
 std::string loss_log_csv(const std::string& stage, const std::vector<LossRow>& log) {
   std::string s = "step,loss,lr,grad_norm";
-  for (const std::string& n : extra_names(stage)) s += "," + n;
+  for (const std::string& n : loss_extra_names(stage)) s += "," + n;
   s += "\n";
   for (const LossRow& r : log) {
     s += std::to_string(r.step) + "," + round_trip(r.loss) + "," + round_trip(r.lr) + "," + round_trip(r.grad_norm);

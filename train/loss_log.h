@@ -13,6 +13,9 @@ struct LossRow {
   std::vector<float> extra;  // stage-specific (vae: recon, kl)
 };
 
+// The names of a stage's extra loss columns (vae: recon, kl; the others none).
+std::vector<std::string> loss_extra_names(const std::string& stage);
+
 // The CSV text of a loss log.
 std::string loss_log_csv(const std::string& stage, const std::vector<LossRow>& log);
 // The rows of a loss-log text read from `path` (the header line is skipped); FileError naming the

@@ -1,7 +1,12 @@
 #include "train/optim_step.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <stdexcept>
+
+#include "tensor/distributed.h"
+#include "tensor/ops.h"
 
 namespace genudc {
 
@@ -10,14 +15,78 @@ float warmup_lr(const StageConfig& s, int64_t step) {
   return s.lr * float(step + 1) / float(s.warmup_steps);
 }
 
+void check_shards(const std::string& stage, const StageConfig& sc) {
+  if (dist::size() > sc.shards)
+    throw std::invalid_argument(std::to_string(dist::size()) + " ranks, but train." + stage + ".shards is " +
+                                std::to_string(sc.shards) + ": set shards >= the number of ranks in the config");
+}
+
+int64_t reduced_floats(const std::vector<Tensor>& params, int extras) {
+  int64_t n = 1 + extras;
+  for (const Tensor& p : params) n += p.numel();
+  return n;
+}
+
+namespace {
+
+uint64_t shard_seed(const StageConfig& sc, int64_t step, int shard) {
+  return loop_rng_seed(sc) + 0x9E3779B97F4A7C15ULL * uint64_t(step * sc.shards + shard + 1);
+}
+
+// The update's loss (row.loss, row.extra) and gradient (into the parameters' grads) with K > 1 shards.
+void sharded_gradient(Stage& stage, const std::vector<Tensor>& params, const StageConfig& sc, int64_t step, LossRow& row) {
+  const int K = sc.shards, B = sc.batch_size;
+  const dist::Range mine = dist::my_share(K);
+  std::vector<float> buf;  // per own shard: the gradients of all parameters, the loss, the extras
+  int64_t n = 0;
+  for (int64_t k = mine.first; k < mine.last; ++k) {
+    for (const Tensor& p : params) Tensor(p).zero_grad();
+    const dist::Range part = dist::share(B, int(k), K);
+    const float w = float(part.size()) / float(B);
+    Rng rng(shard_seed(sc, step, int(k)));
+    std::vector<float> extra;
+    Tensor loss = stage.loss(step, int(part.first), int(part.last), rng, extra) * w;
+    loss.backward();
+    if (n == 0) n = reduced_floats(params, int(extra.size()));
+    for (const Tensor& p : params) {
+      const Tensor g = p.grad();
+      if (!g.defined()) {
+        buf.insert(buf.end(), size_t(p.numel()), 0.0f);
+        continue;
+      }
+      const Tensor c = g.contiguous();
+      buf.insert(buf.end(), c.data(), c.data() + c.numel());
+    }
+    buf.push_back(loss.item());
+    for (float e : extra) buf.push_back(w * e);
+  }
+  const std::vector<float> total = dist::ordered_shard_sum(buf, n);
+  int64_t at = 0;
+  for (const Tensor& p : params) {
+    Tensor g = Tensor::empty(p.shape());
+    std::copy(total.begin() + at, total.begin() + at + p.numel(), g.data());
+    Tensor(p).set_grad(g);
+    at += p.numel();
+  }
+  row.loss = total[size_t(at)];
+  row.extra.assign(total.begin() + at + 1, total.end());
+}
+
+}  // namespace
+
 void optimisation_step(Stage& stage, nn::AdamW& optim, const std::vector<Tensor>& params, const StageConfig& sc,
                        int64_t step, Rng& rng, LossRow& row) {
   optim.set_lr(row.lr);
   optim.zero_grad();
-  Tensor loss = stage.loss(step, rng, row.extra);
-  row.loss = loss.item();
-  if (!std::isfinite(row.loss)) return;
-  loss.backward();
+  if (sc.shards > 1) {
+    sharded_gradient(stage, params, sc, step, row);
+    if (!std::isfinite(row.loss)) return;
+  } else {
+    Tensor loss = stage.loss(step, 0, sc.batch_size, rng, row.extra);
+    row.loss = loss.item();
+    if (!std::isfinite(row.loss)) return;
+    loss.backward();
+  }
   row.grad_norm = nn::clip_grad_norm(params, sc.grad_clip > 0 ? sc.grad_clip : std::numeric_limits<float>::max());
   optim.step();
   if (nn::Ema* ema = stage.ema()) ema->update(stage.model());

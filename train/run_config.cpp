@@ -27,6 +27,7 @@ void read_stage(const json& j, const std::string& where, StageConfig& s) {
   r.read("grad_clip", s.grad_clip);
   r.read("checkpoint_every", s.checkpoint_every);
   r.read("seed", s.seed);
+  r.read("shards", s.shards);
   r.finish();
   require(s.steps >= 1, where + ".steps", "must be >= 1");
   require(s.batch_size >= 1, where + ".batch_size", "must be >= 1");
@@ -35,13 +36,16 @@ void read_stage(const json& j, const std::string& where, StageConfig& s) {
   require(s.weight_decay >= 0, where + ".weight_decay", "must be >= 0");
   require(s.grad_clip >= 0, where + ".grad_clip", "must be >= 0 (0 = off)");
   require(s.checkpoint_every >= 1, where + ".checkpoint_every", "must be >= 1");
+  require(s.shards >= 1 && s.shards <= s.batch_size, where + ".shards", "must be in [1, batch_size]");
 }
 
 json stage_json(const StageConfig& s) {
-  return {{"steps", s.steps},         {"batch_size", s.batch_size},
-          {"lr", s.lr},               {"warmup_steps", s.warmup_steps},
-          {"weight_decay", s.weight_decay}, {"grad_clip", s.grad_clip},
-          {"checkpoint_every", s.checkpoint_every}, {"seed", s.seed}};
+  json j = {{"steps", s.steps},         {"batch_size", s.batch_size},
+            {"lr", s.lr},               {"warmup_steps", s.warmup_steps},
+            {"weight_decay", s.weight_decay}, {"grad_clip", s.grad_clip},
+            {"checkpoint_every", s.checkpoint_every}, {"seed", s.seed}};
+  if (s.shards != 1) j["shards"] = s.shards;  // written only when set: older run folders keep their text
+  return j;
 }
 
 RunConfig parse(const json& j, const std::string& src) {

@@ -30,6 +30,10 @@ struct StageConfig {
   float grad_clip = 1.0f;      // global L2 norm; 0 = off
   int64_t checkpoint_every = 200;
   uint64_t seed = 1;           // model init, noise draws and the data order of this stage
+  // The global batch is cut into `shards` parts whose gradients are summed in a fixed order
+  // (train/optim_step.h): N <= shards processes (mpirun -np N) give the same run bit for bit.
+  // 1 = one part (a single process only).
+  int shards = 1;
 };
 
 struct DataConfig {

@@ -97,7 +97,8 @@ std::vector<GridSample> generate(const Pipeline& p, const GenerateOptions& opt, 
   };
   const int64_t evals_per_batch = sampler == "ddpm" ? schedule.T : steps;
   const int batches = (opt.n + opt.batch - 1) / opt.batch;
-  Progress bar("sample " + sampler, evals_per_batch * batches, opt.progress);
+  const int first = std::max(0, opt.first_batch), last = opt.last_batch < 0 ? batches : std::min(batches, opt.last_batch);
+  Progress bar("sample " + sampler, evals_per_batch * std::max(0, last - first), opt.progress);
   SamplerOptions so;
   so.clip_x0 = cfg.sample.clip_x0;
   so.clip_bound = p.stats.bound;
@@ -109,7 +110,7 @@ std::vector<GridSample> generate(const Pipeline& p, const GenerateOptions& opt, 
     all.insert(all.begin(), opt.n);
     *latents = Tensor::empty(Shape(all));
   }
-  for (int b = 0; b < batches; ++b) {
+  for (int b = first; b < last; ++b) {
     const int count = std::min(opt.batch, opt.n - b * opt.batch);
     std::vector<int64_t> dims = shape.vec();
     dims.insert(dims.begin(), count);

@@ -20,6 +20,10 @@ struct GenerateOptions {
   int batch = 4;         // samples per network evaluation
   bool progress = true;
   int trajectory_frames = 0;  // > 0: also decode the x0 estimate at this many evenly spaced steps
+  // Only batches [first_batch, last_batch) of the ceil(n / batch) (last_batch -1: to the end), so that
+  // processes can share the samples (`genudc sample` under MPI): each batch has its own seeded Rng,
+  // so a share's shapes are those of the whole run.
+  int first_batch = 0, last_batch = -1;
 };
 
 // One sample's way from noise to its shape: the decoded x0 estimate at a few timesteps (largest t
@@ -30,7 +34,8 @@ struct Trajectory {
 };
 
 // Shapes named "sample_0000", ...; sample i depends on (seed, i) and the batch size. `latents`, when
-// given, receives the sampled latents (n, c, r, r, r) in the diffusion's normalised space.
+// given, receives the sampled latents (n, c, r, r, r) in the diffusion's normalised space (rows of batches
+// outside [first_batch, last_batch) unspecified).
 // `trajectories`, when given and opt.trajectory_frames > 0, receives one Trajectory per sample.
 std::vector<GridSample> generate(const GenerateOptions& opt, Tensor* latents = nullptr,
                                  std::vector<Trajectory>* trajectories = nullptr);

@@ -37,6 +37,11 @@ Tensor timesteps_tensor(const std::vector<int>& t) {
   return Tensor::from_vector({int64_t(t.size())}, v);
 }
 
+// Samples [first, last) of a batch.
+std::vector<BatchSampler::Pick> part(const std::vector<BatchSampler::Pick>& picks, int first, int last) {
+  return {picks.begin() + first, picks.begin() + last};
+}
+
 std::vector<int> all_rows(int64_t n) {
   std::vector<int> r(static_cast<size_t>(n));
   for (int64_t i = 0; i < n; ++i) r[size_t(i)] = int(i);
@@ -51,8 +56,8 @@ class VaeStage : public Stage {
         joint_fv_(cfg.model.joint_fv),
         vae_(cfg.model, init) {}
   nn::Module& model() override { return vae_; }
-  Tensor loss(int64_t step, Rng& rng, std::vector<float>& extra) override {
-    nn::VaeLoss l = vae_.loss(vae_input(joint_fv_, data_, sampler_.batch(step)), rng);
+  Tensor loss(int64_t step, int first, int last, Rng& rng, std::vector<float>& extra) override {
+    nn::VaeLoss l = vae_.loss(vae_input(joint_fv_, data_, part(sampler_.batch(step), first, last)), rng);
     extra.push_back(l.recon.item());
     extra.push_back(l.kl.item());
     return l.total;
@@ -72,9 +77,9 @@ class RefinerStage : public Stage {
         sampler_(split.train, cfg.refiner.batch_size, cfg.refiner.seed, augment_symmetries(cfg.data)),
         net_(nn::make_refiner(cfg.model, init)) {}
   nn::Module& model() override { return *net_; }
-  Tensor loss(int64_t step, Rng&, std::vector<float>&) override {
+  Tensor loss(int64_t step, int first, int last, Rng&, std::vector<float>&) override {
     Tensor f, v;
-    batch_fv(data_, sampler_.batch(step), f, v);
+    batch_fv(data_, part(sampler_.batch(step), first, last), f, v);
     return nn::refiner_loss(net_->forward(f), v, nn::vertex_mask(f));
   }
 
@@ -98,9 +103,9 @@ class DiffusionStage : public Stage {
   }
   nn::Module& model() override { return *net_; }
   nn::Ema* ema() override { return &ema_; }
-  Tensor loss(int64_t step, Rng& rng, std::vector<float>&) override {
+  Tensor loss(int64_t step, int first, int last, Rng& rng, std::vector<float>&) override {
     std::vector<int> rows;
-    for (const auto& p : sampler_.batch(step)) rows.push_back(p.item);
+    for (const auto& p : part(sampler_.batch(step), first, last)) rows.push_back(p.item);
     NoisedBatch nb = noise_batch(schedule_, gather_rows(latents_, rows), rng);
     return l1_loss(net_->forward(nb.x_t, timesteps_tensor(nb.t)), nb.eps);
   }

@@ -25,8 +25,9 @@ class Stage {
   virtual ~Stage() = default;
   virtual nn::Module& model() = 0;
   virtual nn::Ema* ema() { return nullptr; }
-  // The loss of update `step` (0-based); stage-specific extras appended to `extra`.
-  virtual Tensor loss(int64_t step, Rng& rng, std::vector<float>& extra) = 0;
+  // The loss of samples [first, last) of update `step`'s batch (step 0-based; the whole batch is
+  // [0, batch_size)), the stage's mean over those samples; stage-specific extras appended to `extra`.
+  virtual Tensor loss(int64_t step, int first, int last, Rng& rng, std::vector<float>& extra) = 0;
   virtual nn::Metadata meta() const { return {}; }
   virtual void check_meta(const nn::Metadata& m, const std::string& path) const {}
 };

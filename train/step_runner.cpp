@@ -9,7 +9,8 @@ namespace genudc {
 
 struct StepRunner::State {
   State(const std::string& name, const RunConfig& c, const std::vector<GridSample>& data)
-      : cfg(c), sc(c.stage(name)), init(sc.seed), rng(loop_rng_seed(sc)) {
+      : stage_name(name),
+        cfg(c), sc(c.stage(name)), init(sc.seed), rng(loop_rng_seed(sc)) {
     split.train.resize(data.size());
     for (size_t i = 0; i < data.size(); ++i) split.train[i] = int(i);
     auto random_latents = [&] {
@@ -17,12 +18,14 @@ struct StepRunner::State {
       dims.insert(dims.begin(), int64_t(std::max<int>(8, sc.batch_size)));
       return Tensor::normal(Shape(dims), 0, 1, init);
     };
+    check_shards(name, sc);
     stage = make_stage(name, cfg, data, split, init, random_latents);
     stage->model().train();
     optim = std::make_unique<nn::AdamW>(stage->model().named_parameters(),
                                         nn::AdamWOptions(sc.lr).weight_decay(sc.weight_decay));
     params = stage->model().parameters();
   }
+  std::string stage_name;
   RunConfig cfg;
   StageConfig sc;
   Rng init, rng;
@@ -46,5 +49,9 @@ float StepRunner::step() {
 }
 
 int64_t StepRunner::parameter_count() const { return state_->stage->model().parameter_count(); }
+
+int64_t StepRunner::reduced_bytes() const {
+  return int64_t(sizeof(float)) * reduced_floats(state_->params, int(loss_extra_names(state_->stage_name).size()));
+}
 
 }  // namespace genudc

@@ -18,6 +18,7 @@ class StepRunner {
   ~StepRunner();
   float step();  // returns the loss
   int64_t parameter_count() const;
+  int64_t reduced_bytes() const;  // bytes summed over the ranks per update with shards > 1 (train/optim_step.h)
 
  private:
   struct State;

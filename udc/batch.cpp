@@ -71,7 +71,7 @@ FitRecord fit_one(const std::string& file, const std::string& output, int X) {
 }  // namespace
 
 std::vector<FitRecord> fit_batch(const std::vector<std::string>& files, const std::string& out_dir, int X,
-                                 bool show_progress) {
+                                 bool show_progress, int64_t first, int64_t last) {
   std::error_code ec;
   fs::create_directories(out_dir, ec);
   if (!fs::is_directory(out_dir)) throw std::runtime_error(out_dir + ": cannot create output folder");
@@ -88,10 +88,10 @@ std::vector<FitRecord> fit_batch(const std::vector<std::string>& files, const st
       outputs[i].clear();
     }
   }
-  Progress progress("fit", int64_t(files.size()), show_progress);
-  const int64_t n = int64_t(files.size());
+  if (last < 0) last = int64_t(files.size());
+  Progress progress("fit", last - first, show_progress);
 #pragma omp parallel for schedule(static, 1)
-  for (int64_t i = 0; i < n; ++i) {
+  for (int64_t i = first; i < last; ++i) {
     if (!outputs[size_t(i)].empty()) records[size_t(i)] = fit_one(files[size_t(i)], outputs[size_t(i)], X);
     progress.tick();
   }
@@ -99,20 +99,45 @@ std::vector<FitRecord> fit_batch(const std::vector<std::string>& files, const st
   return records;
 }
 
+namespace {
+nlohmann::json record_json(const FitRecord& r) {
+  return {{"file", r.file},       {"ok", r.ok},           {"error", r.error},
+          {"faces", r.faces},     {"flagged_edges", r.flagged_edges},
+          {"vertices", r.vertices}, {"load_ms", r.load_ms}, {"fit_ms", r.fit_ms},
+          {"output", r.output}};
+}
+}  // namespace
+
+std::string fit_records_to_json(const std::vector<FitRecord>& records) {
+  nlohmann::json a = nlohmann::json::array();
+  for (const FitRecord& r : records) a.push_back(record_json(r));
+  return a.dump();
+}
+
+std::vector<FitRecord> fit_records_from_json(const std::string& text) {
+  std::vector<FitRecord> out;
+  for (const nlohmann::json& j : nlohmann::json::parse(text)) {
+    FitRecord r;
+    j.at("file").get_to(r.file);
+    j.at("ok").get_to(r.ok);
+    j.at("error").get_to(r.error);
+    j.at("faces").get_to(r.faces);
+    j.at("flagged_edges").get_to(r.flagged_edges);
+    j.at("vertices").get_to(r.vertices);
+    j.at("load_ms").get_to(r.load_ms);
+    j.at("fit_ms").get_to(r.fit_ms);
+    j.at("output").get_to(r.output);
+    out.push_back(r);
+  }
+  return out;
+}
+
 std::string fit_summary_json(const std::vector<FitRecord>& records, int X) {
   nlohmann::json meshes = nlohmann::json::array();
   int64_t ok = 0;
   for (const FitRecord& r : records) {
     ok += r.ok;
-    meshes.push_back({{"file", r.file},
-                      {"ok", r.ok},
-                      {"error", r.error},
-                      {"faces", r.faces},
-                      {"flagged_edges", r.flagged_edges},
-                      {"vertices", r.vertices},
-                      {"load_ms", r.load_ms},
-                      {"fit_ms", r.fit_ms},
-                      {"output", r.output}});
+    meshes.push_back(record_json(r));
   }
   nlohmann::json j = {{"resolution", X}, {"ok", ok}, {"failed", int64_t(records.size()) - ok}, {"meshes", meshes}};
   return json_text(j, 2) + "\n";

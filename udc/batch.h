@@ -22,8 +22,14 @@ struct FitRecord {
 std::vector<std::string> collect_mesh_inputs(const std::vector<std::string>& inputs);
 
 // Fits every file at resolution X into out_dir (created if needed). Records are in input order.
+// Only files [first, last) are fitted (last = -1: to the end; the other records stay empty), so that
+// processes can share a batch (`genudc fit` under MPI); output names are checked over all files.
 std::vector<FitRecord> fit_batch(const std::vector<std::string>& files, const std::string& out_dir, int X,
-                                 bool show_progress);
+                                 bool show_progress, int64_t first = 0, int64_t last = -1);
+
+// The records as JSON text and back (for gathering them from several processes).
+std::string fit_records_to_json(const std::vector<FitRecord>& records);
+std::vector<FitRecord> fit_records_from_json(const std::string& text);
 
 // The summary JSON: {"resolution": X, "ok": n, "failed": m, "meshes": [record...]}.
 std::string fit_summary_json(const std::vector<FitRecord>& records, int X);
