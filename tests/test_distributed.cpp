@@ -13,6 +13,7 @@
 
 #include "tensor/distributed.h"
 #include "tensor/fileio.h"
+#include "train/run_config.h"
 #include "train/run_folder.h"
 #include "train/toy_grids.h"
 #include "train_test_util.h"
@@ -40,6 +41,15 @@ TEST_CASE("distributed: shares cover the items, the ordered shard sum adds in sh
   const std::vector<float> sum = dist::ordered_shard_sum(shards, 2);
   REQUIRE(sum == std::vector<float>{(1e8f + 1.0f) + -1e8f, (1.0f + 2.0f) + 3.0f});
   REQUIRE(dist::size() == 1);  // the test binary is one process
+}
+
+TEST_CASE("distributed: train.<stage>.shards is parsed, written only when set, checked against the batch", "[dist]") {
+  RunConfig c = train_test::tiny_model_config();
+  REQUIRE(run_config_to_json_text(c).find("shards") == std::string::npos);  // older run folders keep their text
+  c.vae.shards = 2;
+  REQUIRE(run_config_from_json_text(run_config_to_json_text(c), "cfg.json").vae.shards == 2);
+  c.vae.shards = c.vae.batch_size + 1;
+  REQUIRE_THROWS_WITH(run_config_from_json_text(run_config_to_json_text(c), "cfg.json"), Catch::Contains("vae.shards"));
 }
 
 #ifdef GENUDC_MPIEXEC  // genudc built with MPI (tests/CMakeLists.txt)

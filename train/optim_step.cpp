@@ -16,6 +16,9 @@ float warmup_lr(const StageConfig& s, int64_t step) {
 }
 
 void check_shards(const std::string& stage, const StageConfig& sc) {
+  if (sc.shards < 1 || sc.shards > sc.batch_size)
+    throw std::invalid_argument("train." + stage + ".shards must be in [1, batch_size " + std::to_string(sc.batch_size) +
+                                "], got " + std::to_string(sc.shards));
   if (dist::size() > sc.shards)
     throw std::invalid_argument(std::to_string(dist::size()) + " ranks, but train." + stage + ".shards is " +
                                 std::to_string(sc.shards) + ": set shards >= the number of ranks in the config");

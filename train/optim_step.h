@@ -31,7 +31,8 @@ float warmup_lr(const StageConfig& s, int64_t step);
 void optimisation_step(Stage& stage, nn::AdamW& optim, const std::vector<Tensor>& params, const StageConfig& sc,
                        int64_t step, Rng& rng, LossRow& row);
 
-// std::invalid_argument unless the stage can run on dist::size() ranks: shards >= ranks.
+// std::invalid_argument unless 1 <= shards <= batch_size and the stage can run on dist::size() ranks
+// (shards >= ranks).
 void check_shards(const std::string& stage, const StageConfig& sc);
 
 // Floats all-reduced per update: the gradients plus the loss and its extras.
