@@ -179,11 +179,13 @@ TEST_CASE("distributed: 2 ranks fit and evaluate as 1 rank", "[dist][mpi]") {
 TEST_CASE("distributed: a killed rank ends the job, a bad file stops all ranks with one message", "[dist][mpi]") {
   Scratch s("fail");
   write_tiny_run(s);
-  // Rank 1 (found by its environment) is killed with SIGKILL two seconds into a long run; `timeout`
-  // bounds the test: mpirun must end on its own with an error well before.
+  // Rank 1 (found by its environment) is killed with SIGKILL a second after the job is training (rank 0
+  // wrote config.json, so both ranks passed the setup); `timeout` bounds the test: mpirun must end on its
+  // own with an error well before.
   const std::string script =
-      genudc_cmd(2, train_args(s, "vae", "killed", 1000000) + " > /dev/null 2>&1") + " & job=$!; sleep 3; " +
-      "for p in $(pgrep -P $job); do tr '\\0' '\\n' < /proc/$p/environ | grep -qx OMPI_COMM_WORLD_RANK=1 && kill -9 $p; done; "
+      genudc_cmd(2, train_args(s, "vae", "killed", 1000000) + " > /dev/null 2>&1") + " & job=$!; " +
+      "for i in $(seq 100); do [ -f " + (s / "killed/config.json") + " ] && break; sleep 0.3; done; sleep 1; " +
+      "for p in $(pgrep -P $job); do tr \"\\0\" \"\\n\" < /proc/$p/environ | grep -qx OMPI_COMM_WORLD_RANK=1 && kill -9 $p; done; "
       "wait $job";
   const int code = shell("timeout 60 sh -c '" + script + "'");
   REQUIRE(code != 0);
