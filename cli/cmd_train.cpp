@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "command.h"
+#include "tensor/distributed.h"
 #include "tensor/fileio.h"
 #include "tensor/json_text.h"
 #include "train/trainer.h"
@@ -21,7 +22,7 @@ struct TrainCliOptions {
 
 // RUN_DIR/split.json: the file stems of the training and held-out shapes, so that held-out figures can be
 // computed on exactly the shapes the run never saw (docs/results.md).
-void write_split(const std::string& run_dir, const genudc::RunConfig& cfg, const std::vector<genudc::GridSample>& data) {
+void write_split(const std::string& run_dir, const genudc::RunConfig& cfg, const std::vector<genudc::UdcGrid>& data) {
   const genudc::Split split = genudc::make_split(int(data.size()), cfg.data.holdout_fraction, cfg.data.seed);
   nlohmann::json j = {{"train", nlohmann::json::array()}, {"holdout", nlohmann::json::array()}};
   for (int i : split.train) j["train"].push_back(data[size_t(i)].name);
@@ -33,24 +34,29 @@ void run_train(const TrainCliOptions& o) {
   std::string config = o.config;
   const std::string saved = (std::filesystem::path(o.out) / "config.json").string();
   if (config.empty()) {
-    if (!std::filesystem::exists(saved)) throw std::invalid_argument("--config is required for a new run folder");
+    if (!std::filesystem::exists(saved))
+      throw genudc::dist::AgreedError("--config is required for a new run folder");  // seen by every rank
     config = saved;
   }
-  const genudc::RunConfig cfg = genudc::load_run_config(config);
-  const std::vector<genudc::UdcGrid> data = genudc::load_udc_folder(o.data);
+  genudc::RunConfig cfg;
+  std::vector<genudc::UdcGrid> data;
+  genudc::dist::agree([&] {  // a bad file on any rank stops all ranks with one message
+    cfg = genudc::load_run_config(config);
+    data = genudc::load_udc_folder(o.data);
+  });
   genudc::TrainOptions t;
   t.run_dir = o.out;
   t.steps = o.steps;
   t.resume = o.resume;
   const genudc::TrainResult r = genudc::train_stage(o.stage, cfg, data, t);
-  write_split(o.out, cfg, data);
+  if (genudc::dist::is_root()) write_split(o.out, cfg, data);
   const int64_t ran = r.steps - r.start_step;
   const float first = r.log.empty() ? 0.0f : r.log.front().loss, last = r.log.empty() ? 0.0f : r.log.back().loss;
   std::printf("%s: steps %lld -> %lld in %.1f s (%.2f steps/s), loss %.5g -> %.5g, %d shapes, checkpoint %s\n",
               o.stage.c_str(), (long long)r.start_step, (long long)r.steps, r.seconds,
               r.seconds > 0 ? double(ran) / r.seconds : 0.0, double(first), double(last), int(data.size()),
               r.checkpoint.c_str());
-  if (!o.json.empty()) {
+  if (!o.json.empty() && genudc::dist::is_root()) {
     nlohmann::json j = {{"stage", o.stage},        {"start_step", r.start_step},
                         {"steps", r.steps},        {"seconds", r.seconds},
                         {"first_loss", first},     {"last_loss", last},

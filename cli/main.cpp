@@ -4,9 +4,14 @@
 #include <map>
 #include <new>
 
+#include <chrono>
+#include <sstream>
+#include <thread>
+
 #include "command.h"
 #include "tensor/cpu.h"
 #include "tensor/fileio.h"
+#include "tensor/distributed.h"
 
 namespace genudc {
 
@@ -38,6 +43,16 @@ static std::string command_name(const CLI::App& app) {
 
 }  // namespace genudc
 
+// The command line as "genudc train vae" for error messages.
+std::string command_name(const CLI::App& app) {
+  std::string cmd = "genudc";
+  for (const CLI::App* sub = &app; sub && !sub->get_subcommands().empty();) {
+    sub = sub->get_subcommands().front();
+    cmd += " " + sub->get_name();
+  }
+  return cmd;
+}
+
 int main(int argc, char** argv) {
   using namespace genudc;
   // A file-size limit (ulimit -f) or a closed pipe must not kill the process silently: with the
@@ -45,6 +60,9 @@ int main(int argc, char** argv) {
   // (write_file_atomic: nothing is left under the real name).
   std::signal(SIGXFSZ, SIG_IGN);
   std::signal(SIGPIPE, SIG_IGN);
+  // Under mpirun (docs/distributed.md): rank 0 alone prints; the other ranks' stdout goes nowhere.
+  dist::Session mpi(argc, argv);
+  if (!dist::is_root() && !std::freopen("/dev/null", "w", stdout)) return 1;
   CLI::App app{"genudc: Unsigned Dual Contouring meshes: fitting, extraction, generation (VAE + latent DDPM + "
                "vertex refiner) and evaluation, on a from-scratch CPU engine."};
   app.require_subcommand(1);
@@ -61,9 +79,14 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    if (dist::is_root()) return app.exit(e);
+    std::ostringstream sink;  // every rank parses the same line: rank 0 speaks for them
+    return app.exit(e, sink, sink);
   } catch (const ExitCode& e) {
     return e.code;
+  } catch (const dist::AgreedError& e) {  // the same error on every rank
+    if (dist::is_root()) std::fprintf(stderr, "%s: error: %s\n", command_name(app).c_str(), printable(e.what()).c_str());
+    return 1;
   } catch (const std::bad_alloc&) {
     // Readers check declared sizes before allocating; this is the last resort: name the whole command
     // line, so the files involved are named.
@@ -73,8 +96,14 @@ int main(int argc, char** argv) {
                  printable(line).c_str());
     return 1;
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "%s: error: %s\n", command_name(app).c_str(), printable(e.what()).c_str());
-    return 1;
+    if (dist::size() == 1) {
+      std::fprintf(stderr, "%s: error: %s\n", command_name(app).c_str(), printable(e.what()).c_str());
+      return 1;
+    }
+    // One rank failed on its own (or all did outside dist::agree): rank 0 reports at once, another rank
+    // after a second, so that an error every rank hits is printed once before MPI_Abort ends the job.
+    if (!dist::is_root()) std::this_thread::sleep_for(std::chrono::seconds(1));
+    dist::abort(command_name(app), printable(e.what()), 1);
   }
   return 0;
 }

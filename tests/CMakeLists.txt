@@ -19,6 +19,11 @@ target_compile_definitions(genudc_tests PRIVATE
   GENUDC_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
   GENUDC_BINARY="$<TARGET_FILE:genudc>")  # the fault-injection tests run the real command line
 add_dependencies(genudc_tests genudc)
+# test_distributed.cpp runs the command line under mpirun when genudc has MPI.
+if(GENUDC_WITH_MPI)
+  set_source_files_properties(test_distributed.cpp PROPERTIES COMPILE_DEFINITIONS GENUDC_MPIEXEC="${MPIEXEC_EXECUTABLE}")
+endif()
+set_source_files_properties(test_distributed.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
 include(Catch)
 catch_discover_tests(genudc_tests DISCOVERY_MODE PRE_TEST PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
 

@@ -10,7 +10,6 @@
 #include "tensor/progress.h"
 #include "train/ddpm.h"
 #include "train/run_config.h"
-#include "train/trainer.h"
 
 namespace genudc {
 
@@ -65,7 +64,8 @@ std::vector<UdcGrid> generate(const Pipeline& p, const GenerateOptions& opt, Ten
   };
   const int64_t evals_per_batch = sampler == "ddpm" ? schedule.T : steps;
   const int batches = (opt.n + opt.batch - 1) / opt.batch;
-  Progress bar("sample " + sampler, evals_per_batch * batches, opt.progress);
+  const int first = std::max(0, opt.first_batch), last = opt.last_batch < 0 ? batches : std::min(batches, opt.last_batch);
+  Progress bar("sample " + sampler, evals_per_batch * std::max(0, last - first), opt.progress);
   SamplerOptions so;
   so.clip_x0 = cfg.sample.clip_x0;
   so.clip_bound = p.stats.bound;
@@ -77,7 +77,7 @@ std::vector<UdcGrid> generate(const Pipeline& p, const GenerateOptions& opt, Ten
     all.insert(all.begin(), opt.n);
     *latents = Tensor::empty(Shape(all));
   }
-  for (int b = 0; b < batches; ++b) {
+  for (int b = first; b < last; ++b) {
     const int count = std::min(opt.batch, opt.n - b * opt.batch);
     std::vector<int64_t> dims = shape.vec();
     dims.insert(dims.begin(), count);

@@ -30,6 +30,10 @@ struct StageConfig {
   float grad_clip = 1.0f;      // global L2 norm; 0 = off
   int64_t checkpoint_every = 200;
   uint64_t seed = 1;           // model init, noise draws and the data order of this stage
+  // The global batch is cut into `shards` parts whose gradients are summed in a fixed order
+  // (train/optim_step.h): N <= shards processes (mpirun -np N) give the same run bit for bit.
+  // 1 = one part (a single process only).
+  int shards = 1;
 };
 
 struct DataConfig {
@@ -47,7 +51,7 @@ struct DdpmConfig {
   int timesteps = 1000;
   double beta_start = 1e-4, beta_end = 0.02;
   float ema_decay = 0.999f;
-  std::string latent_norm = "minmax";  // "minmax" | "std" (train/trainer.h LatentStats)
+  std::string latent_norm = "minmax";  // "minmax" | "std" (train/latent_stats.h)
   int latent_copies = 1;  // latents cached per training shape: identity + (copies - 1) distinct symmetries
                           // of data.augment (at most as many as the mode allows)
 };
