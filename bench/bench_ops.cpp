@@ -1,8 +1,9 @@
-// `genudc bench ops [--threads T] [--only NAME] [--repeats R] [--json FILE]`: the kernel shapes of
+// `genudc bench ops [--threads T] [--only NAME] [--repeats R] [--json FILE] [--load K]`: the kernel shapes of
 // the models that docs/kernels.md states its speed targets for (conv3d, upsample + conv, attention,
 // GroupNorm, GEMM; all_cases() below), forward and forward+backward, median of R repeats after a
 // warm-up. Prints ms, GFLOP/s and % of the FMA peak measured at start; GroupNorm also in GB/s against
-// the measured copy bandwidth. bench/torch_compare.py runs the same shapes in PyTorch.
+// the measured copy bandwidth. --load K repeats each pass beside K competing busy loops (bench/busy_load.h)
+// and prints the slowdown against the quiet pass. bench/torch_compare.py runs the same shapes in PyTorch.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -11,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "bench/busy_load.h"
 #include "bench/timing.h"
 #include "cli/command.h"
 #include "tensor/cpu.h"
@@ -31,6 +33,7 @@ namespace {
 struct BenchOptions {
   std::string only, json;
   int repeats = 5;
+  int load = 0;                // competing busy loops for the second measurement of each pass
   std::string clock = "wall";  // or "cpu": this thread's CPU time (1 thread only)
 };
 
@@ -219,7 +222,9 @@ void run_bench_ops(const BenchOptions& opt) {
   std::printf("genudc bench ops: isa=%s threads=%d clock=%s  FMA peak %.0f GFLOP/s  copy bandwidth %.1f GB/s  "
               "(median of %d after a warm-up)\n",
               isa_name(isa), threads, opt.clock.c_str(), peak, bw, opt.repeats);
-  std::printf("%-30s %-7s %10s %10s %8s\n", "case", "pass", "ms", "GFLOP/s", "% peak");
+  std::printf("%-30s %-7s %10s %10s %8s", "case", "pass", "ms", "GFLOP/s", "% peak");
+  if (opt.load > 0) std::printf("  %10s %8s", ("ms load " + std::to_string(opt.load)).c_str(), "slowdown");
+  std::printf("\n");
   Rng rng(1234);
   nlohmann::json records = nlohmann::json::array();
   Progress progress("bench ops", std::count_if(cases.begin(), cases.end(), [&](const auto& c) { return selected(c.first); }));
@@ -236,15 +241,23 @@ void run_bench_ops(const BenchOptions& opt) {
       r["threads"] = threads;
       r["ms"] = ms;
       r["gflops"] = gflops;
+      char perf[96];
       if (bytes > 0) {
         const double gbs = bytes / (ms * 1e6);
         r["gbs"] = gbs;
-        std::printf("%-30s %-7s %10.3f %10s %7.0f%% of copy bandwidth (%.1f GB/s)\n", c.name.c_str(),
-                    pass ? "fwdbwd" : "fwd", ms, "-", 100 * gbs / bw, gbs);
+        std::snprintf(perf, sizeof perf, "%10s %7.0f%% of copy bandwidth (%.1f GB/s)", "-", 100 * gbs / bw, gbs);
       } else {
-        std::printf("%-30s %-7s %10.3f %10.1f %7.1f%%\n", c.name.c_str(), pass ? "fwdbwd" : "fwd", ms, gflops,
-                    100 * gflops / peak);
+        std::snprintf(perf, sizeof perf, "%10.1f %7.1f%%", gflops, 100 * gflops / peak);
       }
+      char loaded[48] = "";
+      if (opt.load > 0) {
+        const bench::BusyLoad load(opt.load);
+        const double ms_load = median_ms(pass ? c.fwdbwd : c.fwd, opt.repeats, cpu_clock);
+        r["load"] = opt.load;
+        r["ms_load"] = ms_load;
+        std::snprintf(loaded, sizeof loaded, "  %10.3f %7.2fx", ms_load, ms_load / ms);
+      }
+      std::printf("%-30s %-7s %10.3f %s%s\n", c.name.c_str(), pass ? "fwdbwd" : "fwd", ms, perf, loaded);
       std::fflush(stdout);
       records.push_back(r);
     }
@@ -262,6 +275,9 @@ CommandRegistrar reg("bench", "ops", "Kernel benchmarks (conv3d, attention, Grou
                        cmd.add_option("--repeats", opt->repeats, "Timed repeats per pass (median)")
                            ->check(CLI::Range(1, 1000));
                        cmd.add_option("--json", opt->json, "Write the records as JSON to this file");
+                       cmd.add_option("--load", opt->load,
+                                      "Also time each pass beside K competing busy loops; print the slowdown")
+                           ->check(CLI::Range(0, 64));
                        cmd.add_option("--clock", opt->clock,
                                       "wall, or cpu: the thread's CPU time (needs --threads 1; robust on a busy machine)")
                            ->check(CLI::IsMember({"wall", "cpu"}));

@@ -1,7 +1,9 @@
-// `genudc bench train --config paper-64|tiny-32|FILE [--repeats R] [--torch auto|on|off] [--json FILE]`:
+// `genudc bench train --config paper-64|tiny-32|FILE [--repeats R] [--torch auto|on|off] [--json FILE] [--load K]`:
 // seconds per training step and peak resident memory of each stage (vae, diffusion, refiner) at batch 1
 // and at the preset's batch, each measured in a fresh child process (so peaks do not mix), next to the
 // same architecture in PyTorch (bench/torch_compare_train.py, same process layout, 2 threads).
+// --load K measures each genudc step a second time beside K competing busy loops (bench/busy_load.h)
+// and prints the loaded time and its speed as a share of the quiet one.
 //
 // Internal mode (one measurement, one JSON line on stdout): --measure STAGE --batch B.
 #include <unistd.h>
@@ -14,6 +16,7 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 
+#include "bench/busy_load.h"
 #include "tensor/cpu.h"
 #include "tensor/fileio.h"
 #include "tensor/json_text.h"
@@ -31,6 +34,7 @@ struct BenchTrainOptions {
   int repeats = 3;
   std::string torch = "auto";
   std::string json_out;
+  int load = 0;         // competing busy loops for a second, loaded measurement
   std::string measure;  // internal
   int batch = 0;        // internal
 };
@@ -109,9 +113,12 @@ void run_bench(const BenchTrainOptions& o) {
   const int threads = genudc::num_threads();
   std::printf("genudc bench train: config %s (X = %d), %d threads, median of %d steps after 1 warm-up step\n",
               cfg_path.c_str(), cfg.model.resolution, threads, o.repeats);
-  std::printf("%-10s %5s %12s %12s %7s %11s %11s %7s\n", "stage", "batch", "genudc s", "torch s", "ratio",
+  std::printf("%-10s %5s %12s %12s %7s %11s %11s %7s", "stage", "batch", "genudc s", "torch s", "ratio",
               "genudc MiB", "torch MiB", "ratio");
+  if (o.load > 0) std::printf(" %12s %7s", ("s, load " + std::to_string(o.load)).c_str(), "speed");
+  std::printf("\n");
   json rows = json::array();
+  std::string torch_setup;  // the PyTorch configuration, as torch_compare_train.py reports it
   std::vector<std::string> stages{"vae", "diffusion"};
   if (!cfg.model.joint_fv) stages.push_back("refiner");
   for (const std::string& stage : stages) {
@@ -120,15 +127,24 @@ void run_bench(const BenchTrainOptions& o) {
     for (int b : batches) {
       const std::string args = " --config " + quote(cfg_path) + " --measure " + stage + " --batch " + std::to_string(b) +
                                " --repeats " + std::to_string(o.repeats);
-      json ours = run_json(quote(self_exe()) + " bench train --threads " + std::to_string(threads) + args);
+      const std::string ours_cmd = quote(self_exe()) + " bench train --threads " + std::to_string(threads) + args;
+      json ours = run_json(ours_cmd);
+      json loaded = nullptr;
+      if (o.load > 0) {
+        const genudc::bench::BusyLoad load(o.load);
+        loaded = run_json(ours_cmd);
+      }
       json theirs = nullptr;
       if (use_torch) {
-        theirs = run_json("OMP_NUM_THREADS=" + std::to_string(threads) +
+        // PyTorch runs with the user's OpenMP settings, not the spin count genudc chose for itself.
+        const std::string own = genudc::wait_policy_is_genudc_default() ? "env -u GOMP_SPINCOUNT " : "";
+        theirs = run_json(own + "OMP_NUM_THREADS=" + std::to_string(threads) +
                           " LD_LIBRARY_PATH=/usr/lib/x86_64-linux-gnu/openblas-openmp /usr/bin/python3 " +
                           quote(torch_script) + args + " --threads " + std::to_string(threads) + " 2>/dev/null");
         if (theirs.is_null() && o.torch == "on") throw std::runtime_error("torch_compare_train.py failed");
+        if (!theirs.is_null() && theirs.contains("setup")) torch_setup = theirs["setup"];
       }
-      if (ours.is_null()) throw std::runtime_error("measurement of " + stage + " at batch " + std::to_string(b) + " failed");
+      if (ours.is_null() || (o.load > 0 && loaded.is_null())) throw std::runtime_error("measurement of " + stage + " at batch " + std::to_string(b) + " failed");
       const double s = ours["sec_per_step"], m = ours["peak_rss_mb"];
       char ts[32] = "-", tm[32] = "-", rs[32] = "-", rm[32] = "-";
       if (!theirs.is_null()) {
@@ -138,15 +154,25 @@ void run_bench(const BenchTrainOptions& o) {
         std::snprintf(rs, sizeof rs, "%.2f", s / s2);
         std::snprintf(rm, sizeof rm, "%.2f", m / m2);
       }
-      std::printf("%-10s %5d %12.4f %12s %7s %11.0f %11s %7s\n", stage.c_str(), b, s, ts, rs, m, tm, rm);
+      std::printf("%-10s %5d %12.4f %12s %7s %11.0f %11s %7s", stage.c_str(), b, s, ts, rs, m, tm, rm);
+      if (o.load > 0) {
+        const double sl = loaded["sec_per_step"];
+        std::printf(" %12.4f %6.0f%%", sl, 100 * s / sl);
+      }
+      std::printf("\n");
       std::fflush(stdout);
       rows.push_back({{"stage", stage}, {"batch", b}, {"genudc", ours}, {"torch", theirs}});
+      if (o.load > 0) rows.back()["genudc_loaded"] = loaded;
     }
   }
   std::printf("ratio = genudc / torch (targets: time < 1, memory <= 0.70)\n");
+  if (!torch_setup.empty()) std::printf("torch: %s\n", torch_setup.c_str());
+  if (o.load > 0)
+    std::printf("speed = quiet s / loaded s, the loaded run beside %d busy loop(s) started by the bench\n", o.load);
   if (!o.json_out.empty())
-    genudc::write_file_atomic(o.json_out,
-                              genudc::json_text(json{{"config", cfg_path}, {"threads", threads}, {"rows", rows}}, 2) + "\n");
+    genudc::write_file_atomic(o.json_out, genudc::json_text(json{{"config", cfg_path}, {"threads", threads},
+                                                                  {"load", o.load}, {"rows", rows}},
+                                                             2) + "\n");
 }
 
 genudc::CommandRegistrar reg("bench", "train", "Seconds per step and peak memory of each training stage vs PyTorch",
@@ -157,6 +183,9 @@ genudc::CommandRegistrar reg("bench", "train", "Seconds per step and peak memory
                                cmd.add_option("--torch", o->torch, "PyTorch comparison: auto | on | off")
                                    ->check(CLI::IsMember({"auto", "on", "off"}));
                                cmd.add_option("--json", o->json_out, "Write the table as JSON");
+                               cmd.add_option("--load", o->load,
+                                              "Also time each genudc step beside K competing busy loops")
+                                   ->check(CLI::Range(0, 64));
                                cmd.add_option("--measure", o->measure, "(internal) measure one stage")
                                    ->check(CLI::IsMember({"vae", "diffusion", "refiner"}));
                                cmd.add_option("--batch", o->batch, "(internal) batch of --measure");

@@ -5,9 +5,10 @@ PyTorch ms / genudc ms per op and pass (> 1: genudc is faster).
     LD_LIBRARY_PATH=/usr/lib/x86_64-linux-gnu/openblas-openmp /usr/bin/python3 bench/torch_compare.py \
         [--genudc build/genudc] [--threads 2] [--only NAME] [--repeats 5] [--markdown] [--clock cpu]
 
-PyTorch is the informed user's configuration: Debian
-python3-torch with OpenBLAS-OpenMP and torch.set_num_threads(threads). The script re-executes itself
-with that LD_LIBRARY_PATH when it is missing. Pass definitions match bench/bench_ops.cpp: fwdbwd =
+PyTorch is the informed user's configuration (bench/torch_setup.py): Debian python3-torch with
+OpenBLAS-OpenMP, torch.set_num_threads(threads) and glibc's MALLOC_MMAP_THRESHOLD_ /
+MALLOC_TRIM_THRESHOLD_ raised; the script re-executes itself with whatever of that is missing and
+prints the configuration. Pass definitions match bench/bench_ops.cpp: fwdbwd =
 forward + backward of every input that needs a gradient (not the Cin = 3 input layer's data).
 """
 import argparse
@@ -20,7 +21,8 @@ import sys
 import tempfile
 import time
 
-OPENBLAS = "/usr/lib/x86_64-linux-gnu/openblas-openmp"
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import torch_setup  # noqa: E402
 
 
 def median_ms(fn, repeats, clock=time.perf_counter):
@@ -114,15 +116,14 @@ def main():
         sys.exit("torch_compare.py: error: --clock cpu needs --threads 1")
     clock = time.thread_time if args.clock == "cpu" else time.perf_counter
 
-    if OPENBLAS not in os.environ.get("LD_LIBRARY_PATH", "") and os.path.isdir(OPENBLAS):
-        env = dict(os.environ, LD_LIBRARY_PATH=OPENBLAS + ":" + os.environ.get("LD_LIBRARY_PATH", ""))
-        os.execve(sys.executable, [sys.executable] + sys.argv, env)
+    torch_setup.ensure_env()
     try:
         import torch
     except ImportError:
         sys.exit("torch_compare.py: error: PyTorch is not installed (apt-get install python3-torch libopenblas0-openmp)")
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
+    print(torch_setup.describe(torch))
 
     with tempfile.TemporaryDirectory() as tmp:
         out_json = os.path.join(tmp, "genudc.json")
@@ -149,7 +150,7 @@ def main():
         pct = f"{100 * rec['gflops'] / peak:.0f}%" if "gbs" not in rec else f"{rec['gbs']:.1f} GB/s"
         rows.append((shape_str(rec), rec["pass"], rec["ms"], t_ms, t_ms / rec["ms"], pct))
 
-    print(f"threads={args.threads} clock={args.clock}  torch {torch.__version__}  genudc FMA peak {peak:.0f} GFLOP/s")
+    print(f"threads={args.threads} clock={args.clock}  genudc FMA peak {peak:.0f} GFLOP/s  {torch_setup.describe(torch)}")
     if args.markdown:
         print("| op | pass | genudc ms | PyTorch ms | PyTorch / genudc | genudc % of peak |")
         print("|---|---|---:|---:|---:|---:|")

@@ -4,7 +4,9 @@
 for the diffusion, EMA. Prints one JSON line: median seconds per step after one warm-up step and the
 peak resident memory of this process.
 
-Run by the benchmark with OMP_NUM_THREADS, LD_LIBRARY_PATH=/usr/lib/x86_64-linux-gnu/openblas-openmp:
+PyTorch runs in the informed configuration of bench/torch_setup.py (OpenBLAS-OpenMP,
+torch.set_num_threads, the glibc allocator variables; re-executed with them when missing), named in
+the JSON line ("setup"). Run by the benchmark with OMP_NUM_THREADS:
   torch_compare_train.py --config configs/tiny-32.json --measure vae --batch 4 --repeats 3 --threads 2
 """
 import argparse
@@ -14,10 +16,13 @@ import resource
 import sys
 import time
 
-import torch
-
 HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
 sys.path.insert(0, os.path.join(HERE, "..", "tests", "golden"))
+import torch_setup  # noqa: E402
+
+torch_setup.ensure_env()
+import torch  # noqa: E402
 import nn_torch  # noqa: E402
 
 
@@ -88,7 +93,8 @@ def main():
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     print(json.dumps({"stage": a.measure, "batch": B, "sec_per_step": times[len(times) // 2], "peak_rss_mb": peak_mb,
                       "params": sum(p.numel() for p in model.parameters()), "loss": loss,
-                      "threads": torch.get_num_threads(), "torch": torch.__version__}))
+                      "threads": torch.get_num_threads(), "torch": torch.__version__,
+                      "setup": torch_setup.describe(torch)}))
 
 
 if __name__ == "__main__":

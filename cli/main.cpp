@@ -27,6 +27,7 @@ void add_threads_option(CLI::App& cmd) {
 
 int main(int argc, char** argv) {
   using namespace genudc;
+  reexec_with_default_wait_policy(argv);  // before any OpenMP region (see tensor/cpu.h)
   CLI::App app{"genudc: Unsigned Dual Contouring meshes: fitting, extraction, generation (VAE + latent DDPM + "
                "vertex refiner) and evaluation, on a from-scratch CPU engine."};
   app.require_subcommand(1);

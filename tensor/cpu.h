@@ -10,8 +10,41 @@ enum class Isa { avx2, avx512 };
 Isa best_isa();            // what the kernels use: runtime detection, capped by GENUDC_ISA
 const char* isa_name(Isa isa);
 
+// The OpenMP wait policy genudc runs with unless the user chose one. libgomp reads OMP_WAIT_POLICY and
+// GOMP_SPINCOUNT once, when it is loaded (before main), and by default spins ~300000 iterations (a few
+// ms) at every barrier: on a machine where another program holds a core, a spinning thread burns the
+// time slice its preempted partner needs and a training step runs at ~1/8 of its quiet speed. So
+// main() calls this first: when neither variable is set, it sets GOMP_SPINCOUNT=kDefaultSpinCount and
+// re-executes the binary (/proc/self/exe, same argv) once; GENUDC_SPIN_DEFAULT=1 marks the child.
+// 1000 spins (tens of microseconds) keep the threads hot between the back-to-back regions of one
+// kernel; measured on a loaded 2-core machine, 10000 was 3-5x slower per step and 0 (passive) no faster.
+// Returns only when nothing had to change (or the exec failed: then the run continues unchanged).
+constexpr const char* kDefaultSpinCount = "1000";
+void reexec_with_default_wait_policy(char** argv);
+// True when this process runs with the spin count set by reexec_with_default_wait_policy (so child
+// processes of other programs, e.g. PyTorch in the benchmarks, can be given the user's own settings).
+bool wait_policy_is_genudc_default();
+
 int num_threads();          // OpenMP threads the kernels use (OMP_NUM_THREADS / set_num_threads)
 void set_num_threads(int n);  // clamped to 1..kMaxThreads
+
+// Runs the kernel call in its scope on one thread when its work is too small to split: below
+// kSerialWork FLOPs (or FLOP-equivalents: the dispatchers count memory-bound kernels at 8 per element)
+// a kernel takes ~20 us on one core, while each of its parallel regions costs a wake-up on a quiet
+// machine and, on a busy one, can wait a whole time slice for a preempted thread. Sets the calling
+// thread's OpenMP thread count to 1 and restores it. The choice depends on the shape only, so the
+// same shape and thread count still give the same bits.
+constexpr double kSerialWork = 4e6;
+class SerialIfSmall {
+ public:
+  explicit SerialIfSmall(double work);
+  ~SerialIfSmall();
+  SerialIfSmall(const SerialIfSmall&) = delete;
+  SerialIfSmall& operator=(const SerialIfSmall&) = delete;
+
+ private:
+  int saved_ = 0;  // 0: nothing changed
+};
 
 // Upper bound of a thread count asked for (--threads): far above the cores of any machine this runs
 // on, low enough that OpenMP can create the threads (each one reserves a stack; libgomp aborts or

@@ -7,6 +7,7 @@
 
 #include "attention.h"
 #include "attention_plan.h"
+#include "tensor/cpu.h"
 #include "tensor/tensor.h"
 
 namespace genudc {
@@ -142,11 +143,14 @@ bool attention_bwd_simd(Isa isa, const AttentionShape& s, const float* q, const 
   return true;
 }
 
+// Small shapes run on one thread (SerialIfSmall, tensor/cpu.h).
 void attention_fwd(const AttentionShape& s, const float* q, const float* k, const float* v, float* o, float* lse) {
+  const SerialIfSmall serial(s.flops_fwd());
   if (!attention_fwd_simd(best_isa(), s, q, k, v, o, lse)) attention_fwd_ref<float>(s, q, k, v, o, lse);
 }
 void attention_bwd(const AttentionShape& s, const float* q, const float* k, const float* v, const float* o,
                    const float* lse, const float* go, float* gq, float* gk, float* gv) {
+  const SerialIfSmall serial(2 * s.flops_fwd());
   if (!attention_bwd_simd(best_isa(), s, q, k, v, o, lse, go, gq, gk, gv))
     attention_bwd_ref<float>(s, q, k, v, o, lse, go, gq, gk, gv);
 }

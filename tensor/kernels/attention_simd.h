@@ -71,7 +71,7 @@ struct AttentionSimd {
 
   static void fwd(const AttnPlan& p) {
     const int64_t blocks = p.Tpad / BLK, D = p.Dpad;
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(dynamic)  // query blocks are independent
     for (int64_t t = 0; t < p.B * blocks; ++t) {
       const int b = int(t / blocks);
       const int64_t i0 = (t % blocks) * BLK;

@@ -81,7 +81,7 @@ BlockedGrid pack_grid(const float* src, int N, int C, int D, int H, int W, int C
   g.data = ws.data;
   const int64_t plane = int64_t(g.Y) * g.X * CBW;
   std::memset(g.data + g.batch() * N, 0, kSlackFloats * sizeof(float));
-#pragma omp parallel for collapse(3) schedule(static)
+#pragma omp parallel for collapse(3) schedule(guided)
   for (int n = 0; n < N; ++n)
     for (int nb = 0; nb < g.NB; ++nb)
       for (int z = 0; z < g.Z; ++z) {
@@ -274,13 +274,17 @@ bool conv3d_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, cons
 }
 
 // The ordered list: the SIMD kernel for the best ISA if it accepts the shape, else the reference.
+// Each public entry point runs small shapes on one thread (SerialIfSmall, tensor/cpu.h).
 void conv3d_fwd(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y) {
+  const SerialIfSmall serial(s.flops());
   if (!conv3d_fwd_simd(best_isa(), s, x, w, b, y)) conv3d_fwd_ref<float>(s, x, w, b, y);
 }
 void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, float* gx) {
+  const SerialIfSmall serial(s.flops());
   if (!conv3d_bwd_data_simd(best_isa(), s, gy, w, gx)) conv3d_bwd_data_ref<float>(s, gy, w, gx);
 }
 void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb) {
+  const SerialIfSmall serial(s.flops());
   if (!conv3d_bwd_weights_simd(best_isa(), s, x, gy, gw, gb)) conv3d_bwd_weights_ref<float>(s, x, gy, gw, gb);
 }
 

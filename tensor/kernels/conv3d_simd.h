@@ -120,12 +120,13 @@ struct Conv3dSimd {
       }
   }
 
-  // Parallel over (n, group of NOC output blocks, z): each task owns its destination rows.
+  // Parallel over (n, group of NOC output blocks, z): each task owns its destination rows. Dynamic
+  // schedule: a thread preempted by another program leaves its tasks to the running one.
   static void gather(const GatherPlan& p) {
     constexpr int NOC = kGatherNoc;
     const int groups = (p.OB + NOC - 1) / NOC;
     const int64_t tasks = int64_t(p.src.N) * groups * p.DZ;
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(dynamic)
     for (int64_t t = 0; t < tasks; ++t) {
       const int z = int(t % p.DZ), g = int((t / p.DZ) % groups), n = int(t / (int64_t(p.DZ) * groups));
       float* rowbuf = p.rowbuf + omp_get_thread_num() * p.rowbuf_floats;
@@ -194,7 +195,8 @@ struct Conv3dSimd {
     }
   }
 
-  // Parallel over (group of NOC output blocks, input block, row chunk); each task owns its part.
+  // Parallel over (group of NOC output blocks, input block, row chunk); each task owns its part
+  // (dynamic schedule, as gather).
   static void wgrad(const WgradPlan& p) {
     constexpr int NOC = kWgradNoc;
     const int K = p.K, KK = K * K * K, CBW = p.x.CBW, OB = p.gy.NB;
@@ -202,7 +204,7 @@ struct Conv3dSimd {
     const int groups = (OB + NOC - 1) / NOC;
     const int64_t rows = int64_t(p.gy.N) * OD * OH, part_task = int64_t(KK) * CBW * NOC * VB;
     const int64_t tasks = int64_t(groups) * p.x.NB * p.chunks;
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(dynamic)
     for (int64_t t = 0; t < tasks; ++t) {
       const int chunk = int(t % p.chunks), ib = int((t / p.chunks) % p.x.NB), g = int(t / (int64_t(p.chunks) * p.x.NB));
       const int ob0 = g * NOC, nob = OB - ob0 < NOC ? OB - ob0 : NOC;

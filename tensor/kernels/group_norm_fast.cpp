@@ -4,6 +4,7 @@
 
 #include "group_norm.h"
 #include "group_norm_drivers.h"
+#include "tensor/cpu.h"
 #include "tensor/tensor.h"
 
 namespace genudc {
@@ -49,12 +50,14 @@ bool group_norm_bwd_simd(Isa isa, const GroupNormShape& s, const float* x, const
 
 void group_norm_fwd(const GroupNormShape& s, const float* x, const float* gamma, const float* beta, float* y,
                     float* mean, float* rstd) {
+  const SerialIfSmall serial(8.0 * s.N * s.C * double(s.S));  // memory-bound: 8 per element (tensor/cpu.h)
   if (!group_norm_fwd_simd(best_isa(), s, x, gamma, beta, y, mean, rstd))
     group_norm_fwd_ref<float>(s, x, gamma, beta, y, mean, rstd);
 }
 
 void group_norm_bwd(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
                     const float* mean, const float* rstd, const float* gy, float* gx, float* ggamma, float* gbeta) {
+  const SerialIfSmall serial(16.0 * s.N * s.C * double(s.S));
   if (!group_norm_bwd_simd(best_isa(), s, x, gamma, beta, mean, rstd, gy, gx, ggamma, gbeta))
     group_norm_bwd_ref<float>(s, x, gamma, beta, mean, rstd, gy, gx, ggamma, gbeta);
 }

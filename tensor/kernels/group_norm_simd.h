@@ -54,7 +54,7 @@ struct GroupNormSimd {
                   float* mean, float* rstd) {
     const int CG = s.C / s.G;
     const int64_t S = s.S, GS = CG * S;
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(dynamic)
     for (int64_t t = 0; t < int64_t(s.N) * s.G; ++t) {
       const int g = int(t % s.G);
       const int64_t base = t * GS;  // (n, g) groups are contiguous and in task order
@@ -97,7 +97,7 @@ struct GroupNormSimd {
                   const float* rstd, const float* gy, float* gx, float* part, float* scratch) {
     const int CG = s.C / s.G;
     const int64_t S = s.S, GS = CG * S;
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(dynamic)
     for (int64_t t = 0; t < int64_t(s.N) * s.G; ++t) {
       const int n = int(t / s.G), g = int(t % s.G);
       const int64_t base = t * GS;
