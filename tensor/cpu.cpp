@@ -40,11 +40,7 @@ int num_threads() { return omp_get_max_threads(); }
 void set_num_threads(int n) { omp_set_num_threads(n < 1 ? 1 : n > kMaxThreads ? kMaxThreads : n); }
 
 SerialIfSmall::SerialIfSmall(double work) {
-  const double limit = [] {  // GENUDC_SERIAL_WORK overrides the threshold (measurements only)
-    const char* e = std::getenv("GENUDC_SERIAL_WORK");
-    return e ? std::atof(e) : kSerialWork;
-  }();
-  if (work >= limit || omp_in_parallel()) return;
+  if (work >= kSerialWork || omp_in_parallel()) return;
   saved_ = omp_get_max_threads();
   if (saved_ > 1)
     omp_set_num_threads(1);

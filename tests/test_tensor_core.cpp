@@ -2,6 +2,7 @@
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <cstdio>
+#include <omp.h>
 
 #include "tensor/autograd.h"
 #include "tensor/cpu.h"
@@ -183,5 +184,29 @@ TEST_CASE("threads: counts outside 1..kMaxThreads are refused with the range, se
   const int saved = num_threads();
   set_num_threads(1 << 30);  // no parallel region runs before the restore
   REQUIRE(num_threads() == kMaxThreads);
+  set_num_threads(saved);
+}
+
+TEST_CASE("threads: SerialIfSmall runs small work on one thread and restores the count", "[tensor][threads]") {
+  const int saved = num_threads();
+  set_num_threads(2);
+  auto team = [] {  // threads of the next parallel region
+    int n = 0;
+#pragma omp parallel
+#pragma omp single
+    n = omp_get_num_threads();
+    return n;
+  };
+  {
+    const SerialIfSmall serial(kSerialWork / 2);
+    REQUIRE(num_threads() == 1);
+    REQUIRE(team() == 1);
+  }
+  REQUIRE(num_threads() == 2);
+  {
+    const SerialIfSmall serial(kSerialWork * 2);  // large work: unchanged
+    REQUIRE(num_threads() == 2);
+  }
+  REQUIRE(num_threads() == 2);
   set_num_threads(saved);
 }
