@@ -55,6 +55,7 @@ std::string command_name(const CLI::App& app) {
 
 int main(int argc, char** argv) {
   using namespace genudc;
+  reexec_with_default_wait_policy(argv);  // before any OpenMP region (see tensor/cpu.h)
   // A file-size limit (ulimit -f) or a closed pipe must not kill the process silently: with the
   // signals ignored, the write fails with EFBIG / EPIPE and the writer reports it naming the file
   // (write_file_atomic: nothing is left under the real name).
