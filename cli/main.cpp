@@ -43,16 +43,6 @@ static std::string command_name(const CLI::App& app) {
 
 }  // namespace genudc
 
-// The command line as "genudc train vae" for error messages.
-std::string command_name(const CLI::App& app) {
-  std::string cmd = "genudc";
-  for (const CLI::App* sub = &app; sub && !sub->get_subcommands().empty();) {
-    sub = sub->get_subcommands().front();
-    cmd += " " + sub->get_name();
-  }
-  return cmd;
-}
-
 int main(int argc, char** argv) {
   using namespace genudc;
   reexec_with_default_wait_policy(argv);  // before any OpenMP region (see tensor/cpu.h)
