@@ -17,6 +17,22 @@
 
 namespace genudc::testing {
 
+// The one central difference of every gradient test: d<f(x), R>/dx_k ~ <f(x + h e_k) - f(x - h e_k), R> / 2h,
+// where xk is the element x_k that f reads. The difference is taken before the projection, so outputs
+// the element does not touch cancel exactly. xk is restored.
+template <class F>
+double central_difference(double& xk, double h, const std::vector<double>& R, F&& f) {
+  const double x0 = xk;
+  xk = x0 + h;
+  const std::vector<double> up = f();
+  xk = x0 - h;
+  const std::vector<double> down = f();
+  xk = x0;
+  double num = 0;
+  for (size_t j = 0; j < R.size(); ++j) num += (up[j] - down[j]) * R[j];
+  return num / (2 * h);
+}
+
 struct Tolerance {
   double atol = 0, rtol = 0;         // per element
   double stol = 0, scale_floor = 0;  // times max(scale_floor, max |want|)

@@ -156,17 +156,8 @@ inline Report gradcheck(const OpCase& c, const Options& o = Options()) {
   std::pair<size_t, int64_t> worst_at{0, 0};
   for (const auto& [i, k] : elems) {
     double& xv = x[i][size_t(k)];
-    const double x0 = xv;
-    const double h = o.rel_step * std::max(std::abs(x0), o.step_floor);
-    xv = x0 + h;
-    const DVec yp = c.ref_fwd(x);
-    xv = x0 - h;
-    const DVec ym = c.ref_fwd(x);
-    xv = x0;
-    // <yp - ym, R>: outputs the element does not touch cancel exactly, before the projection
-    double num = 0;
-    for (size_t j = 0; j < R.size(); ++j) num += (yp[j] - ym[j]) * R[j];
-    num /= 2 * h;
+    const double h = o.rel_step * std::max(std::abs(xv), o.step_floor);
+    const double num = genudc::testing::central_difference(xv, h, R, [&] { return c.ref_fwd(x); });
     const double an = ana[i][size_t(k)];
     const double err = std::abs(num - an);
     const double rel = err / std::max({std::abs(num), std::abs(an), 1e-300});

@@ -1,4 +1,4 @@
-// Fault injection through the real `genudc` binary (issue 12): SIGKILL during dataset and checkpoint
+// Fault injection through the real `genudc` binary: SIGKILL during dataset and checkpoint
 // writes, a file-size limit (RLIMIT_FSIZE, a full disk without root), a read-only output folder.
 // Each case asserts the exit status, a one-line message naming the file, and what is left on disk:
 // old outputs intact, nothing half-written under a real name, no visible temporary.

@@ -1,4 +1,4 @@
-// Hostile files and faults (issue 12): leftovers of killed writes in input folders.
+// Hostile files and faults: leftovers of killed writes in input folders.
 #include <catch2/catch.hpp>
 #include <algorithm>
 #include <cstdio>

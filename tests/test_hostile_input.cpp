@@ -1,4 +1,4 @@
-// Hostile input table (issue 12): one section per class, several examples each. Every bad file is a
+// Hostile input table: one section per class, several examples each. Every bad file is a
 // one-line error naming the file and the problem — never a crash, a hang, a bare std::bad_alloc or
 // an inf/nan result; no writer puts a NaN or infinity into an output.
 #include <catch2/catch.hpp>

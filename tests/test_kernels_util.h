@@ -32,25 +32,11 @@ inline std::vector<Isa> isas_here() {
 
 inline std::vector<float> to_float(const std::vector<double>& v) { return std::vector<float>(v.begin(), v.end()); }
 
-// d<f(x), R>/dx by central differences (double), for every element of x (keep x small).
+// d<f(x), R>/dx by central differences (double, compare.h), for every element of x (keep x small).
 inline std::vector<double> numeric_grad(std::vector<double>& x, const std::vector<double>& R,
                                         const std::function<std::vector<double>()>& f, double eps = 1e-6) {
   std::vector<double> g(x.size());
-  auto proj = [&] {
-    const std::vector<double> y = f();
-    double acc = 0.0;
-    for (size_t i = 0; i < y.size(); ++i) acc += y[i] * R[i];
-    return acc;
-  };
-  for (size_t i = 0; i < x.size(); ++i) {
-    const double saved = x[i];
-    x[i] = saved + eps;
-    const double up = proj();
-    x[i] = saved - eps;
-    const double down = proj();
-    x[i] = saved;
-    g[i] = (up - down) / (2 * eps);
-  }
+  for (size_t i = 0; i < x.size(); ++i) g[i] = central_difference(x[i], eps, R, f);
   return g;
 }
 
