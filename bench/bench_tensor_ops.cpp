@@ -19,7 +19,7 @@
 #include "tensor/json_text.h"
 #include "tensor/ops.h"
 #include "tensor/ops/elementwise_ref.h"
-#include "tensor/ops/norm_ref.h"
+#include "tensor/ops/softmax_ref.h"
 #include "tensor/ops/reduce_ref.h"
 #include "tensor/ops/resample_ref.h"
 #include "tensor/rng.h"

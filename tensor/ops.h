@@ -76,7 +76,7 @@ Tensor avg_pool2x(const Tensor& x);          // (N, C, D, H, W) -> (N, C, D/2, H
 Tensor group_norm(const Tensor& x, int groups, const Tensor& gamma, const Tensor& beta, float eps = 1e-5f);
 // silu(group_norm(x)) in one pass forward and backward (the ResBlock pattern).
 Tensor group_norm_silu(const Tensor& x, int groups, const Tensor& gamma, const Tensor& beta, float eps = 1e-5f);
-Tensor softmax(const Tensor& x);  // over the last dim
+Tensor softmax(const Tensor& x);  // over the last dim (ops/softmax.cpp)
 
 // ---------------------------------------------------------------- attention (ops/attention.cpp)
 // q, k, v (N, C, D, H, W): scaled dot-product attention over the T = D*H*W tokens, `heads` heads of

@@ -11,7 +11,7 @@
 #include "tensor/kernels/gemm.h"
 #include "tensor/kernels/group_norm.h"
 #include "tensor/ops.h"
-#include "tensor/ops/norm_ref.h"
+#include "tensor/ops/softmax_ref.h"
 
 using namespace genudc;
 using gc::DVec;

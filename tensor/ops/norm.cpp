@@ -1,4 +1,4 @@
-// GroupNorm (optionally fused with SiLU) over (N, C, ...) and softmax over the last dim.
+// GroupNorm (optionally fused with SiLU) over (N, C, ...).
 // GroupNorm saves x (the input, alive anyway) and the per-(n, group) mean and rstd; it never keeps
 // the normalised tensor.
 #include <stdexcept>
@@ -6,7 +6,6 @@
 #include "../autograd.h"
 #include "../kernels/group_norm.h"
 #include "../ops.h"
-#include "norm_ref.h"
 
 namespace genudc {
 
@@ -52,24 +51,6 @@ Tensor group_norm(const Tensor& x, int groups, const Tensor& gamma, const Tensor
 
 Tensor group_norm_silu(const Tensor& x, int groups, const Tensor& gamma, const Tensor& beta, float eps) {
   return group_norm_impl("group_norm_silu", x, groups, gamma, beta, eps, true);
-}
-
-Tensor softmax(const Tensor& x) {
-  if (x.dim() < 1 || x.size(-1) == 0) throw std::invalid_argument("softmax: needs a non-empty last dim, got " + x.shape().str());
-  const Tensor xc = x.contiguous();
-  const int64_t L = x.size(-1), R = x.numel() / L;
-  Tensor y = Tensor::empty(x.shape());
-  softmax_fwd_ref(R, L, xc.data(), y.data());
-  if (needs_grad({&x})) {
-    const Tensor ys = y.detach();
-    record(y, "softmax", {x}, [x, ys, R, L](const Tensor& g) {
-      const Tensor gy = g.contiguous();
-      Tensor gx = Tensor::zeros(x.shape());
-      softmax_bwd_ref(R, L, ys.data(), gy.data(), gx.data());
-      accumulate_grad(x, gx);
-    });
-  }
-  return y;
 }
 
 }  // namespace genudc
