@@ -22,6 +22,7 @@
 #include "udc/batch.h"
 #include "udc/mesh_io.h"
 #include "udc/udc_file.h"
+#include "npy_bytes.h"
 #include "udc_test_util.h"
 
 using namespace genudc;
@@ -46,17 +47,7 @@ void require_error(Fn fn, std::initializer_list<std::string> parts) {
   FAIL("no error");
 }
 
-std::string npy(const std::string& descr, const std::string& shape, const std::string& data) {
-  std::string header = "{'descr': '" + descr + "', 'fortran_order': False, 'shape': " + shape + ", }";
-  while ((10 + header.size() + 1) % 64 != 0) header += ' ';
-  header += '\n';
-  std::string out = "\x93NUMPY";
-  out += char(1);
-  out += char(0);
-  out += char(header.size() & 0xFF);
-  out += char(header.size() >> 8);
-  return out + header + data;
-}
+using genudc::testing::npy_bytes;
 
 std::string raw(const void* p, size_t n) { return std::string(static_cast<const char*>(p), n); }
 
@@ -84,10 +75,10 @@ TEST_CASE("hostile: values finite in double but not in float32, or beyond the li
   const std::string xyz13 = d.write("far.xyz", "0 0 0\n0 -2e13 0\n");
   require_error([&] { read_point_cloud(xyz13); }, {xyz13, "line 2", "exceeds 1e12"});
   const double f8[6] = {0, 0, 0, 0, 0, 1e39};
-  const std::string n8 = d.write("big.npy", npy("<f8", "(2, 3)", raw(f8, sizeof f8)));
+  const std::string n8 = d.write("big.npy", npy_bytes("<f8", "(2, 3)", raw(f8, sizeof f8)));
   require_error([&] { read_point_cloud(n8); }, {n8, "point 1", "non-finite"});
   const float f4[3] = {std::numeric_limits<float>::quiet_NaN(), 0, 0};
-  const std::string n4 = d.write("nan.npy", npy("<f4", "(1, 3)", raw(f4, sizeof f4)));
+  const std::string n4 = d.write("nan.npy", npy_bytes("<f4", "(1, 3)", raw(f4, sizeof f4)));
   require_error([&] { read_point_cloud(n4); }, {n4, "point 0"});
   const std::string obj = d.write("big.obj", "v 0 0 0\nv 1e39 0 0\nv 0 1 0\nf 1 2 3\n");
   require_error([&] { read_mesh(obj); }, {obj, "line 2", "exceeds 1e15"});
@@ -181,7 +172,7 @@ TEST_CASE("hostile: declared sizes are checked against the file before allocatin
   require_error([&] { read_mesh(ply); }, {ply, "2000000000", "data bytes"});
   const std::string off = d.write("huge.off", "OFF\n100000000 1 0\n0 0 0\n");
   require_error([&] { read_mesh(off); }, {off, "exceed"});
-  const std::string np = d.write("huge.npy", npy("<f4", "(4611686018427387904, 3)", std::string(12, '\0')));
+  const std::string np = d.write("huge.npy", npy_bytes("<f4", "(4611686018427387904, 3)", std::string(12, '\0')));
   require_error([&] { read_point_cloud(np); }, {np, "truncated"});
   for (const char* shape : {"[4611686018427387904, 4611686018427387904]", "[4611686018427387904]", "[1,1,1,1,1,1,1,1,1]"}) {
     INFO(shape);

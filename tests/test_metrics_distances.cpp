@@ -14,6 +14,7 @@
 #include "eval/emd.h"
 #include "eval/point_kernels.h"
 #include "test_kernels_util.h"
+#include "npy_bytes.h"
 
 using namespace genudc;
 
@@ -50,17 +51,7 @@ std::string tmp_path(const std::string& name) {
 void write_bytes(const std::string& path, const std::string& bytes) { write_file_atomic(path, bytes); }
 
 std::string npy_bytes(const std::string& descr, const std::string& shape, const void* data, size_t nbytes) {
-  std::string header = "{'descr': '" + descr + "', 'fortran_order': False, 'shape': " + shape + ", }";
-  while ((10 + header.size() + 1) % 64 != 0) header += ' ';
-  header += '\n';
-  std::string out = "\x93NUMPY";
-  out += char(1);
-  out += char(0);
-  out += char(header.size() & 0xFF);
-  out += char(header.size() >> 8);
-  out += header;
-  out.append(static_cast<const char*>(data), nbytes);
-  return out;
+  return genudc::testing::npy_bytes(descr, shape, std::string(static_cast<const char*>(data), nbytes));
 }
 
 }  // namespace

@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <string>
 
+#include "../npy_bytes.h"
 #include "tensor/fileio.h"
 #include "udc/mesh_io.h"
 #include "udc/udc_file.h"
@@ -13,17 +14,7 @@ using namespace genudc;
 
 namespace {
 
-std::string npy(const std::string& descr, const std::string& shape, const std::string& data) {
-  std::string header = "{'descr': '" + descr + "', 'fortran_order': False, 'shape': " + shape + ", }";
-  while ((10 + header.size() + 1) % 64 != 0) header += ' ';
-  header += '\n';
-  std::string out = "\x93NUMPY";
-  out += char(1);
-  out += char(0);
-  out += char(header.size() & 0xFF);
-  out += char(header.size() >> 8);
-  return out + header + data;
-}
+using genudc::testing::npy_bytes;
 
 }  // namespace
 
@@ -75,7 +66,7 @@ int main(int argc, char** argv) {
   put("pointcloud", "a.xyz", "# x y z\n0 0 0\n1 2 3 0 0 1\n-1.5e-3, 2, 4\n");
   const float f4[6] = {0, 0, 0, 1, 2, 3};
   const double f8[3] = {0.5, -0.25, 1e3};
-  put("pointcloud", "f4.npy", npy("<f4", "(2, 3)", std::string(reinterpret_cast<const char*>(f4), sizeof f4)));
-  put("pointcloud", "f8.npy", npy("<f8", "(1, 3)", std::string(reinterpret_cast<const char*>(f8), sizeof f8)));
+  put("pointcloud", "f4.npy", npy_bytes("<f4", "(2, 3)", std::string(reinterpret_cast<const char*>(f4), sizeof f4)));
+  put("pointcloud", "f8.npy", npy_bytes("<f8", "(1, 3)", std::string(reinterpret_cast<const char*>(f8), sizeof f8)));
   return 0;
 }
