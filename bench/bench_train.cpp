@@ -4,6 +4,8 @@
 // same architecture in PyTorch (bench/torch_compare_train.py, same process layout, 2 threads).
 // --load K measures each genudc step a second time beside K competing busy loops (bench/busy_load.h)
 // and prints the loaded time and its speed as a share of the quiet one.
+// --profile FILE.json (or GENUDC_PROFILE=FILE.json) profiles the timed steps of each quiet genudc
+// measurement (tensor/profiler.h): table on stderr and in FILE-STAGE-bB.txt, trace in FILE-STAGE-bB.json.
 //
 // Internal mode (one measurement, one JSON line on stdout): --measure STAGE --batch B [--shards K], also
 // under mpirun (bench/distributed.sh: 1 vs 2 ranks).
@@ -22,6 +24,7 @@
 #include "tensor/distributed.h"
 #include "tensor/fileio.h"
 #include "tensor/json_text.h"
+#include "tensor/profiler.h"
 #include "cli/command.h"
 #include "train/toy_grids.h"
 #include "train/step_runner.h"
@@ -37,6 +40,7 @@ struct BenchTrainOptions {
   std::string torch = "auto";
   std::string json_out;
   int load = 0;         // competing busy loops for a second, loaded measurement
+  std::string profile;  // FILE.json: profile each quiet measurement into FILE-STAGE-bB.json
   std::string measure;  // internal
   int batch = 0;        // internal
   int shards = 1;       // internal: train.<stage>.shards (mpirun -np N needs N <= shards)
@@ -75,6 +79,7 @@ void measure(const BenchTrainOptions& o) {
     return;
   }
   runner.step();  // warm-up: allocator cache, first-touch
+  if (genudc::profiler::on()) genudc::profiler::start();  // GENUDC_PROFILE: the timed steps only
   std::vector<double> times;
   float loss = 0;
   for (int r = 0; r < o.repeats; ++r) {
@@ -82,6 +87,7 @@ void measure(const BenchTrainOptions& o) {
     loss = runner.step();
     times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
   }
+  genudc::profiler::stop();  // cli/main.cpp writes the outputs
   std::sort(times.begin(), times.end());
   json j = {{"stage", o.measure},        {"batch", o.batch},
             {"sec_per_step", times[times.size() / 2]}, {"peak_rss_mb", peak_rss_mb()},
@@ -113,6 +119,12 @@ json run_json(const std::string& cmd) {
 
 std::string quote(const std::string& s) { return "'" + s + "'"; }
 
+// FILE.json -> FILE-STAGE-bB.json (B = 0: "FILE-STAGE-bB.json/.txt", the pattern for the summary line).
+std::string child_trace_path(const std::string& profile, const std::string& stage, int batch) {
+  const std::string stem = profile.substr(0, profile.size() - std::string(".json").size()) + "-" + stage + "-b";
+  return batch > 0 ? stem + std::to_string(batch) + ".json" : stem + "B.json/.txt";
+}
+
 void run_bench(const BenchTrainOptions& o) {
   const std::string cfg_path = resolve_config(o.config);
   const genudc::RunConfig cfg = genudc::load_run_config(cfg_path);
@@ -122,6 +134,10 @@ void run_bench(const BenchTrainOptions& o) {
   bool use_torch = o.torch != "off" && fs::exists(torch_script);
   if (o.torch == "on" && !use_torch) throw genudc::FileError(torch_script, "not found (--torch on)");
   const int threads = genudc::num_threads();
+  // Profiling happens in the measuring children, one trace each: this process hands it over.
+  const std::string profile = o.profile.empty() ? genudc::profiler::env_session_path() : o.profile;
+  genudc::profiler::cancel_env_session();
+  if (!profile.empty()) genudc::profiler::check_output_path("--profile", profile);
   std::printf("genudc bench train: config %s (X = %d), %d threads, median of %d steps after 1 warm-up step\n",
               cfg_path.c_str(), cfg.model.resolution, threads, o.repeats);
   std::printf("%-10s %5s %12s %12s %7s %11s %11s %7s", "stage", "batch", "genudc s", "torch s", "ratio",
@@ -139,11 +155,12 @@ void run_bench(const BenchTrainOptions& o) {
       const std::string args = " --config " + quote(cfg_path) + " --measure " + stage + " --batch " + std::to_string(b) +
                                " --repeats " + std::to_string(o.repeats);
       const std::string ours_cmd = quote(self_exe()) + " bench train --threads " + std::to_string(threads) + args;
-      json ours = run_json(ours_cmd);
+      const std::string trace = profile.empty() ? "" : child_trace_path(profile, stage, b);
+      json ours = run_json("GENUDC_PROFILE=" + quote(trace) + " " + ours_cmd);
       json loaded = nullptr;
       if (o.load > 0) {
         const genudc::bench::BusyLoad load(o.load);
-        loaded = run_json(ours_cmd);
+        loaded = run_json("GENUDC_PROFILE= " + ours_cmd);
       }
       json theirs = nullptr;
       if (use_torch) {
@@ -178,6 +195,9 @@ void run_bench(const BenchTrainOptions& o) {
   }
   std::printf("ratio = genudc / torch (targets: time < 1, memory <= 0.70)\n");
   if (!torch_setup.empty()) std::printf("torch: %s\n", torch_setup.c_str());
+  if (!profile.empty())
+    std::printf("profiled: the genudc times include the profiler's overhead; tables and traces: %s\n",
+                child_trace_path(profile, "STAGE", 0).c_str());
   if (o.load > 0)
     std::printf("speed = quiet s / loaded s, the loaded run beside %d busy loop(s) started by the bench\n", o.load);
   if (!o.json_out.empty())
@@ -197,6 +217,9 @@ genudc::CommandRegistrar reg("bench", "train", "Seconds per step and peak memory
                                cmd.add_option("--load", o->load,
                                               "Also time each genudc step beside K competing busy loops")
                                    ->check(CLI::Range(0, 64));
+                               cmd.add_option("--profile", o->profile,
+                                              "Profile the timed genudc steps: FILE-STAGE-bB.json (Chrome trace) "
+                                              "and .txt (per-op table, also on stderr)");
                                cmd.add_option("--measure", o->measure, "(internal) measure one stage")
                                    ->check(CLI::IsMember({"vae", "diffusion", "refiner"}));
                                cmd.add_option("--batch", o->batch, "(internal) batch of --measure");

@@ -12,6 +12,7 @@
 #include "tensor/cpu.h"
 #include "tensor/fileio.h"
 #include "tensor/distributed.h"
+#include "tensor/profiler.h"
 
 namespace genudc {
 
@@ -54,6 +55,14 @@ int main(int argc, char** argv) {
   // Under mpirun (docs/distributed.md): rank 0 alone prints; the other ranks' stdout goes nowhere.
   dist::Session mpi(argc, argv);
   if (!dist::is_root() && !std::freopen("/dev/null", "w", stdout)) return 1;
+  std::string command_line = "genudc";
+  for (int i = 1; i < argc; ++i) command_line += std::string(" ") + argv[i];
+  try {
+    profiler::start_from_env(command_line);  // GENUDC_PROFILE=FILE.json (tensor/profiler.h)
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "genudc: error: %s\n", e.what());
+    return 1;
+  }
   CLI::App app{"genudc: Unsigned Dual Contouring meshes: fitting, extraction, generation (VAE + latent DDPM + "
                "vertex refiner) and evaluation, on a from-scratch CPU engine."};
   app.require_subcommand(1);
@@ -69,6 +78,7 @@ int main(int argc, char** argv) {
   }
   try {
     app.parse(argc, argv);
+    profiler::finish_from_env();  // written only when the command succeeded
   } catch (const CLI::ParseError& e) {
     if (dist::is_root()) return app.exit(e);
     std::ostringstream sink;  // every rank parses the same line: rank 0 speaks for them
@@ -81,10 +91,8 @@ int main(int argc, char** argv) {
   } catch (const std::bad_alloc&) {
     // Readers check declared sizes before allocating; this is the last resort: name the whole command
     // line, so the files involved are named.
-    std::string line;
-    for (int i = 1; i < argc; ++i) line += std::string(i > 1 ? " " : "") + argv[i];
-    std::fprintf(stderr, "%s: error: out of memory (std::bad_alloc) running: genudc %s\n", command_name(app).c_str(),
-                 printable(line).c_str());
+    std::fprintf(stderr, "%s: error: out of memory (std::bad_alloc) running: %s\n", command_name(app).c_str(),
+                 printable(command_line).c_str());
     return 1;
   } catch (const std::exception& e) {
     if (dist::size() == 1) {

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "tensor/profiler.h"
+
 namespace genudc::nn {
 
 AdamW::AdamW(NamedTensors params, const AdamWOptions& opt) : params_(std::move(params)), opt_(opt) {
@@ -18,6 +20,7 @@ AdamW::AdamW(NamedTensors params, const AdamWOptions& opt) : params_(std::move(p
 }
 
 void AdamW::step() {
+  const profiler::OpScope prof("adamw");
   ++step_;
   // Scalars as torch.optim.AdamW forms them (double), applied in float in the same operation order.
   const double lr = opt_.lr(), b1 = opt_.beta1(), b2 = opt_.beta2();
@@ -38,6 +41,7 @@ void AdamW::step() {
     float* V = v_[i].data();
     const float* G = gc.data();
     const int64_t n = p.numel();
+    profiler::add_float_traffic(7.0 * double(n));  // P, M, V, G read; P, M, V written
 #pragma omp parallel for simd schedule(static) if (n > 65536)
     for (int64_t j = 0; j < n; ++j) {
       P[j] *= decay;                                   // param.mul_(1 - lr * wd)
@@ -79,12 +83,14 @@ void AdamW::load_state(const NamedTensors& state, int64_t step) {
 }
 
 float clip_grad_norm(const std::vector<Tensor>& params, float max_norm) {
+  const profiler::OpScope prof("clip_grad_norm");
   double sq = 0;
   for (const Tensor& p : params) {
     const Tensor g = p.grad();
     if (!g.defined()) continue;
     const Tensor gc = g.contiguous();
     const float* G = gc.data();
+    profiler::add_float_traffic(double(gc.numel()));
     for (int64_t j = 0; j < gc.numel(); ++j) sq += double(G[j]) * G[j];
   }
   const float norm = float(std::sqrt(sq));
@@ -98,6 +104,7 @@ float clip_grad_norm(const std::vector<Tensor>& params, float max_norm) {
         Tensor(p).set_grad(g);
       }
       float* G = g.data();
+      profiler::add_float_traffic(2.0 * double(g.numel()));
       for (int64_t j = 0; j < g.numel(); ++j) G[j] *= coef;
     }
   return norm;
@@ -123,12 +130,14 @@ static NamedTensors matching_params(const Module& model, const NamedTensors& sha
 }
 
 void Ema::update(const Module& model) {
+  const profiler::OpScope prof("ema");
   const NamedTensors params = matching_params(model, shadow_);
   const float d = decay_;
   for (size_t i = 0; i < params.size(); ++i) {
     const float* P = params[i].second.data();
     float* S = shadow_[i].second.data();
     const int64_t n = params[i].second.numel();
+    profiler::add_float_traffic(3.0 * double(n));
 #pragma omp parallel for simd schedule(static) if (n > 65536)
     for (int64_t j = 0; j < n; ++j) S[j] = d * S[j] + (1.0f - d) * P[j];
   }

@@ -3,6 +3,7 @@
 #include <stdexcept>
 #include <unordered_set>
 
+#include "profiler.h"
 #include "storage.h"
 
 namespace genudc {
@@ -46,7 +47,9 @@ void accumulate_grad(const Tensor& input, const Tensor& g) {
   if (!impl->grad.defined()) {
     // Adopt g when nobody else can see its buffer (a fresh temporary); otherwise copy it.
     const bool sole_owner = g.impl_ptr().use_count() == 1 && g.impl()->storage.use_count() == 1;
-    impl->grad = (sole_owner && g.is_contiguous() && !g.grad_fn()) ? g : g.clone();
+    const bool adopt = sole_owner && g.is_contiguous() && !g.grad_fn();
+    impl->grad = adopt ? g : g.clone();
+    if (!adopt) profiler::add_float_traffic(2.0 * double(g.numel()));
     return;
   }
   Tensor& acc = impl->grad;
@@ -54,6 +57,7 @@ void accumulate_grad(const Tensor& input, const Tensor& g) {
   const Tensor gc = g.is_contiguous() ? g : g.clone();
   const float* b = gc.data();
   const int64_t n = acc.numel();
+  profiler::add_float_traffic(3.0 * double(n));
 #pragma omp parallel for simd schedule(static) if (n > 65536)
   for (int64_t i = 0; i < n; ++i) a[i] += b[i];
 }
@@ -63,6 +67,7 @@ void run_backward(const Tensor& root, const Tensor& grad_root) {
   if (!root.requires_grad())
     throw std::logic_error("backward: the output does not require grad (no input needs a gradient)");
   NoGradGuard no_grad;
+  const profiler::GroupScope group("backward", profiler::Phase::backward);  // its own time: the tape walk
 
   // Topological order by iterative DFS over tensors that have a grad_fn.
   // Strong references: running a node frees its inputs' last other owners.
@@ -95,6 +100,7 @@ void run_backward(const Tensor& root, const Tensor& grad_root) {
       if (!node->backward)
         throw std::logic_error(std::string("backward: the graph through '") + node->name +
                                "' was already freed by an earlier backward()");
+      const profiler::OpScope op(node->name);
       node->backward(g);
     }
     // Free what backward saved and cut the graph: a second backward through it is an error.

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "tensor.h"
+#include "profiler.h"
 
 namespace genudc {
 namespace {
@@ -66,6 +67,7 @@ std::shared_ptr<Storage> allocate_storage(size_t numel) {
     c.stats.live_bytes += s->capacity_bytes;
     if (c.stats.live_bytes > c.stats.peak_live_bytes) c.stats.peak_live_bytes = c.stats.live_bytes;
   }
+  profiler::note_alloc(s->capacity_bytes, !s->data);
   if (!s->data) {
     s->data = static_cast<float*>(std::aligned_alloc(kAlign, bytes));
     if (!s->data) {

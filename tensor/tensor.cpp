@@ -5,6 +5,7 @@
 #include <stdexcept>
 
 #include "autograd.h"
+#include "profiler.h"
 #include "rng.h"
 #include "storage.h"
 
@@ -232,6 +233,7 @@ Tensor Tensor::clone() const {
 
 Tensor Tensor::contiguous() const {
   if (is_contiguous()) return *this;
+  const profiler::OpScope prof("contiguous");
   Tensor out = clone();
   if (needs_grad({this})) {
     // The gradient of a strided copy is the same values laid out contiguously; accumulate_grad
@@ -249,6 +251,7 @@ Tensor Tensor::detach() const {
 void Tensor::copy_(const Tensor& src) {
   check_same_shape("Tensor::copy_", shape(), src.shape());
   float* dst = data();
+  profiler::add_float_traffic(2.0 * double(numel()));
   if (is_contiguous() && src.is_contiguous()) {
     if (numel()) std::memmove(dst, src.data(), size_t(numel()) * sizeof(float));
     return;
@@ -260,6 +263,7 @@ void Tensor::copy_(const Tensor& src) {
 
 void Tensor::fill_(float value) {
   float* p = data();
+  profiler::add_float_traffic(double(numel()));
   if (is_contiguous()) {
     const int64_t n = numel();
 #pragma omp parallel for simd schedule(static) if (n > (1 << 18))

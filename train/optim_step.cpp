@@ -7,6 +7,7 @@
 
 #include "tensor/distributed.h"
 #include "tensor/ops.h"
+#include "tensor/profiler.h"
 
 namespace genudc {
 
@@ -79,6 +80,7 @@ void sharded_gradient(Stage& stage, const std::vector<Tensor>& params, const Sta
 
 void optimisation_step(Stage& stage, nn::AdamW& optim, const std::vector<Tensor>& params, const StageConfig& sc,
                        int64_t step, Rng& rng, LossRow& row) {
+  const profiler::GroupScope group("train step", profiler::Phase::forward);  // its own time: module glue
   optim.set_lr(row.lr);
   optim.zero_grad();
   if (sc.shards > 1) {
@@ -90,6 +92,7 @@ void optimisation_step(Stage& stage, nn::AdamW& optim, const std::vector<Tensor>
     if (!std::isfinite(row.loss)) return;
     loss.backward();
   }
+  const profiler::GroupScope optimizer("optimizer", profiler::Phase::optimizer);
   row.grad_norm = nn::clip_grad_norm(params, sc.grad_clip > 0 ? sc.grad_clip : std::numeric_limits<float>::max());
   optim.step();
   if (nn::Ema* ema = stage.ema()) ema->update(stage.model());

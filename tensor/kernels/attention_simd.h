@@ -12,6 +12,7 @@
 #include <xsimd/xsimd.hpp>
 
 #include "attention_plan.h"
+#include "tensor/profiler.h"
 
 namespace genudc::attention_detail {
 
@@ -71,7 +72,8 @@ struct AttentionSimd {
 
   static void fwd(const AttnPlan& p) {
     const int64_t blocks = p.Tpad / BLK, D = p.Dpad;
-#pragma omp parallel for schedule(dynamic)  // query blocks are independent
+    const profiler::Region region("attention.fwd");  // a span per thread (profiler.h)
+#pragma omp parallel for schedule(dynamic) firstprivate(region)  // query blocks are independent
     for (int64_t t = 0; t < p.B * blocks; ++t) {
       const int b = int(t / blocks);
       const int64_t i0 = (t % blocks) * BLK;
@@ -116,7 +118,8 @@ struct AttentionSimd {
 
   static void bwd(const AttnPlan& p) {
     const int64_t blocks = p.Tpad / BLK, D = p.Dpad;
-#pragma omp parallel for schedule(static)
+    const profiler::Region region("attention.bwd");  // a span per thread (profiler.h)
+#pragma omp parallel for schedule(static) firstprivate(region)
     for (int64_t t = 0; t < p.B * blocks; ++t) {
       const int b = int(t / blocks);
       const int64_t j0 = (t % blocks) * BLK;

@@ -9,6 +9,7 @@
 #include <xsimd/xsimd.hpp>
 
 #include "conv3d_plan.h"
+#include "tensor/profiler.h"
 
 namespace genudc::conv3d_detail {
 
@@ -126,7 +127,8 @@ struct Conv3dSimd {
     constexpr int NOC = kGatherNoc;
     const int groups = (p.OB + NOC - 1) / NOC;
     const int64_t tasks = int64_t(p.src.N) * groups * p.DZ;
-#pragma omp parallel for schedule(dynamic)
+    const profiler::Region region("conv3d.gather");  // a span per thread (profiler.h)
+#pragma omp parallel for schedule(dynamic) firstprivate(region)
     for (int64_t t = 0; t < tasks; ++t) {
       const int z = int(t % p.DZ), g = int((t / p.DZ) % groups), n = int(t / (int64_t(p.DZ) * groups));
       float* rowbuf = p.rowbuf + omp_get_thread_num() * p.rowbuf_floats;
@@ -204,7 +206,8 @@ struct Conv3dSimd {
     const int groups = (OB + NOC - 1) / NOC;
     const int64_t rows = int64_t(p.gy.N) * OD * OH, part_task = int64_t(KK) * CBW * NOC * VB;
     const int64_t tasks = int64_t(groups) * p.x.NB * p.chunks;
-#pragma omp parallel for schedule(dynamic)
+    const profiler::Region region("conv3d.wgrad");  // a span per thread (profiler.h)
+#pragma omp parallel for schedule(dynamic) firstprivate(region)
     for (int64_t t = 0; t < tasks; ++t) {
       const int chunk = int(t % p.chunks), ib = int((t / p.chunks) % p.x.NB), g = int(t / (int64_t(p.chunks) * p.x.NB));
       const int ob0 = g * NOC, nob = OB - ob0 < NOC ? OB - ob0 : NOC;

@@ -8,6 +8,7 @@
 #include <xsimd/xsimd.hpp>
 
 #include "gemm_plan.h"
+#include "tensor/profiler.h"
 
 namespace genudc::gemm_detail {
 
@@ -65,7 +66,8 @@ struct GemmSimd {
   // Tasks: (panel, row tile), panel-major so a thread walks down one B panel (kept in L2).
   static void run(const GemmPlan& p) {
     const int64_t panels = (p.N + NR - 1) / NR, row_tiles = (p.M + MR - 1) / MR;
-#pragma omp parallel for schedule(guided)  // tolerates a preempted thread (each C tile has one owner)
+    const profiler::Region region("gemm");  // a span per thread (profiler.h)
+#pragma omp parallel for schedule(guided) firstprivate(region)  // tolerates a preempted thread (each C tile has one owner)
     for (int64_t t = 0; t < panels * row_tiles; ++t) {
       const int64_t jp = t / row_tiles, i0 = (t % row_tiles) * MR;
       tile_rows<MR>(p, int(p.M - i0 < MR ? p.M - i0 : MR), i0, jp);

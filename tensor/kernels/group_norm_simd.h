@@ -10,6 +10,7 @@
 #include <xsimd/xsimd.hpp>
 
 #include "group_norm.h"
+#include "tensor/profiler.h"
 
 namespace genudc::group_norm_detail {
 
@@ -54,7 +55,8 @@ struct GroupNormSimd {
                   float* mean, float* rstd) {
     const int CG = s.C / s.G;
     const int64_t S = s.S, GS = CG * S;
-#pragma omp parallel for schedule(dynamic)
+    const profiler::Region region("group_norm.fwd");  // a span per thread (profiler.h)
+#pragma omp parallel for schedule(dynamic) firstprivate(region)
     for (int64_t t = 0; t < int64_t(s.N) * s.G; ++t) {
       const int g = int(t % s.G);
       const int64_t base = t * GS;  // (n, g) groups are contiguous and in task order
@@ -97,7 +99,8 @@ struct GroupNormSimd {
                   const float* rstd, const float* gy, float* gx, float* part, float* scratch) {
     const int CG = s.C / s.G;
     const int64_t S = s.S, GS = CG * S;
-#pragma omp parallel for schedule(dynamic)
+    const profiler::Region region("group_norm.bwd");  // a span per thread (profiler.h)
+#pragma omp parallel for schedule(dynamic) firstprivate(region)
     for (int64_t t = 0; t < int64_t(s.N) * s.G; ++t) {
       const int n = int(t / s.G), g = int(t % s.G);
       const int64_t base = t * GS;

@@ -7,10 +7,12 @@
 #include "../autograd.h"
 #include "../kernels/attention.h"
 #include "../ops.h"
+#include "../profiler.h"
 
 namespace genudc {
 
 Tensor attention3d(const Tensor& q, const Tensor& k, const Tensor& v, int heads) {
+  const profiler::OpScope prof("attention3d");
   if (q.dim() != 5) throw std::invalid_argument("attention3d: expects (N, C, D, H, W), got " + q.shape().str());
   check_same_shape("attention3d (q, k)", q.shape(), k.shape());
   check_same_shape("attention3d (q, v)", q.shape(), v.shape());
@@ -24,6 +26,7 @@ Tensor attention3d(const Tensor& q, const Tensor& k, const Tensor& v, int heads)
   Tensor o = Tensor::empty(q.shape());
   Tensor lse = Tensor::empty({int64_t(s.B), T});
   attention_fwd(s, qc.data(), kc.data(), vc.data(), o.data(), lse.data());
+  profiler::add_flops(s.flops_fwd());
   if (needs_grad({&q, &k, &v})) {
     const Tensor os = o.detach();
     record(o, "attention3d", {q, k, v}, [q, k, v, qc, kc, vc, os, lse, s](const Tensor& g) {
@@ -32,6 +35,7 @@ Tensor attention3d(const Tensor& q, const Tensor& k, const Tensor& v, int heads)
       Tensor gq = Tensor::zeros(q.shape()), gk = Tensor::zeros(q.shape()), gv = Tensor::zeros(q.shape());
       attention_bwd(s, qc.data(), kc.data(), vc.data(), os.data(), lse.data(), go.data(), gq.data(), gk.data(),
                     gv.data());
+      profiler::add_flops(2.5 * s.flops_fwd());  // S = QK^T again, dV, dP, dQ, dK: 5 products of 2 B T^2 Dh
       if (q.requires_grad()) accumulate_grad(q, gq);
       if (k.requires_grad()) accumulate_grad(k, gk);
       if (v.requires_grad()) accumulate_grad(v, gv);

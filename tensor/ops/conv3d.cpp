@@ -4,10 +4,12 @@
 #include "../autograd.h"
 #include "../kernels/conv3d.h"
 #include "../ops.h"
+#include "../profiler.h"
 
 namespace genudc {
 
 Tensor conv3d(const Tensor& x, const Tensor& weight, const Tensor& bias, int stride, int padding) {
+  const profiler::OpScope prof("conv3d");
   if (x.dim() != 5 || weight.dim() != 5 || weight.size(1) != x.size(1))
     throw_shape_error("conv3d (x, weight)", x.shape(), weight.shape());
   const int K = int(weight.size(2));
@@ -25,12 +27,14 @@ Tensor conv3d(const Tensor& x, const Tensor& weight, const Tensor& bias, int str
   const Tensor bc = bias.defined() ? bias.contiguous().detach() : Tensor();
   Tensor y = Tensor::empty({s.N, s.Cout, s.OD(), s.OH(), s.OW()});
   conv3d_fwd(s, xc.data(), wc.data(), bc.defined() ? bc.data() : nullptr, y.data());
+  profiler::add_flops(s.flops());
   if (needs_grad({&x, &weight, &bias}))
     record(y, "conv3d", {x, weight, bias}, [x, weight, bias, xc, wc, s](const Tensor& g) {
       const Tensor gy = g.contiguous();
       if (x.requires_grad()) {
         Tensor gx = Tensor::zeros(x.shape());
         conv3d_bwd_data(s, gy.data(), wc.data(), gx.data());
+        profiler::add_flops(s.flops());
         accumulate_grad(x, gx);
       }
       const bool want_w = weight.requires_grad(), want_b = bias.defined() && bias.requires_grad();
@@ -39,6 +43,7 @@ Tensor conv3d(const Tensor& x, const Tensor& weight, const Tensor& bias, int str
         Tensor gw = Tensor::zeros(weight.shape());
         Tensor gb = want_b ? Tensor::zeros(bias.shape()) : Tensor();
         conv3d_bwd_weights(s, xc.data(), gy.data(), gw.data(), want_b ? gb.data() : nullptr);
+        profiler::add_flops(s.flops());
         if (want_w) accumulate_grad(weight, gw);
         if (want_b) accumulate_grad(bias, gb);
       }

@@ -4,6 +4,7 @@
 
 #include "../autograd.h"
 #include "../ops.h"
+#include "../profiler.h"
 #include "elementwise_ref.h"
 #include "internal.h"
 
@@ -92,6 +93,7 @@ Tensor expand_to(const Tensor& g, const Shape& shape) {
   Tensor out = Tensor::empty(shape);
   // the b operand is the (dense) target itself: its values are ignored, its geometry keeps reads in bounds
   broadcast_loop(geom, gc.data(), out.data(), out.data(), [](float x, float) { return x; });
+  profiler::add_float_traffic(double(gc.numel() + out.numel()));
   return out;
 }
 
@@ -101,10 +103,12 @@ static Tensor binary_forward(const char* name, const Tensor& a, const Tensor& b)
   const BroadcastGeom g = broadcast_geometry(name, ac.shape(), bc.shape());
   Tensor y = Tensor::empty(g.out);
   broadcast_loop(g, ac.data(), bc.data(), y.data(), [](float x, float z) { return binary_value<op>(x, z); });
+  profiler::add_float_traffic(double(ac.numel() + bc.numel() + y.numel()));
   return y;
 }
 
 Tensor add(const Tensor& a, const Tensor& b) {
+  const profiler::OpScope prof("add");
   Tensor y = binary_forward<BinaryOp::add>("add", a, b);
   if (needs_grad({&a, &b}))
     record(y, "add", {a, b}, [a, b](const Tensor& g) {
@@ -115,6 +119,7 @@ Tensor add(const Tensor& a, const Tensor& b) {
 }
 
 Tensor sub(const Tensor& a, const Tensor& b) {
+  const profiler::OpScope prof("sub");
   Tensor y = binary_forward<BinaryOp::sub>("sub", a, b);
   if (needs_grad({&a, &b}))
     record(y, "sub", {a, b}, [a, b](const Tensor& g) {
@@ -125,6 +130,7 @@ Tensor sub(const Tensor& a, const Tensor& b) {
 }
 
 Tensor mul(const Tensor& a, const Tensor& b) {
+  const profiler::OpScope prof("mul");
   Tensor y = binary_forward<BinaryOp::mul>("mul", a, b);
   if (needs_grad({&a, &b}))
     record(y, "mul", {a, b}, [a, b](const Tensor& g) {
@@ -135,6 +141,7 @@ Tensor mul(const Tensor& a, const Tensor& b) {
 }
 
 Tensor div(const Tensor& a, const Tensor& b) {
+  const profiler::OpScope prof("div");
   Tensor y = binary_forward<BinaryOp::div>("div", a, b);
   if (needs_grad({&a, &b}))
     record(y, "div", {a, b}, [a, b](const Tensor& g) {
@@ -151,6 +158,7 @@ Tensor div(const Tensor& a, const Tensor& b) {
 // y[i] = f(x[i]) for contiguous buffers.
 template <class F>
 static void map_loop(int64_t n, const float* x, float* y, F f) {
+  profiler::add_float_traffic(2.0 * double(n));
 #pragma omp parallel for simd schedule(static) if (n > kParallelGrain)
   for (int64_t i = 0; i < n; ++i) y[i] = f(x[i]);
 }
@@ -164,6 +172,7 @@ static Tensor map2(const Tensor& g, const Tensor& s, F f) {
   const float* ps = s.data();
   float* po = out.data();
   const int64_t n = out.numel();
+  profiler::add_float_traffic(3.0 * double(n));
 #pragma omp parallel for simd schedule(static) if (n > kParallelGrain)
   for (int64_t i = 0; i < n; ++i) po[i] = f(pg[i], ps[i]);
   return out;
@@ -178,6 +187,7 @@ static Tensor unary_forward(const Tensor& a) {
 }
 
 Tensor neg(const Tensor& a) {
+  const profiler::OpScope prof("neg");
   Tensor y = unary_forward<UnaryOp::neg>(a);
   if (needs_grad({&a})) record(y, "neg", {a}, [a](const Tensor& g) { accumulate_grad(a, neg(g)); });
   return y;
@@ -187,6 +197,7 @@ Tensor neg(const Tensor& a) {
 // y is saved detached so the node does not keep its own output's graph alive.
 template <UnaryOp op>
 static Tensor unary_saving_output(const char* name, const Tensor& a) {
+  const profiler::OpScope prof(name);
   Tensor y = unary_forward<op>(a);
   if (needs_grad({&a})) {
     const Tensor ys = y.detach();
@@ -200,6 +211,7 @@ static Tensor unary_saving_output(const char* name, const Tensor& a) {
 // Ops whose derivative needs the input x (log, silu): save x (already alive as the input).
 template <UnaryOp op>
 static Tensor unary_saving_input(const char* name, const Tensor& a) {
+  const profiler::OpScope prof(name);
   Tensor y = unary_forward<op>(a);
   if (needs_grad({&a})) {
     const Tensor xs = a.contiguous().detach();
@@ -219,6 +231,7 @@ Tensor log(const Tensor& a) { return unary_saving_input<UnaryOp::log>("log", a);
 Tensor silu(const Tensor& a) { return unary_saving_input<UnaryOp::silu>("silu", a); }
 
 Tensor scale(const Tensor& a, float s) {
+  const profiler::OpScope prof("scale");
   const Tensor ac = a.contiguous();
   Tensor y = Tensor::empty(ac.shape());
   map_loop(ac.numel(), ac.data(), y.data(), [s](float x) { return x * s; });
@@ -227,6 +240,7 @@ Tensor scale(const Tensor& a, float s) {
 }
 
 Tensor add_scalar(const Tensor& a, float s) {
+  const profiler::OpScope prof("add_scalar");
   const Tensor ac = a.contiguous();
   Tensor y = Tensor::empty(ac.shape());
   map_loop(ac.numel(), ac.data(), y.data(), [s](float x) { return x + s; });
@@ -235,6 +249,7 @@ Tensor add_scalar(const Tensor& a, float s) {
 }
 
 Tensor clamp(const Tensor& a, float lo, float hi) {
+  const profiler::OpScope prof("clamp");
   if (!(lo <= hi)) throw std::invalid_argument("clamp: lo " + std::to_string(lo) + " > hi " + std::to_string(hi));
   const Tensor ac = a.contiguous();
   Tensor y = Tensor::empty(ac.shape());

@@ -2,6 +2,7 @@
 // (no temporaries) with a deterministic chunked sum; backward is one pass from the saved inputs.
 #include "../autograd.h"
 #include "../ops.h"
+#include "../profiler.h"
 #include "internal.h"
 #include "loss_ref.h"
 
@@ -9,12 +10,14 @@ namespace genudc {
 
 template <LossKind k>
 static Tensor loss_impl(const char* name, const Tensor& a, const Tensor& b, Reduction r) {
+  const profiler::OpScope prof(name);
   check_same_shape(name, a.shape(), b.shape());
   const Tensor ac = a.contiguous().detach(), bc = b.contiguous().detach();
   const int64_t n = ac.numel();
   const double mult = r == Reduction::mean ? 1.0 / double(n) : 1.0;
   const float* xa = ac.data();
   const float* xb = bc.data();
+  profiler::add_float_traffic(2.0 * double(n));
   const double total = chunked_sum(n, [xa, xb](int64_t i) { return double(loss_term<k>(xa[i], xb[i])); });
   Tensor y = Tensor::scalar(float(total * mult));
   if (needs_grad({&a, &b}))
@@ -26,6 +29,7 @@ static Tensor loss_impl(const char* name, const Tensor& a, const Tensor& b, Redu
       float* pb = gb.defined() ? gb.data() : nullptr;
       const float* xa = ac.data();
       const float* xb = bc.data();
+      profiler::add_float_traffic(double(n) * (2 + (pa ? 1 : 0) + (pb ? 1 : 0)));
 #pragma omp parallel for simd schedule(static) if (n > kParallelGrain)
       for (int64_t i = 0; i < n; ++i) {
         float da, db;

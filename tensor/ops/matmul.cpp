@@ -5,11 +5,13 @@
 #include "../autograd.h"
 #include "../kernels/gemm.h"
 #include "../ops.h"
+#include "../profiler.h"
 
 namespace genudc {
 
 // a (..., M, K) @ b (..., K, N) or b (K, N).
 Tensor matmul(const Tensor& a, const Tensor& b) {
+  const profiler::OpScope prof("matmul");
   if (a.dim() < 2 || b.dim() < 2) throw_shape_error("matmul (needs rank >= 2)", a.shape(), b.shape());
   const int64_t M = a.size(-2), K = a.size(-1), N = b.size(-1);
   if (b.size(-2) != K) throw_shape_error("matmul", a.shape(), b.shape());
@@ -61,6 +63,7 @@ Tensor matmul(const Tensor& a, const Tensor& b) {
 
 // x (..., IN) viewed as (R, IN); y (R, OUT) = x @ W^T + bias.
 Tensor linear(const Tensor& x, const Tensor& weight, const Tensor& bias) {
+  const profiler::OpScope prof("linear");
   if (x.dim() < 1 || weight.dim() != 2 || x.size(-1) != weight.size(1))
     throw_shape_error("linear (x, weight)", x.shape(), weight.shape());
   const int64_t IN = weight.size(1), OUT = weight.size(0), R = x.numel() / IN;

@@ -6,6 +6,7 @@
 #include "../autograd.h"
 #include "../kernels/group_norm.h"
 #include "../ops.h"
+#include "../profiler.h"
 
 namespace genudc {
 
@@ -18,6 +19,7 @@ static Tensor group_norm_impl(const char* name, const Tensor& x, int groups, con
                                 std::to_string(groups) + " groups");
   for (const Tensor* p : {&gamma, &beta})
     if (p->defined()) check_same_shape(std::string(name) + " affine", p->shape(), Shape{C});
+  const profiler::OpScope prof(name);
   const Tensor xc = x.contiguous().detach();
   const Tensor gc = gamma.defined() ? gamma.contiguous().detach() : Tensor();
   const Tensor bc = beta.defined() ? beta.contiguous().detach() : Tensor();
@@ -26,6 +28,7 @@ static Tensor group_norm_impl(const char* name, const Tensor& x, int groups, con
   Tensor mean = Tensor::empty({s.N, s.G}), rstd = Tensor::empty({s.N, s.G});
   group_norm_fwd(s, xc.data(), gc.defined() ? gc.data() : nullptr, bc.defined() ? bc.data() : nullptr, y.data(),
                  mean.data(), rstd.data());
+  profiler::add_float_traffic(2.0 * double(x.numel()));  // x read, y written (the kernel reads x twice)
   if (needs_grad({&x, &gamma, &beta}))
     record(y, name, {x, gamma, beta}, [x, gamma, beta, xc, gc, bc, mean, rstd, s](const Tensor& g) {
       const Tensor gy = g.contiguous();
@@ -38,6 +41,7 @@ static Tensor group_norm_impl(const char* name, const Tensor& x, int groups, con
       group_norm_bwd(s, xc.data(), gc.defined() ? gc.data() : nullptr, bc.defined() ? bc.data() : nullptr,
                      mean.data(), rstd.data(), gy.data(), want_x ? gx.data() : nullptr,
                      want_g ? ggamma.data() : nullptr, want_b ? gbeta.data() : nullptr);
+      profiler::add_float_traffic(3.0 * double(x.numel()));  // x and gy read, gx written
       if (want_x) accumulate_grad(x, gx);
       if (want_g) accumulate_grad(gamma, ggamma);
       if (want_b) accumulate_grad(beta, gbeta);

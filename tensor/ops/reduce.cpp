@@ -7,6 +7,7 @@
 
 #include "../autograd.h"
 #include "../ops.h"
+#include "../profiler.h"
 #include "internal.h"
 
 namespace genudc {
@@ -36,6 +37,7 @@ static void sum_kernel(const Shape& in, const Shape& keep, const float* x, float
     }
   }
   const int64_t n_out = keep.numel();
+  profiler::add_float_traffic(double(in.numel() + n_out));
   if (ext.empty() || std::none_of(red.begin(), red.end(), [](bool r) { return r; })) {  // nothing reduced
     for (int64_t i = 0; i < n_out; ++i) y[i] = float(double(x[i]) * mult);
     return;
@@ -118,6 +120,7 @@ static Shape squeeze(const Shape& in, const std::vector<int>& dims) {
 }
 
 static Tensor reduce_impl(const char* op, const Tensor& a, const std::vector<int>& dims, bool keepdim, bool is_mean) {
+  const profiler::OpScope prof(op);
   const Shape keep = keep_shape(op, a.shape(), dims);
   const int64_t count = keep.numel() ? a.numel() / keep.numel() : 0;
   const double mult = is_mean ? 1.0 / double(count) : 1.0;

@@ -4,11 +4,13 @@
 
 #include "../autograd.h"
 #include "../ops.h"
+#include "../profiler.h"
 #include "internal.h"
 
 namespace genudc {
 
 Tensor reshape(const Tensor& a, const std::vector<int64_t>& shape) {
+  const profiler::OpScope prof("reshape");
   std::vector<int64_t> dims = shape;
   int infer = -1;
   int64_t known = 1;
@@ -39,6 +41,7 @@ Tensor reshape(const Tensor& a, const std::vector<int64_t>& shape) {
 }
 
 Tensor permute(const Tensor& a, const std::vector<int>& order) {
+  const profiler::OpScope prof("permute");
   const int r = a.dim();
   if (int(order.size()) != r)
     throw std::invalid_argument("permute: " + std::to_string(order.size()) + " dims for shape " + a.shape().str());
@@ -67,6 +70,7 @@ static Tensor slice_view(const Tensor& a, int d, int64_t start, int64_t end) {
 }
 
 Tensor slice(const Tensor& a, int dim, int64_t start, int64_t end) {
+  const profiler::OpScope prof("slice");
   const int d = normalize_dim("slice", dim, a.dim());
   if (start < 0 || end > a.size(d) || start > end)
     throw std::invalid_argument("slice: [" + std::to_string(start) + ", " + std::to_string(end) + ") of dim " +
@@ -82,6 +86,7 @@ Tensor slice(const Tensor& a, int dim, int64_t start, int64_t end) {
 }
 
 Tensor concat(const std::vector<Tensor>& parts, int dim) {
+  const profiler::OpScope prof("concat");
   if (parts.empty()) throw std::invalid_argument("concat: no tensors");
   const Shape& first = parts[0].shape();
   const int d = normalize_dim("concat", dim, first.rank);
@@ -112,6 +117,7 @@ Tensor concat(const std::vector<Tensor>& parts, int dim) {
 }
 
 Tensor pad(const Tensor& a, const std::vector<int64_t>& pads, float value) {
+  const profiler::OpScope prof("pad");
   const int r = a.dim();
   if (int(pads.size()) != 2 * r)
     throw std::invalid_argument("pad: " + std::to_string(pads.size()) + " pad entries for shape " + a.shape().str() +
