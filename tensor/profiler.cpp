@@ -65,6 +65,7 @@ struct ThreadLog {
   std::vector<Span> spans;
   int64_t dropped = 0;
   std::map<Key, Row> rows;  // Row::name unset here; the key holds it
+  std::map<std::pair<Key, const char*>, Inside> inside;  // (outer row, op called in it); names unset
 };
 
 struct Registry {
@@ -128,6 +129,13 @@ void end(Frame& f) {
     ++log.dropped;
   if (f.kind == Kind::region) return;
   if (folded) {  // the outer op's row takes it all
+    const Frame* outer = f.parent;
+    while (outer->parent && outer->parent->kind == Kind::op) outer = outer->parent;
+    if (outer == f.parent) {  // a direct child: deeper ones are inside it already
+      Inside& in = log.inside[{Key{outer->name, outer->phase, false}, f.name}];
+      ++in.calls;
+      in.seconds += double(dur) * 1e-9;
+    }
     f.parent->flops += f.flops;
     f.parent->bytes += f.bytes;
     f.parent->allocs += f.allocs;
@@ -178,6 +186,7 @@ void start() {
   for_each_log([](ThreadLog& log) {
     log.spans.clear();
     log.rows.clear();
+    log.inside.clear();
     log.dropped = 0;
   });
   registry().start_ns = now_ns();
@@ -192,7 +201,13 @@ void stop() {
 Report report() {
   Report rep;
   std::map<std::tuple<std::string, Phase, bool>, Row> merged;  // by name text: one op, one row
+  std::map<std::tuple<std::string, Phase, std::string>, Inside> inside;
   for_each_log([&](ThreadLog& log) {
+    for (const auto& [key, in] : log.inside) {
+      Inside& m = inside[{key.first.name, key.first.phase, key.second}];
+      m.calls += in.calls;
+      m.seconds += in.seconds;
+    }
     rep.dropped_spans += log.dropped;
     for (const auto& [key, row] : log.rows) {
       Row& m = merged[{key.name, key.phase, key.group}];
@@ -210,7 +225,13 @@ Report report() {
     row.group = std::get<2>(key);
     rep.rows.push_back(row);
   }
-  std::stable_sort(rep.rows.begin(), rep.rows.end(), [](const Row& a, const Row& b) { return a.seconds > b.seconds; });
+  for (auto& [key, in] : inside) {
+    std::tie(in.outer, in.phase, in.name) = key;
+    rep.inside.push_back(in);
+  }
+  const auto longer = [](const auto& a, const auto& b) { return a.seconds > b.seconds; };
+  std::stable_sort(rep.rows.begin(), rep.rows.end(), longer);
+  std::stable_sort(rep.inside.begin(), rep.inside.end(), longer);
   const Registry& r = registry();
   const int64_t stop_ns = r.stop_ns ? r.stop_ns.load() : now_ns();
   rep.wall_seconds = double(stop_ns - r.start_ns) * 1e-9;
@@ -242,6 +263,14 @@ std::string format_table(const Report& r, const std::string& title) {
   std::snprintf(line, sizeof line, "%-28s %-5s %8s %10.2f %5.1f%%\n", "(outside every scope)", "", "", outside * 1e3,
                 r.wall_seconds > 0 ? 100 * outside / r.wall_seconds : 0.0);
   out += line;
+  if (!r.inside.empty()) out += "inside the rows: ops called by a row's op (already counted in its row)\n";
+  for (size_t i = 0; i < r.inside.size() && i < 12; ++i) {
+    const Inside& in = r.inside[i];
+    const std::string what = in.outer + " " + phase_name(in.phase) + " > " + in.name;
+    std::snprintf(line, sizeof line, "  %-40s %8lld calls %10.2f ms %5.1f%%\n", what.c_str(), (long long)in.calls,
+                  in.seconds * 1e3, r.wall_seconds > 0 ? 100 * in.seconds / r.wall_seconds : 0.0);
+    out += line;
+  }
   out += "* group: its own time outside the ops inside it (backward: the tape walk; train step: module glue)\n";
   out += "share: of the wall time above; ops nested in ops count for the outer op; bytes: tensor traffic the op "
          "reports; allocs / new MiB: tensor allocations, and bytes not served by the allocator's cache\n";

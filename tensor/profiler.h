@@ -125,8 +125,16 @@ struct Row {
   int64_t calls = 0, allocs = 0;
   double seconds = 0, flops = 0, bytes = 0, fresh_bytes = 0;
 };
+// An op called directly inside a row's op (the rows count its time already): where a row's time goes.
+struct Inside {
+  std::string outer, name;
+  Phase phase = Phase::forward;  // the outer row's
+  int64_t calls = 0;
+  double seconds = 0;
+};
 struct Report {
   std::vector<Row> rows;  // merged over threads, by time, longest first
+  std::vector<Inside> inside;  // the same order
   double wall_seconds = 0;  // from start() to stop() (or to now while on)
   int64_t dropped_spans = 0;  // trace spans beyond the per-thread cap (the rows are complete)
 };

@@ -60,7 +60,8 @@ TEST_CASE("profiler: a forward and backward gives one row per op and phase, nest
   profiler::start();
   const Conv3dShape s = tiny_step();
   profiler::stop();
-  const auto rows = rows_by_name_and_phase(profiler::report());
+  const profiler::Report report = profiler::report();
+  const auto rows = rows_by_name_and_phase(report);
   for (const char* op : {"conv3d", "group_norm_silu", "mul", "mean"}) {
     CHECK(row(rows, std::string(op) + " fwd").calls == 1);
     CHECK(row(rows, std::string(op) + " bwd").calls == 1);
@@ -74,6 +75,10 @@ TEST_CASE("profiler: a forward and backward gives one row per op and phase, nest
   CHECK(row(rows, "backward bwd").calls == 1);
   CHECK_FALSE(rows.count("scale fwd"));
   CHECK_FALSE(rows.count("scale bwd"));
+  const bool scale_listed = std::any_of(report.inside.begin(), report.inside.end(), [](const profiler::Inside& in) {
+    return in.outer == "mean" && in.phase == profiler::Phase::backward && in.name == "scale" && in.calls == 1;
+  });
+  CHECK(scale_listed);
   CHECK(row(rows, "conv3d fwd").allocs > 0);
   for (const auto& [key, r] : rows) CHECK(r.seconds >= 0);
 }

@@ -11,6 +11,7 @@
 #include "conv3d_plan.h"
 #include "gemm.h"
 #include "tensor/cpu.h"
+#include "tensor/profiler.h"
 #include "tensor/tensor.h"
 
 namespace genudc {
@@ -81,7 +82,8 @@ BlockedGrid pack_grid(const float* src, int N, int C, int D, int H, int W, int C
   g.data = ws.data;
   const int64_t plane = int64_t(g.Y) * g.X * CBW;
   std::memset(g.data + g.batch() * N, 0, kSlackFloats * sizeof(float));
-#pragma omp parallel for collapse(3) schedule(guided)
+  const profiler::Region region("conv3d.pack_grid");
+#pragma omp parallel for collapse(3) schedule(guided) firstprivate(region)
   for (int n = 0; n < N; ++n)
     for (int nb = 0; nb < g.NB; ++nb)
       for (int z = 0; z < g.Z; ++z) {
@@ -114,7 +116,8 @@ void pack_weights(const Conv3dShape& s, const float* w, bool transposed, int VB,
                   float* wp) {
   const int KK = s.K * s.K * s.K;
   const int n_out = transposed ? s.Cin : s.Cout, n_in = transposed ? s.Cout : s.Cin;
-#pragma omp parallel for collapse(2) schedule(static)
+  const profiler::Region region("conv3d.pack_weights");
+#pragma omp parallel for collapse(2) schedule(static) firstprivate(region)
   for (int ob = 0; ob < OB; ++ob)
     for (int sb = 0; sb < SB; ++sb)
       for (int k = 0; k < KK; ++k)
@@ -209,7 +212,8 @@ void wgrad_blocked(bool avx512, const Conv3dShape& s, const float* x, const floa
   else
     conv3d_detail::conv3d_wgrad_avx2(p);
   // gw[oc][ic][k] += sum over chunks of part[(group, ib, chunk)][k][c][b * VB + o]
-#pragma omp parallel for schedule(static)
+  const profiler::Region region("conv3d.wgrad_sum");
+#pragma omp parallel for schedule(static) firstprivate(region)
   for (int oc = 0; oc < s.Cout; ++oc) {
     const int ob = oc / VB, o = oc % VB, g = ob / NOC, b = ob % NOC;
     const int nob = std::min(NOC, OB - g * NOC);
@@ -230,7 +234,8 @@ void wgrad_blocked(bool avx512, const Conv3dShape& s, const float* x, const floa
 // gb (Cout) += sum over n and positions of gy
 void add_bias_grad(const Conv3dShape& s, const float* gy, float* gb) {
   const int64_t OS = int64_t(s.OD()) * s.OH() * s.OW();
-#pragma omp parallel for schedule(static)
+  const profiler::Region region("conv3d.bias_grad");
+#pragma omp parallel for schedule(static) firstprivate(region)
   for (int oc = 0; oc < s.Cout; ++oc) {
     double acc = 0.0;
     for (int n = 0; n < s.N; ++n) {

@@ -22,7 +22,8 @@ bool gemm_simd(Isa isa, bool trans_a, bool trans_b, int64_t M, int64_t N, int64_
   Tensor bp = Tensor::empty(Shape{std::max<int64_t>(1, panels * K * NR)});
   float* Bp = bp.data();
   // Bp[jp][k][jj] = op(B)[k][jp * NR + jj], op(B)[k][j] = B[k * ldb + j] or B[j * ldb + k]
-#pragma omp parallel for schedule(static)
+  const profiler::Region region("gemm.pack");
+#pragma omp parallel for schedule(static) firstprivate(region)
   for (int64_t jp = first_packed; jp < panels; ++jp)
     for (int64_t k = 0; k < K; ++k)
       for (int jj = 0; jj < NR; ++jj) {
