@@ -50,34 +50,32 @@ void alloc(size_t bytes, bool fresh);
 
 inline bool on() { return detail::g_on.load(std::memory_order_relaxed); }
 
-class OpScope {
+// What the three scopes share: the frame, closed on destruction when it was opened.
+class Scope {
+ public:
+  ~Scope() {
+    if (f_.name) detail::end(f_);
+  }
+  Scope(const Scope&) = delete;
+  Scope& operator=(const Scope&) = delete;
+
+ protected:
+  Scope() = default;
+  detail::Frame f_;
+};
+
+class OpScope : public Scope {
  public:
   explicit OpScope(const char* name) {
     if (on()) detail::begin(f_, name, detail::Kind::op, nullptr);
   }
-  ~OpScope() {
-    if (f_.name) detail::end(f_);
-  }
-  OpScope(const OpScope&) = delete;
-  OpScope& operator=(const OpScope&) = delete;
-
- private:
-  detail::Frame f_;
 };
 
-class GroupScope {
+class GroupScope : public Scope {
  public:
   GroupScope(const char* name, Phase phase) {
     if (on()) detail::begin(f_, name, detail::Kind::group, &phase);
   }
-  ~GroupScope() {
-    if (f_.name) detail::end(f_);
-  }
-  GroupScope(const GroupScope&) = delete;
-  GroupScope& operator=(const GroupScope&) = delete;
-
- private:
-  detail::Frame f_;
 };
 
 // One span per thread of an OpenMP region, without touching the loop: declare it before the region
@@ -85,20 +83,16 @@ class GroupScope {
 // declared object is only a template; each thread's copy (made as the thread enters the region)
 // opens that thread's span, and its destruction, when the thread's share of the loop is done (GCC
 // runs it before the closing barrier), closes it: the spans show the load balance.
-class Region {
+class Region : public Scope {
  public:
   explicit Region(const char* name) : name_(name) {}
-  Region(const Region& t) : name_(t.name_) {
+  Region(const Region& t) : Scope(), name_(t.name_) {
     if (on()) detail::begin(f_, name_, detail::Kind::region, nullptr);
-  }
-  ~Region() {
-    if (f_.name) detail::end(f_);
   }
   Region& operator=(const Region&) = delete;
 
  private:
   const char* name_;
-  detail::Frame f_;
 };
 
 inline void add_flops(double flops) {
