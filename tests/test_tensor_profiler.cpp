@@ -19,6 +19,7 @@
 
 using namespace genudc;
 using nlohmann::json;
+using udc_test::TempDir;
 
 namespace {
 
