@@ -119,10 +119,9 @@ json run_json(const std::string& cmd) {
 
 std::string quote(const std::string& s) { return "'" + s + "'"; }
 
-// FILE.json -> FILE-STAGE-bB.json (B = 0: "FILE-STAGE-bB.json/.txt", the pattern for the summary line).
-std::string child_trace_path(const std::string& profile, const std::string& stage, int batch) {
-  const std::string stem = profile.substr(0, profile.size() - std::string(".json").size()) + "-" + stage + "-b";
-  return batch > 0 ? stem + std::to_string(batch) + ".json" : stem + "B.json/.txt";
+// FILE.json -> FILE-STAGE-bBATCH.json
+std::string child_trace_path(const std::string& profile, const std::string& stage, const std::string& batch) {
+  return profile.substr(0, profile.size() - std::string(".json").size()) + "-" + stage + "-b" + batch + ".json";
 }
 
 void run_bench(const BenchTrainOptions& o) {
@@ -155,7 +154,7 @@ void run_bench(const BenchTrainOptions& o) {
       const std::string args = " --config " + quote(cfg_path) + " --measure " + stage + " --batch " + std::to_string(b) +
                                " --repeats " + std::to_string(o.repeats);
       const std::string ours_cmd = quote(self_exe()) + " bench train --threads " + std::to_string(threads) + args;
-      const std::string trace = profile.empty() ? "" : child_trace_path(profile, stage, b);
+      const std::string trace = profile.empty() ? "" : child_trace_path(profile, stage, std::to_string(b));
       json ours = run_json("GENUDC_PROFILE=" + quote(trace) + " " + ours_cmd);
       json loaded = nullptr;
       if (o.load > 0) {
@@ -196,8 +195,8 @@ void run_bench(const BenchTrainOptions& o) {
   std::printf("ratio = genudc / torch (targets: time < 1, memory <= 0.70)\n");
   if (!torch_setup.empty()) std::printf("torch: %s\n", torch_setup.c_str());
   if (!profile.empty())
-    std::printf("profiled: the genudc times include the profiler's overhead; tables and traces: %s\n",
-                child_trace_path(profile, "STAGE", 0).c_str());
+    std::printf("profiled: the genudc times include the profiler's overhead; traces %s, tables beside them (.txt)\n",
+                child_trace_path(profile, "STAGE", "B").c_str());
   if (o.load > 0)
     std::printf("speed = quiet s / loaded s, the loaded run beside %d busy loop(s) started by the bench\n", o.load);
   if (!o.json_out.empty())
