@@ -19,6 +19,8 @@ include(GNUInstallDirs)
 # units (compiled with their own flags) and is chosen at run time (tensor/cpu.h).
 set(GENUDC_BASE_FLAGS -mavx2 -mfma -mf16c)
 set(GENUDC_AVX512_FLAGS -mavx512f -mavx512dq -mavx512bw -mavx512vl -mavx2 -mfma)
+# *_avx512bf16.cpp: the bf16 kernels (vdpbf16ps), run only where has_avx512_bf16() (tensor/cpu.h).
+set(GENUDC_AVX512BF16_FLAGS ${GENUDC_AVX512_FLAGS} -mavx512bf16)
 add_compile_options(${GENUDC_BASE_FLAGS} -fno-trapping-math -Wall -Wextra -Wno-maybe-uninitialized -Wno-unused-parameter)
 if(CMAKE_BUILD_TYPE STREQUAL "Release")
   add_compile_options(-O3)
@@ -35,12 +37,15 @@ if(GENUDC_FUZZ)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
-# genudc_add_library(name dir deps...): every .cpp below dir; *_avx512.cpp get the AVX-512 flags.
+# genudc_add_library(name dir deps...): every .cpp below dir; *_avx512.cpp get the AVX-512 flags,
+# *_avx512bf16.cpp those plus AVX512-BF16.
 function(genudc_add_library name dir)
   file(GLOB_RECURSE srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*.cpp)
   foreach(s IN LISTS srcs)
     if(s MATCHES "_avx512\\.cpp$")
       set_source_files_properties(${s} PROPERTIES COMPILE_OPTIONS "${GENUDC_AVX512_FLAGS}")
+    elseif(s MATCHES "_avx512bf16\\.cpp$")
+      set_source_files_properties(${s} PROPERTIES COMPILE_OPTIONS "${GENUDC_AVX512BF16_FLAGS}")
     endif()
   endforeach()
   if(srcs)

@@ -1,5 +1,6 @@
 // conv3d kernels on raw NCDHW buffers. The dispatched entry points pick the first fast kernel that
-// accepts the shape (AVX-512 or AVX2, tensor/cpu.h) and fall back to the scalar reference.
+// accepts the shape (bf16 on AVX512-BF16 when asked for, else AVX-512 or AVX2, tensor/cpu.h and bf16.h) and
+// fall back to the scalar reference.
 // Contracts: fwd OVERWRITES y; bwd_data and bwd_weights ACCUMULATE (+=) into gx / gw / gb.
 // The reference kernels are templates (float for the fallback, double for gradient checks).
 #pragma once
@@ -8,6 +9,10 @@
 #include "tensor/cpu.h"
 
 namespace genudc {
+
+// fp32: fp32 operands. bf16: operands rounded to bf16 (round to nearest even), products accumulated
+// and written in fp32; runs only where has_avx512_bf16() (bf16.h), fp32 elsewhere (docs/kernels.md, "bf16").
+enum class Precision { fp32, bf16 };
 
 struct Conv3dShape {
   int N, Cin, Cout;  // batch, input and output channels
@@ -22,17 +27,26 @@ struct Conv3dShape {
 };
 
 // x: (N, Cin, D, H, W)  w: (Cout, Cin, K, K, K)  b: (Cout) or null  y: (N, Cout, OD, OH, OW)
-void conv3d_fwd(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y);
+void conv3d_fwd(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y,
+                Precision prec = Precision::fp32);
 // gy: (N, Cout, OD, OH, OW)  w  ->  gx: (N, Cin, D, H, W) +=
-void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, float* gx);
-// x, gy  ->  gw: (Cout, Cin, K, K, K) +=,  gb: (Cout) += (gb may be null)
-void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb);
+void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, float* gx,
+                     Precision prec = Precision::fp32);
+// x, gy  ->  gw: (Cout, Cin, K, K, K) +=,  gb: (Cout) += (gb may be null; its sum stays fp32)
+void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb,
+                        Precision prec = Precision::fp32);
 
 // The SIMD kernels for one ISA (what the dispatchers call for best_isa()); tests use them to cover
 // both ISAs. They return false, touching nothing, when they do not accept the shape.
 bool conv3d_fwd_simd(Isa isa, const Conv3dShape& s, const float* x, const float* w, const float* b, float* y);
 bool conv3d_bwd_data_simd(Isa isa, const Conv3dShape& s, const float* gy, const float* w, float* gx);
 bool conv3d_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb);
+
+// The bf16 kernels (vdpbf16ps, conv3d_bf16.cpp), same contracts; false, touching nothing, without
+// AVX512-BF16 (has_avx512_bf16, bf16.h) or for the pointwise 1x1x1 shape (a GEMM in fp32).
+bool conv3d_fwd_bf16(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y);
+bool conv3d_bwd_data_bf16(const Conv3dShape& s, const float* gy, const float* w, float* gx);
+bool conv3d_bwd_weights_bf16(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb);
 
 template <class T> void conv3d_fwd_ref(const Conv3dShape& s, const T* x, const T* w, const T* b, T* y);
 template <class T> void conv3d_bwd_data_ref(const Conv3dShape& s, const T* gy, const T* w, T* gx);

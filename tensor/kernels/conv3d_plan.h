@@ -10,21 +10,28 @@
 
 namespace genudc::conv3d_detail {
 
-struct BlockedGrid {  // (N, NB, Z, Y, X, CBW), 64-byte aligned
-  float* data = nullptr;
+// A bf16 operand pair (bf16.h, bf16_pair): the 32-bit item of the bf16 kernels' buffers.
+using Bf16Pair = uint32_t;
+
+// Items T: float (fp32 kernels) or Bf16Pair (bf16 kernels: CBW then counts items, see conv3d_bf16.cpp).
+template <class T>
+struct BlockedGridT {  // (N, NB, Z, Y, X, CBW), 64-byte aligned
+  T* data = nullptr;
   int N = 0, NB = 0, CBW = 0, Z = 0, Y = 0, X = 0;
-  int64_t block() const { return int64_t(Z) * Y * X * CBW; }  // floats per channel block
-  int64_t batch() const { return block() * NB; }               // floats per batch item
+  int64_t block() const { return int64_t(Z) * Y * X * CBW; }  // items per channel block
+  int64_t batch() const { return block() * NB; }               // items per batch item
 };
+using BlockedGrid = BlockedGridT<float>;
 
 // A gather convolution, the shared core of forward and backward-data:
 //   forward  (transposed = false): dst[n, o, z, y, x] = sum src[n, c, z*s - P + kd, ...] * w[o, c, kd, kh, kw]
 //   bwd_data (transposed = true):  dst[n, o, z, y, x] += sum over taps with (z + P - kd) % s == 0 of
 //                                  src[n, c, (z + P - kd) / s, ...] * w[o, c, kd, kh, kw]
 // src carries `margin` zero cells per side, so every tap of every row reads inside the buffer.
-struct GatherPlan {
-  BlockedGrid src;
-  const float* w = nullptr;  // (OB, SB = src.NB, K*K*K, src.CBW, VB)
+template <class T>
+struct GatherPlanT {
+  BlockedGridT<T> src;
+  const T* w = nullptr;  // (OB, SB = src.NB, K*K*K, src.CBW, VB)
   int OB = 0, K = 0, stride = 1, pad = 0, margin = 0;
   bool transposed = false;
   float* dst = nullptr;  // NCDHW (N, Oc, DZ, DY, DX)
@@ -34,15 +41,19 @@ struct GatherPlan {
   float* rowbuf = nullptr;      // per-thread scratch, rowbuf_floats each
   int64_t rowbuf_floats = 0;
 };
+using GatherPlan = GatherPlanT<float>;
 
 // Backward-weights: part[task] (KK, CBW, NOC * VB) accumulates x (x) gy over the rows of one chunk.
-struct WgradPlan {
-  BlockedGrid x;   // margin = pad
-  BlockedGrid gy;  // (N, OB, OD, OH, OW, VB), no margin
+// bf16: gy items pair two output positions along x (gy.X = ceil(OW / 2)), x items pair x[p], x[p + s].
+template <class T>
+struct WgradPlanT {
+  BlockedGridT<T> x;   // margin = pad
+  BlockedGridT<T> gy;  // (N, OB, OD, OH, OW, VB), no margin
   int K = 0, stride = 1;
   int chunks = 1;        // row chunks per (oc group, ic block): tasks = groups * x.NB * chunks
   float* part = nullptr; // (tasks, KK, CBW, NOC * VB), zeroed by the caller
 };
+using WgradPlan = WgradPlanT<float>;
 
 // Register tiles: a gather tile is UR output positions x kGatherNoc blocks of VB output channels; a
 // backward-weights tile is up to 8 input channels x kWgradNoc blocks of VB output channels.
@@ -56,5 +67,7 @@ void conv3d_gather_avx512(const GatherPlan& p);
 void conv3d_gather_avx2(const GatherPlan& p);
 void conv3d_wgrad_avx512(const WgradPlan& p);
 void conv3d_wgrad_avx2(const WgradPlan& p);
+void conv3d_gather_avx512bf16(const GatherPlanT<Bf16Pair>& p);
+void conv3d_wgrad_avx512bf16(const WgradPlanT<Bf16Pair>& p);
 
 }  // namespace genudc::conv3d_detail

@@ -1,6 +1,8 @@
-// conv3d SIMD drivers, written once over the xsimd Arch and instantiated in conv3d_avx512.cpp and
-// conv3d_avx2.cpp (each TU built with its own flags). Everything here is a template over Arch, so the
-// two instantiations never share a symbol. Buffers and layouts: conv3d_plan.h.
+// conv3d SIMD drivers, written once over the xsimd Arch and the item type T, and instantiated in
+// conv3d_avx512.cpp and conv3d_avx2.cpp (T = float) and conv3d_avx512bf16.cpp (T = Bf16Pair), each
+// TU built with its own flags. Everything here is a template over (Arch, T), so the instantiations
+// never share a symbol. Buffers and layouts: conv3d_plan.h. The one multiply-add of the tiles comes
+// from TileOps<Arch, T>: an fp32 FMA here, vdpbf16ps in conv3d_bf16_simd.h.
 #pragma once
 #include <omp.h>
 
@@ -12,32 +14,49 @@
 
 namespace genudc::conv3d_detail {
 
+// The tiles' operations on items T: load VB weights (or gradients), broadcast one source item, and
+// acc += x * w over the item (one float, or a bf16 pair: 2 products per lane).
+template <class Arch, class T>
+struct TileOps;
+
 template <class Arch>
+struct TileOps<Arch, float> {
+  using B = xsimd::batch<float, Arch>;
+  using V = B;
+  static constexpr int kPositionsPerGyItem = 1;  // backward-weights: output positions per gy item
+  static V load(const float* p) { return B::load_aligned(p); }
+  static V bcast(const float* p) { return B(*p); }
+  static B madd(V x, V w, B acc) { return xsimd::fma(x, w, acc); }
+};
+
+template <class Arch, class T = float>
 struct Conv3dSimd {
   using B = xsimd::batch<float, Arch>;
+  using Ops = TileOps<Arch, T>;
+  using V = typename Ops::V;
   static constexpr int VB = int(B::size);
   static constexpr int kUr2 = VB == 16 ? 8 : 6;   // positions per tile with 2 output blocks
   static constexpr int kUr1 = VB == 16 ? 16 : 12; // positions per tile with 1 output block
   static constexpr int kWgradRows = 4;             // output rows per backward-weights tile
 
   // One register tile over one source block and a group of taps (one kd): acc[j][b] (VB outputs of
-  // block b at position j) = sum over taps and channels of src[j * jstep + c] * w[b][c], added to
-  // what `out` holds unless `first`. out: (UR, NOC, VB).
+  // block b at position j) = sum over taps and channel items of src[j * jstep + c] * w[b][c], added
+  // to what `out` holds unless `first`. out: (UR, NOC, VB).
   template <int UR, int NOC>
-  static void gather_tile(const float* xs0, const float* ws0, int64_t w_ob, int CBW, int ntaps,
+  static void gather_tile(const T* xs0, const T* ws0, int64_t w_ob, int CBW, int ntaps,
                           const int64_t* src_off, const int64_t* w_off, int64_t jstep, bool first, float* out) {
     B acc[UR][NOC];
     for (int j = 0; j < UR; ++j)
       for (int b = 0; b < NOC; ++b) acc[j][b] = first ? B(0.f) : B::load_aligned(out + (j * NOC + b) * VB);
     for (int t = 0; t < ntaps; ++t) {
-      const float* xs = xs0 + src_off[t];
-      const float* ws = ws0 + w_off[t];
+      const T* xs = xs0 + src_off[t];
+      const T* ws = ws0 + w_off[t];
       for (int c = 0; c < CBW; ++c) {
-        B w_oc[NOC];
-        for (int b = 0; b < NOC; ++b) w_oc[b] = B::load_aligned(ws + b * w_ob + c * VB);
+        V w_oc[NOC];
+        for (int b = 0; b < NOC; ++b) w_oc[b] = Ops::load(ws + b * w_ob + c * VB);
         for (int j = 0; j < UR; ++j) {
-          const B x_bcast(xs[j * jstep + c]);
-          for (int b = 0; b < NOC; ++b) acc[j][b] = xsimd::fma(x_bcast, w_oc[b], acc[j][b]);
+          const V x_bcast = Ops::bcast(xs + j * jstep + c);
+          for (int b = 0; b < NOC; ++b) acc[j][b] = Ops::madd(x_bcast, w_oc[b], acc[j][b]);
         }
       }
     }
@@ -47,7 +66,7 @@ struct Conv3dSimd {
 
   // Source coordinate of destination coordinate d through tap k, or -1 when the tap skips d
   // (bwd_data with stride 2: only taps with (d + P - k) % s == 0 reach d). Margins included.
-  static int src_coord(const GatherPlan& p, int d, int k) {
+  static int src_coord(const GatherPlanT<T>& p, int d, int k) {
     if (!p.transposed) return d * p.stride - p.pad + k + p.margin;
     const int t = d + p.pad - k;
     if (((t % p.stride) + p.stride) % p.stride != 0) return -1;
@@ -58,13 +77,13 @@ struct Conv3dSimd {
   // NCDHW (+ bias, or += when accumulating). Loop order: source block, kd, x tile, so the weights of
   // one (block, kd) (NOC x 9 x CBW x VB floats, 18 KiB on AVX-512) stay in L1 across the row.
   template <int UR, int NOC>
-  static void gather_row(const GatherPlan& p, int n, int ob0, int z, int y, float* rowbuf) {
+  static void gather_row(const GatherPlanT<T>& p, int n, int ob0, int z, int y, float* rowbuf) {
     const int K = p.K, CBW = p.src.CBW, s = p.stride;
     const int classes = p.transposed ? s : 1;  // bwd_data: x positions of one parity share their taps
     const int64_t src_block = p.src.block(), w_block = int64_t(K) * K * K * CBW * VB, w_ob = w_block * p.src.NB;
-    const float* src_n = p.src.data + n * p.src.batch();
-    const float* w = p.w + ob0 * w_ob;
-    const int64_t jstep = p.transposed ? CBW : int64_t(s) * CBW;  // source floats per destination step
+    const T* src_n = p.src.data + n * p.src.batch();
+    const T* w = p.w + ob0 * w_ob;
+    const int64_t jstep = p.transposed ? CBW : int64_t(s) * CBW;  // source items per destination step
     for (int cls = 0; cls < classes; ++cls) {
       const int npos = p.transposed ? (p.DX - cls + s - 1) / s : p.DX;
       if (npos <= 0) continue;
@@ -103,7 +122,7 @@ struct Conv3dSimd {
   }
 
   template <int NOC>
-  static void store_row(const GatherPlan& p, int n, int ob0, int z, int y, int cls, int npos, const float* rowbuf) {
+  static void store_row(const GatherPlanT<T>& p, int n, int ob0, int z, int y, int cls, int npos, const float* rowbuf) {
     const int xstep = p.transposed ? p.stride : 1;
     for (int b = 0; b < NOC; ++b)
       for (int o = 0; o < VB; ++o) {
@@ -122,7 +141,7 @@ struct Conv3dSimd {
 
   // Parallel over (n, group of NOC output blocks, z): each task owns its destination rows. Dynamic
   // schedule: a thread preempted by another program leaves its tasks to the running one.
-  static void gather(const GatherPlan& p) {
+  static void gather(const GatherPlanT<T>& p) {
     constexpr int NOC = kGatherNoc;
     const int groups = (p.OB + NOC - 1) / NOC;
     const int64_t tasks = int64_t(p.src.N) * groups * p.DZ;
@@ -141,24 +160,24 @@ struct Conv3dSimd {
     }
   }
 
-  // Backward-weights tile: part[i][b] (VB outputs) += sum over `rows` output rows and ow of
+  // Backward-weights tile: part[i][b] (VB outputs) += sum over `rows` output rows and gy items ow of
   // x[r * x_row + ow * xstep + i] * gy[b][r * gy_row + ow]. part rows are `pstride` floats apart (one
   // row per input channel). Several output rows per call amortise the accumulator loads and stores.
   template <int ICT, int NOC>
-  static void wgrad_tile(const float* xs, int64_t xstep, int64_t x_row, const float* gys, int64_t gy_ob,
+  static void wgrad_tile(const T* xs, int64_t xstep, int64_t x_row, const T* gys, int64_t gy_ob,
                          int64_t gy_row, int rows, int OW, float* part, int64_t pstride) {
     B acc[ICT][NOC];
     for (int i = 0; i < ICT; ++i)
       for (int b = 0; b < NOC; ++b) acc[i][b] = B::load_aligned(part + i * pstride + b * VB);
     for (int r = 0; r < rows; ++r) {
-      const float* xr = xs + r * x_row;
-      const float* gr = gys + r * gy_row;
+      const T* xr = xs + r * x_row;
+      const T* gr = gys + r * gy_row;
       for (int ow = 0; ow < OW; ++ow) {
-        B g_oc[NOC];
-        for (int b = 0; b < NOC; ++b) g_oc[b] = B::load_aligned(gr + b * gy_ob + ow * VB);
+        V g_oc[NOC];
+        for (int b = 0; b < NOC; ++b) g_oc[b] = Ops::load(gr + b * gy_ob + ow * VB);
         for (int i = 0; i < ICT; ++i) {
-          const B x_bcast(xr[ow * xstep + i]);
-          for (int b = 0; b < NOC; ++b) acc[i][b] = xsimd::fma(x_bcast, g_oc[b], acc[i][b]);
+          const V x_bcast = Ops::bcast(xr + ow * xstep + i);
+          for (int b = 0; b < NOC; ++b) acc[i][b] = Ops::madd(x_bcast, g_oc[b], acc[i][b]);
         }
       }
     }
@@ -167,9 +186,9 @@ struct Conv3dSimd {
   }
 
   struct WgradRows {  // the operands of one wgrad_channels call
-    const float* xs;
+    const T* xs;
     int64_t xstep, x_row;
-    const float* gys;
+    const T* gys;
     int64_t gy_ob, gy_row;
     int rows, OW;
   };
@@ -177,7 +196,7 @@ struct Conv3dSimd {
   template <int NOC>
   static void wgrad_channels(int cnt, const WgradRows& a, float* part, int64_t pstride) {
     for (int ic0 = 0; ic0 < cnt; ic0 += 8) {
-      const float* x = a.xs + ic0;
+      const T* x = a.xs + ic0;
       float* pt = part + ic0 * pstride;
 #define GENUDC_WGRAD_TILE(n) \
   wgrad_tile<n, NOC>(x, a.xstep, a.x_row, a.gys, a.gy_ob, a.gy_row, a.rows, a.OW, pt, pstride)
@@ -197,7 +216,7 @@ struct Conv3dSimd {
 
   // Parallel over (group of NOC output blocks, input block, row chunk); each task owns its part
   // (dynamic schedule, as gather).
-  static void wgrad(const WgradPlan& p) {
+  static void wgrad(const WgradPlanT<T>& p) {
     constexpr int NOC = kWgradNoc;
     const int K = p.K, KK = K * K * K, CBW = p.x.CBW, OB = p.gy.NB;
     const int OD = p.gy.Z, OH = p.gy.Y, OW = p.gy.X;
@@ -214,15 +233,15 @@ struct Conv3dSimd {
       for (int64_t r = r_begin; r < r_end;) {
         const int oh = int(r % OH), od = int((r / OH) % OD), n = int(r / (int64_t(OH) * OD));
         const int rows = int(std::min<int64_t>({kWgradRows, OH - oh, r_end - r}));  // same (n, od) plane
-        const float* gys = p.gy.data + n * p.gy.batch() + ob0 * p.gy.block() + (int64_t(od) * OH + oh) * OW * VB;
-        const float* x_nb = p.x.data + n * p.x.batch() + ib * p.x.block();
+        const T* gys = p.gy.data + n * p.gy.batch() + ob0 * p.gy.block() + (int64_t(od) * OH + oh) * OW * VB;
+        const T* x_nb = p.x.data + n * p.x.batch() + ib * p.x.block();
         for (int kd = 0; kd < K; ++kd)
           for (int kh = 0; kh < K; ++kh)
             for (int kw = 0; kw < K; ++kw) {
               const int tap = (kd * K + kh) * K + kw;
               const int sz = od * p.stride + kd, sy = oh * p.stride + kh;  // margin = pad cancels -pad
               const WgradRows a{x_nb + ((int64_t(sz) * p.x.Y + sy) * p.x.X + kw) * CBW,
-                                int64_t(p.stride) * CBW,
+                                int64_t(p.stride) * CBW * Ops::kPositionsPerGyItem,
                                 int64_t(p.stride) * p.x.X * CBW,
                                 gys,
                                 p.gy.block(),

@@ -1,0 +1,10 @@
+// conv3d SIMD drivers on bf16 pairs (vdpbf16ps), for CPUs with AVX512-BF16: this TU is built with
+// the AVX-512 flags plus -mavx512bf16 and runs only where has_avx512_bf16() (bf16.h).
+#include "conv3d_bf16_simd.h"
+
+namespace genudc::conv3d_detail {
+
+void conv3d_gather_avx512bf16(const GatherPlanT<Bf16Pair>& p) { Conv3dSimd<xsimd::avx512bw, Bf16Pair>::gather(p); }
+void conv3d_wgrad_avx512bf16(const WgradPlanT<Bf16Pair>& p) { Conv3dSimd<xsimd::avx512bw, Bf16Pair>::wgrad(p); }
+
+}  // namespace genudc::conv3d_detail

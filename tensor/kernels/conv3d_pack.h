@@ -1,0 +1,91 @@
+// Internal to the conv3d dispatchers (conv3d_fast.cpp fp32, conv3d_bf16.cpp bf16): the shapes the
+// SIMD kernels take, the NCDHW -> channel-blocked repack, the weight packing, and the plan steps both
+// precisions share (gather geometry, backward-weights partial sums). Layouts: conv3d_plan.h.
+#pragma once
+#include <omp.h>
+
+#include <algorithm>
+#include <cstdint>
+#include <cstring>
+
+#include "conv3d.h"
+#include "conv3d_plan.h"
+#include "tensor/tensor.h"
+
+namespace genudc::conv3d_detail {
+
+// Items read past the last row by the final tile of a gather (UR <= 16 positions, stride <= 2).
+constexpr int64_t kSlackItems = (16 * 2 + 4) * 16;
+
+bool simd_accepts(const Conv3dShape& s);
+// 1x1x1, stride 1, no padding: per batch item a GEMM over (channels, voxels), no repacking.
+inline bool is_pointwise(const Conv3dShape& s) { return s.K == 1 && s.stride == 1 && s.pad == 0; }
+
+struct Workspace {  // a caching-allocator buffer (4-byte items) and an aligned pointer into it
+  Tensor t;
+  float* data = nullptr;
+  explicit Workspace(int64_t items) : t(Tensor::empty(Shape{std::max<int64_t>(items, 1)})), data(t.data()) {}
+};
+
+// src: (N, C, D, H, W) NCDHW  ->  grid (N, ceil(C / CBW), D + 2M, H + 2M, W + 2M, CBW), zero margins
+// and channel tails, plus kSlackItems zeros at the end.
+BlockedGrid pack_grid(const float* src, int N, int C, int D, int H, int W, int CBW, int M, Workspace& ws);
+
+// The source of a gather: x (N, Cin, D, H, W) with pad zero cells per side (forward), or gy
+// (N, Cout, OD, OH, OW) with K - 1 zero cells per side (transposed: backward-data).
+BlockedGrid pack_gather_src(const Conv3dShape& s, const float* src, bool transposed, int CBW, Workspace& ws);
+
+// wp: (OB, SB, K^3, CBW, VB) with wp[ob][sb][k][c][o] = w[out = ob*VB + o][in = sb*CBW + c][k] (forward)
+// or w[in][out][k] (transposed: backward-data, whose outputs are the forward's input channels).
+void pack_weights(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int OB, int SB, float* wp);
+
+// The fields of a gather plan that follow from the shape: OB, taps, margins, destination extents
+// (p.src must be set). Forward writes y (+ bias), backward-data (transposed) adds into gx.
+template <class T>
+void plan_gather(const Conv3dShape& s, bool transposed, int VB, const float* bias, float* dst, GatherPlanT<T>& p) {
+  const int n_out = transposed ? s.Cin : s.Cout;
+  p.OB = (n_out + VB - 1) / VB, p.K = s.K, p.stride = s.stride, p.pad = s.pad;
+  p.margin = transposed ? s.K - 1 : s.pad, p.transposed = transposed;
+  p.dst = dst, p.Oc = n_out, p.bias = bias, p.accumulate = transposed;
+  p.DZ = transposed ? s.D : s.OD(), p.DY = transposed ? s.H : s.OH(), p.DX = transposed ? s.W : s.OW();
+  p.rowbuf_floats = gather_row_floats(VB == 16, p.DX);
+}
+
+// Backward-weights with p.x and p.gy packed: zeroed per-task partial sums, run(p) fills them, then
+// gw[oc][ic][k] += their sum over row chunks in a fixed order. The number of chunks depends only on
+// the shape (enough tasks for any thread count here), so the result does not depend on the threads.
+template <class T, class Run>
+void wgrad_with_parts(const Conv3dShape& s, int VB, WgradPlanT<T>& p, Run run, float* gw) {
+  constexpr int NOC = kWgradNoc;
+  const int KK = s.K * s.K * s.K, OB = p.gy.NB, groups = (OB + NOC - 1) / NOC, CBW = p.x.CBW;
+  p.K = s.K, p.stride = s.stride;
+  const int64_t rows = int64_t(s.N) * s.OD() * s.OH(), base = int64_t(groups) * p.x.NB;
+  p.chunks = int(std::min<int64_t>(rows, std::max<int64_t>(1, (16 + base - 1) / base)));
+  const int64_t part_task = int64_t(KK) * CBW * NOC * VB, tasks = base * p.chunks;
+  Workspace part_ws(part_task * tasks);
+  p.part = part_ws.data;
+  std::memset(p.part, 0, part_task * tasks * sizeof(float));
+  run(p);
+  // gw[oc][ic][k] += sum over chunks of part[(group, ib, chunk)][k][c][b * VB + o]
+#pragma omp parallel for schedule(static)
+  for (int oc = 0; oc < s.Cout; ++oc) {
+    const int ob = oc / VB, o = oc % VB, g = ob / NOC, b = ob % NOC;
+    const int nob = std::min(NOC, OB - g * NOC);
+    for (int ic = 0; ic < s.Cin; ++ic) {
+      const int ib = ic / CBW, c = ic % CBW;
+      for (int k = 0; k < KK; ++k) {
+        float acc = 0.f;
+        for (int ch = 0; ch < p.chunks; ++ch) {
+          const int64_t t = (int64_t(g) * p.x.NB + ib) * p.chunks + ch;
+          acc += p.part[t * part_task + (int64_t(k) * CBW + c) * nob * VB + b * VB + o];
+        }
+        gw[(int64_t(oc) * s.Cin + ic) * KK + k] += acc;
+      }
+    }
+  }
+}
+
+// gb (Cout) += sum over n and positions of gy
+void add_bias_grad(const Conv3dShape& s, const float* gy, float* gb);
+
+}  // namespace genudc::conv3d_detail

@@ -1,0 +1,211 @@
+// bf16: the fp32 -> bf16 rounding (hand-computed cases, the AVX2 loop against the scalar one) and
+// the bf16 conv3d kernels (AVX512-BF16) against the reference over the fp32 sweep's edges. Each
+// kernel output is checked twice:
+//   exact:    against the double reference on the bf16-rounded operands: only fp32 accumulation error
+//             may remain (this pins the pair layouts, taps and tails);
+//   accuracy: against the double reference on the fp32 operands, within sum |a| |b| x 2 u per
+//             element, u = 2^-8 the bf16 unit roundoff (each operand rounds by at most u relative,
+//             a product by at most 2u + u^2; the u^2 and the fp32 sums are in the slack term).
+// Skipped, with a warning, where the CPU has no AVX512-BF16.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <cstring>
+#include <iterator>
+#include <string>
+#include <vector>
+
+#include "tensor/cpu.h"
+#include "tensor/kernels/bf16.h"
+#include "tensor/kernels/conv3d.h"
+#include "test_kernels_util.h"
+
+using namespace genudc;
+using namespace genudc::testing;
+
+namespace {
+
+float from_bits(uint32_t u) {
+  float f;
+  std::memcpy(&f, &u, sizeof f);
+  return f;
+}
+
+std::vector<double> rounded(const std::vector<float>& v) {
+  std::vector<double> r(v.size());
+  for (size_t i = 0; i < v.size(); ++i) r[i] = bf16_round(v[i]);
+  return r;
+}
+std::vector<double> as_double(const std::vector<float>& v) { return std::vector<double>(v.begin(), v.end()); }
+std::vector<double> magnitudes(const std::vector<float>& v) {
+  std::vector<double> r(v.size());
+  for (size_t i = 0; i < v.size(); ++i) r[i] = std::abs(double(v[i]));
+  return r;
+}
+
+// |got - want| <= sum_abs * 2u (+ fp32 noise on what the output held before) for every element.
+void check_bf16_bound(const std::vector<float>& got, const std::vector<double>& want, const std::vector<double>& sum_abs,
+                      const std::vector<float>& before) {
+  Worst w;
+  for (size_t i = 0; i < got.size(); ++i) {
+    const double bound = sum_abs[i] * 2 * std::ldexp(1.0, -8) * 1.01 + 1e-6 * (1.0 + std::abs(double(before[i])));
+    const double r = std::isfinite(got[i]) ? std::abs(got[i] - want[i]) / bound : INFINITY;
+    if (!(r <= w.ratio)) w = {r, i, double(got[i]), want[i]};
+  }
+  INFO("bf16 accuracy bound: " << w.str());
+  CHECK(w.ok());
+}
+
+struct Operands {
+  std::vector<float> x, w, b, gy;
+};
+
+void check_conv3d_bf16(const Conv3dShape& s, Rng& rng) {
+  INFO("n" << s.N << " ic" << s.Cin << " oc" << s.Cout << " d" << s.D << "h" << s.H << "w" << s.W << " k" << s.K << "s"
+            << s.stride << "p" << s.pad);
+  const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * s.K * s.K * s.K;
+  const size_t ny = size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW();
+  const Operands o{random_vec<float>(nx, rng), random_vec<float>(nw, rng), random_vec<float>(s.Cout, rng),
+                   random_vec<float>(ny, rng)};
+  const std::vector<double> xr = rounded(o.x), wr = rounded(o.w), gyr = rounded(o.gy), bd = as_double(o.b);
+  const std::vector<double> xd = as_double(o.x), wd = as_double(o.w), gyd = as_double(o.gy);
+  const std::vector<double> xa = magnitudes(o.x), wa = magnitudes(o.w), gya = magnitudes(o.gy);
+
+  // forward (overwrites: NaN before)
+  std::vector<float> y(ny, NAN);
+  REQUIRE(conv3d_fwd_bf16(s, o.x.data(), o.w.data(), o.b.data(), y.data()));
+  std::vector<double> y_exact(ny), y_ref(ny), y_abs(ny);
+  conv3d_fwd_ref<double>(s, xr.data(), wr.data(), bd.data(), y_exact.data());
+  conv3d_fwd_ref<double>(s, xd.data(), wd.data(), bd.data(), y_ref.data());
+  conv3d_fwd_ref<double>(s, xa.data(), wa.data(), nullptr, y_abs.data());
+  GENUDC_CHECK_CLOSE(y, y_exact, 2e-5 * std::sqrt(double(s.Cin * s.K * s.K * s.K)), 1e-5);
+  check_bf16_bound(y, y_ref, y_abs, std::vector<float>(ny, 0.f));
+
+  // backward-data (accumulates into random values)
+  const auto gx0 = random_vec<float>(nx, rng);
+  auto gx = gx0;
+  REQUIRE(conv3d_bwd_data_bf16(s, o.gy.data(), o.w.data(), gx.data()));
+  std::vector<double> gx_exact = as_double(gx0), gx_ref = as_double(gx0), gx_abs(nx, 0.0);
+  conv3d_bwd_data_ref<double>(s, gyr.data(), wr.data(), gx_exact.data());
+  conv3d_bwd_data_ref<double>(s, gyd.data(), wd.data(), gx_ref.data());
+  conv3d_bwd_data_ref<double>(s, gya.data(), wa.data(), gx_abs.data());
+  GENUDC_CHECK_CLOSE(gx, gx_exact, 2e-5 * std::sqrt(double(s.Cout * s.K * s.K * s.K)), 1e-5);
+  check_bf16_bound(gx, gx_ref, gx_abs, gx0);
+
+  // backward-weights and bias (accumulate); the bias gradient is an fp32 sum of gy
+  const auto gw0 = random_vec<float>(nw, rng), gb0 = random_vec<float>(s.Cout, rng);
+  auto gw = gw0, gb = gb0;
+  REQUIRE(conv3d_bwd_weights_bf16(s, o.x.data(), o.gy.data(), gw.data(), gb.data()));
+  std::vector<double> gw_exact = as_double(gw0), gw_ref = as_double(gw0), gw_abs(nw, 0.0), gb_ref = as_double(gb0);
+  std::vector<double> unused(nw, 0.0);
+  conv3d_bwd_weights_ref<double>(s, xr.data(), gyr.data(), gw_exact.data(), nullptr);
+  conv3d_bwd_weights_ref<double>(s, xd.data(), gyd.data(), gw_ref.data(), gb_ref.data());
+  conv3d_bwd_weights_ref<double>(s, xa.data(), gya.data(), gw_abs.data(), nullptr);
+  const double tol_w = 2e-5 * std::sqrt(double(ny / s.Cout));
+  GENUDC_CHECK_CLOSE(gw, gw_exact, tol_w, 1e-5);
+  check_bf16_bound(gw, gw_ref, gw_abs, gw0);
+  GENUDC_CHECK_CLOSE(gb, gb_ref, tol_w, 1e-5);
+}
+
+bool bf16_here() {
+  if (has_avx512_bf16()) return true;
+  WARN("no AVX512-BF16 on this CPU (or GENUDC_ISA=avx2): the bf16 kernels are not run");
+  return false;
+}
+
+}  // namespace
+
+TEST_CASE("bf16 rounding: nearest, ties to even, NaN, infinities, denormals", "[kernels][bf16]") {
+  CHECK(bf16_from_float(1.0f) == 0x3F80);
+  CHECK(bf16_from_float(from_bits(0x3F808000)) == 0x3F80);  // 1 + 2^-8: a tie, down to even
+  CHECK(bf16_from_float(from_bits(0x3F818000)) == 0x3F82);  // 1 + 3 * 2^-8: a tie, up to even
+  CHECK(bf16_from_float(from_bits(0x3F808001)) == 0x3F81);  // just above the tie
+  CHECK(bf16_from_float(from_bits(0x3F807FFF)) == 0x3F80);  // just below it
+  CHECK(bf16_from_float(-0.0f) == 0x8000);
+  CHECK(bf16_from_float(INFINITY) == 0x7F80);
+  CHECK(bf16_from_float(-INFINITY) == 0xFF80);
+  CHECK(bf16_from_float(from_bits(0x7F7FFFFF)) == 0x7F80);  // FLT_MAX rounds to infinity
+  CHECK(bf16_from_float(from_bits(0x7F800001)) == 0x7FC0);  // a signalling NaN stays NaN (not inf)
+  CHECK(bf16_from_float(from_bits(0xFFC00000)) == 0xFFC0);
+  CHECK(bf16_from_float(from_bits(0x00018000)) == 0x0002);  // a denormal tie, up to even (no flush)
+  CHECK(bf16_from_float(from_bits(0x00008000)) == 0x0000);
+  CHECK(float_from_bf16(0x4049) == 3.140625f);
+  CHECK(bf16_pair(1.0f, -2.0f) == 0xC0003F80u);
+}
+
+TEST_CASE("bf16 rounding: the AVX2 loop equals the scalar one on any bits", "[kernels][bf16]") {
+  Rng rng(7);
+  std::vector<float> v(1003);  // not a multiple of 8: the scalar tail too
+  for (auto& f : v) f = from_bits(uint32_t(rng.uniform_double() * 4294967295.0));
+  const uint32_t specials[] = {0x7F800000, 0xFF800000, 0x7F800001, 0x7FFFFFFF, 0x00000001, 0x80008000, 0x7F7FFFFF, 0};
+  for (size_t i = 0; i < std::size(specials); ++i) v[100 * i] = from_bits(specials[i]);
+  std::vector<uint16_t> fast(v.size());
+  bf16_from_float(v.data(), int64_t(v.size()), fast.data());
+  size_t mismatches = 0;
+  for (size_t i = 0; i < v.size(); ++i) mismatches += fast[i] != bf16_from_float(v[i]);
+  CHECK(mismatches == 0);
+  for (float f : random_vec<float>(1000, rng, -1e6, 1e6))  // rounding, not truncation: <= u = 2^-8 relative
+    CHECK(std::abs(bf16_round(f) - f) <= std::ldexp(std::abs(f), -8));
+}
+
+TEST_CASE("kernels conv3d bf16: channels below, at and above the block (k3 s1 p1, odd extents)", "[kernels][bf16]") {
+  if (!bf16_here()) return;
+  Rng rng(11);
+  for (int c : {5, 8, 16, 19, 33}) check_conv3d_bf16(Conv3dShape{1, c, c + 3, 5, 6, 7, 3, 1, 1}, rng);
+}
+
+TEST_CASE("kernels conv3d bf16: stride 2 with padding, odd and even extents, k3 without padding", "[kernels][bf16]") {
+  if (!bf16_here()) return;
+  Rng rng(12);
+  check_conv3d_bf16(Conv3dShape{2, 17, 18, 7, 6, 9, 3, 2, 1}, rng);
+  check_conv3d_bf16(Conv3dShape{1, 8, 16, 8, 8, 8, 3, 2, 1}, rng);
+  check_conv3d_bf16(Conv3dShape{1, 6, 9, 5, 7, 6, 3, 2, 0}, rng);
+  check_conv3d_bf16(Conv3dShape{2, 9, 17, 6, 5, 7, 3, 1, 0}, rng);
+  check_conv3d_bf16(Conv3dShape{1, 16, 33, 5, 6, 7, 1, 2, 0}, rng);  // k1 stride 2: the gather path too
+  check_conv3d_bf16(Conv3dShape{1, 7, 5, 3, 3, 4, 1, 1, 1}, rng);
+}
+
+TEST_CASE("kernels conv3d bf16: the Cin = 3 input layer and long rows (W > tile)", "[kernels][bf16]") {
+  if (!bf16_here()) return;
+  Rng rng(13);
+  check_conv3d_bf16(Conv3dShape{2, 3, 32, 6, 5, 9, 3, 1, 1}, rng);
+  check_conv3d_bf16(Conv3dShape{1, 3, 20, 4, 3, 37, 3, 2, 1}, rng);
+  check_conv3d_bf16(Conv3dShape{1, 18, 16, 3, 3, 41, 3, 1, 1}, rng);
+}
+
+TEST_CASE("kernels conv3d bf16: the pointwise shape is refused, untouched", "[kernels][bf16]") {
+  if (!bf16_here()) return;
+  const Conv3dShape s{1, 4, 4, 2, 2, 2, 1, 1, 0};
+  std::vector<float> x(32, 1.f), w(16, 1.f), y(32, 7.f);
+  CHECK_FALSE(conv3d_fwd_bf16(s, x.data(), w.data(), nullptr, y.data()));
+  CHECK(y == std::vector<float>(32, 7.f));
+}
+
+TEST_CASE("kernels conv3d bf16: dispatched by Precision, same bits on 1 and 2 threads", "[kernels][bf16]") {
+  if (!bf16_here()) return;
+  Rng rng(14);
+  const Conv3dShape s{2, 24, 40, 6, 7, 8, 3, 1, 1};
+  const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * 27;
+  const size_t ny = size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW();
+  const auto x = random_vec<float>(nx, rng), w = random_vec<float>(nw, rng), gy = random_vec<float>(ny, rng);
+  std::vector<float> out[2];
+  for (int threads : {1, 2}) {
+    const int saved = num_threads();
+    set_num_threads(threads);
+    std::vector<float> y(ny), gx(nx, 0.f), gw(nw, 0.f), gb(s.Cout, 0.f);
+    conv3d_fwd(s, x.data(), w.data(), nullptr, y.data(), Precision::bf16);
+    conv3d_bwd_data(s, gy.data(), w.data(), gx.data(), Precision::bf16);
+    conv3d_bwd_weights(s, x.data(), gy.data(), gw.data(), gb.data(), Precision::bf16);
+    set_num_threads(saved);
+    out[threads - 1] = y;
+    out[threads - 1].insert(out[threads - 1].end(), gx.begin(), gx.end());
+    out[threads - 1].insert(out[threads - 1].end(), gw.begin(), gw.end());
+    out[threads - 1].insert(out[threads - 1].end(), gb.begin(), gb.end());
+  }
+  CHECK(out[0] == out[1]);
+  std::vector<float> y_bf16(ny), y_fp32(ny);
+  REQUIRE(conv3d_fwd_bf16(s, x.data(), w.data(), nullptr, y_bf16.data()));
+  conv3d_fwd(s, x.data(), w.data(), nullptr, y_fp32.data());
+  CHECK(std::vector<float>(out[0].begin(), out[0].begin() + ny) == y_bf16);  // the bf16 kernel ran
+  CHECK(y_bf16 != y_fp32);
+}
