@@ -1,9 +1,11 @@
-// `genudc bench ops [--threads T] [--only NAME] [--repeats R] [--json FILE] [--load K]`: the kernel shapes of
+// `genudc bench ops [--threads T] [--only NAME] [--repeats R] [--json FILE] [--load K] [--precision P]`: the kernel shapes of
 // the models that docs/kernels.md states its speed targets for (conv3d, upsample + conv, attention,
 // GroupNorm, GEMM; all_cases() below), forward and forward+backward, median of R repeats after a
 // warm-up. Prints ms, GFLOP/s and % of the FMA peak measured at start; GroupNorm also in GB/s against
 // the measured copy bandwidth. --load K repeats each pass beside K competing busy loops (bench/busy_load.h)
-// and prints the slowdown against the quiet pass. bench/torch_compare.py runs the same shapes in PyTorch.
+// and prints the slowdown against the quiet pass. --precision bf16 times the conv3d cases in fp32 and in
+// bf16 (AVX512-BF16), the two alternating repeat by repeat, and prints the bf16 / fp32 speed ratio.
+// bench/torch_compare.py runs the same shapes in PyTorch.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -19,6 +21,7 @@
 #include "tensor/fileio.h"
 #include "tensor/json_text.h"
 #include "tensor/kernels/attention.h"
+#include "tensor/kernels/bf16.h"
 #include "tensor/kernels/conv3d.h"
 #include "tensor/kernels/fma_peak.h"
 #include "tensor/kernels/gemm.h"
@@ -35,6 +38,7 @@ struct BenchOptions {
   int repeats = 5;
   int load = 0;                // competing busy loops for the second measurement of each pass
   std::string clock = "wall";  // or "cpu": this thread's CPU time (1 thread only)
+  std::string precision = "fp32";  // or "bf16": the conv3d cases in fp32 and bf16, side by side
 };
 
 // One benchmark case: a name, its JSON fields, and the work of each pass.
@@ -44,6 +48,7 @@ struct Case {
   double flops_fwd = 0, flops_fwdbwd = 0;  // useful FLOPs per pass
   double bytes_fwd = 0, bytes_fwdbwd = 0;  // minimal streamed bytes (memory-bound ops), else 0
   std::function<void()> fwd, fwdbwd;
+  std::function<void()> fwd_bf16, fwdbwd_bf16;  // the same passes in bf16 (conv3d cases only)
 };
 
 Tensor random_tensor(int64_t n, Rng& rng) { return Tensor::uniform(Shape{n}, -1.f, 1.f, rng); }
@@ -68,12 +73,18 @@ Case conv_case(const std::string& name, Conv3dShape s, Rng& rng) {
               {"w", s.W}, {"k", s.K}, {"stride", s.stride}};
   c.flops_fwd = s.flops();
   c.flops_fwdbwd = s.flops() * (data_grad ? 3 : 2);
-  c.fwd = [=]() mutable { conv3d_fwd(s, x.data(), w.data(), b.data(), y.data()); };
-  c.fwdbwd = [=]() mutable {
-    conv3d_fwd(s, x.data(), w.data(), b.data(), y.data());
-    if (data_grad) conv3d_bwd_data(s, gy.data(), w.data(), gx.data());
-    conv3d_bwd_weights(s, x.data(), gy.data(), gw.data(), gb.data());
+  auto fwd = [=](Precision prec) {
+    return [=]() mutable { conv3d_fwd(s, x.data(), w.data(), b.data(), y.data(), prec); };
   };
+  auto fwdbwd = [=](Precision prec) {
+    return [=]() mutable {
+      conv3d_fwd(s, x.data(), w.data(), b.data(), y.data(), prec);
+      if (data_grad) conv3d_bwd_data(s, gy.data(), w.data(), gx.data(), prec);
+      conv3d_bwd_weights(s, x.data(), gy.data(), gw.data(), gb.data(), prec);
+    };
+  };
+  c.fwd = fwd(Precision::fp32), c.fwdbwd = fwdbwd(Precision::fp32);
+  c.fwd_bf16 = fwd(Precision::bf16), c.fwdbwd_bf16 = fwdbwd(Precision::bf16);
   return c;
 }
 
@@ -110,6 +121,7 @@ Case upconv_case(Rng& rng) {
   Tensor gb = Tensor::zeros(Shape{C});
   c.fields = {{"op", "upsample_conv3d"}, {"n", 1}, {"cin", C}, {"cout", C}, {"d", D}, {"h", D}, {"w", D},
               {"k", 3}, {"stride", 1}};
+  c.fwd_bf16 = c.fwdbwd_bf16 = nullptr;  // no bf16 variant of the upsampling
   c.fwd = [=]() mutable {
     upsample2x(xs.data(), C, D, D, D, xb.data());
     conv3d_fwd(s, xb.data(), w.data(), b.data(), y.data());
@@ -209,11 +221,58 @@ std::vector<std::pair<std::string, std::function<Case(Rng&)>>> all_cases() {
   return v;
 }
 
+// Medians of a and b timed alternately, one run each per repeat, after one warm-up of each: on a
+// shared machine both see the same load.
+std::pair<double, double> paired_median_ms(const std::function<void()>& a, const std::function<void()>& b, int repeats,
+                                           bool cpu_clock) {
+  a(), b();
+  std::vector<double> ta, tb;
+  for (int r = 0; r < repeats; ++r) {
+    const bench::Timing x = bench::median_timing(1, bench::CpuClock::thread, a, false);
+    const bench::Timing y = bench::median_timing(1, bench::CpuClock::thread, b, false);
+    ta.push_back(cpu_clock ? x.cpu_ms : x.wall_ms), tb.push_back(cpu_clock ? y.cpu_ms : y.wall_ms);
+  }
+  std::sort(ta.begin(), ta.end()), std::sort(tb.begin(), tb.end());
+  return {ta[ta.size() / 2], tb[tb.size() / 2]};
+}
+
+// --precision bf16: every selected case with a bf16 variant, fp32 and bf16 side by side.
+void run_bf16_rows(const BenchOptions& opt, const std::vector<std::pair<std::string, std::function<Case(Rng&)>>>& cases,
+                   const std::function<bool(const std::string&)>& selected, nlohmann::json& records) {
+  std::printf("%-30s %-7s %10s %10s %10s %10s %10s\n", "case", "pass", "fp32 ms", "bf16 ms", "fp32 GF/s", "bf16 GF/s",
+              "bf16/fp32");
+  Rng rng(1234);
+  Progress progress("bench ops bf16", std::count_if(cases.begin(), cases.end(), [&](const auto& c) { return selected(c.first); }));
+  for (const auto& [name, build] : cases) {
+    if (!selected(name)) continue;
+    progress.set_status(name);
+    const Case c = build(rng);
+    for (int pass = 0; c.fwd_bf16 && pass < 2; ++pass) {
+      const auto [ms32, ms16] = paired_median_ms(pass ? c.fwdbwd : c.fwd, pass ? c.fwdbwd_bf16 : c.fwd_bf16,
+                                                 opt.repeats, opt.clock == "cpu");
+      const double flops = pass ? c.flops_fwdbwd : c.flops_fwd;
+      nlohmann::json r = c.fields;
+      r["pass"] = pass ? "fwdbwd" : "fwd";
+      r["threads"] = num_threads(), r["precision"] = "bf16", r["ms"] = ms16, r["gflops"] = flops / (ms16 * 1e6);
+      r["fp32_ms"] = ms32, r["speedup"] = ms32 / ms16;
+      std::printf("%-30s %-7s %10.3f %10.3f %10.1f %10.1f %9.2fx\n", c.name.c_str(), pass ? "fwdbwd" : "fwd", ms32,
+                  ms16, flops / (ms32 * 1e6), flops / (ms16 * 1e6), ms32 / ms16);
+      std::fflush(stdout);
+      records.push_back(r);
+    }
+    progress.tick();
+  }
+  progress.finish();
+}
+
 void run_bench_ops(const BenchOptions& opt) {
   const int threads = num_threads();
   const Isa isa = best_isa();
   const bool cpu_clock = opt.clock == "cpu";
   if (cpu_clock && threads != 1) throw std::invalid_argument("--clock cpu needs --threads 1");
+  if (opt.precision == "bf16" && !has_avx512_bf16())
+    throw std::invalid_argument("--precision bf16: this CPU has no AVX512-BF16 (or GENUDC_ISA=avx2 is set)");
+  if (opt.precision == "bf16" && opt.load > 0) throw std::invalid_argument("--precision bf16 does not take --load");
   const auto cases = all_cases();
   auto selected = [&opt](const std::string& name) { return opt.only.empty() || name.find(opt.only) != std::string::npos; };
   if (std::none_of(cases.begin(), cases.end(), [&](const auto& c) { return selected(c.first); }))
@@ -222,6 +281,13 @@ void run_bench_ops(const BenchOptions& opt) {
   std::printf("genudc bench ops: isa=%s threads=%d clock=%s  FMA peak %.0f GFLOP/s  copy bandwidth %.1f GB/s  "
               "(median of %d after a warm-up)\n",
               isa_name(isa), threads, opt.clock.c_str(), peak, bw, opt.repeats);
+  if (opt.precision == "bf16") {
+    std::printf("precision bf16: AVX512-BF16 vdpbf16ps, bf16 operands, fp32 accumulation and output\n");
+    nlohmann::json records = nlohmann::json::array();
+    run_bf16_rows(opt, cases, selected, records);
+    if (!opt.json.empty()) write_file_atomic(opt.json, json_text(records, 1) + "\n");
+    return;
+  }
   std::printf("%-30s %-7s %10s %10s %8s", "case", "pass", "ms", "GFLOP/s", "% peak");
   if (opt.load > 0) std::printf("  %10s %8s", ("ms load " + std::to_string(opt.load)).c_str(), "slowdown");
   std::printf("\n");
@@ -281,6 +347,9 @@ CommandRegistrar reg("bench", "ops", "Kernel benchmarks (conv3d, attention, Grou
                        cmd.add_option("--clock", opt->clock,
                                       "wall, or cpu: the thread's CPU time (needs --threads 1; robust on a busy machine)")
                            ->check(CLI::IsMember({"wall", "cpu"}));
+                       cmd.add_option("--precision", opt->precision,
+                                      "fp32, or bf16: the conv3d cases in fp32 and bf16 side by side (AVX512-BF16)")
+                           ->check(CLI::IsMember({"fp32", "bf16"}));
                        cmd.callback([opt] { run_bench_ops(*opt); });
                      });
 

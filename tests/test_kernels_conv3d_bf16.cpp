@@ -133,7 +133,7 @@ TEST_CASE("bf16 rounding: nearest, ties to even, NaN, infinities, denormals", "[
   CHECK(bf16_pair(1.0f, -2.0f) == 0xC0003F80u);
 }
 
-TEST_CASE("bf16 rounding: the AVX2 loop equals the scalar one on any bits", "[kernels][bf16]") {
+TEST_CASE("bf16 rounding: the AVX2 loops equal the scalar ones on any bits", "[kernels][bf16]") {
   Rng rng(7);
   std::vector<float> v(1003);  // not a multiple of 8: the scalar tail too
   for (auto& f : v) f = from_bits(uint32_t(rng.uniform_double() * 4294967295.0));
@@ -141,8 +141,14 @@ TEST_CASE("bf16 rounding: the AVX2 loop equals the scalar one on any bits", "[ke
   for (size_t i = 0; i < std::size(specials); ++i) v[100 * i] = from_bits(specials[i]);
   std::vector<uint16_t> fast(v.size());
   bf16_from_float(v.data(), int64_t(v.size()), fast.data());
+  std::vector<uint32_t> pairs(v.size() - 1), lone(v.size());
+  bf16_pairs(v.data(), v.data() + 1, int64_t(pairs.size()), pairs.data());
+  bf16_pairs(v.data(), nullptr, int64_t(lone.size()), lone.data());
   size_t mismatches = 0;
-  for (size_t i = 0; i < v.size(); ++i) mismatches += fast[i] != bf16_from_float(v[i]);
+  for (size_t i = 0; i < v.size(); ++i) {
+    mismatches += fast[i] != bf16_from_float(v[i]) || lone[i] != bf16_from_float(v[i]);
+    if (i + 1 < v.size()) mismatches += pairs[i] != bf16_pair(v[i], v[i + 1]);
+  }
   CHECK(mismatches == 0);
   for (float f : random_vec<float>(1000, rng, -1e6, 1e6))  // rounding, not truncation: <= u = 2^-8 relative
     CHECK(std::abs(bf16_round(f) - f) <= std::ldexp(std::abs(f), -8));

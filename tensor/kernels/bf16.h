@@ -33,7 +33,9 @@ inline float bf16_round(float f) { return float_from_bf16(bf16_from_float(f)); }
 // Two bf16 in one 32-bit item, `lo` in the low half: the operand pairs of vdpbf16ps.
 inline uint32_t bf16_pair(float lo, float hi) { return uint32_t(bf16_from_float(lo)) | uint32_t(bf16_from_float(hi)) << 16; }
 
-// dst[i] = bf16_from_float(src[i]) for i < n, 8 at a time with AVX2 (bit-identical to the scalar one).
+// The same roundings over arrays, 8 at a time with AVX2 (bit-identical to the scalar ones):
+// dst[i] = bf16_from_float(src[i]), and dst[i] = bf16_pair(lo[i], hi ? hi[i] : 0) for i < n.
 void bf16_from_float(const float* src, int64_t n, uint16_t* dst);
+void bf16_pairs(const float* lo, const float* hi, int64_t n, uint32_t* dst);
 
 }  // namespace genudc

@@ -47,9 +47,15 @@ BlockedGridT<Bf16Pair> pair_along_x(const BlockedGrid& g, int step, int partner,
   for (int64_t r = 0; r < rows; ++r) {
     const float* src = g.data + r * g.X * C;
     Bf16Pair* dst = o.data + r * out_X * C;
+    if (step == 1) {  // one run over the positions whose partner is in the row, then the rest
+      const int full = std::max(0, std::min(out_X, g.X - partner));
+      bf16_pairs(src, src + partner * C, full * C, dst);
+      bf16_pairs(src + full * C, nullptr, (out_X - full) * C, dst + full * C);
+      continue;
+    }
     for (int m = 0; m < out_X; ++m) {
       const int p = m * step, q = p + partner;
-      for (int c = 0; c < C; ++c) dst[m * C + c] = bf16_pair(src[p * C + c], q < g.X ? src[q * C + c] : 0.f);
+      bf16_pairs(src + p * C, q < g.X ? src + q * C : nullptr, C, dst + m * C);
     }
   }
   return o;
