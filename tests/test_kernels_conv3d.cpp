@@ -10,6 +10,7 @@
 
 #include "tensor/cpu.h"
 #include "tensor/kernels/conv3d.h"
+#include "conv3d_test_util.h"
 #include "test_kernels_util.h"
 
 using namespace genudc;
@@ -93,19 +94,5 @@ TEST_CASE("kernels conv3d: same result on 1 and 2 threads", "[kernels][conv3d]")
   const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * 27;
   const size_t ny = size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW();
   const auto x = random_vec<float>(nx, rng), w = random_vec<float>(nw, rng), gy = random_vec<float>(ny, rng);
-  std::vector<float> out[2];
-  for (int threads : {1, 2}) {
-    const int saved = num_threads();
-    set_num_threads(threads);
-    std::vector<float> y(ny), gx(nx, 0.f), gw(nw, 0.f), gb(s.Cout, 0.f);
-    conv3d_fwd(s, x.data(), w.data(), nullptr, y.data());
-    conv3d_bwd_data(s, gy.data(), w.data(), gx.data());
-    conv3d_bwd_weights(s, x.data(), gy.data(), gw.data(), gb.data());
-    set_num_threads(saved);
-    out[threads - 1] = y;
-    out[threads - 1].insert(out[threads - 1].end(), gx.begin(), gx.end());
-    out[threads - 1].insert(out[threads - 1].end(), gw.begin(), gw.end());
-    out[threads - 1].insert(out[threads - 1].end(), gb.begin(), gb.end());
-  }
-  CHECK(out[0] == out[1]);
+  CHECK(conv3d_all_outputs(s, x, w, gy, 1, Precision::fp32) == conv3d_all_outputs(s, x, w, gy, 2, Precision::fp32));
 }

@@ -37,7 +37,9 @@ struct Conv3dSimd {
   static constexpr int VB = int(B::size);
   static constexpr int kUr2 = VB == 16 ? 8 : 6;   // positions per tile with 2 output blocks
   static constexpr int kUr1 = VB == 16 ? 16 : 12; // positions per tile with 1 output block
-  static constexpr int kWgradRows = 4;             // output rows per backward-weights tile
+  // Output rows per backward-weights tile. bf16 rows hold half the gy items, so twice the rows keep
+  // the work per accumulator load and store (measured A/B, 1 thread: 128->128 16^3 N=4 -12 %).
+  static constexpr int kWgradRows = 4 * Ops::kPositionsPerGyItem;
 
   // One register tile over one source block and a group of taps (one kd): acc[j][b] (VB outputs of
   // block b at position j) = sum over taps and channel items of src[j * jstep + c] * w[b][c], added
