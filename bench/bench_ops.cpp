@@ -238,9 +238,9 @@ std::pair<double, double> paired_median_ms(const std::function<void()>& a, const
 
 // --precision bf16: every selected case with a bf16 variant, fp32 and bf16 side by side.
 void run_bf16_rows(const BenchOptions& opt, const std::vector<std::pair<std::string, std::function<Case(Rng&)>>>& cases,
-                   const std::function<bool(const std::string&)>& selected, nlohmann::json& records) {
-  std::printf("%-30s %-7s %10s %10s %10s %10s %10s\n", "case", "pass", "fp32 ms", "bf16 ms", "fp32 GF/s", "bf16 GF/s",
-              "bf16/fp32");
+                   const std::function<bool(const std::string&)>& selected, double bf16_peak, nlohmann::json& records) {
+  std::printf("%-30s %-7s %10s %10s %10s %10s %10s %11s\n", "case", "pass", "fp32 ms", "bf16 ms", "fp32 GF/s", "bf16 GF/s",
+              "bf16/fp32", "% bf16 peak");
   Rng rng(1234);
   Progress progress("bench ops bf16", std::count_if(cases.begin(), cases.end(), [&](const auto& c) { return selected(c.first); }));
   for (const auto& [name, build] : cases) {
@@ -255,8 +255,9 @@ void run_bf16_rows(const BenchOptions& opt, const std::vector<std::pair<std::str
       r["pass"] = pass ? "fwdbwd" : "fwd";
       r["threads"] = num_threads(), r["precision"] = "bf16", r["ms"] = ms16, r["gflops"] = flops / (ms16 * 1e6);
       r["fp32_ms"] = ms32, r["speedup"] = ms32 / ms16;
-      std::printf("%-30s %-7s %10.3f %10.3f %10.1f %10.1f %9.2fx\n", c.name.c_str(), pass ? "fwdbwd" : "fwd", ms32,
-                  ms16, flops / (ms32 * 1e6), flops / (ms16 * 1e6), ms32 / ms16);
+      std::printf("%-30s %-7s %10.3f %10.3f %10.1f %10.1f %9.2fx %10.1f%%\n", c.name.c_str(), pass ? "fwdbwd" : "fwd",
+                  ms32, ms16, flops / (ms32 * 1e6), flops / (ms16 * 1e6), ms32 / ms16,
+                  100 * flops / (ms16 * 1e6) / bf16_peak);
       std::fflush(stdout);
       records.push_back(r);
     }
@@ -282,9 +283,11 @@ void run_bench_ops(const BenchOptions& opt) {
               "(median of %d after a warm-up)\n",
               isa_name(isa), threads, opt.clock.c_str(), peak, bw, opt.repeats);
   if (opt.precision == "bf16") {
-    std::printf("precision bf16: AVX512-BF16 vdpbf16ps, bf16 operands, fp32 accumulation and output\n");
+    const double bf16_peak = measure_bf16_peak_gflops(threads, cpu_clock);
+    std::printf("precision bf16: AVX512-BF16 vdpbf16ps, bf16 operands, fp32 accumulation and output; "
+                "bf16 peak %.0f GFLOP/s\n", bf16_peak);
     nlohmann::json records = nlohmann::json::array();
-    run_bf16_rows(opt, cases, selected, records);
+    run_bf16_rows(opt, cases, selected, bf16_peak, records);
     if (!opt.json.empty()) write_file_atomic(opt.json, json_text(records, 1) + "\n");
     return;
   }

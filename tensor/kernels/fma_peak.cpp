@@ -28,20 +28,31 @@ double thread_cpu_seconds() {
   return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
 }
 
-double measure_fma_peak_gflops(Isa isa, int threads, bool cpu_clock) {
-  const long iters = 2'000'000;  // x chains x VB lanes x 2 flops per thread
-  const int lanes = isa == Isa::avx512 ? 16 : 8, chains = fma_peak_detail::fma_chains(lanes);
+namespace {
+// Best of 5 runs of loop(iters) on `threads` threads; flops_per_iter per thread and iteration.
+double best_gflops(double (*loop)(long, float), double flops_per_iter, int threads, bool cpu_clock) {
+  const long iters = 2'000'000;
   double best = 0.0, sink = 0.0;
   for (int rep = 0; rep < 5; ++rep) {
     const auto t0 = std::chrono::steady_clock::now();
     const double c0 = thread_cpu_seconds();
 #pragma omp parallel num_threads(threads) reduction(+ : sink)
-    sink += isa == Isa::avx512 ? fma_peak_detail::fma_loop_avx512(iters, float(omp_get_thread_num()))
-                               : fma_peak_detail::fma_loop_avx2(iters, float(omp_get_thread_num()));
+    sink += loop(iters, float(omp_get_thread_num()));
     const double s = cpu_clock ? thread_cpu_seconds() - c0 : seconds_since(t0);
-    best = std::max(best, double(iters) * chains * lanes * 2 * threads / s * 1e-9);
+    best = std::max(best, double(iters) * flops_per_iter * threads / s * 1e-9);
   }
   return sink == 12345.678 ? 0.0 : best;  // sink keeps the loops from being optimised away
+}
+}  // namespace
+
+double measure_fma_peak_gflops(Isa isa, int threads, bool cpu_clock) {
+  const int lanes = isa == Isa::avx512 ? 16 : 8, chains = fma_peak_detail::fma_chains(lanes);
+  return best_gflops(isa == Isa::avx512 ? fma_peak_detail::fma_loop_avx512 : fma_peak_detail::fma_loop_avx2,
+                     double(chains) * lanes * 2, threads, cpu_clock);  // x chains x lanes x 2 flops
+}
+
+double measure_bf16_peak_gflops(int threads, bool cpu_clock) {
+  return best_gflops(fma_peak_detail::dpbf16_loop_avx512bf16, 16.0 * 32 * 2, threads, cpu_clock);
 }
 
 double measure_copy_bandwidth_gbs(int threads, bool cpu_clock) {
