@@ -1,6 +1,9 @@
 #include "autograd.h"
 
+#include <algorithm>
+#include <memory>
 #include <stdexcept>
+#include <unordered_map>
 #include <unordered_set>
 
 #include "storage.h"
@@ -58,7 +61,37 @@ void accumulate_grad(const Tensor& input, const Tensor& g) {
   for (int64_t i = 0; i < n; ++i) a[i] += b[i];
 }
 
-void run_backward(const Tensor& root, const Tensor& grad_root) {
+namespace {
+// The leaf inputs of a node (tensors without a grad_fn), each once (an op may take the same leaf twice).
+std::vector<Tensor> leaf_inputs(const Node& node) {
+  std::vector<Tensor> out;
+  for (const Tensor& t : node.inputs)
+    if (!t.grad_fn() && std::none_of(out.begin(), out.end(), [&](const Tensor& o) { return o.impl() == t.impl(); }))
+      out.push_back(t);
+  return out;
+}
+
+// Per leaf, the nodes of the graph that have not run yet and take it as an input.
+class LeafCounter {
+ public:
+  explicit LeafCounter(const std::vector<std::shared_ptr<TensorImpl>>& order) {
+    for (const auto& t : order)
+      for (const Tensor& leaf : leaf_inputs(*t->grad_fn)) ++pending_[leaf.impl()];
+  }
+  // After a node with these leaf inputs ran: the leaves whose last consumer it was (and that got a gradient).
+  std::vector<Tensor> ran(const std::vector<Tensor>& leaves) {
+    std::vector<Tensor> final_leaves;
+    for (const Tensor& t : leaves)
+      if (--pending_[t.impl()] == 0 && t.grad().defined()) final_leaves.push_back(t);
+    return final_leaves;
+  }
+
+ private:
+  std::unordered_map<TensorImpl*, int> pending_;
+};
+}  // namespace
+
+void run_backward(const Tensor& root, const Tensor& grad_root, const LeafFinalHook& on_final) {
   check_same_shape("backward seed", root.shape(), grad_root.shape());
   if (!root.requires_grad())
     throw std::logic_error("backward: the output does not require grad (no input needs a gradient)");
@@ -86,9 +119,12 @@ void run_backward(const Tensor& root, const Tensor& grad_root) {
   }
 
   accumulate_grad(root, grad_root);
+  if (on_final && !root.grad_fn()) on_final({root});  // the root is a leaf: nothing else runs
+  std::unique_ptr<LeafCounter> counter = on_final ? std::make_unique<LeafCounter>(order) : nullptr;
   for (auto it = order.rbegin(); it != order.rend(); ++it) {
     TensorImpl* t = it->get();
     std::shared_ptr<Node> node = t->grad_fn;
+    const std::vector<Tensor> leaves = counter ? leaf_inputs(*node) : std::vector<Tensor>();
     Tensor g = t->grad;
     t->grad = Tensor();  // intermediate gradients are not kept
     if (g.defined()) {  // else no gradient reached this tensor
@@ -100,6 +136,7 @@ void run_backward(const Tensor& root, const Tensor& grad_root) {
     // Free what backward saved and cut the graph: a second backward through it is an error.
     node->backward = nullptr;
     node->inputs.clear();
+    if (counter) on_final(counter->ran(leaves));
   }
 }
 

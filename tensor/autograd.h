@@ -57,7 +57,14 @@ void record(Tensor& out, const char* name, const std::vector<Tensor>& inputs,
 // input.grad += g (g must have input's shape; it is copied or added, never aliased).
 void accumulate_grad(const Tensor& input, const Tensor& g);
 
+// Called by run_backward after each node ran, in the calling thread, with the leaves (tensors without a
+// grad_fn, e.g. parameters) whose gradient became final at that node: every node of the graph that has
+// the leaf as an input has run, so nothing adds to leaf.grad() for the rest of this backward. Often
+// empty (it is also a point to poll other work, e.g. non-blocking communication). Leaves no gradient
+// path reaches are never reported.
+using LeafFinalHook = std::function<void(const std::vector<Tensor>& final_leaves)>;
+
 // Runs reverse-mode differentiation from `root` seeded with `grad_root` (same shape as root).
-void run_backward(const Tensor& root, const Tensor& grad_root);
+void run_backward(const Tensor& root, const Tensor& grad_root, const LeafFinalHook& on_final = {});
 
 }  // namespace genudc

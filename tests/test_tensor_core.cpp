@@ -134,6 +134,33 @@ TEST_CASE("autograd: backward accumulates into a leaf; no_grad records nothing",
   REQUIRE(grad_enabled());
 }
 
+TEST_CASE("autograd: the leaf-final hook reports each leaf once, when nothing more adds to its gradient", "[autograd]") {
+  Tensor a = Tensor::from_vector({2}, {1, 2}).set_requires_grad();
+  Tensor b = Tensor::from_vector({2}, {3, 4}).set_requires_grad();
+  Tensor unused = Tensor::from_vector({2}, {5, 6}).set_requires_grad();
+  // w = (6 a + b) + a: a is reached twice, by the first node to run and by the last one.
+  Tensor w = add_for_test(add_for_test(scale_for_test(scale_for_test(a, 2.0f), 3.0f), b), a);
+  std::vector<const TensorImpl*> reported;
+  std::vector<std::vector<float>> grad_then;  // each leaf's gradient when it was reported
+  int calls = 0, b_call = -1, a_call = -1;
+  run_backward(w, Tensor::ones({2}), [&](const std::vector<Tensor>& final_leaves) {
+    for (const Tensor& t : final_leaves) {
+      reported.push_back(t.impl());
+      grad_then.push_back(t.grad().to_vector());
+      (t.impl() == a.impl() ? a_call : b_call) = calls;
+    }
+    ++calls;
+  });
+  REQUIRE(calls == 4);  // after each node
+  REQUIRE(reported.size() == 2);  // a and b once each, `unused` never
+  REQUIRE(b_call == 1);           // after the inner add, before the two scales ran
+  REQUIRE(a_call == 3);           // only after its last consumer
+  for (size_t i = 0; i < reported.size(); ++i)
+    REQUIRE(grad_then[i] == (reported[i] == a.impl() ? a : b).grad().to_vector());
+  REQUIRE(a.grad().to_vector() == std::vector<float>{7, 7});
+  REQUIRE_FALSE(unused.grad().defined());
+}
+
 TEST_CASE("autograd: saved buffers are released after backward", "[autograd]") {
   Tensor x = Tensor::ones({1 << 18}).set_requires_grad();
   const size_t before = allocator_stats().live_bytes;
