@@ -2,6 +2,7 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <utility>
 
 #ifdef GENUDC_WITH_MPI
 #include <mpi.h>
@@ -12,6 +13,12 @@ namespace genudc::dist {
 namespace {
 [[maybe_unused]] bool g_mpi = false;  // MPI_Init was called
 int g_rank = 0, g_size = 1;
+#ifdef GENUDC_WITH_MPI
+// OrderedSums' all-to-alls and all-gathers, each kind on a communicator of its own: on one communicator
+// every rank must start collectives in the same order, and when the all-gather of sum i starts beside
+// the all-to-all of sum i + 1 depends on timing.
+MPI_Comm g_scatter_comm = MPI_COMM_NULL, g_gather_comm = MPI_COMM_NULL;
+#endif
 
 bool launched_by_mpi() {
   for (const char* v : {"OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_RANK"})
@@ -59,6 +66,8 @@ Session::Session(int& argc, char**& argv) {
   MPI_Init_thread(&argc, &argv, MPI_THREAD_FUNNELED, &provided);  // MPI calls come from the main thread only
   MPI_Comm_rank(MPI_COMM_WORLD, &g_rank);
   MPI_Comm_size(MPI_COMM_WORLD, &g_size);
+  MPI_Comm_dup(MPI_COMM_WORLD, &g_scatter_comm);
+  MPI_Comm_dup(MPI_COMM_WORLD, &g_gather_comm);
   g_mpi = true;
 #else
   (void)argc;
@@ -72,7 +81,10 @@ Session::Session(int& argc, char**& argv) {
 
 Session::~Session() {
 #ifdef GENUDC_WITH_MPI
-  if (g_mpi) MPI_Finalize();
+  if (!g_mpi) return;
+  MPI_Comm_free(&g_scatter_comm);
+  MPI_Comm_free(&g_gather_comm);
+  MPI_Finalize();
 #endif
 }
 
@@ -142,50 +154,116 @@ void broadcast(std::string& s, int root) {
 }
 
 std::vector<float> ordered_shard_sum(const std::vector<float>& mine, int64_t n) {
-  std::vector<float> out(size_t(n), 0.0f);
-  if (g_size == 1) {
-    sum_in_order(mine.data(), n > 0 ? int64_t(mine.size()) / n : 0, n, out.data());
-    return out;
-  }
-#ifdef GENUDC_WITH_MPI
-  const int N = g_size;
   const int count = n > 0 ? int(int64_t(mine.size()) / n) : 0;
-  std::vector<int> counts, first_shard;
-  part_layout(count, counts, first_shard);
-  // Rank j owns segment j of the n elements: it receives that segment of every shard, in shard order.
-  std::vector<int> send_n(static_cast<size_t>(N)), send_at(static_cast<size_t>(N)), recv_n(static_cast<size_t>(N)), recv_at(static_cast<size_t>(N));
-  std::vector<float> send(mine.size());
-  int at = 0;
-  for (int j = 0; j < N; ++j) {
-    const Range seg = share(n, j, N);
-    send_at[size_t(j)] = at;
-    for (int k = 0; k < count; ++k)
-      for (int64_t e = seg.first; e < seg.last; ++e) send[size_t(at++)] = mine[size_t(k * n + e)];
-    send_n[size_t(j)] = at - send_at[size_t(j)];
-  }
-  const Range me = share(n, g_rank, N);
-  int total = 0, shards = 0;
-  for (int i = 0; i < N; ++i) {
-    recv_at[size_t(i)] = total;
-    recv_n[size_t(i)] = counts[size_t(i)] * int(me.size());
-    total += recv_n[size_t(i)];
-    shards += counts[size_t(i)];
-  }
-  std::vector<float> recv(static_cast<size_t>(total));
-  MPI_Alltoallv(send.data(), send_n.data(), send_at.data(), MPI_FLOAT, recv.data(), recv_n.data(), recv_at.data(),
-                MPI_FLOAT, MPI_COMM_WORLD);
-  std::vector<float> part(static_cast<size_t>(me.size()));
-  sum_in_order(recv.data(), shards, me.size(), part.data());
-  std::vector<int> seg_n(static_cast<size_t>(N)), seg_at(static_cast<size_t>(N));
-  for (int j = 0; j < N; ++j) {
-    const Range seg = share(n, j, N);
-    seg_n[size_t(j)] = int(seg.size());
-    seg_at[size_t(j)] = int(seg.first);
-  }
-  MPI_Allgatherv(part.data(), int(part.size()), MPI_FLOAT, out.data(), seg_n.data(), seg_at.data(), MPI_FLOAT,
-                 MPI_COMM_WORLD);
+  std::vector<int> counts(1, count), first;
+#ifdef GENUDC_WITH_MPI
+  if (g_size > 1) part_layout(count, counts, first);
 #endif
-  return out;
+  OrderedSums sums(counts);
+  return sums.take(sums.post(mine, n));
+}
+
+// One posted sum. Rank j owns segment j (share(n, j, N)) of the n elements: the all-to-all brings it
+// that segment of every shard in shard order, it adds them, the all-gather returns every segment.
+struct OrderedSums::Sum {
+  int64_t n = 0;
+  std::vector<float> send, recv, part, out;
+  std::vector<int> send_n, send_at, recv_n, recv_at, seg_n, seg_at;  // must live until the MPI calls end
+  int shards = 0;  // in all
+#ifdef GENUDC_WITH_MPI
+  MPI_Request scatter = MPI_REQUEST_NULL, gather = MPI_REQUEST_NULL;
+#endif
+  explicit Sum(int64_t n_) : n(n_), out(size_t(n_)) {}
+  // mine: this rank's counts[rank] shards of n floats; lays out the all-to-all and the all-gather.
+  void lay_out(const std::vector<float>& mine, const std::vector<int>& counts) {
+    const int N = int(counts.size()), count = counts[size_t(g_rank)];
+    send.resize(mine.size());
+    for (int j = 0, at = 0; j < N; ++j) {
+      const Range seg = share(n, j, N);
+      send_at.push_back(at);
+      for (int k = 0; k < count; ++k)
+        for (int64_t e = seg.first; e < seg.last; ++e) send[size_t(at++)] = mine[size_t(k * n + e)];
+      send_n.push_back(at - send_at.back());
+      seg_n.push_back(int(seg.size()));
+      seg_at.push_back(int(seg.first));
+    }
+    const Range me = share(n, g_rank, N);
+    for (int i = 0, total = 0; i < N; ++i) {
+      recv_at.push_back(total);
+      recv_n.push_back(counts[size_t(i)] * int(me.size()));
+      total += recv_n.back();
+      shards += counts[size_t(i)];
+    }
+    recv.resize(size_t(recv_at.back() + recv_n.back()));
+    part.resize(size_t(me.size()));
+  }
+};
+
+OrderedSums::OrderedSums(int64_t shards) {
+  for (int r = 0; r < g_size; ++r) counts_.push_back(int(share(shards, r, g_size).size()));
+}
+OrderedSums::OrderedSums(std::vector<int> shards_per_rank) : counts_(std::move(shards_per_rank)) {}
+
+OrderedSums::~OrderedSums() {
+#ifdef GENUDC_WITH_MPI
+  for (std::unique_ptr<Sum>& s : sums_)  // MPI may still write into a sum in flight: keep its buffers
+    if (s && (s->scatter != MPI_REQUEST_NULL || s->gather != MPI_REQUEST_NULL)) s.release();
+#endif
+}
+
+size_t OrderedSums::post(std::vector<float> mine, int64_t n) {
+  sums_.push_back(std::make_unique<Sum>(n));
+  Sum& s = *sums_.back();
+  if (g_size == 1) {  // one process: the sum now
+    sum_in_order(mine.data(), n > 0 ? int64_t(mine.size()) / n : 0, n, s.out.data());
+    gathering_ = sums_.size();
+    return sums_.size() - 1;
+  }
+  s.lay_out(mine, counts_);
+#ifdef GENUDC_WITH_MPI
+  MPI_Ialltoallv(s.send.data(), s.send_n.data(), s.send_at.data(), MPI_FLOAT, s.recv.data(), s.recv_n.data(),
+                 s.recv_at.data(), MPI_FLOAT, g_scatter_comm, &s.scatter);
+#endif
+  return sums_.size() - 1;
+}
+
+void OrderedSums::start_gather(size_t i) {
+#ifdef GENUDC_WITH_MPI
+  Sum& s = *sums_[i];
+  MPI_Wait(&s.scatter, MPI_STATUS_IGNORE);
+  sum_in_order(s.recv.data(), s.shards, int64_t(s.part.size()), s.part.data());
+  std::vector<float>().swap(s.send);
+  std::vector<float>().swap(s.recv);
+  MPI_Iallgatherv(s.part.data(), int(s.part.size()), MPI_FLOAT, s.out.data(), s.seg_n.data(), s.seg_at.data(),
+                  MPI_FLOAT, g_gather_comm, &s.gather);
+#else
+  (void)i;
+#endif
+}
+
+void OrderedSums::poll() {
+#ifdef GENUDC_WITH_MPI
+  for (; gathering_ < sums_.size(); ++gathering_) {  // in post order: every rank starts them alike
+    int arrived = 0;
+    MPI_Test(&sums_[gathering_]->scatter, &arrived, MPI_STATUS_IGNORE);
+    if (!arrived) return;
+    start_gather(gathering_);
+  }
+  for (std::unique_ptr<Sum>& s : sums_)  // one test drives the progress of every all-gather in flight
+    if (s->gather != MPI_REQUEST_NULL) {
+      int done = 0;
+      MPI_Test(&s->gather, &done, MPI_STATUS_IGNORE);
+      return;
+    }
+#endif
+}
+
+std::vector<float> OrderedSums::take(size_t i) {
+  for (; gathering_ <= i; ++gathering_) start_gather(gathering_);
+#ifdef GENUDC_WITH_MPI
+  MPI_Wait(&sums_[i]->gather, MPI_STATUS_IGNORE);
+#endif
+  return std::move(sums_[i]->out);
 }
 
 std::vector<double> all_gather(const std::vector<double>& mine) {

@@ -11,6 +11,7 @@
 #pragma once
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -52,6 +53,36 @@ void broadcast(std::string& s, int root);
 // Traffic per rank ~ 2 (N - 1) / N x n floats when each rank holds one shard (an all-to-all of
 // segments, the ordered sum per segment, an all-gather), as a ring all-reduce.
 std::vector<float> ordered_shard_sum(const std::vector<float>& mine, int64_t n);
+
+// Non-blocking ordered shard sums, for gradient buckets summed while the backward pass runs
+// (train/grad_buckets.h). Each posted sum is ordered_shard_sum of its floats, with the same result bit
+// for bit: MPI only moves floats (a non-blocking all-to-all, then all-gather, on communicators of their
+// own); the additions are genudc's, in shard order, so neither the MPI algorithm nor the timing can
+// change a bit. Every rank posts the same sums (the same n) in the same order; the all-gathers are
+// started in that order too, whatever the timing. Rank r holds share(shards, r, size()) of the shards.
+class OrderedSums {
+ public:
+  explicit OrderedSums(int64_t shards);
+  explicit OrderedSums(std::vector<int> shards_per_rank);
+  // Sums still in flight (an exception unwinds the update) are left to the ending job, not waited for.
+  ~OrderedSums();
+  OrderedSums(const OrderedSums&) = delete;
+  OrderedSums& operator=(const OrderedSums&) = delete;
+
+  // Posts the sum of this rank's shards of n floats each, back to back in `mine`; returns its index.
+  size_t post(std::vector<float> mine, int64_t n);
+  // Lets the posted sums progress without blocking (MPI moves non-blocking data only inside MPI calls).
+  void poll();
+  // Waits for sum i (and starts the all-gathers before it); then moves its n floats out.
+  std::vector<float> take(size_t i);
+
+ private:
+  struct Sum;
+  std::vector<int> counts_;  // shards per rank
+  std::vector<std::unique_ptr<Sum>> sums_;
+  size_t gathering_ = 0;  // sums [0, gathering_) have started their all-gather
+  void start_gather(size_t i);
+};
 
 // The contiguous share [first, last) of `count` items that rank `r` of `ranks` takes.
 struct Range {
