@@ -5,8 +5,8 @@
 // --load K measures each genudc step a second time beside K competing busy loops (bench/busy_load.h)
 // and prints the loaded time and its speed as a share of the quiet one.
 //
-// Internal mode (one measurement, one JSON line on stdout): --measure STAGE --batch B [--shards K], also
-// under mpirun (bench/distributed.sh: 1 vs 2 ranks).
+// Internal mode (one measurement, one JSON line on stdout): --measure STAGE --batch B [--shards K]
+// [--no-overlap] [--bucket-mb MB], also under mpirun (bench/distributed.sh: 1 vs 2 ranks).
 #include <unistd.h>
 
 #include <algorithm>
@@ -41,6 +41,7 @@ struct BenchTrainOptions {
   int batch = 0;        // internal
   int shards = 1;       // internal: train.<stage>.shards (mpirun -np N needs N <= shards)
   bool sizes = false;   // internal: only the parameter count and the bytes summed over ranks per step
+  genudc::ReduceOptions reduce;  // internal: --no-overlap, --bucket-mb
 };
 
 std::string self_exe() { return fs::read_symlink("/proc/self/exe").string(); }
@@ -68,10 +69,11 @@ void measure(const BenchTrainOptions& o) {
   sc.shards = o.shards;
   sc.warmup_steps = 0;
   const auto data = genudc::random_box_grids(cfg.model.resolution, std::max(8, o.batch), 1);
-  genudc::StepRunner runner(o.measure, cfg, data);
+  genudc::StepRunner runner(o.measure, cfg, data, o.reduce);
   if (o.sizes) {
     std::printf("%s\n", genudc::json_text(json{{"stage", o.measure}, {"params", runner.parameter_count()},
-                                                {"reduced_bytes_per_step", runner.reduced_bytes()}}).c_str());
+                                                {"reduced_bytes_per_step", runner.reduced_bytes()},
+                                                {"buckets", runner.buckets()}}).c_str());
     return;
   }
   runner.step();  // warm-up: allocator cache, first-touch
@@ -88,7 +90,9 @@ void measure(const BenchTrainOptions& o) {
             {"peak_live_tensor_mb", double(genudc::allocator_stats().peak_live_bytes) / (1 << 20)},
             {"params", runner.parameter_count()},       {"loss", loss},
             {"threads", genudc::num_threads()},         {"ranks", genudc::dist::size()},
-            {"shards", o.shards},                       {"reduced_bytes_per_step", runner.reduced_bytes()}};
+            {"shards", o.shards},                       {"reduced_bytes_per_step", runner.reduced_bytes()},
+            {"overlap", o.reduce.overlap},              {"bucket_mb", o.reduce.bucket_mb},
+            {"buckets", runner.buckets()}};
   if (genudc::dist::is_root()) std::printf("%s\n", genudc::json_text(j).c_str());
 }
 
@@ -204,6 +208,7 @@ genudc::CommandRegistrar reg("bench", "train", "Seconds per step and peak memory
                                    ->check(CLI::PositiveNumber);
                                cmd.add_flag("--sizes", o->sizes, "(internal) with --measure: sizes only, no steps");
                                genudc::add_threads_option(cmd);
+                               genudc::add_reduce_options(cmd, o->reduce);
                                cmd.callback([o] {
                                  if (!o->measure.empty())
                                    measure(*o);

@@ -1,5 +1,5 @@
 // `genudc train vae|diffusion|refiner --data DIR --config FILE --out RUN_DIR [--steps N] [--resume]
-//  [--json SUMMARY]`: one training stage (train/trainer.h). Also writes RUN_DIR/split.json (the names of the
+//  [--json SUMMARY] [--no-overlap] [--bucket-mb MB]`: one training stage (train/trainer.h). Also writes RUN_DIR/split.json (the names of the
 //  training and held-out shapes).
 #include <cstdio>
 #include <filesystem>
@@ -18,6 +18,7 @@ struct TrainCliOptions {
   std::string stage, data, config, out, json;
   int64_t steps = -1;
   bool resume = false;
+  genudc::ReduceOptions reduce;
 };
 
 // RUN_DIR/split.json: the file stems of the training and held-out shapes, so that held-out figures can be
@@ -48,6 +49,7 @@ void run_train(const TrainCliOptions& o) {
   t.run_dir = o.out;
   t.steps = o.steps;
   t.resume = o.resume;
+  t.reduce = o.reduce;
   const genudc::TrainResult r = genudc::train_stage(o.stage, cfg, data, t);
   if (genudc::dist::is_root()) write_split(o.out, cfg, data);
   const int64_t ran = r.steps - r.start_step;
@@ -80,7 +82,16 @@ genudc::CommandRegistrar reg("train", "Train one stage: the VAE, the latent diff
                                cmd.add_flag("--resume", o->resume, "Continue from RUN_DIR/<stage>.ckpt");
                                cmd.add_option("--json", o->json, "Write a JSON summary of the run here");
                                genudc::add_threads_option(cmd);
+                               genudc::add_reduce_options(cmd, o->reduce);
                                cmd.callback([o] { run_train(*o); });
                              });
 
 }  // namespace
+
+void genudc::add_reduce_options(CLI::App& cmd, ReduceOptions& r) {
+  cmd.add_flag("!--no-overlap", r.overlap,
+               "With shards > 1: sum the gradients in one piece after the backward pass, not in buckets during it");
+  cmd.add_option("--bucket-mb", r.bucket_mb, "With shards > 1: MiB of gradient per bucket summed during the backward pass")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+}

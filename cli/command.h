@@ -43,4 +43,9 @@ struct ExitCode {
 // Adds --threads N to `cmd`, applied (set_num_threads) before the callback runs.
 void add_threads_option(CLI::App& cmd);
 
+// Adds --no-overlap and --bucket-mb MB (how gradients travel between MPI ranks, train/grad_buckets.h;
+// no effect on the result) into `r` (cli/cmd_train.cpp).
+struct ReduceOptions;
+void add_reduce_options(CLI::App& cmd, ReduceOptions& r);
+
 }  // namespace genudc

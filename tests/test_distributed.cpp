@@ -23,7 +23,7 @@
 using namespace genudc;
 namespace fs = std::filesystem;
 
-TEST_CASE("distributed: shares cover the items, the ordered shard sum adds in shard order", "[dist]") {
+TEST_CASE("distributed: shares cover the items, the ordered shard sums add in shard order", "[dist]") {
   for (int64_t count : {0, 1, 5, 8})
     for (int ranks : {1, 2, 3, 8}) {
       int64_t next = 0;
@@ -40,6 +40,12 @@ TEST_CASE("distributed: shares cover the items, the ordered shard sum adds in sh
   const std::vector<float> shards = {1e8f, 1.0f, 1.0f, 2.0f, -1e8f, 3.0f};
   const std::vector<float> sum = dist::ordered_shard_sum(shards, 2);
   REQUIRE(sum == std::vector<float>{(1e8f + 1.0f) + -1e8f, (1.0f + 2.0f) + 3.0f});
+  // Non-blocking sums: the same floats, taken in any order.
+  dist::OrderedSums sums(3);
+  const size_t first = sums.post(shards, 2), second = sums.post({1.0f, 2.0f, 3.0f}, 1);
+  sums.poll();
+  REQUIRE(sums.take(second) == std::vector<float>{6.0f});
+  REQUIRE(sums.take(first) == sum);
   REQUIRE(dist::size() == 1);  // the test binary is one process
 }
 
@@ -82,8 +88,8 @@ std::string genudc_cmd(int ranks, const std::string& args) {
 }
 int run_genudc(int ranks, const std::string& args) { return shell(genudc_cmd(ranks, args) + " > /dev/null"); }
 
-// Six boxes at X = 8 as .udc files, and the tiny config with two shards per batch of four.
-void write_tiny_run(const Scratch& s) {
+// Six boxes at X = 8 as .udc files, and the tiny config with `shards` shards per batch of four.
+void write_tiny_run(const Scratch& s, int shards = 2) {
   fs::create_directories(s / "data");
   for (const UdcGrid& g : random_box_grids(8, 6, 7)) save_udc(s / ("data/" + g.name + ".udc"), g);
   RunConfig c = train_test::tiny_model_config();
@@ -92,7 +98,7 @@ void write_tiny_run(const Scratch& s) {
   for (StageConfig* st : {&c.vae, &c.diffusion, &c.refiner}) {
     st->steps = 4;
     st->batch_size = 4;
-    st->shards = 2;
+    st->shards = shards;
     st->lr = 2e-3f;
     st->warmup_steps = 2;
     st->checkpoint_every = 2;
@@ -141,6 +147,19 @@ TEST_CASE("distributed: 2 ranks train and sample as 1 rank, bit for bit, and res
   REQUIRE(run_genudc(2, train_args(s, "vae", "mixed", 2)) == 0);
   REQUIRE(run_genudc(1, train_args(s, "vae", "mixed", 4) + " --resume") == 0);
   REQUIRE(read_file_bytes(checkpoint_path(s / "mixed", "vae")) == read_file_bytes(checkpoint_path(s / "one", "vae")));
+}
+
+TEST_CASE("distributed: gradient buckets summed during the backward pass change no bit", "[dist][mpi]") {
+  // Four shards: each of the 2 ranks runs two, and posts its buckets during the second backward pass.
+  // 0.01 MiB buckets: dozens per update, the all-gather of one beside the all-to-all of the next.
+  Scratch s("overlap");
+  write_tiny_run(s, 4);
+  REQUIRE(run_genudc(2, train_args(s, "vae", "buckets", 3) + " --bucket-mb 0.01") == 0);
+  REQUIRE(run_genudc(2, train_args(s, "vae", "whole", 3) + " --no-overlap") == 0);
+  REQUIRE(run_genudc(1, train_args(s, "vae", "one", 3)) == 0);
+  const std::vector<uint8_t> one = read_file_bytes(checkpoint_path(s / "one", "vae"));
+  REQUIRE(read_file_bytes(checkpoint_path(s / "buckets", "vae")) == one);
+  REQUIRE(read_file_bytes(checkpoint_path(s / "whole", "vae")) == one);
 }
 
 TEST_CASE("distributed: 2 ranks fit and evaluate as 1 rank", "[dist][mpi]") {

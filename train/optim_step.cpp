@@ -5,6 +5,7 @@
 #include <limits>
 #include <stdexcept>
 
+#include "tensor/autograd.h"
 #include "tensor/distributed.h"
 #include "tensor/ops.h"
 
@@ -36,12 +37,13 @@ uint64_t shard_seed(const StageConfig& sc, int64_t step, int shard) {
   return loop_rng_seed(sc) + 0x9E3779B97F4A7C15ULL * uint64_t(step * sc.shards + shard + 1);
 }
 
-// The update's loss (row.loss, row.extra) and gradient (into the parameters' grads) with K > 1 shards.
-void sharded_gradient(Stage& stage, const std::vector<Tensor>& params, const StageConfig& sc, int64_t step, LossRow& row) {
+// The update's loss (row.loss, row.extra) and gradient (into the parameters' grads) with K > 1 shards,
+// summed in buckets (train/grad_buckets.h).
+void sharded_gradient(Stage& stage, const std::vector<Tensor>& params, const StageConfig& sc, int64_t step,
+                      const ReduceOptions& reduce, LossRow& row) {
   const int K = sc.shards, B = sc.batch_size;
   const dist::Range mine = dist::my_share(K);
-  std::vector<float> buf;  // per own shard: the gradients of all parameters, the loss, the extras
-  int64_t n = 0;
+  GradBuckets buckets(params, K, reduce);
   for (int64_t k = mine.first; k < mine.last; ++k) {
     for (const Tensor& p : params) Tensor(p).zero_grad();
     const dist::Range part = dist::share(B, int(k), K);
@@ -49,40 +51,25 @@ void sharded_gradient(Stage& stage, const std::vector<Tensor>& params, const Sta
     Rng rng(shard_seed(sc, step, int(k)));
     std::vector<float> extra;
     Tensor loss = stage.loss(step, int(part.first), int(part.last), rng, extra) * w;
-    loss.backward();
-    if (n == 0) n = reduced_floats(params, int(extra.size()));
-    for (const Tensor& p : params) {
-      const Tensor g = p.grad();
-      if (!g.defined()) {
-        buf.insert(buf.end(), size_t(p.numel()), 0.0f);
-        continue;
-      }
-      const Tensor c = g.contiguous();
-      buf.insert(buf.end(), c.data(), c.data() + c.numel());
-    }
-    buf.push_back(loss.item());
-    for (float e : extra) buf.push_back(w * e);
+    const LeafFinalHook hook = buckets.begin_shard(k - mine.first);
+    run_backward(loss, Tensor::full(loss.shape(), 1.0f), hook);
+    std::vector<float> tail = {loss.item()};
+    for (float e : extra) tail.push_back(w * e);
+    buckets.end_shard(std::move(tail));
   }
-  const std::vector<float> total = dist::ordered_shard_sum(buf, n);
-  int64_t at = 0;
-  for (const Tensor& p : params) {
-    Tensor g = Tensor::empty(p.shape());
-    std::copy(total.begin() + at, total.begin() + at + p.numel(), g.data());
-    Tensor(p).set_grad(g);
-    at += p.numel();
-  }
-  row.loss = total[size_t(at)];
-  row.extra.assign(total.begin() + at + 1, total.end());
+  const std::vector<float> total = buckets.finish();
+  row.loss = total[0];
+  row.extra.assign(total.begin() + 1, total.end());
 }
 
 }  // namespace
 
 void optimisation_step(Stage& stage, nn::AdamW& optim, const std::vector<Tensor>& params, const StageConfig& sc,
-                       int64_t step, Rng& rng, LossRow& row) {
+                       int64_t step, Rng& rng, LossRow& row, const ReduceOptions& reduce) {
   optim.set_lr(row.lr);
   optim.zero_grad();
   if (sc.shards > 1) {
-    sharded_gradient(stage, params, sc, step, row);
+    sharded_gradient(stage, params, sc, step, reduce, row);
     if (!std::isfinite(row.loss)) return;
   } else {
     Tensor loss = stage.loss(step, 0, sc.batch_size, rng, row.extra);

@@ -7,7 +7,7 @@
 // N <= K) take contiguous runs of shards (tensor/distributed.h share). Shard k's loss is its mean
 // weighted by its share of the batch (n_k / B), its noise comes from an Rng seeded by (seed, step, k),
 // and the gradient, loss and extras of the update are the shard values summed element by element in
-// shard order (dist::ordered_shard_sum). Nothing depends on N, so N ranks give the same floats as one
+// shard order, in buckets overlapped with the backward pass (train/grad_buckets.h). Nothing depends on N, so N ranks give the same floats as one
 // process, bit for bit. K = 1 is the original single-process update (the whole batch at once, the
 // noise from the loop Rng).
 #pragma once
@@ -16,6 +16,7 @@
 
 #include "nn/adamw.h"
 #include "tensor/rng.h"
+#include "train/grad_buckets.h"
 #include "train/loss_log.h"
 #include "train/run_config.h"
 #include "train/stage.h"
@@ -27,9 +28,10 @@ float warmup_lr(const StageConfig& s, int64_t step);
 
 // Update `step` (0-based): loss, backward, clipping (the norm is always measured), AdamW, EMA. Fills
 // row.loss, row.grad_norm and the extras; row.lr must be set. A non-finite loss skips the update.
-// With sc.shards > 1 every rank must call it (it is a collective).
+// With sc.shards > 1 every rank must call it (it is a collective); `reduce` says how the gradients
+// travel (not what they are: the result does not depend on it).
 void optimisation_step(Stage& stage, nn::AdamW& optim, const std::vector<Tensor>& params, const StageConfig& sc,
-                       int64_t step, Rng& rng, LossRow& row);
+                       int64_t step, Rng& rng, LossRow& row, const ReduceOptions& reduce = {});
 
 // std::invalid_argument unless 1 <= shards <= batch_size and the stage can run on dist::size() ranks
 // (shards >= ranks).

@@ -8,9 +8,9 @@
 namespace genudc {
 
 struct StepRunner::State {
-  State(const std::string& name, const RunConfig& c, const std::vector<UdcGrid>& data)
+  State(const std::string& name, const RunConfig& c, const std::vector<UdcGrid>& data, const ReduceOptions& r)
       : stage_name(name),
-        cfg(c), sc(c.stage(name)), init(sc.seed), rng(loop_rng_seed(sc)) {
+        cfg(c), sc(c.stage(name)), reduce(r), init(sc.seed), rng(loop_rng_seed(sc)) {
     split.train.resize(data.size());
     for (size_t i = 0; i < data.size(); ++i) split.train[i] = int(i);
     auto random_latents = [&] {
@@ -28,6 +28,7 @@ struct StepRunner::State {
   std::string stage_name;
   RunConfig cfg;
   StageConfig sc;
+  ReduceOptions reduce;
   Rng init, rng;
   Split split;
   std::unique_ptr<Stage> stage;
@@ -36,19 +37,23 @@ struct StepRunner::State {
   int64_t step = 0;
 };
 
-StepRunner::StepRunner(const std::string& stage, const RunConfig& cfg, const std::vector<UdcGrid>& data)
-    : state_(std::make_unique<State>(stage, cfg, data)) {}
+StepRunner::StepRunner(const std::string& stage, const RunConfig& cfg, const std::vector<UdcGrid>& data,
+                       const ReduceOptions& reduce)
+    : state_(std::make_unique<State>(stage, cfg, data, reduce)) {}
 StepRunner::~StepRunner() = default;
 
 float StepRunner::step() {
   LossRow row;
   row.lr = warmup_lr(state_->sc, state_->step);
-  optimisation_step(*state_->stage, *state_->optim, state_->params, state_->sc, state_->step, state_->rng, row);
+  optimisation_step(*state_->stage, *state_->optim, state_->params, state_->sc, state_->step, state_->rng, row,
+                    state_->reduce);
   ++state_->step;
   return row.loss;
 }
 
 int64_t StepRunner::parameter_count() const { return state_->stage->model().parameter_count(); }
+
+int64_t StepRunner::buckets() const { return int64_t(bucket_ranges(state_->params, state_->reduce).size()); }
 
 int64_t StepRunner::reduced_bytes() const {
   return int64_t(sizeof(float)) * reduced_floats(state_->params, int(loss_extra_names(state_->stage_name).size()));

@@ -8,17 +8,20 @@
 #include <vector>
 
 #include "train/dataset.h"
+#include "train/grad_buckets.h"
 #include "train/run_config.h"
 
 namespace genudc {
 
 class StepRunner {
  public:
-  StepRunner(const std::string& stage, const RunConfig& cfg, const std::vector<UdcGrid>& data);
+  StepRunner(const std::string& stage, const RunConfig& cfg, const std::vector<UdcGrid>& data,
+             const ReduceOptions& reduce = {});
   ~StepRunner();
   float step();  // returns the loss
   int64_t parameter_count() const;
   int64_t reduced_bytes() const;  // bytes summed over the ranks per update with shards > 1 (train/optim_step.h)
+  int64_t buckets() const;        // gradient buckets of that sum (train/grad_buckets.h)
 
  private:
   struct State;

@@ -99,7 +99,7 @@ TrainResult train_stage(const std::string& stage, const RunConfig& cfg, const st
     LossRow row;
     row.step = step + 1;
     row.lr = warmup_lr(sc, step);
-    optimisation_step(*learner, optim, params, sc, step, rng, row);
+    optimisation_step(*learner, optim, params, sc, step, rng, row, opt.reduce);
     if (!std::isfinite(row.loss))
       throw dist::AgreedError(stage + ": the loss is not finite at step " + std::to_string(step + 1) +
                                " (lower the lr in the config?)");

@@ -26,6 +26,7 @@ struct TrainOptions {
   int64_t steps = -1;     // total steps of the stage; -1 = the config's
   bool resume = false;    // continue from RUN_DIR/<stage>.ckpt
   bool progress = true;   // progress bar on stderr
+  ReduceOptions reduce;   // how gradients travel between ranks (no effect on the result)
 };
 
 struct TrainResult {
