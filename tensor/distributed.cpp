@@ -243,6 +243,7 @@ void OrderedSums::start_gather(size_t i) {
 
 void OrderedSums::poll() {
 #ifdef GENUDC_WITH_MPI
+  if (g_size == 1) return;  // nothing in flight
   for (; gathering_ < sums_.size(); ++gathering_) {  // in post order: every rank starts them alike
     int arrived = 0;
     MPI_Test(&sums_[gathering_]->scatter, &arrived, MPI_STATUS_IGNORE);
@@ -261,7 +262,7 @@ void OrderedSums::poll() {
 std::vector<float> OrderedSums::take(size_t i) {
   for (; gathering_ <= i; ++gathering_) start_gather(gathering_);
 #ifdef GENUDC_WITH_MPI
-  MPI_Wait(&sums_[i]->gather, MPI_STATUS_IGNORE);
+  if (g_size > 1) MPI_Wait(&sums_[i]->gather, MPI_STATUS_IGNORE);
 #endif
   return std::move(sums_[i]->out);
 }
