@@ -1,6 +1,6 @@
 // `genudc train vae|diffusion|refiner --data DIR --config FILE --out RUN_DIR [--steps N] [--resume]
-//  [--json SUMMARY] [--no-overlap] [--bucket-mb MB]`: one training stage (train/trainer.h). Also writes RUN_DIR/split.json (the names of the
-//  training and held-out shapes).
+//  [--json SUMMARY] [--no-overlap] [--bucket-mb MB]`: one training stage (train/trainer.h). Also writes
+//  RUN_DIR/split.json (the names of the training and held-out shapes).
 #include <cstdio>
 #include <filesystem>
 #include <memory>
