@@ -7,8 +7,8 @@
 // --profile FILE.json (or GENUDC_PROFILE=FILE.json) profiles the timed steps of each quiet genudc
 // measurement (tensor/profiler.h): table on stderr and in FILE-STAGE-bB.txt, trace in FILE-STAGE-bB.json.
 //
-// Internal mode (one measurement, one JSON line on stdout): --measure STAGE --batch B [--shards K], also
-// under mpirun (bench/distributed.sh: 1 vs 2 ranks).
+// Internal mode (one measurement, one JSON line on stdout): --measure STAGE --batch B [--shards K]
+// [--no-overlap] [--bucket-mb MB], also under mpirun (bench/distributed.sh: 1 vs 2 ranks).
 #include <unistd.h>
 
 #include <algorithm>
@@ -45,6 +45,7 @@ struct BenchTrainOptions {
   int batch = 0;        // internal
   int shards = 1;       // internal: train.<stage>.shards (mpirun -np N needs N <= shards)
   bool sizes = false;   // internal: only the parameter count and the bytes summed over ranks per step
+  genudc::ReduceOptions reduce;  // internal: --no-overlap, --bucket-mb
 };
 
 std::string self_exe() { return fs::read_symlink("/proc/self/exe").string(); }
@@ -72,10 +73,11 @@ void measure(const BenchTrainOptions& o) {
   sc.shards = o.shards;
   sc.warmup_steps = 0;
   const auto data = genudc::random_box_grids(cfg.model.resolution, std::max(8, o.batch), 1);
-  genudc::StepRunner runner(o.measure, cfg, data);
+  genudc::StepRunner runner(o.measure, cfg, data, o.reduce);
   if (o.sizes) {
     std::printf("%s\n", genudc::json_text(json{{"stage", o.measure}, {"params", runner.parameter_count()},
-                                                {"reduced_bytes_per_step", runner.reduced_bytes()}}).c_str());
+                                                {"reduced_bytes_per_step", runner.reduced_bytes()},
+                                                {"buckets", runner.buckets()}}).c_str());
     return;
   }
   runner.step();  // warm-up: allocator cache, first-touch
@@ -94,7 +96,9 @@ void measure(const BenchTrainOptions& o) {
             {"peak_live_tensor_mb", double(genudc::allocator_stats().peak_live_bytes) / (1 << 20)},
             {"params", runner.parameter_count()},       {"loss", loss},
             {"threads", genudc::num_threads()},         {"ranks", genudc::dist::size()},
-            {"shards", o.shards},                       {"reduced_bytes_per_step", runner.reduced_bytes()}};
+            {"shards", o.shards},                       {"reduced_bytes_per_step", runner.reduced_bytes()},
+            {"overlap", o.reduce.overlap},              {"bucket_mb", o.reduce.bucket_mb},
+            {"buckets", runner.buckets()}};
   if (genudc::dist::is_root()) std::printf("%s\n", genudc::json_text(j).c_str());
 }
 
@@ -226,6 +230,7 @@ genudc::CommandRegistrar reg("bench", "train", "Seconds per step and peak memory
                                    ->check(CLI::PositiveNumber);
                                cmd.add_flag("--sizes", o->sizes, "(internal) with --measure: sizes only, no steps");
                                genudc::add_threads_option(cmd);
+                               genudc::add_reduce_options(cmd, o->reduce);
                                cmd.callback([o] {
                                  if (!o->measure.empty())
                                    measure(*o);
