@@ -4,6 +4,7 @@
 // topology report: boundary and non-manifold edges and vertices, components, orientation,
 // watertightness (udc/surface_metrics.h mesh_quality) and what OpenMesh's half-edge view of the mesh
 // has to split off or reverse (udc/mesh_processing.h).
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -96,14 +97,15 @@ void describe_safetensors(const std::string& path, const SafeTensors& st) {
 
 void describe_mesh(const std::string& path) {
   const TriMesh m = read_mesh(path);
-  Vec3d lo{INFINITY, INFINITY, INFINITY}, hi{-INFINITY, -INFINITY, -INFINITY};
-  for (const Vec3d& p : m.vertices)
-    for (int a = 0; a < 3; ++a) {
-      lo[a] = std::min(lo[a], p[a]);
-      hi[a] = std::max(hi[a], p[a]);
-    }
-  std::printf("%s: mesh, %zu vertices, %zu triangles\n", path.c_str(), m.vertices.size(), m.faces.size());
-  std::printf("  bounds  (%g, %g, %g) .. (%g, %g, %g)\n", lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]);
+  const Box3d b = face_bounds(m);  // of the vertices the faces use, as fitting normalises
+  std::vector<char> used(m.vertices.size(), 0);
+  for (const Tri& t : m.faces)
+    for (int32_t v : t) used[size_t(v)] = 1;
+  const size_t unused = size_t(std::count(used.begin(), used.end(), 0));
+  std::printf("%s: mesh, %zu vertices (%zu used by no face), %zu triangles\n", path.c_str(), m.vertices.size(),
+              unused, m.faces.size());
+  std::printf("  bounds  (%g, %g, %g) .. (%g, %g, %g)  (of the faces)\n", b.lo[0], b.lo[1], b.lo[2], b.hi[0],
+              b.hi[1], b.hi[2]);
   const MeshQuality q = mesh_quality(m);
   const MeshProcessStats h = halfedge_view(m);
   std::printf("  edges   %lld: %lld boundary, %lld non-manifold (3+ faces); %lld non-manifold vertices\n",

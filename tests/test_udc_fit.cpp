@@ -9,6 +9,7 @@
 #include "udc/extract.h"
 #include "udc/fit.h"
 #include "udc/mesh_io.h"
+#include "udc/render.h"
 #include "udc/roundtrip.h"
 #include "udc_test_util.h"
 
@@ -196,6 +197,38 @@ TEST_CASE("fit: normalisation centres the bounding box with the margin; bad mesh
   REQUIRE_THROWS_WITH(fit_udc(point, 32), Catch::Contains("zero extent"));
   REQUIRE_THROWS_AS(fit_udc(m, 1), std::invalid_argument);
   REQUIRE_THROWS_AS(fit_udc(m, 1024), std::invalid_argument);
+}
+
+TEST_CASE("fit, round trip, render: vertices no face uses do not count, however far away", "[udc][fit]") {
+  // Real files carry stray vertices; one far away once made `genudc fit` refuse the mesh.
+  const TriMesh plain = read_mesh(udc_test::mesh_dir() + "/npm_bunny.obj");
+  udc_test::TempDir dir;
+  TriMesh with_stray = plain;
+  with_stray.vertices.push_back({1e9, -3e8, 7e8});
+  with_stray.vertices.insert(with_stray.vertices.begin(), {-1e12, 0, 5});  // index 0: shift the faces
+  for (Tri& t : with_stray.faces)
+    for (int32_t& v : t) ++v;
+  write_mesh(dir.file("stray.obj"), with_stray);
+  const TriMesh m = read_mesh(dir.file("stray.obj"));  // as `genudc fit` reads it
+  REQUIRE(m.vertices.size() == plain.vertices.size() + 2);
+
+  const UdcGrid a = fit_udc(plain, 32), b = fit_udc(m, 32);
+  REQUIRE(b.transform.scale == a.transform.scale);
+  for (int k = 0; k < 3; ++k) REQUIRE(b.transform.offset[k] == a.transform.offset[k]);
+  REQUIRE(b.F == a.F);
+  REQUIRE(b.V == a.V);
+  const RoundTripResult ra = roundtrip(plain, 32, 2000, 1), rb = roundtrip(m, 32, 2000, 1);
+  REQUIRE(rb.longest_side == ra.longest_side);
+  REQUIRE(rb.chamfer.l1() == ra.chamfer.l1());
+  REQUIRE(rb.nc() == ra.nc());
+  REQUIRE(rb.f_half_cell() == ra.f_half_cell());
+  REQUIRE(rb.edge_chamfer() == ra.edge_chamfer());
+  REQUIRE(render_mesh(m, 64).rgb == render_mesh(plain, 64).rgb);  // not shrunk to a dot
+  // With a given transform, only a used vertex far outside the grid is refused.
+  const TriMesh grid_units = make_mesh({{2, 2, 2}, {9, 2, 2}, {2, 9, 5}, {1e7, 1e7, 1e7}}, {{0, 1, 2}});
+  REQUIRE(fit_udc_with(grid_units, 16, kGridUnits).flagged_edges() > 0);
+  const TriMesh far_used = make_mesh(grid_units.vertices, {{0, 1, 3}});
+  REQUIRE_THROWS_WITH(fit_udc_with(far_used, 16, kGridUnits), Catch::Contains("vertex 3 lies far outside"));
 }
 
 TEST_CASE("fit: duplicate and degenerate triangles do not change the flags", "[udc][fit]") {

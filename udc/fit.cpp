@@ -153,6 +153,7 @@ struct FitScratch {
   std::vector<CubeQef> qefs;
   std::vector<int32_t> cube_of;  // cube index of each qef
   std::vector<std::array<int64_t, 3>> q;
+  std::vector<uint8_t> used;  // per mesh vertex: referenced by a face
   void begin(size_t cells) {
     if (slot.size() < cells) slot.resize(cells, 0);  // all entries are 0 between fits
     qefs.clear();
@@ -195,10 +196,16 @@ void fit_udc_into(const TriMesh& mesh, int X, const UdcTransform& transform, Udc
   std::vector<CubeQef>& qefs = scratch.qefs;
   std::vector<int32_t>& cube_of = scratch.cube_of;
 
-  // Fixed-point grid coordinates of every vertex: q = round(g * 2^20).
+  // Fixed-point grid coordinates of every vertex a face uses: q = round(g * 2^20). Vertices no face
+  // uses are not geometry (files carry stray ones, far away or not): they are neither checked nor snapped.
   std::vector<std::array<int64_t, 3>>& q = scratch.q;
-  q.resize(mesh.vertices.size());
+  q.assign(mesh.vertices.size(), {0, 0, 0});
+  std::vector<uint8_t>& used = scratch.used;
+  used.assign(mesh.vertices.size(), 0);
+  for (const Tri& tri : mesh.faces)
+    for (int32_t v : tri) used[size_t(v)] = 1;
   for (size_t v = 0; v < mesh.vertices.size(); ++v) {
+    if (!used[v]) continue;
     const Vec3d g = transform.to_grid(mesh.vertices[v]);
     for (int a = 0; a < 3; ++a) {
       if (!(g[a] >= -double(X) && g[a] <= 2.0 * double(X)))

@@ -40,7 +40,8 @@ struct FitStats {
 // Fits `mesh` at resolution X (2..512) with normalization_for(mesh, X).
 UdcGrid fit_udc(const TriMesh& mesh, int X, FitStats* stats = nullptr);
 // Fits with a given transform (re-fitting an extracted mesh, grid-unit meshes: scale 1, offset 0).
-// Geometry outside the grid is ignored; throws std::invalid_argument when it lies absurdly far away.
+// Geometry outside the grid is ignored; throws std::invalid_argument when a vertex a face uses lies
+// absurdly far away (vertices no face uses are not geometry: never checked, never snapped).
 UdcGrid fit_udc_with(const TriMesh& mesh, int X, const UdcTransform& transform, FitStats* stats = nullptr);
 // The same, writing into `out` and reusing its buffers (batch fitting and benchmarks: fresh pages
 // cost more than the fit itself on some machines). Scratch memory is kept per thread.

@@ -19,7 +19,8 @@ struct TriMesh {
   std::string source;  // file it came from, for messages
 };
 
-// Axis-aligned bounds of the vertices the faces use (unreferenced vertices do not count); without
+// Axis-aligned bounds of the vertices the faces use (unreferenced vertices do not count: fitting,
+// the round trip and previews normalise by this box); without
 // faces lo = +inf and hi = -inf.
 struct Box3d {
   Vec3d lo{INFINITY, INFINITY, INFINITY}, hi{-INFINITY, -INFINITY, -INFINITY};

@@ -11,21 +11,19 @@ namespace genudc {
 
 namespace {
 
-// The mesh moved and scaled so that its bounding-box centre is at the origin and every vertex lies
-// in the unit sphere.
+// The mesh moved and scaled so that the bounding-box centre of its faces is at the origin and every
+// vertex a face uses lies in the unit sphere (vertices no face uses do not count: they are not drawn).
 TriMesh normalized_for_view(const TriMesh& mesh) {
   TriMesh m = mesh;
-  if (m.vertices.empty()) return m;
-  Vec3d lo = m.vertices[0], hi = m.vertices[0];
-  for (const Vec3d& v : m.vertices)
-    for (int k = 0; k < 3; ++k) {
-      lo[k] = std::min(lo[k], v[k]);
-      hi[k] = std::max(hi[k], v[k]);
-    }
-  const Vec3d c = {(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, (lo[2] + hi[2]) / 2};
+  if (m.faces.empty()) return m;
+  const Box3d box = face_bounds(m);
+  const Vec3d c = {(box.lo[0] + box.hi[0]) / 2, (box.lo[1] + box.hi[1]) / 2, (box.lo[2] + box.hi[2]) / 2};
   double r = 0;
-  for (const Vec3d& v : m.vertices)
-    r = std::max(r, std::sqrt((v[0] - c[0]) * (v[0] - c[0]) + (v[1] - c[1]) * (v[1] - c[1]) + (v[2] - c[2]) * (v[2] - c[2])));
+  for (const Tri& t : m.faces)
+    for (int32_t i : t) {
+      const Vec3d& v = m.vertices[size_t(i)];
+      r = std::max(r, std::sqrt((v[0] - c[0]) * (v[0] - c[0]) + (v[1] - c[1]) * (v[1] - c[1]) + (v[2] - c[2]) * (v[2] - c[2])));
+    }
   const double s = r > 0 ? 1.0 / r : 1.0;
   for (Vec3d& v : m.vertices)
     for (int k = 0; k < 3; ++k) v[k] = (v[k] - c[k]) * s;
