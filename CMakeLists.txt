@@ -66,7 +66,7 @@ if(GENUDC_WITH_MPI)  # only tensor/distributed.cpp sees MPI; without it that fil
   target_link_libraries(genudc_tensor PRIVATE MPI::MPI_CXX)
 endif()
 genudc_add_library(genudc_nn nn genudc_tensor)
-genudc_add_library(genudc_udc udc genudc_tensor Eigen3::Eigen OpenMeshCore OpenMeshTools nanoflann::nanoflann)
+genudc_add_library(genudc_udc udc genudc_tensor Eigen3::Eigen OpenMeshCore OpenMeshTools nanoflann::nanoflann ZLIB::ZLIB)
 genudc_add_library(genudc_train train genudc_nn genudc_udc)
 genudc_add_library(genudc_eval eval genudc_udc)
 
@@ -74,6 +74,9 @@ genudc_add_library(genudc_eval eval genudc_udc)
 file(GLOB cli_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/bench/*.cpp)
 add_executable(genudc ${cli_srcs})
 target_link_libraries(genudc PRIVATE genudc_train genudc_eval CLI11::CLI11)
+# Maintenance tools (not installed): tools/png_recompress re-encodes PNGs through udc/png.h.
+add_executable(png_recompress tools/png_recompress.cpp)
+target_link_libraries(png_recompress PRIVATE genudc_udc)
 
 # Embedding (docs/embedding.md): `cmake --install` puts the libraries, their headers (as
 # include/genudc/<layer>/*.h, included as "udc/fit.h") and genudcConfig.cmake, so that

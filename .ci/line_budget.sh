@@ -24,7 +24,7 @@ while IFS= read -r f; do
     echo "line_budget: $f has $n lines (budget $budget): split it, or add '$f <reason>' to $allow_file" >&2
     fail=1
   fi
-done < <(find tensor nn udc train eval cli bench tests -type f \( -name '*.cpp' -o -name '*.h' \) | sort)
+done < <(find tensor nn udc train eval cli bench tests tools -type f \( -name '*.cpp' -o -name '*.h' \) | sort)
 
 for f in "${!allowed[@]}"; do
   if [ ! -f "$f" ]; then

@@ -1,73 +1,15 @@
-// PNG writer, z-buffer rasteriser and shaded previews.
+// z-buffer rasteriser and shaded previews (the PNG writer: test_png.cpp).
 #include <catch2/catch.hpp>
 #include <cmath>
-#include <cstdio>
 #include <cstring>
 #include <string>
 
-#include "tensor/fileio.h"
-#include "udc/png.h"
 #include "udc/raster.h"
 #include "udc/render.h"
 
 using namespace genudc;
 
 namespace {
-
-uint32_t be32(const uint8_t* p) { return (uint32_t(p[0]) << 24) | (uint32_t(p[1]) << 16) | (uint32_t(p[2]) << 8) | p[3]; }
-
-// Bitwise CRC-32 written independently of the table-driven one in udc/png.cpp.
-uint32_t crc_bitwise(const uint8_t* d, size_t n) {
-  uint32_t c = 0xFFFFFFFFu;
-  for (size_t i = 0; i < n; ++i) {
-    c ^= d[i];
-    for (int k = 0; k < 8; ++k) c = (c >> 1) ^ (0xEDB88320u & (0u - (c & 1u)));
-  }
-  return ~c;
-}
-
-// Decodes a PNG made of stored deflate blocks; checks every chunk CRC and the Adler-32.
-std::vector<uint8_t> decode_stored_png(const std::vector<uint8_t>& png, int& w, int& h, int& color_type) {
-  REQUIRE(png.size() > 8);
-  REQUIRE(std::memcmp(png.data(), "\x89PNG\r\n\x1a\n", 8) == 0);
-  std::vector<uint8_t> z;
-  size_t at = 8;
-  bool end = false;
-  while (at + 12 <= png.size() && !end) {
-    const uint32_t len = be32(&png[at]);
-    const std::string type(reinterpret_cast<const char*>(&png[at + 4]), 4);
-    REQUIRE(at + 12 + len <= png.size());
-    REQUIRE(be32(&png[at + 8 + len]) == crc_bitwise(&png[at + 4], len + 4));
-    const uint8_t* d = &png[at + 8];
-    if (type == "IHDR") {
-      w = int(be32(d));
-      h = int(be32(d + 4));
-      REQUIRE(d[8] == 8);
-      color_type = d[9];
-    } else if (type == "IDAT") {
-      z.insert(z.end(), d, d + len);
-    } else if (type == "IEND") {
-      end = true;
-    }
-    at += 12 + len;
-  }
-  REQUIRE(end);
-  REQUIRE(at == png.size());
-  REQUIRE(z.size() >= 6);
-  REQUIRE((z[0] * 256 + z[1]) % 31 == 0);  // zlib header check
-  std::vector<uint8_t> raw;
-  size_t p = 2;
-  for (bool last = false; !last;) {
-    last = z[p] & 1;
-    REQUIRE((z[p] >> 1) == 0);  // stored
-    const unsigned len = z[p + 1] | (z[p + 2] << 8), nlen = z[p + 3] | (z[p + 4] << 8);
-    REQUIRE((len ^ 0xFFFF) == nlen);
-    raw.insert(raw.end(), &z[p + 5], &z[p + 5] + len);
-    p += 5 + len;
-  }
-  REQUIRE(be32(&z[p]) == adler32(raw.data(), raw.size()));
-  return raw;
-}
 
 TriMesh square(double x0, double y0, double x1, double y1, double z) {
   TriMesh m;
@@ -85,51 +27,6 @@ Camera ortho_camera() {
 }
 
 }  // namespace
-
-TEST_CASE("png: CRC-32 and Adler-32 check values", "[render]") {
-  const std::string s = "123456789", w = "Wikipedia";
-  REQUIRE(crc32(reinterpret_cast<const uint8_t*>(s.data()), s.size()) == 0xCBF43926u);
-  REQUIRE(adler32(reinterpret_cast<const uint8_t*>(w.data()), w.size()) == 0x11E60398u);
-  // Adler over many blocks (the modulo is taken every 5552 bytes) equals the plain definition.
-  std::vector<uint8_t> big(100000);
-  for (size_t i = 0; i < big.size(); ++i) big[i] = uint8_t(255 - i % 7);
-  uint64_t a = 1, b = 0;
-  for (uint8_t v : big) {
-    a = (a + v) % 65521;
-    b = (b + a) % 65521;
-  }
-  REQUIRE(adler32(big.data(), big.size()) == uint32_t((b << 16) | a));
-}
-
-TEST_CASE("png: decodes back to the pixels, gray and RGB, multi-block", "[render]") {
-  for (int channels : {1, 3}) {
-    const int w = channels == 1 ? 5 : 200, h = channels == 1 ? 3 : 150;  // RGB: 90 KB > one stored block
-    std::vector<uint8_t> px(size_t(w) * h * channels);
-    for (size_t i = 0; i < px.size(); ++i) px[i] = uint8_t((i * 37 + 11) % 251);
-    int dw = 0, dh = 0, ct = -1;
-    const std::vector<uint8_t> raw = decode_stored_png(encode_png(w, h, channels, px.data()), dw, dh, ct);
-    REQUIRE(dw == w);
-    REQUIRE(dh == h);
-    REQUIRE(ct == (channels == 1 ? 0 : 2));
-    REQUIRE(raw.size() == size_t(h) * (1 + w * channels));
-    for (int y = 0; y < h; ++y) {
-      REQUIRE(raw[y * (1 + w * channels)] == 0);
-      REQUIRE(std::memcmp(&raw[y * (1 + w * channels) + 1], &px[size_t(y) * w * channels], w * channels) == 0);
-    }
-  }
-  REQUIRE_THROWS_AS(encode_png(0, 3, 3, nullptr), std::invalid_argument);
-  REQUIRE_THROWS_AS(encode_png(2, 2, 5, nullptr), std::invalid_argument);
-}
-
-TEST_CASE("png: write_png is atomic and names the file on error", "[render]") {
-  const uint8_t px[4] = {0, 64, 128, 255};
-  const std::string path = std::string(std::getenv("TMPDIR") ? std::getenv("TMPDIR") : "/tmp") + "/genudc_test_png.png";
-  write_png(path, 2, 2, 1, px);
-  int w = 0, h = 0, ct = -1;
-  REQUIRE(decode_stored_png(read_file_bytes(path), w, h, ct).size() == 6);
-  std::remove(path.c_str());
-  REQUIRE_THROWS_WITH(write_png("/nonexistent_dir_genudc/x.png", 2, 2, 1, px), Catch::Contains("/nonexistent_dir_genudc/x.png"));
-}
 
 TEST_CASE("raster: pixel-aligned square covers exactly its pixels, once", "[render]") {
   // 16x16 image over [-1,1]^2: pixel size 1/8. Square [-0.5, 0.75] x [-0.25, 0.5] covers 10 x 6 pixels.
@@ -255,21 +152,4 @@ TEST_CASE("render: preview is two-sided, grid lays out cells", "[render]") {
   for (int y = 0; y < 48; ++y)  // the empty mesh's cell is blank
     for (int x = 48; x < 96; ++x) REQUIRE(g.rgb[(size_t(y) * 96 + x) * 3] == 255);
   REQUIRE_THROWS_AS(render_grid_image({cube, cube, cube}, 1, 2, 16), std::invalid_argument);
-}
-
-TEST_CASE("png: an output name other than .png is refused before anything is written", "[render][hostile]") {
-  const uint8_t px[4] = {0, 64, 128, 255};
-  const std::string dir = std::string(std::getenv("TMPDIR") ? std::getenv("TMPDIR") : "/tmp");
-  for (const std::string name : {"genudc_test_png.jpg", "genudc_test_png.png.jpeg", "genudc_test_png"}) {
-    INFO(name);
-    const std::string path = dir + "/" + name;
-    std::remove(path.c_str());
-    REQUIRE_THROWS_WITH(check_png_path(path), Catch::Contains(path) && Catch::Contains(".png"));
-    REQUIRE_THROWS_WITH(write_png(path, 2, 2, 1, px), Catch::Contains(path) && Catch::Contains("only PNG"));
-    std::FILE* f = std::fopen(path.c_str(), "rb");
-    REQUIRE(f == nullptr);
-  }
-  REQUIRE_THROWS_WITH(check_png_path("out/x.jpg"), Catch::Contains("cannot write .jpg"));
-  check_png_path("out/x.png");
-  check_png_path("out.d/X.PNG");
 }
