@@ -1,6 +1,6 @@
 // `genudc extract FILE.udc -o OUT.obj|OUT.ply [--orient] [--postprocess] [--shape-diagonal]
-// [--units input|grid] [--smooth N] [--decimate RATIO]`: .udc -> triangle mesh, optionally smoothed
-// and decimated with OpenMesh (udc/mesh_processing.h).
+// [--units input|grid] [--smooth N] [--smooth-method laplace|taubin] [--decimate RATIO]`: .udc ->
+// triangle mesh, optionally smoothed and decimated on OpenMesh's half-edge mesh (udc/mesh_processing.h).
 #include <cstdio>
 #include <memory>
 
@@ -15,9 +15,9 @@ namespace genudc {
 namespace {
 
 struct ExtractCmdOptions {
-  std::string input, output, units = "input";
+  std::string input, output, units = "input", smooth_method = "laplace";
   bool orient = false, postprocess = false, shape_diagonal = false;
-  int smooth = 0;        // Laplacian iterations
+  int smooth = 0;        // smoothing iterations (Laplace or Taubin)
   double decimate = 1;   // fraction of the triangles to keep
 };
 
@@ -40,8 +40,12 @@ void run_extract(const ExtractCmdOptions& o) {
   eo.grid_units = (o.units == "grid");
   TriMesh mesh = extract_mesh(grid, eo);
   if (o.smooth > 0) {
-    const MeshProcessStats s = smooth_mesh(mesh, o.smooth);
-    std::printf("smooth: %d Laplacian iterations (OpenMesh)\n", o.smooth);
+    const bool taubin = o.smooth_method == "taubin";
+    const MeshProcessStats s = smooth_mesh(mesh, o.smooth, taubin ? Smoothing::taubin : Smoothing::laplace);
+    if (taubin)
+      std::printf("smooth: %d Taubin iterations (lambda %g, mu %g)\n", o.smooth, kTaubinLambda, kTaubinMu);
+    else
+      std::printf("smooth: %d Laplacian iterations (OpenMesh)\n", o.smooth);
     report_split(s);
   }
   if (o.decimate < 1) {
@@ -63,8 +67,11 @@ CommandRegistrar reg("extract", "Extract the triangle mesh of a .udc file", [](C
   cmd.add_flag("--postprocess", o->postprocess, "Remove dangling quads and fill small holes in F first");
   cmd.add_flag("--shape-diagonal", o->shape_diagonal, "Split each quad along its shorter diagonal");
   cmd.add_option("--smooth", o->smooth,
-                 "Laplacian smoothing iterations (OpenMesh, uniform weights; boundary and non-manifold vertices stay)")
+                 "Smoothing iterations (uniform weights; boundary and non-manifold vertices stay)")
       ->check(CLI::Range(0, 10000));
+  cmd.add_option("--smooth-method", o->smooth_method,
+                 "laplace (OpenMesh's Laplace smoother, shrinks) or taubin (lambda|mu, keeps the size)")
+      ->check(CLI::IsMember({"laplace", "taubin"}));
   cmd.add_option("--decimate", o->decimate, "Keep this fraction of the triangles (OpenMesh quadric decimation), in (0, 1]")
       ->check(CLI::Range(1e-9, 1.0));
   cmd.add_option("--units", o->units, "Output units: input (the fitted mesh's) or grid")

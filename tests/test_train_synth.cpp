@@ -3,20 +3,11 @@
 #include <map>
 
 #include "train/synth.h"
+#include "udc_test_util.h"
 
 using namespace genudc;
 
 namespace {
-
-// Signed volume of a closed mesh (positive for outward winding).
-double signed_volume(const TriMesh& m) {
-  double v = 0;
-  for (const Tri& f : m.faces) {
-    const Vec3d &a = m.vertices[size_t(f[0])], &b = m.vertices[size_t(f[1])], &c = m.vertices[size_t(f[2])];
-    v += (a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) + a[2] * (b[0] * c[1] - b[1] * c[0])) / 6;
-  }
-  return v;
-}
 
 // Every directed edge appears once and its reverse once: closed, consistently oriented parts.
 bool closed_and_oriented(const TriMesh& m) {
@@ -35,12 +26,12 @@ TEST_CASE("synth: primitives are closed with outward winding and the right volum
   add_box(box, {0, 0, 0}, {1, 2, 3});
   REQUIRE(box.faces.size() == 12);
   REQUIRE(closed_and_oriented(box));
-  REQUIRE(signed_volume(box) == Approx(6.0));
+  REQUIRE(udc_test::signed_volume(box) == Approx(6.0));
   TriMesh cyl;
   add_cylinder(cyl, {1, 0, 0}, 2, 2.0, 0.5, 64);
   REQUIRE(closed_and_oriented(cyl));
   // Inscribed 64-gon area: 0.5 * 64 * r^2 * sin(2 pi / 64).
-  REQUIRE(signed_volume(cyl) == Approx(2.0 * 0.5 * 64 * 0.25 * std::sin(2 * 3.14159265358979 / 64)).epsilon(1e-9));
+  REQUIRE(udc_test::signed_volume(cyl) == Approx(2.0 * 0.5 * 64 * 0.25 * std::sin(2 * 3.14159265358979 / 64)).epsilon(1e-9));
   REQUIRE_THROWS(add_cylinder(cyl, {0, 0, 0}, 3, 1, 1, 8));
 }
 
@@ -52,7 +43,7 @@ TEST_CASE("synth: every category gives valid, seeded, varied shapes on the floor
       TriMesh m = synth_shape_indexed(cat, 42, i);
       REQUIRE(m.faces.size() >= 24);
       REQUIRE(closed_and_oriented(m));
-      REQUIRE(signed_volume(m) > 0);
+      REQUIRE(udc_test::signed_volume(m) > 0);
       double ymin = 1e9, ymax = -1e9, xext = 0;
       for (const Vec3d& v : m.vertices) {
         ymin = std::min(ymin, v[1]);

@@ -6,6 +6,7 @@
 #include "tensor/rng.h"
 #include "udc/mesh_processing.h"
 #include "udc/surface_metrics.h"
+#include "udc_test_util.h"
 
 using namespace genudc;
 
@@ -37,25 +38,87 @@ double inner_z_energy(const TriMesh& m, int n) {
   return e;
 }
 
+// A UV sphere of radius 1 (rings x segments, outward winding), every vertex's radius times
+// 1 + noise * (uniform - 0.5).
+TriMesh noisy_sphere(int rings, int segments, double noise, uint64_t seed) {
+  Rng rng(seed);
+  TriMesh m;
+  const double pi = 3.14159265358979323846;
+  auto jitter = [&] { return 1 + noise * (rng.uniform_double() - 0.5); };
+  m.vertices.push_back({0, 0, jitter()});
+  for (int i = 1; i < rings; ++i)
+    for (int j = 0; j < segments; ++j) {
+      const double th = pi * i / rings, ph = 2 * pi * j / segments, r = jitter();
+      m.vertices.push_back({r * std::sin(th) * std::cos(ph), r * std::sin(th) * std::sin(ph), r * std::cos(th)});
+    }
+  const int south = int(m.vertices.size());
+  m.vertices.push_back({0, 0, -jitter()});
+  auto v = [segments](int i, int j) { return 1 + (i - 1) * segments + (j % segments); };
+  for (int j = 0; j < segments; ++j) {
+    m.faces.push_back({0, v(1, j), v(1, j + 1)});
+    for (int i = 1; i + 1 < rings; ++i) {
+      m.faces.push_back({v(i, j), v(i + 1, j), v(i + 1, j + 1)});
+      m.faces.push_back({v(i, j), v(i + 1, j + 1), v(i, j + 1)});
+    }
+    m.faces.push_back({south, v(rings - 1, j + 1), v(rings - 1, j)});
+  }
+  return m;
+}
+
+// Standard deviation of the vertex radii over their mean: 0 on a perfect sphere.
+double radius_spread(const TriMesh& m) {
+  double s = 0, s2 = 0;
+  for (const Vec3d& p : m.vertices) {
+    const double r = std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
+    s += r;
+    s2 += r * r;
+  }
+  const double n = double(m.vertices.size()), mean = s / n;
+  return std::sqrt(std::max(0.0, s2 / n - mean * mean)) / mean;
+}
+
 }  // namespace
 
-TEST_CASE("mesh processing: Laplacian smoothing flattens noise and keeps the boundary", "[udc][openmesh]") {
-  const int n = 12;
-  TriMesh m = patch(n, 0.4, 3);
-  const TriMesh before = m;
-  const MeshProcessStats s = smooth_mesh(m, 10);
+TEST_CASE("mesh processing: Taubin smoothing removes noise and keeps the size; Laplace shrinks", "[udc][openmesh]") {
+  const TriMesh noisy = noisy_sphere(24, 48, 0.1, 5);
+  const double v0 = udc_test::signed_volume(noisy), spread0 = radius_spread(noisy);
+  REQUIRE(v0 > 0);
+  const int iterations = 20;
+  TriMesh laplace = noisy, taubin = noisy;
+  smooth_mesh(laplace, iterations, Smoothing::laplace);
+  const MeshProcessStats s = smooth_mesh(taubin, iterations, Smoothing::taubin);
   REQUIRE(s.split_faces == 0);
   REQUIRE(s.flipped_faces == 0);
-  REQUIRE(m.faces == before.faces);
-  REQUIRE(m.vertices.size() == before.vertices.size());
-  REQUIRE(inner_z_energy(m, n) < 0.1 * inner_z_energy(before, n));
-  for (int i = 0; i <= n; ++i)
-    for (int j = 0; j <= n; ++j)
-      if (i == 0 || j == 0 || i == n || j == n) REQUIRE(m.vertices[size_t(i * (n + 1) + j)] == before.vertices[size_t(i * (n + 1) + j)]);
-  TriMesh same = before;
-  smooth_mesh(same, 0);
-  REQUIRE(same.vertices == before.vertices);
-  REQUIRE_THROWS(smooth_mesh(same, -1));
+  REQUIRE(taubin.faces == noisy.faces);
+  const double lost_laplace = 1 - udc_test::signed_volume(laplace) / v0;
+  const double lost_taubin = 1 - udc_test::signed_volume(taubin) / v0;
+  INFO("volume lost: Laplace " << lost_laplace << ", Taubin " << lost_taubin << "; radius spread " << spread0
+                               << " -> Laplace " << radius_spread(laplace) << ", Taubin " << radius_spread(taubin));
+  REQUIRE(lost_laplace > 0.2);
+  REQUIRE(std::abs(lost_taubin) < 0.1 * lost_laplace);
+  REQUIRE(radius_spread(taubin) < 0.3 * spread0);  // and it does smooth
+}
+
+TEST_CASE("mesh processing: Laplace and Taubin smoothing flatten noise and keep the boundary", "[udc][openmesh]") {
+  const int n = 12;
+  for (const Smoothing method : {Smoothing::laplace, Smoothing::taubin}) {
+    INFO((method == Smoothing::taubin ? "taubin" : "laplace"));
+    TriMesh m = patch(n, 0.4, 3);
+    const TriMesh before = m;
+    const MeshProcessStats s = smooth_mesh(m, 10, method);
+    REQUIRE(s.split_faces == 0);
+    REQUIRE(s.flipped_faces == 0);
+    REQUIRE(m.faces == before.faces);
+    REQUIRE(m.vertices.size() == before.vertices.size());
+    REQUIRE(inner_z_energy(m, n) < 0.1 * inner_z_energy(before, n));
+    for (int i = 0; i <= n; ++i)
+      for (int j = 0; j <= n; ++j)
+        if (i == 0 || j == 0 || i == n || j == n) REQUIRE(m.vertices[size_t(i * (n + 1) + j)] == before.vertices[size_t(i * (n + 1) + j)]);
+    TriMesh same = before;
+    smooth_mesh(same, 0, method);
+    REQUIRE(same.vertices == before.vertices);
+    REQUIRE_THROWS(smooth_mesh(same, -1, method));
+  }
 }
 
 TEST_CASE("mesh processing: quadric decimation keeps a plane and hits the face target", "[udc][openmesh]") {
@@ -96,7 +159,9 @@ TEST_CASE("mesh processing: non-manifold edges split off, reversed faces flipped
   const MeshQuality q = mesh_quality(back);
   REQUIRE(q.non_manifold_edges == 1);
   // Smoothing moves no vertex of the split-off face (locked), whatever it does elsewhere.
-  TriMesh smooth = m;
-  smooth_mesh(smooth, 5);
-  for (int k : {0, 1, 4}) REQUIRE(smooth.vertices[size_t(k)] == m.vertices[size_t(k)]);
+  for (const Smoothing method : {Smoothing::laplace, Smoothing::taubin}) {
+    TriMesh smooth = m;
+    smooth_mesh(smooth, 5, method);
+    for (int k : {0, 1, 4}) REQUIRE(smooth.vertices[size_t(k)] == m.vertices[size_t(k)]);
+  }
 }

@@ -92,6 +92,40 @@ TriMesh from_openmesh(const Converted& c, size_t original_vertices, const std::s
   return out;
 }
 
+// One Jacobi step of uniform-weight Laplacian motion, p += factor * (mean of the neighbours - p), on
+// every vertex that is neither on a boundary nor locked (an isolated vertex counts as boundary).
+void umbrella_step(OmMesh& m, double factor, std::vector<OmMesh::Point>& next) {
+  next.resize(m.n_vertices());
+  for (const OmMesh::VertexHandle& v : m.vertices()) {
+    const OmMesh::Point& p = m.point(v);
+    next[size_t(v.idx())] = p;
+    if (m.is_boundary(v) || m.status(v).locked()) continue;
+    OmMesh::Point sum(0, 0, 0);
+    int n = 0;
+    for (const OmMesh::VertexHandle& w : m.vv_range(v)) {
+      sum += m.point(w);
+      ++n;
+    }
+    next[size_t(v.idx())] = p + factor * (sum / double(n) - p);
+  }
+  for (const OmMesh::VertexHandle& v : m.vertices()) m.point(v) = next[size_t(v.idx())];
+}
+
+void smooth_laplace(OmMesh& m, int iterations) {
+  OpenMesh::Smoother::JacobiLaplaceSmootherT<OmMesh> smoother(m);
+  smoother.initialize(OpenMesh::Smoother::JacobiLaplaceSmootherT<OmMesh>::Tangential_and_Normal,
+                      OpenMesh::Smoother::JacobiLaplaceSmootherT<OmMesh>::C0);
+  smoother.smooth(unsigned(iterations));
+}
+
+void smooth_taubin(OmMesh& m, int iterations) {
+  std::vector<OmMesh::Point> next;
+  for (int it = 0; it < iterations; ++it) {
+    umbrella_step(m, kTaubinLambda, next);
+    umbrella_step(m, kTaubinMu, next);
+  }
+}
+
 }  // namespace
 
 MeshProcessStats halfedge_view(const TriMesh& mesh) {
@@ -101,16 +135,16 @@ MeshProcessStats halfedge_view(const TriMesh& mesh) {
   return c.stats;
 }
 
-MeshProcessStats smooth_mesh(TriMesh& mesh, int iterations) {
+MeshProcessStats smooth_mesh(TriMesh& mesh, int iterations, Smoothing method) {
   if (iterations < 0) throw std::invalid_argument("smooth: the iteration count must be >= 0");
   Converted c;
   to_openmesh(mesh, c);
   c.stats.faces_after = c.stats.faces_before;
   if (iterations == 0 || c.stats.faces_before == 0) return c.stats;
-  OpenMesh::Smoother::JacobiLaplaceSmootherT<OmMesh> smoother(c.m);
-  smoother.initialize(OpenMesh::Smoother::JacobiLaplaceSmootherT<OmMesh>::Tangential_and_Normal,
-                      OpenMesh::Smoother::JacobiLaplaceSmootherT<OmMesh>::C0);
-  smoother.smooth(unsigned(iterations));
+  if (method == Smoothing::taubin)
+    smooth_taubin(c.m, iterations);
+  else
+    smooth_laplace(c.m, iterations);
   for (size_t v = 0; v < mesh.vertices.size(); ++v) {  // vertex v of the mesh is OpenMesh vertex v
     const OmMesh::Point& p = c.m.point(OmMesh::VertexHandle(int(v)));
     mesh.vertices[v] = {p[0], p[1], p[2]};

@@ -1,5 +1,5 @@
-// Post-processing of triangle meshes with OpenMesh (the half-edge library): Laplacian smoothing and
-// quadric decimation, as users of extracted meshes expect (MeshDiffusion smooths its outputs).
+// Post-processing of triangle meshes with OpenMesh (the half-edge library): Laplacian and Taubin
+// smoothing and quadric decimation, as users of extracted meshes expect (MeshDiffusion smooths its outputs).
 //
 // Extracted UDC meshes can be non-manifold (an edge shared by 3+ faces, two fans touching at a
 // vertex), which a half-edge structure cannot hold. The conversion adds faces in order; a face
@@ -21,9 +21,15 @@ struct MeshProcessStats {
   int64_t faces_before = 0, faces_after = 0;
 };
 
-// `iterations` passes of OpenMesh's Jacobi Laplace smoother (uniform weights, tangential and normal
-// direction); boundary and locked vertices stay fixed. Faces are unchanged, vertices move.
-MeshProcessStats smooth_mesh(TriMesh& mesh, int iterations);
+// Smoothing of the free vertices (boundary and locked vertices stay fixed; faces are unchanged):
+//   laplace: OpenMesh's Jacobi Laplace smoother (uniform weights, tangential and normal direction),
+//            p += 0.5 (mean of the neighbours - p) per iteration. Shrinks: a closed mesh loses volume.
+//   taubin:  Taubin's lambda|mu filter (SIGGRAPH 1995), written here on OpenMesh's half-edge mesh (OpenMesh
+//            9 has no Taubin smoother): per iteration the same uniform step with lambda = 0.5, then one
+//            with mu = -0.53, which inflates back what the first shrank. Noise goes, size stays.
+enum class Smoothing { laplace, taubin };
+constexpr double kTaubinLambda = 0.5, kTaubinMu = -0.53;  // pass band 1/lambda + 1/mu = 0.11
+MeshProcessStats smooth_mesh(TriMesh& mesh, int iterations, Smoothing method = Smoothing::laplace);
 // Quadric error decimation (OpenMesh ModQuadric, with ModNormalFlipping refusing collapses that flip a
 // face) down to round(ratio * faces) faces, ratio in (0, 1]. Vertices and faces are rebuilt; faces
 // attached reversed come out in OpenMesh's (consistent) orientation.
