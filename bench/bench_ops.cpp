@@ -1,7 +1,7 @@
 // `genudc bench ops [--threads T] [--only NAME] [--repeats R] [--json FILE] [--load K]`: the kernel shapes of
 // the models that docs/kernels.md states its speed targets for (conv3d, upsample + conv, attention,
-// GroupNorm, GEMM; all_cases() below), forward and forward+backward, median of R repeats after a
-// warm-up. Prints ms, GFLOP/s and % of the FMA peak measured at start; GroupNorm also in GB/s against
+// GroupNorm, GEMM; the list is bench/op_shapes.h, which the kernel tests check shape by shape), forward
+// and forward+backward, median of R repeats after a warm-up. Prints ms, GFLOP/s and % of the FMA peak measured at start; GroupNorm also in GB/s against
 // the measured copy bandwidth. --load K repeats each pass beside K competing busy loops (bench/busy_load.h)
 // and prints the slowdown against the quiet pass. bench/torch_compare.py runs the same shapes in PyTorch.
 #include <algorithm>
@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "bench/busy_load.h"
+#include "bench/op_shapes.h"
 #include "bench/timing.h"
 #include "cli/command.h"
 #include "tensor/cpu.h"
@@ -99,10 +100,9 @@ void upsample2x_bwd(const float* gy, int C, int D, int H, int W, float* gx) {
         }
 }
 
-Case upconv_case(Rng& rng) {
-  const int C = 64, D = 16;
-  const Conv3dShape s{1, C, C, 2 * D, 2 * D, 2 * D, 3, 1, 1};
-  Case c = conv_case("upsample_conv3d_64-64_16^3", s, rng);
+Case upconv_case(const std::string& name, const Conv3dShape& s, Rng& rng) {
+  const int C = s.Cin, D = s.D / 2;  // (C, D, D, D) upsampled to the conv's (C, 2D, 2D, 2D)
+  Case c = conv_case(name, s, rng);
   const int64_t nsmall = int64_t(C) * D * D * D, nbig = nsmall * 8, nw = int64_t(C) * C * 27;
   Tensor xs = random_tensor(nsmall, rng), xb = Tensor::empty(Shape{nbig}), w = random_tensor(nw, rng);
   Tensor b = random_tensor(C, rng), y = Tensor::empty(Shape{nbig}), gy = random_tensor(nbig, rng);
@@ -125,14 +125,14 @@ Case upconv_case(Rng& rng) {
   return c;
 }
 
-Case attention_case(int T, int C, Rng& rng) {
-  const AttentionShape s{1, C, T, 1.f / std::sqrt(float(C))};
+Case attention_case(const std::string& name, const AttentionShape& s, Rng& rng) {
+  const int T = s.T, C = s.Dh;
   const int64_t n = int64_t(C) * T;
   Tensor q = random_tensor(n, rng), k = random_tensor(n, rng), v = random_tensor(n, rng), go = random_tensor(n, rng);
   Tensor o = Tensor::empty(Shape{n}), lse = Tensor::empty(Shape{T});
   Tensor gq = Tensor::zeros(Shape{n}), gk = Tensor::zeros(Shape{n}), gv = Tensor::zeros(Shape{n});
   Case c;
-  c.name = "attention_" + std::to_string(T) + "tok_c" + std::to_string(C);
+  c.name = name;
   c.fields = {{"op", "attention"}, {"n", 1}, {"tokens", T}, {"c", C}};
   c.flops_fwd = s.flops_fwd();
   c.flops_fwdbwd = 3 * s.flops_fwd();  // backward: dV, dP, dQ, dK (the score recompute is not counted)
@@ -144,17 +144,17 @@ Case attention_case(int T, int C, Rng& rng) {
   return c;
 }
 
-Case group_norm_case(bool silu, Rng& rng) {
-  const GroupNormShape s{1, 64, 32, 32 * 32 * 32, 1e-5f, silu};
+Case group_norm_case(const std::string& name, const GroupNormShape& s, Rng& rng) {
+  const int side = int(std::lround(std::cbrt(double(s.S))));  // S = side^3
   const int64_t n = int64_t(s.C) * s.S;
   Tensor x = random_tensor(n, rng), gamma = random_tensor(s.C, rng), beta = random_tensor(s.C, rng);
   Tensor y = Tensor::empty(Shape{n}), gy = random_tensor(n, rng), gx = Tensor::zeros(Shape{n});
   Tensor mean = Tensor::empty(Shape{s.G}), rstd = Tensor::empty(Shape{s.G});
   Tensor gg = Tensor::zeros(Shape{s.C}), gbe = Tensor::zeros(Shape{s.C});
   Case c;
-  c.name = silu ? "group_norm_silu_64ch_32^3" : "group_norm_64ch_32^3";
-  c.fields = {{"op", silu ? "group_norm_silu" : "group_norm"}, {"n", 1}, {"c", s.C}, {"groups", s.G},
-              {"d", 32}, {"h", 32}, {"w", 32}};
+  c.name = name;
+  c.fields = {{"op", s.silu ? "group_norm_silu" : "group_norm"}, {"n", s.N}, {"c", s.C}, {"groups", s.G},
+              {"d", side}, {"h", side}, {"w", side}};
   c.bytes_fwd = 8.0 * n;      // read x, write y
   c.bytes_fwdbwd = 28.0 * n;  // + backward: read x, gy twice (statistics, then gx), write gx
   c.fwd = [=]() mutable {
@@ -168,15 +168,16 @@ Case group_norm_case(bool silu, Rng& rng) {
   return c;
 }
 
-Case gemm_case(int M, int N, int K, Rng& rng) {
+Case gemm_case(const std::string& name, const GemmShape& g, Rng& rng) {
+  const int M = g.M, N = g.N, K = g.K;
   Tensor a = random_tensor(int64_t(M) * K, rng), b = random_tensor(int64_t(K) * N, rng);
   Tensor cm = Tensor::empty(Shape{int64_t(M) * N});
   Tensor gc = random_tensor(int64_t(M) * N, rng), ga = Tensor::zeros(Shape{int64_t(M) * K}), gb = Tensor::zeros(Shape{int64_t(K) * N});
   Case c;
-  c.name = "gemm_" + std::to_string(M) + "x" + std::to_string(N) + "x" + std::to_string(K);
+  c.name = name;
   c.fields = {{"op", "gemm"}, {"m", M}, {"n", N}, {"k", K}};
-  c.flops_fwd = 2.0 * M * N * K;
-  c.flops_fwdbwd = 6.0 * M * N * K;
+  c.flops_fwd = g.flops();
+  c.flops_fwdbwd = 3 * g.flops();
   c.fwd = [=]() mutable { gemm(false, false, M, N, K, 1.f, a.data(), K, b.data(), N, 0.f, cm.data(), N); };
   c.fwdbwd = [=]() mutable {
     gemm(false, false, M, N, K, 1.f, a.data(), K, b.data(), N, 0.f, cm.data(), N);
@@ -186,26 +187,17 @@ Case gemm_case(int M, int N, int K, Rng& rng) {
   return c;
 }
 
-// Every case, built lazily (each allocates its tensors only when selected).
+// Every case of bench/op_shapes.h, built lazily (each allocates its tensors only when selected).
 std::vector<std::pair<std::string, std::function<Case(Rng&)>>> all_cases() {
   std::vector<std::pair<std::string, std::function<Case(Rng&)>>> v;
-  auto conv = [&v](const std::string& name, Conv3dShape s) {
-    v.push_back({name, [name, s](Rng& rng) { return conv_case(name, s, rng); }});
-  };
-  conv("conv3d_64-64_32^3", {1, 64, 64, 32, 32, 32, 3, 1, 1});
-  conv("conv3d_32-32_64^3", {1, 32, 32, 64, 64, 64, 3, 1, 1});
-  conv("conv3d_3-32_64^3", {1, 3, 32, 64, 64, 64, 3, 1, 1});
-  conv("conv3d_64-64_8^3", {1, 64, 64, 8, 8, 8, 3, 1, 1});
-  conv("conv3d_64-64_16^3", {1, 64, 64, 16, 16, 16, 3, 1, 1});
-  conv("conv3d_s2_64-64_32^3", {1, 64, 64, 32, 32, 32, 3, 2, 1});
-  conv("conv3d_128-128_16^3_n4", {4, 128, 128, 16, 16, 16, 3, 1, 1});
-  conv("conv3d_k1_128-64_16^3", {1, 128, 64, 16, 16, 16, 1, 1, 0});
-  v.push_back({"upsample_conv3d_64-64_16^3", [](Rng& rng) { return upconv_case(rng); }});
-  v.push_back({"attention_4096tok_c64", [](Rng& rng) { return attention_case(4096, 64, rng); }});
-  v.push_back({"attention_512tok_c256", [](Rng& rng) { return attention_case(512, 256, rng); }});
-  v.push_back({"group_norm_64ch_32^3", [](Rng& rng) { return group_norm_case(false, rng); }});
-  v.push_back({"group_norm_silu_64ch_32^3", [](Rng& rng) { return group_norm_case(true, rng); }});
-  v.push_back({"gemm_4096x192x64", [](Rng& rng) { return gemm_case(4096, 192, 64, rng); }});
+  for (const ConvCase& c : bench_conv3d_shapes())
+    v.push_back({c.name, [c](Rng& rng) { return c.upsampled ? upconv_case(c.name, c.shape, rng) : conv_case(c.name, c.shape, rng); }});
+  for (const auto& a : bench_attention_shapes())
+    v.push_back({a.name, [a](Rng& rng) { return attention_case(a.name, a.shape, rng); }});
+  for (const auto& g : bench_group_norm_shapes())
+    v.push_back({g.name, [g](Rng& rng) { return group_norm_case(g.name, g.shape, rng); }});
+  for (const auto& g : bench_gemm_shapes())
+    v.push_back({g.name, [g](Rng& rng) { return gemm_case(g.name, g.shape, rng); }});
   return v;
 }
 

@@ -1,5 +1,6 @@
 // conv3d SIMD kernels (both ISAs) against the reference over an edge sweep: channels below, at and
-// above the block, Cin = 3, odd extents, stride 2 with padding, k1 and k3, N > 1. Forward outputs
+// above the block, Cin = 3, odd extents, stride 2 with padding, k1 and k3, N > 1, and every
+// benchmarked shape (bench/op_shapes.h). Forward outputs
 // are pre-filled with NaN (every element must be written); backward buffers hold random values
 // (the kernels must add to them).
 #include <catch2/catch.hpp>
@@ -8,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "bench/op_shapes.h"
 #include "tensor/cpu.h"
 #include "tensor/kernels/conv3d.h"
 #include "test_kernels_util.h"
@@ -84,6 +86,14 @@ TEST_CASE("kernels conv3d: the Cin = 3 input layer and a long row (W > tile)", "
     check_conv3d(isa, Conv3dShape{2, 3, 32, 6, 5, 9, 3, 1, 1}, rng);
     check_conv3d(isa, Conv3dShape{1, 3, 20, 4, 3, 37, 3, 2, 1}, rng);
     check_conv3d(isa, Conv3dShape{1, 32, 32, 3, 3, 41, 3, 1, 1}, rng);
+  }
+}
+
+TEST_CASE("kernels conv3d: every shape genudc bench ops measures, at its test size", "[kernels][conv3d]") {
+  Rng rng(6);
+  for (const ConvCase& c : bench_conv3d_shapes()) {
+    INFO(c.name);
+    for (Isa isa : isas_here()) check_conv3d(isa, conv3d_test_size(c.shape), rng);
   }
 }
 

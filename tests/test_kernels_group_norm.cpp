@@ -1,17 +1,48 @@
 // GroupNorm (+ fused SiLU) SIMD kernels (both ISAs) against the reference: spatial sizes below, at
 // and above the vector width (tails), one and several channels per group, N > 1, null affine,
-// outputs pre-filled with NaN, gradients accumulated onto random values.
+// outputs pre-filled with NaN, gradients accumulated onto random values; every benchmarked shape
+// (bench/op_shapes.h).
 #include <catch2/catch.hpp>
 
 #include <cmath>
 #include <vector>
 
+#include "bench/op_shapes.h"
 #include "tensor/cpu.h"
 #include "tensor/kernels/group_norm.h"
 #include "test_kernels_util.h"
 
 using namespace genudc;
 using namespace genudc::testing;
+
+namespace {
+
+void check_group_norm(Isa isa, const GroupNormShape& s, bool affine, Rng& rng) {
+  INFO(isa_name(isa) << " N" << s.N << " C" << s.C << " G" << s.G << " S" << s.S << " silu " << s.silu << " affine "
+                     << affine);
+  const size_t n = size_t(s.N) * s.C * s.S, ng = size_t(s.N) * s.G;
+  const auto x = random_vec<float>(n, rng, -2.0, 3.0), gy = random_vec<float>(n, rng);
+  const auto gamma = random_vec<float>(s.C, rng), beta = random_vec<float>(s.C, rng);
+  const float* ga = affine ? gamma.data() : nullptr;
+  const float* be = affine ? beta.data() : nullptr;
+  std::vector<float> y_ref(n), m_ref(ng), r_ref(ng), y(n, NAN), m(ng, NAN), r(ng, NAN);
+  group_norm_fwd_ref<float>(s, x.data(), ga, be, y_ref.data(), m_ref.data(), r_ref.data());
+  REQUIRE(group_norm_fwd_simd(isa, s, x.data(), ga, be, y.data(), m.data(), r.data()));
+  GENUDC_CHECK_CLOSE(y, y_ref, 1e-5, 1e-5);
+  GENUDC_CHECK_CLOSE(m, m_ref, 1e-6, 1e-5);
+  GENUDC_CHECK_CLOSE(r, r_ref, 1e-6, 1e-5);
+  const auto gx0 = random_vec<float>(n, rng), gg0 = random_vec<float>(s.C, rng), gb0 = random_vec<float>(s.C, rng);
+  auto gx_ref = gx0, gx = gx0, gg_ref = gg0, gg = gg0, gb_ref = gb0, gb = gb0;
+  group_norm_bwd_ref<float>(s, x.data(), ga, be, m_ref.data(), r_ref.data(), gy.data(), gx_ref.data(), gg_ref.data(),
+                            gb_ref.data());
+  REQUIRE(group_norm_bwd_simd(isa, s, x.data(), ga, be, m_ref.data(), r_ref.data(), gy.data(), gx.data(), gg.data(),
+                              gb.data()));
+  GENUDC_CHECK_CLOSE(gx, gx_ref, 1e-5, 1e-4);
+  GENUDC_CHECK_CLOSE(gg, gg_ref, 1e-4, 1e-4);
+  GENUDC_CHECK_CLOSE(gb, gb_ref, 1e-4, 1e-4);
+}
+
+}  // namespace
 
 TEST_CASE("kernels group_norm: SIMD matches the reference (tails, groups, silu, null affine)", "[kernels][group_norm]") {
   Rng rng(31);
@@ -22,27 +53,14 @@ TEST_CASE("kernels group_norm: SIMD matches the reference (tails, groups, silu, 
         for (bool affine : {true, false}) {
           GroupNormShape s = base;
           s.silu = silu;
-          INFO(isa_name(isa) << " N" << s.N << " C" << s.C << " G" << s.G << " S" << s.S << " silu " << silu
-                             << " affine " << affine);
-          const size_t n = size_t(s.N) * s.C * s.S, ng = size_t(s.N) * s.G;
-          const auto x = random_vec<float>(n, rng, -2.0, 3.0), gy = random_vec<float>(n, rng);
-          const auto gamma = random_vec<float>(s.C, rng), beta = random_vec<float>(s.C, rng);
-          const float* ga = affine ? gamma.data() : nullptr;
-          const float* be = affine ? beta.data() : nullptr;
-          std::vector<float> y_ref(n), m_ref(ng), r_ref(ng), y(n, NAN), m(ng, NAN), r(ng, NAN);
-          group_norm_fwd_ref<float>(s, x.data(), ga, be, y_ref.data(), m_ref.data(), r_ref.data());
-          REQUIRE(group_norm_fwd_simd(isa, s, x.data(), ga, be, y.data(), m.data(), r.data()));
-          GENUDC_CHECK_CLOSE(y, y_ref, 1e-5, 1e-5);
-          GENUDC_CHECK_CLOSE(m, m_ref, 1e-6, 1e-5);
-          GENUDC_CHECK_CLOSE(r, r_ref, 1e-6, 1e-5);
-          const auto gx0 = random_vec<float>(n, rng), gg0 = random_vec<float>(s.C, rng), gb0 = random_vec<float>(s.C, rng);
-          auto gx_ref = gx0, gx = gx0, gg_ref = gg0, gg = gg0, gb_ref = gb0, gb = gb0;
-          group_norm_bwd_ref<float>(s, x.data(), ga, be, m_ref.data(), r_ref.data(), gy.data(), gx_ref.data(),
-                                    gg_ref.data(), gb_ref.data());
-          REQUIRE(group_norm_bwd_simd(isa, s, x.data(), ga, be, m_ref.data(), r_ref.data(), gy.data(), gx.data(),
-                                      gg.data(), gb.data()));
-          GENUDC_CHECK_CLOSE(gx, gx_ref, 1e-5, 1e-4);
-          GENUDC_CHECK_CLOSE(gg, gg_ref, 1e-4, 1e-4);
-          GENUDC_CHECK_CLOSE(gb, gb_ref, 1e-4, 1e-4);
+          check_group_norm(isa, s, affine, rng);
         }
+}
+
+TEST_CASE("kernels group_norm: every shape genudc bench ops measures, at full size", "[kernels][group_norm]") {
+  Rng rng(32);
+  for (const auto& g : bench_group_norm_shapes()) {
+    INFO(g.name);
+    for (Isa isa : isas_here()) check_group_norm(isa, g.shape, true, rng);
+  }
 }

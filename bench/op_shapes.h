@@ -1,0 +1,104 @@
+// The kernel shapes of genudc's models, in one list: `genudc bench ops` measures them
+// (bench/bench_ops.cpp) and the kernel tests check every one against the scalar reference
+// (tests/test_kernels_*.cpp, "every benchmarked shape"), so a benchmarked shape is always a tested
+// shape. Add a shape here and both pick it up.
+//
+// The tests run GEMM and GroupNorm at full size (the reference takes milliseconds). conv3d and
+// attention at full size would keep the reference busy for minutes, so they run at a test size that
+// keeps everything the SIMD paths branch on and shrinks only what they loop over:
+//   conv3d:    N (up to 2), Cin, Cout (channel blocks and tails), K, stride, pad kept; D and H cut to
+//              4 (5 when odd); W keeps one 16-wide output tile per stride step and its remainder.
+//   attention: B, channels and scale kept; tokens cut to two query/key blocks plus the same tail.
+#pragma once
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "tensor/kernels/attention.h"
+#include "tensor/kernels/attention_plan.h"
+#include "tensor/kernels/conv3d.h"
+#include "tensor/kernels/group_norm.h"
+
+namespace genudc {
+
+template <class Shape>
+struct NamedShape {
+  const char* name;  // the case name of `genudc bench ops` (and of its --only)
+  Shape shape;
+};
+
+// C (M, N) = A (M, K) B (K, N), row-major, no transposes (a linear layer over M tokens).
+struct GemmShape {
+  int M, N, K;
+  double flops() const { return 2.0 * M * N * K; }
+};
+
+// `upsampled`: the decoder's up block, nearest 2x upsampling of (N, Cin, D/2, H/2, W/2) followed by
+// this conv3d (which is what the tests check; the upsampling is plain copying).
+struct ConvCase {
+  const char* name;
+  Conv3dShape shape;
+  bool upsampled;
+};
+
+inline const std::vector<ConvCase>& bench_conv3d_shapes() {
+  static const std::vector<ConvCase> v = {
+      {"conv3d_64-64_32^3", {1, 64, 64, 32, 32, 32, 3, 1, 1}, false},
+      {"conv3d_32-32_64^3", {1, 32, 32, 64, 64, 64, 3, 1, 1}, false},
+      {"conv3d_3-32_64^3", {1, 3, 32, 64, 64, 64, 3, 1, 1}, false},
+      {"conv3d_64-64_8^3", {1, 64, 64, 8, 8, 8, 3, 1, 1}, false},
+      {"conv3d_64-64_16^3", {1, 64, 64, 16, 16, 16, 3, 1, 1}, false},
+      {"conv3d_s2_64-64_32^3", {1, 64, 64, 32, 32, 32, 3, 2, 1}, false},
+      {"conv3d_128-128_16^3_n4", {4, 128, 128, 16, 16, 16, 3, 1, 1}, false},
+      {"conv3d_k1_128-64_16^3", {1, 128, 64, 16, 16, 16, 1, 1, 0}, false},
+      {"upsample_conv3d_64-64_16^3", {1, 64, 64, 32, 32, 32, 3, 1, 1}, true},
+  };
+  return v;
+}
+
+// Self-attention over `tokens` tokens of `channels` channels, scale 1/sqrt(channels).
+inline AttentionShape self_attention(int tokens, int channels) {
+  return AttentionShape{1, channels, tokens, 1.f / std::sqrt(float(channels))};
+}
+
+inline const std::vector<NamedShape<AttentionShape>>& bench_attention_shapes() {
+  static const std::vector<NamedShape<AttentionShape>> v = {
+      {"attention_4096tok_c64", self_attention(4096, 64)},
+      {"attention_512tok_c256", self_attention(512, 256)},
+  };
+  return v;
+}
+
+inline const std::vector<NamedShape<GroupNormShape>>& bench_group_norm_shapes() {
+  static const std::vector<NamedShape<GroupNormShape>> v = {
+      {"group_norm_64ch_32^3", {1, 64, 32, 32 * 32 * 32, 1e-5f, false}},
+      {"group_norm_silu_64ch_32^3", {1, 64, 32, 32 * 32 * 32, 1e-5f, true}},
+  };
+  return v;
+}
+
+inline const std::vector<NamedShape<GemmShape>>& bench_gemm_shapes() {
+  static const std::vector<NamedShape<GemmShape>> v = {{"gemm_4096x192x64", {4096, 192, 64}}};
+  return v;
+}
+
+// The test size of a benchmarked conv3d shape (see the top of this file).
+inline Conv3dShape conv3d_test_size(Conv3dShape s) {
+  auto cut = [](int extent, int keep, int period) {
+    return extent <= keep ? extent : keep + (extent - keep) % period;
+  };
+  s.N = std::min(s.N, 2);
+  s.D = cut(s.D, 4, 2);
+  s.H = cut(s.H, 4, 2);
+  s.W = cut(s.W, 16 * s.stride, 16 * s.stride);
+  return s;
+}
+
+// The test size of a benchmarked attention shape: two blocks of kAttnBlock tokens plus the tail.
+inline AttentionShape attention_test_size(AttentionShape s) {
+  const int block = attention_detail::kAttnBlock;
+  if (s.T > 2 * block) s.T = 2 * block + s.T % block;
+  return s;
+}
+
+}  // namespace genudc
