@@ -11,8 +11,10 @@
 
 #include "tensor/fileio.h"
 #include "tensor/rng.h"
+#include "udc/mesh_io.h"
 #include "udc/png.h"
 #include "udc/render.h"
+#include "udc_test_util.h"
 
 using namespace genudc;
 
@@ -141,14 +143,8 @@ TEST_CASE("png: every channel count decodes back to the pixels, independently an
 }
 
 TEST_CASE("png: a rendered preview compresses to a fraction of its raw pixels", "[render][png]") {
-  TriMesh cube;
-  for (int i = 0; i < 8; ++i) cube.vertices.push_back({double(i & 1), double((i >> 1) & 1), double((i >> 2) & 1)});
-  const int q[6][4] = {{0, 1, 3, 2}, {4, 6, 7, 5}, {0, 4, 5, 1}, {2, 3, 7, 6}, {0, 2, 6, 4}, {1, 5, 7, 3}};
-  for (const auto& f : q) {
-    cube.faces.push_back({f[0], f[1], f[2]});
-    cube.faces.push_back({f[0], f[2], f[3]});
-  }
-  const RgbImage img = render_mesh(cube, 256);
+  const TriMesh bunny = read_mesh(udc_test::mesh_dir() + "/npm_bunny.obj");
+  const RgbImage img = render_mesh(bunny, 256);
   const std::vector<uint8_t> png = encode_png(img.width, img.height, 3, img.rgb.data());
   INFO(png.size() << " bytes for " << img.rgb.size() << " bytes of pixels");
   REQUIRE(png.size() * 10 < img.rgb.size());

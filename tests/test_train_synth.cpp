@@ -3,7 +3,7 @@
 #include <map>
 
 #include "train/synth.h"
-#include "udc_test_util.h"
+#include "signed_volume.h"
 
 using namespace genudc;
 

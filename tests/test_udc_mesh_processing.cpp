@@ -6,7 +6,7 @@
 #include "tensor/rng.h"
 #include "udc/mesh_processing.h"
 #include "udc/surface_metrics.h"
-#include "udc_test_util.h"
+#include "signed_volume.h"
 
 using namespace genudc;
 

@@ -8,8 +8,6 @@
 #include <string>
 #include <vector>
 
-#include "udc/mesh.h"
-
 namespace udc_test {
 
 inline std::string mesh_dir() { return std::string(GENUDC_SHARED_DIR) + "/data/meshes"; }
@@ -24,16 +22,6 @@ inline std::vector<std::string> bundled_meshes() {
   }
   std::sort(out.begin(), out.end());
   return out;
-}
-
-// Signed volume of a closed mesh (positive for outward winding).
-inline double signed_volume(const genudc::TriMesh& m) {
-  double v = 0;
-  for (const genudc::Tri& f : m.faces) {
-    const genudc::Vec3d &a = m.vertices[size_t(f[0])], &b = m.vertices[size_t(f[1])], &c = m.vertices[size_t(f[2])];
-    v += (a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) + a[2] * (b[0] * c[1] - b[1] * c[0])) / 6;
-  }
-  return v;
 }
 
 inline bool quick() { return std::getenv("GENUDC_QUICK") != nullptr; }
