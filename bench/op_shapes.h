@@ -7,7 +7,8 @@
 // attention at full size would keep the reference busy for minutes, so they run at a test size that
 // keeps everything the SIMD paths branch on and shrinks only what they loop over:
 //   conv3d:    N (up to 2), Cin, Cout (channel blocks and tails), K, stride, pad kept; D and H cut to
-//              4 (5 when odd); W keeps one 16-wide output tile per stride step and its remainder.
+//              3 (stride 1) or 4 / 5 (stride 2, same parity); W to one 16-wide output tile per stride
+//              step plus the same remainder.
 //   attention: B, channels and scale kept; tokens cut to two query/key blocks plus the same tail.
 #pragma once
 #include <algorithm>
@@ -87,9 +88,10 @@ inline Conv3dShape conv3d_test_size(Conv3dShape s) {
   auto cut = [](int extent, int keep, int period) {
     return extent <= keep ? extent : keep + (extent - keep) % period;
   };
+  const int keep = s.stride == 1 ? 3 : 4;  // an inner output row, and stride 2's even/odd ends
   s.N = std::min(s.N, 2);
-  s.D = cut(s.D, 4, 2);
-  s.H = cut(s.H, 4, 2);
+  s.D = cut(s.D, keep, s.stride);
+  s.H = cut(s.H, keep, s.stride);
   s.W = cut(s.W, 16 * s.stride, 16 * s.stride);
   return s;
 }

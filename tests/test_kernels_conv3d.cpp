@@ -25,75 +25,70 @@ std::string shape_name(const Conv3dShape& s) {
          "s" + std::to_string(s.stride) + "p" + std::to_string(s.pad);
 }
 
-void check_conv3d(Isa isa, const Conv3dShape& s, Rng& rng) {
-  INFO(isa_name(isa) << " " << shape_name(s));
+// The SIMD kernels of every ISA in `isas` against the reference (computed once) on random data.
+void check_conv3d(const std::vector<Isa>& isas, const Conv3dShape& s, Rng& rng) {
+  INFO(shape_name(s));
   const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * s.K * s.K * s.K;
   const size_t ny = size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW();
   const auto x = random_vec<float>(nx, rng), w = random_vec<float>(nw, rng), b = random_vec<float>(s.Cout, rng);
   const auto gy = random_vec<float>(ny, rng);
   const double tol = 2e-5 * std::sqrt(double(s.Cin * s.K * s.K * s.K));
-
-  std::vector<float> y_ref(ny), y(ny, NAN);
+  const auto gx0 = random_vec<float>(nx, rng), gw0 = random_vec<float>(nw, rng), gb0 = random_vec<float>(s.Cout, rng);
+  std::vector<float> y_ref(ny);
+  auto gx_ref = gx0, gw_ref = gw0, gb_ref = gb0;
   conv3d_fwd_ref<float>(s, x.data(), w.data(), b.data(), y_ref.data());
-  REQUIRE(conv3d_fwd_simd(isa, s, x.data(), w.data(), b.data(), y.data()));
-  GENUDC_CHECK_CLOSE(y, y_ref, tol, 1e-5);
-
-  const auto gx0 = random_vec<float>(nx, rng);
-  auto gx_ref = gx0, gx = gx0;
   conv3d_bwd_data_ref<float>(s, gy.data(), w.data(), gx_ref.data());
-  REQUIRE(conv3d_bwd_data_simd(isa, s, gy.data(), w.data(), gx.data()));
-  GENUDC_CHECK_CLOSE(gx, gx_ref, 2e-5 * std::sqrt(double(s.Cout * s.K * s.K * s.K)), 1e-5);
-
-  const auto gw0 = random_vec<float>(nw, rng), gb0 = random_vec<float>(s.Cout, rng);
-  auto gw_ref = gw0, gw = gw0, gb_ref = gb0, gb = gb0;
   conv3d_bwd_weights_ref<float>(s, x.data(), gy.data(), gw_ref.data(), gb_ref.data());
-  REQUIRE(conv3d_bwd_weights_simd(isa, s, x.data(), gy.data(), gw.data(), gb.data()));
-  const double tol_w = 2e-5 * std::sqrt(double(ny / s.Cout));
-  GENUDC_CHECK_CLOSE(gw, gw_ref, tol_w, 1e-5);
-  GENUDC_CHECK_CLOSE(gb, gb_ref, tol_w, 1e-5);
+  for (Isa isa : isas) {
+    INFO(isa_name(isa));
+    std::vector<float> y(ny, NAN);
+    REQUIRE(conv3d_fwd_simd(isa, s, x.data(), w.data(), b.data(), y.data()));
+    GENUDC_CHECK_CLOSE(y, y_ref, tol, 1e-5);
+    auto gx = gx0;
+    REQUIRE(conv3d_bwd_data_simd(isa, s, gy.data(), w.data(), gx.data()));
+    GENUDC_CHECK_CLOSE(gx, gx_ref, 2e-5 * std::sqrt(double(s.Cout * s.K * s.K * s.K)), 1e-5);
+    auto gw = gw0, gb = gb0;
+    REQUIRE(conv3d_bwd_weights_simd(isa, s, x.data(), gy.data(), gw.data(), gb.data()));
+    const double tol_w = 2e-5 * std::sqrt(double(ny / s.Cout));
+    GENUDC_CHECK_CLOSE(gw, gw_ref, tol_w, 1e-5);
+    GENUDC_CHECK_CLOSE(gb, gb_ref, tol_w, 1e-5);
+  }
 }
 
 }  // namespace
 
 TEST_CASE("kernels conv3d: channels below, at and above the block (k3 s1 p1, odd extents)", "[kernels][conv3d]") {
   Rng rng(1);
-  for (Isa isa : isas_here())
-    for (int c : {5, 8, 16, 19, 33}) check_conv3d(isa, Conv3dShape{1, c, c + 3, 5, 6, 7, 3, 1, 1}, rng);
+  for (int c : {5, 8, 16, 19, 33}) check_conv3d(isas_here(), Conv3dShape{1, c, c + 3, 5, 6, 7, 3, 1, 1}, rng);
 }
 
 TEST_CASE("kernels conv3d: stride 2 with padding at every border, odd and even extents", "[kernels][conv3d]") {
   Rng rng(2);
-  for (Isa isa : isas_here()) {
-    check_conv3d(isa, Conv3dShape{2, 17, 18, 7, 6, 9, 3, 2, 1}, rng);
-    check_conv3d(isa, Conv3dShape{1, 8, 16, 8, 8, 8, 3, 2, 1}, rng);
-    check_conv3d(isa, Conv3dShape{1, 6, 9, 5, 7, 6, 3, 2, 0}, rng);
-  }
+  check_conv3d(isas_here(), Conv3dShape{2, 17, 18, 7, 6, 9, 3, 2, 1}, rng);
+  check_conv3d(isas_here(), Conv3dShape{1, 8, 16, 8, 8, 8, 3, 2, 1}, rng);
+  check_conv3d(isas_here(), Conv3dShape{1, 6, 9, 5, 7, 6, 3, 2, 0}, rng);
 }
 
 TEST_CASE("kernels conv3d: k1 (plain, stride 2, padded), k3 without padding", "[kernels][conv3d]") {
   Rng rng(3);
-  for (Isa isa : isas_here()) {
-    check_conv3d(isa, Conv3dShape{2, 20, 12, 3, 4, 5, 1, 1, 0}, rng);
-    check_conv3d(isa, Conv3dShape{1, 16, 33, 5, 6, 7, 1, 2, 0}, rng);
-    check_conv3d(isa, Conv3dShape{1, 7, 5, 3, 3, 4, 1, 1, 1}, rng);
-    check_conv3d(isa, Conv3dShape{2, 9, 17, 6, 5, 7, 3, 1, 0}, rng);
-  }
+  check_conv3d(isas_here(), Conv3dShape{2, 20, 12, 3, 4, 5, 1, 1, 0}, rng);
+  check_conv3d(isas_here(), Conv3dShape{1, 16, 33, 5, 6, 7, 1, 2, 0}, rng);
+  check_conv3d(isas_here(), Conv3dShape{1, 7, 5, 3, 3, 4, 1, 1, 1}, rng);
+  check_conv3d(isas_here(), Conv3dShape{2, 9, 17, 6, 5, 7, 3, 1, 0}, rng);
 }
 
 TEST_CASE("kernels conv3d: the Cin = 3 input layer and a long row (W > tile)", "[kernels][conv3d]") {
   Rng rng(4);
-  for (Isa isa : isas_here()) {
-    check_conv3d(isa, Conv3dShape{2, 3, 32, 6, 5, 9, 3, 1, 1}, rng);
-    check_conv3d(isa, Conv3dShape{1, 3, 20, 4, 3, 37, 3, 2, 1}, rng);
-    check_conv3d(isa, Conv3dShape{1, 32, 32, 3, 3, 41, 3, 1, 1}, rng);
-  }
+  check_conv3d(isas_here(), Conv3dShape{2, 3, 32, 6, 5, 9, 3, 1, 1}, rng);
+  check_conv3d(isas_here(), Conv3dShape{1, 3, 20, 4, 3, 37, 3, 2, 1}, rng);
+  check_conv3d(isas_here(), Conv3dShape{1, 32, 32, 3, 3, 41, 3, 1, 1}, rng);
 }
 
 TEST_CASE("kernels conv3d: every shape genudc bench ops measures, at its test size", "[kernels][conv3d]") {
   Rng rng(6);
   for (const ConvCase& c : bench_conv3d_shapes()) {
     INFO(c.name);
-    for (Isa isa : isas_here()) check_conv3d(isa, conv3d_test_size(c.shape), rng);
+    check_conv3d(isas_here(), conv3d_test_size(c.shape), rng);
   }
 }
 
