@@ -31,7 +31,7 @@ case "$NAME" in
     bash "$HERE/bench/benchmark_data.sh" "$GENUDC" real "$DATA/real"
     TRAIN=$DATA/real/train_udc
     TEST=""  # the run's own held-out split (RUN/split.json), below
-    STAGES=("vae 1" "refiner 1" "diffusion 1")
+    STAGES=("vae 1 1000" "vae 2" "refiner 1" "diffusion 2")
     N_SAMPLES=64
     ;;
   chairs-32-joint)
@@ -45,11 +45,14 @@ case "$NAME" in
 esac
 RUN=$RUNS/$NAME
 mkdir -p "$RUN"
+# STAGES entries: "stage threads [steps]"; a stage listed twice continues (exact resume) to the later
+# step count on its own thread count, as the shipped run did.
 for s in "${STAGES[@]}"; do
-  read -r stage threads <<< "$s"
+  read -r stage threads steps <<< "$s"
   resume=(); [ -f "$RUN/$stage.ckpt" ] && resume=(--resume)
+  upto=(); [ -n "$steps" ] && upto=(--steps "$steps")
   "$GENUDC" train "$stage" --data "$TRAIN" --config "$HERE/configs/$NAME.json" --out "$RUN" \
-    --threads "$threads" "${resume[@]}" --json "$RUN/$stage.json"
+    --threads "$threads" "${resume[@]}" "${upto[@]}" --json "$RUN/$stage.json"
 done
 "$GENUDC" export --run "$RUN" -o "$RUN/model" --check-data "$TRAIN"
 "$GENUDC" sample --model "$RUN/model" --n "$N_SAMPLES" -o "$RUN/samples" --seed 1 --threads 2
