@@ -1,6 +1,8 @@
 // genudc: the command-line entry point. Commands register themselves (command.h).
+#include <cerrno>
 #include <csignal>
 #include <cstdio>
+#include <cstring>
 #include <map>
 #include <new>
 
@@ -41,6 +43,17 @@ static std::string command_name(const CLI::App& app) {
   return cmd;
 }
 
+// What the command printed must have reached stdout: a full disk (/dev/full) or a closed pipe
+// (SIGPIPE is ignored) is one error line and exit 1, not a silent exit 0 with the output lost.
+static int finish_stdout(const CLI::App& app, int code) {
+  errno = 0;
+  if (std::fflush(stdout) == 0 && !std::ferror(stdout)) return code;
+  const int err = errno;
+  std::fprintf(stderr, "%s: error: cannot write to standard output: %s\n", command_name(app).c_str(),
+               err ? std::strerror(err) : "write failed");
+  return code == 0 ? 1 : code;
+}
+
 }  // namespace genudc
 
 int main(int argc, char** argv) {
@@ -70,11 +83,11 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    if (dist::is_root()) return app.exit(e);
+    if (dist::is_root()) return finish_stdout(app, app.exit(e));
     std::ostringstream sink;  // every rank parses the same line: rank 0 speaks for them
     return app.exit(e, sink, sink);
   } catch (const ExitCode& e) {
-    return e.code;
+    return finish_stdout(app, e.code);
   } catch (const dist::AgreedError& e) {  // the same error on every rank
     if (dist::is_root()) std::fprintf(stderr, "%s: error: %s\n", command_name(app).c_str(), printable(e.what()).c_str());
     return 1;
@@ -96,5 +109,5 @@ int main(int argc, char** argv) {
     if (!dist::is_root()) std::this_thread::sleep_for(std::chrono::seconds(1));
     dist::abort(command_name(app), printable(e.what()), 1);
   }
-  return 0;
+  return finish_stdout(app, 0);
 }
