@@ -32,24 +32,25 @@ void describe_udc(const std::string& path, const SafeTensors& st) {
     for (size_t e = 0; e < nc; ++e) axis[c] += g.F[size_t(c) * nc + e];
   for (size_t e = 0; e < nc; ++e)
     used += (g.V[e] != 0.5f || g.V[nc + e] != 0.5f || g.V[2 * nc + e] != 0.5f);
-  std::printf("%s: UDC grid, format version %s\n", path.c_str(), st.meta(kUdcFormatKey).c_str());
+  std::printf("%s: UDC grid, format version %s\n", printable(path).c_str(), printable(st.meta(kUdcFormatKey)).c_str());
   std::printf("  resolution      %d^3  (F: U8 3x%dx%dx%d, V: F32 3x%dx%dx%d)\n", g.X, g.X, g.X, g.X, g.X, g.X, g.X);
   std::printf("  flagged edges   %lld  (x %lld, y %lld, z %lld)\n", (long long)(axis[0] + axis[1] + axis[2]),
               (long long)axis[0], (long long)axis[1], (long long)axis[2]);
   std::printf("  cubes with V != 0.5   %lld of %zu\n", (long long)used, nc);
   std::printf("  transform       grid = input * %.17g + (%.17g, %.17g, %.17g)\n", g.transform.scale,
               g.transform.offset[0], g.transform.offset[1], g.transform.offset[2]);
-  std::printf("  source          %s\n", g.source.empty() ? "(none)" : g.source.c_str());
+  std::printf("  source          %s\n", g.source.empty() ? "(none)" : printable(g.source).c_str());
 }
 
 void describe_generic(const std::string& path, const SafeTensors& st) {
-  std::printf("%s: safetensors, %zu tensors\n", path.c_str(), st.tensors().size());
+  std::printf("%s: safetensors, %zu tensors\n", printable(path).c_str(), st.tensors().size());
   for (const auto& t : st.tensors()) {
     std::string shape;
     for (int64_t d : t.second.shape) shape += (shape.empty() ? "" : "x") + std::to_string(d);
-    std::printf("  %-32s %s %s\n", t.first.c_str(), dtype_name(t.second.dtype), shape.c_str());
+    std::printf("  %-32s %s %s\n", printable(t.first).c_str(), dtype_name(t.second.dtype), shape.c_str());
   }
-  for (const auto& m : st.metadata) std::printf("  meta %s = %.80s\n", m.first.c_str(), m.second.c_str());
+  for (const auto& m : st.metadata)  // file bytes: escaped (printable), values cut to 80 bytes
+    std::printf("  meta %s = %s\n", printable(m.first).c_str(), printable(m.second.substr(0, 80)).c_str());
 }
 
 // A genudc checkpoint (run folder .ckpt or model folder .safetensors) is validated before it is
@@ -102,7 +103,7 @@ void describe_mesh(const std::string& path) {
       lo[a] = std::min(lo[a], p[a]);
       hi[a] = std::max(hi[a], p[a]);
     }
-  std::printf("%s: mesh, %zu vertices, %zu triangles\n", path.c_str(), m.vertices.size(), m.faces.size());
+  std::printf("%s: mesh, %zu vertices, %zu triangles\n", printable(path).c_str(), m.vertices.size(), m.faces.size());
   std::printf("  bounds  (%g, %g, %g) .. (%g, %g, %g)\n", lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]);
   const MeshQuality q = mesh_quality(m);
   const MeshProcessStats h = halfedge_view(m);

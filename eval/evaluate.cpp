@@ -76,7 +76,7 @@ std::vector<std::string> list_shape_files(const std::string& dir) {
                            }),
             out.end());
   if (out.size() < before)
-    std::fprintf(stderr, "eval: %s: %zu shapes are there as a mesh and as a .udc grid; using the meshes\n", dir.c_str(),
+    std::fprintf(stderr, "eval: %s: %zu shapes are there as a mesh and as a .udc grid; using the meshes\n", printable(dir).c_str(),
                  before - out.size());
   if (out.empty()) throw FileError(dir, "no meshes (.obj .off .ply .stl .udc) or point clouds (.npy .xyz) in the folder");
   return out;
