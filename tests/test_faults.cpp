@@ -3,23 +3,15 @@
 // Each case asserts the exit status, a one-line message naming the file, and what is left on disk:
 // old outputs intact, nothing half-written under a real name, no visible temporary.
 #include <catch2/catch.hpp>
-#include <fcntl.h>
-#include <signal.h>
-#include <sys/resource.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
-#include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <chrono>
 #include <filesystem>
-#include <functional>
 #include <random>
-#include <thread>
 
 #include <nlohmann/json.hpp>
 
+#include "genudc_run.h"
 #include "nn/checkpoint.h"
 #include "nn/vae.h"
 #include "tensor/rng.h"
@@ -33,75 +25,11 @@
 #include "udc_test_util.h"
 
 using namespace genudc;
+using namespace genudc_run;
 using udc_test::TempDir;
 namespace fs = std::filesystem;
 
 namespace {
-
-struct Run {
-  int exit_code = -1;   // when it exited
-  bool killed = false;  // we sent SIGKILL
-  std::string err;      // its stderr
-};
-
-struct RunOptions {
-  rlim_t fsize_limit = RLIM_INFINITY;
-  bool drop_root = false;                  // as root, become nobody so permissions apply
-  std::function<bool()> kill_when;         // polled every 2 ms; true -> SIGKILL
-  double kill_after_ms = -1;               // then wait this long before the kill
-};
-
-// Runs GENUDC_BINARY with `args` (stdout to /dev/null, stderr captured through a pipe: a pipe is not
-// subject to the child's RLIMIT_FSIZE, a file would be).
-Run run_genudc(const std::vector<std::string>& args, const RunOptions& o = {}) {
-  int fds[2];
-  REQUIRE(::pipe2(fds, O_CLOEXEC) == 0);
-  const pid_t pid = fork();
-  REQUIRE(pid >= 0);
-  if (pid == 0) {
-    const int null = ::open("/dev/null", O_WRONLY);
-    ::dup2(fds[1], 2);
-    ::dup2(null, 1);
-    if (o.fsize_limit != RLIM_INFINITY) {
-      const rlimit lim{o.fsize_limit, o.fsize_limit};
-      ::setrlimit(RLIMIT_FSIZE, &lim);
-    }
-    if (o.drop_root && ::geteuid() == 0 && (::setgid(65534) != 0 || ::setuid(65534) != 0)) _exit(125);
-    std::vector<char*> argv{const_cast<char*>(GENUDC_BINARY)};
-    for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-    argv.push_back(nullptr);
-    ::setenv("OMP_NUM_THREADS", "1", 1);
-    ::execv(GENUDC_BINARY, argv.data());
-    _exit(127);
-  }
-  ::close(fds[1]);
-  ::fcntl(fds[0], F_SETFL, O_NONBLOCK);
-  Run r;
-  auto drain = [&] {
-    char buf[4096];
-    ssize_t n;
-    while ((n = ::read(fds[0], buf, sizeof buf)) > 0) r.err.append(buf, size_t(n));
-  };
-  int status = 0;
-  const auto t0 = std::chrono::steady_clock::now();
-  while (::waitpid(pid, &status, WNOHANG) == 0) {
-    drain();
-    if (o.kill_when && o.kill_when()) {
-      std::this_thread::sleep_for(std::chrono::microseconds(int64_t(o.kill_after_ms * 1000)));
-      ::kill(pid, SIGKILL);
-      r.killed = true;
-      ::waitpid(pid, &status, 0);
-      break;
-    }
-    REQUIRE(std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60));
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  }
-  drain();
-  ::close(fds[0]);
-  if (WIFEXITED(status)) r.exit_code = WEXITSTATUS(status);
-  if (WIFSIGNALED(status) && !r.killed) FAIL("genudc died of signal " << WTERMSIG(status));
-  return r;
-}
 
 RunOptions as_nobody() {
   RunOptions o;
@@ -134,36 +62,10 @@ std::vector<std::string> tiny_training(const TempDir& d, int64_t steps, int64_t 
           "--threads", "1"};
 }
 
-size_t lines(const std::string& s) { return size_t(std::count(s.begin(), s.end(), '\n')); }
-
 size_t occurrences(const std::string& s, const std::string& word) {
   size_t n = 0;
   for (size_t at = s.find(word); at != std::string::npos; at = s.find(word, at + 1)) ++n;
   return n;
-}
-
-// File names in `dir` (recursive, relative), sorted.
-std::vector<std::string> listing(const fs::path& dir) {
-  std::vector<std::string> out;
-  for (const auto& e : fs::recursive_directory_iterator(dir)) out.push_back(fs::relative(e.path(), dir).string());
-  std::sort(out.begin(), out.end());
-  return out;
-}
-
-// No file in `dir` is a visible temporary (hidden ".NAME.tmp-PID-X" ones of a SIGKILLed write may remain).
-void require_no_visible_temporary(const fs::path& dir) {
-  for (const std::string& name : listing(dir)) {
-    INFO(name);
-    const std::string base = fs::path(name).filename().string();
-    if (base[0] != '.') {
-      REQUIRE(!is_temporary_file_name(base));
-      REQUIRE(base.find("tmp") == std::string::npos);
-    }
-  }
-}
-
-std::string tetra_obj() {
-  return "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
 }
 
 }  // namespace

@@ -52,10 +52,10 @@ TEST_CASE("faults: SIGKILL during extract leaves the old mesh or none, never a p
   const std::string mesh = d.write("tet.obj", tetra_obj());
   REQUIRE(run_genudc({"fit", mesh, "-o", d.file("grids"), "-r", "64", "-q"}).exit_code == 0);
   const std::string grid = d.file("grids/tet.udc");
-  fs::create_directory(d.file("out"));
   std::mt19937 gen(3);
-  for (const char* ext : {".obj", ".ply"}) {
-    const std::string out = d.file(std::string("out/tet") + ext);
+  for (const char* ext : {"obj", "ply"}) {
+    const std::string dir = d.file(std::string("out_") + ext), out = dir + "/tet." + ext;
+    fs::create_directory(dir);
     REQUIRE(run_genudc({"extract", grid, "-o", out}).exit_code == 0);
     const std::vector<uint8_t> whole = read_file_bytes(out);  // extraction is deterministic
     int kills = 0;
@@ -65,7 +65,7 @@ TEST_CASE("faults: SIGKILL during extract leaves the old mesh or none, never a p
       RunOptions o;
       const auto t0 = std::chrono::steady_clock::now();
       if (round % 2 == 0) {  // at the moment the temporary appears, or a little later
-        o.kill_when = [&] { return has_hidden_file(d.file("out")); };
+        o.kill_when = [&] { return has_hidden_file(dir); };
         o.kill_after_ms = std::uniform_real_distribution<double>(0, 3)(gen);
       } else {  // anywhere in the run
         o.kill_when = [&] { return std::chrono::steady_clock::now() - t0 > std::chrono::milliseconds(5); };
@@ -74,10 +74,10 @@ TEST_CASE("faults: SIGKILL during extract leaves the old mesh or none, never a p
       const Run r = run_genudc({"extract", grid, "-o", out}, o);
       kills += r.killed;
       INFO("round " << round << (r.killed ? " killed" : " finished"));
-      require_no_visible_temporary(d.file("out"));
+      require_no_visible_temporary(dir);
       if (r.killed && !had) REQUIRE((!fs::exists(out) || read_file_bytes(out) == whole));
       if (fs::exists(out)) REQUIRE(read_file_bytes(out) == whole);
-      REQUIRE(collect_mesh_inputs({d.file("out")}).size() <= 1);  // a leftover is never an input
+      REQUIRE(collect_mesh_inputs({dir}).size() == fs::exists(out));  // a leftover is never an input
     }
     REQUIRE(kills > 0);
     const Run again = run_genudc({"extract", grid, "-o", out});
