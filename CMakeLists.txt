@@ -28,9 +28,9 @@ if(GENUDC_SANITIZE)
   add_compile_definitions(GENUDC_NO_ALLOC_CACHE)
   add_link_options(-fsanitize=address,undefined)
 endif()
-if(GENUDC_FUZZ)
-  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined
-                      -Wno-unknown-warning-option)
+if(GENUDC_FUZZ)  # -O1: the usual libFuzzer level (quick to compile, sanitizers keep their reach); line tables for reports
+  add_compile_options(-O1 -gline-tables-only -fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined -Wno-unknown-warning-option)
   add_compile_definitions(GENUDC_NO_ALLOC_CACHE)
   add_link_options(-fsanitize=address,undefined)
 endif()

@@ -5,7 +5,7 @@ CMAKE   ?= cmake
 GENUDC  := $(BUILD)/genudc
 
 DATA    ?= data
-.PHONY: all deps build test demo bench test-sanitize fuzz clean bench-data-procedural bench-data-real model-chairs-32 model-real-chairs-32 ablation-chairs-32-joint
+.PHONY: all deps build test demo bench test-sanitize fuzz fuzz-build clean bench-data-procedural bench-data-real model-chairs-32 model-real-chairs-32 ablation-chairs-32-joint
 
 all: build
 
@@ -45,13 +45,16 @@ test-sanitize: deps
 	@$(CMAKE) --build build-sanitize -j$(JOBS)
 	cd build-sanitize && OMP_NUM_THREADS=2 ASAN_OPTIONS=detect_leaks=0 GENUDC_QUICK=1 ctest --output-on-failure -j$(JOBS) --timeout 1800
 
-# libFuzzer targets for every loader (docs/robustness.md): clang 14, ASan + UBSan, FUZZ_SECONDS each.
+# libFuzzer targets for every loader (docs/robustness.md): clang 14, ASan + UBSan, -O1, FUZZ_SECONDS each.
+# `make fuzz-build` compiles only the loaders (tests/fuzz/CMakeLists.txt); ccache is used when installed.
 FUZZ_BUILD   ?= build-fuzz
 FUZZ_SECONDS ?= 45
-fuzz: deps
-	@mkdir -p $(FUZZ_BUILD) && $(CMAKE) -S . -B $(FUZZ_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DGENUDC_FUZZ=ON \
+CCACHE_LAUNCHER := $(if $(shell command -v ccache),-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
+fuzz-build: deps
+	@mkdir -p $(FUZZ_BUILD) && $(CMAKE) -S . -B $(FUZZ_BUILD) -DCMAKE_BUILD_TYPE=Fuzz -DGENUDC_FUZZ=ON $(CCACHE_LAUNCHER) \
 	  -DCMAKE_CXX_COMPILER=clang++-14 > $(FUZZ_BUILD)/configure.log 2>&1 || (cat $(FUZZ_BUILD)/configure.log; exit 1)
 	@$(CMAKE) --build $(FUZZ_BUILD) -j$(JOBS) --target genudc_fuzzers
+fuzz: fuzz-build
 	bash tests/fuzz/run.sh $(FUZZ_BUILD) $(FUZZ_SECONDS)
 
 clean:

@@ -1,46 +1,44 @@
 # libFuzzer targets (clang only; configured by `make fuzz` with -DGENUDC_FUZZ=ON, never part of `make test`).
-# Everything in this build is compiled with -fsanitize=fuzzer-no-link,address,undefined (top CMakeLists).
-# The loaders of meshes, .udc and point clouds are small: those targets compile just their sources
-# (minutes less on 2 cores than instrumenting the whole engine); the checkpoint and run-config targets
-# need the tensor / nn libraries and link them.
+# Everything in this build is compiled with -fsanitize=fuzzer-no-link,address,undefined at -O1 (top CMakeLists).
+# Only the loaders are compiled, once, into one small library: the tensor engine's kernels, ops and
+# layers are never built here (the checkpoint target loads into fuzz_model.h's TinyModel, not an
+# nn::Linear, whose forward pulls in the whole engine). tensor/distributed.cpp is its one-process
+# fallback here (the MPI define is set on it in the top folder only).
 set(src ${PROJECT_SOURCE_DIR})
 add_custom_target(genudc_fuzzers)
-add_library(genudc_fuzz_deps INTERFACE)
-target_include_directories(genudc_fuzz_deps INTERFACE ${src} ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(genudc_fuzz_deps INTERFACE nlohmann_json::nlohmann_json Eigen3::Eigen OpenMP::OpenMP_CXX)
 
-# The loaders, compiled once (static libraries of just their sources).
-function(genudc_fuzz_lib name)
-  add_library(${name} STATIC ${ARGN})
-  target_link_libraries(${name} PUBLIC genudc_fuzz_deps)
-endfunction()
-genudc_fuzz_lib(fuzz_lib_fileio ${src}/tensor/fileio.cpp ${src}/tensor/progress.cpp)
-genudc_fuzz_lib(fuzz_lib_mesh ${src}/udc/mesh_io.cpp ${src}/udc/mesh_io_ply.cpp)
-genudc_fuzz_lib(fuzz_lib_udc ${src}/udc/udc_file.cpp ${src}/tensor/safetensors.cpp)
-genudc_fuzz_lib(fuzz_lib_config ${src}/train/run_config.cpp ${src}/train/augment.cpp ${src}/nn/config.cpp)
-target_link_libraries(fuzz_lib_config PUBLIC genudc_tensor)  # ModelConfig::latent_shape
-genudc_fuzz_lib(fuzz_lib_pointcloud ${src}/eval/pointcloud.cpp)
+add_library(genudc_fuzz_loaders STATIC
+  ${src}/tensor/fileio.cpp ${src}/tensor/progress.cpp ${src}/tensor/distributed.cpp    # files, progress, ranks
+  ${src}/tensor/tensor.cpp ${src}/tensor/storage.cpp ${src}/tensor/autograd.cpp ${src}/tensor/rng.cpp
+  ${src}/tensor/safetensors.cpp                                                           # containers
+  ${src}/nn/module.cpp ${src}/nn/adamw.cpp ${src}/nn/checkpoint.cpp ${src}/nn/config.cpp  # checkpoints
+  ${src}/train/run_config.cpp ${src}/train/augment.cpp                                    # run configs
+  ${src}/udc/mesh_io.cpp ${src}/udc/mesh_io_ply.cpp ${src}/udc/udc_file.cpp                # meshes, .udc
+  ${src}/eval/pointcloud.cpp)                                                             # .npy, .xyz
+target_include_directories(genudc_fuzz_loaders PUBLIC ${src} ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(genudc_fuzz_loaders PUBLIC nlohmann_json::nlohmann_json Eigen3::Eigen OpenMP::OpenMP_CXX)
+target_precompile_headers(genudc_fuzz_loaders PRIVATE <nlohmann/json.hpp>)  # 6 of its sources parse JSON
 
-# genudc_add_fuzzer(name main.cpp libraries...)
+# genudc_add_fuzzer(name main.cpp): a libFuzzer executable over the loaders.
 function(genudc_add_fuzzer name main)
   add_executable(fuzz_${name} ${main})
-  target_link_libraries(fuzz_${name} PRIVATE ${ARGN} genudc_fuzz_deps)
+  target_link_libraries(fuzz_${name} PRIVATE genudc_fuzz_loaders)
   target_link_options(fuzz_${name} PRIVATE -fsanitize=fuzzer)
   add_dependencies(genudc_fuzzers fuzz_${name})
 endfunction()
 
 foreach(fmt obj off ply stl)
-  genudc_add_fuzzer(mesh_${fmt} fuzz_mesh.cpp fuzz_lib_mesh fuzz_lib_fileio)
+  genudc_add_fuzzer(mesh_${fmt} fuzz_mesh.cpp)
   target_compile_definitions(fuzz_mesh_${fmt} PRIVATE GENUDC_FUZZ_FORMAT="${fmt}")
 endforeach()
-genudc_add_fuzzer(udc fuzz_udc.cpp fuzz_lib_udc fuzz_lib_fileio)
-genudc_add_fuzzer(run_config fuzz_run_config.cpp fuzz_lib_config fuzz_lib_fileio)
-genudc_add_fuzzer(pointcloud fuzz_pointcloud.cpp fuzz_lib_pointcloud fuzz_lib_fileio)
-genudc_add_fuzzer(checkpoint fuzz_checkpoint.cpp genudc_nn)
+genudc_add_fuzzer(udc fuzz_udc.cpp)
+genudc_add_fuzzer(run_config fuzz_run_config.cpp)
+genudc_add_fuzzer(pointcloud fuzz_pointcloud.cpp)
+genudc_add_fuzzer(checkpoint fuzz_checkpoint.cpp)
 
-# Seed writers (plain programs): the light formats, and checkpoints + run configs (need the nn library).
-add_executable(fuzz_seeds fuzz_seeds.cpp)
-target_link_libraries(fuzz_seeds PRIVATE fuzz_lib_mesh fuzz_lib_udc fuzz_lib_fileio)
-add_executable(fuzz_seeds_nn fuzz_seeds_nn.cpp)
-target_link_libraries(fuzz_seeds_nn PRIVATE fuzz_lib_config genudc_nn genudc_fuzz_deps)
-add_dependencies(genudc_fuzzers fuzz_seeds fuzz_seeds_nn)
+# Seed writers (plain programs over the same library): meshes, .udc, point clouds; checkpoints, run configs.
+foreach(seeds fuzz_seeds fuzz_seeds_nn)
+  add_executable(${seeds} ${seeds}.cpp)
+  target_link_libraries(${seeds} PRIVATE genudc_fuzz_loaders)
+  add_dependencies(genudc_fuzzers ${seeds})
+endforeach()

@@ -3,15 +3,15 @@
 #include <exception>
 
 #include "fuzz_common.h"
+#include "fuzz_model.h"
 #include "nn/checkpoint.h"
 #include "nn/config.h"
-#include "nn/layers.h"
 #include "tensor/rng.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   using namespace genudc;
   static Rng rng(1);
-  static nn::Linear model(nn::LinearOptions(3, 2), rng);
+  static genudc_fuzz::TinyModel model(rng);
   static nn::AdamW optim(model.named_parameters(), nn::AdamWOptions());
   static nn::Ema ema(model, 0.9f);
   const std::string path = genudc_fuzz::write_input(data, size, ".ckpt");

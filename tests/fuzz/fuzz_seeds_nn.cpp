@@ -4,9 +4,9 @@
 // Usage: fuzz_seeds_nn OUT_DIR  -> OUT_DIR/checkpoint/*.ckpt, OUT_DIR/run_config/*.json
 #include <filesystem>
 
+#include "fuzz_model.h"
 #include "nn/checkpoint.h"
 #include "nn/config.h"
-#include "nn/layers.h"
 #include "tensor/fileio.h"
 #include "tensor/rng.h"
 #include "train/run_config.h"
@@ -21,7 +21,7 @@ int main(int argc, char** argv) {
   std::filesystem::create_directories(cfg);
   auto put = [&](const char*, const char* name, const std::string& text) { write_file_atomic((cfg / name).string(), text); };
   Rng rng(7);
-  nn::Linear model(nn::LinearOptions(3, 2), rng);
+  genudc_fuzz::TinyModel model(rng);
   nn::AdamW optim(model.named_parameters(), nn::AdamWOptions());
   nn::Ema ema(model, 0.9f);
   const nn::Metadata meta{{"config", nn::model_config_to_string(nn::ModelConfig())}, {"step", "3"},

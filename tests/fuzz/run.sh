@@ -6,6 +6,9 @@
 # sanitizer report, a hang (-timeout) or an allocation above -malloc_limit_mb leaves
 # BUILD_DIR/fuzz/artifacts/<target>/crash-* (or timeout-*, oom-*) and makes the script exit 1.
 # One line per target: executions survived, corpus size, result.
+# FUZZ_TIMEOUT (default 30) is libFuzzer's -timeout, in wall-clock seconds: raise it for runs at the
+# lowest priority on a loaded machine, where a starved process waits minutes for a core (a false
+# "timeout" finding; every input here takes well under a second of CPU).
 set -uo pipefail
 build=${1:?usage: run.sh BUILD_DIR [SECONDS] [TARGET...]}
 seconds=${2:-45}
@@ -33,7 +36,7 @@ for t in "${targets[@]}"; do
   mkdir -p "$work/corpus/$t" "$work/artifacts/$t"
   log=$work/$t.log
   TMPDIR=$work/tmp ASAN_OPTIONS=detect_leaks=0 OMP_NUM_THREADS=1 "$bin/fuzz_$t" "$work/corpus/$t" "$work/seeds/$t" \
-    -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=1024 -max_len=65536 \
+    -max_total_time="$seconds" -timeout="${FUZZ_TIMEOUT:-30}" -rss_limit_mb=2048 -malloc_limit_mb=1024 -max_len=65536 \
     -print_final_stats=1 -artifact_prefix="$work/artifacts/$t/" > "$log" 2>&1
   rc=$?
   execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$')
