@@ -137,7 +137,7 @@ TEST_CASE("faults: a stdout that cannot be written is one error line and exit 1,
   // and a stdout that works is no error
   const Run ok = run_genudc({"info", mesh}, stdout_to(d.file("info.txt")));
   REQUIRE(ok.exit_code == 0);
-  REQUIRE_THAT(read_file_text(d.file("info.txt")), Catch::Contains("4 vertices, 4 triangles"));
+  REQUIRE_THAT(read_file_text(d.file("info.txt")), Catch::Contains("4 vertices (0 used by no face), 4 triangles"));
 }
 
 TEST_CASE("faults: warnings and listings quoting file names or bytes are escaped, one line each", "[faults][hostile]") {
