@@ -111,6 +111,10 @@ void run_eval(const EvalOptions& o) {
                             {"cd", "squared nearest-neighbour distances, sum of the two directional means"},
                             {"jsd_grid", "28^3 points i/27 - 0.5 within radius 0.5, counts over the set, base 2"},
                             {"nna_tie_rule", "all points at the minimal distance vote equally; at distance 0 the point itself votes too"},
+                            {"memorisation",
+                             "per distance: nn_gen_median (each generated shape to its nearest reference), nn_ref_median (each "
+                             "reference to its nearest other one), novelty = their ratio (~1 for fresh draws, ~0 for copies), "
+                             "copy_share = generated shapes nearer than copy_threshold, the 10th percentile of the references' own"},
                             {"threads", num_threads()}};
     if (p.emd == EmdMethod::auction) {
       const AuctionOptions a;

@@ -21,6 +21,22 @@ struct MmdCov {
 
 MmdCov mmd_cov(const std::vector<double>& d_gr, int n_gen, int n_ref);
 
+// Memorisation, from the same matrices: how far each generated shape lies from its nearest reference,
+// against how far each reference lies from its nearest *other* reference (leave-one-out).
+//   nn_gen_median: median over generated shapes of min_r D_gr[g, r]
+//   nn_ref_median: median over references of min_{r' != r} D_rr[r, r']
+//   ratio = nn_gen_median / nn_ref_median: about 1 (or more) for shapes drawn afresh from the data's
+//         distribution, near 0 for copies of the references.
+//   copy_share: share of generated shapes nearer to a reference than the 10th percentile of the
+//         references' leave-one-out distances (closer than 90 % of references are to any other one);
+//         about 0.1 for fresh draws, 1 for a generator that returns training shapes.
+struct Novelty {
+  double nn_gen_median = 0, nn_ref_median = 0, ratio = 0, copy_share = 0, copy_threshold = 0;
+  std::vector<double> nn_gen;  // per generated shape
+};
+// d_rr needs n_ref >= 2.
+Novelty novelty(const std::vector<double>& d_rr, const std::vector<double>& d_gr, int n_gen, int n_ref);
+
 // d_rr (n_ref x n_ref), d_gg (n_gen x n_gen), d_gr (n_gen x n_ref); diagonals are ignored.
 double one_nna(const std::vector<double>& d_rr, const std::vector<double>& d_gg, const std::vector<double>& d_gr,
                int n_gen, int n_ref);

@@ -149,6 +149,14 @@ EvalResult evaluate(const EvalSet& gen, const EvalSet& ref, const EvalProtocol& 
     r.values["mmd_" + key] = mc.mmd;
     r.values["cov_" + key] = mc.cov;
     r.values["nna_" + key] = one_nna(d_rr, d_gg, d_gr, ng, nr);
+    if (nr >= 2 && key != "lfd") {
+      const Novelty nv = novelty(d_rr, d_gr, ng, nr);
+      r.values["nn_gen_median_" + key] = nv.nn_gen_median;
+      r.values["nn_ref_median_" + key] = nv.nn_ref_median;
+      if (nv.nn_ref_median > 0) r.values["novelty_" + key] = nv.ratio;
+      r.values["copy_share_" + key] = nv.copy_share;
+      r.values["copy_threshold_" + key] = nv.copy_threshold;
+    }
     r.seconds[key] = seconds_since(t0);
   };
   if (p.metrics.count("cd")) {
@@ -222,6 +230,13 @@ std::string format_table(const EvalResult& r, const std::string& row_name) {
                 cells[1].c_str(), cells[2].c_str(), cells[3].c_str(), cells[4].c_str(), cells[5].c_str(), cells[6].c_str(),
                 cells[7].c_str(), cells[8].c_str(), cells[9].c_str());
   out += line;
+  if (r.values.count("copy_share_cd")) {
+    std::snprintf(line, sizeof line,
+                  "%-12s | memorisation (CD x1e3): nearest reference median %s vs references' own %s (ratio %s), copies %s %%\n", "",
+                  cell("nn_gen_median_cd", 1e3, "%.3f").c_str(), cell("nn_ref_median_cd", 1e3, "%.3f").c_str(),
+                  cell("novelty_cd", 1, "%.2f").c_str(), cell("copy_share_cd", 100, "%.1f").c_str());
+    out += line;
+  }
   if (r.values.count("clean_median") || r.values.count("upright")) {
     std::snprintf(line, sizeof line, "%-12s | small pieces: median %s %%, mean %s %%, shapes <= 1 %%: %s %% | upright %s %%\n", "",
                   cell("clean_median", 100, "%.2f").c_str(), cell("clean_mean", 100, "%.2f").c_str(),

@@ -67,6 +67,33 @@ TEST_CASE("1-NNA: constructed cases and the tie rule", "[metrics]") {
   REQUIRE(one_nna(mat(pr, pr), mat(pg, pg), mat(pg, pr), int(pg.size()), int(pr.size())) == Approx(0.5));
 }
 
+TEST_CASE("novelty: copies, fresh draws and the hand-computed threshold", "[metrics]") {
+  // References on a line, spacing 1 apart except one close pair: leave-one-out distances
+  // {0.25, 0.25, 1, 1, 1, 1, 1, 1, 1, 1} (10 references: 10th percentile = 0.25, median 1).
+  std::vector<double> ref = {0, 0.25};
+  for (int i = 1; i <= 8; ++i) ref.push_back(0.25 + i);
+  const std::vector<double> d_rr = abs_matrix(ref, ref);
+  // Copies: every generated shape on a reference (nearest distance 0).
+  const std::vector<double> copies = {ref[3], ref[5], ref[7]};
+  const Novelty c = novelty(d_rr, abs_matrix(copies, ref), 3, 10);
+  REQUIRE(c.copy_threshold == Approx(0.25));
+  REQUIRE(c.nn_ref_median == Approx(1.0));
+  REQUIRE(c.nn_gen_median == 0.0);
+  REQUIRE(c.ratio == 0.0);
+  REQUIRE(c.copy_share == 1.0);
+  // Halfway between references: nearest distance 0.5 each, no copies, ratio 0.5; one at 0.1 from a
+  // reference is a copy (0.1 < 0.25).
+  const std::vector<double> mid = {1.75, 2.75, 3.75, 4.35};
+  const Novelty m = novelty(d_rr, abs_matrix(mid, ref), 4, 10);
+  const std::vector<double> want = {0.5, 0.5, 0.5, 0.1};
+  for (size_t i = 0; i < want.size(); ++i) REQUIRE(m.nn_gen[i] == Approx(want[i]));
+  REQUIRE(m.nn_gen_median == Approx(0.5));
+  REQUIRE(m.ratio == Approx(0.5));
+  REQUIRE(m.copy_share == Approx(0.25));
+  REQUIRE_THROWS_AS(novelty({0}, {0}, 1, 1), std::invalid_argument);
+  REQUIRE_THROWS_AS(novelty(d_rr, abs_matrix(mid, ref), 3, 10), std::invalid_argument);
+}
+
 TEST_CASE("jsd: identical = 0, disjoint = 1, hand-computed mixture", "[metrics]") {
   const PointCloud a = {{0.1f, 0.2f, -0.1f}, {0.3f, 0.0f, 0.1f}, {-0.2f, -0.2f, 0.2f}};
   REQUIRE(jsd_between_sets({a, a}, {a, a}) == Approx(0).margin(1e-12));
