@@ -3,7 +3,8 @@
 # recorded config, seeds, step counts and thread counts, exports it and evaluates it (docs/results.md).
 # Each stage runs the config's steps on the thread count the shipped model was trained with; exact
 # resume makes the shipped run's pieces (refiner 800 + 1600 steps, diffusion 5000 + 7000) equal to one
-# run each, so the exported weights should be the same bits (compare with cmp). Env: DATA (default
+# run each, so the exported weights should be the same bits: the script ends with `genudc info
+# --compare` of each exported file against models/NAME. Env: DATA (default
 # data/), RUNS (default runs/).
 #
 #   chairs-32        procedural chairs (bench/benchmark_data.sh procedural), configs/chairs-32.json
@@ -69,4 +70,13 @@ else
     "$GENUDC" eval --gen "$RUN/samples" --ref "$RUN/ref_$side" --metrics $METRICS --threads 2 --json "$RUN/eval_$side.json"
   done
 fi
-echo "retrained $NAME in $RUN (model folder: $RUN/model); compare with models/$NAME"
+# The shipped weights, tensor by tensor (metadata such as the run folder's config text may differ).
+if [ -d "$HERE/models/$NAME" ]; then
+  same=yes
+  for f in "$HERE/models/$NAME"/*.safetensors; do
+    "$GENUDC" info "$RUN/model/$(basename "$f")" --compare "$f" || same=no
+  done
+  echo "retrained $NAME in $RUN (model folder: $RUN/model); tensors identical to models/$NAME: $same"
+else
+  echo "retrained $NAME in $RUN (model folder: $RUN/model)"
+fi

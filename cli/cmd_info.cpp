@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <set>
 
 #include "command.h"
 #include "nn/checkpoint.h"
@@ -120,6 +121,42 @@ void describe_mesh(const std::string& path) {
               (long long)h.split_faces, (long long)h.flipped_faces);
 }
 
+// `--compare B`: are two safetensors files (checkpoints, model weights, .udc grids) the same numbers?
+// Tensors are compared by name, dtype, shape and bytes; metadata entries that differ are listed (a
+// retrained checkpoint may carry another run's config text beside the same weights). Exit status 1
+// when any tensor differs or is missing on one side.
+int compare_safetensors(const std::string& a_path, const std::string& b_path) {
+  const SafeTensors a = load_safetensors(a_path), b = load_safetensors(b_path);
+  int64_t same = 0;
+  std::vector<std::string> differ;
+  for (const auto& [name, ta] : a.tensors()) {
+    const auto it = b.tensors().find(name);
+    if (it == b.tensors().end()) {
+      differ.push_back(name + " (only in " + a_path + ")");
+    } else if (ta.dtype != it->second.dtype || ta.shape != it->second.shape || ta.bytes != it->second.bytes) {
+      int64_t elems = 0;  // bytes that differ, for the message
+      for (size_t i = 0; i < std::min(ta.bytes.size(), it->second.bytes.size()); ++i) elems += ta.bytes[i] != it->second.bytes[i];
+      differ.push_back(name + (ta.shape != it->second.shape ? " (shape)" : " (" + std::to_string(elems) + " of " + std::to_string(ta.bytes.size()) + " bytes)"));
+    } else {
+      ++same;
+    }
+  }
+  for (const auto& kv : b.tensors())
+    if (!a.has(kv.first)) differ.push_back(kv.first + " (only in " + b_path + ")");
+  std::printf("%s vs %s: %lld tensors identical, %zu differ\n", printable(a_path).c_str(), printable(b_path).c_str(),
+              (long long)same, differ.size());
+  for (const std::string& d : differ) std::printf("  differs: %s\n", printable(d).c_str());
+  std::set<std::string> keys;
+  for (const auto& m : a.metadata) keys.insert(m.first);
+  for (const auto& m : b.metadata) keys.insert(m.first);
+  for (const std::string& k : keys) {
+    const auto ia = a.metadata.find(k), ib = b.metadata.find(k);
+    if (ia == a.metadata.end() || ib == b.metadata.end() || ia->second != ib->second)
+      std::printf("  metadata differs: %s\n", printable(k).c_str());
+  }
+  return differ.empty() ? 0 : 1;
+}
+
 void run_info(const std::string& path) {
   if (is_mesh_file(path)) return describe_mesh(path);
   describe_safetensors(path, load_safetensors(path));
@@ -127,8 +164,14 @@ void run_info(const std::string& path) {
 
 CommandRegistrar reg("info", "Describe a .udc file (or another safetensors file, or a mesh)", [](CLI::App& cmd) {
   auto path = std::make_shared<std::string>();
+  auto other = std::make_shared<std::string>();
   cmd.add_option("file", *path, "File to describe")->required();
-  cmd.callback([path] { run_info(*path); });
+  cmd.add_option("--compare", *other,
+                 "Compare with this safetensors file instead: tensors by bytes, metadata by key (exit 1 if a tensor differs)");
+  cmd.callback([path, other] {
+    if (other->empty()) return run_info(*path);
+    if (const int rc = compare_safetensors(*path, *other)) throw ExitCode{rc};
+  });
 });
 
 }  // namespace

@@ -186,3 +186,30 @@ TEST_CASE("faults: warnings and listings quoting file names or bytes are escaped
     REQUIRE(text.find("\nb") == std::string::npos);  // the quoted newline did not start a line
   }
 }
+
+TEST_CASE("info --compare: the same tensors exit 0 whatever the metadata, a changed one exits 1 naming it", "[faults][cli]") {
+  TempDir d;
+  const float w[3] = {1, 2, 3}, w2[3] = {1, 2, 3.5f}, b[1] = {7};
+  auto write = [&](const std::string& name, const float* wv, const std::string& meta) {
+    SafeTensors st;
+    st.metadata["run_config"] = meta;
+    st.add("w", DType::F32, {3}, wv);
+    st.add("b", DType::F32, {1}, b);
+    save_safetensors(d.file(name), st);
+  };
+  write("a.safetensors", w, "steps 5000");
+  write("same.safetensors", w, "steps 12000");
+  write("other.safetensors", w2, "steps 5000");
+  const Run same = run_genudc({"info", d.file("a.safetensors"), "--compare", d.file("same.safetensors")},
+                              stdout_to(d.file("same.txt")));
+  INFO(same.err);
+  REQUIRE(same.exit_code == 0);
+  const std::string same_text = read_file_text(d.file("same.txt"));
+  REQUIRE_THAT(same_text, Catch::Contains("2 tensors identical, 0 differ") && Catch::Contains("metadata differs: run_config"));
+  const Run other = run_genudc({"info", d.file("a.safetensors"), "--compare", d.file("other.safetensors")},
+                               stdout_to(d.file("other.txt")));
+  REQUIRE(other.exit_code == 1);
+  const std::string other_text = read_file_text(d.file("other.txt"));
+  REQUIRE_THAT(other_text, Catch::Contains("1 tensors identical, 1 differ") && Catch::Contains("differs: w (1 of 12 bytes)"));
+  REQUIRE(other_text.find("metadata differs") == std::string::npos);
+}
