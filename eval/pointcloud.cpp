@@ -44,20 +44,21 @@ std::string npy_field(const std::string& header, const std::string& key, const s
 }
 
 // The float the metrics compute with: finite, and within kMaxPointCoordinate so that squared distances
-// and their sums stay finite in float (a double such as 1e39 is finite, its float is not).
-float checked_coordinate(double v, const std::string& path, const std::string& where) {
+// and their sums stay finite in float (a double such as 1e39 is finite, its float is not). `where` names
+// the place ("point 3: ", "line 7: ") and is only built for an error (it is called per coordinate).
+template <class Where>
+float checked_coordinate(double v, const std::string& path, const Where& where) {
   const float f = float(v);
-  if (!std::isfinite(f)) throw FileError(path, where + "non-finite value (as float32, the type the metrics use)");
+  if (!std::isfinite(f)) throw FileError(path, where() + "non-finite value (as float32, the type the metrics use)");
   if (std::fabs(f) > kMaxPointCoordinate) {
     char buf[32];
     std::snprintf(buf, sizeof buf, "%.6g", v);
-    throw FileError(path, where + "coordinate " + buf + " exceeds 1e12 in magnitude");
+    throw FileError(path, where() + "coordinate " + buf + " exceeds 1e12 in magnitude");
   }
   return f;
 }
 
-PointCloud read_npy(const std::string& path) {
-  const std::vector<uint8_t> bytes = read_file_bytes(path);
+PointCloud parse_npy(const std::vector<uint8_t>& bytes, const std::string& path) {
   if (bytes.size() < 10 || std::memcmp(bytes.data(), "\x93NUMPY", 6) != 0) throw FileError(path, "not a .npy file (bad magic)");
   const int major = bytes[6];
   size_t header_len, header_at;
@@ -105,13 +106,13 @@ PointCloud read_npy(const std::string& path) {
     } else {
       std::memcpy(&v, d + 8 * i, 8);
     }
-    pc[i / 3][i % 3] = checked_coordinate(v, path, "point " + std::to_string(i / 3) + ": ");
+    pc[i / 3][i % 3] = checked_coordinate(v, path, [&] { return "point " + std::to_string(i / 3) + ": "; });
   }
   return pc;
 }
 
-PointCloud read_xyz(const std::string& path) {
-  const std::string text = read_file_text(path);
+PointCloud parse_xyz(const std::vector<uint8_t>& bytes, const std::string& path) {
+  const std::string text(bytes.begin(), bytes.end());
   PointCloud pc;
   size_t line_no = 0, at = 0;
   while (at < text.size()) {
@@ -131,7 +132,7 @@ PointCloud read_xyz(const std::string& path) {
       char* next = nullptr;
       const double v = std::strtod(s, &next);
       if (next == s) throw FileError(path, "line " + std::to_string(line_no) + ": expected 3 numbers");
-      p[k] = checked_coordinate(v, path, "line " + std::to_string(line_no) + ": ");
+      p[k] = checked_coordinate(v, path, [&] { return "line " + std::to_string(line_no) + ": "; });
       s = next;
     }
     pc.push_back(p);
@@ -145,9 +146,13 @@ PointCloud read_xyz(const std::string& path) {
 bool is_point_cloud_path(const std::string& path) { return ends_with(path, ".npy") || ends_with(path, ".xyz"); }
 
 PointCloud read_point_cloud(const std::string& path) {
-  if (ends_with(path, ".npy")) return read_npy(path);
-  if (ends_with(path, ".xyz")) return read_xyz(path);
-  throw FileError(path, "not a point cloud (expected .npy or .xyz)");
+  const bool npy = ends_with(path, ".npy");
+  if (!npy && !ends_with(path, ".xyz")) throw FileError(path, "not a point cloud (expected .npy or .xyz)");
+  return parse_point_cloud(read_file_bytes(path), npy, path);
+}
+
+PointCloud parse_point_cloud(const std::vector<uint8_t>& bytes, bool npy, const std::string& source) {
+  return npy ? parse_npy(bytes, source) : parse_xyz(bytes, source);
 }
 
 void check_cloud(const PointCloud& pc, const char* what) {

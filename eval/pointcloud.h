@@ -1,6 +1,7 @@
 // Point clouds for the metrics: reading (.npy N x 3 float32/float64, .xyz text), normalisations, and
 // the pairwise-matrix driver every distance shares.
 #pragma once
+#include <cstdint>
 #include <functional>
 #include <string>
 #include <vector>
@@ -18,6 +19,9 @@ using PointCloud = std::vector<Vec3f>;
 // header, dtype, shape, truncation, a non-numeric line or a non-finite value.
 // Coordinates are checked as float32 (the type the metrics use): finite and |x| <= kMaxPointCoordinate.
 PointCloud read_point_cloud(const std::string& path);
+// The same parse on bytes already in memory (read_point_cloud reads the file, then calls this; the fuzz
+// target feeds it directly). `npy` selects the format; errors name `source`.
+PointCloud parse_point_cloud(const std::vector<uint8_t>& bytes, bool npy, const std::string& source);
 constexpr float kMaxPointCoordinate = 1e12f;  // well inside chamfer_prepare's 1e15 padding
 // Entry guard of the metrics: throws std::invalid_argument "<what>: point i has a coordinate that is
 // NaN, infinite or beyond 1e12" (the loaders already refuse such files; this catches computed clouds).

@@ -88,11 +88,19 @@ static void check_config(const SafeTensors& st, const std::string& expected) {
                                  ", expected " + json_excerpt(pw));
 }
 
-Metadata load_checkpoint(const std::string& path, Module& model, const LoadOptions& opt) {
-  const SafeTensors st = load_safetensors(path);
+static void check_format(const SafeTensors& st) {
   auto fmt = st.metadata.find("format");
   if (fmt == st.metadata.end() || fmt->second != kFormat)
-    throw FileError(path, std::string("not a genudc checkpoint (metadata 'format' is not '") + kFormat + "')");
+    throw FileError(st.source, std::string("not a genudc checkpoint (metadata 'format' is not '") + kFormat + "')");
+}
+
+Metadata load_checkpoint(const std::string& path, Module& model, const LoadOptions& opt) {
+  return load_checkpoint(load_safetensors(path), model, opt);
+}
+
+Metadata load_checkpoint(const SafeTensors& st, Module& model, const LoadOptions& opt) {
+  const std::string& path = st.source;
+  check_format(st);
   if (!opt.expected_config.empty()) check_config(st, opt.expected_config);
 
   // Validate everything before touching the model.
@@ -118,11 +126,10 @@ Metadata load_checkpoint(const std::string& path, Module& model, const LoadOptio
   return st.metadata;
 }
 
-Metadata read_checkpoint_metadata(const std::string& path) {
-  const SafeTensors st = load_safetensors(path);
-  auto fmt = st.metadata.find("format");
-  if (fmt == st.metadata.end() || fmt->second != kFormat)
-    throw FileError(path, std::string("not a genudc checkpoint (metadata 'format' is not '") + kFormat + "')");
+Metadata read_checkpoint_metadata(const std::string& path) { return checkpoint_metadata(load_safetensors(path)); }
+
+Metadata checkpoint_metadata(const SafeTensors& st) {
+  check_format(st);
   return st.metadata;
 }
 

@@ -19,6 +19,7 @@
 
 namespace genudc {
 class Rng;
+class SafeTensors;
 }
 
 namespace genudc::nn {
@@ -38,6 +39,10 @@ struct LoadOptions {
 Metadata load_checkpoint(const std::string& path, Module& model, const LoadOptions& opt = {});
 // Only the metadata (e.g. to read the config before building the model). Validates the container.
 Metadata read_checkpoint_metadata(const std::string& path);
+// The same two on a container already parsed (parse_safetensors; errors name st.source): the path
+// versions above read and parse the file, then call these. One parse serves several loads (the fuzz target).
+Metadata load_checkpoint(const SafeTensors& st, Module& model, const LoadOptions& opt = {});
+Metadata checkpoint_metadata(const SafeTensors& st);
 
 // Metadata entries for readers, with errors that name the file and the key (never map::at / stoll):
 // FileError "<path>: metadata has no 'key'" or "<path>: metadata 'key' is not a whole number >= min: '...'".

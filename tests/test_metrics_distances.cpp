@@ -432,6 +432,11 @@ TEST_CASE("pointcloud: .npy and .xyz are read and validated", "[metrics]") {
   REQUIRE(b[1][2] == 0.125f);
   REQUIRE(c.size() == 2);
   REQUIRE(c[1][0] == 4.5f);
+  // The in-memory parse (what read_point_cloud runs on the file's bytes; the fuzz target's entry).
+  REQUIRE(parse_point_cloud(read_file_bytes(p8), true, "mem.npy") == b);
+  REQUIRE(parse_point_cloud(read_file_bytes(px), false, "mem.xyz") == c);
+  REQUIRE_THROWS_WITH(parse_point_cloud(read_file_bytes(px), true, "mem.npy"), Catch::StartsWith("mem.npy: ") &&
+                                                                                   Catch::Contains("magic"));
   const std::string bad = tmp_path("bad.npy");
   auto expect_error = [&](const std::string& bytes, const std::string& what) {
     write_bytes(bad, bytes);

@@ -100,6 +100,20 @@ TEST_CASE("checkpoint: round trip of parameters, optimiser state, EMA and metada
   for (size_t i = 0; i < pa.size(); ++i) REQUIRE(pa[i].second.to_vector() == pb[i].second.to_vector());
   REQUIRE(read_checkpoint_metadata(path).at("format") == "genudc-checkpoint-1");
   REQUIRE_THROWS_AS(rng_state_from_string("12:34", restored), std::invalid_argument);
+
+  // The entries on a parsed container (what the path versions call; the fuzz target's entry) load the same.
+  const SafeTensors st = parse_safetensors(read_file_bytes(path), path);
+  REQUIRE(checkpoint_metadata(st) == read_checkpoint_metadata(path));
+  Rng rng_c(3);
+  UNet3d c(kCfg, kIo, rng_c);
+  AdamW opt_c(c.named_parameters(), AdamWOptions(1e-2f));
+  Ema ema_c(c, 0.9f);
+  lo.optimizer = &opt_c;
+  lo.ema = &ema_c;
+  REQUIRE(load_checkpoint(st, c, lo) == meta);
+  REQUIRE(opt_c.step_count() == opt_b.step_count());
+  const NamedTensors pc = c.named_parameters();
+  for (size_t i = 0; i < pb.size(); ++i) REQUIRE(pc[i].second.to_vector() == pb[i].second.to_vector());
 }
 
 TEST_CASE("checkpoint: corrupted files are rejected with one line naming the file", "[nn][checkpoint]") {
@@ -179,11 +193,16 @@ TEST_CASE("checkpoint: corrupted files are rejected with one line naming the fil
     LoadOptions lo;
     lo.expected_config = config_json(other);
     REQUIRE(load_error(good, target, lo) == good + ": the checkpoint's config differs at '/heads': it has 2, expected 1");
+    const SafeTensors parsed = parse_safetensors(bytes, "in-memory.ckpt");  // errors name the container's source
+    REQUIRE_THROWS_WITH(load_checkpoint(parsed, target, lo), "in-memory.ckpt: the checkpoint's config differs at "
+                                                             "'/heads': it has 2, expected 1");
     SafeTensors st = load_safetensors(good);
     st.metadata.erase("format");
     const std::string p = dir.file("noformat.safetensors");
     save_safetensors(p, st);
     REQUIRE_THAT(load_error(p, target), Catch::StartsWith(p + ": not a genudc checkpoint"));
+    st.source = "in-memory.ckpt";
+    REQUIRE_THROWS_WITH(checkpoint_metadata(st), Catch::StartsWith("in-memory.ckpt: not a genudc checkpoint"));
     const std::string q = dir.file("absent.safetensors");
     REQUIRE_THAT(load_error(q, target), Catch::StartsWith(q + ": "));
   }

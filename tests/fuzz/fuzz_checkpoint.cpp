@@ -1,5 +1,8 @@
 // libFuzzer target: checkpoint loading (container, metadata, tensors, optimiser and EMA state, the
-// config check) into a tiny model, plus the metadata readers the trainer and sampler use.
+// config check) into a tiny model, plus the metadata readers the trainer and sampler use. The input is
+// parsed once (parse_safetensors, what load_safetensors runs on the file's bytes) and that container
+// goes through every reader: the path versions of load_checkpoint / read_checkpoint_metadata are these
+// same functions after the file read, so parsing the bytes three times would test nothing more.
 #include <exception>
 
 #include "fuzz_common.h"
@@ -7,6 +10,7 @@
 #include "nn/checkpoint.h"
 #include "nn/config.h"
 #include "tensor/rng.h"
+#include "tensor/safetensors.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   using namespace genudc;
@@ -14,12 +18,18 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   static genudc_fuzz::TinyModel model(rng);
   static nn::AdamW optim(model.named_parameters(), nn::AdamWOptions());
   static nn::Ema ema(model, 0.9f);
-  const std::string path = genudc_fuzz::write_input(data, size, ".ckpt");
+  static const std::string expected_config = nn::model_config_to_string(nn::ModelConfig());
+  SafeTensors st;
   try {
-    const nn::Metadata m = nn::read_checkpoint_metadata(path);
-    (void)nn::metadata_int(m, "step", path);
+    st = parse_safetensors(std::vector<uint8_t>(data, data + size), "fuzz.ckpt");
+  } catch (const std::exception&) {
+    return 0;
+  }
+  try {
+    const nn::Metadata m = nn::checkpoint_metadata(st);
+    (void)nn::metadata_int(m, "step", st.source);
     Rng r(2);
-    nn::rng_state_from_string(nn::metadata_entry(m, "rng", path), r);
+    nn::rng_state_from_string(nn::metadata_entry(m, "rng", st.source), r);
   } catch (const std::exception&) {
   }
   for (int variant = 0; variant < 2; ++variant) {
@@ -28,9 +38,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       if (variant == 1) {
         opt.optimizer = &optim;
         opt.ema = &ema;
-        opt.expected_config = nn::model_config_to_string(nn::ModelConfig());
+        opt.expected_config = expected_config;
       }
-      nn::load_checkpoint(path, model, opt);
+      nn::load_checkpoint(st, model, opt);
     } catch (const std::exception&) {
     }
   }

@@ -1,5 +1,6 @@
-// libFuzzer target: point clouds (.npy when the input starts with the npy magic, else .xyz), then the
-// metrics' entry on what loaded: every coordinate finite and within kMaxPointCoordinate.
+// libFuzzer target: point clouds (.npy when the input starts with the npy magic, else .xyz), parsed in
+// memory by parse_point_cloud (what read_point_cloud runs on the file's bytes), then the metrics'
+// entry on what loaded: every coordinate finite and within kMaxPointCoordinate.
 #include <cstring>
 #include <exception>
 
@@ -8,10 +9,9 @@
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const bool npy = size >= 6 && std::memcmp(data, "\x93NUMPY", 6) == 0;
-  const std::string path = genudc_fuzz::write_input(data, size, npy ? ".npy" : ".xyz");
   genudc::PointCloud pc;
   try {
-    pc = genudc::read_point_cloud(path);
+    pc = genudc::parse_point_cloud(std::vector<uint8_t>(data, data + size), npy, npy ? "fuzz.npy" : "fuzz.xyz");
   } catch (const std::exception&) {
     return 0;
   }
