@@ -9,6 +9,8 @@
 # FUZZ_TIMEOUT (default 30) is libFuzzer's -timeout, in wall-clock seconds: raise it for runs at the
 # lowest priority on a loaded machine, where a starved process waits minutes for a core (a false
 # "timeout" finding; every input here takes well under a second of CPU).
+# FUZZ_ARGS: extra libFuzzer flags for every target, e.g. FUZZ_ARGS=-runs=500000 (stop after that many
+# executions instead of SECONDS).
 # -max_len is per target (max_len_of below; FUZZ_MAX_LEN overrides it for every target): a few times the
 # largest seed, so that inputs stay cheap; the shared meshes are copied as seeds when they fit in it.
 set -uo pipefail
@@ -46,7 +48,7 @@ for t in "${targets[@]}"; do
   log=$work/$t.log
   TMPDIR=$work/tmp ASAN_OPTIONS=detect_leaks=0 OMP_NUM_THREADS=1 "$bin/fuzz_$t" "$work/corpus/$t" "$work/seeds/$t" \
     -max_total_time="$seconds" -timeout="${FUZZ_TIMEOUT:-30}" -rss_limit_mb=2048 -malloc_limit_mb=1024 -max_len="$(max_len_of "$t")" \
-    -print_final_stats=1 -artifact_prefix="$work/artifacts/$t/" > "$log" 2>&1
+    -print_final_stats=1 -artifact_prefix="$work/artifacts/$t/" ${FUZZ_ARGS:-} > "$log" 2>&1
   rc=$?
   execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$')
   n=$(ls "$work/corpus/$t" | wc -l)
