@@ -36,7 +36,7 @@ TriMesh parse_obj(const char* b, const char* e, const std::string& src) {
       for (int c = 0; c < 3; ++c) {
         if (!parse_double(tok[1 + c].first, tok[1 + c].second, p[c]))
           throw FileError(src, at_line(lr.line_no) + "bad vertex coordinate '" + token_str(tok[1 + c]) + "'");
-        check_coordinate(p[c], src, at_line(lr.line_no));
+        check_coordinate(p[c], src, "line", lr.line_no);
       }
       m.vertices.push_back(p);
     } else if (key == "f") {
@@ -106,9 +106,9 @@ TriMesh parse_off(const char* b, const char* e, const std::string& src) {
       !parse_int64(counts[1].first, counts[1].second, nf) || nv < 0 || nf < 0)
     throw FileError(src, at_line(lr.line_no) + "bad OFF counts line");
   if (nv > INT32_MAX || nf > INT32_MAX) throw FileError(src, "OFF counts too large");
-  // A vertex line takes at least 6 bytes ("0 0 0\n"), a face line 4 ("1 0\n"): counts beyond half the
-  // file size cannot be real, and are refused before allocating (a truncated file says so below).
-  if (nv > (e - b) / 2 || nf > (e - b) / 2)
+  // A vertex line takes at least 6 bytes ("0 0 0\n"), a face line 4 ("1 0\n"; the last line may lack its
+  // '\n'): counts the file cannot hold are refused before allocating (a truncated file says so below).
+  if (6 * nv + 4 * nf > (e - b) + 1)
     throw FileError(src, "OFF header counts (" + std::to_string(nv) + " vertices, " + std::to_string(nf) +
                              " faces) exceed what the file's " + std::to_string(e - b) + " bytes can hold");
   m.vertices.resize(size_t(nv));
@@ -120,7 +120,7 @@ TriMesh parse_off(const char* b, const char* e, const std::string& src) {
     for (int c = 0; c < 3; ++c) {
       if (!parse_double(tok[c].first, tok[c].second, m.vertices[size_t(i)][c]))
         throw FileError(src, at_line(lr.line_no) + "bad vertex coordinate '" + token_str(tok[c]) + "'");
-      check_coordinate(m.vertices[size_t(i)][c], src, at_line(lr.line_no));
+      check_coordinate(m.vertices[size_t(i)][c], src, "line", lr.line_no);
     }
   }
   std::vector<int64_t> poly;
@@ -192,7 +192,6 @@ TriMesh parse_stl_binary(const uint8_t* b, size_t size, const std::string& src) 
   Welder w(m);
   m.faces.reserve(n);
   w.ids.reserve(size_t(n) * 2);
-  const std::string where;
   for (uint32_t t = 0; t < n; ++t) {
     const uint8_t* rec = b + 84 + 50ULL * t + 12;  // skip the normal
     Tri tri;
@@ -200,7 +199,7 @@ TriMesh parse_stl_binary(const uint8_t* b, size_t size, const std::string& src) 
       float xyz[3];
       std::memcpy(xyz, rec + 12 * c, 12);
       Vec3d p{xyz[0], xyz[1], xyz[2]};
-      for (double v : p) check_coordinate(v, src, "triangle " + std::to_string(t) + ": ");
+      for (double v : p) check_coordinate(v, src, "triangle", t);
       tri[c] = w.id(p);
     }
     m.faces.push_back(tri);
@@ -232,7 +231,7 @@ TriMesh parse_stl_ascii(const char* b, const char* e, const std::string& src) {
       for (int c = 0; c < 3; ++c) {
         if (!parse_double(tok[1 + c].first, tok[1 + c].second, p[c]))
           throw FileError(src, at_line(lr.line_no) + "bad vertex coordinate '" + token_str(tok[1 + c]) + "'");
-        check_coordinate(p[c], src, at_line(lr.line_no));
+        check_coordinate(p[c], src, "line", lr.line_no);
       }
       tri[corner++] = w.id(p);
     } else if (key == "endfacet") {
@@ -297,7 +296,7 @@ void validate_mesh(const TriMesh& m) {
   const std::string& src = m.source.empty() ? std::string("<mesh>") : m.source;
   if (m.faces.empty()) throw FileError(src, m.vertices.empty() ? "no vertices and no faces" : "no faces");
   for (size_t i = 0; i < m.vertices.size(); ++i)
-    for (double v : m.vertices[i]) check_coordinate(v, src, "vertex " + std::to_string(i) + ": ");
+    for (double v : m.vertices[i]) check_coordinate(v, src, "vertex", int64_t(i));
   const int64_t nv = int64_t(m.vertices.size());
   for (size_t f = 0; f < m.faces.size(); ++f)
     for (int32_t idx : m.faces[f])

@@ -136,7 +136,7 @@ void read_ply_body(Reader& rd, const std::vector<PlyElement>& elements, TriMesh&
           const double v = rd.read(pr.type);
           for (int c = 0; c < 3; ++c)
             if (is_vertex && xyz[c] == int(k)) {
-              check_coordinate(v, src, "vertex " + std::to_string(i) + ": ");
+              check_coordinate(v, src, "vertex", int64_t(i));
               m.vertices[size_t(i)][c] = v;
             }
           continue;

@@ -68,7 +68,6 @@ inline std::string token_str(const std::pair<const char*, const char*>& t) {
   return s.size() > 40 ? s.substr(0, 40) + "..." : s;
 }
 
-// Checks one coordinate; `where` prefixes the message.
 // "1e+39", "-2.5": for messages (std::to_string would print 40 digits).
 inline std::string short_number(double v) {
   char buf[32];
@@ -76,10 +75,13 @@ inline std::string short_number(double v) {
   return buf;
 }
 
-inline void check_coordinate(double v, const std::string& source, const std::string& where) {
+// Checks one coordinate of the place "<what> <n>" ("line 7", "vertex 3", "triangle 0"), which prefixes
+// the message; the text is only built for an error, as this runs for every coordinate read.
+inline void check_coordinate(double v, const std::string& source, const char* what, int64_t n) {
+  if (std::isfinite(v) && std::fabs(v) <= kMaxMeshCoordinate) return;
+  const std::string where = std::string(what) + " " + std::to_string(n) + ": ";
   if (!std::isfinite(v)) throw FileError(source, where + "coordinate is NaN or infinite");
-  if (std::fabs(v) > kMaxMeshCoordinate)
-    throw FileError(source, where + "coordinate " + short_number(v) + " exceeds 1e15 in magnitude");
+  throw FileError(source, where + "coordinate " + short_number(v) + " exceeds 1e15 in magnitude");
 }
 
 // Appends the fan triangulation of polygon `poly` (already 0-based, checked later).
