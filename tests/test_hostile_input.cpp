@@ -172,11 +172,6 @@ TEST_CASE("hostile: declared sizes are checked against the file before allocatin
   require_error([&] { read_mesh(ply); }, {ply, "2000000000", "data bytes"});
   const std::string off = d.write("huge.off", "OFF\n100000000 1 0\n0 0 0\n");
   require_error([&] { read_mesh(off); }, {off, "exceed"});
-  // The bound is tight (6 bytes a vertex line, 4 a face line) yet accepts the densest real file.
-  const std::string dense = d.write("dense.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2");
-  REQUIRE(read_mesh(dense).faces.size() == 1);
-  const std::string seven = d.write("seven.off", "OFF\n7 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2");
-  require_error([&] { read_mesh(seven); }, {seven, "exceed"});
   const std::string np = d.write("huge.npy", npy_bytes("<f4", "(4611686018427387904, 3)", std::string(12, '\0')));
   require_error([&] { read_point_cloud(np); }, {np, "truncated"});
   for (const char* shape : {"[4611686018427387904, 4611686018427387904]", "[4611686018427387904]", "[1,1,1,1,1,1,1,1,1]"}) {

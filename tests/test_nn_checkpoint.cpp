@@ -101,19 +101,26 @@ TEST_CASE("checkpoint: round trip of parameters, optimiser state, EMA and metada
   REQUIRE(read_checkpoint_metadata(path).at("format") == "genudc-checkpoint-1");
   REQUIRE_THROWS_AS(rng_state_from_string("12:34", restored), std::invalid_argument);
 
-  // The entries on a parsed container (what the path versions call; the fuzz target's entry) load the same.
+  // The entries on a parsed container (what the path versions call; the fuzz target's entry) load the
+  // same as the path versions: c from the container, d from the file.
   const SafeTensors st = parse_safetensors(read_file_bytes(path), path);
   REQUIRE(checkpoint_metadata(st) == read_checkpoint_metadata(path));
-  Rng rng_c(3);
-  UNet3d c(kCfg, kIo, rng_c);
-  AdamW opt_c(c.named_parameters(), AdamWOptions(1e-2f));
-  Ema ema_c(c, 0.9f);
+  Rng rng_c(3), rng_d(4);
+  UNet3d c(kCfg, kIo, rng_c), d(kCfg, kIo, rng_d);
+  AdamW opt_c(c.named_parameters(), AdamWOptions(1e-2f)), opt_d(d.named_parameters(), AdamWOptions(1e-2f));
+  Ema ema_c(c, 0.9f), ema_d(d, 0.9f);
   lo.optimizer = &opt_c;
   lo.ema = &ema_c;
   REQUIRE(load_checkpoint(st, c, lo) == meta);
-  REQUIRE(opt_c.step_count() == opt_b.step_count());
-  const NamedTensors pc = c.named_parameters();
-  for (size_t i = 0; i < pb.size(); ++i) REQUIRE(pc[i].second.to_vector() == pb[i].second.to_vector());
+  lo.optimizer = &opt_d;
+  lo.ema = &ema_d;
+  REQUIRE(load_checkpoint(path, d, lo) == meta);
+  REQUIRE(opt_c.step_count() == 2);
+  REQUIRE(opt_d.step_count() == 2);
+  const NamedTensors pc = c.named_parameters(), pd = d.named_parameters();
+  for (size_t i = 0; i < pc.size(); ++i) REQUIRE(pc[i].second.to_vector() == pd[i].second.to_vector());
+  for (size_t i = 0; i < pc.size(); ++i)
+    REQUIRE(ema_c.shadow()[i].second.to_vector() == ema_d.shadow()[i].second.to_vector());
 }
 
 TEST_CASE("checkpoint: corrupted files are rejected with one line naming the file", "[nn][checkpoint]") {

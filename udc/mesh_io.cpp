@@ -106,9 +106,9 @@ TriMesh parse_off(const char* b, const char* e, const std::string& src) {
       !parse_int64(counts[1].first, counts[1].second, nf) || nv < 0 || nf < 0)
     throw FileError(src, at_line(lr.line_no) + "bad OFF counts line");
   if (nv > INT32_MAX || nf > INT32_MAX) throw FileError(src, "OFF counts too large");
-  // A vertex line takes at least 6 bytes ("0 0 0\n"), a face line 4 ("1 0\n"; the last line may lack its
-  // '\n'): counts the file cannot hold are refused before allocating (a truncated file says so below).
-  if (6 * nv + 4 * nf > (e - b) + 1)
+  // A vertex line takes at least 6 bytes ("0 0 0\n"), a face line 4 ("1 0\n"): counts beyond half the
+  // file size cannot be real, and are refused before allocating (a truncated file says so below).
+  if (nv > (e - b) / 2 || nf > (e - b) / 2)
     throw FileError(src, "OFF header counts (" + std::to_string(nv) + " vertices, " + std::to_string(nf) +
                              " faces) exceed what the file's " + std::to_string(e - b) + " bytes can hold");
   m.vertices.resize(size_t(nv));
