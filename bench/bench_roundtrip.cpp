@@ -79,7 +79,7 @@ void run_bench_roundtrip(BenchRoundTripOptions o) {
                           {"fscore_half_cell", r.f_half_cell()},
                           {"fscore_one_cell", r.f_one_cell()},
                           {"chamfer_l1_cells", r.l1_cells()},
-                          {"edge_chamfer_unit_diag2", r.edge_chamfer()},
+                          {"edge_chamfer_unit_diag2", json_number_or_null(r.edge_chamfer())},
                           {"edge_fscore", r.edge_f()},
                           {"components", q.components},
                           {"boundary_edges", q.boundary_edges},
@@ -97,7 +97,7 @@ void run_bench_roundtrip(BenchRoundTripOptions o) {
     std::printf("| **%s** (%zu meshes) | | %.4f | %.4f | %.4f | %.4f | %.2e | %.4f | | | | | %.2f |\n", label,
                 files.size(), s[kNc], s[kF05], s[kF1], s[kCd], s[kEcd], s[kEf], s[kFit]);
     summary[label] = {{"normal_consistency", s[kNc]}, {"fscore_half_cell", s[kF05]}, {"fscore_one_cell", s[kF1]},
-                      {"chamfer_l1_cells", s[kCd]},   {"edge_chamfer_unit_diag2", s[kEcd]},
+                      {"chamfer_l1_cells", s[kCd]},   {"edge_chamfer_unit_diag2", json_number_or_null(s[kEcd])},
                       {"edge_fscore", s[kEf]},        {"fit_cpu_ms", s[kFit]}};
   }
   if (!o.json.empty()) {

@@ -68,7 +68,7 @@ void run_roundtrip(const RoundTripOptions& o) {
                         {"normal_consistency_ba", r.surface.nc_ba},
                         {"fscore_half_cell", fscore(r.surface.fscore[0])},
                         {"fscore_one_cell", fscore(r.surface.fscore[1])},
-                        {"edge_chamfer_unit_diag2", e.ecd},
+                        {"edge_chamfer_unit_diag2", json_number_or_null(e.ecd)},
                         {"edge_fscore", {{"f", e.f()}, {"precision", e.precision}, {"recall", e.recall},
                                          {"threshold_unit_diag", kEdgeFThreshold}}},
                         {"edge_samples_in", e.edge_samples_a},

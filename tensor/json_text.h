@@ -43,6 +43,12 @@ inline std::string json_text(const nlohmann::json& j, int indent = -1) {
   return j.dump(indent, ' ', false, nlohmann::json::error_handler_t::replace);
 }
 
+// A metric that may be undefined (NaN, e.g. the edge Chamfer of an output without edge samples):
+// the number, or null, so the summary is written instead of refused.
+inline nlohmann::json json_number_or_null(double x) {
+  return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(nullptr);
+}
+
 inline std::string json_excerpt(const nlohmann::json& j) {
   std::string s = j.dump(-1, ' ', true, nlohmann::json::error_handler_t::replace);  // ASCII: no raw bytes
   return s.size() > 80 ? s.substr(0, 77) + "..." : s;

@@ -131,6 +131,9 @@ TEST_CASE("hostile: no output holds NaN or infinity", "[hostile]") {
   TempDir d;
   require_error([&] { json_text(nlohmann::json{{"cd", {1.0, std::nan("")}}}); }, {"NaN or infinite", "/cd/1"});
   require_error([&] { json_text(nlohmann::json{{"x", INFINITY}}, 2); }, {"/x"});
+  // An undefined metric is written as null (the round trip's edge Chamfer without output edge samples).
+  REQUIRE(json_text(nlohmann::json{{"ecd", json_number_or_null(std::nan(""))}, {"cd", json_number_or_null(0.5)}}) ==
+          R"({"cd":0.5,"ecd":null})");
   TriMesh m;
   m.vertices = {{0, 0, 0}, {1, NAN, 0}, {0, 1, 0}};
   m.faces = {{0, 1, 2}};
