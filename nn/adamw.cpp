@@ -19,6 +19,29 @@ AdamW::AdamW(NamedTensors params, const AdamWOptions& opt) : params_(std::move(p
   }
 }
 
+namespace {
+
+// Every parameter cut into pieces of at most kChunk elements, in parameter order. The partition
+// depends on the shapes only (not on the thread count), so per-chunk partial sums combined in chunk
+// order give the same bits for any number of threads; element-wise passes are exact anyway. The
+// loops over chunks are schedule(dynamic): a preempted thread's chunks go to the others.
+constexpr int64_t kChunk = 16384;
+struct Chunk {
+  int tensor;
+  int64_t lo, hi;
+};
+std::vector<Chunk> chunks_of(const std::vector<int64_t>& numels) {
+  std::vector<Chunk> out;
+  for (size_t t = 0; t < numels.size(); ++t)
+    for (int64_t lo = 0; lo < numels[t]; lo += kChunk) out.push_back({int(t), lo, std::min(numels[t], lo + kChunk)});
+  return out;
+}
+
+// Below this many elements in all, a pass runs on one thread (one wake-up costs more than the work).
+constexpr int64_t kParallelFloats = 65536;
+
+}  // namespace
+
 void AdamW::step() {
   const profiler::OpScope prof("adamw");
   ++step_;
@@ -31,24 +54,34 @@ void AdamW::step() {
   const float bias2_sqrt = float(std::sqrt(1.0 - std::pow(b2, double(step_))));
   const float neg_step_size = float(-(lr / bias1));
   const float eps = float(opt_.eps());
+  // Per parameter: its gradient (contiguous, or undefined: no update, as PyTorch) and size.
+  std::vector<Tensor> grads(params_.size());
+  std::vector<int64_t> numels(params_.size());
+  int64_t total = 0;
   for (size_t i = 0; i < params_.size(); ++i) {
-    Tensor& p = params_[i].second;
-    const Tensor g = p.grad();
-    if (!g.defined()) continue;  // as PyTorch: no gradient, no update
-    const Tensor gc = g.contiguous();
-    float* P = p.data();
-    float* M = m_[i].data();
-    float* V = v_[i].data();
-    const float* G = gc.data();
-    const int64_t n = p.numel();
-    profiler::add_float_traffic(7.0 * double(n));  // P, M, V, G read; P, M, V written
-#pragma omp parallel for simd schedule(static) if (n > 65536)
-    for (int64_t j = 0; j < n; ++j) {
-      P[j] *= decay;                                   // param.mul_(1 - lr * wd)
-      M[j] = M[j] * beta1 + one_minus_b1 * G[j];       // exp_avg.mul_(b1).add_(g, alpha=1-b1)
+    const Tensor g = params_[i].second.grad();
+    if (g.defined()) grads[i] = g.contiguous();
+    numels[i] = g.defined() ? params_[i].second.numel() : 0;
+    total += numels[i];
+    profiler::add_float_traffic(7.0 * double(numels[i]));  // P, M, V, G read; P, M, V written
+  }
+  const std::vector<Chunk> chunks = chunks_of(numels);
+  const int64_t nc = int64_t(chunks.size());
+  profiler::Region region("adamw");
+#pragma omp parallel for schedule(dynamic) firstprivate(region) if (total > kParallelFloats)
+  for (int64_t c = 0; c < nc; ++c) {
+    const Chunk& k = chunks[size_t(c)];
+    float* P = params_[size_t(k.tensor)].second.data();
+    float* M = m_[size_t(k.tensor)].data();
+    float* V = v_[size_t(k.tensor)].data();
+    const float* G = grads[size_t(k.tensor)].data();
+#pragma omp simd
+    for (int64_t j = k.lo; j < k.hi; ++j) {
+      P[j] *= decay;                                     // param.mul_(1 - lr * wd)
+      M[j] = M[j] * beta1 + one_minus_b1 * G[j];         // exp_avg.mul_(b1).add_(g, alpha=1-b1)
       V[j] = V[j] * beta2 + one_minus_b2 * G[j] * G[j];  // exp_avg_sq.mul_(b2).addcmul_(g, g, value=1-b2)
       const float denom = std::sqrt(V[j]) / bias2_sqrt + eps;
-      P[j] = P[j] + neg_step_size * M[j] / denom;     // param.addcdiv_(exp_avg, denom, value=-step_size)
+      P[j] = P[j] + neg_step_size * M[j] / denom;  // param.addcdiv_(exp_avg, denom, value=-step_size)
     }
   }
 }
@@ -84,29 +117,50 @@ void AdamW::load_state(const NamedTensors& state, int64_t step) {
 
 float clip_grad_norm(const std::vector<Tensor>& params, float max_norm) {
   const profiler::OpScope prof("clip_grad_norm");
-  double sq = 0;
+  std::vector<Tensor> grads;
   for (const Tensor& p : params) {
-    const Tensor g = p.grad();
+    Tensor g = p.grad();
     if (!g.defined()) continue;
-    const Tensor gc = g.contiguous();
-    const float* G = gc.data();
-    profiler::add_float_traffic(double(gc.numel()));
-    for (int64_t j = 0; j < gc.numel(); ++j) sq += double(G[j]) * G[j];
+    if (!g.is_contiguous()) {  // made contiguous in place, so that the scaling below reaches it
+      g = g.contiguous();
+      Tensor(p).set_grad(g);
+    }
+    grads.push_back(g);
   }
+  std::vector<int64_t> numels;
+  int64_t total = 0;
+  for (const Tensor& g : grads) total += numels.emplace_back(g.numel());
+  const std::vector<Chunk> chunks = chunks_of(numels);
+  const int64_t nc = int64_t(chunks.size());
+  std::vector<double> part(chunks.size());
+  profiler::add_float_traffic(double(total));
+  {
+    profiler::Region region("clip_grad_norm.sum");
+#pragma omp parallel for schedule(dynamic) firstprivate(region) if (total > kParallelFloats)
+    for (int64_t c = 0; c < nc; ++c) {
+      const Chunk& k = chunks[size_t(c)];
+      const float* G = grads[size_t(k.tensor)].data();
+      double s = 0;
+#pragma omp simd reduction(+ : s)
+      for (int64_t j = k.lo; j < k.hi; ++j) s += double(G[j]) * G[j];
+      part[size_t(c)] = s;
+    }
+  }
+  double sq = 0;
+  for (double s : part) sq += s;  // chunk order: the same bits for any thread count
   const float norm = float(std::sqrt(sq));
   const float coef = max_norm / (norm + 1e-6f);
-  if (coef < 1.0f)
-    for (const Tensor& p : params) {
-      Tensor g = p.grad();
-      if (!g.defined()) continue;
-      if (!g.is_contiguous()) {
-        g = g.contiguous();
-        Tensor(p).set_grad(g);
-      }
-      float* G = g.data();
-      profiler::add_float_traffic(2.0 * double(g.numel()));
-      for (int64_t j = 0; j < g.numel(); ++j) G[j] *= coef;
+  if (coef < 1.0f) {
+    profiler::add_float_traffic(2.0 * double(total));
+    profiler::Region region("clip_grad_norm.scale");
+#pragma omp parallel for schedule(dynamic) firstprivate(region) if (total > kParallelFloats)
+    for (int64_t c = 0; c < nc; ++c) {
+      const Chunk& k = chunks[size_t(c)];
+      float* G = grads[size_t(k.tensor)].data();
+#pragma omp simd
+      for (int64_t j = k.lo; j < k.hi; ++j) G[j] *= coef;
     }
+  }
   return norm;
 }
 
@@ -115,17 +169,22 @@ Ema::Ema(const Module& model, float decay) : decay_(decay) {
   for (auto& [name, p] : model.named_parameters()) shadow_.emplace_back(name, p.clone());
 }
 
-// The module's parameters, checked against the shadow's names and shapes.
-static NamedTensors matching_params(const Module& model, const NamedTensors& shadow) {
-  NamedTensors params = model.named_parameters();
+// Throws unless `params` has the shadow's names and shapes, in its order.
+static void check_matching(const NamedTensors& params, const NamedTensors& shadow) {
   if (params.size() != shadow.size())
-    throw std::invalid_argument("Ema: the module has " + std::to_string(params.size()) + " parameters, the EMA " +
+    throw std::invalid_argument("Ema: " + std::to_string(params.size()) + " parameters, the EMA has " +
                                 std::to_string(shadow.size()));
   for (size_t i = 0; i < params.size(); ++i) {
     if (params[i].first != shadow[i].first)
       throw std::invalid_argument("Ema: parameter '" + params[i].first + "', expected '" + shadow[i].first + "'");
     check_same_shape("Ema '" + params[i].first + "'", params[i].second.shape(), shadow[i].second.shape());
   }
+}
+
+// The module's parameters, checked against the shadow's names and shapes.
+static NamedTensors matching_params(const Module& model, const NamedTensors& shadow) {
+  NamedTensors params = model.named_parameters();
+  check_matching(params, shadow);
   return params;
 }
 
@@ -133,13 +192,20 @@ void Ema::update(const Module& model) {
   const profiler::OpScope prof("ema");
   const NamedTensors params = matching_params(model, shadow_);
   const float d = decay_;
-  for (size_t i = 0; i < params.size(); ++i) {
-    const float* P = params[i].second.data();
-    float* S = shadow_[i].second.data();
-    const int64_t n = params[i].second.numel();
-    profiler::add_float_traffic(3.0 * double(n));
-#pragma omp parallel for simd schedule(static) if (n > 65536)
-    for (int64_t j = 0; j < n; ++j) S[j] = d * S[j] + (1.0f - d) * P[j];
+  std::vector<int64_t> numels;
+  int64_t total = 0;
+  for (const auto& [name, p] : params) total += numels.emplace_back(p.numel());
+  profiler::add_float_traffic(3.0 * double(total));
+  const std::vector<Chunk> chunks = chunks_of(numels);
+  const int64_t nc = int64_t(chunks.size());
+  profiler::Region region("ema");
+#pragma omp parallel for schedule(dynamic) firstprivate(region) if (total > kParallelFloats)
+  for (int64_t c = 0; c < nc; ++c) {
+    const Chunk& k = chunks[size_t(c)];
+    const float* P = params[size_t(k.tensor)].second.data();
+    float* S = shadow_[size_t(k.tensor)].second.data();
+#pragma omp simd
+    for (int64_t j = k.lo; j < k.hi; ++j) S[j] = d * S[j] + (1.0f - d) * P[j];
   }
 }
 

@@ -8,6 +8,7 @@
 #include "profiler.h"
 #include "rng.h"
 #include "storage.h"
+#include "strided_copy.h"
 
 namespace genudc {
 
@@ -207,9 +208,7 @@ std::vector<float> Tensor::to_vector() const {
     if (!out.empty()) std::memcpy(out.data(), data(), out.size() * sizeof(float));
     return out;
   }
-  const float* p = data();
-  size_t k = 0;
-  for_each_offset(shape(), strides(), [&](int64_t off) { out[k++] = p[off]; });
+  strided_copy(shape(), out.data(), contiguous_strides(shape()), data(), strides());
   return out;
 }
 
@@ -256,9 +255,13 @@ void Tensor::copy_(const Tensor& src) {
     if (numel()) std::memmove(dst, src.data(), size_t(numel()) * sizeof(float));
     return;
   }
+  if (impl_->storage != src.impl()->storage) {
+    strided_copy(shape(), dst, strides(), src.data(), src.strides());
+    return;
+  }
+  // The same storage: the views may overlap, so read everything first.
   const std::vector<float> v = src.to_vector();
-  size_t k = 0;
-  for_each_offset(shape(), strides(), [&](int64_t off) { dst[off] = v[k++]; });
+  strided_copy(shape(), dst, strides(), v.data(), contiguous_strides(shape()));
 }
 
 void Tensor::fill_(float value) {

@@ -1,0 +1,59 @@
+#include "tensor/strided_copy.h"
+
+#include <cstring>
+
+namespace genudc {
+
+CopyGeom coalesce_copy(const Shape& shape, const std::array<int64_t, kMaxRank>& dst_strides,
+                       const std::array<int64_t, kMaxRank>& src_strides) {
+  CopyGeom g;
+  for (int d = 0; d < shape.rank; ++d) {
+    if (shape[d] == 1) continue;
+    const int r = g.rank;
+    if (r > 0 && g.dst[r - 1] == dst_strides[d] * shape[d] && g.src[r - 1] == src_strides[d] * shape[d]) {
+      g.ext[r - 1] *= shape[d];  // the previous (outer) dim and this one walk memory as one
+      g.dst[r - 1] = dst_strides[d];
+      g.src[r - 1] = src_strides[d];
+      continue;
+    }
+    g.ext[r] = shape[d];
+    g.dst[r] = dst_strides[d];
+    g.src[r] = src_strides[d];
+    ++g.rank;
+  }
+  return g;
+}
+
+void strided_copy(const Shape& shape, float* dst, const std::array<int64_t, kMaxRank>& dst_strides, const float* src,
+                  const std::array<int64_t, kMaxRank>& src_strides) {
+  const int64_t n = shape.numel();
+  if (n == 0) return;
+  const CopyGeom g = coalesce_copy(shape, dst_strides, src_strides);
+  if (g.rank == 0) {
+    *dst = *src;
+    return;
+  }
+  const int inner = g.rank - 1;
+  const int64_t row = g.ext[inner], rows = n / row;
+  const int64_t dstep = g.dst[inner], sstep = g.src[inner];
+  const bool unit = dstep == 1 && sstep == 1;
+#pragma omp parallel for schedule(static) if (n > (1 << 17) && rows > 1)
+  for (int64_t r = 0; r < rows; ++r) {
+    int64_t rest = r, doff = 0, soff = 0;  // row r's offsets: its index over the outer dims, last fastest
+    for (int d = inner - 1; d >= 0; --d) {
+      const int64_t i = rest % g.ext[d];
+      rest /= g.ext[d];
+      doff += i * g.dst[d];
+      soff += i * g.src[d];
+    }
+    float* out = dst + doff;
+    const float* in = src + soff;
+    if (unit) {
+      std::memcpy(out, in, size_t(row) * sizeof(float));
+    } else {
+      for (int64_t j = 0; j < row; ++j) out[j * dstep] = in[j * sstep];
+    }
+  }
+}
+
+}  // namespace genudc

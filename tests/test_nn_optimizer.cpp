@@ -1,0 +1,124 @@
+// The optimizer passes over all parameters at once, in chunks (nn/adamw.cpp): AdamW and the EMA
+// against scalar references of torch.optim.AdamW's update and of the moving average, parameters
+// without a gradient, and clip_grad_norm's norm and scaling with the same bits for 1 and 2 threads.
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <memory>
+
+#include "nn/adamw.h"
+#include "nn/layers.h"
+#include "tensor/cpu.h"
+#include "tensor/rng.h"
+
+using namespace genudc;
+using namespace genudc::nn;
+
+namespace {
+
+// Two Linear layers, 300x300 and 4x3 (90,000 + 312 + 15 scalars: the passes run in parallel and cut
+// the big weight into several chunks); the second layer gets no gradient when `partial`.
+struct Net : Module {
+  Linear *big, *small;
+  explicit Net(uint64_t seed) {
+    Rng rng(seed);
+    big = &register_module("big", std::make_unique<Linear>(LinearOptions(300, 300), rng));
+    small = &register_module("small", std::make_unique<Linear>(LinearOptions(3, 4), rng));
+  }
+  void set_grads(uint64_t seed, bool partial) {
+    Rng rng(seed);
+    for (auto& [name, p] : named_parameters())
+      if (!partial || name.rfind("small", 0) != 0) p.set_grad(Tensor::uniform(p.shape(), -0.1f, 0.1f, rng));
+  }
+};
+
+std::vector<float> flat(const NamedTensors& ts) {
+  std::vector<float> out;
+  for (auto& [n, t] : ts)
+    for (float v : t.to_vector()) out.push_back(v);
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("optimizer: AdamW and the EMA match their scalar updates, 1 and 2 threads alike", "[nn][threads]") {
+  const int threads = num_threads();
+  std::vector<std::vector<float>> runs;
+  for (int t : {1, 2}) {
+    set_num_threads(t);
+    Net a(1), ref(1);
+    Ema ema(a, 0.9f);
+    std::vector<float> shadow = flat(ema.shadow());
+    AdamW opt(a.named_parameters(), AdamWOptions(1e-2).weight_decay(0.1));
+    std::vector<std::vector<float>> m, v;  // the reference's state, per parameter
+    for (auto& [n, p] : ref.named_parameters()) {
+      m.emplace_back(size_t(p.numel()), 0.0f);
+      v.emplace_back(size_t(p.numel()), 0.0f);
+    }
+    for (int step = 1; step <= 3; ++step) {
+      const bool partial = step == 2;  // the small layer has no gradient at step 2: no AdamW update
+      a.set_grads(10 + step, partial);
+      ref.set_grads(10 + step, partial);
+      opt.step();
+      ema.update(a);
+      // torch.optim.AdamW, one element at a time, in float with the scalars formed in double
+      const NamedTensors rp = ref.named_parameters();
+      for (size_t i = 0; i < rp.size(); ++i) {
+        Tensor p = rp[i].second;
+        if (!p.grad().defined()) continue;
+        const std::vector<float> g = p.grad().to_vector();
+        float* P = p.data();
+        const float bias2_sqrt = float(std::sqrt(1.0 - std::pow(0.999, step)));
+        const float step_size = float(1e-2 / (1.0 - std::pow(0.9, step)));
+        for (size_t j = 0; j < g.size(); ++j) {
+          P[j] *= float(1.0 - 1e-2 * 0.1);
+          m[i][j] = m[i][j] * 0.9f + float(1.0 - 0.9) * g[j];
+          v[i][j] = v[i][j] * 0.999f + float(1.0 - 0.999) * g[j] * g[j];
+          P[j] = P[j] + -step_size * m[i][j] / (std::sqrt(v[i][j]) / bias2_sqrt + 1e-8f);
+        }
+      }
+      const std::vector<float> pa = flat(a.named_parameters()), pr = flat(ref.named_parameters());
+      // (not bit for bit: the compiler may contract a * b + c into an FMA in one loop and not the other)
+      for (size_t j = 0; j < pa.size(); ++j) REQUIRE(pa[j] == Approx(pr[j]).margin(1e-7));
+      const std::vector<float> got = flat(ema.shadow());
+      for (size_t j = 0; j < pa.size(); ++j) {
+        shadow[j] = 0.9f * shadow[j] + (1.0f - 0.9f) * pa[j];
+        REQUIRE(got[j] == Approx(shadow[j]).margin(1e-7));
+        shadow[j] = got[j];
+      }
+    }
+    REQUIRE(flat(ema.shadow()) != flat(a.named_parameters()));  // the EMA lags the parameters
+    runs.push_back(flat(a.named_parameters()));
+  }
+  set_num_threads(threads);
+  REQUIRE(runs[0] == runs[1]);
+}
+
+TEST_CASE("optimizer: clip_grad_norm sums in double, scales exactly, same bits for 1 and 2 threads", "[nn][threads]") {
+  const int threads = num_threads();
+  std::vector<float> norms, grads;
+  for (int t : {1, 2}) {
+    set_num_threads(t);
+    Net a(1);
+    a.set_grads(7, true);
+    const std::vector<float> before = flat([&] {
+      NamedTensors g;
+      for (auto& [n, p] : a.named_parameters())
+        if (p.grad().defined()) g.emplace_back(n, p.grad());
+      return g;
+    }());
+    double sq = 0;
+    for (float x : before) sq += double(x) * x;
+    const float norm = clip_grad_norm(a.parameters(), 1.0f);
+    REQUIRE(double(norm) == Approx(std::sqrt(sq)).epsilon(1e-7));
+    REQUIRE(norm > 1.0f);  // so it clipped
+    const float coef = 1.0f / (norm + 1e-6f);
+    const std::vector<float> after = a.big->weight.grad().to_vector();
+    for (size_t j = 0; j < after.size(); ++j) REQUIRE(after[j] == before[j] * coef);
+    REQUIRE_FALSE(a.small->weight.grad().defined());
+    norms.push_back(norm);
+    grads.insert(grads.end(), after.begin(), after.end());
+  }
+  set_num_threads(threads);
+  REQUIRE(norms[0] == norms[1]);
+  REQUIRE(std::equal(grads.begin(), grads.begin() + grads.size() / 2, grads.begin() + grads.size() / 2));
+}
