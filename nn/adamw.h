@@ -5,7 +5,9 @@
 //   p -= lr * weight_decay * p                          (decoupled decay)
 //   m = b1 m + (1 - b1) g;  v = b2 v + (1 - b2) g^2
 //   p -= lr / (1 - b1^t) * m / (sqrt(v / (1 - b2^t)) + eps)
-// Deterministic: element-wise loops with static schedules only.
+// Each pass (norm, clipping, AdamW, EMA) is one parallel loop over all parameters cut into fixed chunks
+// of at most 16384 elements. Deterministic: the element-wise updates are exact in any order, and the
+// norm adds per-chunk partial sums in chunk order, so its bits do not depend on the thread count.
 #pragma once
 #include <array>
 #include <cstdint>
@@ -51,7 +53,7 @@ class AdamW {
 };
 
 // Scales all gradients by max_norm / (norm + 1e-6) when their global L2 norm exceeds max_norm.
-// Returns the norm before clipping (accumulated in double, in parameter order: deterministic).
+// Returns the norm before clipping: squares summed in double per chunk, the chunk sums added in order.
 float clip_grad_norm(const std::vector<Tensor>& params, float max_norm);
 
 // Exponential moving average of a module's parameters: shadow = decay * shadow + (1 - decay) * p.
