@@ -27,6 +27,13 @@ std::vector<std::vector<int64_t>> all_indices(const Shape& shape) {
   return out;
 }
 
+// t[idx] through its strides (Tensor::at takes a braced list).
+float elem(const Tensor& t, const std::vector<int64_t>& idx) {
+  int64_t off = 0;
+  for (size_t d = 0; d < idx.size(); ++d) off += idx[d] * t.strides()[d];
+  return t.data()[off];
+}
+
 // The views a copy meets: the whole tensor, channel slices (concat at batch > 1), a slice of the
 // last dim (rows shorter than the tensor's), a permutation (unit stride lost), a size-1 batch.
 std::vector<Tensor> views_of(const Tensor& t) {
@@ -43,13 +50,13 @@ TEST_CASE("strided copy: matches the element-by-element copy over views", "[tens
     const Tensor c = src.contiguous();
     REQUIRE(c.shape() == src.shape());
     const auto idx = all_indices(src.shape());
-    for (size_t k = 0; k < idx.size(); ++k) REQUIRE(c.data()[k] == src.at(idx[k]));
+    for (size_t k = 0; k < idx.size(); ++k) REQUIRE(c.data()[k] == elem(src, idx[k]));
     Tensor dst_base = Tensor::zeros(base.shape());
     for (Tensor dst : views_of(dst_base)) {
       if (dst.shape() != src.shape()) continue;
       dst_base.fill_(-7.0f);  // src is in (-1, 1): what changed was written
       dst.copy_(src);
-      for (const auto& i : idx) REQUIRE(dst.at(i) == src.at(i));
+      for (const auto& i : idx) REQUIRE(elem(dst, i) == elem(src, i));
       int64_t written = 0;  // and nothing outside the view
       for (float v : dst_base.to_vector()) written += v != -7.0f;
       REQUIRE(written == dst.numel());
