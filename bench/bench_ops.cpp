@@ -3,8 +3,8 @@
 // GroupNorm, GEMM; the list is bench/op_shapes.h, which the kernel tests check shape by shape), forward
 // and forward+backward, median of R repeats after a warm-up. Prints ms, GFLOP/s and % of the FMA peak measured at start; GroupNorm also in GB/s against
 // the measured copy bandwidth. --load K repeats each pass beside K competing busy loops (bench/busy_load.h)
-// and prints the slowdown against the quiet pass. --precision bf16 times the conv3d cases in fp32 and in
-// bf16 (AVX512-BF16), the two alternating repeat by repeat, and prints the bf16 / fp32 speed ratio.
+// and prints the slowdown against the quiet pass. --precision bf16 times the conv3d and GEMM cases in fp32
+// and in bf16 (AVX512-BF16), the two alternating repeat by repeat, and prints the bf16 / fp32 speed ratio.
 // bench/torch_compare.py runs the same shapes in PyTorch.
 #include <algorithm>
 #include <chrono>
@@ -39,7 +39,7 @@ struct BenchOptions {
   int repeats = 5;
   int load = 0;                // competing busy loops for the second measurement of each pass
   std::string clock = "wall";  // or "cpu": this thread's CPU time (1 thread only)
-  std::string precision = "fp32";  // or "bf16": the conv3d cases in fp32 and bf16, side by side
+  std::string precision = "fp32";  // or "bf16": the conv3d and GEMM cases in fp32 and bf16, side by side
 };
 
 // One benchmark case: a name, its JSON fields, and the work of each pass.
@@ -49,7 +49,7 @@ struct Case {
   double flops_fwd = 0, flops_fwdbwd = 0;  // useful FLOPs per pass
   double bytes_fwd = 0, bytes_fwdbwd = 0;  // minimal streamed bytes (memory-bound ops), else 0
   std::function<void()> fwd, fwdbwd;
-  std::function<void()> fwd_bf16, fwdbwd_bf16;  // the same passes in bf16 (conv3d cases only)
+  std::function<void()> fwd_bf16, fwdbwd_bf16;  // the same passes in bf16 (conv3d and GEMM cases only)
 };
 
 Tensor random_tensor(int64_t n, Rng& rng) { return Tensor::uniform(Shape{n}, -1.f, 1.f, rng); }
@@ -190,12 +190,18 @@ Case gemm_case(const std::string& name, const GemmShape& g, Rng& rng) {
   c.fields = {{"op", "gemm"}, {"m", M}, {"n", N}, {"k", K}};
   c.flops_fwd = g.flops();
   c.flops_fwdbwd = 3 * g.flops();
-  c.fwd = [=]() mutable { gemm(false, false, M, N, K, 1.f, a.data(), K, b.data(), N, 0.f, cm.data(), N); };
-  c.fwdbwd = [=]() mutable {
-    gemm(false, false, M, N, K, 1.f, a.data(), K, b.data(), N, 0.f, cm.data(), N);
-    gemm(false, true, M, K, N, 1.f, gc.data(), N, b.data(), N, 1.f, ga.data(), K);  // gA += gC B^T
-    gemm(true, false, K, N, M, 1.f, a.data(), K, gc.data(), N, 1.f, gb.data(), N);  // gB += A^T gC
+  auto fwd = [=](Precision prec) {
+    return [=]() mutable { gemm(false, false, M, N, K, 1.f, a.data(), K, b.data(), N, 0.f, cm.data(), N, prec); };
   };
+  auto fwdbwd = [=](Precision prec) {
+    return [=]() mutable {
+      gemm(false, false, M, N, K, 1.f, a.data(), K, b.data(), N, 0.f, cm.data(), N, prec);
+      gemm(false, true, M, K, N, 1.f, gc.data(), N, b.data(), N, 1.f, ga.data(), K, prec);  // gA += gC B^T
+      gemm(true, false, K, N, M, 1.f, a.data(), K, gc.data(), N, 1.f, gb.data(), N, prec);  // gB += A^T gC
+    };
+  };
+  c.fwd = fwd(Precision::fp32), c.fwdbwd = fwdbwd(Precision::fp32);
+  c.fwd_bf16 = fwd(Precision::bf16), c.fwdbwd_bf16 = fwdbwd(Precision::bf16);
   return c;
 }
 
@@ -343,7 +349,7 @@ CommandRegistrar reg("bench", "ops", "Kernel benchmarks (conv3d, attention, Grou
                                       "wall, or cpu: the thread's CPU time (needs --threads 1; robust on a busy machine)")
                            ->check(CLI::IsMember({"wall", "cpu"}));
                        cmd.add_option("--precision", opt->precision,
-                                      "fp32, or bf16: the conv3d cases in fp32 and bf16 side by side (AVX512-BF16)")
+                                      "fp32, or bf16: the conv3d and GEMM cases in fp32 and bf16 side by side (AVX512-BF16)")
                            ->check(CLI::IsMember({"fp32", "bf16"}));
                        cmd.callback([opt] { run_bench_ops(*opt); });
                      });

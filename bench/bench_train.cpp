@@ -1,4 +1,5 @@
-// `genudc bench train --config paper-64|tiny-32|FILE [--repeats R] [--torch auto|on|off] [--json FILE] [--load K]`:
+// `genudc bench train --config paper-64|tiny-32|FILE [--repeats R] [--torch auto|on|off] [--json FILE] [--load K]
+//  [--precision fp32|bf16]`:
 // seconds per training step and peak resident memory of each stage (vae, diffusion, refiner) at batch 1
 // and at the preset's batch, each measured in a fresh child process (so peaks do not mix), next to the
 // same architecture in PyTorch (bench/torch_compare_train.py, same process layout, 2 threads).
@@ -6,6 +7,9 @@
 // and prints the loaded time and its speed as a share of the quiet one.
 // --profile FILE.json (or GENUDC_PROFILE=FILE.json) profiles the timed steps of each quiet genudc
 // measurement (tensor/profiler.h): table on stderr and in FILE-STAGE-bB.txt, trace in FILE-STAGE-bB.json.
+//
+// --precision bf16 times each step in fp32 and in bf16 (tensor/precision.h), fresh children in turn,
+// and prints the bf16 speed-up instead of the PyTorch columns.
 //
 // Internal mode (one measurement, one JSON line on stdout): --measure STAGE --batch B [--shards K]
 // [--no-overlap] [--bucket-mb MB], also under mpirun (bench/distributed.sh: 1 vs 2 ranks).
@@ -24,6 +28,7 @@
 #include "tensor/distributed.h"
 #include "tensor/fileio.h"
 #include "tensor/json_text.h"
+#include "tensor/kernels/bf16.h"
 #include "tensor/profiler.h"
 #include "cli/command.h"
 #include "train/toy_grids.h"
@@ -46,6 +51,7 @@ struct BenchTrainOptions {
   int shards = 1;       // internal: train.<stage>.shards (mpirun -np N needs N <= shards)
   bool sizes = false;   // internal: only the parameter count and the bytes summed over ranks per step
   genudc::ReduceOptions reduce;  // internal: --no-overlap, --bucket-mb
+  std::optional<genudc::Precision> precision;  // bf16: fp32 and bf16 side by side; with --measure: of the steps
 };
 
 std::string self_exe() { return fs::read_symlink("/proc/self/exe").string(); }
@@ -67,6 +73,7 @@ double peak_rss_mb() {  // VmHWM of this process
 }
 
 void measure(const BenchTrainOptions& o) {
+  const genudc::PrecisionScope precision(o.precision.value_or(genudc::Precision::fp32));
   genudc::RunConfig cfg = genudc::load_run_config(resolve_config(o.config));
   genudc::StageConfig& sc = cfg.stage(o.measure);
   sc.batch_size = o.batch;
@@ -98,7 +105,7 @@ void measure(const BenchTrainOptions& o) {
             {"threads", genudc::num_threads()},         {"ranks", genudc::dist::size()},
             {"shards", o.shards},                       {"reduced_bytes_per_step", runner.reduced_bytes()},
             {"overlap", o.reduce.overlap},              {"bucket_mb", o.reduce.bucket_mb},
-            {"buckets", runner.buckets()}};
+            {"buckets", runner.buckets()},              {"precision", genudc::precision_name(genudc::compute_precision())}};
   if (genudc::dist::is_root()) std::printf("%s\n", genudc::json_text(j).c_str());
 }
 
@@ -128,9 +135,40 @@ std::string child_trace_path(const std::string& profile, const std::string& stag
   return profile.substr(0, profile.size() - std::string(".json").size()) + "-" + stage + "-b" + batch + ".json";
 }
 
+// --precision bf16: the steps of every stage in fp32 and in bf16, one fresh child each, in turn.
+void run_bench_bf16(const BenchTrainOptions& o, const std::string& cfg_path, const genudc::RunConfig& cfg) {
+  if (!genudc::has_avx512_bf16())
+    throw std::invalid_argument("--precision bf16: this CPU has no AVX512-BF16 (or GENUDC_ISA=avx2 is set)");
+  const int threads = genudc::num_threads();
+  std::printf("genudc bench train --precision bf16: config %s (X = %d), %d threads, median of %d steps after 1 warm-up "
+              "step, fp32 and bf16 children in turn\n",
+              cfg_path.c_str(), cfg.model.resolution, threads, o.repeats);
+  std::printf("%-10s %5s %12s %12s %8s %11s %11s\n", "stage", "batch", "fp32 s", "bf16 s", "speed", "fp32 MiB", "bf16 MiB");
+  json rows = json::array();
+  for (const std::string& stage : std::vector<std::string>{"vae", "diffusion", "refiner"}) {
+    if (stage == "refiner" && cfg.model.joint_fv) continue;
+    const int b = cfg.stage(stage).batch_size;
+    const std::string cmd = quote(self_exe()) + " bench train --threads " + std::to_string(threads) + " --config " +
+                            quote(cfg_path) + " --measure " + stage + " --batch " + std::to_string(b) +
+                            " --repeats " + std::to_string(o.repeats) + " --precision ";
+    const json f = run_json("GENUDC_PROFILE= " + cmd + "fp32"), h = run_json("GENUDC_PROFILE= " + cmd + "bf16");
+    if (f.is_null() || h.is_null()) throw std::runtime_error("measurement of " + stage + " failed");
+    const double sf = f["sec_per_step"], sh = h["sec_per_step"];
+    std::printf("%-10s %5d %12.4f %12.4f %7.2fx %11.0f %11.0f\n", stage.c_str(), b, sf, sh, sf / sh,
+                double(f["peak_rss_mb"]), double(h["peak_rss_mb"]));
+    std::fflush(stdout);
+    rows.push_back({{"stage", stage}, {"batch", b}, {"fp32", f}, {"bf16", h}, {"speed", sf / sh}});
+  }
+  std::printf("speed = fp32 s / bf16 s (target >= 1.5)\n");
+  if (!o.json_out.empty())
+    genudc::write_file_atomic(o.json_out, genudc::json_text(json{{"config", cfg_path}, {"threads", threads},
+                                                                  {"precision", "bf16"}, {"rows", rows}}, 2) + "\n");
+}
+
 void run_bench(const BenchTrainOptions& o) {
   const std::string cfg_path = resolve_config(o.config);
   const genudc::RunConfig cfg = genudc::load_run_config(cfg_path);
+  if (o.precision == genudc::Precision::bf16) return run_bench_bf16(o, cfg_path, cfg);
   const fs::path script = fs::path(self_exe()).parent_path().parent_path() / "bench" / "torch_compare_train.py";
   const fs::path script_cwd = fs::current_path() / "bench" / "torch_compare_train.py";
   const std::string torch_script = fs::exists(script_cwd) ? script_cwd.string() : script.string();
@@ -231,6 +269,7 @@ genudc::CommandRegistrar reg("bench", "train", "Seconds per step and peak memory
                                cmd.add_flag("--sizes", o->sizes, "(internal) with --measure: sizes only, no steps");
                                genudc::add_threads_option(cmd);
                                genudc::add_reduce_options(cmd, o->reduce);
+                               genudc::add_precision_option(cmd, o->precision, "fp32");
                                cmd.callback([o] {
                                  if (!o->measure.empty())
                                    measure(*o);

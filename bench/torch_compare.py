@@ -4,12 +4,16 @@ PyTorch ms / genudc ms per op and pass (> 1: genudc is faster).
 
     LD_LIBRARY_PATH=/usr/lib/x86_64-linux-gnu/openblas-openmp /usr/bin/python3 bench/torch_compare.py \
         [--genudc build/genudc] [--threads 2] [--only NAME] [--repeats 5] [--markdown] [--clock cpu]
+        [--precision bf16]
 
 PyTorch is the informed user's configuration (bench/torch_setup.py): Debian python3-torch with
 OpenBLAS-OpenMP, torch.set_num_threads(threads) and glibc's MALLOC_MMAP_THRESHOLD_ /
 MALLOC_TRIM_THRESHOLD_ raised; the script re-executes itself with whatever of that is missing and
 prints the configuration. Pass definitions match bench/bench_ops.cpp: fwdbwd =
 forward + backward of every input that needs a gradient (not the Cin = 3 input layer's data).
+--precision bf16 compares genudc's bf16 kernels (`genudc bench ops --precision bf16`: the conv3d and
+GEMM cases) with PyTorch under torch.autocast("cpu", dtype=torch.bfloat16): the forward in autocast,
+the backward outside it, as PyTorch's mixed-precision recipe does; fp32 leaves, bf16 operands.
 """
 import argparse
 import json
@@ -35,8 +39,8 @@ def median_ms(fn, repeats, clock=time.perf_counter):
     return statistics.median(times)
 
 
-def torch_case(torch, rec):
-    """Returns (fwd, fwdbwd) closures for one genudc record."""
+def torch_case(torch, rec, bf16=False):
+    """Returns (fwd, fwdbwd) closures for one genudc record (under bf16 autocast if bf16)."""
     F = torch.nn.functional
     op = rec["op"]
     if op in ("conv3d", "upsample_conv3d"):
@@ -79,12 +83,17 @@ def torch_case(torch, rec):
     else:
         return None
 
+    def autocast():
+        return torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16)
+
     def fwd():
-        with torch.no_grad():
+        with torch.no_grad(), autocast():
             f()
 
     def fwdbwd():
-        f().backward(gy)
+        with autocast():
+            y = f()
+        y.backward(gy.to(y.dtype))
 
     return fwd, fwdbwd
 
@@ -111,7 +120,10 @@ def main():
     ap.add_argument("--markdown", action="store_true", help="print a Markdown table")
     ap.add_argument("--clock", choices=["wall", "cpu"], default="wall",
                     help="cpu: both sides timed by their thread's CPU time, 1 thread (robust on a busy machine)")
+    ap.add_argument("--precision", choices=["fp32", "bf16"], default="fp32",
+                    help="bf16: genudc's bf16 kernels against PyTorch bf16 autocast (conv3d and GEMM cases)")
     args = ap.parse_args()
+    bf16 = args.precision == "bf16"
     if args.clock == "cpu" and args.threads != 1:
         sys.exit("torch_compare.py: error: --clock cpu needs --threads 1")
     clock = time.thread_time if args.clock == "cpu" else time.perf_counter
@@ -128,7 +140,8 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         out_json = os.path.join(tmp, "genudc.json")
         cmd = [args.genudc, "bench", "ops", "--threads", str(args.threads), "--repeats", str(args.repeats),
-               "--json", out_json, "--clock", args.clock] + (["--only", args.only] if args.only else [])
+               "--json", out_json, "--clock", args.clock, "--precision", args.precision] + \
+            (["--only", args.only] if args.only else [])
         env = dict(os.environ, OMP_NUM_THREADS=str(args.threads))
         run = subprocess.run(cmd, capture_output=True, text=True, env=env)
         if run.returncode != 0:
@@ -136,13 +149,16 @@ def main():
         sys.stderr.write(run.stdout)
         records = json.load(open(out_json))
     peak = float(re.search(r"FMA peak ([0-9.]+)", run.stdout).group(1))
+    if bf16:  # "% peak" is then of the vdpbf16ps peak
+        peak = float(re.search(r"bf16 peak ([0-9.]+)", run.stdout).group(1))
 
     rows = []
     cache = {}
     for rec in records:
-        key = json.dumps({k: v for k, v in rec.items() if k not in ("pass", "ms", "gflops", "gbs", "threads")})
+        key = json.dumps({k: v for k, v in rec.items()
+                          if k not in ("pass", "ms", "gflops", "gbs", "threads", "precision", "fp32_ms", "speedup")})
         if key not in cache:
-            cache[key] = torch_case(torch, rec)
+            cache[key] = torch_case(torch, rec, bf16)
         fns = cache[key]
         if fns is None:
             continue
@@ -150,7 +166,9 @@ def main():
         pct = f"{100 * rec['gflops'] / peak:.0f}%" if "gbs" not in rec else f"{rec['gbs']:.1f} GB/s"
         rows.append((shape_str(rec), rec["pass"], rec["ms"], t_ms, t_ms / rec["ms"], pct))
 
-    print(f"threads={args.threads} clock={args.clock}  genudc FMA peak {peak:.0f} GFLOP/s  {torch_setup.describe(torch)}")
+    peak_name = "bf16" if bf16 else "FMA"
+    print(f"threads={args.threads} clock={args.clock} precision={args.precision}  genudc {peak_name} peak {peak:.0f} "
+          f"GFLOP/s  {torch_setup.describe(torch)}" + ("  (torch: autocast bf16)" if bf16 else ""))
     if args.markdown:
         print("| op | pass | genudc ms | PyTorch ms | PyTorch / genudc | genudc % of peak |")
         print("|---|---|---:|---:|---:|---:|")

@@ -1,5 +1,5 @@
 // `genudc sample (--model MODEL_DIR | --run RUN_DIR) --n N -o DIR [--sampler ddpm|ddim] [--steps S]
-// [--seed S] [--postprocess] [--min-component R]`: generated shapes as .udc files and extracted OBJ
+// [--seed S] [--postprocess] [--min-component R] [--precision fp32|bf16]`: generated shapes as .udc files and extracted OBJ
 // meshes (grid units, oriented per component). MODEL_DIR is a shipped model folder (models/, genudc
 // export), RUN_DIR a training run folder.
 #include <cstdio>
@@ -25,6 +25,7 @@ struct SampleCliOptions {
   std::string run, model, out;
   bool postprocess = false, trajectory = false;
   double min_component = 0.05;
+  std::optional<genudc::Precision> precision;
 };
 
 // The grid after the options' clean-up.
@@ -58,6 +59,7 @@ void write_trajectory(const genudc::Trajectory& tr, const SampleCliOptions& o, c
 void run_sample(SampleCliOptions o) {
   if (o.run.empty() == o.model.empty()) throw std::invalid_argument("give exactly one of --model and --run");
   o.gen.dir = o.model.empty() ? o.run : o.model;
+  const genudc::PrecisionScope precision(o.precision.value_or(genudc::Precision::fp32));
   o.gen.trajectory_frames = o.trajectory ? 10 : 0;
   // Under MPI each rank generates and writes a contiguous share of the batches (OUTDIR: a folder every
   // rank can write); rank 0 reports the totals.
@@ -118,6 +120,7 @@ genudc::CommandRegistrar reg("sample", "Generate shapes from a shipped model or 
                                             "Also write NAME_trajectory.png: the decoded x0 estimate at 10 timesteps, "
                                             "noise to shape");
                                genudc::add_threads_option(cmd);
+                               genudc::add_precision_option(cmd, o->precision, "fp32");
                                cmd.callback([o] { run_sample(*o); });
                              });
 

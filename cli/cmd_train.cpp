@@ -1,5 +1,5 @@
 // `genudc train vae|diffusion|refiner --data DIR --config FILE --out RUN_DIR [--steps N] [--resume]
-//  [--json SUMMARY] [--no-overlap] [--bucket-mb MB]`: one training stage (train/trainer.h). Also writes
+//  [--json SUMMARY] [--no-overlap] [--bucket-mb MB] [--precision fp32|bf16]`: one training stage (train/trainer.h). Also writes
 //  RUN_DIR/split.json (the names of the training and held-out shapes).
 #include <cstdio>
 #include <filesystem>
@@ -19,6 +19,7 @@ struct TrainCliOptions {
   int64_t steps = -1;
   bool resume = false;
   genudc::ReduceOptions reduce;
+  std::optional<genudc::Precision> precision;
 };
 
 // RUN_DIR/split.json: the file stems of the training and held-out shapes, so that held-out figures can be
@@ -50,19 +51,21 @@ void run_train(const TrainCliOptions& o) {
   t.steps = o.steps;
   t.resume = o.resume;
   t.reduce = o.reduce;
+  t.precision = o.precision;
   const genudc::TrainResult r = genudc::train_stage(o.stage, cfg, data, t);
   if (genudc::dist::is_root()) write_split(o.out, cfg, data);
   const int64_t ran = r.steps - r.start_step;
   const float first = r.log.empty() ? 0.0f : r.log.front().loss, last = r.log.empty() ? 0.0f : r.log.back().loss;
-  std::printf("%s: steps %lld -> %lld in %.1f s (%.2f steps/s), loss %.5g -> %.5g, %d shapes, checkpoint %s\n",
+  std::printf("%s: steps %lld -> %lld in %.1f s (%.2f steps/s, %s), loss %.5g -> %.5g, %d shapes, checkpoint %s\n",
               o.stage.c_str(), (long long)r.start_step, (long long)r.steps, r.seconds,
-              r.seconds > 0 ? double(ran) / r.seconds : 0.0, double(first), double(last), int(data.size()),
-              r.checkpoint.c_str());
+              r.seconds > 0 ? double(ran) / r.seconds : 0.0, genudc::precision_name(r.precision), double(first),
+              double(last), int(data.size()), r.checkpoint.c_str());
   if (!o.json.empty() && genudc::dist::is_root()) {
     nlohmann::json j = {{"stage", o.stage},        {"start_step", r.start_step},
                         {"steps", r.steps},        {"seconds", r.seconds},
                         {"first_loss", first},     {"last_loss", last},
                         {"shapes", data.size()},   {"checkpoint", r.checkpoint},
+                        {"precision", genudc::precision_name(r.precision)},
                         {"loss_csv", genudc::loss_csv_path(o.out, o.stage)}};
     genudc::write_file_atomic(o.json, genudc::json_text(j, 2) + "\n");
   }
@@ -83,6 +86,7 @@ genudc::CommandRegistrar reg("train", "Train one stage: the VAE, the latent diff
                                cmd.add_option("--json", o->json, "Write a JSON summary of the run here");
                                genudc::add_threads_option(cmd);
                                genudc::add_reduce_options(cmd, o->reduce);
+                               genudc::add_precision_option(cmd, o->precision, "the config's train.STAGE.precision, fp32");
                                cmd.callback([o] { run_train(*o); });
                              });
 

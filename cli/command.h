@@ -12,8 +12,11 @@
 #pragma once
 #include <CLI/CLI.hpp>
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
+
+#include "tensor/precision.h"
 
 namespace genudc {
 
@@ -42,6 +45,9 @@ struct ExitCode {
 
 // Adds --threads N to `cmd`, applied (set_num_threads) before the callback runs.
 void add_threads_option(CLI::App& cmd);
+
+// Adds --precision fp32|bf16 (tensor/precision.h) into `p`; `what` says what the default is.
+void add_precision_option(CLI::App& cmd, std::optional<Precision>& p, const std::string& what);
 
 // Adds --no-overlap and --bucket-mb MB (how gradients travel between MPI ranks, train/grad_buckets.h;
 // no effect on the result) into `r` (cli/cmd_train.cpp).

@@ -34,6 +34,14 @@ void add_threads_option(CLI::App& cmd) {
          "OpenMP threads, 1.." + std::to_string(kMaxThreads) + " (default: OMP_NUM_THREADS or all cores)");
 }
 
+void add_precision_option(CLI::App& cmd, std::optional<Precision>& p, const std::string& what) {
+  cmd.add_option_function<std::string>(
+         "--precision", [&p](const std::string& name) { p = parse_precision(name); },
+         "fp32 | bf16: operands of conv3d, matmul and attention in bf16, fp32 accumulation, master weights and "
+         "optimiser (fp32 with one info line where the CPU lacks AVX512-BF16; default: " + what + ")")
+      ->check(CLI::IsMember({"fp32", "bf16"}));
+}
+
 // "genudc fit", "genudc bench ops": the command that ran, for error lines.
 static std::string command_name(const CLI::App& app) {
   std::string cmd = "genudc";

@@ -4,8 +4,7 @@
 //   exact:    against the double reference on the bf16-rounded operands: only fp32 accumulation error
 //             may remain (this pins the pair layouts, taps and tails);
 //   accuracy: against the double reference on the fp32 operands, within sum |a| |b| x 2 u per
-//             element, u = 2^-8 the bf16 unit roundoff (each operand rounds by at most u relative,
-//             a product by at most 2u + u^2; the u^2 and the fp32 sums are in the slack term).
+//             element (check_bf16_bound, bf16_test_util.h).
 // Skipped, with a warning, where the CPU has no AVX512-BF16.
 #include <catch2/catch.hpp>
 
@@ -18,6 +17,7 @@
 #include "tensor/cpu.h"
 #include "tensor/kernels/bf16.h"
 #include "tensor/kernels/conv3d.h"
+#include "bf16_test_util.h"
 #include "conv3d_test_util.h"
 #include "test_kernels_util.h"
 
@@ -30,31 +30,6 @@ float from_bits(uint32_t u) {
   float f;
   std::memcpy(&f, &u, sizeof f);
   return f;
-}
-
-std::vector<double> rounded(const std::vector<float>& v) {
-  std::vector<double> r(v.size());
-  for (size_t i = 0; i < v.size(); ++i) r[i] = bf16_round(v[i]);
-  return r;
-}
-std::vector<double> as_double(const std::vector<float>& v) { return std::vector<double>(v.begin(), v.end()); }
-std::vector<double> magnitudes(const std::vector<float>& v) {
-  std::vector<double> r(v.size());
-  for (size_t i = 0; i < v.size(); ++i) r[i] = std::abs(double(v[i]));
-  return r;
-}
-
-// |got - want| <= sum_abs * 2u (+ fp32 noise on what the output held before) for every element.
-void check_bf16_bound(const std::vector<float>& got, const std::vector<double>& want, const std::vector<double>& sum_abs,
-                      const std::vector<float>& before) {
-  Worst w;
-  for (size_t i = 0; i < got.size(); ++i) {
-    const double bound = sum_abs[i] * 2 * std::ldexp(1.0, -8) * 1.01 + 1e-6 * (1.0 + std::abs(double(before[i])));
-    const double r = std::isfinite(got[i]) ? std::abs(got[i] - want[i]) / bound : INFINITY;
-    if (!(r <= w.ratio)) w = {r, i, double(got[i]), want[i]};
-  }
-  INFO("bf16 accuracy bound: " << w.str());
-  CHECK(w.ok());
 }
 
 struct Operands {
@@ -106,12 +81,6 @@ void check_conv3d_bf16(const Conv3dShape& s, Rng& rng) {
   GENUDC_CHECK_CLOSE(gw, gw_exact, tol_w, 1e-5);
   check_bf16_bound(gw, gw_ref, gw_abs, gw0);
   GENUDC_CHECK_CLOSE(gb, gb_ref, tol_w, 1e-5);
-}
-
-bool bf16_here() {
-  if (has_avx512_bf16()) return true;
-  WARN("no AVX512-BF16 on this CPU (or GENUDC_ISA=avx2): the bf16 kernels are not run");
-  return false;
 }
 
 }  // namespace

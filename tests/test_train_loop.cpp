@@ -6,7 +6,9 @@
 #include <fstream>
 #include <unistd.h>
 
+#include "nn/checkpoint.h"
 #include "tensor/fileio.h"
+#include "tensor/kernels/bf16.h"
 #include "tensor/rng.h"
 #include "tensor/safetensors.h"
 #include "train/toy_grids.h"
@@ -142,6 +144,30 @@ TEST_CASE("train: --resume continues every stage bit for bit", "[train][loop]") 
   fs::remove_all(b);
 }
 
+TEST_CASE("train: bf16 precision: reproducible, recorded in the checkpoint, fp32 after the stage", "[train][loop][bf16]") {
+  const auto data = box_dataset(8, 5, 2);
+  RunConfig c = tiny_config();
+  const std::string a = fresh_dir("bf16_a"), b = fresh_dir("bf16_b"), f = fresh_dir("bf16_fp32");
+  const Precision want = has_avx512_bf16() ? Precision::bf16 : Precision::fp32;  // fp32 fallback elsewhere
+  c.vae.precision = c.diffusion.precision = Precision::bf16;  // from the config
+  for (const std::string stage : {"vae", "diffusion"}) {
+    INFO(stage);
+    const TrainResult one = run(stage, c, data, a, 4, false);
+    CHECK(compute_precision() == Precision::fp32);
+    CHECK(one.precision == want);
+    CHECK(nn::read_checkpoint_metadata(checkpoint_path(a, stage)).at("precision") == precision_name(want));
+    const TrainResult two = run(stage, c, data, b, 4, false);
+    CHECK(loss_log_csv(stage, one.log) == loss_log_csv(stage, two.log));
+    CHECK(read_file_bytes(checkpoint_path(a, stage)) == read_file_bytes(checkpoint_path(b, stage)));
+    TrainOptions o;  // --precision fp32 overrides the config
+    o.run_dir = f, o.steps = 4, o.progress = false, o.precision = Precision::fp32;
+    const TrainResult f32 = train_stage(stage, c, data, o);
+    CHECK(f32.precision == Precision::fp32);
+    if (want == Precision::bf16) CHECK(loss_log_csv(stage, f32.log) != loss_log_csv(stage, one.log));
+  }
+  for (const std::string& d : {a, b, f}) fs::remove_all(d);
+}
+
 TEST_CASE("train: bad checkpoints and mismatched configs are rejected with the file named", "[train][loop]") {
   const auto data = box_dataset(8, 4, 3);
   RunConfig c = tiny_config();
@@ -189,6 +215,10 @@ TEST_CASE("train: run configs are read strictly, errors name the file and the ke
   REQUIRE(err(R"({"data": {"augment": 3}})") ==
           "run.json: data.augment: expected \"none\", \"mirror\", \"up-rotations\" or \"all\", got 3");
   REQUIRE(err(R"({"data": {"up_axis": 3}})") == "run.json: data.up_axis: must be 0, 1 or 2");
+  REQUIRE(err(R"({"train": {"vae": {"precision": "fp16"}}})") ==
+          "run.json: train.vae.precision: precision 'fp16': expected \"fp32\" or \"bf16\"");
+  REQUIRE(run_config_from_json_text(R"({"train": {"diffusion": {"precision": "bf16"}}})", "run.json").diffusion.precision ==
+          Precision::bf16);
   REQUIRE(err(R"({"sample": {"sampler": 3}})") == "run.json: sample.sampler: expected a string, got 3");
   REQUIRE(err(R"({"sample": {"sampler": "euler"}})") == "run.json: sample.sampler: must be \"ddpm\" or \"ddim\"");
   REQUIRE(err(R"({"ddpm": []})") == "run.json: ddpm: expected a JSON object, got []");

@@ -9,6 +9,7 @@
 #include "tensor/autograd.h"
 #include "tensor/distributed.h"
 #include "tensor/fileio.h"
+#include "tensor/precision.h"
 #include "tensor/progress.h"
 #include "tensor/rng.h"
 #include "tensor/safetensors.h"
@@ -68,6 +69,8 @@ Tensor encode_or_load(const RunConfig& cfg, const std::vector<UdcGrid>& data, co
   nn::load_checkpoint(vae_ckpt, vae, lo);
   vae.eval();
   NoGradGuard no_grad;
+  // The cache is data, not training: fp32 whatever the stage's precision, so one file serves both.
+  const PrecisionScope fp32(Precision::fp32);
   Shape ls = cfg.model.latent_shape();
   std::vector<int64_t> dims = ls.vec();
   dims.insert(dims.begin(), int64_t(picks.size()));

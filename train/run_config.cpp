@@ -31,7 +31,14 @@ void read_stage(const json& j, const std::string& where, StageConfig& s) {
   r.read("checkpoint_every", s.checkpoint_every);
   r.read("seed", s.seed);
   r.read("shards", s.shards);
+  std::string precision = precision_name(s.precision);
+  r.read("precision", precision);
   r.finish();
+  try {
+    s.precision = parse_precision(precision);
+  } catch (const std::invalid_argument& e) {
+    StrictJsonReader::fail(where + ".precision", e.what());
+  }
   // Upper bounds too: a hostile config must fail here, not allocate a batch of 2^31 grids later.
   require(s.steps >= 1 && s.steps <= kMaxSteps, where + ".steps", "must be in [1, 1e9]");
   require(s.batch_size >= 1 && s.batch_size <= kMaxBatchSize, where + ".batch_size", "must be in [1, 4096]");
@@ -49,6 +56,7 @@ json stage_json(const StageConfig& s) {
             {"weight_decay", s.weight_decay}, {"grad_clip", s.grad_clip},
             {"checkpoint_every", s.checkpoint_every}, {"seed", s.seed}};
   if (s.shards != 1) j["shards"] = s.shards;  // written only when set: older run folders keep their text
+  if (s.precision != Precision::fp32) j["precision"] = precision_name(s.precision);
   return j;
 }
 

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "nn/config.h"
+#include "tensor/precision.h"
 #include "train/augment.h"
 
 namespace genudc {
@@ -34,6 +35,9 @@ struct StageConfig {
   // (train/optim_step.h): N <= shards processes (mpirun -np N) give the same run bit for bit.
   // 1 = one part (a single process only).
   int shards = 1;
+  // Operand precision of the products (tensor/precision.h): "bf16" = bf16 operands, fp32 accumulation,
+  // fp32 master weights, AdamW and EMA; fp32 where the CPU lacks AVX512-BF16. `--precision` overrides it.
+  Precision precision = Precision::fp32;
 };
 
 struct DataConfig {

@@ -65,6 +65,7 @@ TrainResult train_stage(const std::string& stage, const RunConfig& cfg, const st
     if (dist::is_root()) check_run_dir(cfg, opt.run_dir);
   });
   const auto t0 = std::chrono::steady_clock::now();
+  const PrecisionScope precision(opt.precision.value_or(sc.precision));  // for this stage only
   const Split split = make_split(int(data.size()), cfg.data.holdout_fraction, cfg.data.seed);
   Rng init(sc.seed);
   std::unique_ptr<Stage> learner =
@@ -76,6 +77,7 @@ TrainResult train_stage(const std::string& stage, const RunConfig& cfg, const st
 
   TrainResult res;
   res.stage = stage;
+  res.precision = compute_precision();
   res.checkpoint = checkpoint_path(opt.run_dir, stage);
   res.steps = opt.steps > 0 ? opt.steps : sc.steps;
   dist::agree([&] { resume(opt, stage, cfg, *learner, optim, rng, res); });
@@ -90,6 +92,7 @@ TrainResult train_stage(const std::string& stage, const RunConfig& cfg, const st
     m["rng"] = nn::rng_state_to_string(rng);
     m["loss_log"] = loss_log_csv(stage, res.log);
     m["last_loss"] = res.log.empty() ? "" : round_trip(res.log.back().loss);
+    m["precision"] = precision_name(res.precision);  // of the steps since the last start (docs/training.md)
     nn::save_checkpoint(res.checkpoint, model, m, &optim, learner->ema());
     write_file_atomic(loss_csv_path(opt.run_dir, stage), loss_log_csv(stage, res.log));
   };

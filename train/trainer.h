@@ -5,10 +5,11 @@
 // written atomically every checkpoint_every steps and at the end, holding the weights, the AdamW state,
 // the EMA, the step, the Rng state and the loss log (train/run_folder.h, train/loss_log.h). `resume`
 // continues from the checkpoint and gives the same losses, bit for bit, as an uninterrupted run on the
-// same thread count: the data order is a pure function of the step (train/dataset.h) and everything
-// else that evolves is in the checkpoint.
+// same thread count and precision: the data order is a pure function of the step (train/dataset.h) and
+// everything else that evolves is in the checkpoint.
 #pragma once
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -27,6 +28,7 @@ struct TrainOptions {
   bool resume = false;    // continue from RUN_DIR/<stage>.ckpt
   bool progress = true;   // progress bar on stderr
   ReduceOptions reduce;   // how gradients travel between ranks (no effect on the result)
+  std::optional<Precision> precision;  // overrides the stage config's precision (`--precision`)
 };
 
 struct TrainResult {
@@ -35,6 +37,7 @@ struct TrainResult {
   double seconds = 0;                 // wall time of this invocation
   std::vector<LossRow> log;           // the whole log, resumed part included
   std::string checkpoint;             // path
+  Precision precision = Precision::fp32;  // what ran (fp32 where bf16 was asked for without AVX512-BF16)
 };
 
 // Trains `stage` ("vae", "diffusion", "refiner") on `data` (all shapes; the config's split decides

@@ -7,6 +7,7 @@
 #include <cstdint>
 
 #include "tensor/cpu.h"
+#include "tensor/precision.h"
 
 namespace genudc {
 
@@ -16,15 +17,24 @@ struct AttentionShape {
   double flops_fwd() const { return 4.0 * B * double(T) * T * Dh; }
 };
 
-void attention_fwd(const AttentionShape& s, const float* q, const float* k, const float* v, float* o, float* lse);
+// Precision::bf16 runs the bf16 kernels below where the CPU has them, fp32 elsewhere.
+void attention_fwd(const AttentionShape& s, const float* q, const float* k, const float* v, float* o, float* lse,
+                   Precision prec = Precision::fp32);
 void attention_bwd(const AttentionShape& s, const float* q, const float* k, const float* v, const float* o,
-                   const float* lse, const float* go, float* gq, float* gk, float* gv);
+                   const float* lse, const float* go, float* gq, float* gk, float* gv, Precision prec = Precision::fp32);
 
 // The fused SIMD kernels for one ISA (what the entry points run for best_isa()); false = refused.
 bool attention_fwd_simd(Isa isa, const AttentionShape& s, const float* q, const float* k, const float* v, float* o,
                         float* lse);
 bool attention_bwd_simd(Isa isa, const AttentionShape& s, const float* q, const float* k, const float* v,
                         const float* o, const float* lse, const float* go, float* gq, float* gk, float* gv);
+
+// The bf16 kernels (AVX512-BF16 vdpbf16ps, attention_bf16_simd.h), same contracts: q, k, v, go and the
+// softmax's P and dS rounded to bf16 for the products, fp32 accumulation, softmax, lse and outputs.
+// False, touching nothing, without AVX512-BF16 (has_avx512_bf16, bf16.h).
+bool attention_fwd_bf16(const AttentionShape& s, const float* q, const float* k, const float* v, float* o, float* lse);
+bool attention_bwd_bf16(const AttentionShape& s, const float* q, const float* k, const float* v, const float* o,
+                        const float* lse, const float* go, float* gq, float* gk, float* gv);
 
 template <class T>
 void attention_fwd_ref(const AttentionShape& s, const T* q, const T* k, const T* v, T* o, T* lse);

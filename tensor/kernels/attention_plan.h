@@ -25,12 +25,22 @@ struct AttnPlan {
   float *dkt = nullptr, *dvt = nullptr, *dqt_priv = nullptr;
   float* scratch = nullptr;  // per thread: scratch_floats
   int64_t scratch_floats = 0;
+  // bf16 only (attention_bf16_simd.h): the same copies as bf16 pairs (two bf16 in 32 bits, the lower
+  // index in the low half). Channel pairs (B, Tpad / kAttnBlock, Dpad / 2, kAttnBlock) of q, k, v, go;
+  // token pairs (B, Tpad / 2, Dpad) of qt, kt, vt, got. Per-thread pair buffers for P and dS.
+  const uint32_t *qp = nullptr, *kp = nullptr, *vp = nullptr, *gop = nullptr;
+  const uint32_t *qtp = nullptr, *ktp = nullptr, *vtp = nullptr, *gotp = nullptr;
+  uint32_t* pair_scratch = nullptr;  // per thread: pair_scratch_items
+  int64_t pair_scratch_items = 0;
 };
 
 inline int64_t attention_scratch_floats(int Dpad) {
   return 2 * int64_t(kAttnBlock) * kAttnBlock + 2 * int64_t(kAttnBlock) * Dpad + 4 * kAttnBlock;
 }
+constexpr int64_t kAttnPairScratchItems = 2 * int64_t(kAttnBlock) * kAttnBlock;
 void attention_fwd_avx512(const AttnPlan& p);
+void attention_fwd_avx512bf16(const AttnPlan& p);
+void attention_bwd_avx512bf16(const AttnPlan& p);
 void attention_fwd_avx2(const AttnPlan& p);
 void attention_bwd_avx512(const AttnPlan& p);
 void attention_bwd_avx2(const AttnPlan& p);

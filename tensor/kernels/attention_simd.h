@@ -3,7 +3,8 @@
 // per-thread block buffer (never T x T). Forward: online softmax (running max m and sum l per
 // query, output rescaled when the max grows). Backward (FlashAttention-2 style): one task per key
 // block recomputes P from the saved lse, owns dK and dV of its keys, and adds dQ into a
-// per-thread copy. Every product is the one small GEMM below.
+// per-thread copy. The products are a policy: Fp32Products (every product the one small GEMM below)
+// or Bf16Products (vdpbf16ps on bf16 pairs, attention_bf16_simd.h); the softmax is fp32 in both.
 #pragma once
 #include <omp.h>
 
@@ -16,8 +17,15 @@
 
 namespace genudc::attention_detail {
 
+// token block starting at token t0 of a blocked channel-major operand: (Dpad, BLK) items
+template <class T>
+const T* token_block(const AttnPlan& p, const T* x, int b, int64_t t0, int64_t items_per_column) {
+  return x + (int64_t(b) * (p.Tpad / kAttnBlock) + t0 / kAttnBlock) * items_per_column * kAttnBlock;
+}
+
+// The fp32 products: small GEMMs on the fp32 copies of the plan.
 template <class Arch>
-struct AttentionSimd {
+struct Fp32Products {
   using B = xsimd::batch<float, Arch>;
   static constexpr int VB = int(B::size), MR = VB == 16 ? 6 : 3, BLK = kAttnBlock;
   static_assert(BLK % MR == 0 && BLK % VB == 0, "blocks must hold whole register tiles");
@@ -53,21 +61,43 @@ struct AttentionSimd {
     }
   }
 
+  static const float* block(const AttnPlan& p, const float* x, int b, int64_t t0) {
+    return token_block(p, x, b, t0, p.Dpad);
+  }
+  // s (BLK, BLK) = scores of query block i0 against key block j0 (unscaled): Q^T K over channels.
+  static void scores(const AttnPlan& p, int b, int64_t i0, int64_t j0, float* s, void*) {
+    mm(BLK, BLK, p.Dpad, block(p, p.q, b, i0), 1, BLK, block(p, p.k, b, j0), BLK, s, BLK, false);
+  }
+  // dp (BLK, BLK) = GO^T V over channels
+  static void dp(const AttnPlan& p, int b, int64_t i0, int64_t j0, float* dp, void*) {
+    mm(BLK, BLK, p.Dpad, block(p, p.go, b, i0), 1, BLK, block(p, p.v, b, j0), BLK, dp, BLK, false);
+  }
+  // o (BLK, D) += P (BLK, BLK keys) @ Vt (keys j0.., D)
+  static void pv(const AttnPlan& p, int b, int64_t j0, const float* pm, float* o, void*) {
+    mm(BLK, p.Dpad, BLK, pm, BLK, 1, p.vt + (b * p.Tpad + j0) * p.Dpad, p.Dpad, o, p.Dpad, true);
+  }
+  // dVt (keys, D) += P^T @ GOt;  dKt += dS^T @ Qt;  dQt (queries, D) += dS @ Kt
+  static void grads(const AttnPlan& p, int b, int64_t i0, int64_t j0, const float* pm, const float* ds, float* dqt,
+                    void*) {
+    const int64_t D = p.Dpad, row0 = (b * p.Tpad + i0) * D, key0 = (b * p.Tpad + j0) * D;
+    mm(BLK, D, BLK, pm, 1, BLK, p.got + row0, D, p.dvt + key0, D, true);
+    mm(BLK, D, BLK, ds, 1, BLK, p.qt + row0, D, p.dkt + key0, D, true);
+    mm(BLK, D, BLK, ds, BLK, 1, p.kt + key0, D, dqt + row0, D, true);
+  }
+};
+
+// The fused driver over the products P (Fp32Products<Arch> or Bf16Products, attention_bf16_simd.h).
+template <class Arch, class P = Fp32Products<Arch>>
+struct AttentionSimd {
+  using B = xsimd::batch<float, Arch>;
+  static constexpr int VB = int(B::size), BLK = kAttnBlock;
+
   static float hmax(const B& v) {
     alignas(64) float t[VB];
     v.store_aligned(t);
     float m = t[0];
     for (int i = 1; i < VB; ++i) m = t[i] > m ? t[i] : m;
     return m;
-  }
-
-  // s (BLK, BLK) = scores of query block i0 against key block j0 (unscaled): Q^T K over channels.
-  static void scores(const AttnPlan& p, int b, int64_t i0, int64_t j0, float* s) {
-    mm(BLK, BLK, p.Dpad, block(p, p.q, b, i0), 1, BLK, block(p, p.k, b, j0), BLK, s, BLK, false);
-  }
-  // token block starting at token t0 of a blocked channel-major operand: (Dpad, BLK)
-  static const float* block(const AttnPlan& p, const float* x, int b, int64_t t0) {
-    return x + (int64_t(b) * (p.Tpad / BLK) + t0 / BLK) * p.Dpad * BLK;
   }
 
   static void fwd(const AttnPlan& p) {
@@ -81,10 +111,11 @@ struct AttentionSimd {
       float* o = s + 2 * BLK * BLK;                                  // (BLK, D) unnormalised output
       float* m = o + 2 * BLK * D;                                    // (BLK) running max (scaled)
       float* l = m + BLK;                                            // (BLK) running sum
+      void* ws = p.pair_scratch ? p.pair_scratch + omp_get_thread_num() * p.pair_scratch_items : nullptr;
       for (int64_t e = 0; e < BLK * D; ++e) o[e] = 0.f;
       for (int r = 0; r < BLK; ++r) m[r] = -INFINITY, l[r] = 0.f;
       for (int64_t j0 = 0; j0 < p.Tpad; j0 += BLK) {
-        scores(p, b, i0, j0, s);
+        P::scores(p, b, i0, j0, s, ws);
         const int valid = int(p.T - j0 < BLK ? p.T - j0 : BLK);  // keys past T are padding
         for (int r = 0; r < BLK; ++r) {
           float* sr = s + r * BLK;
@@ -104,8 +135,7 @@ struct AttentionSimd {
           if (alpha != 1.f)
             for (int64_t d = 0; d < D; d += VB) (B::load_aligned(o + r * D + d) * B(alpha)).store_aligned(o + r * D + d);
         }
-        // o += P (BLK, BLK keys) @ Vt (keys, D)
-        mm(BLK, D, BLK, s, BLK, 1, p.vt + (b * p.Tpad + j0) * D, D, o, D, true);
+        P::pv(p, b, j0, s, o, ws);
       }
       for (int r = 0; r < BLK; ++r) {
         const B inv(1.f / l[r]);
@@ -127,11 +157,11 @@ struct AttentionSimd {
       float* pm = p.scratch + th * p.scratch_floats;  // (BLK, BLK): S, then P
       float* ds = pm + BLK * BLK;                      // (BLK, BLK): dP, then scale * dS
       float* dqt = p.dqt_priv + int64_t(th) * p.B * p.Tpad * D;
+      void* ws = p.pair_scratch ? p.pair_scratch + th * p.pair_scratch_items : nullptr;
       const int valid = int(p.T - j0 < BLK ? p.T - j0 : BLK);
       for (int64_t i0 = 0; i0 < p.Tpad; i0 += BLK) {
-        scores(p, b, i0, j0, pm);
-        // dP = GO^T V over channels
-        mm(BLK, BLK, D, block(p, p.go, b, i0), 1, BLK, block(p, p.v, b, j0), BLK, ds, BLK, false);
+        P::scores(p, b, i0, j0, pm, ws);
+        P::dp(p, b, i0, j0, ds, ws);
         for (int r = 0; r < BLK; ++r) {
           const B lse(p.lse[b * p.Tpad + i0 + r]), delta(p.delta[b * p.Tpad + i0 + r]);
           float* pr = pm + r * BLK;
@@ -143,11 +173,7 @@ struct AttentionSimd {
           }
           for (int j = valid; j < BLK; ++j) pr[j] = dr[j] = 0.f;  // padded keys
         }
-        const int64_t row0 = (b * p.Tpad + i0) * D;
-        // dVt (keys, D) += P^T @ GOt;  dKt += dS^T @ Qt;  dQt (queries, D) += dS @ Kt
-        mm(BLK, D, BLK, pm, 1, BLK, p.got + row0, D, p.dvt + (b * p.Tpad + j0) * D, D, true);
-        mm(BLK, D, BLK, ds, 1, BLK, p.qt + row0, D, p.dkt + (b * p.Tpad + j0) * D, D, true);
-        mm(BLK, D, BLK, ds, BLK, 1, p.kt + (b * p.Tpad + j0) * D, D, dqt + row0, D, true);
+        P::grads(p, b, i0, j0, pm, ds, dqt, ws);
       }
     }
   }

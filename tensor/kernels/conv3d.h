@@ -7,12 +7,9 @@
 #include <cstdint>
 
 #include "tensor/cpu.h"
+#include "tensor/precision.h"
 
 namespace genudc {
-
-// fp32: fp32 operands. bf16: operands rounded to bf16 (round to nearest even), products accumulated
-// and written in fp32; runs only where has_avx512_bf16() (bf16.h), fp32 elsewhere (docs/kernels.md, "bf16").
-enum class Precision { fp32, bf16 };
 
 struct Conv3dShape {
   int N, Cin, Cout;  // batch, input and output channels

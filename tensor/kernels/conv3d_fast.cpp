@@ -8,6 +8,7 @@
 
 #include "conv3d.h"
 #include "conv3d_pack.h"
+#include "bf16.h"
 #include "gemm.h"
 #include "tensor/cpu.h"
 
@@ -36,30 +37,38 @@ void run_gather(const Conv3dShape& s, bool avx512, const float* src, bool transp
     conv3d_gather_avx2(p);
 }
 
+// One GEMM of the pointwise shape (alpha 1): in bf16 (gemm_bf16) when asked for and the CPU has it, else
+// the ISA's fp32 one.
+void pointwise_gemm(Isa isa, Precision prec, bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K,
+                    const float* A, int64_t lda, const float* B, int64_t ldb, float beta, float* C, int64_t ldc) {
+  if (prec == Precision::bf16 && gemm_bf16(trans_a, trans_b, M, N, K, 1.f, A, lda, B, ldb, beta, C, ldc)) return;
+  gemm_simd(isa, trans_a, trans_b, M, N, K, 1.f, A, lda, B, ldb, beta, C, ldc);
+}
+
 // y_n (Cout, S) = w (Cout, Cin) @ x_n (Cin, S) + b
-void pointwise_fwd(Isa isa, const Conv3dShape& s, const float* x, const float* w, const float* b, float* y) {
+void pointwise_fwd(Isa isa, Precision prec, const Conv3dShape& s, const float* x, const float* w, const float* b, float* y) {
   const int64_t S = int64_t(s.D) * s.H * s.W;
   for (int n = 0; n < s.N; ++n) {
     float* yn = y + n * s.Cout * S;
     if (b) {
       for (int oc = 0; oc < s.Cout; ++oc) std::fill(yn + oc * S, yn + (oc + 1) * S, b[oc]);
     }
-    gemm_simd(isa, false, false, s.Cout, S, s.Cin, 1.f, w, s.Cin, x + n * s.Cin * S, S, b ? 1.f : 0.f, yn, S);
+    pointwise_gemm(isa, prec, false, false, s.Cout, S, s.Cin, w, s.Cin, x + n * s.Cin * S, S, b ? 1.f : 0.f, yn, S);
   }
 }
 
 // gx_n (Cin, S) += w^T @ gy_n (Cout, S)
-void pointwise_bwd_data(Isa isa, const Conv3dShape& s, const float* gy, const float* w, float* gx) {
+void pointwise_bwd_data(Isa isa, Precision prec, const Conv3dShape& s, const float* gy, const float* w, float* gx) {
   const int64_t S = int64_t(s.D) * s.H * s.W;
   for (int n = 0; n < s.N; ++n)
-    gemm_simd(isa, true, false, s.Cin, S, s.Cout, 1.f, w, s.Cin, gy + n * s.Cout * S, S, 1.f, gx + n * s.Cin * S, S);
+    pointwise_gemm(isa, prec, true, false, s.Cin, S, s.Cout, w, s.Cin, gy + n * s.Cout * S, S, 1.f, gx + n * s.Cin * S, S);
 }
 
 // gw (Cout, Cin) += sum_n gy_n (Cout, S) @ x_n^T
-void pointwise_bwd_weights(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw) {
+void pointwise_bwd_weights(Isa isa, Precision prec, const Conv3dShape& s, const float* x, const float* gy, float* gw) {
   const int64_t S = int64_t(s.D) * s.H * s.W;
   for (int n = 0; n < s.N; ++n)
-    gemm_simd(isa, false, true, s.Cout, s.Cin, S, 1.f, gy + n * s.Cout * S, S, x + n * s.Cin * S, S, 1.f, gw, s.Cin);
+    pointwise_gemm(isa, prec, false, true, s.Cout, s.Cin, S, gy + n * s.Cout * S, S, x + n * s.Cin * S, S, 1.f, gw, s.Cin);
 }
 
 // Backward-weights through the channel-blocked layout (every shape but the pointwise one).
@@ -77,7 +86,7 @@ void wgrad_blocked(bool avx512, const Conv3dShape& s, const float* x, const floa
 bool conv3d_fwd_simd(Isa isa, const Conv3dShape& s, const float* x, const float* w, const float* b, float* y) {
   if (!simd_accepts(s)) return false;
   if (is_pointwise(s))
-    pointwise_fwd(isa, s, x, w, b, y);
+    pointwise_fwd(isa, Precision::fp32, s, x, w, b, y);
   else
     run_gather(s, isa == Isa::avx512, x, false, w, b, y);
   return true;
@@ -86,7 +95,7 @@ bool conv3d_fwd_simd(Isa isa, const Conv3dShape& s, const float* x, const float*
 bool conv3d_bwd_data_simd(Isa isa, const Conv3dShape& s, const float* gy, const float* w, float* gx) {
   if (!simd_accepts(s)) return false;
   if (is_pointwise(s))
-    pointwise_bwd_data(isa, s, gy, w, gx);
+    pointwise_bwd_data(isa, Precision::fp32, s, gy, w, gx);
   else
     run_gather(s, isa == Isa::avx512, gy, true, w, nullptr, gx);
   return true;
@@ -95,7 +104,7 @@ bool conv3d_bwd_data_simd(Isa isa, const Conv3dShape& s, const float* gy, const 
 bool conv3d_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb) {
   if (!simd_accepts(s)) return false;
   if (is_pointwise(s)) {
-    pointwise_bwd_weights(isa, s, x, gy, gw);
+    pointwise_bwd_weights(isa, Precision::fp32, s, x, gy, gw);
   } else {
     wgrad_blocked(isa == Isa::avx512, s, x, gy, gw);
   }
@@ -103,22 +112,34 @@ bool conv3d_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, cons
   return true;
 }
 
-// The ordered list: the bf16 kernel when asked for and the CPU has it, the SIMD kernel for the best
-// ISA if it accepts the shape, else the reference. Each public entry point runs small shapes on one
-// thread (SerialIfSmall, tensor/cpu.h).
+// The ordered list: the bf16 kernel when asked for and the CPU has it (bf16 GEMMs for the pointwise
+// shape), the SIMD kernel for the best ISA if it accepts the shape, else the reference. Each public
+// entry point runs small shapes on one thread (SerialIfSmall, tensor/cpu.h).
+namespace {
+bool pointwise_bf16(Precision prec, const Conv3dShape& s) {
+  return prec == Precision::bf16 && has_avx512_bf16() && is_pointwise(s) && simd_accepts(s);
+}
+}  // namespace
 void conv3d_fwd(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y, Precision prec) {
   const SerialIfSmall serial(s.flops());
+  if (pointwise_bf16(prec, s)) return pointwise_fwd(best_isa(), prec, s, x, w, b, y);
   if (prec == Precision::bf16 && conv3d_fwd_bf16(s, x, w, b, y)) return;
   if (!conv3d_fwd_simd(best_isa(), s, x, w, b, y)) conv3d_fwd_ref<float>(s, x, w, b, y);
 }
 void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, float* gx, Precision prec) {
   const SerialIfSmall serial(s.flops());
+  if (pointwise_bf16(prec, s)) return pointwise_bwd_data(best_isa(), prec, s, gy, w, gx);
   if (prec == Precision::bf16 && conv3d_bwd_data_bf16(s, gy, w, gx)) return;
   if (!conv3d_bwd_data_simd(best_isa(), s, gy, w, gx)) conv3d_bwd_data_ref<float>(s, gy, w, gx);
 }
 void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb,
                         Precision prec) {
   const SerialIfSmall serial(s.flops());
+  if (pointwise_bf16(prec, s)) {
+    pointwise_bwd_weights(best_isa(), prec, s, x, gy, gw);
+    if (gb) add_bias_grad(s, gy, gb);  // fp32: a sum, no products
+    return;
+  }
   if (prec == Precision::bf16 && conv3d_bwd_weights_bf16(s, x, gy, gw, gb)) return;
   if (!conv3d_bwd_weights_simd(best_isa(), s, x, gy, gw, gb)) conv3d_bwd_weights_ref<float>(s, x, gy, gw, gb);
 }

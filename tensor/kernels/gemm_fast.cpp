@@ -41,10 +41,11 @@ bool gemm_simd(Isa isa, bool trans_a, bool trans_b, int64_t M, int64_t N, int64_
 }
 
 void gemm(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, float alpha, const float* A, int64_t lda,
-          const float* B, int64_t ldb, float beta, float* C, int64_t ldc) {
+          const float* B, int64_t ldb, float beta, float* C, int64_t ldc, Precision prec) {
   const double flops = 2.0 * double(M) * double(N) * double(K);
   profiler::add_flops(flops);
   const SerialIfSmall serial(flops);  // small products on one thread
+  if (prec == Precision::bf16 && gemm_bf16(trans_a, trans_b, M, N, K, alpha, A, lda, B, ldb, beta, C, ldc)) return;
   gemm_simd(best_isa(), trans_a, trans_b, M, N, K, alpha, A, lda, B, ldb, beta, C, ldc);
 }
 

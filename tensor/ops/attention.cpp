@@ -1,6 +1,7 @@
 // attention3d: scaled dot-product attention over the D*H*W tokens of (N, C, D, H, W) tensors, on top
 // of tensor/kernels/attention.h. q, k, v are channel-major already: (N, C, T) = (N*heads, C/heads, T),
-// so heads need no permute. Saves the output and the per-row log-sum-exp (B, T) for backward.
+// so heads need no permute. Saves the output and the per-row log-sum-exp (B, T) for backward. In the
+// operand precision of compute_precision() (tensor/precision.h).
 #include <cmath>
 #include <stdexcept>
 
@@ -25,16 +26,17 @@ Tensor attention3d(const Tensor& q, const Tensor& k, const Tensor& v, int heads)
   const Tensor qc = q.contiguous().detach(), kc = k.contiguous().detach(), vc = v.contiguous().detach();
   Tensor o = Tensor::empty(q.shape());
   Tensor lse = Tensor::empty({int64_t(s.B), T});
-  attention_fwd(s, qc.data(), kc.data(), vc.data(), o.data(), lse.data());
+  const Precision prec = compute_precision();  // the backward runs in the forward's precision
+  attention_fwd(s, qc.data(), kc.data(), vc.data(), o.data(), lse.data(), prec);
   profiler::add_flops(s.flops_fwd());
   if (needs_grad({&q, &k, &v})) {
     const Tensor os = o.detach();
-    record(o, "attention3d", {q, k, v}, [q, k, v, qc, kc, vc, os, lse, s](const Tensor& g) {
+    record(o, "attention3d", {q, k, v}, [q, k, v, qc, kc, vc, os, lse, s, prec](const Tensor& g) {
       const Tensor go = g.contiguous();
       // the kernel produces all three in one pass; unwanted ones go to scratch buffers
       Tensor gq = Tensor::zeros(q.shape()), gk = Tensor::zeros(q.shape()), gv = Tensor::zeros(q.shape());
       attention_bwd(s, qc.data(), kc.data(), vc.data(), os.data(), lse.data(), go.data(), gq.data(), gk.data(),
-                    gv.data());
+                    gv.data(), prec);
       profiler::add_flops(2.5 * s.flops_fwd());  // S = QK^T again, dV, dP, dQ, dK: 5 products of 2 B T^2 Dh
       if (q.requires_grad()) accumulate_grad(q, gq);
       if (k.requires_grad()) accumulate_grad(k, gk);

@@ -1,4 +1,5 @@
-// conv3d on top of the kernels in tensor/kernels/conv3d.h (dispatched: AVX-512 / AVX2 / reference).
+// conv3d on top of the kernels in tensor/kernels/conv3d.h (dispatched: bf16 / AVX-512 / AVX2 / reference),
+// in the operand precision of compute_precision() (tensor/precision.h).
 #include <stdexcept>
 
 #include "../autograd.h"
@@ -26,14 +27,15 @@ Tensor conv3d(const Tensor& x, const Tensor& weight, const Tensor& bias, int str
   const Tensor xc = x.contiguous().detach(), wc = weight.contiguous().detach();
   const Tensor bc = bias.defined() ? bias.contiguous().detach() : Tensor();
   Tensor y = Tensor::empty({s.N, s.Cout, s.OD(), s.OH(), s.OW()});
-  conv3d_fwd(s, xc.data(), wc.data(), bc.defined() ? bc.data() : nullptr, y.data());
+  const Precision prec = compute_precision();  // the backward runs in the forward's precision
+  conv3d_fwd(s, xc.data(), wc.data(), bc.defined() ? bc.data() : nullptr, y.data(), prec);
   profiler::add_flops(s.flops());
   if (needs_grad({&x, &weight, &bias}))
-    record(y, "conv3d", {x, weight, bias}, [x, weight, bias, xc, wc, s](const Tensor& g) {
+    record(y, "conv3d", {x, weight, bias}, [x, weight, bias, xc, wc, s, prec](const Tensor& g) {
       const Tensor gy = g.contiguous();
       if (x.requires_grad()) {
         Tensor gx = Tensor::zeros(x.shape());
-        conv3d_bwd_data(s, gy.data(), wc.data(), gx.data());
+        conv3d_bwd_data(s, gy.data(), wc.data(), gx.data(), prec);
         profiler::add_flops(s.flops());
         accumulate_grad(x, gx);
       }
@@ -42,7 +44,7 @@ Tensor conv3d(const Tensor& x, const Tensor& weight, const Tensor& bias, int str
         // the kernel computes both in one pass over gy; gw is needed as a buffer either way
         Tensor gw = Tensor::zeros(weight.shape());
         Tensor gb = want_b ? Tensor::zeros(bias.shape()) : Tensor();
-        conv3d_bwd_weights(s, xc.data(), gy.data(), gw.data(), want_b ? gb.data() : nullptr);
+        conv3d_bwd_weights(s, xc.data(), gy.data(), gw.data(), want_b ? gb.data() : nullptr, prec);
         profiler::add_flops(s.flops());
         if (want_w) accumulate_grad(weight, gw);
         if (want_b) accumulate_grad(bias, gb);

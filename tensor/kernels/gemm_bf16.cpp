@@ -1,0 +1,78 @@
+// bf16 GEMM dispatcher (baseline flags): rounds op(A) and op(B) to bf16 pairs along K into
+// caching-allocator buffers (gemm_bf16_plan.h) and runs the vdpbf16ps driver (gemm_avx512bf16.cpp).
+#include <algorithm>
+
+#include "bf16.h"
+#include "gemm.h"
+#include "gemm_bf16_plan.h"
+#include "tensor/cpu.h"
+#include "tensor/profiler.h"
+#include "tensor/tensor.h"
+
+namespace genudc {
+
+using gemm_detail::kBf16Panel;
+
+namespace {
+
+uint32_t* pairs_in(Tensor& t) { return reinterpret_cast<uint32_t*>(t.data()); }  // 4-byte items
+
+// Ap (M, K2) pairs of op(A)[i][k], op(A)[i][k] = A[i * lda + k] or A[k * lda + i].
+void pack_a(bool trans_a, int64_t M, int64_t K, const float* A, int64_t lda, int64_t K2, uint32_t* Ap) {
+#pragma omp parallel for schedule(static)
+  for (int64_t i = 0; i < M; ++i) {
+    uint32_t* dst = Ap + i * K2;
+    if (!trans_a) {  // a row is pairs already: k even in the low half (little endian)
+      bf16_from_float(A + i * lda, K, reinterpret_cast<uint16_t*>(dst));
+      if (K & 1) reinterpret_cast<uint16_t*>(dst)[K] = 0;
+      continue;
+    }
+    for (int64_t kk = 0; kk < K2; ++kk) {
+      const int64_t k = 2 * kk;
+      dst[kk] = bf16_pair(A[k * lda + i], k + 1 < K ? A[(k + 1) * lda + i] : 0.f);
+    }
+  }
+}
+
+// Bp (panels, K2, NR) pairs of op(B)[k][j], op(B)[k][j] = B[k * ldb + j] or B[j * ldb + k]; zero past N.
+void pack_b(bool trans_b, int64_t N, int64_t K, const float* B, int64_t ldb, int64_t K2, uint32_t* Bp) {
+  const int64_t panels = (N + kBf16Panel - 1) / kBf16Panel;
+#pragma omp parallel for schedule(static)
+  for (int64_t t = 0; t < panels * K2; ++t) {
+    const int64_t jp = t / K2, kk = t % K2, k = 2 * kk, j0 = jp * kBf16Panel;
+    const int64_t nr = std::min<int64_t>(kBf16Panel, N - j0);
+    uint32_t* dst = Bp + t * kBf16Panel;
+    if (!trans_b) {
+      bf16_pairs(B + k * ldb + j0, k + 1 < K ? B + (k + 1) * ldb + j0 : nullptr, nr, dst);
+    } else {
+      for (int64_t jj = 0; jj < nr; ++jj) {
+        const float* b = B + (j0 + jj) * ldb;
+        dst[jj] = bf16_pair(b[k], k + 1 < K ? b[k + 1] : 0.f);
+      }
+    }
+    std::fill(dst + nr, dst + kBf16Panel, 0u);
+  }
+}
+
+}  // namespace
+
+bool gemm_bf16(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, float alpha, const float* A, int64_t lda,
+               const float* B, int64_t ldb, float beta, float* C, int64_t ldc) {
+  if (!has_avx512_bf16()) return false;
+  if (M <= 0 || N <= 0) return true;
+  const int64_t K2 = (K + 1) / 2, panels = (N + kBf16Panel - 1) / kBf16Panel;
+  Tensor ap = Tensor::empty(Shape{std::max<int64_t>(1, M * K2)});
+  Tensor bp = Tensor::empty(Shape{std::max<int64_t>(1, panels * K2 * kBf16Panel)});
+  {
+    const profiler::Region region("gemm.bf16.pack");
+    pack_a(trans_a, M, K, A, lda, K2, pairs_in(ap));
+    pack_b(trans_b, N, K, B, ldb, K2, pairs_in(bp));
+  }
+  gemm_detail::GemmBf16Plan p;
+  p.M = M, p.N = N, p.K2 = K2, p.Ap = pairs_in(ap), p.Bp = pairs_in(bp);
+  p.alpha = alpha, p.beta = beta, p.C = C, p.ldc = ldc;
+  gemm_detail::gemm_avx512bf16(p);
+  return true;
+}
+
+}  // namespace genudc

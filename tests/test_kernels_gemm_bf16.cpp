@@ -1,0 +1,180 @@
+// The bf16 GEMM (vdpbf16ps) against the reference over the fp32 GEMM test's edges: row and column
+// tails below / at / above the 12 x 32 tile, odd K (a half pair), K = 0, all four transposes, strided
+// leading dimensions, beta 0 over NaN and beta != 0. Each C is checked twice (as the conv3d bf16 test):
+// exact, against the double reference on the bf16-rounded operands (fp32 accumulation error only), and
+// accurate, within |alpha| sum |a| |b| x 2u of the double reference on the fp32 operands. Also: the same
+// bits on 1 and 2 threads, the dispatch by Precision (gemm, the pointwise conv3d, linear and matmul
+// with their backward passes under PrecisionScope). Skipped where the CPU has no AVX512-BF16.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <vector>
+
+#include "tensor/cpu.h"
+#include "tensor/kernels/conv3d.h"
+#include "tensor/kernels/gemm.h"
+#include "tensor/ops.h"
+#include "tensor/precision.h"
+#include "bf16_test_util.h"
+#include "test_kernels_util.h"
+
+using namespace genudc;
+using namespace genudc::testing;
+
+namespace {
+
+constexpr float kAlpha = 1.5f;
+
+struct GemmCase {
+  bool ta, tb;
+  int64_t M, N, K, lda, ldb, ldc;
+  float beta;
+  std::vector<float> A, B, C0;
+};
+
+// `strided`: rows of A, B and C padded by 3, 2 and 5 elements (else dense).
+GemmCase make_case(bool ta, bool tb, int64_t M, int64_t N, int64_t K, float beta, bool strided, Rng& rng) {
+  GemmCase c{ta, tb, M, N, K, (ta ? M : K) + (strided ? 3 : 0), (tb ? K : N) + (strided ? 2 : 0), N + (strided ? 5 : 0),
+             beta, {}, {}, {}};
+  c.A = random_vec<float>(size_t((ta ? K : M) * c.lda), rng);
+  c.B = random_vec<float>(size_t((tb ? N : K) * c.ldb), rng);
+  c.C0 = random_vec<float>(size_t(M * c.ldc), rng);
+  if (beta == 0.f)
+    for (auto& e : c.C0) e = NAN;
+  return c;
+}
+
+// The double reference of C on operands a, b (alpha, beta as given), C starting from c0.
+std::vector<double> ref_c(const GemmCase& c, const std::vector<double>& a, const std::vector<double>& b, double alpha,
+                          double beta, const std::vector<double>& c0) {
+  std::vector<double> C = c0;
+  gemm_ref<double>(c.ta, c.tb, c.M, c.N, c.K, alpha, a.data(), c.lda, b.data(), c.ldb, beta, C.data(), c.ldc);
+  return C;
+}
+
+void check_gemm_bf16(const GemmCase& c) {
+  INFO("M" << c.M << " N" << c.N << " K" << c.K << " ta" << c.ta << " tb" << c.tb << " beta " << c.beta);
+  std::vector<float> C = c.C0;
+  REQUIRE(gemm_bf16(c.ta, c.tb, c.M, c.N, c.K, kAlpha, c.A.data(), c.lda, c.B.data(), c.ldb, c.beta, C.data(), c.ldc));
+  // C's rows are padded past N: those columns must be left exactly as they were, then leave the checks
+  bool padding_kept = true;
+  std::vector<double> c0 = as_double(c.C0);
+  std::vector<float> before = c.C0;
+  for (int64_t i = 0; i < c.M; ++i)
+    for (int64_t j = 0; j < c.ldc; ++j) {
+      const size_t e = size_t(i * c.ldc + j);
+      if (j >= c.N) {
+        padding_kept = padding_kept && (std::isnan(c.C0[e]) ? std::isnan(C[e]) : C[e] == c.C0[e]);
+        C[e] = 0.f;
+      }
+      if (j >= c.N || c.beta == 0.f) c0[e] = 0.0, before[e] = 0.f;  // beta = 0 never reads C
+    }
+  CHECK(padding_kept);
+  const std::vector<double> exact = ref_c(c, rounded(c.A), rounded(c.B), kAlpha, c.beta, c0);
+  GENUDC_CHECK_CLOSE(C, exact, 2e-5 * std::sqrt(double(c.K + 1)), 1e-5);
+  const std::vector<double> want = ref_c(c, as_double(c.A), as_double(c.B), kAlpha, c.beta, c0);
+  const std::vector<double> sum_abs = ref_c(c, magnitudes(c.A), magnitudes(c.B), kAlpha, 0.0, std::vector<double>(c0.size(), 0.0));
+  check_bf16_bound(C, want, sum_abs, before);
+}
+
+Tensor leaf(const Shape& shape, Rng& rng) {
+  Tensor t = Tensor::from_vector(shape, random_vec<float>(size_t(shape.numel()), rng));
+  t.set_requires_grad(true);
+  return t;
+}
+
+}  // namespace
+
+TEST_CASE("kernels gemm bf16: matches the reference over tails, odd K, transposes, strides, beta", "[kernels][bf16]") {
+  if (!bf16_here()) return;
+  Rng rng(31);
+  struct Dims { int64_t M, N, K; };
+  for (const Dims d : {Dims{1, 1, 1}, Dims{5, 7, 3}, Dims{12, 32, 16}, Dims{13, 33, 17}, Dims{25, 70, 64},
+                       Dims{6, 16, 0}, Dims{37, 15, 129}, Dims{11, 31, 2}})
+    for (int ta = 0; ta < 2; ++ta)
+      for (int tb = 0; tb < 2; ++tb)
+        for (float beta : {0.f, 0.5f}) check_gemm_bf16(make_case(ta, tb, d.M, d.N, d.K, beta, true, rng));
+  check_gemm_bf16(make_case(false, false, 40, 96, 48, 0.f, false, rng));  // dense: full panels read in place
+}
+
+TEST_CASE("kernels gemm bf16: same bits on 1 and 2 threads; gemm dispatches by Precision", "[kernels][bf16]") {
+  if (!bf16_here()) return;
+  Rng rng(32);
+  const GemmCase c = make_case(false, true, 150, 200, 300, 0.f, false, rng);
+  auto run = [&](int threads, Precision prec) {
+    const int saved = num_threads();
+    set_num_threads(threads);
+    std::vector<float> C(c.C0.size());
+    gemm(c.ta, c.tb, c.M, c.N, c.K, kAlpha, c.A.data(), c.lda, c.B.data(), c.ldb, 0.f, C.data(), c.ldc, prec);
+    set_num_threads(saved);
+    return C;
+  };
+  const std::vector<float> one = run(1, Precision::bf16);
+  CHECK(one == run(2, Precision::bf16));
+  std::vector<float> direct(c.C0.size());
+  REQUIRE(gemm_bf16(c.ta, c.tb, c.M, c.N, c.K, kAlpha, c.A.data(), c.lda, c.B.data(), c.ldb, 0.f, direct.data(), c.ldc));
+  CHECK(one == direct);
+  CHECK(one != run(1, Precision::fp32));
+}
+
+TEST_CASE("kernels conv3d bf16: the pointwise shape runs as bf16 GEMMs, all three passes", "[kernels][bf16]") {
+  if (!bf16_here()) return;
+  Rng rng(33);
+  const Conv3dShape s{2, 19, 21, 3, 4, 5, 1, 1, 0};
+  const int64_t S = 60, nx = s.N * s.Cin * S, nw = s.Cout * s.Cin, ny = s.N * s.Cout * S;
+  const auto x = random_vec<float>(size_t(nx), rng), w = random_vec<float>(size_t(nw), rng);
+  const auto gy = random_vec<float>(size_t(ny), rng);
+  std::vector<float> y(size_t(ny)), gx(size_t(nx), 0.f), gw(size_t(nw), 0.f);
+  conv3d_fwd(s, x.data(), w.data(), nullptr, y.data(), Precision::bf16);
+  conv3d_bwd_data(s, gy.data(), w.data(), gx.data(), Precision::bf16);
+  conv3d_bwd_weights(s, x.data(), gy.data(), gw.data(), nullptr, Precision::bf16);
+  // exact: the double reference on the rounded operands
+  std::vector<double> y_ref(size_t(ny)), gx_ref(size_t(nx), 0.0), gw_ref(size_t(nw), 0.0);
+  const auto xr = rounded(x), wr = rounded(w), gyr = rounded(gy);
+  conv3d_fwd_ref<double>(s, xr.data(), wr.data(), nullptr, y_ref.data());
+  conv3d_bwd_data_ref<double>(s, gyr.data(), wr.data(), gx_ref.data());
+  conv3d_bwd_weights_ref<double>(s, xr.data(), gyr.data(), gw_ref.data(), nullptr);
+  GENUDC_CHECK_CLOSE(y, y_ref, 1e-4, 1e-5);
+  GENUDC_CHECK_CLOSE(gx, gx_ref, 1e-4, 1e-5);
+  GENUDC_CHECK_CLOSE(gw, gw_ref, 1e-4, 1e-5);
+  std::vector<float> y32(size_t(ny));
+  conv3d_fwd(s, x.data(), w.data(), nullptr, y32.data(), Precision::fp32);
+  CHECK(y != y32);  // the bf16 GEMM ran
+}
+
+TEST_CASE("ops linear and matmul under PrecisionScope(bf16): bf16 forward and backward, fp32 after", "[kernels][bf16]") {
+  if (!bf16_here()) return;
+  Rng rng(34);
+  const Tensor x = leaf({6, 37}, rng);
+  const Tensor w = leaf({45, 37}, rng);
+  Tensor y;
+  {
+    const PrecisionScope bf16(Precision::bf16);
+    CHECK(compute_precision() == Precision::bf16);
+    y = linear(x, w, Tensor());
+  }
+  CHECK(compute_precision() == Precision::fp32);
+  sum(y).backward();  // outside the scope: the backward keeps the forward's precision
+  // y = x W^T and dW = 1^T x: rounded operands in double
+  const auto xr = rounded(x.to_vector()), wr = rounded(w.to_vector());
+  std::vector<double> y_ref(6 * 45), ones(6 * 45, 1.0), gw_ref(45 * 37), gx_ref(6 * 37);
+  gemm_ref<double>(false, true, 6, 45, 37, 1.0, xr.data(), 37, wr.data(), 37, 0.0, y_ref.data(), 45);
+  gemm_ref<double>(true, false, 45, 37, 6, 1.0, ones.data(), 45, xr.data(), 37, 0.0, gw_ref.data(), 37);
+  gemm_ref<double>(false, false, 6, 37, 45, 1.0, ones.data(), 45, wr.data(), 37, 0.0, gx_ref.data(), 37);
+  GENUDC_CHECK_CLOSE(y.to_vector(), y_ref, 1e-5, 1e-5);
+  GENUDC_CHECK_CLOSE(w.grad().to_vector(), gw_ref, 1e-5, 1e-5);
+  GENUDC_CHECK_CLOSE(x.grad().to_vector(), gx_ref, 1e-5, 1e-5);
+  // matmul: bf16 inside the scope, the fp32 GEMM outside
+  const Tensor a = Tensor::from_vector({2, 5, 33}, random_vec<float>(2 * 5 * 33, rng));
+  const Tensor b = Tensor::from_vector({33, 17}, random_vec<float>(33 * 17, rng));
+  std::vector<float> m16;
+  {
+    const PrecisionScope bf16(Precision::bf16);
+    m16 = matmul(a, b).to_vector();
+  }
+  std::vector<double> m_ref(2 * 5 * 17);
+  const auto ar = rounded(a.to_vector()), br = rounded(b.to_vector());
+  gemm_ref<double>(false, false, 10, 17, 33, 1.0, ar.data(), 33, br.data(), 17, 0.0, m_ref.data(), 17);
+  GENUDC_CHECK_CLOSE(m16, m_ref, 1e-5, 1e-5);
+  CHECK(matmul(a, b).to_vector() != m16);
+}
