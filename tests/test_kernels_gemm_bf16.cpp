@@ -121,15 +121,15 @@ TEST_CASE("kernels conv3d bf16: the pointwise shape runs as bf16 GEMMs, all thre
   if (!bf16_here()) return;
   Rng rng(33);
   const Conv3dShape s{2, 19, 21, 3, 4, 5, 1, 1, 0};
-  const int64_t S = 60, nx = s.N * s.Cin * S, nw = s.Cout * s.Cin, ny = s.N * s.Cout * S;
-  const auto x = random_vec<float>(size_t(nx), rng), w = random_vec<float>(size_t(nw), rng);
-  const auto gy = random_vec<float>(size_t(ny), rng);
-  std::vector<float> y(size_t(ny)), gx(size_t(nx), 0.f), gw(size_t(nw), 0.f);
+  const size_t S = 60, nx = s.N * s.Cin * S, nw = size_t(s.Cout) * s.Cin, ny = s.N * s.Cout * S;
+  const auto x = random_vec<float>(nx, rng), w = random_vec<float>(nw, rng);
+  const auto gy = random_vec<float>(ny, rng);
+  std::vector<float> y(ny), gx(nx, 0.f), gw(nw, 0.f);
   conv3d_fwd(s, x.data(), w.data(), nullptr, y.data(), Precision::bf16);
   conv3d_bwd_data(s, gy.data(), w.data(), gx.data(), Precision::bf16);
   conv3d_bwd_weights(s, x.data(), gy.data(), gw.data(), nullptr, Precision::bf16);
   // exact: the double reference on the rounded operands
-  std::vector<double> y_ref(size_t(ny)), gx_ref(size_t(nx), 0.0), gw_ref(size_t(nw), 0.0);
+  std::vector<double> y_ref(ny), gx_ref(nx, 0.0), gw_ref(nw, 0.0);
   const auto xr = rounded(x), wr = rounded(w), gyr = rounded(gy);
   conv3d_fwd_ref<double>(s, xr.data(), wr.data(), nullptr, y_ref.data());
   conv3d_bwd_data_ref<double>(s, gyr.data(), wr.data(), gx_ref.data());
@@ -137,7 +137,7 @@ TEST_CASE("kernels conv3d bf16: the pointwise shape runs as bf16 GEMMs, all thre
   GENUDC_CHECK_CLOSE(y, y_ref, 1e-4, 1e-5);
   GENUDC_CHECK_CLOSE(gx, gx_ref, 1e-4, 1e-5);
   GENUDC_CHECK_CLOSE(gw, gw_ref, 1e-4, 1e-5);
-  std::vector<float> y32(size_t(ny));
+  std::vector<float> y32(ny);
   conv3d_fwd(s, x.data(), w.data(), nullptr, y32.data(), Precision::fp32);
   CHECK(y != y32);  // the bf16 GEMM ran
 }
