@@ -80,8 +80,14 @@ void run_eval(const EvalOptions& o) {
   }
   if (p.metrics.empty()) throw std::invalid_argument("--metrics: nothing to compute");
   EvalSet gen, ref;
+  std::vector<std::string> empty_gen;
+  size_t n_gen_files = 0;
   dist::agree([&] {  // every rank loads both sets (a bad file anywhere stops all); the matrices are split
-    gen = load_eval_set("gen", list_shape_files(o.gen), p, 1, true);
+    std::vector<std::string> gen_files = list_shape_files(o.gen);
+    n_gen_files = gen_files.size();
+    empty_gen = drop_empty_grids(gen_files);
+    if (gen_files.empty()) throw FileError(o.gen, "every generated grid is empty (no flagged edge)");
+    gen = load_eval_set("gen", gen_files, p, 1, true);
     ref = load_eval_set("ref", list_shape_files(o.ref), p, 2, true);
   });
   if (p.metrics.count("emd") && p.points > 4096 && p.emd == EmdMethod::exact)
@@ -93,6 +99,9 @@ void run_eval(const EvalOptions& o) {
               gen.clouds.size(), ref.clouds.size(), p.points, normalization_name(p.norm), emd_method_name(p.emd),
               (unsigned long long)p.seed);
   std::printf("%s", format_table(r, "gen").c_str());
+  if (!empty_gen.empty())
+    std::printf("%zu of %zu generated grids are empty (no flagged edge), left out of every metric above: %s%s\n",
+                empty_gen.size(), n_gen_files, printable(empty_gen.front()).c_str(), empty_gen.size() > 1 ? ", ..." : "");
   if (!o.nearest_png.empty()) write_nearest_picture(gen, ref, o.nearest_count, o.nearest_png);
   if (!o.json.empty()) {
     nlohmann::json j;
@@ -133,6 +142,7 @@ void run_eval(const EvalOptions& o) {
     }
     j["protocol"] = proto;
     j["gen_files"] = gen.paths;
+    j["gen_empty_files"] = empty_gen;  // left out of every metric
     j["ref_files"] = ref.paths;
     j["seconds"] = r.seconds;
     write_file_atomic(o.json, json_text(j, 2) + "\n");

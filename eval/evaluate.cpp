@@ -82,6 +82,20 @@ std::vector<std::string> list_shape_files(const std::string& dir) {
   return out;
 }
 
+std::vector<std::string> drop_empty_grids(std::vector<std::string>& paths) {
+  std::vector<std::string> kept, empty;
+  for (const std::string& p : paths) {
+    bool is_empty = false;
+    if (file_extension(p) == "udc") {
+      const UdcGrid g = load_udc(p);
+      is_empty = std::all_of(g.F.begin(), g.F.end(), [](uint8_t f) { return f == 0; });
+    }
+    (is_empty ? empty : kept).push_back(p);
+  }
+  paths = kept;
+  return empty;
+}
+
 EvalSet load_eval_set(const std::string& name, const std::vector<std::string>& paths, const EvalProtocol& p, uint64_t tag,
                       bool progress) {
   EvalSet s;

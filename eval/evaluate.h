@@ -39,6 +39,9 @@ TriMesh read_shape_mesh(const std::string& path);
 bool is_shape_mesh_file(const std::string& path);  // mesh or .udc, by extension
 
 std::vector<std::string> list_shape_files(const std::string& dir);  // throws FileError if none
+// Removes the .udc grids with no flagged edge (a generator's empty sample: it has no surface to sample)
+// from `paths` and returns them; the caller reports them as failures beside the metrics.
+std::vector<std::string> drop_empty_grids(std::vector<std::string>& paths);
 // Reads, samples and normalises. `tag` separates the seeds of the two sets.
 EvalSet load_eval_set(const std::string& name, const std::vector<std::string>& paths, const EvalProtocol& p, uint64_t tag,
                       bool progress);

@@ -101,5 +101,11 @@ TEST_CASE("eval: .udc grids are read through extraction", "[metrics]") {
   REQUIRE(m.faces.size() == 4);
   save_udc((dir / "b.udc").string(), make_empty_grid(4));
   REQUIRE_THROWS_WITH(read_shape_mesh((dir / "b.udc").string()), Catch::Contains("b.udc") && Catch::Contains("no flagged"));
+  // A generated set keeps its non-empty grids; the empty ones are handed back to be reported.
+  std::vector<std::string> gen = list_shape_files(dir.string());
+  REQUIRE(gen.size() == 2);
+  const std::vector<std::string> empty = drop_empty_grids(gen);
+  REQUIRE(gen == std::vector<std::string>{(dir / "a.udc").string()});
+  REQUIRE(empty == std::vector<std::string>{(dir / "b.udc").string()});
   fs::remove_all(dir);
 }
