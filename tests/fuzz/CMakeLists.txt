@@ -11,6 +11,7 @@ add_library(genudc_fuzz_loaders STATIC
   ${src}/tensor/fileio.cpp ${src}/tensor/progress.cpp ${src}/tensor/distributed.cpp    # files, progress, ranks
   ${src}/tensor/tensor.cpp ${src}/tensor/storage.cpp ${src}/tensor/autograd.cpp ${src}/tensor/rng.cpp
   ${src}/tensor/safetensors.cpp ${src}/tensor/profiler.cpp ${src}/tensor/cpu.cpp          # containers, op timing hooks
+  ${src}/tensor/strided_copy.cpp ${src}/tensor/precision.cpp ${src}/tensor/kernels/bf16.cpp  # Tensor::copy_, precision
   ${src}/nn/module.cpp ${src}/nn/adamw.cpp ${src}/nn/checkpoint.cpp ${src}/nn/config.cpp  # checkpoints
   ${src}/train/run_config.cpp ${src}/train/augment.cpp                                    # run configs
   ${src}/udc/mesh_io.cpp ${src}/udc/mesh_io_ply.cpp ${src}/udc/udc_file.cpp                # meshes, .udc
