@@ -1,4 +1,4 @@
-// `genudc sample (--model MODEL_DIR | --run RUN_DIR) --n N -o DIR [--sampler ddpm|ddim] [--steps S]
+// `genudc sample (--model MODEL_DIR | --run RUN_DIR) --n N -o DIR [--sampler ddpm|ddim] [--steps S] [--eta E]
 // [--seed S] [--postprocess] [--min-component R] [--precision fp32|bf16]`: generated shapes as .udc files and extracted OBJ
 // meshes (grid units, oriented per component). MODEL_DIR is a shipped model folder (models/, genudc
 // export), RUN_DIR a training run folder.
@@ -106,6 +106,9 @@ genudc::CommandRegistrar reg("sample", "Generate shapes from a shipped model or 
                                    ->check(CLI::IsMember({"ddpm", "ddim"}));
                                cmd.add_option("--steps", o->gen.steps, "DDIM steps (default: the config's)")
                                    ->check(CLI::PositiveNumber);
+                               cmd.add_option("--eta", o->gen.eta,
+                                              "DDIM noise: 0 deterministic, 1 stochastic like DDPM (default: the config's)")
+                                   ->check(CLI::Range(0.0, 1.0));
                                cmd.add_option("--seed", o->gen.seed, "Seed");
                                cmd.add_option("--batch", o->gen.batch, "Shapes per network evaluation")
                                    ->check(CLI::PositiveNumber);

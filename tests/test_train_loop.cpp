@@ -221,6 +221,14 @@ TEST_CASE("train: run configs are read strictly, errors name the file and the ke
           Precision::bf16);
   REQUIRE(err(R"({"sample": {"sampler": 3}})") == "run.json: sample.sampler: expected a string, got 3");
   REQUIRE(err(R"({"sample": {"sampler": "euler"}})") == "run.json: sample.sampler: must be \"ddpm\" or \"ddim\"");
+  REQUIRE(err(R"({"sample": {"eta": 1.5}})") == "run.json: sample.eta: must be in [0, 1]");
+  {  // eta is written only when set: configs from before it existed re-serialise unchanged
+    const RunConfig plain = run_config_from_json_text("{}", "run.json");
+    REQUIRE(run_config_to_json_text(plain).find("\"eta\"") == std::string::npos);
+    const RunConfig noisy = run_config_from_json_text(R"({"sample": {"eta": 1}})", "run.json");
+    REQUIRE(noisy.sample.eta == 1.0);
+    REQUIRE(run_config_from_json_text(run_config_to_json_text(noisy), "again.json").sample.eta == 1.0);
+  }
   REQUIRE(err(R"({"ddpm": []})") == "run.json: ddpm: expected a JSON object, got []");
   REQUIRE(err(R"({"model": {"resolutoin": 32}})") == "run.json: model.resolutoin: unknown key");
   REQUIRE(err("{").rfind("run.json: invalid JSON", 0) == 0);

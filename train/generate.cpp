@@ -55,6 +55,7 @@ std::vector<UdcGrid> generate(const Pipeline& p, const GenerateOptions& opt, Ten
   const int steps = opt.steps > 0 ? opt.steps : cfg.sample.steps;
   if (sampler != "ddpm" && sampler != "ddim") throw std::invalid_argument("--sampler must be ddpm or ddim");
   if (opt.n < 1 || opt.batch < 1) throw std::invalid_argument("--n and the batch must be >= 1");
+  if (opt.eta > 1) throw std::invalid_argument("--eta must be in [0, 1]");
   if (!p.eps_net) throw FileError(p.dir, "has no diffusion stage");
   NoGradGuard no_grad;
   const DdpmSchedule schedule = DdpmSchedule::linear(cfg.ddpm.timesteps, cfg.ddpm.beta_start, cfg.ddpm.beta_end);
@@ -69,6 +70,7 @@ std::vector<UdcGrid> generate(const Pipeline& p, const GenerateOptions& opt, Ten
   SamplerOptions so;
   so.clip_x0 = cfg.sample.clip_x0;
   so.clip_bound = p.stats.bound;
+  so.eta = opt.eta >= 0 ? opt.eta : cfg.sample.eta;
   so.progress = &bar;
   std::vector<UdcGrid> out;
   const Shape shape = cfg.model.latent_shape();

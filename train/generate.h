@@ -17,6 +17,7 @@ struct GenerateOptions {
   int n = 8;
   std::string sampler;   // "ddpm" | "ddim"; empty = the config's
   int steps = 0;         // DDIM steps; 0 = the config's
+  double eta = -1;       // DDIM noise in [0, 1]; < 0 = the config's
   uint64_t seed = 1;
   int batch = 4;         // samples per network evaluation
   bool progress = true;

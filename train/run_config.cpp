@@ -116,10 +116,12 @@ RunConfig parse(const json& j, const std::string& src) {
     rs.read("steps", c.sample.steps);
     rs.read("clip_x0", c.sample.clip_x0);
     rs.read("f_threshold", c.sample.f_threshold);
+    rs.read("eta", c.sample.eta);
     rs.finish();
     require(c.sample.sampler == "ddpm" || c.sample.sampler == "ddim", "sample.sampler", "must be \"ddpm\" or \"ddim\"");
     require(c.sample.steps >= 1 && c.sample.steps <= c.ddpm.timesteps, "sample.steps", "must be in [1, timesteps]");
     require(c.sample.f_threshold > -1 && c.sample.f_threshold < 1, "sample.f_threshold", "must be in (-1, 1)");
+    require(c.sample.eta >= 0 && c.sample.eta <= 1, "sample.eta", "must be in [0, 1]");
   }
   r.finish();
   return c;
@@ -176,6 +178,9 @@ std::string run_config_to_json_text(const RunConfig& c) {
               {"steps", c.sample.steps},
               {"clip_x0", c.sample.clip_x0},
               {"f_threshold", c.sample.f_threshold}}}};
+  // Written only when set, so that the configs (and checkpoint metadata) of runs made before
+  // sample.eta existed stay byte for byte what they were.
+  if (c.sample.eta != 0) j["sample"]["eta"] = c.sample.eta;
   return json_text(j, 2) + "\n";
 }
 

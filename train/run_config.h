@@ -63,6 +63,7 @@ struct DdpmConfig {
 struct SampleConfig {
   std::string sampler = "ddim";  // "ddpm" (all T steps) or "ddim"
   int steps = 50;                // DDIM steps
+  double eta = 0.0;              // DDIM noise: 0 deterministic, 1 as stochastic as ancestral DDPM
   bool clip_x0 = true;
   float f_threshold = 0.0f;      // decoder output above which an edge is flagged (outputs ~ 2F - 1)
 };
