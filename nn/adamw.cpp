@@ -40,6 +40,15 @@ std::vector<Chunk> chunks_of(const std::vector<int64_t>& numels) {
 // Below this many elements in all, a pass runs on one thread (one wake-up costs more than the work).
 constexpr int64_t kParallelFloats = 65536;
 
+// fn(chunk, index) for every chunk, as one parallel pass (profiler span `region` per thread).
+template <class Fn>
+void for_each_chunk(const std::vector<Chunk>& chunks, int64_t total, const char* region, Fn&& fn) {
+  profiler::Region span(region);
+  const int64_t nc = int64_t(chunks.size());
+#pragma omp parallel for schedule(dynamic) firstprivate(span) if (total > kParallelFloats)
+  for (int64_t c = 0; c < nc; ++c) fn(chunks[size_t(c)], c);
+}
+
 }  // namespace
 
 void AdamW::step() {
@@ -65,12 +74,7 @@ void AdamW::step() {
     total += numels[i];
     profiler::add_float_traffic(7.0 * double(numels[i]));  // P, M, V, G read; P, M, V written
   }
-  const std::vector<Chunk> chunks = chunks_of(numels);
-  const int64_t nc = int64_t(chunks.size());
-  profiler::Region region("adamw");
-#pragma omp parallel for schedule(dynamic) firstprivate(region) if (total > kParallelFloats)
-  for (int64_t c = 0; c < nc; ++c) {
-    const Chunk& k = chunks[size_t(c)];
+  for_each_chunk(chunks_of(numels), total, "adamw", [&](const Chunk& k, int64_t) {
     float* P = params_[size_t(k.tensor)].second.data();
     float* M = m_[size_t(k.tensor)].data();
     float* V = v_[size_t(k.tensor)].data();
@@ -83,7 +87,7 @@ void AdamW::step() {
       const float denom = std::sqrt(V[j]) / bias2_sqrt + eps;
       P[j] = P[j] + neg_step_size * M[j] / denom;  // param.addcdiv_(exp_avg, denom, value=-step_size)
     }
-  }
+  });
 }
 
 void AdamW::zero_grad() {
@@ -131,35 +135,26 @@ float clip_grad_norm(const std::vector<Tensor>& params, float max_norm) {
   int64_t total = 0;
   for (const Tensor& g : grads) total += numels.emplace_back(g.numel());
   const std::vector<Chunk> chunks = chunks_of(numels);
-  const int64_t nc = int64_t(chunks.size());
   std::vector<double> part(chunks.size());
   profiler::add_float_traffic(double(total));
-  {
-    profiler::Region region("clip_grad_norm.sum");
-#pragma omp parallel for schedule(dynamic) firstprivate(region) if (total > kParallelFloats)
-    for (int64_t c = 0; c < nc; ++c) {
-      const Chunk& k = chunks[size_t(c)];
-      const float* G = grads[size_t(k.tensor)].data();
-      double s = 0;
+  for_each_chunk(chunks, total, "clip_grad_norm.sum", [&](const Chunk& k, int64_t c) {
+    const float* G = grads[size_t(k.tensor)].data();
+    double s = 0;
 #pragma omp simd reduction(+ : s)
-      for (int64_t j = k.lo; j < k.hi; ++j) s += double(G[j]) * G[j];
-      part[size_t(c)] = s;
-    }
-  }
+    for (int64_t j = k.lo; j < k.hi; ++j) s += double(G[j]) * G[j];
+    part[size_t(c)] = s;
+  });
   double sq = 0;
   for (double s : part) sq += s;  // chunk order: the same bits for any thread count
   const float norm = float(std::sqrt(sq));
   const float coef = max_norm / (norm + 1e-6f);
   if (coef < 1.0f) {
     profiler::add_float_traffic(2.0 * double(total));
-    profiler::Region region("clip_grad_norm.scale");
-#pragma omp parallel for schedule(dynamic) firstprivate(region) if (total > kParallelFloats)
-    for (int64_t c = 0; c < nc; ++c) {
-      const Chunk& k = chunks[size_t(c)];
+    for_each_chunk(chunks, total, "clip_grad_norm.scale", [&](const Chunk& k, int64_t) {
       float* G = grads[size_t(k.tensor)].data();
 #pragma omp simd
       for (int64_t j = k.lo; j < k.hi; ++j) G[j] *= coef;
-    }
+    });
   }
   return norm;
 }
@@ -196,17 +191,12 @@ void Ema::update(const Module& model) {
   int64_t total = 0;
   for (const auto& [name, p] : params) total += numels.emplace_back(p.numel());
   profiler::add_float_traffic(3.0 * double(total));
-  const std::vector<Chunk> chunks = chunks_of(numels);
-  const int64_t nc = int64_t(chunks.size());
-  profiler::Region region("ema");
-#pragma omp parallel for schedule(dynamic) firstprivate(region) if (total > kParallelFloats)
-  for (int64_t c = 0; c < nc; ++c) {
-    const Chunk& k = chunks[size_t(c)];
+  for_each_chunk(chunks_of(numels), total, "ema", [&](const Chunk& k, int64_t) {
     const float* P = params[size_t(k.tensor)].second.data();
     float* S = shadow_[size_t(k.tensor)].second.data();
 #pragma omp simd
     for (int64_t j = k.lo; j < k.hi; ++j) S[j] = d * S[j] + (1.0f - d) * P[j];
-  }
+  });
 }
 
 void Ema::swap(Module& model) {
