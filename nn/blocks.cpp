@@ -25,12 +25,13 @@ ResBlock::ResBlock(const ResBlockOptions& opt, Rng& rng) {
 Tensor ResBlock::forward(const Tensor& x, const Tensor& temb) const {
   if (temb_proj_ && !temb.defined()) throw std::invalid_argument("ResBlock: this block needs a time embedding");
   // x: (N, Cin, D, H, W)
-  Tensor h = conv1_->forward(norm1_->forward_silu(x));  // (N, Cout, D, H, W)
+  // norm+SiLU+conv fused: the normalised tensors are recomputed in backward, not kept
+  Tensor h = norm_conv(*norm1_, *conv1_, x);  // (N, Cout, D, H, W)
   if (temb_proj_) {
     const Tensor e = temb_proj_->forward(silu(temb));  // (N, Cout)
     h = h + reshape(e, {e.size(0), e.size(1), 1, 1, 1});
   }
-  h = conv2_->forward(norm2_->forward_silu(h));
+  h = norm_conv(*norm2_, *conv2_, h);
   return (skip_ ? skip_->forward(x) : x) + h;
 }
 
@@ -46,7 +47,11 @@ Upsample::Upsample(int channels, Rng& rng) {
                            std::make_unique<Conv3d>(Conv3dOptions(channels, channels, 3).padding(1), rng));
 }
 
-Tensor Upsample::forward(const Tensor& x) const { return conv_->forward(upsample_nearest2x(x)); }
+Tensor Upsample::forward(const Tensor& x) const {
+  // conv(upsample(x)) fused: the upsampled tensor is recomputed in backward, not kept
+  const Conv3dOptions& o = conv_->options();
+  return upsample_conv3d(x, conv_->weight, conv_->bias, o.stride(), o.padding());
+}
 
 AttentionBlock::AttentionBlock(int channels, int heads, int max_groups, Rng& rng)
     : channels_(channels), heads_(heads) {
@@ -62,7 +67,7 @@ AttentionBlock::AttentionBlock(int channels, int heads, int max_groups, Rng& rng
 
 Tensor AttentionBlock::forward(const Tensor& x) const {
   const int64_t c = channels_;
-  const Tensor qkv = qkv_->forward(norm_->forward(x));  // (N, 3C, D, H, W)
+  const Tensor qkv = norm_conv(*norm_, *qkv_, x, false);  // (N, 3C, D, H, W)
   const Tensor a = attention3d(slice(qkv, 1, 0, c), slice(qkv, 1, c, 2 * c), slice(qkv, 1, 2 * c, 3 * c), heads_);
   return x + proj_->forward(a);
 }

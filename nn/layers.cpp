@@ -74,8 +74,14 @@ Tensor GroupNorm::forward(const Tensor& x) const {
   return group_norm(x, opt_.num_groups(), weight, bias, opt_.eps());
 }
 
-Tensor GroupNorm::forward_silu(const Tensor& x) const {
-  return group_norm_silu(x, opt_.num_groups(), weight, bias, opt_.eps());
+Tensor norm_conv(const GroupNorm& norm, const Conv3d& conv, const Tensor& x, bool silu) {
+  NormConvOptions o;
+  o.groups = norm.options().num_groups();
+  o.eps = norm.options().eps();
+  o.silu = silu;
+  o.stride = conv.options().stride();
+  o.padding = conv.options().padding();
+  return group_norm_conv3d(x, norm.weight, norm.bias, conv.weight, conv.bias, o);
 }
 
 }  // namespace genudc::nn

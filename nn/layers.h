@@ -72,11 +72,15 @@ class GroupNorm : public Module {
  public:
   explicit GroupNorm(const GroupNormOptions& opt);
   Tensor forward(const Tensor& x) const;
-  Tensor forward_silu(const Tensor& x) const;  // silu(group_norm(x)), fused (ops group_norm_silu)
+  const GroupNormOptions& options() const { return opt_; }
   Tensor weight, bias;
 
  private:
   GroupNormOptions opt_;
 };
+
+// conv(silu(norm(x))) (silu) or conv(norm(x)) as one op (ops group_norm_conv3d): the normalised tensor
+// is recomputed in backward instead of kept. Same values and gradients as the modules one after another.
+Tensor norm_conv(const GroupNorm& norm, const Conv3d& conv, const Tensor& x, bool silu = true);
 
 }  // namespace genudc::nn

@@ -117,7 +117,7 @@ Tensor UNet3d::forward(const Tensor& x, const Tensor& t) const {
     }
     if (level->up) h = level->up->forward(h);
   }
-  return conv_out_->forward(norm_out_->forward_silu(h));
+  return norm_conv(*norm_out_, *conv_out_, h);
 }
 
 std::unique_ptr<UNet3d> make_diffusion_unet(const ModelConfig& cfg, Rng& rng) {

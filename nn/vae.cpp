@@ -45,7 +45,7 @@ Tensor VaeEncoder::forward(const Tensor& x) const {
     if (level->down) h = level->down->forward(h);
   }
   h = mid_res2_->forward(mid_res1_->forward(h));
-  return conv_out_->forward(norm_out_->forward_silu(h));
+  return norm_conv(*norm_out_, *conv_out_, h);
 }
 
 VaeDecoder::VaeDecoder(const ModelConfig& cfg, Rng& rng) {
@@ -81,7 +81,7 @@ Tensor VaeDecoder::forward(const Tensor& z) const {
     for (size_t i = 0; i < level->res->size(); ++i) h = (*level->res)[i].forward(h);
     if (level->up) h = level->up->forward(h);
   }
-  return conv_out_->forward(norm_out_->forward_silu(h));
+  return norm_conv(*norm_out_, *conv_out_, h);
 }
 
 Vae::Vae(const ModelConfig& cfg, Rng& rng) : cfg_(cfg) {

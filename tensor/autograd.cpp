@@ -36,17 +36,18 @@ void record(Tensor& out, const char* name, const std::vector<Tensor>& inputs,
   auto node = std::make_shared<Node>();
   node->name = name;
   for (const Tensor& t : inputs)
-    if (t.defined() && t.requires_grad()) node->inputs.push_back(t);
+    if (t.defined() && t.requires_grad()) node->inputs.push_back(t.impl_ptr());
   node->backward = std::move(backward);
   out.impl()->requires_grad = true;
   out.impl()->grad_fn = std::move(node);
 }
 
-void accumulate_grad(const Tensor& input, const Tensor& g) {
-  check_same_shape(std::string("accumulate_grad into ") +
-                       (input.grad_fn() ? input.grad_fn()->name : "leaf"),
-                   input.shape(), g.shape());
+void accumulate_grad(const Tensor& input, const Tensor& g) { accumulate_grad(GradRef(input), g); }
+
+void accumulate_grad(const GradRef& input, const Tensor& g) {
   TensorImpl* impl = input.impl();
+  check_same_shape(std::string("accumulate_grad into ") + (impl->grad_fn ? impl->grad_fn->name : "leaf"),
+                   impl->shape, g.shape());
   if (!impl->grad.defined()) {
     // Adopt g when nobody else can see its buffer (a fresh temporary); otherwise copy it.
     const bool sole_owner = g.impl_ptr().use_count() == 1 && g.impl()->storage.use_count() == 1;
@@ -69,9 +70,9 @@ namespace {
 // The leaf inputs of a node (tensors without a grad_fn), each once (an op may take the same leaf twice).
 std::vector<Tensor> leaf_inputs(const Node& node) {
   std::vector<Tensor> out;
-  for (const Tensor& t : node.inputs)
-    if (!t.grad_fn() && std::none_of(out.begin(), out.end(), [&](const Tensor& o) { return o.impl() == t.impl(); }))
-      out.push_back(t);
+  for (const auto& t : node.inputs)
+    if (!t->grad_fn && std::none_of(out.begin(), out.end(), [&](const Tensor& o) { return o.impl() == t.get(); }))
+      out.push_back(Tensor(t));
   return out;
 }
 
@@ -112,10 +113,10 @@ void run_backward(const Tensor& root, const Tensor& grad_root, const LeafFinalHo
     seen.insert(root.impl());
   }
   while (!stack.empty()) {
-    const std::vector<Tensor>& inputs = stack.back().first->grad_fn->inputs;
+    const std::vector<std::shared_ptr<TensorImpl>>& inputs = stack.back().first->grad_fn->inputs;
     size_t& next = stack.back().second;
     if (next < inputs.size()) {
-      const std::shared_ptr<TensorImpl>& child = inputs[next++].impl_ptr();
+      const std::shared_ptr<TensorImpl>& child = inputs[next++];
       if (child->grad_fn && seen.insert(child.get()).second) stack.push_back({child, 0});
     } else {
       order.push_back(stack.back().first);

@@ -17,6 +17,11 @@
 //       if (a.requires_grad()) accumulate_grad(a, g * b);   // shapes reduced to a's shape
 //       if (b.requires_grad()) accumulate_grad(b, g * a);
 //     });
+//
+// A backward function captures an input as a Tensor (a handle: its values stay alive) only when it
+// reads the values; an input it only sends a gradient to is captured as a GradRef (below), and values
+// it reads through a copy are saved as that copy (x.contiguous().detach()), so that every op output
+// nobody saved is freed as soon as the forward code drops it (class Tensor, tensor.h).
 #pragma once
 #include <functional>
 #include <initializer_list>
@@ -28,7 +33,9 @@ namespace genudc {
 
 struct Node {
   const char* name = "";
-  std::vector<Tensor> inputs;  // only inputs that require grad are kept
+  // Only inputs that require grad are kept; the edges of the graph, not handles: they do not keep an
+  // input's values alive (class Tensor, tensor.h).
+  std::vector<std::shared_ptr<TensorImpl>> inputs;
   std::function<void(const Tensor& grad_out)> backward;
 };
 
@@ -54,8 +61,25 @@ inline bool needs_grad(std::initializer_list<Tensor> inputs) { return needs_grad
 void record(Tensor& out, const char* name, const std::vector<Tensor>& inputs,
             std::function<void(const Tensor& grad_out)> backward);
 
+// An op input as a backward function that needs only its gradient slot sees it (add, reshape, concat,
+// upsampling: their backward moves g, never reads the input's values). Unlike a captured Tensor it is
+// not a handle, so the input's values are freed as soon as the forward code drops it.
+class GradRef {
+ public:
+  GradRef() = default;
+  explicit GradRef(const Tensor& t) : impl_(t.impl_ptr()) {}
+  bool defined() const { return impl_ != nullptr; }
+  bool requires_grad() const { return impl_ && impl_->requires_grad; }
+  const Shape& shape() const { return impl_->shape; }
+  TensorImpl* impl() const { return impl_.get(); }
+
+ private:
+  std::shared_ptr<TensorImpl> impl_;
+};
+
 // input.grad += g (g must have input's shape; it is copied or added, never aliased).
 void accumulate_grad(const Tensor& input, const Tensor& g);
+void accumulate_grad(const GradRef& input, const Tensor& g);
 
 // Called by run_backward after each node ran, in the calling thread, with the leaves (tensors without a
 // grad_fn, e.g. parameters) whose gradient became final at that node: every node of the graph that has

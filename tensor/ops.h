@@ -78,6 +78,21 @@ Tensor group_norm(const Tensor& x, int groups, const Tensor& gamma, const Tensor
 Tensor group_norm_silu(const Tensor& x, int groups, const Tensor& gamma, const Tensor& beta, float eps = 1e-5f);
 Tensor softmax(const Tensor& x);  // over the last dim (ops/softmax.cpp)
 
+// ---------------------------------------------------------------- recomputed conv inputs (ops/conv_recompute.cpp)
+// conv3d(silu(group_norm(x))) (silu) or conv3d(group_norm(x)), and conv3d(upsample_nearest2x(x)), as one op
+// that does not keep the conv's input: its backward recomputes it from x (and the statistics). The
+// ResBlock, attention-input and Upsample patterns, one activation less each on the tape. Same values
+// and gradients, bit for bit, as the two ops.
+struct NormConvOptions {
+  int groups = 1;
+  float eps = 1e-5f;
+  bool silu = true;
+  int stride = 1, padding = 0;  // of the conv
+};
+Tensor group_norm_conv3d(const Tensor& x, const Tensor& gamma, const Tensor& beta, const Tensor& weight,
+                         const Tensor& bias, const NormConvOptions& o);
+Tensor upsample_conv3d(const Tensor& x, const Tensor& weight, const Tensor& bias, int stride = 1, int padding = 0);
+
 // ---------------------------------------------------------------- attention (ops/attention.cpp)
 // q, k, v (N, C, D, H, W): scaled dot-product attention over the T = D*H*W tokens, `heads` heads of
 // C/heads channels each (channels [h*C/heads, (h+1)*C/heads) form head h), scale 1/sqrt(C/heads).

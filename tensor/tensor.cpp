@@ -151,14 +151,23 @@ std::string Tensor::str() const {
 
 // ---------------------------------------------------------------- data access
 
+// The storage of a tensor whose values are alive (see class Tensor: an op output's values go with its
+// last handle, and only the tape can still reach it then).
+static Storage& values(const TensorImpl& impl) {
+  if (!impl.storage)
+    throw std::logic_error("Tensor: the values of this op output were freed with its last handle (a backward "
+                           "function that needs them must keep a Tensor)");
+  return *impl.storage;
+}
+
 float* Tensor::data() {
   const auto& impl = checked(impl_);
-  return impl.storage->data + impl.offset;
+  return values(impl).data + impl.offset;
 }
 
 const float* Tensor::data() const {
   const auto& impl = checked(impl_);
-  return impl.storage->data + impl.offset;
+  return values(impl).data + impl.offset;
 }
 
 float Tensor::item() const {
@@ -237,7 +246,7 @@ Tensor Tensor::contiguous() const {
   if (needs_grad({this})) {
     // The gradient of a strided copy is the same values laid out contiguously; accumulate_grad
     // handles the shape, the layout of the input's .grad is always contiguous.
-    record(out, "contiguous", {*this}, [in = *this](const Tensor& g) { accumulate_grad(in, g); });
+    record(out, "contiguous", {*this}, [in = GradRef(*this)](const Tensor& g) { accumulate_grad(in, g); });
   }
   return out;
 }

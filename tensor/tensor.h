@@ -9,6 +9,7 @@
 // call contiguous() first (a no-op when already contiguous).
 #pragma once
 #include <array>
+#include <atomic>
 #include <cstddef>
 #include <cstdint>
 #include <initializer_list>
@@ -48,10 +49,21 @@ class Rng;       // rng.h
 
 struct TensorImpl;
 
+// Handles and the tape. Every Tensor counts as a handle of its TensorImpl (TensorImpl::handles); the
+// autograd tape's own references (Node::inputs, GradRef in autograd.h) do not. When the last handle of
+// an op's output (a tensor with a grad_fn) goes, its values go with it (back to the allocator) while
+// its autograd state stays for backward: an intermediate that no backward function saved (the inputs
+// of add, reshape, concat, upsampling) is freed as soon as the forward code drops it, as in PyTorch.
+// Values that a backward function needs are saved as handles (usually detach()ed views), so they stay.
 class Tensor {
  public:
   Tensor() = default;
-  explicit Tensor(std::shared_ptr<TensorImpl> impl) : impl_(std::move(impl)) {}
+  explicit Tensor(std::shared_ptr<TensorImpl> impl);
+  Tensor(const Tensor& o);
+  Tensor(Tensor&& o) noexcept : impl_(std::move(o.impl_)) {}
+  Tensor& operator=(const Tensor& o);
+  Tensor& operator=(Tensor&& o) noexcept;
+  ~Tensor() { drop(); }
 
   // --- creation (contiguous; values of empty() are unspecified) ---
   static Tensor empty(const Shape& shape);
@@ -101,11 +113,13 @@ class Tensor {
   const std::shared_ptr<TensorImpl>& impl_ptr() const { return impl_; }
 
  private:
+  void drop();  // releases this handle (and the values of an op output when it was the last)
   std::shared_ptr<TensorImpl> impl_;
 };
 
 struct TensorImpl {
-  std::shared_ptr<Storage> storage;
+  std::atomic<int64_t> handles{0};  // Tensor handles (not the tape's references), see class Tensor
+  std::shared_ptr<Storage> storage;  // null once an op output's last handle went (values freed)
   int64_t offset = 0;  // in elements
   Shape shape;
   std::array<int64_t, kMaxRank> strides{};  // in elements
@@ -113,6 +127,30 @@ struct TensorImpl {
   Tensor grad;
   std::shared_ptr<Node> grad_fn;  // null for leaves and for tensors made without grad
 };
+
+inline Tensor::Tensor(std::shared_ptr<TensorImpl> impl) : impl_(std::move(impl)) {
+  if (impl_) impl_->handles.fetch_add(1, std::memory_order_relaxed);
+}
+inline Tensor::Tensor(const Tensor& o) : impl_(o.impl_) {
+  if (impl_) impl_->handles.fetch_add(1, std::memory_order_relaxed);
+}
+inline Tensor& Tensor::operator=(const Tensor& o) {
+  if (o.impl_) o.impl_->handles.fetch_add(1, std::memory_order_relaxed);
+  drop();
+  impl_ = o.impl_;
+  return *this;
+}
+inline Tensor& Tensor::operator=(Tensor&& o) noexcept {
+  if (this != &o) {
+    drop();
+    impl_ = std::move(o.impl_);
+  }
+  return *this;
+}
+inline void Tensor::drop() {
+  if (impl_ && impl_->handles.fetch_sub(1, std::memory_order_acq_rel) == 1 && impl_->grad_fn) impl_->storage.reset();
+  impl_.reset();
+}
 
 // Contiguous strides of a shape (row-major, last dim fastest).
 std::array<int64_t, kMaxRank> contiguous_strides(const Shape& shape);

@@ -91,12 +91,12 @@ static Tensor scale_for_test(const Tensor& x, float k) {
   return y;
 }
 
-// w = a + b for same-shape tensors, to build a fan-out graph.
+// w = a + b for same-shape tensors, to build a fan-out graph. Its backward needs no values: GradRefs.
 static Tensor add_for_test(const Tensor& a, const Tensor& b) {
   Tensor w = Tensor::empty(a.shape());
   for (int64_t i = 0; i < a.numel(); ++i) w.data()[i] = a.data()[i] + b.data()[i];
   if (needs_grad({&a, &b}))
-    record(w, "add_for_test", {a, b}, [a, b](const Tensor& g) {
+    record(w, "add_for_test", {a, b}, [a = GradRef(a), b = GradRef(b)](const Tensor& g) {
       if (a.requires_grad()) accumulate_grad(a, g);
       if (b.requires_grad()) accumulate_grad(b, g);
     });
@@ -171,6 +171,27 @@ TEST_CASE("autograd: saved buffers are released after backward", "[autograd]") {
   }
   // only x.grad (1 MiB) remains beyond what existed before
   REQUIRE(allocator_stats().live_bytes == before + (size_t(1) << 20));
+}
+
+TEST_CASE("autograd: an op output's values go with its last handle, unless a backward saved them", "[autograd]") {
+  Tensor x = Tensor::ones({1 << 18}).set_requires_grad();  // 1 MiB
+  constexpr size_t kMiB = size_t(1) << 20;
+  const size_t before = allocator_stats().live_bytes;
+  Tensor w, kept, view;
+  {
+    const Tensor y = scale_for_test(x, 2.0f);  // add_for_test only routes y's gradient
+    w = add_for_test(y, y);
+    const Tensor z = scale_for_test(x, 3.0f);  // scale_for_test saves its input: z stays
+    kept = scale_for_test(z, 1.0f);
+    view = scale_for_test(x, 5.0f).detach();  // a view keeps the values it shows
+    REQUIRE(allocator_stats().live_bytes == before + 5 * kMiB);
+  }
+  REQUIRE(allocator_stats().live_bytes == before + 4 * kMiB);  // y went: w, z, kept, view's values
+  REQUIRE(view.to_vector()[7] == 5.0f);
+  w.backward(Tensor::ones(w.shape()));  // through y's graph node, whose values are gone
+  REQUIRE(x.grad().to_vector()[0] == 4.0f);
+  kept.backward(Tensor::ones(kept.shape()));  // reads the saved z
+  REQUIRE(x.grad().to_vector()[0] == 7.0f);
 }
 
 TEST_CASE("safetensors: round trip and validation", "[io]") {

@@ -31,7 +31,8 @@ Tensor attention3d(const Tensor& q, const Tensor& k, const Tensor& v, int heads)
   profiler::add_flops(s.flops_fwd());
   if (needs_grad({&q, &k, &v})) {
     const Tensor os = o.detach();
-    record(o, "attention3d", {q, k, v}, [q, k, v, qc, kc, vc, os, lse, s, prec](const Tensor& g) {
+    record(o, "attention3d", {q, k, v},
+           [q = GradRef(q), k = GradRef(k), v = GradRef(v), qc, kc, vc, os, lse, s, prec](const Tensor& g) {
       const Tensor go = g.contiguous();
       // the kernel produces all three in one pass; unwanted ones go to scratch buffers
       Tensor gq = Tensor::zeros(q.shape()), gk = Tensor::zeros(q.shape()), gv = Tensor::zeros(q.shape());

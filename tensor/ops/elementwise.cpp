@@ -111,7 +111,7 @@ Tensor add(const Tensor& a, const Tensor& b) {
   const profiler::OpScope prof("add");
   Tensor y = binary_forward<BinaryOp::add>("add", a, b);
   if (needs_grad({&a, &b}))
-    record(y, "add", {a, b}, [a, b](const Tensor& g) {
+    record(y, "add", {a, b}, [a = GradRef(a), b = GradRef(b)](const Tensor& g) {
       if (a.requires_grad()) accumulate_grad(a, reduce_to_shape(g, a.shape()));
       if (b.requires_grad()) accumulate_grad(b, reduce_to_shape(g, b.shape()));
     });
@@ -122,7 +122,7 @@ Tensor sub(const Tensor& a, const Tensor& b) {
   const profiler::OpScope prof("sub");
   Tensor y = binary_forward<BinaryOp::sub>("sub", a, b);
   if (needs_grad({&a, &b}))
-    record(y, "sub", {a, b}, [a, b](const Tensor& g) {
+    record(y, "sub", {a, b}, [a = GradRef(a), b = GradRef(b)](const Tensor& g) {
       if (a.requires_grad()) accumulate_grad(a, reduce_to_shape(g, a.shape()));
       if (b.requires_grad()) accumulate_grad(b, reduce_to_shape(neg(g), b.shape()));
     });
@@ -189,7 +189,8 @@ static Tensor unary_forward(const Tensor& a) {
 Tensor neg(const Tensor& a) {
   const profiler::OpScope prof("neg");
   Tensor y = unary_forward<UnaryOp::neg>(a);
-  if (needs_grad({&a})) record(y, "neg", {a}, [a](const Tensor& g) { accumulate_grad(a, neg(g)); });
+  if (needs_grad({&a}))
+    record(y, "neg", {a}, [a = GradRef(a)](const Tensor& g) { accumulate_grad(a, neg(g)); });
   return y;
 }
 
@@ -201,7 +202,7 @@ static Tensor unary_saving_output(const char* name, const Tensor& a) {
   Tensor y = unary_forward<op>(a);
   if (needs_grad({&a})) {
     const Tensor ys = y.detach();
-    record(y, name, {a}, [a, ys](const Tensor& g) {
+    record(y, name, {a}, [a = GradRef(a), ys](const Tensor& g) {
       accumulate_grad(a, map2(g, ys, [](float gi, float yi) { return gi * unary_deriv<op>(0.0f, yi); }));
     });
   }
@@ -215,7 +216,7 @@ static Tensor unary_saving_input(const char* name, const Tensor& a) {
   Tensor y = unary_forward<op>(a);
   if (needs_grad({&a})) {
     const Tensor xs = a.contiguous().detach();
-    record(y, name, {a}, [a, xs](const Tensor& g) {
+    record(y, name, {a}, [a = GradRef(a), xs](const Tensor& g) {
       // log and silu derivatives use only x: y is not recomputed
       accumulate_grad(a, map2(g, xs, [](float gi, float xi) { return gi * unary_deriv<op>(xi, 0.0f); }));
     });
@@ -235,7 +236,8 @@ Tensor scale(const Tensor& a, float s) {
   const Tensor ac = a.contiguous();
   Tensor y = Tensor::empty(ac.shape());
   map_loop(ac.numel(), ac.data(), y.data(), [s](float x) { return x * s; });
-  if (needs_grad({&a})) record(y, "scale", {a}, [a, s](const Tensor& g) { accumulate_grad(a, scale(g, s)); });
+  if (needs_grad({&a}))
+    record(y, "scale", {a}, [a = GradRef(a), s](const Tensor& g) { accumulate_grad(a, scale(g, s)); });
   return y;
 }
 
@@ -244,7 +246,8 @@ Tensor add_scalar(const Tensor& a, float s) {
   const Tensor ac = a.contiguous();
   Tensor y = Tensor::empty(ac.shape());
   map_loop(ac.numel(), ac.data(), y.data(), [s](float x) { return x + s; });
-  if (needs_grad({&a})) record(y, "add_scalar", {a}, [a](const Tensor& g) { accumulate_grad(a, g); });
+  if (needs_grad({&a}))
+    record(y, "add_scalar", {a}, [a = GradRef(a)](const Tensor& g) { accumulate_grad(a, g); });
   return y;
 }
 
@@ -256,7 +259,7 @@ Tensor clamp(const Tensor& a, float lo, float hi) {
   map_loop(ac.numel(), ac.data(), y.data(), [lo, hi](float x) { return x < lo ? lo : (x > hi ? hi : x); });
   if (needs_grad({&a})) {
     const Tensor xs = ac.detach();
-    record(y, "clamp", {a}, [a, xs, lo, hi](const Tensor& g) {
+    record(y, "clamp", {a}, [a = GradRef(a), xs, lo, hi](const Tensor& g) {
       accumulate_grad(a, map2(g, xs, [lo, hi](float gi, float xi) { return xi >= lo && xi <= hi ? gi : 0.0f; }));
     });
   }

@@ -21,7 +21,7 @@ static Tensor loss_impl(const char* name, const Tensor& a, const Tensor& b, Redu
   const double total = chunked_sum(n, [xa, xb](int64_t i) { return double(loss_term<k>(xa[i], xb[i])); });
   Tensor y = Tensor::scalar(float(total * mult));
   if (needs_grad({&a, &b}))
-    record(y, name, {a, b}, [a, b, ac, bc, n, mult](const Tensor& g) {
+    record(y, name, {a, b}, [a = GradRef(a), b = GradRef(b), ac, bc, n, mult](const Tensor& g) {
       const float gm = float(double(g.item()) * mult);
       Tensor ga = a.requires_grad() ? Tensor::empty(a.shape()) : Tensor();
       Tensor gb = b.requires_grad() ? Tensor::empty(b.shape()) : Tensor();

@@ -37,7 +37,8 @@ Tensor matmul(const Tensor& a, const Tensor& b) {
            y.data() + i * M * N, N, prec);
   }
   if (needs_grad({&a, &b}))
-    record(y, "matmul", {a, b}, [a, b, ac, bc, batch, M, K, N, shared_b, prec](const Tensor& g) {
+    record(y, "matmul", {a, b},
+           [a = GradRef(a), b = GradRef(b), ac, bc, batch, M, K, N, shared_b, prec](const Tensor& g) {
       const Tensor gc = g.contiguous();
       if (a.requires_grad()) {  // dA (M, K) = dC (M, N) @ B^T
         Tensor ga = Tensor::empty(a.shape());
@@ -84,7 +85,8 @@ Tensor linear(const Tensor& x, const Tensor& weight, const Tensor& bias) {
   }
   gemm(false, true, R, OUT, IN, 1.0f, xc.data(), IN, wc.data(), IN, bias.defined() ? 1.0f : 0.0f, py, OUT, prec);
   if (needs_grad({&x, &weight, &bias}))
-    record(y, "linear", {x, weight, bias}, [x, weight, bias, xc, wc, R, IN, OUT, prec](const Tensor& g) {
+    record(y, "linear", {x, weight, bias},
+           [x = GradRef(x), weight = GradRef(weight), bias = GradRef(bias), xc, wc, R, IN, OUT, prec](const Tensor& g) {
       const Tensor gc = g.contiguous();
       if (x.requires_grad()) {  // dx (R, IN) = g (R, OUT) @ W (OUT, IN)
         Tensor gx = Tensor::empty(x.shape());

@@ -128,7 +128,7 @@ static Tensor reduce_impl(const char* op, const Tensor& a, const std::vector<int
   Tensor y = Tensor::empty(keepdim ? keep : squeeze(a.shape(), dims));
   sum_kernel(ac.shape(), keep, ac.data(), y.data(), mult);
   if (needs_grad({&a}))
-    record(y, op, {a}, [a, keep, mult](const Tensor& g) {
+    record(y, op, {a}, [a = GradRef(a), keep, mult](const Tensor& g) {
       Tensor gk = reshape(g, keep.vec());
       if (mult != 1.0) gk = scale(gk, float(mult));
       accumulate_grad(a, expand_to(gk, a.shape()));

@@ -1,9 +1,9 @@
 // Nearest upsampling x2 and average pooling x2 over the D, H, W dims of (N, C, D, H, W).
 #include <stdexcept>
 
-#include "../autograd.h"
 #include "../ops.h"
 #include "../profiler.h"
+#include "op_steps.h"
 #include "resample_ref.h"
 
 namespace genudc {
@@ -15,23 +15,29 @@ static void check_5d(const char* op, const Tensor& x) {
 // x and its 8x larger counterpart, read once and written once
 static void add_resample_traffic(const Tensor& x) { profiler::add_float_traffic(9.0 * double(x.numel())); }
 
+Tensor upsample2x_forward(const Tensor& x) {
+  const Shape& s = x.shape();
+  Tensor y = Tensor::empty({s[0], s[1], 2 * s[2], 2 * s[3], 2 * s[4]});
+  upsample2x_fwd_ref(s[0] * s[1], s[2], s[3], s[4], x.data(), y.data());
+  add_resample_traffic(x);
+  return y;
+}
+
+Tensor upsample2x_backward(const Tensor& gy, const Shape& x) {
+  const Tensor gc = gy.contiguous();
+  Tensor gx = Tensor::zeros(x);
+  upsample2x_bwd_ref(x[0] * x[1], x[2], x[3], x[4], gc.data(), gx.data());
+  add_resample_traffic(gx);
+  return gx;
+}
+
 Tensor upsample_nearest2x(const Tensor& x) {
   const profiler::OpScope prof("upsample_nearest2x");
   check_5d("upsample_nearest2x", x);
-  const Tensor xc = x.contiguous();
-  const Shape& s = xc.shape();
-  const int64_t P = s[0] * s[1], D = s[2], H = s[3], W = s[4];
-  Tensor y = Tensor::empty({s[0], s[1], 2 * D, 2 * H, 2 * W});
-  upsample2x_fwd_ref(P, D, H, W, xc.data(), y.data());
-  add_resample_traffic(x);
+  Tensor y = upsample2x_forward(x.contiguous());
   if (needs_grad({&x}))
-    record(y, "upsample_nearest2x", {x}, [x, P, D, H, W](const Tensor& g) {
-      const Tensor gc = g.contiguous();
-      Tensor gx = Tensor::zeros(x.shape());
-      upsample2x_bwd_ref(P, D, H, W, gc.data(), gx.data());
-      add_resample_traffic(x);
-      accumulate_grad(x, gx);
-    });
+    record(y, "upsample_nearest2x", {x},
+           [x = GradRef(x)](const Tensor& g) { accumulate_grad(x, upsample2x_backward(g, x.shape())); });
   return y;
 }
 
@@ -46,7 +52,7 @@ Tensor avg_pool2x(const Tensor& x) {
   avgpool2x_fwd_ref(P, D, H, W, xc.data(), y.data());
   add_resample_traffic(y);
   if (needs_grad({&x}))
-    record(y, "avg_pool2x", {x}, [x, P, D, H, W](const Tensor& g) {
+    record(y, "avg_pool2x", {x}, [x = GradRef(x), P, D, H, W](const Tensor& g) {
       const Tensor gc = g.contiguous();
       Tensor gx = Tensor::zeros(x.shape());
       avgpool2x_bwd_ref(P, D, H, W, gc.data(), gx.data());

@@ -35,7 +35,7 @@ Tensor reshape(const Tensor& a, const std::vector<int64_t>& shape) {
   Tensor y = make_view(ac, to, contiguous_strides(to), ac.impl()->offset);
   if (needs_grad({&ac})) {
     const std::vector<int64_t> back = a.shape().vec();
-    record(y, "reshape", {ac}, [ac, back](const Tensor& g) { accumulate_grad(ac, reshape(g, back)); });
+    record(y, "reshape", {ac}, [ac = GradRef(ac), back](const Tensor& g) { accumulate_grad(ac, reshape(g, back)); });
   }
   return y;
 }
@@ -58,7 +58,7 @@ Tensor permute(const Tensor& a, const std::vector<int>& order) {
   }
   Tensor y = make_view(a, s, st, a.impl()->offset);
   if (needs_grad({&a}))
-    record(y, "permute", {a}, [a, inverse](const Tensor& g) { accumulate_grad(a, permute(g, inverse)); });
+    record(y, "permute", {a}, [a = GradRef(a), inverse](const Tensor& g) { accumulate_grad(a, permute(g, inverse)); });
   return y;
 }
 
@@ -77,12 +77,18 @@ Tensor slice(const Tensor& a, int dim, int64_t start, int64_t end) {
                                 std::to_string(d) + " of shape " + a.shape().str());
   Tensor y = slice_view(a, d, start, end);
   if (needs_grad({&a}))
-    record(y, "slice", {a}, [a, d, start, end](const Tensor& g) {
+    record(y, "slice", {a}, [a = GradRef(a), d, start, end](const Tensor& g) {
       Tensor ga = Tensor::zeros(a.shape());
       slice_view(ga, d, start, end).copy_(g);
       accumulate_grad(a, ga);
     });
   return y;
+}
+
+static std::vector<GradRef> grad_refs(const std::vector<Tensor>& ts) {
+  std::vector<GradRef> out;
+  for (const Tensor& t : ts) out.emplace_back(t);
+  return out;
 }
 
 Tensor concat(const std::vector<Tensor>& parts, int dim) {
@@ -106,11 +112,11 @@ Tensor concat(const std::vector<Tensor>& parts, int dim) {
     at += p.size(d);
   }
   if (needs_grad(parts))
-    record(y, "concat", parts, [parts, d](const Tensor& g) {
+    record(y, "concat", parts, [refs = grad_refs(parts), d](const Tensor& g) {
       int64_t at = 0;
-      for (const Tensor& p : parts) {
-        if (p.requires_grad()) accumulate_grad(p, slice_view(g, d, at, at + p.size(d)));
-        at += p.size(d);
+      for (const GradRef& p : refs) {
+        if (p.requires_grad()) accumulate_grad(p, slice_view(g, d, at, at + p.shape()[d]));
+        at += p.shape()[d];
       }
     });
   return y;
@@ -137,7 +143,7 @@ Tensor pad(const Tensor& a, const std::vector<int64_t>& pads, float value) {
   Tensor y = Tensor::full(s, value);
   interior(y).copy_(a);
   if (needs_grad({&a}))
-    record(y, "pad", {a}, [a, interior](const Tensor& g) { accumulate_grad(a, interior(g)); });
+    record(y, "pad", {a}, [a = GradRef(a), interior](const Tensor& g) { accumulate_grad(a, interior(g)); });
   return y;
 }
 

@@ -19,7 +19,7 @@ Tensor softmax(const Tensor& x) {
   profiler::add_float_traffic(2.0 * double(x.numel()));
   if (needs_grad({&x})) {
     const Tensor ys = y.detach();
-    record(y, "softmax", {x}, [x, ys, R, L](const Tensor& g) {
+    record(y, "softmax", {x}, [x = GradRef(x), ys, R, L](const Tensor& g) {
       const Tensor gy = g.contiguous();
       Tensor gx = Tensor::zeros(x.shape());
       softmax_bwd_ref(R, L, ys.data(), gy.data(), gx.data());

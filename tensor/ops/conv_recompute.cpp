@@ -1,0 +1,68 @@
+// conv3d of a cheap prologue that the tape does not keep: conv3d(silu(group_norm(x))) (or without the
+// SiLU) and conv3d(upsample_nearest2x(x)). With the two ops in turn, conv3d's node keeps its input a
+// (the normalised or upsampled tensor) for the weight gradient; here the node keeps x instead (alive
+// anyway: the block's input or its residual; for the upsampling 8x smaller than a) and the backward
+// recomputes a with the same kernel, uses it and frees it. One tensor of a's size less on the tape,
+// for one more prologue forward in the backward; the values and gradients are the two ops', bit for
+// bit (the same kernels in the same order).
+#include <stdexcept>
+
+#include "../ops.h"
+#include "../profiler.h"
+#include "op_steps.h"
+
+namespace genudc {
+
+Tensor group_norm_conv3d(const Tensor& x, const Tensor& gamma, const Tensor& beta, const Tensor& weight,
+                         const Tensor& bias, const NormConvOptions& o) {
+  const char* name = o.silu ? "group_norm_silu_conv3d" : "group_norm_conv3d";
+  const profiler::OpScope prof(name);
+  const GroupNormShape ns = group_norm_checked_shape(name, x, o.groups, gamma, beta, o.eps, o.silu);
+  const Conv3dShape cs = conv3d_checked_shape(x.shape(), weight, bias, o.stride, o.padding);
+  const Tensor xc = x.contiguous().detach();
+  const Tensor gc = gamma.defined() ? gamma.contiguous().detach() : Tensor();
+  const Tensor bc = beta.defined() ? beta.contiguous().detach() : Tensor();
+  const Tensor wc = weight.contiguous().detach();
+  const Tensor cbc = bias.defined() ? bias.contiguous().detach() : Tensor();
+  const Precision prec = compute_precision();  // the backward runs in the forward's precision
+  Tensor mean, rstd;
+  Tensor y = conv3d_forward(cs, group_norm_forward(ns, xc, gc, bc, mean, rstd), wc, cbc, prec);  // a freed here
+  if (needs_grad({&x, &gamma, &beta, &weight, &bias}))
+    record(y, name, {x, gamma, beta, weight, bias},
+           [x = GradRef(x), gamma = GradRef(gamma), beta = GradRef(beta), weight = GradRef(weight),
+            bias = GradRef(bias), xc, gc, bc, wc, mean, rstd, ns, cs, prec](const Tensor& g) {
+             const bool want_a = x.requires_grad() || (gamma.defined() && gamma.requires_grad()) ||
+                                 (beta.defined() && beta.requires_grad());
+             const Tensor gy = g.contiguous();
+             Tensor m, r;  // the same statistics again (the kernel is deterministic)
+             // a again, used and freed before d loss / d a is made
+             conv3d_backward_weights(cs, group_norm_forward(ns, xc, gc, bc, m, r), gy, prec, weight, bias);
+             if (!want_a) return;
+             const Tensor ga = conv3d_backward_data(cs, wc, gy, prec);
+             group_norm_backward(ns, xc, gc, bc, mean, rstd, ga, x, gamma, beta);
+           });
+  return y;
+}
+
+Tensor upsample_conv3d(const Tensor& x, const Tensor& weight, const Tensor& bias, int stride, int padding) {
+  const profiler::OpScope prof("upsample_conv3d");
+  if (x.dim() != 5) throw std::invalid_argument("upsample_conv3d: expects (N, C, D, H, W), got " + x.shape().str());
+  const Shape& s = x.shape();
+  const Conv3dShape cs = conv3d_checked_shape(Shape{s[0], s[1], 2 * s[2], 2 * s[3], 2 * s[4]}, weight, bias, stride,
+                                              padding);
+  const Tensor xc = x.contiguous().detach(), wc = weight.contiguous().detach();
+  const Tensor bc = bias.defined() ? bias.contiguous().detach() : Tensor();
+  const Precision prec = compute_precision();  // the backward runs in the forward's precision
+  Tensor y = conv3d_forward(cs, upsample2x_forward(xc), wc, bc, prec);  // the upsampled tensor freed here
+  if (needs_grad({&x, &weight, &bias}))
+    record(y, "upsample_conv3d", {x, weight, bias},
+           [x = GradRef(x), weight = GradRef(weight), bias = GradRef(bias), xc, wc, cs, prec](const Tensor& g) {
+             const Tensor gy = g.contiguous();
+             conv3d_backward_weights(cs, upsample2x_forward(xc), gy, prec, weight, bias);  // then freed
+             if (x.requires_grad())
+               accumulate_grad(x, upsample2x_backward(conv3d_backward_data(cs, wc, gy, prec), x.shape()));
+           });
+  return y;
+}
+
+}  // namespace genudc

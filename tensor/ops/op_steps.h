@@ -1,0 +1,41 @@
+// The forward and backward steps of conv3d, group_norm and nearest upsampling, shared by their ops
+// (conv3d.cpp, norm.cpp, resample.cpp) and by the fused ops of conv_recompute.cpp. Not part of the
+// public API; no autograd here: the ops record, these compute.
+#pragma once
+#include "../autograd.h"
+#include "../kernels/conv3d.h"
+#include "../kernels/group_norm.h"
+#include "../precision.h"
+
+namespace genudc {
+
+// conv3d's checks (ops.h) of an input of shape x: the kernel shape, or std::invalid_argument.
+Conv3dShape conv3d_checked_shape(const Shape& x, const Tensor& weight, const Tensor& bias, int stride, int padding);
+// y (N, Cout, OD, OH, OW) = conv3d(x, w, b) of contiguous operands (b may be undefined).
+Tensor conv3d_forward(const Conv3dShape& s, const Tensor& x, const Tensor& w, const Tensor& b, Precision prec);
+// The backward of y = conv3d(x, weight, bias) for a contiguous gy, in two halves: from the forward
+// input x, accumulates into weight and bias (those that require grad); from the forward weight w,
+// returns gx (x's shape).
+void conv3d_backward_weights(const Conv3dShape& s, const Tensor& x, const Tensor& gy, Precision prec,
+                             const GradRef& weight, const GradRef& bias);
+Tensor conv3d_backward_data(const Conv3dShape& s, const Tensor& w, const Tensor& gy, Precision prec);
+
+// group_norm's checks (ops.h), naming the op `name`: the kernel shape, or std::invalid_argument.
+GroupNormShape group_norm_checked_shape(const char* name, const Tensor& x, int groups, const Tensor& gamma,
+                                        const Tensor& beta, float eps, bool silu);
+// y = group_norm(x) (silu(group_norm(x)) with s.silu) of contiguous operands (gamma, beta may be
+// undefined); writes mean and rstd (N, G).
+Tensor group_norm_forward(const GroupNormShape& s, const Tensor& x, const Tensor& gamma, const Tensor& beta,
+                          Tensor& mean, Tensor& rstd);
+// The backward of y = group_norm(x, gamma, beta) for gy, from the contiguous forward operands (xc, gc,
+// bc) and the statistics: accumulates into x, gamma and beta (those that require grad).
+void group_norm_backward(const GroupNormShape& s, const Tensor& xc, const Tensor& gc, const Tensor& bc,
+                         const Tensor& mean, const Tensor& rstd, const Tensor& gy, const GradRef& x,
+                         const GradRef& gamma, const GradRef& beta);
+
+// y (N, C, 2D, 2H, 2W) = nearest upsampling of a contiguous x (N, C, D, H, W).
+Tensor upsample2x_forward(const Tensor& x);
+// The backward of y = upsample2x(x): gx (x's shape) = the sums of gy over each 2x2x2 block.
+Tensor upsample2x_backward(const Tensor& gy, const Shape& x);
+
+}  // namespace genudc
