@@ -26,6 +26,7 @@ struct BenchRoundTripOptions {
   std::vector<std::string> inputs;
   std::string json;
   int resolution = 64, points = 50000, repeats = 5;
+  double thin_shell = 0, thick_shell = 0;
   uint64_t seed = 1;
   bool orient = false, shape_diagonal = false;
 };
@@ -47,31 +48,44 @@ void run_bench_roundtrip(BenchRoundTripOptions o) {
   ExtractOptions eo;
   eo.orient = o.orient;
   eo.shape_diagonal = o.shape_diagonal;
+  FitOptions fo;
+  fo.thin_shell_cells = o.thin_shell;
+  fo.thick_shell_cells = o.thick_shell;
   std::printf("round trip at %d^3, %d samples each way, seed %d%s%s; CD-L1 in cells (longest side / X), "
-              "F at 0.5 / 1 cell (1 / transform scale), fit = median thread CPU ms of %d warm fits\n\n",
+              "F at 0.5 / 1 cell (1 / transform scale), fit = median thread CPU ms of %d warm fits, thin / thick shells %g / %g cells\n\n",
               o.resolution, o.points, int(o.seed), o.orient ? ", --orient" : "",
-              o.shape_diagonal ? ", --shape-diagonal" : "", o.repeats);
-  std::printf("| mesh | faces | NC | F@0.5 | F@1 | CD-L1 | ECD | EF1 | comp. | bnd. edges | n.m. edges | n.m. verts | fit ms |\n");
-  std::printf("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
-  enum { kNc, kF05, kF1, kCd, kEcd, kEf, kFit, kCols };
+              o.shape_diagonal ? ", --shape-diagonal" : "", o.repeats, o.thin_shell, o.thick_shell);
+  // With thin/thick shells on, the exact fit is timed too, alternating with it (a ratio on a loaded machine).
+  const bool shells = o.thin_shell > 0 || o.thick_shell > 0;
+  std::printf("| mesh | faces | NC | F@0.5 | F@1 | CD-L1 | ECD | EF1 | comp. | bnd. edges | n.m. edges | n.m. verts | fit ms |%s\n",
+              shells ? " exact fit ms |" : "");
+  std::printf("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|%s\n", shells ? "---:|" : "");
+  enum { kNc, kF05, kF1, kCd, kEcd, kEf, kFit, kFitExact, kCols };
   std::vector<double> col[kCols];
   nlohmann::json rows = nlohmann::json::array();
   UdcGrid grid;
   for (const std::string& path : files) {
     const TriMesh mesh = read_mesh(path);
-    const RoundTripResult r = roundtrip(mesh, o.resolution, o.points, o.seed, eo);
+    const RoundTripResult r = roundtrip(mesh, o.resolution, o.points, o.seed, eo, fo);
     const UdcTransform t = normalization_for(mesh, o.resolution);
-    const double fit = bench::median_timing(o.repeats, bench::CpuClock::thread, [&] {
-                         fit_udc_into(mesh, o.resolution, t, grid);
-                       }).cpu_ms;
+    double fit = 0, fit_exact = NAN;
+    for (int pass = 0; pass < (shells ? 2 : 1); ++pass) {
+      const FitOptions use = pass == 0 ? fo : FitOptions{};
+      (pass == 0 ? fit : fit_exact) = bench::median_timing(o.repeats, bench::CpuClock::thread, [&] {
+                                        fit_udc_into(mesh, o.resolution, t, grid, nullptr, use);
+                                      }).cpu_ms;
+    }
     const MeshQuality& q = r.quality;
     const std::string name = std::filesystem::path(path).filename().string();
-    std::printf("| %s | %zu | %.4f | %.4f | %.4f | %.4f | %.2e | %.4f | %lld | %lld | %lld | %lld | %.2f |\n",
+    std::printf("| %s | %zu | %.4f | %.4f | %.4f | %.4f | %.2e | %.4f | %lld | %lld | %lld | %lld | %.2f |",
                 name.c_str(), mesh.faces.size(), r.nc(), r.f_half_cell(), r.f_one_cell(), r.l1_cells(),
                 r.edge_chamfer(), r.edge_f(), (long long)q.components,
                 (long long)q.boundary_edges, (long long)q.non_manifold_edges, (long long)q.non_manifold_vertices, fit);
+    if (shells) std::printf(" %.2f |", fit_exact);
+    std::printf("\n");
     std::fflush(stdout);
-    const double vals[kCols] = {r.nc(), r.f_half_cell(), r.f_one_cell(), r.l1_cells(), r.edge_chamfer(), r.edge_f(), fit};
+    const double vals[kCols] = {r.nc(), r.f_half_cell(), r.f_one_cell(), r.l1_cells(), r.edge_chamfer(), r.edge_f(), fit,
+                                fit_exact};
     for (int c = 0; c < kCols; ++c) col[c].push_back(vals[c]);
     nlohmann::json row = {{"file", path},
                           {"faces", mesh.faces.size()},
@@ -87,6 +101,7 @@ void run_bench_roundtrip(BenchRoundTripOptions o) {
                           {"non_manifold_vertices", q.non_manifold_vertices},
                           {"inconsistent_edges", q.inconsistent_edges},
                           {"fit_cpu_ms", fit}};
+    if (shells) row["fit_cpu_ms_exact"] = fit_exact;
     if (o.orient) row["normal_consistency_oriented"] = r.nc_oriented();
     rows.push_back(row);
   }
@@ -94,15 +109,19 @@ void run_bench_roundtrip(BenchRoundTripOptions o) {
   for (const auto& [label, qv] : {std::pair<const char*, double>{"median", 0.5}, {"p10", 0.1}, {"p90", 0.9}}) {
     double s[kCols];
     for (int c = 0; c < kCols; ++c) s[c] = quantile(col[c], qv);
-    std::printf("| **%s** (%zu meshes) | | %.4f | %.4f | %.4f | %.4f | %.2e | %.4f | | | | | %.2f |\n", label,
+    std::printf("| **%s** (%zu meshes) | | %.4f | %.4f | %.4f | %.4f | %.2e | %.4f | | | | | %.2f |", label,
                 files.size(), s[kNc], s[kF05], s[kF1], s[kCd], s[kEcd], s[kEf], s[kFit]);
+    if (shells) std::printf(" %.2f |", s[kFitExact]);
+    std::printf("\n");
     summary[label] = {{"normal_consistency", s[kNc]}, {"fscore_half_cell", s[kF05]}, {"fscore_one_cell", s[kF1]},
                       {"chamfer_l1_cells", s[kCd]},   {"edge_chamfer_unit_diag2", json_number_or_null(s[kEcd])},
                       {"edge_fscore", s[kEf]},        {"fit_cpu_ms", s[kFit]}};
+    if (shells) summary[label]["fit_cpu_ms_exact"] = s[kFitExact];
   }
   if (!o.json.empty()) {
     nlohmann::json j = {{"resolution", o.resolution}, {"points", o.points}, {"seed", o.seed},
-                        {"orient", o.orient},         {"shape_diagonal", o.shape_diagonal},
+                        {"orient", o.orient},         {"shape_diagonal", o.shape_diagonal}, {"thin_shell_cells", o.thin_shell},
+                        {"thick_shell_cells", o.thick_shell},
                         {"meshes", rows},             {"summary", summary}};
     write_file_atomic(o.json, json_text(j, 2) + "\n");
   }
@@ -119,6 +138,7 @@ CommandRegistrar reg("bench", "roundtrip",
                        cmd.add_option("--repeats", o->repeats, "Warm fits timed per mesh")->check(CLI::PositiveNumber);
                        cmd.add_flag("--orient", o->orient, "Orient the extracted faces consistently");
                        cmd.add_flag("--shape-diagonal", o->shape_diagonal, "Split quads along the shorter diagonal");
+                       add_shell_options(cmd, o->thin_shell, o->thick_shell);
                        cmd.add_option("--json", o->json, "Write the table to this JSON file");
                        add_threads_option(cmd);
                        cmd.callback([o] { run_bench_roundtrip(*o); });

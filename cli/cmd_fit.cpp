@@ -11,21 +11,25 @@
 namespace genudc {
 namespace {
 
-struct FitOptions {
+struct FitCommandOptions {
   std::vector<std::string> inputs;
   std::string out_dir, json;
   int resolution = 64;
   bool quiet = false;
+  double thin_shell = 0, thick_shell = 0;
 };
 
-void run_fit(const FitOptions& o) {
+void run_fit(const FitCommandOptions& o) {
   const std::vector<std::string> files = collect_mesh_inputs(o.inputs);
   if (files.empty()) throw std::runtime_error("no mesh files (.obj .off .ply .stl) found in the inputs");
   // Under MPI each rank fits a contiguous share of the files into OUTDIR (a folder every rank can
   // write); the records are gathered in input order.
   const dist::Range mine = dist::my_share(int64_t(files.size()));
   std::vector<FitRecord> records;
-  dist::agree([&] { records = fit_batch(files, o.out_dir, o.resolution, !o.quiet, mine.first, mine.last); });
+  FitOptions fo;
+  fo.thin_shell_cells = o.thin_shell;
+  fo.thick_shell_cells = o.thick_shell;
+  dist::agree([&] { records = fit_batch(files, o.out_dir, o.resolution, !o.quiet, mine.first, mine.last, fo); });
   if (dist::size() > 1) {
     const std::vector<FitRecord> own(records.begin() + mine.first, records.begin() + mine.last);
     records.clear();
@@ -45,12 +49,13 @@ void run_fit(const FitOptions& o) {
 }
 
 CommandRegistrar reg("fit", "Fit meshes (files or folders) to .udc grids", [](CLI::App& cmd) {
-  auto o = std::make_shared<FitOptions>();
+  auto o = std::make_shared<FitCommandOptions>();
   cmd.add_option("inputs", o->inputs, "Mesh files (.obj .off .ply .stl) or folders (recursive)")->required();
   cmd.add_option("-o,--out", o->out_dir, "Output folder: one <name>.udc per mesh")->required();
   cmd.add_option("-r,--resolution", o->resolution, "Grid resolution X")->check(CLI::Range(2, 512));
   cmd.add_option("--json", o->json, "Write a summary record per input to this JSON file");
   cmd.add_flag("-q,--quiet", o->quiet, "No progress bar");
+  add_shell_options(cmd, o->thin_shell, o->thick_shell);
   add_threads_option(cmd);
   cmd.callback([o] { run_fit(*o); });
 });

@@ -17,6 +17,7 @@ namespace {
 struct RoundTripOptions {
   std::string mesh, json;
   int resolution = 64, points = 100000;
+  double thin_shell = 0, thick_shell = 0;
   uint64_t seed = 1;
   bool orient = false, shape_diagonal = false;
 };
@@ -26,7 +27,10 @@ void run_roundtrip(const RoundTripOptions& o) {
   ExtractOptions eo;
   eo.orient = o.orient;
   eo.shape_diagonal = o.shape_diagonal;
-  const RoundTripResult r = roundtrip(mesh, o.resolution, o.points, o.seed, eo);
+  FitOptions fo;
+  fo.thin_shell_cells = o.thin_shell;
+  fo.thick_shell_cells = o.thick_shell;
+  const RoundTripResult r = roundtrip(mesh, o.resolution, o.points, o.seed, eo, fo);
   std::printf("%s  X=%d  faces %lld -> %lld  flagged %lld\n", o.mesh.c_str(), r.X, (long long)r.faces_in,
               (long long)r.faces_out, (long long)r.flagged_edges);
   std::printf("Chamfer-L1 %.4f cells (longest side / %d)  %.4f cells64  %.3e diag;  CD-L2 %.3e diag^2\n",
@@ -51,6 +55,8 @@ void run_roundtrip(const RoundTripOptions& o) {
     };
     nlohmann::json j = {{"file", o.mesh},
                         {"resolution", r.X},
+                        {"thin_shell_cells", o.thin_shell},
+                        {"thick_shell_cells", o.thick_shell},
                         {"points", o.points},
                         {"faces_in", r.faces_in},
                         {"faces_out", r.faces_out},
@@ -99,6 +105,7 @@ CommandRegistrar reg("roundtrip", "Fit a mesh, extract it again and measure the 
                        cmd.add_option("--seed", o->seed, "Sampling seed");
                        cmd.add_flag("--orient", o->orient, "Orient the extracted faces consistently");
                        cmd.add_flag("--shape-diagonal", o->shape_diagonal, "Split quads along the shorter diagonal");
+                       add_shell_options(cmd, o->thin_shell, o->thick_shell);
                        cmd.add_option("--json", o->json, "Write the figures to this JSON file");
                        add_threads_option(cmd);
                        cmd.callback([o] { run_roundtrip(*o); });

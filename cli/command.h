@@ -46,6 +46,10 @@ struct ExitCode {
 // Adds --threads N to `cmd`, applied (set_num_threads) before the callback runs.
 void add_threads_option(CLI::App& cmd);
 
+// Adds --thin-shell CELLS and --thick-shell CELLS into `thin` and `thick` (udc/fit.h FitOptions::
+// thin_shell_cells, thick_shell_cells; 0 = off).
+void add_shell_options(CLI::App& cmd, double& thin, double& thick);
+
 // Adds --precision fp32|bf16 (tensor/precision.h) into `p`; `what` says what the default is.
 void add_precision_option(CLI::App& cmd, std::optional<Precision>& p, const std::string& what);
 

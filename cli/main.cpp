@@ -34,6 +34,16 @@ void add_threads_option(CLI::App& cmd) {
          "OpenMP threads, 1.." + std::to_string(kMaxThreads) + " (default: OMP_NUM_THREADS or all cores)");
 }
 
+void add_shell_options(CLI::App& cmd, double& thin, double& thick) {
+  cmd.add_option("--thin-shell", thin,
+                 "Parallel sheets closer than CELLS grid cells are moved onto their mid-surface before the "
+                 "crossings are computed (0 = off: the exact crossings; docs/udc.md)")
+      ->check(CLI::Range(0.0, 2.0));
+  cmd.add_option("--thick-shell", thick,
+                 "Sheets closer than CELLS but not closer than --thin-shell are pushed apart to CELLS (0 = off)")
+      ->check(CLI::Range(0.0, 2.0));
+}
+
 void add_precision_option(CLI::App& cmd, std::optional<Precision>& p, const std::string& what) {
   cmd.add_option_function<std::string>(
          "--precision", [&p](const std::string& name) { p = parse_precision(name); },

@@ -44,7 +44,7 @@ double ms_between(std::chrono::steady_clock::time_point a, std::chrono::steady_c
   return std::chrono::duration<double, std::milli>(b - a).count();
 }
 
-FitRecord fit_one(const std::string& file, const std::string& output, int X) {
+FitRecord fit_one(const std::string& file, const std::string& output, int X, const FitOptions& options) {
   FitRecord r;
   r.file = file;
   try {
@@ -53,7 +53,7 @@ FitRecord fit_one(const std::string& file, const std::string& output, int X) {
     const auto t1 = std::chrono::steady_clock::now();
     FitStats st;
     static thread_local UdcGrid grid;  // reused: fresh pages cost more than a fit
-    fit_udc_into(mesh, X, normalization_for(mesh, X), grid, &st);
+    fit_udc_into(mesh, X, normalization_for(mesh, X), grid, &st, options);
     const auto t2 = std::chrono::steady_clock::now();
     grid.source = fs::path(file).filename().string();
     save_udc(output, grid);
@@ -73,7 +73,7 @@ FitRecord fit_one(const std::string& file, const std::string& output, int X) {
 }  // namespace
 
 std::vector<FitRecord> fit_batch(const std::vector<std::string>& files, const std::string& out_dir, int X,
-                                 bool show_progress, int64_t first, int64_t last) {
+                                 bool show_progress, int64_t first, int64_t last, const FitOptions& options) {
   std::error_code ec;
   fs::create_directories(out_dir, ec);
   if (!fs::is_directory(out_dir)) throw std::runtime_error(out_dir + ": cannot create output folder");
@@ -94,7 +94,7 @@ std::vector<FitRecord> fit_batch(const std::vector<std::string>& files, const st
   Progress progress("fit", last - first, show_progress);
 #pragma omp parallel for schedule(static, 1)
   for (int64_t i = first; i < last; ++i) {
-    if (!outputs[size_t(i)].empty()) records[size_t(i)] = fit_one(files[size_t(i)], outputs[size_t(i)], X);
+    if (!outputs[size_t(i)].empty()) records[size_t(i)] = fit_one(files[size_t(i)], outputs[size_t(i)], X, options);
     progress.tick();
   }
   progress.finish();

@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include "fit.h"
+
 namespace genudc {
 
 struct FitRecord {
@@ -25,7 +27,8 @@ std::vector<std::string> collect_mesh_inputs(const std::vector<std::string>& inp
 // Only files [first, last) are fitted (last = -1: to the end; the other records stay empty), so that
 // processes can share a batch (`genudc fit` under MPI); output names are checked over all files.
 std::vector<FitRecord> fit_batch(const std::vector<std::string>& files, const std::string& out_dir, int X,
-                                 bool show_progress, int64_t first = 0, int64_t last = -1);
+                                 bool show_progress, int64_t first = 0, int64_t last = -1,
+                                 const FitOptions& options = {});
 
 // The records as JSON text and back (for gathering them from several processes).
 std::string fit_records_to_json(const std::vector<FitRecord>& records);

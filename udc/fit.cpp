@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "tensor/fileio.h"
+#include "thin_shell.h"
 
 namespace genudc {
 
@@ -87,19 +88,20 @@ struct CubeQef {
   double atb[3] = {0, 0, 0};           // sum n (n . p)
   double mass[3] = {0, 0, 0};          // sum p
   int count = 0;
-  void add(const double n[3], const double p[3]) {
+  // w = 1 adds the crossing (p, n), w = -1 takes it back out.
+  void add(const double n[3], const double p[3], double w = 1) {
     const double d = n[0] * p[0] + n[1] * p[1] + n[2] * p[2];
-    ata[0] += n[0] * n[0];
-    ata[1] += n[0] * n[1];
-    ata[2] += n[0] * n[2];
-    ata[3] += n[1] * n[1];
-    ata[4] += n[1] * n[2];
-    ata[5] += n[2] * n[2];
+    ata[0] += w * n[0] * n[0];
+    ata[1] += w * n[0] * n[1];
+    ata[2] += w * n[0] * n[2];
+    ata[3] += w * n[1] * n[1];
+    ata[4] += w * n[1] * n[2];
+    ata[5] += w * n[2] * n[2];
     for (int a = 0; a < 3; ++a) {
-      atb[a] += n[a] * d;
-      mass[a] += p[a];
+      atb[a] += w * n[a] * d;
+      mass[a] += w * p[a];
     }
-    ++count;
+    count += w > 0 ? 1 : -1;
   }
 };
 
@@ -152,15 +154,22 @@ struct FitScratch {
   std::vector<int32_t> slot;
   std::vector<CubeQef> qefs;
   std::vector<int32_t> cube_of;  // cube index of each qef
-  std::vector<std::array<int64_t, 3>> q;
+  std::vector<Vec3d> g;          // per mesh vertex: grid coordinates
+  std::vector<std::array<int64_t, 3>> q;  // ... and their fixed-point snap
   std::vector<uint8_t> used;  // per mesh vertex: referenced by a face
+  ThinShellDetector thin;
+  std::vector<uint8_t> moved, redo;  // per vertex: moved onto a mid-surface; per face: has a moved vertex
+  std::vector<uint32_t> counted;     // edges whose F is a crossing count (thin shells), to reset to 0/1
   void begin(size_t cells) {
     if (slot.size() < cells) slot.resize(cells, 0);  // all entries are 0 between fits
     qefs.clear();
     cube_of.clear();
+    counted.clear();
   }
   void end() {
     for (int32_t c : cube_of) slot[size_t(c)] = 0;
+    qefs.clear();
+    cube_of.clear();
   }
 };
 
@@ -169,69 +178,81 @@ FitScratch& fit_scratch() {
   return s;
 }
 
-}  // namespace
-
-UdcGrid fit_udc(const TriMesh& mesh, int X, FitStats* stats) {
-  return fit_udc_with(mesh, X, normalization_for(mesh, X), stats);
+// Fixed-point snap q = round(g * 2^20) of the grid coordinates g.
+void snap_vertices(const std::vector<Vec3d>& g, const std::vector<uint8_t>& used, std::vector<std::array<int64_t, 3>>& q) {
+  q.assign(g.size(), {0, 0, 0});
+  for (size_t v = 0; v < g.size(); ++v)
+    if (used[v])
+      for (int a = 0; a < 3; ++a) q[v][a] = std::llround(g[v][a] * double(kFix));
 }
 
-UdcGrid fit_udc_with(const TriMesh& mesh, int X, const UdcTransform& transform, FitStats* stats) {
-  UdcGrid grid;
-  fit_udc_into(mesh, X, transform, grid, stats);
-  return grid;
-}
+struct CrossingCounts {
+  int64_t axis[3] = {0, 0, 0};  // crossings per axis
+  int64_t flagged = 0;          // edges flagged
+};
 
-void fit_udc_into(const TriMesh& mesh, int X, const UdcTransform& transform, UdcGrid& grid, FitStats* stats) {
-  if (X < 2 || X > kFitMaxResolution)
-    throw std::invalid_argument("fit: resolution " + std::to_string(X) + " outside [2, 512]");
-  grid.X = X;
-  const size_t nc = grid.cells();
-  grid.F.assign(3 * nc, 0);
-  grid.V.assign(3 * nc, 0.5f);
-  grid.transform = transform;
-  grid.source = mesh.source;
-  FitScratch& scratch = fit_scratch();
-  scratch.begin(nc);
-  std::vector<int32_t>& slot = scratch.slot;
-  std::vector<CubeQef>& qefs = scratch.qefs;
-  std::vector<int32_t>& cube_of = scratch.cube_of;
-
-  // Fixed-point grid coordinates of every vertex a face uses: q = round(g * 2^20). Vertices no face
-  // uses are not geometry (files carry stray ones, far away or not): they are neither checked nor snapped.
-  std::vector<std::array<int64_t, 3>>& q = scratch.q;
-  q.assign(mesh.vertices.size(), {0, 0, 0});
-  std::vector<uint8_t>& used = scratch.used;
-  used.assign(mesh.vertices.size(), 0);
-  for (const Tri& tri : mesh.faces)
-    for (int32_t v : tri) used[size_t(v)] = 1;
-  for (size_t v = 0; v < mesh.vertices.size(); ++v) {
-    if (!used[v]) continue;
-    const Vec3d g = transform.to_grid(mesh.vertices[v]);
-    for (int a = 0; a < 3; ++a) {
-      if (!(g[a] >= -double(X) && g[a] <= 2.0 * double(X)))
-        throw std::invalid_argument(mesh.source + ": vertex " + std::to_string(v) +
-                                    " lies far outside the grid of the given transform");
-      q[v][a] = std::llround(g[a] * double(kFix));
-    }
+// Unit normal of `tri` from the snapped positions (exact inputs, double arithmetic); false if degenerate.
+bool face_normal(const std::vector<std::array<int64_t, 3>>& q, const Tri& tri, double n[3]) {
+  const auto& A = q[size_t(tri[0])];
+  const auto& B = q[size_t(tri[1])];
+  const auto& C = q[size_t(tri[2])];
+  double e1[3], e2[3];
+  for (int a = 0; a < 3; ++a) {
+    e1[a] = double(B[a] - A[a]);
+    e2[a] = double(C[a] - A[a]);
   }
+  n[0] = e1[1] * e2[2] - e1[2] * e2[1];
+  n[1] = e1[2] * e2[0] - e1[0] * e2[2];
+  n[2] = e1[0] * e2[1] - e1[1] * e2[0];
+  const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+  if (!(len > 0)) return false;
+  for (int a = 0; a < 3; ++a) n[a] /= len;
+  return true;
+}
 
-  int64_t crossings_axis[3] = {0, 0, 0}, flagged = 0;
+// Adds (w = 1) or removes (w = -1) the crossing at t on the edge of axis a leaving `node` to the QEFs
+// of the 4 cubes around the edge.
+void add_to_cubes(FitScratch& scratch, int X, int a, const int node[3], double t, const double n[3], double w) {
+  const int u = (a + 1) % 3, wax = (a + 2) % 3;
+  double p[3];
+  p[a] = t;
+  p[u] = double(node[u]);
+  p[wax] = double(node[wax]);
+  for (int du = 0; du < 2; ++du)
+    for (int dw = 0; dw < 2; ++dw) {
+      int cube[3] = {node[0], node[1], node[2]};
+      cube[u] -= du;
+      cube[wax] -= dw;
+      const size_t ci = (size_t(cube[0]) * size_t(X) + size_t(cube[1])) * size_t(X) + size_t(cube[2]);
+      int32_t& s = scratch.slot[ci];
+      if (s == 0) {
+        scratch.qefs.emplace_back();
+        scratch.cube_of.push_back(int32_t(ci));
+        s = int32_t(scratch.qefs.size());
+      }
+      const double local[3] = {p[0] - cube[0], p[1] - cube[1], p[2] - cube[2]};
+      scratch.qefs[size_t(s - 1)].add(n, local, w);
+    }
+}
+
+// Every crossing of the faces (fixed-point corners q; only faces with only[f] != 0 when `only` is
+// given) with the inner lattice lines: the F flags and the QEF sums of the 4 cubes around each crossed
+// edge. With `counting`, F counts the crossings per edge (so that a face's crossings can be taken back
+// out) and the edges are listed in scratch.counted; with `thin`, the thin-shell votes are collected.
+void intersect_faces(const TriMesh& mesh, const std::vector<std::array<int64_t, 3>>& q, UdcGrid& grid,
+                     FitScratch& scratch, ThinShellDetector* thin, bool counting, const std::vector<uint8_t>* only,
+                     CrossingCounts& counts) {
+  const int X = grid.X;
   const int64_t Xi = X;
-
-  for (const Tri& tri : mesh.faces) {
+  for (size_t f = 0; f < mesh.faces.size(); ++f) {
+    if (only && !(*only)[f]) continue;
+    const Tri& tri = mesh.faces[f];
     const auto& A = q[size_t(tri[0])];
     const auto& B = q[size_t(tri[1])];
     const auto& C = q[size_t(tri[2])];
-    // Unit normal from the snapped positions (exact inputs, double arithmetic).
-    double e1[3], e2[3];
-    for (int a = 0; a < 3; ++a) {
-      e1[a] = double(B[a] - A[a]);
-      e2[a] = double(C[a] - A[a]);
-    }
-    double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
-    const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-    if (!(len > 0)) continue;  // degenerate in 3D: zero area in every projection
-    for (double& c : n) c /= len;
+    double n[3];
+    if (!face_normal(q, tri, n)) continue;  // degenerate in 3D: zero area in every projection
+    if (thin) thin->set_face_normal(f, n);
     // Exact normal (fixed-point cross product) for the tie rules.
     __int128 nx[3];
     for (int a = 0; a < 3; ++a) {
@@ -293,35 +314,124 @@ void fit_udc_into(const TriMesh& mesh, int X, const UdcTransform& transform, Udc
           node[a] = int(i);
           node[u] = int(ju);
           node[w] = int(jw);
-          uint8_t& flag = grid.F[grid.at(a, node[0], node[1], node[2])];
-          flagged += 1 - flag;
-          flag = 1;
-          ++crossings_axis[a];
-          double p[3];
-          p[a] = t;
-          p[u] = double(ju);
-          p[w] = double(jw);
-          for (int du = 0; du < 2; ++du)
-            for (int dw = 0; dw < 2; ++dw) {
-              int cube[3] = {node[0], node[1], node[2]};
-              cube[u] -= du;
-              cube[w] -= dw;
-              const size_t ci = (size_t(cube[0]) * size_t(X) + size_t(cube[1])) * size_t(X) + size_t(cube[2]);
-              int32_t& s = slot[ci];
-              if (s == 0) {
-                qefs.emplace_back();
-                cube_of.push_back(int32_t(ci));
-                s = int32_t(qefs.size());
-              }
-              const double local[3] = {p[0] - cube[0], p[1] - cube[1], p[2] - cube[2]};
-              qefs[size_t(s - 1)].add(n, local);
-            }
+          const size_t e = grid.at(a, node[0], node[1], node[2]);
+          if (thin) thin->add_crossing(a, ju, jw, t, f, e);
+          uint8_t& flag = grid.F[e];
+          if (counting) {
+            counts.flagged += flag == 0;
+            flag = uint8_t(flag + (flag < 255));  // saturated: never taken back out
+            scratch.counted.push_back(uint32_t(e));
+          } else {
+            counts.flagged += 1 - flag;
+            flag = 1;
+          }
+          ++counts.axis[a];
+          add_to_cubes(scratch, X, a, node, t, n, 1.0);
         }
       }
     }
   }
+}
 
+// Thin shells, after a first pass with the detector: moves the vertices onto the mid-surfaces it voted
+// for, takes the crossings of every face with a moved vertex back out of F and the QEFs, and
+// intersects those faces again where they now are. Returns the number of vertices moved.
+int64_t collapse_thin_shells(const TriMesh& mesh, UdcGrid& grid, FitScratch& scratch, CrossingCounts& counts) {
+  ThinShellDetector& thin = scratch.thin;
+  const int64_t moved = thin.move_to_mid_surface(scratch.g, scratch.used, scratch.moved);
+  if (moved == 0) return 0;
+  const size_t X = size_t(grid.X);
+  scratch.redo.assign(mesh.faces.size(), 0);
+  for (size_t f = 0; f < mesh.faces.size(); ++f) {
+    const Tri& tri = mesh.faces[f];
+    if (!(scratch.moved[size_t(tri[0])] || scratch.moved[size_t(tri[1])] || scratch.moved[size_t(tri[2])])) continue;
+    scratch.redo[f] = 1;
+    double n[3];
+    if (!face_normal(scratch.q, tri, n)) continue;  // the normal its crossings were added with
+    for (const ThinShellDetector::Crossing* c = thin.face_begin(f); c != thin.face_end(f); ++c) {
+      const size_t e = c->edge;  // ((a X + i) X + j) X + k
+      const int a = int(e / (X * X * X));
+      const int node[3] = {int(e / (X * X) % X), int(e / X % X), int(e % X)};
+      uint8_t& flag = grid.F[e];
+      if (flag < 255) {
+        --flag;
+        counts.flagged -= flag == 0;
+      }
+      --counts.axis[a];
+      add_to_cubes(scratch, grid.X, a, node, c->t, n, -1.0);
+    }
+  }
+  for (size_t v = 0; v < scratch.g.size(); ++v)
+    if (scratch.moved[v])
+      for (int a = 0; a < 3; ++a) scratch.q[v][a] = std::llround(scratch.g[v][a] * double(kFix));
+  intersect_faces(mesh, scratch.q, grid, scratch, nullptr, true, &scratch.redo, counts);
+  return moved;
+}
+
+}  // namespace
+
+UdcGrid fit_udc(const TriMesh& mesh, int X, FitStats* stats, const FitOptions& options) {
+  return fit_udc_with(mesh, X, normalization_for(mesh, X), stats, options);
+}
+
+UdcGrid fit_udc_with(const TriMesh& mesh, int X, const UdcTransform& transform, FitStats* stats,
+                     const FitOptions& options) {
+  UdcGrid grid;
+  fit_udc_into(mesh, X, transform, grid, stats, options);
+  return grid;
+}
+
+void fit_udc_into(const TriMesh& mesh, int X, const UdcTransform& transform, UdcGrid& grid, FitStats* stats,
+                  const FitOptions& options) {
+  if (X < 2 || X > kFitMaxResolution)
+    throw std::invalid_argument("fit: resolution " + std::to_string(X) + " outside [2, 512]");
+  grid.X = X;
+  const size_t nc = grid.cells();
+  grid.F.assign(3 * nc, 0);
+  grid.V.assign(3 * nc, 0.5f);
+  grid.transform = transform;
+  grid.source = mesh.source;
+  FitScratch& scratch = fit_scratch();
+  scratch.begin(nc);
+
+  // Grid coordinates of every vertex a face uses. Vertices no face uses are not geometry (files carry
+  // stray ones, far away or not): they are neither checked nor snapped.
+  std::vector<uint8_t>& used = scratch.used;
+  used.assign(mesh.vertices.size(), 0);
+  for (const Tri& tri : mesh.faces)
+    for (int32_t v : tri) used[size_t(v)] = 1;
+  std::vector<Vec3d>& g = scratch.g;
+  g.assign(mesh.vertices.size(), {0, 0, 0});
+  for (size_t v = 0; v < mesh.vertices.size(); ++v) {
+    if (!used[v]) continue;
+    g[v] = transform.to_grid(mesh.vertices[v]);
+    for (int a = 0; a < 3; ++a)
+      if (!(g[v][a] >= -double(X) && g[v][a] <= 2.0 * double(X)))
+        throw std::invalid_argument(mesh.source + ": vertex " + std::to_string(v) +
+                                    " lies far outside the grid of the given transform");
+  }
+  snap_vertices(g, used, scratch.q);
+
+  ThinShellDetector* thin = nullptr;
+  if (options.thin_shell_cells > 0 || options.thick_shell_cells > 0) {
+    scratch.thin.begin(X, mesh.faces.size(), options.thin_shell_cells, options.thick_shell_cells);
+    thin = &scratch.thin;
+  }
+  CrossingCounts counts;
+  intersect_faces(mesh, scratch.q, grid, scratch, thin, thin != nullptr, nullptr, counts);
+  int64_t votes = 0, moved = 0;
+  if (thin) {
+    votes = thin->votes();
+    if (votes > 0) moved = collapse_thin_shells(mesh, grid, scratch, counts);
+    for (uint32_t e : scratch.counted) grid.F[e] = grid.F[e] > 0;  // counts -> flags
+  }
+
+  std::vector<CubeQef>& qefs = scratch.qefs;
+  std::vector<int32_t>& cube_of = scratch.cube_of;
+  int64_t used_cubes = 0;
   for (size_t s = 0; s < qefs.size(); ++s) {
+    if (qefs[s].count == 0) continue;  // all its crossings were taken back out: no vertex
+    ++used_cubes;
     const Eigen::Vector3d x = solve_qef(qefs[s]);
     for (int a = 0; a < 3; ++a) {
       const float v = std::min(std::max(float(x[a]), float(kFitInset)), float(1.0 - kFitInset));
@@ -329,10 +439,12 @@ void fit_udc_into(const TriMesh& mesh, int X, const UdcTransform& transform, Udc
     }
   }
   if (stats) {
-    stats->crossings = crossings_axis[0] + crossings_axis[1] + crossings_axis[2];
-    for (int a = 0; a < 3; ++a) stats->crossings_axis[a] = crossings_axis[a];
-    stats->flagged_edges = flagged;
-    stats->used_cubes = int64_t(qefs.size());
+    stats->crossings = counts.axis[0] + counts.axis[1] + counts.axis[2];
+    for (int a = 0; a < 3; ++a) stats->crossings_axis[a] = counts.axis[a];
+    stats->flagged_edges = counts.flagged;
+    stats->thin_votes = votes;
+    stats->thin_moved = moved;
+    stats->used_cubes = used_cubes;
   }
   scratch.end();
 }

@@ -30,7 +30,18 @@ constexpr int kFitMaxResolution = 512;    // fixed-point products stay inside in
 // Throws FileError (naming mesh.source) for a mesh of zero extent.
 UdcTransform normalization_for(const TriMesh& mesh, int X);
 
+struct FitOptions {
+  // Thin shells (udc/thin_shell.h): parallel sheets closer than this many cells are moved onto their
+  // common mid-surface before the crossings are computed. 0 = off: the exact crossings of the input.
+  double thin_shell_cells = 0;
+  // Shells between thin_shell_cells and this many cells thick are pushed apart to this thickness
+  // instead (so every line crosses them on two edges); 0 = off.
+  double thick_shell_cells = 0;
+};
+
 struct FitStats {
+  int64_t thin_votes = 0;      // close parallel crossing pairs found (FitOptions::thin_shell_cells)
+  int64_t thin_moved = 0;      // mesh vertices moved onto a mid-surface
   int64_t crossings = 0;      // triangle/edge intersections found
   int64_t crossings_axis[3] = {0, 0, 0};  // of them on x, y, z edges
   int64_t flagged_edges = 0;  // edges with F = 1
@@ -38,14 +49,17 @@ struct FitStats {
 };
 
 // Fits `mesh` at resolution X (2..512) with normalization_for(mesh, X).
-UdcGrid fit_udc(const TriMesh& mesh, int X, FitStats* stats = nullptr);
+UdcGrid fit_udc(const TriMesh& mesh, int X, FitStats* stats = nullptr, const FitOptions& options = {});
 // Fits with a given transform (re-fitting an extracted mesh, grid-unit meshes: scale 1, offset 0).
 // Geometry outside the grid is ignored; throws std::invalid_argument when a vertex a face uses lies
 // absurdly far away (vertices no face uses are not geometry: never checked, never snapped).
-UdcGrid fit_udc_with(const TriMesh& mesh, int X, const UdcTransform& transform, FitStats* stats = nullptr);
+// The one-to-one property (docs/udc.md) is that of this exact fit (options off): re-fitting an
+// extraction gives back its F.
+UdcGrid fit_udc_with(const TriMesh& mesh, int X, const UdcTransform& transform, FitStats* stats = nullptr,
+                     const FitOptions& options = {});
 // The same, writing into `out` and reusing its buffers (batch fitting and benchmarks: fresh pages
 // cost more than the fit itself on some machines). Scratch memory is kept per thread.
 void fit_udc_into(const TriMesh& mesh, int X, const UdcTransform& transform, UdcGrid& out,
-                  FitStats* stats = nullptr);
+                  FitStats* stats = nullptr, const FitOptions& options = {});
 
 }  // namespace genudc

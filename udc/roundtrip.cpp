@@ -14,12 +14,13 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
 }
 }  // namespace
 
-RoundTripResult roundtrip(const TriMesh& mesh, int X, int n_points, uint64_t seed, ExtractOptions options) {
+RoundTripResult roundtrip(const TriMesh& mesh, int X, int n_points, uint64_t seed, ExtractOptions options,
+                          const FitOptions& fit) {
   RoundTripResult r;
   r.X = X;
   r.faces_in = int64_t(mesh.faces.size());
   auto t0 = std::chrono::steady_clock::now();
-  const UdcGrid grid = fit_udc(mesh, X);
+  const UdcGrid grid = fit_udc(mesh, X, nullptr, fit);
   r.fit_ms = ms_since(t0);
   t0 = std::chrono::steady_clock::now();
   options.grid_units = false;

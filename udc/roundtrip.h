@@ -6,6 +6,7 @@
 #include <cstdint>
 
 #include "extract.h"
+#include "fit.h"
 #include "mesh.h"
 #include "surface_distance.h"
 #include "surface_metrics.h"
@@ -39,6 +40,7 @@ struct RoundTripResult {
 };
 
 // `n_points` seeded samples per direction; extraction in input units with `options`.
-RoundTripResult roundtrip(const TriMesh& mesh, int X, int n_points, uint64_t seed, ExtractOptions options = {});
+RoundTripResult roundtrip(const TriMesh& mesh, int X, int n_points, uint64_t seed, ExtractOptions options = {},
+                          const FitOptions& fit = {});
 
 }  // namespace genudc
