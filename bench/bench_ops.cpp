@@ -1,4 +1,4 @@
-// `genudc bench ops [--threads T] [--only NAME] [--repeats R] [--json FILE] [--load K] [--precision P]`: the kernel shapes of
+// `genudc bench ops [--threads T] [--only NAME] [--repeats R] [--json FILE] [--load K] [--precision P] [--split]`: the kernel shapes of
 // the models that docs/kernels.md states its speed targets for (conv3d, upsample + conv, attention,
 // GroupNorm, GEMM; the list is bench/op_shapes.h, which the kernel tests check shape by shape), forward
 // and forward+backward, median of R repeats after a warm-up. Prints ms, GFLOP/s and % of the FMA peak measured at start; GroupNorm also in GB/s against
@@ -40,6 +40,7 @@ struct BenchOptions {
   int load = 0;                // competing busy loops for the second measurement of each pass
   std::string clock = "wall";  // or "cpu": this thread's CPU time (1 thread only)
   std::string precision = "fp32";  // or "bf16": the conv3d and GEMM cases in fp32 and bf16, side by side
+  bool split = false;              // conv3d: also time backward-data and backward-weights alone
 };
 
 // One benchmark case: a name, its JSON fields, and the work of each pass.
@@ -50,6 +51,7 @@ struct Case {
   double bytes_fwd = 0, bytes_fwdbwd = 0;  // minimal streamed bytes (memory-bound ops), else 0
   std::function<void()> fwd, fwdbwd;
   std::function<void()> fwd_bf16, fwdbwd_bf16;  // the same passes in bf16 (conv3d and GEMM cases only)
+  std::function<void()> bwd_data, bwd_weights;  // --split: conv3d's two backward kernels alone (fp32)
 };
 
 Tensor random_tensor(int64_t n, Rng& rng) { return Tensor::uniform(Shape{n}, -1.f, 1.f, rng); }
@@ -86,6 +88,8 @@ Case conv_case(const std::string& name, Conv3dShape s, Rng& rng) {
   };
   c.fwd = fwd(Precision::fp32), c.fwdbwd = fwdbwd(Precision::fp32);
   c.fwd_bf16 = fwd(Precision::bf16), c.fwdbwd_bf16 = fwdbwd(Precision::bf16);
+  if (data_grad) c.bwd_data = [=]() mutable { conv3d_bwd_data(s, gy.data(), w.data(), gx.data()); };
+  c.bwd_weights = [=]() mutable { conv3d_bwd_weights(s, x.data(), gy.data(), gw.data(), gb.data()); };
   return c;
 }
 
@@ -122,6 +126,7 @@ Case upconv_case(const std::string& name, const Conv3dShape& s, Rng& rng) {
   c.fields = {{"op", "upsample_conv3d"}, {"n", 1}, {"cin", C}, {"cout", C}, {"d", D}, {"h", D}, {"w", D},
               {"k", 3}, {"stride", 1}};
   c.fwd_bf16 = c.fwdbwd_bf16 = nullptr;  // no bf16 variant of the upsampling
+  c.bwd_data = c.bwd_weights = nullptr;
   c.fwd = [=]() mutable {
     upsample2x(xs.data(), C, D, D, D, xb.data());
     conv3d_fwd(s, xb.data(), w.data(), b.data(), y.data());
@@ -203,6 +208,20 @@ Case gemm_case(const std::string& name, const GemmShape& g, Rng& rng) {
   c.fwd = fwd(Precision::fp32), c.fwdbwd = fwdbwd(Precision::fp32);
   c.fwd_bf16 = fwd(Precision::bf16), c.fwdbwd_bf16 = fwdbwd(Precision::bf16);
   return c;
+}
+
+// One timed pass of a case: forward, forward+backward, and with --split conv3d's backward-data
+// ("bwdd", not for the Cin = 3 layer) and backward-weights with bias ("bwdw") alone.
+struct Pass {
+  const char* name;
+  std::function<void()> run;
+  double flops, bytes;
+};
+std::vector<Pass> passes_of(const Case& c, bool split) {
+  std::vector<Pass> v = {{"fwd", c.fwd, c.flops_fwd, c.bytes_fwd}, {"fwdbwd", c.fwdbwd, c.flops_fwdbwd, c.bytes_fwdbwd}};
+  if (split && c.bwd_data) v.push_back({"bwdd", c.bwd_data, c.flops_fwd, 0});
+  if (split && c.bwd_weights) v.push_back({"bwdw", c.bwd_weights, c.flops_fwd, 0});
+  return v;
 }
 
 // Every case of bench/op_shapes.h, built lazily (each allocates its tensors only when selected).
@@ -299,12 +318,12 @@ void run_bench_ops(const BenchOptions& opt) {
     if (!selected(name)) continue;
     progress.set_status(name);
     const Case c = build(rng);
-    for (int pass = 0; pass < 2; ++pass) {
-      const double ms = median_ms(pass ? c.fwdbwd : c.fwd, opt.repeats, cpu_clock);
-      const double flops = pass ? c.flops_fwdbwd : c.flops_fwd, bytes = pass ? c.bytes_fwdbwd : c.bytes_fwd;
+    for (const Pass& pass : passes_of(c, opt.split)) {
+      const double ms = median_ms(pass.run, opt.repeats, cpu_clock);
+      const double flops = pass.flops, bytes = pass.bytes;
       const double gflops = flops / (ms * 1e6);
       nlohmann::json r = c.fields;
-      r["pass"] = pass ? "fwdbwd" : "fwd";
+      r["pass"] = pass.name;
       r["threads"] = threads;
       r["ms"] = ms;
       r["gflops"] = gflops;
@@ -319,12 +338,12 @@ void run_bench_ops(const BenchOptions& opt) {
       char loaded[48] = "";
       if (opt.load > 0) {
         const bench::BusyLoad load(opt.load);
-        const double ms_load = median_ms(pass ? c.fwdbwd : c.fwd, opt.repeats, cpu_clock);
+        const double ms_load = median_ms(pass.run, opt.repeats, cpu_clock);
         r["load"] = opt.load;
         r["ms_load"] = ms_load;
         std::snprintf(loaded, sizeof loaded, "  %10.3f %7.2fx", ms_load, ms_load / ms);
       }
-      std::printf("%-30s %-7s %10.3f %s%s\n", c.name.c_str(), pass ? "fwdbwd" : "fwd", ms, perf, loaded);
+      std::printf("%-30s %-7s %10.3f %s%s\n", c.name.c_str(), pass.name, ms, perf, loaded);
       std::fflush(stdout);
       records.push_back(r);
     }
@@ -348,6 +367,8 @@ CommandRegistrar reg("bench", "ops", "Kernel benchmarks (conv3d, attention, Grou
                        cmd.add_option("--clock", opt->clock,
                                       "wall, or cpu: the thread's CPU time (needs --threads 1; robust on a busy machine)")
                            ->check(CLI::IsMember({"wall", "cpu"}));
+                       cmd.add_flag("--split", opt->split,
+                                    "conv3d: also time backward-data (bwdd) and backward-weights (bwdw) alone (fp32)");
                        cmd.add_option("--precision", opt->precision,
                                       "fp32, or bf16: the conv3d and GEMM cases in fp32 and bf16 side by side (AVX512-BF16)")
                            ->check(CLI::IsMember({"fp32", "bf16"}));

@@ -52,6 +52,7 @@ inline const std::vector<ConvCase>& bench_conv3d_shapes() {
       {"conv3d_s2_64-64_32^3", {1, 64, 64, 32, 32, 32, 3, 2, 1}, false},
       {"conv3d_128-128_16^3_n4", {4, 128, 128, 16, 16, 16, 3, 1, 1}, false},
       {"conv3d_k1_128-64_16^3", {1, 128, 64, 16, 16, 16, 1, 1, 0}, false},
+      {"conv3d_64-64_4^3_n8", {8, 64, 64, 4, 4, 4, 3, 1, 1}, false},  // the diffusion U-Net's inner latent level
       {"upsample_conv3d_64-64_16^3", {1, 64, 64, 32, 32, 32, 3, 1, 1}, true},
   };
   return v;
