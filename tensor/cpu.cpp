@@ -22,6 +22,14 @@ Isa best_isa() {
 
 const char* isa_name(Isa isa) { return isa == Isa::avx512 ? "avx512" : "avx2"; }
 
+long l1d_cache_bytes() {
+  static const long bytes = [] {
+    const long b = sysconf(_SC_LEVEL1_DCACHE_SIZE);
+    return b >= 4096 ? b : 32768L;
+  }();
+  return bytes;
+}
+
 void reexec_with_default_wait_policy(char** argv) {
   if (std::getenv("OMP_WAIT_POLICY") || std::getenv("GOMP_SPINCOUNT")) return;
   setenv("GOMP_SPINCOUNT", kDefaultSpinCount, 1);

@@ -9,6 +9,9 @@ namespace genudc {
 enum class Isa { avx2, avx512 };
 Isa best_isa();            // what the kernels use: runtime detection, capped by GENUDC_ISA
 const char* isa_name(Isa isa);
+// The per-core L1 data cache in bytes (sysconf, i.e. CPUID), or 32 KiB where the system does not say:
+// what the kernels size their cache blocking from.
+long l1d_cache_bytes();
 
 // The OpenMP wait policy genudc runs with unless the user chose one. libgomp reads OMP_WAIT_POLICY and
 // GOMP_SPINCOUNT once, when it is loaded (before main), and by default spins ~300000 iterations (a few

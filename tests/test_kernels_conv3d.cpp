@@ -85,6 +85,17 @@ TEST_CASE("kernels conv3d: the Cin = 3 input layer and a long row (W > tile)", "
   check_conv3d(isas_here(), Conv3dShape{1, 32, 32, 3, 3, 41, 3, 1, 1}, rng);
 }
 
+TEST_CASE("kernels conv3d: rows of at most 4 positions (the short-row tiles) with 2 to 6 output blocks",
+          "[kernels][conv3d]") {
+  Rng rng(7);
+  check_conv3d(isas_here(), Conv3dShape{2, 20, 64, 3, 4, 4, 3, 1, 1}, rng);   // fwd: 4 blocks, rows of 4
+  check_conv3d(isas_here(), Conv3dShape{1, 66, 70, 4, 3, 3, 3, 1, 1}, rng);   // 5 blocks (tail 1, channel tail)
+  check_conv3d(isas_here(), Conv3dShape{2, 96, 33, 2, 3, 1, 3, 1, 1}, rng);   // bwd-data: 6 blocks, rows of 1
+  check_conv3d(isas_here(), Conv3dShape{1, 64, 65, 5, 6, 7, 3, 2, 1}, rng);   // stride 2: fwd rows of 4
+  check_conv3d(isas_here(), Conv3dShape{1, 67, 20, 4, 4, 3, 3, 2, 1}, rng);   // stride 2: bwd-data classes of 2 and 1
+  check_conv3d(isas_here(), Conv3dShape{1, 64, 64, 4, 4, 4, 3, 1, 0}, rng);   // no padding: rows of 2 / full conv rows
+}
+
 TEST_CASE("kernels conv3d: every shape genudc bench ops measures, at its test size", "[kernels][conv3d]") {
   Rng rng(6);
   for (const ConvCase& c : bench_conv3d_shapes()) {
@@ -95,9 +106,14 @@ TEST_CASE("kernels conv3d: every shape genudc bench ops measures, at its test si
 
 TEST_CASE("kernels conv3d: same result on 1 and 2 threads", "[kernels][conv3d]") {
   Rng rng(5);
-  const Conv3dShape s{2, 24, 40, 6, 7, 8, 3, 1, 1};
-  const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * 27;
-  const size_t ny = size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW();
-  const auto x = random_vec<float>(nx, rng), w = random_vec<float>(nw, rng), gy = random_vec<float>(ny, rng);
-  CHECK(conv3d_all_outputs(s, x, w, gy, 1, Precision::fp32) == conv3d_all_outputs(s, x, w, gy, 2, Precision::fp32));
+  // a plain shape, the short-row tile (4^3, 64 -> 72) and stride 2, whose backward-weights tiles
+  // span planes and batch items
+  for (const Conv3dShape& s : {Conv3dShape{2, 24, 40, 6, 7, 8, 3, 1, 1}, Conv3dShape{4, 64, 72, 4, 4, 4, 3, 1, 1},
+                               Conv3dShape{3, 40, 64, 5, 4, 7, 3, 2, 1}}) {
+    INFO(shape_name(s));
+    const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * 27;
+    const size_t ny = size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW();
+    const auto x = random_vec<float>(nx, rng), w = random_vec<float>(nw, rng), gy = random_vec<float>(ny, rng);
+    CHECK(conv3d_all_outputs(s, x, w, gy, 1, Precision::fp32) == conv3d_all_outputs(s, x, w, gy, 2, Precision::fp32));
+  }
 }

@@ -149,6 +149,16 @@ TEST_CASE("kernels conv3d bf16: the Cin = 3 input layer and long rows (W > tile)
   check_conv3d_bf16(Conv3dShape{1, 18, 16, 3, 3, 41, 3, 1, 1}, rng);
 }
 
+TEST_CASE("kernels conv3d bf16: rows of at most 4 positions with 2 to 6 output blocks, tiles over several planes",
+          "[kernels][bf16]") {
+  if (!bf16_here()) return;
+  Rng rng(15);
+  check_conv3d_bf16(Conv3dShape{2, 20, 64, 3, 4, 4, 3, 1, 1}, rng);  // fwd short-row tile; wgrad rows of 2 items
+  check_conv3d_bf16(Conv3dShape{1, 66, 70, 4, 3, 3, 3, 1, 1}, rng);  // 5 blocks (tail), odd channels
+  check_conv3d_bf16(Conv3dShape{2, 96, 33, 2, 3, 1, 3, 1, 1}, rng);  // bwd-data: 6 blocks, rows of 1
+  check_conv3d_bf16(Conv3dShape{1, 67, 20, 4, 4, 3, 3, 2, 1}, rng);  // stride 2: bwd-data classes of 2 and 1
+}
+
 TEST_CASE("kernels conv3d bf16: the pointwise shape is refused, untouched", "[kernels][bf16]") {
   if (!bf16_here()) return;
   const Conv3dShape s{1, 4, 4, 2, 2, 2, 1, 1, 0};
@@ -160,6 +170,13 @@ TEST_CASE("kernels conv3d bf16: the pointwise shape is refused, untouched", "[ke
 TEST_CASE("kernels conv3d bf16: dispatched by Precision, same bits on 1 and 2 threads", "[kernels][bf16]") {
   if (!bf16_here()) return;
   Rng rng(14);
+  // the short-row tile and backward-weights tiles across planes and batch items, on 1 and 2 threads
+  for (const Conv3dShape& t : {Conv3dShape{4, 64, 72, 4, 4, 4, 3, 1, 1}, Conv3dShape{3, 40, 64, 5, 4, 7, 3, 2, 1}}) {
+    const auto xt = random_vec<float>(size_t(t.N) * t.Cin * t.D * t.H * t.W, rng);
+    const auto wt = random_vec<float>(size_t(t.Cout) * t.Cin * 27, rng);
+    const auto gyt = random_vec<float>(size_t(t.N) * t.Cout * t.OD() * t.OH() * t.OW(), rng);
+    CHECK(conv3d_all_outputs(t, xt, wt, gyt, 1, Precision::bf16) == conv3d_all_outputs(t, xt, wt, gyt, 2, Precision::bf16));
+  }
   const Conv3dShape s{2, 24, 40, 6, 7, 8, 3, 1, 1};
   const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * 27;
   const size_t ny = size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW();

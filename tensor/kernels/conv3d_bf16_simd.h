@@ -13,6 +13,7 @@ struct TileOps<xsimd::avx512bw, Bf16Pair> {
   using B = xsimd::batch<float, xsimd::avx512bw>;
   using V = __m512bh;  // 16 bf16 pairs
   static constexpr int kPositionsPerGyItem = 2;  // backward-weights: gy items pair two positions
+  static constexpr int kChannelsPerItem = 2;     // gather: source items pair two input channels
   static V load(const Bf16Pair* p) { return reinterpret_cast<V>(_mm512_load_si512(p)); }
   static V bcast(const Bf16Pair* p) { return reinterpret_cast<V>(_mm512_set1_epi32(int(*p))); }
   static B madd(V x, V w, B acc) { return B(_mm512_dpbf16_ps(acc, x, w)); }

@@ -4,6 +4,12 @@
 
 #include <immintrin.h>
 
+#include <type_traits>
+#include <utility>
+
+#include "bf16.h"
+#include "transpose8.h"
+
 namespace genudc::conv3d_detail {
 
 bool simd_accepts(const Conv3dShape& s) {
@@ -24,24 +30,9 @@ void transpose_row(const float* s, int64_t cs, int W, int cnt, int CBW, float* d
     for (; x + 8 <= W; x += 8) {
       __m256 r[8];
       for (int c = 0; c < 8; ++c) r[c] = _mm256_loadu_ps(sc + c * cs + x);
-      const __m256 t0 = _mm256_unpacklo_ps(r[0], r[1]), t1 = _mm256_unpackhi_ps(r[0], r[1]);
-      const __m256 t2 = _mm256_unpacklo_ps(r[2], r[3]), t3 = _mm256_unpackhi_ps(r[2], r[3]);
-      const __m256 t4 = _mm256_unpacklo_ps(r[4], r[5]), t5 = _mm256_unpackhi_ps(r[4], r[5]);
-      const __m256 t6 = _mm256_unpacklo_ps(r[6], r[7]), t7 = _mm256_unpackhi_ps(r[6], r[7]);
-      const __m256 u0 = _mm256_shuffle_ps(t0, t2, 0x44), u1 = _mm256_shuffle_ps(t0, t2, 0xEE);
-      const __m256 u2 = _mm256_shuffle_ps(t1, t3, 0x44), u3 = _mm256_shuffle_ps(t1, t3, 0xEE);
-      const __m256 u4 = _mm256_shuffle_ps(t4, t6, 0x44), u5 = _mm256_shuffle_ps(t4, t6, 0xEE);
-      const __m256 u6 = _mm256_shuffle_ps(t5, t7, 0x44), u7 = _mm256_shuffle_ps(t5, t7, 0xEE);
-      // column x + k of the 8 channels: u_k's low half with u_{k+4}'s low half, etc.
+      transpose8x8(r);  // r[k]: column x + k of the 8 channels
       float* dx = d + int64_t(x) * CBW + c0;
-      _mm256_storeu_ps(dx + 0 * CBW, _mm256_permute2f128_ps(u0, u4, 0x20));
-      _mm256_storeu_ps(dx + 1 * CBW, _mm256_permute2f128_ps(u1, u5, 0x20));
-      _mm256_storeu_ps(dx + 2 * CBW, _mm256_permute2f128_ps(u2, u6, 0x20));
-      _mm256_storeu_ps(dx + 3 * CBW, _mm256_permute2f128_ps(u3, u7, 0x20));
-      _mm256_storeu_ps(dx + 4 * CBW, _mm256_permute2f128_ps(u0, u4, 0x31));
-      _mm256_storeu_ps(dx + 5 * CBW, _mm256_permute2f128_ps(u1, u5, 0x31));
-      _mm256_storeu_ps(dx + 6 * CBW, _mm256_permute2f128_ps(u2, u6, 0x31));
-      _mm256_storeu_ps(dx + 7 * CBW, _mm256_permute2f128_ps(u3, u7, 0x31));
+      for (int k = 0; k < 8; ++k) _mm256_storeu_ps(dx + k * CBW, r[k]);
     }
     for (; x < W; ++x)
       for (int c = 0; c < 8; ++c) d[int64_t(x) * CBW + c0 + c] = sc[c * cs + x];
@@ -50,67 +41,192 @@ void transpose_row(const float* s, int64_t cs, int W, int cnt, int CBW, float* d
     for (int c = c0; c < cnt; ++c) d[int64_t(x) * CBW + c] = s[c * cs + x];
 }
 
-}  // namespace
-
-BlockedGrid pack_grid(const float* src, int N, int C, int D, int H, int W, int CBW, int M, Workspace& ws) {
-  BlockedGrid g;
-  g.N = N, g.CBW = CBW, g.NB = (C + CBW - 1) / CBW, g.Z = D + 2 * M, g.Y = H + 2 * M, g.X = W + 2 * M;
-  ws = Workspace(g.batch() * N + kSlackItems);
-  g.data = ws.data;
-  const int64_t plane = int64_t(g.Y) * g.X * CBW;
-  std::memset(g.data + g.batch() * N, 0, kSlackItems * sizeof(float));
+// The rows of a blocked grid g (its geometry set, CBW channels per block) from NCDHW src, with zero
+// margins, channel tails and slack, into data: floats, or bf16 (uint16_t) elements in the same order,
+// rounded row by row (one pass over the operand instead of packing then rounding).
+template <class E>
+void pack_rows(const float* src, int C, int D, int H, int W, int M, const BlockedGrid& g, E* data) {
+  const int CBW = g.CBW, N = g.N;
+  const int64_t plane = int64_t(g.Y) * g.X * CBW, row = int64_t(g.X) * CBW;
+  std::memset(data + g.batch() * N, 0, kSlackItems * sizeof(E));
+  constexpr bool kRound = std::is_same_v<E, uint16_t>;
+  Workspace rows_ws(kRound ? int64_t(W) * CBW * omp_get_max_threads() : 0);  // bf16: a float row per thread
   const profiler::Region region("conv3d.pack_grid");
 #pragma omp parallel for collapse(3) schedule(guided) firstprivate(region)
   for (int n = 0; n < N; ++n)
     for (int nb = 0; nb < g.NB; ++nb)
       for (int z = 0; z < g.Z; ++z) {
-        float* dz = g.data + n * g.batch() + nb * g.block() + z * plane;
+        E* dz = data + n * g.batch() + nb * g.block() + z * plane;
         const int cnt = std::min(CBW, C - nb * CBW);  // real channels in this block
         if (z < M || z >= D + M || cnt < CBW) {  // margin plane, or a channel tail to zero
-          std::memset(dz, 0, plane * sizeof(float));
+          std::memset(dz, 0, plane * sizeof(E));
           if (z < M || z >= D + M) continue;
         } else if (M > 0) {  // zero only the margins the copy below leaves
-          const int64_t row = int64_t(g.X) * CBW;
-          std::memset(dz, 0, M * row * sizeof(float));
-          std::memset(dz + (H + M) * row, 0, M * row * sizeof(float));
+          std::memset(dz, 0, M * row * sizeof(E));
+          std::memset(dz + (H + M) * row, 0, M * row * sizeof(E));
           for (int y = M; y < H + M; ++y) {
-            std::memset(dz + y * row, 0, int64_t(M) * CBW * sizeof(float));
-            std::memset(dz + y * row + int64_t(W + M) * CBW, 0, int64_t(M) * CBW * sizeof(float));
+            std::memset(dz + y * row, 0, int64_t(M) * CBW * sizeof(E));
+            std::memset(dz + y * row + int64_t(W + M) * CBW, 0, int64_t(M) * CBW * sizeof(E));
           }
         }
         for (int y = M; y < H + M; ++y) {
           const float* s = src + (((int64_t(n) * C + nb * CBW) * D + (z - M)) * H + (y - M)) * W;
           const int64_t cs = int64_t(D) * H * W;  // channel stride of the source
-          transpose_row(s, cs, W, cnt, CBW, dz + (int64_t(y) * g.X + M) * CBW);
+          E* d = dz + (int64_t(y) * g.X + M) * CBW;
+          if constexpr (kRound) {
+            float* f = rows_ws.data + int64_t(omp_get_thread_num()) * W * CBW;
+            if (cnt < CBW) std::memset(f, 0, int64_t(W) * CBW * sizeof(float));
+            transpose_row(s, cs, W, cnt, CBW, f);
+            bf16_from_float(f, int64_t(W) * CBW, d);
+          } else {
+            transpose_row(s, cs, W, cnt, CBW, d);
+          }
         }
       }
+}
+
+// d[m][c] = bf16 pair (f[m * step][c], f[m * step + partner][c]) for m < out_X, c < C, of one grid row
+// f (X positions of C floats); a partner past the row is zero.
+void pair_row(const float* f, int X, int C, int step, int partner, int out_X, Bf16Pair* d) {
+  if (step == 1) {  // one run over the positions whose partner is in the row, then the rest
+    const int full = std::max(0, std::min(out_X, X - partner));
+    bf16_pairs(f, f + int64_t(partner) * C, int64_t(full) * C, d);
+    bf16_pairs(f + int64_t(full) * C, nullptr, int64_t(out_X - full) * C, d + int64_t(full) * C);
+    return;
+  }
+  for (int m = 0; m < out_X; ++m) {
+    const int p = m * step, q = p + partner;
+    bf16_pairs(f + int64_t(p) * C, q < X ? f + int64_t(q) * C : nullptr, C, d + int64_t(m) * C);
+  }
+}
+
+BlockedGrid grid_geometry(int N, int C, int D, int H, int W, int CBW, int M) {
+  BlockedGrid g;
+  g.N = N, g.CBW = CBW, g.NB = (C + CBW - 1) / CBW, g.Z = D + 2 * M, g.Y = H + 2 * M, g.X = W + 2 * M;
   return g;
 }
 
-BlockedGrid pack_gather_src(const Conv3dShape& s, const float* src, bool transposed, int CBW, Workspace& ws) {
-  if (transposed) return pack_grid(src, s.N, s.Cout, s.OD(), s.OH(), s.OW(), CBW, s.K - 1, ws);
-  return pack_grid(src, s.N, s.Cin, s.D, s.H, s.W, CBW, s.pad, ws);
+}  // namespace
+
+BlockedGrid pack_grid(const float* src, int N, int C, int D, int H, int W, int CBW, int M, Workspace& ws) {
+  BlockedGrid g = grid_geometry(N, C, D, H, W, CBW, M);
+  ws = Workspace(g.batch() * N + kSlackItems);
+  g.data = ws.data;
+  pack_rows(src, C, D, H, W, M, g, g.data);
+  return g;
 }
 
-void pack_weights(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int OB, int SB,
-                  float* wp) {
-  const int KK = s.K * s.K * s.K;
+BlockedGridT<Bf16Pair> pack_grid_bf16(const float* src, int N, int C, int D, int H, int W, int CBW, int M,
+                                      Workspace& ws) {
+  const BlockedGrid g = grid_geometry(N, C, D, H, W, CBW, M);
+  const int64_t elements = g.batch() * N + kSlackItems;  // even: CBW and kSlackItems are
+  ws = Workspace(elements / 2);
+  pack_rows(src, C, D, H, W, M, g, reinterpret_cast<uint16_t*>(ws.data));
+  return {reinterpret_cast<Bf16Pair*>(ws.data), g.N, g.NB, g.CBW / 2, g.Z, g.Y, g.X};
+}
+
+BlockedGridT<Bf16Pair> pack_grid_pairs_x(const float* src, int N, int C, int D, int H, int W, int CBW, int M, int step,
+                                         int partner, int out_X, Workspace& ws) {
+  const BlockedGrid g = grid_geometry(N, C, D, H, W, CBW, M);
+  BlockedGridT<Bf16Pair> o{nullptr, g.N, g.NB, g.CBW, g.Z, g.Y, out_X};
+  ws = Workspace(o.batch() * o.N);
+  o.data = reinterpret_cast<Bf16Pair*>(ws.data);
+  const int64_t out_row = int64_t(out_X) * CBW, cs = int64_t(D) * H * W;  // items per row, source channel stride
+  Workspace rows_ws(int64_t(g.X) * CBW * omp_get_max_threads());  // a padded fp32 row per thread
+  const profiler::Region region("conv3d.pack_grid");
+#pragma omp parallel for collapse(3) schedule(guided) firstprivate(region)
+  for (int n = 0; n < N; ++n)
+    for (int nb = 0; nb < g.NB; ++nb)
+      for (int z = 0; z < g.Z; ++z) {
+        Bf16Pair* dz = o.data + n * o.batch() + nb * o.block() + int64_t(z) * g.Y * out_row;
+        if (z < M || z >= D + M) {  // margin plane
+          std::memset(dz, 0, g.Y * out_row * sizeof(Bf16Pair));
+          continue;
+        }
+        const int cnt = std::min(CBW, C - nb * CBW);  // real channels in this block
+        float* f = rows_ws.data + int64_t(omp_get_thread_num()) * g.X * CBW;
+        for (int y = 0; y < g.Y; ++y) {
+          if (y < M || y >= H + M) {  // margin row
+            std::memset(dz + y * out_row, 0, out_row * sizeof(Bf16Pair));
+            continue;
+          }
+          std::memset(f, 0, int64_t(M) * CBW * sizeof(float));
+          std::memset(f + int64_t(W + M) * CBW, 0, int64_t(M) * CBW * sizeof(float));
+          if (cnt < CBW) std::memset(f + int64_t(M) * CBW, 0, int64_t(W) * CBW * sizeof(float));
+          const float* s = src + (((int64_t(n) * C + nb * CBW) * D + (z - M)) * H + (y - M)) * W;
+          transpose_row(s, cs, W, cnt, CBW, f + int64_t(M) * CBW);
+          pair_row(f, g.X, CBW, step, partner, out_X, dz + y * out_row);
+        }
+      }
+  return o;
+}
+
+int gather_margin(const Conv3dShape& s, bool transposed) {
+  if (!transposed) return s.pad;
+  int m = 0;
+  const std::pair<int, int> extents[3] = {{s.D, s.OD()}, {s.H, s.OH()}, {s.W, s.OW()}};  // (in, out)
+  for (const auto& [in, out] : extents) {
+    // destination d in [0, in) reads source (d + pad - k) / stride for the taps k with an exact division
+    const int t_lo = s.pad - (s.K - 1), t_hi = in - 1 + s.pad;
+    const int q_lo = t_lo < 0 ? -(-t_lo / s.stride) : (t_lo + s.stride - 1) / s.stride;  // ceil(t_lo / stride)
+    m = std::max({m, -q_lo, t_hi / s.stride - (out - 1)});
+  }
+  return m;
+}
+
+BlockedGrid pack_gather_src(const Conv3dShape& s, const float* src, bool transposed, int CBW, Workspace& ws) {
+  const int M = gather_margin(s, transposed);
+  if (transposed) return pack_grid(src, s.N, s.Cout, s.OD(), s.OH(), s.OW(), CBW, M, ws);
+  return pack_grid(src, s.N, s.Cin, s.D, s.H, s.W, CBW, M, ws);
+}
+
+BlockedGridT<Bf16Pair> pack_gather_src_bf16(const Conv3dShape& s, const float* src, bool transposed, int CBW,
+                                            Workspace& ws) {
+  const int M = gather_margin(s, transposed);
+  if (transposed) return pack_grid_bf16(src, s.N, s.Cout, s.OD(), s.OH(), s.OW(), CBW, M, ws);
+  return pack_grid_bf16(src, s.N, s.Cin, s.D, s.H, s.W, CBW, M, ws);
+}
+
+namespace {
+
+// pack_weights for items E: float, or Bf16Pair (pairs of neighbouring input channels, CBW even).
+template <class E>
+void pack_weight_items(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int OB, int SB, E* wp) {
+  constexpr int P = std::is_same_v<E, Bf16Pair> ? 2 : 1;  // input channels per item
+  const int KK = s.K * s.K * s.K, items = CBW / P;
   const int n_out = transposed ? s.Cin : s.Cout, n_in = transposed ? s.Cout : s.Cin;
+  auto at = [&](int out, int in, int k) {  // w of (out, in, tap), 0 past the channels
+    if (out >= n_out || in >= n_in) return 0.f;
+    const int oc = transposed ? in : out, ic = transposed ? out : in;
+    return w[(int64_t(oc) * s.Cin + ic) * KK + k];
+  };
   const profiler::Region region("conv3d.pack_weights");
 #pragma omp parallel for collapse(2) schedule(static) firstprivate(region)
   for (int ob = 0; ob < OB; ++ob)
     for (int sb = 0; sb < SB; ++sb)
       for (int k = 0; k < KK; ++k)
-        for (int c = 0; c < CBW; ++c)
+        for (int c = 0; c < items; ++c)
           for (int o = 0; o < VB; ++o) {
-            const int out = ob * VB + o, in = sb * CBW + c;
-            float v = 0.f;
-            if (out < n_out && in < n_in) {
-              const int oc = transposed ? in : out, ic = transposed ? out : in;
-              v = w[(int64_t(oc) * s.Cin + ic) * KK + k];
-            }
-            wp[(((int64_t(ob) * SB + sb) * KK + k) * CBW + c) * VB + o] = v;
+            const int out = ob * VB + o, in = sb * CBW + c * P;
+            E v;
+            if constexpr (P == 2)
+              v = bf16_pair(at(out, in, k), at(out, in + 1, k));
+            else
+              v = at(out, in, k);
+            wp[(((int64_t(ob) * SB + sb) * KK + k) * items + c) * VB + o] = v;
           }
+}
+
+}  // namespace
+
+void pack_weights(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int OB, int SB,
+                  float* wp) {
+  pack_weight_items(s, w, transposed, VB, CBW, OB, SB, wp);
+}
+
+void pack_weights_bf16(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int OB, int SB,
+                       Bf16Pair* wp) {
+  pack_weight_items(s, w, transposed, VB, CBW, OB, SB, wp);
 }
 
 void add_bias_grad(const Conv3dShape& s, const float* gy, float* gb) {

@@ -31,14 +31,34 @@ struct Workspace {  // a caching-allocator buffer (4-byte items) and an aligned 
 // src: (N, C, D, H, W) NCDHW  ->  grid (N, ceil(C / CBW), D + 2M, H + 2M, W + 2M, CBW), zero margins
 // and channel tails, plus kSlackItems zeros at the end.
 BlockedGrid pack_grid(const float* src, int N, int C, int D, int H, int W, int CBW, int M, Workspace& ws);
+// The same grid rounded to bf16 while packing (CBW even): (N, NB, Z, Y, X, CBW / 2) channel pairs.
+BlockedGridT<Bf16Pair> pack_grid_bf16(const float* src, int N, int C, int D, int H, int W, int CBW, int M,
+                                      Workspace& ws);
 
-// The source of a gather: x (N, Cin, D, H, W) with pad zero cells per side (forward), or gy
-// (N, Cout, OD, OH, OW) with K - 1 zero cells per side (transposed: backward-data).
+// The zero cells per side of a gather's source: pad (forward), or for backward-data (transposed) the
+// fewest that every tap reaching a destination cell reads inside: max over D, H, W of how far
+// (z + pad - k) / stride falls below 0 or past the last output cell (1 for k3 p1 s1|2, 2 for k3 p0 s1).
+int gather_margin(const Conv3dShape& s, bool transposed);
+
+// The operands of the bf16 backward-weights: src packed as pack_grid would (CBW any) and paired along
+// x while packing, (N, NB, D + 2M, H + 2M, out_X, CBW) items (g[m * step][c], g[m * step + partner][c])
+// of the padded row g, a partner past the row zero.
+BlockedGridT<Bf16Pair> pack_grid_pairs_x(const float* src, int N, int C, int D, int H, int W, int CBW, int M, int step,
+                                         int partner, int out_X, Workspace& ws);
+
+// The source of a gather: x (N, Cin, D, H, W) (forward), or gy (N, Cout, OD, OH, OW) (transposed:
+// backward-data), with gather_margin zero cells per side.
 BlockedGrid pack_gather_src(const Conv3dShape& s, const float* src, bool transposed, int CBW, Workspace& ws);
+BlockedGridT<Bf16Pair> pack_gather_src_bf16(const Conv3dShape& s, const float* src, bool transposed, int CBW,
+                                            Workspace& ws);
 
 // wp: (OB, SB, K^3, CBW, VB) with wp[ob][sb][k][c][o] = w[out = ob*VB + o][in = sb*CBW + c][k] (forward)
 // or w[in][out][k] (transposed: backward-data, whose outputs are the forward's input channels).
 void pack_weights(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int OB, int SB, float* wp);
+// The same rounded to bf16 pairs of neighbouring input channels (CBW even): (OB, SB, K^3, CBW / 2, VB)
+// items (w[o][c], w[o][c + 1]), c even.
+void pack_weights_bf16(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int OB, int SB,
+                       Bf16Pair* wp);
 
 // The fields of a gather plan that follow from the shape: OB, taps, margins, destination extents
 // (p.src must be set). Forward writes y (+ bias), backward-data (transposed) adds into gx.
@@ -46,13 +66,13 @@ template <class T>
 void plan_gather(const Conv3dShape& s, bool transposed, int VB, const float* bias, float* dst, GatherPlanT<T>& p) {
   const int n_out = transposed ? s.Cin : s.Cout;
   p.OB = (n_out + VB - 1) / VB, p.K = s.K, p.stride = s.stride, p.pad = s.pad;
-  p.margin = transposed ? s.K - 1 : s.pad, p.transposed = transposed;
+  p.margin = gather_margin(s, transposed), p.transposed = transposed;
   p.dst = dst, p.Oc = n_out, p.bias = bias, p.accumulate = transposed;
   p.DZ = transposed ? s.D : s.OD(), p.DY = transposed ? s.H : s.OH(), p.DX = transposed ? s.W : s.OW();
   p.rowbuf_floats = gather_row_floats(VB == 16, p.DX);
 }
 
-// Backward-weights with p.x and p.gy packed: zeroed per-task partial sums, run(p) fills them, then
+// Backward-weights with p.x and p.gy packed: per-task partial sums, which run(p) zeroes and fills, then
 // gw[oc][ic][k] += their sum over row chunks in a fixed order. The number of chunks depends only on
 // the shape (enough tasks for any thread count here), so the result does not depend on the threads.
 template <class T, class Run>
@@ -65,7 +85,6 @@ void wgrad_with_parts(const Conv3dShape& s, int VB, WgradPlanT<T>& p, Run run, f
   const int64_t part_task = int64_t(KK) * CBW * NOC * VB, tasks = base * p.chunks;
   Workspace part_ws(part_task * tasks);
   p.part = part_ws.data;
-  std::memset(p.part, 0, part_task * tasks * sizeof(float));
   run(p);
   // gw[oc][ic][k] += sum over chunks of part[(group, ib, chunk)][k][c][b * VB + o]
   const profiler::Region region("conv3d.wgrad_sum");

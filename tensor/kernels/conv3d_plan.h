@@ -51,17 +51,27 @@ struct WgradPlanT {
   BlockedGridT<T> gy;  // (N, OB, OD, OH, OW, VB), no margin
   int K = 0, stride = 1;
   int chunks = 1;        // row chunks per (oc group, ic block): tasks = groups * x.NB * chunks
-  float* part = nullptr; // (tasks, KK, CBW, NOC * VB), zeroed by the caller
+  float* part = nullptr; // (tasks, KK, CBW, NOC * VB), zeroed by the task that fills it
 };
 using WgradPlan = WgradPlanT<float>;
 
-// Register tiles: a gather tile is UR output positions x kGatherNoc blocks of VB output channels; a
-// backward-weights tile is up to 8 input channels x kWgradNoc blocks of VB output channels.
+// Register tiles: a gather tile is UR output positions x NOC blocks of VB output channels, NOC =
+// kGatherNoc, or kGatherNocShort on rows of at most kShortRow positions (AVX-512; see
+// Conv3dSimd::gather); a backward-weights tile is up to 8 input channels x kWgradNoc blocks of VB
+// output channels.
 constexpr int kGatherNoc = 2;
+constexpr int kGatherNocShort = 4;
+constexpr int kShortRow = 4;
 constexpr int kWgradNoc = 2;
+// A gather pass over one weight chunk covers up to kMaxRowsPerPass destination rows, enough rows for
+// kTilesPerWeightPass tiles when the cache allows (Conv3dSimd::rows_per_pass).
+constexpr int kMaxRowsPerPass = 8;
+constexpr int kTilesPerWeightPass = 4;
 inline int vector_floats(bool avx512) { return avx512 ? 16 : 8; }  // VB
-// rowbuf floats per thread: one destination row rounded up to whole tiles (UR <= 16).
-inline int64_t gather_row_floats(bool avx512, int DX) { return int64_t(DX + 16) * kGatherNoc * vector_floats(avx512); }
+// rowbuf floats per thread: the rows of one pass, each rounded up to whole tiles (UR <= 16) of the widest tile.
+inline int64_t gather_row_floats(bool avx512, int DX) {
+  return int64_t(kMaxRowsPerPass) * (DX + 16) * kGatherNocShort * vector_floats(avx512);
+}
 
 void conv3d_gather_avx512(const GatherPlan& p);
 void conv3d_gather_avx2(const GatherPlan& p);

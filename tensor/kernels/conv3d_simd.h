@@ -11,7 +11,9 @@
 #include <xsimd/xsimd.hpp>
 
 #include "conv3d_plan.h"
+#include "tensor/cpu.h"
 #include "tensor/profiler.h"
+#include "transpose8.h"
 
 namespace genudc::conv3d_detail {
 
@@ -25,6 +27,7 @@ struct TileOps<Arch, float> {
   using B = xsimd::batch<float, Arch>;
   using V = B;
   static constexpr int kPositionsPerGyItem = 1;  // backward-weights: output positions per gy item
+  static constexpr int kChannelsPerItem = 1;     // gather: input channels per source item
   static V load(const float* p) { return B::load_aligned(p); }
   static V bcast(const float* p) { return B(*p); }
   static B madd(V x, V w, B acc) { return xsimd::fma(x, w, acc); }
@@ -38,25 +41,40 @@ struct Conv3dSimd {
   static constexpr int VB = int(B::size);
   static constexpr int kUr2 = VB == 16 ? 8 : 6;   // positions per tile with 2 output blocks
   static constexpr int kUr1 = VB == 16 ? 16 : 12; // positions per tile with 1 output block
-  // Output rows per backward-weights tile. bf16 rows hold half the gy items, so twice the rows keep
-  // the work per accumulator load and store (measured A/B, 1 thread: 128->128 16^3 N=4 -12 %).
+  // Output rows per backward-weights tile: at least kWgradRows, and on short rows enough for about
+  // kWgradItems gy items (at most kWgradMaxRows), so that the accumulator loads and stores of a tile
+  // are amortised over as many multiply-adds as on a 16-wide row. bf16 rows hold half the gy items,
+  // so twice the rows (measured A/B, 1 thread: 128->128 16^3 N=4 -12 %).
   static constexpr int kWgradRows = 4 * Ops::kPositionsPerGyItem;
+  static constexpr int kWgradItems = 64, kWgradMaxRows = 16;
+  static int wgrad_rows(int gy_items_per_row) {
+    return std::clamp((kWgradItems + gy_items_per_row - 1) / gy_items_per_row, kWgradRows, kWgradMaxRows);
+  }
+
+  // Items of a full source block (VB channels): the block width of every layer with C >= VB.
+  static constexpr int kFullCbw = VB / Ops::kChannelsPerItem;
 
   // One register tile over one source block and a group of taps (one kd): acc[j][b] (VB outputs of
   // block b at position j) = sum over taps and channel items of src[j * jstep + c] * w[b][c], added
-  // to what `out` holds unless `first`. out: (UR, NOC, VB).
-  template <int UR, int NOC>
-  static void gather_tile(const T* xs0, const T* ws0, int64_t w_ob, int CBW, int ntaps,
-                          const int64_t* src_off, const int64_t* w_off, int64_t jstep, bool first, float* out) {
+  // to what `out` holds unless `first`. out: (UR, NOC, VB). CB > 0: a full block (CBW = CB) and
+  // jstep = JSM * CB, known at compile time, so the channel loop unrolls and every source and weight
+  // address of a tap is its base plus a constant; CB = 0: CBW and jstep as given (channel tails, Cin = 3).
+  template <int UR, int NOC, int CB = 0, int JSM = 1>
+  static void gather_tile(const T* xs0, const T* ws0, int64_t w_ob, int CBW_rt, int ntaps,
+                          const int64_t* src_off, const int64_t* w_off, int64_t jstep_rt, bool first, float* out) {
+    const int CBW = CB > 0 ? CB : CBW_rt;
+    const int64_t jstep = CB > 0 ? int64_t(JSM) * CB : jstep_rt;
     B acc[UR][NOC];
     for (int j = 0; j < UR; ++j)
       for (int b = 0; b < NOC; ++b) acc[j][b] = first ? B(0.f) : B::load_aligned(out + (j * NOC + b) * VB);
     for (int t = 0; t < ntaps; ++t) {
       const T* xs = xs0 + src_off[t];
-      const T* ws = ws0 + w_off[t];
+      const T* ws[NOC];
+      for (int b = 0; b < NOC; ++b) ws[b] = ws0 + w_off[t] + b * w_ob;
+#pragma GCC unroll 16
       for (int c = 0; c < CBW; ++c) {
         V w_oc[NOC];
-        for (int b = 0; b < NOC; ++b) w_oc[b] = Ops::load(ws + b * w_ob + c * VB);
+        for (int b = 0; b < NOC; ++b) w_oc[b] = Ops::load(ws[b] + c * VB);
         for (int j = 0; j < UR; ++j) {
           const V x_bcast = Ops::bcast(xs + j * jstep + c);
           for (int b = 0; b < NOC; ++b) acc[j][b] = Ops::madd(x_bcast, w_oc[b], acc[j][b]);
@@ -65,6 +83,19 @@ struct Conv3dSimd {
     }
     for (int j = 0; j < UR; ++j)
       for (int b = 0; b < NOC; ++b) acc[j][b].store_aligned(out + (j * NOC + b) * VB);
+  }
+
+  // gather_tile with the block width and source step fixed at compile time where they are the full
+  // block's (every layer with C >= VB), else the generic tile.
+  template <int UR, int NOC>
+  static void gather_tile_any(const T* xs0, const T* ws0, int64_t w_ob, int CBW, int ntaps, const int64_t* src_off,
+                              const int64_t* w_off, int64_t jstep, bool first, float* out) {
+    if (CBW == kFullCbw && jstep == kFullCbw)
+      gather_tile<UR, NOC, kFullCbw, 1>(xs0, ws0, w_ob, CBW, ntaps, src_off, w_off, jstep, first, out);
+    else if (CBW == kFullCbw && jstep == 2 * kFullCbw)
+      gather_tile<UR, NOC, kFullCbw, 2>(xs0, ws0, w_ob, CBW, ntaps, src_off, w_off, jstep, first, out);
+    else
+      gather_tile<UR, NOC>(xs0, ws0, w_ob, CBW, ntaps, src_off, w_off, jstep, first, out);
   }
 
   // Source coordinate of destination coordinate d through tap k, or -1 when the tap skips d
@@ -76,22 +107,25 @@ struct Conv3dSimd {
     return t / p.stride + p.margin;  // exact division (t may be negative)
   }
 
-  // Destination row (n, blocks ob0 .. ob0+NOC-1, z, y) into rowbuf, then a transposing store into
-  // NCDHW (+ bias, or += when accumulating). Loop order: source block, kd, x tile, so the weights of
-  // one (block, kd) (NOC x 9 x CBW x VB floats, 18 KiB on AVX-512) stay in L1 across the row.
+  // Destination rows (n, blocks ob0 .. ob0+NOC-1, z, y .. y+nrows-1) into rowbuf, then a transposing
+  // store into NCDHW (+ bias, or += when accumulating). Loop order: source block, kd, row, x tile, so
+  // the weights of one (block, kd) (NOC x 9 x CBW x VB floats, 18 KiB on AVX-512 with NOC = 2) stay in
+  // L1 across nrows rows. nrows > 1 only where every row has the same taps (not bwd_data with stride 2).
   template <int UR, int NOC>
-  static void gather_row(const GatherPlanT<T>& p, int n, int ob0, int z, int y, float* rowbuf) {
+  static void gather_rows(const GatherPlanT<T>& p, int n, int ob0, int z, int y, int nrows, float* rowbuf) {
     const int K = p.K, CBW = p.src.CBW, s = p.stride;
     const int classes = p.transposed ? s : 1;  // bwd_data: x positions of one parity share their taps
     const int64_t src_block = p.src.block(), w_block = int64_t(K) * K * K * CBW * VB, w_ob = w_block * p.src.NB;
     const T* src_n = p.src.data + n * p.src.batch();
     const T* w = p.w + ob0 * w_ob;
     const int64_t jstep = p.transposed ? CBW : int64_t(s) * CBW;  // source items per destination step
+    const int64_t src_row = (p.transposed ? 1 : s) * int64_t(p.src.X) * CBW;  // source items per destination row
     for (int cls = 0; cls < classes; ++cls) {
       const int npos = p.transposed ? (p.DX - cls + s - 1) / s : p.DX;
       if (npos <= 0) continue;
+      const int64_t buf_row = int64_t((npos + UR - 1) / UR) * UR * NOC * VB;  // rowbuf floats per row
       int64_t src_off[27], w_off[27];
-      int group_begin[4] = {0, 0, 0, 0}, ngroups = 0, ntaps = 0;  // taps grouped by kd
+      int group_begin[4] = {0, 0, 0, 0}, ngroups = 0, ntaps = 0;  // taps of row y grouped by kd
       for (int kd = 0; kd < K; ++kd) {
         const int sz = src_coord(p, z, kd);
         if (sz < 0) continue;
@@ -110,23 +144,42 @@ struct Conv3dSimd {
         if (ntaps > group_begin[ngroups]) ++ngroups;
       }
       group_begin[ngroups] = ntaps;
-      if (ntaps == 0) {  // no tap reaches this row (bwd_data, stride 2): the contribution is zero
-        for (int64_t i = 0; i < int64_t(npos) * NOC * VB; ++i) rowbuf[i] = 0.f;
+      if (ntaps == 0) {  // no tap reaches these rows (bwd_data, stride 2): the contribution is zero
+        for (int64_t i = 0; i < nrows * buf_row; ++i) rowbuf[i] = 0.f;
       }
       for (int sb = 0; sb < p.src.NB; ++sb)
         for (int g = 0; g < ngroups; ++g) {
           const int t0 = group_begin[g], nt = group_begin[g + 1] - t0;
-          for (int x0 = 0; x0 < npos; x0 += UR)
-            gather_tile<UR, NOC>(src_n + sb * src_block + x0 * jstep, w + sb * w_block, w_ob, CBW, nt, src_off + t0,
-                                 w_off + t0, jstep, sb == 0 && g == 0, rowbuf + x0 * NOC * VB);
+          for (int r = 0; r < nrows; ++r)
+            for (int x0 = 0; x0 < npos; x0 += UR)
+              gather_tile_any<UR, NOC>(src_n + sb * src_block + r * src_row + x0 * jstep, w + sb * w_block, w_ob, CBW,
+                                       nt, src_off + t0, w_off + t0, jstep, sb == 0 && g == 0,
+                                       rowbuf + r * buf_row + x0 * NOC * VB);
         }
-      store_row<NOC>(p, n, ob0, z, y, cls, npos, rowbuf);
+      for (int r = 0; r < nrows; ++r) store_row<NOC>(p, n, ob0, z, y + r, cls, npos, rowbuf + r * buf_row);
     }
   }
 
+  // Destination rows per pass over the weights: enough for kTilesPerWeightPass tiles of UR positions
+  // to reuse each (block, kd) weight chunk from L1, as long as the chunk, the source rows and the
+  // rowbuf rows of a pass fit in 3/4 of the L1 data cache (l1d_cache_bytes, tensor/cpu.h).
+  static int rows_per_pass(const GatherPlanT<T>& p, int NOC, int UR) {
+    if (p.transposed && p.stride > 1) return 1;  // row parities have their own taps
+    const int tiles = (p.DX + UR - 1) / UR;
+    const int64_t chunk = int64_t(NOC) * p.K * p.K * p.src.CBW * VB * sizeof(T);
+    const int64_t src_row = int64_t(p.src.X) * p.src.CBW * sizeof(T), buf_row = int64_t(tiles) * UR * NOC * VB * 4;
+    const int step = p.transposed ? 1 : p.stride;  // source rows per destination row
+    const int64_t budget = l1d_cache_bytes() * 3 / 4;
+    int rows = std::min({kMaxRowsPerPass, p.DY, (kTilesPerWeightPass + tiles - 1) / tiles});
+    while (rows > 1 && chunk + ((rows - 1) * step + p.K) * src_row + rows * buf_row > budget) --rows;
+    return std::max(rows, 1);
+  }
+
+  // rowbuf (npos, NOC, VB) -> the NCDHW rows of its channels (+ bias, or += when accumulating).
   template <int NOC>
   static void store_row(const GatherPlanT<T>& p, int n, int ob0, int z, int y, int cls, int npos, const float* rowbuf) {
     const int xstep = p.transposed ? p.stride : 1;
+    if (xstep == 1) return store_row_dense<NOC>(p, n, ob0, z, y, npos, rowbuf);
     for (int b = 0; b < NOC; ++b)
       for (int o = 0; o < VB; ++o) {
         const int oc = (ob0 + b) * VB + o;
@@ -142,10 +195,62 @@ struct Conv3dSimd {
       }
   }
 
+  // store_row for consecutive destination positions: 8 positions x 8 channels at a time through an
+  // in-register transpose (transpose8.h), masked at the row's end. Reads up to 7 positions past npos
+  // in rowbuf (inside the thread's buffer, gather_row_floats); those lanes are never stored.
+  template <int NOC>
+  static void store_row_dense(const GatherPlanT<T>& p, int n, int ob0, int z, int y, int npos, const float* rowbuf) {
+    const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    for (int b = 0; b < NOC; ++b)
+      for (int o0 = 0; o0 < VB; o0 += 8) {
+        const int oc0 = (ob0 + b) * VB + o0;
+        if (oc0 >= p.Oc) return;
+        const int nch = std::min(8, p.Oc - oc0);
+        float* d0 = p.dst + (((int64_t(n) * p.Oc + oc0) * p.DZ + z) * p.DY + y) * p.DX;
+        const int64_t ch = int64_t(p.DZ) * p.DY * p.DX;  // channel stride of dst
+        for (int i0 = 0; i0 < npos; i0 += 8) {
+          __m256 r[8];
+          for (int k = 0; k < 8; ++k) r[k] = _mm256_loadu_ps(rowbuf + (i0 + k) * NOC * VB + b * VB + o0);
+          transpose8x8(r);  // r[c]: channel oc0 + c at positions i0 .. i0 + 7
+          const int cnt = std::min(8, npos - i0);
+          const __m256i mask = _mm256_cmpgt_epi32(_mm256_set1_epi32(cnt), lane);
+          for (int c = 0; c < nch; ++c) {
+            float* d = d0 + c * ch + i0;
+            __m256 v = r[c];
+            if (p.accumulate)
+              v = _mm256_add_ps(v, cnt == 8 ? _mm256_loadu_ps(d) : _mm256_maskload_ps(d, mask));
+            else if (p.bias)
+              v = _mm256_add_ps(v, _mm256_set1_ps(p.bias[oc0 + c]));
+            if (cnt == 8)
+              _mm256_storeu_ps(d, v);
+            else
+              _mm256_maskstore_ps(d, mask, v);
+          }
+        }
+      }
+  }
+
+  // Short rows (at most kShortRow positions, the 4^3 latent grids), where most of an 8-position tile
+  // would be discarded: tiles of kShortRow positions x 4, 2 or 1 blocks over the nob blocks from ob0.
+  static void gather_short_rows(const GatherPlanT<T>& p, int n, int ob0, int nob, int z, int y, int nr, float* rowbuf) {
+    int b = 0;
+    for (; nob - b >= 4; b += 4) gather_rows<kShortRow, 4>(p, n, ob0 + b, z, y, nr, rowbuf);
+    if (nob - b >= 2) {
+      gather_rows<kShortRow, 2>(p, n, ob0 + b, z, y, nr, rowbuf);
+      b += 2;
+    }
+    if (nob - b == 1) gather_rows<kShortRow, 1>(p, n, ob0 + b, z, y, nr, rowbuf);
+  }
+
   // Parallel over (n, group of NOC output blocks, z): each task owns its destination rows. Dynamic
   // schedule: a thread preempted by another program leaves its tasks to the running one.
+  // The tile: kUr2 positions x 2 blocks, groups short of 2 blocks block by block with kUr1 positions;
+  // on short rows on AVX-512, kShortRow positions x up to 4 blocks (4 x 4: the same 16 accumulators;
+  // AVX2's 16 registers do not hold it), gather_short_rows.
   static void gather(const GatherPlanT<T>& p) {
-    constexpr int NOC = kGatherNoc;
+    const bool short_rows = VB == 16 && p.DX <= kShortRow;
+    const int NOC = short_rows ? kGatherNocShort : kGatherNoc;
+    const int rows = rows_per_pass(p, NOC, short_rows ? kShortRow : kUr2);
     const int groups = (p.OB + NOC - 1) / NOC;
     const int64_t tasks = int64_t(p.src.N) * groups * p.DZ;
     const profiler::Region region("conv3d.gather");  // a span per thread (profiler.h)
@@ -154,27 +259,30 @@ struct Conv3dSimd {
       const int z = int(t % p.DZ), g = int((t / p.DZ) % groups), n = int(t / (int64_t(p.DZ) * groups));
       float* rowbuf = p.rowbuf + omp_get_thread_num() * p.rowbuf_floats;
       const int ob0 = g * NOC, nob = p.OB - ob0 < NOC ? p.OB - ob0 : NOC;
-      for (int y = 0; y < p.DY; ++y) {
-        if (nob == NOC) {
-          gather_row<kUr2, NOC>(p, n, ob0, z, y, rowbuf);
+      for (int y = 0; y < p.DY; y += rows) {
+        const int nr = std::min(rows, p.DY - y);
+        if (short_rows) {
+          if constexpr (VB == 16) gather_short_rows(p, n, ob0, nob, z, y, nr, rowbuf);
+        } else if (nob < NOC) {
+          for (int b = 0; b < nob; ++b) gather_rows<kUr1, 1>(p, n, ob0 + b, z, y, nr, rowbuf);
         } else {
-          for (int b = 0; b < nob; ++b) gather_row<kUr1, 1>(p, n, ob0 + b, z, y, rowbuf);
+          gather_rows<kUr2, kGatherNoc>(p, n, ob0, z, y, nr, rowbuf);
         }
       }
     }
   }
 
   // Backward-weights tile: part[i][b] (VB outputs) += sum over `rows` output rows and gy items ow of
-  // x[r * x_row + ow * xstep + i] * gy[b][r * gy_row + ow]. part rows are `pstride` floats apart (one
+  // x[x_row[r] + ow * xstep + i] * gy[b][r * gy_row + ow]. part rows are `pstride` floats apart (one
   // row per input channel). Several output rows per call amortise the accumulator loads and stores.
   template <int ICT, int NOC>
-  static void wgrad_tile(const T* xs, int64_t xstep, int64_t x_row, const T* gys, int64_t gy_ob,
+  static void wgrad_tile(const T* xs, int64_t xstep, const int64_t* x_row, const T* gys, int64_t gy_ob,
                          int64_t gy_row, int rows, int OW, float* part, int64_t pstride) {
     B acc[ICT][NOC];
     for (int i = 0; i < ICT; ++i)
       for (int b = 0; b < NOC; ++b) acc[i][b] = B::load_aligned(part + i * pstride + b * VB);
     for (int r = 0; r < rows; ++r) {
-      const T* xr = xs + r * x_row;
+      const T* xr = xs + x_row[r];
       const T* gr = gys + r * gy_row;
       for (int ow = 0; ow < OW; ++ow) {
         V g_oc[NOC];
@@ -191,7 +299,8 @@ struct Conv3dSimd {
 
   struct WgradRows {  // the operands of one wgrad_channels call
     const T* xs;
-    int64_t xstep, x_row;
+    int64_t xstep;
+    const int64_t* x_row;  // per output row: its x row's offset from xs
     const T* gys;
     int64_t gy_ob, gy_row;
     int rows, OW;
@@ -234,20 +343,28 @@ struct Conv3dSimd {
       const int ob0 = g * NOC, nob = OB - ob0 < NOC ? OB - ob0 : NOC;
       const int64_t pstride = int64_t(nob) * VB;
       float* part = p.part + t * part_task;
+      std::fill(part, part + part_task, 0.f);  // each task zeroes its own partial sums (in parallel, into cache)
       const int64_t r_begin = rows * chunk / p.chunks, r_end = rows * (chunk + 1) / p.chunks;
+      const int64_t plane_rows = int64_t(OD) * OH;  // output rows per batch item
+      const int tile_rows = wgrad_rows(OW);
       for (int64_t r = r_begin; r < r_end;) {
-        const int oh = int(r % OH), od = int((r / OH) % OD), n = int(r / (int64_t(OH) * OD));
-        const int rows = int(std::min<int64_t>({kWgradRows, OH - oh, r_end - r}));  // same (n, od) plane
-        const T* gys = p.gy.data + n * p.gy.batch() + ob0 * p.gy.block() + (int64_t(od) * OH + oh) * OW * VB;
+        const int n = int(r / plane_rows);
+        const int64_t r_n = r % plane_rows;  // row within batch item n: gy rows of one n are contiguous
+        const int rows = int(std::min<int64_t>({tile_rows, plane_rows - r_n, r_end - r}));
+        int64_t x_row[kWgradMaxRows];  // x row of output row (od, oh) at tap 0 (margin = pad cancels -pad)
+        for (int i = 0; i < rows; ++i) {
+          const int64_t od = (r_n + i) / OH, oh = (r_n + i) % OH;
+          x_row[i] = (od * p.stride * p.x.Y + oh * p.stride) * p.x.X * CBW;
+        }
+        const T* gys = p.gy.data + n * p.gy.batch() + ob0 * p.gy.block() + r_n * OW * VB;
         const T* x_nb = p.x.data + n * p.x.batch() + ib * p.x.block();
         for (int kd = 0; kd < K; ++kd)
           for (int kh = 0; kh < K; ++kh)
             for (int kw = 0; kw < K; ++kw) {
               const int tap = (kd * K + kh) * K + kw;
-              const int sz = od * p.stride + kd, sy = oh * p.stride + kh;  // margin = pad cancels -pad
-              const WgradRows a{x_nb + ((int64_t(sz) * p.x.Y + sy) * p.x.X + kw) * CBW,
+              const WgradRows a{x_nb + ((int64_t(kd) * p.x.Y + kh) * p.x.X + kw) * CBW,
                                 int64_t(p.stride) * CBW * Ops::kPositionsPerGyItem,
-                                int64_t(p.stride) * p.x.X * CBW,
+                                x_row,
                                 gys,
                                 p.gy.block(),
                                 int64_t(OW) * VB,
