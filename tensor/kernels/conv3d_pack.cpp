@@ -187,46 +187,41 @@ BlockedGridT<Bf16Pair> pack_gather_src_bf16(const Conv3dShape& s, const float* s
   return pack_grid_bf16(src, s.N, s.Cin, s.D, s.H, s.W, CBW, M, ws);
 }
 
-namespace {
-
-// pack_weights for items E: float, or Bf16Pair (pairs of neighbouring input channels, CBW even).
-template <class E>
-void pack_weight_items(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int OB, int SB, E* wp) {
-  constexpr int P = std::is_same_v<E, Bf16Pair> ? 2 : 1;  // input channels per item
-  const int KK = s.K * s.K * s.K, items = CBW / P;
+void pack_weights(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int OB, int SB,
+                  float* wp) {
+  const int KK = s.K * s.K * s.K;
   const int n_out = transposed ? s.Cin : s.Cout, n_in = transposed ? s.Cout : s.Cin;
-  auto at = [&](int out, int in, int k) {  // w of (out, in, tap), 0 past the channels
-    if (out >= n_out || in >= n_in) return 0.f;
-    const int oc = transposed ? in : out, ic = transposed ? out : in;
-    return w[(int64_t(oc) * s.Cin + ic) * KK + k];
-  };
   const profiler::Region region("conv3d.pack_weights");
 #pragma omp parallel for collapse(2) schedule(static) firstprivate(region)
   for (int ob = 0; ob < OB; ++ob)
     for (int sb = 0; sb < SB; ++sb)
       for (int k = 0; k < KK; ++k)
-        for (int c = 0; c < items; ++c)
+        for (int c = 0; c < CBW; ++c)
           for (int o = 0; o < VB; ++o) {
-            const int out = ob * VB + o, in = sb * CBW + c * P;
-            E v;
-            if constexpr (P == 2)
-              v = bf16_pair(at(out, in, k), at(out, in + 1, k));
-            else
-              v = at(out, in, k);
-            wp[(((int64_t(ob) * SB + sb) * KK + k) * items + c) * VB + o] = v;
+            const int out = ob * VB + o, in = sb * CBW + c;
+            float v = 0.f;
+            if (out < n_out && in < n_in) {
+              const int oc = transposed ? in : out, ic = transposed ? out : in;
+              v = w[(int64_t(oc) * s.Cin + ic) * KK + k];
+            }
+            wp[(((int64_t(ob) * SB + sb) * KK + k) * CBW + c) * VB + o] = v;
           }
-}
-
-}  // namespace
-
-void pack_weights(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int OB, int SB,
-                  float* wp) {
-  pack_weight_items(s, w, transposed, VB, CBW, OB, SB, wp);
 }
 
 void pack_weights_bf16(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int OB, int SB,
                        Bf16Pair* wp) {
-  pack_weight_items(s, w, transposed, VB, CBW, OB, SB, wp);
+  const int64_t blocks = int64_t(OB) * SB * s.K * s.K * s.K, half = CBW / 2;
+  Workspace wf(blocks * CBW * VB);
+  pack_weights(s, w, transposed, VB, CBW, OB, SB, wf.data);
+  // fp32 (blocks, CBW, VB) -> pairs (blocks, CBW / 2, VB): item (c2, o) = (w[o][2 c2], w[o][2 c2 + 1]),
+  // 8 at a time (bf16_pairs): a scalar pairing inside the packing loop made 64->64 8^3 bf16 forward 18 %
+  // slower (A/B, 1 thread), the weight packing of such a small conv costing about as much as its products
+#pragma omp parallel for schedule(static)
+  for (int64_t b = 0; b < blocks; ++b)
+    for (int c2 = 0; c2 < half; ++c2) {
+      const float* lo = wf.data + (b * CBW + 2 * c2) * VB;
+      bf16_pairs(lo, lo + VB, VB, wp + (b * half + c2) * VB);
+    }
 }
 
 void add_bias_grad(const Conv3dShape& s, const float* gy, float* gb) {
