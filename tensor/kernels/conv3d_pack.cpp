@@ -192,20 +192,25 @@ void pack_weights(const Conv3dShape& s, const float* w, bool transposed, int VB,
   const int KK = s.K * s.K * s.K;
   const int n_out = transposed ? s.Cin : s.Cout, n_in = transposed ? s.Cout : s.Cin;
   const profiler::Region region("conv3d.pack_weights");
+  // Loop order (c, o, k): each (out, in) pair's KK taps are read as one contiguous run of w, and the
+  // (ob, sb) chunk written (KK x CBW x VB floats, 27 KiB at K = 3 on AVX-512) stays in L1.
 #pragma omp parallel for collapse(2) schedule(static) firstprivate(region)
   for (int ob = 0; ob < OB; ++ob)
-    for (int sb = 0; sb < SB; ++sb)
-      for (int k = 0; k < KK; ++k)
-        for (int c = 0; c < CBW; ++c)
-          for (int o = 0; o < VB; ++o) {
-            const int out = ob * VB + o, in = sb * CBW + c;
-            float v = 0.f;
-            if (out < n_out && in < n_in) {
-              const int oc = transposed ? in : out, ic = transposed ? out : in;
-              v = w[(int64_t(oc) * s.Cin + ic) * KK + k];
-            }
-            wp[(((int64_t(ob) * SB + sb) * KK + k) * CBW + c) * VB + o] = v;
+    for (int sb = 0; sb < SB; ++sb) {
+      float* chunk = wp + (int64_t(ob) * SB + sb) * KK * CBW * VB;
+      for (int c = 0; c < CBW; ++c)
+        for (int o = 0; o < VB; ++o) {
+          const int out = ob * VB + o, in = sb * CBW + c;
+          float* d = chunk + int64_t(c) * VB + o;  // tap k at d[k * CBW * VB]
+          if (out >= n_out || in >= n_in) {
+            for (int k = 0; k < KK; ++k) d[int64_t(k) * CBW * VB] = 0.f;
+            continue;
           }
+          const int oc = transposed ? in : out, ic = transposed ? out : in;
+          const float* taps = w + (int64_t(oc) * s.Cin + ic) * KK;
+          for (int k = 0; k < KK; ++k) d[int64_t(k) * CBW * VB] = taps[k];
+        }
+    }
 }
 
 void pack_weights_bf16(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int OB, int SB,
