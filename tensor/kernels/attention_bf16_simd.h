@@ -37,14 +37,9 @@ struct Bf16Products {
   }
   static void mm(int64_t M, int64_t N, int64_t K2, const uint32_t* a, int64_t ars, int64_t acs, const uint32_t* bm,
                  int64_t ldb, float* c, int64_t ldc, bool accumulate) {
-    for (int64_t i = 0; i < M; i += MR) {
-      int64_t j = 0;
-      for (; j + 4 * VB <= N; j += 4 * VB)
-        mm_tile<4>(K2, a + i * ars, ars, acs, bm + j, ldb, c + i * ldc + j, ldc, accumulate);
-      for (; j + 2 * VB <= N; j += 2 * VB)
-        mm_tile<2>(K2, a + i * ars, ars, acs, bm + j, ldb, c + i * ldc + j, ldc, accumulate);
-      for (; j < N; j += VB) mm_tile<1>(K2, a + i * ars, ars, acs, bm + j, ldb, c + i * ldc + j, ldc, accumulate);
-    }
+    register_tiles<MR, VB>(M, N, [&](auto nv, int64_t i, int64_t j) {
+      mm_tile<decltype(nv)::value>(K2, a + i * ars, ars, acs, bm + j, ldb, c + i * ldc + j, ldc, accumulate);
+    });
   }
 
   static const uint32_t* block(const AttnPlan& p, const uint32_t* x, int b, int64_t t0) {

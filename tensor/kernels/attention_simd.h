@@ -10,6 +10,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <type_traits>
 #include <xsimd/xsimd.hpp>
 
 #include "attention_plan.h"
@@ -21,6 +22,19 @@ namespace genudc::attention_detail {
 template <class T>
 const T* token_block(const AttnPlan& p, const T* x, int b, int64_t t0, int64_t items_per_column) {
   return x + (int64_t(b) * (p.Tpad / kAttnBlock) + t0 / kAttnBlock) * items_per_column * kAttnBlock;
+}
+
+// Covers an (M, N) output with register tiles: strips of MR rows, each with as many 4-, then 2-, then
+// 1-vector tiles (VB floats per vector) as fit. tile(NV, i, j) computes the tile at row i, column j
+// (NV a std::integral_constant). Shared by the fp32 and bf16 products.
+template <int MR, int VB, class Tile>
+inline void register_tiles(int64_t M, int64_t N, Tile&& tile) {
+  for (int64_t i = 0; i < M; i += MR) {
+    int64_t j = 0;
+    for (; j + 4 * VB <= N; j += 4 * VB) tile(std::integral_constant<int, 4>{}, i, j);
+    for (; j + 2 * VB <= N; j += 2 * VB) tile(std::integral_constant<int, 2>{}, i, j);
+    for (; j < N; j += VB) tile(std::integral_constant<int, 1>{}, i, j);
+  }
 }
 
 // The fp32 products: small GEMMs on the fp32 copies of the plan.
@@ -51,14 +65,9 @@ struct Fp32Products {
   }
   static void mm(int64_t M, int64_t N, int64_t K, const float* a, int64_t ars, int64_t acs, const float* bm,
                  int64_t ldb, float* c, int64_t ldc, bool accumulate) {
-    for (int64_t i = 0; i < M; i += MR) {
-      int64_t j = 0;
-      for (; j + 4 * VB <= N; j += 4 * VB)
-        mm_tile<4>(K, a + i * ars, ars, acs, bm + j, ldb, c + i * ldc + j, ldc, accumulate);
-      for (; j + 2 * VB <= N; j += 2 * VB)
-        mm_tile<2>(K, a + i * ars, ars, acs, bm + j, ldb, c + i * ldc + j, ldc, accumulate);
-      for (; j < N; j += VB) mm_tile<1>(K, a + i * ars, ars, acs, bm + j, ldb, c + i * ldc + j, ldc, accumulate);
-    }
+    register_tiles<MR, VB>(M, N, [&](auto nv, int64_t i, int64_t j) {
+      mm_tile<decltype(nv)::value>(K, a + i * ars, ars, acs, bm + j, ldb, c + i * ldc + j, ldc, accumulate);
+    });
   }
 
   static const float* block(const AttnPlan& p, const float* x, int b, int64_t t0) {
