@@ -100,7 +100,8 @@ void run_bench_roundtrip(BenchRoundTripOptions o) {
                           {"non_manifold_edges", q.non_manifold_edges},
                           {"non_manifold_vertices", q.non_manifold_vertices},
                           {"inconsistent_edges", q.inconsistent_edges},
-                          {"fit_cpu_ms", fit}};
+                          {"fit_cpu_ms", fit},
+                          {"nc_breakdown", nc_breakdown_json(r)}};
     if (shells) row["fit_cpu_ms_exact"] = fit_exact;
     if (o.orient) row["normal_consistency_oriented"] = r.nc_oriented();
     rows.push_back(row);

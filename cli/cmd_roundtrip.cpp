@@ -22,6 +22,17 @@ struct RoundTripOptions {
   bool orient = false, shape_diagonal = false;
 };
 
+// 1 - NC split by direction, distance (below / above half a cell) and |cos| bin.
+void print_nc_breakdown(const RoundTripResult& r) {
+  for (const auto& [label, b] : {std::pair<const char*, const NcBreakdown*>{"input -> output", &r.surface.nc_ab_bins},
+                                 {"output -> input", &r.surface.nc_ba_bins}}) {
+    if (b->distance_bins < 2) continue;
+    std::printf("NC loss %s: near |cos| <0.5 %.4f, 0.5-0.9 %.4f, 0.9-0.97 %.4f, >=0.97 %.4f; far (>= 0.5 cell) %.4f"
+                " (%.1f %% of the area)\n", label, b->loss_at(0, 0), b->loss_at(0, 1), b->loss_at(0, 2), b->loss_at(0, 3),
+                b->loss_from(1), 100 * b->share_from(1));
+  }
+}
+
 void run_roundtrip(const RoundTripOptions& o) {
   const TriMesh mesh = read_mesh(o.mesh);
   ExtractOptions eo;
@@ -48,6 +59,7 @@ void run_roundtrip(const RoundTripOptions& o) {
               (long long)q.components, (long long)q.boundary_edges, (long long)q.non_manifold_edges,
               (long long)q.non_manifold_vertices, q.consistently_oriented() ? "consistent" : "inconsistent",
               (long long)q.inconsistent_edges);
+  print_nc_breakdown(r);
   std::printf("fit %.2f ms  extract %.2f ms  metrics %.0f ms\n", r.fit_ms, r.extract_ms, r.distance_ms);
   if (!o.json.empty()) {
     auto fscore = [](const FScore& f) {
@@ -89,6 +101,7 @@ void run_roundtrip(const RoundTripOptions& o) {
                         {"fit_ms", r.fit_ms},
                         {"extract_ms", r.extract_ms},
                         {"distance_ms", r.distance_ms}};
+    j["nc_breakdown"] = nc_breakdown_json(r);
     if (o.orient) j["normal_consistency_oriented"] = r.nc_oriented();
     write_file_atomic(o.json, json_text(j, 2) + "\n");
   }

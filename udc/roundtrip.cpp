@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <nlohmann/json.hpp>
 
 #include "fit.h"
 
@@ -12,7 +13,25 @@ namespace {
 double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
+nlohmann::json bins_json(const NcBreakdown& b) {
+  nlohmann::json share = nlohmann::json::array(), loss = nlohmann::json::array();
+  for (int d = 0; d < b.distance_bins; ++d) {
+    nlohmann::json s = nlohmann::json::array(), l = nlohmann::json::array();
+    for (int c = 0; c < kNcCosBins; ++c) s.push_back(b.share_at(d, c)), l.push_back(b.loss_at(d, c));
+    share.push_back(s), loss.push_back(l);
+  }
+  return {{"share", share}, {"loss", loss}};
+}
 }  // namespace
+
+nlohmann::json nc_breakdown_json(const RoundTripResult& r) {
+  nlohmann::json d = nlohmann::json::array();
+  for (const FScore& f : r.surface.fscore) d.push_back(f.threshold / r.cell);
+  return {{"cos_edges", std::vector<double>(kNcCosEdges, kNcCosEdges + 3)},
+          {"distance_edges_cells", d},
+          {"input_to_output", bins_json(r.surface.nc_ab_bins)},
+          {"output_to_input", bins_json(r.surface.nc_ba_bins)}};
+}
 
 RoundTripResult roundtrip(const TriMesh& mesh, int X, int n_points, uint64_t seed, ExtractOptions options,
                           const FitOptions& fit) {

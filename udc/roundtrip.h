@@ -4,6 +4,7 @@
 // (udc/edge_metrics.h, lengths in input bounding-box diagonals, as NDC) and the output's mesh quality.
 #pragma once
 #include <cstdint>
+#include <nlohmann/json_fwd.hpp>
 
 #include "extract.h"
 #include "fit.h"
@@ -38,6 +39,11 @@ struct RoundTripResult {
   double l1_diag() const { return chamfer.l1() / diagonal; }
   double l2_diag() const { return chamfer.l2() / (diagonal * diagonal); }
 };
+
+// Where 1 - nc() lies (SurfaceComparison::nc_ab_bins / nc_ba_bins) as JSON: {"cos_edges",
+// "distance_edges_cells", "input_to_output" / "output_to_input": {"share", "loss"}: one row of
+// kNcCosBins per distance bin}.
+nlohmann::json nc_breakdown_json(const RoundTripResult& r);
 
 // `n_points` seeded samples per direction; extraction in input units with `options`.
 RoundTripResult roundtrip(const TriMesh& mesh, int X, int n_points, uint64_t seed, ExtractOptions options = {},

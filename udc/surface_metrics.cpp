@@ -30,7 +30,20 @@ struct Direction {
   double l1 = 0, l2 = 0, nc = 0, nc_oriented = 0;
   int64_t skipped = 0;
   std::vector<double> within;  // share of samples below each threshold
+  NcBreakdown bins;
 };
+
+int distance_bin(double d, const std::vector<double>& thresholds) {
+  int b = 0;
+  while (b < int(thresholds.size()) && d >= thresholds[size_t(b)]) ++b;
+  return b;
+}
+
+int cos_bin(double c) {
+  int b = 0;
+  while (b < kNcCosBins - 1 && c >= kNcCosEdges[b]) ++b;
+  return b;
+}
 
 // Samples `pts` (on faces `face` of `from`, normals `nf`) against the surface `sd` of `to` (normals `nt`).
 Direction one_direction(const std::vector<Vec3f>& pts, const std::vector<int>& face, const std::vector<Vec3d>& nf,
@@ -45,6 +58,9 @@ Direction one_direction(const std::vector<Vec3f>& pts, const std::vector<int>& f
   }
   Direction r;
   r.within.assign(thresholds.size(), 0.0);
+  r.bins.distance_bins = int(thresholds.size()) + 1;
+  r.bins.share.assign(size_t(r.bins.distance_bins * kNcCosBins), 0.0);
+  r.bins.loss = r.bins.share;
   double s1 = 0, s2 = 0, sc = 0, so = 0;
   for (int64_t i = 0; i < n; ++i) {
     const double v = d2[size_t(i)], d = std::sqrt(v);
@@ -53,13 +69,17 @@ Direction one_direction(const std::vector<Vec3f>& pts, const std::vector<int>& f
     for (size_t t = 0; t < thresholds.size(); ++t) r.within[t] += d < thresholds[t] ? 1.0 : 0.0;
     const Vec3d& a = nf[size_t(face[size_t(i)])];
     const Vec3d b = g[size_t(i)] >= 0 ? nt[size_t(g[size_t(i)])] : Vec3d{0, 0, 0};
+    const size_t bin = size_t(distance_bin(d, thresholds) * kNcCosBins);
     if (b[0] == 0 && b[1] == 0 && b[2] == 0) {
       ++r.skipped;
+      r.bins.share[bin] += 1;
       continue;
     }
     const double c = a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
     sc += std::fabs(c);
     so += c;
+    r.bins.share[bin + size_t(cos_bin(std::fabs(c)))] += 1;
+    r.bins.loss[bin + size_t(cos_bin(std::fabs(c)))] += 1 - std::fabs(c);
   }
   const double nn = double(std::max<int64_t>(n, 1)), nk = double(std::max<int64_t>(n - r.skipped, 1));
   r.l1 = s1 / nn;
@@ -67,6 +87,8 @@ Direction one_direction(const std::vector<Vec3f>& pts, const std::vector<int>& f
   r.nc = sc / nk;
   r.nc_oriented = so / nk;
   for (double& w : r.within) w /= nn;
+  for (double& w : r.bins.share) w /= nn;
+  for (double& w : r.bins.loss) w /= 2 * nk;
   return r;
 }
 
@@ -99,6 +121,7 @@ SurfaceComparison compare_surfaces(const TriMesh& a, const TriMesh& b, int n, ui
   r.nc_ab = ab.nc, r.nc_ba = ba.nc;
   r.nc_oriented_ab = ab.nc_oriented, r.nc_oriented_ba = ba.nc_oriented;
   r.skipped = ab.skipped + ba.skipped;
+  r.nc_ab_bins = ab.bins, r.nc_ba_bins = ba.bins;
   for (size_t t = 0; t < thresholds.size(); ++t) {
     FScore s;
     s.threshold = thresholds[t];

@@ -10,6 +10,9 @@
 //    (no normal) is left out of the mean (counted in `skipped`).
 //  - F-score at threshold t: recall = share of a's samples within distance < t of b, precision = share of
 //    b's samples within < t of a, F = 2PR / (P + R) (0 when both are 0).
+//  - Where the NC deficit lies (NcBreakdown): each direction's samples binned by the distance to their
+//    closest face (cut at the F thresholds) and by |cos| (cut at kNcCosEdges); loss of a bin = its
+//    sum of (1 - |cos|) / (2 n_kept), so the bins of both directions add up to 1 - nc().
 #pragma once
 #include <cstdint>
 #include <vector>
@@ -26,6 +29,31 @@ struct FScore {
   double f() const { return precision + recall > 0 ? 2 * precision * recall / (precision + recall) : 0.0; }
 };
 
+// |cos| bin edges of the NC breakdown: rims / risers / tilted / parallel (< 0.5, 0.5-0.9, 0.9-0.97, >= 0.97).
+inline constexpr double kNcCosEdges[3] = {0.5, 0.9, 0.97};
+inline constexpr int kNcCosBins = 4;
+
+// One direction's samples by distance bin d (distance < thresholds[0], [0]..[1], ..., >= the last:
+// thresholds.size() + 1 bins) and |cos| bin c; index d * kNcCosBins + c. Skipped samples count in
+// `share` (by distance, cos bin 0) but not in `loss`.
+struct NcBreakdown {
+  int distance_bins = 0;
+  std::vector<double> share;  // fraction of this direction's samples in the bin
+  std::vector<double> loss;   // the bin's share of 1 - nc(): sum (1 - |cos|) / (2 n_kept)
+  double share_at(int d, int c) const { return share[size_t(d * kNcCosBins + c)]; }
+  double loss_at(int d, int c) const { return loss[size_t(d * kNcCosBins + c)]; }
+  // Summed over distance bins >= d (every |cos| bin).
+  double share_from(int d) const { return sum_from(share, d); }
+  double loss_from(int d) const { return sum_from(loss, d); }
+
+ private:
+  static double sum_from(const std::vector<double>& v, int d) {
+    double s = 0;
+    for (size_t i = size_t(d * kNcCosBins); i < v.size(); ++i) s += v[i];
+    return s;
+  }
+};
+
 struct SurfaceComparison {
   ChamferResult chamfer;
   double nc_ab = 0, nc_ba = 0;                    // unoriented (mean |cos|)
@@ -33,6 +61,7 @@ struct SurfaceComparison {
   int64_t skipped = 0;                            // samples left out of the normal means (both directions)
   std::vector<FScore> fscore;                     // one per threshold asked for
   EdgeComparison edges;                           // sharp features (udc/edge_metrics.h), when asked for
+  NcBreakdown nc_ab_bins, nc_ba_bins;             // where 1 - nc() lies (a's samples, b's samples)
   double nc() const { return 0.5 * (nc_ab + nc_ba); }
   double nc_oriented() const { return 0.5 * (nc_oriented_ab + nc_oriented_ba); }
 };
