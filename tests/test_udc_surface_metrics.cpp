@@ -2,6 +2,7 @@
 // closest-face query, and mesh-quality counts on small hand-made meshes.
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <nlohmann/json.hpp>
 
 #include "udc/roundtrip.h"
 #include "udc/surface_metrics.h"
@@ -83,6 +84,48 @@ TEST_CASE("surface metrics: compare_surfaces keeps the Chamfer of chamfer_point_
   const SurfaceComparison fl = compare_surfaces(a, flipped, 3000, 5, {1e-9});
   REQUIRE(fl.nc() == Approx(1.0).margin(1e-12));
   REQUIRE(fl.nc_oriented() == Approx(-1.0).margin(1e-12));
+}
+
+TEST_CASE("surface metrics: the NC breakdown puts a fin's loss in the far, perpendicular bin and adds up to 1 - NC",
+          "[udc][metrics]") {
+  // a: the unit square at z = 0; b: the same square and a vertical fin x = 0.5, z in [0.2, 1.2] (same area).
+  const TriMesh a = make_mesh({{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}}, {{0, 1, 2}, {0, 2, 3}});
+  const TriMesh b = make_mesh({{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, {0.5, 0, 0.2}, {0.5, 1, 0.2}, {0.5, 1, 1.2},
+                               {0.5, 0, 1.2}},
+                              {{0, 1, 2}, {0, 2, 3}, {4, 5, 6}, {4, 6, 7}});
+  const int n = 4000;
+  const SurfaceComparison s = compare_surfaces(a, b, n, 7, {0.1, 0.5});
+  const NcBreakdown &ab = s.nc_ab_bins, &ba = s.nc_ba_bins;
+  REQUIRE(ab.distance_bins == 3);
+  REQUIRE(ab.share.size() == size_t(3 * kNcCosBins));
+  // Every sample of a lies on b's square: near, parallel, no loss.
+  REQUIRE(ab.share_at(0, kNcCosBins - 1) == 1.0);
+  REQUIRE(ab.loss_from(0) == 0.0);
+  // b's fin: at 0.2 to 1.2 from a (bins 1 and 2), |cos| = 0 (bin 0), each sample losing 1 / (2 n).
+  const double fin = ba.share_at(1, 0) + ba.share_at(2, 0);
+  REQUIRE(fin == Approx(0.5).margin(0.03));
+  REQUIRE(ba.share_at(1, 0) == Approx(0.3 * 0.5).margin(0.03));  // z in [0.2, 0.5)
+  REQUIRE(ba.share_at(0, kNcCosBins - 1) == Approx(1 - fin).margin(1e-12));
+  REQUIRE(ba.loss_from(1) == Approx(fin / 2).margin(1e-12));
+  REQUIRE(ba.loss_from(0) == Approx(1 - s.nc()).margin(1e-12));
+  for (const NcBreakdown* d : {&ab, &ba}) REQUIRE(d->share_from(0) == Approx(1.0).margin(1e-12));
+}
+
+TEST_CASE("surface metrics: the round trip's NC breakdown JSON has one row per distance bin and adds up to 1 - NC",
+          "[udc][metrics]") {
+  const RoundTripResult r = roundtrip(box({-0.3, 0.1, 0.2}, {0.7, 0.8, 0.5}), 32, 5000, 3);
+  const nlohmann::json j = nc_breakdown_json(r);
+  REQUIRE(j["distance_edges_cells"].size() == 2);
+  REQUIRE(j["distance_edges_cells"][0].get<double>() == Approx(0.5));
+  REQUIRE(j["cos_edges"].size() == 3);
+  double loss = 0, share = 0;
+  for (const char* dir : {"input_to_output", "output_to_input"})
+    for (int d = 0; d < 3; ++d) {
+      REQUIRE(j[dir]["loss"][d].size() == size_t(kNcCosBins));
+      for (int c = 0; c < kNcCosBins; ++c) loss += j[dir]["loss"][d][c].get<double>(), share += j[dir]["share"][d][c].get<double>();
+    }
+  REQUIRE(loss == Approx(1 - r.nc()).margin(1e-12));
+  REQUIRE(share == Approx(2.0).margin(1e-12));
 }
 
 TEST_CASE("surface metrics: closest_face finds the face the point lies over", "[udc][metrics]") {
