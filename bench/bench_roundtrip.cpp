@@ -26,7 +26,7 @@ struct BenchRoundTripOptions {
   std::vector<std::string> inputs;
   std::string json;
   int resolution = 64, points = 50000, repeats = 5;
-  double thin_shell = 0, thick_shell = 0;
+  double thin_shell = 0, thick_shell = 0, qef_cutoff = kFitQefCutoff;
   uint64_t seed = 1;
   bool orient = false, shape_diagonal = false;
 };
@@ -51,10 +51,11 @@ void run_bench_roundtrip(BenchRoundTripOptions o) {
   FitOptions fo;
   fo.thin_shell_cells = o.thin_shell;
   fo.thick_shell_cells = o.thick_shell;
+  fo.qef_cutoff = o.qef_cutoff;
   std::printf("round trip at %d^3, %d samples each way, seed %d%s%s; CD-L1 in cells (longest side / X), "
-              "F at 0.5 / 1 cell (1 / transform scale), fit = median thread CPU ms of %d warm fits, thin / thick shells %g / %g cells\n\n",
+              "F at 0.5 / 1 cell (1 / transform scale), fit = median thread CPU ms of %d warm fits, thin / thick shells %g / %g cells, QEF cut-off %g\n\n",
               o.resolution, o.points, int(o.seed), o.orient ? ", --orient" : "",
-              o.shape_diagonal ? ", --shape-diagonal" : "", o.repeats, o.thin_shell, o.thick_shell);
+              o.shape_diagonal ? ", --shape-diagonal" : "", o.repeats, o.thin_shell, o.thick_shell, o.qef_cutoff);
   // With thin/thick shells on, the exact fit is timed too, alternating with it (a ratio on a loaded machine).
   const bool shells = o.thin_shell > 0 || o.thick_shell > 0;
   std::printf("| mesh | faces | NC | F@0.5 | F@1 | CD-L1 | ECD | EF1 | comp. | bnd. edges | n.m. edges | n.m. verts | fit ms |%s\n",
@@ -70,7 +71,8 @@ void run_bench_roundtrip(BenchRoundTripOptions o) {
     const UdcTransform t = normalization_for(mesh, o.resolution);
     double fit = 0, fit_exact = NAN;
     for (int pass = 0; pass < (shells ? 2 : 1); ++pass) {
-      const FitOptions use = pass == 0 ? fo : FitOptions{};
+      FitOptions use = fo;
+      if (pass == 1) use.thin_shell_cells = use.thick_shell_cells = 0;  // the exact fit
       (pass == 0 ? fit : fit_exact) = bench::median_timing(o.repeats, bench::CpuClock::thread, [&] {
                                         fit_udc_into(mesh, o.resolution, t, grid, nullptr, use);
                                       }).cpu_ms;
@@ -122,7 +124,7 @@ void run_bench_roundtrip(BenchRoundTripOptions o) {
   if (!o.json.empty()) {
     nlohmann::json j = {{"resolution", o.resolution}, {"points", o.points}, {"seed", o.seed},
                         {"orient", o.orient},         {"shape_diagonal", o.shape_diagonal}, {"thin_shell_cells", o.thin_shell},
-                        {"thick_shell_cells", o.thick_shell},
+                        {"thick_shell_cells", o.thick_shell},    {"qef_cutoff", o.qef_cutoff},
                         {"meshes", rows},             {"summary", summary}};
     write_file_atomic(o.json, json_text(j, 2) + "\n");
   }
@@ -140,6 +142,7 @@ CommandRegistrar reg("bench", "roundtrip",
                        cmd.add_flag("--orient", o->orient, "Orient the extracted faces consistently");
                        cmd.add_flag("--shape-diagonal", o->shape_diagonal, "Split quads along the shorter diagonal");
                        add_shell_options(cmd, o->thin_shell, o->thick_shell);
+                       add_qef_cutoff_option(cmd, o->qef_cutoff);
                        cmd.add_option("--json", o->json, "Write the table to this JSON file");
                        add_threads_option(cmd);
                        cmd.callback([o] { run_bench_roundtrip(*o); });

@@ -44,6 +44,13 @@ void add_shell_options(CLI::App& cmd, double& thin, double& thick) {
       ->check(CLI::Range(0.0, 2.0));
 }
 
+void add_qef_cutoff_option(CLI::App& cmd, double& cutoff) {
+  cmd.add_option("--qef-cutoff", cutoff,
+                 "QEF eigen-directions below FRACTION of the largest are dropped: lower keeps shallower creases "
+                 "(0.05 drops those under 25 degrees, 0.01 under 11; changes V only; docs/udc.md)")
+      ->check(CLI::Range(1e-4, 0.5));
+}
+
 void add_precision_option(CLI::App& cmd, std::optional<Precision>& p, const std::string& what) {
   cmd.add_option_function<std::string>(
          "--precision", [&p](const std::string& name) { p = parse_precision(name); },

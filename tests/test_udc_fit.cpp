@@ -11,6 +11,7 @@
 #include "udc/mesh_io.h"
 #include "udc/render.h"
 #include "udc/roundtrip.h"
+#include "udc/surface_distance.h"
 #include "udc_test_util.h"
 
 using namespace genudc;
@@ -160,6 +161,43 @@ TEST_CASE("fit: the QEF puts sharp corners on the corner; plain cubes get 0.5", 
   REQUIRE(g.V[g.at(0, 2, 3, 3)] == Approx(0.3).margin(1e-5));  // on the face x = 2.3
   REQUIRE(g.V[g.at(0, 0, 0, 0)] == 0.5f);                      // no crossing
   REQUIRE(g.V[g.at(0, 4, 4, 4)] == 0.5f);                      // inside, no crossing
+}
+
+TEST_CASE("fit: a lower QEF cut-off keeps a shallow ridge the default smooths, and changes V only", "[udc][fit]") {
+  // A roof in grid units: two slopes of 8 degrees meeting at the ridge y = 4.37, z = 4.4 (normals 16
+  // degrees apart: small/large eigenvalue tan^2(8 deg) = 0.0198, dropped at 0.05, kept at 0.01).
+  const double t = std::tan(8.0 * M_PI / 180), yr = 4.37, zr = 4.4, y0 = 1.3, y1 = 7.4;
+  const TriMesh m = make_mesh({{1.2, y0, zr - t * (yr - y0)}, {6.8, y0, zr - t * (yr - y0)}, {1.2, yr, zr},
+                               {6.8, yr, zr}, {1.2, y1, zr - t * (y1 - yr)}, {6.8, y1, zr - t * (y1 - yr)}},
+                              {{0, 1, 3}, {0, 3, 2}, {2, 3, 5}, {2, 5, 4}});
+  const SurfaceDistance sd(m);
+  // Largest distance from the roof of the vertices of the cubes the ridge runs through (j = 4).
+  auto ridge_error = [&](const UdcGrid& g) {
+    const size_t nc = g.cells();
+    double worst = 0;
+    int cubes = 0;
+    for (int i = 0; i < g.X; ++i)
+      for (int k = 0; k < g.X; ++k) {
+        const size_t id = g.at(0, i, 4, k);
+        const Vec3d p{i + g.V[id], 4 + g.V[nc + id], k + g.V[2 * nc + id]};
+        if (g.V[id] == 0.5f && g.V[nc + id] == 0.5f && g.V[2 * nc + id] == 0.5f) continue;  // no crossing
+        ++cubes;
+        worst = std::max(worst, std::sqrt(sd.distance_squared(p)));
+      }
+    REQUIRE(cubes >= 6);
+    return worst;
+  };
+  FitOptions low;
+  low.qef_cutoff = 0.01;
+  const UdcGrid a = fit_udc_with(m, 8, kGridUnits), b = fit_udc_with(m, 8, kGridUnits, nullptr, low);
+  REQUIRE(a.F == b.F);
+  REQUIRE(ridge_error(a) > 0.01);   // the ridge direction is dropped: vertices at the mass point, below it
+  REQUIRE(ridge_error(b) < 1e-4);   // kept: on the ridge
+  for (double bad : {0.0, 1.0, -0.1}) {
+    FitOptions o;
+    o.qef_cutoff = bad;
+    REQUIRE_THROWS_AS(fit_udc_with(m, 8, kGridUnits, nullptr, o), std::invalid_argument);
+  }
 }
 
 TEST_CASE("fit: normalisation centres the bounding box with the margin; bad meshes are rejected", "[udc][fit]") {

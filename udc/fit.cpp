@@ -105,14 +105,13 @@ struct CubeQef {
   }
 };
 
-constexpr double kEigenCutoff = 0.05;  // eigen-directions below this fraction of the largest are dropped
-
 bool inside_cube(const Eigen::Vector3d& x) {
   return (x.array() >= kFitInset).all() && (x.array() <= 1.0 - kFitInset).all();
 }
 
-// The cube's vertex in [kFitInset, 1 - kFitInset]^3.
-Eigen::Vector3d solve_qef(const CubeQef& q) {
+// The cube's vertex in [kFitInset, 1 - kFitInset]^3; eigen-directions below cutoff * the largest are
+// dropped (FitOptions::qef_cutoff).
+Eigen::Vector3d solve_qef(const CubeQef& q, double cutoff) {
   Eigen::Vector3d m(q.mass[0], q.mass[1], q.mass[2]);
   m /= double(q.count);
   m = m.cwiseMax(kFitInset).cwiseMin(1.0 - kFitInset);
@@ -129,7 +128,7 @@ Eigen::Vector3d solve_qef(const CubeQef& q) {
   auto at = [&](double lambda) {  // minimiser of the QEF + lambda |v - m|^2 (kept directions only)
     Eigen::Vector3d d = Eigen::Vector3d::Zero();
     for (int i = 0; i < 3; ++i)
-      if (sigma[i] >= kEigenCutoff * smax) d += U.col(i) * (ur[i] / (sigma[i] + lambda));
+      if (sigma[i] >= cutoff * smax) d += U.col(i) * (ur[i] / (sigma[i] + lambda));
     return Eigen::Vector3d(m + d);
   };
   Eigen::Vector3d x = at(0);
@@ -385,6 +384,8 @@ void fit_udc_into(const TriMesh& mesh, int X, const UdcTransform& transform, Udc
                   const FitOptions& options) {
   if (X < 2 || X > kFitMaxResolution)
     throw std::invalid_argument("fit: resolution " + std::to_string(X) + " outside [2, 512]");
+  if (!(options.qef_cutoff > 0 && options.qef_cutoff < 1))
+    throw std::invalid_argument("fit: QEF cut-off " + std::to_string(options.qef_cutoff) + " outside (0, 1)");
   grid.X = X;
   const size_t nc = grid.cells();
   grid.F.assign(3 * nc, 0);
@@ -432,7 +433,7 @@ void fit_udc_into(const TriMesh& mesh, int X, const UdcTransform& transform, Udc
   for (size_t s = 0; s < qefs.size(); ++s) {
     if (qefs[s].count == 0) continue;  // all its crossings were taken back out: no vertex
     ++used_cubes;
-    const Eigen::Vector3d x = solve_qef(qefs[s]);
+    const Eigen::Vector3d x = solve_qef(qefs[s], options.qef_cutoff);
     for (int a = 0; a < 3; ++a) {
       const float v = std::min(std::max(float(x[a]), float(kFitInset)), float(1.0 - kFitInset));
       grid.V[size_t(a) * nc + size_t(cube_of[s])] = v;

@@ -25,6 +25,7 @@ namespace genudc {
 constexpr double kFitMarginCells = 1.5;   // empty cells kept around the bounding box (each side)
 constexpr double kFitInset = 1.0 / 1024;  // vertices stay this far (cell units) inside their cube
 constexpr int kFitMaxResolution = 512;    // fixed-point products stay inside int64 up to here
+constexpr double kFitQefCutoff = 0.05;    // default FitOptions::qef_cutoff
 
 // The transform that centres the bounding box of `mesh` in a grid of resolution X with the margin.
 // Throws FileError (naming mesh.source) for a mesh of zero extent.
@@ -37,6 +38,11 @@ struct FitOptions {
   // Shells between thin_shell_cells and this many cells thick are pushed apart to this thickness
   // instead (so every line crosses them on two edges); 0 = off.
   double thick_shell_cells = 0;
+  // Eigen-directions of a cube's QEF (sum n n^T of its crossings) below this fraction of the largest
+  // eigenvalue are dropped (the vertex keeps the mass point along them). With two normals at angle
+  // theta the small eigenvalue is tan^2(theta / 2) of the large one: 0.05 drops creases below 25
+  // degrees, 0.01 below 11. In (0, 1); changes V only, never F.
+  double qef_cutoff = kFitQefCutoff;
 };
 
 struct FitStats {
