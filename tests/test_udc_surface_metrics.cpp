@@ -111,6 +111,22 @@ TEST_CASE("surface metrics: the NC breakdown puts a fin's loss in the far, perpe
   for (const NcBreakdown* d : {&ab, &ba}) REQUIRE(d->share_from(0) == Approx(1.0).margin(1e-12));
 }
 
+TEST_CASE("surface metrics: a zero-area face nearest to a sample lends the distance, not the normal", "[udc][metrics]") {
+  // a: the unit square at z = 0; b: the square at z = 0.01 and a zero-area needle on z = 0 along
+  // y = 0.5, the closest part of b for a's samples with |y - 0.5| < 0.01.
+  const TriMesh a = make_mesh({{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}}, {{0, 1, 2}, {0, 2, 3}});
+  const TriMesh b = make_mesh({{0, 0, 0.01}, {1, 0, 0.01}, {1, 1, 0.01}, {0, 1, 0.01}, {0, 0.5, 0}, {1, 0.5, 0}, {0.5, 0.5, 0}},
+                              {{0, 1, 2}, {0, 2, 3}, {4, 5, 6}});
+  const int n = 20000;
+  const SurfaceComparison s = compare_surfaces(a, b, n, 3, {0.005});
+  const ChamferResult c = chamfer_point_to_surface(a, b, n, 3);
+  REQUIRE(s.chamfer.l1_ab == c.l1_ab);  // distances still to the whole surface, needle included
+  REQUIRE(s.chamfer.l1_ab < 0.01);      // ... which some samples are nearer to than to the square
+  REQUIRE(s.skipped == 0);              // the needle has no normal: the square's is used
+  REQUIRE(s.nc_ab == Approx(1.0).margin(1e-12));
+  REQUIRE(s.nc_ba == Approx(1.0).margin(1e-12));
+}
+
 TEST_CASE("surface metrics: the round trip's NC breakdown JSON has one row per distance bin and adds up to 1 - NC",
           "[udc][metrics]") {
   const RoundTripResult r = roundtrip(box({-0.3, 0.1, 0.2}, {0.7, 0.8, 0.5}), 32, 5000, 3);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <numeric>
 
 #include "surface_sample.h"
@@ -26,6 +27,26 @@ std::vector<Vec3d> face_normals(const TriMesh& m) {
   return n;
 }
 
+bool has_normal(const Vec3d& n) { return n[0] != 0 || n[1] != 0 || n[2] != 0; }
+
+// The faces of `m` that have a normal, for the normal lookups: a closest point that lies on a
+// zero-area face (on the edge of a real face, in practice) takes the normal of the closest real face,
+// as NDC's nearest sample does (zero-area faces get no samples). Null when every face has a normal.
+struct RealFaces {
+  TriMesh real;                        // sd refers to it
+  std::unique_ptr<SurfaceDistance> sd;
+  std::vector<int32_t> index;  // face of `sd` -> face of m
+  RealFaces(const RealFaces&) = delete;  // sd refers to `real`
+  RealFaces& operator=(const RealFaces&) = delete;
+  RealFaces(const TriMesh& m, const std::vector<Vec3d>& n) {
+    real.vertices = m.vertices;
+    real.source = m.source;
+    for (size_t f = 0; f < m.faces.size(); ++f)
+      if (has_normal(n[f])) real.faces.push_back(m.faces[f]), index.push_back(int32_t(f));
+    if (real.faces.size() < m.faces.size() && !real.faces.empty()) sd = std::make_unique<SurfaceDistance>(real);
+  }
+};
+
 struct Direction {
   double l1 = 0, l2 = 0, nc = 0, nc_oriented = 0;
   int64_t skipped = 0;
@@ -45,9 +66,11 @@ int cos_bin(double c) {
   return b;
 }
 
-// Samples `pts` (on faces `face` of `from`, normals `nf`) against the surface `sd` of `to` (normals `nt`).
+// Samples `pts` (on faces `face` of `from`, normals `nf`) against the surface `sd` of `to` (normals `nt`,
+// faces with a normal `real`): distances to the whole surface, normals of the closest real face.
 Direction one_direction(const std::vector<Vec3f>& pts, const std::vector<int>& face, const std::vector<Vec3d>& nf,
-                        const SurfaceDistance& sd, const std::vector<Vec3d>& nt, const std::vector<double>& thresholds) {
+                        const SurfaceDistance& sd, const std::vector<Vec3d>& nt, const RealFaces& real,
+                        const std::vector<double>& thresholds) {
   const int64_t n = int64_t(pts.size());
   std::vector<double> d2(static_cast<size_t>(n));
   std::vector<int32_t> g(static_cast<size_t>(n));
@@ -55,6 +78,11 @@ Direction one_direction(const std::vector<Vec3f>& pts, const std::vector<int>& f
   for (int64_t i = 0; i < n; ++i) {
     const Vec3f& p = pts[size_t(i)];
     d2[size_t(i)] = sd.closest_face({p[0], p[1], p[2]}, &g[size_t(i)]);
+    int32_t h = -1;
+    if (real.sd && g[size_t(i)] >= 0 && !has_normal(nt[size_t(g[size_t(i)])])) {
+      real.sd->closest_face({p[0], p[1], p[2]}, &h);
+      g[size_t(i)] = h >= 0 ? real.index[size_t(h)] : g[size_t(i)];
+    }
   }
   Direction r;
   r.within.assign(thresholds.size(), 0.0);
@@ -114,8 +142,9 @@ SurfaceComparison compare_surfaces(const TriMesh& a, const TriMesh& b, int n, ui
   const std::vector<Vec3f> pa = sample_surface(a, n, ra, &fa), pb = sample_surface(b, n, rb, &fb);
   const SurfaceDistance sa(a), sb(b);
   const std::vector<Vec3d> na = face_normals(a), nb = face_normals(b);
-  const Direction ab = one_direction(pa, fa, na, sb, nb, thresholds);
-  const Direction ba = one_direction(pb, fb, nb, sa, na, thresholds);
+  const RealFaces ra_faces(a, na), rb_faces(b, nb);
+  const Direction ab = one_direction(pa, fa, na, sb, nb, rb_faces, thresholds);
+  const Direction ba = one_direction(pb, fb, nb, sa, na, ra_faces, thresholds);
   SurfaceComparison r;
   r.chamfer.l1_ab = ab.l1, r.chamfer.l2_ab = ab.l2, r.chamfer.l1_ba = ba.l1, r.chamfer.l2_ba = ba.l2;
   r.nc_ab = ab.nc, r.nc_ba = ba.nc;

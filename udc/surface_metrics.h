@@ -6,8 +6,11 @@
 //  - Samples: n per mesh, area-weighted, a with Rng(seed), b with Rng(seed + 1) (the Chamfer samples).
 //  - Normal consistency: for a sample on face f of one mesh and the closest face g of the other mesh,
 //    |cos| between the unit normals of f and g (oriented: the signed cos). nc_ab is the mean over the
-//    samples of a, nc_ba over those of b, nc() their average. A sample whose closest face has zero area
-//    (no normal) is left out of the mean (counted in `skipped`).
+//    samples of a, nc_ba over those of b, nc() their average. Where the closest point lies on a face of
+//    zero area (no normal; in practice on the edge of a real face), the closest face with a normal
+//    gives it, as NDC's nearest sample would (zero-area faces get no samples); only a mesh without any
+//    face of non-zero area leaves samples out of the mean (counted in `skipped`). The distances
+//    (Chamfer, F) are to the whole surface.
 //  - F-score at threshold t: recall = share of a's samples within distance < t of b, precision = share of
 //    b's samples within < t of a, F = 2PR / (P + R) (0 when both are 0).
 //  - Where the NC deficit lies (NcBreakdown): each direction's samples binned by the distance to their
