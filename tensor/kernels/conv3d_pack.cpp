@@ -229,18 +229,25 @@ void pack_weights_bf16(const Conv3dShape& s, const float* w, bool transposed, in
     }
 }
 
+float sum_floats(const float* x, int64_t n) {
+  constexpr int kLanes = 32;  // 4 vectors of independent partial sums (not one dependent chain)
+  float lanes[kLanes] = {};
+  int64_t i = 0;
+  for (; i + kLanes <= n; i += kLanes)
+    for (int j = 0; j < kLanes; ++j) lanes[j] += x[i + j];
+  for (int j = 0; i < n; ++i, ++j) lanes[j] += x[i];
+  double s = 0.0;
+  for (float l : lanes) s += l;
+  return float(s);
+}
+
 void add_bias_grad(const Conv3dShape& s, const float* gy, float* gb) {
   const int64_t OS = int64_t(s.OD()) * s.OH() * s.OW();
   const profiler::Region region("conv3d.bias_grad");
 #pragma omp parallel for schedule(static) firstprivate(region)
   for (int oc = 0; oc < s.Cout; ++oc) {
     double acc = 0.0;
-    for (int n = 0; n < s.N; ++n) {
-      const float* g = gy + (int64_t(n) * s.Cout + oc) * OS;
-      float part = 0.f;
-      for (int64_t i = 0; i < OS; ++i) part += g[i];
-      acc += part;
-    }
+    for (int n = 0; n < s.N; ++n) acc += sum_floats(gy + (int64_t(n) * s.Cout + oc) * OS, OS);
     gb[oc] += float(acc);
   }
 }

@@ -86,26 +86,32 @@ void wgrad_with_parts(const Conv3dShape& s, int VB, WgradPlanT<T>& p, Run run, f
   Workspace part_ws(part_task * tasks);
   p.part = part_ws.data;
   run(p);
-  // gw[oc][ic][k] += sum over chunks of part[(group, ib, chunk)][k][c][b * VB + o]
+  // gw[oc][ic][k] += sum over chunks of part[(group, ib, chunk)][k][c][b * VB + o], VB outputs o at a
+  // time: each chunk's VB partial sums are one contiguous run, added in chunk order from 0 for every
+  // output as before (the same bits), without reading the parts one float per cache line.
   const profiler::Region region("conv3d.wgrad_sum");
-#pragma omp parallel for schedule(static) firstprivate(region)
-  for (int oc = 0; oc < s.Cout; ++oc) {
-    const int ob = oc / VB, o = oc % VB, g = ob / NOC, b = ob % NOC;
-    const int nob = std::min(NOC, OB - g * NOC);
-    for (int ic = 0; ic < s.Cin; ++ic) {
-      const int ib = ic / CBW, c = ic % CBW;
+  const int NB = p.x.NB;
+#pragma omp parallel for collapse(3) schedule(static) firstprivate(region)
+  for (int g = 0; g < groups; ++g)
+    for (int ib = 0; ib < NB; ++ib)
       for (int k = 0; k < KK; ++k) {
-        float acc = 0.f;
-        for (int ch = 0; ch < p.chunks; ++ch) {
-          const int64_t t = (int64_t(g) * p.x.NB + ib) * p.chunks + ch;
-          acc += p.part[t * part_task + (int64_t(k) * CBW + c) * nob * VB + b * VB + o];
-        }
-        gw[(int64_t(oc) * s.Cin + ic) * KK + k] += acc;
+        const int nob = std::min(NOC, OB - g * NOC), cnt = std::min(CBW, s.Cin - ib * CBW);
+        const float* first = p.part + (int64_t(g) * NB + ib) * p.chunks * part_task + int64_t(k) * CBW * nob * VB;
+        for (int c = 0; c < cnt; ++c)
+          for (int b = 0; b < nob; ++b) {
+            float acc[16] = {};  // VB <= 16
+            for (int ch = 0; ch < p.chunks; ++ch) {
+              const float* run = first + ch * part_task + (int64_t(c) * nob + b) * VB;
+              for (int o = 0; o < VB; ++o) acc[o] += run[o];
+            }
+            const int oc0 = (g * NOC + b) * VB, ic = ib * CBW + c;
+            for (int o = 0; o < VB && oc0 + o < s.Cout; ++o) gw[(int64_t(oc0 + o) * s.Cin + ic) * KK + k] += acc[o];
+          }
       }
-    }
-  }
 }
 
+// sum of x[0..n): 32 float partial sums (a fixed order: the same bits for any thread count), added in double
+float sum_floats(const float* x, int64_t n);
 // gb (Cout) += sum over n and positions of gy
 void add_bias_grad(const Conv3dShape& s, const float* gy, float* gb);
 
