@@ -85,6 +85,15 @@ TEST_CASE("kernels conv3d: the Cin = 3 input layer and a long row (W > tile)", "
   check_conv3d(isas_here(), Conv3dShape{1, 32, 32, 3, 3, 41, 3, 1, 1}, rng);
 }
 
+TEST_CASE("kernels conv3d: output layers with fewer output channels than a vector (swapped backward-weights)",
+          "[kernels][conv3d]") {
+  Rng rng(8);
+  check_conv3d(isas_here(), Conv3dShape{2, 16, 3, 6, 5, 9, 3, 1, 1}, rng);   // the 16 -> 3 output layer
+  check_conv3d(isas_here(), Conv3dShape{1, 32, 8, 4, 7, 5, 3, 1, 1}, rng);   // 32 -> 8 (AVX2: not swapped)
+  check_conv3d(isas_here(), Conv3dShape{2, 21, 5, 3, 4, 19, 3, 1, 1}, rng);  // channel tails, a row past a tile
+  check_conv3d(isas_here(), Conv3dShape{1, 9, 7, 5, 3, 6, 3, 1, 1}, rng);    // Cin below the vector too
+}
+
 TEST_CASE("kernels conv3d: rows of at most 4 positions (the short-row tiles) with 2 to 6 output blocks",
           "[kernels][conv3d]") {
   Rng rng(7);

@@ -64,14 +64,14 @@ void pointwise_bwd_data(Isa isa, Precision prec, const Conv3dShape& s, const flo
     pointwise_gemm(isa, prec, true, false, s.Cin, S, s.Cout, w, s.Cin, gy + n * s.Cout * S, S, 1.f, gx + n * s.Cin * S, S);
 }
 
-// gw (Cout, Cin) += sum_n gy_n (Cout, S) @ x_n^T
+// gw (Cout, Cin) += sum_n gy_n (Cout, S) @ x_n^T (bf16 only: fp32 goes through wgrad_blocked)
 void pointwise_bwd_weights(Isa isa, Precision prec, const Conv3dShape& s, const float* x, const float* gy, float* gw) {
   const int64_t S = int64_t(s.D) * s.H * s.W;
   for (int n = 0; n < s.N; ++n)
     pointwise_gemm(isa, prec, false, true, s.Cout, s.Cin, S, gy + n * s.Cout * S, S, x + n * s.Cin * S, S, 1.f, gw, s.Cin);
 }
 
-// Backward-weights through the channel-blocked layout (every shape but the pointwise one).
+// Backward-weights through the channel-blocked layout (every shape).
 void wgrad_blocked(bool avx512, const Conv3dShape& s, const float* x, const float* gy, float* gw) {
   const int VB = vector_floats(avx512);
   WgradPlan p;
@@ -79,6 +79,28 @@ void wgrad_blocked(bool avx512, const Conv3dShape& s, const float* x, const floa
   p.x = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, std::min(s.Cin, VB), s.pad, x_ws);
   p.gy = pack_grid(gy, s.N, s.Cout, s.OD(), s.OH(), s.OW(), VB, 0, gy_ws);
   wgrad_with_parts(s, VB, p, avx512 ? conv3d_wgrad_avx512 : conv3d_wgrad_avx2, gw);
+}
+
+// Backward-weights of a k3 s1 p1 conv with fewer output channels than a vector and more input ones
+// (the 16 -> 3 output layers): the blocked kernel puts the output channels in the vector lanes (13 of
+// 16 idle at Cout = 3), so the roles swap. gw^T is the backward-weights of the conv t from gy (Cout
+// channels, padded by 1) to x (Cin channels, in the lanes) with the taps flipped:
+//   gw[o][c][k] = sum_q x[c][q] gy[o][q + 1 - k] = gw_t[c][o][26 - k]   (k = (kd, kh, kw), each 2 - k)
+bool swaps_wgrad(const Conv3dShape& s, int VB) {
+  return s.K == 3 && s.stride == 1 && s.pad == 1 && s.Cout < VB && s.Cin > s.Cout;
+}
+void wgrad_swapped(bool avx512, const Conv3dShape& s, const float* x, const float* gy, float* gw) {
+  const int VB = vector_floats(avx512), KK = 27;
+  const Conv3dShape t{s.N, s.Cout, s.Cin, s.OD(), s.OH(), s.OW(), 3, 1, 1};  // gy -> x, same extents
+  WgradPlan p;
+  Workspace x_ws(0), gy_ws(0), gw_t(int64_t(s.Cin) * s.Cout * KK);
+  p.x = pack_grid(gy, s.N, s.Cout, s.OD(), s.OH(), s.OW(), s.Cout, 1, x_ws);
+  p.gy = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, VB, 0, gy_ws);
+  std::fill(gw_t.data, gw_t.data + int64_t(s.Cin) * s.Cout * KK, 0.f);
+  wgrad_with_parts(t, VB, p, avx512 ? conv3d_wgrad_avx512 : conv3d_wgrad_avx2, gw_t.data);
+  for (int o = 0; o < s.Cout; ++o)
+    for (int c = 0; c < s.Cin; ++c)
+      for (int k = 0; k < KK; ++k) gw[(int64_t(o) * s.Cin + c) * KK + k] += gw_t.data[(int64_t(c) * s.Cout + o) * KK + 26 - k];
 }
 
 }  // namespace
@@ -103,11 +125,13 @@ bool conv3d_bwd_data_simd(Isa isa, const Conv3dShape& s, const float* gy, const 
 
 bool conv3d_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb) {
   if (!simd_accepts(s)) return false;
-  if (is_pointwise(s)) {
-    pointwise_bwd_weights(isa, Precision::fp32, s, x, gy, gw);
-  } else {
-    wgrad_blocked(isa == Isa::avx512, s, x, gy, gw);
-  }
+  // the pointwise shape too: its GEMM (M = Cout, N = Cin, K = N * voxels) spent most of its time
+  // packing panels; through the blocked layout it took 0.35-0.55x the time (1 thread, CPU time)
+  const bool avx512 = isa == Isa::avx512;
+  if (swaps_wgrad(s, vector_floats(avx512)))
+    wgrad_swapped(avx512, s, x, gy, gw);
+  else
+    wgrad_blocked(avx512, s, x, gy, gw);
   if (gb) add_bias_grad(s, gy, gb);
   return true;
 }
