@@ -113,6 +113,31 @@ TEST_CASE("kernels conv3d: every shape genudc bench ops measures, at its test si
   }
 }
 
+TEST_CASE("kernels conv3d: backward-data overwriting gx equals zeroing it and adding", "[kernels][conv3d]") {
+  Rng rng(9);
+  // pointwise (GEMM), k3 s1, stride 2 (rows and positions no tap reaches), k1 s2 and k3 p0 (gather), Cin = 3
+  for (const Conv3dShape& s : {Conv3dShape{2, 20, 12, 3, 4, 5, 1, 1, 0}, Conv3dShape{1, 19, 33, 5, 6, 7, 3, 1, 1},
+                               Conv3dShape{2, 17, 18, 7, 6, 9, 3, 2, 1}, Conv3dShape{1, 16, 33, 5, 6, 7, 1, 2, 0},
+                               Conv3dShape{1, 9, 17, 6, 5, 7, 3, 1, 0}, Conv3dShape{1, 3, 20, 4, 3, 37, 3, 2, 1}}) {
+    INFO(shape_name(s));
+    const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * s.K * s.K * s.K;
+    const auto w = random_vec<float>(nw, rng), gy = random_vec<float>(size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW(), rng);
+    for (Isa isa : isas_here()) {
+      INFO(isa_name(isa));
+      std::vector<float> added(nx, 0.f), stored(nx, NAN);
+      REQUIRE(conv3d_bwd_data_simd(isa, s, gy.data(), w.data(), added.data()));
+      REQUIRE(conv3d_bwd_data_simd(isa, s, gy.data(), w.data(), stored.data(), true));
+      CHECK(stored == added);
+    }
+    for (Precision prec : {Precision::fp32, Precision::bf16}) {
+      std::vector<float> added(nx, 0.f), stored(nx, NAN);
+      conv3d_bwd_data(s, gy.data(), w.data(), added.data(), prec);
+      conv3d_bwd_data_overwrite(s, gy.data(), w.data(), stored.data(), prec);
+      CHECK(stored == added);
+    }
+  }
+}
+
 TEST_CASE("kernels conv3d: same result on 1 and 2 threads", "[kernels][conv3d]") {
   Rng rng(5);
   // a plain shape, the short-row tile (4^3, 64 -> 72) and stride 2, whose backward-weights tiles

@@ -29,6 +29,10 @@ void conv3d_fwd(const Conv3dShape& s, const float* x, const float* w, const floa
 // gy: (N, Cout, OD, OH, OW)  w  ->  gx: (N, Cin, D, H, W) +=
 void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, float* gx,
                      Precision prec = Precision::fp32);
+// The same with gx OVERWRITTEN (=, not +=): what zeroing gx and calling conv3d_bwd_data give, without
+// the zeroing pass (the fp32 SIMD kernels store instead of adding; the others zero gx first).
+void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const float* w, float* gx,
+                               Precision prec = Precision::fp32);
 // x, gy  ->  gw: (Cout, Cin, K, K, K) +=,  gb: (Cout) += (gb may be null; its sum stays fp32)
 void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb,
                         Precision prec = Precision::fp32);
@@ -36,7 +40,9 @@ void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, f
 // The SIMD kernels for one ISA (what the dispatchers call for best_isa()); tests use them to cover
 // both ISAs. They return false, touching nothing, when they do not accept the shape.
 bool conv3d_fwd_simd(Isa isa, const Conv3dShape& s, const float* x, const float* w, const float* b, float* y);
-bool conv3d_bwd_data_simd(Isa isa, const Conv3dShape& s, const float* gy, const float* w, float* gx);
+// overwrite: gx = instead of += (conv3d_bwd_data_overwrite).
+bool conv3d_bwd_data_simd(Isa isa, const Conv3dShape& s, const float* gy, const float* w, float* gx,
+                          bool overwrite = false);
 bool conv3d_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb);
 
 // The bf16 kernels (vdpbf16ps, conv3d_bf16.cpp), same contracts; false, touching nothing, without

@@ -18,14 +18,16 @@ using namespace conv3d_detail;
 
 namespace {
 
+// Forward (dst = y), or backward-data (dst = gx, += unless overwrite).
 void run_gather(const Conv3dShape& s, bool avx512, const float* src, bool transposed, const float* w,
-                const float* bias, float* dst) {
+                const float* bias, float* dst, bool overwrite = false) {
   const int VB = vector_floats(avx512);
   const int CBW = std::min(transposed ? s.Cout : s.Cin, VB);
   GatherPlan p;
   Workspace src_ws(0);
   p.src = pack_gather_src(s, src, transposed, CBW, src_ws);
   plan_gather(s, transposed, VB, bias, dst, p);
+  if (overwrite) p.accumulate = false;  // every destination row is stored, zero where no tap reaches it
   Workspace w_ws(int64_t(p.OB) * p.src.NB * s.K * s.K * s.K * CBW * VB);
   pack_weights(s, w, transposed, VB, CBW, p.OB, p.src.NB, w_ws.data);
   p.w = w_ws.data;
@@ -57,11 +59,13 @@ void pointwise_fwd(Isa isa, Precision prec, const Conv3dShape& s, const float* x
   }
 }
 
-// gx_n (Cin, S) += w^T @ gy_n (Cout, S)
-void pointwise_bwd_data(Isa isa, Precision prec, const Conv3dShape& s, const float* gy, const float* w, float* gx) {
+// gx_n (Cin, S) += w^T @ gy_n (Cout, S)   (= when overwrite)
+void pointwise_bwd_data(Isa isa, Precision prec, const Conv3dShape& s, const float* gy, const float* w, float* gx,
+                        bool overwrite = false) {
   const int64_t S = int64_t(s.D) * s.H * s.W;
+  const float beta = overwrite ? 0.f : 1.f;
   for (int n = 0; n < s.N; ++n)
-    pointwise_gemm(isa, prec, true, false, s.Cin, S, s.Cout, w, s.Cin, gy + n * s.Cout * S, S, 1.f, gx + n * s.Cin * S, S);
+    pointwise_gemm(isa, prec, true, false, s.Cin, S, s.Cout, w, s.Cin, gy + n * s.Cout * S, S, beta, gx + n * s.Cin * S, S);
 }
 
 // gw (Cout, Cin) += sum_n gy_n (Cout, S) @ x_n^T (bf16 only: fp32 goes through wgrad_blocked)
@@ -114,12 +118,13 @@ bool conv3d_fwd_simd(Isa isa, const Conv3dShape& s, const float* x, const float*
   return true;
 }
 
-bool conv3d_bwd_data_simd(Isa isa, const Conv3dShape& s, const float* gy, const float* w, float* gx) {
+bool conv3d_bwd_data_simd(Isa isa, const Conv3dShape& s, const float* gy, const float* w, float* gx,
+                          bool overwrite) {
   if (!simd_accepts(s)) return false;
   if (is_pointwise(s))
-    pointwise_bwd_data(isa, Precision::fp32, s, gy, w, gx);
+    pointwise_bwd_data(isa, Precision::fp32, s, gy, w, gx, overwrite);
   else
-    run_gather(s, isa == Isa::avx512, gy, true, w, nullptr, gx);
+    run_gather(s, isa == Isa::avx512, gy, true, w, nullptr, gx, overwrite);
   return true;
 }
 
@@ -155,6 +160,16 @@ void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, floa
   if (pointwise_bf16(prec, s)) return pointwise_bwd_data(best_isa(), prec, s, gy, w, gx);
   if (prec == Precision::bf16 && conv3d_bwd_data_bf16(s, gy, w, gx)) return;
   if (!conv3d_bwd_data_simd(best_isa(), s, gy, w, gx)) conv3d_bwd_data_ref<float>(s, gy, w, gx);
+}
+void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const float* w, float* gx, Precision prec) {
+  if (prec == Precision::fp32) {
+    const SerialIfSmall serial(s.flops());
+    if (conv3d_bwd_data_simd(best_isa(), s, gy, w, gx, true)) return;
+  }
+  const int64_t n = int64_t(s.N) * s.Cin * s.D * s.H * s.W;
+#pragma omp parallel for simd schedule(static) if (n > (1 << 18))
+  for (int64_t i = 0; i < n; ++i) gx[i] = 0.f;
+  conv3d_bwd_data(s, gy, w, gx, prec);
 }
 void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb,
                         Precision prec) {

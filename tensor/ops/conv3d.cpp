@@ -32,8 +32,8 @@ Tensor conv3d_forward(const Conv3dShape& s, const Tensor& x, const Tensor& w, co
 }
 
 Tensor conv3d_backward_data(const Conv3dShape& s, const Tensor& w, const Tensor& gy, Precision prec) {
-  Tensor gx = Tensor::zeros({s.N, s.Cin, s.D, s.H, s.W});
-  conv3d_bwd_data(s, gy.data(), w.data(), gx.data(), prec);
+  Tensor gx = Tensor::empty({s.N, s.Cin, s.D, s.H, s.W});
+  conv3d_bwd_data_overwrite(s, gy.data(), w.data(), gx.data(), prec);  // no zeroing pass
   profiler::add_flops(s.flops());
   return gx;
 }
