@@ -12,6 +12,7 @@
 #include "bench/op_shapes.h"
 #include "tensor/cpu.h"
 #include "tensor/kernels/conv3d.h"
+#include "tensor/ops/resample_ref.h"
 #include "conv3d_test_util.h"
 #include "test_kernels_util.h"
 
@@ -136,6 +137,39 @@ TEST_CASE("kernels conv3d: backward-data overwriting gx equals zeroing it and ad
       CHECK(stored == added);
     }
   }
+}
+
+TEST_CASE("kernels conv3d: on the 2x upsampling of x, packed from x, the same bits as upsampling first",
+          "[kernels][conv3d]") {
+  Rng rng(10);
+  // s: the conv on the upsampled grid. Channel tails, Cout below the vector (swapped backward-weights),
+  // long rows, stride 2, no padding.
+  for (const Conv3dShape& s : {Conv3dShape{2, 17, 18, 6, 4, 8, 3, 1, 1}, Conv3dShape{1, 16, 3, 8, 8, 8, 3, 1, 1},
+                               Conv3dShape{1, 5, 20, 4, 6, 38, 3, 1, 1}, Conv3dShape{1, 16, 16, 8, 6, 10, 3, 2, 1},
+                               Conv3dShape{1, 9, 17, 6, 4, 6, 3, 1, 0}}) {
+    INFO(shape_name(s));
+    const size_t nlow = size_t(s.N) * s.Cin * (s.D / 2) * (s.H / 2) * (s.W / 2), nw = size_t(s.Cout) * s.Cin * 27;
+    const size_t ny = size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW();
+    const auto x = random_vec<float>(nlow, rng), w = random_vec<float>(nw, rng), b = random_vec<float>(s.Cout, rng);
+    const auto gy = random_vec<float>(ny, rng);
+    std::vector<float> up(nlow * 8);
+    upsample2x_fwd_ref<float>(int64_t(s.N) * s.Cin, s.D / 2, s.H / 2, s.W / 2, x.data(), up.data());
+    std::vector<float> y_ref(ny), y(ny, NAN), gw_ref(nw, 0.f), gb_ref(s.Cout, 0.f), gw(nw, 0.f), gb(s.Cout, 0.f);
+    conv3d_fwd(s, up.data(), w.data(), b.data(), y_ref.data());
+    REQUIRE(conv3d_fwd_upsampled(s, x.data(), w.data(), b.data(), y.data()));
+    CHECK(y == y_ref);
+    conv3d_bwd_weights(s, up.data(), gy.data(), gw_ref.data(), gb_ref.data());
+    REQUIRE(conv3d_bwd_weights_upsampled(s, x.data(), gy.data(), gw.data(), gb.data()));
+    CHECK(gw == gw_ref);
+    CHECK(gb == gb_ref);
+  }
+  // refused, touching nothing: the pointwise shape, odd extents, bf16 operands
+  std::vector<float> buf(4096, 1.f), out(4096, 2.f);
+  CHECK_FALSE(conv3d_fwd_upsampled(Conv3dShape{1, 4, 4, 4, 4, 4, 1, 1, 0}, buf.data(), buf.data(), nullptr, out.data()));
+  CHECK_FALSE(conv3d_fwd_upsampled(Conv3dShape{1, 4, 4, 5, 4, 4, 3, 1, 1}, buf.data(), buf.data(), nullptr, out.data()));
+  CHECK_FALSE(conv3d_bwd_weights_upsampled(Conv3dShape{1, 4, 4, 4, 4, 4, 3, 1, 1}, buf.data(), buf.data(), out.data(),
+                                           nullptr, Precision::bf16));
+  CHECK(out == std::vector<float>(4096, 2.f));
 }
 
 TEST_CASE("kernels conv3d: same result on 1 and 2 threads", "[kernels][conv3d]") {

@@ -37,6 +37,15 @@ void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const floa
 void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb,
                         Precision prec = Precision::fp32);
 
+// conv3d of the nearest 2x upsampling of x without writing it: x (N, Cin, D / 2, H / 2, W / 2), s the
+// conv on the upsampled (N, Cin, D, H, W); the same bits as upsampling and calling conv3d_fwd /
+// conv3d_bwd_weights. Only where the fp32 SIMD kernels run (prec fp32, a SIMD ISA, K = 3, even D, H,
+// W); false, touching nothing, elsewhere (the caller upsamples).
+bool conv3d_fwd_upsampled(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y,
+                          Precision prec = Precision::fp32);
+bool conv3d_bwd_weights_upsampled(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb,
+                                  Precision prec = Precision::fp32);
+
 // The SIMD kernels for one ISA (what the dispatchers call for best_isa()); tests use them to cover
 // both ISAs. They return false, touching nothing, when they do not accept the shape.
 bool conv3d_fwd_simd(Isa isa, const Conv3dShape& s, const float* x, const float* w, const float* b, float* y);

@@ -18,14 +18,15 @@ using namespace conv3d_detail;
 
 namespace {
 
-// Forward (dst = y), or backward-data (dst = gx, += unless overwrite).
+// Forward (dst = y; up = 2: src is x before its nearest 2x upsampling, pack_grid), or backward-data
+// (dst = gx, += unless overwrite).
 void run_gather(const Conv3dShape& s, bool avx512, const float* src, bool transposed, const float* w,
-                const float* bias, float* dst, bool overwrite = false) {
+                const float* bias, float* dst, bool overwrite = false, int up = 1) {
   const int VB = vector_floats(avx512);
   const int CBW = std::min(transposed ? s.Cout : s.Cin, VB);
   GatherPlan p;
   Workspace src_ws(0);
-  p.src = pack_gather_src(s, src, transposed, CBW, src_ws);
+  p.src = pack_gather_src(s, src, transposed, CBW, src_ws, up);
   plan_gather(s, transposed, VB, bias, dst, p);
   if (overwrite) p.accumulate = false;  // every destination row is stored, zero where no tap reaches it
   Workspace w_ws(int64_t(p.OB) * p.src.NB * s.K * s.K * s.K * CBW * VB);
@@ -75,12 +76,12 @@ void pointwise_bwd_weights(Isa isa, Precision prec, const Conv3dShape& s, const 
     pointwise_gemm(isa, prec, false, true, s.Cout, s.Cin, S, gy + n * s.Cout * S, S, x + n * s.Cin * S, S, 1.f, gw, s.Cin);
 }
 
-// Backward-weights through the channel-blocked layout (every shape).
-void wgrad_blocked(bool avx512, const Conv3dShape& s, const float* x, const float* gy, float* gw) {
+// Backward-weights through the channel-blocked layout (every shape; up as run_gather).
+void wgrad_blocked(bool avx512, const Conv3dShape& s, const float* x, const float* gy, float* gw, int up) {
   const int VB = vector_floats(avx512);
   WgradPlan p;
   Workspace x_ws(0), gy_ws(0);
-  p.x = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, std::min(s.Cin, VB), s.pad, x_ws);
+  p.x = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, std::min(s.Cin, VB), s.pad, x_ws, up);
   p.gy = pack_grid(gy, s.N, s.Cout, s.OD(), s.OH(), s.OW(), VB, 0, gy_ws);
   wgrad_with_parts(s, VB, p, avx512 ? conv3d_wgrad_avx512 : conv3d_wgrad_avx2, gw);
 }
@@ -93,13 +94,13 @@ void wgrad_blocked(bool avx512, const Conv3dShape& s, const float* x, const floa
 bool swaps_wgrad(const Conv3dShape& s, int VB) {
   return s.K == 3 && s.stride == 1 && s.pad == 1 && s.Cout < VB && s.Cin > s.Cout;
 }
-void wgrad_swapped(bool avx512, const Conv3dShape& s, const float* x, const float* gy, float* gw) {
+void wgrad_swapped(bool avx512, const Conv3dShape& s, const float* x, const float* gy, float* gw, int up) {
   const int VB = vector_floats(avx512), KK = 27;
   const Conv3dShape t{s.N, s.Cout, s.Cin, s.OD(), s.OH(), s.OW(), 3, 1, 1};  // gy -> x, same extents
   WgradPlan p;
   Workspace x_ws(0), gy_ws(0), gw_t(int64_t(s.Cin) * s.Cout * KK);
   p.x = pack_grid(gy, s.N, s.Cout, s.OD(), s.OH(), s.OW(), s.Cout, 1, x_ws);
-  p.gy = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, VB, 0, gy_ws);
+  p.gy = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, VB, 0, gy_ws, up);
   std::fill(gw_t.data, gw_t.data + int64_t(s.Cin) * s.Cout * KK, 0.f);
   wgrad_with_parts(t, VB, p, avx512 ? conv3d_wgrad_avx512 : conv3d_wgrad_avx2, gw_t.data);
   for (int o = 0; o < s.Cout; ++o)
@@ -128,16 +129,44 @@ bool conv3d_bwd_data_simd(Isa isa, const Conv3dShape& s, const float* gy, const 
   return true;
 }
 
-bool conv3d_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb) {
-  if (!simd_accepts(s)) return false;
+namespace {
+void bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb, int up) {
   // the pointwise shape too: its GEMM (M = Cout, N = Cin, K = N * voxels) spent most of its time
   // packing panels; through the blocked layout it took 0.35-0.55x the time (1 thread, CPU time)
   const bool avx512 = isa == Isa::avx512;
   if (swaps_wgrad(s, vector_floats(avx512)))
-    wgrad_swapped(avx512, s, x, gy, gw);
+    wgrad_swapped(avx512, s, x, gy, gw, up);
   else
-    wgrad_blocked(avx512, s, x, gy, gw);
+    wgrad_blocked(avx512, s, x, gy, gw, up);
   if (gb) add_bias_grad(s, gy, gb);
+}
+// The upsampled entry points take what the fp32 SIMD kernels take, but not the pointwise shape
+// (its forward is a GEMM on the tensor itself) nor odd extents.
+bool upsampled_simd(const Conv3dShape& s, Precision prec) {
+  return prec == Precision::fp32 && simd_accepts(s) && !is_pointwise(s) &&
+         s.D % 2 == 0 && s.H % 2 == 0 && s.W % 2 == 0;
+}
+}  // namespace
+
+bool conv3d_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb) {
+  if (!simd_accepts(s)) return false;
+  bwd_weights_simd(isa, s, x, gy, gw, gb, 1);
+  return true;
+}
+
+bool conv3d_fwd_upsampled(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y,
+                          Precision prec) {
+  if (!upsampled_simd(s, prec)) return false;
+  const SerialIfSmall serial(s.flops());
+  run_gather(s, best_isa() == Isa::avx512, x, false, w, b, y, false, 2);
+  return true;
+}
+
+bool conv3d_bwd_weights_upsampled(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb,
+                                  Precision prec) {
+  if (!upsampled_simd(s, prec)) return false;
+  const SerialIfSmall serial(s.flops());
+  bwd_weights_simd(best_isa(), s, x, gy, gw, gb, 2);
   return true;
 }
 

@@ -44,13 +44,16 @@ void transpose_row(const float* s, int64_t cs, int W, int cnt, int CBW, float* d
 // The rows of a blocked grid g (its geometry set, CBW channels per block) from NCDHW src, with zero
 // margins, channel tails and slack, into data: floats, or bf16 (uint16_t) elements in the same order,
 // rounded row by row (one pass over the operand instead of packing then rounding).
+// up = 2: src is (N, C, D / 2, H / 2, W / 2), read as its nearest 2x upsampling (fp32 only).
 template <class E>
-void pack_rows(const float* src, int C, int D, int H, int W, int M, const BlockedGrid& g, E* data) {
+void pack_rows(const float* src, int C, int D, int H, int W, int M, const BlockedGrid& g, E* data, int up = 1) {
   const int CBW = g.CBW, N = g.N;
   const int64_t plane = int64_t(g.Y) * g.X * CBW, row = int64_t(g.X) * CBW;
   std::memset(data + g.batch() * N, 0, kSlackItems * sizeof(E));
   constexpr bool kRound = std::is_same_v<E, uint16_t>;
-  Workspace rows_ws(kRound ? int64_t(W) * CBW * omp_get_max_threads() : 0);  // bf16: a float row per thread
+  // bf16: a float row per thread; upsampled: a transposed source row per thread
+  Workspace rows_ws(kRound || up > 1 ? int64_t(W) * CBW * omp_get_max_threads() : 0);
+  const int SD = D / up, SH = H / up, SW = W / up;  // source extents
   const profiler::Region region("conv3d.pack_grid");
 #pragma omp parallel for collapse(3) schedule(guided) firstprivate(region)
   for (int n = 0; n < N; ++n)
@@ -70,9 +73,21 @@ void pack_rows(const float* src, int C, int D, int H, int W, int M, const Blocke
           }
         }
         for (int y = M; y < H + M; ++y) {
-          const float* s = src + (((int64_t(n) * C + nb * CBW) * D + (z - M)) * H + (y - M)) * W;
-          const int64_t cs = int64_t(D) * H * W;  // channel stride of the source
+          const float* s = src + (((int64_t(n) * C + nb * CBW) * SD + (z - M) / up) * SH + (y - M) / up) * SW;
+          const int64_t cs = int64_t(SD) * SH * SW;  // channel stride of the source
           E* d = dz + (int64_t(y) * g.X + M) * CBW;
+          if constexpr (!kRound) {
+            if (up > 1) {  // the source row's SW positions, each written twice
+              float* f = rows_ws.data + int64_t(omp_get_thread_num()) * W * CBW;
+              if (cnt < CBW) std::memset(f, 0, int64_t(SW) * CBW * sizeof(float));
+              transpose_row(s, cs, SW, cnt, CBW, f);
+              for (int x = 0; x < SW; ++x) {
+                std::memcpy(d + int64_t(2 * x) * CBW, f + int64_t(x) * CBW, CBW * sizeof(float));
+                std::memcpy(d + int64_t(2 * x + 1) * CBW, f + int64_t(x) * CBW, CBW * sizeof(float));
+              }
+              continue;
+            }
+          }
           if constexpr (kRound) {
             float* f = rows_ws.data + int64_t(omp_get_thread_num()) * W * CBW;
             if (cnt < CBW) std::memset(f, 0, int64_t(W) * CBW * sizeof(float));
@@ -108,11 +123,11 @@ BlockedGrid grid_geometry(int N, int C, int D, int H, int W, int CBW, int M) {
 
 }  // namespace
 
-BlockedGrid pack_grid(const float* src, int N, int C, int D, int H, int W, int CBW, int M, Workspace& ws) {
+BlockedGrid pack_grid(const float* src, int N, int C, int D, int H, int W, int CBW, int M, Workspace& ws, int up) {
   BlockedGrid g = grid_geometry(N, C, D, H, W, CBW, M);
   ws = Workspace(g.batch() * N + kSlackItems);
   g.data = ws.data;
-  pack_rows(src, C, D, H, W, M, g, g.data);
+  pack_rows(src, C, D, H, W, M, g, g.data, up);
   return g;
 }
 
@@ -174,10 +189,10 @@ int gather_margin(const Conv3dShape& s, bool transposed) {
   return m;
 }
 
-BlockedGrid pack_gather_src(const Conv3dShape& s, const float* src, bool transposed, int CBW, Workspace& ws) {
+BlockedGrid pack_gather_src(const Conv3dShape& s, const float* src, bool transposed, int CBW, Workspace& ws, int up) {
   const int M = gather_margin(s, transposed);
   if (transposed) return pack_grid(src, s.N, s.Cout, s.OD(), s.OH(), s.OW(), CBW, M, ws);
-  return pack_grid(src, s.N, s.Cin, s.D, s.H, s.W, CBW, M, ws);
+  return pack_grid(src, s.N, s.Cin, s.D, s.H, s.W, CBW, M, ws, up);
 }
 
 BlockedGridT<Bf16Pair> pack_gather_src_bf16(const Conv3dShape& s, const float* src, bool transposed, int CBW,

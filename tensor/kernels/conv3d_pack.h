@@ -29,8 +29,9 @@ struct Workspace {  // a caching-allocator buffer (4-byte items) and an aligned 
 };
 
 // src: (N, C, D, H, W) NCDHW  ->  grid (N, ceil(C / CBW), D + 2M, H + 2M, W + 2M, CBW), zero margins
-// and channel tails, plus kSlackItems zeros at the end.
-BlockedGrid pack_grid(const float* src, int N, int C, int D, int H, int W, int CBW, int M, Workspace& ws);
+// and channel tails, plus kSlackItems zeros at the end. up = 2: src is (N, C, D / 2, H / 2, W / 2) (even
+// D, H, W), packed as its nearest 2x upsampling without writing that (8x larger) tensor.
+BlockedGrid pack_grid(const float* src, int N, int C, int D, int H, int W, int CBW, int M, Workspace& ws, int up = 1);
 // The same grid rounded to bf16 while packing (CBW even): (N, NB, Z, Y, X, CBW / 2) channel pairs.
 BlockedGridT<Bf16Pair> pack_grid_bf16(const float* src, int N, int C, int D, int H, int W, int CBW, int M,
                                       Workspace& ws);
@@ -47,8 +48,9 @@ BlockedGridT<Bf16Pair> pack_grid_pairs_x(const float* src, int N, int C, int D, 
                                          int partner, int out_X, Workspace& ws);
 
 // The source of a gather: x (N, Cin, D, H, W) (forward), or gy (N, Cout, OD, OH, OW) (transposed:
-// backward-data), with gather_margin zero cells per side.
-BlockedGrid pack_gather_src(const Conv3dShape& s, const float* src, bool transposed, int CBW, Workspace& ws);
+// backward-data), with gather_margin zero cells per side; up as pack_grid (forward only).
+BlockedGrid pack_gather_src(const Conv3dShape& s, const float* src, bool transposed, int CBW, Workspace& ws,
+                            int up = 1);
 BlockedGridT<Bf16Pair> pack_gather_src_bf16(const Conv3dShape& s, const float* src, bool transposed, int CBW,
                                             Workspace& ws);
 

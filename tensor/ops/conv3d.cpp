@@ -24,9 +24,14 @@ Conv3dShape conv3d_checked_shape(const Shape& x, const Tensor& weight, const Ten
   return s;
 }
 
-Tensor conv3d_forward(const Conv3dShape& s, const Tensor& x, const Tensor& w, const Tensor& b, Precision prec) {
+Tensor conv3d_forward(const Conv3dShape& s, const Tensor& x, const Tensor& w, const Tensor& b, Precision prec,
+                      bool upsampled) {
   Tensor y = Tensor::empty({s.N, s.Cout, s.OD(), s.OH(), s.OW()});
-  conv3d_fwd(s, x.data(), w.data(), b.defined() ? b.data() : nullptr, y.data(), prec);
+  const float* bp = b.defined() ? b.data() : nullptr;
+  if (!upsampled)
+    conv3d_fwd(s, x.data(), w.data(), bp, y.data(), prec);
+  else if (!conv3d_fwd_upsampled(s, x.data(), w.data(), bp, y.data(), prec))
+    conv3d_fwd(s, upsample2x_forward(x).data(), w.data(), bp, y.data(), prec);  // upsampled tensor freed here
   profiler::add_flops(s.flops());
   return y;
 }
@@ -39,13 +44,17 @@ Tensor conv3d_backward_data(const Conv3dShape& s, const Tensor& w, const Tensor&
 }
 
 void conv3d_backward_weights(const Conv3dShape& s, const Tensor& x, const Tensor& gy, Precision prec,
-                             const GradRef& weight, const GradRef& bias) {
+                             const GradRef& weight, const GradRef& bias, bool upsampled) {
   const bool want_w = weight.requires_grad(), want_b = bias.defined() && bias.requires_grad();
   if (want_w || want_b) {
     // the kernel computes both in one pass over gy; gw is needed as a buffer either way
     Tensor gw = Tensor::zeros(weight.shape());
     Tensor gb = want_b ? Tensor::zeros(bias.shape()) : Tensor();
-    conv3d_bwd_weights(s, x.data(), gy.data(), gw.data(), want_b ? gb.data() : nullptr, prec);
+    float* gbp = want_b ? gb.data() : nullptr;
+    if (!upsampled)
+      conv3d_bwd_weights(s, x.data(), gy.data(), gw.data(), gbp, prec);
+    else if (!conv3d_bwd_weights_upsampled(s, x.data(), gy.data(), gw.data(), gbp, prec))
+      conv3d_bwd_weights(s, upsample2x_forward(x).data(), gy.data(), gw.data(), gbp, prec);
     profiler::add_flops(s.flops());
     if (want_w) accumulate_grad(weight, gw);
     if (want_b) accumulate_grad(bias, gb);

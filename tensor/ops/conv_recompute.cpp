@@ -4,7 +4,8 @@
 // anyway: the block's input or its residual; for the upsampling 8x smaller than a) and the backward
 // recomputes a with the same kernel, uses it and frees it. One tensor of a's size less on the tape,
 // for one more prologue forward in the backward; the values and gradients are the two ops', bit for
-// bit (the same kernels in the same order).
+// bit (the same kernels in the same order). The fp32 SIMD conv kernels read the upsampling from x
+// while they pack it (conv3d_fwd_upsampled), so there the upsampled a is never written at all.
 #include <stdexcept>
 
 #include "../ops.h"
@@ -53,12 +54,12 @@ Tensor upsample_conv3d(const Tensor& x, const Tensor& weight, const Tensor& bias
   const Tensor xc = x.contiguous().detach(), wc = weight.contiguous().detach();
   const Tensor bc = bias.defined() ? bias.contiguous().detach() : Tensor();
   const Precision prec = compute_precision();  // the backward runs in the forward's precision
-  Tensor y = conv3d_forward(cs, upsample2x_forward(xc), wc, bc, prec);  // the upsampled tensor freed here
+  Tensor y = conv3d_forward(cs, xc, wc, bc, prec, true);  // upsampled while packed, or written and freed
   if (needs_grad({&x, &weight, &bias}))
     record(y, "upsample_conv3d", {x, weight, bias},
            [x = GradRef(x), weight = GradRef(weight), bias = GradRef(bias), xc, wc, cs, prec](const Tensor& g) {
              const Tensor gy = g.contiguous();
-             conv3d_backward_weights(cs, upsample2x_forward(xc), gy, prec, weight, bias);  // then freed
+             conv3d_backward_weights(cs, xc, gy, prec, weight, bias, true);
              if (x.requires_grad())
                accumulate_grad(x, upsample2x_backward(conv3d_backward_data(cs, wc, gy, prec), x.shape()));
            });

@@ -11,13 +11,16 @@ namespace genudc {
 
 // conv3d's checks (ops.h) of an input of shape x: the kernel shape, or std::invalid_argument.
 Conv3dShape conv3d_checked_shape(const Shape& x, const Tensor& weight, const Tensor& bias, int stride, int padding);
-// y (N, Cout, OD, OH, OW) = conv3d(x, w, b) of contiguous operands (b may be undefined).
-Tensor conv3d_forward(const Conv3dShape& s, const Tensor& x, const Tensor& w, const Tensor& b, Precision prec);
+// y (N, Cout, OD, OH, OW) = conv3d(x, w, b) of contiguous operands (b may be undefined). upsampled:
+// the conv's input is the nearest 2x upsampling of x (N, Cin, D / 2, H / 2, W / 2), which the fp32
+// SIMD kernels read from x directly (conv3d_fwd_upsampled) and the others get written first.
+Tensor conv3d_forward(const Conv3dShape& s, const Tensor& x, const Tensor& w, const Tensor& b, Precision prec,
+                      bool upsampled = false);
 // The backward of y = conv3d(x, weight, bias) for a contiguous gy, in two halves: from the forward
-// input x, accumulates into weight and bias (those that require grad); from the forward weight w,
-// returns gx (x's shape).
+// input x (upsampled as conv3d_forward), accumulates into weight and bias (those that require grad);
+// from the forward weight w, returns gx (x's shape).
 void conv3d_backward_weights(const Conv3dShape& s, const Tensor& x, const Tensor& gy, Precision prec,
-                             const GradRef& weight, const GradRef& bias);
+                             const GradRef& weight, const GradRef& bias, bool upsampled = false);
 Tensor conv3d_backward_data(const Conv3dShape& s, const Tensor& w, const Tensor& gy, Precision prec);
 
 // group_norm's checks (ops.h), naming the op `name`: the kernel shape, or std::invalid_argument.
