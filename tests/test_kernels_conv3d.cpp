@@ -73,7 +73,8 @@ TEST_CASE("kernels conv3d: stride 2 with padding at every border, odd and even e
 
 TEST_CASE("kernels conv3d: k1 (plain, stride 2, padded), k3 without padding", "[kernels][conv3d]") {
   Rng rng(3);
-  check_conv3d(isas_here(), Conv3dShape{2, 20, 12, 3, 4, 5, 1, 1, 0}, rng);
+  check_conv3d(isas_here(), Conv3dShape{2, 20, 12, 3, 4, 5, 1, 1, 0}, rng);   // rows below 8: GEMM bwd-weights
+  check_conv3d(isas_here(), Conv3dShape{2, 21, 35, 3, 2, 19, 1, 1, 0}, rng);  // blocked bwd-weights, tails
   check_conv3d(isas_here(), Conv3dShape{1, 16, 33, 5, 6, 7, 1, 2, 0}, rng);
   check_conv3d(isas_here(), Conv3dShape{1, 7, 5, 3, 3, 4, 1, 1, 1}, rng);
   check_conv3d(isas_here(), Conv3dShape{2, 9, 17, 6, 5, 7, 3, 1, 0}, rng);

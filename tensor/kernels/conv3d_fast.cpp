@@ -69,7 +69,7 @@ void pointwise_bwd_data(Isa isa, Precision prec, const Conv3dShape& s, const flo
     pointwise_gemm(isa, prec, true, false, s.Cin, S, s.Cout, w, s.Cin, gy + n * s.Cout * S, S, beta, gx + n * s.Cin * S, S);
 }
 
-// gw (Cout, Cin) += sum_n gy_n (Cout, S) @ x_n^T (bf16 only: fp32 goes through wgrad_blocked)
+// gw (Cout, Cin) += sum_n gy_n (Cout, S) @ x_n^T (bf16, and fp32 on short rows: bwd_weights_simd)
 void pointwise_bwd_weights(Isa isa, Precision prec, const Conv3dShape& s, const float* x, const float* gy, float* gw) {
   const int64_t S = int64_t(s.D) * s.H * s.W;
   for (int n = 0; n < s.N; ++n)
@@ -131,10 +131,13 @@ bool conv3d_bwd_data_simd(Isa isa, const Conv3dShape& s, const float* gy, const 
 
 namespace {
 void bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb, int up) {
-  // the pointwise shape too: its GEMM (M = Cout, N = Cin, K = N * voxels) spent most of its time
-  // packing panels; through the blocked layout it took 0.35-0.55x the time (1 thread, CPU time)
+  // The pointwise shape goes through the blocked layout too, unless its rows are short (the 4^3 latent
+  // grids): its GEMM (M = Cout, N = Cin, K = N * voxels) spent most of its time packing panels; the
+  // blocked kernel took 0.35-0.55x the time at 8^3 .. 32^3, but 1.1-1.6x at 4^3 (1 thread, CPU time).
   const bool avx512 = isa == Isa::avx512;
-  if (swaps_wgrad(s, vector_floats(avx512)))
+  if (is_pointwise(s) && s.W < 8)
+    pointwise_bwd_weights(isa, Precision::fp32, s, x, gy, gw);
+  else if (swaps_wgrad(s, vector_floats(avx512)))
     wgrad_swapped(avx512, s, x, gy, gw, up);
   else
     wgrad_blocked(avx512, s, x, gy, gw, up);
