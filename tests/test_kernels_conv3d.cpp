@@ -94,6 +94,12 @@ TEST_CASE("kernels conv3d: output layers with fewer output channels than a vecto
   check_conv3d(isas_here(), Conv3dShape{1, 32, 8, 4, 7, 5, 3, 1, 1}, rng);   // 32 -> 8 (AVX2: not swapped)
   check_conv3d(isas_here(), Conv3dShape{2, 21, 5, 3, 4, 19, 3, 1, 1}, rng);  // channel tails, a row past a tile
   check_conv3d(isas_here(), Conv3dShape{1, 9, 7, 5, 3, 6, 3, 1, 1}, rng);    // Cin below the vector too
+  // Cout <= 4: the direct forward on AVX-512 (positions in the lanes): 1 to 4 outputs, odd H (a
+  // one-row tile), rows of 1 .. 2 tiles with masked tails, Cin = 4 (the smallest it takes)
+  check_conv3d(isas_here(), Conv3dShape{1, 8, 1, 3, 3, 40, 3, 1, 1}, rng);
+  check_conv3d(isas_here(), Conv3dShape{2, 16, 2, 4, 5, 33, 3, 1, 1}, rng);
+  check_conv3d(isas_here(), Conv3dShape{1, 4, 4, 5, 3, 17, 3, 1, 1}, rng);
+  check_conv3d(isas_here(), Conv3dShape{2, 19, 3, 3, 1, 1, 3, 1, 1}, rng);
 }
 
 TEST_CASE("kernels conv3d: rows of at most 4 positions (the short-row tiles) with 2 to 6 output blocks",

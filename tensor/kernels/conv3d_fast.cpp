@@ -7,6 +7,7 @@
 #include <cstring>
 
 #include "conv3d.h"
+#include "conv3d_direct.h"
 #include "conv3d_pack.h"
 #include "bf16.h"
 #include "gemm.h"
@@ -114,6 +115,8 @@ bool conv3d_fwd_simd(Isa isa, const Conv3dShape& s, const float* x, const float*
   if (!simd_accepts(s)) return false;
   if (is_pointwise(s))
     pointwise_fwd(isa, Precision::fp32, s, x, w, b, y);
+  else if (isa == Isa::avx512 && direct_accepts(s))  // Cout <= 4: positions in the lanes (conv3d_direct.h)
+    conv3d_direct_fwd_avx512(s, x, w, b, y);
   else
     run_gather(s, isa == Isa::avx512, x, false, w, b, y);
   return true;
@@ -161,7 +164,11 @@ bool conv3d_fwd_upsampled(const Conv3dShape& s, const float* x, const float* w, 
                           Precision prec) {
   if (!upsampled_simd(s, prec)) return false;
   const SerialIfSmall serial(s.flops());
-  run_gather(s, best_isa() == Isa::avx512, x, false, w, b, y, false, 2);
+  const bool avx512 = best_isa() == Isa::avx512;
+  if (avx512 && direct_accepts(s))
+    conv3d_direct_fwd_avx512(s, x, w, b, y, 2);
+  else
+    run_gather(s, avx512, x, false, w, b, y, false, 2);
   return true;
 }
 
