@@ -7,6 +7,7 @@
 #include "tensor/ops.h"
 #include "tensor/ops/loss_ref.h"
 #include "tensor/ops/resample_ref.h"
+#include "test_kernels_util.h"
 
 using namespace genudc;
 using gc::DVec;
@@ -91,6 +92,22 @@ TEST_CASE("upsample_nearest2x / avg_pool2x: gradient checks", "[ops][resample][g
   REQUIRE_GRADCHECK(upsample_case({1, 3, 1, 2, 5}));
   REQUIRE_GRADCHECK(avgpool_case({2, 6, 6, 4, 2}));
   REQUIRE_GRADCHECK(avgpool_case({1, 3, 2, 6, 6}));
+}
+
+TEST_CASE("upsample_nearest2x backward: the same bits as the float reference", "[ops][resample]") {
+  Rng rng(11);
+  // odd extents, one-element dims, and one large enough for the parallel loop
+  for (const Shape& s : {Shape{2, 3, 3, 2, 5}, Shape{1, 2, 1, 4, 17}, Shape{2, 8, 8, 8, 9}}) {
+    INFO(s.str());
+    const int64_t P = s[0] * s[1], D = s[2], H = s[3], W = s[4];
+    const auto g = genudc::testing::random_vec<float>(size_t(P * 8 * D * H * W), rng);
+    std::vector<float> ref(size_t(P * D * H * W), 0.f);
+    upsample2x_bwd_ref<float>(P, D, H, W, g.data(), ref.data());
+    Tensor x = Tensor::zeros(s);
+    x.set_requires_grad();
+    upsample_nearest2x(x).backward(Tensor::from_vector(Shape{s[0], s[1], 2 * D, 2 * H, 2 * W}, g));
+    CHECK(x.grad().to_vector() == ref);
+  }
 }
 
 TEST_CASE("losses: hand-worked values", "[ops][loss]") {

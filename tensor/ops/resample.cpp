@@ -3,6 +3,7 @@
 
 #include "../ops.h"
 #include "../profiler.h"
+#include "internal.h"
 #include "op_steps.h"
 #include "resample_ref.h"
 
@@ -23,10 +24,32 @@ Tensor upsample2x_forward(const Tensor& x) {
   return y;
 }
 
+// gx (P, D, H, W) = the sums of gy over each 2x2x2 block, added in upsample2x_bwd_ref's order (the
+// same bits as it gives adding into zeros), one output row at a time from 4 contiguous gy rows and
+// without the zeroing pass: 1.5-1.7 ms vs 1.8-2.1 ms for zeroing + the reference (32 channels, 16^3
+// out, N = 4, 1 thread CPU time; it reads 16 MiB, near the memory bandwidth).
+static void upsample2x_bwd_rows(int64_t P, int64_t D, int64_t H, int64_t W, const float* gy, float* gx) {
+  const int64_t OH = 2 * H, OW = 2 * W, rows = P * D * H;
+#pragma omp parallel for schedule(static) if (rows * W > kParallelGrain)
+  for (int64_t r = 0; r < rows; ++r) {  // r = (p * D + z) * H + y
+    const int64_t pz = r / H, y = r % H;
+    const float* g00 = gy + (2 * pz * OH + 2 * y) * OW;  // (dz, dy) = (0, 0); gy plane 2 z of item p
+    const float *g01 = g00 + OW, *g10 = g00 + OH * OW, *g11 = g10 + OW;
+    float* d = gx + r * W;
+#pragma omp simd
+    for (int64_t x = 0; x < W; ++x) {
+      float s = 0.f;
+      s += g00[2 * x], s += g00[2 * x + 1], s += g01[2 * x], s += g01[2 * x + 1];
+      s += g10[2 * x], s += g10[2 * x + 1], s += g11[2 * x], s += g11[2 * x + 1];
+      d[x] = 0.f + s;  // as the reference's += into 0 (-0 sums give +0)
+    }
+  }
+}
+
 Tensor upsample2x_backward(const Tensor& gy, const Shape& x) {
   const Tensor gc = gy.contiguous();
-  Tensor gx = Tensor::zeros(x);
-  upsample2x_bwd_ref(x[0] * x[1], x[2], x[3], x[4], gc.data(), gx.data());
+  Tensor gx = Tensor::empty(x);
+  upsample2x_bwd_rows(x[0] * x[1], x[2], x[3], x[4], gc.data(), gx.data());
   add_resample_traffic(gx);
   return gx;
 }
