@@ -1,6 +1,7 @@
 // conv3d dispatcher: repacks NCDHW into channel-blocked buffers, packs the weights once per call and
-// runs the SIMD drivers (conv3d_simd.h) for the best ISA; shapes no fast kernel accepts go to the
-// reference (conv3d_ref.cpp). Workspace comes from the caching allocator (Tensor::empty).
+// runs the SIMD drivers (conv3d_simd.h; conv3d_direct.h for Cout <= 4) for the best ISA; shapes no
+// fast kernel accepts go to the reference (conv3d_ref.cpp). Workspace comes from the caching
+// allocator (Tensor::empty).
 #include <omp.h>
 
 #include <algorithm>
@@ -136,7 +137,7 @@ namespace {
 void bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb, int up) {
   // The pointwise shape goes through the blocked layout too, unless its rows are short (the 4^3 latent
   // grids): its GEMM (M = Cout, N = Cin, K = N * voxels) spent most of its time packing panels; the
-  // blocked kernel took 0.35-0.55x the time at 8^3 .. 32^3, but 1.1-1.6x at 4^3 (1 thread, CPU time).
+  // blocked kernel took 0.4-0.7x the time at 8^3 .. 32^3, but 1.1-1.6x at 4^3 (1 thread, CPU time).
   const bool avx512 = isa == Isa::avx512;
   if (is_pointwise(s) && s.W < 8)
     pointwise_bwd_weights(isa, Precision::fp32, s, x, gy, gw);
