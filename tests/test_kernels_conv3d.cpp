@@ -12,6 +12,7 @@
 #include "bench/op_shapes.h"
 #include "tensor/cpu.h"
 #include "tensor/kernels/conv3d.h"
+#include "tensor/ops/resample_ref.h"
 #include "conv3d_test_util.h"
 #include "test_kernels_util.h"
 
@@ -72,7 +73,8 @@ TEST_CASE("kernels conv3d: stride 2 with padding at every border, odd and even e
 
 TEST_CASE("kernels conv3d: k1 (plain, stride 2, padded), k3 without padding", "[kernels][conv3d]") {
   Rng rng(3);
-  check_conv3d(isas_here(), Conv3dShape{2, 20, 12, 3, 4, 5, 1, 1, 0}, rng);
+  check_conv3d(isas_here(), Conv3dShape{2, 20, 12, 3, 4, 5, 1, 1, 0}, rng);   // rows below 8: GEMM bwd-weights
+  check_conv3d(isas_here(), Conv3dShape{2, 21, 35, 3, 2, 19, 1, 1, 0}, rng);  // blocked bwd-weights, tails
   check_conv3d(isas_here(), Conv3dShape{1, 16, 33, 5, 6, 7, 1, 2, 0}, rng);
   check_conv3d(isas_here(), Conv3dShape{1, 7, 5, 3, 3, 4, 1, 1, 1}, rng);
   check_conv3d(isas_here(), Conv3dShape{2, 9, 17, 6, 5, 7, 3, 1, 0}, rng);
@@ -83,6 +85,21 @@ TEST_CASE("kernels conv3d: the Cin = 3 input layer and a long row (W > tile)", "
   check_conv3d(isas_here(), Conv3dShape{2, 3, 32, 6, 5, 9, 3, 1, 1}, rng);
   check_conv3d(isas_here(), Conv3dShape{1, 3, 20, 4, 3, 37, 3, 2, 1}, rng);
   check_conv3d(isas_here(), Conv3dShape{1, 32, 32, 3, 3, 41, 3, 1, 1}, rng);
+}
+
+TEST_CASE("kernels conv3d: output layers with fewer output channels than a vector (swapped backward-weights)",
+          "[kernels][conv3d]") {
+  Rng rng(8);
+  check_conv3d(isas_here(), Conv3dShape{2, 16, 3, 6, 5, 9, 3, 1, 1}, rng);   // the 16 -> 3 output layer
+  check_conv3d(isas_here(), Conv3dShape{1, 32, 8, 4, 7, 5, 3, 1, 1}, rng);   // 32 -> 8 (AVX2: not swapped)
+  check_conv3d(isas_here(), Conv3dShape{2, 21, 5, 3, 4, 19, 3, 1, 1}, rng);  // channel tails, a row past a tile
+  check_conv3d(isas_here(), Conv3dShape{1, 9, 7, 5, 3, 6, 3, 1, 1}, rng);    // Cin below the vector too
+  // Cout <= 4: the direct forward on AVX-512 (positions in the lanes): 1 to 4 outputs, odd H (a
+  // one-row tile), rows of 1 .. 2 tiles with masked tails, Cin = 4 (the smallest it takes)
+  check_conv3d(isas_here(), Conv3dShape{1, 8, 1, 3, 3, 40, 3, 1, 1}, rng);
+  check_conv3d(isas_here(), Conv3dShape{2, 16, 2, 4, 5, 33, 3, 1, 1}, rng);
+  check_conv3d(isas_here(), Conv3dShape{1, 4, 4, 5, 3, 17, 3, 1, 1}, rng);
+  check_conv3d(isas_here(), Conv3dShape{2, 19, 3, 3, 1, 1, 3, 1, 1}, rng);
 }
 
 TEST_CASE("kernels conv3d: rows of at most 4 positions (the short-row tiles) with 2 to 6 output blocks",
@@ -102,6 +119,64 @@ TEST_CASE("kernels conv3d: every shape genudc bench ops measures, at its test si
     INFO(c.name);
     check_conv3d(isas_here(), conv3d_test_size(c.shape), rng);
   }
+}
+
+TEST_CASE("kernels conv3d: backward-data overwriting gx equals zeroing it and adding", "[kernels][conv3d]") {
+  Rng rng(9);
+  // pointwise (GEMM), k3 s1, stride 2 (rows and positions no tap reaches), k1 s2 and k3 p0 (gather), Cin = 3
+  for (const Conv3dShape& s : {Conv3dShape{2, 20, 12, 3, 4, 5, 1, 1, 0}, Conv3dShape{1, 19, 33, 5, 6, 7, 3, 1, 1},
+                               Conv3dShape{2, 17, 18, 7, 6, 9, 3, 2, 1}, Conv3dShape{1, 16, 33, 5, 6, 7, 1, 2, 0},
+                               Conv3dShape{1, 9, 17, 6, 5, 7, 3, 1, 0}, Conv3dShape{1, 3, 20, 4, 3, 37, 3, 2, 1}}) {
+    INFO(shape_name(s));
+    const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * s.K * s.K * s.K;
+    const auto w = random_vec<float>(nw, rng), gy = random_vec<float>(size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW(), rng);
+    for (Isa isa : isas_here()) {
+      INFO(isa_name(isa));
+      std::vector<float> added(nx, 0.f), stored(nx, NAN);
+      REQUIRE(conv3d_bwd_data_simd(isa, s, gy.data(), w.data(), added.data()));
+      REQUIRE(conv3d_bwd_data_simd(isa, s, gy.data(), w.data(), stored.data(), true));
+      CHECK(stored == added);
+    }
+    for (Precision prec : {Precision::fp32, Precision::bf16}) {
+      std::vector<float> added(nx, 0.f), stored(nx, NAN);
+      conv3d_bwd_data(s, gy.data(), w.data(), added.data(), prec);
+      conv3d_bwd_data_overwrite(s, gy.data(), w.data(), stored.data(), prec);
+      CHECK(stored == added);
+    }
+  }
+}
+
+TEST_CASE("kernels conv3d: on the 2x upsampling of x, packed from x, the same bits as upsampling first",
+          "[kernels][conv3d]") {
+  Rng rng(10);
+  // s: the conv on the upsampled grid. Channel tails, Cout below the vector (swapped backward-weights),
+  // long rows, stride 2, no padding.
+  for (const Conv3dShape& s : {Conv3dShape{2, 17, 18, 6, 4, 8, 3, 1, 1}, Conv3dShape{1, 16, 3, 8, 8, 8, 3, 1, 1},
+                               Conv3dShape{1, 5, 20, 4, 6, 38, 3, 1, 1}, Conv3dShape{1, 16, 16, 8, 6, 10, 3, 2, 1},
+                               Conv3dShape{1, 9, 17, 6, 4, 6, 3, 1, 0}}) {
+    INFO(shape_name(s));
+    const size_t nlow = size_t(s.N) * s.Cin * (s.D / 2) * (s.H / 2) * (s.W / 2), nw = size_t(s.Cout) * s.Cin * 27;
+    const size_t ny = size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW();
+    const auto x = random_vec<float>(nlow, rng), w = random_vec<float>(nw, rng), b = random_vec<float>(s.Cout, rng);
+    const auto gy = random_vec<float>(ny, rng);
+    std::vector<float> up(nlow * 8);
+    upsample2x_fwd_ref<float>(int64_t(s.N) * s.Cin, s.D / 2, s.H / 2, s.W / 2, x.data(), up.data());
+    std::vector<float> y_ref(ny), y(ny, NAN), gw_ref(nw, 0.f), gb_ref(s.Cout, 0.f), gw(nw, 0.f), gb(s.Cout, 0.f);
+    conv3d_fwd(s, up.data(), w.data(), b.data(), y_ref.data());
+    REQUIRE(conv3d_fwd_upsampled(s, x.data(), w.data(), b.data(), y.data()));
+    CHECK(y == y_ref);
+    conv3d_bwd_weights(s, up.data(), gy.data(), gw_ref.data(), gb_ref.data());
+    REQUIRE(conv3d_bwd_weights_upsampled(s, x.data(), gy.data(), gw.data(), gb.data()));
+    CHECK(gw == gw_ref);
+    CHECK(gb == gb_ref);
+  }
+  // refused, touching nothing: the pointwise shape, odd extents, bf16 operands
+  std::vector<float> buf(4096, 1.f), out(4096, 2.f);
+  CHECK_FALSE(conv3d_fwd_upsampled(Conv3dShape{1, 4, 4, 4, 4, 4, 1, 1, 0}, buf.data(), buf.data(), nullptr, out.data()));
+  CHECK_FALSE(conv3d_fwd_upsampled(Conv3dShape{1, 4, 4, 5, 4, 4, 3, 1, 1}, buf.data(), buf.data(), nullptr, out.data()));
+  CHECK_FALSE(conv3d_bwd_weights_upsampled(Conv3dShape{1, 4, 4, 4, 4, 4, 3, 1, 1}, buf.data(), buf.data(), out.data(),
+                                           nullptr, Precision::bf16));
+  CHECK(out == std::vector<float>(4096, 2.f));
 }
 
 TEST_CASE("kernels conv3d: same result on 1 and 2 threads", "[kernels][conv3d]") {

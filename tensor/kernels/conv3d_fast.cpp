@@ -1,12 +1,14 @@
 // conv3d dispatcher: repacks NCDHW into channel-blocked buffers, packs the weights once per call and
-// runs the SIMD drivers (conv3d_simd.h) for the best ISA; shapes no fast kernel accepts go to the
-// reference (conv3d_ref.cpp). Workspace comes from the caching allocator (Tensor::empty).
+// runs the SIMD drivers (conv3d_simd.h; conv3d_direct.h for Cout <= 4) for the best ISA; shapes no
+// fast kernel accepts go to the reference (conv3d_ref.cpp). Workspace comes from the caching
+// allocator (Tensor::empty).
 #include <omp.h>
 
 #include <algorithm>
 #include <cstring>
 
 #include "conv3d.h"
+#include "conv3d_direct.h"
 #include "conv3d_pack.h"
 #include "bf16.h"
 #include "gemm.h"
@@ -18,14 +20,17 @@ using namespace conv3d_detail;
 
 namespace {
 
+// Forward (dst = y; up = 2: src is x before its nearest 2x upsampling, pack_grid), or backward-data
+// (dst = gx, += unless overwrite).
 void run_gather(const Conv3dShape& s, bool avx512, const float* src, bool transposed, const float* w,
-                const float* bias, float* dst) {
+                const float* bias, float* dst, bool overwrite = false, int up = 1) {
   const int VB = vector_floats(avx512);
   const int CBW = std::min(transposed ? s.Cout : s.Cin, VB);
   GatherPlan p;
   Workspace src_ws(0);
-  p.src = pack_gather_src(s, src, transposed, CBW, src_ws);
+  p.src = pack_gather_src(s, src, transposed, CBW, src_ws, up);
   plan_gather(s, transposed, VB, bias, dst, p);
+  if (overwrite) p.accumulate = false;  // every destination row is stored, zero where no tap reaches it
   Workspace w_ws(int64_t(p.OB) * p.src.NB * s.K * s.K * s.K * CBW * VB);
   pack_weights(s, w, transposed, VB, CBW, p.OB, p.src.NB, w_ws.data);
   p.w = w_ws.data;
@@ -57,28 +62,52 @@ void pointwise_fwd(Isa isa, Precision prec, const Conv3dShape& s, const float* x
   }
 }
 
-// gx_n (Cin, S) += w^T @ gy_n (Cout, S)
-void pointwise_bwd_data(Isa isa, Precision prec, const Conv3dShape& s, const float* gy, const float* w, float* gx) {
+// gx_n (Cin, S) += w^T @ gy_n (Cout, S)   (= when overwrite)
+void pointwise_bwd_data(Isa isa, Precision prec, const Conv3dShape& s, const float* gy, const float* w, float* gx,
+                        bool overwrite = false) {
   const int64_t S = int64_t(s.D) * s.H * s.W;
+  const float beta = overwrite ? 0.f : 1.f;
   for (int n = 0; n < s.N; ++n)
-    pointwise_gemm(isa, prec, true, false, s.Cin, S, s.Cout, w, s.Cin, gy + n * s.Cout * S, S, 1.f, gx + n * s.Cin * S, S);
+    pointwise_gemm(isa, prec, true, false, s.Cin, S, s.Cout, w, s.Cin, gy + n * s.Cout * S, S, beta, gx + n * s.Cin * S, S);
 }
 
-// gw (Cout, Cin) += sum_n gy_n (Cout, S) @ x_n^T
+// gw (Cout, Cin) += sum_n gy_n (Cout, S) @ x_n^T (bf16, and fp32 on short rows: bwd_weights_simd)
 void pointwise_bwd_weights(Isa isa, Precision prec, const Conv3dShape& s, const float* x, const float* gy, float* gw) {
   const int64_t S = int64_t(s.D) * s.H * s.W;
   for (int n = 0; n < s.N; ++n)
     pointwise_gemm(isa, prec, false, true, s.Cout, s.Cin, S, gy + n * s.Cout * S, S, x + n * s.Cin * S, S, 1.f, gw, s.Cin);
 }
 
-// Backward-weights through the channel-blocked layout (every shape but the pointwise one).
-void wgrad_blocked(bool avx512, const Conv3dShape& s, const float* x, const float* gy, float* gw) {
+// Backward-weights through the channel-blocked layout (every shape; up as run_gather).
+void wgrad_blocked(bool avx512, const Conv3dShape& s, const float* x, const float* gy, float* gw, int up) {
   const int VB = vector_floats(avx512);
   WgradPlan p;
   Workspace x_ws(0), gy_ws(0);
-  p.x = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, std::min(s.Cin, VB), s.pad, x_ws);
+  p.x = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, std::min(s.Cin, VB), s.pad, x_ws, up);
   p.gy = pack_grid(gy, s.N, s.Cout, s.OD(), s.OH(), s.OW(), VB, 0, gy_ws);
   wgrad_with_parts(s, VB, p, avx512 ? conv3d_wgrad_avx512 : conv3d_wgrad_avx2, gw);
+}
+
+// Backward-weights of a k3 s1 p1 conv with fewer output channels than a vector and more input ones
+// (the 16 -> 3 output layers): the blocked kernel puts the output channels in the vector lanes (13 of
+// 16 idle at Cout = 3), so the roles swap. gw^T is the backward-weights of the conv t from gy (Cout
+// channels, padded by 1) to x (Cin channels, in the lanes) with the taps flipped:
+//   gw[o][c][k] = sum_q x[c][q] gy[o][q + 1 - k] = gw_t[c][o][26 - k]   (k = (kd, kh, kw), each 2 - k)
+bool swaps_wgrad(const Conv3dShape& s, int VB) {
+  return s.K == 3 && s.stride == 1 && s.pad == 1 && s.Cout < VB && s.Cin > s.Cout;
+}
+void wgrad_swapped(bool avx512, const Conv3dShape& s, const float* x, const float* gy, float* gw, int up) {
+  const int VB = vector_floats(avx512), KK = 27;
+  const Conv3dShape t{s.N, s.Cout, s.Cin, s.OD(), s.OH(), s.OW(), 3, 1, 1};  // gy -> x, same extents
+  WgradPlan p;
+  Workspace x_ws(0), gy_ws(0), gw_t(int64_t(s.Cin) * s.Cout * KK);
+  p.x = pack_grid(gy, s.N, s.Cout, s.OD(), s.OH(), s.OW(), s.Cout, 1, x_ws);
+  p.gy = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, VB, 0, gy_ws, up);
+  std::fill(gw_t.data, gw_t.data + int64_t(s.Cin) * s.Cout * KK, 0.f);
+  wgrad_with_parts(t, VB, p, avx512 ? conv3d_wgrad_avx512 : conv3d_wgrad_avx2, gw_t.data);
+  for (int o = 0; o < s.Cout; ++o)
+    for (int c = 0; c < s.Cin; ++c)
+      for (int k = 0; k < KK; ++k) gw[(int64_t(o) * s.Cin + c) * KK + k] += gw_t.data[(int64_t(c) * s.Cout + o) * KK + 26 - k];
 }
 
 }  // namespace
@@ -87,28 +116,68 @@ bool conv3d_fwd_simd(Isa isa, const Conv3dShape& s, const float* x, const float*
   if (!simd_accepts(s)) return false;
   if (is_pointwise(s))
     pointwise_fwd(isa, Precision::fp32, s, x, w, b, y);
+  else if (isa == Isa::avx512 && direct_accepts(s))  // Cout <= 4: positions in the lanes (conv3d_direct.h)
+    conv3d_direct_fwd_avx512(s, x, w, b, y);
   else
     run_gather(s, isa == Isa::avx512, x, false, w, b, y);
   return true;
 }
 
-bool conv3d_bwd_data_simd(Isa isa, const Conv3dShape& s, const float* gy, const float* w, float* gx) {
+bool conv3d_bwd_data_simd(Isa isa, const Conv3dShape& s, const float* gy, const float* w, float* gx,
+                          bool overwrite) {
   if (!simd_accepts(s)) return false;
   if (is_pointwise(s))
-    pointwise_bwd_data(isa, Precision::fp32, s, gy, w, gx);
+    pointwise_bwd_data(isa, Precision::fp32, s, gy, w, gx, overwrite);
   else
-    run_gather(s, isa == Isa::avx512, gy, true, w, nullptr, gx);
+    run_gather(s, isa == Isa::avx512, gy, true, w, nullptr, gx, overwrite);
   return true;
 }
 
+namespace {
+void bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb, int up) {
+  // The pointwise shape goes through the blocked layout too, unless its rows are short (the 4^3 latent
+  // grids): its GEMM (M = Cout, N = Cin, K = N * voxels) spent most of its time packing panels; the
+  // blocked kernel took 0.4-0.7x the time at 8^3 .. 32^3, but 1.1-1.6x at 4^3 (1 thread, CPU time).
+  const bool avx512 = isa == Isa::avx512;
+  if (is_pointwise(s) && s.W < 8)
+    pointwise_bwd_weights(isa, Precision::fp32, s, x, gy, gw);
+  else if (swaps_wgrad(s, vector_floats(avx512)))
+    wgrad_swapped(avx512, s, x, gy, gw, up);
+  else
+    wgrad_blocked(avx512, s, x, gy, gw, up);
+  if (gb) add_bias_grad(s, gy, gb);
+}
+// The upsampled entry points take what the fp32 SIMD kernels take, but not the pointwise shape
+// (its forward is a GEMM on the tensor itself) nor odd extents.
+bool upsampled_simd(const Conv3dShape& s, Precision prec) {
+  return prec == Precision::fp32 && simd_accepts(s) && !is_pointwise(s) &&
+         s.D % 2 == 0 && s.H % 2 == 0 && s.W % 2 == 0;
+}
+}  // namespace
+
 bool conv3d_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb) {
   if (!simd_accepts(s)) return false;
-  if (is_pointwise(s)) {
-    pointwise_bwd_weights(isa, Precision::fp32, s, x, gy, gw);
-  } else {
-    wgrad_blocked(isa == Isa::avx512, s, x, gy, gw);
-  }
-  if (gb) add_bias_grad(s, gy, gb);
+  bwd_weights_simd(isa, s, x, gy, gw, gb, 1);
+  return true;
+}
+
+bool conv3d_fwd_upsampled(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y,
+                          Precision prec) {
+  if (!upsampled_simd(s, prec)) return false;
+  const SerialIfSmall serial(s.flops());
+  const bool avx512 = best_isa() == Isa::avx512;
+  if (avx512 && direct_accepts(s))
+    conv3d_direct_fwd_avx512(s, x, w, b, y, 2);
+  else
+    run_gather(s, avx512, x, false, w, b, y, false, 2);
+  return true;
+}
+
+bool conv3d_bwd_weights_upsampled(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb,
+                                  Precision prec) {
+  if (!upsampled_simd(s, prec)) return false;
+  const SerialIfSmall serial(s.flops());
+  bwd_weights_simd(best_isa(), s, x, gy, gw, gb, 2);
   return true;
 }
 
@@ -131,6 +200,16 @@ void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, floa
   if (pointwise_bf16(prec, s)) return pointwise_bwd_data(best_isa(), prec, s, gy, w, gx);
   if (prec == Precision::bf16 && conv3d_bwd_data_bf16(s, gy, w, gx)) return;
   if (!conv3d_bwd_data_simd(best_isa(), s, gy, w, gx)) conv3d_bwd_data_ref<float>(s, gy, w, gx);
+}
+void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const float* w, float* gx, Precision prec) {
+  if (prec == Precision::fp32) {
+    const SerialIfSmall serial(s.flops());
+    if (conv3d_bwd_data_simd(best_isa(), s, gy, w, gx, true)) return;
+  }
+  const int64_t n = int64_t(s.N) * s.Cin * s.D * s.H * s.W;
+#pragma omp parallel for simd schedule(static) if (n > (1 << 18))
+  for (int64_t i = 0; i < n; ++i) gx[i] = 0.f;
+  conv3d_bwd_data(s, gy, w, gx, prec);
 }
 void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb,
                         Precision prec) {

@@ -29,8 +29,9 @@ struct Workspace {  // a caching-allocator buffer (4-byte items) and an aligned 
 };
 
 // src: (N, C, D, H, W) NCDHW  ->  grid (N, ceil(C / CBW), D + 2M, H + 2M, W + 2M, CBW), zero margins
-// and channel tails, plus kSlackItems zeros at the end.
-BlockedGrid pack_grid(const float* src, int N, int C, int D, int H, int W, int CBW, int M, Workspace& ws);
+// and channel tails, plus kSlackItems zeros at the end. up = 2: src is (N, C, D / 2, H / 2, W / 2) (even
+// D, H, W), packed as its nearest 2x upsampling without writing that (8x larger) tensor.
+BlockedGrid pack_grid(const float* src, int N, int C, int D, int H, int W, int CBW, int M, Workspace& ws, int up = 1);
 // The same grid rounded to bf16 while packing (CBW even): (N, NB, Z, Y, X, CBW / 2) channel pairs.
 BlockedGridT<Bf16Pair> pack_grid_bf16(const float* src, int N, int C, int D, int H, int W, int CBW, int M,
                                       Workspace& ws);
@@ -47,8 +48,9 @@ BlockedGridT<Bf16Pair> pack_grid_pairs_x(const float* src, int N, int C, int D, 
                                          int partner, int out_X, Workspace& ws);
 
 // The source of a gather: x (N, Cin, D, H, W) (forward), or gy (N, Cout, OD, OH, OW) (transposed:
-// backward-data), with gather_margin zero cells per side.
-BlockedGrid pack_gather_src(const Conv3dShape& s, const float* src, bool transposed, int CBW, Workspace& ws);
+// backward-data), with gather_margin zero cells per side; up as pack_grid (forward only).
+BlockedGrid pack_gather_src(const Conv3dShape& s, const float* src, bool transposed, int CBW, Workspace& ws,
+                            int up = 1);
 BlockedGridT<Bf16Pair> pack_gather_src_bf16(const Conv3dShape& s, const float* src, bool transposed, int CBW,
                                             Workspace& ws);
 
@@ -86,26 +88,32 @@ void wgrad_with_parts(const Conv3dShape& s, int VB, WgradPlanT<T>& p, Run run, f
   Workspace part_ws(part_task * tasks);
   p.part = part_ws.data;
   run(p);
-  // gw[oc][ic][k] += sum over chunks of part[(group, ib, chunk)][k][c][b * VB + o]
+  // gw[oc][ic][k] += sum over chunks of part[(group, ib, chunk)][k][c][b * VB + o], VB outputs o at a
+  // time: each chunk's VB partial sums are one contiguous run, added in chunk order from 0 for every
+  // output as before (the same bits), without reading the parts one float per cache line.
   const profiler::Region region("conv3d.wgrad_sum");
-#pragma omp parallel for schedule(static) firstprivate(region)
-  for (int oc = 0; oc < s.Cout; ++oc) {
-    const int ob = oc / VB, o = oc % VB, g = ob / NOC, b = ob % NOC;
-    const int nob = std::min(NOC, OB - g * NOC);
-    for (int ic = 0; ic < s.Cin; ++ic) {
-      const int ib = ic / CBW, c = ic % CBW;
+  const int NB = p.x.NB;
+#pragma omp parallel for collapse(3) schedule(static) firstprivate(region)
+  for (int g = 0; g < groups; ++g)
+    for (int ib = 0; ib < NB; ++ib)
       for (int k = 0; k < KK; ++k) {
-        float acc = 0.f;
-        for (int ch = 0; ch < p.chunks; ++ch) {
-          const int64_t t = (int64_t(g) * p.x.NB + ib) * p.chunks + ch;
-          acc += p.part[t * part_task + (int64_t(k) * CBW + c) * nob * VB + b * VB + o];
-        }
-        gw[(int64_t(oc) * s.Cin + ic) * KK + k] += acc;
+        const int nob = std::min(NOC, OB - g * NOC), cnt = std::min(CBW, s.Cin - ib * CBW);
+        const float* first = p.part + (int64_t(g) * NB + ib) * p.chunks * part_task + int64_t(k) * CBW * nob * VB;
+        for (int c = 0; c < cnt; ++c)
+          for (int b = 0; b < nob; ++b) {
+            float acc[16] = {};  // VB <= 16
+            for (int ch = 0; ch < p.chunks; ++ch) {
+              const float* run = first + ch * part_task + (int64_t(c) * nob + b) * VB;
+              for (int o = 0; o < VB; ++o) acc[o] += run[o];
+            }
+            const int oc0 = (g * NOC + b) * VB, ic = ib * CBW + c;
+            for (int o = 0; o < VB && oc0 + o < s.Cout; ++o) gw[(int64_t(oc0 + o) * s.Cin + ic) * KK + k] += acc[o];
+          }
       }
-    }
-  }
 }
 
+// sum of x[0..n): 32 float partial sums (a fixed order: the same bits for any thread count), added in double
+float sum_floats(const float* x, int64_t n);
 // gb (Cout) += sum over n and positions of gy
 void add_bias_grad(const Conv3dShape& s, const float* gy, float* gb);
 
