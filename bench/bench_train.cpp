@@ -9,10 +9,11 @@
 // measurement (tensor/profiler.h): table on stderr and in FILE-STAGE-bB.txt, trace in FILE-STAGE-bB.json.
 //
 // --precision bf16 times each step in fp32 and in bf16 (tensor/precision.h), fresh children in turn,
-// and prints the bf16 speed-up instead of the PyTorch columns.
+// and prints the bf16 speed-up instead of the PyTorch columns, in wall time and in CPU time.
 //
 // Internal mode (one measurement, one JSON line on stdout): --measure STAGE --batch B [--shards K]
 // [--no-overlap] [--bucket-mb MB], also under mpirun (bench/distributed.sh: 1 vs 2 ranks).
+#include <time.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -72,6 +73,14 @@ double peak_rss_mb() {  // VmHWM of this process
   return 0;
 }
 
+// CPU time of all this process's threads (user + system): on a shared, loaded machine it counts the
+// work of a step, not the time slices the step waited for.
+double process_cpu_seconds() {
+  timespec t;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
+}
+
 void measure(const BenchTrainOptions& o) {
   const genudc::PrecisionScope precision(o.precision.value_or(genudc::Precision::fp32));
   genudc::RunConfig cfg = genudc::load_run_config(resolve_config(o.config));
@@ -89,17 +98,21 @@ void measure(const BenchTrainOptions& o) {
   }
   runner.step();  // warm-up: allocator cache, first-touch
   if (genudc::profiler::on()) genudc::profiler::start();  // GENUDC_PROFILE: the timed steps only
-  std::vector<double> times;
+  std::vector<double> times, cpu_times;
   float loss = 0;
   for (int r = 0; r < o.repeats; ++r) {
     const auto t0 = std::chrono::steady_clock::now();
+    const double c0 = process_cpu_seconds();
     loss = runner.step();
+    cpu_times.push_back(process_cpu_seconds() - c0);
     times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
   }
   genudc::profiler::stop();  // cli/main.cpp writes the outputs
   std::sort(times.begin(), times.end());
+  std::sort(cpu_times.begin(), cpu_times.end());
   json j = {{"stage", o.measure},        {"batch", o.batch},
-            {"sec_per_step", times[times.size() / 2]}, {"peak_rss_mb", peak_rss_mb()},
+            {"sec_per_step", times[times.size() / 2]}, {"cpu_sec_per_step", cpu_times[cpu_times.size() / 2]},
+            {"peak_rss_mb", peak_rss_mb()},
             {"peak_live_tensor_mb", double(genudc::allocator_stats().peak_live_bytes) / (1 << 20)},
             {"params", runner.parameter_count()},       {"loss", loss},
             {"threads", genudc::num_threads()},         {"ranks", genudc::dist::size()},
@@ -143,7 +156,8 @@ void run_bench_bf16(const BenchTrainOptions& o, const std::string& cfg_path, con
   std::printf("genudc bench train --precision bf16: config %s (X = %d), %d threads, median of %d steps after 1 warm-up "
               "step, fp32 and bf16 children in turn\n",
               cfg_path.c_str(), cfg.model.resolution, threads, o.repeats);
-  std::printf("%-10s %5s %12s %12s %8s %11s %11s\n", "stage", "batch", "fp32 s", "bf16 s", "speed", "fp32 MiB", "bf16 MiB");
+  std::printf("%-10s %5s %12s %12s %8s %11s %11s %8s %11s %11s\n", "stage", "batch", "fp32 s", "bf16 s", "speed",
+              "fp32 cpu s", "bf16 cpu s", "cpu", "fp32 MiB", "bf16 MiB");
   json rows = json::array();
   for (const std::string& stage : std::vector<std::string>{"vae", "diffusion", "refiner"}) {
     if (stage == "refiner" && cfg.model.joint_fv) continue;
@@ -153,13 +167,14 @@ void run_bench_bf16(const BenchTrainOptions& o, const std::string& cfg_path, con
                             " --repeats " + std::to_string(o.repeats) + " --precision ";
     const json f = run_json("GENUDC_PROFILE= " + cmd + "fp32"), h = run_json("GENUDC_PROFILE= " + cmd + "bf16");
     if (f.is_null() || h.is_null()) throw std::runtime_error("measurement of " + stage + " failed");
-    const double sf = f["sec_per_step"], sh = h["sec_per_step"];
-    std::printf("%-10s %5d %12.4f %12.4f %7.2fx %11.0f %11.0f\n", stage.c_str(), b, sf, sh, sf / sh,
-                double(f["peak_rss_mb"]), double(h["peak_rss_mb"]));
+    const double sf = f["sec_per_step"], sh = h["sec_per_step"], cf = f["cpu_sec_per_step"], ch = h["cpu_sec_per_step"];
+    std::printf("%-10s %5d %12.4f %12.4f %7.2fx %11.4f %11.4f %7.2fx %11.0f %11.0f\n", stage.c_str(), b, sf, sh, sf / sh,
+                cf, ch, cf / ch, double(f["peak_rss_mb"]), double(h["peak_rss_mb"]));
     std::fflush(stdout);
     rows.push_back({{"stage", stage}, {"batch", b}, {"fp32", f}, {"bf16", h}, {"speed", sf / sh}});
   }
-  std::printf("speed = fp32 s / bf16 s (target >= 1.5)\n");
+  std::printf("speed = fp32 s / bf16 s (target >= 1.5); cpu = the same for the steps' CPU time, all threads (on a "
+              "loaded machine the steady figure)\n");
   if (!o.json_out.empty())
     genudc::write_file_atomic(o.json_out, genudc::json_text(json{{"config", cfg_path}, {"threads", threads},
                                                                   {"precision", "bf16"}, {"rows", rows}}, 2) + "\n");

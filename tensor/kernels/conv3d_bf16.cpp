@@ -16,6 +16,7 @@
 #include "conv3d.h"
 #include "conv3d_pack.h"
 #include "tensor/cpu.h"
+#include "tensor/profiler.h"
 
 namespace genudc {
 
@@ -28,6 +29,32 @@ constexpr int kVB = 16;  // AVX-512: 16 fp32 accumulators per vector, 16 bf16 pa
 bool bf16_accepts(const Conv3dShape& s) { return has_avx512_bf16() && simd_accepts(s) && !is_pointwise(s); }
 
 Bf16Pair* pairs_of(Workspace& ws) { return reinterpret_cast<Bf16Pair*>(ws.data); }
+
+// gb (Cout) += sum over n and positions of gy, in fp32 like add_bias_grad (conv3d_pack.h) but over
+// kLanes independent partial sums per (oc, n) that the compiler vectorises: add_bias_grad's single
+// running sum waits on each add's latency, and at the 16-channel layers of tiny-32 it cost 10-20 % of
+// a bf16 backward-weights call (perf, 1 thread). Fixed order: the bits do not depend on the threads.
+void bias_grad_lanes(const Conv3dShape& s, const float* gy, float* gb) {
+  constexpr int kLanes = 32;
+  const int64_t OS = int64_t(s.OD()) * s.OH() * s.OW();
+  const profiler::Region region("conv3d.bias_grad");
+#pragma omp parallel for schedule(static) firstprivate(region)
+  for (int oc = 0; oc < s.Cout; ++oc) {
+    double acc = 0.0;
+    for (int n = 0; n < s.N; ++n) {
+      const float* g = gy + (int64_t(n) * s.Cout + oc) * OS;
+      float lane[kLanes] = {};
+      int64_t i = 0;
+      for (; i + kLanes <= OS; i += kLanes)
+        for (int l = 0; l < kLanes; ++l) lane[l] += g[i + l];
+      float part = 0.f;
+      for (; i < OS; ++i) part += g[i];
+      for (float v : lane) part += v;
+      acc += part;
+    }
+    gb[oc] += float(acc);
+  }
+}
 
 void run_gather_bf16(const Conv3dShape& s, const float* src, bool transposed, const float* w, const float* bias,
                      float* dst) {
@@ -68,7 +95,7 @@ bool conv3d_bwd_weights_bf16(const Conv3dShape& s, const float* x, const float* 
   p.x = pack_grid_pairs_x(x, s.N, s.Cin, s.D, s.H, s.W, std::min(s.Cin, kVB), s.pad, 1, s.stride, s.W + 2 * s.pad, x_ws);
   p.gy = pack_grid_pairs_x(gy, s.N, s.Cout, s.OD(), s.OH(), s.OW(), kVB, 0, 2, 1, (s.OW() + 1) / 2, gy_ws);
   wgrad_with_parts(s, kVB, p, conv3d_wgrad_avx512bf16, gw);
-  if (gb) add_bias_grad(s, gy, gb);  // fp32: a sum, no products
+  if (gb) bias_grad_lanes(s, gy, gb);  // fp32: a sum, no products
   return true;
 }
 

@@ -1,7 +1,7 @@
 // bf16 GEMM driver (vdpbf16ps) for CPUs with AVX512-BF16: built with the AVX-512 flags plus
 // -mavx512bf16, run only where has_avx512_bf16() (bf16.h). C (M, N) = alpha * A @ B + beta * C on the
-// packed pairs of gemm_bf16_plan.h. Register tile: 12 rows x 32 columns (24 fp32 accumulators) over the
-// whole K; one task per (panel, row tile), panel-major, each C tile one owner, so the bits do not depend
+// packed pairs of gemm_bf16_plan.h. Register tile: up to 12 rows x 32 columns (24 fp32 accumulators) over
+// the whole K; one task per (panel, row tile), panel-major, each C tile one owner, so the bits do not depend
 // on the thread count. Same structure as the fp32 driver (gemm_simd.h).
 #include <immintrin.h>
 
@@ -55,12 +55,15 @@ void tile_rows(const GemmBf16Plan& p, int rows, int64_t i0, int64_t jp) {
 }  // namespace
 
 void gemm_avx512bf16(const GemmBf16Plan& p) {
+  // Row tiles of equal height (at most kMR): M = 16 gives 8 + 8 rows, not 12 + 4, which on a single
+  // panel (the pointwise conv3d's weight gradient: M = Cout, N = Cin) is the two threads' whole work.
   const int64_t panels = (p.N + kNR - 1) / kNR, row_tiles = (p.M + kMR - 1) / kMR;
+  const int64_t rows = (p.M + row_tiles - 1) / row_tiles;
   const profiler::Region region("gemm.bf16");
 #pragma omp parallel for schedule(guided) firstprivate(region)  // each C tile has one owner
   for (int64_t t = 0; t < panels * row_tiles; ++t) {
-    const int64_t jp = t / row_tiles, i0 = (t % row_tiles) * kMR;
-    tile_rows<kMR>(p, int(p.M - i0 < kMR ? p.M - i0 : kMR), i0, jp);
+    const int64_t jp = t / row_tiles, i0 = (t % row_tiles) * rows;
+    if (i0 < p.M) tile_rows<kMR>(p, int(p.M - i0 < rows ? p.M - i0 : rows), i0, jp);
   }
 }
 
