@@ -86,23 +86,25 @@ void wgrad_with_parts(const Conv3dShape& s, int VB, WgradPlanT<T>& p, Run run, f
   Workspace part_ws(part_task * tasks);
   p.part = part_ws.data;
   run(p);
-  // gw[oc][ic][k] += sum over chunks of part[(group, ib, chunk)][k][c][b * VB + o]
+  // gw[oc][ic][k] += sum over chunks of part[(group, ib, chunk)][k][c][b * VB + o], read in part's own
+  // order: per (group, ib, k) the chunks' rows of CBW x nob * VB floats side by side, so the loads
+  // stream instead of taking a cache line each (the (oc, ic, k) loop order did: at 64 -> 64 4^3 N = 8
+  // the sum cost 60 % of the bf16 backward-weights kernel). Each gw element is summed by one
+  // iteration, chunks in order, as in any loop order: the bits do not change with it.
   const profiler::Region region("conv3d.wgrad_sum");
+  const int64_t sums = int64_t(groups) * p.x.NB * KK;
 #pragma omp parallel for schedule(static) firstprivate(region)
-  for (int oc = 0; oc < s.Cout; ++oc) {
-    const int ob = oc / VB, o = oc % VB, g = ob / NOC, b = ob % NOC;
-    const int nob = std::min(NOC, OB - g * NOC);
-    for (int ic = 0; ic < s.Cin; ++ic) {
-      const int ib = ic / CBW, c = ic % CBW;
-      for (int k = 0; k < KK; ++k) {
+  for (int64_t i = 0; i < sums; ++i) {
+    const int k = int(i % KK), ib = int((i / KK) % p.x.NB), g = int(i / (int64_t(KK) * p.x.NB));
+    const int nob = std::min(NOC, OB - g * NOC), oc0 = g * NOC * VB, ic0 = ib * CBW;
+    const int n_oc = std::min(nob * VB, s.Cout - oc0), n_ic = std::min(CBW, s.Cin - ic0);
+    const float* t = p.part + (int64_t(g) * p.x.NB + ib) * p.chunks * part_task + int64_t(k) * CBW * nob * VB;
+    for (int c = 0; c < n_ic; ++c)
+      for (int bo = 0; bo < n_oc; ++bo) {  // bo = b * VB + o: output channel oc0 + bo
         float acc = 0.f;
-        for (int ch = 0; ch < p.chunks; ++ch) {
-          const int64_t t = (int64_t(g) * p.x.NB + ib) * p.chunks + ch;
-          acc += p.part[t * part_task + (int64_t(k) * CBW + c) * nob * VB + b * VB + o];
-        }
-        gw[(int64_t(oc) * s.Cin + ic) * KK + k] += acc;
+        for (int ch = 0; ch < p.chunks; ++ch) acc += t[ch * part_task + int64_t(c) * nob * VB + bo];
+        gw[(int64_t(oc0 + bo) * s.Cin + ic0 + c) * KK + k] += acc;
       }
-    }
   }
 }
 
