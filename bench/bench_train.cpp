@@ -168,8 +168,8 @@ void run_bench_bf16(const BenchTrainOptions& o, const std::string& cfg_path, con
     const json f = run_json("GENUDC_PROFILE= " + cmd + "fp32"), h = run_json("GENUDC_PROFILE= " + cmd + "bf16");
     if (f.is_null() || h.is_null()) throw std::runtime_error("measurement of " + stage + " failed");
     const double sf = f["sec_per_step"], sh = h["sec_per_step"], cf = f["cpu_sec_per_step"], ch = h["cpu_sec_per_step"];
-    std::printf("%-10s %5d %12.4f %12.4f %7.2fx %11.4f %11.4f %7.2fx %11.0f %11.0f\n", stage.c_str(), b, sf, sh, sf / sh,
-                cf, ch, cf / ch, double(f["peak_rss_mb"]), double(h["peak_rss_mb"]));
+    std::printf("%-10s %5d %12.4f %12.4f %7.2fx %11.4f %11.4f %7.2fx %11.0f %11.0f\n", stage.c_str(), b, sf, sh,
+                sf / sh, cf, ch, cf / ch, double(f["peak_rss_mb"]), double(h["peak_rss_mb"]));
     std::fflush(stdout);
     rows.push_back({{"stage", stage}, {"batch", b}, {"fp32", f}, {"bf16", h}, {"speed", sf / sh}});
   }
