@@ -32,8 +32,9 @@ Bf16Pair* pairs_of(Workspace& ws) { return reinterpret_cast<Bf16Pair*>(ws.data);
 
 // gb (Cout) += sum over n and positions of gy, in fp32 like add_bias_grad (conv3d_pack.h) but over
 // kLanes independent partial sums per (oc, n) that the compiler vectorises: add_bias_grad's single
-// running sum waits on each add's latency, and at the 16-channel layers of tiny-32 it cost 10-20 % of
-// a bf16 backward-weights call (perf, 1 thread). Fixed order: the bits do not depend on the threads.
+// running sum waits on each add's latency, and at the 16-channel layers of tiny-32 it cost about
+// 10 % of a bf16 backward-weights call (perf, 1 thread). Fixed order: the bits do not depend on the
+// threads.
 void bias_grad_lanes(const Conv3dShape& s, const float* gy, float* gb) {
   constexpr int kLanes = 32;
   const int64_t OS = int64_t(s.OD()) * s.OH() * s.OW();
