@@ -5,6 +5,7 @@
 #include <immintrin.h>
 
 #include "tensor/cpu.h"
+#include "transpose8.h"
 
 namespace genudc {
 
@@ -43,6 +44,17 @@ void bf16_pairs(const float* lo, const float* hi, int64_t n, uint32_t* dst) {
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst + i), _mm256_or_si256(round8(load8(lo + i)), h));
   }
   for (; i < n; ++i) dst[i] = bf16_pair(lo[i], hi ? hi[i] : 0.f);
+}
+
+void bf16_pairs_8x8_transposed(const float* src, int64_t ld, uint32_t* dst, int64_t ldd) {
+  __m256 r[8];
+  for (int i = 0; i < 8; ++i) {  // row i: 16 floats -> 16 bf16 in order = 8 pairs (k even in the low half)
+    const __m256i a = round8(load8(src + i * ld)), b = round8(load8(src + i * ld + 8));
+    r[i] = _mm256_castsi256_ps(_mm256_permute4x64_epi64(_mm256_packus_epi32(a, b), 0xD8));
+  }
+  transpose8x8(r);  // r[kk]: pair kk of the 8 rows
+  for (int kk = 0; kk < 8; ++kk)
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst + kk * ldd), _mm256_castps_si256(r[kk]));
 }
 
 }  // namespace genudc

@@ -37,5 +37,9 @@ inline uint32_t bf16_pair(float lo, float hi) { return uint32_t(bf16_from_float(
 // dst[i] = bf16_from_float(src[i]), and dst[i] = bf16_pair(lo[i], hi ? hi[i] : 0) for i < n.
 void bf16_from_float(const float* src, int64_t n, uint16_t* dst);
 void bf16_pairs(const float* lo, const float* hi, int64_t n, uint32_t* dst);
+// An 8 x 8 block of pairs along rows, stored transposed: dst[kk * ldd + i] =
+// bf16_pair(src[i * ld + 2 kk], src[i * ld + 2 kk + 1]) for i, kk < 8 (8 rows of 16 floats: the bf16
+// GEMM's transposed B), same bits.
+void bf16_pairs_8x8_transposed(const float* src, int64_t ld, uint32_t* dst, int64_t ldd);
 
 }  // namespace genudc
