@@ -16,6 +16,7 @@
 #include "conv3d.h"
 #include "conv3d_pack.h"
 #include "tensor/cpu.h"
+#include "tensor/profiler.h"
 
 namespace genudc {
 
