@@ -54,6 +54,16 @@ inline const std::vector<ConvCase>& bench_conv3d_shapes() {
       {"conv3d_k1_128-64_16^3", {1, 128, 64, 16, 16, 16, 1, 1, 0}, false},
       {"conv3d_64-64_4^3_n8", {8, 64, 64, 4, 4, 4, 3, 1, 1}, false},  // the diffusion U-Net's inner latent level
       {"upsample_conv3d_64-64_16^3", {1, 64, 64, 32, 32, 32, 3, 1, 1}, true},
+      // the tiny-32 preset's convs at its batches (VAE and refiner 4, diffusion 8): 16 channels at 32^3
+      // (one AVX-512 block of outputs), 32 at 16^3 and 8^3, the 16 <-> 32 transitions, the 16 -> 3 output
+      {"conv3d_16-16_32^3_n4", {4, 16, 16, 32, 32, 32, 3, 1, 1}, false},
+      {"conv3d_s2_16-16_32^3_n4", {4, 16, 16, 32, 32, 32, 3, 2, 1}, false},
+      {"conv3d_32-16_32^3_n4", {4, 32, 16, 32, 32, 32, 3, 1, 1}, false},
+      {"conv3d_16-3_32^3_n4", {4, 16, 3, 32, 32, 32, 3, 1, 1}, false},
+      {"conv3d_16-32_16^3_n4", {4, 16, 32, 16, 16, 16, 3, 1, 1}, false},
+      {"conv3d_32-32_16^3_n4", {4, 32, 32, 16, 16, 16, 3, 1, 1}, false},
+      {"conv3d_32-32_8^3_n4", {4, 32, 32, 8, 8, 8, 3, 1, 1}, false},
+      {"conv3d_32-32_8^3_n8", {8, 32, 32, 8, 8, 8, 3, 1, 1}, false},
   };
   return v;
 }

@@ -8,6 +8,8 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <cstdlib>
+#include <type_traits>
 #include <xsimd/xsimd.hpp>
 
 #include "conv3d_plan.h"
@@ -53,6 +55,13 @@ struct Conv3dSimd {
 
   // Items of a full source block (VB channels): the block width of every layer with C >= VB.
   static constexpr int kFullCbw = VB / Ops::kChannelsPerItem;
+  // The kw-fused tiles (gather_tile_kw, wgrad_tile_kw): fp32 on AVX-512, whose 32 registers hold their
+  // 3 weight (or gradient) vectors per output block beside the accumulators.
+  static constexpr bool kKwFusion = std::is_same_v<T, float> && VB == 16;
+  static bool kw_on() {  // TEMP A/B switch
+    static const bool on = !std::getenv("GENUDC_CONV_KW") || std::getenv("GENUDC_CONV_KW")[0] != '0';
+    return on;
+  }
 
   // One register tile over one source block and a group of taps (one kd): acc[j][b] (VB outputs of
   // block b at position j) = sum over taps and channel items of src[j * jstep + c] * w[b][c], added
@@ -85,11 +94,55 @@ struct Conv3dSimd {
       for (int b = 0; b < NOC; ++b) acc[j][b].store_aligned(out + (j * NOC + b) * VB);
   }
 
+  // The tile of gather_tile for stride-1 rows of a 3-wide kernel, the three kw taps of each kh fused:
+  // the taps come in triples of consecutive source offsets (src_off[3m] + s * CB, weights w_off[3m + s],
+  // s = 0, 1, 2), so source position q of a triple feeds destination positions q - s through the weights
+  // of shift s, and one broadcast serves three multiply-adds: per channel item 3 * NOC weight loads and
+  // UR + 2 broadcasts for 3 * UR * NOC multiply-adds, instead of NOC loads and UR broadcasts for UR * NOC
+  // (with NOC = 1, the 16-channel layers, about one load per multiply-add). CB: items per position.
+  template <int UR, int NOC, int CB>
+  static void gather_tile_kw(const T* xs0, const T* ws0, int64_t w_ob, int ntaps, const int64_t* src_off,
+                             const int64_t* w_off, bool first, float* out) {
+    B acc[UR][NOC];
+    for (int j = 0; j < UR; ++j)
+      for (int b = 0; b < NOC; ++b) acc[j][b] = first ? B(0.f) : B::load_aligned(out + (j * NOC + b) * VB);
+    for (int m = 0; m < ntaps; m += 3) {
+      const T* xs = xs0 + src_off[m];
+      const T* ws = ws0 + w_off[m];
+      const int64_t w_shift[3] = {0, w_off[m + 1] - w_off[m], w_off[m + 2] - w_off[m]};
+#pragma GCC unroll 4
+      for (int c = 0; c < CB; ++c) {
+        V w_oc[3][NOC];
+        for (int sh = 0; sh < 3; ++sh)
+          for (int b = 0; b < NOC; ++b) w_oc[sh][b] = Ops::load(ws + w_shift[sh] + b * w_ob + c * VB);
+#pragma GCC unroll 32
+        for (int q = 0; q < UR + 2; ++q) {
+          const V x_bcast = Ops::bcast(xs + q * CB + c);
+#pragma GCC unroll 3
+          for (int sh = 0; sh < 3; ++sh) {
+            const int j = q - sh;
+            if (j < 0 || j >= UR) continue;
+            for (int b = 0; b < NOC; ++b) acc[j][b] = Ops::madd(x_bcast, w_oc[sh][b], acc[j][b]);
+          }
+        }
+      }
+    }
+    for (int j = 0; j < UR; ++j)
+      for (int b = 0; b < NOC; ++b) acc[j][b].store_aligned(out + (j * NOC + b) * VB);
+  }
+
   // gather_tile with the block width and source step fixed at compile time where they are the full
-  // block's (every layer with C >= VB), else the generic tile.
+  // block's (every layer with C >= VB), else the generic tile; `kw_triples`: the taps come in triples
+  // for gather_tile_kw (stride-1 rows, fp32 on AVX-512).
   template <int UR, int NOC>
   static void gather_tile_any(const T* xs0, const T* ws0, int64_t w_ob, int CBW, int ntaps, const int64_t* src_off,
-                              const int64_t* w_off, int64_t jstep, bool first, float* out) {
+                              const int64_t* w_off, int64_t jstep, bool first, float* out, bool kw_triples) {
+    if constexpr (kKwFusion && NOC == 1) {
+      if (kw_triples && CBW == kFullCbw && jstep == kFullCbw)
+        return gather_tile_kw<UR, NOC, kFullCbw>(xs0, ws0, w_ob, ntaps, src_off, w_off, first, out);
+      if (kw_triples && CBW == kFullCbw / 2 && jstep == kFullCbw / 2)
+        return gather_tile_kw<UR, NOC, kFullCbw / 2>(xs0, ws0, w_ob, ntaps, src_off, w_off, first, out);
+    }
     if (CBW == kFullCbw && jstep == kFullCbw)
       gather_tile<UR, NOC, kFullCbw, 1>(xs0, ws0, w_ob, CBW, ntaps, src_off, w_off, jstep, first, out);
     else if (CBW == kFullCbw && jstep == 2 * kFullCbw)
@@ -144,6 +197,11 @@ struct Conv3dSimd {
         if (ntaps > group_begin[ngroups]) ++ngroups;
       }
       group_begin[ngroups] = ntaps;
+      // stride 1, K = 3: every kd group holds whole (kh) triples of kw taps; ordered by source offset
+      // (backward-data's run backwards) they feed gather_tile_kw
+      const bool kw_triples = kKwFusion && kw_on() && K == 3 && s == 1;
+      if (kw_triples && p.transposed)
+        for (int t = 0; t < ntaps; t += 3) std::swap(src_off[t], src_off[t + 2]), std::swap(w_off[t], w_off[t + 2]);
       if (ntaps == 0) {  // no tap reaches these rows (bwd_data, stride 2): the contribution is zero
         for (int64_t i = 0; i < nrows * buf_row; ++i) rowbuf[i] = 0.f;
       }
@@ -154,7 +212,7 @@ struct Conv3dSimd {
             for (int x0 = 0; x0 < npos; x0 += UR)
               gather_tile_any<UR, NOC>(src_n + sb * src_block + r * src_row + x0 * jstep, w + sb * w_block, w_ob, CBW,
                                        nt, src_off + t0, w_off + t0, jstep, sb == 0 && g == 0,
-                                       rowbuf + r * buf_row + x0 * NOC * VB);
+                                       rowbuf + r * buf_row + x0 * NOC * VB, kw_triples);
         }
       for (int r = 0; r < nrows; ++r) store_row<NOC>(p, n, ob0, z, y + r, cls, npos, rowbuf + r * buf_row);
     }
@@ -297,6 +355,47 @@ struct Conv3dSimd {
       for (int b = 0; b < NOC; ++b) acc[i][b].store_aligned(part + i * pstride + b * VB);
   }
 
+  // wgrad_tile for the three kw taps of one (kd, kh) at stride 1, fused: x position q of a row feeds
+  // the taps kw = s through gy[q - s], so each broadcast of x serves 3 * NOC multiply-adds (3 gy vectors
+  // per block kept in registers, sliding along the row). part[s] of tap kw = s is `tstride` floats after
+  // part[0]. Needs OW >= 2 (the head and tail steps below).
+  template <int ICT, int NOC>
+  static void wgrad_tile_kw(const T* xs, int64_t xstep, const int64_t* x_row, const T* gys, int64_t gy_ob,
+                            int64_t gy_row, int rows, int OW, float* part, int64_t pstride, int64_t tstride) {
+    B acc[3][ICT][NOC];
+    for (int sh = 0; sh < 3; ++sh)
+      for (int i = 0; i < ICT; ++i)
+        for (int b = 0; b < NOC; ++b) acc[sh][i][b] = B::load_aligned(part + sh * tstride + i * pstride + b * VB);
+    for (int r = 0; r < rows; ++r) {
+      const T* xr = xs + x_row[r];
+      const T* gr = gys + r * gy_row;
+      V g[3][NOC];  // g[s]: gy at position q - s
+      // x position q against the taps s in [LO, HI] (those with 0 <= q - s < OW)
+      auto step = [&](int q, auto lo, auto hi, bool load) {
+        for (int sh = 2; sh > 0; --sh)
+          for (int b = 0; b < NOC; ++b) g[sh][b] = g[sh - 1][b];
+        if (load)
+          for (int b = 0; b < NOC; ++b) g[0][b] = Ops::load(gr + b * gy_ob + q * VB);
+        for (int i = 0; i < ICT; ++i) {
+          const V x_bcast = Ops::bcast(xr + q * xstep + i);
+          for (int sh = decltype(lo)::value; sh <= decltype(hi)::value; ++sh)
+            for (int b = 0; b < NOC; ++b) acc[sh][i][b] = Ops::madd(x_bcast, g[sh][b], acc[sh][i][b]);
+        }
+      };
+      using S0 = std::integral_constant<int, 0>;
+      using S1 = std::integral_constant<int, 1>;
+      using S2 = std::integral_constant<int, 2>;
+      step(0, S0{}, S0{}, true);
+      step(1, S0{}, S1{}, true);
+      for (int q = 2; q < OW; ++q) step(q, S0{}, S2{}, true);
+      step(OW, S1{}, S2{}, false);
+      step(OW + 1, S2{}, S2{}, false);
+    }
+    for (int sh = 0; sh < 3; ++sh)
+      for (int i = 0; i < ICT; ++i)
+        for (int b = 0; b < NOC; ++b) acc[sh][i][b].store_aligned(part + sh * tstride + i * pstride + b * VB);
+  }
+
   struct WgradRows {  // the operands of one wgrad_channels call
     const T* xs;
     int64_t xstep;
@@ -305,6 +404,27 @@ struct Conv3dSimd {
     int64_t gy_ob, gy_row;
     int rows, OW;
   };
+
+  // wgrad_tile_kw over cnt input channels, 8 at a time (24 accumulators), one output block.
+  static void wgrad_channels_kw(int cnt, const WgradRows& a, float* part, int64_t pstride, int64_t tstride) {
+    for (int ic0 = 0; ic0 < cnt; ic0 += 8) {
+      const T* x = a.xs + ic0;
+      float* pt = part + ic0 * pstride;
+#define GENUDC_WGRAD_KW(n) \
+  wgrad_tile_kw<n, 1>(x, a.xstep, a.x_row, a.gys, a.gy_ob, a.gy_row, a.rows, a.OW, pt, pstride, tstride)
+      switch (cnt - ic0 < 8 ? cnt - ic0 : 8) {
+        case 1: GENUDC_WGRAD_KW(1); break;
+        case 2: GENUDC_WGRAD_KW(2); break;
+        case 3: GENUDC_WGRAD_KW(3); break;
+        case 4: GENUDC_WGRAD_KW(4); break;
+        case 5: GENUDC_WGRAD_KW(5); break;
+        case 6: GENUDC_WGRAD_KW(6); break;
+        case 7: GENUDC_WGRAD_KW(7); break;
+        default: GENUDC_WGRAD_KW(8); break;
+      }
+#undef GENUDC_WGRAD_KW
+    }
+  }
 
   template <int NOC>
   static void wgrad_channels(int cnt, const WgradRows& a, float* part, int64_t pstride) {
@@ -358,6 +478,7 @@ struct Conv3dSimd {
         }
         const T* gys = p.gy.data + n * p.gy.batch() + ob0 * p.gy.block() + r_n * OW * VB;
         const T* x_nb = p.x.data + n * p.x.batch() + ib * p.x.block();
+        const bool kw_fused = kKwFusion && kw_on() && K == 3 && p.stride == 1 && OW >= 2;
         for (int kd = 0; kd < K; ++kd)
           for (int kh = 0; kh < K; ++kh)
             for (int kw = 0; kw < K; ++kw) {
@@ -371,6 +492,10 @@ struct Conv3dSimd {
                                 rows,
                                 OW};
               float* pt = part + int64_t(tap) * CBW * pstride;
+              if (kw_fused && nob == 1) {  // the three kw taps at once
+                wgrad_channels_kw(CBW, a, pt, pstride, int64_t(CBW) * pstride);
+                break;
+              }
               if (nob == NOC)
                 wgrad_channels<NOC>(CBW, a, pt, pstride);
               else
