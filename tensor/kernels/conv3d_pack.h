@@ -86,22 +86,27 @@ void wgrad_with_parts(const Conv3dShape& s, int VB, WgradPlanT<T>& p, Run run, f
   Workspace part_ws(part_task * tasks);
   p.part = part_ws.data;
   run(p);
-  // gw[oc][ic][k] += sum over chunks of part[(group, ib, chunk)][k][c][b * VB + o]
+  // gw[oc][ic][k] += sum over chunks (in order) of part[(group, ib, chunk)][k][c][ol], ol = b * VB + o.
+  // Parallel over (group, ib, c): each item owns the gw entries of one input channel and output group
+  // and sums its chunks' rows of nob * VB outputs as vectors (part's contiguous axis), then adds them
+  // to gw's 27-tap runs; the (oc, ic, k) order before read one float per cache line (35 % of
+  // backward-weights at 8^3). Same order over chunks, so the same bits.
+  const int64_t items = int64_t(groups) * p.x.NB * CBW;
   const profiler::Region region("conv3d.wgrad_sum");
 #pragma omp parallel for schedule(static) firstprivate(region)
-  for (int oc = 0; oc < s.Cout; ++oc) {
-    const int ob = oc / VB, o = oc % VB, g = ob / NOC, b = ob % NOC;
-    const int nob = std::min(NOC, OB - g * NOC);
-    for (int ic = 0; ic < s.Cin; ++ic) {
-      const int ib = ic / CBW, c = ic % CBW;
-      for (int k = 0; k < KK; ++k) {
-        float acc = 0.f;
-        for (int ch = 0; ch < p.chunks; ++ch) {
-          const int64_t t = (int64_t(g) * p.x.NB + ib) * p.chunks + ch;
-          acc += p.part[t * part_task + (int64_t(k) * CBW + c) * nob * VB + b * VB + o];
-        }
-        gw[(int64_t(oc) * s.Cin + ic) * KK + k] += acc;
-      }
+  for (int64_t it = 0; it < items; ++it) {
+    const int c = int(it % CBW), ib = int(it / CBW % p.x.NB), g = int(it / (int64_t(CBW) * p.x.NB));
+    const int ic = ib * CBW + c, nob = std::min(NOC, OB - g * NOC), nol = nob * VB;
+    if (ic >= s.Cin) continue;
+    const float* part0 = p.part + (int64_t(g) * p.x.NB + ib) * p.chunks * part_task + int64_t(c) * nol;
+    const int nout = std::min(nol, s.Cout - g * NOC * VB);  // real output channels of the group
+    float sum[NOC * 16];
+    for (int k = 0; k < KK; ++k) {
+      const float* pk = part0 + int64_t(k) * CBW * nol;
+      for (int ol = 0; ol < nol; ++ol) sum[ol] = 0.f;
+      for (int ch = 0; ch < p.chunks; ++ch)
+        for (int ol = 0; ol < nol; ++ol) sum[ol] += pk[ch * part_task + ol];
+      for (int ol = 0; ol < nout; ++ol) gw[(int64_t(g * NOC * VB + ol) * s.Cin + ic) * KK + k] += sum[ol];
     }
   }
 }
