@@ -96,6 +96,15 @@ TEST_CASE("kernels conv3d: rows of at most 4 positions (the short-row tiles) wit
   check_conv3d(isas_here(), Conv3dShape{1, 64, 64, 4, 4, 4, 3, 1, 0}, rng);   // no padding: rows of 2 / full conv rows
 }
 
+TEST_CASE("kernels conv3d: at most 4 output channels (forward with positions per vector), tails and padding",
+          "[kernels][conv3d]") {
+  Rng rng(8);
+  check_conv3d(isas_here(), Conv3dShape{2, 5, 3, 5, 11, 19, 3, 1, 1}, rng);   // 11 rows: a group of 8 and a tail of 3
+  check_conv3d(isas_here(), Conv3dShape{1, 16, 1, 4, 9, 17, 3, 1, 0}, rng);   // no padding: 7 x 15 outputs per plane
+  check_conv3d(isas_here(), Conv3dShape{1, 3, 4, 3, 7, 33, 3, 1, 1}, rng);    // 4 outputs (6-row groups), 3 vectors
+  check_conv3d(isas_here(), Conv3dShape{1, 17, 2, 6, 6, 6, 3, 1, 1}, rng);    // rows shorter than a vector
+}
+
 TEST_CASE("kernels conv3d: every shape genudc bench ops measures, at its test size", "[kernels][conv3d]") {
   Rng rng(6);
   for (const ConvCase& c : bench_conv3d_shapes()) {

@@ -5,5 +5,6 @@ namespace genudc::conv3d_detail {
 
 void conv3d_gather_avx512(const GatherPlan& p) { Conv3dSimd<xsimd::avx512bw>::gather(p); }
 void conv3d_wgrad_avx512(const WgradPlan& p) { Conv3dSimd<xsimd::avx512bw>::wgrad(p); }
+void conv3d_small_out_avx512(const SmallOutPlan& p) { Conv3dSimd<xsimd::avx512bw>::small_out(p); }
 
 }  // namespace genudc::conv3d_detail

@@ -5,6 +5,8 @@
 
 #include <algorithm>
 #include <cstring>
+#include <cstdio>
+#include <cstdlib>
 
 #include "conv3d.h"
 #include "conv3d_pack.h"
@@ -35,6 +37,20 @@ void run_gather(const Conv3dShape& s, bool avx512, const float* src, bool transp
     conv3d_gather_avx512(p);
   else
     conv3d_gather_avx2(p);
+}
+
+// Forward with at most kSmallOut output channels (stride 1, K = 3, AVX-512): positions per vector
+// (SmallOutPlan, conv3d_plan.h) instead of output channels.
+bool small_out_accepts(Isa isa, const Conv3dShape& s) {
+  static const bool on = !std::getenv("GENUDC_CONV_SMALLOUT") || std::getenv("GENUDC_CONV_SMALLOUT")[0] != '0';  // TEMP A/B
+  return on && isa == Isa::avx512 && s.Cout <= kSmallOut && s.K == 3 && s.stride == 1;
+}
+void run_small_out(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y) {
+  SmallOutPlan p;
+  Workspace src_ws(0);
+  p.src = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, 1, s.pad, src_ws);
+  p.w = w, p.bias = b, p.y = y, p.Cout = s.Cout, p.OD = s.OD(), p.OH = s.OH(), p.OW = s.OW();
+  conv3d_small_out_avx512(p);
 }
 
 // One GEMM of the pointwise shape (alpha 1): in bf16 (gemm_bf16) when asked for and the CPU has it, else
@@ -87,6 +103,8 @@ bool conv3d_fwd_simd(Isa isa, const Conv3dShape& s, const float* x, const float*
   if (!simd_accepts(s)) return false;
   if (is_pointwise(s))
     pointwise_fwd(isa, Precision::fp32, s, x, w, b, y);
+  else if (small_out_accepts(isa, s))
+    run_small_out(s, x, w, b, y);
   else
     run_gather(s, isa == Isa::avx512, x, false, w, b, y);
   return true;
@@ -121,6 +139,7 @@ bool pointwise_bf16(Precision prec, const Conv3dShape& s) {
 }
 }  // namespace
 void conv3d_fwd(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y, Precision prec) {
+  if (std::getenv("GENUDC_CONV_LOG")) std::fprintf(stderr, "CONVLOG n%d %d-%d %dx%dx%d k%d s%d p%d\n", s.N, s.Cin, s.Cout, s.D, s.H, s.W, s.K, s.stride, s.pad);  // TEMP
   const SerialIfSmall serial(s.flops());
   if (pointwise_bf16(prec, s)) return pointwise_fwd(best_isa(), prec, s, x, w, b, y);
   if (prec == Precision::bf16 && conv3d_fwd_bf16(s, x, w, b, y)) return;

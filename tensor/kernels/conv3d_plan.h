@@ -73,6 +73,21 @@ inline int64_t gather_row_floats(bool avx512, int DX) {
   return int64_t(kMaxRowsPerPass) * (DX + 16) * kGatherNocShort * vector_floats(avx512);
 }
 
+// Forward of a layer with at most kSmallOut output channels (the 16 -> 3 output conv), stride 1, K = 3:
+// a channel-blocked tile would fill kSmallOut of VB lanes, so this one runs VB output positions per
+// vector instead: y (N, Cout, OD, OH, OW) = sum over c and taps of w[o][c][tap] * src[n][c][...], with
+// src the input packed one channel per block (CBW = 1: NCDHW with pad zero cells per side) and w as
+// given, (Cout, Cin, 27).
+constexpr int kSmallOut = 4;
+struct SmallOutPlan {
+  BlockedGrid src;  // (N, Cin, D + 2p, H + 2p, W + 2p, 1)
+  const float* w = nullptr;
+  const float* bias = nullptr;  // (Cout) or null
+  float* y = nullptr;
+  int Cout = 0, OD = 0, OH = 0, OW = 0;
+};
+void conv3d_small_out_avx512(const SmallOutPlan& p);
+
 void conv3d_gather_avx512(const GatherPlan& p);
 void conv3d_gather_avx2(const GatherPlan& p);
 void conv3d_wgrad_avx512(const WgradPlan& p);

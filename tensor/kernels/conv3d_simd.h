@@ -330,6 +330,98 @@ struct Conv3dSimd {
     }
   }
 
+  // SmallOutPlan (conv3d_plan.h): CO output channels x R rows x VB positions per tile, R * CO <= 24
+  // accumulators; per (input channel, tap) R unaligned source loads and CO weight broadcasts feed
+  // R * CO multiply-adds.
+  template <int CO, int R>
+  static void small_out_rows(const SmallOutPlan& p, int n, int z, int y0) {
+    const BlockedGrid& g = p.src;
+    const int Cin = g.NB;
+    const int64_t plane = int64_t(g.Y) * g.X;
+    for (int x0 = 0; x0 < p.OW; x0 += VB) {
+      B acc[CO][R];
+#pragma GCC unroll 4
+      for (int o = 0; o < CO; ++o)
+#pragma GCC unroll 8
+        for (int r = 0; r < R; ++r) acc[o][r] = B(0.f);
+      for (int c = 0; c < Cin; ++c) {
+        const float* xc = g.data + ((int64_t(n) * Cin + c) * g.Z + z) * plane + int64_t(y0) * g.X + x0;
+        const float* wc = p.w + int64_t(c) * 27;
+        for (int kd = 0; kd < 3; ++kd)
+          for (int kh = 0; kh < 3; ++kh)
+#pragma GCC unroll 3
+            for (int kw = 0; kw < 3; ++kw) {
+              const int tap = (kd * 3 + kh) * 3 + kw;
+              B wb[CO];
+#pragma GCC unroll 4
+              for (int o = 0; o < CO; ++o) wb[o] = B(wc[int64_t(o) * Cin * 27 + tap]);
+              const float* xt = xc + kd * plane + kh * g.X + kw;
+#pragma GCC unroll 8
+              for (int r = 0; r < R; ++r) {
+                const B xv = B::load_unaligned(xt + int64_t(r) * g.X);
+#pragma GCC unroll 4
+                for (int o = 0; o < CO; ++o) acc[o][r] = xsimd::fma(xv, wb[o], acc[o][r]);
+              }
+            }
+      }
+      const int cnt = std::min(VB, p.OW - x0);
+#pragma GCC unroll 4
+      for (int o = 0; o < CO; ++o) {
+        const float bias = p.bias ? p.bias[o] : 0.f;
+#pragma GCC unroll 8
+        for (int r = 0; r < R; ++r) {
+          float* d = p.y + ((int64_t(n) * p.Cout + o) * p.OD + z) * p.OH * p.OW + int64_t(y0 + r) * p.OW + x0;
+          const B v = acc[o][r] + B(bias);
+          if (cnt == VB) {
+            v.store_unaligned(d);
+          } else {
+            alignas(64) float t[VB];
+            v.store_aligned(t);
+            std::copy(t, t + cnt, d);
+          }
+        }
+      }
+    }
+  }
+
+  // small_out_rows for the nr (<= 8) rows from y0, the row count a template argument (registers).
+  template <int CO>
+  static void small_out_some_rows(const SmallOutPlan& p, int n, int z, int y0, int nr) {
+    switch (nr) {
+      case 1: return small_out_rows<CO, 1>(p, n, z, y0);
+      case 2: return small_out_rows<CO, 2>(p, n, z, y0);
+      case 3: return small_out_rows<CO, 3>(p, n, z, y0);
+      case 4: return small_out_rows<CO, 4>(p, n, z, y0);
+      case 5: return small_out_rows<CO, 5>(p, n, z, y0);
+      case 6: return small_out_rows<CO, 6>(p, n, z, y0);
+      case 7: if constexpr (CO <= 3) return small_out_rows<CO, 7>(p, n, z, y0); break;
+      default: if constexpr (CO <= 3) return small_out_rows<CO, 8>(p, n, z, y0); break;
+    }
+  }
+
+  // Parallel over (n, z, group of R rows); each task owns its rows.
+  template <int CO>
+  static void small_out_co(const SmallOutPlan& p) {
+    constexpr int R = CO <= 3 ? 8 : 6;
+    const int ygroups = (p.OH + R - 1) / R;
+    const int64_t tasks = int64_t(p.src.N) * p.OD * ygroups;
+    const profiler::Region region("conv3d.small_out");
+#pragma omp parallel for schedule(dynamic) firstprivate(region)
+    for (int64_t t = 0; t < tasks; ++t) {
+      const int yg = int(t % ygroups), z = int(t / ygroups % p.OD), n = int(t / (int64_t(ygroups) * p.OD));
+      small_out_some_rows<CO>(p, n, z, yg * R, std::min(R, p.OH - yg * R));
+    }
+  }
+
+  static void small_out(const SmallOutPlan& p) {
+    switch (p.Cout) {
+      case 1: return small_out_co<1>(p);
+      case 2: return small_out_co<2>(p);
+      case 3: return small_out_co<3>(p);
+      default: return small_out_co<4>(p);
+    }
+  }
+
   // Backward-weights tile: part[i][b] (VB outputs) += sum over `rows` output rows and gy items ow of
   // x[x_row[r] + ow * xstep + i] * gy[b][r * gy_row + ow]. part rows are `pstride` floats apart (one
   // row per input channel). Several output rows per call amortise the accumulator loads and stores.
