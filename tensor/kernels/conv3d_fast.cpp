@@ -53,6 +53,19 @@ void run_small_out(const Conv3dShape& s, const float* x, const float* w, const f
   conv3d_small_out_avx512(p);
 }
 
+// Backward-weights of the same shapes (rows of at least 2 outputs), SmallOutWgradPlan.
+void small_out_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw) {
+  SmallOutWgradPlan p;
+  Workspace x_ws(0);
+  p.x = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, 16, s.pad, x_ws);
+  p.gy = gy, p.Cin = s.Cin, p.Cout = s.Cout, p.OD = s.OD(), p.OH = s.OH(), p.OW = s.OW();
+  const int64_t rows = int64_t(s.N) * p.OD * p.OH;
+  p.chunks = int(std::min<int64_t>(rows, std::max(1, (16 + p.x.NB - 1) / p.x.NB)));
+  Workspace part_ws(int64_t(p.x.NB) * p.chunks * 27 * s.Cout * 16);
+  p.part = part_ws.data;
+  conv3d_small_out_wgrad_avx512(p, gw);
+}
+
 // One GEMM of the pointwise shape (alpha 1): in bf16 (gemm_bf16) when asked for and the CPU has it, else
 // the ISA's fp32 one.
 void pointwise_gemm(Isa isa, Precision prec, bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K,
@@ -123,6 +136,8 @@ bool conv3d_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, cons
   if (!simd_accepts(s)) return false;
   if (is_pointwise(s)) {
     pointwise_bwd_weights(isa, Precision::fp32, s, x, gy, gw);
+  } else if (small_out_accepts(isa, s) && s.OW() >= 2) {
+    small_out_wgrad(s, x, gy, gw);
   } else {
     wgrad_blocked(isa == Isa::avx512, s, x, gy, gw);
   }

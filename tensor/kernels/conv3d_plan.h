@@ -87,6 +87,18 @@ struct SmallOutPlan {
   int Cout = 0, OD = 0, OH = 0, OW = 0;
 };
 void conv3d_small_out_avx512(const SmallOutPlan& p);
+// Its backward-weights: gw (Cout, Cin, 27) += sum over rows of x (x) gy with the roles of the blocked
+// kernel swapped, VB input channels per vector and gy broadcast straight from NCDHW (Cout values per
+// position). part[task] (27, Cout, VB) per (input block, row chunk), zeroed by its task; then summed
+// over the chunks in a fixed order (chunks from the shape only, as WgradPlan's).
+struct SmallOutWgradPlan {
+  BlockedGrid x;              // (N, NB, D + 2p, H + 2p, W + 2p, VB), margin = pad
+  const float* gy = nullptr;  // (N, Cout, OD, OH, OW)
+  int Cin = 0, Cout = 0, OD = 0, OH = 0, OW = 0;
+  int chunks = 1;             // row chunks per input block: tasks = x.NB * chunks
+  float* part = nullptr;      // (tasks, 27, Cout, VB)
+};
+void conv3d_small_out_wgrad_avx512(const SmallOutWgradPlan& p, float* gw);
 
 void conv3d_gather_avx512(const GatherPlan& p);
 void conv3d_gather_avx2(const GatherPlan& p);
