@@ -101,8 +101,9 @@ struct Conv3dSimd {
   // UR + 2 broadcasts for 3 * UR * NOC multiply-adds, instead of NOC loads and UR broadcasts for UR * NOC
   // (with NOC = 1, the 16-channel layers, about one load per multiply-add). CB: items per position.
   template <int UR, int NOC, int CB>
-  static void gather_tile_kw(const T* xs0, const T* ws0, int64_t w_ob, int ntaps, const int64_t* src_off,
+  static void gather_tile_kw(const T* xs0, const T* ws0, int64_t w_ob, int CBW_rt, int ntaps, const int64_t* src_off,
                              const int64_t* w_off, bool first, float* out) {
+    const int CBW = CB > 0 ? CB : CBW_rt;  // CB = 0: channel tails, Cin = 3
     B acc[UR][NOC];
     for (int j = 0; j < UR; ++j)
       for (int b = 0; b < NOC; ++b) acc[j][b] = first ? B(0.f) : B::load_aligned(out + (j * NOC + b) * VB);
@@ -111,13 +112,13 @@ struct Conv3dSimd {
       const T* ws = ws0 + w_off[m];
       const int64_t w_shift[3] = {0, w_off[m + 1] - w_off[m], w_off[m + 2] - w_off[m]};
 #pragma GCC unroll 4
-      for (int c = 0; c < CB; ++c) {
+      for (int c = 0; c < CBW; ++c) {
         V w_oc[3][NOC];
         for (int sh = 0; sh < 3; ++sh)
           for (int b = 0; b < NOC; ++b) w_oc[sh][b] = Ops::load(ws + w_shift[sh] + b * w_ob + c * VB);
 #pragma GCC unroll 32
         for (int q = 0; q < UR + 2; ++q) {
-          const V x_bcast = Ops::bcast(xs + q * CB + c);
+          const V x_bcast = Ops::bcast(xs + q * CBW + c);
 #pragma GCC unroll 3
           for (int sh = 0; sh < 3; ++sh) {
             const int j = q - sh;
@@ -139,9 +140,11 @@ struct Conv3dSimd {
                               const int64_t* w_off, int64_t jstep, bool first, float* out, bool kw_triples) {
     if constexpr (kKwFusion && NOC == 1) {
       if (kw_triples && CBW == kFullCbw && jstep == kFullCbw)
-        return gather_tile_kw<UR, NOC, kFullCbw>(xs0, ws0, w_ob, ntaps, src_off, w_off, first, out);
+        return gather_tile_kw<UR, NOC, kFullCbw>(xs0, ws0, w_ob, CBW, ntaps, src_off, w_off, first, out);
       if (kw_triples && CBW == kFullCbw / 2 && jstep == kFullCbw / 2)
-        return gather_tile_kw<UR, NOC, kFullCbw / 2>(xs0, ws0, w_ob, ntaps, src_off, w_off, first, out);
+        return gather_tile_kw<UR, NOC, kFullCbw / 2>(xs0, ws0, w_ob, CBW, ntaps, src_off, w_off, first, out);
+      if (kw_triples && jstep == CBW)
+        return gather_tile_kw<UR, NOC, 0>(xs0, ws0, w_ob, CBW, ntaps, src_off, w_off, first, out);
     }
     if (CBW == kFullCbw && jstep == kFullCbw)
       gather_tile<UR, NOC, kFullCbw, 1>(xs0, ws0, w_ob, CBW, ntaps, src_off, w_off, jstep, first, out);
