@@ -115,10 +115,11 @@ TEST_CASE("kernels conv3d: every shape genudc bench ops measures, at its test si
 
 TEST_CASE("kernels conv3d: same result on 1 and 2 threads", "[kernels][conv3d]") {
   Rng rng(5);
-  // a plain shape, the short-row tile (4^3, 64 -> 72) and stride 2, whose backward-weights tiles
-  // span planes and batch items
+  // a plain shape, the short-row tile (4^3, 64 -> 72), stride 2, whose backward-weights tiles span
+  // planes and batch items, one output block (the kw-fused tiles) and 3 outputs (positions per vector)
   for (const Conv3dShape& s : {Conv3dShape{2, 24, 40, 6, 7, 8, 3, 1, 1}, Conv3dShape{4, 64, 72, 4, 4, 4, 3, 1, 1},
-                               Conv3dShape{3, 40, 64, 5, 4, 7, 3, 2, 1}}) {
+                               Conv3dShape{3, 40, 64, 5, 4, 7, 3, 2, 1}, Conv3dShape{2, 16, 16, 5, 6, 19, 3, 1, 1},
+                               Conv3dShape{2, 16, 3, 5, 6, 19, 3, 1, 1}}) {
     INFO(shape_name(s));
     const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * 27;
     const size_t ny = size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW();

@@ -1,13 +1,14 @@
-// conv3d SIMD drivers instantiated for AVX-512 (this TU is built with the AVX-512 flags).
+// conv3d SIMD drivers (and the small-output kernels) instantiated for AVX-512 (this TU is built with the AVX-512 flags).
 #include "conv3d_simd.h"
+#include "conv3d_small_out_simd.h"
 
 namespace genudc::conv3d_detail {
 
 void conv3d_gather_avx512(const GatherPlan& p) { Conv3dSimd<xsimd::avx512bw>::gather(p); }
 void conv3d_wgrad_avx512(const WgradPlan& p) { Conv3dSimd<xsimd::avx512bw>::wgrad(p); }
-void conv3d_small_out_avx512(const SmallOutPlan& p) { Conv3dSimd<xsimd::avx512bw>::small_out(p); }
+void conv3d_small_out_avx512(const SmallOutPlan& p) { Conv3dSmallOutSimd<xsimd::avx512bw>::small_out(p); }
 void conv3d_small_out_wgrad_avx512(const SmallOutWgradPlan& p, float* gw) {
-  Conv3dSimd<xsimd::avx512bw>::small_out_wgrad(p, gw);
+  Conv3dSmallOutSimd<xsimd::avx512bw>::small_out_wgrad(p, gw);
 }
 
 }  // namespace genudc::conv3d_detail

@@ -5,8 +5,6 @@
 
 #include <algorithm>
 #include <cstring>
-#include <cstdio>
-#include <cstdlib>
 
 #include "conv3d.h"
 #include "conv3d_pack.h"
@@ -42,8 +40,7 @@ void run_gather(const Conv3dShape& s, bool avx512, const float* src, bool transp
 // Forward with at most kSmallOut output channels (stride 1, K = 3, AVX-512): positions per vector
 // (SmallOutPlan, conv3d_plan.h) instead of output channels.
 bool small_out_accepts(Isa isa, const Conv3dShape& s) {
-  static const bool on = !std::getenv("GENUDC_CONV_SMALLOUT") || std::getenv("GENUDC_CONV_SMALLOUT")[0] != '0';  // TEMP A/B
-  return on && isa == Isa::avx512 && s.Cout <= kSmallOut && s.K == 3 && s.stride == 1;
+  return isa == Isa::avx512 && s.Cout <= kSmallOut && s.K == 3 && s.stride == 1;
 }
 void run_small_out(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y) {
   SmallOutPlan p;
@@ -154,7 +151,6 @@ bool pointwise_bf16(Precision prec, const Conv3dShape& s) {
 }
 }  // namespace
 void conv3d_fwd(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y, Precision prec) {
-  if (std::getenv("GENUDC_CONV_LOG")) std::fprintf(stderr, "CONVLOG n%d %d-%d %dx%dx%d k%d s%d p%d\n", s.N, s.Cin, s.Cout, s.D, s.H, s.W, s.K, s.stride, s.pad);  // TEMP
   const SerialIfSmall serial(s.flops());
   if (pointwise_bf16(prec, s)) return pointwise_fwd(best_isa(), prec, s, x, w, b, y);
   if (prec == Precision::bf16 && conv3d_fwd_bf16(s, x, w, b, y)) return;

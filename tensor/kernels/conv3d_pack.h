@@ -7,7 +7,6 @@
 #include <algorithm>
 #include <cstdint>
 #include <cstring>
-#include <cstdlib>
 
 #include "conv3d.h"
 #include "conv3d_plan.h"
@@ -92,26 +91,6 @@ void wgrad_with_parts(const Conv3dShape& s, int VB, WgradPlanT<T>& p, Run run, f
   // and sums its chunks' rows of nob * VB outputs as vectors (part's contiguous axis), then adds them
   // to gw's 27-tap runs; the (oc, ic, k) order before read one float per cache line (35 % of
   // backward-weights at 8^3). Same order over chunks, so the same bits.
-  if (std::getenv("GENUDC_CONV_OLDSUM")) {  // TEMP A/B
-  const profiler::Region region("conv3d.wgrad_sum");
-#pragma omp parallel for schedule(static) firstprivate(region)
-  for (int oc = 0; oc < s.Cout; ++oc) {
-    const int ob = oc / VB, o = oc % VB, g = ob / NOC, b = ob % NOC;
-    const int nob = std::min(NOC, OB - g * NOC);
-    for (int ic = 0; ic < s.Cin; ++ic) {
-      const int ib = ic / CBW, c = ic % CBW;
-      for (int k = 0; k < KK; ++k) {
-        float acc = 0.f;
-        for (int ch = 0; ch < p.chunks; ++ch) {
-          const int64_t t = (int64_t(g) * p.x.NB + ib) * p.chunks + ch;
-          acc += p.part[t * part_task + (int64_t(k) * CBW + c) * nob * VB + b * VB + o];
-        }
-        gw[(int64_t(oc) * s.Cin + ic) * KK + k] += acc;
-      }
-    }
-  }
-  return;
-  }
   const int64_t items = int64_t(groups) * p.x.NB * CBW;
   const profiler::Region region("conv3d.wgrad_sum");
 #pragma omp parallel for schedule(static) firstprivate(region)

@@ -7,6 +7,7 @@
 // aligned load gives the weights of VB outputs for one (input channel, tap).
 #pragma once
 #include <cstdint>
+#include <type_traits>
 
 namespace genudc::conv3d_detail {
 
@@ -71,6 +72,21 @@ inline int vector_floats(bool avx512) { return avx512 ? 16 : 8; }  // VB
 // rowbuf floats per thread: the rows of one pass, each rounded up to whole tiles (UR <= 16) of the widest tile.
 inline int64_t gather_row_floats(bool avx512, int DX) {
   return int64_t(kMaxRowsPerPass) * (DX + 16) * kGatherNocShort * vector_floats(avx512);
+}
+
+// The kw-fused backward-weights tiles (stride 1, K = 3): x positions q = 0 .. OW + 1 of a row, each
+// against the taps s with 0 <= q - s < OW (needs OW >= 2): step(q, lo, hi, load) with the tap range
+// [lo, hi] as std::integral_constant and load = (q < OW: position q brings a new gy).
+template <class Step>
+inline void for_each_kw_window(int OW, Step&& step) {
+  using S0 = std::integral_constant<int, 0>;
+  using S1 = std::integral_constant<int, 1>;
+  using S2 = std::integral_constant<int, 2>;
+  step(0, S0{}, S0{}, true);
+  step(1, S0{}, S1{}, true);
+  for (int q = 2; q < OW; ++q) step(q, S0{}, S2{}, true);
+  step(OW, S1{}, S2{}, false);
+  step(OW + 1, S2{}, S2{}, false);
 }
 
 // Forward of a layer with at most kSmallOut output channels (the 16 -> 3 output conv), stride 1, K = 3:

@@ -8,7 +8,6 @@
 
 #include <algorithm>
 #include <cstdint>
-#include <cstdlib>
 #include <type_traits>
 #include <xsimd/xsimd.hpp>
 
@@ -58,10 +57,6 @@ struct Conv3dSimd {
   // The kw-fused tiles (gather_tile_kw, wgrad_tile_kw): fp32 on AVX-512, whose 32 registers hold their
   // 3 weight (or gradient) vectors per output block beside the accumulators.
   static constexpr bool kKwFusion = std::is_same_v<T, float> && VB == 16;
-  static bool kw_on() {  // TEMP A/B switch
-    static const bool on = !std::getenv("GENUDC_CONV_KW") || std::getenv("GENUDC_CONV_KW")[0] != '0';
-    return on;
-  }
 
   // One register tile over one source block and a group of taps (one kd): acc[j][b] (VB outputs of
   // block b at position j) = sum over taps and channel items of src[j * jstep + c] * w[b][c], added
@@ -202,7 +197,7 @@ struct Conv3dSimd {
       group_begin[ngroups] = ntaps;
       // stride 1, K = 3: every kd group holds whole (kh) triples of kw taps; ordered by source offset
       // (backward-data's run backwards) they feed gather_tile_kw
-      const bool kw_triples = kKwFusion && kw_on() && K == 3 && s == 1;
+      const bool kw_triples = kKwFusion && K == 3 && s == 1;
       if (kw_triples && p.transposed)
         for (int t = 0; t < ntaps; t += 3) std::swap(src_off[t], src_off[t + 2]), std::swap(w_off[t], w_off[t + 2]);
       if (ntaps == 0) {  // no tap reaches these rows (bwd_data, stride 2): the contribution is zero
@@ -333,177 +328,6 @@ struct Conv3dSimd {
     }
   }
 
-  // SmallOutPlan (conv3d_plan.h): CO output channels x R rows x VB positions per tile, R * CO <= 24
-  // accumulators; per (input channel, tap) R unaligned source loads and CO weight broadcasts feed
-  // R * CO multiply-adds.
-  template <int CO, int R>
-  static void small_out_rows(const SmallOutPlan& p, int n, int z, int y0) {
-    const BlockedGrid& g = p.src;
-    const int Cin = g.NB;
-    const int64_t plane = int64_t(g.Y) * g.X;
-    for (int x0 = 0; x0 < p.OW; x0 += VB) {
-      B acc[CO][R];
-#pragma GCC unroll 4
-      for (int o = 0; o < CO; ++o)
-#pragma GCC unroll 8
-        for (int r = 0; r < R; ++r) acc[o][r] = B(0.f);
-      for (int c = 0; c < Cin; ++c) {
-        const float* xc = g.data + ((int64_t(n) * Cin + c) * g.Z + z) * plane + int64_t(y0) * g.X + x0;
-        const float* wc = p.w + int64_t(c) * 27;
-        for (int kd = 0; kd < 3; ++kd)
-          for (int kh = 0; kh < 3; ++kh)
-#pragma GCC unroll 3
-            for (int kw = 0; kw < 3; ++kw) {
-              const int tap = (kd * 3 + kh) * 3 + kw;
-              B wb[CO];
-#pragma GCC unroll 4
-              for (int o = 0; o < CO; ++o) wb[o] = B(wc[int64_t(o) * Cin * 27 + tap]);
-              const float* xt = xc + kd * plane + kh * g.X + kw;
-#pragma GCC unroll 8
-              for (int r = 0; r < R; ++r) {
-                const B xv = B::load_unaligned(xt + int64_t(r) * g.X);
-#pragma GCC unroll 4
-                for (int o = 0; o < CO; ++o) acc[o][r] = xsimd::fma(xv, wb[o], acc[o][r]);
-              }
-            }
-      }
-      const int cnt = std::min(VB, p.OW - x0);
-#pragma GCC unroll 4
-      for (int o = 0; o < CO; ++o) {
-        const float bias = p.bias ? p.bias[o] : 0.f;
-#pragma GCC unroll 8
-        for (int r = 0; r < R; ++r) {
-          float* d = p.y + ((int64_t(n) * p.Cout + o) * p.OD + z) * p.OH * p.OW + int64_t(y0 + r) * p.OW + x0;
-          const B v = acc[o][r] + B(bias);
-          if (cnt == VB) {
-            v.store_unaligned(d);
-          } else {
-            alignas(64) float t[VB];
-            v.store_aligned(t);
-            std::copy(t, t + cnt, d);
-          }
-        }
-      }
-    }
-  }
-
-  // small_out_rows for the nr (<= 8) rows from y0, the row count a template argument (registers).
-  template <int CO>
-  static void small_out_some_rows(const SmallOutPlan& p, int n, int z, int y0, int nr) {
-    switch (nr) {
-      case 1: return small_out_rows<CO, 1>(p, n, z, y0);
-      case 2: return small_out_rows<CO, 2>(p, n, z, y0);
-      case 3: return small_out_rows<CO, 3>(p, n, z, y0);
-      case 4: return small_out_rows<CO, 4>(p, n, z, y0);
-      case 5: return small_out_rows<CO, 5>(p, n, z, y0);
-      case 6: return small_out_rows<CO, 6>(p, n, z, y0);
-      case 7: if constexpr (CO <= 3) return small_out_rows<CO, 7>(p, n, z, y0); break;
-      default: if constexpr (CO <= 3) return small_out_rows<CO, 8>(p, n, z, y0); break;
-    }
-  }
-
-  // Parallel over (n, z, group of R rows); each task owns its rows.
-  template <int CO>
-  static void small_out_co(const SmallOutPlan& p) {
-    constexpr int R = CO <= 3 ? 8 : 6;
-    const int ygroups = (p.OH + R - 1) / R;
-    const int64_t tasks = int64_t(p.src.N) * p.OD * ygroups;
-    const profiler::Region region("conv3d.small_out");
-#pragma omp parallel for schedule(dynamic) firstprivate(region)
-    for (int64_t t = 0; t < tasks; ++t) {
-      const int yg = int(t % ygroups), z = int(t / ygroups % p.OD), n = int(t / (int64_t(ygroups) * p.OD));
-      small_out_some_rows<CO>(p, n, z, yg * R, std::min(R, p.OH - yg * R));
-    }
-  }
-
-  static void small_out(const SmallOutPlan& p) {
-    switch (p.Cout) {
-      case 1: return small_out_co<1>(p);
-      case 2: return small_out_co<2>(p);
-      case 3: return small_out_co<3>(p);
-      default: return small_out_co<4>(p);
-    }
-  }
-
-  // One output row of SmallOutWgradPlan against the x row of one (kd, kh): acc[s][o] (VB input channels)
-  // += sum over ow of gy[o][ow] * x[ow + s], kw = s fused as in wgrad_tile_kw: x position q feeds the
-  // taps s through the gy values of position q - s, kept broadcast in a sliding window.
-  template <int CO>
-  static void small_out_wgrad_row(const float* xr, const float* gr, int64_t gy_o, int OW, B (&acc)[3][CO]) {
-    B gb[3][CO];
-    auto step = [&](int q, auto lo, auto hi, bool load) {
-      for (int sh = 2; sh > 0; --sh)
-        for (int o = 0; o < CO; ++o) gb[sh][o] = gb[sh - 1][o];
-      if (load)
-        for (int o = 0; o < CO; ++o) gb[0][o] = B(gr[o * gy_o + q]);
-      const B xv = B::load_aligned(xr + int64_t(q) * VB);
-      for (int sh = decltype(lo)::value; sh <= decltype(hi)::value; ++sh)
-        for (int o = 0; o < CO; ++o) acc[sh][o] = xsimd::fma(gb[sh][o], xv, acc[sh][o]);
-    };
-    using S0 = std::integral_constant<int, 0>;
-    using S1 = std::integral_constant<int, 1>;
-    using S2 = std::integral_constant<int, 2>;
-    step(0, S0{}, S0{}, true);
-    step(1, S0{}, S1{}, true);
-    for (int q = 2; q < OW; ++q) step(q, S0{}, S2{}, true);
-    step(OW, S1{}, S2{}, false);
-    step(OW + 1, S2{}, S2{}, false);
-  }
-
-  // Parallel over (input block, row chunk), each task owning its part; then gw += the chunks' sum.
-  template <int CO>
-  static void small_out_wgrad_co(const SmallOutWgradPlan& p, float* gw) {
-    const BlockedGrid& x = p.x;
-    const int64_t rows = int64_t(x.N) * p.OD * p.OH, part_task = 27 * CO * VB, tasks = int64_t(x.NB) * p.chunks;
-    const int64_t gy_o = int64_t(p.OD) * p.OH * p.OW;  // gy channel stride
-    {
-      const profiler::Region region("conv3d.wgrad");
-#pragma omp parallel for schedule(dynamic) firstprivate(region)
-      for (int64_t t = 0; t < tasks; ++t) {
-        const int chunk = int(t % p.chunks), ib = int(t / p.chunks);
-        float* part = p.part + t * part_task;
-        std::fill(part, part + part_task, 0.f);
-        for (int64_t r = rows * chunk / p.chunks; r < rows * (chunk + 1) / p.chunks; ++r) {
-          const int oh = int(r % p.OH), od = int(r / p.OH % p.OD), n = int(r / (int64_t(p.OH) * p.OD));
-          const float* gr = p.gy + ((int64_t(n) * p.Cout * p.OD + od) * p.OH + oh) * p.OW;
-          const float* xn = x.data + n * x.batch() + ib * x.block();
-          for (int kd = 0; kd < 3; ++kd)
-            for (int kh = 0; kh < 3; ++kh) {
-              float* pt = part + (kd * 3 + kh) * 3 * CO * VB;  // taps (kd, kh, 0..2)
-              B acc[3][CO];
-              for (int sh = 0; sh < 3; ++sh)
-                for (int o = 0; o < CO; ++o) acc[sh][o] = B::load_aligned(pt + (sh * CO + o) * VB);
-              small_out_wgrad_row<CO>(xn + ((int64_t(od + kd) * x.Y + oh + kh) * x.X) * VB, gr, gy_o, p.OW, acc);
-              for (int sh = 0; sh < 3; ++sh)
-                for (int o = 0; o < CO; ++o) acc[sh][o].store_aligned(pt + (sh * CO + o) * VB);
-            }
-        }
-      }
-    }
-    // gw[o][ic][tap] += sum over chunks (in order) of part[(ib, chunk)][tap][o][c], ic = ib * VB + c
-    const profiler::Region region("conv3d.wgrad_sum");
-#pragma omp parallel for schedule(static) firstprivate(region)
-    for (int ib = 0; ib < x.NB; ++ib)
-      for (int tap = 0; tap < 27; ++tap)
-        for (int o = 0; o < CO; ++o) {
-          float sum[VB] = {};
-          for (int ch = 0; ch < p.chunks; ++ch) {
-            const float* pc = p.part + (int64_t(ib) * p.chunks + ch) * part_task + (tap * CO + o) * VB;
-            for (int c = 0; c < VB; ++c) sum[c] += pc[c];
-          }
-          for (int c = 0; c < VB && ib * VB + c < p.Cin; ++c) gw[(int64_t(o) * p.Cin + ib * VB + c) * 27 + tap] += sum[c];
-        }
-  }
-
-  static void small_out_wgrad(const SmallOutWgradPlan& p, float* gw) {
-    switch (p.Cout) {
-      case 1: return small_out_wgrad_co<1>(p, gw);
-      case 2: return small_out_wgrad_co<2>(p, gw);
-      case 3: return small_out_wgrad_co<3>(p, gw);
-      default: return small_out_wgrad_co<4>(p, gw);
-    }
-  }
-
   // Backward-weights tile: part[i][b] (VB outputs) += sum over `rows` output rows and gy items ow of
   // x[x_row[r] + ow * xstep + i] * gy[b][r * gy_row + ow]. part rows are `pstride` floats apart (one
   // row per input channel). Several output rows per call amortise the accumulator loads and stores.
@@ -556,14 +380,7 @@ struct Conv3dSimd {
             for (int b = 0; b < NOC; ++b) acc[sh][i][b] = Ops::madd(x_bcast, g[sh][b], acc[sh][i][b]);
         }
       };
-      using S0 = std::integral_constant<int, 0>;
-      using S1 = std::integral_constant<int, 1>;
-      using S2 = std::integral_constant<int, 2>;
-      step(0, S0{}, S0{}, true);
-      step(1, S0{}, S1{}, true);
-      for (int q = 2; q < OW; ++q) step(q, S0{}, S2{}, true);
-      step(OW, S1{}, S2{}, false);
-      step(OW + 1, S2{}, S2{}, false);
+      for_each_kw_window(OW, step);
     }
     for (int sh = 0; sh < 3; ++sh)
       for (int i = 0; i < ICT; ++i)
@@ -652,7 +469,7 @@ struct Conv3dSimd {
         }
         const T* gys = p.gy.data + n * p.gy.batch() + ob0 * p.gy.block() + r_n * OW * VB;
         const T* x_nb = p.x.data + n * p.x.batch() + ib * p.x.block();
-        const bool kw_fused = kKwFusion && kw_on() && K == 3 && p.stride == 1 && OW >= 2;
+        const bool kw_fused = kKwFusion && K == 3 && p.stride == 1 && OW >= 2;
         for (int kd = 0; kd < K; ++kd)
           for (int kh = 0; kh < K; ++kh)
             for (int kw = 0; kw < K; ++kw) {
