@@ -396,45 +396,30 @@ struct Conv3dSimd {
     int rows, OW;
   };
 
-  // wgrad_tile_kw over cnt input channels, 8 at a time (24 accumulators), one output block.
-  static void wgrad_channels_kw(int cnt, const WgradRows& a, float* part, int64_t pstride, int64_t tstride) {
+  // wgrad_tile over cnt input channels, 8 at a time; KW: wgrad_tile_kw (one output block, 24
+  // accumulators; the taps kw = 0, 1, 2 of part `tstride` floats apart).
+  template <int NOC, bool KW = false>
+  static void wgrad_channels(int cnt, const WgradRows& a, float* part, int64_t pstride, int64_t tstride = 0) {
     for (int ic0 = 0; ic0 < cnt; ic0 += 8) {
       const T* x = a.xs + ic0;
       float* pt = part + ic0 * pstride;
-#define GENUDC_WGRAD_KW(n) \
-  wgrad_tile_kw<n, 1>(x, a.xstep, a.x_row, a.gys, a.gy_ob, a.gy_row, a.rows, a.OW, pt, pstride, tstride)
+      auto tile = [&](auto ict) {
+        constexpr int ICT = decltype(ict)::value;
+        if constexpr (KW)
+          wgrad_tile_kw<ICT, NOC>(x, a.xstep, a.x_row, a.gys, a.gy_ob, a.gy_row, a.rows, a.OW, pt, pstride, tstride);
+        else
+          wgrad_tile<ICT, NOC>(x, a.xstep, a.x_row, a.gys, a.gy_ob, a.gy_row, a.rows, a.OW, pt, pstride);
+      };
       switch (cnt - ic0 < 8 ? cnt - ic0 : 8) {
-        case 1: GENUDC_WGRAD_KW(1); break;
-        case 2: GENUDC_WGRAD_KW(2); break;
-        case 3: GENUDC_WGRAD_KW(3); break;
-        case 4: GENUDC_WGRAD_KW(4); break;
-        case 5: GENUDC_WGRAD_KW(5); break;
-        case 6: GENUDC_WGRAD_KW(6); break;
-        case 7: GENUDC_WGRAD_KW(7); break;
-        default: GENUDC_WGRAD_KW(8); break;
+        case 1: tile(std::integral_constant<int, 1>{}); break;
+        case 2: tile(std::integral_constant<int, 2>{}); break;
+        case 3: tile(std::integral_constant<int, 3>{}); break;
+        case 4: tile(std::integral_constant<int, 4>{}); break;
+        case 5: tile(std::integral_constant<int, 5>{}); break;
+        case 6: tile(std::integral_constant<int, 6>{}); break;
+        case 7: tile(std::integral_constant<int, 7>{}); break;
+        default: tile(std::integral_constant<int, 8>{}); break;
       }
-#undef GENUDC_WGRAD_KW
-    }
-  }
-
-  template <int NOC>
-  static void wgrad_channels(int cnt, const WgradRows& a, float* part, int64_t pstride) {
-    for (int ic0 = 0; ic0 < cnt; ic0 += 8) {
-      const T* x = a.xs + ic0;
-      float* pt = part + ic0 * pstride;
-#define GENUDC_WGRAD_TILE(n) \
-  wgrad_tile<n, NOC>(x, a.xstep, a.x_row, a.gys, a.gy_ob, a.gy_row, a.rows, a.OW, pt, pstride)
-      switch (cnt - ic0 < 8 ? cnt - ic0 : 8) {
-        case 1: GENUDC_WGRAD_TILE(1); break;
-        case 2: GENUDC_WGRAD_TILE(2); break;
-        case 3: GENUDC_WGRAD_TILE(3); break;
-        case 4: GENUDC_WGRAD_TILE(4); break;
-        case 5: GENUDC_WGRAD_TILE(5); break;
-        case 6: GENUDC_WGRAD_TILE(6); break;
-        case 7: GENUDC_WGRAD_TILE(7); break;
-        default: GENUDC_WGRAD_TILE(8); break;
-      }
-#undef GENUDC_WGRAD_TILE
     }
   }
 
@@ -484,7 +469,7 @@ struct Conv3dSimd {
                                 OW};
               float* pt = part + int64_t(tap) * CBW * pstride;
               if (kw_fused && nob == 1) {  // the three kw taps at once
-                wgrad_channels_kw(CBW, a, pt, pstride, int64_t(CBW) * pstride);
+                wgrad_channels<1, true>(CBW, a, pt, pstride, int64_t(CBW) * pstride);
                 break;
               }
               if (nob == NOC)
