@@ -113,6 +113,15 @@ TEST_CASE("kernels conv3d: rows of at most 4 positions (the short-row tiles) wit
   check_conv3d(isas_here(), Conv3dShape{1, 64, 64, 4, 4, 4, 3, 1, 0}, rng);   // no padding: rows of 2 / full conv rows
 }
 
+TEST_CASE("kernels conv3d: at most 4 output channels (forward with positions per vector), tails and padding",
+          "[kernels][conv3d]") {
+  Rng rng(8);
+  check_conv3d(isas_here(), Conv3dShape{2, 5, 3, 5, 11, 19, 3, 1, 1}, rng);   // 11 rows: a group of 8 and a tail of 3
+  check_conv3d(isas_here(), Conv3dShape{1, 16, 1, 4, 9, 17, 3, 1, 0}, rng);   // no padding: 7 x 15 outputs per plane
+  check_conv3d(isas_here(), Conv3dShape{1, 3, 4, 3, 7, 33, 3, 1, 1}, rng);    // 4 outputs (6-row groups), 3 vectors
+  check_conv3d(isas_here(), Conv3dShape{1, 17, 2, 6, 6, 6, 3, 1, 1}, rng);    // rows shorter than a vector
+}
+
 TEST_CASE("kernels conv3d: every shape genudc bench ops measures, at its test size", "[kernels][conv3d]") {
   Rng rng(6);
   for (const ConvCase& c : bench_conv3d_shapes()) {
@@ -181,10 +190,11 @@ TEST_CASE("kernels conv3d: on the 2x upsampling of x, packed from x, the same bi
 
 TEST_CASE("kernels conv3d: same result on 1 and 2 threads", "[kernels][conv3d]") {
   Rng rng(5);
-  // a plain shape, the short-row tile (4^3, 64 -> 72) and stride 2, whose backward-weights tiles
-  // span planes and batch items
+  // a plain shape, the short-row tile (4^3, 64 -> 72), stride 2, whose backward-weights tiles span
+  // planes and batch items, one output block (the kw-fused tiles) and 3 outputs (positions per vector)
   for (const Conv3dShape& s : {Conv3dShape{2, 24, 40, 6, 7, 8, 3, 1, 1}, Conv3dShape{4, 64, 72, 4, 4, 4, 3, 1, 1},
-                               Conv3dShape{3, 40, 64, 5, 4, 7, 3, 2, 1}}) {
+                               Conv3dShape{3, 40, 64, 5, 4, 7, 3, 2, 1}, Conv3dShape{2, 16, 16, 5, 6, 19, 3, 1, 1},
+                               Conv3dShape{2, 16, 3, 5, 6, 19, 3, 1, 1}}) {
     INFO(shape_name(s));
     const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * 27;
     const size_t ny = size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW();

@@ -42,6 +42,23 @@ void run_gather(const Conv3dShape& s, bool avx512, const float* src, bool transp
     conv3d_gather_avx2(p);
 }
 
+// Layers with at most kSmallOut output channels (stride 1, K = 3, AVX-512): their forward is the
+// direct kernel's (conv3d_direct.h), their backward-weights SmallOutWgradPlan's (rows of at least 2 outputs).
+bool small_out_accepts(Isa isa, const Conv3dShape& s) {
+  return isa == Isa::avx512 && s.Cout <= kSmallOut && s.K == 3 && s.stride == 1;
+}
+void small_out_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up) {
+  SmallOutWgradPlan p;
+  Workspace x_ws(0);
+  p.x = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, 16, s.pad, x_ws, up);
+  p.gy = gy, p.Cin = s.Cin, p.Cout = s.Cout, p.OD = s.OD(), p.OH = s.OH(), p.OW = s.OW();
+  const int64_t rows = int64_t(s.N) * p.OD * p.OH;
+  p.chunks = int(std::min<int64_t>(rows, std::max(1, (16 + p.x.NB - 1) / p.x.NB)));
+  Workspace part_ws(int64_t(p.x.NB) * p.chunks * 27 * s.Cout * 16);
+  p.part = part_ws.data;
+  conv3d_small_out_wgrad_avx512(p, gw);
+}
+
 // One GEMM of the pointwise shape (alpha 1): in bf16 (gemm_bf16) when asked for and the CPU has it, else
 // the ISA's fp32 one.
 void pointwise_gemm(Isa isa, Precision prec, bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K,
@@ -141,6 +158,8 @@ void bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float
   const bool avx512 = isa == Isa::avx512;
   if (is_pointwise(s) && s.W < 8)
     pointwise_bwd_weights(isa, Precision::fp32, s, x, gy, gw);
+  else if (small_out_accepts(isa, s) && s.OW() >= 2)  // Cout <= 4: 2.3x the swapped kernel (16 -> 3 32^3 N = 4)
+    small_out_wgrad(s, x, gy, gw, up);
   else if (swaps_wgrad(s, vector_floats(avx512)))
     wgrad_swapped(avx512, s, x, gy, gw, up);
   else

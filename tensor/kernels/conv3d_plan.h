@@ -7,6 +7,7 @@
 // aligned load gives the weights of VB outputs for one (input channel, tap).
 #pragma once
 #include <cstdint>
+#include <type_traits>
 
 namespace genudc::conv3d_detail {
 
@@ -72,6 +73,36 @@ inline int vector_floats(bool avx512) { return avx512 ? 16 : 8; }  // VB
 inline int64_t gather_row_floats(bool avx512, int DX) {
   return int64_t(kMaxRowsPerPass) * (DX + 16) * kGatherNocShort * vector_floats(avx512);
 }
+
+// The kw-fused backward-weights tiles (stride 1, K = 3): x positions q = 0 .. OW + 1 of a row, each
+// against the taps s with 0 <= q - s < OW (needs OW >= 2): step(q, lo, hi, load) with the tap range
+// [lo, hi] as std::integral_constant and load = (q < OW: position q brings a new gy).
+template <class Step>
+inline void for_each_kw_window(int OW, Step&& step) {
+  using S0 = std::integral_constant<int, 0>;
+  using S1 = std::integral_constant<int, 1>;
+  using S2 = std::integral_constant<int, 2>;
+  step(0, S0{}, S0{}, true);
+  step(1, S0{}, S1{}, true);
+  for (int q = 2; q < OW; ++q) step(q, S0{}, S2{}, true);
+  step(OW, S1{}, S2{}, false);
+  step(OW + 1, S2{}, S2{}, false);
+}
+
+// Layers with at most kSmallOut output channels (the 16 -> 3 output conv), stride 1, K = 3.
+constexpr int kSmallOut = 4;
+// Their backward-weights: gw (Cout, Cin, 27) += sum over rows of x (x) gy with the roles of the blocked
+// kernel swapped, VB input channels per vector and gy broadcast straight from NCDHW (Cout values per
+// position). part[task] (27, Cout, VB) per (input block, row chunk), zeroed by its task; then summed
+// over the chunks in a fixed order (chunks from the shape only, as WgradPlan's).
+struct SmallOutWgradPlan {
+  BlockedGrid x;              // (N, NB, D + 2p, H + 2p, W + 2p, VB), margin = pad
+  const float* gy = nullptr;  // (N, Cout, OD, OH, OW)
+  int Cin = 0, Cout = 0, OD = 0, OH = 0, OW = 0;
+  int chunks = 1;             // row chunks per input block: tasks = x.NB * chunks
+  float* part = nullptr;      // (tasks, 27, Cout, VB)
+};
+void conv3d_small_out_wgrad_avx512(const SmallOutWgradPlan& p, float* gw);
 
 void conv3d_gather_avx512(const GatherPlan& p);
 void conv3d_gather_avx2(const GatherPlan& p);
