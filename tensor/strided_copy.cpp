@@ -24,19 +24,19 @@ CopyGeom coalesce_copy(const Shape& shape, const std::array<int64_t, kMaxRank>& 
   return g;
 }
 
-void strided_copy(const Shape& shape, float* dst, const std::array<int64_t, kMaxRank>& dst_strides, const float* src,
-                  const std::array<int64_t, kMaxRank>& src_strides) {
+namespace {
+// Runs row(out, in, length, dst step, src step) over the rows (the innermost coalesced dim) of the
+// geometry; large ones in parallel over rows (each row is written by one thread: the same bits).
+template <class Row>
+void for_each_row(const Shape& shape, float* dst, const std::array<int64_t, kMaxRank>& dst_strides, const float* src,
+                  const std::array<int64_t, kMaxRank>& src_strides, Row row_op) {
   const int64_t n = shape.numel();
   if (n == 0) return;
   const CopyGeom g = coalesce_copy(shape, dst_strides, src_strides);
-  if (g.rank == 0) {
-    *dst = *src;
-    return;
-  }
+  if (g.rank == 0) return row_op(dst, src, int64_t(1), int64_t(1), int64_t(1));
   const int inner = g.rank - 1;
   const int64_t row = g.ext[inner], rows = n / row;
   const int64_t dstep = g.dst[inner], sstep = g.src[inner];
-  const bool unit = dstep == 1 && sstep == 1;
 #pragma omp parallel for schedule(static) if (n > (1 << 17) && rows > 1)
   for (int64_t r = 0; r < rows; ++r) {
     int64_t rest = r, doff = 0, soff = 0;  // row r's offsets: its index over the outer dims, last fastest
@@ -46,14 +46,34 @@ void strided_copy(const Shape& shape, float* dst, const std::array<int64_t, kMax
       doff += i * g.dst[d];
       soff += i * g.src[d];
     }
-    float* out = dst + doff;
-    const float* in = src + soff;
-    if (unit) {
-      std::memcpy(out, in, size_t(row) * sizeof(float));
-    } else {
-      for (int64_t j = 0; j < row; ++j) out[j * dstep] = in[j * sstep];
-    }
+    row_op(dst + doff, src + soff, row, dstep, sstep);
   }
+}
+}  // namespace
+
+void strided_copy(const Shape& shape, float* dst, const std::array<int64_t, kMaxRank>& dst_strides, const float* src,
+                  const std::array<int64_t, kMaxRank>& src_strides) {
+  for_each_row(shape, dst, dst_strides, src, src_strides,
+               [](float* out, const float* in, int64_t row, int64_t dstep, int64_t sstep) {
+                 if (dstep == 1 && sstep == 1) {
+                   std::memcpy(out, in, size_t(row) * sizeof(float));
+                 } else {
+                   for (int64_t j = 0; j < row; ++j) out[j * dstep] = in[j * sstep];
+                 }
+               });
+}
+
+void strided_add(const Shape& shape, float* dst, const std::array<int64_t, kMaxRank>& dst_strides, const float* src,
+                 const std::array<int64_t, kMaxRank>& src_strides) {
+  for_each_row(shape, dst, dst_strides, src, src_strides,
+               [](float* out, const float* in, int64_t row, int64_t dstep, int64_t sstep) {
+                 if (dstep == 1 && sstep == 1) {
+#pragma omp simd
+                   for (int64_t j = 0; j < row; ++j) out[j] += in[j];
+                 } else {
+                   for (int64_t j = 0; j < row; ++j) out[j * dstep] += in[j * sstep];
+                 }
+               });
 }
 
 }  // namespace genudc

@@ -23,5 +23,8 @@ CopyGeom coalesce_copy(const Shape& shape, const std::array<int64_t, kMaxRank>& 
 // in parallel over rows (any order gives the same bits: it is a copy).
 void strided_copy(const Shape& shape, float* dst, const std::array<int64_t, kMaxRank>& dst_strides, const float* src,
                   const std::array<int64_t, kMaxRank>& src_strides);
+// dst[geometry] += src[geometry] (the same walk as strided_copy; dst and src must not overlap).
+void strided_add(const Shape& shape, float* dst, const std::array<int64_t, kMaxRank>& dst_strides, const float* src,
+                 const std::array<int64_t, kMaxRank>& src_strides);
 
 }  // namespace genudc

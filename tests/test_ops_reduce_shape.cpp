@@ -242,3 +242,27 @@ TEST_CASE("concat/pad: gradient checks", "[ops][shape][grad]") {
   REQUIRE_GRADCHECK(gather_case("pad", {a}, po, pm, [pads](const std::vector<Tensor>& x) { return pad(x[0], pads, 0.5f); },
                                 0.5));
 }
+
+TEST_CASE("slice: several slices of one tensor add their gradients, views and overlaps included", "[ops][shape][grad]") {
+  // the q, k, v channel slices of one qkv (N, 3C, ...) at batch 2, a slice overlapping two of them,
+  // and one whose gradient arrives as a strided view (through permute)
+  Rng rng(11);
+  Tensor x = Tensor::uniform({2, 6, 3, 4}, -1.0f, 1.0f, rng).set_requires_grad(true);
+  const Tensor a = Tensor::uniform({2, 2, 3, 4}, -1.0f, 1.0f, rng), b = Tensor::uniform({2, 2, 3, 4}, -1.0f, 1.0f, rng);
+  const Tensor c = Tensor::uniform({2, 4, 3, 4}, -1.0f, 1.0f, rng), p = Tensor::uniform({2, 3, 2, 4}, -1.0f, 1.0f, rng);
+  Tensor loss = add(add(sum(mul(slice(x, 1, 0, 2), a)), sum(mul(slice(x, 1, 4, 6), b))),
+                    add(sum(mul(slice(x, 1, 1, 5), c)), sum(mul(permute(slice(x, 1, 2, 4), {0, 2, 1, 3}), p))));
+  loss.backward();
+  const std::vector<float> g = x.grad().to_vector();
+  for (int n = 0; n < 2; ++n)
+    for (int ch = 0; ch < 6; ++ch)
+      for (int h = 0; h < 3; ++h)
+        for (int w = 0; w < 4; ++w) {
+          double want = 0.0;  // the sum of the weights each slice puts on x[n][ch][h][w]
+          if (ch < 2) want += a.at({n, ch, h, w});
+          if (ch >= 4) want += b.at({n, ch - 4, h, w});
+          if (ch >= 1 && ch < 5) want += c.at({n, ch - 1, h, w});
+          if (ch >= 2 && ch < 4) want += p.at({n, h, ch - 2, w});
+          REQUIRE(g[size_t(((n * 6 + ch) * 3 + h) * 4 + w)] == Approx(want).margin(1e-6));
+        }
+}

@@ -98,3 +98,25 @@ TEST_CASE("strided copy: large copies give the same bits for 1 and 2 threads", "
   REQUIRE(a[0] == x.at({0, 8, 0, 0, 0}));
   REQUIRE(pa[256] == x.at({0, 1, 0, 0, 0}));  // permuted (n, d, c, h, w): c = 1 after the first 16 * 16
 }
+
+TEST_CASE("strided add: adds into views as the element-by-element loop does", "[tensor]") {
+  Rng rng(6);
+  const Tensor base = Tensor::uniform({3, 4, 5, 6}, -1.0f, 1.0f, rng);
+  for (const Tensor& src : views_of(base)) {
+    const auto idx = all_indices(src.shape());
+    Tensor dst_base = Tensor::uniform(base.shape(), -1.0f, 1.0f, rng);
+    for (Tensor dst : views_of(dst_base)) {
+      if (dst.shape() != src.shape()) continue;
+      const std::vector<float> before = dst_base.to_vector();
+      std::vector<float> want = before;  // the same additions through flat offsets of dst_base
+      for (const auto& i : idx) {
+        int64_t off = dst.impl()->offset;
+        for (size_t d = 0; d < i.size(); ++d) off += i[d] * dst.strides()[d];
+        want[size_t(off)] += elem(src, i);
+      }
+      strided_add(dst.shape(), dst.data(), dst.strides(), src.data(), src.strides());
+      REQUIRE(dst_base.to_vector() == want);
+      dst_base.copy_(Tensor::from_vector(base.shape(), before));
+    }
+  }
+}

@@ -5,6 +5,7 @@
 #include "../autograd.h"
 #include "../ops.h"
 #include "../profiler.h"
+#include "../strided_copy.h"
 #include "internal.h"
 
 namespace genudc {
@@ -78,6 +79,13 @@ Tensor slice(const Tensor& a, int dim, int64_t start, int64_t end) {
   Tensor y = slice_view(a, d, start, end);
   if (needs_grad({&a}))
     record(y, "slice", {a}, [a = GradRef(a), d, start, end](const Tensor& g) {
+      Tensor& acc = a.impl()->grad;  // contiguous (accumulate_grad keeps it so), g's own storage
+      if (acc.defined()) {  // another slice's gradient came first (q, k, v of one qkv): add into ours only
+        Tensor part = slice_view(acc, d, start, end);
+        strided_add(part.shape(), part.data(), part.strides(), g.data(), g.strides());
+        profiler::add_float_traffic(3.0 * double(g.numel()));
+        return;
+      }
       Tensor ga = Tensor::zeros(a.shape());
       slice_view(ga, d, start, end).copy_(g);
       accumulate_grad(a, ga);
