@@ -1,5 +1,6 @@
 #include "tensor.h"
 
+#include <algorithm>
 #include <cstring>
 #include <sstream>
 #include <stdexcept>
@@ -261,7 +262,15 @@ void Tensor::copy_(const Tensor& src) {
   float* dst = data();
   profiler::add_float_traffic(2.0 * double(numel()));
   if (is_contiguous() && src.is_contiguous()) {
-    if (numel()) std::memmove(dst, src.data(), size_t(numel()) * sizeof(float));
+    const int64_t n = numel();
+    if (n > (1 << 17) && impl_->storage != src.impl()->storage) {  // a large copy between buffers: split
+      const float* s = src.data();
+      constexpr int64_t kChunk = 1 << 14;  // floats
+#pragma omp parallel for schedule(static)
+      for (int64_t i = 0; i < n; i += kChunk) std::memcpy(dst + i, s + i, size_t(std::min(kChunk, n - i)) * sizeof(float));
+      return;
+    }
+    if (n) std::memmove(dst, src.data(), size_t(n) * sizeof(float));
     return;
   }
   if (impl_->storage != src.impl()->storage) {

@@ -120,3 +120,15 @@ TEST_CASE("strided add: adds into views as the element-by-element loop does", "[
     }
   }
 }
+
+TEST_CASE("copy: a large contiguous copy, split over threads, copies every element", "[tensor][threads]") {
+  Rng rng(12);
+  const Tensor x = Tensor::uniform({3, 7, 97, 101}, -1.0f, 1.0f, rng);  // 205,737 floats: a partial last chunk
+  const int threads = num_threads();
+  for (int t : {1, 2}) {
+    set_num_threads(t);
+    const Tensor c = x.clone();
+    REQUIRE(c.to_vector() == x.to_vector());
+  }
+  set_num_threads(threads);
+}

@@ -67,9 +67,18 @@ void pointwise_gemm(Isa isa, Precision prec, bool trans_a, bool trans_b, int64_t
   gemm_simd(isa, trans_a, trans_b, M, N, K, 1.f, A, lda, B, ldb, beta, C, ldc);
 }
 
+// Batch items of a pointwise conv run in parallel, one GEMM per thread, when each item's GEMM is below
+// kSerialWork: a product that small takes a few microseconds, about what its own parallel region
+// costs (the qkv and projection 1x1 convs at the 4^3 latent, 8 regions per call before). Each GEMM
+// gives the same bits on any thread count (every C tile has one owner), so this changes no bits.
+bool items_in_parallel(const Conv3dShape& s, int64_t M, int64_t N, int64_t K) {
+  return s.N > 1 && 2.0 * double(M) * double(N) * double(K) < kSerialWork;
+}
+
 // y_n (Cout, S) = w (Cout, Cin) @ x_n (Cin, S) + b
 void pointwise_fwd(Isa isa, Precision prec, const Conv3dShape& s, const float* x, const float* w, const float* b, float* y) {
   const int64_t S = int64_t(s.D) * s.H * s.W;
+#pragma omp parallel for schedule(static) if (items_in_parallel(s, s.Cout, S, s.Cin))
   for (int n = 0; n < s.N; ++n) {
     float* yn = y + n * s.Cout * S;
     if (b) {
@@ -84,6 +93,7 @@ void pointwise_bwd_data(Isa isa, Precision prec, const Conv3dShape& s, const flo
                         bool overwrite = false) {
   const int64_t S = int64_t(s.D) * s.H * s.W;
   const float beta = overwrite ? 0.f : 1.f;
+#pragma omp parallel for schedule(static) if (items_in_parallel(s, s.Cin, S, s.Cout))
   for (int n = 0; n < s.N; ++n)
     pointwise_gemm(isa, prec, true, false, s.Cin, S, s.Cout, w, s.Cin, gy + n * s.Cout * S, S, beta, gx + n * s.Cin * S, S);
 }
