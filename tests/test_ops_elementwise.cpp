@@ -225,6 +225,24 @@ TEST_CASE("element-wise ops: large inputs (parallel, coalesced path) match the r
   REQUIRE(bad == 0);
 }
 
+TEST_CASE("element-wise ops: one long run (same shapes, a scalar operand) split over threads", "[ops][elementwise]") {
+  Rng rng(8);
+  // 3 * 97 * 21 * 17 = 103,887 elements: one coalesced dim above the parallel grain, a partial last chunk
+  const Tensor a = Tensor::normal({3, 97, 21, 17}, 0, 1, rng), b = Tensor::normal({3, 97, 21, 17}, 0, 1, rng);
+  const Tensor s = Tensor::normal({1}, 0, 1, rng);
+  const std::vector<float> av = a.to_vector(), bv = b.to_vector(), sv = s.to_vector();
+  std::vector<float> want_add(av.size()), want_mul(av.size());
+  binary_fwd_ref<BinaryOp::add>(a.shape(), a.shape(), av.data(), b.shape(), bv.data(), want_add.data());
+  binary_fwd_ref<BinaryOp::mul>(a.shape(), a.shape(), av.data(), s.shape(), sv.data(), want_mul.data());
+  const int threads = num_threads();
+  for (int t : {1, 2}) {
+    set_num_threads(t);
+    REQUIRE(add(a, b).to_vector() == want_add);  // one rounding per element: exact
+    REQUIRE(mul(a, s).to_vector() == want_mul);
+  }
+  set_num_threads(threads);
+}
+
 TEST_CASE("exp_fast: accuracy against libm in double, range ends, NaN", "[ops][elementwise]") {
   double worst = 0;
   float worst_x = 0;

@@ -57,6 +57,17 @@ static void broadcast_loop(const BroadcastGeom& g, const float* a, const float* 
   const int64_t inner = g.ext[r - 1], ia = g.sa[r - 1], ib = g.sb[r - 1];
   int64_t outer = 1;
   for (int d = 0; d < r - 1; ++d) outer *= g.ext[d];
+  if (outer == 1 && inner > kParallelGrain) {  // one long run (same shapes coalesce to one dim): split it
+    constexpr int64_t kChunk = 1 << 13;
+#pragma omp parallel for schedule(static)
+    for (int64_t i0 = 0; i0 < inner; i0 += kChunk) {
+      const int64_t n = inner - i0 < kChunk ? inner - i0 : kChunk;
+      BroadcastGeom part;
+      part.rank = 1, part.ext[0] = n, part.sa[0] = ia, part.sb[0] = ib;
+      broadcast_loop(part, a + i0 * ia, b + i0 * ib, y + i0, f);
+    }
+    return;
+  }
 #pragma omp parallel for schedule(static) if (outer * inner > kParallelGrain && outer > 1)
   for (int64_t o = 0; o < outer; ++o) {
     int64_t oa = 0, ob = 0, rest = o;
