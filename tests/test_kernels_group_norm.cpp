@@ -64,3 +64,30 @@ TEST_CASE("kernels group_norm: every shape genudc bench ops measures, at full si
     for (Isa isa : isas_here()) check_group_norm(isa, g.shape, true, rng);
   }
 }
+
+TEST_CASE("kernels group_norm: the dispatched kernels give the same bits on 1 and 2 threads", "[kernels][group_norm]") {
+  // the diffusion's 8^3 latent (split over the threads) and its 4^3 one (one thread), with and without SiLU
+  Rng rng(33);
+  for (const GroupNormShape base : {GroupNormShape{8, 32, 8, 512, 1e-5f, false}, GroupNormShape{8, 64, 8, 64, 1e-5f, false},
+                                    GroupNormShape{3, 12, 4, 37, 1e-5f, false}})
+    for (bool silu : {false, true}) {
+      GroupNormShape s = base;
+      s.silu = silu;
+      const size_t n = size_t(s.N) * s.C * s.S, ng = size_t(s.N) * s.G;
+      const auto x = random_vec<float>(n, rng, -2.0, 3.0), gy = random_vec<float>(n, rng);
+      const auto gamma = random_vec<float>(s.C, rng), beta = random_vec<float>(s.C, rng);
+      std::vector<float> out[2];
+      const int threads = num_threads();
+      for (int t : {1, 2}) {
+        set_num_threads(t);
+        std::vector<float> y(n), m(ng), r(ng), gx(n, 0.5f), gg(s.C, 0.f), gb(s.C, 0.f);
+        group_norm_fwd(s, x.data(), gamma.data(), beta.data(), y.data(), m.data(), r.data());
+        group_norm_bwd(s, x.data(), gamma.data(), beta.data(), m.data(), r.data(), gy.data(), gx.data(), gg.data(),
+                       gb.data());
+        for (const auto* v : {&y, &m, &r, &gx, &gg, &gb}) out[t - 1].insert(out[t - 1].end(), v->begin(), v->end());
+      }
+      set_num_threads(threads);
+      INFO("N" << s.N << " C" << s.C << " S" << s.S << " silu " << s.silu);
+      REQUIRE(out[0] == out[1]);
+    }
+}

@@ -11,6 +11,18 @@ namespace genudc {
 
 namespace {
 bool simd_accepts(const GroupNormShape& s) { return s.N > 0 && s.G > 0 && s.C % s.G == 0 && s.S > 0; }
+
+// FLOP-equivalents per element for SerialIfSmall (tensor/cpu.h: kSerialWork ~ 20 us on one core). Not
+// the 8 of a plain memory-bound pass: the kernels read x two or three times, and the SiLU costs an
+// exp per element. Measured (AVX-512, 1 thread, N 8 x C 32 x 8^3 = 131,072 elements, loaded machine,
+// best of 7): forward 32 us (55 with SiLU), backward 49 us (68): 20 us is 38-80 K elements, i.e.
+// 50-105 per element. At the 8^3 latents (131 K elements) both now split over the threads (they ran on
+// one, the other thread idle); the 4^3 ones (32 K) stay on one. The same bits either way: one task per
+// (n, group), the channel sums added in a fixed order.
+double work_per_element(const GroupNormShape& s, bool backward) {
+  if (backward) return s.silu ? 80.0 : 64.0;
+  return s.silu ? 64.0 : 48.0;
+}
 }  // namespace
 
 bool group_norm_fwd_simd(Isa isa, const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
@@ -50,14 +62,14 @@ bool group_norm_bwd_simd(Isa isa, const GroupNormShape& s, const float* x, const
 
 void group_norm_fwd(const GroupNormShape& s, const float* x, const float* gamma, const float* beta, float* y,
                     float* mean, float* rstd) {
-  const SerialIfSmall serial(8.0 * s.N * s.C * double(s.S));  // memory-bound: 8 per element (tensor/cpu.h)
+  const SerialIfSmall serial(work_per_element(s, false) * s.N * s.C * double(s.S));
   if (!group_norm_fwd_simd(best_isa(), s, x, gamma, beta, y, mean, rstd))
     group_norm_fwd_ref<float>(s, x, gamma, beta, y, mean, rstd);
 }
 
 void group_norm_bwd(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
                     const float* mean, const float* rstd, const float* gy, float* gx, float* ggamma, float* gbeta) {
-  const SerialIfSmall serial(16.0 * s.N * s.C * double(s.S));
+  const SerialIfSmall serial(work_per_element(s, true) * s.N * s.C * double(s.S));
   if (!group_norm_bwd_simd(best_isa(), s, x, gamma, beta, mean, rstd, gy, gx, ggamma, gbeta))
     group_norm_bwd_ref<float>(s, x, gamma, beta, mean, rstd, gy, gx, ggamma, gbeta);
 }
