@@ -4,6 +4,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "nn/adamw_kernel.h"
 #include "tensor/profiler.h"
 
 namespace genudc::nn {
@@ -51,42 +52,40 @@ void for_each_chunk(const std::vector<Chunk>& chunks, int64_t total, const char*
 
 }  // namespace
 
-void AdamW::step() {
+void AdamW::step(float grad_scale, Ema* ema) {
   const profiler::OpScope prof("adamw");
+  if (ema) ema->check_params(params_);
   ++step_;
   // Scalars as torch.optim.AdamW forms them (double), applied in float in the same operation order.
   const double lr = opt_.lr(), b1 = opt_.beta1(), b2 = opt_.beta2();
-  const float decay = float(1.0 - lr * opt_.weight_decay());
-  const float beta1 = float(b1), one_minus_b1 = float(1.0 - b1);
-  const float beta2 = float(b2), one_minus_b2 = float(1.0 - b2);
-  const double bias1 = 1.0 - std::pow(b1, double(step_));
-  const float bias2_sqrt = float(std::sqrt(1.0 - std::pow(b2, double(step_))));
-  const float neg_step_size = float(-(lr / bias1));
-  const float eps = float(opt_.eps());
-  // Per parameter: its gradient (contiguous, or undefined: no update, as PyTorch) and size.
+  AdamWScalars k;
+  k.grad_scale = grad_scale;
+  k.decay = float(1.0 - lr * opt_.weight_decay());
+  k.beta1 = float(b1), k.one_minus_b1 = float(1.0 - b1);
+  k.beta2 = float(b2), k.one_minus_b2 = float(1.0 - b2);
+  k.bias2_sqrt = float(std::sqrt(1.0 - std::pow(b2, double(step_))));
+  k.neg_step = float(-(lr / (1.0 - std::pow(b1, double(step_)))));
+  k.eps = float(opt_.eps());
+  if (ema) k.ema_decay = ema->decay();
+  // Per parameter: its gradient (contiguous, or undefined: no AdamW update, as PyTorch; the EMA still
+  // blends it) and the elements to visit.
   std::vector<Tensor> grads(params_.size());
   std::vector<int64_t> numels(params_.size());
   int64_t total = 0;
   for (size_t i = 0; i < params_.size(); ++i) {
     const Tensor g = params_[i].second.grad();
     if (g.defined()) grads[i] = g.contiguous();
-    numels[i] = g.defined() ? params_[i].second.numel() : 0;
+    numels[i] = g.defined() || ema ? params_[i].second.numel() : 0;
     total += numels[i];
-    profiler::add_float_traffic(7.0 * double(numels[i]));  // P, M, V, G read; P, M, V written
+    // P, M, V, G read and P, M, V written, plus S read and written with the EMA (P read without a gradient)
+    profiler::add_float_traffic(double(numels[i]) * (g.defined() ? (ema ? 9.0 : 7.0) : 3.0));
   }
-  for_each_chunk(chunks_of(numels), total, "adamw", [&](const Chunk& k, int64_t) {
-    float* P = params_[size_t(k.tensor)].second.data();
-    float* M = m_[size_t(k.tensor)].data();
-    float* V = v_[size_t(k.tensor)].data();
-    const float* G = grads[size_t(k.tensor)].data();
-#pragma omp simd
-    for (int64_t j = k.lo; j < k.hi; ++j) {
-      P[j] *= decay;                                     // param.mul_(1 - lr * wd)
-      M[j] = M[j] * beta1 + one_minus_b1 * G[j];         // exp_avg.mul_(b1).add_(g, alpha=1-b1)
-      V[j] = V[j] * beta2 + one_minus_b2 * G[j] * G[j];  // exp_avg_sq.mul_(b2).addcmul_(g, g, value=1-b2)
-      const float denom = std::sqrt(V[j]) / bias2_sqrt + eps;
-      P[j] = P[j] + neg_step_size * M[j] / denom;  // param.addcdiv_(exp_avg, denom, value=-step_size)
-    }
+  for_each_chunk(chunks_of(numels), total, "adamw", [&](const Chunk& c, int64_t) {
+    const size_t t = size_t(c.tensor);
+    float* P = params_[t].second.data() + c.lo;
+    float* S = ema ? ema->shadow_[t].second.data() + c.lo : nullptr;
+    if (!grads[t].defined()) return ema_blend(k.ema_decay, P, S, c.hi - c.lo);
+    adamw_update(k, P, m_[t].data() + c.lo, v_[t].data() + c.lo, grads[t].data() + c.lo, S, c.hi - c.lo);
   });
 }
 
@@ -119,25 +118,37 @@ void AdamW::load_state(const NamedTensors& state, int64_t step) {
   step_ = step;
 }
 
-float clip_grad_norm(const std::vector<Tensor>& params, float max_norm) {
-  const profiler::OpScope prof("clip_grad_norm");
+namespace {
+
+// The defined gradients of `params`, made contiguous in place (so that scaling them reaches the
+// parameters), and their sizes.
+std::vector<Tensor> defined_grads(const std::vector<Tensor>& params, std::vector<int64_t>& numels, int64_t& total) {
   std::vector<Tensor> grads;
+  total = 0;
   for (const Tensor& p : params) {
     Tensor g = p.grad();
     if (!g.defined()) continue;
-    if (!g.is_contiguous()) {  // made contiguous in place, so that the scaling below reaches it
+    if (!g.is_contiguous()) {
       g = g.contiguous();
       Tensor(p).set_grad(g);
     }
     grads.push_back(g);
+    total += numels.emplace_back(g.numel());
   }
+  return grads;
+}
+
+}  // namespace
+
+float grad_norm(const std::vector<Tensor>& params) {
+  const profiler::OpScope prof("grad_norm");
   std::vector<int64_t> numels;
   int64_t total = 0;
-  for (const Tensor& g : grads) total += numels.emplace_back(g.numel());
+  const std::vector<Tensor> grads = defined_grads(params, numels, total);
   const std::vector<Chunk> chunks = chunks_of(numels);
   std::vector<double> part(chunks.size());
   profiler::add_float_traffic(double(total));
-  for_each_chunk(chunks, total, "clip_grad_norm.sum", [&](const Chunk& k, int64_t c) {
+  for_each_chunk(chunks, total, "grad_norm.sum", [&](const Chunk& k, int64_t c) {
     const float* G = grads[size_t(k.tensor)].data();
     double s = 0;
 #pragma omp simd reduction(+ : s)
@@ -146,16 +157,28 @@ float clip_grad_norm(const std::vector<Tensor>& params, float max_norm) {
   });
   double sq = 0;
   for (double s : part) sq += s;  // chunk order: the same bits for any thread count
-  const float norm = float(std::sqrt(sq));
+  return float(std::sqrt(sq));
+}
+
+float clip_scale(float norm, float max_norm) {
   const float coef = max_norm / (norm + 1e-6f);
-  if (coef < 1.0f) {
-    profiler::add_float_traffic(2.0 * double(total));
-    for_each_chunk(chunks, total, "clip_grad_norm.scale", [&](const Chunk& k, int64_t) {
-      float* G = grads[size_t(k.tensor)].data();
+  return coef < 1.0f ? coef : 1.0f;
+}
+
+float clip_grad_norm(const std::vector<Tensor>& params, float max_norm) {
+  const float norm = grad_norm(params);
+  const float coef = clip_scale(norm, max_norm);
+  if (coef == 1.0f) return norm;
+  const profiler::OpScope prof("clip_grad_norm");
+  std::vector<int64_t> numels;
+  int64_t total = 0;
+  std::vector<Tensor> grads = defined_grads(params, numels, total);
+  profiler::add_float_traffic(2.0 * double(total));
+  for_each_chunk(chunks_of(numels), total, "clip_grad_norm.scale", [&](const Chunk& k, int64_t) {
+    float* G = grads[size_t(k.tensor)].data();
 #pragma omp simd
-      for (int64_t j = k.lo; j < k.hi; ++j) G[j] *= coef;
-    });
-  }
+    for (int64_t j = k.lo; j < k.hi; ++j) G[j] *= coef;
+  });
   return norm;
 }
 
@@ -186,18 +209,17 @@ static NamedTensors matching_params(const Module& model, const NamedTensors& sha
 void Ema::update(const Module& model) {
   const profiler::OpScope prof("ema");
   const NamedTensors params = matching_params(model, shadow_);
-  const float d = decay_;
   std::vector<int64_t> numels;
   int64_t total = 0;
   for (const auto& [name, p] : params) total += numels.emplace_back(p.numel());
   profiler::add_float_traffic(3.0 * double(total));
   for_each_chunk(chunks_of(numels), total, "ema", [&](const Chunk& k, int64_t) {
-    const float* P = params[size_t(k.tensor)].second.data();
-    float* S = shadow_[size_t(k.tensor)].second.data();
-#pragma omp simd
-    for (int64_t j = k.lo; j < k.hi; ++j) S[j] = d * S[j] + (1.0f - d) * P[j];
+    const size_t t = size_t(k.tensor);
+    ema_blend(decay_, params[t].second.data() + k.lo, shadow_[t].second.data() + k.lo, k.hi - k.lo);
   });
 }
+
+void Ema::check_params(const NamedTensors& params) const { check_matching(params, shadow_); }
 
 void Ema::swap(Module& model) {
   NamedTensors params = matching_params(model, shadow_);

@@ -5,8 +5,9 @@
 //   p -= lr * weight_decay * p                          (decoupled decay)
 //   m = b1 m + (1 - b1) g;  v = b2 v + (1 - b2) g^2
 //   p -= lr / (1 - b1^t) * m / (sqrt(v / (1 - b2^t)) + eps)
-// Each pass (norm, clipping, AdamW, EMA) is one parallel loop over all parameters cut into fixed chunks
-// of at most 16384 elements. Deterministic: the element-wise updates are exact in any order, and the
+// Each pass is one parallel loop over all parameters cut into fixed chunks of at most 16384 elements.
+// A training step makes two: the gradient norm (grad_norm), then AdamW with the clipping scale and the
+// EMA fused in (AdamW::step(scale, &ema), element-wise kernel nn/adamw_kernel.h). Deterministic: the element-wise updates are exact in any order, and the
 // norm adds per-chunk partial sums in chunk order, so its bits do not depend on the thread count.
 #pragma once
 #include <array>
@@ -27,11 +28,17 @@ struct AdamWOptions {
   GENUDC_ARG(double, weight_decay) = 1e-2;
 };
 
+class Ema;
+
 class AdamW {
  public:
   // params: usually module.named_parameters(); the names key the exported state.
   AdamW(NamedTensors params, const AdamWOptions& opt);
-  void step();
+  // One update from the gradients times grad_scale (clip_scale; the gradients themselves are not
+  // rewritten). With `ema` (over the same parameters: names and shapes checked, else
+  // std::invalid_argument), its shadow blends in the updated parameters in the same pass: the same
+  // bits as step() then ema->update(model).
+  void step(float grad_scale = 1.0f, Ema* ema = nullptr);
   void zero_grad();  // drops the parameters' gradients
   void set_lr(double lr) { opt_.lr(lr); }  // per step, e.g. for warm-up
   double lr() const { return opt_.lr(); }
@@ -52,8 +59,12 @@ class AdamW {
   int64_t step_ = 0;
 };
 
-// Scales all gradients by max_norm / (norm + 1e-6) when their global L2 norm exceeds max_norm.
-// Returns the norm before clipping: squares summed in double per chunk, the chunk sums added in order.
+// The global L2 norm of the defined gradients: squares summed in double per chunk, the chunk sums
+// added in order (the same bits for any thread count).
+float grad_norm(const std::vector<Tensor>& params);
+// The clipping factor for that norm: max_norm / (norm + 1e-6) when below 1, else 1.
+float clip_scale(float norm, float max_norm);
+// Scales all gradients by clip_scale(norm, max_norm) (when below 1); returns the norm before clipping.
 float clip_grad_norm(const std::vector<Tensor>& params, float max_norm);
 
 // Exponential moving average of a module's parameters: shadow = decay * shadow + (1 - decay) * p.
@@ -66,8 +77,10 @@ class Ema {
   float decay() const { return decay_; }
   const NamedTensors& shadow() const { return shadow_; }  // names = the module's parameter names
   void load_shadow(const NamedTensors& shadow);            // exact names and shapes, else throws
+  void check_params(const NamedTensors& params) const;      // the shadow's names and shapes, else throws
 
  private:
+  friend class AdamW;  // AdamW::step blends the shadow in its own pass
   float decay_;
   NamedTensors shadow_;
 };

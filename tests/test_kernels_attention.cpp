@@ -68,3 +68,32 @@ TEST_CASE("kernels attention: large scores stay finite (online softmax rescaling
   GENUDC_CHECK_CLOSE(o, o_ref, 1e-5, 1e-4);
   GENUDC_CHECK_CLOSE(lse, lse_ref, 1e-4, 1e-5);
 }
+
+// The backward runs one task per (b, key block) with per-thread dQ copies, or one task per b (B a
+// multiple of the threads, or >= 4 per thread) straight into one copy: both against the reference
+// at 1 and 2 threads (B = 3: per key block at 2 threads; B = 4, 16 with the tiny-32 latent's 64
+// tokens: per b), and per b at 2 threads gives the 1-thread bits.
+TEST_CASE("kernels attention: backward per key block and per batch x head, 1 and 2 threads", "[kernels][attention][threads]") {
+  const int threads = num_threads();
+  for (Isa isa : isas_here())
+    for (const AttentionShape s : {AttentionShape{3, 8, 130, 0.35f}, AttentionShape{4, 16, 64, 0.25f},
+                                   AttentionShape{16, 32, 64, 0.18f}}) {
+      std::vector<std::vector<float>> runs;
+      for (int t : {1, 2}) {
+        set_num_threads(t);
+        Rng rng(47);
+        check_attention(isa, s, rng);
+        const size_t n = size_t(s.B) * s.Dh * s.T;
+        const auto q = random_vec<float>(n, rng), k = random_vec<float>(n, rng), v = random_vec<float>(n, rng);
+        const auto go = random_vec<float>(n, rng);
+        std::vector<float> o(n), lse(size_t(s.B) * s.T), g(3 * n, 0.f);
+        REQUIRE(attention_fwd_simd(isa, s, q.data(), k.data(), v.data(), o.data(), lse.data()));
+        REQUIRE(attention_bwd_simd(isa, s, q.data(), k.data(), v.data(), o.data(), lse.data(), go.data(), g.data(),
+                                   g.data() + n, g.data() + 2 * n));
+        runs.push_back(g);
+      }
+      set_num_threads(threads);
+      INFO(isa_name(isa) << " B" << s.B);
+      if (s.B % 2 == 0) REQUIRE(runs[0] == runs[1]);
+    }
+}

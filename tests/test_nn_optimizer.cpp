@@ -1,11 +1,14 @@
 // The optimizer passes over all parameters at once, in chunks (nn/adamw.cpp): AdamW and the EMA
 // against scalar references of torch.optim.AdamW's update and of the moving average, parameters
-// without a gradient, and clip_grad_norm's norm and scaling with the same bits for 1 and 2 threads.
+// without a gradient, and clip_grad_norm's norm and scaling with the same bits for 1 and 2 threads;
+// the fused element kernel (nn/adamw_kernel.h) against its scalar reference, bit for bit, and the
+// fused step (clip scale + AdamW + EMA in one pass) against the separate passes, bit for bit.
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <memory>
 
 #include "nn/adamw.h"
+#include "nn/adamw_kernel.h"
 #include "nn/layers.h"
 #include "tensor/cpu.h"
 #include "tensor/rng.h"
@@ -121,4 +124,69 @@ TEST_CASE("optimizer: clip_grad_norm sums in double, scales exactly, same bits f
   set_num_threads(threads);
   REQUIRE(norms[0] == norms[1]);
   REQUIRE(std::equal(grads.begin(), grads.begin() + grads.size() / 2, grads.begin() + grads.size() / 2));
+}
+
+TEST_CASE("optimizer kernel: AVX2 adamw_update and ema_blend match the scalar reference bit for bit", "[nn]") {
+  Rng rng(5);
+  AdamWScalars k;
+  k.decay = 0.999f, k.beta1 = 0.9f, k.one_minus_b1 = 0.1f, k.beta2 = 0.999f, k.one_minus_b2 = 0.001f;
+  k.bias2_sqrt = 0.0447f, k.neg_step = -0.013f, k.eps = 1e-8f, k.ema_decay = 0.995f;
+  for (float scale : {1.0f, 0.37f})
+    for (bool ema : {false, true})
+      for (int64_t n : {0, 1, 7, 8, 9, 16, 31, 40, 1000}) {
+        INFO("n " << n << " scale " << scale << " ema " << ema);
+        k.grad_scale = scale;
+        auto uni = [&](float lo, float hi) {
+          std::vector<float> x(static_cast<size_t>(n));
+          for (float& e : x) e = rng.uniform(lo, hi);
+          return x;
+        };
+        std::vector<float> P = uni(-1, 1), M = uni(-0.1f, 0.1f), V = uni(0, 0.01f), G = uni(-1, 1), S = uni(-1, 1);
+        if (n > 3) V[3] = 0.0f, G[2] = 0.0f;  // sqrt(0) and a zero gradient
+        auto P2 = P, M2 = M, V2 = V, S2 = S;
+        adamw_update(k, P.data(), M.data(), V.data(), G.data(), ema ? S.data() : nullptr, n);
+        adamw_update_ref(k, P2.data(), M2.data(), V2.data(), G.data(), ema ? S2.data() : nullptr, n);
+        REQUIRE(P == P2);
+        REQUIRE(M == M2);
+        REQUIRE(V == V2);
+        REQUIRE(S == S2);
+        ema_blend(0.9f, G.data(), S.data(), n);
+        ema_blend_ref(0.9f, G.data(), S2.data(), n);
+        REQUIRE(S == S2);
+      }
+}
+
+TEST_CASE("optimizer: the fused step (clip scale, AdamW, EMA) gives the separate passes' bits", "[nn][threads]") {
+  const int threads = num_threads();
+  for (int t : {1, 2}) {
+    set_num_threads(t);
+    Net a(3), b(3);
+    Ema ema_a(a, 0.95f), ema_b(b, 0.95f);
+    AdamW opt_a(a.named_parameters(), AdamWOptions(1e-2).weight_decay(0.1));
+    AdamW opt_b(b.named_parameters(), AdamWOptions(1e-2).weight_decay(0.1));
+    for (int step = 1; step <= 3; ++step) {
+      const bool partial = step == 2;  // the small layer has no gradient: the EMA still blends it
+      opt_a.zero_grad(), opt_b.zero_grad();
+      a.set_grads(20 + step, partial);
+      b.set_grads(20 + step, partial);
+      const float max_norm = step == 3 ? 1e6f : 1.0f;  // steps 1, 2 clip, step 3 does not
+      const float norm_a = clip_grad_norm(a.parameters(), max_norm);
+      opt_a.step();
+      ema_a.update(a);
+      const float norm_b = grad_norm(b.parameters());
+      REQUIRE(norm_a == norm_b);
+      REQUIRE((clip_scale(norm_b, max_norm) < 1.0f) == (step < 3));
+      opt_b.step(clip_scale(norm_b, max_norm), &ema_b);
+      REQUIRE(flat(a.named_parameters()) == flat(b.named_parameters()));
+      REQUIRE(flat(opt_a.state()) == flat(opt_b.state()));
+      REQUIRE(flat(ema_a.shadow()) == flat(ema_b.shadow()));
+    }
+  }
+  set_num_threads(threads);
+  Net c(4);
+  Ema other(c, 0.9f);
+  Rng rng(1);
+  Linear lone(LinearOptions(3, 4), rng);
+  AdamW mismatched(lone.named_parameters(), AdamWOptions());
+  REQUIRE_THROWS_AS(mismatched.step(1.0f, &other), std::invalid_argument);
 }

@@ -80,9 +80,10 @@ void optimisation_step(Stage& stage, nn::AdamW& optim, const std::vector<Tensor>
     loss.backward();
   }
   const profiler::GroupScope optimizer("optimizer", profiler::Phase::optimizer);
-  row.grad_norm = nn::clip_grad_norm(params, sc.grad_clip > 0 ? sc.grad_clip : std::numeric_limits<float>::max());
-  optim.step();
-  if (nn::Ema* ema = stage.ema()) ema->update(stage.model());
+  // two passes over the parameters: the norm, then AdamW with the clipping and the EMA fused in
+  row.grad_norm = nn::grad_norm(params);
+  optim.step(nn::clip_scale(row.grad_norm, sc.grad_clip > 0 ? sc.grad_clip : std::numeric_limits<float>::max()),
+             stage.ema());
 }
 
 }  // namespace genudc

@@ -26,54 +26,54 @@ struct Padded {
   int64_t floats() const { return int64_t(B) * Dpad * Tpad; }
 };
 
-// A zero-filled workspace from the caching allocator (memset: Tensor::zeros fills element by element).
-Tensor zeroed(int64_t floats) {
-  Tensor t = Tensor::empty(Shape{floats});
-  std::memset(t.data(), 0, sizeof(float) * floats);
-  return t;
-}
-
 Padded padded_dims(const AttentionShape& s, bool avx512) {
   const int VB = avx512 ? 16 : 8;
   return {s.B, s.Dh, s.T, (s.Dh + VB - 1) / VB * VB, (s.T + kAttnBlock - 1) / kAttnBlock * kAttnBlock};
 }
 
+// The copies below are orphaned `omp for nowait` loops: called inside one `omp parallel` region they
+// share it (one fork for all the copies of a call), outside one they run on the calling thread. Each
+// writes every element of its destination, the padding as zeros (no separate zero fill).
+
 // src (B, Dh, T) -> channel-major in token blocks (B, Tpad / kAttnBlock, Dpad, kAttnBlock), zeros in the
 // padding. (A plain (Dpad, Tpad) plane would put the channel rows of a block 4 * Tpad bytes apart:
 // with Tpad = 4096 they all fall in the same L1 sets.)
-Tensor channel_major(const Padded& d, const float* src) {
-  Tensor t = zeroed(d.floats());
-  float* dst = t.data();
+void channel_major_into(const Padded& d, const float* src, float* dst) {
   const int blocks = d.Tpad / kAttnBlock;
-#pragma omp parallel for collapse(2) schedule(static)
+#pragma omp for collapse(2) schedule(static) nowait
   for (int b = 0; b < d.B; ++b)
-    for (int c = 0; c < d.Dh; ++c)
-      for (int i = 0; i < d.T; ++i)
-        dst[((int64_t(b) * blocks + i / kAttnBlock) * d.Dpad + c) * kAttnBlock + i % kAttnBlock] =
-            src[(int64_t(b) * d.Dh + c) * d.T + i];
-  return t;
+    for (int c = 0; c < d.Dpad; ++c)
+      for (int blk = 0; blk < blocks; ++blk) {
+        float* out = dst + ((int64_t(b) * blocks + blk) * d.Dpad + c) * kAttnBlock;
+        const int n = c < d.Dh ? std::max(0, std::min(kAttnBlock, d.T - blk * kAttnBlock)) : 0;
+        for (int i = 0; i < n; ++i) out[i] = src[(int64_t(b) * d.Dh + c) * d.T + int64_t(blk) * kAttnBlock + i];
+        for (int i = n; i < kAttnBlock; ++i) out[i] = 0.f;
+      }
 }
 
 // src (B, Dh, T) -> token-major (B, Tpad, Dpad), zeros in the padding
-Tensor token_major(const Padded& d, const float* src) {
-  Tensor t = zeroed(d.floats());
-  float* dst = t.data();
-#pragma omp parallel for collapse(2) schedule(static)
+void token_major_into(const Padded& d, const float* src, float* dst) {
+#pragma omp for collapse(2) schedule(static) nowait
   for (int b = 0; b < d.B; ++b)
-    for (int i = 0; i < d.T; ++i)
-      for (int c = 0; c < d.Dh; ++c) dst[(int64_t(b) * d.Tpad + i) * d.Dpad + c] = src[(int64_t(b) * d.Dh + c) * d.T + i];
-  return t;
+    for (int i = 0; i < d.Tpad; ++i) {
+      float* out = dst + (int64_t(b) * d.Tpad + i) * d.Dpad;
+      const int n = i < d.T ? d.Dh : 0;
+      for (int c = 0; c < n; ++c) out[c] = src[(int64_t(b) * d.Dh + c) * d.T + i];
+      for (int c = n; c < d.Dpad; ++c) out[c] = 0.f;
+    }
 }
 
-// dst (B, Dh, T) (+)= token-major src (B, Tpad, Dpad)
-void add_from_token_major(const Padded& d, const float* src, float* dst, bool accumulate) {
-#pragma omp parallel for collapse(2) schedule(static)
+// dst (B, Dh, T) (+)= the sum of the token-major copies src[0..n) (B, Tpad, Dpad), added in order
+void add_from_token_major(const Padded& d, const float* const* src, int n, float* dst, bool accumulate) {
+#pragma omp for collapse(2) schedule(static) nowait
   for (int b = 0; b < d.B; ++b)
     for (int c = 0; c < d.Dh; ++c)
       for (int i = 0; i < d.T; ++i) {
         float& out = dst[(int64_t(b) * d.Dh + c) * d.T + i];
-        const float v = src[(int64_t(b) * d.Tpad + i) * d.Dpad + c];
-        out = accumulate ? out + v : v;
+        const int64_t e = (int64_t(b) * d.Tpad + i) * d.Dpad + c;
+        float v = accumulate ? out + src[0][e] : src[0][e];
+        for (int s = 1; s < n; ++s) v += src[s][e];
+        out = v;
       }
 }
 
@@ -109,7 +109,14 @@ bool run_fwd(Isa isa, bool bf16, const AttentionShape& s, const float* q, const 
   if (s.B <= 0 || s.Dh <= 0 || s.T <= 0) return false;
   const bool avx512 = isa == Isa::avx512;
   const Padded d = padded_dims(s, avx512);
-  Tensor scratch, pair_scratch, qc = channel_major(d, q), kc = channel_major(d, k), vt = token_major(d, v);
+  Tensor scratch, pair_scratch, qc = Tensor::empty(Shape{d.floats()}), kc = Tensor::empty(Shape{d.floats()});
+  Tensor vt = Tensor::empty(Shape{d.floats()});
+#pragma omp parallel
+  {
+    channel_major_into(d, q, qc.data());
+    channel_major_into(d, k, kc.data());
+    token_major_into(d, v, vt.data());
+  }
   Tensor ot = Tensor::empty(Shape{d.floats()}), lse_p = Tensor::empty(Shape{int64_t(d.B) * d.Tpad});
   AttnPlan p = base_plan(s, d, bf16, scratch, pair_scratch);
   p.q = qc.data(), p.k = kc.data(), p.vt = vt.data(), p.ot = ot.data(), p.lse_out = lse_p.data();
@@ -122,7 +129,9 @@ bool run_fwd(Isa isa, bool bf16, const AttentionShape& s, const float* q, const 
   } else {
     attention_detail::attention_fwd_avx2(p);
   }
-  add_from_token_major(d, ot.data(), o, false);
+  const float* ot_src = ot.data();
+#pragma omp parallel
+  add_from_token_major(d, &ot_src, 1, o, false);
   for (int b = 0; b < d.B; ++b)
     std::memcpy(lse + int64_t(b) * d.T, lse_p.data() + int64_t(b) * d.Tpad, sizeof(float) * d.T);
   return true;
@@ -145,30 +154,48 @@ bool run_bwd(Isa isa, bool bf16, const AttentionShape& s, const float* q, const 
   const bool avx512 = isa == Isa::avx512;
   const Padded d = padded_dims(s, avx512);
   const int threads = omp_get_max_threads();
-  Tensor scratch, pair_scratch, qc = channel_major(d, q), kc = channel_major(d, k), vc = channel_major(d, v);
-  Tensor goc = channel_major(d, go), qt = token_major(d, q), kt = token_major(d, k), got = token_major(d, go);
-  Tensor lse_p = Tensor::empty(Shape{int64_t(d.B) * d.Tpad}), delta = zeroed(int64_t(d.B) * d.Tpad);
-  // lse padded with +inf (P = 0 on padded queries); delta[b, i] = sum_c go[b, c, i] * o[b, c, i]
+  // one task per b when that balances the threads: no per-thread dQ copies (attention_simd.h)
+  const bool per_batch = d.B % threads == 0 || d.B >= 4 * threads;
+  const int dq_copies = per_batch ? 1 : threads;
+  auto buffer = [&](int64_t floats) { return Tensor::empty(Shape{floats}); };
+  Tensor scratch, pair_scratch, qc = buffer(d.floats()), kc = buffer(d.floats()), vc = buffer(d.floats());
+  Tensor goc = buffer(d.floats()), qt = buffer(d.floats()), kt = buffer(d.floats()), got = buffer(d.floats());
+  Tensor lse_p = buffer(int64_t(d.B) * d.Tpad), delta = buffer(int64_t(d.B) * d.Tpad);
+  Tensor dkt = buffer(d.floats()), dvt = buffer(d.floats()), dq_priv = buffer(d.floats() * dq_copies);
   float* lp = lse_p.data();
   float* dl = delta.data();
-#pragma omp parallel for schedule(static)
-  for (int b = 0; b < d.B; ++b)
-    for (int i = 0; i < d.Tpad; ++i) {
-      lp[int64_t(b) * d.Tpad + i] = i < d.T ? lse[int64_t(b) * d.T + i] : INFINITY;
-      if (i >= d.T) continue;
-      float acc = 0.f;
-      for (int c = 0; c < d.Dh; ++c) {
-        const int64_t e = (int64_t(b) * d.Dh + c) * d.T + i;
-        acc += go[e] * o[e];
+#pragma omp parallel
+  {
+    channel_major_into(d, q, qc.data());
+    channel_major_into(d, k, kc.data());
+    channel_major_into(d, v, vc.data());
+    channel_major_into(d, go, goc.data());
+    token_major_into(d, q, qt.data());
+    token_major_into(d, k, kt.data());
+    token_major_into(d, go, got.data());
+    // lse padded with +inf (P = 0 on padded queries); delta[b, i] = sum_c go[b, c, i] * o[b, c, i]
+#pragma omp for schedule(static) nowait
+    for (int b = 0; b < d.B; ++b)
+      for (int i = 0; i < d.Tpad; ++i) {
+        lp[int64_t(b) * d.Tpad + i] = i < d.T ? lse[int64_t(b) * d.T + i] : INFINITY;
+        float acc = 0.f;
+        for (int c = 0; c < d.Dh && i < d.T; ++c) {
+          const int64_t e = (int64_t(b) * d.Dh + c) * d.T + i;
+          acc += go[e] * o[e];
+        }
+        dl[int64_t(b) * d.Tpad + i] = acc;
       }
-      dl[int64_t(b) * d.Tpad + i] = acc;
+    for (Tensor* t : {&dkt, &dvt, &dq_priv}) {  // the outputs start at zero
+      float* x = t->data();
+      const int64_t n = t->numel();
+#pragma omp for schedule(static) nowait
+      for (int64_t e = 0; e < n; ++e) x[e] = 0.f;
     }
-  Tensor dkt = zeroed(d.floats()), dvt = zeroed(d.floats());
-  Tensor dq_priv = zeroed(d.floats() * threads);
+  }
   AttnPlan p = base_plan(s, d, bf16, scratch, pair_scratch);
   p.q = qc.data(), p.k = kc.data(), p.v = vc.data(), p.go = goc.data();
   p.qt = qt.data(), p.kt = kt.data(), p.got = got.data(), p.lse = lp, p.delta = dl;
-  p.dkt = dkt.data(), p.dvt = dvt.data(), p.dqt_priv = dq_priv.data();
+  p.dkt = dkt.data(), p.dvt = dvt.data(), p.dqt_priv = dq_priv.data(), p.bwd_per_batch = per_batch;
   std::vector<Tensor> keep;
   if (bf16) {
     p.qp = row_pairs(qc, kAttnBlock, keep), p.kp = row_pairs(kc, kAttnBlock, keep);
@@ -180,9 +207,15 @@ bool run_bwd(Isa isa, bool bf16, const AttentionShape& s, const float* q, const 
   } else {
     attention_detail::attention_bwd_avx2(p);
   }
-  for (int th = 0; th < threads; ++th) add_from_token_major(d, dq_priv.data() + th * d.floats(), gq, true);
-  add_from_token_major(d, dkt.data(), gk, true);
-  add_from_token_major(d, dvt.data(), gv, true);
+  std::vector<const float*> dq_src(static_cast<size_t>(dq_copies));
+  for (int c = 0; c < dq_copies; ++c) dq_src[size_t(c)] = dq_priv.data() + c * d.floats();
+  const float *dk_src = dkt.data(), *dv_src = dvt.data();
+#pragma omp parallel
+  {
+    add_from_token_major(d, dq_src.data(), dq_copies, gq, true);  // the copies in thread order
+    add_from_token_major(d, &dk_src, 1, gk, true);
+    add_from_token_major(d, &dv_src, 1, gv, true);
+  }
   return true;
 }
 }  // namespace

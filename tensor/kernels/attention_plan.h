@@ -21,8 +21,10 @@ struct AttnPlan {
   // backward inputs (B, Tpad): lse (+inf on padded queries), delta = sum_d go * o
   const float *lse = nullptr, *delta = nullptr;
   // backward outputs, token-major (B, Tpad, Dpad), zeroed by the caller: dkt, dvt owned per key
-  // block; dqt_priv one copy per thread (threads, B, Tpad, Dpad), summed by the caller in thread order
+  // block; dqt_priv one copy per thread (threads, B, Tpad, Dpad), summed by the caller in thread order,
+  // or with bwd_per_batch (one task per b) a single copy
   float *dkt = nullptr, *dvt = nullptr, *dqt_priv = nullptr;
+  bool bwd_per_batch = false;
   float* scratch = nullptr;  // per thread: scratch_floats
   int64_t scratch_floats = 0;
   // bf16 only (attention_bf16_simd.h): the same copies as bf16 pairs (two bf16 in 32 bits, the lower

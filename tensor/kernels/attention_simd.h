@@ -3,7 +3,8 @@
 // per-thread block buffer (never T x T). Forward: online softmax (running max m and sum l per
 // query, output rescaled when the max grows). Backward (FlashAttention-2 style): one task per key
 // block recomputes P from the saved lse, owns dK and dV of its keys, and adds dQ into a
-// per-thread copy. The products are a policy: Fp32Products (every product the one small GEMM below)
+// per-thread copy; with enough batch x heads for the threads, one task per b (FlashAttention's
+// batch-head parallelism) owns all three, no per-thread copies. The products are a policy: Fp32Products (every product the one small GEMM below)
 // or Bf16Products (vdpbf16ps on bf16 pairs, attention_bf16_simd.h); the softmax is fp32 in both.
 #pragma once
 #include <omp.h>
@@ -155,34 +156,44 @@ struct AttentionSimd {
     }
   }
 
+  // Key block j0 of b against every query block: adds its dK, dV (owned) and dQ into dqt.
+  static void bwd_key_block(const AttnPlan& p, int b, int64_t j0, float* pm, float* ds, float* dqt, void* ws) {
+    const int valid = int(p.T - j0 < BLK ? p.T - j0 : BLK);
+    for (int64_t i0 = 0; i0 < p.Tpad; i0 += BLK) {
+      P::scores(p, b, i0, j0, pm, ws);
+      P::dp(p, b, i0, j0, ds, ws);
+      for (int r = 0; r < BLK; ++r) {
+        const B lse(p.lse[b * p.Tpad + i0 + r]), delta(p.delta[b * p.Tpad + i0 + r]);
+        float* pr = pm + r * BLK;
+        float* dr = ds + r * BLK;
+        for (int j = 0; j < BLK; j += VB) {
+          const B pv = xsimd::exp(xsimd::fms(B(p.scale), B::load_aligned(pr + j), lse));
+          pv.store_aligned(pr + j);
+          (B(p.scale) * pv * (B::load_aligned(dr + j) - delta)).store_aligned(dr + j);
+        }
+        for (int j = valid; j < BLK; ++j) pr[j] = dr[j] = 0.f;  // padded keys
+      }
+      P::grads(p, b, i0, j0, pm, ds, dqt, ws);
+    }
+  }
+
+  // One task per (b, key block), dQ into per-thread copies; or, with p.bwd_per_batch, one task per b
+  // (its key blocks in order), dQ straight into the one copy dqt_priv: no copies to zero and sum.
   static void bwd(const AttnPlan& p) {
     const int64_t blocks = p.Tpad / BLK, D = p.Dpad;
+    const int64_t tasks = p.bwd_per_batch ? p.B : p.B * blocks;
     const profiler::Region region("attention.bwd");  // a span per thread (profiler.h)
 #pragma omp parallel for schedule(static) firstprivate(region)
-    for (int64_t t = 0; t < p.B * blocks; ++t) {
-      const int b = int(t / blocks);
-      const int64_t j0 = (t % blocks) * BLK;
+    for (int64_t t = 0; t < tasks; ++t) {
       const int th = omp_get_thread_num();
       float* pm = p.scratch + th * p.scratch_floats;  // (BLK, BLK): S, then P
       float* ds = pm + BLK * BLK;                      // (BLK, BLK): dP, then scale * dS
-      float* dqt = p.dqt_priv + int64_t(th) * p.B * p.Tpad * D;
       void* ws = p.pair_scratch ? p.pair_scratch + th * p.pair_scratch_items : nullptr;
-      const int valid = int(p.T - j0 < BLK ? p.T - j0 : BLK);
-      for (int64_t i0 = 0; i0 < p.Tpad; i0 += BLK) {
-        P::scores(p, b, i0, j0, pm, ws);
-        P::dp(p, b, i0, j0, ds, ws);
-        for (int r = 0; r < BLK; ++r) {
-          const B lse(p.lse[b * p.Tpad + i0 + r]), delta(p.delta[b * p.Tpad + i0 + r]);
-          float* pr = pm + r * BLK;
-          float* dr = ds + r * BLK;
-          for (int j = 0; j < BLK; j += VB) {
-            const B pv = xsimd::exp(xsimd::fms(B(p.scale), B::load_aligned(pr + j), lse));
-            pv.store_aligned(pr + j);
-            (B(p.scale) * pv * (B::load_aligned(dr + j) - delta)).store_aligned(dr + j);
-          }
-          for (int j = valid; j < BLK; ++j) pr[j] = dr[j] = 0.f;  // padded keys
-        }
-        P::grads(p, b, i0, j0, pm, ds, dqt, ws);
+      if (p.bwd_per_batch) {
+        for (int64_t j0 = 0; j0 < p.Tpad; j0 += BLK) bwd_key_block(p, int(t), j0, pm, ds, p.dqt_priv, ws);
+      } else {
+        float* dqt = p.dqt_priv + int64_t(th) * p.B * p.Tpad * D;
+        bwd_key_block(p, int(t / blocks), (t % blocks) * BLK, pm, ds, dqt, ws);
       }
     }
   }
