@@ -12,7 +12,9 @@
 #include "attention_plan.h"
 #include "bf16.h"
 #include "tensor/cpu.h"
+#include "tensor/profiler.h"
 #include "tensor/tensor.h"
+#include "transpose8.h"
 
 namespace genudc {
 
@@ -51,15 +53,30 @@ void channel_major_into(const Padded& d, const float* src, float* dst) {
       }
 }
 
-// src (B, Dh, T) -> token-major (B, Tpad, Dpad), zeros in the padding
+// src (B, Dh, T) -> token-major (B, Tpad, Dpad), zeros in the padding. Eight tokens at a time: 8 x 8
+// register transposes (transpose8.h) where the channels and tokens come in whole tiles, else scalar.
 void token_major_into(const Padded& d, const float* src, float* dst) {
+  const bool tiles = d.Dh % 8 == 0 && d.T % 8 == 0;
 #pragma omp for collapse(2) schedule(static) nowait
   for (int b = 0; b < d.B; ++b)
-    for (int i = 0; i < d.Tpad; ++i) {
-      float* out = dst + (int64_t(b) * d.Tpad + i) * d.Dpad;
-      const int n = i < d.T ? d.Dh : 0;
-      for (int c = 0; c < n; ++c) out[c] = src[(int64_t(b) * d.Dh + c) * d.T + i];
-      for (int c = n; c < d.Dpad; ++c) out[c] = 0.f;
+    for (int i0 = 0; i0 < d.Tpad; i0 += 8) {  // Tpad is a multiple of 8
+      float* out = dst + (int64_t(b) * d.Tpad + i0) * d.Dpad;  // (8, Dpad)
+      const float* in = src + int64_t(b) * d.Dh * d.T;         // (Dh, T)
+      int c_done = 0;
+      if (tiles && i0 < d.T) {
+        for (int c0 = 0; c0 < d.Dh; c0 += 8) {
+          __m256 r[8];
+          for (int k = 0; k < 8; ++k) r[k] = _mm256_loadu_ps(in + int64_t(c0 + k) * d.T + i0);
+          transpose8x8(r);  // r[j]: token i0 + j, channels c0 .. c0 + 7
+          for (int j = 0; j < 8; ++j) _mm256_storeu_ps(out + int64_t(j) * d.Dpad + c0, r[j]);
+        }
+        c_done = d.Dh;
+      }
+      for (int j = 0; j < 8; ++j) {
+        const int i = i0 + j, n = i < d.T ? d.Dh : 0;
+        for (int c = c_done; c < n; ++c) out[int64_t(j) * d.Dpad + c] = in[int64_t(c) * d.T + i];
+        for (int c = std::max(n, c_done); c < d.Dpad; ++c) out[int64_t(j) * d.Dpad + c] = 0.f;
+      }
     }
 }
 
@@ -111,7 +128,8 @@ bool run_fwd(Isa isa, bool bf16, const AttentionShape& s, const float* q, const 
   const Padded d = padded_dims(s, avx512);
   Tensor scratch, pair_scratch, qc = Tensor::empty(Shape{d.floats()}), kc = Tensor::empty(Shape{d.floats()});
   Tensor vt = Tensor::empty(Shape{d.floats()});
-#pragma omp parallel
+  const profiler::Region span("attention.fwd.copies");  // a span per thread
+#pragma omp parallel firstprivate(span)
   {
     channel_major_into(d, q, qc.data());
     channel_major_into(d, k, kc.data());
@@ -130,7 +148,8 @@ bool run_fwd(Isa isa, bool bf16, const AttentionShape& s, const float* q, const 
     attention_detail::attention_fwd_avx2(p);
   }
   const float* ot_src = ot.data();
-#pragma omp parallel
+  const profiler::Region span_out("attention.fwd.writeback");  // a span per thread
+#pragma omp parallel firstprivate(span_out)
   add_from_token_major(d, &ot_src, 1, o, false);
   for (int b = 0; b < d.B; ++b)
     std::memcpy(lse + int64_t(b) * d.T, lse_p.data() + int64_t(b) * d.Tpad, sizeof(float) * d.T);
@@ -164,7 +183,8 @@ bool run_bwd(Isa isa, bool bf16, const AttentionShape& s, const float* q, const 
   Tensor dkt = buffer(d.floats()), dvt = buffer(d.floats()), dq_priv = buffer(d.floats() * dq_copies);
   float* lp = lse_p.data();
   float* dl = delta.data();
-#pragma omp parallel
+  const profiler::Region span("attention.bwd.copies");  // a span per thread
+#pragma omp parallel firstprivate(span)
   {
     channel_major_into(d, q, qc.data());
     channel_major_into(d, k, kc.data());
@@ -210,7 +230,8 @@ bool run_bwd(Isa isa, bool bf16, const AttentionShape& s, const float* q, const 
   std::vector<const float*> dq_src(static_cast<size_t>(dq_copies));
   for (int c = 0; c < dq_copies; ++c) dq_src[size_t(c)] = dq_priv.data() + c * d.floats();
   const float *dk_src = dkt.data(), *dv_src = dvt.data();
-#pragma omp parallel
+  const profiler::Region span_out("attention.bwd.writeback");  // a span per thread
+#pragma omp parallel firstprivate(span_out)
   {
     add_from_token_major(d, dq_src.data(), dq_copies, gq, true);  // the copies in thread order
     add_from_token_major(d, &dk_src, 1, gk, true);

@@ -3,6 +3,7 @@
 // so heads need no permute. Saves the output and the per-row log-sum-exp (B, T) for backward. In the
 // operand precision of compute_precision() (tensor/precision.h).
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 
 #include "../autograd.h"
@@ -11,6 +12,15 @@
 #include "../profiler.h"
 
 namespace genudc {
+
+namespace {
+// A zero-filled tensor by memset (Tensor::zeros fills element by element; this runs every backward).
+Tensor zeroed(const Shape& shape) {
+  Tensor t = Tensor::empty(shape);
+  std::memset(t.data(), 0, sizeof(float) * size_t(t.numel()));
+  return t;
+}
+}  // namespace
 
 Tensor attention3d(const Tensor& q, const Tensor& k, const Tensor& v, int heads) {
   const profiler::OpScope prof("attention3d");
@@ -35,7 +45,7 @@ Tensor attention3d(const Tensor& q, const Tensor& k, const Tensor& v, int heads)
            [q = GradRef(q), k = GradRef(k), v = GradRef(v), qc, kc, vc, os, lse, s, prec](const Tensor& g) {
       const Tensor go = g.contiguous();
       // the kernel produces all three in one pass; unwanted ones go to scratch buffers
-      Tensor gq = Tensor::zeros(q.shape()), gk = Tensor::zeros(q.shape()), gv = Tensor::zeros(q.shape());
+      Tensor gq = zeroed(q.shape()), gk = zeroed(q.shape()), gv = zeroed(q.shape());
       attention_bwd(s, qc.data(), kc.data(), vc.data(), os.data(), lse.data(), go.data(), gq.data(), gk.data(),
                     gv.data(), prec);
       profiler::add_flops(2.5 * s.flops_fwd());  // S = QK^T again, dV, dP, dQ, dK: 5 products of 2 B T^2 Dh
