@@ -2,6 +2,13 @@
 #include "attention_simd.h"
 
 namespace genudc::attention_detail {
-void attention_fwd_avx512(const AttnPlan& p) { AttentionSimd<xsimd::avx512bw>::fwd(p); }
-void attention_bwd_avx512(const AttnPlan& p) { AttentionSimd<xsimd::avx512bw>::bwd(p); }
+using A = xsimd::avx512bw;
+void attention_fwd_avx512(const AttnPlan& p) {
+  if (p.blk == kAttnSmallBlock) return AttentionSimd<A, Fp32Products<A, kAttnSmallBlock>>::fwd(p);
+  AttentionSimd<A>::fwd(p);
+}
+void attention_bwd_avx512(const AttnPlan& p) {
+  if (p.blk == kAttnSmallBlock) return AttentionSimd<A, Fp32Products<A, kAttnSmallBlock>>::bwd(p);
+  AttentionSimd<A>::bwd(p);
+}
 }  // namespace genudc::attention_detail

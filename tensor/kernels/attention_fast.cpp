@@ -24,32 +24,33 @@ using attention_detail::kAttnBlock;
 namespace {
 
 struct Padded {
-  int B, Dh, T, Dpad, Tpad;
+  int B, Dh, T, Dpad, Tpad, blk;  // blk: tokens per block (attention_plan.h)
   int64_t floats() const { return int64_t(B) * Dpad * Tpad; }
 };
 
-Padded padded_dims(const AttentionShape& s, bool avx512) {
+Padded padded_dims(const AttentionShape& s, bool avx512, bool bf16) {
   const int VB = avx512 ? 16 : 8;
-  return {s.B, s.Dh, s.T, (s.Dh + VB - 1) / VB * VB, (s.T + kAttnBlock - 1) / kAttnBlock * kAttnBlock};
+  const int blk = !bf16 && s.T <= attention_detail::kAttnSmallBlock ? attention_detail::kAttnSmallBlock : kAttnBlock;
+  return {s.B, s.Dh, s.T, (s.Dh + VB - 1) / VB * VB, (s.T + blk - 1) / blk * blk, blk};
 }
 
 // The copies below are orphaned `omp for nowait` loops: called inside one `omp parallel` region they
 // share it (one fork for all the copies of a call), outside one they run on the calling thread. Each
 // writes every element of its destination, the padding as zeros (no separate zero fill).
 
-// src (B, Dh, T) -> channel-major in token blocks (B, Tpad / kAttnBlock, Dpad, kAttnBlock), zeros in the
+// src (B, Dh, T) -> channel-major in token blocks (B, Tpad / blk, Dpad, blk), zeros in the
 // padding. (A plain (Dpad, Tpad) plane would put the channel rows of a block 4 * Tpad bytes apart:
 // with Tpad = 4096 they all fall in the same L1 sets.)
 void channel_major_into(const Padded& d, const float* src, float* dst) {
-  const int blocks = d.Tpad / kAttnBlock;
+  const int blocks = d.Tpad / d.blk;
 #pragma omp for collapse(2) schedule(static) nowait
   for (int b = 0; b < d.B; ++b)
     for (int c = 0; c < d.Dpad; ++c)
       for (int blk = 0; blk < blocks; ++blk) {
-        float* out = dst + ((int64_t(b) * blocks + blk) * d.Dpad + c) * kAttnBlock;
-        const int n = c < d.Dh ? std::max(0, std::min(kAttnBlock, d.T - blk * kAttnBlock)) : 0;
-        for (int i = 0; i < n; ++i) out[i] = src[(int64_t(b) * d.Dh + c) * d.T + int64_t(blk) * kAttnBlock + i];
-        for (int i = n; i < kAttnBlock; ++i) out[i] = 0.f;
+        float* out = dst + ((int64_t(b) * blocks + blk) * d.Dpad + c) * d.blk;
+        const int n = c < d.Dh ? std::max(0, std::min(d.blk, d.T - blk * d.blk)) : 0;
+        for (int i = 0; i < n; ++i) out[i] = src[(int64_t(b) * d.Dh + c) * d.T + int64_t(blk) * d.blk + i];
+        for (int i = n; i < d.blk; ++i) out[i] = 0.f;
       }
 }
 
@@ -110,7 +111,8 @@ const uint32_t* row_pairs(const Tensor& src, int64_t cols, std::vector<Tensor>& 
 AttnPlan base_plan(const AttentionShape& s, const Padded& d, bool bf16, Tensor& scratch, Tensor& pair_scratch) {
   AttnPlan p;
   p.B = s.B, p.T = s.T, p.Tpad = d.Tpad, p.Dpad = d.Dpad, p.scale = s.scale;
-  p.scratch_floats = attention_detail::attention_scratch_floats(d.Dpad);
+  p.blk = d.blk;
+  p.scratch_floats = attention_detail::attention_scratch_floats(d.Dpad, d.blk);
   scratch = Tensor::empty(Shape{p.scratch_floats * omp_get_max_threads()});
   p.scratch = scratch.data();
   if (bf16) {
@@ -125,7 +127,7 @@ bool run_fwd(Isa isa, bool bf16, const AttentionShape& s, const float* q, const 
              float* lse) {
   if (s.B <= 0 || s.Dh <= 0 || s.T <= 0) return false;
   const bool avx512 = isa == Isa::avx512;
-  const Padded d = padded_dims(s, avx512);
+  const Padded d = padded_dims(s, avx512, bf16);
   Tensor scratch, pair_scratch, qc = Tensor::empty(Shape{d.floats()}), kc = Tensor::empty(Shape{d.floats()});
   Tensor vt = Tensor::empty(Shape{d.floats()});
   const profiler::Region span("attention.fwd.copies");  // a span per thread
@@ -171,7 +173,7 @@ bool run_bwd(Isa isa, bool bf16, const AttentionShape& s, const float* q, const 
              const float* lse, const float* go, float* gq, float* gk, float* gv) {
   if (s.B <= 0 || s.Dh <= 0 || s.T <= 0) return false;
   const bool avx512 = isa == Isa::avx512;
-  const Padded d = padded_dims(s, avx512);
+  const Padded d = padded_dims(s, avx512, bf16);
   const int threads = omp_get_max_threads();
   // one task per b when that balances the threads: no per-thread dQ copies (attention_simd.h)
   const bool per_batch = d.B % threads == 0 || d.B >= 4 * threads;

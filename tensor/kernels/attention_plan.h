@@ -7,9 +7,13 @@
 namespace genudc::attention_detail {
 
 constexpr int kAttnBlock = 96;  // queries per query block = keys per key block
+// fp32 with T <= 64 (the 4^3 latent): 64-token blocks, so 64 tokens are not padded to 96 (2.25x the
+// products). The plan's blk says which; the drivers are instantiated for both.
+constexpr int kAttnSmallBlock = 64;
 
 struct AttnPlan {
   int B = 0, T = 0, Tpad = 0, Dpad = 0;
+  int blk = kAttnBlock;  // tokens per block: kAttnBlock or kAttnSmallBlock (fp32 only)
   float scale = 1.f;
   // channel-major in token blocks (B, Tpad / kAttnBlock, Dpad, kAttnBlock) and token-major
   // (B, Tpad, Dpad) padded copies
@@ -36,8 +40,8 @@ struct AttnPlan {
   int64_t pair_scratch_items = 0;
 };
 
-inline int64_t attention_scratch_floats(int Dpad) {
-  return 2 * int64_t(kAttnBlock) * kAttnBlock + 2 * int64_t(kAttnBlock) * Dpad + 4 * kAttnBlock;
+inline int64_t attention_scratch_floats(int Dpad, int blk) {
+  return 2 * int64_t(blk) * blk + 2 * int64_t(blk) * Dpad + 4 * blk;
 }
 constexpr int64_t kAttnPairScratchItems = 2 * int64_t(kAttnBlock) * kAttnBlock;
 void attention_fwd_avx512(const AttnPlan& p);

@@ -1,6 +1,6 @@
 // Fused attention SIMD drivers over the xsimd Arch (instantiated in attention_avx512.cpp /
-// attention_avx2.cpp). Blocks of kAttnBlock queries x kAttnBlock keys: scores live only in a
-// per-thread block buffer (never T x T). Forward: online softmax (running max m and sum l per
+// attention_avx2.cpp). Blocks of BLK queries x BLK keys (kAttnBlock, or kAttnSmallBlock for fp32
+// with T <= 64): scores live only in a per-thread block buffer (never T x T). Forward: online softmax (running max m and sum l per
 // query, output rescaled when the max grows). Backward (FlashAttention-2 style): one task per key
 // block recomputes P from the saved lse, owns dK and dV of its keys, and adds dQ into a
 // per-thread copy; with enough batch x heads for the threads, one task per b (FlashAttention's
@@ -22,7 +22,7 @@ namespace genudc::attention_detail {
 // token block starting at token t0 of a blocked channel-major operand: (Dpad, BLK) items
 template <class T>
 const T* token_block(const AttnPlan& p, const T* x, int b, int64_t t0, int64_t items_per_column) {
-  return x + (int64_t(b) * (p.Tpad / kAttnBlock) + t0 / kAttnBlock) * items_per_column * kAttnBlock;
+  return x + (int64_t(b) * (p.Tpad / p.blk) + t0 / p.blk) * items_per_column * p.blk;
 }
 
 // Covers an (M, N) output with register tiles: strips of MR rows, each with as many 4-, then 2-, then
@@ -38,11 +38,13 @@ inline void register_tiles(int64_t M, int64_t N, Tile&& tile) {
   }
 }
 
-// The fp32 products: small GEMMs on the fp32 copies of the plan.
-template <class Arch>
+// The fp32 products: small GEMMs on the fp32 copies of the plan, for blocks of BLK_ tokens (register
+// tiles of 6 / 3 rows for 96-token blocks, 4 / 2 rows for 64-token ones, AVX-512 / AVX2).
+template <class Arch, int BLK_ = kAttnBlock>
 struct Fp32Products {
   using B = xsimd::batch<float, Arch>;
-  static constexpr int VB = int(B::size), MR = VB == 16 ? 6 : 3, BLK = kAttnBlock;
+  static constexpr int VB = int(B::size), BLK = BLK_;
+  static constexpr int MR = BLK % 6 == 0 ? (VB == 16 ? 6 : 3) : (VB == 16 ? 4 : 2);
   static_assert(BLK % MR == 0 && BLK % VB == 0, "blocks must hold whole register tiles");
 
   // C (M, N) (+)= A (M, K) @ Bm (K, N): A[i][k] = a[i * ars + k * acs] (any strides), Bm and C row-major
@@ -100,7 +102,7 @@ struct Fp32Products {
 template <class Arch, class P = Fp32Products<Arch>>
 struct AttentionSimd {
   using B = xsimd::batch<float, Arch>;
-  static constexpr int VB = int(B::size), BLK = kAttnBlock;
+  static constexpr int VB = int(B::size), BLK = P::BLK;  // p.blk must be BLK (the dispatch sees to it)
 
   static float hmax(const B& v) {
     alignas(64) float t[VB];
