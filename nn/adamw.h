@@ -7,8 +7,9 @@
 //   p -= lr / (1 - b1^t) * m / (sqrt(v / (1 - b2^t)) + eps)
 // Each pass is one parallel loop over all parameters cut into fixed chunks of at most 16384 elements.
 // A training step makes two: the gradient norm (grad_norm), then AdamW with the clipping scale and the
-// EMA fused in (AdamW::step(scale, &ema), element-wise kernel nn/adamw_kernel.h). Deterministic: the element-wise updates are exact in any order, and the
-// norm adds per-chunk partial sums in chunk order, so its bits do not depend on the thread count.
+// EMA fused in (AdamW::step(scale, &ema), element-wise kernel nn/adamw_kernel.h). Deterministic: the
+// element-wise updates are exact in any order, and the norm adds per-chunk partial sums in chunk
+// order, so its bits do not depend on the thread count.
 #pragma once
 #include <array>
 #include <cstdint>

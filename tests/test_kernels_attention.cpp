@@ -72,8 +72,9 @@ TEST_CASE("kernels attention: large scores stay finite (online softmax rescaling
 // The backward runs one task per (b, key block) with per-thread dQ copies, or one task per b (B a
 // multiple of the threads, or >= 4 per thread) straight into one copy: both against the reference
 // at 1 and 2 threads (B = 3: per key block at 2 threads; B = 4, 16 with the tiny-32 latent's 64
-// tokens: per b), and per b at 2 threads gives the 1-thread bits.
-TEST_CASE("kernels attention: backward per key block and per batch x head, 1 and 2 threads", "[kernels][attention][threads]") {
+// tokens: per b, and 64-token blocks), and per b at 2 threads gives the 1-thread bits.
+TEST_CASE("kernels attention: backward per key block and per batch x head, 1 and 2 threads",
+          "[kernels][attention][threads]") {
   const int threads = num_threads();
   for (Isa isa : isas_here())
     for (const AttentionShape s : {AttentionShape{3, 8, 130, 0.35f}, AttentionShape{4, 16, 64, 0.25f},

@@ -1,11 +1,12 @@
 // Fused attention SIMD drivers over the xsimd Arch (instantiated in attention_avx512.cpp /
 // attention_avx2.cpp). Blocks of BLK queries x BLK keys (kAttnBlock, or kAttnSmallBlock for fp32
-// with T <= 64): scores live only in a per-thread block buffer (never T x T). Forward: online softmax (running max m and sum l per
-// query, output rescaled when the max grows). Backward (FlashAttention-2 style): one task per key
-// block recomputes P from the saved lse, owns dK and dV of its keys, and adds dQ into a
-// per-thread copy; with enough batch x heads for the threads, one task per b (FlashAttention's
-// batch-head parallelism) owns all three, no per-thread copies. The products are a policy: Fp32Products (every product the one small GEMM below)
-// or Bf16Products (vdpbf16ps on bf16 pairs, attention_bf16_simd.h); the softmax is fp32 in both.
+// with T <= 64): scores live only in a per-thread block buffer (never T x T). Forward: online
+// softmax (running max m and sum l per query, output rescaled when the max grows). Backward
+// (FlashAttention-2 style): one task per key block recomputes P from the saved lse, owns dK and dV
+// of its keys, and adds dQ into a per-thread copy; with enough batch x heads for the threads, one
+// task per b (FlashAttention's batch-head parallelism) owns all three, no per-thread copies. The
+// products are a policy: Fp32Products (every product the one small GEMM below) or Bf16Products
+// (vdpbf16ps on bf16 pairs, attention_bf16_simd.h); the softmax is fp32 in both.
 #pragma once
 #include <omp.h>
 
