@@ -12,6 +12,7 @@
 #include "conv3d_pack.h"
 #include "bf16.h"
 #include "gemm.h"
+#include "winograd.h"
 #include "tensor/cpu.h"
 
 namespace genudc {
@@ -195,7 +196,9 @@ bool conv3d_fwd_upsampled(const Conv3dShape& s, const float* x, const float* w, 
   if (!upsampled_simd(s, prec)) return false;
   const SerialIfSmall serial(s.flops());
   const bool avx512 = best_isa() == Isa::avx512;
-  if (avx512 && direct_accepts(s))
+  if (winograd_takes(s))  // as conv3d_fwd on the upsampled grid (the same bits)
+    winograd_fwd(best_isa(), s, x, w, b, y, 2);
+  else if (avx512 && direct_accepts(s))
     conv3d_direct_fwd_avx512(s, x, w, b, y, 2);
   else
     run_gather(s, avx512, x, false, w, b, y, false, 2);
@@ -211,7 +214,8 @@ bool conv3d_bwd_weights_upsampled(const Conv3dShape& s, const float* x, const fl
 }
 
 // The ordered list: the bf16 kernel when asked for and the CPU has it (bf16 GEMMs for the pointwise
-// shape), the SIMD kernel for the best ISA if it accepts the shape, else the reference. Each public
+// shape), Winograd in fp32 for the forward and backward-data where winograd_takes (winograd.h), the
+// SIMD kernel for the best ISA if it accepts the shape, else the reference. Each public
 // entry point runs small shapes on one thread (SerialIfSmall, tensor/cpu.h).
 namespace {
 bool pointwise_bf16(Precision prec, const Conv3dShape& s) {
@@ -222,17 +226,20 @@ void conv3d_fwd(const Conv3dShape& s, const float* x, const float* w, const floa
   const SerialIfSmall serial(s.flops());
   if (pointwise_bf16(prec, s)) return pointwise_fwd(best_isa(), prec, s, x, w, b, y);
   if (prec == Precision::bf16 && conv3d_fwd_bf16(s, x, w, b, y)) return;
+  if (prec == Precision::fp32 && winograd_takes(s) && winograd_fwd(best_isa(), s, x, w, b, y)) return;
   if (!conv3d_fwd_simd(best_isa(), s, x, w, b, y)) conv3d_fwd_ref<float>(s, x, w, b, y);
 }
 void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, float* gx, Precision prec) {
   const SerialIfSmall serial(s.flops());
   if (pointwise_bf16(prec, s)) return pointwise_bwd_data(best_isa(), prec, s, gy, w, gx);
   if (prec == Precision::bf16 && conv3d_bwd_data_bf16(s, gy, w, gx)) return;
+  if (prec == Precision::fp32 && winograd_takes(s) && winograd_bwd_data(best_isa(), s, gy, w, gx)) return;
   if (!conv3d_bwd_data_simd(best_isa(), s, gy, w, gx)) conv3d_bwd_data_ref<float>(s, gy, w, gx);
 }
 void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const float* w, float* gx, Precision prec) {
   if (prec == Precision::fp32) {
     const SerialIfSmall serial(s.flops());
+    if (winograd_takes(s) && winograd_bwd_data(best_isa(), s, gy, w, gx, true)) return;
     if (conv3d_bwd_data_simd(best_isa(), s, gy, w, gx, true)) return;
   }
   const int64_t n = int64_t(s.N) * s.Cin * s.D * s.H * s.W;

@@ -1,0 +1,58 @@
+// Winograd F(2x2x2, 3x3x3) for the fp32 forward and backward-data of conv3d with K = 3, stride 1, pad 1
+// (Lavin & Gray 2016, in 3-D): per 2^3 output tile, a 4^3 input tile is transformed (B^T d B per axis),
+// multiplied position-wise with the transformed weights (G g G^T per axis) over the channels, one GEMM
+// per transform position (64), and transformed back (A^T m A per axis): 64 multiplies per (input,
+// output) channel pair and tile of 8 outputs instead of 27 * 8 = 216, 3.375x fewer.
+// Backward-data of k3 s1 p1 is the same convolution of gy with the weights transposed (in <-> out) and
+// flipped spatially. Layouts and blocking: winograd_simd.h; figures: docs/kernels.md, "Session 9".
+#pragma once
+#include <cstdint>
+
+#include "conv3d.h"
+#include "conv3d_plan.h"
+#include "tensor/cpu.h"
+
+namespace genudc {
+
+// The dispatch rule of conv3d_fwd / conv3d_bwd_data (conv3d_fast.cpp): true where Winograd measured
+// faster than the direct kernel for the best ISA (winograd_fwd.cpp quotes the measurements).
+bool winograd_takes(const Conv3dShape& s);
+
+// The Winograd kernels for one ISA, taken for any fp32 k3 s1 p1 shape (tests force them with these);
+// false, touching nothing, for other shapes. fwd OVERWRITES y (+ b, b may be null); up = 2: x is the
+// (N, Cin, D / 2, H / 2, W / 2) grid whose nearest 2x upsampling is convolved (even D, H, W), packed
+// as pack_grid does (the same bits as upsampling first). bwd_data ADDS into gx, or overwrites it.
+bool winograd_fwd(Isa isa, const Conv3dShape& s, const float* x, const float* w, const float* b, float* y,
+                  int up = 1);
+bool winograd_bwd_data(Isa isa, const Conv3dShape& s, const float* gy, const float* w, float* gx,
+                       bool overwrite = false);
+
+namespace winograd_detail {
+
+constexpr int kPositions = 64;  // 4^3 transform-domain positions per tile
+constexpr int kRowTile = 12;    // tiles per GEMM register tile (AVX-512: 12 x 2 vectors; AVX2 runs 2 x 6)
+
+// One call of the driver: dst (N, Oc, OD, OH, OW) NCDHW from the packed source (N, CinP / VB, Z, Y, X, VB)
+// with zero margins; the first input of tile (tz, ty, tx) is src cell (2 tz + off, 2 ty + off, 2 tx + off).
+struct WinogradPlan {
+  conv3d_detail::BlockedGrid src;
+  int off = 0;
+  const float* u = nullptr;     // (64, CinP, CoutP) transformed weights, zero rows and columns past the channels
+  int CinP = 0, CoutP = 0;      // channels rounded up to VB
+  int CC = 0;                   // output channels per pass over the 64 GEMMs (a multiple of VB dividing CoutP)
+  int Oc = 0, OD = 0, OH = 0, OW = 0;
+  int TD = 0, TH = 0, TW = 0;   // tiles per axis: ceil(extent / 2)
+  int T = 0;                    // tiles per block (a multiple of kRowTile): a task
+  float* dst = nullptr;
+  const float* bias = nullptr;  // (Oc) or null
+  bool accumulate = false;      // dst += (backward-data) or = (forward, overwrite)
+  float* scratch = nullptr;     // per thread: V (64, T, CinP), then M (64, T, CC)
+  int64_t scratch_floats = 0;
+  int64_t tiles() const { return int64_t(src.N) * TD * TH * TW; }
+};
+
+void winograd_avx512(const WinogradPlan& p);
+void winograd_avx2(const WinogradPlan& p);
+
+}  // namespace winograd_detail
+}  // namespace genudc

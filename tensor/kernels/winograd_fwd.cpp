@@ -1,0 +1,124 @@
+// Winograd F(2x2x2, 3x3x3) dispatcher (winograd.h): packs the source channel-blocked with zero margins
+// (pack_grid), transforms the weights once per call, sizes the blocks for L2 and runs the driver of
+// the ISA (winograd_simd.h).
+#include <omp.h>
+
+#include <algorithm>
+#include <cstring>
+
+#include "conv3d_pack.h"
+#include "winograd.h"
+#include "winograd_transform.h"
+
+namespace genudc {
+
+using namespace winograd_detail;
+using conv3d_detail::Workspace;
+
+namespace {
+
+bool winograd_shape(const Conv3dShape& s) {
+  return s.N > 0 && s.Cin > 0 && s.Cout > 0 && s.D > 0 && s.H > 0 && s.W > 0 && s.K == 3 && s.stride == 1 &&
+         s.pad == 1;
+}
+
+// kLanes floats: the weights are transformed kLanes destination channels at a time (the loops over
+// lanes vectorise), each position's kLanes values one contiguous store.
+constexpr int kLanes = 16;
+struct Lanes {
+  float v[kLanes];
+};
+inline Lanes operator+(const Lanes& a, const Lanes& b) {
+  Lanes r;
+  for (int l = 0; l < kLanes; ++l) r.v[l] = a.v[l] + b.v[l];
+  return r;
+}
+inline Lanes operator-(const Lanes& a, const Lanes& b) {
+  Lanes r;
+  for (int l = 0; l < kLanes; ++l) r.v[l] = a.v[l] - b.v[l];
+  return r;
+}
+inline Lanes operator*(const Lanes& a, float f) {
+  Lanes r;
+  for (int l = 0; l < kLanes; ++l) r.v[l] = a.v[l] * f;
+  return r;
+}
+
+// u (64, CinP, CoutP): u[pos][i][o] = (G g G^T)[pos] of the kernel from source channel i to destination
+// channel o: w[o][i] (forward), or w[i][o] flipped (transposed: backward-data, whose sources are the
+// forward's outputs). Zero past Ci, Co.
+void transform_weights(const Conv3dShape& s, const float* w, bool transposed, int CinP, int CoutP, float* u) {
+  const int Ci = transposed ? s.Cout : s.Cin, Co = transposed ? s.Cin : s.Cout;
+  const int64_t pos_stride = int64_t(CinP) * CoutP;
+#pragma omp parallel for collapse(2) schedule(static)
+  for (int i = 0; i < CinP; ++i)
+    for (int o0 = 0; o0 < CoutP; o0 += kLanes) {
+      Lanes g[27] = {}, t[kPositions];
+      for (int l = 0; l < kLanes && i < Ci && o0 + l < Co; ++l) {
+        const int o = o0 + l;
+        const float* k = w + (transposed ? int64_t(i) * s.Cin + o : int64_t(o) * s.Cin + i) * 27;
+        for (int q = 0; q < 27; ++q) g[q].v[l] = k[transposed ? 26 - q : q];
+      }
+      weights_3d(g, t);
+      const int n = std::min(kLanes, CoutP - o0);
+      for (int pos = 0; pos < kPositions; ++pos) std::copy_n(t[pos].v, n, u + pos * pos_stride + int64_t(i) * CoutP + o0);
+    }
+}
+
+// Scratch per thread (V and M of a block) held to about half of a 1 MiB L2; at least one register
+// tile of tiles, at most kMaxTiles.
+constexpr int64_t kScratchBytes = 512 * 1024;
+constexpr int kMaxTiles = 48;
+// Output channels per pass over the 64 GEMMs (M's width).
+constexpr int kPassChannels = 64;
+
+// dst (N, Co, D, H, W) (+)= the k3 s1 p1 conv of src (N, Ci, D, H, W) (up = 2: of its 2x upsampling).
+void run(Isa isa, const Conv3dShape& s, const float* src, bool transposed, const float* w, const float* bias,
+         float* dst, bool accumulate, int up) {
+  const bool avx512 = isa == Isa::avx512;
+  const int VB = conv3d_detail::vector_floats(avx512);
+  const int Ci = transposed ? s.Cout : s.Cin, Co = transposed ? s.Cin : s.Cout;
+  WinogradPlan p;
+  // margins: 1 (the padding), 2 where an odd extent's last tile reads one cell past the padded grid
+  const int margin = (s.D % 2) | (s.H % 2) | (s.W % 2) ? 2 : 1;
+  Workspace src_ws(0);
+  p.src = conv3d_detail::pack_grid(src, s.N, Ci, s.D, s.H, s.W, VB, margin, src_ws, up);
+  p.off = margin - 1;
+  p.CinP = p.src.NB * VB, p.CoutP = (Co + VB - 1) / VB * VB;
+  Workspace u_ws(int64_t(kPositions) * p.CinP * p.CoutP);
+  transform_weights(s, w, transposed, p.CinP, p.CoutP, u_ws.data);
+  p.u = u_ws.data;
+  p.CC = std::min(p.CoutP, kPassChannels);
+  p.Oc = Co, p.OD = s.D, p.OH = s.H, p.OW = s.W;
+  p.TD = (s.D + 1) / 2, p.TH = (s.H + 1) / 2, p.TW = (s.W + 1) / 2;
+  const int64_t tile_bytes = int64_t(kPositions) * (p.CinP + p.CC) * 4;
+  p.T = int(std::clamp<int64_t>(kScratchBytes / tile_bytes / kRowTile, 1, kMaxTiles / kRowTile)) * kRowTile;
+  p.dst = dst, p.bias = bias, p.accumulate = accumulate;
+  p.scratch_floats = int64_t(kPositions) * p.T * (p.CinP + p.CC);
+  Workspace scratch_ws(p.scratch_floats * omp_get_max_threads());
+  p.scratch = scratch_ws.data;
+  if (avx512)
+    winograd_avx512(p);
+  else
+    winograd_avx2(p);
+}
+
+}  // namespace
+
+bool winograd_fwd(Isa isa, const Conv3dShape& s, const float* x, const float* w, const float* b, float* y, int up) {
+  if (!winograd_shape(s) || (up == 2 && (s.D % 2 || s.H % 2 || s.W % 2))) return false;
+  run(isa, s, x, false, w, b, y, false, up);
+  return true;
+}
+
+bool winograd_bwd_data(Isa isa, const Conv3dShape& s, const float* gy, const float* w, float* gx, bool overwrite) {
+  if (!winograd_shape(s)) return false;
+  run(isa, s, gy, true, w, nullptr, gx, !overwrite, 1);
+  return true;
+}
+
+bool winograd_takes(const Conv3dShape& s) {
+  return winograd_shape(s) && s.Cin >= 16 && s.Cout >= 16 && int64_t(s.D) * s.H * s.W >= 8 * 8 * 8;
+}
+
+}  // namespace genudc

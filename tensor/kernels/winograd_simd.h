@@ -1,0 +1,148 @@
+// Winograd F(2x2x2, 3x3x3) driver over the xsimd Arch (instantiated in winograd_avx512.cpp and
+// winograd_avx2.cpp, each built with its own flags). Plan and contracts: winograd.h; transforms:
+// winograd_transform.h.
+//
+// Tiles of 2^3 outputs are numbered (n, tz, ty, tx) row-major; a block of T consecutive tiles is one
+// task (OpenMP over blocks, each output element written by the one task owning its tile, so the bits
+// do not depend on the thread count). Per block, in the calling thread's scratch:
+//   1. input transform: V (64, T, CinP), V[pos][t][c] = (B^T d B)[pos] of tile t, channel c, VB
+//      channels at a time from the channel-blocked source (its zero margins are the padding);
+//   2. per pass over CC output channels: 64 GEMMs M[pos] (T, CC) = V[pos] (T, CinP) @ U[pos] (CinP, CC),
+//      register tiles of MR tiles x 2 vectors of output channels, the CinP sum in registers;
+//   3. output transform A^T m A (+ bias) of each tile into dst (NCDHW), tails past the extents cut.
+#pragma once
+#include <omp.h>
+
+#include <algorithm>
+#include <cstdint>
+#include <xsimd/xsimd.hpp>
+
+#include "tensor/profiler.h"
+#include "winograd.h"
+#include "winograd_transform.h"
+
+namespace genudc::winograd_detail {
+
+template <class Arch>
+struct WinogradSimd {
+  using B = xsimd::batch<float, Arch>;
+  static constexpr int VB = int(B::size);
+  static constexpr int MR = VB == 16 ? kRowTile : kRowTile / 2;  // tiles per register tile (32 or 16 registers)
+
+  struct Tile {
+    int n, z, y, x;  // batch item and first output cell
+  };
+  static Tile tile_at(const WinogradPlan& p, int64_t g) {
+    const int tx = int(g % p.TW);
+    g /= p.TW;
+    const int ty = int(g % p.TH);
+    g /= p.TH;
+    const int tz = int(g % p.TD);
+    return {int(g / p.TD), 2 * tz, 2 * ty, 2 * tx};
+  }
+
+  // V[pos][t][*] <- the input transform of tile g, every channel block.
+  static void input_tile(const WinogradPlan& p, int64_t g, int t, float* V) {
+    const Tile c = tile_at(p, g);
+    const conv3d_detail::BlockedGrid& s = p.src;
+    const int64_t row = int64_t(s.X) * VB, plane = int64_t(s.Y) * row;
+    const float* first = s.data + c.n * s.batch() + (c.z + p.off) * plane + (c.y + p.off) * row + int64_t(c.x + p.off) * VB;
+    for (int cb = 0; cb < s.NB; ++cb) {
+      const float* src = first + cb * s.block();
+      B a[kPositions];
+      for (int i = 0; i < 4; ++i)
+        for (int j = 0; j < 4; ++j)
+          for (int k = 0; k < 4; ++k) a[16 * i + 4 * j + k] = B::load_aligned(src + i * plane + j * row + k * VB);
+      input_3d(a);
+      float* v = V + int64_t(t) * p.CinP + cb * VB;
+      for (int pos = 0; pos < kPositions; ++pos) a[pos].store_aligned(v + int64_t(pos) * p.T * p.CinP);
+    }
+  }
+  static void zero_tile(const WinogradPlan& p, int t, float* V) {
+    for (int pos = 0; pos < kPositions; ++pos) std::fill_n(V + (int64_t(pos) * p.T + t) * p.CinP, p.CinP, 0.f);
+  }
+
+  // c (R, NV * VB) = a (R, K) @ b (K, NV * VB): rows lda, ldb, ldc apart.
+  template <int R, int NV>
+  static void micro(const float* a, int64_t lda, const float* b, int64_t ldb, int K, float* c, int64_t ldc) {
+    B acc[R][NV];
+    for (int r = 0; r < R; ++r)
+      for (int v = 0; v < NV; ++v) acc[r][v] = B(0.f);
+    for (int k = 0; k < K; ++k) {
+      B bv[NV];
+      for (int v = 0; v < NV; ++v) bv[v] = B::load_aligned(b + k * ldb + v * VB);
+      for (int r = 0; r < R; ++r) {
+        const B ar(a[r * lda + k]);
+        for (int v = 0; v < NV; ++v) acc[r][v] = xsimd::fma(ar, bv[v], acc[r][v]);
+      }
+    }
+    for (int r = 0; r < R; ++r)
+      for (int v = 0; v < NV; ++v) acc[r][v].store_aligned(c + r * ldc + v * VB);
+  }
+
+  // M[pos] (rows, cc) = V[pos] (rows, CinP) @ U[pos][:, cc0 .. cc0 + cc) for the 64 positions; rows a multiple of MR.
+  static void gemms(const WinogradPlan& p, const float* V, int rows, int cc0, int cc, float* M) {
+    for (int pos = 0; pos < kPositions; ++pos) {
+      const float* a = V + int64_t(pos) * p.T * p.CinP;
+      const float* u = p.u + int64_t(pos) * p.CinP * p.CoutP + cc0;
+      float* m = M + int64_t(pos) * p.T * p.CC;
+      int j = 0;
+      for (; j + 2 * VB <= cc; j += 2 * VB)
+        for (int r = 0; r < rows; r += MR) micro<MR, 2>(a + r * p.CinP, p.CinP, u + j, p.CoutP, p.CinP, m + r * p.CC + j, p.CC);
+      if (j < cc)  // one vector left
+        for (int r = 0; r < rows; r += MR) micro<MR, 1>(a + r * p.CinP, p.CinP, u + j, p.CoutP, p.CinP, m + r * p.CC + j, p.CC);
+    }
+  }
+
+  // dst <- A^T m A (+ bias) of tile g (row t of M), output channels cc0 .. cc0 + cc.
+  static void output_tile(const WinogradPlan& p, int64_t g, int t, const float* M, int cc0, int cc) {
+    const Tile c = tile_at(p, g);
+    const int nz = std::min(2, p.OD - c.z), ny = std::min(2, p.OH - c.y), nx = std::min(2, p.OW - c.x);
+    const int64_t plane = int64_t(p.OH) * p.OW, chan = p.OD * plane;
+    float* first = p.dst + int64_t(c.n) * p.Oc * chan + c.z * plane + int64_t(c.y) * p.OW + c.x;
+    for (int v = 0; v < cc; v += VB) {
+      B m[kPositions], y[8];
+      for (int pos = 0; pos < kPositions; ++pos) m[pos] = B::load_aligned(M + (int64_t(pos) * p.T + t) * p.CC + v);
+      output_3d(m, y);
+      const int oc0 = cc0 + v, lanes = std::min(VB, p.Oc - oc0);
+      alignas(64) float out[8][VB];
+      alignas(64) float bias[VB] = {};
+      if (p.bias) std::copy_n(p.bias + oc0, lanes, bias);
+      for (int q = 0; q < 8; ++q) (y[q] + B::load_aligned(bias)).store_aligned(out[q]);
+      for (int l = 0; l < lanes; ++l) {
+        float* d = first + (oc0 + l) * chan;
+        for (int i = 0; i < nz; ++i)
+          for (int j = 0; j < ny; ++j)
+            for (int k = 0; k < nx; ++k) {
+              float& e = d[i * plane + j * p.OW + k];
+              e = p.accumulate ? e + out[4 * i + 2 * j + k][l] : out[4 * i + 2 * j + k][l];
+            }
+      }
+    }
+  }
+
+  static void run(const WinogradPlan& p) {
+    const int64_t tiles = p.tiles(), blocks = (tiles + p.T - 1) / p.T;
+    const profiler::Region region("conv3d.winograd");
+#pragma omp parallel for schedule(guided) firstprivate(region)  // each block has one owner: any schedule, same bits
+    for (int64_t blk = 0; blk < blocks; ++blk) {
+      float* V = p.scratch + omp_get_thread_num() * p.scratch_floats;
+      float* M = V + int64_t(kPositions) * p.T * p.CinP;
+      const int64_t g0 = blk * p.T;
+      const int nt = int(std::min<int64_t>(p.T, tiles - g0)), rows = (nt + MR - 1) / MR * MR;
+      for (int t = 0; t < rows; ++t) {
+        if (t < nt)
+          input_tile(p, g0 + t, t, V);
+        else
+          zero_tile(p, t, V);
+      }
+      for (int cc0 = 0; cc0 < p.CoutP; cc0 += p.CC) {
+        const int cc = std::min(p.CC, p.CoutP - cc0);
+        gemms(p, V, rows, cc0, cc, M);
+        for (int t = 0; t < nt; ++t) output_tile(p, g0 + t, t, M, cc0, cc);
+      }
+    }
+  }
+};
+
+}  // namespace genudc::winograd_detail

@@ -1,0 +1,158 @@
+// Winograd F(2x2x2, 3x3x3) forward and backward-data (both ISAs, forced through winograd_fwd /
+// winograd_bwd_data) against the double reference over an edge sweep: extents odd and even down to 1
+// (the tiles' tails), channels off the vector (zero-padded transform columns), N 1 .. 3, bias or
+// none, += into a non-zero gx and the overwrite; the same bits on 1 and 2 threads and from the
+// upsampled packing as from upsampling first.
+//
+// Tolerance: Winograd rounds in its transforms too: the input transform sums 8 terms per position,
+// the weights' grow to (3/2)^3 |w|, and the output transform sums 27 positions, so the error bound
+// scales like the direct kernel's sqrt(Cin * 27) * max|x| * max|w| * eps with a larger constant:
+// kTolFactor; the measured max error / (sqrt(Cin * 27) max|x| max|w| eps) is 4.6 at most over this sweep.
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "tensor/cpu.h"
+#include "tensor/kernels/conv3d.h"
+#include "tensor/kernels/winograd.h"
+#include "tensor/ops/resample_ref.h"
+#include "test_kernels_util.h"
+
+using namespace genudc;
+using namespace genudc::testing;
+
+namespace {
+
+constexpr double kTolFactor = 8.0;
+
+double max_abs(const std::vector<float>& v) {
+  double m = 0;
+  for (float e : v) m = std::max(m, double(std::fabs(e)));
+  return m;
+}
+
+// max |got - want| <= kTolFactor * sqrt(sum_channels * 27) * max|src| * max|w| * eps (NaN fails)
+void check_close(const std::vector<float>& got, const std::vector<double>& want, int sum_channels, double src_max,
+                 double w_max) {
+  REQUIRE(got.size() == want.size());
+  const double tol = kTolFactor * std::sqrt(27.0 * sum_channels) * src_max * w_max * std::numeric_limits<float>::epsilon();
+  double err = 0;
+  for (size_t i = 0; i < got.size(); ++i) {
+    const double e = std::fabs(double(got[i]) - want[i]);
+    err = std::isnan(e) ? INFINITY : std::max(err, e);
+  }
+  INFO("max error " << err << ", tolerance " << tol);
+  CHECK(err <= tol);
+}
+
+std::vector<double> to_double(const std::vector<float>& v) { return std::vector<double>(v.begin(), v.end()); }
+
+struct Case {
+  Conv3dShape s;
+  bool bias;
+};
+
+void check_case(const Case& c, Rng& rng) {
+  const Conv3dShape& s = c.s;
+  INFO("N " << s.N << " Cin " << s.Cin << " Cout " << s.Cout << " D " << s.D << " H " << s.H << " W " << s.W
+            << (c.bias ? " bias" : ""));
+  const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, ny = size_t(s.N) * s.Cout * s.D * s.H * s.W;
+  const auto x = random_vec<float>(nx, rng), w = random_vec<float>(size_t(s.Cout) * s.Cin * 27, rng, -0.5, 0.5);
+  const auto b = random_vec<float>(s.Cout, rng), gy = random_vec<float>(ny, rng, -2.0, 2.0);
+  const auto gx0 = random_vec<float>(nx, rng);
+  const auto xd = to_double(x), wd = to_double(w), bd = to_double(b), gyd = to_double(gy);
+  std::vector<double> y_ref(ny), gx_ref = to_double(gx0), gx_new(nx, 0.0);
+  conv3d_fwd_ref<double>(s, xd.data(), wd.data(), c.bias ? bd.data() : nullptr, y_ref.data());
+  conv3d_bwd_data_ref<double>(s, gyd.data(), wd.data(), gx_ref.data());
+  conv3d_bwd_data_ref<double>(s, gyd.data(), wd.data(), gx_new.data());
+  const double bias_max = c.bias ? max_abs(b) : 0.0;
+  for (Isa isa : isas_here()) {
+    INFO(isa_name(isa));
+    std::vector<float> y(ny, NAN);
+    REQUIRE(winograd_fwd(isa, s, x.data(), w.data(), c.bias ? b.data() : nullptr, y.data()));
+    check_close(y, y_ref, s.Cin, max_abs(x) + bias_max, max_abs(w));
+    auto gx = gx0;
+    REQUIRE(winograd_bwd_data(isa, s, gy.data(), w.data(), gx.data()));
+    check_close(gx, gx_ref, s.Cout, max_abs(gy) + max_abs(gx0), max_abs(w));
+    std::vector<float> gx_stored(nx, NAN);
+    REQUIRE(winograd_bwd_data(isa, s, gy.data(), w.data(), gx_stored.data(), true));
+    check_close(gx_stored, gx_new, s.Cout, max_abs(gy), max_abs(w));
+  }
+}
+
+}  // namespace
+
+TEST_CASE("kernels winograd: against the double reference, odd and even extents down to 1", "[kernels][winograd]") {
+  Rng rng(31);
+  const int extents[] = {1, 2, 3, 5, 7, 9};
+  // every extent along each axis, the others small and mixed
+  for (int e : extents) {
+    check_case({{1, 17, 20, e, 4, 3, 3, 1, 1}, true}, rng);
+    check_case({{2, 16, 16, 3, e, 2, 3, 1, 1}, false}, rng);
+    check_case({{1, 20, 33, 2, 5, e, 3, 1, 1}, e % 2 == 1}, rng);
+  }
+}
+
+TEST_CASE("kernels winograd: channel tails, one to three batch items, several tile blocks", "[kernels][winograd]") {
+  Rng rng(32);
+  for (const Case& c : {Case{{3, 5, 7, 4, 5, 6, 3, 1, 1}, true}, Case{{2, 33, 18, 6, 6, 6, 3, 1, 1}, false},
+                        Case{{1, 48, 80, 8, 7, 10, 3, 1, 1}, true}, Case{{2, 70, 40, 9, 8, 8, 3, 1, 1}, true},
+                        Case{{1, 1, 1, 5, 5, 5, 3, 1, 1}, true}}) {
+    check_case(c, rng);
+  }
+}
+
+TEST_CASE("kernels winograd: refuses what it does not compute, touching nothing", "[kernels][winograd]") {
+  std::vector<float> buf(4096, 1.f), out(4096, 2.f);
+  for (const Conv3dShape& s : {Conv3dShape{1, 4, 4, 4, 4, 4, 1, 1, 0}, Conv3dShape{1, 4, 4, 4, 4, 4, 3, 2, 1},
+                               Conv3dShape{1, 4, 4, 4, 4, 4, 3, 1, 0}}) {
+    CHECK_FALSE(winograd_fwd(best_isa(), s, buf.data(), buf.data(), nullptr, out.data()));
+    CHECK_FALSE(winograd_bwd_data(best_isa(), s, buf.data(), buf.data(), out.data()));
+    CHECK_FALSE(winograd_takes(s));
+  }
+  // up = 2 needs even extents
+  CHECK_FALSE(winograd_fwd(best_isa(), Conv3dShape{1, 4, 4, 5, 4, 4, 3, 1, 1}, buf.data(), buf.data(), nullptr,
+                           out.data(), 2));
+  CHECK(out == std::vector<float>(4096, 2.f));
+}
+
+TEST_CASE("kernels winograd: same bits on 1 and 2 threads, and upsampled while packed as upsampled first",
+          "[kernels][winograd]") {
+  Rng rng(33);
+  for (const Conv3dShape& s : {Conv3dShape{2, 24, 40, 6, 8, 10, 3, 1, 1}, Conv3dShape{3, 64, 64, 8, 8, 8, 3, 1, 1},
+                               Conv3dShape{1, 16, 16, 5, 7, 9, 3, 1, 1}}) {
+    const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, ny = size_t(s.N) * s.Cout * s.D * s.H * s.W;
+    const auto x = random_vec<float>(nx, rng), w = random_vec<float>(size_t(s.Cout) * s.Cin * 27, rng);
+    const auto b = random_vec<float>(s.Cout, rng), gy = random_vec<float>(ny, rng);
+    for (Isa isa : isas_here()) {
+      INFO(isa_name(isa));
+      std::vector<float> out[2];
+      for (int threads : {1, 2}) {
+        const int saved = num_threads();
+        set_num_threads(threads);
+        std::vector<float> y(ny), gx(nx, 0.5f);
+        REQUIRE(winograd_fwd(isa, s, x.data(), w.data(), b.data(), y.data()));
+        REQUIRE(winograd_bwd_data(isa, s, gy.data(), w.data(), gx.data()));
+        set_num_threads(saved);
+        out[threads - 1] = y;
+        out[threads - 1].insert(out[threads - 1].end(), gx.begin(), gx.end());
+      }
+      CHECK(out[0] == out[1]);
+    }
+    if (s.D % 2 || s.H % 2 || s.W % 2) continue;
+    // s on the upsampled grid: x taken as the low-resolution grid
+    const size_t nlow = nx / 8;
+    std::vector<float> up(nx), y_up(ny), y_packed(ny, NAN);
+    upsample2x_fwd_ref<float>(int64_t(s.N) * s.Cin, s.D / 2, s.H / 2, s.W / 2, x.data(), up.data());
+    REQUIRE(nlow * 8 == nx);
+    for (Isa isa : isas_here()) {
+      REQUIRE(winograd_fwd(isa, s, up.data(), w.data(), b.data(), y_up.data()));
+      REQUIRE(winograd_fwd(isa, s, x.data(), w.data(), b.data(), y_packed.data(), 2));
+      CHECK(y_packed == y_up);
+    }
+  }
+}
