@@ -46,7 +46,9 @@ struct WinogradPlan {
   float* dst = nullptr;
   const float* bias = nullptr;  // (Oc) or null
   bool accumulate = false;      // dst += (backward-data) or = (forward, overwrite)
-  float* scratch = nullptr;     // per thread: V (64, T, CinP), then M (64, T, CC)
+  float* scratch = nullptr;     // per thread: V (T, 64, CinP), then M (T, 64, CC): each tile's transform one run
+  int64_t vtile = 0, mtile = 0; // floats per tile of V and M: 64 CinP, 64 CC and a cache line (the GEMMs'
+                                // rows, which would otherwise share a few L1 sets)
   int64_t scratch_floats = 0;
   int64_t tiles() const { return int64_t(src.N) * TD * TH * TW; }
 };

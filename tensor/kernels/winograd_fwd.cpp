@@ -66,11 +66,13 @@ void transform_weights(const Conv3dShape& s, const float* w, bool transposed, in
 }
 
 // Scratch per thread (V and M of a block) held to about half of a 1 MiB L2; at least one register
-// tile of tiles, at most kMaxTiles.
+// tile of tiles, at most kMaxTiles. Output channels per pass over the 64 GEMMs (M's width): 32.
+// Measured (1 thread, CPU time, median of 7, loaded machine), T x CC: 128 -> 128 16^3 N = 4: 12 x 32
+// 36 ms, 12 x 64 41 ms, 24 x 32 38 ms, 48 x 32 51 ms; 64 -> 64 16^3: 12 x 32 2.6 ms, 12 x 64 2.9 ms;
+// 32 -> 32 32^3: 9.4 .. 10.3 ms for every choice. This rule gives 12 x 32, 12 x 32 and 24 x 32 there.
 constexpr int64_t kScratchBytes = 512 * 1024;
 constexpr int kMaxTiles = 48;
-// Output channels per pass over the 64 GEMMs (M's width).
-constexpr int kPassChannels = 64;
+constexpr int kPassChannels = 32;
 
 // dst (N, Co, D, H, W) (+)= the k3 s1 p1 conv of src (N, Ci, D, H, W) (up = 2: of its 2x upsampling).
 void run(Isa isa, const Conv3dShape& s, const float* src, bool transposed, const float* w, const float* bias,
@@ -94,7 +96,8 @@ void run(Isa isa, const Conv3dShape& s, const float* src, bool transposed, const
   const int64_t tile_bytes = int64_t(kPositions) * (p.CinP + p.CC) * 4;
   p.T = int(std::clamp<int64_t>(kScratchBytes / tile_bytes / kRowTile, 1, kMaxTiles / kRowTile)) * kRowTile;
   p.dst = dst, p.bias = bias, p.accumulate = accumulate;
-  p.scratch_floats = int64_t(kPositions) * p.T * (p.CinP + p.CC);
+  p.vtile = int64_t(kPositions) * p.CinP + 16, p.mtile = int64_t(kPositions) * p.CC + 16;
+  p.scratch_floats = p.T * (p.vtile + p.mtile);
   Workspace scratch_ws(p.scratch_floats * omp_get_max_threads());
   p.scratch = scratch_ws.data;
   if (avx512)
@@ -117,8 +120,20 @@ bool winograd_bwd_data(Isa isa, const Conv3dShape& s, const float* gy, const flo
   return true;
 }
 
+// Winograd / direct kernel time (1 thread, CPU time, median of 5, AVX-512, loaded machine; tools in
+// docs/kernels.md "Session 9"), forward and backward-data:
+//   128 -> 128 16^3 N = 4   0.44 / 0.45      64 -> 64 32^3        0.63 / 0.60
+//   64 -> 64 16^3           0.52 / 0.60      64 -> 64 8^3         0.70 / 1.05
+//   64 -> 64 4^3 N = 8      0.47 / 0.69      32 -> 32 16^3 N = 4  0.66 / 0.66
+//   32 -> 32 8^3 N = 8      0.72 / 0.66      32 -> 32 64^3        0.94 / 0.88
+//   16 -> 32 16^3 N = 4     0.76 / 0.84      32 -> 16 32^3 N = 4  0.73 / 1.04
+//   16 -> 16 32^3 N = 4     1.08 / 1.12
+// Taken: at least 16 channels on either side and 512 channel pairs (16 -> 16 loses: with one vector of
+// output channels the GEMM tiles issue a broadcast per multiply-add, and the transforms weigh as
+// much as the products), and at least 4^3 positions.
 bool winograd_takes(const Conv3dShape& s) {
-  return winograd_shape(s) && s.Cin >= 16 && s.Cout >= 16 && int64_t(s.D) * s.H * s.W >= 8 * 8 * 8;
+  return winograd_shape(s) && s.Cin >= 16 && s.Cout >= 16 && s.Cin * s.Cout >= 512 &&
+         int64_t(s.D) * s.H * s.W >= 4 * 4 * 4;
 }
 
 }  // namespace genudc

@@ -5,9 +5,10 @@
 // Tiles of 2^3 outputs are numbered (n, tz, ty, tx) row-major; a block of T consecutive tiles is one
 // task (OpenMP over blocks, each output element written by the one task owning its tile, so the bits
 // do not depend on the thread count). Per block, in the calling thread's scratch:
-//   1. input transform: V (64, T, CinP), V[pos][t][c] = (B^T d B)[pos] of tile t, channel c, VB
+//   1. input transform: V (T, 64, CinP) (tiles vtile apart), V[t][pos][c] = (B^T d B)[pos] of tile t, channel c, VB
 //      channels at a time from the channel-blocked source (its zero margins are the padding);
-//   2. per pass over CC output channels: 64 GEMMs M[pos] (T, CC) = V[pos] (T, CinP) @ U[pos] (CinP, CC),
+//   2. per pass over CC output channels, M (T, 64, CC) (tiles mtile apart): 64 GEMMs
+//      M[:, pos] (T, CC) = V[:, pos] (T, CinP) @ U[pos] (CinP, CC),
 //      register tiles of MR tiles x 2 vectors of output channels, the CinP sum in registers;
 //   3. output transform A^T m A (+ bias) of each tile into dst (NCDHW), tails past the extents cut.
 #pragma once
@@ -54,12 +55,12 @@ struct WinogradSimd {
         for (int j = 0; j < 4; ++j)
           for (int k = 0; k < 4; ++k) a[16 * i + 4 * j + k] = B::load_aligned(src + i * plane + j * row + k * VB);
       input_3d(a);
-      float* v = V + int64_t(t) * p.CinP + cb * VB;
-      for (int pos = 0; pos < kPositions; ++pos) a[pos].store_aligned(v + int64_t(pos) * p.T * p.CinP);
+      float* v = V + t * p.vtile + cb * VB;
+      for (int pos = 0; pos < kPositions; ++pos) a[pos].store_aligned(v + pos * p.CinP);
     }
   }
   static void zero_tile(const WinogradPlan& p, int t, float* V) {
-    for (int pos = 0; pos < kPositions; ++pos) std::fill_n(V + (int64_t(pos) * p.T + t) * p.CinP, p.CinP, 0.f);
+    std::fill_n(V + t * p.vtile, kPositions * p.CinP, 0.f);
   }
 
   // c (R, NV * VB) = a (R, K) @ b (K, NV * VB): rows lda, ldb, ldc apart.
@@ -83,14 +84,14 @@ struct WinogradSimd {
   // M[pos] (rows, cc) = V[pos] (rows, CinP) @ U[pos][:, cc0 .. cc0 + cc) for the 64 positions; rows a multiple of MR.
   static void gemms(const WinogradPlan& p, const float* V, int rows, int cc0, int cc, float* M) {
     for (int pos = 0; pos < kPositions; ++pos) {
-      const float* a = V + int64_t(pos) * p.T * p.CinP;
+      const float* a = V + pos * p.CinP;
       const float* u = p.u + int64_t(pos) * p.CinP * p.CoutP + cc0;
-      float* m = M + int64_t(pos) * p.T * p.CC;
+      float* m = M + pos * p.CC;
       int j = 0;
       for (; j + 2 * VB <= cc; j += 2 * VB)
-        for (int r = 0; r < rows; r += MR) micro<MR, 2>(a + r * p.CinP, p.CinP, u + j, p.CoutP, p.CinP, m + r * p.CC + j, p.CC);
+        for (int r = 0; r < rows; r += MR) micro<MR, 2>(a + r * p.vtile, p.vtile, u + j, p.CoutP, p.CinP, m + r * p.mtile + j, p.mtile);
       if (j < cc)  // one vector left
-        for (int r = 0; r < rows; r += MR) micro<MR, 1>(a + r * p.CinP, p.CinP, u + j, p.CoutP, p.CinP, m + r * p.CC + j, p.CC);
+        for (int r = 0; r < rows; r += MR) micro<MR, 1>(a + r * p.vtile, p.vtile, u + j, p.CoutP, p.CinP, m + r * p.mtile + j, p.mtile);
     }
   }
 
@@ -102,7 +103,7 @@ struct WinogradSimd {
     float* first = p.dst + int64_t(c.n) * p.Oc * chan + c.z * plane + int64_t(c.y) * p.OW + c.x;
     for (int v = 0; v < cc; v += VB) {
       B m[kPositions], y[8];
-      for (int pos = 0; pos < kPositions; ++pos) m[pos] = B::load_aligned(M + (int64_t(pos) * p.T + t) * p.CC + v);
+      for (int pos = 0; pos < kPositions; ++pos) m[pos] = B::load_aligned(M + t * p.mtile + pos * p.CC + v);
       output_3d(m, y);
       const int oc0 = cc0 + v, lanes = std::min(VB, p.Oc - oc0);
       alignas(64) float out[8][VB];
@@ -127,7 +128,7 @@ struct WinogradSimd {
 #pragma omp parallel for schedule(guided) firstprivate(region)  // each block has one owner: any schedule, same bits
     for (int64_t blk = 0; blk < blocks; ++blk) {
       float* V = p.scratch + omp_get_thread_num() * p.scratch_floats;
-      float* M = V + int64_t(kPositions) * p.T * p.CinP;
+      float* M = V + p.T * p.vtile;
       const int64_t g0 = blk * p.T;
       const int nt = int(std::min<int64_t>(p.T, tiles - g0)), rows = (nt + MR - 1) / MR * MR;
       for (int t = 0; t < rows; ++t) {
