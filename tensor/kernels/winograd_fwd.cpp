@@ -128,12 +128,15 @@ bool winograd_bwd_data(Isa isa, const Conv3dShape& s, const float* gy, const flo
 //   32 -> 32 8^3 N = 8      0.72 / 0.66      32 -> 32 64^3        0.94 / 0.88
 //   16 -> 32 16^3 N = 4     0.76 / 0.84      32 -> 16 32^3 N = 4  0.73 / 1.04
 //   16 -> 16 32^3 N = 4     1.08 / 1.12
+// and on small grids, where the weight transform (once per call) weighs: 64 -> 64 4^3 N = 1, 2, 4:
+// 1.43 / 0.88, 0.97 / 1.05, 0.80 / 0.78; 128 -> 128 4^3: 1.18 / 1.09; 32 -> 32 4^3: 1.14 / 1.22,
+// N = 8: 0.62 / 0.61; 32 -> 32 8^3: 0.76 / 0.77.
 // Taken: at least 16 channels on either side and 512 channel pairs (16 -> 16 loses: with one vector of
 // output channels the GEMM tiles issue a broadcast per multiply-add, and the transforms weigh as
-// much as the products), and at least 4^3 positions.
+// much as the products), and at least 256 positions over the batch (32 tiles).
 bool winograd_takes(const Conv3dShape& s) {
   return winograd_shape(s) && s.Cin >= 16 && s.Cout >= 16 && s.Cin * s.Cout >= 512 &&
-         int64_t(s.D) * s.H * s.W >= 4 * 4 * 4;
+         int64_t(s.N) * s.D * s.H * s.W >= 256;
 }
 
 }  // namespace genudc
