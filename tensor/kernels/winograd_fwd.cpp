@@ -73,6 +73,17 @@ void transform_weights(const Conv3dShape& s, const float* w, bool transposed, in
 constexpr int64_t kScratchBytes = 512 * 1024;
 constexpr int kMaxTiles = 48;
 constexpr int kPassChannels = 32;
+constexpr int kBlocksPerThread = 4;
+
+// T: the scratch rule above, and small enough for kBlocksPerThread blocks per thread on small grids
+// (each tile's sums run in the same order whatever its block: T changes no bits).
+int tiles_per_block(const WinogradPlan& p) {
+  const int64_t tile_bytes = int64_t(kPositions) * (p.CinP + p.CC) * 4;
+  const int64_t fit = std::clamp<int64_t>(kScratchBytes / tile_bytes / kRowTile, 1, kMaxTiles / kRowTile);
+  const int64_t blocks = int64_t(kBlocksPerThread) * omp_get_max_threads();
+  const int64_t balanced = ((p.tiles() + blocks - 1) / blocks + kRowTile - 1) / kRowTile;
+  return int(std::max<int64_t>(1, std::min(fit, balanced))) * kRowTile;
+}
 
 // dst (N, Co, D, H, W) (+)= the k3 s1 p1 conv of src (N, Ci, D, H, W) (up = 2: of its 2x upsampling).
 void run(Isa isa, const Conv3dShape& s, const float* src, bool transposed, const float* w, const float* bias,
@@ -93,8 +104,7 @@ void run(Isa isa, const Conv3dShape& s, const float* src, bool transposed, const
   p.CC = std::min(p.CoutP, kPassChannels);
   p.Oc = Co, p.OD = s.D, p.OH = s.H, p.OW = s.W;
   p.TD = (s.D + 1) / 2, p.TH = (s.H + 1) / 2, p.TW = (s.W + 1) / 2;
-  const int64_t tile_bytes = int64_t(kPositions) * (p.CinP + p.CC) * 4;
-  p.T = int(std::clamp<int64_t>(kScratchBytes / tile_bytes / kRowTile, 1, kMaxTiles / kRowTile)) * kRowTile;
+  p.T = tiles_per_block(p);
   p.dst = dst, p.bias = bias, p.accumulate = accumulate;
   p.vtile = int64_t(kPositions) * p.CinP + 16, p.mtile = int64_t(kPositions) * p.CC + 16;
   p.scratch_floats = p.T * (p.vtile + p.mtile);
