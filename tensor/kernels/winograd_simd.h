@@ -95,6 +95,25 @@ struct WinogradSimd {
     }
   }
 
+  // d[l][i][j][k] (=, or += when kAdd) out[4i + 2j + k][l] for the tile's nz x ny x nx cells in dst
+  // (channels chan apart), lanes channels.
+  template <bool kAdd>
+  static void store(const WinogradPlan& p, const float (*out)[VB], int lanes, float* d, int nz, int ny, int nx) {
+    const int64_t plane = int64_t(p.OH) * p.OW, chan = p.OD * plane;
+    for (int l = 0; l < lanes; ++l, d += chan)
+      for (int i = 0; i < nz; ++i)
+        for (int j = 0; j < ny; ++j) {
+          float* r = d + i * plane + j * p.OW;
+          const float* o = out[4 * i + 2 * j] + l;
+          if (nx == 2) {
+            r[0] = kAdd ? r[0] + o[0] : o[0];
+            r[1] = kAdd ? r[1] + o[VB] : o[VB];
+          } else {
+            r[0] = kAdd ? r[0] + o[0] : o[0];
+          }
+        }
+  }
+
   // dst <- A^T m A (+ bias) of tile g (row t of M), output channels cc0 .. cc0 + cc.
   static void output_tile(const WinogradPlan& p, int64_t g, int t, const float* M, int cc0, int cc) {
     const Tile c = tile_at(p, g);
@@ -110,15 +129,10 @@ struct WinogradSimd {
       alignas(64) float bias[VB] = {};
       if (p.bias) std::copy_n(p.bias + oc0, lanes, bias);
       for (int q = 0; q < 8; ++q) (y[q] + B::load_aligned(bias)).store_aligned(out[q]);
-      for (int l = 0; l < lanes; ++l) {
-        float* d = first + (oc0 + l) * chan;
-        for (int i = 0; i < nz; ++i)
-          for (int j = 0; j < ny; ++j)
-            for (int k = 0; k < nx; ++k) {
-              float& e = d[i * plane + j * p.OW + k];
-              e = p.accumulate ? e + out[4 * i + 2 * j + k][l] : out[4 * i + 2 * j + k][l];
-            }
-      }
+      if (p.accumulate)
+        store<true>(p, out, lanes, first + oc0 * chan, nz, ny, nx);
+      else
+        store<false>(p, out, lanes, first + oc0 * chan, nz, ny, nx);
     }
   }
 
