@@ -12,6 +12,7 @@
 #include "conv3d_pack.h"
 #include "bf16.h"
 #include "gemm.h"
+#include "winograd_wgrad.h"
 #include "tensor/cpu.h"
 
 namespace genudc {
@@ -168,6 +169,8 @@ void bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float
   const bool avx512 = isa == Isa::avx512;
   if (is_pointwise(s) && s.W < 8)
     pointwise_bwd_weights(isa, Precision::fp32, s, x, gy, gw);
+  else if (avx512 && winograd_wgrad_preferred(s))  // winograd_wgrad.cpp: the measured rule
+    winograd_wgrad(s, x, gy, gw, up);
   else if (small_out_accepts(isa, s) && s.OW() >= 2)  // Cout <= 4: 2.3x the swapped kernel (16 -> 3 32^3 N = 4)
     small_out_wgrad(s, x, gy, gw, up);
   else if (swaps_wgrad(s, vector_floats(avx512)))

@@ -1,0 +1,91 @@
+// Winograd F(2x2x2, 3x3x3) backward-weights (winograd_wgrad.h): packs x and gy into 16-channel blocked
+// grids, has the AVX-512 kernel fill the per-chunk dW~ (winograd_wgrad_avx512.cpp), then sums the chunks
+// in a fixed order and applies G^T per axis into gw.
+#include "winograd_wgrad.h"
+
+#include <omp.h>
+
+#include <algorithm>
+
+#include "conv3d_pack.h"
+
+namespace genudc::conv3d_detail {
+
+namespace {
+
+// G^T (3 x 4) of F(2, 3): rows (1, 1/2, 1/2, 0), (0, 1/2, -1/2, 0), (0, 1/2, 1/2, 1), on rows of 16
+// channels: 4 rows at stride s -> 3 at stride s.
+inline void weight_transform_t(const float* m, int s, float* g) {
+  for (int j = 0; j < 16; ++j) {
+    const float h = 0.5f * (m[s + j] + m[2 * s + j]);
+    g[j] = m[j] + h, g[s + j] = 0.5f * (m[s + j] - m[2 * s + j]), g[2 * s + j] = h + m[3 * s + j];
+  }
+}
+
+// g[27][16] = (G^T (x) G^T (x) G^T) m for m[64][16] (q = (a * 4 + b) * 4 + c), 16 channels at a time.
+void weight_grad_rows(const float* m, float* g) {
+  float u[4][4][3][16], v[4][3][3][16];
+  for (int a = 0; a < 4; ++a)
+    for (int b = 0; b < 4; ++b) weight_transform_t(m + (a * 4 + b) * 4 * 16, 16, u[a][b][0]);
+  for (int a = 0; a < 4; ++a)
+    for (int k = 0; k < 3; ++k) weight_transform_t(u[a][0][k], 3 * 16, v[a][0][k]);
+  for (int j = 0; j < 3; ++j)
+    for (int k = 0; k < 3; ++k) weight_transform_t(v[0][j][k], 9 * 16, g + (j * 3 + k) * 16);
+}
+
+// Tiles per block: the block's transforms (64 x T x (Cin + Cout) floats) near 4 MiB, within [32, 128].
+int tiles_per_block(int CB, int OB) { return std::clamp(16384 / ((CB + OB) * 16) / 16 * 16, 32, 128); }
+
+// The chunks: at most kMaxChunks (each holds a dW~ of 64 * Cin * Cout floats), and only as many as
+// there are blocks. The shape alone fixes them.
+constexpr int kMaxChunks = 4;
+
+}  // namespace
+
+bool winograd_wgrad_accepts(const Conv3dShape& s) {
+  return s.K == 3 && s.stride == 1 && s.pad == 1 && s.Cin >= 16 && s.Cout >= 16 && s.N > 0 && s.D > 0 &&
+         s.H > 0 && s.W > 0;
+}
+
+bool winograd_wgrad_preferred(const Conv3dShape& s) {
+  return winograd_wgrad_accepts(s) && s.Cin >= 32 && s.Cout >= 32;
+}
+
+void winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up) {
+  WinoWgradPlan p;
+  Workspace x_ws(0), gy_ws(0);
+  const BlockedGrid xg = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, 16, 1, x_ws, up);
+  const BlockedGrid gg = pack_grid(gy, s.N, s.Cout, s.D, s.H, s.W, 16, 0, gy_ws);
+  p.x = xg.data, p.gy = gg.data, p.N = s.N, p.D = s.D, p.H = s.H, p.W = s.W, p.CB = xg.NB, p.OB = gg.NB;
+  p.TD = (s.D + 1) / 2, p.TH = (s.H + 1) / 2, p.TW = (s.W + 1) / 2;
+  p.T = tiles_per_block(p.CB, p.OB);
+  const int64_t blocks = (p.ntiles() + p.T - 1) / p.T;
+  p.chunks = int(std::min<int64_t>(blocks, kMaxChunks));
+  const int CW = p.CB * 16, OW = p.OB * 16, threads = omp_get_max_threads();
+  const int64_t part = int64_t(kWinoP) * OW * CW;
+  p.xq = int64_t(p.T) * CW + 16, p.gq = int64_t(p.T) * OW + 16;
+  Workspace part_ws(part * p.chunks), xt_ws(kWinoP * p.xq * threads), gt_ws(kWinoP * p.gq * threads);
+  p.part = part_ws.data, p.xt = xt_ws.data, p.gt = gt_ws.data;
+  winograd_wgrad_parts_avx512(p);
+  // gw[o][c] += G^T (sum over chunks, in chunk order, of dW~[.][o][c])
+  const profiler::Region region("conv3d.winograd_wgrad_sum");
+#pragma omp parallel for schedule(static) firstprivate(region)
+  for (int o = 0; o < s.Cout; ++o) {
+    float m[kWinoP * 16];  // dW~[q][o][c0 .. c0 + 16)
+    for (int c0 = 0; c0 < s.Cin; c0 += 16) {
+      for (int q = 0; q < kWinoP; ++q) {
+        float* mq = m + q * 16;
+        const float* first = p.part + (int64_t(q) * OW + o) * CW + c0;
+        std::copy(first, first + 16, mq);
+        for (int ch = 1; ch < p.chunks; ++ch)
+          for (int j = 0; j < 16; ++j) mq[j] += first[ch * part + j];
+      }
+      float g[27 * 16];
+      weight_grad_rows(m, g);
+      for (int c = c0; c < std::min(s.Cin, c0 + 16); ++c)
+        for (int k = 0; k < 27; ++k) gw[(int64_t(o) * s.Cin + c) * 27 + k] += g[k * 16 + c - c0];
+    }
+  }
+}
+
+}  // namespace genudc::conv3d_detail

@@ -1,0 +1,52 @@
+// Winograd F(2x2x2, 3x3x3) backward-weights of a k3 s1 p1 conv3d (fp32, AVX-512), internal to the conv3d
+// dispatcher (conv3d_fast.cpp). docs/kernels.md "Session 9: Winograd backward-weights".
+//
+// 1-D, per output tile of 2 (inputs d: 4, taps g: 3): y = A^T [(G g) .* (B^T d)], so
+//   dL/dg = G^T [(A dy) .* (B^T d)];  in 3-D per transform position p (4 x 4 x 4 = 64) a sum over tiles
+//   dW~[p][o][c] = sum_tiles dY~[p][tile][o] * X~[p][tile][c]   (one GEMM per p, its K the tiles)
+//   gw[o][c][k] += (G^T (x) G^T (x) G^T) dW~[.][o][c]            (64 -> 27 per channel pair)
+// 64 products per tile and channel pair instead of 8 * 27 = 216 (3.375x fewer).
+#pragma once
+#include <cstdint>
+
+#include "conv3d.h"
+
+namespace genudc::conv3d_detail {
+
+constexpr int kWinoP = 64;  // transform positions (4 x 4 x 4)
+
+// One call's geometry and buffers (plain data: the AVX-512 kernel's TU sees no inline code of others).
+// Tiles t = ((n * TD + td) * TH + th) * TW + tw, in blocks of T; chunk ch takes blocks
+// [ch * blocks / chunks, (ch + 1) * blocks / chunks).
+struct WinoWgradPlan {
+  const float* x = nullptr;   // blocked grid (N, CB, D + 2, H + 2, W + 2, 16), zero margin 1 (pack_grid)
+  const float* gy = nullptr;  // blocked grid (N, OB, D, H, W, 16), no margin
+  int N = 0, D = 0, H = 0, W = 0;
+  int CB = 0, OB = 0;          // channel blocks of 16: Cin, Cout (rounded up, zero tails)
+  int TD = 0, TH = 0, TW = 0;  // tiles per axis: ceil(extent / 2)
+  int T = 0, chunks = 0;       // tiles per block, chunks of blocks
+  float* part = nullptr;       // (chunks, 64, OB * 16, CB * 16): per-chunk dW~, overwritten
+  // Per thread, X~ and dY~ of one block: (64, T, CB * 16) and (64, T, OB * 16) with the positions q
+  // xq / gq floats apart, a cache line more than T rows: a power-of-two q-stride put a tile's 64
+  // stores in one L1 set (the transforms took 2x the GEMMs' time at 64 -> 64 16^3).
+  float* xt = nullptr;
+  float* gt = nullptr;
+  int64_t xq = 0, gq = 0;
+  int64_t ntiles() const { return int64_t(N) * TD * TH * TW; }
+};
+
+// Fills p.part: each chunk's dW~, zeroed then summed over its blocks in order (threads take whole chunks).
+void winograd_wgrad_parts_avx512(const WinoWgradPlan& p);
+
+// The shapes the kernel takes: k3 s1 p1 with at least 16 input and output channels.
+bool winograd_wgrad_accepts(const Conv3dShape& s);
+// Where the dispatcher runs it (measured faster than the direct backward-weights; conv3d_fast.cpp
+// asks this on AVX-512 CPUs only).
+bool winograd_wgrad_preferred(const Conv3dShape& s);
+// gw (Cout, Cin, 3, 3, 3) += the weight gradient of s from x (N, Cin, D, H, W) and gy (N, Cout, D, H, W);
+// up = 2: x is (N, Cin, D / 2, H / 2, W / 2), read as its nearest 2x upsampling (pack_grid). The bias
+// gradient is the caller's. The chunks depend on the shape only: the same bits on any thread count.
+// Requires AVX-512 and winograd_wgrad_accepts(s).
+void winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up = 1);
+
+}  // namespace genudc::conv3d_detail
