@@ -45,48 +45,65 @@ TileAt tile_at(const WinoWgradPlan& p, int64_t t, int* n) {
   return a;
 }
 
+// The cells 4 tiles further along the row (8 and 9 cells on) of each of the rows z < nz, y < ny from
+// src: the grids are read once, from memory, the hardware prefetcher missing most of them (the first
+// load of each tile took half the transforms' time). Past the row end they fetch other cells, harmless.
+inline void prefetch_ahead(const float* src, int64_t sz, int64_t sy, int nz, int ny) {
+  for (int a = 0; a < nz; ++a)
+    for (int b = 0; b < ny; ++b) {
+      const char* r = reinterpret_cast<const char*>(src + a * sz + b * sy + 8 * 16);
+      _mm_prefetch(r, _MM_HINT_T0), _mm_prefetch(r + 64, _MM_HINT_T0);
+    }
+}
+
 // X~[q][row] (q = (a * 4 + b) * 4 + c) of one tile and one block of 16 channels: (B^T (x) B^T (x) B^T) of
-// its 4 x 4 x 4 cells, cells past the grid zero. dst: the tile's row at q = 0, q-stride qs.
+// its 4 x 4 x 4 cells, cells past the grid zero. dst: the tile's row at q = 0, q-stride qs. Plane by
+// plane (16 registers: the w and h passes), then the d pass from an L1 copy: the whole cube in one
+// array (64 vectors) went through the stack on every pass.
 void x_tile(const float* src, int64_t sz, int64_t sy, int nz, int ny, int nx, float* dst, int64_t qs) {
-  __m512 v[4][4][4];
+  alignas(64) float plane[4][16][16];  // [a][b * 4 + c] after the w and h passes
   const __m512 zero = _mm512_setzero_ps();
-  for (int a = 0; a < 4; ++a)
+  prefetch_ahead(src, sz, sy, 4, 4);
+  for (int a = 0; a < 4; ++a) {
+    __m512 v[4][4];
     for (int b = 0; b < 4; ++b)
       for (int c = 0; c < 4; ++c)
-        v[a][b][c] = (a < nz && b < ny && c < nx) ? _mm512_load_ps(src + a * sz + b * sy + c * 16) : zero;
-  for (int a = 0; a < 4; ++a)
-    for (int b = 0; b < 4; ++b) input_transform(v[a][b][0], v[a][b][1], v[a][b][2], v[a][b][3]);
-  for (int a = 0; a < 4; ++a)
-    for (int c = 0; c < 4; ++c) input_transform(v[a][0][c], v[a][1][c], v[a][2][c], v[a][3][c]);
-  for (int b = 0; b < 4; ++b)
-    for (int c = 0; c < 4; ++c) input_transform(v[0][b][c], v[1][b][c], v[2][b][c], v[3][b][c]);
-  for (int a = 0; a < 4; ++a)
+        v[b][c] = (a < nz && b < ny && c < nx) ? _mm512_load_ps(src + a * sz + b * sy + c * 16) : zero;
+    for (int b = 0; b < 4; ++b) input_transform(v[b][0], v[b][1], v[b][2], v[b][3]);
+    for (int c = 0; c < 4; ++c) input_transform(v[0][c], v[1][c], v[2][c], v[3][c]);
     for (int b = 0; b < 4; ++b)
-      for (int c = 0; c < 4; ++c) _mm512_store_ps(dst + ((a * 4 + b) * 4 + c) * qs, v[a][b][c]);
+      for (int c = 0; c < 4; ++c) _mm512_store_ps(plane[a][b * 4 + c], v[b][c]);
+  }
+  for (int bc = 0; bc < 16; ++bc) {
+    __m512 d0 = _mm512_load_ps(plane[0][bc]), d1 = _mm512_load_ps(plane[1][bc]);
+    __m512 d2 = _mm512_load_ps(plane[2][bc]), d3 = _mm512_load_ps(plane[3][bc]);
+    input_transform(d0, d1, d2, d3);
+    _mm512_store_ps(dst + bc * qs, d0), _mm512_store_ps(dst + (16 + bc) * qs, d1);
+    _mm512_store_ps(dst + (32 + bc) * qs, d2), _mm512_store_ps(dst + (48 + bc) * qs, d3);
+  }
 }
 
 // dY~ of one tile and one block of 16 output channels: (A (x) A (x) A) of its 2 x 2 x 2 cells, cells
-// past the grid zero.
+// past the grid zero; one w-position c at a time (at most 20 live vectors).
 void gy_tile(const float* src, int64_t sz, int64_t sy, int mz, int my, int mx, float* dst, int64_t qs) {
   const __m512 zero = _mm512_setzero_ps();
+  prefetch_ahead(src, sz, sy, 2, 2);
   __m512 e[2][2][2];
   for (int a = 0; a < 2; ++a)
     for (int b = 0; b < 2; ++b)
       for (int c = 0; c < 2; ++c)
         e[a][b][c] = (a < mz && b < my && c < mx) ? _mm512_load_ps(src + a * sz + b * sy + c * 16) : zero;
-  __m512 u[2][2][4], w[2][4][4], o[4];
+  __m512 u[2][2][4];
   for (int a = 0; a < 2; ++a)
     for (int b = 0; b < 2; ++b) output_grad_transform(e[a][b][0], e[a][b][1], u[a][b]);
-  for (int a = 0; a < 2; ++a)
-    for (int c = 0; c < 4; ++c) {
-      output_grad_transform(u[a][0][c], u[a][1][c], o);
-      for (int b = 0; b < 4; ++b) w[a][b][c] = o[b];
-    }
-  for (int b = 0; b < 4; ++b)
-    for (int c = 0; c < 4; ++c) {
-      output_grad_transform(w[0][b][c], w[1][b][c], o);
+  for (int c = 0; c < 4; ++c) {
+    __m512 w[2][4], o[4];
+    for (int a = 0; a < 2; ++a) output_grad_transform(u[a][0][c], u[a][1][c], w[a]);
+    for (int b = 0; b < 4; ++b) {
+      output_grad_transform(w[0][b], w[1][b], o);
       for (int a = 0; a < 4; ++a) _mm512_store_ps(dst + ((a * 4 + b) * 4 + c) * qs, o[a]);
     }
+  }
 }
 
 // The transforms of tiles [t0, t0 + tb) into xt (64, T, CB * 16) and gt (64, T, OB * 16).
