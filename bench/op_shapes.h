@@ -64,6 +64,10 @@ inline const std::vector<ConvCase>& bench_conv3d_shapes() {
       {"conv3d_32-32_16^3_n4", {4, 32, 32, 16, 16, 16, 3, 1, 1}, false},
       {"conv3d_32-32_8^3_n4", {4, 32, 32, 8, 8, 8, 3, 1, 1}, false},
       {"conv3d_32-32_8^3_n8", {8, 32, 32, 8, 8, 8, 3, 1, 1}, false},
+      // the paper-64 diffusion U-Net's levels at its batch 16: 64 channels at 16^3, 128 at 8^3, 256 at 4^3
+      {"conv3d_64-64_16^3_n16", {16, 64, 64, 16, 16, 16, 3, 1, 1}, false},
+      {"conv3d_128-128_8^3_n16", {16, 128, 128, 8, 8, 8, 3, 1, 1}, false},
+      {"conv3d_256-256_4^3_n16", {16, 256, 256, 4, 4, 4, 3, 1, 1}, false},
   };
   return v;
 }

@@ -33,14 +33,31 @@ void weight_grad_rows(const float* m, float* g) {
     for (int k = 0; k < 3; ++k) weight_transform_t(v[0][j][k], 9 * 16, g + (j * 3 + k) * 16);
 }
 
-// Tiles per block: the block's transforms (64 x T x (Cin + Cout) floats) near 4 MiB, within [32, 128].
-int tiles_per_block(int CB, int OB) { return std::clamp(16384 / ((CB + OB) * 16) / 16 * 16, 32, 128); }
+// Tiles per block: the block's transforms (64 x T x (Cin + Cout) floats) near 4 MiB, within [32, 128]
+// (1 thread, CPU time: T = 16 .. 128 within 5 % of each other at 32 -> 32 48^3 and 128 -> 128 16^3),
+// and at most a quarter of the tiles (rounded up to 16), so that small shapes still have 4 chunks.
+int tiles_per_block(int CB, int OB, int64_t tiles) {
+  const int64_t quarter = (tiles + 63) / 64 * 16;
+  return int(std::min<int64_t>(std::clamp(16384 / ((CB + OB) * 16) / 16 * 16, 32, 128), std::max<int64_t>(quarter, 16)));
+}
 
-// The chunks: at most kMaxChunks (each holds a dW~ of 64 * Cin * Cout floats), and only as many as
-// there are blocks. The shape alone fixes them.
-constexpr int kMaxChunks = 4;
+// The chunks: 4 (2 threads: a second pair of chunks evens out a preempted thread), fewer where their
+// dW~ (64 * Cin * Cout floats each) would pass 16 MiB together, but 2 at least (2 threads); never
+// more than the blocks. The shape alone fixes them.
+int chunk_count(int64_t blocks, int64_t part_floats) {
+  const int64_t budget = (int64_t(16) << 20) / 4;  // floats
+  return int(std::min<int64_t>(blocks, std::clamp<int64_t>(budget / part_floats, 2, 4)));
+}
 
 }  // namespace
+
+// The dispatch rule, measured against the direct kernel (genudc bench ops --threads 1 --clock cpu
+// --split, Winograd forced off / on in one binary, loaded machine; docs/kernels.md "Session 9"): faster
+// on every accepted shape up to 128 x 128 channels (1.2x at 64 -> 64 8^3 and 4^3 N = 8, 1.3x at 16 -> 16
+// 32^3 N = 4, 1.6-2.1x at 32 .. 128 channels from 8^3 N = 4 up), 1.45x at 128 -> 256 8^3 N = 16, 1.15x
+// at 192 -> 192 8^3 N = 4, but 1.0x at 256 -> 256 (4^3 N = 16 and 8^3 N = 4): there the per-chunk dW~
+// (16 MiB) streams through memory once per block of tiles.
+constexpr int64_t kMaxChannelPairs = 192 * 192;
 
 bool winograd_wgrad_accepts(const Conv3dShape& s) {
   return s.K == 3 && s.stride == 1 && s.pad == 1 && s.Cin >= 16 && s.Cout >= 16 && s.N > 0 && s.D > 0 &&
@@ -48,7 +65,7 @@ bool winograd_wgrad_accepts(const Conv3dShape& s) {
 }
 
 bool winograd_wgrad_preferred(const Conv3dShape& s) {
-  return winograd_wgrad_accepts(s) && s.Cin >= 32 && s.Cout >= 32;
+  return winograd_wgrad_accepts(s) && int64_t(s.Cin) * s.Cout <= kMaxChannelPairs;
 }
 
 void winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up) {
@@ -58,11 +75,10 @@ void winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float
   const BlockedGrid gg = pack_grid(gy, s.N, s.Cout, s.D, s.H, s.W, 16, 0, gy_ws);
   p.x = xg.data, p.gy = gg.data, p.N = s.N, p.D = s.D, p.H = s.H, p.W = s.W, p.CB = xg.NB, p.OB = gg.NB;
   p.TD = (s.D + 1) / 2, p.TH = (s.H + 1) / 2, p.TW = (s.W + 1) / 2;
-  p.T = tiles_per_block(p.CB, p.OB);
-  const int64_t blocks = (p.ntiles() + p.T - 1) / p.T;
-  p.chunks = int(std::min<int64_t>(blocks, kMaxChunks));
+  p.T = tiles_per_block(p.CB, p.OB, p.ntiles());
   const int CW = p.CB * 16, OW = p.OB * 16, threads = omp_get_max_threads();
   const int64_t part = int64_t(kWinoP) * OW * CW;
+  p.chunks = chunk_count((p.ntiles() + p.T - 1) / p.T, part);
   p.xq = int64_t(p.T) * CW + 16, p.gq = int64_t(p.T) * OW + 16;
   Workspace part_ws(part * p.chunks), xt_ws(kWinoP * p.xq * threads), gt_ws(kWinoP * p.gq * threads);
   p.part = part_ws.data, p.xt = xt_ws.data, p.gt = gt_ws.data;
