@@ -64,6 +64,17 @@ inline const std::vector<ConvCase>& bench_conv3d_shapes() {
       {"conv3d_32-32_16^3_n4", {4, 32, 32, 16, 16, 16, 3, 1, 1}, false},
       {"conv3d_32-32_8^3_n4", {4, 32, 32, 8, 8, 8, 3, 1, 1}, false},
       {"conv3d_32-32_8^3_n8", {8, 32, 32, 8, 8, 8, 3, 1, 1}, false},
+      // session 9, the layers outside the big 3^3 convs: the paper-64 refiner's input, output, stride-2
+      // and 1x1 skip convs at batch 1, the tiny-32 refiner's skip and the diffusion U-Net's latent 1x1s
+      {"conv3d_32-3_64^3", {1, 32, 3, 64, 64, 64, 3, 1, 1}, false},
+      {"conv3d_s2_32-32_64^3", {1, 32, 32, 64, 64, 64, 3, 2, 1}, false},
+      {"conv3d_s2_128-128_16^3", {1, 128, 128, 16, 16, 16, 3, 2, 1}, false},
+      {"conv3d_k1_96-32_64^3", {1, 96, 32, 64, 64, 64, 1, 1, 0}, false},
+      {"conv3d_k1_192-64_32^3", {1, 192, 64, 32, 32, 32, 1, 1, 0}, false},
+      {"conv3d_k1_256-128_8^3", {1, 256, 128, 8, 8, 8, 1, 1, 0}, false},
+      {"conv3d_k1_48-16_32^3_n4", {4, 48, 16, 32, 32, 32, 1, 1, 0}, false},
+      {"conv3d_k1_64-64_4^3_n8", {8, 64, 64, 4, 4, 4, 1, 1, 0}, false},
+      {"conv3d_k1_64-192_4^3_n8", {8, 64, 192, 4, 4, 4, 1, 1, 0}, false},
   };
   return v;
 }

@@ -81,6 +81,16 @@ TEST_CASE("kernels conv3d: k1 (plain, stride 2, padded), k3 without padding", "[
   check_conv3d(isas_here(), Conv3dShape{2, 9, 17, 6, 5, 7, 3, 1, 0}, rng);
 }
 
+TEST_CASE("kernels conv3d: pointwise on NCDHW (conv3d_pointwise.h): voxel tails, row tiles, chunks", "[kernels][conv3d]") {
+  Rng rng(11);
+  check_conv3d(isas_here(), Conv3dShape{1, 1, 1, 1, 1, 1, 1, 1, 0}, rng);      // one voxel: a short column, a padded chunk
+  check_conv3d(isas_here(), Conv3dShape{3, 7, 13, 3, 5, 7, 1, 1, 0}, rng);     // 105 voxels: a full and a short column
+  check_conv3d(isas_here(), Conv3dShape{1, 96, 32, 4, 4, 8, 1, 1, 0}, rng);    // 128 voxels: whole columns and vectors
+  check_conv3d(isas_here(), Conv3dShape{2, 9, 11, 5, 7, 11, 1, 1, 0}, rng);    // 385 voxels: chunks of 256 + 129
+  check_conv3d(isas_here(), Conv3dShape{1, 130, 250, 2, 3, 3, 1, 1, 0}, rng);  // row tails of 6 / 4 / 2 outputs
+  check_conv3d(isas_here(), Conv3dShape{5, 64, 64, 4, 4, 4, 1, 1, 0}, rng);    // the 4^3 latent, odd batch
+}
+
 TEST_CASE("kernels conv3d: the Cin = 3 input layer and a long row (W > tile)", "[kernels][conv3d]") {
   Rng rng(4);
   check_conv3d(isas_here(), Conv3dShape{2, 3, 32, 6, 5, 9, 3, 1, 1}, rng);
@@ -193,11 +203,11 @@ TEST_CASE("kernels conv3d: same result on 1 and 2 threads", "[kernels][conv3d]")
   Rng rng(5);
   // a plain shape, the short-row tile (4^3, 64 -> 72), stride 2, whose backward-weights tiles span
   // planes and batch items, one output block (the kw-fused tiles) and 3 outputs (positions per vector);
-  // pointwise convs whose batch items run in parallel (the diffusion's qkv 1x1 at 4^3, an odd batch)
+  // pointwise convs (the diffusion's qkv 1x1 at 4^3, an odd batch; chunks of 256 voxels and a tail)
   for (const Conv3dShape& s : {Conv3dShape{2, 24, 40, 6, 7, 8, 3, 1, 1}, Conv3dShape{4, 64, 72, 4, 4, 4, 3, 1, 1},
                                Conv3dShape{3, 40, 64, 5, 4, 7, 3, 2, 1}, Conv3dShape{2, 16, 16, 5, 6, 19, 3, 1, 1},
                                Conv3dShape{2, 16, 3, 5, 6, 19, 3, 1, 1}, Conv3dShape{8, 64, 192, 4, 4, 4, 1, 1, 0},
-                               Conv3dShape{3, 32, 40, 8, 8, 8, 1, 1, 0}}) {
+                               Conv3dShape{3, 32, 40, 8, 8, 8, 1, 1, 0}, Conv3dShape{2, 64, 48, 11, 11, 13, 1, 1, 0}}) {
     INFO(shape_name(s));
     const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * s.K * s.K * s.K;
     const size_t ny = size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW();

@@ -1,0 +1,59 @@
+// The pointwise conv3d's plans (conv3d_pointwise.h): shapes to plans, workspace from the caching
+// allocator, the ISA's kernel.
+#include "conv3d_pointwise.h"
+
+#include <omp.h>
+
+#include <algorithm>
+
+#include "conv3d_pack.h"
+
+namespace genudc::conv3d_detail {
+
+namespace {
+
+// out_n (M, S) = A @ in_n (K, S) for every item (A[m][k] at m * a_row + k * a_col).
+void run_product(Isa isa, const Conv3dShape& s, int M, int K, const float* in, const float* A, int64_t a_row,
+                 int64_t a_col, const float* bias, float* out, bool accumulate) {
+  PointwisePlan p;
+  p.in = in, p.A = A, p.a_row = a_row, p.a_col = a_col, p.bias = bias, p.out = out;
+  p.N = s.N, p.M = M, p.K = K, p.S = int64_t(s.D) * s.H * s.W, p.accumulate = accumulate;
+  Workspace scratch(pointwise_scratch_floats(M, K) * omp_get_max_threads());
+  p.scratch = scratch.data;
+  if (isa == Isa::avx512)
+    conv3d_pointwise_avx512(p);
+  else
+    conv3d_pointwise_avx2(p);
+}
+
+// Tasks of the backward-weights: up to kMaxTasks (enough for the thread counts here), fewer when their
+// partial sums (Cout x Cin vectors each) would pass kPartBudget bytes or there are fewer chunks.
+constexpr int kMaxTasks = 16;
+constexpr int64_t kPartBudget = int64_t(8) << 20;
+
+}  // namespace
+
+void pointwise_fwd_simd(Isa isa, const Conv3dShape& s, const float* x, const float* w, const float* b, float* y) {
+  run_product(isa, s, s.Cout, s.Cin, x, w, s.Cin, 1, b, y, false);
+}
+
+void pointwise_bwd_data_simd(Isa isa, const Conv3dShape& s, const float* gy, const float* w, float* gx, bool overwrite) {
+  run_product(isa, s, s.Cin, s.Cout, gy, w, 1, s.Cin, nullptr, gx, !overwrite);  // w^T[c][o] = w[o][c]
+}
+
+void pointwise_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw) {
+  const int VB = vector_floats(isa == Isa::avx512);
+  PointwiseWgradPlan p;
+  p.x = x, p.gy = gy, p.N = s.N, p.Cin = s.Cin, p.Cout = s.Cout, p.S = int64_t(s.D) * s.H * s.W;
+  p.chunk = int(std::min<int64_t>(kPointwiseChunk, p.S));
+  const int64_t chunks = s.N * ((p.S + p.chunk - 1) / p.chunk), part_task = int64_t(s.Cout) * s.Cin * VB;
+  p.tasks = int(std::max<int64_t>(1, std::min<int64_t>({kMaxTasks, chunks, kPartBudget / (part_task * 4)})));
+  Workspace part(part_task * p.tasks), scratch(pointwise_wgrad_scratch_floats(p) * omp_get_max_threads());
+  p.part = part.data, p.scratch = scratch.data;
+  if (isa == Isa::avx512)
+    conv3d_pointwise_wgrad_avx512(p, gw);
+  else
+    conv3d_pointwise_wgrad_avx2(p, gw);
+}
+
+}  // namespace genudc::conv3d_detail

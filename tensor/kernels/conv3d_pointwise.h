@@ -1,0 +1,64 @@
+// Internal to the conv3d dispatcher (conv3d_fast.cpp): the pointwise 1x1x1 conv (stride 1, no padding;
+// the skip connections and the attention's qkv / projection) in fp32, straight on NCDHW with the voxels
+// of a batch item in the vector lanes, no repacking. Per batch item it is a product over channels,
+//   forward        y_n (Cout, S) = w (Cout, Cin) @ x_n (Cin, S) + b
+//   backward-data  gx_n (Cin, S) += w^T @ gy_n (Cout, S)        (= with overwrite)
+//   backward-wts   gw (Cout, Cin) += sum_n gy_n @ x_n^T
+// The GEMM these were before read op(B) = x_n in 32-column panels down rows S floats apart (one page per
+// channel at 64^3: 20-25 GFLOP/s at 96 -> 32 64^3); here a tile of 64 voxels x 6 output rows reads its
+// Cin input rows once from L1. Every output element is summed by one task in a fixed order, and the
+// backward-weights' partial sums come from a fixed chunking of the voxels (from the shape only), so the
+// bits do not depend on the thread count.
+#pragma once
+#include <cstdint>
+
+#include "conv3d.h"
+
+namespace genudc::conv3d_detail {
+
+// out_n (M, S) = A (M, K) @ in_n (K, S) (+ bias (M) when not accumulating; += out when accumulating),
+// A[m][k] = A[m * a_row + k * a_col] (the forward's w, or the backward-data's w^T without a copy).
+struct PointwisePlan {
+  const float* in = nullptr;  // (N, K, S)
+  const float* A = nullptr;
+  int64_t a_row = 0, a_col = 0;
+  const float* bias = nullptr;
+  float* out = nullptr;  // (N, M, S)
+  int N = 0, M = 0, K = 0;
+  int64_t S = 0;
+  bool accumulate = false;
+  float* scratch = nullptr;  // per thread, pointwise_scratch_floats(M, K) each: the last tile of a row
+};
+
+// gw (Cout, Cin) += sum over n and voxels of gy (N, Cout, S) x (N, Cin, S). The voxels of each item in
+// chunks of `chunk`; task t takes chunks [t * C / tasks, (t + 1) * C / tasks) of the C chunks and sums
+// them into part[t] (Cout, Cin, VB), zeroed by the task; then gw += the tasks' parts in order.
+struct PointwiseWgradPlan {
+  const float* x = nullptr;
+  const float* gy = nullptr;
+  int N = 0, Cin = 0, Cout = 0;
+  int64_t S = 0;
+  int chunk = 0, tasks = 1;
+  float* part = nullptr;     // (tasks, Cout, Cin, VB)
+  float* scratch = nullptr;  // per thread, pointwise_wgrad_scratch_floats: a chunk ending inside a vector
+};
+
+// Positions per forward tile and per backward-weights chunk (multiples of 16).
+constexpr int kPointwiseTile = 64;
+constexpr int kPointwiseChunk = 256;
+inline int64_t pointwise_scratch_floats(int M, int K) { return int64_t(M + K) * kPointwiseTile; }
+inline int64_t pointwise_wgrad_scratch_floats(const PointwiseWgradPlan& p) {
+  return int64_t(p.Cin + p.Cout) * ((p.chunk + 15) / 16 * 16);  // chunks padded to whole vectors (VB <= 16)
+}
+
+void conv3d_pointwise_avx512(const PointwisePlan& p);
+void conv3d_pointwise_avx2(const PointwisePlan& p);
+void conv3d_pointwise_wgrad_avx512(const PointwiseWgradPlan& p, float* gw);
+void conv3d_pointwise_wgrad_avx2(const PointwiseWgradPlan& p, float* gw);
+
+// The dispatcher's three entry points (conv3d_pointwise.cpp), fp32 on the given SIMD ISA.
+void pointwise_fwd_simd(Isa isa, const Conv3dShape& s, const float* x, const float* w, const float* b, float* y);
+void pointwise_bwd_data_simd(Isa isa, const Conv3dShape& s, const float* gy, const float* w, float* gx, bool overwrite);
+void pointwise_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw);
+
+}  // namespace genudc::conv3d_detail

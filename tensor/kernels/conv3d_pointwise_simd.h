@@ -1,0 +1,173 @@
+// The pointwise conv3d kernels of conv3d_pointwise.h, written once over the xsimd Arch and instantiated
+// in conv3d_pointwise_avx512.cpp and conv3d_pointwise_avx2.cpp (each TU built with its own flags).
+#pragma once
+#include <omp.h>
+
+#include <algorithm>
+#include <cstdint>
+#include <cstring>
+#include <type_traits>
+#include <xsimd/xsimd.hpp>
+
+#include "conv3d_pointwise.h"
+#include "tensor/profiler.h"
+
+namespace genudc::conv3d_detail {
+
+// f(std::integral_constant<int, n>) for a run-time n in 1 .. MAX.
+template <int MAX, class F>
+inline void with_count(int n, F&& f) {
+  if constexpr (MAX > 1) {
+    if (n < MAX) return with_count<MAX - 1>(n, f);
+  }
+  f(std::integral_constant<int, MAX>{});
+}
+
+template <class Arch>
+struct PointwiseSimd {
+  using B = xsimd::batch<float, Arch>;
+  static constexpr int VB = int(B::size);
+  // Forward tile: MT output rows x NV vectors of voxels (AVX-512: 24 accumulators, 4 voxel vectors and
+  // one broadcast of the 32 registers; AVX2: 12, 2 and 1 of 16). Per input channel NV loads and MT
+  // broadcasts for MT * NV multiply-adds.
+  static constexpr int MT = 6, NV = VB == 16 ? 4 : 2, TP = NV * VB;
+  // Backward-weights tile: WO output x WC input channels, one vector of voxels each, summed over a chunk.
+  static constexpr int WO = VB == 16 ? 4 : 2, WC = 6;
+  static_assert(TP <= kPointwiseTile && kPointwiseChunk % VB == 0);
+
+  // out rows m0 .. m0 + R - 1 at TP voxels (rows out_row floats apart) from the K rows of `in`.
+  template <int R>
+  static void tile(const PointwisePlan& p, const float* in, int64_t in_row, float* out, int64_t out_row, int m0) {
+    B acc[R][NV];
+    for (int r = 0; r < R; ++r)
+      for (int v = 0; v < NV; ++v)
+        acc[r][v] = p.accumulate ? B::load_unaligned(out + r * out_row + v * VB) : B(p.bias ? p.bias[m0 + r] : 0.f);
+    const float* a = p.A + m0 * p.a_row;
+    for (int k = 0; k < p.K; ++k) {
+      B xv[NV];
+      for (int v = 0; v < NV; ++v) xv[v] = B::load_unaligned(in + k * in_row + v * VB);
+      for (int r = 0; r < R; ++r) {
+        const B ab(a[r * p.a_row + k * p.a_col]);
+        for (int v = 0; v < NV; ++v) acc[r][v] = xsimd::fma(ab, xv[v], acc[r][v]);
+      }
+    }
+    for (int r = 0; r < R; ++r)
+      for (int v = 0; v < NV; ++v) acc[r][v].store_unaligned(out + r * out_row + v * VB);
+  }
+
+  // Every output row of one TP-voxel column.
+  static void column(const PointwisePlan& p, const float* in, int64_t in_row, float* out, int64_t out_row) {
+    int m0 = 0;
+    for (; m0 + MT <= p.M; m0 += MT) tile<MT>(p, in, in_row, out + m0 * out_row, out_row, m0);
+    if (m0 < p.M)
+      with_count<MT>(p.M - m0, [&](auto r) { tile<decltype(r)::value>(p, in, in_row, out + m0 * out_row, out_row, m0); });
+  }
+
+  // The last column of an item, shorter than TP: through zero-padded copies in the thread's scratch.
+  static void short_column(const PointwisePlan& p, const float* in, float* out, int cnt, float* scratch) {
+    float* xs = scratch;
+    float* os = scratch + int64_t(p.K) * TP;
+    for (int k = 0; k < p.K; ++k) {
+      std::memcpy(xs + k * TP, in + k * p.S, cnt * sizeof(float));
+      std::fill(xs + k * TP + cnt, xs + (k + 1) * TP, 0.f);
+    }
+    if (p.accumulate)
+      for (int m = 0; m < p.M; ++m) std::memcpy(os + m * TP, out + m * p.S, cnt * sizeof(float));
+    column(p, xs, TP, os, TP);
+    for (int m = 0; m < p.M; ++m) std::memcpy(out + m * p.S, os + m * TP, cnt * sizeof(float));
+  }
+
+  // Parallel over (item, column); each column owns its outputs.
+  static void run(const PointwisePlan& p) {
+    const int64_t cols = (p.S + TP - 1) / TP, tasks = int64_t(p.N) * cols;
+    const profiler::Region region("conv3d.pointwise");
+#pragma omp parallel for schedule(dynamic, 4) firstprivate(region)
+    for (int64_t t = 0; t < tasks; ++t) {
+      const int64_t n = t / cols, s0 = (t % cols) * TP;
+      const float* in = p.in + n * p.K * p.S + s0;
+      float* out = p.out + n * p.M * p.S + s0;
+      if (s0 + TP <= p.S)
+        column(p, in, p.S, out, p.S);
+      else
+        short_column(p, in, out, int(p.S - s0), p.scratch + omp_get_thread_num() * pointwise_scratch_floats(p.M, p.K));
+    }
+  }
+
+  // part[o][c] (VB lanes, Cin rows of VB floats per o) += sum over nvec vectors of gy[o] * x[c].
+  template <int RO, int RC>
+  static void wgrad_tile(const float* gy, const float* x, int64_t row, int nvec, float* part, int Cin) {
+    B acc[RO][RC];
+    for (int o = 0; o < RO; ++o)
+      for (int c = 0; c < RC; ++c) acc[o][c] = B::load_aligned(part + (int64_t(o) * Cin + c) * VB);
+    for (int v = 0; v < nvec; ++v) {
+      B g[RO];
+      for (int o = 0; o < RO; ++o) g[o] = B::load_unaligned(gy + o * row + v * VB);
+      for (int c = 0; c < RC; ++c) {
+        const B xv = B::load_unaligned(x + c * row + v * VB);
+        for (int o = 0; o < RO; ++o) acc[o][c] = xsimd::fma(g[o], xv, acc[o][c]);
+      }
+    }
+    for (int o = 0; o < RO; ++o)
+      for (int c = 0; c < RC; ++c) acc[o][c].store_aligned(part + (int64_t(o) * Cin + c) * VB);
+  }
+
+  // One chunk (rows `row` floats apart, nvec vectors) into part: input tiles outer, so a tile's WC x
+  // rows stay in L1 while the gy rows stream from L2.
+  static void wgrad_chunk(const PointwiseWgradPlan& p, const float* gy, const float* x, int64_t row, int nvec, float* part) {
+    for (int c0 = 0; c0 < p.Cin; c0 += WC)
+      with_count<WC>(std::min(WC, p.Cin - c0), [&](auto rc) {
+        for (int o0 = 0; o0 < p.Cout; o0 += WO)
+          with_count<WO>(std::min(WO, p.Cout - o0), [&](auto ro) {
+            wgrad_tile<decltype(ro)::value, decltype(rc)::value>(gy + o0 * row, x + c0 * row, row, nvec,
+                                                                 part + (int64_t(o0) * p.Cin + c0) * VB, p.Cin);
+          });
+      });
+  }
+
+  static void wgrad(const PointwiseWgradPlan& p, float* gw) {
+    const int64_t per_item = (p.S + p.chunk - 1) / p.chunk, chunks = p.N * per_item;
+    const int64_t part_task = int64_t(p.Cout) * p.Cin * VB;
+    {
+      const profiler::Region region("conv3d.pointwise_wgrad");
+#pragma omp parallel for schedule(dynamic) firstprivate(region)
+      for (int t = 0; t < p.tasks; ++t) {
+        float* part = p.part + t * part_task;
+        std::fill(part, part + part_task, 0.f);
+        float* scratch = p.scratch + omp_get_thread_num() * pointwise_wgrad_scratch_floats(p);
+        for (int64_t ch = chunks * t / p.tasks; ch < chunks * (t + 1) / p.tasks; ++ch) {
+          const int64_t n = ch / per_item, s0 = (ch % per_item) * p.chunk;
+          const int len = int(std::min<int64_t>(p.chunk, p.S - s0));
+          const float* gy = p.gy + n * p.Cout * p.S + s0;
+          const float* x = p.x + n * p.Cin * p.S + s0;
+          if (len % VB == 0) {
+            wgrad_chunk(p, gy, x, p.S, len / VB, part);
+            continue;
+          }
+          // a chunk that ends inside a vector: zero-padded copies (gy rows, then x rows)
+          const int padded = (len + VB - 1) / VB * VB;
+          for (int r = 0; r < p.Cout + p.Cin; ++r) {
+            const float* src = r < p.Cout ? gy + r * p.S : x + (r - p.Cout) * p.S;
+            std::memcpy(scratch + r * padded, src, len * sizeof(float));
+            std::fill(scratch + r * padded + len, scratch + (r + 1) * padded, 0.f);
+          }
+          wgrad_chunk(p, scratch, scratch + int64_t(p.Cout) * padded, padded, padded / VB, part);
+        }
+      }
+    }
+    // gw[o][c] += the tasks' lanes, tasks in order, then lanes in order
+    const profiler::Region region("conv3d.pointwise_wgrad_sum");
+#pragma omp parallel for schedule(static) firstprivate(region)
+    for (int o = 0; o < p.Cout; ++o)
+      for (int c = 0; c < p.Cin; ++c) {
+        B sum(0.f);
+        for (int t = 0; t < p.tasks; ++t) sum += B::load_aligned(p.part + t * part_task + (int64_t(o) * p.Cin + c) * VB);
+        alignas(64) float lanes[VB];
+        sum.store_aligned(lanes);
+        float total = 0.f;
+        for (int i = 0; i < VB; ++i) total += lanes[i];
+        gw[int64_t(o) * p.Cin + c] += total;
+      }
+  }
+};
+
+}  // namespace genudc::conv3d_detail
