@@ -76,9 +76,9 @@ bool items_in_parallel(const Conv3dShape& s, int64_t M, int64_t N, int64_t K) {
   return s.N > 1 && 2.0 * double(M) * double(N) * double(K) < kSerialWork;
 }
 
-// y_n (Cout, S) = w (Cout, Cin) @ x_n (Cin, S) + b (fp32: conv3d_pointwise.h)
+// y_n (Cout, S) = w (Cout, Cin) @ x_n (Cin, S) + b (fp32 on the grids it takes: conv3d_pointwise.h)
 void pointwise_fwd(Isa isa, Precision prec, const Conv3dShape& s, const float* x, const float* w, const float* b, float* y) {
-  if (prec == Precision::fp32) return pointwise_fwd_simd(isa, s, x, w, b, y);
+  if (prec == Precision::fp32 && pointwise_product_accepts(s)) return pointwise_fwd_simd(isa, s, x, w, b, y);
   const int64_t S = int64_t(s.D) * s.H * s.W;
 #pragma omp parallel for schedule(static) if (items_in_parallel(s, s.Cout, S, s.Cin))
   for (int n = 0; n < s.N; ++n) {
@@ -93,7 +93,7 @@ void pointwise_fwd(Isa isa, Precision prec, const Conv3dShape& s, const float* x
 // gx_n (Cin, S) += w^T @ gy_n (Cout, S)   (= when overwrite)
 void pointwise_bwd_data(Isa isa, Precision prec, const Conv3dShape& s, const float* gy, const float* w, float* gx,
                         bool overwrite = false) {
-  if (prec == Precision::fp32) return pointwise_bwd_data_simd(isa, s, gy, w, gx, overwrite);
+  if (prec == Precision::fp32 && pointwise_product_accepts(s)) return pointwise_bwd_data_simd(isa, s, gy, w, gx, overwrite);
   const int64_t S = int64_t(s.D) * s.H * s.W;
   const float beta = overwrite ? 0.f : 1.f;
 #pragma omp parallel for schedule(static) if (items_in_parallel(s, s.Cin, S, s.Cout))
@@ -101,9 +101,8 @@ void pointwise_bwd_data(Isa isa, Precision prec, const Conv3dShape& s, const flo
     pointwise_gemm(isa, prec, true, false, s.Cin, S, s.Cout, w, s.Cin, gy + n * s.Cout * S, S, beta, gx + n * s.Cin * S, S);
 }
 
-// gw (Cout, Cin) += sum_n gy_n (Cout, S) @ x_n^T (fp32: conv3d_pointwise.h)
+// gw (Cout, Cin) += sum_n gy_n (Cout, S) @ x_n^T (bf16, and fp32 on short rows: bwd_weights_simd)
 void pointwise_bwd_weights(Isa isa, Precision prec, const Conv3dShape& s, const float* x, const float* gy, float* gw) {
-  if (prec == Precision::fp32) return pointwise_bwd_weights_simd(isa, s, x, gy, gw);
   const int64_t S = int64_t(s.D) * s.H * s.W;
   for (int n = 0; n < s.N; ++n)
     pointwise_gemm(isa, prec, false, true, s.Cout, s.Cin, S, gy + n * s.Cout * S, S, x + n * s.Cin * S, S, 1.f, gw, s.Cin);
@@ -166,8 +165,14 @@ bool conv3d_bwd_data_simd(Isa isa, const Conv3dShape& s, const float* gy, const 
 
 namespace {
 void bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb, int up) {
+  // The pointwise shape: with few channel pairs on NCDHW (conv3d_pointwise.h), else through the blocked
+  // layout, unless its rows are short (the 4^3 latent grids): its GEMM (M = Cout, N = Cin, K = N * voxels)
+  // spent most of its time packing panels; the blocked kernel took 0.4-0.7x the time at 8^3 .. 32^3, but
+  // 1.1-1.6x at 4^3 (1 thread, CPU time).
   const bool avx512 = isa == Isa::avx512;
-  if (is_pointwise(s))  // on NCDHW, voxels in the lanes (conv3d_pointwise.h)
+  if (is_pointwise(s) && pointwise_wgrad_accepts(s))
+    pointwise_bwd_weights_simd(isa, s, x, gy, gw);
+  else if (is_pointwise(s) && s.W < 8)
     pointwise_bwd_weights(isa, Precision::fp32, s, x, gy, gw);
   else if (small_out_accepts(isa, s) && s.OW() >= 2)  // Cout <= 4: 2.3x the swapped kernel (16 -> 3 32^3 N = 4)
     small_out_wgrad(s, x, gy, gw, up);

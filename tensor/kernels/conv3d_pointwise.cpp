@@ -7,6 +7,7 @@
 #include <algorithm>
 
 #include "conv3d_pack.h"
+#include "tensor/cpu.h"
 
 namespace genudc::conv3d_detail {
 
@@ -18,6 +19,7 @@ void run_product(Isa isa, const Conv3dShape& s, int M, int K, const float* in, c
   PointwisePlan p;
   p.in = in, p.A = A, p.a_row = a_row, p.a_col = a_col, p.bias = bias, p.out = out;
   p.N = s.N, p.M = M, p.K = K, p.S = int64_t(s.D) * s.H * s.W, p.accumulate = accumulate;
+  p.narrow = int64_t(K) * kPointwiseTile * 4 > l1d_cache_bytes() / 2;
   Workspace scratch(pointwise_scratch_floats(M, K) * omp_get_max_threads());
   p.scratch = scratch.data;
   if (isa == Isa::avx512)
@@ -26,10 +28,10 @@ void run_product(Isa isa, const Conv3dShape& s, int M, int K, const float* in, c
     conv3d_pointwise_avx2(p);
 }
 
-// Tasks of the backward-weights: up to kMaxTasks (enough for the thread counts here), fewer when their
-// partial sums (Cout x Cin vectors each) would pass kPartBudget bytes or there are fewer chunks.
-constexpr int kMaxTasks = 16;
-constexpr int64_t kPartBudget = int64_t(8) << 20;
+// Tasks of the backward-weights: up to kMaxTasks (enough for the thread counts here), and at least
+// kMinChunksPerTask chunks each: a task zeroes, fills and hands over its whole part (one chunk per task
+// made that traffic 3x the operands' at 128 -> 64 16^3).
+constexpr int kMaxTasks = 16, kMinChunksPerTask = 4;
 
 }  // namespace
 
@@ -46,8 +48,9 @@ void pointwise_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, c
   PointwiseWgradPlan p;
   p.x = x, p.gy = gy, p.N = s.N, p.Cin = s.Cin, p.Cout = s.Cout, p.S = int64_t(s.D) * s.H * s.W;
   p.chunk = int(std::min<int64_t>(kPointwiseChunk, p.S));
-  const int64_t chunks = s.N * ((p.S + p.chunk - 1) / p.chunk), part_task = int64_t(s.Cout) * s.Cin * VB;
-  p.tasks = int(std::max<int64_t>(1, std::min<int64_t>({kMaxTasks, chunks, kPartBudget / (part_task * 4)})));
+  p.items = std::max(1, kPointwiseChunk / ((p.chunk + 15) / 16 * 16));  // short rows: whole items per chunk
+  const int64_t part_task = int64_t(s.Cout) * s.Cin * VB;
+  p.tasks = int(std::clamp<int64_t>(p.chunks() / kMinChunksPerTask, 1, kMaxTasks));
   Workspace part(part_task * p.tasks), scratch(pointwise_wgrad_scratch_floats(p) * omp_get_max_threads());
   p.part = part.data, p.scratch = scratch.data;
   if (isa == Isa::avx512)

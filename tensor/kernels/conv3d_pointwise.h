@@ -27,20 +27,23 @@ struct PointwisePlan {
   int N = 0, M = 0, K = 0;
   int64_t S = 0;
   bool accumulate = false;
+  bool narrow = false;       // K rows of a kPointwiseTile-voxel column would fill over half of L1: half as wide
   float* scratch = nullptr;  // per thread, pointwise_scratch_floats(M, K) each: the last tile of a row
 };
 
-// gw (Cout, Cin) += sum over n and voxels of gy (N, Cout, S) x (N, Cin, S). The voxels of each item in
-// chunks of `chunk`; task t takes chunks [t * C / tasks, (t + 1) * C / tasks) of the C chunks and sums
-// them into part[t] (Cout, Cin, VB), zeroed by the task; then gw += the tasks' parts in order.
+// gw (Cout, Cin) += sum over n and voxels of gy (N, Cout, S) x (N, Cin, S), in chunks: `chunk` voxels of
+// one item (S > chunk), or `items` whole items of S voxels (short rows: the 4^3 latent). Task t takes
+// chunks [t * C / tasks, (t + 1) * C / tasks) of the C chunks and sums them into part[t] (Cout, Cin, VB),
+// zeroed by the task; then gw += the tasks' parts in order.
 struct PointwiseWgradPlan {
   const float* x = nullptr;
   const float* gy = nullptr;
   int N = 0, Cin = 0, Cout = 0;
   int64_t S = 0;
-  int chunk = 0, tasks = 1;
+  int chunk = 0, items = 1, tasks = 1;
   float* part = nullptr;     // (tasks, Cout, Cin, VB)
-  float* scratch = nullptr;  // per thread, pointwise_wgrad_scratch_floats: a chunk ending inside a vector
+  float* scratch = nullptr;  // per thread, pointwise_wgrad_scratch_floats: chunks ending inside a vector
+  int64_t chunks() const { return items > 1 ? (N + items - 1) / items : N * ((S + chunk - 1) / chunk); }
 };
 
 // Positions per forward tile and per backward-weights chunk (multiples of 16).
@@ -48,13 +51,27 @@ constexpr int kPointwiseTile = 64;
 constexpr int kPointwiseChunk = 256;
 inline int64_t pointwise_scratch_floats(int M, int K) { return int64_t(M + K) * kPointwiseTile; }
 inline int64_t pointwise_wgrad_scratch_floats(const PointwiseWgradPlan& p) {
-  return int64_t(p.Cin + p.Cout) * ((p.chunk + 15) / 16 * 16);  // chunks padded to whole vectors (VB <= 16)
+  return int64_t(p.Cin + p.Cout) * p.items * ((p.chunk + 15) / 16 * 16);  // items padded to whole vectors (VB <= 16)
 }
 
 void conv3d_pointwise_avx512(const PointwisePlan& p);
 void conv3d_pointwise_avx2(const PointwisePlan& p);
 void conv3d_pointwise_wgrad_avx512(const PointwiseWgradPlan& p, float* gw);
 void conv3d_pointwise_wgrad_avx2(const PointwiseWgradPlan& p, float* gw);
+
+// The backward-weights here only for at most kPointwiseWgradPairs (Cout, Cin) pairs: each task keeps a
+// vector of partial sums per pair, whose traffic grows past the operands' above that (1 thread, CPU time:
+// 1.7x the blocked kernel at 48 -> 16 32^3 N = 4, 1.05x at 96 -> 32 64^3, 0.6x at 128 -> 64 16^3).
+constexpr int kPointwiseWgradPairs = 4096;
+inline bool pointwise_wgrad_accepts(const Conv3dShape& s) { return int64_t(s.Cout) * s.Cin <= kPointwiseWgradPairs; }
+
+// The forward and backward-data here where the per-item GEMM loses: grids of at least 32^3 voxels (its
+// panels read rows S floats apart, a page per row) and latent grids below 8^3 (a small GEMM per item);
+// between them the GEMM was 1.1-1.2x faster (128 -> 64 16^3, 256 -> 128 8^3; 1 thread, CPU time).
+inline bool pointwise_product_accepts(const Conv3dShape& s) {
+  const int64_t S = int64_t(s.D) * s.H * s.W;
+  return S >= 32 * 32 * 32 || S < 8 * 8 * 8;
+}
 
 // The dispatcher's three entry points (conv3d_pointwise.cpp), fp32 on the given SIMD ISA.
 void pointwise_fwd_simd(Isa isa, const Conv3dShape& s, const float* x, const float* w, const float* b, float* y);

@@ -29,14 +29,20 @@ struct PointwiseSimd {
   static constexpr int VB = int(B::size);
   // Forward tile: MT output rows x NV vectors of voxels (AVX-512: 24 accumulators, 4 voxel vectors and
   // one broadcast of the 32 registers; AVX2: 12, 2 and 1 of 16). Per input channel NV loads and MT
-  // broadcasts for MT * NV multiply-adds.
+  // broadcasts for MT * NV multiply-adds. Narrow (plan.narrow, AVX-512): 12 rows x 2 vectors, a column
+  // of half the voxels (its K rows stay in L1 at 128 or 256 input channels).
   static constexpr int MT = 6, NV = VB == 16 ? 4 : 2, TP = NV * VB;
+  static constexpr int kNarrowMt = VB == 16 ? 12 : MT, kNarrowNv = VB == 16 ? 2 : NV;
   // Backward-weights tile: WO output x WC input channels, one vector of voxels each, summed over a chunk.
   static constexpr int WO = VB == 16 ? 4 : 2, WC = 6;
   static_assert(TP <= kPointwiseTile && kPointwiseChunk % VB == 0);
+  struct Rows {  // a backward-weights chunk: rows `row` floats apart, ni items, nvec vectors per row
+    int64_t row, gy_item, x_item;
+    int ni, nvec;
+  };
 
   // out rows m0 .. m0 + R - 1 at TP voxels (rows out_row floats apart) from the K rows of `in`.
-  template <int R>
+  template <int R, int NV>
   static void tile(const PointwisePlan& p, const float* in, int64_t in_row, float* out, int64_t out_row, int m0) {
     B acc[R][NV];
     for (int r = 0; r < R; ++r)
@@ -55,78 +61,113 @@ struct PointwiseSimd {
       for (int v = 0; v < NV; ++v) acc[r][v].store_unaligned(out + r * out_row + v * VB);
   }
 
-  // Every output row of one TP-voxel column.
+  // Every output row of one column of NV vectors (MT rows per tile).
+  template <int MT, int NV>
   static void column(const PointwisePlan& p, const float* in, int64_t in_row, float* out, int64_t out_row) {
     int m0 = 0;
-    for (; m0 + MT <= p.M; m0 += MT) tile<MT>(p, in, in_row, out + m0 * out_row, out_row, m0);
+    for (; m0 + MT <= p.M; m0 += MT) tile<MT, NV>(p, in, in_row, out + m0 * out_row, out_row, m0);
     if (m0 < p.M)
-      with_count<MT>(p.M - m0, [&](auto r) { tile<decltype(r)::value>(p, in, in_row, out + m0 * out_row, out_row, m0); });
+      with_count<MT>(p.M - m0, [&](auto r) { tile<decltype(r)::value, NV>(p, in, in_row, out + m0 * out_row, out_row, m0); });
   }
 
-  // The last column of an item, shorter than TP: through zero-padded copies in the thread's scratch.
+  // The last column of an item, cnt < NV * VB voxels: through zero-padded copies in the thread's scratch.
+  template <int MT, int NV>
   static void short_column(const PointwisePlan& p, const float* in, float* out, int cnt, float* scratch) {
+    constexpr int W = NV * VB;
     float* xs = scratch;
-    float* os = scratch + int64_t(p.K) * TP;
+    float* os = scratch + int64_t(p.K) * W;
     for (int k = 0; k < p.K; ++k) {
-      std::memcpy(xs + k * TP, in + k * p.S, cnt * sizeof(float));
-      std::fill(xs + k * TP + cnt, xs + (k + 1) * TP, 0.f);
+      std::memcpy(xs + k * W, in + k * p.S, cnt * sizeof(float));
+      std::fill(xs + k * W + cnt, xs + (k + 1) * W, 0.f);
     }
     if (p.accumulate)
-      for (int m = 0; m < p.M; ++m) std::memcpy(os + m * TP, out + m * p.S, cnt * sizeof(float));
-    column(p, xs, TP, os, TP);
-    for (int m = 0; m < p.M; ++m) std::memcpy(out + m * p.S, os + m * TP, cnt * sizeof(float));
+      for (int m = 0; m < p.M; ++m) std::memcpy(os + m * W, out + m * p.S, cnt * sizeof(float));
+    column<MT, NV>(p, xs, W, os, W);
+    for (int m = 0; m < p.M; ++m) std::memcpy(out + m * p.S, os + m * W, cnt * sizeof(float));
   }
 
   // Parallel over (item, column); each column owns its outputs.
-  static void run(const PointwisePlan& p) {
-    const int64_t cols = (p.S + TP - 1) / TP, tasks = int64_t(p.N) * cols;
+  template <int MT, int NV>
+  static void run_columns(const PointwisePlan& p) {
+    constexpr int W = NV * VB;
+    const int64_t cols = (p.S + W - 1) / W, tasks = int64_t(p.N) * cols;
     const profiler::Region region("conv3d.pointwise");
 #pragma omp parallel for schedule(dynamic, 4) firstprivate(region)
     for (int64_t t = 0; t < tasks; ++t) {
-      const int64_t n = t / cols, s0 = (t % cols) * TP;
+      const int64_t n = t / cols, s0 = (t % cols) * W;
       const float* in = p.in + n * p.K * p.S + s0;
       float* out = p.out + n * p.M * p.S + s0;
-      if (s0 + TP <= p.S)
-        column(p, in, p.S, out, p.S);
+      if (s0 + W <= p.S)
+        column<MT, NV>(p, in, p.S, out, p.S);
       else
-        short_column(p, in, out, int(p.S - s0), p.scratch + omp_get_thread_num() * pointwise_scratch_floats(p.M, p.K));
+        short_column<MT, NV>(p, in, out, int(p.S - s0),
+                             p.scratch + omp_get_thread_num() * pointwise_scratch_floats(p.M, p.K));
     }
   }
+  static void run(const PointwisePlan& p) {
+    if (p.narrow)
+      run_columns<kNarrowMt, kNarrowNv>(p);
+    else
+      run_columns<MT, NV>(p);
+  }
 
-  // part[o][c] (VB lanes, Cin rows of VB floats per o) += sum over nvec vectors of gy[o] * x[c].
+  // part[o][c] (VB lanes, Cin rows of VB floats per o) += sum over ni items and nvec vectors of gy[o] * x[c]
+  // (rows `row` floats apart, items gy_item / x_item floats apart).
   template <int RO, int RC>
-  static void wgrad_tile(const float* gy, const float* x, int64_t row, int nvec, float* part, int Cin) {
+  static void wgrad_tile(const Rows& r, const float* gy, const float* x, float* part, int Cin) {
     B acc[RO][RC];
     for (int o = 0; o < RO; ++o)
       for (int c = 0; c < RC; ++c) acc[o][c] = B::load_aligned(part + (int64_t(o) * Cin + c) * VB);
-    for (int v = 0; v < nvec; ++v) {
-      B g[RO];
-      for (int o = 0; o < RO; ++o) g[o] = B::load_unaligned(gy + o * row + v * VB);
-      for (int c = 0; c < RC; ++c) {
-        const B xv = B::load_unaligned(x + c * row + v * VB);
-        for (int o = 0; o < RO; ++o) acc[o][c] = xsimd::fma(g[o], xv, acc[o][c]);
+    for (int i = 0; i < r.ni; ++i)
+      for (int v = 0; v < r.nvec; ++v) {
+        B g[RO];
+        for (int o = 0; o < RO; ++o) g[o] = B::load_unaligned(gy + i * r.gy_item + o * r.row + v * VB);
+        for (int c = 0; c < RC; ++c) {
+          const B xv = B::load_unaligned(x + i * r.x_item + c * r.row + v * VB);
+          for (int o = 0; o < RO; ++o) acc[o][c] = xsimd::fma(g[o], xv, acc[o][c]);
+        }
       }
-    }
     for (int o = 0; o < RO; ++o)
       for (int c = 0; c < RC; ++c) acc[o][c].store_aligned(part + (int64_t(o) * Cin + c) * VB);
   }
 
-  // One chunk (rows `row` floats apart, nvec vectors) into part: input tiles outer, so a tile's WC x
-  // rows stay in L1 while the gy rows stream from L2.
-  static void wgrad_chunk(const PointwiseWgradPlan& p, const float* gy, const float* x, int64_t row, int nvec, float* part) {
+  // One chunk into part: input tiles outer, so a tile's WC x rows stay in L1 while the gy rows stream
+  // from L2.
+  static void wgrad_chunk(const PointwiseWgradPlan& p, const Rows& r, const float* gy, const float* x, float* part) {
     for (int c0 = 0; c0 < p.Cin; c0 += WC)
       with_count<WC>(std::min(WC, p.Cin - c0), [&](auto rc) {
         for (int o0 = 0; o0 < p.Cout; o0 += WO)
           with_count<WO>(std::min(WO, p.Cout - o0), [&](auto ro) {
-            wgrad_tile<decltype(ro)::value, decltype(rc)::value>(gy + o0 * row, x + c0 * row, row, nvec,
+            wgrad_tile<decltype(ro)::value, decltype(rc)::value>(r, gy + o0 * r.row, x + c0 * r.row,
                                                                  part + (int64_t(o0) * p.Cin + c0) * VB, p.Cin);
           });
       });
   }
 
+  // Chunk ch: items n0 .. n0 + ni - 1 at voxels s0 .. s0 + len - 1, in place, or through zero-padded
+  // copies (each item's gy rows, then its x rows) when len ends inside a vector.
+  static void wgrad_one(const PointwiseWgradPlan& p, int64_t ch, float* part, float* scratch) {
+    const int64_t per_item = (p.S + p.chunk - 1) / p.chunk;
+    const int64_t n0 = p.items > 1 ? ch * p.items : ch / per_item, s0 = p.items > 1 ? 0 : (ch % per_item) * p.chunk;
+    const int ni = int(std::min<int64_t>(p.items, p.N - n0)), len = int(std::min<int64_t>(p.chunk, p.S - s0));
+    const float* gy = p.gy + n0 * p.Cout * p.S + s0;
+    const float* x = p.x + n0 * p.Cin * p.S + s0;
+    if (len % VB == 0)
+      return wgrad_chunk(p, Rows{p.S, p.Cout * p.S, p.Cin * p.S, ni, len / VB}, gy, x, part);
+    const int padded = (len + VB - 1) / VB * VB, rows = p.Cout + p.Cin;
+    for (int i = 0; i < ni; ++i)
+      for (int r = 0; r < rows; ++r) {
+        const float* src = r < p.Cout ? gy + i * p.Cout * p.S + r * p.S : x + i * p.Cin * p.S + (r - p.Cout) * p.S;
+        float* d = scratch + (int64_t(i) * rows + r) * padded;
+        std::memcpy(d, src, len * sizeof(float));
+        std::fill(d + len, d + padded, 0.f);
+      }
+    const int64_t item = int64_t(rows) * padded;
+    wgrad_chunk(p, Rows{padded, item, item, ni, padded / VB}, scratch, scratch + int64_t(p.Cout) * padded, part);
+  }
+
   static void wgrad(const PointwiseWgradPlan& p, float* gw) {
-    const int64_t per_item = (p.S + p.chunk - 1) / p.chunk, chunks = p.N * per_item;
-    const int64_t part_task = int64_t(p.Cout) * p.Cin * VB;
+    const int64_t chunks = p.chunks(), part_task = int64_t(p.Cout) * p.Cin * VB;
     {
       const profiler::Region region("conv3d.pointwise_wgrad");
 #pragma omp parallel for schedule(dynamic) firstprivate(region)
@@ -134,24 +175,7 @@ struct PointwiseSimd {
         float* part = p.part + t * part_task;
         std::fill(part, part + part_task, 0.f);
         float* scratch = p.scratch + omp_get_thread_num() * pointwise_wgrad_scratch_floats(p);
-        for (int64_t ch = chunks * t / p.tasks; ch < chunks * (t + 1) / p.tasks; ++ch) {
-          const int64_t n = ch / per_item, s0 = (ch % per_item) * p.chunk;
-          const int len = int(std::min<int64_t>(p.chunk, p.S - s0));
-          const float* gy = p.gy + n * p.Cout * p.S + s0;
-          const float* x = p.x + n * p.Cin * p.S + s0;
-          if (len % VB == 0) {
-            wgrad_chunk(p, gy, x, p.S, len / VB, part);
-            continue;
-          }
-          // a chunk that ends inside a vector: zero-padded copies (gy rows, then x rows)
-          const int padded = (len + VB - 1) / VB * VB;
-          for (int r = 0; r < p.Cout + p.Cin; ++r) {
-            const float* src = r < p.Cout ? gy + r * p.S : x + (r - p.Cout) * p.S;
-            std::memcpy(scratch + r * padded, src, len * sizeof(float));
-            std::fill(scratch + r * padded + len, scratch + (r + 1) * padded, 0.f);
-          }
-          wgrad_chunk(p, scratch, scratch + int64_t(p.Cout) * padded, padded, padded / VB, part);
-        }
+        for (int64_t ch = chunks * t / p.tasks; ch < chunks * (t + 1) / p.tasks; ++ch) wgrad_one(p, ch, part, scratch);
       }
     }
     // gw[o][c] += the tasks' lanes, tasks in order, then lanes in order
