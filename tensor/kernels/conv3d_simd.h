@@ -300,7 +300,8 @@ struct Conv3dSimd {
 
   // Parallel over (n, group of NOC output blocks, z): each task owns its destination rows. Dynamic
   // schedule: a thread preempted by another program leaves its tasks to the running one.
-  // The tile: kUr2 positions x 2 blocks, groups short of 2 blocks block by block with kUr1 positions;
+  // The tile: kUr2 positions x 2 blocks, groups short of 2 blocks block by block with kUr1 positions
+  // (kUr1 / 2 on rows that short: at 32 -> 8 8^3 the full tile left half its positions idle, 2x faster);
   // on short rows on AVX-512, kShortRow positions x up to 4 blocks (4 x 4: the same 16 accumulators;
   // AVX2's 16 registers do not hold it), gather_short_rows.
   static void gather(const GatherPlanT<T>& p) {
@@ -319,6 +320,8 @@ struct Conv3dSimd {
         const int nr = std::min(rows, p.DY - y);
         if (short_rows) {
           if constexpr (VB == 16) gather_short_rows(p, n, ob0, nob, z, y, nr, rowbuf);
+        } else if (nob < NOC && p.DX <= kUr1 / 2) {  // rows of 5 .. 8 positions (AVX-512): half-width tiles
+          for (int b = 0; b < nob; ++b) gather_rows<kUr1 / 2, 1>(p, n, ob0 + b, z, y, nr, rowbuf);
         } else if (nob < NOC) {
           for (int b = 0; b < nob; ++b) gather_rows<kUr1, 1>(p, n, ob0 + b, z, y, nr, rowbuf);
         } else {
