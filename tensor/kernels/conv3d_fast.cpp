@@ -223,7 +223,7 @@ bool conv3d_bwd_weights_upsampled(const Conv3dShape& s, const float* x, const fl
 }
 
 // The ordered list: the bf16 kernel when asked for and the CPU has it (bf16 GEMMs for the pointwise
-// shape), Winograd in fp32 for the forward and backward-data where winograd_takes (winograd.h), the
+// shape, Winograd in bf16 where winograd_bf16_takes, else the direct bf16 kernel), Winograd in fp32 for the forward and backward-data where winograd_takes (winograd.h), the
 // SIMD kernel for the best ISA if it accepts the shape, else the reference. Each public
 // entry point runs small shapes on one thread (SerialIfSmall, tensor/cpu.h).
 namespace {
@@ -234,6 +234,7 @@ bool pointwise_bf16(Precision prec, const Conv3dShape& s) {
 void conv3d_fwd(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y, Precision prec) {
   const SerialIfSmall serial(s.flops());
   if (pointwise_bf16(prec, s)) return pointwise_fwd(best_isa(), prec, s, x, w, b, y);
+  if (prec == Precision::bf16 && winograd_bf16_takes(s) && winograd_fwd_bf16(s, x, w, b, y)) return;
   if (prec == Precision::bf16 && conv3d_fwd_bf16(s, x, w, b, y)) return;
   if (prec == Precision::fp32 && winograd_takes(s) && winograd_fwd(best_isa(), s, x, w, b, y)) return;
   if (!conv3d_fwd_simd(best_isa(), s, x, w, b, y)) conv3d_fwd_ref<float>(s, x, w, b, y);
@@ -241,6 +242,7 @@ void conv3d_fwd(const Conv3dShape& s, const float* x, const float* w, const floa
 void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, float* gx, Precision prec) {
   const SerialIfSmall serial(s.flops());
   if (pointwise_bf16(prec, s)) return pointwise_bwd_data(best_isa(), prec, s, gy, w, gx);
+  if (prec == Precision::bf16 && winograd_bf16_takes(s) && winograd_bwd_data_bf16(s, gy, w, gx)) return;
   if (prec == Precision::bf16 && conv3d_bwd_data_bf16(s, gy, w, gx)) return;
   if (prec == Precision::fp32 && winograd_takes(s) && winograd_bwd_data(best_isa(), s, gy, w, gx)) return;
   if (!conv3d_bwd_data_simd(best_isa(), s, gy, w, gx)) conv3d_bwd_data_ref<float>(s, gy, w, gx);
@@ -250,6 +252,9 @@ void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const floa
     const SerialIfSmall serial(s.flops());
     if (winograd_takes(s) && winograd_bwd_data(best_isa(), s, gy, w, gx, true)) return;
     if (conv3d_bwd_data_simd(best_isa(), s, gy, w, gx, true)) return;
+  } else if (prec == Precision::bf16 && winograd_bf16_takes(s)) {
+    const SerialIfSmall serial(s.flops());
+    if (winograd_bwd_data_bf16(s, gy, w, gx, true)) return;
   }
   const int64_t n = int64_t(s.N) * s.Cin * s.D * s.H * s.W;
 #pragma omp parallel for simd schedule(static) if (n > (1 << 18))

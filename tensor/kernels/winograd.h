@@ -7,6 +7,7 @@
 // flipped spatially. Layouts and blocking: winograd_simd.h; figures: docs/kernels.md, "Session 9".
 #pragma once
 #include <cstdint>
+#include <type_traits>
 
 #include "conv3d.h"
 #include "conv3d_plan.h"
@@ -27,17 +28,30 @@ bool winograd_fwd(Isa isa, const Conv3dShape& s, const float* x, const float* w,
 bool winograd_bwd_data(Isa isa, const Conv3dShape& s, const float* gy, const float* w, float* gx,
                        bool overwrite = false);
 
+// The same in bf16 (winograd_fwd.cpp, winograd_avx512bf16.cpp): the transforms in fp32 as above, V and U rounded to bf16 pairs
+// along the input channels (bf16_from_float's round-to-nearest-even), the 64 GEMMs on vdpbf16ps with
+// fp32 sums. False, touching nothing, for other shapes or without AVX512-BF16 (has_avx512_bf16).
+bool winograd_bf16_takes(const Conv3dShape& s);  // the dispatch rule for Precision::bf16 (measured)
+bool winograd_fwd_bf16(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y);
+bool winograd_bwd_data_bf16(const Conv3dShape& s, const float* gy, const float* w, float* gx, bool overwrite = false);
+
 namespace winograd_detail {
 
 constexpr int kPositions = 64;  // 4^3 transform-domain positions per tile
 constexpr int kRowTile = 12;    // tiles per GEMM register tile (AVX-512: 12 x 2 vectors; AVX2 runs 2 x 6)
 
+// Items of V and U: float, or Bf16Pair (two consecutive input channels, the lower in the low half).
+template <class Item>
+constexpr int kChannelsPerItem = std::is_same_v<Item, conv3d_detail::Bf16Pair> ? 2 : 1;
+
 // One call of the driver: dst (N, Oc, OD, OH, OW) NCDHW from the packed source (N, CinP / VB, Z, Y, X, VB)
 // with zero margins; the first input of tile (tz, ty, tx) is src cell (2 tz + off, 2 ty + off, 2 tx + off).
-struct WinogradPlan {
+// KP = CinP / kChannelsPerItem<Item>: items per row of V and U.
+template <class Item>
+struct WinogradPlanT {
   conv3d_detail::BlockedGrid src;
   int off = 0;
-  const float* u = nullptr;     // (64, CinP, CoutP) transformed weights, zero rows and columns past the channels
+  const Item* u = nullptr;         // (64, KP, CoutP) transformed weights, zero rows and columns past the channels
   int CinP = 0, CoutP = 0;      // channels rounded up to VB
   int CC = 0;                   // output channels per pass over the 64 GEMMs (a multiple of VB dividing CoutP)
   int Oc = 0, OD = 0, OH = 0, OW = 0;
@@ -46,15 +60,18 @@ struct WinogradPlan {
   float* dst = nullptr;
   const float* bias = nullptr;  // (Oc) or null
   bool accumulate = false;      // dst += (backward-data) or = (forward, overwrite)
-  float* scratch = nullptr;     // per thread: V (T, 64, CinP), then M (T, 64, CC): each tile's transform one run
-  int64_t vtile = 0, mtile = 0; // floats per tile of V and M: 64 CinP, 64 CC and a cache line (the GEMMs'
+  float* scratch = nullptr;     // per thread: V (T, 64, KP) items, then M (T, 64, CC) floats: each tile's transform one run
+  int64_t vtile = 0, mtile = 0; // items per tile of V and M: 64 KP, 64 CC and a cache line (the GEMMs'
                                 // rows, which would otherwise share a few L1 sets)
-  int64_t scratch_floats = 0;
+  int64_t scratch_floats = 0;   // 4-byte items per thread
   int64_t tiles() const { return int64_t(src.N) * TD * TH * TW; }
+  int KP() const { return CinP / kChannelsPerItem<Item>; }
 };
+using WinogradPlan = WinogradPlanT<float>;
 
 void winograd_avx512(const WinogradPlan& p);
 void winograd_avx2(const WinogradPlan& p);
+void winograd_avx512bf16(const WinogradPlanT<conv3d_detail::Bf16Pair>& p);  // only where has_avx512_bf16()
 
 }  // namespace winograd_detail
 }  // namespace genudc

@@ -1,11 +1,12 @@
-// Winograd F(2x2x2, 3x3x3) dispatcher (winograd.h): packs the source channel-blocked with zero margins
-// (pack_grid), transforms the weights once per call, sizes the blocks for L2 and runs the driver of
-// the ISA (winograd_simd.h).
+// Winograd F(2x2x2, 3x3x3) dispatcher (winograd.h), fp32 and bf16: packs the source channel-blocked
+// with zero margins (pack_grid), transforms the weights once per call (bf16: then rounds them to pairs),
+// sizes the blocks for L2 and runs the driver of the ISA (winograd_simd.h).
 #include <omp.h>
 
 #include <algorithm>
 #include <cstring>
 
+#include "bf16.h"
 #include "conv3d_pack.h"
 #include "winograd.h"
 #include "winograd_transform.h"
@@ -13,6 +14,7 @@
 namespace genudc {
 
 using namespace winograd_detail;
+using conv3d_detail::Bf16Pair;
 using conv3d_detail::Workspace;
 
 namespace {
@@ -77,40 +79,58 @@ constexpr int kBlocksPerThread = 4;
 
 // T: the scratch rule above, and small enough for kBlocksPerThread blocks per thread on small grids
 // (each tile's sums run in the same order whatever its block: T changes no bits).
-int tiles_per_block(const WinogradPlan& p) {
-  const int64_t tile_bytes = int64_t(kPositions) * (p.CinP + p.CC) * 4;
+template <class T>
+int tiles_per_block(const WinogradPlanT<T>& p) {
+  const int64_t tile_bytes = int64_t(kPositions) * (p.KP() + p.CC) * 4;
   const int64_t fit = std::clamp<int64_t>(kScratchBytes / tile_bytes / kRowTile, 1, kMaxTiles / kRowTile);
   const int64_t blocks = int64_t(kBlocksPerThread) * omp_get_max_threads();
   const int64_t balanced = ((p.tiles() + blocks - 1) / blocks + kRowTile - 1) / kRowTile;
   return int(std::max<int64_t>(1, std::min(fit, balanced))) * kRowTile;
 }
 
-// dst (N, Co, D, H, W) (+)= the k3 s1 p1 conv of src (N, Ci, D, H, W) (up = 2: of its 2x upsampling).
+// u2 (64, CinP / 2, CoutP) pairs (u[pos][2i][o], u[pos][2i + 1][o]) of u (64, CinP, CoutP).
+void pair_weights(const float* u, int CinP, int CoutP, Bf16Pair* u2) {
+#pragma omp parallel for schedule(static)
+  for (int r = 0; r < kPositions * CinP / 2; ++r)
+    bf16_pairs(u + int64_t(2 * r) * CoutP, u + int64_t(2 * r + 1) * CoutP, CoutP, u2 + int64_t(r) * CoutP);
+}
+
+// dst (N, Co, D, H, W) (+)= the k3 s1 p1 conv of src (N, Ci, D, H, W) (up = 2: of its 2x upsampling),
+// with items T (float, or Bf16Pair: AVX-512 only).
+template <class T>
 void run(Isa isa, const Conv3dShape& s, const float* src, bool transposed, const float* w, const float* bias,
          float* dst, bool accumulate, int up) {
-  const bool avx512 = isa == Isa::avx512;
+  constexpr bool kBf16 = kChannelsPerItem<T> == 2;
+  const bool avx512 = kBf16 || isa == Isa::avx512;
   const int VB = conv3d_detail::vector_floats(avx512);
   const int Ci = transposed ? s.Cout : s.Cin, Co = transposed ? s.Cin : s.Cout;
-  WinogradPlan p;
+  WinogradPlanT<T> p;
   // margins: 1 (the padding), 2 where an odd extent's last tile reads one cell past the padded grid
   const int margin = (s.D % 2) | (s.H % 2) | (s.W % 2) ? 2 : 1;
   Workspace src_ws(0);
   p.src = conv3d_detail::pack_grid(src, s.N, Ci, s.D, s.H, s.W, VB, margin, src_ws, up);
   p.off = margin - 1;
   p.CinP = p.src.NB * VB, p.CoutP = (Co + VB - 1) / VB * VB;
-  Workspace u_ws(int64_t(kPositions) * p.CinP * p.CoutP);
+  Workspace u_ws(int64_t(kPositions) * p.CinP * p.CoutP), pairs_ws(kBf16 ? int64_t(kPositions) * p.KP() * p.CoutP : 0);
   transform_weights(s, w, transposed, p.CinP, p.CoutP, u_ws.data);
-  p.u = u_ws.data;
+  if constexpr (kBf16) {
+    pair_weights(u_ws.data, p.CinP, p.CoutP, reinterpret_cast<Bf16Pair*>(pairs_ws.data));
+    p.u = reinterpret_cast<const Bf16Pair*>(pairs_ws.data);
+  } else {
+    p.u = u_ws.data;
+  }
   p.CC = std::min(p.CoutP, kPassChannels);
   p.Oc = Co, p.OD = s.D, p.OH = s.H, p.OW = s.W;
   p.TD = (s.D + 1) / 2, p.TH = (s.H + 1) / 2, p.TW = (s.W + 1) / 2;
   p.T = tiles_per_block(p);
   p.dst = dst, p.bias = bias, p.accumulate = accumulate;
-  p.vtile = int64_t(kPositions) * p.CinP + 16, p.mtile = int64_t(kPositions) * p.CC + 16;
+  p.vtile = int64_t(kPositions) * p.KP() + 16, p.mtile = int64_t(kPositions) * p.CC + 16;
   p.scratch_floats = p.T * (p.vtile + p.mtile);
   Workspace scratch_ws(p.scratch_floats * omp_get_max_threads());
   p.scratch = scratch_ws.data;
-  if (avx512)
+  if constexpr (kBf16)
+    winograd_avx512bf16(p);
+  else if (avx512)
     winograd_avx512(p);
   else
     winograd_avx2(p);
@@ -120,13 +140,25 @@ void run(Isa isa, const Conv3dShape& s, const float* src, bool transposed, const
 
 bool winograd_fwd(Isa isa, const Conv3dShape& s, const float* x, const float* w, const float* b, float* y, int up) {
   if (!winograd_shape(s) || (up == 2 && (s.D % 2 || s.H % 2 || s.W % 2))) return false;
-  run(isa, s, x, false, w, b, y, false, up);
+  run<float>(isa, s, x, false, w, b, y, false, up);
   return true;
 }
 
 bool winograd_bwd_data(Isa isa, const Conv3dShape& s, const float* gy, const float* w, float* gx, bool overwrite) {
   if (!winograd_shape(s)) return false;
-  run(isa, s, gy, true, w, nullptr, gx, !overwrite, 1);
+  run<float>(isa, s, gy, true, w, nullptr, gx, !overwrite, 1);
+  return true;
+}
+
+bool winograd_fwd_bf16(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y) {
+  if (!has_avx512_bf16() || !winograd_shape(s)) return false;
+  run<Bf16Pair>(Isa::avx512, s, x, false, w, b, y, false, 1);
+  return true;
+}
+
+bool winograd_bwd_data_bf16(const Conv3dShape& s, const float* gy, const float* w, float* gx, bool overwrite) {
+  if (!has_avx512_bf16() || !winograd_shape(s)) return false;
+  run<Bf16Pair>(Isa::avx512, s, gy, true, w, nullptr, gx, !overwrite, 1);
   return true;
 }
 
@@ -148,5 +180,8 @@ bool winograd_takes(const Conv3dShape& s) {
   return winograd_shape(s) && s.Cin >= 16 && s.Cout >= 16 && s.Cin * s.Cout >= 512 &&
          int64_t(s.N) * s.D * s.H * s.W >= 256;
 }
+
+// The bf16 kernel / the faster of the direct bf16 kernel and fp32 Winograd: TODO measured.
+bool winograd_bf16_takes(const Conv3dShape& s) { return winograd_takes(s); }
 
 }  // namespace genudc

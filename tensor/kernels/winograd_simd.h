@@ -1,15 +1,17 @@
-// Winograd F(2x2x2, 3x3x3) driver over the xsimd Arch (instantiated in winograd_avx512.cpp and
-// winograd_avx2.cpp, each built with its own flags). Plan and contracts: winograd.h; transforms:
-// winograd_transform.h.
+// Winograd F(2x2x2, 3x3x3) driver over the xsimd Arch and the item T of V and U (instantiated in
+// winograd_avx512.cpp and winograd_avx2.cpp for float, winograd_avx512bf16.cpp for Bf16Pair, each
+// built with its own flags). Plan and contracts: winograd.h; transforms: winograd_transform.h.
 //
 // Tiles of 2^3 outputs are numbered (n, tz, ty, tx) row-major; a block of T consecutive tiles is one
 // task (OpenMP over blocks, each output element written by the one task owning its tile, so the bits
 // do not depend on the thread count). Per block, in the calling thread's scratch:
-//   1. input transform: V (T, 64, CinP) (tiles vtile apart), V[t][pos][c] = (B^T d B)[pos] of tile t, channel c, VB
-//      channels at a time from the channel-blocked source (its zero margins are the padding);
-//   2. per pass over CC output channels, M (T, 64, CC) (tiles mtile apart): 64 GEMMs
-//      M[:, pos] (T, CC) = V[:, pos] (T, CinP) @ U[pos] (CinP, CC),
-//      register tiles of MR tiles x 2 vectors of output channels, the CinP sum in registers;
+//   1. input transform (fp32): V (T, 64, KP) (tiles vtile apart), V[t][pos][c] = (B^T d B)[pos] of tile t,
+//      channel c (bf16: rounded, item c / 2), VB channels at a time from the channel-blocked source (its
+//      zero margins are the padding);
+//   2. per pass over CC output channels, M (T, 64, CC) fp32 (tiles mtile apart): 64 GEMMs
+//      M[:, pos] (T, CC) = V[:, pos] (T, KP) @ U[pos] (KP, CC),
+//      register tiles of MR tiles x 2 vectors of output channels, the KP sum in registers (Ops::madd:
+//      an FMA, or a vdpbf16ps of two channels);
 //   3. output transform A^T m A (+ bias) of each tile into dst (NCDHW), tails past the extents cut.
 #pragma once
 #include <omp.h>
@@ -24,16 +26,34 @@
 
 namespace genudc::winograd_detail {
 
+// What the driver does with items T: store a transformed input vector (VB channels) into V, and the
+// GEMMs' operands: load (a vector of U), bcast (one item of V) and madd (acc += a * b over the item).
+template <class Arch, class T>
+struct WinogradOps;
+
 template <class Arch>
+struct WinogradOps<Arch, float> {
+  using B = xsimd::batch<float, Arch>;
+  using V = B;
+  static void store_v(B a, float* v) { a.store_aligned(v); }
+  static V load(const float* p) { return B::load_aligned(p); }
+  static V bcast(const float* p) { return B(*p); }
+  static B madd(V a, V b, B acc) { return xsimd::fma(a, b, acc); }
+};
+
+template <class Arch, class T = float>
 struct WinogradSimd {
   using B = xsimd::batch<float, Arch>;
+  using Ops = WinogradOps<Arch, T>;
+  using Plan = WinogradPlanT<T>;
   static constexpr int VB = int(B::size);
+  static constexpr int CPI = kChannelsPerItem<T>;
   static constexpr int MR = VB == 16 ? kRowTile : kRowTile / 2;  // tiles per register tile (32 or 16 registers)
 
   struct Tile {
     int n, z, y, x;  // batch item and first output cell
   };
-  static Tile tile_at(const WinogradPlan& p, int64_t g) {
+  static Tile tile_at(const Plan& p, int64_t g) {
     const int tx = int(g % p.TW);
     g /= p.TW;
     const int ty = int(g % p.TH);
@@ -43,7 +63,7 @@ struct WinogradSimd {
   }
 
   // V[pos][t][*] <- the input transform of tile g, every channel block.
-  static void input_tile(const WinogradPlan& p, int64_t g, int t, float* V) {
+  static void input_tile(const Plan& p, int64_t g, int t, T* V) {
     const Tile c = tile_at(p, g);
     const conv3d_detail::BlockedGrid& s = p.src;
     const int64_t row = int64_t(s.X) * VB, plane = int64_t(s.Y) * row;
@@ -55,50 +75,51 @@ struct WinogradSimd {
         for (int j = 0; j < 4; ++j)
           for (int k = 0; k < 4; ++k) a[16 * i + 4 * j + k] = B::load_aligned(src + i * plane + j * row + k * VB);
       input_3d(a);
-      float* v = V + t * p.vtile + cb * VB;
-      for (int pos = 0; pos < kPositions; ++pos) a[pos].store_aligned(v + pos * p.CinP);
+      T* v = V + t * p.vtile + cb * (VB / CPI);
+      for (int pos = 0; pos < kPositions; ++pos) Ops::store_v(a[pos], v + pos * p.KP());
     }
   }
-  static void zero_tile(const WinogradPlan& p, int t, float* V) {
-    std::fill_n(V + t * p.vtile, kPositions * p.CinP, 0.f);
+  static void zero_tile(const Plan& p, int t, T* V) {
+    std::fill_n(V + t * p.vtile, kPositions * p.KP(), T(0));
   }
 
   // c (R, NV * VB) = a (R, K) @ b (K, NV * VB): rows lda, ldb, ldc apart.
   template <int R, int NV>
-  static void micro(const float* a, int64_t lda, const float* b, int64_t ldb, int K, float* c, int64_t ldc) {
+  static void micro(const T* a, int64_t lda, const T* b, int64_t ldb, int K, float* c, int64_t ldc) {
     B acc[R][NV];
     for (int r = 0; r < R; ++r)
       for (int v = 0; v < NV; ++v) acc[r][v] = B(0.f);
     for (int k = 0; k < K; ++k) {
-      B bv[NV];
-      for (int v = 0; v < NV; ++v) bv[v] = B::load_aligned(b + k * ldb + v * VB);
+      typename Ops::V bv[NV];
+      for (int v = 0; v < NV; ++v) bv[v] = Ops::load(b + k * ldb + v * VB);
       for (int r = 0; r < R; ++r) {
-        const B ar(a[r * lda + k]);
-        for (int v = 0; v < NV; ++v) acc[r][v] = xsimd::fma(ar, bv[v], acc[r][v]);
+        const typename Ops::V ar = Ops::bcast(a + r * lda + k);
+        for (int v = 0; v < NV; ++v) acc[r][v] = Ops::madd(ar, bv[v], acc[r][v]);
       }
     }
     for (int r = 0; r < R; ++r)
       for (int v = 0; v < NV; ++v) acc[r][v].store_aligned(c + r * ldc + v * VB);
   }
 
-  // M[pos] (rows, cc) = V[pos] (rows, CinP) @ U[pos][:, cc0 .. cc0 + cc) for the 64 positions; rows a multiple of MR.
-  static void gemms(const WinogradPlan& p, const float* V, int rows, int cc0, int cc, float* M) {
+  // M[pos] (rows, cc) = V[pos] (rows, KP) @ U[pos][:, cc0 .. cc0 + cc) for the 64 positions; rows a multiple of MR.
+  static void gemms(const Plan& p, const T* V, int rows, int cc0, int cc, float* M) {
+    const int KP = p.KP();
     for (int pos = 0; pos < kPositions; ++pos) {
-      const float* a = V + pos * p.CinP;
-      const float* u = p.u + int64_t(pos) * p.CinP * p.CoutP + cc0;
+      const T* a = V + pos * KP;
+      const T* u = p.u + int64_t(pos) * KP * p.CoutP + cc0;
       float* m = M + pos * p.CC;
       int j = 0;
       for (; j + 2 * VB <= cc; j += 2 * VB)
-        for (int r = 0; r < rows; r += MR) micro<MR, 2>(a + r * p.vtile, p.vtile, u + j, p.CoutP, p.CinP, m + r * p.mtile + j, p.mtile);
+        for (int r = 0; r < rows; r += MR) micro<MR, 2>(a + r * p.vtile, p.vtile, u + j, p.CoutP, KP, m + r * p.mtile + j, p.mtile);
       if (j < cc)  // one vector left
-        for (int r = 0; r < rows; r += MR) micro<MR, 1>(a + r * p.vtile, p.vtile, u + j, p.CoutP, p.CinP, m + r * p.mtile + j, p.mtile);
+        for (int r = 0; r < rows; r += MR) micro<MR, 1>(a + r * p.vtile, p.vtile, u + j, p.CoutP, KP, m + r * p.mtile + j, p.mtile);
     }
   }
 
   // d[l][i][j][k] (=, or += when kAdd) out[4i + 2j + k][l] for the tile's nz x ny x nx cells in dst
   // (channels chan apart), lanes channels.
   template <bool kAdd>
-  static void store(const WinogradPlan& p, const float (*out)[VB], int lanes, float* d, int nz, int ny, int nx) {
+  static void store(const Plan& p, const float (*out)[VB], int lanes, float* d, int nz, int ny, int nx) {
     const int64_t plane = int64_t(p.OH) * p.OW, chan = p.OD * plane;
     for (int l = 0; l < lanes; ++l, d += chan)
       for (int i = 0; i < nz; ++i)
@@ -115,7 +136,7 @@ struct WinogradSimd {
   }
 
   // dst <- A^T m A (+ bias) of tile g (row t of M), output channels cc0 .. cc0 + cc.
-  static void output_tile(const WinogradPlan& p, int64_t g, int t, const float* M, int cc0, int cc) {
+  static void output_tile(const Plan& p, int64_t g, int t, const float* M, int cc0, int cc) {
     const Tile c = tile_at(p, g);
     const int nz = std::min(2, p.OD - c.z), ny = std::min(2, p.OH - c.y), nx = std::min(2, p.OW - c.x);
     const int64_t plane = int64_t(p.OH) * p.OW, chan = p.OD * plane;
@@ -136,13 +157,14 @@ struct WinogradSimd {
     }
   }
 
-  static void run(const WinogradPlan& p) {
+  static void run(const Plan& p) {
     const int64_t tiles = p.tiles(), blocks = (tiles + p.T - 1) / p.T;
-    const profiler::Region region("conv3d.winograd");
+    const profiler::Region region(CPI == 2 ? "conv3d.winograd_bf16" : "conv3d.winograd");
 #pragma omp parallel for schedule(guided) firstprivate(region)  // each block has one owner: any schedule, same bits
     for (int64_t blk = 0; blk < blocks; ++blk) {
-      float* V = p.scratch + omp_get_thread_num() * p.scratch_floats;
-      float* M = V + p.T * p.vtile;
+      float* V_at = p.scratch + omp_get_thread_num() * p.scratch_floats;
+      T* V = reinterpret_cast<T*>(V_at);  // 4-byte items
+      float* M = V_at + p.T * p.vtile;
       const int64_t g0 = blk * p.T;
       const int nt = int(std::min<int64_t>(p.T, tiles - g0)), rows = (nt + MR - 1) / MR * MR;
       for (int t = 0; t < rows; ++t) {

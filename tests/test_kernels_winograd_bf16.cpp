@@ -1,0 +1,151 @@
+// Winograd F(2x2x2, 3x3x3) in bf16 (winograd_fwd_bf16 / winograd_bwd_data_bf16) against the double
+// reference on the fp32 operands over the fp32 Winograd test's edge sweep: extents odd and even down to
+// 1, channel tails, N 1 .. 3, bias or none, += into a non-zero gx and the overwrite; the same bits on 1
+// and 2 threads; refused shapes touch nothing. Skipped, with a warning, without AVX512-BF16.
+//
+// Tolerance. The kernel rounds V = B^T d B and U = G g G^T (fp32) to bf16, each by at most u = 2^-8
+// relative, so each of the products V[c][pos] U[c][pos] of M[pos] = sum_c V U is off by at most
+// (2u + u^2) |V U|, and an output y = sum_pos a[pos] M[pos] (a = 0, +-1, 27 positions non-zero) sums
+// 27 Cin such errors. The roundings are independent with signs at random, so the sum grows like
+// sqrt(27 Cin) (the worst case, 27 Cin, would let a wrong pairing of channels pass): with |V| <= 8
+// max|x| and |U| <= 27/8 max|w| (the transforms' row sums) the error is kTolFactor u sqrt(27 Cin)
+// max|x| max|w|, the constant measured: the worst error / (u sqrt(27 Cin) max|x| max|w|) over this
+// sweep is WORST (the direct bf16 kernel's, sum |x| |w| x 2u per element, is about ... in the same units).
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "tensor/cpu.h"
+#include "tensor/kernels/conv3d.h"
+#include "tensor/kernels/winograd.h"
+#include "bf16_test_util.h"
+#include "test_kernels_util.h"
+
+using namespace genudc;
+using namespace genudc::testing;
+
+namespace {
+
+constexpr double kTolFactor = 8.0;
+const double kU = std::ldexp(1.0, -8);  // bf16 unit roundoff
+
+double max_abs(const std::vector<float>& v) {
+  double m = 0;
+  for (float e : v) m = std::max(m, double(std::fabs(e)));
+  return m;
+}
+
+// max |got - want| <= kTolFactor u sqrt(27 sum_channels) max|src| max|w| (+ fp32 noise on what got
+// held before); NaN fails.
+void check_close(const std::vector<float>& got, const std::vector<double>& want, int sum_channels, double src_max,
+                 double w_max, double before_max = 0.0) {
+  REQUIRE(got.size() == want.size());
+  const double unit = kU * std::sqrt(27.0 * sum_channels) * src_max * w_max;
+  const double tol = kTolFactor * unit + 1e-6 * (1.0 + before_max);
+  double err = 0;
+  for (size_t i = 0; i < got.size(); ++i) {
+    const double e = std::fabs(double(got[i]) - want[i]);
+    err = std::isnan(e) ? INFINITY : std::max(err, e);
+  }
+  INFO("max error " << err << ", tolerance " << tol << ", error / (u sqrt(27 C) max|src| max|w|) " << err / unit);
+  CHECK(err <= tol);
+}
+
+struct Case {
+  Conv3dShape s;
+  bool bias;
+};
+
+void check_case(const Case& c, Rng& rng) {
+  const Conv3dShape& s = c.s;
+  INFO("N " << s.N << " Cin " << s.Cin << " Cout " << s.Cout << " D " << s.D << " H " << s.H << " W " << s.W
+            << (c.bias ? " bias" : ""));
+  const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, ny = size_t(s.N) * s.Cout * s.D * s.H * s.W;
+  const auto x = random_vec<float>(nx, rng), w = random_vec<float>(size_t(s.Cout) * s.Cin * 27, rng, -0.5, 0.5);
+  const auto b = random_vec<float>(s.Cout, rng), gy = random_vec<float>(ny, rng, -2.0, 2.0);
+  const auto gx0 = random_vec<float>(nx, rng);
+  const auto xd = as_double(x), wd = as_double(w), bd = as_double(b), gyd = as_double(gy);
+  std::vector<double> y_ref(ny), gx_ref = as_double(gx0), gx_new(nx, 0.0);
+  conv3d_fwd_ref<double>(s, xd.data(), wd.data(), c.bias ? bd.data() : nullptr, y_ref.data());
+  conv3d_bwd_data_ref<double>(s, gyd.data(), wd.data(), gx_ref.data());
+  conv3d_bwd_data_ref<double>(s, gyd.data(), wd.data(), gx_new.data());
+
+  std::vector<float> y(ny, NAN);  // forward: overwrites
+  REQUIRE(winograd_fwd_bf16(s, x.data(), w.data(), c.bias ? b.data() : nullptr, y.data()));
+  check_close(y, y_ref, s.Cin, max_abs(x), max_abs(w), c.bias ? max_abs(b) : 0.0);
+  auto gx = gx0;  // backward-data: accumulates
+  REQUIRE(winograd_bwd_data_bf16(s, gy.data(), w.data(), gx.data()));
+  check_close(gx, gx_ref, s.Cout, max_abs(gy), max_abs(w), max_abs(gx0));
+  std::vector<float> gx_stored(nx, NAN);  // and overwrites
+  REQUIRE(winograd_bwd_data_bf16(s, gy.data(), w.data(), gx_stored.data(), true));
+  check_close(gx_stored, gx_new, s.Cout, max_abs(gy), max_abs(w));
+}
+
+}  // namespace
+
+TEST_CASE("kernels winograd bf16: against the double reference, odd and even extents down to 1",
+          "[kernels][winograd][bf16]") {
+  if (!bf16_here()) return;
+  Rng rng(41);
+  const int extents[] = {1, 2, 3, 5, 7, 9};
+  for (int e : extents) {  // every extent along each axis, the others small and mixed
+    check_case({{1, 17, 20, e, 4, 3, 3, 1, 1}, true}, rng);
+    check_case({{2, 16, 16, 3, e, 2, 3, 1, 1}, false}, rng);
+    check_case({{1, 20, 33, 2, 5, e, 3, 1, 1}, e % 2 == 1}, rng);
+  }
+}
+
+TEST_CASE("kernels winograd bf16: channel tails, one to three batch items, several tile blocks",
+          "[kernels][winograd][bf16]") {
+  if (!bf16_here()) return;
+  Rng rng(42);
+  for (const Case& c : {Case{{3, 5, 7, 4, 5, 6, 3, 1, 1}, true}, Case{{2, 33, 18, 6, 6, 6, 3, 1, 1}, false},
+                        Case{{1, 48, 80, 8, 7, 10, 3, 1, 1}, true}, Case{{2, 70, 40, 9, 8, 8, 3, 1, 1}, true},
+                        Case{{1, 1, 1, 5, 5, 5, 3, 1, 1}, true}, Case{{1, 128, 64, 6, 6, 6, 3, 1, 1}, false}}) {
+    check_case(c, rng);
+  }
+}
+
+TEST_CASE("kernels winograd bf16: refuses what it does not compute, touching nothing", "[kernels][winograd][bf16]") {
+  std::vector<float> buf(4096, 1.f), out(4096, 2.f);
+  for (const Conv3dShape& s : {Conv3dShape{1, 4, 4, 4, 4, 4, 1, 1, 0}, Conv3dShape{1, 4, 4, 4, 4, 4, 3, 2, 1},
+                               Conv3dShape{1, 4, 4, 4, 4, 4, 3, 1, 0}}) {
+    CHECK_FALSE(winograd_fwd_bf16(s, buf.data(), buf.data(), nullptr, out.data()));
+    CHECK_FALSE(winograd_bwd_data_bf16(s, buf.data(), buf.data(), out.data()));
+    CHECK_FALSE(winograd_bwd_data_bf16(s, buf.data(), buf.data(), out.data(), true));
+    CHECK_FALSE(winograd_bf16_takes(s));
+  }
+  CHECK(out == std::vector<float>(4096, 2.f));
+}
+
+TEST_CASE("kernels winograd bf16: same bits on 1 and 2 threads, and dispatched by Precision",
+          "[kernels][winograd][bf16]") {
+  if (!bf16_here()) return;
+  Rng rng(43);
+  for (const Conv3dShape& s : {Conv3dShape{2, 24, 40, 6, 8, 10, 3, 1, 1}, Conv3dShape{3, 64, 64, 8, 8, 8, 3, 1, 1},
+                               Conv3dShape{1, 16, 16, 5, 7, 9, 3, 1, 1}}) {
+    const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, ny = size_t(s.N) * s.Cout * s.D * s.H * s.W;
+    const auto x = random_vec<float>(nx, rng), w = random_vec<float>(size_t(s.Cout) * s.Cin * 27, rng);
+    const auto b = random_vec<float>(s.Cout, rng), gy = random_vec<float>(ny, rng);
+    std::vector<float> out[2];
+    for (int threads : {1, 2}) {
+      const int saved = num_threads();
+      set_num_threads(threads);
+      std::vector<float> y(ny), gx(nx, 0.5f);
+      REQUIRE(winograd_fwd_bf16(s, x.data(), w.data(), b.data(), y.data()));
+      REQUIRE(winograd_bwd_data_bf16(s, gy.data(), w.data(), gx.data()));
+      set_num_threads(saved);
+      out[threads - 1] = y;
+      out[threads - 1].insert(out[threads - 1].end(), gx.begin(), gx.end());
+    }
+    CHECK(out[0] == out[1]);
+    if (!winograd_bf16_takes(s)) continue;
+    std::vector<float> y(ny), gx(nx, 0.5f);  // conv3d_* with Precision::bf16 ran this kernel
+    conv3d_fwd(s, x.data(), w.data(), b.data(), y.data(), Precision::bf16);
+    conv3d_bwd_data(s, gy.data(), w.data(), gx.data(), Precision::bf16);
+    y.insert(y.end(), gx.begin(), gx.end());
+    CHECK(y == out[0]);
+  }
+}
