@@ -52,6 +52,7 @@ struct Case {
   std::function<void()> fwd, fwdbwd;
   std::function<void()> fwd_bf16, fwdbwd_bf16;  // the same passes in bf16 (conv3d and GEMM cases only)
   std::function<void()> bwd_data, bwd_weights;  // --split: conv3d's two backward kernels alone (fp32)
+  std::function<void()> bwd_data_bf16;          // --split --precision bf16: backward-data alone in bf16
 };
 
 Tensor random_tensor(int64_t n, Rng& rng) { return Tensor::uniform(Shape{n}, -1.f, 1.f, rng); }
@@ -89,6 +90,7 @@ Case conv_case(const std::string& name, Conv3dShape s, Rng& rng) {
   c.fwd = fwd(Precision::fp32), c.fwdbwd = fwdbwd(Precision::fp32);
   c.fwd_bf16 = fwd(Precision::bf16), c.fwdbwd_bf16 = fwdbwd(Precision::bf16);
   if (data_grad) c.bwd_data = [=]() mutable { conv3d_bwd_data(s, gy.data(), w.data(), gx.data()); };
+  if (data_grad) c.bwd_data_bf16 = [=]() mutable { conv3d_bwd_data(s, gy.data(), w.data(), gx.data(), Precision::bf16); };
   c.bwd_weights = [=]() mutable { conv3d_bwd_weights(s, x.data(), gy.data(), gw.data(), gb.data()); };
   return c;
 }
@@ -126,7 +128,7 @@ Case upconv_case(const std::string& name, const Conv3dShape& s, Rng& rng) {
   c.fields = {{"op", "upsample_conv3d"}, {"n", 1}, {"cin", C}, {"cout", C}, {"d", D}, {"h", D}, {"w", D},
               {"k", 3}, {"stride", 1}};
   c.fwd_bf16 = c.fwdbwd_bf16 = nullptr;  // no bf16 variant of the upsampling
-  c.bwd_data = c.bwd_weights = nullptr;
+  c.bwd_data = c.bwd_weights = c.bwd_data_bf16 = nullptr;
   c.fwd = [=]() mutable {
     upsample2x(xs.data(), C, D, D, D, xb.data());
     conv3d_fwd(s, xb.data(), w.data(), b.data(), y.data());
@@ -253,7 +255,8 @@ std::pair<double, double> paired_median_ms(const std::function<void()>& a, const
   return {ta[ta.size() / 2], tb[tb.size() / 2]};
 }
 
-// --precision bf16: every selected case with a bf16 variant, fp32 and bf16 side by side.
+// --precision bf16: every selected case with a bf16 variant, fp32 and bf16 side by side (with --split
+// also conv3d's backward-data alone, "bwdd").
 void run_bf16_rows(const BenchOptions& opt, const std::vector<std::pair<std::string, std::function<Case(Rng&)>>>& cases,
                    const std::function<bool(const std::string&)>& selected, double bf16_peak, nlohmann::json& records) {
   std::printf("%-30s %-7s %10s %10s %10s %10s %10s %11s\n", "case", "pass", "fp32 ms", "bf16 ms", "fp32 GF/s", "bf16 GF/s",
@@ -264,15 +267,22 @@ void run_bf16_rows(const BenchOptions& opt, const std::vector<std::pair<std::str
     if (!selected(name)) continue;
     progress.set_status(name);
     const Case c = build(rng);
-    for (int pass = 0; c.fwd_bf16 && pass < 2; ++pass) {
-      const auto [ms32, ms16] = paired_median_ms(pass ? c.fwdbwd : c.fwd, pass ? c.fwdbwd_bf16 : c.fwd_bf16,
-                                                 opt.repeats, opt.clock == "cpu");
-      const double flops = pass ? c.flops_fwdbwd : c.flops_fwd;
+    struct Bf16Pass {
+      const char* name;
+      const std::function<void()>*fp32, *bf16;
+      double flops;
+    };
+    std::vector<Bf16Pass> passes;
+    if (c.fwd_bf16) passes = {{"fwd", &c.fwd, &c.fwd_bf16, c.flops_fwd}, {"fwdbwd", &c.fwdbwd, &c.fwdbwd_bf16, c.flops_fwdbwd}};
+    if (opt.split && c.bwd_data_bf16) passes.push_back({"bwdd", &c.bwd_data, &c.bwd_data_bf16, c.flops_fwd});
+    for (const Bf16Pass& pass : passes) {
+      const auto [ms32, ms16] = paired_median_ms(*pass.fp32, *pass.bf16, opt.repeats, opt.clock == "cpu");
+      const double flops = pass.flops;
       nlohmann::json r = c.fields;
-      r["pass"] = pass ? "fwdbwd" : "fwd";
+      r["pass"] = pass.name;
       r["threads"] = num_threads(), r["precision"] = "bf16", r["ms"] = ms16, r["gflops"] = flops / (ms16 * 1e6);
       r["fp32_ms"] = ms32, r["speedup"] = ms32 / ms16;
-      std::printf("%-30s %-7s %10.3f %10.3f %10.1f %10.1f %9.2fx %10.1f%%\n", c.name.c_str(), pass ? "fwdbwd" : "fwd",
+      std::printf("%-30s %-7s %10.3f %10.3f %10.1f %10.1f %9.2fx %10.1f%%\n", c.name.c_str(), pass.name,
                   ms32, ms16, flops / (ms32 * 1e6), flops / (ms16 * 1e6), ms32 / ms16,
                   100 * flops / (ms16 * 1e6) / bf16_peak);
       std::fflush(stdout);

@@ -28,7 +28,7 @@ using namespace genudc::testing;
 
 namespace {
 
-constexpr double kTolFactor = 8.0;
+constexpr double kTolFactor = 4.0;
 const double kU = std::ldexp(1.0, -8);  // bf16 unit roundoff
 
 double max_abs(const std::vector<float>& v) {

@@ -181,7 +181,28 @@ bool winograd_takes(const Conv3dShape& s) {
          int64_t(s.N) * s.D * s.H * s.W >= 256;
 }
 
-// The bf16 kernel / the faster of the direct bf16 kernel and fp32 Winograd: TODO measured.
-bool winograd_bf16_takes(const Conv3dShape& s) { return winograd_takes(s); }
+// bf16 Winograd / fp32 Winograd and bf16 Winograd / direct bf16 kernel time (1 thread, CPU time,
+// median of 7, the three run alternately, AVX-512 + AVX512-BF16, loaded machine), forward | backward-data:
+//   128 -> 128 16^3 N = 4   0.63 0.55 | 0.64 0.53     64 -> 64 32^3          0.77 0.80 | 0.78 0.84
+//   128 -> 128 8^3 N = 16   0.63 0.54 | 0.64 0.56     64 -> 64 16^3 N = 16   0.71 0.67 | 0.75 0.66
+//   64 -> 64 48^3           0.71 0.70 | 0.72 0.68     48 -> 48 32^3          0.77 0.84 | 0.78 0.90
+//   64 -> 64 16^3           0.70 0.63 | 0.70 0.60     64 -> 64 8^3           0.83 0.94 | 0.87 0.97
+//   64 -> 64 4^3 N = 8      0.85 0.97 | 0.84 0.89     64 -> 64 4^3 N = 4     0.94 1.13 | 0.97 1.11
+//   32 -> 32 16^3 N = 4     0.76 0.83 | 0.76 0.78     32 -> 32 8^3 N = 8     0.77 0.78 | 0.74 0.79
+//   32 -> 32 32^3           0.80 1.07 | 0.82 1.16     32 -> 32 48^3          0.77 0.91 | 0.77 0.89
+//   32 -> 32 64^3           0.84 1.15 | 0.81 1.20     32 -> 64 32^3 N = 2    0.79 1.00 | 0.80 1.00
+//   16 -> 32 16^3 N = 4     0.82 1.02 | 0.75 0.86     32 -> 16 32^3 N = 4    0.78 1.12 | 0.88 1.61
+//   16 -> 16 32^3 N = 4     0.90 1.49 | 0.87 1.50     128 -> 128 4^3         1.02 1.58 | 1.10 1.58
+// bf16 Winograd beats fp32 Winograd wherever it is taken; against the direct bf16 kernel it loses
+// below 32 channels on either side (one or two vectors of output channels per GEMM tile, and the
+// transforms weigh as much as the products), on grids of fewer than 512 positions (the weight transform
+// once per call), and, at 32 -> 32, on long rows where the direct kernel runs at its best (32^3, 64^3:
+// its rows are whole 16-position tiles) while it wins on grids up to 16^3 per item. Hence: at least 32
+// channels on either side, 512 positions over the batch, and 48 x 48 channel pairs or 16^3 per item.
+bool winograd_bf16_takes(const Conv3dShape& s) {
+  const int64_t grid = int64_t(s.D) * s.H * s.W;
+  return has_avx512_bf16() && winograd_shape(s) && s.Cin >= 32 && s.Cout >= 32 && s.N * grid >= 512 &&
+         (s.Cin * s.Cout >= 48 * 48 || grid <= 16 * 16 * 16);
+}
 
 }  // namespace genudc
