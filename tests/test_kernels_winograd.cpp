@@ -21,6 +21,7 @@
 #include "tensor/kernels/winograd.h"
 #include "tensor/ops/resample_ref.h"
 #include "test_kernels_util.h"
+#include "winograd_test_util.h"
 
 using namespace genudc;
 using namespace genudc::testing;
@@ -29,81 +30,41 @@ namespace {
 
 constexpr double kTolFactor = 8.0;
 
-double max_abs(const std::vector<float>& v) {
-  double m = 0;
-  for (float e : v) m = std::max(m, double(std::fabs(e)));
-  return m;
-}
-
 // max |got - want| <= kTolFactor * sqrt(sum_channels * 27) * max|src| * max|w| * eps (NaN fails)
 void check_close(const std::vector<float>& got, const std::vector<double>& want, int sum_channels, double src_max,
                  double w_max) {
   REQUIRE(got.size() == want.size());
   const double tol = kTolFactor * std::sqrt(27.0 * sum_channels) * src_max * w_max * std::numeric_limits<float>::epsilon();
-  double err = 0;
-  for (size_t i = 0; i < got.size(); ++i) {
-    const double e = std::fabs(double(got[i]) - want[i]);
-    err = std::isnan(e) ? INFINITY : std::max(err, e);
-  }
+  const double err = max_error(got, want);
   INFO("max error " << err << ", tolerance " << tol);
   CHECK(err <= tol);
 }
 
-std::vector<double> to_double(const std::vector<float>& v) { return std::vector<double>(v.begin(), v.end()); }
-
-struct Case {
-  Conv3dShape s;
-  bool bias;
-};
-
-void check_case(const Case& c, Rng& rng) {
+void check_case(const WinogradCase& c, Rng& rng) {
   const Conv3dShape& s = c.s;
-  INFO("N " << s.N << " Cin " << s.Cin << " Cout " << s.Cout << " D " << s.D << " H " << s.H << " W " << s.W
-            << (c.bias ? " bias" : ""));
-  const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, ny = size_t(s.N) * s.Cout * s.D * s.H * s.W;
-  const auto x = random_vec<float>(nx, rng), w = random_vec<float>(size_t(s.Cout) * s.Cin * 27, rng, -0.5, 0.5);
-  const auto b = random_vec<float>(s.Cout, rng), gy = random_vec<float>(ny, rng, -2.0, 2.0);
-  const auto gx0 = random_vec<float>(nx, rng);
-  const auto xd = to_double(x), wd = to_double(w), bd = to_double(b), gyd = to_double(gy);
-  std::vector<double> y_ref(ny), gx_ref = to_double(gx0), gx_new(nx, 0.0);
-  conv3d_fwd_ref<double>(s, xd.data(), wd.data(), c.bias ? bd.data() : nullptr, y_ref.data());
-  conv3d_bwd_data_ref<double>(s, gyd.data(), wd.data(), gx_ref.data());
-  conv3d_bwd_data_ref<double>(s, gyd.data(), wd.data(), gx_new.data());
+  INFO(winograd_case_name(c));
+  const WinogradOperands o = winograd_operands(c, rng);
+  const auto &x = o.x, &w = o.w, &b = o.b, &gy = o.gy, &gx0 = o.gx0;
   const double bias_max = c.bias ? max_abs(b) : 0.0;
   for (Isa isa : isas_here()) {
     INFO(isa_name(isa));
-    std::vector<float> y(ny, NAN);
+    std::vector<float> y(o.y_ref.size(), NAN);
     REQUIRE(winograd_fwd(isa, s, x.data(), w.data(), c.bias ? b.data() : nullptr, y.data()));
-    check_close(y, y_ref, s.Cin, max_abs(x) + bias_max, max_abs(w));
+    check_close(y, o.y_ref, s.Cin, max_abs(x) + bias_max, max_abs(w));
     auto gx = gx0;
     REQUIRE(winograd_bwd_data(isa, s, gy.data(), w.data(), gx.data()));
-    check_close(gx, gx_ref, s.Cout, max_abs(gy) + max_abs(gx0), max_abs(w));
-    std::vector<float> gx_stored(nx, NAN);
+    check_close(gx, o.gx_ref, s.Cout, max_abs(gy) + max_abs(gx0), max_abs(w));
+    std::vector<float> gx_stored(x.size(), NAN);
     REQUIRE(winograd_bwd_data(isa, s, gy.data(), w.data(), gx_stored.data(), true));
-    check_close(gx_stored, gx_new, s.Cout, max_abs(gy), max_abs(w));
+    check_close(gx_stored, o.gx_new, s.Cout, max_abs(gy), max_abs(w));
   }
 }
 
 }  // namespace
 
-TEST_CASE("kernels winograd: against the double reference, odd and even extents down to 1", "[kernels][winograd]") {
+TEST_CASE("kernels winograd: against the double reference over the edge sweep", "[kernels][winograd]") {
   Rng rng(31);
-  const int extents[] = {1, 2, 3, 5, 7, 9};
-  // every extent along each axis, the others small and mixed
-  for (int e : extents) {
-    check_case({{1, 17, 20, e, 4, 3, 3, 1, 1}, true}, rng);
-    check_case({{2, 16, 16, 3, e, 2, 3, 1, 1}, false}, rng);
-    check_case({{1, 20, 33, 2, 5, e, 3, 1, 1}, e % 2 == 1}, rng);
-  }
-}
-
-TEST_CASE("kernels winograd: channel tails, one to three batch items, several tile blocks", "[kernels][winograd]") {
-  Rng rng(32);
-  for (const Case& c : {Case{{3, 5, 7, 4, 5, 6, 3, 1, 1}, true}, Case{{2, 33, 18, 6, 6, 6, 3, 1, 1}, false},
-                        Case{{1, 48, 80, 8, 7, 10, 3, 1, 1}, true}, Case{{2, 70, 40, 9, 8, 8, 3, 1, 1}, true},
-                        Case{{1, 1, 1, 5, 5, 5, 3, 1, 1}, true}}) {
-    check_case(c, rng);
-  }
+  for (const WinogradCase& c : winograd_edge_cases()) check_case(c, rng);
 }
 
 TEST_CASE("kernels winograd: refuses what it does not compute, touching nothing", "[kernels][winograd]") {

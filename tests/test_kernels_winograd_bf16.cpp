@@ -22,6 +22,7 @@
 #include "tensor/kernels/winograd.h"
 #include "bf16_test_util.h"
 #include "test_kernels_util.h"
+#include "winograd_test_util.h"
 
 using namespace genudc;
 using namespace genudc::testing;
@@ -31,12 +32,6 @@ namespace {
 constexpr double kTolFactor = 4.0;
 const double kU = std::ldexp(1.0, -8);  // bf16 unit roundoff
 
-double max_abs(const std::vector<float>& v) {
-  double m = 0;
-  for (float e : v) m = std::max(m, double(std::fabs(e)));
-  return m;
-}
-
 // max |got - want| <= kTolFactor u sqrt(27 sum_channels) max|src| max|w| (+ fp32 noise on what got
 // held before); NaN fails.
 void check_close(const std::vector<float>& got, const std::vector<double>& want, int sum_channels, double src_max,
@@ -44,68 +39,35 @@ void check_close(const std::vector<float>& got, const std::vector<double>& want,
   REQUIRE(got.size() == want.size());
   const double unit = kU * std::sqrt(27.0 * sum_channels) * src_max * w_max;
   const double tol = kTolFactor * unit + 1e-6 * (1.0 + before_max);
-  double err = 0;
-  for (size_t i = 0; i < got.size(); ++i) {
-    const double e = std::fabs(double(got[i]) - want[i]);
-    err = std::isnan(e) ? INFINITY : std::max(err, e);
-  }
+  const double err = max_error(got, want);
   INFO("max error " << err << ", tolerance " << tol << ", error / (u sqrt(27 C) max|src| max|w|) " << err / unit);
   CHECK(err <= tol);
 }
 
-struct Case {
-  Conv3dShape s;
-  bool bias;
-};
-
-void check_case(const Case& c, Rng& rng) {
+void check_case(const WinogradCase& c, Rng& rng) {
   const Conv3dShape& s = c.s;
-  INFO("N " << s.N << " Cin " << s.Cin << " Cout " << s.Cout << " D " << s.D << " H " << s.H << " W " << s.W
-            << (c.bias ? " bias" : ""));
-  const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, ny = size_t(s.N) * s.Cout * s.D * s.H * s.W;
-  const auto x = random_vec<float>(nx, rng), w = random_vec<float>(size_t(s.Cout) * s.Cin * 27, rng, -0.5, 0.5);
-  const auto b = random_vec<float>(s.Cout, rng), gy = random_vec<float>(ny, rng, -2.0, 2.0);
-  const auto gx0 = random_vec<float>(nx, rng);
-  const auto xd = as_double(x), wd = as_double(w), bd = as_double(b), gyd = as_double(gy);
-  std::vector<double> y_ref(ny), gx_ref = as_double(gx0), gx_new(nx, 0.0);
-  conv3d_fwd_ref<double>(s, xd.data(), wd.data(), c.bias ? bd.data() : nullptr, y_ref.data());
-  conv3d_bwd_data_ref<double>(s, gyd.data(), wd.data(), gx_ref.data());
-  conv3d_bwd_data_ref<double>(s, gyd.data(), wd.data(), gx_new.data());
-
-  std::vector<float> y(ny, NAN);  // forward: overwrites
+  INFO(winograd_case_name(c));
+  const WinogradOperands o = winograd_operands(c, rng);
+  const auto &x = o.x, &w = o.w, &b = o.b, &gy = o.gy, &gx0 = o.gx0;
+  std::vector<float> y(o.y_ref.size(), NAN);  // forward: overwrites
   REQUIRE(winograd_fwd_bf16(s, x.data(), w.data(), c.bias ? b.data() : nullptr, y.data()));
-  check_close(y, y_ref, s.Cin, max_abs(x), max_abs(w), c.bias ? max_abs(b) : 0.0);
+  check_close(y, o.y_ref, s.Cin, max_abs(x), max_abs(w), c.bias ? max_abs(b) : 0.0);
   auto gx = gx0;  // backward-data: accumulates
   REQUIRE(winograd_bwd_data_bf16(s, gy.data(), w.data(), gx.data()));
-  check_close(gx, gx_ref, s.Cout, max_abs(gy), max_abs(w), max_abs(gx0));
-  std::vector<float> gx_stored(nx, NAN);  // and overwrites
+  check_close(gx, o.gx_ref, s.Cout, max_abs(gy), max_abs(w), max_abs(gx0));
+  std::vector<float> gx_stored(x.size(), NAN);  // and overwrites
   REQUIRE(winograd_bwd_data_bf16(s, gy.data(), w.data(), gx_stored.data(), true));
-  check_close(gx_stored, gx_new, s.Cout, max_abs(gy), max_abs(w));
+  check_close(gx_stored, o.gx_new, s.Cout, max_abs(gy), max_abs(w));
 }
 
 }  // namespace
 
-TEST_CASE("kernels winograd bf16: against the double reference, odd and even extents down to 1",
+TEST_CASE("kernels winograd bf16: against the double reference over the edge sweep, 128 -> 64",
           "[kernels][winograd][bf16]") {
   if (!bf16_here()) return;
   Rng rng(41);
-  const int extents[] = {1, 2, 3, 5, 7, 9};
-  for (int e : extents) {  // every extent along each axis, the others small and mixed
-    check_case({{1, 17, 20, e, 4, 3, 3, 1, 1}, true}, rng);
-    check_case({{2, 16, 16, 3, e, 2, 3, 1, 1}, false}, rng);
-    check_case({{1, 20, 33, 2, 5, e, 3, 1, 1}, e % 2 == 1}, rng);
-  }
-}
-
-TEST_CASE("kernels winograd bf16: channel tails, one to three batch items, several tile blocks",
-          "[kernels][winograd][bf16]") {
-  if (!bf16_here()) return;
-  Rng rng(42);
-  for (const Case& c : {Case{{3, 5, 7, 4, 5, 6, 3, 1, 1}, true}, Case{{2, 33, 18, 6, 6, 6, 3, 1, 1}, false},
-                        Case{{1, 48, 80, 8, 7, 10, 3, 1, 1}, true}, Case{{2, 70, 40, 9, 8, 8, 3, 1, 1}, true},
-                        Case{{1, 1, 1, 5, 5, 5, 3, 1, 1}, true}, Case{{1, 128, 64, 6, 6, 6, 3, 1, 1}, false}}) {
-    check_case(c, rng);
-  }
+  for (const WinogradCase& c : winograd_edge_cases()) check_case(c, rng);
+  check_case({{1, 128, 64, 6, 6, 6, 3, 1, 1}, false}, rng);
 }
 
 TEST_CASE("kernels winograd bf16: refuses what it does not compute, touching nothing", "[kernels][winograd][bf16]") {
