@@ -84,25 +84,15 @@ TEST_CASE("kernels winograd: refuses what it does not compute, touching nothing"
 TEST_CASE("kernels winograd: same bits on 1 and 2 threads, and upsampled while packed as upsampled first",
           "[kernels][winograd]") {
   Rng rng(33);
-  for (const Conv3dShape& s : {Conv3dShape{2, 24, 40, 6, 8, 10, 3, 1, 1}, Conv3dShape{3, 64, 64, 8, 8, 8, 3, 1, 1},
-                               Conv3dShape{1, 16, 16, 5, 7, 9, 3, 1, 1}}) {
+  for (const Conv3dShape& s : winograd_thread_shapes()) {
     const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, ny = size_t(s.N) * s.Cout * s.D * s.H * s.W;
     const auto x = random_vec<float>(nx, rng), w = random_vec<float>(size_t(s.Cout) * s.Cin * 27, rng);
     const auto b = random_vec<float>(s.Cout, rng), gy = random_vec<float>(ny, rng);
     for (Isa isa : isas_here()) {
       INFO(isa_name(isa));
-      std::vector<float> out[2];
-      for (int threads : {1, 2}) {
-        const int saved = num_threads();
-        set_num_threads(threads);
-        std::vector<float> y(ny), gx(nx, 0.5f);
-        REQUIRE(winograd_fwd(isa, s, x.data(), w.data(), b.data(), y.data()));
-        REQUIRE(winograd_bwd_data(isa, s, gy.data(), w.data(), gx.data()));
-        set_num_threads(saved);
-        out[threads - 1] = y;
-        out[threads - 1].insert(out[threads - 1].end(), gx.begin(), gx.end());
-      }
-      CHECK(out[0] == out[1]);
+      auto fwd = [&](float* y) { return winograd_fwd(isa, s, x.data(), w.data(), b.data(), y); };
+      auto bwd = [&](float* gx) { return winograd_bwd_data(isa, s, gy.data(), w.data(), gx); };
+      CHECK(winograd_outputs_on(1, ny, nx, fwd, bwd) == winograd_outputs_on(2, ny, nx, fwd, bwd));
     }
     if (s.D % 2 || s.H % 2 || s.W % 2) continue;
     // s on the upsampled grid: x taken as the low-resolution grid

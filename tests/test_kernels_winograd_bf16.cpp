@@ -10,7 +10,7 @@
 // sqrt(27 Cin) (the worst case, 27 Cin, would let a wrong pairing of channels pass): with |V| <= 8
 // max|x| and |U| <= 27/8 max|w| (the transforms' row sums) the error is kTolFactor u sqrt(27 Cin)
 // max|x| max|w|, the constant measured: the worst error / (u sqrt(27 Cin) max|x| max|w|) over this
-// sweep is WORST (the direct bf16 kernel's, sum |x| |w| x 2u per element, is about ... in the same units).
+// sweep is 1.54, and a wrong pairing or tap would be off by about |y| itself, some 30 units.
 #include <catch2/catch.hpp>
 
 #include <algorithm>
@@ -86,28 +86,17 @@ TEST_CASE("kernels winograd bf16: same bits on 1 and 2 threads, and dispatched b
           "[kernels][winograd][bf16]") {
   if (!bf16_here()) return;
   Rng rng(43);
-  for (const Conv3dShape& s : {Conv3dShape{2, 24, 40, 6, 8, 10, 3, 1, 1}, Conv3dShape{3, 64, 64, 8, 8, 8, 3, 1, 1},
-                               Conv3dShape{1, 16, 16, 5, 7, 9, 3, 1, 1}}) {
+  for (const Conv3dShape& s : winograd_thread_shapes()) {
     const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, ny = size_t(s.N) * s.Cout * s.D * s.H * s.W;
     const auto x = random_vec<float>(nx, rng), w = random_vec<float>(size_t(s.Cout) * s.Cin * 27, rng);
     const auto b = random_vec<float>(s.Cout, rng), gy = random_vec<float>(ny, rng);
-    std::vector<float> out[2];
-    for (int threads : {1, 2}) {
-      const int saved = num_threads();
-      set_num_threads(threads);
-      std::vector<float> y(ny), gx(nx, 0.5f);
-      REQUIRE(winograd_fwd_bf16(s, x.data(), w.data(), b.data(), y.data()));
-      REQUIRE(winograd_bwd_data_bf16(s, gy.data(), w.data(), gx.data()));
-      set_num_threads(saved);
-      out[threads - 1] = y;
-      out[threads - 1].insert(out[threads - 1].end(), gx.begin(), gx.end());
-    }
-    CHECK(out[0] == out[1]);
+    auto fwd = [&](float* y) { return winograd_fwd_bf16(s, x.data(), w.data(), b.data(), y); };
+    auto bwd = [&](float* gx) { return winograd_bwd_data_bf16(s, gy.data(), w.data(), gx); };
+    const std::vector<float> out = winograd_outputs_on(1, ny, nx, fwd, bwd);
+    CHECK(out == winograd_outputs_on(2, ny, nx, fwd, bwd));
     if (!winograd_bf16_takes(s)) continue;
-    std::vector<float> y(ny), gx(nx, 0.5f);  // conv3d_* with Precision::bf16 ran this kernel
-    conv3d_fwd(s, x.data(), w.data(), b.data(), y.data(), Precision::bf16);
-    conv3d_bwd_data(s, gy.data(), w.data(), gx.data(), Precision::bf16);
-    y.insert(y.end(), gx.begin(), gx.end());
-    CHECK(y == out[0]);
+    auto dispatched_fwd = [&](float* y) { return conv3d_fwd(s, x.data(), w.data(), b.data(), y, Precision::bf16), true; };
+    auto dispatched_bwd = [&](float* gx) { return conv3d_bwd_data(s, gy.data(), w.data(), gx, Precision::bf16), true; };
+    CHECK(winograd_outputs_on(2, ny, nx, dispatched_fwd, dispatched_bwd) == out);  // conv3d_* ran this kernel
   }
 }

@@ -3,6 +3,7 @@
 #pragma once
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -74,6 +75,25 @@ inline WinogradOperands winograd_operands(const WinogradCase& c, Rng& rng) {
   conv3d_bwd_data_ref<double>(s, gyd.data(), wd.data(), o.gx_ref.data());
   conv3d_bwd_data_ref<double>(s, gyd.data(), wd.data(), o.gx_new.data());
   return o;
+}
+
+// The shapes of the thread-count tests: several tile blocks, odd extents, one block of channels.
+inline std::vector<Conv3dShape> winograd_thread_shapes() {
+  return {Conv3dShape{2, 24, 40, 6, 8, 10, 3, 1, 1}, Conv3dShape{3, 64, 64, 8, 8, 8, 3, 1, 1},
+          Conv3dShape{1, 16, 16, 5, 7, 9, 3, 1, 1}};
+}
+
+// y (ny) then gx (nx, 0.5 before) concatenated, from fwd(y) and bwd_data(gx) run on `threads` threads.
+inline std::vector<float> winograd_outputs_on(int threads, size_t ny, size_t nx, const std::function<bool(float*)>& fwd,
+                                              const std::function<bool(float*)>& bwd_data) {
+  const int saved = num_threads();
+  set_num_threads(threads);
+  std::vector<float> y(ny), gx(nx, 0.5f);
+  const bool ran = fwd(y.data()) && bwd_data(gx.data());
+  set_num_threads(saved);
+  REQUIRE(ran);
+  y.insert(y.end(), gx.begin(), gx.end());
+  return y;
 }
 
 }  // namespace genudc::testing
