@@ -10,7 +10,8 @@
 // sqrt(27 Cin) (the worst case, 27 Cin, would let a wrong pairing of channels pass): with |V| <= 8
 // max|x| and |U| <= 27/8 max|w| (the transforms' row sums) the error is kTolFactor u sqrt(27 Cin)
 // max|x| max|w|, the constant measured: the worst error / (u sqrt(27 Cin) max|x| max|w|) over this
-// sweep is 1.54 (1.96 with an earlier draw), and a wrong pairing or tap would be off by about |y| itself: 85 units rms here.
+// sweep is 1.54 (1.96 with an earlier draw), and a wrong pairing or tap would be off by about |y|
+// itself: 85 units rms here.
 #include <catch2/catch.hpp>
 
 #include <algorithm>
