@@ -27,6 +27,7 @@ struct BenchRoundTripOptions {
   std::string json;
   int resolution = 64, points = 50000, repeats = 5;
   double thin_shell = 0, thick_shell = 0, qef_cutoff = kFitQefCutoff;
+  int optimize = 0;  // FitOptions::optimize_rounds
   uint64_t seed = 1;
   bool orient = false, shape_diagonal = false;
 };
@@ -52,10 +53,12 @@ void run_bench_roundtrip(BenchRoundTripOptions o) {
   fo.thin_shell_cells = o.thin_shell;
   fo.thick_shell_cells = o.thick_shell;
   fo.qef_cutoff = o.qef_cutoff;
+  fo.optimize_rounds = o.optimize;
   std::printf("round trip at %d^3, %d samples each way, seed %d%s%s; CD-L1 in cells (longest side / X), "
-              "F at 0.5 / 1 cell (1 / transform scale), fit = median thread CPU ms of %d warm fits, thin / thick shells %g / %g cells, QEF cut-off %g\n\n",
+              "F at 0.5 / 1 cell (1 / transform scale), fit = median thread CPU ms of %d warm fits, thin / thick shells %g / %g cells, QEF cut-off %g, V optimisation rounds %d\n\n",
               o.resolution, o.points, int(o.seed), o.orient ? ", --orient" : "",
-              o.shape_diagonal ? ", --shape-diagonal" : "", o.repeats, o.thin_shell, o.thick_shell, o.qef_cutoff);
+              o.shape_diagonal ? ", --shape-diagonal" : "", o.repeats, o.thin_shell, o.thick_shell, o.qef_cutoff,
+              o.optimize);
   // With thin/thick shells on, the exact fit is timed too, alternating with it (a ratio on a loaded machine).
   const bool shells = o.thin_shell > 0 || o.thick_shell > 0;
   std::printf("| mesh | faces | NC | F@0.5 | F@1 | CD-L1 | ECD | EF1 | comp. | bnd. edges | n.m. edges | n.m. verts | fit ms |%s\n",
@@ -124,7 +127,7 @@ void run_bench_roundtrip(BenchRoundTripOptions o) {
   if (!o.json.empty()) {
     nlohmann::json j = {{"resolution", o.resolution}, {"points", o.points}, {"seed", o.seed},
                         {"orient", o.orient},         {"shape_diagonal", o.shape_diagonal}, {"thin_shell_cells", o.thin_shell},
-                        {"thick_shell_cells", o.thick_shell},    {"qef_cutoff", o.qef_cutoff},
+                        {"thick_shell_cells", o.thick_shell},    {"qef_cutoff", o.qef_cutoff}, {"optimize_rounds", o.optimize},
                         {"meshes", rows},             {"summary", summary}};
     write_file_atomic(o.json, json_text(j, 2) + "\n");
   }
@@ -143,6 +146,7 @@ CommandRegistrar reg("bench", "roundtrip",
                        cmd.add_flag("--shape-diagonal", o->shape_diagonal, "Split quads along the shorter diagonal");
                        add_shell_options(cmd, o->thin_shell, o->thick_shell);
                        add_qef_cutoff_option(cmd, o->qef_cutoff);
+                       add_optimize_v_option(cmd, o->optimize);
                        cmd.add_option("--json", o->json, "Write the table to this JSON file");
                        add_threads_option(cmd);
                        cmd.callback([o] { run_bench_roundtrip(*o); });

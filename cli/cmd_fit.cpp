@@ -17,6 +17,7 @@ struct FitCommandOptions {
   int resolution = 64;
   bool quiet = false;
   double thin_shell = 0, thick_shell = 0, qef_cutoff = kFitQefCutoff;
+  int optimize = 0;  // FitOptions::optimize_rounds
 };
 
 void run_fit(const FitCommandOptions& o) {
@@ -30,6 +31,7 @@ void run_fit(const FitCommandOptions& o) {
   fo.thin_shell_cells = o.thin_shell;
   fo.thick_shell_cells = o.thick_shell;
   fo.qef_cutoff = o.qef_cutoff;
+  fo.optimize_rounds = o.optimize;
   dist::agree([&] { records = fit_batch(files, o.out_dir, o.resolution, !o.quiet, mine.first, mine.last, fo); });
   if (dist::size() > 1) {
     const std::vector<FitRecord> own(records.begin() + mine.first, records.begin() + mine.last);
@@ -58,6 +60,7 @@ CommandRegistrar reg("fit", "Fit meshes (files or folders) to .udc grids", [](CL
   cmd.add_flag("-q,--quiet", o->quiet, "No progress bar");
   add_shell_options(cmd, o->thin_shell, o->thick_shell);
   add_qef_cutoff_option(cmd, o->qef_cutoff);
+  add_optimize_v_option(cmd, o->optimize);
   add_threads_option(cmd);
   cmd.callback([o] { run_fit(*o); });
 });

@@ -18,6 +18,7 @@ struct RoundTripOptions {
   std::string mesh, json;
   int resolution = 64, points = 100000;
   double thin_shell = 0, thick_shell = 0, qef_cutoff = kFitQefCutoff;
+  int optimize = 0;  // FitOptions::optimize_rounds
   uint64_t seed = 1;
   bool orient = false, shape_diagonal = false;
 };
@@ -42,6 +43,7 @@ void run_roundtrip(const RoundTripOptions& o) {
   fo.thin_shell_cells = o.thin_shell;
   fo.thick_shell_cells = o.thick_shell;
   fo.qef_cutoff = o.qef_cutoff;
+  fo.optimize_rounds = o.optimize;
   const RoundTripResult r = roundtrip(mesh, o.resolution, o.points, o.seed, eo, fo);
   std::printf("%s  X=%d  faces %lld -> %lld  flagged %lld\n", o.mesh.c_str(), r.X, (long long)r.faces_in,
               (long long)r.faces_out, (long long)r.flagged_edges);
@@ -70,7 +72,7 @@ void run_roundtrip(const RoundTripOptions& o) {
                         {"resolution", r.X},
                         {"thin_shell_cells", o.thin_shell},
                         {"thick_shell_cells", o.thick_shell},
-                        {"qef_cutoff", o.qef_cutoff},
+                        {"qef_cutoff", o.qef_cutoff}, {"optimize_rounds", o.optimize},
                         {"points", o.points},
                         {"faces_in", r.faces_in},
                         {"faces_out", r.faces_out},
@@ -122,6 +124,7 @@ CommandRegistrar reg("roundtrip", "Fit a mesh, extract it again and measure the 
                        cmd.add_flag("--shape-diagonal", o->shape_diagonal, "Split quads along the shorter diagonal");
                        add_shell_options(cmd, o->thin_shell, o->thick_shell);
                        add_qef_cutoff_option(cmd, o->qef_cutoff);
+                       add_optimize_v_option(cmd, o->optimize);
                        cmd.add_option("--json", o->json, "Write the figures to this JSON file");
                        add_threads_option(cmd);
                        cmd.callback([o] { run_roundtrip(*o); });

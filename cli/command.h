@@ -53,6 +53,9 @@ void add_shell_options(CLI::App& cmd, double& thin, double& thick);
 // Adds --qef-cutoff FRACTION into `cutoff` (udc/fit.h FitOptions::qef_cutoff).
 void add_qef_cutoff_option(CLI::App& cmd, double& cutoff);
 
+// Adds --optimize-v ROUNDS into `rounds` (udc/fit.h FitOptions::optimize_rounds; 0 = off).
+void add_optimize_v_option(CLI::App& cmd, int& rounds);
+
 // Adds --precision fp32|bf16 (tensor/precision.h) into `p`; `what` says what the default is.
 void add_precision_option(CLI::App& cmd, std::optional<Precision>& p, const std::string& what);
 

@@ -51,6 +51,13 @@ void add_qef_cutoff_option(CLI::App& cmd, double& cutoff) {
       ->check(CLI::Range(1e-4, 0.5));
 }
 
+void add_optimize_v_option(CLI::App& cmd, int& rounds) {
+  cmd.add_option("--optimize-v", rounds,
+                 "After the QEF, ROUNDS rounds of moving the vertices against the input mesh to raise normal "
+                 "consistency (F unchanged; seconds per mesh; 10 is the tested setting; 0 = off; docs/udc.md)")
+      ->check(CLI::Range(0, 1000));
+}
+
 void add_precision_option(CLI::App& cmd, std::optional<Precision>& p, const std::string& what) {
   cmd.add_option_function<std::string>(
          "--precision", [&p](const std::string& name) { p = parse_precision(name); },

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "optimize_v.h"
 #include "tensor/fileio.h"
 #include "thin_shell.h"
 
@@ -386,6 +387,8 @@ void fit_udc_into(const TriMesh& mesh, int X, const UdcTransform& transform, Udc
     throw std::invalid_argument("fit: resolution " + std::to_string(X) + " outside [2, 512]");
   if (!(options.qef_cutoff > 0 && options.qef_cutoff < 1))
     throw std::invalid_argument("fit: QEF cut-off " + std::to_string(options.qef_cutoff) + " outside (0, 1)");
+  if (options.optimize_rounds < 0)
+    throw std::invalid_argument("fit: vertex optimisation rounds " + std::to_string(options.optimize_rounds) + " < 0");
   grid.X = X;
   const size_t nc = grid.cells();
   grid.F.assign(3 * nc, 0);
@@ -448,6 +451,11 @@ void fit_udc_into(const TriMesh& mesh, int X, const UdcTransform& transform, Udc
     stats->used_cubes = used_cubes;
   }
   scratch.end();
+  if (options.optimize_rounds > 0) {
+    VertexOptimizeOptions vo;
+    vo.rounds = options.optimize_rounds;
+    optimize_vertices(mesh, grid, vo);
+  }
 }
 
 }  // namespace genudc

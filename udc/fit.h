@@ -43,6 +43,9 @@ struct FitOptions {
   // theta the small eigenvalue is tan^2(theta / 2) of the large one: 0.05 drops creases below 25
   // degrees, 0.01 below 11. In (0, 1); changes V only, never F.
   double qef_cutoff = kFitQefCutoff;
+  // After the QEF: this many rounds of vertex optimisation against the input (udc/optimize_v.h, the other
+  // settings at their defaults); 0 = off. Changes V only, never F; costs seconds per mesh, not ms.
+  int optimize_rounds = 0;
 };
 
 struct FitStats {

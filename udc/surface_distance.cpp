@@ -10,6 +10,49 @@ namespace genudc {
 
 namespace {
 
+Vec3d sub(const Vec3d& a, const Vec3d& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
+double dot(const Vec3d& a, const Vec3d& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+
+}  // namespace
+
+// Closest point by Voronoi regions (Ericson, Real-Time Collision Detection 5.1.5).
+std::array<double, 3> closest_point_barycentric(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c) {
+  const Vec3d ab = sub(b, a), ac = sub(c, a), ap = sub(p, a);
+  const double d1 = dot(ab, ap), d2 = dot(ac, ap);
+  if (d1 <= 0 && d2 <= 0) return {1, 0, 0};
+  const Vec3d bp = sub(p, b);
+  const double d3 = dot(ab, bp), d4 = dot(ac, bp);
+  if (d3 >= 0 && d4 <= d3) return {0, 1, 0};
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) {
+    const double v = d1 / (d1 - d3);
+    return {1 - v, v, 0};
+  }
+  const Vec3d cp = sub(p, c);
+  const double d5 = dot(ab, cp), d6 = dot(ac, cp);
+  if (d6 >= 0 && d5 <= d6) return {0, 0, 1};
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) {
+    const double w = d2 / (d2 - d6);
+    return {1 - w, 0, w};
+  }
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
+    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+    return {0, 1 - w, w};
+  }
+  const double den = va + vb + vc;
+  if (!(std::fabs(den) > 0)) {  // degenerate triangle: the nearest corner
+    const double da = dot(ap, ap), db = dot(bp, bp), dc = dot(cp, cp);
+    if (da <= db && da <= dc) return {1, 0, 0};
+    return db <= dc ? std::array<double, 3>{0, 1, 0} : std::array<double, 3>{0, 0, 1};
+  }
+  const double v = vb / den, w = vc / den;
+  return {1 - v - w, v, w};
+}
+
+namespace {
+
 struct Box {
   Vec3d lo{INFINITY, INFINITY, INFINITY}, hi{-INFINITY, -INFINITY, -INFINITY};
   void grow(const Vec3d& p) {
@@ -32,45 +75,15 @@ struct Box {
   }
 };
 
-Vec3d sub(const Vec3d& a, const Vec3d& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
-double dot(const Vec3d& a, const Vec3d& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-
-// Squared distance from p to triangle (a, b, c): closest point by Voronoi regions (Ericson, RTCD 5.1.5).
+// Squared distance from p to triangle (a, b, c) (closest_point_barycentric).
 double point_triangle_dist2(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c) {
-  const Vec3d ab = sub(b, a), ac = sub(c, a), ap = sub(p, a);
-  const double d1 = dot(ab, ap), d2 = dot(ac, ap);
-  auto d2_to = [&](const Vec3d& q) {
-    const Vec3d d = sub(p, q);
-    return dot(d, d);
-  };
-  if (d1 <= 0 && d2 <= 0) return d2_to(a);
-  const Vec3d bp = sub(p, b);
-  const double d3 = dot(ab, bp), d4 = dot(ac, bp);
-  if (d3 >= 0 && d4 <= d3) return d2_to(b);
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) {
-    const double v = d1 / (d1 - d3);
-    return d2_to({a[0] + v * ab[0], a[1] + v * ab[1], a[2] + v * ab[2]});
+  const std::array<double, 3> w = closest_point_barycentric(p, a, b, c);
+  double d2 = 0;
+  for (int k = 0; k < 3; ++k) {
+    const double d = p[k] - (w[0] * a[k] + w[1] * b[k] + w[2] * c[k]);
+    d2 += d * d;
   }
-  const Vec3d cp = sub(p, c);
-  const double d5 = dot(ab, cp), d6 = dot(ac, cp);
-  if (d6 >= 0 && d5 <= d6) return d2_to(c);
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) {
-    const double w = d2 / (d2 - d6);
-    return d2_to({a[0] + w * ac[0], a[1] + w * ac[1], a[2] + w * ac[2]});
-  }
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
-    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-    return d2_to({b[0] + w * (c[0] - b[0]), b[1] + w * (c[1] - b[1]), b[2] + w * (c[2] - b[2])});
-  }
-  const double den = va + vb + vc;
-  if (!(std::fabs(den) > 0)) {  // degenerate triangle: nearest of its edges' endpoints
-    return std::min({d2_to(a), d2_to(b), d2_to(c)});
-  }
-  const double v = vb / den, w = vc / den;
-  return d2_to({a[0] + ab[0] * v + ac[0] * w, a[1] + ab[1] * v + ac[1] * w, a[2] + ab[2] * v + ac[2] * w});
+  return d2;
 }
 
 }  // namespace

@@ -2,6 +2,7 @@
 // round-trip Chamfer distance built on them: points sampled on one mesh, distances to the other
 // mesh's surface (not to its samples), both directions.
 #pragma once
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <vector>
@@ -10,6 +11,10 @@
 #include "surface_sample.h"
 
 namespace genudc {
+
+// Barycentric weights (of a, b, c; non-negative, summing to 1) of the point of triangle (a, b, c)
+// closest to p. A degenerate triangle gives its corner nearest to p.
+std::array<double, 3> closest_point_barycentric(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c);
 
 // Closest-point queries against a fixed triangle mesh. Build O(F log F), query ~O(log F).
 class SurfaceDistance {
