@@ -13,42 +13,54 @@ namespace {
 Vec3d sub(const Vec3d& a, const Vec3d& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
 double dot(const Vec3d& a, const Vec3d& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
 
-}  // namespace
-
-// Closest point by Voronoi regions (Ericson, Real-Time Collision Detection 5.1.5).
-std::array<double, 3> closest_point_barycentric(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c) {
+// The point of triangle (a, b, c) closest to p, by Voronoi regions (Ericson, Real-Time Collision
+// Detection 5.1.5); its barycentric weights into w.
+Vec3d closest_point(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c, std::array<double, 3>& w) {
   const Vec3d ab = sub(b, a), ac = sub(c, a), ap = sub(p, a);
   const double d1 = dot(ab, ap), d2 = dot(ac, ap);
-  if (d1 <= 0 && d2 <= 0) return {1, 0, 0};
+  if (d1 <= 0 && d2 <= 0) return w = {1, 0, 0}, a;
   const Vec3d bp = sub(p, b);
   const double d3 = dot(ab, bp), d4 = dot(ac, bp);
-  if (d3 >= 0 && d4 <= d3) return {0, 1, 0};
+  if (d3 >= 0 && d4 <= d3) return w = {0, 1, 0}, b;
   const double vc = d1 * d4 - d3 * d2;
   if (vc <= 0 && d1 >= 0 && d3 <= 0) {
     const double v = d1 / (d1 - d3);
-    return {1 - v, v, 0};
+    w = {1 - v, v, 0};
+    return {a[0] + v * ab[0], a[1] + v * ab[1], a[2] + v * ab[2]};
   }
   const Vec3d cp = sub(p, c);
   const double d5 = dot(ab, cp), d6 = dot(ac, cp);
-  if (d6 >= 0 && d5 <= d6) return {0, 0, 1};
+  if (d6 >= 0 && d5 <= d6) return w = {0, 0, 1}, c;
   const double vb = d5 * d2 - d1 * d6;
   if (vb <= 0 && d2 >= 0 && d6 <= 0) {
-    const double w = d2 / (d2 - d6);
-    return {1 - w, 0, w};
+    const double t = d2 / (d2 - d6);
+    w = {1 - t, 0, t};
+    return {a[0] + t * ac[0], a[1] + t * ac[1], a[2] + t * ac[2]};
   }
   const double va = d3 * d6 - d5 * d4;
   if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
-    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-    return {0, 1 - w, w};
+    const double t = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+    w = {0, 1 - t, t};
+    return {b[0] + t * (c[0] - b[0]), b[1] + t * (c[1] - b[1]), b[2] + t * (c[2] - b[2])};
   }
   const double den = va + vb + vc;
   if (!(std::fabs(den) > 0)) {  // degenerate triangle: the nearest corner
     const double da = dot(ap, ap), db = dot(bp, bp), dc = dot(cp, cp);
-    if (da <= db && da <= dc) return {1, 0, 0};
-    return db <= dc ? std::array<double, 3>{0, 1, 0} : std::array<double, 3>{0, 0, 1};
+    if (da <= db && da <= dc) return w = {1, 0, 0}, a;
+    if (db <= dc) return w = {0, 1, 0}, b;
+    return w = {0, 0, 1}, c;
   }
-  const double v = vb / den, w = vc / den;
-  return {1 - v - w, v, w};
+  const double v = vb / den, t = vc / den;
+  w = {1 - v - t, v, t};
+  return {a[0] + ab[0] * v + ac[0] * t, a[1] + ab[1] * v + ac[1] * t, a[2] + ab[2] * v + ac[2] * t};
+}
+
+}  // namespace
+
+std::array<double, 3> closest_point_barycentric(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c) {
+  std::array<double, 3> w;
+  closest_point(p, a, b, c, w);
+  return w;
 }
 
 namespace {
@@ -75,15 +87,11 @@ struct Box {
   }
 };
 
-// Squared distance from p to triangle (a, b, c) (closest_point_barycentric).
+// Squared distance from p to triangle (a, b, c).
 double point_triangle_dist2(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c) {
-  const std::array<double, 3> w = closest_point_barycentric(p, a, b, c);
-  double d2 = 0;
-  for (int k = 0; k < 3; ++k) {
-    const double d = p[k] - (w[0] * a[k] + w[1] * b[k] + w[2] * c[k]);
-    d2 += d * d;
-  }
-  return d2;
+  std::array<double, 3> w;
+  const Vec3d d = sub(p, closest_point(p, a, b, c, w));
+  return dot(d, d);
 }
 
 }  // namespace
