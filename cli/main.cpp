@@ -54,7 +54,7 @@ void add_qef_cutoff_option(CLI::App& cmd, double& cutoff) {
 void add_optimize_v_option(CLI::App& cmd, int& rounds) {
   cmd.add_option("--optimize-v", rounds,
                  "After the QEF, ROUNDS rounds of moving the vertices against the input mesh to raise normal "
-                 "consistency (F unchanged; seconds per mesh; 10 is the tested setting; 0 = off; docs/udc.md)")
+                 "consistency (F unchanged; ~0.5 s per mesh at 64^3 with 10, the tested setting; 0 = off; docs/udc.md)")
       ->check(CLI::Range(0, 1000));
 }
 

@@ -44,7 +44,8 @@ struct FitOptions {
   // degrees, 0.01 below 11. In (0, 1); changes V only, never F.
   double qef_cutoff = kFitQefCutoff;
   // After the QEF: this many rounds of vertex optimisation against the input (udc/optimize_v.h, the other
-  // settings at their defaults); 0 = off. Changes V only, never F; costs seconds per mesh, not ms.
+  // settings at their defaults); 0 = off. Changes V only, never F; costs ~0.5 s per mesh at 64³ with
+  // 10 rounds (~200x the fit).
   int optimize_rounds = 0;
 };
 

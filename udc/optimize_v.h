@@ -11,9 +11,11 @@
 // face h). Each round recomputes the correspondences (closest points, ICP-like) and takes Adam steps
 // on the vertex positions with them fixed; every vertex is clamped into [kFitInset, 1 - kFitInset]^3 of
 // its cube after each step, so the one-to-one property and F are untouched. The loss is measured
-// before every round and after the last; the V of the lowest one is kept (never worse than the fit's
-// V by this loss). Deterministic for a seed (the closest-point queries run in parallel, each writing
-// its own slot). Cost ~ rounds x 2 samples closest-point queries: seconds per mesh at 64^3, not ms.
+// before every round and after the last (each time on that round's output samples); the V of the
+// lowest one is kept (never worse than the fit's V by this loss; the round trip's NC or Chamfer on one
+// mesh can still fall, docs/udc.md). Deterministic for a seed (the closest-point queries run in parallel, each writing
+// its own slot). Cost ~ rounds x 2 samples closest-point queries: ~0.5 s per mesh at 64^3 with 10
+// rounds, ~200x the fit.
 #pragma once
 #include <cstdint>
 
