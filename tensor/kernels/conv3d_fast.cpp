@@ -264,6 +264,10 @@ void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, f
     if (gb) add_bias_grad(s, gy, gb);  // fp32: a sum, no products
     return;
   }
+  if (prec == Precision::bf16 && winograd_wgrad_bf16_preferred(s) && winograd_wgrad_bf16(s, x, gy, gw)) {
+    if (gb) add_bias_grad(s, gy, gb);  // winograd_wgrad.cpp: the measured rule; gb fp32 (a sum)
+    return;
+  }
   if (prec == Precision::bf16 && conv3d_bwd_weights_bf16(s, x, gy, gw, gb)) return;
   if (!conv3d_bwd_weights_simd(best_isa(), s, x, gy, gw, gb)) conv3d_bwd_weights_ref<float>(s, x, gy, gw, gb);
 }

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 
+#include "bf16.h"
 #include "conv3d_pack.h"
 
 namespace genudc::conv3d_detail {
@@ -68,7 +69,10 @@ bool winograd_wgrad_preferred(const Conv3dShape& s) {
   return winograd_wgrad_accepts(s) && int64_t(s.Cin) * s.Cout <= kMaxChannelPairs;
 }
 
-void winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up) {
+bool winograd_wgrad_bf16_preferred(const Conv3dShape& s) { return winograd_wgrad_preferred(s); }
+
+namespace {
+void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up, bool bf16) {
   WinoWgradPlan p;
   Workspace x_ws(0), gy_ws(0);
   const BlockedGrid xg = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, 16, 1, x_ws, up);
@@ -79,10 +83,11 @@ void winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float
   const int CW = p.CB * 16, OW = p.OB * 16, threads = omp_get_max_threads();
   const int64_t part = int64_t(kWinoP) * OW * CW;
   p.chunks = chunk_count((p.ntiles() + p.T - 1) / p.T, part);
-  p.xq = int64_t(p.T) * CW + 16, p.gq = int64_t(p.T) * OW + 16;
+  const int64_t K = bf16 ? (p.T + 1) / 2 : p.T;  // items per position: pairs of tiles in bf16
+  p.xq = K * CW + 16, p.gq = K * OW + 16;
   Workspace part_ws(part * p.chunks), xt_ws(kWinoP * p.xq * threads), gt_ws(kWinoP * p.gq * threads);
   p.part = part_ws.data, p.xt = xt_ws.data, p.gt = gt_ws.data;
-  winograd_wgrad_parts_avx512(p);
+  bf16 ? winograd_wgrad_parts_avx512bf16(p) : winograd_wgrad_parts_avx512(p);
   // gw[o][c] += G^T (sum over chunks, in chunk order, of dW~[.][o][c])
   const profiler::Region region("conv3d.winograd_wgrad_sum");
 #pragma omp parallel for schedule(static) firstprivate(region)
@@ -102,6 +107,18 @@ void winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float
         for (int k = 0; k < 27; ++k) gw[(int64_t(o) * s.Cin + c) * 27 + k] += g[k * 16 + c - c0];
     }
   }
+}
+
+}  // namespace
+
+void winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up) {
+  run_winograd_wgrad(s, x, gy, gw, up, false);
+}
+
+bool winograd_wgrad_bf16(const Conv3dShape& s, const float* x, const float* gy, float* gw) {
+  if (!has_avx512_bf16() || !winograd_wgrad_accepts(s)) return false;
+  run_winograd_wgrad(s, x, gy, gw, 1, true);
+  return true;
 }
 
 }  // namespace genudc::conv3d_detail

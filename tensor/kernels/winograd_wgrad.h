@@ -1,11 +1,14 @@
-// Winograd F(2x2x2, 3x3x3) backward-weights of a k3 s1 p1 conv3d (fp32, AVX-512), internal to the conv3d
-// dispatcher (conv3d_fast.cpp). docs/kernels.md "Session 9: Winograd backward-weights".
+// Winograd F(2x2x2, 3x3x3) backward-weights of a k3 s1 p1 conv3d (fp32 on AVX-512, bf16 on AVX512-BF16),
+// internal to the conv3d dispatcher (conv3d_fast.cpp). docs/kernels.md "Session 9: Winograd
+// backward-weights" and "Session 10: bf16 Winograd backward-weights".
 //
 // 1-D, per output tile of 2 (inputs d: 4, taps g: 3): y = A^T [(G g) .* (B^T d)], so
 //   dL/dg = G^T [(A dy) .* (B^T d)];  in 3-D per transform position p (4 x 4 x 4 = 64) a sum over tiles
 //   dW~[p][o][c] = sum_tiles dY~[p][tile][o] * X~[p][tile][c]   (one GEMM per p, its K the tiles)
 //   gw[o][c][k] += (G^T (x) G^T (x) G^T) dW~[.][o][c]            (64 -> 27 per channel pair)
-// 64 products per tile and channel pair instead of 8 * 27 = 216 (3.375x fewer).
+// 64 products per tile and channel pair instead of 8 * 27 = 216 (3.375x fewer). In bf16 the transforms
+// stay fp32 and are rounded to bf16 as they are stored, in pairs of consecutive tiles (the GEMMs' K),
+// and the GEMMs accumulate in fp32 (vdpbf16ps); dW~ and G^T are fp32.
 #pragma once
 #include <cstdint>
 
@@ -26,9 +29,10 @@ struct WinoWgradPlan {
   int TD = 0, TH = 0, TW = 0;  // tiles per axis: ceil(extent / 2)
   int T = 0, chunks = 0;       // tiles per block, chunks of blocks
   float* part = nullptr;       // (chunks, 64, OB * 16, CB * 16): per-chunk dW~, overwritten
-  // Per thread, X~ and dY~ of one block: (64, T, CB * 16) and (64, T, OB * 16) with the positions q
-  // xq / gq floats apart, a cache line more than T rows: a power-of-two q-stride put a tile's 64
-  // stores in one L1 set (the transforms took 2x the GEMMs' time at 64 -> 64 16^3).
+  // Per thread, X~ and dY~ of one block: (64, K, CB * 16) and (64, K, OB * 16) items (fp32: K = T;
+  // bf16: K = T / 2 pairs of tiles, 4 bytes each too) with the positions q xq / gq items apart, a cache
+  // line more than K rows: a power-of-two q-stride put a tile's 64 stores in one L1 set (the
+  // transforms took 2x the GEMMs' time at 64 -> 64 16^3).
   float* xt = nullptr;
   float* gt = nullptr;
   int64_t xq = 0, gq = 0;
@@ -36,17 +40,25 @@ struct WinoWgradPlan {
 };
 
 // Fills p.part: each chunk's dW~, zeroed then summed over its blocks in order (threads take whole chunks).
+// fp32 items; bf16 pairs (winograd_wgrad_avx512bf16.cpp, only where has_avx512_bf16()).
 void winograd_wgrad_parts_avx512(const WinoWgradPlan& p);
+void winograd_wgrad_parts_avx512bf16(const WinoWgradPlan& p);
 
 // The shapes the kernel takes: k3 s1 p1 with at least 16 input and output channels.
 bool winograd_wgrad_accepts(const Conv3dShape& s);
 // Where the dispatcher runs it (measured faster than the direct backward-weights; conv3d_fast.cpp
 // asks this on AVX-512 CPUs only).
 bool winograd_wgrad_preferred(const Conv3dShape& s);
+// Where the bf16 dispatcher runs it (measured faster than both the direct bf16 backward-weights and the
+// fp32 Winograd; conv3d_fast.cpp asks this where has_avx512_bf16()).
+bool winograd_wgrad_bf16_preferred(const Conv3dShape& s);
 // gw (Cout, Cin, 3, 3, 3) += the weight gradient of s from x (N, Cin, D, H, W) and gy (N, Cout, D, H, W);
 // up = 2: x is (N, Cin, D / 2, H / 2, W / 2), read as its nearest 2x upsampling (pack_grid). The bias
 // gradient is the caller's. The chunks depend on the shape only: the same bits on any thread count.
 // Requires AVX-512 and winograd_wgrad_accepts(s).
 void winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up = 1);
+// The same in bf16 (X~ and dY~ rounded); false, touching nothing, unless has_avx512_bf16() and
+// winograd_wgrad_accepts(s).
+bool winograd_wgrad_bf16(const Conv3dShape& s, const float* x, const float* gy, float* gw);
 
 }  // namespace genudc::conv3d_detail

@@ -1,193 +1,23 @@
-// Winograd F(2x2x2, 3x3x3) backward-weights, the AVX-512 part (winograd_wgrad.h): the tile transforms of
-// x (B^T per axis) and gy (A per axis), 16 channels per vector from the blocked grids, and the 64
-// per-position GEMMs dW~[p] += dY~[p]^T X~[p] over each block of tiles.
-#include <immintrin.h>
-#include <omp.h>
-
-#include <algorithm>
-#include <cstring>
-
-#include "winograd_wgrad.h"
+// Winograd F(2x2x2, 3x3x3) backward-weights, the fp32 AVX-512 part (winograd_wgrad.h): the driver of
+// winograd_wgrad_simd.h on fp32 items, one FMA per tile and 16 channel pairs.
+#include "winograd_wgrad_simd.h"
 
 namespace genudc::conv3d_detail {
 
 namespace {
 
-// B^T d (Lavin & Gray F(2, 3)): rows (1, 0, -1, 0), (0, 1, 1, 0), (0, -1, 1, 0), (0, 1, 0, -1).
-inline void input_transform(__m512& d0, __m512& d1, __m512& d2, __m512& d3) {
-  const __m512 t0 = _mm512_sub_ps(d0, d2), t1 = _mm512_add_ps(d1, d2);
-  const __m512 t2 = _mm512_sub_ps(d2, d1), t3 = _mm512_sub_ps(d1, d3);
-  d0 = t0, d1 = t1, d2 = t2, d3 = t3;
-}
-
-// A dy, A = (A^T)^T with A^T rows (1, 1, 1, 0), (0, 1, -1, -1): (dy0, dy0 + dy1, dy0 - dy1, -dy1).
-inline void output_grad_transform(__m512 e0, __m512 e1, __m512* o) {
-  o[0] = e0, o[1] = _mm512_add_ps(e0, e1), o[2] = _mm512_sub_ps(e0, e1);
-  o[3] = _mm512_sub_ps(_mm512_setzero_ps(), e1);
-}
-
-// Where a tile's cells start and how many of them lie inside the grid, per axis.
-struct TileAt {
-  int64_t x_off, gy_off;  // the first cell, in floats from one channel block's start
-  int nz, ny, nx;          // x cells inside the padded grid (4, or 3 at the end of an odd extent)
-  int mz, my, mx;          // gy cells inside (2, or 1 at the end of an odd extent)
+struct Fp32Ops {
+  using Item = float;
+  using V = __m512;
+  static constexpr int kTiles = 1;
+  static void put(float* dst, __m512 v, int) { _mm512_store_ps(dst, v); }
+  static V load(const float* p) { return _mm512_loadu_ps(p); }
+  static V bcast(const float* p) { return _mm512_set1_ps(*p); }
+  static __m512 madd(V g, V x, __m512 acc) { return _mm512_fmadd_ps(g, x, acc); }
 };
-
-TileAt tile_at(const WinoWgradPlan& p, int64_t t, int* n) {
-  const int tw = int(t % p.TW), th = int(t / p.TW % p.TH), td = int(t / p.TW / p.TH % p.TD);
-  *n = int(t / (int64_t(p.TW) * p.TH * p.TD));
-  const int XY = p.H + 2, XX = p.W + 2;
-  TileAt a;
-  a.x_off = ((int64_t(2 * td) * XY + 2 * th) * XX + 2 * tw) * 16;  // padded cell 2t is input 2t - 1
-  a.gy_off = ((int64_t(2 * td) * p.H + 2 * th) * p.W + 2 * tw) * 16;
-  a.nz = std::min(4, p.D + 2 - 2 * td), a.ny = std::min(4, p.H + 2 - 2 * th), a.nx = std::min(4, p.W + 2 - 2 * tw);
-  a.mz = std::min(2, p.D - 2 * td), a.my = std::min(2, p.H - 2 * th), a.mx = std::min(2, p.W - 2 * tw);
-  return a;
-}
-
-// The cells 4 tiles further along the row (8 and 9 cells on) of each of the rows z < nz, y < ny from
-// src: the grids are read once, from memory, the hardware prefetcher missing most of them (the first
-// load of each tile took half the transforms' time). Past the row end they fetch other cells, harmless.
-inline void prefetch_ahead(const float* src, int64_t sz, int64_t sy, int nz, int ny) {
-  for (int a = 0; a < nz; ++a)
-    for (int b = 0; b < ny; ++b) {
-      const char* r = reinterpret_cast<const char*>(src + a * sz + b * sy + 8 * 16);
-      _mm_prefetch(r, _MM_HINT_T0), _mm_prefetch(r + 64, _MM_HINT_T0);
-    }
-}
-
-// X~[q][row] (q = (a * 4 + b) * 4 + c) of one tile and one block of 16 channels: (B^T (x) B^T (x) B^T) of
-// its 4 x 4 x 4 cells, cells past the grid zero. dst: the tile's row at q = 0, q-stride qs. Plane by
-// plane (16 registers: the w and h passes), then the d pass from an L1 copy: the whole cube in one
-// array (64 vectors) went through the stack on every pass.
-void x_tile(const float* src, int64_t sz, int64_t sy, int nz, int ny, int nx, float* dst, int64_t qs) {
-  alignas(64) float plane[4][16][16];  // [a][b * 4 + c] after the w and h passes
-  const __m512 zero = _mm512_setzero_ps();
-  prefetch_ahead(src, sz, sy, 4, 4);
-  for (int a = 0; a < 4; ++a) {
-    __m512 v[4][4];
-    for (int b = 0; b < 4; ++b)
-      for (int c = 0; c < 4; ++c)
-        v[b][c] = (a < nz && b < ny && c < nx) ? _mm512_load_ps(src + a * sz + b * sy + c * 16) : zero;
-    for (int b = 0; b < 4; ++b) input_transform(v[b][0], v[b][1], v[b][2], v[b][3]);
-    for (int c = 0; c < 4; ++c) input_transform(v[0][c], v[1][c], v[2][c], v[3][c]);
-    for (int b = 0; b < 4; ++b)
-      for (int c = 0; c < 4; ++c) _mm512_store_ps(plane[a][b * 4 + c], v[b][c]);
-  }
-  for (int bc = 0; bc < 16; ++bc) {
-    __m512 d0 = _mm512_load_ps(plane[0][bc]), d1 = _mm512_load_ps(plane[1][bc]);
-    __m512 d2 = _mm512_load_ps(plane[2][bc]), d3 = _mm512_load_ps(plane[3][bc]);
-    input_transform(d0, d1, d2, d3);
-    _mm512_store_ps(dst + bc * qs, d0), _mm512_store_ps(dst + (16 + bc) * qs, d1);
-    _mm512_store_ps(dst + (32 + bc) * qs, d2), _mm512_store_ps(dst + (48 + bc) * qs, d3);
-  }
-}
-
-// dY~ of one tile and one block of 16 output channels: (A (x) A (x) A) of its 2 x 2 x 2 cells, cells
-// past the grid zero; one w-position c at a time (at most 20 live vectors).
-void gy_tile(const float* src, int64_t sz, int64_t sy, int mz, int my, int mx, float* dst, int64_t qs) {
-  const __m512 zero = _mm512_setzero_ps();
-  prefetch_ahead(src, sz, sy, 2, 2);
-  __m512 e[2][2][2];
-  for (int a = 0; a < 2; ++a)
-    for (int b = 0; b < 2; ++b)
-      for (int c = 0; c < 2; ++c)
-        e[a][b][c] = (a < mz && b < my && c < mx) ? _mm512_load_ps(src + a * sz + b * sy + c * 16) : zero;
-  __m512 u[2][2][4];
-  for (int a = 0; a < 2; ++a)
-    for (int b = 0; b < 2; ++b) output_grad_transform(e[a][b][0], e[a][b][1], u[a][b]);
-  for (int c = 0; c < 4; ++c) {
-    __m512 w[2][4], o[4];
-    for (int a = 0; a < 2; ++a) output_grad_transform(u[a][0][c], u[a][1][c], w[a]);
-    for (int b = 0; b < 4; ++b) {
-      output_grad_transform(w[0][b], w[1][b], o);
-      for (int a = 0; a < 4; ++a) _mm512_store_ps(dst + ((a * 4 + b) * 4 + c) * qs, o[a]);
-    }
-  }
-}
-
-// The transforms of tiles [t0, t0 + tb) into xt (64, T, CB * 16) and gt (64, T, OB * 16).
-void transform_block(const WinoWgradPlan& p, int64_t t0, int tb, float* xt, float* gt) {
-  const int CW = p.CB * 16, OW = p.OB * 16;
-  const int64_t xsy = int64_t(p.W + 2) * 16, xsz = xsy * (p.H + 2), xblock = xsz * (p.D + 2);
-  const int64_t gsy = int64_t(p.W) * 16, gsz = gsy * p.H, gblock = gsz * p.D;
-  for (int i = 0; i < tb; ++i) {
-    int n = 0;
-    const TileAt a = tile_at(p, t0 + i, &n);
-    for (int cb = 0; cb < p.CB; ++cb)
-      x_tile(p.x + (int64_t(n) * p.CB + cb) * xblock + a.x_off, xsz, xsy, a.nz, a.ny, a.nx,
-             xt + int64_t(i) * CW + cb * 16, p.xq);
-    for (int ob = 0; ob < p.OB; ++ob)
-      gy_tile(p.gy + (int64_t(n) * p.OB + ob) * gblock + a.gy_off, gsz, gsy, a.mz, a.my, a.mx,
-              gt + int64_t(i) * OW + ob * 16, p.gq);
-  }
-}
-
-// C[r][j * 16 ..] (8 rows of ldc, NV vectors) += sum over k < K of g[k * ldg + r] * x[k * ldx + j * 16 ..]:
-// 8 output channels x 16 NV input channels of one position's dW~, in registers over the block.
-template <int NV>
-void micro_kernel(int K, const float* g, int64_t ldg, const float* x, int64_t ldx, float* C, int64_t ldc) {
-  __m512 acc[8][NV];
-  for (int r = 0; r < 8; ++r)
-    for (int j = 0; j < NV; ++j) acc[r][j] = _mm512_loadu_ps(C + r * ldc + j * 16);
-  for (int k = 0; k < K; ++k) {
-    __m512 b[NV];
-    for (int j = 0; j < NV; ++j) b[j] = _mm512_loadu_ps(x + k * ldx + j * 16);
-    const float* gk = g + k * ldg;
-    for (int r = 0; r < 8; ++r) {
-      const __m512 a = _mm512_set1_ps(gk[r]);
-      for (int j = 0; j < NV; ++j) acc[r][j] = _mm512_fmadd_ps(a, b[j], acc[r][j]);
-    }
-  }
-  for (int r = 0; r < 8; ++r)
-    for (int j = 0; j < NV; ++j) _mm512_storeu_ps(C + r * ldc + j * 16, acc[r][j]);
-}
-
-// dW~[q] (OB * 16, CB * 16) += gt[q]^T (OB * 16, tb) xt[q] (tb, CB * 16) for every q.
-void block_gemms(const WinoWgradPlan& p, int tb, const float* xt, const float* gt, float* dw) {
-  const int CW = p.CB * 16, OW = p.OB * 16;
-  for (int q = 0; q < kWinoP; ++q) {
-    const float* xq = xt + q * p.xq;
-    const float* gq = gt + q * p.gq;
-    float* cq = dw + int64_t(q) * OW * CW;
-    // column panels of 3 vectors, the last two of 2 where 3 does not divide (a 1-vector panel has half
-    // the FMAs per load), 1 only at 16 input channels
-    for (int c0 = 0; c0 < CW;) {
-      const int left = (CW - c0) / 16, nv = left == 4 || left == 2 ? 2 : left == 1 ? 1 : 3;
-      for (int o0 = 0; o0 < OW; o0 += 8) {
-        const float* g = gq + o0;
-        float* c = cq + int64_t(o0) * CW + c0;
-        if (nv == 3)
-          micro_kernel<3>(tb, g, OW, xq + c0, CW, c, CW);
-        else if (nv == 2)
-          micro_kernel<2>(tb, g, OW, xq + c0, CW, c, CW);
-        else
-          micro_kernel<1>(tb, g, OW, xq + c0, CW, c, CW);
-      }
-      c0 += nv * 16;
-    }
-  }
-}
 
 }  // namespace
 
-void winograd_wgrad_parts_avx512(const WinoWgradPlan& p) {
-  const int64_t tiles = p.ntiles(), blocks = (tiles + p.T - 1) / p.T;
-  const int64_t part = int64_t(kWinoP) * p.OB * 16 * p.CB * 16;
-  const int64_t xt_floats = kWinoP * p.xq, gt_floats = kWinoP * p.gq;
-#pragma omp parallel for schedule(dynamic, 1)
-  for (int ch = 0; ch < p.chunks; ++ch) {
-    float* dw = p.part + ch * part;
-    std::memset(dw, 0, part * sizeof(float));
-    float* xt = p.xt + omp_get_thread_num() * xt_floats;
-    float* gt = p.gt + omp_get_thread_num() * gt_floats;
-    for (int64_t b = ch * blocks / p.chunks; b < (ch + 1) * blocks / p.chunks; ++b) {
-      const int64_t t0 = b * p.T;
-      const int tb = int(std::min<int64_t>(p.T, tiles - t0));
-      transform_block(p, t0, tb, xt, gt);
-      block_gemms(p, tb, xt, gt, dw);
-    }
-  }
-}
+void winograd_wgrad_parts_avx512(const WinoWgradPlan& p) { WinoWgradSimd<Fp32Ops>::parts(p); }
 
 }  // namespace genudc::conv3d_detail
