@@ -52,6 +52,7 @@ struct Case {
   std::function<void()> fwd, fwdbwd;
   std::function<void()> fwd_bf16, fwdbwd_bf16;  // the same passes in bf16 (conv3d and GEMM cases only)
   std::function<void()> bwd_data, bwd_weights;  // --split: conv3d's two backward kernels alone (fp32)
+  std::function<void()> bwd_data_bf16, bwd_weights_bf16;  // the same in bf16
 };
 
 Tensor random_tensor(int64_t n, Rng& rng) { return Tensor::uniform(Shape{n}, -1.f, 1.f, rng); }
@@ -88,8 +89,14 @@ Case conv_case(const std::string& name, Conv3dShape s, Rng& rng) {
   };
   c.fwd = fwd(Precision::fp32), c.fwdbwd = fwdbwd(Precision::fp32);
   c.fwd_bf16 = fwd(Precision::bf16), c.fwdbwd_bf16 = fwdbwd(Precision::bf16);
-  if (data_grad) c.bwd_data = [=]() mutable { conv3d_bwd_data(s, gy.data(), w.data(), gx.data()); };
-  c.bwd_weights = [=]() mutable { conv3d_bwd_weights(s, x.data(), gy.data(), gw.data(), gb.data()); };
+  auto bwd_data = [=](Precision prec) {
+    return [=]() mutable { conv3d_bwd_data(s, gy.data(), w.data(), gx.data(), prec); };
+  };
+  auto bwd_weights = [=](Precision prec) {
+    return [=]() mutable { conv3d_bwd_weights(s, x.data(), gy.data(), gw.data(), gb.data(), prec); };
+  };
+  if (data_grad) c.bwd_data = bwd_data(Precision::fp32), c.bwd_data_bf16 = bwd_data(Precision::bf16);
+  c.bwd_weights = bwd_weights(Precision::fp32), c.bwd_weights_bf16 = bwd_weights(Precision::bf16);
   return c;
 }
 
@@ -126,7 +133,7 @@ Case upconv_case(const std::string& name, const Conv3dShape& s, Rng& rng) {
   c.fields = {{"op", "upsample_conv3d"}, {"n", 1}, {"cin", C}, {"cout", C}, {"d", D}, {"h", D}, {"w", D},
               {"k", 3}, {"stride", 1}};
   c.fwd_bf16 = c.fwdbwd_bf16 = nullptr;  // no bf16 variant of the upsampling
-  c.bwd_data = c.bwd_weights = nullptr;
+  c.bwd_data = c.bwd_weights = c.bwd_data_bf16 = c.bwd_weights_bf16 = nullptr;
   c.fwd = [=]() mutable {
     upsample2x(xs.data(), C, D, D, D, xb.data());
     conv3d_fwd(s, xb.data(), w.data(), b.data(), y.data());
@@ -264,15 +271,23 @@ void run_bf16_rows(const BenchOptions& opt, const std::vector<std::pair<std::str
     if (!selected(name)) continue;
     progress.set_status(name);
     const Case c = build(rng);
-    for (int pass = 0; c.fwd_bf16 && pass < 2; ++pass) {
-      const auto [ms32, ms16] = paired_median_ms(pass ? c.fwdbwd : c.fwd, pass ? c.fwdbwd_bf16 : c.fwd_bf16,
-                                                 opt.repeats, opt.clock == "cpu");
-      const double flops = pass ? c.flops_fwdbwd : c.flops_fwd;
+    struct Bf16Pass {
+      const char* name;
+      std::function<void()> fp32, bf16;
+      double flops;
+    };
+    std::vector<Bf16Pass> passes = {{"fwd", c.fwd, c.fwd_bf16, c.flops_fwd}, {"fwdbwd", c.fwdbwd, c.fwdbwd_bf16, c.flops_fwdbwd}};
+    if (opt.split) passes.push_back({"bwdd", c.bwd_data, c.bwd_data_bf16, c.flops_fwd});
+    if (opt.split) passes.push_back({"bwdw", c.bwd_weights, c.bwd_weights_bf16, c.flops_fwd});
+    for (const Bf16Pass& pass : passes) {
+      if (!pass.bf16) continue;
+      const auto [ms32, ms16] = paired_median_ms(pass.fp32, pass.bf16, opt.repeats, opt.clock == "cpu");
+      const double flops = pass.flops;
       nlohmann::json r = c.fields;
-      r["pass"] = pass ? "fwdbwd" : "fwd";
+      r["pass"] = pass.name;
       r["threads"] = num_threads(), r["precision"] = "bf16", r["ms"] = ms16, r["gflops"] = flops / (ms16 * 1e6);
       r["fp32_ms"] = ms32, r["speedup"] = ms32 / ms16;
-      std::printf("%-30s %-7s %10.3f %10.3f %10.1f %10.1f %9.2fx %10.1f%%\n", c.name.c_str(), pass ? "fwdbwd" : "fwd",
+      std::printf("%-30s %-7s %10.3f %10.3f %10.1f %10.1f %9.2fx %10.1f%%\n", c.name.c_str(), pass.name,
                   ms32, ms16, flops / (ms32 * 1e6), flops / (ms16 * 1e6), ms32 / ms16,
                   100 * flops / (ms16 * 1e6) / bf16_peak);
       std::fflush(stdout);

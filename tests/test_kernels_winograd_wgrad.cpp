@@ -22,17 +22,6 @@ using genudc::conv3d_detail::winograd_wgrad;
 
 namespace {
 
-std::string name_of(const Conv3dShape& s) {
-  return "n" + std::to_string(s.N) + " " + std::to_string(s.Cin) + "->" + std::to_string(s.Cout) + " " +
-         std::to_string(s.D) + "x" + std::to_string(s.H) + "x" + std::to_string(s.W);
-}
-
-double max_abs(const std::vector<float>& v) {
-  double m = 0.0;
-  for (float e : v) m = std::max(m, double(std::fabs(e)));
-  return m;
-}
-
 // The error bound of a gw entry: the transforms add up to 8 x cells and 8 gy cells per factor and G^T
 // folds 4^3 positions at weights up to 1 (sum of |weights| per axis 2), so each of the N * D * H * W
 // summed products carries rounding of a few max|x| * max|gy| * eps; summed in fp32 the errors grow like
@@ -40,13 +29,12 @@ double max_abs(const std::vector<float>& v) {
 // direct kernel's worst: 10.7, on the same 7020-term case), 3x the direct kernel's at most.
 constexpr double kWinoSlack = 32.0;
 double wgrad_tol(const Conv3dShape& s, const std::vector<float>& x, const std::vector<float>& gy) {
-  const double terms = double(s.N) * s.D * s.H * s.W;
-  return kWinoSlack * std::sqrt(terms) * max_abs(x) * max_abs(gy) * std::numeric_limits<float>::epsilon();
+  return kWinoSlack * wgrad_error_unit(s, x, gy) * std::numeric_limits<float>::epsilon();
 }
 
 // winograd_wgrad adding into random gw against the double reference added into the same gw.
 void check_winograd(const Conv3dShape& s, Rng& rng) {
-  INFO(name_of(s));
+  INFO(wgrad_case_name(s));
   const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, ny = size_t(s.N) * s.Cout * s.D * s.H * s.W;
   const size_t nw = size_t(s.Cout) * s.Cin * 27;
   const auto x = random_vec<float>(nx, rng), gy = random_vec<float>(ny, rng, -2.0, 2.0);
@@ -101,7 +89,7 @@ TEST_CASE("kernels winograd wgrad: same bits on 1 and 2 threads", "[kernels][win
   if (best_isa() != Isa::avx512) return;
   Rng rng(94);
   for (const Conv3dShape& s : {Conv3dShape{2, 32, 32, 9, 8, 10, 3, 1, 1}, Conv3dShape{3, 24, 40, 13, 10, 18, 3, 1, 1}}) {
-    INFO(name_of(s));
+    INFO(wgrad_case_name(s));
     const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, ny = size_t(s.N) * s.Cout * s.D * s.H * s.W;
     const auto x = random_vec<float>(nx, rng), gy = random_vec<float>(ny, rng);
     std::vector<float> gw1(size_t(s.Cout) * s.Cin * 27, 0.f), gw2 = gw1;

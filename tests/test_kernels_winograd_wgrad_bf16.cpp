@@ -28,17 +28,6 @@ using genudc::conv3d_detail::winograd_wgrad_bf16;
 
 namespace {
 
-std::string name_of(const Conv3dShape& s) {
-  return "n" + std::to_string(s.N) + " " + std::to_string(s.Cin) + "->" + std::to_string(s.Cout) + " " +
-         std::to_string(s.D) + "x" + std::to_string(s.H) + "x" + std::to_string(s.W);
-}
-
-double max_abs(const std::vector<float>& v) {
-  double m = 0.0;
-  for (float e : v) m = std::max(m, double(std::fabs(e)));
-  return m;
-}
-
 // The bound of a gw entry's error, in units of sqrt(N * D * H * W) * max|x| * max|gy| * u, u = 2^-8 (bf16
 // unit roundoff). X~ and dY~ are rounded once each, by at most u relative, independently and with mean
 // zero (deviation u / sqrt(3)), so a product's error has deviation sqrt(2 / 3) u |X~| |dY~|, with
@@ -50,8 +39,7 @@ double max_abs(const std::vector<float>& v) {
 // the same operands: 1.03). The bound, 8 units, is ~6 of those deviations.
 constexpr double kSlack = 8.0;
 double bf16_wgrad_tol(const Conv3dShape& s, const std::vector<float>& x, const std::vector<float>& gy) {
-  const double terms = double(s.N) * s.D * s.H * s.W;
-  return kSlack * std::sqrt(terms) * max_abs(x) * max_abs(gy) * std::ldexp(1.0, -8);
+  return kSlack * wgrad_error_unit(s, x, gy) * std::ldexp(1.0, -8);
 }
 
 struct Operands {
@@ -77,7 +65,7 @@ std::vector<double> reference(const Conv3dShape& s, const Operands& o) {
 
 // Integers, then random operands, added into gw0, against the double reference.
 void check_winograd_bf16(const Conv3dShape& s, Rng& rng) {
-  INFO(name_of(s));
+  INFO(wgrad_case_name(s));
   const Operands e = operands(s, rng, true);
   auto gw = e.gw0;
   REQUIRE(winograd_wgrad_bf16(s, e.x.data(), e.gy.data(), gw.data()));
@@ -126,7 +114,7 @@ TEST_CASE("kernels winograd wgrad bf16: NaN stays NaN, refused shapes are untouc
   for (const Conv3dShape& r : {Conv3dShape{1, 8, 16, 4, 4, 4, 3, 1, 1}, Conv3dShape{1, 16, 15, 4, 4, 4, 3, 1, 1},
                                Conv3dShape{1, 16, 16, 4, 4, 4, 3, 2, 1}, Conv3dShape{1, 16, 16, 4, 4, 4, 3, 1, 0},
                                Conv3dShape{1, 16, 16, 4, 4, 4, 1, 1, 0}}) {
-    INFO(name_of(r) << " k" << r.K << " s" << r.stride << " p" << r.pad);
+    INFO(wgrad_case_name(r) << " k" << r.K << " s" << r.stride << " p" << r.pad);
     const size_t nx = size_t(r.N) * r.Cin * r.D * r.H * r.W, ny = size_t(r.N) * r.Cout * r.OD() * r.OH() * r.OW();
     const std::vector<float> x(nx, 1.f), gy(ny, 1.f);
     std::vector<float> g(size_t(r.Cout) * r.Cin * r.K * r.K * r.K, 7.f);
@@ -140,7 +128,7 @@ TEST_CASE("kernels winograd wgrad bf16: dispatched by Precision with gb, same bi
   if (!bf16_here()) return;
   Rng rng(104);
   for (const Conv3dShape& s : {Conv3dShape{2, 32, 32, 9, 8, 10, 3, 1, 1}, Conv3dShape{3, 24, 40, 13, 10, 18, 3, 1, 1}}) {
-    INFO(name_of(s));
+    INFO(wgrad_case_name(s));
     const Operands o = operands(s, rng, false);
     std::vector<float> gw1(o.gw0.size(), 0.f), gw2 = gw1;
     const int saved = num_threads();
@@ -151,7 +139,7 @@ TEST_CASE("kernels winograd wgrad bf16: dispatched by Precision with gb, same bi
     set_num_threads(saved);
     CHECK(gw1 == gw2);
   }
-  const Conv3dShape s{2, 64, 64, 8, 8, 8, 3, 1, 1};
+  const Conv3dShape s{4, 64, 64, 8, 8, 8, 3, 1, 1};  // 256 tiles
   REQUIRE(conv3d_detail::winograd_wgrad_bf16_preferred(s));
   const Operands o = operands(s, rng, false);
   auto gw = o.gw0, gw_wino = o.gw0;

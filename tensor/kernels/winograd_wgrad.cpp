@@ -69,7 +69,20 @@ bool winograd_wgrad_preferred(const Conv3dShape& s) {
   return winograd_wgrad_accepts(s) && int64_t(s.Cin) * s.Cout <= kMaxChannelPairs;
 }
 
-bool winograd_wgrad_bf16_preferred(const Conv3dShape& s) { return winograd_wgrad_preferred(s); }
+// The bf16 rule, measured against both the direct bf16 backward-weights and the fp32 Winograd (genudc
+// bench ops --threads 1 --clock cpu --precision bf16 --split, bwdw row, the bf16 Winograd forced off / on
+// in one binary, 2 rounds, best of each, loaded machine; docs/kernels.md "Session 10"): direct bf16 /
+// bf16 Winograd 1.67x at 64 -> 64 32^3 and 128 -> 128 16^3 N = 4, 1.72x at 64 -> 64 16^3 N = 16, 1.35x at
+// 128 -> 128 8^3 N = 16, 1.41x at 32 -> 32 64^3, 1.42x at 16 -> 16 32^3 N = 4, 1.50x at 32 -> 32 8^3 N = 4
+// (256 tiles), and 1.18-1.45x faster than the fp32 Winograd there; but 0.82x at 64 -> 64 8^3 and 0.79x
+// at 4^3 N = 8 (64 tiles: blocks of 16 tiles, 8 pairs per GEMM). Above 192 x 192 channels the fp32
+// rule's dW~ streaming holds too (256 -> 256 4^3 N = 16: 1.01x the direct bf16).
+constexpr int64_t kBf16MinTiles = 256;
+
+bool winograd_wgrad_bf16_preferred(const Conv3dShape& s) {
+  const int64_t tiles = int64_t(s.N) * ((s.D + 1) / 2) * ((s.H + 1) / 2) * ((s.W + 1) / 2);
+  return winograd_wgrad_preferred(s) && tiles >= kBf16MinTiles;
+}
 
 namespace {
 void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up, bool bf16) {
