@@ -52,7 +52,7 @@ struct Case {
   std::function<void()> fwd, fwdbwd;
   std::function<void()> fwd_bf16, fwdbwd_bf16;  // the same passes in bf16 (conv3d and GEMM cases only)
   std::function<void()> bwd_data, bwd_weights;  // --split: conv3d's two backward kernels alone (fp32)
-  std::function<void()> bwd_data_bf16;          // --split --precision bf16: backward-data alone in bf16
+  std::function<void()> bwd_data_bf16, bwd_weights_bf16;  // the same in bf16
 };
 
 Tensor random_tensor(int64_t n, Rng& rng) { return Tensor::uniform(Shape{n}, -1.f, 1.f, rng); }
@@ -89,9 +89,14 @@ Case conv_case(const std::string& name, Conv3dShape s, Rng& rng) {
   };
   c.fwd = fwd(Precision::fp32), c.fwdbwd = fwdbwd(Precision::fp32);
   c.fwd_bf16 = fwd(Precision::bf16), c.fwdbwd_bf16 = fwdbwd(Precision::bf16);
-  if (data_grad) c.bwd_data = [=]() mutable { conv3d_bwd_data(s, gy.data(), w.data(), gx.data()); };
-  if (data_grad) c.bwd_data_bf16 = [=]() mutable { conv3d_bwd_data(s, gy.data(), w.data(), gx.data(), Precision::bf16); };
-  c.bwd_weights = [=]() mutable { conv3d_bwd_weights(s, x.data(), gy.data(), gw.data(), gb.data()); };
+  auto bwd_data = [=](Precision prec) {
+    return [=]() mutable { conv3d_bwd_data(s, gy.data(), w.data(), gx.data(), prec); };
+  };
+  auto bwd_weights = [=](Precision prec) {
+    return [=]() mutable { conv3d_bwd_weights(s, x.data(), gy.data(), gw.data(), gb.data(), prec); };
+  };
+  if (data_grad) c.bwd_data = bwd_data(Precision::fp32), c.bwd_data_bf16 = bwd_data(Precision::bf16);
+  c.bwd_weights = bwd_weights(Precision::fp32), c.bwd_weights_bf16 = bwd_weights(Precision::bf16);
   return c;
 }
 
@@ -128,7 +133,7 @@ Case upconv_case(const std::string& name, const Conv3dShape& s, Rng& rng) {
   c.fields = {{"op", "upsample_conv3d"}, {"n", 1}, {"cin", C}, {"cout", C}, {"d", D}, {"h", D}, {"w", D},
               {"k", 3}, {"stride", 1}};
   c.fwd_bf16 = c.fwdbwd_bf16 = nullptr;  // no bf16 variant of the upsampling
-  c.bwd_data = c.bwd_weights = c.bwd_data_bf16 = nullptr;
+  c.bwd_data = c.bwd_weights = c.bwd_data_bf16 = c.bwd_weights_bf16 = nullptr;
   c.fwd = [=]() mutable {
     upsample2x(xs.data(), C, D, D, D, xb.data());
     conv3d_fwd(s, xb.data(), w.data(), b.data(), y.data());
@@ -255,8 +260,7 @@ std::pair<double, double> paired_median_ms(const std::function<void()>& a, const
   return {ta[ta.size() / 2], tb[tb.size() / 2]};
 }
 
-// --precision bf16: every selected case with a bf16 variant, fp32 and bf16 side by side (with --split
-// also conv3d's backward-data alone, "bwdd").
+// --precision bf16: every selected case with a bf16 variant, fp32 and bf16 side by side.
 void run_bf16_rows(const BenchOptions& opt, const std::vector<std::pair<std::string, std::function<Case(Rng&)>>>& cases,
                    const std::function<bool(const std::string&)>& selected, double bf16_peak, nlohmann::json& records) {
   std::printf("%-30s %-7s %10s %10s %10s %10s %10s %11s\n", "case", "pass", "fp32 ms", "bf16 ms", "fp32 GF/s", "bf16 GF/s",
@@ -269,14 +273,15 @@ void run_bf16_rows(const BenchOptions& opt, const std::vector<std::pair<std::str
     const Case c = build(rng);
     struct Bf16Pass {
       const char* name;
-      const std::function<void()>*fp32, *bf16;
+      std::function<void()> fp32, bf16;
       double flops;
     };
-    std::vector<Bf16Pass> passes;
-    if (c.fwd_bf16) passes = {{"fwd", &c.fwd, &c.fwd_bf16, c.flops_fwd}, {"fwdbwd", &c.fwdbwd, &c.fwdbwd_bf16, c.flops_fwdbwd}};
-    if (opt.split && c.bwd_data_bf16) passes.push_back({"bwdd", &c.bwd_data, &c.bwd_data_bf16, c.flops_fwd});
+    std::vector<Bf16Pass> passes = {{"fwd", c.fwd, c.fwd_bf16, c.flops_fwd}, {"fwdbwd", c.fwdbwd, c.fwdbwd_bf16, c.flops_fwdbwd}};
+    if (opt.split) passes.push_back({"bwdd", c.bwd_data, c.bwd_data_bf16, c.flops_fwd});
+    if (opt.split) passes.push_back({"bwdw", c.bwd_weights, c.bwd_weights_bf16, c.flops_fwd});
     for (const Bf16Pass& pass : passes) {
-      const auto [ms32, ms16] = paired_median_ms(*pass.fp32, *pass.bf16, opt.repeats, opt.clock == "cpu");
+      if (!pass.bf16) continue;
+      const auto [ms32, ms16] = paired_median_ms(pass.fp32, pass.bf16, opt.repeats, opt.clock == "cpu");
       const double flops = pass.flops;
       nlohmann::json r = c.fields;
       r["pass"] = pass.name;
