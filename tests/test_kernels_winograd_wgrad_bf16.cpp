@@ -140,7 +140,7 @@ TEST_CASE("kernels winograd wgrad bf16: dispatched by Precision with gb, same bi
     CHECK(gw1 == gw2);
   }
   const Conv3dShape s{4, 64, 64, 8, 8, 8, 3, 1, 1};  // 256 tiles
-  REQUIRE(conv3d_detail::winograd_wgrad_bf16_preferred(s));
+  REQUIRE(conv3d_detail::winograd_wgrad_preferred(s));
   const Operands o = operands(s, rng, false);
   auto gw = o.gw0, gw_wino = o.gw0;
   std::vector<float> gb(s.Cout, 0.5f), gb_fp32 = gb, gw_fp32 = o.gw0;

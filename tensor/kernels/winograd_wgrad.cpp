@@ -65,23 +65,23 @@ bool winograd_wgrad_accepts(const Conv3dShape& s) {
          s.H > 0 && s.W > 0;
 }
 
-bool winograd_wgrad_preferred(const Conv3dShape& s) {
-  return winograd_wgrad_accepts(s) && int64_t(s.Cin) * s.Cout <= kMaxChannelPairs;
-}
-
-// The bf16 rule, measured against both the direct bf16 backward-weights and the fp32 Winograd (genudc
-// bench ops --threads 1 --clock cpu --precision bf16 --split, bwdw row, the bf16 Winograd forced off / on
-// in one binary, 2 rounds, best of each, loaded machine; docs/kernels.md "Session 10"): direct bf16 /
+// And at least 256 tiles (2^3 outputs each, over the batch): below, the per-chunk dW~ (2 .. 4 of 64 Cin
+// Cout floats, up to 16 MiB) outweighs the work it saves. In fp32 Winograd measured 1.2x faster there
+// (64 -> 64 8^3 and 4^3 N = 8: 64 tiles), but it raised paper-64's diffusion batch-1 peak RSS by 25 MiB
+// (928 -> 953 MiB against PyTorch's 1313: the <= 0.70 memory target of issue 13); in bf16 the direct
+// kernel is faster there anyway. In bf16 (the same rule), measured against both the direct bf16
+// backward-weights and the fp32 Winograd (genudc bench ops --threads 1 --clock cpu --precision bf16
+// --split, bwdw row, the bf16 Winograd forced off / on in one binary, 2 rounds, best of each, loaded machine; docs/kernels.md "Session 10"): direct bf16 /
 // bf16 Winograd 1.67x at 64 -> 64 32^3 and 128 -> 128 16^3 N = 4, 1.72x at 64 -> 64 16^3 N = 16, 1.35x at
 // 128 -> 128 8^3 N = 16, 1.41x at 32 -> 32 64^3, 1.42x at 16 -> 16 32^3 N = 4, 1.50x at 32 -> 32 8^3 N = 4
 // (256 tiles), and 1.18-1.45x faster than the fp32 Winograd there; but 0.82x at 64 -> 64 8^3 and 0.79x
 // at 4^3 N = 8 (64 tiles: blocks of 16 tiles, 8 pairs per GEMM). Above 192 x 192 channels the fp32
-// rule's dW~ streaming holds too (256 -> 256 4^3 N = 16: 1.01x the direct bf16).
-constexpr int64_t kBf16MinTiles = 256;
+// bound holds too (256 -> 256 4^3 N = 16: 1.01x the direct bf16).
+constexpr int64_t kMinTiles = 256;
 
-bool winograd_wgrad_bf16_preferred(const Conv3dShape& s) {
+bool winograd_wgrad_preferred(const Conv3dShape& s) {
   const int64_t tiles = int64_t(s.N) * ((s.D + 1) / 2) * ((s.H + 1) / 2) * ((s.W + 1) / 2);
-  return winograd_wgrad_preferred(s) && tiles >= kBf16MinTiles;
+  return winograd_wgrad_accepts(s) && int64_t(s.Cin) * s.Cout <= kMaxChannelPairs && tiles >= kMinTiles;
 }
 
 namespace {

@@ -46,12 +46,9 @@ void winograd_wgrad_parts_avx512bf16(const WinoWgradPlan& p);
 
 // The shapes the kernel takes: k3 s1 p1 with at least 16 input and output channels.
 bool winograd_wgrad_accepts(const Conv3dShape& s);
-// Where the dispatcher runs it (measured faster than the direct backward-weights; conv3d_fast.cpp
-// asks this on AVX-512 CPUs only).
+// Where the dispatcher runs it, fp32 on AVX-512 and bf16 where has_avx512_bf16() (measured faster
+// than the direct backward-weights of the precision, and in bf16 than the fp32 Winograd).
 bool winograd_wgrad_preferred(const Conv3dShape& s);
-// Where the bf16 dispatcher runs it (measured faster than both the direct bf16 backward-weights and the
-// fp32 Winograd; conv3d_fast.cpp asks this where has_avx512_bf16()).
-bool winograd_wgrad_bf16_preferred(const Conv3dShape& s);
 // gw (Cout, Cin, 3, 3, 3) += the weight gradient of s from x (N, Cin, D, H, W) and gy (N, Cout, D, H, W);
 // up = 2: x is (N, Cin, D / 2, H / 2, W / 2), read as its nearest 2x upsampling (pack_grid). The bias
 // gradient is the caller's. The chunks depend on the shape only: the same bits on any thread count.
