@@ -42,12 +42,7 @@ class StrictJsonReader {
       out = v->get<std::string>();
     } else {
       static_assert(std::is_same_v<T, std::vector<int>>, "StrictJsonReader::read: unsupported type");
-      if (!v->is_array()) fail(at(key), "expected an array of integers, got " + json_excerpt(*v));
-      out.clear();
-      for (const json& e : *v) {
-        if (!e.is_number_integer()) fail(at(key), "expected an array of integers, got " + json_excerpt(*v));
-        out.push_back(integer<int>(e, at(key)));
-      }
+      out = integers<int>(*v, at(key));
     }
   }
 
@@ -70,7 +65,8 @@ class StrictJsonReader {
     throw std::invalid_argument(where + ": " + problem);
   }
 
- private:
+  // v as an integer of type T, in range; a float, or anything else, is an error (nlohmann's own
+  // conversion of a float out of T's range is undefined behaviour).
   template <class T>
   static T integer(const json& v, const std::string& where) {
     if (!v.is_number_integer()) fail(where, "expected an integer, got " + json_excerpt(v));
@@ -82,6 +78,16 @@ class StrictJsonReader {
     return v.is_number_unsigned() ? T(v.get<uint64_t>()) : T(v.get<int64_t>());
   }
 
+  // v as an array of such integers.
+  template <class T>
+  static std::vector<T> integers(const json& v, const std::string& where) {
+    if (!v.is_array()) fail(where, "expected an array of integers, got " + json_excerpt(v));
+    std::vector<T> out;
+    for (const json& e : v) out.push_back(integer<T>(e, where));
+    return out;
+  }
+
+ private:
   const json& j_;
   std::string where_;
   std::set<std::string> seen_;

@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "fileio.h"
+#include "json_reader.h"
 #include "json_text.h"
 
 namespace genudc {
@@ -167,8 +168,8 @@ SafeTensors parse_safetensors(const std::vector<uint8_t>& bytes, const std::stri
       DType dt;
       if (!dtype_from_name(v.at("dtype").get<std::string>(), dt))
         throw fail("tensor '" + name + "' has unsupported dtype " + v.at("dtype").dump());
-      std::vector<int64_t> shape = v.at("shape").get<std::vector<int64_t>>();
-      std::vector<uint64_t> off = v.at("data_offsets").get<std::vector<uint64_t>>();
+      std::vector<int64_t> shape = StrictJsonReader::integers<int64_t>(v.at("shape"), "shape");
+      std::vector<uint64_t> off = StrictJsonReader::integers<uint64_t>(v.at("data_offsets"), "data_offsets");
       if (off.size() != 2 || off[0] > off[1] || off[1] > data_size)
         throw fail("tensor '" + name + "' has data offsets outside the file (truncated?)");
       if (shape.size() > 8) throw fail("tensor '" + name + "' has " + std::to_string(shape.size()) + " dimensions (at most 8)");

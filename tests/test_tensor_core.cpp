@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdio>
 #include <omp.h>
+#include <tuple>
 
 #include "tensor/autograd.h"
 #include "tensor/cpu.h"
@@ -219,6 +220,32 @@ TEST_CASE("safetensors: round trip and validation", "[io]") {
   REQUIRE_THROWS_WITH(parse_safetensors(bad, "bad.udc"), Catch::Contains("header length"));
   REQUIRE_THROWS_WITH(parse_safetensors({1, 2, 3}, "tiny.udc"), Catch::Contains("truncated"));
   std::remove(path.c_str());
+}
+
+// A header of one F32 tensor "t" of shape `shape` at `offsets`, 8 data bytes.
+static std::vector<uint8_t> safetensors_with(const std::string& shape, const std::string& offsets) {
+  const std::string h = R"({"t":{"dtype":"F32","shape":)" + shape + R"(,"data_offsets":)" + offsets + "}}";
+  std::vector<uint8_t> b(8 + h.size() + 8, 0);
+  for (int i = 0; i < 8; ++i) b[size_t(i)] = uint8_t(uint64_t(h.size()) >> (8 * i));
+  std::copy(h.begin(), h.end(), b.begin() + 8);
+  return b;
+}
+
+TEST_CASE("safetensors: shapes and offsets must be integers in range (floats, huge or negative are errors)", "[io]") {
+  REQUIRE(parse_safetensors(safetensors_with("[2]", "[0,8]"), "ok.st").get("t", DType::F32, {2}).f32()[0] == 0.f);
+  // found by the checkpoint fuzzer: a float offset beyond uint64 was converted unchecked (undefined behaviour)
+  for (const auto& [shape, offsets, says] : std::vector<std::tuple<std::string, std::string, std::string>>{
+           {"[2]", "[0,8e+32]", "data_offsets: expected an integer, got 8e+32"},
+           {"[2]", "[0.0,8]", "data_offsets: expected an integer"},
+           {"[2]", "[-8,8]", "data_offsets: out of range"},
+           {"[2.5]", "[0,8]", "shape: expected an integer, got 2.5"},
+           {"[1e300]", "[0,8]", "shape: expected an integer"},
+           {"[18446744073709551615]", "[0,8]", "shape: out of range"},
+           {"2", "[0,8]", "shape: expected an array of integers"}}) {
+    INFO(shape << " " << offsets);
+    REQUIRE_THROWS_WITH(parse_safetensors(safetensors_with(shape, offsets), "bad.st"),
+                        Catch::StartsWith("bad.st: ") && Catch::Contains("tensor 't'") && Catch::Contains(says));
+  }
 }
 
 TEST_CASE("threads: counts outside 1..kMaxThreads are refused with the range, set_num_threads clamps", "[tensor][threads]") {
