@@ -166,7 +166,8 @@ TEST_CASE("kernels attention bf16: matches the reference (blocks, tails, odd cha
 TEST_CASE("kernels attention bf16: dispatched by Precision, reproducible bits", "[kernels][bf16]") {
   if (!bf16_here()) return;
   Rng rng(52);
-  const AttentionShape s{2, 16, 250, 0.25f};
+  const AttentionShape s{2, 32, 250, 0.25f};
+  REQUIRE(attention_bf16_preferred(s));
   const size_t n = size_t(s.B) * s.Dh * s.T, nt = size_t(s.B) * s.T;
   const auto q = random_vec<float>(n, rng), k = random_vec<float>(n, rng), v = random_vec<float>(n, rng);
   const auto go = random_vec<float>(n, rng);
@@ -188,4 +189,27 @@ TEST_CASE("kernels attention bf16: dispatched by Precision, reproducible bits", 
   REQUIRE(attention_fwd_bf16(s, q.data(), k.data(), v.data(), o.data(), lse.data()));
   CHECK(std::vector<float>(one.begin(), one.begin() + long(n)) == o);  // the bf16 kernel ran
   CHECK(one != run(1, Precision::fp32));
+}
+
+// Where attention_bf16_preferred keeps fp32 (up to kAttnSmallBlock tokens, 16 channels a head), Precision::bf16
+// gives the fp32 bits.
+TEST_CASE("kernels attention bf16: small shapes keep fp32 under Precision::bf16", "[kernels][bf16]") {
+  if (!bf16_here()) return;
+  Rng rng(53);
+  for (const AttentionShape& s : {AttentionShape{3, 32, 64, 0.2f}, AttentionShape{2, 16, 130, 0.25f}}) {
+    CHECK_FALSE(attention_bf16_preferred(s));
+    const size_t n = size_t(s.B) * s.Dh * s.T, nt = size_t(s.B) * s.T;
+    const auto q = random_vec<float>(n, rng), k = random_vec<float>(n, rng), v = random_vec<float>(n, rng);
+    const auto go = random_vec<float>(n, rng);
+    auto run = [&](Precision prec) {
+      std::vector<float> o(n), lse(nt), g(3 * n, 0.f);
+      attention_fwd(s, q.data(), k.data(), v.data(), o.data(), lse.data(), prec);
+      attention_bwd(s, q.data(), k.data(), v.data(), o.data(), lse.data(), go.data(), g.data(), g.data() + n,
+                    g.data() + 2 * n, prec);
+      o.insert(o.end(), g.begin(), g.end());
+      return o;
+    };
+    CHECK(run(Precision::bf16) == run(Precision::fp32));
+  }
+  CHECK(attention_bf16_preferred(AttentionShape{1, 32, 65, 0.2f}));
 }

@@ -189,3 +189,29 @@ TEST_CASE("kernels conv3d bf16: dispatched by Precision, same bits on 1 and 2 th
   CHECK(std::vector<float>(out.begin(), out.begin() + ny) == y_bf16);  // the bf16 kernel ran
   CHECK(y_bf16 != y_fp32);
 }
+
+// The layers with few output channels keep fp32 kernels under Precision::bf16 where those were faster
+// (conv3d_fast.cpp): the forward at Cout <= 4 (the direct kernel), the backward-weights below 16 outputs
+// with more inputs (the small-output and swapped kernels); the other passes stay bf16.
+TEST_CASE("kernels conv3d bf16: few output channels keep the fp32 forward / backward-weights", "[kernels][bf16]") {
+  if (!bf16_here()) return;
+  Rng rng(16);
+  struct Case {
+    Conv3dShape s;
+    bool fwd_fp32;
+  };
+  for (const Case& c : {Case{{2, 16, 3, 5, 4, 6, 3, 1, 1}, true}, Case{{2, 24, 8, 4, 5, 6, 3, 1, 1}, false}}) {
+    const Conv3dShape& s = c.s;
+    const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * 27;
+    const size_t ny = size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW();
+    const auto x = random_vec<float>(nx, rng), w = random_vec<float>(nw, rng), gy = random_vec<float>(ny, rng);
+    const std::vector<float> a = conv3d_all_outputs(s, x, w, gy, 1, Precision::bf16);
+    const std::vector<float> b = conv3d_all_outputs(s, x, w, gy, 1, Precision::fp32);
+    auto part = [](const std::vector<float>& v, size_t from, size_t n) {
+      return std::vector<float>(v.begin() + long(from), v.begin() + long(from + n));
+    };
+    CHECK((part(a, 0, ny) == part(b, 0, ny)) == c.fwd_fp32);
+    CHECK(part(a, ny, nx) != part(b, ny, nx));            // backward-data: bf16
+    CHECK(part(a, ny + nx, nw) == part(b, ny + nx, nw));  // backward-weights: fp32
+  }
+}

@@ -117,11 +117,13 @@ TEST_CASE("kernels gemm bf16: same bits on 1 and 2 threads; gemm dispatches by P
   CHECK(one != run(1, Precision::fp32));
 }
 
+// Where the dispatch rule takes bf16 GEMMs for all three passes (conv3d_fast.cpp: grids of 8^3 .. 32^3
+// voxels, at least 128 x 64 channel pairs; odd channels and extents for the tails).
 TEST_CASE("kernels conv3d bf16: the pointwise shape runs as bf16 GEMMs, all three passes", "[kernels][bf16]") {
   if (!bf16_here()) return;
   Rng rng(33);
-  const Conv3dShape s{2, 19, 21, 3, 4, 5, 1, 1, 0};
-  const size_t S = 60, nx = s.N * s.Cin * S, nw = size_t(s.Cout) * s.Cin, ny = s.N * s.Cout * S;
+  const Conv3dShape s{2, 131, 67, 7, 8, 10, 1, 1, 0};
+  const size_t S = 560, nx = s.N * s.Cin * S, nw = size_t(s.Cout) * s.Cin, ny = s.N * s.Cout * S;
   const auto x = random_vec<float>(nx, rng), w = random_vec<float>(nw, rng);
   const auto gy = random_vec<float>(ny, rng);
   std::vector<float> y(ny), gx(nx, 0.f), gw(nw, 0.f);
@@ -140,6 +142,33 @@ TEST_CASE("kernels conv3d bf16: the pointwise shape runs as bf16 GEMMs, all thre
   std::vector<float> y32(ny);
   conv3d_fwd(s, x.data(), w.data(), nullptr, y32.data(), Precision::fp32);
   CHECK(y != y32);  // the bf16 GEMM ran
+}
+
+// Where the rule keeps fp32 under Precision::bf16: the same bits as Precision::fp32, pass by pass.
+TEST_CASE("kernels conv3d bf16: the pointwise shape keeps fp32 on small grids and few channels", "[kernels][bf16]") {
+  if (!bf16_here()) return;
+  Rng rng(35);
+  struct Case {
+    Conv3dShape s;
+    bool wgrad_fp32;
+  };
+  for (const Case& c : {Case{{2, 19, 21, 3, 4, 5, 1, 1, 0}, true},    // below 8^3: the NCDHW product kernels
+                        Case{{2, 40, 24, 8, 8, 9, 1, 1, 0}, false}}) {  // 8^3, 40 x 24 pairs: fp32 GEMMs, bf16 wgrad
+    const Conv3dShape& s = c.s;
+    const size_t S = size_t(s.D) * s.H * s.W, nx = s.N * s.Cin * S, nw = size_t(s.Cout) * s.Cin, ny = s.N * s.Cout * S;
+    const auto x = random_vec<float>(nx, rng), w = random_vec<float>(nw, rng), gy = random_vec<float>(ny, rng);
+    std::vector<float> y[2], gx[2], gw[2];
+    for (int i = 0; i < 2; ++i) {
+      const Precision prec = i ? Precision::bf16 : Precision::fp32;
+      y[i].resize(ny), gx[i].assign(nx, 0.f), gw[i].assign(nw, 0.f);
+      conv3d_fwd(s, x.data(), w.data(), nullptr, y[i].data(), prec);
+      conv3d_bwd_data(s, gy.data(), w.data(), gx[i].data(), prec);
+      conv3d_bwd_weights(s, x.data(), gy.data(), gw[i].data(), nullptr, prec);
+    }
+    CHECK(y[1] == y[0]);
+    CHECK(gx[1] == gx[0]);
+    CHECK((gw[1] == gw[0]) == c.wgrad_fp32);
+  }
 }
 
 TEST_CASE("ops linear and matmul under PrecisionScope(bf16): bf16 forward and backward, fp32 after", "[kernels][bf16]") {

@@ -17,7 +17,8 @@ struct AttentionShape {
   double flops_fwd() const { return 4.0 * B * double(T) * T * Dh; }
 };
 
-// Precision::bf16 runs the bf16 kernels below where the CPU has them, fp32 elsewhere.
+// Precision::bf16 runs the bf16 kernels below where the CPU has them and attention_bf16_preferred, fp32
+// elsewhere.
 void attention_fwd(const AttentionShape& s, const float* q, const float* k, const float* v, float* o, float* lse,
                    Precision prec = Precision::fp32);
 void attention_bwd(const AttentionShape& s, const float* q, const float* k, const float* v, const float* o,
@@ -35,6 +36,13 @@ bool attention_bwd_simd(Isa isa, const AttentionShape& s, const float* q, const 
 bool attention_fwd_bf16(const AttentionShape& s, const float* q, const float* k, const float* v, float* o, float* lse);
 bool attention_bwd_bf16(const AttentionShape& s, const float* q, const float* k, const float* v, const float* o,
                         const float* lse, const float* go, float* gq, float* gk, float* gv);
+
+// The measured rule (1 thread, CPU time, fp32 / bf16 forward | backward; docs/kernels.md "Session 10: bf16
+// dispatch on small shapes"): up to kAttnSmallBlock tokens the fp32 kernel's single small block beats the
+// bf16 one's padded 96-token blocks (0.52x | 0.58x at 64 tokens, 16 x 32 channels; 0.56x | 0.55x at 64 x
+// 64); at 16 channels a head the bf16 pairs are too few (0.93x | 0.88x at 250 tokens). Bf16 wins from 512
+// tokens (1.08x | 1.13x at 32 channels, 1.26x | 1.33x at 64) and ties at 128 (0.98x | 0.99x).
+bool attention_bf16_preferred(const AttentionShape& s);
 
 template <class T>
 void attention_fwd_ref(const AttentionShape& s, const T* q, const T* k, const T* v, T* o, T* lse);

@@ -252,17 +252,20 @@ bool attention_bwd_bf16(const AttentionShape& s, const float* q, const float* k,
   return has_avx512_bf16() && run_bwd(Isa::avx512, true, s, q, k, v, o, lse, go, gq, gk, gv);
 }
 
+bool attention_bf16_preferred(const AttentionShape& s) { return s.T > attention_detail::kAttnSmallBlock && s.Dh >= 32; }
+
 // Small shapes run on one thread (SerialIfSmall, tensor/cpu.h).
 void attention_fwd(const AttentionShape& s, const float* q, const float* k, const float* v, float* o, float* lse,
                    Precision prec) {
   const SerialIfSmall serial(s.flops_fwd());
-  if (prec == Precision::bf16 && attention_fwd_bf16(s, q, k, v, o, lse)) return;
+  if (prec == Precision::bf16 && attention_bf16_preferred(s) && attention_fwd_bf16(s, q, k, v, o, lse)) return;
   if (!attention_fwd_simd(best_isa(), s, q, k, v, o, lse)) attention_fwd_ref<float>(s, q, k, v, o, lse);
 }
 void attention_bwd(const AttentionShape& s, const float* q, const float* k, const float* v, const float* o,
                    const float* lse, const float* go, float* gq, float* gk, float* gv, Precision prec) {
   const SerialIfSmall serial(2 * s.flops_fwd());
-  if (prec == Precision::bf16 && attention_bwd_bf16(s, q, k, v, o, lse, go, gq, gk, gv)) return;
+  if (prec == Precision::bf16 && attention_bf16_preferred(s) && attention_bwd_bf16(s, q, k, v, o, lse, go, gq, gk, gv))
+    return;
   if (!attention_bwd_simd(best_isa(), s, q, k, v, o, lse, go, gq, gk, gv))
     attention_bwd_ref<float>(s, q, k, v, o, lse, go, gq, gk, gv);
 }

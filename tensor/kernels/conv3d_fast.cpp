@@ -222,26 +222,49 @@ bool conv3d_bwd_weights_upsampled(const Conv3dShape& s, const float* x, const fl
   return true;
 }
 
-// The ordered list: the bf16 kernel when asked for and the CPU has it (bf16 GEMMs for the pointwise
-// shape, Winograd in bf16 where winograd_bf16_takes, else the direct bf16 kernel), Winograd in fp32 for the forward and backward-data where winograd_takes (winograd.h), the
-// SIMD kernel for the best ISA if it accepts the shape, else the reference. Each public
-// entry point runs small shapes on one thread (SerialIfSmall, tensor/cpu.h).
+// The ordered list: the bf16 kernel when asked for, the CPU has it and it is the faster one (bf16 GEMMs
+// for the pointwise shape, Winograd in bf16 where winograd_bf16_takes, else the direct bf16 kernel),
+// Winograd in fp32 for the forward and backward-data where winograd_takes (winograd.h), the SIMD kernel
+// for the best ISA if it accepts the shape, else the reference. Each public entry point runs small
+// shapes on one thread (SerialIfSmall, tensor/cpu.h).
+//
+// Precision::bf16 keeps the fp32 kernel (mixed precision per op, as autocast) where that was faster
+// (1 thread, CPU time, fp32 / bf16 through these entry points, tiny-32 / paper-64 shapes; docs/kernels.md
+// "Session 10: bf16 dispatch on small shapes"):
+// - pointwise forward and backward-data: the fp32 NCDHW product kernel on the grids it takes (below 8^3
+//   and from 32^3: 0.16-0.52x at 4^3 N = 8, 0.41-0.59x at 48 -> 16 32^3 N = 4, 0.47-0.74x at 96 -> 32
+//   64^3), and the fp32 GEMM between them below 128 x 64 channel pairs (0.80-0.91x at 96 -> 32 and
+//   64 -> 32 8^3 N = 8, where bf16 packing weighs as much as the products; 128 -> 64 16^3 and 256 -> 128
+//   8^3 run bf16 at 1.23-1.44x);
+// - pointwise backward-weights: the fp32 one on those grids up to 2048 channel pairs (0.67x at 48 -> 16
+//   32^3 N = 4, 0.73x at 32 -> 64 4^3 N = 8; 96 -> 32 64^3 stays bf16 at 1.09x, 8^3 and 16^3 at 1.4-1.6x);
+// - k3 forward with at most kDirectMaxCout outputs: the fp32 direct kernel (0.74x at 16 -> 3 32^3 N = 4,
+//   0.77x at 32 -> 3 64^3); and k3 backward-weights with fewer outputs than a vector and more inputs
+//   (swaps_wgrad): the fp32 small-output or swapped kernel (0.32-0.34x at 16 -> 3 32^3 N = 4 and 32 -> 3
+//   64^3, 0.65x at 32 -> 8 and 16 -> 8 8^3).
 namespace {
 bool pointwise_bf16(Precision prec, const Conv3dShape& s) {
   return prec == Precision::bf16 && has_avx512_bf16() && is_pointwise(s) && simd_accepts(s);
 }
+// The precision the pointwise forward and backward-data run in under Precision::bf16 (the rule above).
+Precision pointwise_product_precision(const Conv3dShape& s) {
+  return !pointwise_product_accepts(s) && int64_t(s.Cin) * s.Cout >= 128 * 64 ? Precision::bf16 : Precision::fp32;
+}
+bool pointwise_wgrad_in_bf16(const Conv3dShape& s) {
+  return !(pointwise_product_accepts(s) && int64_t(s.Cin) * s.Cout <= 2048);
+}
 }  // namespace
 void conv3d_fwd(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y, Precision prec) {
   const SerialIfSmall serial(s.flops());
-  if (pointwise_bf16(prec, s)) return pointwise_fwd(best_isa(), prec, s, x, w, b, y);
+  if (pointwise_bf16(prec, s)) return pointwise_fwd(best_isa(), pointwise_product_precision(s), s, x, w, b, y);
   if (prec == Precision::bf16 && winograd_bf16_takes(s) && winograd_fwd_bf16(s, x, w, b, y)) return;
-  if (prec == Precision::bf16 && conv3d_fwd_bf16(s, x, w, b, y)) return;
+  if (prec == Precision::bf16 && !direct_accepts(s) && conv3d_fwd_bf16(s, x, w, b, y)) return;
   if (prec == Precision::fp32 && winograd_takes(s) && winograd_fwd(best_isa(), s, x, w, b, y)) return;
   if (!conv3d_fwd_simd(best_isa(), s, x, w, b, y)) conv3d_fwd_ref<float>(s, x, w, b, y);
 }
 void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, float* gx, Precision prec) {
   const SerialIfSmall serial(s.flops());
-  if (pointwise_bf16(prec, s)) return pointwise_bwd_data(best_isa(), prec, s, gy, w, gx);
+  if (pointwise_bf16(prec, s)) return pointwise_bwd_data(best_isa(), pointwise_product_precision(s), s, gy, w, gx);
   if (prec == Precision::bf16 && winograd_bf16_takes(s) && winograd_bwd_data_bf16(s, gy, w, gx)) return;
   if (prec == Precision::bf16 && conv3d_bwd_data_bf16(s, gy, w, gx)) return;
   if (prec == Precision::fp32 && winograd_takes(s) && winograd_bwd_data(best_isa(), s, gy, w, gx)) return;
@@ -264,7 +287,7 @@ void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const floa
 void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb,
                         Precision prec) {
   const SerialIfSmall serial(s.flops());
-  if (pointwise_bf16(prec, s)) {
+  if (pointwise_bf16(prec, s) && pointwise_wgrad_in_bf16(s)) {
     pointwise_bwd_weights(best_isa(), prec, s, x, gy, gw);
     if (gb) add_bias_grad(s, gy, gb);  // fp32: a sum, no products
     return;
@@ -273,7 +296,7 @@ void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, f
     if (gb) add_bias_grad(s, gy, gb);  // winograd_wgrad.cpp: the measured rule; gb fp32 (a sum)
     return;
   }
-  if (prec == Precision::bf16 && conv3d_bwd_weights_bf16(s, x, gy, gw, gb)) return;
+  if (prec == Precision::bf16 && !swaps_wgrad(s, 16) && conv3d_bwd_weights_bf16(s, x, gy, gw, gb)) return;
   if (!conv3d_bwd_weights_simd(best_isa(), s, x, gy, gw, gb)) conv3d_bwd_weights_ref<float>(s, x, gy, gw, gb);
 }
 
