@@ -63,9 +63,13 @@ void small_out_wgrad(const Conv3dShape& s, const float* x, const float* gy, floa
 }
 
 // One GEMM of the pointwise shape (alpha 1): in bf16 (gemm_bf16) when asked for and the CPU has it, else
-// the ISA's fp32 one.
+// the ISA's fp32 one. On one thread below kSerialWork, as gemm() (the same bits on any thread count):
+// the backward-weights runs one GEMM per batch item, and at the latent grids each is 1-2 MFLOP with 2
+// (fp32) or 3 (bf16) parallel regions, 16-24 a call at N = 8 (tiny-32 diffusion step, 2 threads, loaded
+// machine: 64 -> 64 4^3 N = 8 backward 1.25 ms in bf16, 0.31 ms in fp32 through one pointwise kernel).
 void pointwise_gemm(Isa isa, Precision prec, bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K,
                     const float* A, int64_t lda, const float* B, int64_t ldb, float beta, float* C, int64_t ldc) {
+  const SerialIfSmall serial(2.0 * double(M) * double(N) * double(K));
   if (prec == Precision::bf16 && gemm_bf16(trans_a, trans_b, M, N, K, 1.f, A, lda, B, ldb, beta, C, ldc)) return;
   gemm_simd(isa, trans_a, trans_b, M, N, K, 1.f, A, lda, B, ldb, beta, C, ldc);
 }
