@@ -80,6 +80,10 @@ inline const std::vector<ConvCase>& bench_conv3d_shapes() {
       {"conv3d_k1_48-16_32^3_n4", {4, 48, 16, 32, 32, 32, 1, 1, 0}, false},
       {"conv3d_k1_64-64_4^3_n8", {8, 64, 64, 4, 4, 4, 1, 1, 0}, false},
       {"conv3d_k1_64-192_4^3_n8", {8, 64, 192, 4, 4, 4, 1, 1, 0}, false},
+      // session 10, the bf16 dispatch rule's edges: the 8^3 skip with few channel pairs, the 4^3 skip's
+      // backward-weights at 2048 pairs (conv3d_fast.cpp)
+      {"conv3d_k1_96-32_8^3_n8", {8, 96, 32, 8, 8, 8, 1, 1, 0}, false},
+      {"conv3d_k1_32-64_4^3_n8", {8, 32, 64, 4, 4, 4, 1, 1, 0}, false},
       {"conv3d_32-64_4^3_n8", {8, 32, 64, 4, 4, 4, 3, 1, 1}, false},
       {"conv3d_32-8_8^3_n8", {8, 32, 8, 8, 8, 8, 3, 1, 1}, false},
   };
