@@ -241,7 +241,7 @@ bool conv3d_bwd_weights_upsampled(const Conv3dShape& s, const float* x, const fl
 //   64 -> 32 8^3 N = 8, where bf16 packing weighs as much as the products; 128 -> 64 16^3 and 256 -> 128
 //   8^3 run bf16 at 1.23-1.44x);
 // - pointwise backward-weights: the fp32 one on those grids up to 2048 channel pairs (0.67x at 48 -> 16
-//   32^3 N = 4, 0.73x at 32 -> 64 4^3 N = 8; 96 -> 32 64^3 stays bf16 at 1.09x, 8^3 and 16^3 at 1.4-1.6x);
+//   32^3 N = 4, 0.73x at 32 -> 64 4^3 N = 8; 96 -> 32 64^3 stays bf16 at 1.09x, 8^3 and 16^3 at 1.37-1.56x);
 // - k3 forward with at most kDirectMaxCout outputs: the fp32 direct kernel (0.74x at 16 -> 3 32^3 N = 4,
 //   0.77x at 32 -> 3 64^3); and k3 backward-weights with fewer outputs than a vector and more inputs
 //   (swaps_wgrad): the fp32 small-output or swapped kernel (0.32-0.34x at 16 -> 3 32^3 N = 4 and 32 -> 3
