@@ -48,22 +48,35 @@ inline Lanes operator*(const Lanes& a, float f) {
 
 // u (64, CinP, CoutP): u[pos][i][o] = (G g G^T)[pos] of the kernel from source channel i to destination
 // channel o: w[o][i] (forward), or w[i][o] flipped (transposed: backward-data, whose sources are the
-// forward's outputs). Zero past Ci, Co.
-void transform_weights(const Conv3dShape& s, const float* w, bool transposed, int CinP, int CoutP, float* u) {
+// forward's outputs). Zero past Ci, Co. Positions pos_stride floats apart: CinP * CoutP and a cache
+// line, because a multiple of 4 KiB put the 64 stores of each transform in one L1 set. Once per call,
+// so it weighs on small grids: 64 -> 64 4^3 N = 8 forward 0.41 -> 0.33 ms with the line (1 thread,
+// CPU time), its 64 x 64 transforms as long as the 64 GEMMs before.
+void transform_weights(const Conv3dShape& s, const float* w, bool transposed, int CinP, int CoutP,
+                       int64_t pos_stride, float* u) {
   const int Ci = transposed ? s.Cout : s.Cin, Co = transposed ? s.Cin : s.Cout;
-  const int64_t pos_stride = int64_t(CinP) * CoutP;
 #pragma omp parallel for collapse(2) schedule(static)
   for (int i = 0; i < CinP; ++i)
     for (int o0 = 0; o0 < CoutP; o0 += kLanes) {
-      Lanes g[27] = {}, t[kPositions];
-      for (int l = 0; l < kLanes && i < Ci && o0 + l < Co; ++l) {
+      const int n = std::min(kLanes, CoutP - o0), lanes = i < Ci ? std::clamp(Co - o0, 0, n) : 0;
+      float* at = u + int64_t(i) * CoutP + o0;
+      if (lanes == 0) {  // a padding row or column block
+        for (int pos = 0; pos < kPositions; ++pos) std::fill_n(at + pos * pos_stride, n, 0.f);
+        continue;
+      }
+      Lanes g[27], t[kPositions];
+      if (lanes < kLanes) std::memset(g, 0, sizeof g);
+      for (int l = 0; l < lanes; ++l) {
         const int o = o0 + l;
         const float* k = w + (transposed ? int64_t(i) * s.Cin + o : int64_t(o) * s.Cin + i) * 27;
         for (int q = 0; q < 27; ++q) g[q].v[l] = k[transposed ? 26 - q : q];
       }
       weights_3d(g, t);
-      const int n = std::min(kLanes, CoutP - o0);
-      for (int pos = 0; pos < kPositions; ++pos) std::copy_n(t[pos].v, n, u + pos * pos_stride + int64_t(i) * CoutP + o0);
+      if (n == kLanes) {
+        for (int pos = 0; pos < kPositions; ++pos) std::memcpy(at + pos * pos_stride, t[pos].v, sizeof(Lanes));
+      } else {
+        for (int pos = 0; pos < kPositions; ++pos) std::copy_n(t[pos].v, n, at + pos * pos_stride);
+      }
     }
 }
 
@@ -88,11 +101,15 @@ int tiles_per_block(const WinogradPlanT<T>& p) {
   return int(std::max<int64_t>(1, std::min(fit, balanced))) * kRowTile;
 }
 
-// u2 (64, CinP / 2, CoutP) pairs (u[pos][2i][o], u[pos][2i + 1][o]) of u (64, CinP, CoutP).
-void pair_weights(const float* u, int CinP, int CoutP, Bf16Pair* u2) {
+// u2 (64, CinP / 2, CoutP) pairs (u[pos][2i][o], u[pos][2i + 1][o]) of u (64, CinP, CoutP), positions
+// pos_stride floats apart.
+void pair_weights(const float* u, int CinP, int CoutP, int64_t pos_stride, Bf16Pair* u2) {
+  const int KP = CinP / 2;
 #pragma omp parallel for schedule(static)
-  for (int r = 0; r < kPositions * CinP / 2; ++r)
-    bf16_pairs(u + int64_t(2 * r) * CoutP, u + int64_t(2 * r + 1) * CoutP, CoutP, u2 + int64_t(r) * CoutP);
+  for (int r = 0; r < kPositions * KP; ++r) {
+    const float* row = u + r / KP * pos_stride + int64_t(2 * (r % KP)) * CoutP;
+    bf16_pairs(row, row + CoutP, CoutP, u2 + int64_t(r) * CoutP);
+  }
 }
 
 // dst (N, Co, D, H, W) (+)= the k3 s1 p1 conv of src (N, Ci, D, H, W) (up = 2: of its 2x upsampling),
@@ -111,13 +128,14 @@ void run(Isa isa, const Conv3dShape& s, const float* src, bool transposed, const
   p.src = conv3d_detail::pack_grid(src, s.N, Ci, s.D, s.H, s.W, VB, margin, src_ws, up);
   p.off = margin - 1;
   p.CinP = p.src.NB * VB, p.CoutP = (Co + VB - 1) / VB * VB;
-  Workspace u_ws(int64_t(kPositions) * p.CinP * p.CoutP), pairs_ws(kBf16 ? int64_t(kPositions) * p.KP() * p.CoutP : 0);
-  transform_weights(s, w, transposed, p.CinP, p.CoutP, u_ws.data);
+  const int64_t ustride = int64_t(p.CinP) * p.CoutP + 16;  // transform_weights
+  Workspace u_ws(kPositions * ustride), pairs_ws(kBf16 ? int64_t(kPositions) * p.KP() * p.CoutP : 0);
+  transform_weights(s, w, transposed, p.CinP, p.CoutP, ustride, u_ws.data);
   if constexpr (kBf16) {
-    pair_weights(u_ws.data, p.CinP, p.CoutP, reinterpret_cast<Bf16Pair*>(pairs_ws.data));
-    p.u = reinterpret_cast<const Bf16Pair*>(pairs_ws.data);
+    pair_weights(u_ws.data, p.CinP, p.CoutP, ustride, reinterpret_cast<Bf16Pair*>(pairs_ws.data));
+    p.u = reinterpret_cast<const Bf16Pair*>(pairs_ws.data), p.upos = int64_t(p.KP()) * p.CoutP;
   } else {
-    p.u = u_ws.data;
+    p.u = u_ws.data, p.upos = ustride;
   }
   p.CC = std::min(p.CoutP, kPassChannels);
   p.Oc = Co, p.OD = s.D, p.OH = s.H, p.OW = s.W;

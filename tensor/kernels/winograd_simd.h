@@ -106,7 +106,7 @@ struct WinogradSimd {
     const int KP = p.KP();
     for (int pos = 0; pos < kPositions; ++pos) {
       const T* a = V + pos * KP;
-      const T* u = p.u + int64_t(pos) * KP * p.CoutP + cc0;
+      const T* u = p.u + pos * p.upos + cc0;
       float* m = M + pos * p.CC;
       int j = 0;
       for (; j + 2 * VB <= cc; j += 2 * VB)
