@@ -205,7 +205,7 @@ bool conv3d_fwd_upsampled(const Conv3dShape& s, const float* x, const float* w, 
   if (!upsampled_simd(s, prec)) return false;
   const SerialIfSmall serial(s.flops());
   const bool avx512 = best_isa() == Isa::avx512;
-  if (winograd_takes(s))  // as conv3d_fwd on the upsampled grid (the same bits)
+  if (winograd_fwd_takes(s))  // as conv3d_fwd on the upsampled grid (the same bits)
     winograd_fwd(best_isa(), s, x, w, b, y, 2);
   else if (avx512 && direct_accepts(s))
     conv3d_direct_fwd_avx512(s, x, w, b, y, 2);
@@ -236,7 +236,7 @@ void conv3d_fwd(const Conv3dShape& s, const float* x, const float* w, const floa
   if (pointwise_bf16(prec, s)) return pointwise_fwd(best_isa(), prec, s, x, w, b, y);
   if (prec == Precision::bf16 && winograd_bf16_takes(s) && winograd_fwd_bf16(s, x, w, b, y)) return;
   if (prec == Precision::bf16 && conv3d_fwd_bf16(s, x, w, b, y)) return;
-  if (prec == Precision::fp32 && winograd_takes(s) && winograd_fwd(best_isa(), s, x, w, b, y)) return;
+  if (prec == Precision::fp32 && winograd_fwd_takes(s) && winograd_fwd(best_isa(), s, x, w, b, y)) return;
   if (!conv3d_fwd_simd(best_isa(), s, x, w, b, y)) conv3d_fwd_ref<float>(s, x, w, b, y);
 }
 void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, float* gx, Precision prec) {

@@ -199,6 +199,15 @@ bool winograd_takes(const Conv3dShape& s) {
          int64_t(s.N) * s.D * s.H * s.W >= 256;
 }
 
+// The forward with fewer output channels than a vector: Winograd's GEMMs fill half of each vector at
+// Cout = 8, yet 32 -> 8 8^3 N = 8 (the latent encoder's last conv) took 0.41 ms against the gather
+// kernel's 0.66 (1 thread, CPU time, median of 9, AVX-512). Its backward-data (8 -> 32) stays on
+// the gather kernel: 0.344 ms against Winograd's 0.37-0.38.
+bool winograd_fwd_takes(const Conv3dShape& s) {
+  return winograd_takes(s) ||
+         (winograd_shape(s) && s.Cin >= 32 && s.Cout >= 8 && int64_t(s.N) * s.D * s.H * s.W >= 256);
+}
+
 // bf16 Winograd / fp32 Winograd and bf16 Winograd / direct bf16 kernel time (1 thread, CPU time,
 // median of 7, the three run alternately, AVX-512 + AVX512-BF16, loaded machine), forward | backward-data:
 //   128 -> 128 16^3 N = 4   0.63 0.55 | 0.64 0.53     64 -> 64 32^3          0.77 0.80 | 0.78 0.84
