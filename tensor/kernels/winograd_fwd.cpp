@@ -48,10 +48,8 @@ inline Lanes operator*(const Lanes& a, float f) {
 
 // u (64, CinP, CoutP): u[pos][i][o] = (G g G^T)[pos] of the kernel from source channel i to destination
 // channel o: w[o][i] (forward), or w[i][o] flipped (transposed: backward-data, whose sources are the
-// forward's outputs). Zero past Ci, Co. Positions pos_stride floats apart: CinP * CoutP and a cache
-// line, because a multiple of 4 KiB put the 64 stores of each transform in one L1 set. Once per call,
-// so it weighs on small grids: 64 -> 64 4^3 N = 8 forward 0.41 -> 0.33 ms with the line (1 thread,
-// CPU time), its 64 x 64 transforms as long as the 64 GEMMs before.
+// forward's outputs). Zero past Ci, Co. Positions pos_stride floats apart: CinP * CoutP, and a cache
+// line more where the transform weighs (kFewTiles).
 void transform_weights(const Conv3dShape& s, const float* w, bool transposed, int CinP, int CoutP,
                        int64_t pos_stride, float* u) {
   const int Ci = transposed ? s.Cout : s.Cin, Co = transposed ? s.Cin : s.Cout;
@@ -79,6 +77,14 @@ void transform_weights(const Conv3dShape& s, const float* w, bool transposed, in
       }
     }
 }
+
+// Once per call, the weight transform weighs against the GEMMs as 1 / tiles. Where positions are a
+// multiple of 4 KiB apart, the 64 stores of each transform land in one L1 set; a cache line between
+// positions makes it 2x faster, but the GEMMs reading U slower. Measured (1 thread, CPU time, median
+// of 15, AVX-512, line / none): faster at <= 128 tiles, 64 -> 64 4^3 N = 8 forward 0.33 / 0.41 ms,
+// 32 -> 64 4^3 N = 8 0.18 / 0.21, 64 -> 64 8^3 0.34 / 0.39, 256 -> 256 4^3 N = 16 10.4 / 12.0; slower
+// above: 32 -> 32 8^3 N = 4, 8 (256, 512 tiles) 3-5 %, 128 -> 128 8^3 N = 16 (1024) 7 %.
+constexpr int64_t kFewTiles = 128;
 
 // Scratch per thread (V and M of a block) held to about half of a 1 MiB L2; at least one register
 // tile of tiles, at most kMaxTiles. Output channels per pass over the 64 GEMMs (M's width): 32.
@@ -128,7 +134,8 @@ void run(Isa isa, const Conv3dShape& s, const float* src, bool transposed, const
   p.src = conv3d_detail::pack_grid(src, s.N, Ci, s.D, s.H, s.W, VB, margin, src_ws, up);
   p.off = margin - 1;
   p.CinP = p.src.NB * VB, p.CoutP = (Co + VB - 1) / VB * VB;
-  const int64_t ustride = int64_t(p.CinP) * p.CoutP + 16;  // transform_weights
+  p.TD = (s.D + 1) / 2, p.TH = (s.H + 1) / 2, p.TW = (s.W + 1) / 2;
+  const int64_t ustride = int64_t(p.CinP) * p.CoutP + (p.tiles() <= kFewTiles ? 16 : 0);  // transform_weights
   Workspace u_ws(kPositions * ustride), pairs_ws(kBf16 ? int64_t(kPositions) * p.KP() * p.CoutP : 0);
   transform_weights(s, w, transposed, p.CinP, p.CoutP, ustride, u_ws.data);
   if constexpr (kBf16) {
@@ -139,7 +146,6 @@ void run(Isa isa, const Conv3dShape& s, const float* src, bool transposed, const
   }
   p.CC = std::min(p.CoutP, kPassChannels);
   p.Oc = Co, p.OD = s.D, p.OH = s.H, p.OW = s.W;
-  p.TD = (s.D + 1) / 2, p.TH = (s.H + 1) / 2, p.TW = (s.W + 1) / 2;
   p.T = tiles_per_block(p);
   p.dst = dst, p.bias = bias, p.accumulate = accumulate;
   p.vtile = int64_t(kPositions) * p.KP() + 16, p.mtile = int64_t(kPositions) * p.CC + 16;
