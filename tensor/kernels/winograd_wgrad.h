@@ -39,7 +39,7 @@ struct WinoWgradPlan {
   int64_t ntiles() const { return int64_t(N) * TD * TH * TW; }
 };
 
-// Fills p.part: each chunk's dW~, zeroed then summed over its blocks in order (threads take whole chunks).
+// Fills p.part: each chunk's dW~, summed over its blocks in order (threads take whole chunks).
 // fp32 items; bf16 pairs (winograd_wgrad_avx512bf16.cpp, only where has_avx512_bf16()).
 void winograd_wgrad_parts_avx512(const WinoWgradPlan& p);
 void winograd_wgrad_parts_avx512bf16(const WinoWgradPlan& p);

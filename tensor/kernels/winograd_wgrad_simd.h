@@ -16,7 +16,6 @@
 #include <omp.h>
 
 #include <algorithm>
-#include <cstring>
 
 #include "winograd_wgrad.h"
 
@@ -148,12 +147,13 @@ struct WinoWgradSimd {
   }
 
   // C[r][j * 16 ..] (8 rows of ldc, NV vectors) += sum over k < K of g[k * ldg + r] * x[k * ldx + j * 16 ..]:
-  // 8 output channels x 16 NV input channels of one position's dW~, in registers over the block.
-  template <int NV>
+  // 8 output channels x 16 NV input channels of one position's dW~, in registers over the block;
+  // kFirst: C = instead of += (sums from zero: the same bits as adding to a zeroed C).
+  template <int NV, bool kFirst>
   static void micro_kernel(int K, const Item* g, int64_t ldg, const Item* x, int64_t ldx, float* C, int64_t ldc) {
     __m512 acc[8][NV];
     for (int r = 0; r < 8; ++r)
-      for (int j = 0; j < NV; ++j) acc[r][j] = _mm512_loadu_ps(C + r * ldc + j * 16);
+      for (int j = 0; j < NV; ++j) acc[r][j] = kFirst ? _mm512_setzero_ps() : _mm512_loadu_ps(C + r * ldc + j * 16);
     for (int k = 0; k < K; ++k) {
       V b[NV];
       for (int j = 0; j < NV; ++j) b[j] = Ops::load(x + k * ldx + j * 16);
@@ -167,7 +167,8 @@ struct WinoWgradSimd {
       for (int j = 0; j < NV; ++j) _mm512_storeu_ps(C + r * ldc + j * 16, acc[r][j]);
   }
 
-  // dW~[q] (OB * 16, CB * 16) += gt[q]^T (OB * 16, K) xt[q] (K, CB * 16) for every q, K items.
+  // dW~[q] (OB * 16, CB * 16) += gt[q]^T (OB * 16, K) xt[q] (K, CB * 16) for every q, K items (= when kFirst).
+  template <bool kFirst>
   static void block_gemms(const WinoWgradPlan& p, int K, const Item* xt, const Item* gt, float* dw) {
     const int CW = p.CB * 16, OW = p.OB * 16;
     for (int q = 0; q < kWinoP; ++q) {
@@ -182,18 +183,20 @@ struct WinoWgradSimd {
           const Item* g = gq + o0;
           float* c = cq + int64_t(o0) * CW + c0;
           if (nv == 3)
-            micro_kernel<3>(K, g, OW, xq + c0, CW, c, CW);
+            micro_kernel<3, kFirst>(K, g, OW, xq + c0, CW, c, CW);
           else if (nv == 2)
-            micro_kernel<2>(K, g, OW, xq + c0, CW, c, CW);
+            micro_kernel<2, kFirst>(K, g, OW, xq + c0, CW, c, CW);
           else
-            micro_kernel<1>(K, g, OW, xq + c0, CW, c, CW);
+            micro_kernel<1, kFirst>(K, g, OW, xq + c0, CW, c, CW);
         }
         c0 += nv * 16;
       }
     }
   }
 
-  // Fills p.part: each chunk's dW~, zeroed then summed over its blocks in order (threads take whole chunks).
+  // Fills p.part: each chunk's dW~, summed over its blocks in order (threads take whole chunks); the
+  // first block's GEMMs store (they cover all of dW~), so no chunk is zeroed first. At 4^3 N = 8 each
+  // chunk is one 16-tile block: the zeroing and the loads of a 1 MiB dW~ per chunk were saved.
   static void parts(const WinoWgradPlan& p) {
     const int64_t tiles = p.ntiles(), blocks = (tiles + p.T - 1) / p.T;
     const int64_t part = int64_t(kWinoP) * p.OB * 16 * p.CB * 16;
@@ -201,14 +204,17 @@ struct WinoWgradSimd {
 #pragma omp parallel for schedule(dynamic, 1)
     for (int ch = 0; ch < p.chunks; ++ch) {
       float* dw = p.part + ch * part;
-      std::memset(dw, 0, part * sizeof(float));
       Item* xt = reinterpret_cast<Item*>(p.xt) + omp_get_thread_num() * xt_items;
       Item* gt = reinterpret_cast<Item*>(p.gt) + omp_get_thread_num() * gt_items;
       for (int64_t b = ch * blocks / p.chunks; b < (ch + 1) * blocks / p.chunks; ++b) {
         const int64_t t0 = b * p.T;
         const int tb = int(std::min<int64_t>(p.T, tiles - t0));
         transform_block(p, t0, tb, xt, gt);
-        block_gemms(p, (tb + Ops::kTiles - 1) / Ops::kTiles, xt, gt, dw);
+        const int K = (tb + Ops::kTiles - 1) / Ops::kTiles;
+        if (b == ch * blocks / p.chunks)
+          block_gemms<true>(p, K, xt, gt, dw);
+        else
+          block_gemms<false>(p, K, xt, gt, dw);
       }
     }
   }
