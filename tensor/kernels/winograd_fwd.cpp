@@ -206,7 +206,7 @@ bool winograd_takes(const Conv3dShape& s) {
 }
 
 // The forward with fewer output channels than a vector: Winograd's GEMMs fill half of each vector at
-// Cout = 8, yet 32 -> 8 8^3 N = 8 (the latent encoder's last conv) took 0.41 ms against the gather
+// Cout = 8, yet 32 -> 8 8^3 N = 8 (bench/op_shapes.h) took 0.41 ms against the gather
 // kernel's 0.66 (1 thread, CPU time, median of 9, AVX-512). Its backward-data (8 -> 32) stays on
 // the gather kernel: 0.344 ms against Winograd's 0.37-0.38.
 bool winograd_fwd_takes(const Conv3dShape& s) {
