@@ -18,6 +18,8 @@ namespace genudc {
 // The dispatch rule of conv3d_fwd / conv3d_bwd_data (conv3d_fast.cpp): true where Winograd measured
 // faster than the direct kernel for the best ISA (winograd_fwd.cpp quotes the measurements).
 bool winograd_takes(const Conv3dShape& s);
+// The forward's rule: winograd_takes, and also 8 .. 15 output channels from at least 32 input ones.
+bool winograd_fwd_takes(const Conv3dShape& s);
 
 // The Winograd kernels for one ISA, taken for any fp32 k3 s1 p1 shape (tests force them with these);
 // false, touching nothing, for other shapes. fwd OVERWRITES y (+ b, b may be null); up = 2: x is the
@@ -51,7 +53,9 @@ template <class Item>
 struct WinogradPlanT {
   conv3d_detail::BlockedGrid src;
   int off = 0;
-  const Item* u = nullptr;         // (64, KP, CoutP) transformed weights, zero rows and columns past the channels
+  const Item* u = nullptr;         // (64, KP, CoutP) transformed weights, zero rows and columns past the
+                                   // channels, positions upos items apart
+  int64_t upos = 0;                // KP * CoutP, and a cache line more in fp32 on few tiles (winograd_fwd.cpp)
   int CinP = 0, CoutP = 0;      // channels rounded up to VB
   int CC = 0;                   // output channels per pass over the 64 GEMMs (a multiple of VB dividing CoutP)
   int Oc = 0, OD = 0, OH = 0, OW = 0;
