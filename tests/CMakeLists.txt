@@ -28,8 +28,13 @@ include(Catch)
 catch_discover_tests(genudc_tests DISCOVERY_MODE PRE_TEST PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
 
 # The embedding example, built against `cmake --install` of this build (tests/install_example.cmake).
-add_test(NAME install_example
-         COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
-                 -DWORK_DIR=${PROJECT_BINARY_DIR}/install_example
-                 -P ${CMAKE_CURRENT_SOURCE_DIR}/install_example.cmake)
-set_tests_properties(install_example PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2" TIMEOUT 600)
+# Not in the sanitizer build: its static libraries reference the ASan / UBSan runtimes, which an
+# outside project linking them would have to ask for itself (the packaging is checked by the
+# plain build).
+if(NOT GENUDC_SANITIZE)
+  add_test(NAME install_example
+           COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+                   -DWORK_DIR=${PROJECT_BINARY_DIR}/install_example
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/install_example.cmake)
+  set_tests_properties(install_example PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2" TIMEOUT 600)
+endif()

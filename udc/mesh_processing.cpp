@@ -56,7 +56,8 @@ void to_openmesh(const TriMesh& t, Converted& c) {
     }
     OmMesh::VertexHandle own[3];
     for (int k = 0; k < 3; ++k) {
-      own[k] = c.m.add_vertex(c.m.point(vh[size_t(f[k])]));
+      const OmMesh::Point p = c.m.point(vh[size_t(f[k])]);  // a copy: add_vertex may reallocate the points
+      own[k] = c.m.add_vertex(p);
       c.m.property(c.origin, own[k]) = f[k];
       copies.push_back(own[k]);
       lock[size_t(f[k])] = 1;
