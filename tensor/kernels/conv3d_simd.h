@@ -158,23 +158,29 @@ struct Conv3dSimd {
     return t / p.stride + p.margin;  // exact division (t may be negative)
   }
 
-  // Destination rows (n, blocks ob0 .. ob0+NOC-1, z, y .. y+nrows-1) into rowbuf, then a transposing
-  // store into NCDHW (+ bias, or += when accumulating). Loop order: source block, kd, row, x tile, so
-  // the weights of one (block, kd) (NOC x 9 x CBW x VB floats, 18 KiB on AVX-512 with NOC = 2) stay in
-  // L1 across nrows rows. nrows > 1 only where every row has the same taps (not bwd_data with stride 2).
+  // Destination rows (n, blocks ob0 .. ob0+NOC-1, z, y, y + ystep, .., y + (nrows-1) * ystep) into
+  // rowbuf, then a transposing store into NCDHW (+ bias, or += when accumulating). Loop order: source
+  // block, kd, row, x tile, so the weights of one (block, kd) (NOC x 9 x CBW x VB floats, 18 KiB on
+  // AVX-512 with NOC = 2) stay in L1 across nrows rows, which need the same taps: ystep = 1, or for
+  // backward-data with stride 2 (row parities have their own taps) ystep = 2, whose destination rows
+  // read consecutive source rows. That pass's x positions of one parity (class) share their taps too:
+  // each class fills its own part of a row's rowbuf, (class, position / classes, NOC, VB), and the store
+  // interleaves them.
   template <int UR, int NOC>
-  static void gather_rows(const GatherPlanT<T>& p, int n, int ob0, int z, int y, int nrows, float* rowbuf) {
+  static void gather_rows(const GatherPlanT<T>& p, int n, int ob0, int z, int y, int nrows, int ystep, float* rowbuf) {
     const int K = p.K, CBW = p.src.CBW, s = p.stride;
     const int classes = p.transposed ? s : 1;  // bwd_data: x positions of one parity share their taps
     const int64_t src_block = p.src.block(), w_block = int64_t(K) * K * K * CBW * VB, w_ob = w_block * p.src.NB;
     const T* src_n = p.src.data + n * p.src.batch();
     const T* w = p.w + ob0 * w_ob;
     const int64_t jstep = p.transposed ? CBW : int64_t(s) * CBW;  // source items per destination step
-    const int64_t src_row = (p.transposed ? 1 : s) * int64_t(p.src.X) * CBW;  // source items per destination row
+    const int64_t src_row = (p.transposed ? 1 : s) * int64_t(p.src.X) * CBW;  // source items per row of the pass
+    const int64_t cls_floats = int64_t((p.DX + classes - 1) / classes + UR - 1) / UR * UR * NOC * VB;  // class 0's
+    const int64_t buf_row = classes * cls_floats;  // rowbuf floats per row
     for (int cls = 0; cls < classes; ++cls) {
-      const int npos = p.transposed ? (p.DX - cls + s - 1) / s : p.DX;
+      const int npos = (p.DX - cls + classes - 1) / classes;
       if (npos <= 0) continue;
-      const int64_t buf_row = int64_t((npos + UR - 1) / UR) * UR * NOC * VB;  // rowbuf floats per row
+      float* cls_buf = rowbuf + cls * cls_floats;
       int64_t src_off[27], w_off[27];
       int group_begin[4] = {0, 0, 0, 0}, ngroups = 0, ntaps = 0;  // taps of row y grouped by kd
       for (int kd = 0; kd < K; ++kd) {
@@ -201,7 +207,7 @@ struct Conv3dSimd {
       if (kw_triples && p.transposed)
         for (int t = 0; t < ntaps; t += 3) std::swap(src_off[t], src_off[t + 2]), std::swap(w_off[t], w_off[t + 2]);
       if (ntaps == 0) {  // no tap reaches these rows (bwd_data, stride 2): the contribution is zero
-        for (int64_t i = 0; i < nrows * buf_row; ++i) rowbuf[i] = 0.f;
+        for (int r = 0; r < nrows; ++r) std::fill(cls_buf + r * buf_row, cls_buf + r * buf_row + cls_floats, 0.f);
       }
       for (int sb = 0; sb < p.src.NB; ++sb)
         for (int g = 0; g < ngroups; ++g) {
@@ -210,53 +216,38 @@ struct Conv3dSimd {
             for (int x0 = 0; x0 < npos; x0 += UR)
               gather_tile_any<UR, NOC>(src_n + sb * src_block + r * src_row + x0 * jstep, w + sb * w_block, w_ob, CBW,
                                        nt, src_off + t0, w_off + t0, jstep, sb == 0 && g == 0,
-                                       rowbuf + r * buf_row + x0 * NOC * VB, kw_triples);
+                                       cls_buf + r * buf_row + x0 * NOC * VB, kw_triples);
         }
-      for (int r = 0; r < nrows; ++r) store_row<NOC>(p, n, ob0, z, y + r, cls, npos, rowbuf + r * buf_row);
     }
+    for (int r = 0; r < nrows; ++r)
+      store_row<NOC>(p, n, ob0, z, y + r * ystep, rowbuf + r * buf_row, classes, cls_floats);
   }
 
   // Destination rows per pass over the weights: enough for kTilesPerWeightPass tiles of UR positions
   // to reuse each (block, kd) weight chunk from L1, as long as the chunk, the source rows and the
   // rowbuf rows of a pass fit in 3/4 of the L1 data cache (l1d_cache_bytes, tensor/cpu.h).
   static int rows_per_pass(const GatherPlanT<T>& p, int NOC, int UR) {
-    if (p.transposed && p.stride > 1) return 1;  // row parities have their own taps
     const int tiles = (p.DX + UR - 1) / UR;
     const int64_t chunk = int64_t(NOC) * p.K * p.K * p.src.CBW * VB * sizeof(T);
     const int64_t src_row = int64_t(p.src.X) * p.src.CBW * sizeof(T), buf_row = int64_t(tiles) * UR * NOC * VB * 4;
-    const int step = p.transposed ? 1 : p.stride;  // source rows per destination row
+    const int step = p.transposed ? 1 : p.stride;  // source rows per row of the pass
     const int64_t budget = l1d_cache_bytes() * 3 / 4;
-    int rows = std::min({kMaxRowsPerPass, p.DY, (kTilesPerWeightPass + tiles - 1) / tiles});
+    const int pass_rows = p.transposed ? (p.DY + p.stride - 1) / p.stride : p.DY;  // rows of one parity
+    int rows = std::min({kMaxRowsPerPass, pass_rows, (kTilesPerWeightPass + tiles - 1) / tiles});
     while (rows > 1 && chunk + ((rows - 1) * step + p.K) * src_row + rows * buf_row > budget) --rows;
     return std::max(rows, 1);
   }
 
-  // rowbuf (npos, NOC, VB) -> the NCDHW rows of its channels (+ bias, or += when accumulating).
+  // rowbuf, one row of (classes, cls_floats) (see gather_rows) -> the NCDHW row of its channels (+ bias,
+  // or += when accumulating): position x at rowbuf + (x % classes) * cls_floats + (x / classes) * NOC * VB.
+  // 8 positions x 8 channels at a time through an in-register transpose (transpose8.h), masked at the
+  // row's end. Reads up to 7 positions past the row in rowbuf (inside the thread's buffer,
+  // gather_row_floats); those lanes are never stored.
   template <int NOC>
-  static void store_row(const GatherPlanT<T>& p, int n, int ob0, int z, int y, int cls, int npos, const float* rowbuf) {
-    const int xstep = p.transposed ? p.stride : 1;
-    if (xstep == 1) return store_row_dense<NOC>(p, n, ob0, z, y, npos, rowbuf);
-    for (int b = 0; b < NOC; ++b)
-      for (int o = 0; o < VB; ++o) {
-        const int oc = (ob0 + b) * VB + o;
-        if (oc >= p.Oc) return;
-        float* d = p.dst + (((int64_t(n) * p.Oc + oc) * p.DZ + z) * p.DY + y) * p.DX + cls;
-        const float* r = rowbuf + b * VB + o;
-        if (p.accumulate) {
-          for (int i = 0; i < npos; ++i) d[i * xstep] += r[i * NOC * VB];
-        } else {
-          const float bias = p.bias ? p.bias[oc] : 0.f;
-          for (int i = 0; i < npos; ++i) d[i * xstep] = r[i * NOC * VB] + bias;
-        }
-      }
-  }
-
-  // store_row for consecutive destination positions: 8 positions x 8 channels at a time through an
-  // in-register transpose (transpose8.h), masked at the row's end. Reads up to 7 positions past npos
-  // in rowbuf (inside the thread's buffer, gather_row_floats); those lanes are never stored.
-  template <int NOC>
-  static void store_row_dense(const GatherPlanT<T>& p, int n, int ob0, int z, int y, int npos, const float* rowbuf) {
+  static void store_row(const GatherPlanT<T>& p, int n, int ob0, int z, int y, const float* rowbuf, int classes,
+                        int64_t cls_floats) {
     const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    const int npos = p.DX;
     for (int b = 0; b < NOC; ++b)
       for (int o0 = 0; o0 < VB; o0 += 8) {
         const int oc0 = (ob0 + b) * VB + o0;
@@ -266,7 +257,10 @@ struct Conv3dSimd {
         const int64_t ch = int64_t(p.DZ) * p.DY * p.DX;  // channel stride of dst
         for (int i0 = 0; i0 < npos; i0 += 8) {
           __m256 r[8];
-          for (int k = 0; k < 8; ++k) r[k] = _mm256_loadu_ps(rowbuf + (i0 + k) * NOC * VB + b * VB + o0);
+          for (int k = 0; k < 8; ++k) {
+            const int i = i0 + k;
+            r[k] = _mm256_loadu_ps(rowbuf + (i % classes) * cls_floats + (i / classes) * NOC * VB + b * VB + o0);
+          }
           transpose8x8(r);  // r[c]: channel oc0 + c at positions i0 .. i0 + 7
           const int cnt = std::min(8, npos - i0);
           const __m256i mask = _mm256_cmpgt_epi32(_mm256_set1_epi32(cnt), lane);
@@ -288,14 +282,15 @@ struct Conv3dSimd {
 
   // Short rows (at most kShortRow positions, the 4^3 latent grids), where most of an 8-position tile
   // would be discarded: tiles of kShortRow positions x 4, 2 or 1 blocks over the nob blocks from ob0.
-  static void gather_short_rows(const GatherPlanT<T>& p, int n, int ob0, int nob, int z, int y, int nr, float* rowbuf) {
+  static void gather_short_rows(const GatherPlanT<T>& p, int n, int ob0, int nob, int z, int y, int nr, int ystep,
+                                float* rowbuf) {
     int b = 0;
-    for (; nob - b >= 4; b += 4) gather_rows<kShortRow, 4>(p, n, ob0 + b, z, y, nr, rowbuf);
+    for (; nob - b >= 4; b += 4) gather_rows<kShortRow, 4>(p, n, ob0 + b, z, y, nr, ystep, rowbuf);
     if (nob - b >= 2) {
-      gather_rows<kShortRow, 2>(p, n, ob0 + b, z, y, nr, rowbuf);
+      gather_rows<kShortRow, 2>(p, n, ob0 + b, z, y, nr, ystep, rowbuf);
       b += 2;
     }
-    if (nob - b == 1) gather_rows<kShortRow, 1>(p, n, ob0 + b, z, y, nr, rowbuf);
+    if (nob - b == 1) gather_rows<kShortRow, 1>(p, n, ob0 + b, z, y, nr, ystep, rowbuf);
   }
 
   // Parallel over (n, group of NOC output blocks, z): each task owns its destination rows. Dynamic
@@ -303,7 +298,8 @@ struct Conv3dSimd {
   // The tile: kUr2 positions x 2 blocks, groups short of 2 blocks block by block with kUr1 positions
   // (kUr1 / 2 on rows that short: at 32 -> 8 8^3 the full tile left half its positions idle, 2x faster);
   // on short rows on AVX-512, kShortRow positions x up to 4 blocks (4 x 4: the same 16 accumulators;
-  // AVX2's 16 registers do not hold it), gather_short_rows.
+  // AVX2's 16 registers do not hold it), gather_short_rows. Backward-data with stride 2 takes the rows
+  // of each parity in passes of `rows` (ystep = 2, gather_rows).
   static void gather(const GatherPlanT<T>& p) {
     const bool short_rows = VB == 16 && p.DX <= kShortRow;
     const int NOC = short_rows ? kGatherNocShort : kGatherNoc;
@@ -316,18 +312,20 @@ struct Conv3dSimd {
       const int z = int(t % p.DZ), g = int((t / p.DZ) % groups), n = int(t / (int64_t(p.DZ) * groups));
       float* rowbuf = p.rowbuf + omp_get_thread_num() * p.rowbuf_floats;
       const int ob0 = g * NOC, nob = p.OB - ob0 < NOC ? p.OB - ob0 : NOC;
-      for (int y = 0; y < p.DY; y += rows) {
-        const int nr = std::min(rows, p.DY - y);
-        if (short_rows) {
-          if constexpr (VB == 16) gather_short_rows(p, n, ob0, nob, z, y, nr, rowbuf);
-        } else if (nob < NOC && p.DX <= kUr1 / 2) {  // rows of 5 .. 8 positions (AVX-512): half-width tiles
-          for (int b = 0; b < nob; ++b) gather_rows<kUr1 / 2, 1>(p, n, ob0 + b, z, y, nr, rowbuf);
-        } else if (nob < NOC) {
-          for (int b = 0; b < nob; ++b) gather_rows<kUr1, 1>(p, n, ob0 + b, z, y, nr, rowbuf);
-        } else {
-          gather_rows<kUr2, kGatherNoc>(p, n, ob0, z, y, nr, rowbuf);
+      const int ystep = p.transposed ? p.stride : 1;
+      for (int y0 = 0; y0 < ystep; ++y0)
+        for (int y = y0; y < p.DY; y += rows * ystep) {
+          const int nr = std::min(rows, (p.DY - y + ystep - 1) / ystep);
+          if (short_rows) {
+            if constexpr (VB == 16) gather_short_rows(p, n, ob0, nob, z, y, nr, ystep, rowbuf);
+          } else if (nob < NOC && p.DX <= kUr1 / 2) {  // rows of 5 .. 8 positions (AVX-512): half-width tiles
+            for (int b = 0; b < nob; ++b) gather_rows<kUr1 / 2, 1>(p, n, ob0 + b, z, y, nr, ystep, rowbuf);
+          } else if (nob < NOC) {
+            for (int b = 0; b < nob; ++b) gather_rows<kUr1, 1>(p, n, ob0 + b, z, y, nr, ystep, rowbuf);
+          } else {
+            gather_rows<kUr2, kGatherNoc>(p, n, ob0, z, y, nr, ystep, rowbuf);
+          }
         }
-      }
     }
   }
 
