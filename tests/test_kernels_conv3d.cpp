@@ -71,6 +71,45 @@ TEST_CASE("kernels conv3d: stride 2 with padding at every border, odd and even e
   check_conv3d(isas_here(), Conv3dShape{1, 6, 9, 5, 7, 6, 3, 2, 0}, rng);
 }
 
+// Stride 2 (k3 p1) against the double reference: every extent 1 .. 9 and rows past a 16-position tile
+// (odd and even: the parity classes of backward-data, rows and x positions no tap reaches), channel
+// tails and one to three output blocks (the paired-tap tiles of one block, conv3d_simd.h), N 1 .. 3;
+// backward-data both adding into gx and overwriting it (NaN-filled).
+TEST_CASE("kernels conv3d: stride 2 edge sweep against the double reference", "[kernels][conv3d]") {
+  Rng rng(12);
+  const int channels[][2] = {{16, 16}, {19, 17}, {33, 16}, {16, 33}, {5, 20}, {48, 40}};
+  const int rows[] = {1, 2, 3, 4, 5, 6, 7, 8, 9, 31, 32, 33, 34};
+  int i = 0;
+  for (int W : rows)
+    for (const auto& c : channels) {
+      ++i;
+      const Conv3dShape s{1 + i % 3, c[0], c[1], 1 + i % 9, 1 + (i / 3) % 9, W, 3, 2, 1};
+      INFO(shape_name(s));
+      const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * 27;
+      const size_t ny = size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW();
+      const auto x = random_vec<double>(nx, rng), w = random_vec<double>(nw, rng), b = random_vec<double>(s.Cout, rng);
+      const auto gy = random_vec<double>(ny, rng), gx0 = random_vec<double>(nx, rng), gw0 = random_vec<double>(nw, rng);
+      std::vector<double> y_ref(ny), gx_ref = gx0, gx_new(nx, 0.0), gw_ref = gw0;
+      conv3d_fwd_ref<double>(s, x.data(), w.data(), b.data(), y_ref.data());
+      conv3d_bwd_data_ref<double>(s, gy.data(), w.data(), gx_ref.data());
+      conv3d_bwd_data_ref<double>(s, gy.data(), w.data(), gx_new.data());
+      conv3d_bwd_weights_ref<double>(s, x.data(), gy.data(), gw_ref.data(), nullptr);
+      const auto xf = to_float(x), wf = to_float(w), bf = to_float(b), gyf = to_float(gy);
+      for (Isa isa : isas_here()) {
+        INFO(isa_name(isa));
+        std::vector<float> y(ny, NAN), gx = to_float(gx0), gx_stored(nx, NAN), gw = to_float(gw0);
+        REQUIRE(conv3d_fwd_simd(isa, s, xf.data(), wf.data(), bf.data(), y.data()));
+        GENUDC_CHECK_CLOSE(y, to_float(y_ref), 2e-5 * std::sqrt(27.0 * s.Cin), 1e-5);
+        REQUIRE(conv3d_bwd_data_simd(isa, s, gyf.data(), wf.data(), gx.data()));
+        GENUDC_CHECK_CLOSE(gx, to_float(gx_ref), 2e-5 * std::sqrt(27.0 * s.Cout), 1e-5);
+        REQUIRE(conv3d_bwd_data_simd(isa, s, gyf.data(), wf.data(), gx_stored.data(), true));
+        GENUDC_CHECK_CLOSE(gx_stored, to_float(gx_new), 2e-5 * std::sqrt(27.0 * s.Cout), 1e-5);
+        REQUIRE(conv3d_bwd_weights_simd(isa, s, xf.data(), gyf.data(), gw.data(), nullptr));
+        GENUDC_CHECK_CLOSE(gw, to_float(gw_ref), 2e-5 * std::sqrt(double(ny / s.Cout)), 1e-5);
+      }
+    }
+}
+
 TEST_CASE("kernels conv3d: k1 (plain, stride 2, padded), k3 without padding", "[kernels][conv3d]") {
   Rng rng(3);
   check_conv3d(isas_here(), Conv3dShape{2, 20, 12, 3, 4, 5, 1, 1, 0}, rng);   // rows below 8: GEMM bwd-weights
@@ -201,11 +240,13 @@ TEST_CASE("kernels conv3d: on the 2x upsampling of x, packed from x, the same bi
 
 TEST_CASE("kernels conv3d: same result on 1 and 2 threads", "[kernels][conv3d]") {
   Rng rng(5);
-  // a plain shape, the short-row tile (4^3, 64 -> 72), stride 2, whose backward-weights tiles span
+  // a plain shape, the short-row tile (4^3, 64 -> 72), stride 2 (and its paired-tap tiles of one
+  // output block), whose backward-weights tiles span
   // planes and batch items, one output block (the kw-fused tiles) and 3 outputs (positions per vector);
   // pointwise convs (the diffusion's qkv 1x1 at 4^3, an odd batch; chunks of 256 voxels and a tail)
   for (const Conv3dShape& s : {Conv3dShape{2, 24, 40, 6, 7, 8, 3, 1, 1}, Conv3dShape{4, 64, 72, 4, 4, 4, 3, 1, 1},
-                               Conv3dShape{3, 40, 64, 5, 4, 7, 3, 2, 1}, Conv3dShape{2, 16, 16, 5, 6, 19, 3, 1, 1},
+                               Conv3dShape{3, 40, 64, 5, 4, 7, 3, 2, 1}, Conv3dShape{3, 16, 16, 7, 6, 33, 3, 2, 1},
+                               Conv3dShape{2, 16, 16, 5, 6, 19, 3, 1, 1},
                                Conv3dShape{2, 16, 3, 5, 6, 19, 3, 1, 1}, Conv3dShape{8, 64, 192, 4, 4, 4, 1, 1, 0},
                                Conv3dShape{3, 32, 40, 8, 8, 8, 1, 1, 0}, Conv3dShape{2, 64, 48, 11, 11, 13, 1, 1, 0}}) {
     INFO(shape_name(s));

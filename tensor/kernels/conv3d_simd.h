@@ -127,12 +127,70 @@ struct Conv3dSimd {
       for (int b = 0; b < NOC; ++b) acc[j][b].store_aligned(out + (j * NOC + b) * VB);
   }
 
+  // The tile of gather_tile for stride-2 rows of a 3-wide kernel, with pairs of taps fused: span[t] = 2
+  // marks taps t, t + 1 whose sources are one destination step apart (src_off[t + 1] = src_off[t] +
+  // jstep: kw = 0, 2 of the forward, kw = 2, 0 of backward-data's odd x positions), so the source item at
+  // step q feeds destination q through tap t and q - 1 through tap t + 1: per channel item of a pair
+  // 2 * NOC weight loads and UR + 1 broadcasts for 2 * UR * NOC multiply-adds instead of 2 * UR
+  // broadcasts (span 1: a tap as gather_tile's). A full block (CB items), jstep = JSM * CB.
+  template <int UR, int NOC, int CB, int JSM>
+  static void gather_tile_pairs(const T* xs0, const T* ws0, int64_t w_ob, int ntaps, const int64_t* src_off,
+                                const int64_t* w_off, const int8_t* span, bool first, float* out) {
+    constexpr int64_t jstep = int64_t(JSM) * CB;
+    B acc[UR][NOC];
+    for (int j = 0; j < UR; ++j)
+      for (int b = 0; b < NOC; ++b) acc[j][b] = first ? B(0.f) : B::load_aligned(out + (j * NOC + b) * VB);
+    for (int t = 0; t < ntaps; t += span[t]) {
+      const T* xs = xs0 + src_off[t];
+      const T* ws = ws0 + w_off[t];
+      if (span[t] == 2) {
+        const int64_t w1 = w_off[t + 1] - w_off[t];
+#pragma GCC unroll 4
+        for (int c = 0; c < CB; ++c) {
+          V w_oc[2][NOC];
+          for (int b = 0; b < NOC; ++b)
+            w_oc[0][b] = Ops::load(ws + b * w_ob + c * VB), w_oc[1][b] = Ops::load(ws + w1 + b * w_ob + c * VB);
+#pragma GCC unroll 17
+          for (int q = 0; q <= UR; ++q) {
+            const V x_bcast = Ops::bcast(xs + q * jstep + c);
+            if (q < UR)
+              for (int b = 0; b < NOC; ++b) acc[q][b] = Ops::madd(x_bcast, w_oc[0][b], acc[q][b]);
+            if (q > 0)
+              for (int b = 0; b < NOC; ++b) acc[q - 1][b] = Ops::madd(x_bcast, w_oc[1][b], acc[q - 1][b]);
+          }
+        }
+      } else {
+#pragma GCC unroll 16
+        for (int c = 0; c < CB; ++c) {
+          V w_oc[NOC];
+          for (int b = 0; b < NOC; ++b) w_oc[b] = Ops::load(ws + b * w_ob + c * VB);
+          for (int j = 0; j < UR; ++j) {
+            const V x_bcast = Ops::bcast(xs + j * jstep + c);
+            for (int b = 0; b < NOC; ++b) acc[j][b] = Ops::madd(x_bcast, w_oc[b], acc[j][b]);
+          }
+        }
+      }
+    }
+    for (int j = 0; j < UR; ++j)
+      for (int b = 0; b < NOC; ++b) acc[j][b].store_aligned(out + (j * NOC + b) * VB);
+  }
+
   // gather_tile with the block width and source step fixed at compile time where they are the full
   // block's (every layer with C >= VB), else the generic tile; `kw_triples`: the taps come in triples
-  // for gather_tile_kw (stride-1 rows, fp32 on AVX-512).
+  // for gather_tile_kw (stride-1 rows, fp32 on AVX-512); `span`: in pairs for gather_tile_pairs (stride 2,
+  // full blocks, fp32 on AVX-512), or null. The pairs only with one output block: 1 thread, CPU time,
+  // against gather_tile: 16 -> 16 32^3 N = 4 forward 1.72 -> 1.59-1.65 ms, backward-data 2.53 -> 2.33 ms;
+  // with 2 blocks 32 -> 32 64^3 forward 11.8 -> 15-17 ms, 64 -> 64 32^3 4.7 -> 5.0 ms.
   template <int UR, int NOC>
   static void gather_tile_any(const T* xs0, const T* ws0, int64_t w_ob, int CBW, int ntaps, const int64_t* src_off,
-                              const int64_t* w_off, int64_t jstep, bool first, float* out, bool kw_triples) {
+                              const int64_t* w_off, int64_t jstep, bool first, float* out, bool kw_triples,
+                              const int8_t* span) {
+    if constexpr (kKwFusion && NOC == 1) {
+      if (span && jstep == 2 * kFullCbw)
+        return gather_tile_pairs<UR, NOC, kFullCbw, 2>(xs0, ws0, w_ob, ntaps, src_off, w_off, span, first, out);
+      if (span && jstep == kFullCbw)
+        return gather_tile_pairs<UR, NOC, kFullCbw, 1>(xs0, ws0, w_ob, ntaps, src_off, w_off, span, first, out);
+    }
     if constexpr (kKwFusion && NOC == 1) {
       if (kw_triples && CBW == kFullCbw && jstep == kFullCbw)
         return gather_tile_kw<UR, NOC, kFullCbw>(xs0, ws0, w_ob, CBW, ntaps, src_off, w_off, first, out);
@@ -147,6 +205,22 @@ struct Conv3dSimd {
       gather_tile<UR, NOC, kFullCbw, 2>(xs0, ws0, w_ob, CBW, ntaps, src_off, w_off, jstep, first, out);
     else
       gather_tile<UR, NOC>(xs0, ws0, w_ob, CBW, ntaps, src_off, w_off, jstep, first, out);
+  }
+
+  // The taps of one (kd, kh) (at most 3) reordered for gather_tile_pairs: two whose sources are one
+  // destination step apart first, as a pair (span 2), the one left after them.
+  static void pair_taps(int64_t* src_off, int64_t* w_off, int8_t* span, int n, int64_t jstep) {
+    for (int a = 0; a < n; ++a)
+      for (int b = 0; b < n; ++b)
+        if (src_off[b] == src_off[a] + jstep) {
+          const int64_t s0[2] = {src_off[a], src_off[b]}, w0[2] = {w_off[a], w_off[b]};
+          int m = 2;
+          for (int t = 0; t < n; ++t)  // the rest keep their order after the pair
+            if (t != a && t != b) src_off[m] = src_off[t], w_off[m] = w_off[t], ++m;
+          src_off[0] = s0[0], src_off[1] = s0[1], w_off[0] = w0[0], w_off[1] = w0[1];
+          span[0] = 2;
+          return;
+        }
   }
 
   // Source coordinate of destination coordinate d through tap k, or -1 when the tap skips d
@@ -177,11 +251,13 @@ struct Conv3dSimd {
     const int64_t src_row = (p.transposed ? 1 : s) * int64_t(p.src.X) * CBW;  // source items per row of the pass
     const int64_t cls_floats = int64_t((p.DX + classes - 1) / classes + UR - 1) / UR * UR * NOC * VB;  // class 0's
     const int64_t buf_row = classes * cls_floats;  // rowbuf floats per row
+    const bool tap_pairs = kKwFusion && NOC == 1 && K == 3 && s == 2 && CBW == kFullCbw;  // gather_tile_any
     for (int cls = 0; cls < classes; ++cls) {
       const int npos = (p.DX - cls + classes - 1) / classes;
       if (npos <= 0) continue;
       float* cls_buf = rowbuf + cls * cls_floats;
       int64_t src_off[27], w_off[27];
+      int8_t span[27];  // tap_pairs: 2 at the first tap of a pair (gather_tile_pairs), else 1
       int group_begin[4] = {0, 0, 0, 0}, ngroups = 0, ntaps = 0;  // taps of row y grouped by kd
       for (int kd = 0; kd < K; ++kd) {
         const int sz = src_coord(p, z, kd);
@@ -190,13 +266,16 @@ struct Conv3dSimd {
         for (int kh = 0; kh < K; ++kh) {
           const int sy = src_coord(p, y, kh);
           if (sy < 0) continue;
+          const int kh_begin = ntaps;
           for (int kw = 0; kw < K; ++kw) {
             const int sx = src_coord(p, cls, kw);  // source x of the class's first position
             if (sx < 0) continue;
             src_off[ntaps] = ((int64_t(sz) * p.src.Y + sy) * p.src.X + sx) * CBW;
             w_off[ntaps] = int64_t((kd * K + kh) * K + kw) * CBW * VB;
+            span[ntaps] = 1;
             ++ntaps;
           }
+          if (tap_pairs) pair_taps(src_off + kh_begin, w_off + kh_begin, span + kh_begin, ntaps - kh_begin, jstep);
         }
         if (ntaps > group_begin[ngroups]) ++ngroups;
       }
@@ -216,7 +295,7 @@ struct Conv3dSimd {
             for (int x0 = 0; x0 < npos; x0 += UR)
               gather_tile_any<UR, NOC>(src_n + sb * src_block + r * src_row + x0 * jstep, w + sb * w_block, w_ob, CBW,
                                        nt, src_off + t0, w_off + t0, jstep, sb == 0 && g == 0,
-                                       cls_buf + r * buf_row + x0 * NOC * VB, kw_triples);
+                                       cls_buf + r * buf_row + x0 * NOC * VB, kw_triples, tap_pairs ? span + t0 : nullptr);
         }
     }
     for (int r = 0; r < nrows; ++r)
