@@ -68,6 +68,12 @@ constexpr int kWgradNoc = 2;
 // kTilesPerWeightPass tiles when the cache allows (Conv3dSimd::rows_per_pass).
 constexpr int kMaxRowsPerPass = 8;
 constexpr int kTilesPerWeightPass = 4;
+// Backward-data with stride 2: each class of x positions has about 1/8 of the taps, so a weight chunk
+// serves fewer multiply-adds per tile. 1 thread, CPU time, tiles counted per class, 4 -> 8 tiles:
+// 16 -> 16 32^3 N = 4 2.22 -> 1.98 ms, 64 -> 64 32^3 and 128 -> 128 16^3 within the noise (4.85 -> 4.89,
+// 2.59 -> 2.57 ms); counting them per class (before: per row, twice as many) 2.41 -> 2.22, 5.07 -> 4.85,
+// 2.76 -> 2.59 ms.
+constexpr int kTilesPerWeightPassS2 = 8;
 inline int vector_floats(bool avx512) { return avx512 ? 16 : 8; }  // VB
 // rowbuf floats per thread: the rows of one pass, each rounded up to whole tiles (UR <= 16) of the widest tile.
 inline int64_t gather_row_floats(bool avx512, int DX) {

@@ -295,7 +295,8 @@ struct Conv3dSimd {
             for (int x0 = 0; x0 < npos; x0 += UR)
               gather_tile_any<UR, NOC>(src_n + sb * src_block + r * src_row + x0 * jstep, w + sb * w_block, w_ob, CBW,
                                        nt, src_off + t0, w_off + t0, jstep, sb == 0 && g == 0,
-                                       cls_buf + r * buf_row + x0 * NOC * VB, kw_triples, tap_pairs ? span + t0 : nullptr);
+                                       cls_buf + r * buf_row + x0 * NOC * VB, kw_triples,
+                                       tap_pairs ? span + t0 : nullptr);
         }
     }
     for (int r = 0; r < nrows; ++r)
@@ -303,16 +304,20 @@ struct Conv3dSimd {
   }
 
   // Destination rows per pass over the weights: enough for kTilesPerWeightPass tiles of UR positions
-  // to reuse each (block, kd) weight chunk from L1, as long as the chunk, the source rows and the
-  // rowbuf rows of a pass fit in 3/4 of the L1 data cache (l1d_cache_bytes, tensor/cpu.h).
+  // (kTilesPerWeightPassS2 per class for backward-data with stride 2) to reuse each (block, kd) weight
+  // chunk from L1, as long as the chunk, the source rows and the rowbuf rows of a pass fit in 3/4 of the
+  // L1 data cache (l1d_cache_bytes, tensor/cpu.h).
   static int rows_per_pass(const GatherPlanT<T>& p, int NOC, int UR) {
-    const int tiles = (p.DX + UR - 1) / UR;
+    const int classes = p.transposed ? p.stride : 1;  // gather_rows: tiles per class of x positions
+    const int tiles = ((p.DX + classes - 1) / classes + UR - 1) / UR;
     const int64_t chunk = int64_t(NOC) * p.K * p.K * p.src.CBW * VB * sizeof(T);
-    const int64_t src_row = int64_t(p.src.X) * p.src.CBW * sizeof(T), buf_row = int64_t(tiles) * UR * NOC * VB * 4;
+    const int64_t src_row = int64_t(p.src.X) * p.src.CBW * sizeof(T);
+    const int64_t buf_row = int64_t(classes) * tiles * UR * NOC * VB * 4;
+    const int pass_tiles = classes > 1 ? kTilesPerWeightPassS2 : kTilesPerWeightPass;
     const int step = p.transposed ? 1 : p.stride;  // source rows per row of the pass
     const int64_t budget = l1d_cache_bytes() * 3 / 4;
     const int pass_rows = p.transposed ? (p.DY + p.stride - 1) / p.stride : p.DY;  // rows of one parity
-    int rows = std::min({kMaxRowsPerPass, pass_rows, (kTilesPerWeightPass + tiles - 1) / tiles});
+    int rows = std::min({kMaxRowsPerPass, pass_rows, (pass_tiles + tiles - 1) / tiles});
     while (rows > 1 && chunk + ((rows - 1) * step + p.K) * src_row + rows * buf_row > budget) --rows;
     return std::max(rows, 1);
   }
