@@ -211,7 +211,7 @@ void pack_weights(const Conv3dShape& s, const float* w, bool transposed, int VB,
   // Loop order (c, 8 outputs, k): each (out, in) pair's KK taps are read as one contiguous run of w, 8
   // pairs at a time through 8x8 in-register transposes (8 taps x 8 outputs), and the (ob, sb) chunk
   // written (KK x CBW x VB floats, 27 KiB at K = 3 on AVX-512) stays in L1. One float at a time, the
-  // packing took 10 % of 128 -> 128 16^3 stride-2 forward and backward-data (1 thread, perf), 3 % after.
+  // packing took 10 % of 128 -> 128 16^3 stride-2 forward and backward-data (1 thread, perf), 3-4 % after.
 #pragma omp parallel for collapse(2) schedule(static) firstprivate(region)
   for (int ob = 0; ob < OB; ++ob)
     for (int sb = 0; sb < SB; ++sb) {
