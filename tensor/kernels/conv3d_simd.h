@@ -398,8 +398,8 @@ struct Conv3dSimd {
       float* rowbuf = p.rowbuf + omp_get_thread_num() * p.rowbuf_floats;
       const int ob0 = g * NOC, nob = p.OB - ob0 < NOC ? p.OB - ob0 : NOC;
       const int ystep = p.transposed ? p.stride : 1;
-      for (int y0 = 0; y0 < ystep; ++y0)
-        for (int y = y0; y < p.DY; y += rows * ystep) {
+      for (int y_block = 0; y_block < p.DY; y_block += rows * ystep)
+        for (int y = y_block; y < std::min(p.DY, y_block + ystep); ++y) {  // one pass per row parity
           const int nr = std::min(rows, (p.DY - y + ystep - 1) / ystep);
           if (short_rows) {
             if constexpr (VB == 16) gather_short_rows(p, n, ob0, nob, z, y, nr, ystep, rowbuf);
