@@ -70,14 +70,29 @@ struct WinogradSimd {
     const float* first = s.data + c.n * s.batch() + (c.z + p.off) * plane + (c.y + p.off) * row + int64_t(c.x + p.off) * VB;
     for (int cb = 0; cb < s.NB; ++cb) {
       const float* src = first + cb * s.block();
-      B a[kPositions];
-      for (int i = 0; i < 4; ++i)
-        for (int j = 0; j < 4; ++j)
-          for (int k = 0; k < 4; ++k) a[16 * i + 4 * j + k] = B::load_aligned(src + i * plane + j * row + k * VB);
-      input_3d(a);
       T* v = V + t * p.vtile + cb * (VB / CPI);
-      for (int pos = 0; pos < kPositions; ++pos) Ops::store_v(a[pos], v + pos * p.KP());
+      input_quarter<0>(src, plane, row, v, p.KP());
+      input_quarter<1>(src, plane, row, v, p.KP());
+      input_quarter<2>(src, plane, row, v, p.KP());
+      input_quarter<3>(src, plane, row, v, p.KP());
     }
+  }
+  // B^T d B at the positions (i, j, K) of the 4^3 cells at src (cell (i, j, k) at i plane + j row + k VB),
+  // stored at v + (16 i + 4 j + K) kp: input_1d's output K along k, then along j, then along i. In
+  // 16 registers; the whole 4^3 tile at once (64 vectors) spilled to the stack and ran 1.xx slower.
+  template <int K>
+  static void input_quarter(const float* src, int64_t plane, int64_t row, T* v, int kp) {
+    B a[16];  // [i][j]
+    for (int i = 0; i < 4; ++i)
+      for (int j = 0; j < 4; ++j) {
+        const float* d = src + i * plane + j * row;
+        const auto at = [d](int k) { return B::load_aligned(d + k * VB); };
+        a[4 * i + j] = K == 0 ? at(0) - at(2) : K == 1 ? at(1) + at(2) : K == 2 ? at(2) - at(1) : at(1) - at(3);
+      }
+    for (int i = 0; i < 4; ++i) input_1d(a + 4 * i, 1);  // along j
+    for (int j = 0; j < 4; ++j) input_1d(a + j, 4);      // along i
+    for (int i = 0; i < 4; ++i)
+      for (int j = 0; j < 4; ++j) Ops::store_v(a[4 * i + j], v + (16 * i + 4 * j + K) * kp);
   }
   static void zero_tile(const Plan& p, int t, T* V) {
     std::fill_n(V + t * p.vtile, kPositions * p.KP(), T(0));
@@ -135,6 +150,22 @@ struct WinogradSimd {
         }
   }
 
+  // y[4 i + 2 j + K] of A^T m A, the 2^3 outputs, from the 64 positions at m (position pos at pos * ld):
+  // output_1d's output K along k, then along j, then along i, read straight from M (the whole tile at
+  // once copied 64 vectors of M to the stack first).
+  template <int K>
+  static void output_half(const float* m, int64_t ld, B* y) {
+    B a[16];  // [i][j]
+    for (int ij = 0; ij < 16; ++ij) {
+      const float* r = m + 4 * ij * ld;
+      const auto at = [r, ld](int k) { return B::load_aligned(r + k * ld); };
+      a[ij] = K == 0 ? at(0) + at(1) + at(2) : at(1) - at(2) - at(3);
+    }
+    B b[8];  // [i][j]
+    for (int i = 0; i < 4; ++i) output_1d(a + 4 * i, 1, b + 2 * i, 1);  // along j
+    for (int j = 0; j < 2; ++j) output_1d(b + j, 2, y + 2 * j + K, 4);  // along i
+  }
+
   // dst <- A^T m A (+ bias) of tile g (row t of M), output channels cc0 .. cc0 + cc.
   static void output_tile(const Plan& p, int64_t g, int t, const float* M, int cc0, int cc) {
     const Tile c = tile_at(p, g);
@@ -142,9 +173,9 @@ struct WinogradSimd {
     const int64_t plane = int64_t(p.OH) * p.OW, chan = p.OD * plane;
     float* first = p.dst + int64_t(c.n) * p.Oc * chan + c.z * plane + int64_t(c.y) * p.OW + c.x;
     for (int v = 0; v < cc; v += VB) {
-      B m[kPositions], y[8];
-      for (int pos = 0; pos < kPositions; ++pos) m[pos] = B::load_aligned(M + t * p.mtile + pos * p.CC + v);
-      output_3d(m, y);
+      B y[8];
+      output_half<0>(M + t * p.mtile + v, p.CC, y);
+      output_half<1>(M + t * p.mtile + v, p.CC, y);
       const int oc0 = cc0 + v, lanes = std::min(VB, p.Oc - oc0);
       alignas(64) float out[8][VB];
       alignas(64) float bias[VB] = {};

@@ -4,6 +4,8 @@
 //   weights G   (4x3): g (3) -> (g0, (g0 + g1 + g2) / 2, (g0 - g1 + g2) / 2, g2)
 //   output  A^T (2x4): m (4) -> (m0 + m1 + m2, m1 - m2 - m3)
 // so that for a 1-D correlation y_i = sum_k d_{i+k} g_k (i < 2): y = A^T [(G g) . (B^T d)].
+// The input and output transforms run along k, then j, then i (winograd_simd.h: input_quarter,
+// output_half, one output of the k axis at a time); the weights' along kw, then kh, then kd.
 // V is a float, an xsimd batch or a lane array (anything with + and -, and * float for the weights).
 #pragma once
 
@@ -30,15 +32,6 @@ inline void output_1d(const V* m, int ms, V* y, int ys) {
   y[0] = m[0] + m1 + m2, y[ys] = m1 - m2 - m[3 * ms];
 }
 
-// B^T d B along each axis of a (64): k, then j, then i.
-template <class V>
-inline void input_3d(V* a) {
-  for (int ij = 0; ij < 16; ++ij) input_1d(a + 4 * ij, 1);                      // along k
-  for (int i = 0; i < 4; ++i)
-    for (int k = 0; k < 4; ++k) input_1d(a + 16 * i + k, 4);                    // along j
-  for (int jk = 0; jk < 16; ++jk) input_1d(a + jk, 16);                          // along i
-}
-
 // G g G^T along each axis: g (27, [kd][kh][kw]) -> u (64)
 template <class V>
 inline void weights_3d(const V* g, V* u) {
@@ -47,16 +40,6 @@ inline void weights_3d(const V* g, V* u) {
   for (int a = 0; a < 3; ++a)
     for (int k = 0; k < 4; ++k) weights_1d(t1 + 12 * a + k, 4, t2 + 16 * a + k, 4);  // along kh: [a][4][4]
   for (int jk = 0; jk < 16; ++jk) weights_1d(t2 + jk, 16, u + jk, 16);           // along kd: [4][4][4]
-}
-
-// A^T m A along each axis: m (64) -> y (8, [i][j][k] of the 2^3 outputs)
-template <class V>
-inline void output_3d(const V* m, V* y) {
-  V t1[4 * 4 * 2], t2[4 * 2 * 2];
-  for (int ij = 0; ij < 16; ++ij) output_1d(m + 4 * ij, 1, t1 + 2 * ij, 1);       // along k: [4][4][2]
-  for (int i = 0; i < 4; ++i)
-    for (int k = 0; k < 2; ++k) output_1d(t1 + 8 * i + k, 2, t2 + 4 * i + k, 2);  // along j: [4][2][2]
-  for (int jk = 0; jk < 4; ++jk) output_1d(t2 + jk, 4, y + jk, 4);                // along i: [2][2][2]
 }
 
 }  // namespace genudc::winograd_detail
