@@ -18,7 +18,8 @@ struct WinogradCase {
 };
 
 // Extents 1, 2, 3, 5, 7, 9 along each axis (the others small and mixed), then channel tails, one to
-// three batch items and several tile blocks.
+// three batch items and several tile blocks, and rows of 16, 17 and 35 (the output goes out in runs of
+// up to 8 tiles along x: one whole run, a run and a 1-position tail, two runs and a 3-position tail).
 inline std::vector<WinogradCase> winograd_edge_cases() {
   std::vector<WinogradCase> v;
   for (int e : {1, 2, 3, 5, 7, 9}) {
@@ -29,7 +30,9 @@ inline std::vector<WinogradCase> winograd_edge_cases() {
   for (const WinogradCase& c : {WinogradCase{{3, 5, 7, 4, 5, 6, 3, 1, 1}, true}, WinogradCase{{2, 33, 18, 6, 6, 6, 3, 1, 1}, false},
                                 WinogradCase{{1, 48, 80, 8, 7, 10, 3, 1, 1}, true}, WinogradCase{{2, 70, 40, 9, 8, 8, 3, 1, 1}, true},
                                 WinogradCase{{1, 1, 1, 5, 5, 5, 3, 1, 1}, true},
-                                WinogradCase{{3, 40, 9, 5, 4, 7, 3, 1, 1}, true}})  // winograd_fwd_takes' few outputs
+                                WinogradCase{{3, 40, 9, 5, 4, 7, 3, 1, 1}, true},  // winograd_fwd_takes' few outputs
+                                WinogradCase{{1, 16, 40, 4, 2, 16, 3, 1, 1}, true}, WinogradCase{{1, 24, 17, 2, 5, 17, 3, 1, 1}, false},
+                                WinogradCase{{2, 19, 24, 3, 3, 35, 3, 1, 1}, true}})
     v.push_back(c);
   return v;
 }
@@ -81,7 +84,7 @@ inline WinogradOperands winograd_operands(const WinogradCase& c, Rng& rng) {
 // The shapes of the thread-count tests: several tile blocks, odd extents, one block of channels.
 inline std::vector<Conv3dShape> winograd_thread_shapes() {
   return {Conv3dShape{2, 24, 40, 6, 8, 10, 3, 1, 1}, Conv3dShape{3, 64, 64, 8, 8, 8, 3, 1, 1},
-          Conv3dShape{1, 16, 16, 5, 7, 9, 3, 1, 1}, Conv3dShape{3, 32, 8, 6, 5, 7, 3, 1, 1}};
+          Conv3dShape{1, 16, 16, 5, 7, 9, 3, 1, 1}, Conv3dShape{3, 32, 8, 6, 5, 7, 3, 1, 1}, Conv3dShape{1, 32, 32, 4, 6, 34, 3, 1, 1}};
 }
 
 // y (ny) then gx (nx, 0.5 before) concatenated, from fwd(y) and bwd_data(gx) run on `threads` threads.

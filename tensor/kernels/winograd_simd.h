@@ -21,6 +21,7 @@
 #include <xsimd/xsimd.hpp>
 
 #include "tensor/profiler.h"
+#include "transpose8.h"
 #include "winograd.h"
 #include "winograd_transform.h"
 
@@ -49,6 +50,7 @@ struct WinogradSimd {
   static constexpr int VB = int(B::size);
   static constexpr int CPI = kChannelsPerItem<T>;
   static constexpr int MR = VB == 16 ? kRowTile : kRowTile / 2;  // tiles per register tile (32 or 16 registers)
+  static constexpr int kRunTiles = 8;  // tiles per output run: 16 positions, a 64-byte row
 
   struct Tile {
     int n, z, y, x;  // batch item and first output cell
@@ -131,25 +133,6 @@ struct WinogradSimd {
     }
   }
 
-  // d[l][i][j][k] (=, or += when kAdd) out[4i + 2j + k][l] for the tile's nz x ny x nx cells in dst
-  // (channels chan apart), lanes channels.
-  template <bool kAdd>
-  static void store(const Plan& p, const float (*out)[VB], int lanes, float* d, int nz, int ny, int nx) {
-    const int64_t plane = int64_t(p.OH) * p.OW, chan = p.OD * plane;
-    for (int l = 0; l < lanes; ++l, d += chan)
-      for (int i = 0; i < nz; ++i)
-        for (int j = 0; j < ny; ++j) {
-          float* r = d + i * plane + j * p.OW;
-          const float* o = out[4 * i + 2 * j] + l;
-          if (nx == 2) {
-            r[0] = kAdd ? r[0] + o[0] : o[0];
-            r[1] = kAdd ? r[1] + o[VB] : o[VB];
-          } else {
-            r[0] = kAdd ? r[0] + o[0] : o[0];
-          }
-        }
-  }
-
   // y[4 i + 2 j + K] of A^T m A, the 2^3 outputs, from the 64 positions at m (position pos at pos * ld):
   // output_1d's output K along k, then along j, then along i, read straight from M (the whole tile at
   // once copied 64 vectors of M to the stack first).
@@ -166,25 +149,55 @@ struct WinogradSimd {
     for (int j = 0; j < 2; ++j) output_1d(b + j, 2, y + 2 * j + K, 4);  // along i
   }
 
-  // dst <- A^T m A (+ bias) of tile g (row t of M), output channels cc0 .. cc0 + cc.
-  static void output_tile(const Plan& p, int64_t g, int t, const float* M, int cc0, int cc) {
+  // dst <- A^T m A (+ bias) of the r <= kRunTiles tiles g .. g + r - 1 (rows t .. t + r - 1 of M), one
+  // run along x of one tile row, output channels cc0 .. cc0 + cc. The 2 r output positions of a
+  // destination row go out through 8 x 8 register transposes (positions x channels, transpose8.h),
+  // masked at the grid's end, each row's halves one after the other; before, one scalar store (and
+  // load, for +=) per element.
+  static void output_run(const Plan& p, int64_t g, int r, int t, const float* M, int cc0, int cc) {
     const Tile c = tile_at(p, g);
-    const int nz = std::min(2, p.OD - c.z), ny = std::min(2, p.OH - c.y), nx = std::min(2, p.OW - c.x);
+    const int nz = std::min(2, p.OD - c.z), ny = std::min(2, p.OH - c.y), cnt = std::min(2 * r, p.OW - c.x);
     const int64_t plane = int64_t(p.OH) * p.OW, chan = p.OD * plane;
     float* first = p.dst + int64_t(c.n) * p.Oc * chan + c.z * plane + int64_t(c.y) * p.OW + c.x;
     for (int v = 0; v < cc; v += VB) {
-      B y[8];
-      output_half<0>(M + t * p.mtile + v, p.CC, y);
-      output_half<1>(M + t * p.mtile + v, p.CC, y);
-      const int oc0 = cc0 + v, lanes = std::min(VB, p.Oc - oc0);
-      alignas(64) float out[8][VB];
+      const int oc0 = cc0 + v;
+      if (oc0 >= p.Oc) break;  // padding channels
       alignas(64) float bias[VB] = {};
-      if (p.bias) std::copy_n(p.bias + oc0, lanes, bias);
-      for (int q = 0; q < 8; ++q) (y[q] + B::load_aligned(bias)).store_aligned(out[q]);
-      if (p.accumulate)
-        store<true>(p, out, lanes, first + oc0 * chan, nz, ny, nx);
-      else
-        store<false>(p, out, lanes, first + oc0 * chan, nz, ny, nx);
+      if (p.bias) std::copy_n(p.bias + oc0, std::min(VB, p.Oc - oc0), bias);
+      alignas(64) float out[4][2 * kRunTiles][VB];  // [i][j] row, x position, channel
+      for (int e = 0; e < r; ++e) {
+        B y[8];
+        output_half<0>(M + (t + e) * p.mtile + v, p.CC, y);
+        output_half<1>(M + (t + e) * p.mtile + v, p.CC, y);
+        for (int q = 0; q < 8; ++q) (y[q] + B::load_aligned(bias)).store_aligned(out[q / 2][2 * e + q % 2]);
+      }
+      if (r < kRunTiles)  // positions past the run: transposed into lanes never stored
+        for (auto& row : out) std::fill(row[2 * r], row[2 * kRunTiles], 0.f);
+      for (int o0 = 0; o0 < VB && oc0 + o0 < p.Oc; o0 += 8) {
+        const int nch = std::min(8, p.Oc - oc0 - o0);
+        for (int i = 0; i < nz; ++i)
+          for (int j = 0; j < ny; ++j) {
+            __m256 rows[2][8];  // [half][channel]: positions 8 h .. 8 h + 7
+            for (int h = 0; 8 * h < cnt; ++h) {
+              for (int x = 0; x < 8; ++x) rows[h][x] = _mm256_load_ps(out[2 * i + j][8 * h + x] + o0);
+              transpose8x8(rows[h]);  // rows[h][l]: channel oc0 + o0 + l
+            }
+            float* d = first + (oc0 + o0) * chan + i * plane + j * p.OW;
+            for (int l = 0; l < nch; ++l, d += chan)
+              for (int h = 0; 8 * h < cnt; ++h) {  // both halves of a 64-byte row one after the other
+                const int n = cnt - 8 * h;
+                __m256 a = rows[h][l];
+                if (n >= 8) {
+                  if (p.accumulate) a = _mm256_add_ps(_mm256_loadu_ps(d + 8 * h), a);
+                  _mm256_storeu_ps(d + 8 * h, a);
+                } else {
+                  const __m256i mask = _mm256_cmpgt_epi32(_mm256_set1_epi32(n), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
+                  if (p.accumulate) a = _mm256_add_ps(_mm256_maskload_ps(d + 8 * h, mask), a);
+                  _mm256_maskstore_ps(d + 8 * h, mask, a);
+                }
+              }
+          }
+      }
     }
   }
 
@@ -207,7 +220,11 @@ struct WinogradSimd {
       for (int cc0 = 0; cc0 < p.CoutP; cc0 += p.CC) {
         const int cc = std::min(p.CC, p.CoutP - cc0);
         gemms(p, V, rows, cc0, cc, M);
-        for (int t = 0; t < nt; ++t) output_tile(p, g0 + t, t, M, cc0, cc);
+        for (int t = 0, r; t < nt; t += r) {  // runs of tiles along x within one tile row
+          const int tx = int((g0 + t) % p.TW);
+          r = std::min({kRunTiles, nt - t, p.TW - tx});
+          output_run(p, g0 + t, r, t, M, cc0, cc);
+        }
       }
     }
   }
