@@ -73,6 +73,8 @@ struct WinogradSimd {
     for (int cb = 0; cb < s.NB; ++cb) {
       const float* src = first + cb * s.block();
       T* v = V + t * p.vtile + cb * (VB / CPI);
+      for (int ij = 0; ij < 16; ++ij)  // the cells the next tile along x adds: 16 rows x 2 cells
+        for (int k = 4; k < 6; ++k) __builtin_prefetch(src + ij / 4 * plane + ij % 4 * row + k * VB);
       input_quarter<0>(src, plane, row, v, p.KP());
       input_quarter<1>(src, plane, row, v, p.KP());
       input_quarter<2>(src, plane, row, v, p.KP());
@@ -164,6 +166,8 @@ struct WinogradSimd {
       if (oc0 >= p.Oc) break;  // padding channels
       alignas(64) float bias[VB] = {};
       if (p.bias) std::copy_n(p.bias + oc0, std::min(VB, p.Oc - oc0), bias);
+      for (int l = 0; l < std::min(VB, p.Oc - oc0); ++l)  // the rows stored below, while the tiles transform
+        for (int ij = 0; ij < 4; ++ij) __builtin_prefetch(first + (oc0 + l) * chan + ij / 2 * plane + ij % 2 * p.OW, 1);
       alignas(64) float out[4][2 * kRunTiles][VB];  // [i][j] row, x position, channel
       for (int e = 0; e < r; ++e) {
         B y[8];
