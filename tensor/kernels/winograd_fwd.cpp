@@ -46,35 +46,61 @@ inline Lanes operator*(const Lanes& a, float f) {
   return r;
 }
 
-// u (64, CinP, CoutP): u[pos][i][o] = (G g G^T)[pos] of the kernel from source channel i to destination
-// channel o: w[o][i] (forward), or w[i][o] flipped (transposed: backward-data, whose sources are the
-// forward's outputs). Zero past Ci, Co. Positions pos_stride floats apart: CinP * CoutP, and a cache
-// line more where the transform weighs (kFewTiles).
+// t[pos] (lanes l < n) = (G g G^T)[pos] of the kernel from source channel i to destination channel
+// o0 + l: w[o][i] (forward), or w[i][o] flipped (transposed: backward-data, whose sources are the
+// forward's outputs). Zero past Ci, Co.
+void transform_lanes(const Conv3dShape& s, const float* w, bool transposed, int i, int o0, int n, Lanes* t) {
+  const int Ci = transposed ? s.Cout : s.Cin, Co = transposed ? s.Cin : s.Cout;
+  const int lanes = i < Ci ? std::clamp(Co - o0, 0, n) : 0;
+  if (lanes == 0) {  // a padding row or column block
+    std::memset(t, 0, kPositions * sizeof(Lanes));
+    return;
+  }
+  Lanes g[27];
+  if (lanes < kLanes) std::memset(g, 0, sizeof g);
+  for (int l = 0; l < lanes; ++l) {
+    const int o = o0 + l;
+    const float* k = w + (transposed ? int64_t(i) * s.Cin + o : int64_t(o) * s.Cin + i) * 27;
+    for (int q = 0; q < 27; ++q) g[q].v[l] = k[transposed ? 26 - q : q];
+  }
+  weights_3d(g, t);
+}
+
+// u (64, CinP, CoutP): u[pos][i][o] = transform_lanes' t[pos] of (i, o). Positions pos_stride floats
+// apart: CinP * CoutP, and a cache line more where the transform weighs (kFewTiles).
 void transform_weights(const Conv3dShape& s, const float* w, bool transposed, int CinP, int CoutP,
                        int64_t pos_stride, float* u) {
-  const int Ci = transposed ? s.Cout : s.Cin, Co = transposed ? s.Cin : s.Cout;
 #pragma omp parallel for collapse(2) schedule(static)
   for (int i = 0; i < CinP; ++i)
     for (int o0 = 0; o0 < CoutP; o0 += kLanes) {
-      const int n = std::min(kLanes, CoutP - o0), lanes = i < Ci ? std::clamp(Co - o0, 0, n) : 0;
+      const int n = std::min(kLanes, CoutP - o0);
+      Lanes t[kPositions];
+      transform_lanes(s, w, transposed, i, o0, n, t);
       float* at = u + int64_t(i) * CoutP + o0;
-      if (lanes == 0) {  // a padding row or column block
-        for (int pos = 0; pos < kPositions; ++pos) std::fill_n(at + pos * pos_stride, n, 0.f);
-        continue;
-      }
-      Lanes g[27], t[kPositions];
-      if (lanes < kLanes) std::memset(g, 0, sizeof g);
-      for (int l = 0; l < lanes; ++l) {
-        const int o = o0 + l;
-        const float* k = w + (transposed ? int64_t(i) * s.Cin + o : int64_t(o) * s.Cin + i) * 27;
-        for (int q = 0; q < 27; ++q) g[q].v[l] = k[transposed ? 26 - q : q];
-      }
-      weights_3d(g, t);
       if (n == kLanes) {
         for (int pos = 0; pos < kPositions; ++pos) std::memcpy(at + pos * pos_stride, t[pos].v, sizeof(Lanes));
       } else {
         for (int pos = 0; pos < kPositions; ++pos) std::copy_n(t[pos].v, n, at + pos * pos_stride);
       }
+    }
+}
+
+// u2 (64, CinP / 2, CoutP): the pairs (u[pos][2i][o], u[pos][2i + 1][o]) of transform_weights' u,
+// rounded straight from the two rows' transforms (bf16_pairs: the bits of rounding u). Before, u
+// was written in fp32 (4 MiB at 128 -> 128) and paired in a second pass: perf samples of the 128 ->
+// 128 16^3 N = 4 bf16 forward (1 thread) in the weight transform and pairing, 6.2 % -> 2.4 %.
+void transform_weights_pairs(const Conv3dShape& s, const float* w, bool transposed, int CinP, int CoutP,
+                             Bf16Pair* u2) {
+  const int KP = CinP / 2;
+#pragma omp parallel for collapse(2) schedule(static)
+  for (int ip = 0; ip < KP; ++ip)
+    for (int o0 = 0; o0 < CoutP; o0 += kLanes) {
+      const int n = std::min(kLanes, CoutP - o0);
+      Lanes lo[kPositions], hi[kPositions];
+      transform_lanes(s, w, transposed, 2 * ip, o0, n, lo);
+      transform_lanes(s, w, transposed, 2 * ip + 1, o0, n, hi);
+      Bf16Pair* at = u2 + int64_t(ip) * CoutP + o0;
+      for (int pos = 0; pos < kPositions; ++pos) bf16_pairs(lo[pos].v, hi[pos].v, n, at + pos * int64_t(KP) * CoutP);
     }
 }
 
@@ -107,17 +133,6 @@ int tiles_per_block(const WinogradPlanT<T>& p) {
   return int(std::max<int64_t>(1, std::min(fit, balanced))) * kRowTile;
 }
 
-// u2 (64, CinP / 2, CoutP) pairs (u[pos][2i][o], u[pos][2i + 1][o]) of u (64, CinP, CoutP), positions
-// pos_stride floats apart.
-void pair_weights(const float* u, int CinP, int CoutP, int64_t pos_stride, Bf16Pair* u2) {
-  const int KP = CinP / 2;
-#pragma omp parallel for schedule(static)
-  for (int r = 0; r < kPositions * KP; ++r) {
-    const float* row = u + r / KP * pos_stride + int64_t(2 * (r % KP)) * CoutP;
-    bf16_pairs(row, row + CoutP, CoutP, u2 + int64_t(r) * CoutP);
-  }
-}
-
 // dst (N, Co, D, H, W) (+)= the k3 s1 p1 conv of src (N, Ci, D, H, W) (up = 2: of its 2x upsampling),
 // with items T (float, or Bf16Pair: AVX-512 only).
 template <class T>
@@ -135,14 +150,17 @@ void run(Isa isa, const Conv3dShape& s, const float* src, bool transposed, const
   p.off = margin - 1;
   p.CinP = p.src.NB * VB, p.CoutP = (Co + VB - 1) / VB * VB;
   p.TD = (s.D + 1) / 2, p.TH = (s.H + 1) / 2, p.TW = (s.W + 1) / 2;
-  const int64_t ustride = int64_t(p.CinP) * p.CoutP + (p.tiles() <= kFewTiles ? 16 : 0);  // transform_weights
-  Workspace u_ws(kPositions * ustride), pairs_ws(kBf16 ? int64_t(kPositions) * p.KP() * p.CoutP : 0);
-  transform_weights(s, w, transposed, p.CinP, p.CoutP, ustride, u_ws.data);
+  Workspace u_ws(0);
   if constexpr (kBf16) {
-    pair_weights(u_ws.data, p.CinP, p.CoutP, ustride, reinterpret_cast<Bf16Pair*>(pairs_ws.data));
-    p.u = reinterpret_cast<const Bf16Pair*>(pairs_ws.data), p.upos = int64_t(p.KP()) * p.CoutP;
+    p.upos = int64_t(p.KP()) * p.CoutP;
+    u_ws = Workspace(kPositions * p.upos);
+    transform_weights_pairs(s, w, transposed, p.CinP, p.CoutP, reinterpret_cast<Bf16Pair*>(u_ws.data));
+    p.u = reinterpret_cast<const Bf16Pair*>(u_ws.data);
   } else {
-    p.u = u_ws.data, p.upos = ustride;
+    p.upos = int64_t(p.CinP) * p.CoutP + (p.tiles() <= kFewTiles ? 16 : 0);  // transform_weights
+    u_ws = Workspace(kPositions * p.upos);
+    transform_weights(s, w, transposed, p.CinP, p.CoutP, p.upos, u_ws.data);
+    p.u = u_ws.data;
   }
   p.CC = std::min(p.CoutP, kPassChannels);
   p.Oc = Co, p.OD = s.D, p.OH = s.H, p.OW = s.W;

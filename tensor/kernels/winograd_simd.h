@@ -83,7 +83,8 @@ struct WinogradSimd {
   }
   // B^T d B at the positions (i, j, K) of the 4^3 cells at src (cell (i, j, k) at i plane + j row + k VB),
   // stored at v + (16 i + 4 j + K) kp: input_1d's output K along k, then along j, then along i. In
-  // 16 registers; the whole 4^3 tile at once (64 vectors) spilled to the stack and ran 1.xx slower.
+  // 16 registers; the whole 4^3 tile at once (64 vectors) went through the stack (perf: copies in
+  // and out of a 64-vector array, and spills).
   template <int K>
   static void input_quarter(const float* src, int64_t plane, int64_t row, T* v, int kp) {
     B a[16];  // [i][j]
