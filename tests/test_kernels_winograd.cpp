@@ -2,7 +2,8 @@
 // winograd_bwd_data) against the double reference over an edge sweep: extents odd and even down to 1
 // (the tiles' tails), channels off the vector (zero-padded transform columns), N 1 .. 3, bias or
 // none, += into a non-zero gx and the overwrite; the same bits on 1 and 2 threads and from the
-// upsampled packing as from upsampling first.
+// upsampled packing as from upsampling first; and the values of a scalar model that makes the same
+// sums in the same order (winograd_model), so moving work in the kernel cannot change a bit unnoticed.
 //
 // Tolerance: Winograd rounds in its transforms too: the input transform sums 8 terms per position,
 // the weights' grow to (3/2)^3 |w|, and the output transform sums 27 positions, so the error bound
@@ -19,6 +20,7 @@
 #include "tensor/cpu.h"
 #include "tensor/kernels/conv3d.h"
 #include "tensor/kernels/winograd.h"
+#include "tensor/kernels/winograd_transform.h"
 #include "tensor/ops/resample_ref.h"
 #include "test_kernels_util.h"
 #include "winograd_test_util.h"
@@ -58,6 +60,67 @@ void check_case(const WinogradCase& c, Rng& rng) {
     REQUIRE(winograd_bwd_data(isa, s, gy.data(), w.data(), gx_stored.data(), true));
     check_close(gx_stored, o.gx_new, s.Cout, max_abs(gy), max_abs(w));
   }
+}
+
+// The fp32 kernel's sums in its order, scalar, one output at a time: dst (N, Co, D, H, W) (+)= the k3 s1 p1
+// conv of src (N, Ci, D, H, W) with channels padded to CinP = a multiple of VB (zeros, as the packed grid).
+// U = G g G^T (weights_3d; transposed: w[i][o] flipped, backward-data), V = B^T d B (input_1d along
+// k, then j, then i), M = the sum over c = 0 .. CinP - 1 of V U by fma from 0 (the GEMM's register
+// tile), y = A^T M A (output_1d along k, then j, then i) + bias. The kernels' transforms, loops and
+// stores may move but not change these sums: the kernel must give the same values.
+std::vector<float> winograd_model(const Conv3dShape& s, const float* src, const float* w, const float* bias,
+                                  bool transposed, int VB, const float* dst0) {
+  using namespace winograd_detail;
+  const int Ci = transposed ? s.Cout : s.Cin, Co = transposed ? s.Cin : s.Cout, CinP = (Ci + VB - 1) / VB * VB;
+  const int64_t vol = int64_t(s.D) * s.H * s.W;
+  std::vector<float> u(size_t(Co) * CinP * 64, 0.f);  // [o][i][pos]
+  for (int o = 0; o < Co; ++o)
+    for (int i = 0; i < Ci; ++i) {
+      float g[27];
+      for (int q = 0; q < 27; ++q)
+        g[q] = transposed ? w[(int64_t(i) * s.Cin + o) * 27 + 26 - q] : w[(int64_t(o) * s.Cin + i) * 27 + q];
+      weights_3d(g, u.data() + (size_t(o) * CinP + i) * 64);
+    }
+  std::vector<float> dst(dst0, dst0 + size_t(s.N) * Co * vol), v(size_t(CinP) * 64);
+  for (int n = 0; n < s.N; ++n)
+    for (int z0 = 0; z0 < s.D; z0 += 2)
+      for (int y0 = 0; y0 < s.H; y0 += 2)
+        for (int x0 = 0; x0 < s.W; x0 += 2) {
+          std::fill(v.begin(), v.end(), 0.f);
+          for (int c = 0; c < Ci; ++c) {
+            float* a = v.data() + size_t(c) * 64;
+            for (int i = 0; i < 4; ++i)
+              for (int j = 0; j < 4; ++j)
+                for (int k = 0; k < 4; ++k) {
+                  const int z = z0 - 1 + i, y = y0 - 1 + j, x = x0 - 1 + k;
+                  const bool in = z >= 0 && z < s.D && y >= 0 && y < s.H && x >= 0 && x < s.W;
+                  a[16 * i + 4 * j + k] = in ? src[((int64_t(n) * Ci + c) * s.D + z) * s.H * s.W + int64_t(y) * s.W + x] : 0.f;
+                }
+            for (int ij = 0; ij < 16; ++ij) input_1d(a + 4 * ij, 1);
+            for (int i = 0; i < 4; ++i)
+              for (int k = 0; k < 4; ++k) input_1d(a + 16 * i + k, 4);
+            for (int jk = 0; jk < 16; ++jk) input_1d(a + jk, 16);
+          }
+          for (int o = 0; o < Co; ++o) {
+            float m[64], t1[32], t2[16], out[8];
+            for (int pos = 0; pos < 64; ++pos) {
+              m[pos] = 0.f;
+              for (int c = 0; c < CinP; ++c) m[pos] = std::fma(v[size_t(c) * 64 + pos], u[(size_t(o) * CinP + c) * 64 + pos], m[pos]);
+            }
+            for (int ij = 0; ij < 16; ++ij) output_1d(m + 4 * ij, 1, t1 + 2 * ij, 1);
+            for (int i = 0; i < 4; ++i)
+              for (int k = 0; k < 2; ++k) output_1d(t1 + 8 * i + k, 2, t2 + 4 * i + k, 2);
+            for (int jk = 0; jk < 4; ++jk) output_1d(t2 + jk, 4, out + jk, 4);
+            for (int q = 0; q < 8; ++q) {
+              const int z = z0 + q / 4, y = y0 + q / 2 % 2, x = x0 + q % 2;
+              if (z >= s.D || y >= s.H || x >= s.W) continue;
+              float& d = dst[((int64_t(n) * Co + o) * s.D + z) * s.H * s.W + int64_t(y) * s.W + x];
+              const float val = out[q] + (bias ? bias[o] : 0.f);
+              d = transposed ? d + val : val;
+            }
+          }
+        }
+  return dst;
 }
 
 }  // namespace
@@ -108,6 +171,26 @@ TEST_CASE("kernels winograd: same bits on 1 and 2 threads, and upsampled while p
       REQUIRE(winograd_fwd(isa, s, up.data(), w.data(), b.data(), y_up.data()));
       REQUIRE(winograd_fwd(isa, s, x.data(), w.data(), b.data(), y_packed.data(), 2));
       CHECK(y_packed == y_up);
+    }
+  }
+}
+
+TEST_CASE("kernels winograd: the values of the scalar model's sums in the kernel's order", "[kernels][winograd]") {
+  Rng rng(35);
+  for (const Conv3dShape& s : {Conv3dShape{2, 19, 24, 3, 3, 35, 3, 1, 1}, Conv3dShape{1, 17, 20, 5, 4, 3, 3, 1, 1},
+                               Conv3dShape{2, 33, 18, 6, 6, 6, 3, 1, 1}, Conv3dShape{1, 24, 17, 2, 5, 17, 3, 1, 1}}) {
+    INFO(s.N << " x " << s.Cin << " -> " << s.Cout << ", " << s.D << " x " << s.H << " x " << s.W);
+    const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, ny = size_t(s.N) * s.Cout * s.D * s.H * s.W;
+    const auto x = random_vec<float>(nx, rng), w = random_vec<float>(size_t(s.Cout) * s.Cin * 27, rng);
+    const auto b = random_vec<float>(s.Cout, rng), gy = random_vec<float>(ny, rng), gx0 = random_vec<float>(nx, rng);
+    for (Isa isa : isas_here()) {
+      INFO(isa_name(isa));
+      const int VB = isa == Isa::avx512 ? 16 : 8;
+      std::vector<float> y(ny, NAN), gx = gx0;
+      REQUIRE(winograd_fwd(isa, s, x.data(), w.data(), b.data(), y.data()));
+      CHECK(y == winograd_model(s, x.data(), w.data(), b.data(), false, VB, std::vector<float>(ny, NAN).data()));
+      REQUIRE(winograd_bwd_data(isa, s, gy.data(), w.data(), gx.data()));
+      CHECK(gx == winograd_model(s, gy.data(), w.data(), nullptr, true, VB, gx0.data()));
     }
   }
 }
