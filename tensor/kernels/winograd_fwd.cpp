@@ -218,9 +218,14 @@ bool winograd_bwd_data_bf16(const Conv3dShape& s, const float* gy, const float* 
 // Taken: at least 16 channels on either side and 512 channel pairs (16 -> 16 loses: with one vector of
 // output channels the GEMM tiles issue a broadcast per multiply-add, and the transforms weigh as
 // much as the products), and at least 256 positions over the batch (32 tiles).
+// Session 11 (cheaper transforms and stores, docs/kernels.md): 16 -> 16 32^3 N = 4, direct -> Winograd,
+// forward 9.4-9.6 -> 6.0-6.1 ms, backward-data 9.4-9.5 -> 6.1-6.6 ms (1 thread, CPU time, median of 5,
+// 2 alternating rounds, loaded machine), so 16 x 16 channels are taken too from that size (131072
+// positions over the batch; smaller 16 -> 16 grids not measured, left on the direct kernel).
 bool winograd_takes(const Conv3dShape& s) {
-  return winograd_shape(s) && s.Cin >= 16 && s.Cout >= 16 && s.Cin * s.Cout >= 512 &&
-         int64_t(s.N) * s.D * s.H * s.W >= 256;
+  const int64_t positions = int64_t(s.N) * s.D * s.H * s.W;
+  return winograd_shape(s) && s.Cin >= 16 && s.Cout >= 16 && positions >= 256 &&
+         (s.Cin * s.Cout >= 512 || positions >= 131072);
 }
 
 // The forward with fewer output channels than a vector: Winograd's GEMMs fill half of each vector at
