@@ -168,7 +168,8 @@ struct WinogradSimd {
       alignas(64) float bias[VB] = {};
       if (p.bias) std::copy_n(p.bias + oc0, std::min(VB, p.Oc - oc0), bias);
       for (int l = 0; l < std::min(VB, p.Oc - oc0); ++l)  // the rows stored below, while the tiles transform
-        for (int ij = 0; ij < 4; ++ij) __builtin_prefetch(first + (oc0 + l) * chan + ij / 2 * plane + ij % 2 * p.OW, 1);
+        for (int i = 0; i < nz; ++i)
+          for (int j = 0; j < ny; ++j) __builtin_prefetch(first + (oc0 + l) * chan + i * plane + j * p.OW, 1);
       alignas(64) float out[4][2 * kRunTiles][VB];  // [i][j] row, x position, channel
       for (int e = 0; e < r; ++e) {
         B y[8];
