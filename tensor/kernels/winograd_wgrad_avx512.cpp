@@ -18,6 +18,6 @@ struct Fp32Ops {
 
 }  // namespace
 
-void winograd_wgrad_parts_avx512(const WinoWgradPlan& p) { WinoWgradSimd<Fp32Ops>::parts(p); }
+void winograd_wgrad_dw_avx512(const WinoWgradPlan& p) { WinoWgradSimd<Fp32Ops>::fill(p); }
 
 }  // namespace genudc::conv3d_detail

@@ -40,6 +40,6 @@ struct Bf16Ops {
 
 }  // namespace
 
-void winograd_wgrad_parts_avx512bf16(const WinoWgradPlan& p) { WinoWgradSimd<Bf16Ops>::parts(p); }
+void winograd_wgrad_dw_avx512bf16(const WinoWgradPlan& p) { WinoWgradSimd<Bf16Ops>::fill(p); }
 
 }  // namespace genudc::conv3d_detail

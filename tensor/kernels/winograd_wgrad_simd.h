@@ -17,6 +17,7 @@
 
 #include <algorithm>
 
+#include "winograd_transform.h"
 #include "winograd_wgrad.h"
 
 namespace genudc::conv3d_detail {
@@ -25,13 +26,6 @@ template <class Ops>
 struct WinoWgradSimd {
   using Item = typename Ops::Item;
   using V = typename Ops::V;
-
-  // B^T d (Lavin & Gray F(2, 3)): rows (1, 0, -1, 0), (0, 1, 1, 0), (0, -1, 1, 0), (0, 1, 0, -1).
-  static void input_transform(__m512& d0, __m512& d1, __m512& d2, __m512& d3) {
-    const __m512 t0 = _mm512_sub_ps(d0, d2), t1 = _mm512_add_ps(d1, d2);
-    const __m512 t2 = _mm512_sub_ps(d2, d1), t3 = _mm512_sub_ps(d1, d3);
-    d0 = t0, d1 = t1, d2 = t2, d3 = t3;
-  }
 
   // A dy, A = (A^T)^T with A^T rows (1, 1, 1, 0), (0, 1, -1, -1): (dy0, dy0 + dy1, dy0 - dy1, -dy1).
   static void output_grad_transform(__m512 e0, __m512 e1, __m512* o) {
@@ -83,17 +77,16 @@ struct WinoWgradSimd {
       for (int b = 0; b < 4; ++b)
         for (int c = 0; c < 4; ++c)
           v[b][c] = (a < nz && b < ny && c < nx) ? _mm512_load_ps(src + a * sz + b * sy + c * 16) : zero;
-      for (int b = 0; b < 4; ++b) input_transform(v[b][0], v[b][1], v[b][2], v[b][3]);
-      for (int c = 0; c < 4; ++c) input_transform(v[0][c], v[1][c], v[2][c], v[3][c]);
+      for (int b = 0; b < 4; ++b) winograd_detail::input_1d(v[b], 1);   // B^T along w
+      for (int c = 0; c < 4; ++c) winograd_detail::input_1d(&v[0][c], 4);  // along h
       for (int b = 0; b < 4; ++b)
         for (int c = 0; c < 4; ++c) _mm512_store_ps(plane[a][b * 4 + c], v[b][c]);
     }
     for (int bc = 0; bc < 16; ++bc) {
-      __m512 d0 = _mm512_load_ps(plane[0][bc]), d1 = _mm512_load_ps(plane[1][bc]);
-      __m512 d2 = _mm512_load_ps(plane[2][bc]), d3 = _mm512_load_ps(plane[3][bc]);
-      input_transform(d0, d1, d2, d3);
-      Ops::put(dst + bc * qs, d0, half), Ops::put(dst + (16 + bc) * qs, d1, half);
-      Ops::put(dst + (32 + bc) * qs, d2, half), Ops::put(dst + (48 + bc) * qs, d3, half);
+      __m512 d[4];
+      for (int a = 0; a < 4; ++a) d[a] = _mm512_load_ps(plane[a][bc]);
+      winograd_detail::input_1d(d, 1);  // along d
+      for (int a = 0; a < 4; ++a) Ops::put(dst + (16 * a + bc) * qs, d[a], half);
     }
   }
 
@@ -121,29 +114,31 @@ struct WinoWgradSimd {
     }
   }
 
-  // The transforms of tiles [t0, t0 + tb) into xt (64, K, CB * 16) and gt (64, K, OB * 16) items,
-  // K = ceil(tb / kTiles); the halves past tile tb - 1 are zero.
-  static void transform_block(const WinoWgradPlan& p, int64_t t0, int tb, Item* xt, Item* gt) {
+  // The transforms of item k (tiles t0 + k * kTiles ..) of a block of tb tiles into xt (64, K, CB * 16) and
+  // gt (64, K, OB * 16), K = ceil(tb / kTiles); halves past tile tb - 1 are zero (the buffers may hold
+  // NaN bits, and 0 * NaN is NaN). One thread writes all of an item's halves.
+  static void transform_item(const WinoWgradPlan& p, int64_t t0, int tb, int64_t k, Item* xt, Item* gt) {
     const int CW = p.CB * 16, OW = p.OB * 16;
     const int64_t xsy = int64_t(p.W + 2) * 16, xsz = xsy * (p.H + 2), xblock = xsz * (p.D + 2);
     const int64_t gsy = int64_t(p.W) * 16, gsz = gsy * p.H, gblock = gsz * p.D;
-    for (int i = 0; i < tb; ++i) {
+    for (int half = 0; half < Ops::kTiles; ++half) {
+      const int i = int(k) * Ops::kTiles + half;
+      if (i >= tb) {
+        for (int q = 0; q < kWinoP; ++q) {
+          for (int c = 0; c < CW; c += 16) Ops::put(xt + q * p.xq + k * CW + c, _mm512_setzero_ps(), half);
+          for (int o = 0; o < OW; o += 16) Ops::put(gt + q * p.gq + k * OW + o, _mm512_setzero_ps(), half);
+        }
+        continue;
+      }
       int n = 0;
       const TileAt a = tile_at(p, t0 + i, &n);
-      const int64_t k = i / Ops::kTiles;
       for (int cb = 0; cb < p.CB; ++cb)
-        x_tile(p.x + (int64_t(n) * p.CB + cb) * xblock + a.x_off, xsz, xsy, a.nz, a.ny, a.nx,
-               xt + k * CW + cb * 16, p.xq, i % Ops::kTiles);
+        x_tile(p.x + (int64_t(n) * p.CB + cb) * xblock + a.x_off, xsz, xsy, a.nz, a.ny, a.nx, xt + k * CW + cb * 16,
+               p.xq, half);
       for (int ob = 0; ob < p.OB; ++ob)
         gy_tile(p.gy + (int64_t(n) * p.OB + ob) * gblock + a.gy_off, gsz, gsy, a.mz, a.my, a.mx,
-                gt + k * OW + ob * 16, p.gq, i % Ops::kTiles);
+                gt + k * OW + ob * 16, p.gq, half);
     }
-    const int64_t k = tb / Ops::kTiles;  // zero both: the scratch may hold NaN bits, and 0 * NaN is NaN
-    for (int half = tb % Ops::kTiles; half % Ops::kTiles; ++half)
-      for (int q = 0; q < kWinoP; ++q) {
-        for (int c = 0; c < CW; c += 16) Ops::put(xt + q * p.xq + k * CW + c, _mm512_setzero_ps(), half);
-        for (int o = 0; o < OW; o += 16) Ops::put(gt + q * p.gq + k * OW + o, _mm512_setzero_ps(), half);
-      }
   }
 
   // C[r][j * 16 ..] (8 rows of ldc, NV vectors) += sum over k < K of g[k * ldg + r] * x[k * ldx + j * 16 ..]:
@@ -167,54 +162,52 @@ struct WinoWgradSimd {
       for (int j = 0; j < NV; ++j) _mm512_storeu_ps(C + r * ldc + j * 16, acc[r][j]);
   }
 
-  // dW~[q] (OB * 16, CB * 16) += gt[q]^T (OB * 16, K) xt[q] (K, CB * 16) for every q, K items (= when kFirst).
+  // dW~[q] (OB * 16, CB * 16) += gt[q]^T (OB * 16, K) xt[q] (K, CB * 16) for one position q, K items (=
+  // when kFirst).
   template <bool kFirst>
-  static void block_gemms(const WinoWgradPlan& p, int K, const Item* xt, const Item* gt, float* dw) {
+  static void position_gemm(const WinoWgradPlan& p, int q, int K, const Item* xt, const Item* gt) {
     const int CW = p.CB * 16, OW = p.OB * 16;
-    for (int q = 0; q < kWinoP; ++q) {
-      const Item* xq = xt + q * p.xq;
-      const Item* gq = gt + q * p.gq;
-      float* cq = dw + int64_t(q) * OW * CW;
-      // column panels of 3 vectors, the last two of 2 where 3 does not divide (a 1-vector panel has half
-      // the FMAs per load), 1 only at 16 input channels
-      for (int c0 = 0; c0 < CW;) {
-        const int left = (CW - c0) / 16, nv = left == 4 || left == 2 ? 2 : left == 1 ? 1 : 3;
-        for (int o0 = 0; o0 < OW; o0 += 8) {
-          const Item* g = gq + o0;
-          float* c = cq + int64_t(o0) * CW + c0;
-          if (nv == 3)
-            micro_kernel<3, kFirst>(K, g, OW, xq + c0, CW, c, CW);
-          else if (nv == 2)
-            micro_kernel<2, kFirst>(K, g, OW, xq + c0, CW, c, CW);
-          else
-            micro_kernel<1, kFirst>(K, g, OW, xq + c0, CW, c, CW);
-        }
-        c0 += nv * 16;
+    const Item* xq = xt + q * p.xq;
+    const Item* gq = gt + q * p.gq;
+    float* cq = p.dw + q * p.dq;
+    // column panels of 3 vectors, the last two of 2 where 3 does not divide (a 1-vector panel has half
+    // the FMAs per load), 1 only at 16 input channels
+    for (int c0 = 0; c0 < CW;) {
+      const int left = (CW - c0) / 16, nv = left == 4 || left == 2 ? 2 : left == 1 ? 1 : 3;
+      for (int o0 = 0; o0 < OW; o0 += 8) {
+        const Item* g = gq + o0;
+        float* c = cq + int64_t(o0) * CW + c0;
+        if (nv == 3)
+          micro_kernel<3, kFirst>(K, g, OW, xq + c0, CW, c, CW);
+        else if (nv == 2)
+          micro_kernel<2, kFirst>(K, g, OW, xq + c0, CW, c, CW);
+        else
+          micro_kernel<1, kFirst>(K, g, OW, xq + c0, CW, c, CW);
       }
+      c0 += nv * 16;
     }
   }
 
-  // Fills p.part: each chunk's dW~, summed over its blocks in order (threads take whole chunks); the
-  // first block's GEMMs store (they cover all of dW~), so no chunk is zeroed first. At 4^3 N = 8 each
-  // chunk is one 16-tile block: the zeroing and the loads of a 1 MiB dW~ per chunk were saved.
-  static void parts(const WinoWgradPlan& p) {
+  // Fills p.dw, block by block of tiles in order: the threads share the block's transforms (items
+  // spread over them), then its 64 position GEMMs (each position's dW~ owned by the thread taking it).
+  // Every dW~ element sums its blocks in order whichever thread runs it, so any schedule gives the same
+  // bits. The first block's GEMMs store (they cover all of dW~): nothing is zeroed first.
+  static void fill(const WinoWgradPlan& p) {
     const int64_t tiles = p.ntiles(), blocks = (tiles + p.T - 1) / p.T;
-    const int64_t part = int64_t(kWinoP) * p.OB * 16 * p.CB * 16;
-    const int64_t xt_items = kWinoP * p.xq, gt_items = kWinoP * p.gq;
-#pragma omp parallel for schedule(dynamic, 1)
-    for (int ch = 0; ch < p.chunks; ++ch) {
-      float* dw = p.part + ch * part;
-      Item* xt = reinterpret_cast<Item*>(p.xt) + omp_get_thread_num() * xt_items;
-      Item* gt = reinterpret_cast<Item*>(p.gt) + omp_get_thread_num() * gt_items;
-      for (int64_t b = ch * blocks / p.chunks; b < (ch + 1) * blocks / p.chunks; ++b) {
-        const int64_t t0 = b * p.T;
-        const int tb = int(std::min<int64_t>(p.T, tiles - t0));
-        transform_block(p, t0, tb, xt, gt);
-        const int K = (tb + Ops::kTiles - 1) / Ops::kTiles;
-        if (b == ch * blocks / p.chunks)
-          block_gemms<true>(p, K, xt, gt, dw);
+    Item* xt = reinterpret_cast<Item*>(p.xt);
+    Item* gt = reinterpret_cast<Item*>(p.gt);
+#pragma omp parallel
+    for (int64_t b = 0; b < blocks; ++b) {
+      const int64_t t0 = b * p.T;
+      const int tb = int(std::min<int64_t>(p.T, tiles - t0)), K = (tb + Ops::kTiles - 1) / Ops::kTiles;
+#pragma omp for schedule(dynamic, 1)
+      for (int k = 0; k < K; ++k) transform_item(p, t0, tb, k, xt, gt);
+#pragma omp for schedule(dynamic, 1)
+      for (int q = 0; q < kWinoP; ++q) {
+        if (b == 0)
+          position_gemm<true>(p, q, K, xt, gt);
         else
-          block_gemms<false>(p, K, xt, gt, dw);
+          position_gemm<false>(p, q, K, xt, gt);
       }
     }
   }
