@@ -33,16 +33,13 @@ void weight_grad_rows(const float* m, int64_t qs, float* g) {
     for (int k = 0; k < 3; ++k) weight_transform_t(v[0][j][k], 9 * 16, g + (j * 3 + k) * 16, 9 * 16);
 }
 
-// Tiles per block, kTiles per item (1 fp32, 2 bf16). Per tile a block moves its transforms twice (written,
-// then read by the GEMMs: 2 * 64 * (Cin + Cout) items) and per block dW~ twice (2 * 64 * Cin * Cout
-// floats): balanced at Cin * Cout / (Cin + Cout) items per position, taken within [64, 128] (fewer
-// items per GEMM load its C more often per FMA); at most the tiles. 1 thread, CPU time, fp32 / bf16 ms:
-// 128 -> 128 16^3 N = 4 T = 64: 28.3 / 17.8, T = 128: 29.6 / 17.4, T = 256: 35.0 / 18.0; 256 -> 256 4^3
-// N = 16 (128 tiles) T = 64: 10.5-11.4 / 7.5, T = 128: 9.2-10.7 / 6.9, T = 256: - / 6.8.
-int tiles_per_block(int CB, int OB, int64_t tiles, int kTiles) {
-  const int items = std::clamp(CB * OB * 16 / (CB + OB) / 16 * 16, 64, 128);
-  return int(std::min<int64_t>(int64_t(items) * kTiles, (tiles + 15) / 16 * 16));
-}
+// Tiles per block: 128 items per position (kTiles tiles per item: 1 fp32, 2 bf16), at most the tiles.
+// Per tile a block moves its transforms twice (written, then read by the GEMMs) and per block dW~
+// twice (loaded and stored by the GEMMs); the longer K also loads each GEMM's C less often per FMA.
+// 1 thread, CPU time, fp32 / bf16 ms at 64 and 128 items: 128 -> 128 16^3 N = 4 28.3 / 17.8, 29.6 /
+// 17.4 (256: 35.0 / 18.0); 256 -> 256 4^3 N = 16 (128 tiles) 10.5-11.4 / 7.5, 9.2-10.7 / 6.8; 64 -> 64
+// 16^3 N = 16 (fp32): GEMMs 10 % slower at 64; 32 -> 32 64^3 (fp32): 47.8 at 64, 43.0 at 128.
+int tiles_per_block(int64_t tiles, int kTiles) { return int(std::min<int64_t>(128 * kTiles, (tiles + 15) / 16 * 16)); }
 
 // The plan's extents and tiles (2^3 outputs each: ceil(extent / 2) per axis) for s.
 WinoWgradPlan plan_tiles(const Conv3dShape& s) {
@@ -58,28 +55,34 @@ WinoWgradPlan plan_tiles(const Conv3dShape& s) {
 // --split, Winograd forced off / on in one binary, loaded machine; docs/kernels.md "Session 9"): faster
 // on every accepted shape up to 128 x 128 channels (1.2x at 64 -> 64 8^3 and 4^3 N = 8, 1.3x at 16 -> 16
 // 32^3 N = 4, 1.6-2.1x at 32 .. 128 channels from 8^3 N = 4 up), 1.45x at 128 -> 256 8^3 N = 16, 1.15x
-// at 192 -> 192 8^3 N = 4, but 1.0x at 256 -> 256 (4^3 N = 16 and 8^3 N = 4): there the per-chunk dW~
-// (16 MiB) streams through memory once per block of tiles.
-constexpr int64_t kMaxChannelPairs = 192 * 192;
+// at 192 -> 192 8^3 N = 4. At 256 -> 256 it was 1.0x while each of 2 chunks had its own dW~ (16 MiB),
+// streamed once per block; with one dW~ (session 11, docs/kernels.md "Session 11") a throw-away driver
+// calling winograd_wgrad(_bf16) and the dispatched conv3d_bwd_weights, median of 5, 1 thread, CPU
+// time, direct / Winograd fp32 and bf16: 256 -> 256 4^3 N = 16 (128 tiles) 20.2 / 10.6 ms and 11.8 /
+// 6.4, 8^3 N = 4 39.0 / 18.3 and 20.2 / 10.5, 8^3 N = 16 145 / 65 and 78 / 38. (Also 1.4-2x at 256 ->
+// 512 and 512 -> 512, not taken: 32-64 MiB of dW~ and transforms for shapes of 16-128 tiles.)
+constexpr int64_t kMaxChannelPairs = 256 * 256;
 
 bool winograd_wgrad_accepts(const Conv3dShape& s) {
   return s.K == 3 && s.stride == 1 && s.pad == 1 && s.Cin >= 16 && s.Cout >= 16 && s.N > 0 && s.D > 0 &&
          s.H > 0 && s.W > 0;
 }
 
-// And at least 256 tiles (2^3 outputs each, over the batch): below, the per-chunk dW~ (2 .. 4 of 64 Cin
-// Cout floats, up to 16 MiB) outweighs the work it saves. In fp32 Winograd measured 1.2x faster there
-// (64 -> 64 8^3 and 4^3 N = 8: 64 tiles), but it raised paper-64's diffusion batch-1 peak RSS by 25 MiB
-// (928 -> 953 MiB against PyTorch's 1313: the <= 0.70 memory target of issue 13); in bf16 the direct
-// kernel is faster there anyway. In bf16 (the same rule), measured against both the direct bf16
-// backward-weights and the fp32 Winograd (genudc bench ops --threads 1 --clock cpu --precision bf16
-// --split, bwdw row, the bf16 Winograd forced off / on in one binary, 2 rounds, best of each, loaded machine; docs/kernels.md "Session 10"): direct bf16 /
-// bf16 Winograd 1.67x at 64 -> 64 32^3 and 128 -> 128 16^3 N = 4, 1.72x at 64 -> 64 16^3 N = 16, 1.35x at
-// 128 -> 128 8^3 N = 16, 1.41x at 32 -> 32 64^3, 1.42x at 16 -> 16 32^3 N = 4, 1.50x at 32 -> 32 8^3 N = 4
-// (256 tiles), and 1.18-1.45x faster than the fp32 Winograd there; but 0.82x at 64 -> 64 8^3 and 0.79x
-// at 4^3 N = 8 (64 tiles: blocks of 16 tiles, 8 pairs per GEMM). Above 192 x 192 channels the fp32
-// bound holds too (256 -> 256 4^3 N = 16: 1.01x the direct bf16).
-constexpr int64_t kMinTiles = 256;
+// And at least 128 tiles (2^3 outputs each, over the batch). Before session 11 the bound was 256 tiles:
+// the per-chunk dW~ (2 .. 4 of 64 Cin Cout floats, up to 16 MiB) outweighed the work saved below, and
+// fp32 Winograd at 64 tiles (1.2x faster at 64 -> 64 8^3 and 4^3 N = 8) raised paper-64's diffusion
+// batch-1 peak RSS by 25 MiB (928 -> 953 MiB against PyTorch's 1313: the <= 0.70 memory target of issue
+// 13). One dW~ (session 11, the driver above, direct / Winograd ms fp32 and bf16): 128 -> 128 4^3 N =
+// 16 (128 tiles) 4.97 / 2.20 and 3.22 / 1.29, 64 -> 64 8^3 N = 2 (128 tiles) 1.37 / 0.53 and 0.74 /
+// 0.37; at 64 tiles 2x too (64 -> 64 4^3 N = 8: 0.75 / 0.42 and 0.49 / 0.26), left to the direct kernel
+// until paper-64's batch-1 peak is measured with it.
+// Session 10's bf16 measurements (the same rule), against both the direct bf16 backward-weights and
+// the fp32 Winograd (genudc bench ops --threads 1 --clock cpu --precision bf16 --split, bwdw row, the bf16
+// Winograd forced off / on in one binary, 2 rounds, best of each, loaded machine; docs/kernels.md
+// "Session 10"): direct bf16 / bf16 Winograd 1.67x at 64 -> 64 32^3 and 128 -> 128 16^3 N = 4, 1.72x at
+// 64 -> 64 16^3 N = 16, 1.35x at 128 -> 128 8^3 N = 16, 1.41x at 32 -> 32 64^3, 1.42x at 16 -> 16 32^3
+// N = 4, 1.50x at 32 -> 32 8^3 N = 4 (256 tiles), and 1.18-1.45x faster than the fp32 Winograd there.
+constexpr int64_t kMinTiles = 128;
 
 bool winograd_wgrad_preferred(const Conv3dShape& s) {
   return winograd_wgrad_accepts(s) && int64_t(s.Cin) * s.Cout <= kMaxChannelPairs && plan_tiles(s).ntiles() >= kMinTiles;
@@ -92,7 +95,7 @@ void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, f
   const BlockedGrid xg = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, 16, 1, x_ws, up);
   const BlockedGrid gg = pack_grid(gy, s.N, s.Cout, s.D, s.H, s.W, 16, 0, gy_ws);
   p.x = xg.data, p.gy = gg.data, p.CB = xg.NB, p.OB = gg.NB;
-  p.T = tiles_per_block(p.CB, p.OB, p.ntiles(), bf16 ? 2 : 1);
+  p.T = tiles_per_block(p.ntiles(), bf16 ? 2 : 1);
   const int CW = p.CB * 16, OW = p.OB * 16;
   const int64_t K = bf16 ? (p.T + 1) / 2 : p.T;  // items per position: pairs of tiles in bf16
   p.xq = K * CW + 16, p.gq = K * OW + 16, p.dq = int64_t(OW) * CW + 16;

@@ -200,7 +200,7 @@ struct WinoWgradSimd {
     for (int64_t b = 0; b < blocks; ++b) {
       const int64_t t0 = b * p.T;
       const int tb = int(std::min<int64_t>(p.T, tiles - t0)), K = (tb + Ops::kTiles - 1) / Ops::kTiles;
-#pragma omp for schedule(dynamic, 1)
+#pragma omp for schedule(dynamic, 4)  // 4 items a task: fewer of libgomp's atomics at 32 channels
       for (int k = 0; k < K; ++k) transform_item(p, t0, tb, k, xt, gt);
 #pragma omp for schedule(dynamic, 1)
       for (int q = 0; q < kWinoP; ++q) {
