@@ -88,11 +88,11 @@ TEST_CASE("kernels winograd wgrad bf16: odd and even extents 1 .. 9, channel tai
     check_winograd_bf16(Conv3dShape{2, c, 81 - c, 5, 4, 6, 3, 1, 1}, rng);
 }
 
-TEST_CASE("kernels winograd wgrad bf16: many tiles (blocks, an odd last block) and wide channels",
+TEST_CASE("kernels winograd wgrad bf16: many tiles (blocks, chunks, an odd last block) and wide channels",
           "[kernels][bf16][winograd]") {
   if (!bf16_here()) return;
   Rng rng(102);
-  check_winograd_bf16(Conv3dShape{3, 24, 40, 13, 10, 18, 3, 1, 1}, rng);  // 945 tiles: 8 blocks of 128, the last 49
+  check_winograd_bf16(Conv3dShape{3, 24, 40, 13, 10, 18, 3, 1, 1}, rng);  // 945 tiles: 8 blocks (the last 49), 4 chunks
   check_winograd_bf16(Conv3dShape{1, 130, 96, 6, 5, 7, 3, 1, 1}, rng);    // 9 and 6 blocks of channels
 }
 

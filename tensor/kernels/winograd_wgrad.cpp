@@ -14,32 +14,49 @@ namespace genudc::conv3d_detail {
 namespace {
 
 // G^T (3 x 4) of F(2, 3): rows (1, 1/2, 1/2, 0), (0, 1/2, -1/2, 0), (0, 1/2, 1/2, 1), on rows of 16
-// channels: 4 rows at stride ms -> 3 at stride gs.
-inline void weight_transform_t(const float* m, int64_t ms, float* g, int gs) {
+// channels: 4 rows at stride s -> 3 at stride s.
+inline void weight_transform_t(const float* m, int s, float* g) {
   for (int j = 0; j < 16; ++j) {
-    const float h = 0.5f * (m[ms + j] + m[2 * ms + j]);
-    g[j] = m[j] + h, g[gs + j] = 0.5f * (m[ms + j] - m[2 * ms + j]), g[2 * gs + j] = h + m[3 * ms + j];
+    const float h = 0.5f * (m[s + j] + m[2 * s + j]);
+    g[j] = m[j] + h, g[s + j] = 0.5f * (m[s + j] - m[2 * s + j]), g[2 * s + j] = h + m[3 * s + j];
   }
 }
 
-// g[27][16] = (G^T (x) G^T (x) G^T) m for the rows of 16 channels m[q * qs] (q = (a * 4 + b) * 4 + c).
-void weight_grad_rows(const float* m, int64_t qs, float* g) {
+// g[27][16] = (G^T (x) G^T (x) G^T) m for m[64][16] (q = (a * 4 + b) * 4 + c), 16 channels at a time.
+void weight_grad_rows(const float* m, float* g) {
   float u[4][4][3][16], v[4][3][3][16];
   for (int a = 0; a < 4; ++a)
-    for (int b = 0; b < 4; ++b) weight_transform_t(m + (a * 4 + b) * 4 * qs, qs, u[a][b][0], 16);
+    for (int b = 0; b < 4; ++b) weight_transform_t(m + (a * 4 + b) * 4 * 16, 16, u[a][b][0]);
   for (int a = 0; a < 4; ++a)
-    for (int k = 0; k < 3; ++k) weight_transform_t(u[a][0][k], 3 * 16, v[a][0][k], 3 * 16);
+    for (int k = 0; k < 3; ++k) weight_transform_t(u[a][0][k], 3 * 16, v[a][0][k]);
   for (int j = 0; j < 3; ++j)
-    for (int k = 0; k < 3; ++k) weight_transform_t(v[0][j][k], 9 * 16, g + (j * 3 + k) * 16, 9 * 16);
+    for (int k = 0; k < 3; ++k) weight_transform_t(v[0][j][k], 9 * 16, g + (j * 3 + k) * 16);
 }
 
-// Tiles per block: 128 items per position (kTiles tiles per item: 1 fp32, 2 bf16), at most the tiles.
-// Per tile a block moves its transforms twice (written, then read by the GEMMs) and per block dW~
-// twice (loaded and stored by the GEMMs); the longer K also loads each GEMM's C less often per FMA.
-// 1 thread, CPU time, fp32 / bf16 ms at 64 and 128 items: 128 -> 128 16^3 N = 4 28.3 / 17.8, 29.6 /
-// 17.4 (256: 35.0 / 18.0); 256 -> 256 4^3 N = 16 (128 tiles) 10.5-11.4 / 7.5, 9.2-10.7 / 6.8; 64 -> 64
-// 16^3 N = 16 (fp32): GEMMs 10 % slower at 64; 32 -> 32 64^3 (fp32): 47.8 at 64, 43.0 at 128.
-int tiles_per_block(int64_t tiles, int kTiles) { return int(std::min<int64_t>(128 * kTiles, (tiles + 15) / 16 * 16)); }
+// Up to kSharedTiles tiles the threads share each block (chunks = 1): 128 items per position (T = 128
+// fp32, 256 bf16: 1 or 2 blocks, 2 barriers each), one dW~ stored once or twice. Measured with
+// one dW~ for every shape (1 thread, CPU time, a throw-away driver, median of 5): 1.9-2.2x the
+// chunked kernel at 256 -> 256 4^3 N = 16 (128 tiles; there 2 chunks of 16 MiB streamed once per block
+// of 32), 1.15-1.4x at 128 -> 128 16^3 N = 4 and 8^3 N = 16, within 3 % at 32 and 64 channels; but
+// on 2 threads of the loaded machine the 16 blocks' barriers at 128 -> 128 16^3 N = 4 took 1.6x the
+// wall time of 4 chunks (a spinning waiter, a preempted worker), hence only for few blocks.
+constexpr int64_t kSharedTiles = 256;
+
+// Above: chunks of blocks of T tiles, the transforms of a block (64 x T x (Cin + Cout) floats, per
+// thread) near 4 MiB, T within [32, 128] (1 thread, CPU time: T = 16 .. 128 within 5 % of each other at
+// 32 -> 32 48^3 and 128 -> 128 16^3), and at most a quarter of the tiles (rounded up to 16): 4 chunks.
+int tiles_per_block(int CB, int OB, int64_t tiles) {
+  const int64_t quarter = (tiles + 63) / 64 * 16;
+  return int(std::min<int64_t>(std::clamp(16384 / ((CB + OB) * 16) / 16 * 16, 32, 128), quarter));
+}
+
+// The chunks: 4 (2 threads: a second pair of chunks evens out a preempted thread), fewer where their
+// dW~ (64 * Cin * Cout floats each) would pass 16 MiB together, but 2 at least (2 threads); never
+// more than the blocks. The shape alone fixes them.
+int chunk_count(int64_t blocks, int64_t part_floats) {
+  const int64_t budget = (int64_t(16) << 20) / 4;  // floats
+  return int(std::min<int64_t>(blocks, std::clamp<int64_t>(budget / part_floats, 2, 4)));
+}
 
 // The plan's extents and tiles (2^3 outputs each: ceil(extent / 2) per axis) for s.
 WinoWgradPlan plan_tiles(const Conv3dShape& s) {
@@ -95,20 +112,36 @@ void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, f
   const BlockedGrid xg = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, 16, 1, x_ws, up);
   const BlockedGrid gg = pack_grid(gy, s.N, s.Cout, s.D, s.H, s.W, 16, 0, gy_ws);
   p.x = xg.data, p.gy = gg.data, p.CB = xg.NB, p.OB = gg.NB;
-  p.T = tiles_per_block(p.ntiles(), bf16 ? 2 : 1);
-  const int CW = p.CB * 16, OW = p.OB * 16;
+  const int CW = p.CB * 16, OW = p.OB * 16, threads = omp_get_max_threads();
+  const int64_t tiles = p.ntiles();
+  p.dq = int64_t(OW) * CW + 16, p.dchunk = kWinoP * p.dq;
+  if (tiles <= kSharedTiles) {
+    p.T = int(std::min<int64_t>(bf16 ? 256 : 128, (tiles + 15) / 16 * 16)), p.chunks = 1;
+  } else {
+    p.T = tiles_per_block(p.CB, p.OB, tiles);
+    p.chunks = chunk_count((tiles + p.T - 1) / p.T, int64_t(kWinoP) * OW * CW);
+  }
+  const int scratches = p.chunks == 1 ? 1 : threads;
   const int64_t K = bf16 ? (p.T + 1) / 2 : p.T;  // items per position: pairs of tiles in bf16
-  p.xq = K * CW + 16, p.gq = K * OW + 16, p.dq = int64_t(OW) * CW + 16;
-  Workspace dw_ws(kWinoP * p.dq), xt_ws(kWinoP * p.xq), gt_ws(kWinoP * p.gq);
+  p.xq = K * CW + 16, p.gq = K * OW + 16;
+  Workspace dw_ws(p.dchunk * p.chunks), xt_ws(kWinoP * p.xq * scratches), gt_ws(kWinoP * p.gq * scratches);
   p.dw = dw_ws.data, p.xt = xt_ws.data, p.gt = gt_ws.data;
   bf16 ? winograd_wgrad_dw_avx512bf16(p) : winograd_wgrad_dw_avx512(p);
-  // gw[o][c] += G^T dW~[.][o][c]
-  const profiler::Region region("conv3d.winograd_wgrad_gt");
+  // gw[o][c] += G^T (sum over chunks, in chunk order, of dW~[.][o][c])
+  const profiler::Region region("conv3d.winograd_wgrad_sum");
 #pragma omp parallel for schedule(static) firstprivate(region)
   for (int o = 0; o < s.Cout; ++o) {
+    float m[kWinoP * 16];  // dW~[q][o][c0 .. c0 + 16)
     for (int c0 = 0; c0 < s.Cin; c0 += 16) {
+      for (int q = 0; q < kWinoP; ++q) {
+        float* mq = m + q * 16;
+        const float* first = p.dw + q * p.dq + int64_t(o) * CW + c0;
+        std::copy(first, first + 16, mq);
+        for (int ch = 1; ch < p.chunks; ++ch)
+          for (int j = 0; j < 16; ++j) mq[j] += first[ch * p.dchunk + j];
+      }
       float g[27 * 16];
-      weight_grad_rows(p.dw + int64_t(o) * CW + c0, p.dq, g);
+      weight_grad_rows(m, g);
       for (int c = c0; c < std::min(s.Cin, c0 + 16); ++c)
         for (int k = 0; k < 27; ++k) gw[(int64_t(o) * s.Cin + c) * 27 + k] += g[k * 16 + c - c0];
     }

@@ -19,27 +19,32 @@ namespace genudc::conv3d_detail {
 constexpr int kWinoP = 64;  // transform positions (4 x 4 x 4)
 
 // One call's geometry and buffers (plain data: the AVX-512 kernel's TU sees no inline code of others).
-// Tiles t = ((n * TD + td) * TH + th) * TW + tw, in blocks of T, summed into dW~ block after block.
+// Tiles t = ((n * TD + td) * TH + th) * TW + tw, in blocks of T. chunks = 1: the threads share each
+// block (its transforms, then its 64 position GEMMs), summed into one dW~ block after block (2 barriers
+// a block: taken for few blocks). chunks > 1: chunk ch takes blocks [ch * blocks / chunks, (ch + 1) *
+// blocks / chunks) into its own dW~, a thread whole chunks in its own scratch; summed after, in order.
 struct WinoWgradPlan {
   const float* x = nullptr;   // blocked grid (N, CB, D + 2, H + 2, W + 2, 16), zero margin 1 (pack_grid)
   const float* gy = nullptr;  // blocked grid (N, OB, D, H, W, 16), no margin
   int N = 0, D = 0, H = 0, W = 0;
   int CB = 0, OB = 0;          // channel blocks of 16: Cin, Cout (rounded up, zero tails)
   int TD = 0, TH = 0, TW = 0;  // tiles per axis: ceil(extent / 2)
-  int T = 0;                   // tiles per block
-  float* dw = nullptr;         // dW~ (64, OB * 16, CB * 16), overwritten, positions dq floats apart: a
-  int64_t dq = 0;              // cache line more than OB * CB * 256 (the G^T reads 64 positions at once)
-  // X~ and dY~ of one block, shared by the threads: (64, K, CB * 16) and (64, K, OB * 16) items (fp32:
-  // K = T; bf16: K = T / 2 pairs of tiles, 4 bytes each too) with the positions q xq / gq items apart,
-  // a cache line more than K rows: a power-of-two q-stride put a tile's 64 stores in one L1 set (the
-  // transforms took 2x the GEMMs' time at 64 -> 64 16^3).
+  int T = 0, chunks = 0;       // tiles per block, chunks of blocks
+  // dW~ (chunks, 64, OB * 16, CB * 16), overwritten, positions dq floats apart (a cache line more than
+  // OB * CB * 256: the G^T reads 64 positions at once), chunks dchunk = 64 dq apart
+  float* dw = nullptr;
+  int64_t dq = 0, dchunk = 0;
+  // X~ and dY~ of one block, shared (chunks = 1) or per thread: (64, K, CB * 16) and (64, K, OB * 16)
+  // items (fp32: K = T; bf16: K = T / 2 pairs of tiles, 4 bytes each too) with the positions q xq / gq
+  // items apart, a cache line more than K rows: a power-of-two q-stride put a tile's 64 stores in one
+  // L1 set (the transforms took 2x the GEMMs' time at 64 -> 64 16^3).
   float* xt = nullptr;
   float* gt = nullptr;
   int64_t xq = 0, gq = 0;
   int64_t ntiles() const { return int64_t(N) * TD * TH * TW; }
 };
 
-// Fills p.dw: dW~ summed over the blocks in order (the same bits on any thread count).
+// Fills p.dw: each dW~ summed over its blocks in order (the same bits on any thread count).
 // fp32 items; bf16 pairs (winograd_wgrad_avx512bf16.cpp, only where has_avx512_bf16()).
 void winograd_wgrad_dw_avx512(const WinoWgradPlan& p);
 void winograd_wgrad_dw_avx512bf16(const WinoWgradPlan& p);
@@ -51,7 +56,7 @@ bool winograd_wgrad_accepts(const Conv3dShape& s);
 bool winograd_wgrad_preferred(const Conv3dShape& s);
 // gw (Cout, Cin, 3, 3, 3) += the weight gradient of s from x (N, Cin, D, H, W) and gy (N, Cout, D, H, W);
 // up = 2: x is (N, Cin, D / 2, H / 2, W / 2), read as its nearest 2x upsampling (pack_grid). The bias
-// gradient is the caller's. The blocks depend on the shape only: the same bits on any thread count.
+// gradient is the caller's. The blocks and chunks depend on the shape only: the same bits on any thread count.
 // Requires AVX-512 and winograd_wgrad_accepts(s).
 void winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up = 1);
 // The same in bf16 (X~ and dY~ rounded); false, touching nothing, unless has_avx512_bf16() and

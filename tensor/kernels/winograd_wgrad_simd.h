@@ -165,11 +165,11 @@ struct WinoWgradSimd {
   // dW~[q] (OB * 16, CB * 16) += gt[q]^T (OB * 16, K) xt[q] (K, CB * 16) for one position q, K items (=
   // when kFirst).
   template <bool kFirst>
-  static void position_gemm(const WinoWgradPlan& p, int q, int K, const Item* xt, const Item* gt) {
+  static void position_gemm(const WinoWgradPlan& p, int q, int K, const Item* xt, const Item* gt, float* dw) {
     const int CW = p.CB * 16, OW = p.OB * 16;
     const Item* xq = xt + q * p.xq;
     const Item* gq = gt + q * p.gq;
-    float* cq = p.dw + q * p.dq;
+    float* cq = dw + q * p.dq;
     // column panels of 3 vectors, the last two of 2 where 3 does not divide (a 1-vector panel has half
     // the FMAs per load), 1 only at 16 input channels
     for (int c0 = 0; c0 < CW;) {
@@ -188,26 +188,47 @@ struct WinoWgradSimd {
     }
   }
 
-  // Fills p.dw, block by block of tiles in order: the threads share the block's transforms (items
-  // spread over them), then its 64 position GEMMs (each position's dW~ owned by the thread taking it).
-  // Every dW~ element sums its blocks in order whichever thread runs it, so any schedule gives the same
-  // bits. The first block's GEMMs store (they cover all of dW~): nothing is zeroed first.
+  static void gemm(const WinoWgradPlan& p, int q, int K, const Item* xt, const Item* gt, float* dw, bool first) {
+    if (first)
+      position_gemm<true>(p, q, K, xt, gt, dw);
+    else
+      position_gemm<false>(p, q, K, xt, gt, dw);
+  }
+
+  // Fills p.dw (winograd_wgrad.h: one dW~, or one per chunk), blocks in order; the first block's GEMMs
+  // of a dW~ store (they cover all of it): nothing is zeroed first. Either way every dW~ element sums
+  // its blocks in an order the shape fixes, whichever thread runs them.
   static void fill(const WinoWgradPlan& p) {
     const int64_t tiles = p.ntiles(), blocks = (tiles + p.T - 1) / p.T;
-    Item* xt = reinterpret_cast<Item*>(p.xt);
-    Item* gt = reinterpret_cast<Item*>(p.gt);
+    auto block = [&](int64_t b, int* tb, int* K) {
+      *tb = int(std::min<int64_t>(p.T, tiles - b * p.T)), *K = (*tb + Ops::kTiles - 1) / Ops::kTiles;
+    };
+    if (p.chunks == 1) {  // the threads share each block: its items, then its positions
+      Item* xt = reinterpret_cast<Item*>(p.xt);
+      Item* gt = reinterpret_cast<Item*>(p.gt);
 #pragma omp parallel
-    for (int64_t b = 0; b < blocks; ++b) {
-      const int64_t t0 = b * p.T;
-      const int tb = int(std::min<int64_t>(p.T, tiles - t0)), K = (tb + Ops::kTiles - 1) / Ops::kTiles;
+      for (int64_t b = 0; b < blocks; ++b) {
+        int tb = 0, K = 0;
+        block(b, &tb, &K);
 #pragma omp for schedule(dynamic, 4)  // 4 items a task: fewer of libgomp's atomics at 32 channels
-      for (int k = 0; k < K; ++k) transform_item(p, t0, tb, k, xt, gt);
+        for (int k = 0; k < K; ++k) transform_item(p, b * p.T, tb, k, xt, gt);
 #pragma omp for schedule(dynamic, 1)
-      for (int q = 0; q < kWinoP; ++q) {
-        if (b == 0)
-          position_gemm<true>(p, q, K, xt, gt);
-        else
-          position_gemm<false>(p, q, K, xt, gt);
+        for (int q = 0; q < kWinoP; ++q) gemm(p, q, K, xt, gt, p.dw, b == 0);
+      }
+      return;
+    }
+    // a thread takes whole chunks, in its own scratch
+#pragma omp parallel for schedule(dynamic, 1)
+    for (int ch = 0; ch < p.chunks; ++ch) {
+      float* dw = p.dw + ch * p.dchunk;
+      Item* xt = reinterpret_cast<Item*>(p.xt) + omp_get_thread_num() * kWinoP * p.xq;
+      Item* gt = reinterpret_cast<Item*>(p.gt) + omp_get_thread_num() * kWinoP * p.gq;
+      const int64_t first = ch * blocks / p.chunks;
+      for (int64_t b = first; b < (ch + 1) * blocks / p.chunks; ++b) {
+        int tb = 0, K = 0;
+        block(b, &tb, &K);
+        for (int k = 0; k < K; ++k) transform_item(p, b * p.T, tb, k, xt, gt);
+        for (int q = 0; q < kWinoP; ++q) gemm(p, q, K, xt, gt, dw, b == first);
       }
     }
   }
