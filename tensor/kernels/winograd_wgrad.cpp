@@ -102,7 +102,8 @@ bool winograd_wgrad_accepts(const Conv3dShape& s) {
 constexpr int64_t kMinTiles = 128;
 
 bool winograd_wgrad_preferred(const Conv3dShape& s) {
-  return winograd_wgrad_accepts(s) && int64_t(s.Cin) * s.Cout <= kMaxChannelPairs && plan_tiles(s).ntiles() >= kMinTiles;
+  return winograd_wgrad_accepts(s) && int64_t(s.Cin) * s.Cout <= kMaxChannelPairs &&
+         plan_tiles(s).ntiles() >= kMinTiles;
 }
 
 namespace {

@@ -1,6 +1,7 @@
 // Winograd F(2x2x2, 3x3x3) backward-weights of a k3 s1 p1 conv3d (fp32 on AVX-512, bf16 on AVX512-BF16),
 // internal to the conv3d dispatcher (conv3d_fast.cpp). docs/kernels.md "Session 9: Winograd
-// backward-weights" and "Session 10: bf16 Winograd backward-weights".
+// backward-weights", "Session 10: bf16 Winograd backward-weights" and "Session 11: Winograd
+// backward-weights".
 //
 // 1-D, per output tile of 2 (inputs d: 4, taps g: 3): y = A^T [(G g) .* (B^T d)], so
 //   dL/dg = G^T [(A dy) .* (B^T d)];  in 3-D per transform position p (4 x 4 x 4 = 64) a sum over tiles
@@ -56,7 +57,8 @@ bool winograd_wgrad_accepts(const Conv3dShape& s);
 bool winograd_wgrad_preferred(const Conv3dShape& s);
 // gw (Cout, Cin, 3, 3, 3) += the weight gradient of s from x (N, Cin, D, H, W) and gy (N, Cout, D, H, W);
 // up = 2: x is (N, Cin, D / 2, H / 2, W / 2), read as its nearest 2x upsampling (pack_grid). The bias
-// gradient is the caller's. The blocks and chunks depend on the shape only: the same bits on any thread count.
+// gradient is the caller's. The blocks and chunks depend on the shape only: the same bits on any
+// thread count.
 // Requires AVX-512 and winograd_wgrad_accepts(s).
 void winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up = 1);
 // The same in bf16 (X~ and dY~ rounded); false, touching nothing, unless has_avx512_bf16() and
