@@ -1,6 +1,5 @@
 // Winograd F(2x2x2, 3x3x3) backward-weights (winograd_wgrad.h): packs x and gy into 16-channel blocked
-// grids, has the AVX-512 kernel fill the per-chunk dW~ (winograd_wgrad_avx512.cpp), then sums the chunks
-// in a fixed order and applies G^T per axis into gw.
+// grids, has the AVX-512 kernel fill dW~ (winograd_wgrad_simd.h), then applies G^T per axis into gw.
 #include "winograd_wgrad.h"
 
 #include <omp.h>
@@ -34,12 +33,21 @@ void weight_grad_rows(const float* m, float* g) {
     for (int k = 0; k < 3; ++k) weight_transform_t(v[0][j][k], 9 * 16, g + (j * 3 + k) * 16);
 }
 
-// Tiles per block: the block's transforms (64 x T x (Cin + Cout) floats) near 4 MiB, within [32, 128]
-// (1 thread, CPU time: T = 16 .. 128 within 5 % of each other at 32 -> 32 48^3 and 128 -> 128 16^3),
-// and at most a quarter of the tiles (rounded up to 16), so that small shapes still have 4 chunks.
+// Up to kSharedTiles tiles the threads share each block (chunks = 1): 128 items per position (T = 128
+// fp32, 256 bf16: 1 or 2 blocks, 2 barriers each), one dW~ stored once or twice. Measured with
+// one dW~ for every shape (1 thread, CPU time, a throw-away driver, median of 5): 1.9-2.2x the
+// chunked kernel at 256 -> 256 4^3 N = 16 (128 tiles; there 2 chunks of 16 MiB streamed once per block
+// of 32), 1.15-1.4x at 128 -> 128 16^3 N = 4 and 8^3 N = 16, within 3 % at 32 and 64 channels; but
+// on 2 threads of the loaded machine the 16 blocks' barriers at 128 -> 128 16^3 N = 4 took 1.6x the
+// wall time of 4 chunks (a spinning waiter, a preempted worker), hence only for few blocks.
+constexpr int64_t kSharedTiles = 256;
+
+// Above: chunks of blocks of T tiles, the transforms of a block (64 x T x (Cin + Cout) floats, per
+// thread) near 4 MiB, T within [32, 128] (1 thread, CPU time: T = 16 .. 128 within 5 % of each other at
+// 32 -> 32 48^3 and 128 -> 128 16^3), and at most a quarter of the tiles (rounded up to 16): 4 chunks.
 int tiles_per_block(int CB, int OB, int64_t tiles) {
   const int64_t quarter = (tiles + 63) / 64 * 16;
-  return int(std::min<int64_t>(std::clamp(16384 / ((CB + OB) * 16) / 16 * 16, 32, 128), std::max<int64_t>(quarter, 16)));
+  return int(std::min<int64_t>(std::clamp(16384 / ((CB + OB) * 16) / 16 * 16, 32, 128), quarter));
 }
 
 // The chunks: 4 (2 threads: a second pair of chunks evens out a preempted thread), fewer where their
@@ -50,57 +58,76 @@ int chunk_count(int64_t blocks, int64_t part_floats) {
   return int(std::min<int64_t>(blocks, std::clamp<int64_t>(budget / part_floats, 2, 4)));
 }
 
+// The plan's extents and tiles (2^3 outputs each: ceil(extent / 2) per axis) for s.
+WinoWgradPlan plan_tiles(const Conv3dShape& s) {
+  WinoWgradPlan p;
+  p.N = s.N, p.D = s.D, p.H = s.H, p.W = s.W;
+  p.TD = (s.D + 1) / 2, p.TH = (s.H + 1) / 2, p.TW = (s.W + 1) / 2;
+  return p;
+}
+
 }  // namespace
 
 // The dispatch rule, measured against the direct kernel (genudc bench ops --threads 1 --clock cpu
 // --split, Winograd forced off / on in one binary, loaded machine; docs/kernels.md "Session 9"): faster
 // on every accepted shape up to 128 x 128 channels (1.2x at 64 -> 64 8^3 and 4^3 N = 8, 1.3x at 16 -> 16
 // 32^3 N = 4, 1.6-2.1x at 32 .. 128 channels from 8^3 N = 4 up), 1.45x at 128 -> 256 8^3 N = 16, 1.15x
-// at 192 -> 192 8^3 N = 4, but 1.0x at 256 -> 256 (4^3 N = 16 and 8^3 N = 4): there the per-chunk dW~
-// (16 MiB) streams through memory once per block of tiles.
-constexpr int64_t kMaxChannelPairs = 192 * 192;
+// at 192 -> 192 8^3 N = 4. At 256 -> 256 it was 1.0x while each of 2 chunks had its own dW~ (16 MiB),
+// streamed once per block; with one dW~ (session 11, docs/kernels.md "Session 11") a throw-away driver
+// calling winograd_wgrad(_bf16) and the dispatched conv3d_bwd_weights, median of 5, 1 thread, CPU
+// time, direct / Winograd fp32 and bf16: 256 -> 256 4^3 N = 16 (128 tiles) 20.2 / 10.6 ms and 11.8 /
+// 6.4, 8^3 N = 4 39.0 / 18.3 and 20.2 / 10.5, 8^3 N = 16 145 / 65 and 78 / 38. (Also 1.4-2x at 256 ->
+// 512 and 512 -> 512, not taken: 32-64 MiB of dW~ and transforms for shapes of 16-128 tiles.)
+constexpr int64_t kMaxChannelPairs = 256 * 256;
 
 bool winograd_wgrad_accepts(const Conv3dShape& s) {
   return s.K == 3 && s.stride == 1 && s.pad == 1 && s.Cin >= 16 && s.Cout >= 16 && s.N > 0 && s.D > 0 &&
          s.H > 0 && s.W > 0;
 }
 
-// And at least 256 tiles (2^3 outputs each, over the batch): below, the per-chunk dW~ (2 .. 4 of 64 Cin
-// Cout floats, up to 16 MiB) outweighs the work it saves. In fp32 Winograd measured 1.2x faster there
-// (64 -> 64 8^3 and 4^3 N = 8: 64 tiles), but it raised paper-64's diffusion batch-1 peak RSS by 25 MiB
-// (928 -> 953 MiB against PyTorch's 1313: the <= 0.70 memory target of issue 13); in bf16 the direct
-// kernel is faster there anyway. In bf16 (the same rule), measured against both the direct bf16
-// backward-weights and the fp32 Winograd (genudc bench ops --threads 1 --clock cpu --precision bf16
-// --split, bwdw row, the bf16 Winograd forced off / on in one binary, 2 rounds, best of each, loaded machine; docs/kernels.md "Session 10"): direct bf16 /
-// bf16 Winograd 1.67x at 64 -> 64 32^3 and 128 -> 128 16^3 N = 4, 1.72x at 64 -> 64 16^3 N = 16, 1.35x at
-// 128 -> 128 8^3 N = 16, 1.41x at 32 -> 32 64^3, 1.42x at 16 -> 16 32^3 N = 4, 1.50x at 32 -> 32 8^3 N = 4
-// (256 tiles), and 1.18-1.45x faster than the fp32 Winograd there; but 0.82x at 64 -> 64 8^3 and 0.79x
-// at 4^3 N = 8 (64 tiles: blocks of 16 tiles, 8 pairs per GEMM). Above 192 x 192 channels the fp32
-// bound holds too (256 -> 256 4^3 N = 16: 1.01x the direct bf16).
-constexpr int64_t kMinTiles = 256;
+// And at least 128 tiles (2^3 outputs each, over the batch). Before session 11 the bound was 256 tiles:
+// the per-chunk dW~ (2 .. 4 of 64 Cin Cout floats, up to 16 MiB) outweighed the work saved below, and
+// fp32 Winograd at 64 tiles (1.2x faster at 64 -> 64 8^3 and 4^3 N = 8) raised paper-64's diffusion
+// batch-1 peak RSS by 25 MiB (928 -> 953 MiB against PyTorch's 1313: the <= 0.70 memory target of issue
+// 13). One dW~ (session 11, the driver above, direct / Winograd ms fp32 and bf16): 128 -> 128 4^3 N =
+// 16 (128 tiles) 4.97 / 2.20 and 3.22 / 1.29, 64 -> 64 8^3 N = 2 (128 tiles) 1.37 / 0.53 and 0.74 /
+// 0.37; at 64 tiles 2x too (64 -> 64 4^3 N = 8: 0.75 / 0.42 and 0.49 / 0.26), left to the direct kernel
+// until paper-64's batch-1 peak is measured with it.
+// Session 10's bf16 measurements (the same rule), against both the direct bf16 backward-weights and
+// the fp32 Winograd (genudc bench ops --threads 1 --clock cpu --precision bf16 --split, bwdw row, the bf16
+// Winograd forced off / on in one binary, 2 rounds, best of each, loaded machine; docs/kernels.md
+// "Session 10"): direct bf16 / bf16 Winograd 1.67x at 64 -> 64 32^3 and 128 -> 128 16^3 N = 4, 1.72x at
+// 64 -> 64 16^3 N = 16, 1.35x at 128 -> 128 8^3 N = 16, 1.41x at 32 -> 32 64^3, 1.42x at 16 -> 16 32^3
+// N = 4, 1.50x at 32 -> 32 8^3 N = 4 (256 tiles), and 1.18-1.45x faster than the fp32 Winograd there.
+constexpr int64_t kMinTiles = 128;
 
 bool winograd_wgrad_preferred(const Conv3dShape& s) {
-  const int64_t tiles = int64_t(s.N) * ((s.D + 1) / 2) * ((s.H + 1) / 2) * ((s.W + 1) / 2);
-  return winograd_wgrad_accepts(s) && int64_t(s.Cin) * s.Cout <= kMaxChannelPairs && tiles >= kMinTiles;
+  return winograd_wgrad_accepts(s) && int64_t(s.Cin) * s.Cout <= kMaxChannelPairs &&
+         plan_tiles(s).ntiles() >= kMinTiles;
 }
 
 namespace {
 void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up, bool bf16) {
-  WinoWgradPlan p;
+  WinoWgradPlan p = plan_tiles(s);
   Workspace x_ws(0), gy_ws(0);
   const BlockedGrid xg = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, 16, 1, x_ws, up);
   const BlockedGrid gg = pack_grid(gy, s.N, s.Cout, s.D, s.H, s.W, 16, 0, gy_ws);
-  p.x = xg.data, p.gy = gg.data, p.N = s.N, p.D = s.D, p.H = s.H, p.W = s.W, p.CB = xg.NB, p.OB = gg.NB;
-  p.TD = (s.D + 1) / 2, p.TH = (s.H + 1) / 2, p.TW = (s.W + 1) / 2;
-  p.T = tiles_per_block(p.CB, p.OB, p.ntiles());
+  p.x = xg.data, p.gy = gg.data, p.CB = xg.NB, p.OB = gg.NB;
   const int CW = p.CB * 16, OW = p.OB * 16, threads = omp_get_max_threads();
-  const int64_t part = int64_t(kWinoP) * OW * CW;
-  p.chunks = chunk_count((p.ntiles() + p.T - 1) / p.T, part);
+  const int64_t tiles = p.ntiles();
+  p.dq = int64_t(OW) * CW + 16, p.dchunk = kWinoP * p.dq;
+  if (tiles <= kSharedTiles) {
+    p.T = int(std::min<int64_t>(bf16 ? 256 : 128, (tiles + 15) / 16 * 16)), p.chunks = 1;
+  } else {
+    p.T = tiles_per_block(p.CB, p.OB, tiles);
+    p.chunks = chunk_count((tiles + p.T - 1) / p.T, int64_t(kWinoP) * OW * CW);
+  }
+  const int scratches = p.chunks == 1 ? 1 : threads;
   const int64_t K = bf16 ? (p.T + 1) / 2 : p.T;  // items per position: pairs of tiles in bf16
   p.xq = K * CW + 16, p.gq = K * OW + 16;
-  Workspace part_ws(part * p.chunks), xt_ws(kWinoP * p.xq * threads), gt_ws(kWinoP * p.gq * threads);
-  p.part = part_ws.data, p.xt = xt_ws.data, p.gt = gt_ws.data;
-  bf16 ? winograd_wgrad_parts_avx512bf16(p) : winograd_wgrad_parts_avx512(p);
+  Workspace dw_ws(p.dchunk * p.chunks), xt_ws(kWinoP * p.xq * scratches), gt_ws(kWinoP * p.gq * scratches);
+  p.dw = dw_ws.data, p.xt = xt_ws.data, p.gt = gt_ws.data;
+  bf16 ? winograd_wgrad_dw_avx512bf16(p) : winograd_wgrad_dw_avx512(p);
   // gw[o][c] += G^T (sum over chunks, in chunk order, of dW~[.][o][c])
   const profiler::Region region("conv3d.winograd_wgrad_sum");
 #pragma omp parallel for schedule(static) firstprivate(region)
@@ -109,10 +136,10 @@ void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, f
     for (int c0 = 0; c0 < s.Cin; c0 += 16) {
       for (int q = 0; q < kWinoP; ++q) {
         float* mq = m + q * 16;
-        const float* first = p.part + (int64_t(q) * OW + o) * CW + c0;
+        const float* first = p.dw + q * p.dq + int64_t(o) * CW + c0;
         std::copy(first, first + 16, mq);
         for (int ch = 1; ch < p.chunks; ++ch)
-          for (int j = 0; j < 16; ++j) mq[j] += first[ch * part + j];
+          for (int j = 0; j < 16; ++j) mq[j] += first[ch * p.dchunk + j];
       }
       float g[27 * 16];
       weight_grad_rows(m, g);
