@@ -1,5 +1,6 @@
-// Winograd F(2x2x2, 3x3x3) backward-weights (winograd_wgrad.h): packs x and gy into 16-channel blocked
-// grids, has the AVX-512 kernel fill dW~ (winograd_wgrad_simd.h), then applies G^T per axis into gw.
+// Winograd F(2x2x2, 3x3x3) backward-weights (winograd_wgrad.h): packs x into the 16-channel blocked
+// grid, has the AVX-512 kernel fill dW~ from it and gy (winograd_wgrad_simd.h), then applies G^T per
+// axis into gw.
 #include "winograd_wgrad.h"
 
 #include <omp.h>
@@ -61,7 +62,7 @@ int chunk_count(int64_t blocks, int64_t part_floats) {
 // The plan's extents and tiles (2^3 outputs each: ceil(extent / 2) per axis) for s.
 WinoWgradPlan plan_tiles(const Conv3dShape& s) {
   WinoWgradPlan p;
-  p.N = s.N, p.D = s.D, p.H = s.H, p.W = s.W;
+  p.N = s.N, p.D = s.D, p.H = s.H, p.W = s.W, p.Cout = s.Cout;
   p.TD = (s.D + 1) / 2, p.TH = (s.H + 1) / 2, p.TW = (s.W + 1) / 2;
   return p;
 }
@@ -109,10 +110,9 @@ bool winograd_wgrad_preferred(const Conv3dShape& s) {
 namespace {
 void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up, bool bf16) {
   WinoWgradPlan p = plan_tiles(s);
-  Workspace x_ws(0), gy_ws(0);
+  Workspace x_ws(0);
   const BlockedGrid xg = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, 16, 1, x_ws, up);
-  const BlockedGrid gg = pack_grid(gy, s.N, s.Cout, s.D, s.H, s.W, 16, 0, gy_ws);
-  p.x = xg.data, p.gy = gg.data, p.CB = xg.NB, p.OB = gg.NB;
+  p.x = xg.data, p.gy = gy, p.CB = xg.NB, p.OB = (s.Cout + 15) / 16;
   const int CW = p.CB * 16, OW = p.OB * 16, threads = omp_get_max_threads();
   const int64_t tiles = p.ntiles();
   p.dq = int64_t(OW) * CW + 16, p.dchunk = kWinoP * p.dq;
@@ -123,10 +123,13 @@ void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, f
     p.chunks = chunk_count((tiles + p.T - 1) / p.T, int64_t(kWinoP) * OW * CW);
   }
   const int scratches = p.chunks == 1 ? 1 : threads;
-  const int64_t K = bf16 ? (p.T + 1) / 2 : p.T;  // items per position: pairs of tiles in bf16
-  p.xq = K * CW + 16, p.gq = K * OW + 16;
+  p.ldk = bf16 ? p.T / 2 : p.T;  // items per position and channel (T: a multiple of 16 tiles)
+  p.xq = p.ldk * CW + 16, p.gq = p.ldk * OW + 16;
   Workspace dw_ws(p.dchunk * p.chunks), xt_ws(kWinoP * p.xq * scratches), gt_ws(kWinoP * p.gq * scratches);
   p.dw = dw_ws.data, p.xt = xt_ws.data, p.gt = gt_ws.data;
+  // dY~'s rows of the channel tail (Cout .. OW), read by the GEMMs into dW~ rows nobody reads: zero
+  for (int64_t q = 0; q < kWinoP * scratches; ++q)
+    std::fill(p.gt + q * p.gq + s.Cout * p.ldk, p.gt + q * p.gq + OW * p.ldk, 0.0f);
   bf16 ? winograd_wgrad_dw_avx512bf16(p) : winograd_wgrad_dw_avx512(p);
   // gw[o][c] += G^T (sum over chunks, in chunk order, of dW~[.][o][c])
   const profiler::Region region("conv3d.winograd_wgrad_sum");

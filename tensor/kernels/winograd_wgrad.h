@@ -26,8 +26,8 @@ constexpr int kWinoP = 64;  // transform positions (4 x 4 x 4)
 // blocks / chunks) into its own dW~, a thread whole chunks in its own scratch; summed after, in order.
 struct WinoWgradPlan {
   const float* x = nullptr;   // blocked grid (N, CB, D + 2, H + 2, W + 2, 16), zero margin 1 (pack_grid)
-  const float* gy = nullptr;  // blocked grid (N, OB, D, H, W, 16), no margin
-  int N = 0, D = 0, H = 0, W = 0;
+  const float* gy = nullptr;  // (N, Cout, D, H, W), NCDHW
+  int N = 0, D = 0, H = 0, W = 0, Cout = 0;
   int CB = 0, OB = 0;          // channel blocks of 16: Cin, Cout (rounded up, zero tails)
   int TD = 0, TH = 0, TW = 0;  // tiles per axis: ceil(extent / 2)
   int T = 0, chunks = 0;       // tiles per block, chunks of blocks
@@ -35,13 +35,13 @@ struct WinoWgradPlan {
   // OB * CB * 256: the G^T reads 64 positions at once), chunks dchunk = 64 dq apart
   float* dw = nullptr;
   int64_t dq = 0, dchunk = 0;
-  // X~ and dY~ of one block, shared (chunks = 1) or per thread: (64, K, CB * 16) and (64, K, OB * 16)
-  // items (fp32: K = T; bf16: K = T / 2 pairs of tiles, 4 bytes each too) with the positions q xq / gq
-  // items apart, a cache line more than K rows: a power-of-two q-stride put a tile's 64 stores in one
-  // L1 set (the transforms took 2x the GEMMs' time at 64 -> 64 16^3).
+  // X~ and dY~ of one block, shared (chunks = 1) or per thread: (64, K, CB * 16) and (64, OB * 16, ldk)
+  // items (fp32: K = ldk = T; bf16: K = ldk = T / 2 pairs of tiles, 4 bytes each too) with the positions
+  // q xq / gq items apart, a cache line more than K or OB * 16 rows: a power-of-two q-stride put a
+  // tile's 64 stores in one L1 set (the transforms took 2x the GEMMs' time at 64 -> 64 16^3).
   float* xt = nullptr;
   float* gt = nullptr;
-  int64_t xq = 0, gq = 0;
+  int64_t xq = 0, gq = 0, ldk = 0;
   int64_t ntiles() const { return int64_t(N) * TD * TH * TW; }
 };
 

@@ -11,6 +11,7 @@ struct Fp32Ops {
   using V = __m512;
   static constexpr int kTiles = 1;
   static void put(float* dst, __m512 v, int) { _mm512_store_ps(dst, v); }
+  static void put_tiles(float* dst, __m512 v) { _mm512_store_ps(dst, v); }
   static V load(const float* p) { return _mm512_loadu_ps(p); }
   static V bcast(const float* p) { return _mm512_set1_ps(*p); }
   static __m512 madd(V g, V x, __m512 acc) { return _mm512_fmadd_ps(g, x, acc); }

@@ -9,6 +9,7 @@
 //   kTiles             tiles per item along the GEMM's K (1, or 2: a pair (tile 2k, tile 2k + 1))
 //   put(dst, v, half)  stores the 16 fp32 channels v of one tile as half `half` (0 .. kTiles - 1) of
 //                      the 16 items at dst (64-byte aligned)
+//   put_tiles(dst, v)  stores 16 consecutive tiles v of one channel as 16 / kTiles items at dst
 //   load(p), bcast(p)  16 items from p, item *p in every lane
 //   madd(g, x, acc)    acc += sum over the item's tiles of g * x (16 fp32 lanes)
 #pragma once
@@ -35,9 +36,8 @@ struct WinoWgradSimd {
 
   // Where a tile's cells start and how many of them lie inside the grid, per axis.
   struct TileAt {
-    int64_t x_off, gy_off;  // the first cell, in floats from one channel block's start
-    int nz, ny, nx;          // x cells inside the padded grid (4, or 3 at the end of an odd extent)
-    int mz, my, mx;          // gy cells inside (2, or 1 at the end of an odd extent)
+    int64_t x_off;   // the first cell, in floats from one channel block's start
+    int nz, ny, nx;  // x cells inside the padded grid (4, or 3 at the end of an odd extent)
   };
 
   static TileAt tile_at(const WinoWgradPlan& p, int64_t t, int* n) {
@@ -46,9 +46,7 @@ struct WinoWgradSimd {
     const int XY = p.H + 2, XX = p.W + 2;
     TileAt a;
     a.x_off = ((int64_t(2 * td) * XY + 2 * th) * XX + 2 * tw) * 16;  // padded cell 2t is input 2t - 1
-    a.gy_off = ((int64_t(2 * td) * p.H + 2 * th) * p.W + 2 * tw) * 16;
     a.nz = std::min(4, p.D + 2 - 2 * td), a.ny = std::min(4, p.H + 2 - 2 * th), a.nx = std::min(4, p.W + 2 - 2 * tw);
-    a.mz = std::min(2, p.D - 2 * td), a.my = std::min(2, p.H - 2 * th), a.mx = std::min(2, p.W - 2 * tw);
     return a;
   }
 
@@ -90,44 +88,66 @@ struct WinoWgradSimd {
     }
   }
 
-  // dY~ of one tile and one block of 16 output channels: (A (x) A (x) A) of its 2 x 2 x 2 cells, cells
-  // past the grid zero; one w-position c at a time (at most 20 live vectors).
-  static void gy_tile(const float* src, int64_t sz, int64_t sy, int mz, int my, int mx, Item* dst, int64_t qs,
-                      int half) {
-    const __m512 zero = _mm512_setzero_ps();
-    prefetch_ahead(src, sz, sy, 2, 2);
-    __m512 e[2][2][2];
+  // dY~[q][o][i0 .. i0 + 16) (fp32 tiles, or 8 bf16 pairs of them) of output channel o, 16 consecutive
+  // tiles t0 + i0 .. of a block of tb (lanes past tile tb - 1 zero), straight from gy (N, Cout, D, H, W):
+  // each of the tiles' 2 x 2 rows of gy cells holds 16 tiles' even and odd cells in 32 floats (a
+  // run of tiles within one row of tiles: TW >= 16 one run, TW = 8 two), split by one permute each.
+  // (A (x) A (x) A) then runs on 16 tiles per vector; cells past the grid zero.
+  static void gy_tiles(const WinoWgradPlan& p, int64_t t0, int tb, int i0, int o, Item* dst) {
+    const __m512i even = _mm512_set_epi32(30, 28, 26, 24, 22, 20, 18, 16, 14, 12, 10, 8, 6, 4, 2, 0);
+    const __m512i odd = _mm512_add_epi32(even, _mm512_set1_epi32(1));
+    __m512 lo[2][2], hi[2][2];  // [a][b]: lanes 2j, 2j + 1 of (lo, hi) = cells 2tw, 2tw + 1 of lane j's tile
     for (int a = 0; a < 2; ++a)
-      for (int b = 0; b < 2; ++b)
-        for (int c = 0; c < 2; ++c)
-          e[a][b][c] = (a < mz && b < my && c < mx) ? _mm512_load_ps(src + a * sz + b * sy + c * 16) : zero;
+      for (int b = 0; b < 2; ++b) lo[a][b] = hi[a][b] = _mm512_setzero_ps();
+    for (int i = i0; i < std::min(i0 + 16, tb);) {
+      const int64_t t = t0 + i;
+      const int tw = int(t % p.TW), th = int(t / p.TW % p.TH), td = int(t / p.TW / p.TH % p.TD);
+      const int64_t n = t / (int64_t(p.TW) * p.TH * p.TD);
+      const int run = std::min({i0 + 16 - i, tb - i, p.TW - tw});              // tiles of this row
+      const int cells = std::min(2 * run, p.W - 2 * tw), j0 = 2 * (i - i0);  // floats, first lane
+      const uint32_t lanes = uint32_t((uint64_t(1) << cells) - 1) << j0;     // of the 32
+      const __mmask16 mlo = __mmask16(lanes), mhi = __mmask16(lanes >> 16);
+      const float* row = p.gy + (((n * p.Cout + o) * p.D + 2 * td) * p.H + 2 * th) * p.W + 2 * tw;
+      for (int a = 0; a < std::min(2, p.D - 2 * td); ++a)
+        for (int b = 0; b < std::min(2, p.H - 2 * th); ++b) {
+          const float* r = row + (int64_t(a) * p.H + b) * p.W;
+          lo[a][b] = _mm512_mask_expandloadu_ps(lo[a][b], mlo, r);
+          hi[a][b] = _mm512_mask_expandloadu_ps(hi[a][b], mhi, r + _mm_popcnt_u32(mlo));
+        }
+      i += run;
+    }
     __m512 u[2][2][4];
     for (int a = 0; a < 2; ++a)
-      for (int b = 0; b < 2; ++b) output_grad_transform(e[a][b][0], e[a][b][1], u[a][b]);
+      for (int b = 0; b < 2; ++b)
+        output_grad_transform(_mm512_permutex2var_ps(lo[a][b], even, hi[a][b]),
+                              _mm512_permutex2var_ps(lo[a][b], odd, hi[a][b]), u[a][b]);
     for (int c = 0; c < 4; ++c) {
-      __m512 w[2][4], o[4];
+      __m512 w[2][4], v[4];
       for (int a = 0; a < 2; ++a) output_grad_transform(u[a][0][c], u[a][1][c], w[a]);
       for (int b = 0; b < 4; ++b) {
-        output_grad_transform(w[0][b], w[1][b], o);
-        for (int a = 0; a < 4; ++a) Ops::put(dst + ((a * 4 + b) * 4 + c) * qs, o[a], half);
+        output_grad_transform(w[0][b], w[1][b], v);
+        for (int a = 0; a < 4; ++a) Ops::put_tiles(dst + ((a * 4 + b) * 4 + c) * p.gq + i0 / Ops::kTiles, v[a]);
       }
     }
   }
 
-  // The transforms of item k (tiles t0 + k * kTiles ..) of a block of tb tiles into xt (64, K, CB * 16) and
-  // gt (64, K, OB * 16), K = ceil(tb / kTiles); halves past tile tb - 1 are zero (the buffers may hold
-  // NaN bits, and 0 * NaN is NaN). One thread writes all of an item's halves.
-  static void transform_item(const WinoWgradPlan& p, int64_t t0, int tb, int64_t k, Item* xt, Item* gt) {
-    const int CW = p.CB * 16, OW = p.OB * 16;
+  // dY~ of output channel o for the block's tiles t0 .. t0 + tb - 1, 16 at a time, into gt (64, OB * 16,
+  // ldk) (the rows of channels Cout .. OB * 16 - 1 stay zero: run_winograd_wgrad).
+  static void gy_channel(const WinoWgradPlan& p, int64_t t0, int tb, int o, Item* gt) {
+    for (int i0 = 0; i0 < tb; i0 += 16) gy_tiles(p, t0, tb, i0, o, gt + int64_t(o) * p.ldk);
+  }
+
+  // X~ of item k (tiles t0 + k * kTiles ..) of a block of tb tiles into xt (64, K, CB * 16), K = ceil(tb /
+  // kTiles); halves past tile tb - 1 are zero (the buffers may hold NaN bits, and 0 * NaN is NaN). One
+  // thread writes all of an item's halves.
+  static void x_item(const WinoWgradPlan& p, int64_t t0, int tb, int64_t k, Item* xt) {
+    const int CW = p.CB * 16;
     const int64_t xsy = int64_t(p.W + 2) * 16, xsz = xsy * (p.H + 2), xblock = xsz * (p.D + 2);
-    const int64_t gsy = int64_t(p.W) * 16, gsz = gsy * p.H, gblock = gsz * p.D;
     for (int half = 0; half < Ops::kTiles; ++half) {
       const int i = int(k) * Ops::kTiles + half;
       if (i >= tb) {
-        for (int q = 0; q < kWinoP; ++q) {
+        for (int q = 0; q < kWinoP; ++q)
           for (int c = 0; c < CW; c += 16) Ops::put(xt + q * p.xq + k * CW + c, _mm512_setzero_ps(), half);
-          for (int o = 0; o < OW; o += 16) Ops::put(gt + q * p.gq + k * OW + o, _mm512_setzero_ps(), half);
-        }
         continue;
       }
       int n = 0;
@@ -135,13 +155,10 @@ struct WinoWgradSimd {
       for (int cb = 0; cb < p.CB; ++cb)
         x_tile(p.x + (int64_t(n) * p.CB + cb) * xblock + a.x_off, xsz, xsy, a.nz, a.ny, a.nx, xt + k * CW + cb * 16,
                p.xq, half);
-      for (int ob = 0; ob < p.OB; ++ob)
-        gy_tile(p.gy + (int64_t(n) * p.OB + ob) * gblock + a.gy_off, gsz, gsy, a.mz, a.my, a.mx,
-                gt + k * OW + ob * 16, p.gq, half);
     }
   }
 
-  // C[r][j * 16 ..] (8 rows of ldc, NV vectors) += sum over k < K of g[k * ldg + r] * x[k * ldx + j * 16 ..]:
+  // C[r][j * 16 ..] (8 rows of ldc, NV vectors) += sum over k < K of g[r * ldg + k] * x[k * ldx + j * 16 ..]:
   // 8 output channels x 16 NV input channels of one position's dW~, in registers over the block;
   // kFirst: C = instead of += (sums from zero: the same bits as adding to a zeroed C).
   template <int NV, bool kFirst>
@@ -152,9 +169,8 @@ struct WinoWgradSimd {
     for (int k = 0; k < K; ++k) {
       V b[NV];
       for (int j = 0; j < NV; ++j) b[j] = Ops::load(x + k * ldx + j * 16);
-      const Item* gk = g + k * ldg;
       for (int r = 0; r < 8; ++r) {
-        const V a = Ops::bcast(gk + r);
+        const V a = Ops::bcast(g + r * ldg + k);
         for (int j = 0; j < NV; ++j) acc[r][j] = Ops::madd(a, b[j], acc[r][j]);
       }
     }
@@ -162,7 +178,7 @@ struct WinoWgradSimd {
       for (int j = 0; j < NV; ++j) _mm512_storeu_ps(C + r * ldc + j * 16, acc[r][j]);
   }
 
-  // dW~[q] (OB * 16, CB * 16) += gt[q]^T (OB * 16, K) xt[q] (K, CB * 16) for one position q, K items (=
+  // dW~[q] (OB * 16, CB * 16) += gt[q] (OB * 16, K of ldk) xt[q] (K, CB * 16) for one position q, K items (=
   // when kFirst).
   template <bool kFirst>
   static void position_gemm(const WinoWgradPlan& p, int q, int K, const Item* xt, const Item* gt, float* dw) {
@@ -175,14 +191,14 @@ struct WinoWgradSimd {
     for (int c0 = 0; c0 < CW;) {
       const int left = (CW - c0) / 16, nv = left == 4 || left == 2 ? 2 : left == 1 ? 1 : 3;
       for (int o0 = 0; o0 < OW; o0 += 8) {
-        const Item* g = gq + o0;
+        const Item* g = gq + o0 * p.ldk;
         float* c = cq + int64_t(o0) * CW + c0;
         if (nv == 3)
-          micro_kernel<3, kFirst>(K, g, OW, xq + c0, CW, c, CW);
+          micro_kernel<3, kFirst>(K, g, p.ldk, xq + c0, CW, c, CW);
         else if (nv == 2)
-          micro_kernel<2, kFirst>(K, g, OW, xq + c0, CW, c, CW);
+          micro_kernel<2, kFirst>(K, g, p.ldk, xq + c0, CW, c, CW);
         else
-          micro_kernel<1, kFirst>(K, g, OW, xq + c0, CW, c, CW);
+          micro_kernel<1, kFirst>(K, g, p.ldk, xq + c0, CW, c, CW);
       }
       c0 += nv * 16;
     }
@@ -210,8 +226,10 @@ struct WinoWgradSimd {
       for (int64_t b = 0; b < blocks; ++b) {
         int tb = 0, K = 0;
         block(b, &tb, &K);
-#pragma omp for schedule(dynamic, 4)  // 4 items a task: fewer of libgomp's atomics at 32 channels
-        for (int k = 0; k < K; ++k) transform_item(p, b * p.T, tb, k, xt, gt);
+#pragma omp for schedule(dynamic, 4) nowait  // 4 items a task: fewer of libgomp's atomics at 32 channels
+        for (int k = 0; k < K; ++k) x_item(p, b * p.T, tb, k, xt);
+#pragma omp for schedule(dynamic, 4)
+        for (int o = 0; o < p.Cout; ++o) gy_channel(p, b * p.T, tb, o, gt);
 #pragma omp for schedule(dynamic, 1)
         for (int q = 0; q < kWinoP; ++q) gemm(p, q, K, xt, gt, p.dw, b == 0);
       }
@@ -227,7 +245,8 @@ struct WinoWgradSimd {
       for (int64_t b = first; b < (ch + 1) * blocks / p.chunks; ++b) {
         int tb = 0, K = 0;
         block(b, &tb, &K);
-        for (int k = 0; k < K; ++k) transform_item(p, b * p.T, tb, k, xt, gt);
+        for (int k = 0; k < K; ++k) x_item(p, b * p.T, tb, k, xt);
+        for (int o = 0; o < p.Cout; ++o) gy_channel(p, b * p.T, tb, o, gt);
         for (int q = 0; q < kWinoP; ++q) gemm(p, q, K, xt, gt, dw, b == first);
       }
     }
