@@ -88,53 +88,79 @@ struct WinoWgradSimd {
     }
   }
 
-  // dY~[q][o][i0 .. i0 + 16) (fp32 tiles, or 8 bf16 pairs of them) of output channel o, 16 consecutive
-  // tiles t0 + i0 .. of a block of tb (lanes past tile tb - 1 zero), straight from gy (N, Cout, D, H, W):
-  // each of the tiles' 2 x 2 rows of gy cells holds 16 tiles' even and odd cells in 32 floats (a
-  // run of tiles within one row of tiles: TW >= 16 one run, TW = 8 two), split by one permute each.
-  // (A (x) A (x) A) then runs on 16 tiles per vector; cells past the grid zero.
-  static void gy_tiles(const WinoWgradPlan& p, int64_t t0, int tb, int i0, int o, Item* dst) {
-    const __m512i even = _mm512_set_epi32(30, 28, 26, 24, 22, 20, 18, 16, 14, 12, 10, 8, 6, 4, 2, 0);
-    const __m512i odd = _mm512_add_epi32(even, _mm512_set1_epi32(1));
-    __m512 lo[2][2], hi[2][2];  // [a][b]: lanes 2j, 2j + 1 of (lo, hi) = cells 2tw, 2tw + 1 of lane j's tile
-    for (int a = 0; a < 2; ++a)
-      for (int b = 0; b < 2; ++b) lo[a][b] = hi[a][b] = _mm512_setzero_ps();
-    for (int i = i0; i < std::min(i0 + 16, tb);) {
+  // A run of a block's tiles within one row of tiles, inside one group of 16 (lanes i0 .. i0 + 15): its
+  // 2 x 2 rows of gy cells fill lanes j0 .. of the group's 32 floats (2 cells a tile) per row.
+  struct GyRun {
+    int64_t off;      // channel 0's cell (2td, 2th, 2tw - j0) of the first tile, from gy's batch item 0
+    uint32_t lanes;   // of the 32: j0 .. j0 + cells - 1 (cells: 2 a tile, the last 1 at an odd W's end)
+    int i0, na, nb;   // the group's first tile; gy rows along d and h inside the grid (2, or 1)
+  };
+  static constexpr int kMaxRuns = 256;  // one a tile at most, T <= 256
+
+  // The runs of the block's tiles t0 .. t0 + tb - 1, group by group (divisions once a run, not once a
+  // run and channel: per channel they had made the gy transform 2x the blocked one at 64 -> 64 16^3).
+  static int gy_runs(const WinoWgradPlan& p, int64_t t0, int tb, GyRun* runs) {
+    int count = 0;
+    for (int i = 0; i < tb;) {
       const int64_t t = t0 + i;
       const int tw = int(t % p.TW), th = int(t / p.TW % p.TH), td = int(t / p.TW / p.TH % p.TD);
       const int64_t n = t / (int64_t(p.TW) * p.TH * p.TD);
-      const int run = std::min({i0 + 16 - i, tb - i, p.TW - tw});              // tiles of this row
-      const int cells = std::min(2 * run, p.W - 2 * tw), j0 = 2 * (i - i0);  // floats, first lane
-      const uint32_t lanes = uint32_t((uint64_t(1) << cells) - 1) << j0;     // of the 32
-      const __mmask16 mlo = __mmask16(lanes), mhi = __mmask16(lanes >> 16);
-      const float* row = p.gy + (((n * p.Cout + o) * p.D + 2 * td) * p.H + 2 * th) * p.W + 2 * tw;
-      for (int a = 0; a < std::min(2, p.D - 2 * td); ++a)
-        for (int b = 0; b < std::min(2, p.H - 2 * th); ++b) {
-          const float* r = row + (int64_t(a) * p.H + b) * p.W;
-          lo[a][b] = _mm512_mask_expandloadu_ps(lo[a][b], mlo, r);
-          hi[a][b] = _mm512_mask_expandloadu_ps(hi[a][b], mhi, r + _mm_popcnt_u32(mlo));
-        }
+      const int i0 = i / 16 * 16, run = std::min({i0 + 16 - i, tb - i, p.TW - tw});
+      const int cells = std::min(2 * run, p.W - 2 * tw), j0 = 2 * (i - i0);
+      const int64_t cell = ((n * p.Cout * p.D + 2 * td) * p.H + 2 * th) * p.W + 2 * tw;
+      runs[count++] = {cell - j0, uint32_t((uint64_t(1) << cells) - 1) << j0, i0, std::min(2, p.D - 2 * td),
+                       std::min(2, p.H - 2 * th)};
       i += run;
     }
-    __m512 u[2][2][4];
-    for (int a = 0; a < 2; ++a)
-      for (int b = 0; b < 2; ++b)
-        output_grad_transform(_mm512_permutex2var_ps(lo[a][b], even, hi[a][b]),
-                              _mm512_permutex2var_ps(lo[a][b], odd, hi[a][b]), u[a][b]);
-    for (int c = 0; c < 4; ++c) {
-      __m512 w[2][4], v[4];
-      for (int a = 0; a < 2; ++a) output_grad_transform(u[a][0][c], u[a][1][c], w[a]);
-      for (int b = 0; b < 4; ++b) {
-        output_grad_transform(w[0][b], w[1][b], v);
-        for (int a = 0; a < 4; ++a) Ops::put_tiles(dst + ((a * 4 + b) * 4 + c) * p.gq + i0 / Ops::kTiles, v[a]);
-      }
-    }
+    return count;
   }
 
-  // dY~ of output channel o for the block's tiles t0 .. t0 + tb - 1, 16 at a time, into gt (64, OB * 16,
-  // ldk) (the rows of channels Cout .. OB * 16 - 1 stay zero: run_winograd_wgrad).
-  static void gy_channel(const WinoWgradPlan& p, int64_t t0, int tb, int o, Item* gt) {
-    for (int i0 = 0; i0 < tb; i0 += 16) gy_tiles(p, t0, tb, i0, o, gt + int64_t(o) * p.ldk);
+  // dY~[q][o][0 .. tb) (fp32 tiles, or bf16 pairs of them) of output channel o, 16 tiles per vector,
+  // straight from gy (N, Cout, D, H, W): each of a group's 2 x 2 rows of gy cells holds its 16 tiles'
+  // even and odd cells in 32 floats (one run at TW >= 16, two at TW = 8), split by a permute each, then
+  // (A (x) A (x) A); cells past the grid and lanes past tile tb - 1 zero. gt: (64, OB * 16, ldk).
+  static void gy_channel(const WinoWgradPlan& p, const GyRun* runs, int nruns, int o, Item* gt) {
+    const __m512i even = _mm512_set_epi32(30, 28, 26, 24, 22, 20, 18, 16, 14, 12, 10, 8, 6, 4, 2, 0);
+    const __m512i odd = _mm512_add_epi32(even, _mm512_set1_epi32(1));
+    const int64_t sz = int64_t(p.H) * p.W;
+    const float* src = p.gy + o * p.D * sz;
+    const int64_t next_channel = p.D * sz;  // floats
+    for (int r = 0; r < nruns;) {
+      const int i0 = runs[r].i0;
+      __m512 lo[2][2], hi[2][2];  // [a][b]: lanes 2j, 2j + 1 of (lo, hi) = cells 2tw, 2tw + 1 of tile i0 + j
+      for (int a = 0; a < 2; ++a)
+        for (int b = 0; b < 2; ++b) lo[a][b] = hi[a][b] = _mm512_setzero_ps();
+      for (; r < nruns && runs[r].i0 == i0; ++r) {
+        const GyRun& run = runs[r];
+        for (int a = 0; a < 2; ++a)  // fixed bounds, the rows past the grid masked off: lo, hi stay in registers
+          for (int b = 0; b < 2; ++b) {
+            const uint32_t lanes = a < run.na && b < run.nb ? run.lanes : 0;
+            // lane j reads cell 2tw + j - j0: masked loads from j0 floats before the run's first cell (the
+            // lanes before j0 read nothing; expand loads, which need no offset, measured within noise of these)
+            const uintptr_t at = reinterpret_cast<uintptr_t>(src) + 4 * uint64_t(run.off + a * sz + b * p.W);
+            lo[a][b] = _mm512_mask_loadu_ps(lo[a][b], __mmask16(lanes), reinterpret_cast<const float*>(at));
+            hi[a][b] = _mm512_mask_loadu_ps(hi[a][b], __mmask16(lanes >> 16), reinterpret_cast<const float*>(at + 64));
+            // the next channel's cells: runs of up to 128 bytes, H * W apart, which the hardware prefetcher
+            // missed (these loads took a third of the gy transform at 32 -> 32 64^3)
+            const char* next = reinterpret_cast<const char*>(at + 4 * (next_channel + __builtin_ctz(run.lanes)));
+            _mm_prefetch(next, _MM_HINT_T0), _mm_prefetch(next + 64, _MM_HINT_T0), _mm_prefetch(next + 124, _MM_HINT_T0);
+          }
+      }
+      __m512 u[2][2][4];
+      for (int a = 0; a < 2; ++a)
+        for (int b = 0; b < 2; ++b)
+          output_grad_transform(_mm512_permutex2var_ps(lo[a][b], even, hi[a][b]),
+                                _mm512_permutex2var_ps(lo[a][b], odd, hi[a][b]), u[a][b]);
+      Item* dst = gt + int64_t(o) * p.ldk + i0 / Ops::kTiles;
+      for (int c = 0; c < 4; ++c) {
+        __m512 w[2][4], v[4];
+        for (int a = 0; a < 2; ++a) output_grad_transform(u[a][0][c], u[a][1][c], w[a]);
+        for (int b = 0; b < 4; ++b) {
+          output_grad_transform(w[0][b], w[1][b], v);
+          for (int a = 0; a < 4; ++a) Ops::put_tiles(dst + ((a * 4 + b) * 4 + c) * p.gq, v[a]);
+        }
+      }
+    }
   }
 
   // X~ of item k (tiles t0 + k * kTiles ..) of a block of tb tiles into xt (64, K, CB * 16), K = ceil(tb /
@@ -228,8 +254,10 @@ struct WinoWgradSimd {
         block(b, &tb, &K);
 #pragma omp for schedule(dynamic, 4) nowait  // 4 items a task: fewer of libgomp's atomics at 32 channels
         for (int k = 0; k < K; ++k) x_item(p, b * p.T, tb, k, xt);
+        GyRun runs[kMaxRuns];
+        const int nruns = gy_runs(p, b * p.T, tb, runs);
 #pragma omp for schedule(dynamic, 4)
-        for (int o = 0; o < p.Cout; ++o) gy_channel(p, b * p.T, tb, o, gt);
+        for (int o = 0; o < p.Cout; ++o) gy_channel(p, runs, nruns, o, gt);
 #pragma omp for schedule(dynamic, 1)
         for (int q = 0; q < kWinoP; ++q) gemm(p, q, K, xt, gt, p.dw, b == 0);
       }
@@ -246,7 +274,9 @@ struct WinoWgradSimd {
         int tb = 0, K = 0;
         block(b, &tb, &K);
         for (int k = 0; k < K; ++k) x_item(p, b * p.T, tb, k, xt);
-        for (int o = 0; o < p.Cout; ++o) gy_channel(p, b * p.T, tb, o, gt);
+        GyRun runs[kMaxRuns];
+        const int nruns = gy_runs(p, b * p.T, tb, runs);
+        for (int o = 0; o < p.Cout; ++o) gy_channel(p, runs, nruns, o, gt);
         for (int q = 0; q < kWinoP; ++q) gemm(p, q, K, xt, gt, dw, b == first);
       }
     }
