@@ -92,8 +92,10 @@ bool winograd_wgrad_accepts(const Conv3dShape& s) {
 // batch-1 peak RSS by 25 MiB (928 -> 953 MiB against PyTorch's 1313: the <= 0.70 memory target of issue
 // 13). One dW~ (session 11, the driver above, direct / Winograd ms fp32 and bf16): 128 -> 128 4^3 N =
 // 16 (128 tiles) 4.97 / 2.20 and 3.22 / 1.29, 64 -> 64 8^3 N = 2 (128 tiles) 1.37 / 0.53 and 0.74 /
-// 0.37; at 64 tiles 2x too (64 -> 64 4^3 N = 8: 0.75 / 0.42 and 0.49 / 0.26), left to the direct kernel
-// until paper-64's batch-1 peak is measured with it.
+// 0.37; at 64 tiles 2x too (64 -> 64 4^3 N = 8: 0.75 / 0.42 and 0.49 / 0.26), left to the direct kernel:
+// from 64 tiles paper-64's diffusion batch-1 peak RSS rose 927.4 / 927.7 -> 930.7 / 930.6 MiB (peak of live
+// tensors 910.1 -> 913.1; genudc bench train --config paper-64 --measure diffusion --batch 1 --repeats 3
+// --threads 2 --torch off, 2 rounds, session 11 h115).
 // Session 10's bf16 measurements (the same rule), against both the direct bf16 backward-weights and
 // the fp32 Winograd (genudc bench ops --threads 1 --clock cpu --precision bf16 --split, bwdw row, the bf16
 // Winograd forced off / on in one binary, 2 rounds, best of each, loaded machine; docs/kernels.md
