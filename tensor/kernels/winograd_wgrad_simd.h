@@ -141,7 +141,8 @@ struct WinoWgradSimd {
             lo[a][b] = _mm512_mask_loadu_ps(lo[a][b], __mmask16(lanes), reinterpret_cast<const float*>(at));
             hi[a][b] = _mm512_mask_loadu_ps(hi[a][b], __mmask16(lanes >> 16), reinterpret_cast<const float*>(at + 64));
             // the next channel's cells: runs of up to 128 bytes, H * W apart, which the hardware prefetcher
-            // missed (these loads took a third of the gy transform at 32 -> 32 64^3)
+            // missed (without, one of these loads took 16 % of the bf16 kernel's samples at 32 -> 32 64^3;
+            // first and last line only measured the same)
             const char* next = reinterpret_cast<const char*>(at + 4 * (next_channel + __builtin_ctz(run.lanes)));
             _mm_prefetch(next, _MM_HINT_T0), _mm_prefetch(next + 64, _MM_HINT_T0), _mm_prefetch(next + 124, _MM_HINT_T0);
           }
