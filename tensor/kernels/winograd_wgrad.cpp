@@ -1,5 +1,6 @@
-// Winograd F(2x2x2, 3x3x3) backward-weights (winograd_wgrad.h): packs x and gy into 16-channel blocked
-// grids, has the AVX-512 kernel fill dW~ (winograd_wgrad_simd.h), then applies G^T per axis into gw.
+// Winograd F(2x2x2, 3x3x3) backward-weights (winograd_wgrad.h): packs x into the 16-channel blocked
+// grid, has the AVX-512 kernel fill dW~ from it and gy (winograd_wgrad_simd.h), then applies G^T per
+// axis into gw.
 #include "winograd_wgrad.h"
 
 #include <omp.h>
@@ -61,7 +62,7 @@ int chunk_count(int64_t blocks, int64_t part_floats) {
 // The plan's extents and tiles (2^3 outputs each: ceil(extent / 2) per axis) for s.
 WinoWgradPlan plan_tiles(const Conv3dShape& s) {
   WinoWgradPlan p;
-  p.N = s.N, p.D = s.D, p.H = s.H, p.W = s.W;
+  p.N = s.N, p.D = s.D, p.H = s.H, p.W = s.W, p.Cout = s.Cout;
   p.TD = (s.D + 1) / 2, p.TH = (s.H + 1) / 2, p.TW = (s.W + 1) / 2;
   return p;
 }
@@ -91,8 +92,10 @@ bool winograd_wgrad_accepts(const Conv3dShape& s) {
 // batch-1 peak RSS by 25 MiB (928 -> 953 MiB against PyTorch's 1313: the <= 0.70 memory target of issue
 // 13). One dW~ (session 11, the driver above, direct / Winograd ms fp32 and bf16): 128 -> 128 4^3 N =
 // 16 (128 tiles) 4.97 / 2.20 and 3.22 / 1.29, 64 -> 64 8^3 N = 2 (128 tiles) 1.37 / 0.53 and 0.74 /
-// 0.37; at 64 tiles 2x too (64 -> 64 4^3 N = 8: 0.75 / 0.42 and 0.49 / 0.26), left to the direct kernel
-// until paper-64's batch-1 peak is measured with it.
+// 0.37; at 64 tiles 2x too (64 -> 64 4^3 N = 8: 0.75 / 0.42 and 0.49 / 0.26), left to the direct kernel:
+// from 64 tiles paper-64's diffusion batch-1 peak RSS rose 927.4 / 927.7 -> 930.7 / 930.6 MiB (peak of live
+// tensors 910.1 -> 913.1; genudc bench train --config paper-64 --measure diffusion --batch 1 --repeats 3
+// --threads 2 --torch off, 2 rounds, session 11 h115).
 // Session 10's bf16 measurements (the same rule), against both the direct bf16 backward-weights and
 // the fp32 Winograd (genudc bench ops --threads 1 --clock cpu --precision bf16 --split, bwdw row, the bf16
 // Winograd forced off / on in one binary, 2 rounds, best of each, loaded machine; docs/kernels.md
@@ -109,10 +112,9 @@ bool winograd_wgrad_preferred(const Conv3dShape& s) {
 namespace {
 void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up, bool bf16) {
   WinoWgradPlan p = plan_tiles(s);
-  Workspace x_ws(0), gy_ws(0);
+  Workspace x_ws(0);
   const BlockedGrid xg = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, 16, 1, x_ws, up);
-  const BlockedGrid gg = pack_grid(gy, s.N, s.Cout, s.D, s.H, s.W, 16, 0, gy_ws);
-  p.x = xg.data, p.gy = gg.data, p.CB = xg.NB, p.OB = gg.NB;
+  p.x = xg.data, p.gy = gy, p.CB = xg.NB, p.OB = (s.Cout + 15) / 16;
   const int CW = p.CB * 16, OW = p.OB * 16, threads = omp_get_max_threads();
   const int64_t tiles = p.ntiles();
   p.dq = int64_t(OW) * CW + 16, p.dchunk = kWinoP * p.dq;
@@ -123,10 +125,13 @@ void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, f
     p.chunks = chunk_count((tiles + p.T - 1) / p.T, int64_t(kWinoP) * OW * CW);
   }
   const int scratches = p.chunks == 1 ? 1 : threads;
-  const int64_t K = bf16 ? (p.T + 1) / 2 : p.T;  // items per position: pairs of tiles in bf16
-  p.xq = K * CW + 16, p.gq = K * OW + 16;
+  p.ldk = bf16 ? p.T / 2 : p.T;  // items per position and channel (T: a multiple of 16 tiles)
+  p.xq = p.ldk * CW + 16, p.gq = p.ldk * OW + 16;
   Workspace dw_ws(p.dchunk * p.chunks), xt_ws(kWinoP * p.xq * scratches), gt_ws(kWinoP * p.gq * scratches);
   p.dw = dw_ws.data, p.xt = xt_ws.data, p.gt = gt_ws.data;
+  // dY~'s rows of the channel tail (Cout .. OW), read by the GEMMs into dW~ rows nobody reads: zero
+  for (int64_t q = 0; q < kWinoP * scratches; ++q)
+    std::fill(p.gt + q * p.gq + s.Cout * p.ldk, p.gt + q * p.gq + OW * p.ldk, 0.0f);
   bf16 ? winograd_wgrad_dw_avx512bf16(p) : winograd_wgrad_dw_avx512(p);
   // gw[o][c] += G^T (sum over chunks, in chunk order, of dW~[.][o][c])
   const profiler::Region region("conv3d.winograd_wgrad_sum");
