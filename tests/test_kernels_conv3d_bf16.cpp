@@ -191,16 +191,18 @@ TEST_CASE("kernels conv3d bf16: dispatched by Precision, same bits on 1 and 2 th
 }
 
 // The layers with few output channels keep fp32 kernels under Precision::bf16 where those were faster
-// (conv3d_fast.cpp): the forward at Cout <= 4 (the direct kernel), the backward-weights below 16 outputs
-// with more inputs (the small-output and swapped kernels); the other passes stay bf16.
+// (conv3d_fast.cpp): the forward at Cout <= 4 (the direct kernel) and at Cout <= 8 on rows of at most 8,
+// the backward-data from Cout <= 4 into Cin <= 16, the backward-weights below 16 outputs with more
+// inputs (the small-output and swapped kernels); the other passes stay bf16.
 TEST_CASE("kernels conv3d bf16: few output channels keep the fp32 forward / backward-weights", "[kernels][bf16]") {
   if (!bf16_here()) return;
   Rng rng(16);
   struct Case {
     Conv3dShape s;
-    bool fwd_fp32;
+    bool fwd_fp32, bwd_data_fp32;
   };
-  for (const Case& c : {Case{{2, 16, 3, 5, 4, 6, 3, 1, 1}, true}, Case{{2, 24, 8, 4, 5, 6, 3, 1, 1}, false}}) {
+  for (const Case& c : {Case{{2, 16, 3, 5, 4, 6, 3, 1, 1}, true, true}, Case{{2, 24, 3, 4, 5, 6, 3, 1, 1}, true, false},
+                        Case{{2, 24, 8, 4, 5, 6, 3, 1, 1}, true, false}, Case{{2, 24, 8, 3, 4, 10, 3, 1, 1}, false, false}}) {
     const Conv3dShape& s = c.s;
     const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * 27;
     const size_t ny = size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW();
@@ -211,7 +213,7 @@ TEST_CASE("kernels conv3d bf16: few output channels keep the fp32 forward / back
       return std::vector<float>(v.begin() + long(from), v.begin() + long(from + n));
     };
     CHECK((part(a, 0, ny) == part(b, 0, ny)) == c.fwd_fp32);
-    CHECK(part(a, ny, nx) != part(b, ny, nx));            // backward-data: bf16
+    CHECK((part(a, ny, nx) == part(b, ny, nx)) == c.bwd_data_fp32);
     CHECK(part(a, ny + nx, nw) == part(b, ny + nx, nw));  // backward-weights: fp32
   }
 }

@@ -245,7 +245,13 @@ bool conv3d_bwd_weights_upsampled(const Conv3dShape& s, const float* x, const fl
 // - k3 forward with at most kDirectMaxCout outputs: the fp32 direct kernel (0.74x at 16 -> 3 32^3 N = 4,
 //   0.77x at 32 -> 3 64^3); and k3 backward-weights with fewer outputs than a vector and more inputs
 //   (swaps_wgrad): the fp32 small-output or swapped kernel (0.32-0.34x at 16 -> 3 32^3 N = 4 and 32 -> 3
-//   64^3, 0.65x at 32 -> 8 and 16 -> 8 8^3).
+//   64^3, 0.65x at 32 -> 8 and 16 -> 8 8^3);
+// - session 11 (1 thread, CPU time, genudc bench ops --split --precision bf16, fp32 / bf16 time): the k3
+//   forward with at most 8 outputs on rows of at most 8 (0.76-0.77x at 32 -> 8 8^3 N = 8, the tiny-32
+//   diffusion output; 64 -> 8 16^3 N = 16 stays bf16 at 1.12x) and the k3 backward-data with at most
+//   kDirectMaxCout sources into one vector of outputs (0.88-0.90x at 16 -> 3 32^3 N = 4; 32 -> 3 64^3
+//   stays bf16 at 1.17-1.24x): the fp32 dispatch (Winograd fp32 at 32 -> 8 8^3), where the direct bf16
+//   kernel repacks and rounds its operands for few products.
 namespace {
 bool pointwise_bf16(Precision prec, const Conv3dShape& s) {
   return prec == Precision::bf16 && has_avx512_bf16() && is_pointwise(s) && simd_accepts(s);
@@ -257,9 +263,19 @@ Precision pointwise_product_precision(const Conv3dShape& s) {
 bool pointwise_wgrad_in_bf16(const Conv3dShape& s) {
   return !(pointwise_product_accepts(s) && int64_t(s.Cin) * s.Cout <= 2048);
 }
+// The session-11 rules above: fp32 (its whole dispatch, Winograd included) for those k3 passes.
+Precision fwd_precision(Precision prec, const Conv3dShape& s) {
+  const bool fp32_faster = s.K == 3 && !winograd_bf16_takes(s) && s.Cout <= 8 && s.OW() <= 8;
+  return fp32_faster ? Precision::fp32 : prec;
+}
+Precision bwd_data_precision(Precision prec, const Conv3dShape& s) {
+  const bool fp32_faster = s.K == 3 && !winograd_bf16_takes(s) && s.Cout <= kDirectMaxCout && s.Cin <= 16;
+  return fp32_faster ? Precision::fp32 : prec;
+}
 }  // namespace
 void conv3d_fwd(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y, Precision prec) {
   const SerialIfSmall serial(s.flops());
+  prec = fwd_precision(prec, s);
   if (pointwise_bf16(prec, s)) return pointwise_fwd(best_isa(), pointwise_product_precision(s), s, x, w, b, y);
   if (prec == Precision::bf16 && winograd_bf16_takes(s) && winograd_fwd_bf16(s, x, w, b, y)) return;
   if (prec == Precision::bf16 && !direct_accepts(s) && conv3d_fwd_bf16(s, x, w, b, y)) return;
@@ -268,6 +284,7 @@ void conv3d_fwd(const Conv3dShape& s, const float* x, const float* w, const floa
 }
 void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, float* gx, Precision prec) {
   const SerialIfSmall serial(s.flops());
+  prec = bwd_data_precision(prec, s);
   if (pointwise_bf16(prec, s)) return pointwise_bwd_data(best_isa(), pointwise_product_precision(s), s, gy, w, gx);
   if (prec == Precision::bf16 && winograd_bf16_takes(s) && winograd_bwd_data_bf16(s, gy, w, gx)) return;
   if (prec == Precision::bf16 && conv3d_bwd_data_bf16(s, gy, w, gx)) return;
@@ -275,6 +292,7 @@ void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, floa
   if (!conv3d_bwd_data_simd(best_isa(), s, gy, w, gx)) conv3d_bwd_data_ref<float>(s, gy, w, gx);
 }
 void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const float* w, float* gx, Precision prec) {
+  prec = bwd_data_precision(prec, s);
   if (prec == Precision::fp32) {
     const SerialIfSmall serial(s.flops());
     if (winograd_takes(s) && winograd_bwd_data(best_isa(), s, gy, w, gx, true)) return;
