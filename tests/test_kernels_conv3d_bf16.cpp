@@ -202,7 +202,8 @@ TEST_CASE("kernels conv3d bf16: few output channels keep the fp32 forward / back
     bool fwd_fp32, bwd_data_fp32;
   };
   for (const Case& c : {Case{{2, 16, 3, 5, 4, 6, 3, 1, 1}, true, true}, Case{{2, 24, 3, 4, 5, 6, 3, 1, 1}, true, false},
-                        Case{{2, 24, 8, 4, 5, 6, 3, 1, 1}, true, false}, Case{{2, 24, 8, 3, 4, 10, 3, 1, 1}, false, false}}) {
+                        Case{{2, 24, 8, 4, 5, 6, 3, 1, 1}, true, false},
+                        Case{{2, 24, 8, 3, 4, 10, 3, 1, 1}, false, false}}) {
     const Conv3dShape& s = c.s;
     const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * 27;
     const size_t ny = size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW();

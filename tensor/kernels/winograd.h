@@ -55,7 +55,7 @@ struct WinogradPlanT {
   int off = 0;
   const Item* u = nullptr;         // (64, KP, CoutP) transformed weights, zero rows and columns past the
                                    // channels, positions upos items apart
-  int64_t upos = 0;                // KP * CoutP, and a cache line more in fp32 on few tiles (winograd_fwd.cpp)
+  int64_t upos = 0;                // KP * CoutP, and a cache line more on few tiles (winograd_fwd.cpp)
   int CinP = 0, CoutP = 0;      // channels rounded up to VB
   int CC = 0;                   // output channels per pass over the 64 GEMMs (a multiple of VB dividing CoutP)
   int Oc = 0, OD = 0, OH = 0, OW = 0;

@@ -85,12 +85,13 @@ void transform_weights(const Conv3dShape& s, const float* w, bool transposed, in
     }
 }
 
-// u2 (64, CinP / 2, CoutP): the pairs (u[pos][2i][o], u[pos][2i + 1][o]) of transform_weights' u,
-// rounded straight from the two rows' transforms (bf16_pairs: the bits of rounding u). Before, u
-// was written in fp32 (4 MiB at 128 -> 128) and paired in a second pass: perf samples of the 128 ->
-// 128 16^3 N = 4 bf16 forward (1 thread) in the weight transform and pairing, 6.2 % -> 2.4 %.
+// u2 (64, CinP / 2, CoutP), positions pos_stride items apart: the pairs (u[pos][2i][o], u[pos][2i + 1][o])
+// of transform_weights' u, rounded straight from the two rows' transforms (bf16_pairs: the bits of
+// rounding u). Before, u was written in fp32 (4 MiB at 128 -> 128) and paired in a second pass: perf
+// samples of the 128 -> 128 16^3 N = 4 bf16 forward (1 thread) in the weight transform and pairing,
+// 6.2 % -> 2.4 %.
 void transform_weights_pairs(const Conv3dShape& s, const float* w, bool transposed, int CinP, int CoutP,
-                             Bf16Pair* u2) {
+                             int64_t pos_stride, Bf16Pair* u2) {
   const int KP = CinP / 2;
 #pragma omp parallel for collapse(2) schedule(static)
   for (int ip = 0; ip < KP; ++ip)
@@ -100,7 +101,7 @@ void transform_weights_pairs(const Conv3dShape& s, const float* w, bool transpos
       transform_lanes(s, w, transposed, 2 * ip, o0, n, lo);
       transform_lanes(s, w, transposed, 2 * ip + 1, o0, n, hi);
       Bf16Pair* at = u2 + int64_t(ip) * CoutP + o0;
-      for (int pos = 0; pos < kPositions; ++pos) bf16_pairs(lo[pos].v, hi[pos].v, n, at + pos * int64_t(KP) * CoutP);
+      for (int pos = 0; pos < kPositions; ++pos) bf16_pairs(lo[pos].v, hi[pos].v, n, at + pos * pos_stride);
     }
 }
 
@@ -111,6 +112,12 @@ void transform_weights_pairs(const Conv3dShape& s, const float* w, bool transpos
 // 32 -> 64 4^3 N = 8 0.18 / 0.21, 64 -> 64 8^3 0.34 / 0.39, 256 -> 256 4^3 N = 16 10.4 / 12.0; slower
 // above: 32 -> 32 8^3 N = 4, 8 (256, 512 tiles) 3-5 %, 128 -> 128 8^3 N = 16 (1024) 7 %.
 constexpr int64_t kFewTiles = 128;
+// bf16 (session 11): the same cache line between positions of U2 (pairs; before, none) up to 512 tiles,
+// where its GEMMs are faster and the transform weighs more. Measured (1 thread, CPU time, median of 7,
+// genudc bench ops --split --precision bf16, none / line, two rounds): 64 -> 64 4^3 N = 8 (64 tiles)
+// forward 0.252-0.256 / 0.248-0.254 ms, 32 -> 32 8^3 N = 8 (512) 0.397-0.404 / 0.385-0.388, 32 -> 64
+// 4^3 N = 8 0.159 / 0.150; backward-data the same or 1-3 % faster. Same bits (a layout only).
+constexpr int64_t kFewTilesBf16 = 512;
 
 // Scratch per thread (V and M of a block) held to about half of a 1 MiB L2; at least one register
 // tile of tiles, at most kMaxTiles. Output channels per pass over the 64 GEMMs (M's width): 32.
@@ -152,9 +159,9 @@ void run(Isa isa, const Conv3dShape& s, const float* src, bool transposed, const
   p.TD = (s.D + 1) / 2, p.TH = (s.H + 1) / 2, p.TW = (s.W + 1) / 2;
   Workspace u_ws(0);
   if constexpr (kBf16) {
-    p.upos = int64_t(p.KP()) * p.CoutP;
+    p.upos = int64_t(p.KP()) * p.CoutP + (p.tiles() <= kFewTilesBf16 ? 16 : 0);  // transform_weights_pairs
     u_ws = Workspace(kPositions * p.upos);
-    transform_weights_pairs(s, w, transposed, p.CinP, p.CoutP, reinterpret_cast<Bf16Pair*>(u_ws.data));
+    transform_weights_pairs(s, w, transposed, p.CinP, p.CoutP, p.upos, reinterpret_cast<Bf16Pair*>(u_ws.data));
     p.u = reinterpret_cast<const Bf16Pair*>(u_ws.data);
   } else {
     p.upos = int64_t(p.CinP) * p.CoutP + (p.tiles() <= kFewTiles ? 16 : 0);  // transform_weights
