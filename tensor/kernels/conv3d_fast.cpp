@@ -247,11 +247,11 @@ bool conv3d_bwd_weights_upsampled(const Conv3dShape& s, const float* x, const fl
 //   (swaps_wgrad): the fp32 small-output or swapped kernel (0.32-0.34x at 16 -> 3 32^3 N = 4 and 32 -> 3
 //   64^3, 0.65x at 32 -> 8 and 16 -> 8 8^3);
 // - session 11 (1 thread, CPU time, genudc bench ops --split --precision bf16, fp32 / bf16 time): the k3
-//   forward with at most 8 outputs on rows of at most 8 (0.76-0.77x at 32 -> 8 8^3 N = 8, the tiny-32
-//   diffusion output; 64 -> 8 16^3 N = 16 stays bf16 at 1.12x) and the k3 backward-data with at most
-//   kDirectMaxCout sources into one vector of outputs (0.88-0.90x at 16 -> 3 32^3 N = 4; 32 -> 3 64^3
-//   stays bf16 at 1.17-1.24x): the fp32 dispatch (Winograd fp32 at 32 -> 8 8^3), where the direct bf16
-//   kernel repacks and rounds its operands for few products.
+//   stride-1 forward with at most 8 outputs on rows of at most 8 (0.76-0.77x at 32 -> 8 8^3 N = 8, the
+//   tiny-32 diffusion output; 64 -> 8 16^3 N = 16 stays bf16 at 1.12x) and the k3 stride-1 backward-data
+//   with at most kDirectMaxCout sources into one vector of outputs (0.88-0.90x at 16 -> 3 32^3 N = 4;
+//   32 -> 3 64^3 stays bf16 at 1.17-1.24x): the fp32 dispatch (Winograd fp32 at 32 -> 8 8^3), where the
+//   direct bf16 kernel repacks and rounds its operands for few products.
 namespace {
 bool pointwise_bf16(Precision prec, const Conv3dShape& s) {
   return prec == Precision::bf16 && has_avx512_bf16() && is_pointwise(s) && simd_accepts(s);
@@ -265,11 +265,12 @@ bool pointwise_wgrad_in_bf16(const Conv3dShape& s) {
 }
 // The session-11 rules above: fp32 (its whole dispatch, Winograd included) for those k3 passes.
 Precision fwd_precision(Precision prec, const Conv3dShape& s) {
-  const bool fp32_faster = s.K == 3 && !winograd_bf16_takes(s) && s.Cout <= 8 && s.OW() <= 8;
+  const bool fp32_faster = s.K == 3 && s.stride == 1 && !winograd_bf16_takes(s) && s.Cout <= 8 && s.OW() <= 8;
   return fp32_faster ? Precision::fp32 : prec;
 }
 Precision bwd_data_precision(Precision prec, const Conv3dShape& s) {
-  const bool fp32_faster = s.K == 3 && !winograd_bf16_takes(s) && s.Cout <= kDirectMaxCout && s.Cin <= 16;
+  const bool fp32_faster =
+      s.K == 3 && s.stride == 1 && !winograd_bf16_takes(s) && s.Cout <= kDirectMaxCout && s.Cin <= 16;
   return fp32_faster ? Precision::fp32 : prec;
 }
 }  // namespace
