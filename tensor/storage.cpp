@@ -1,37 +1,79 @@
 #include "storage.h"
 
+#include <cstdint>
 #include <cstdlib>
 #include <map>
 #include <mutex>
 #include <new>
-#include <vector>
+#include <utility>
 
 #include "tensor.h"
 #include "profiler.h"
+
+// The cache: every block is a piece of a segment (one aligned_alloc of the request that opened it,
+// rounded up to whole pages). A request of n bytes (rounded up to 64) takes the smallest free block of
+// at least n bytes, any block if it is n bytes larger, and splits the rest off as a free block; without
+// one it opens a segment. A freed block merges with the free blocks before and after it in its segment,
+// so the memory of the forward's activations and workspaces serves the backward's gradients of other
+// shapes. Blocks never move between segments, and a segment goes back to the OS only in
+// allocator_release_cache(), whole.
+//
+// Why (docs/training.md, "Session 11: paper-64 diffusion batch-1 memory"): the size classes without
+// splitting that were here kept blocks of the sizes the end of the backward no longer asks for, while
+// the gradients arriving then needed fresh memory. paper-64's diffusion step at batch 1 held 886 MiB of
+// touched tensor memory at its peak for 828 MiB of live requests, best fit with splitting 834 (the
+// step's allocation trace replayed); measured peak RSS at batch 1 (`genudc bench train --config
+// paper-64 --measure STAGE --batch 1 --torch off`): diffusion 928 -> 879 MiB, VAE 826 -> 719, refiner
+// 1218 -> 1026, same losses, same CPU time per step.
 
 namespace genudc {
 namespace {
 
 constexpr size_t kAlign = 64;
-constexpr size_t kReuseLargerAbove = size_t(1) << 20;
+constexpr size_t kPage = 4096;
 
-size_t size_class(size_t bytes) {
-  if (bytes < kAlign) bytes = kAlign;
-  if (bytes <= (size_t(1) << 20)) {
-    size_t c = kAlign;
-    while (c < bytes) c <<= 1;
-    return c;
-  }
-  size_t p = size_t(1) << 20;
-  while (p * 2 <= bytes) p <<= 1;
-  const size_t step = p / 8;
-  return (bytes + step - 1) / step * step;
-}
+size_t round_up(size_t n, size_t to) { return (n + to - 1) / to * to; }
+
+struct Block {
+  char* ptr = nullptr;
+  size_t size = 0;
+  bool free = false;
+  Block* prev = nullptr;  // neighbours in the segment, in address order (null at its ends)
+  Block* next = nullptr;
+};
 
 struct Cache {
   std::mutex mu;
-  std::map<size_t, std::vector<float*>> free_blocks;  // size class -> blocks
+  std::map<std::pair<size_t, const char*>, Block*> free_blocks;  // by size, then address
   AllocatorStats stats;
+
+  void put_free(Block* b) {
+    b->free = true;
+    free_blocks.emplace(std::make_pair(b->size, b->ptr), b);
+    stats.cached_bytes += b->size;
+  }
+  void take_free(Block* b) {
+    free_blocks.erase({b->size, b->ptr});
+    stats.cached_bytes -= b->size;
+    b->free = false;
+  }
+  // Cuts b (not in free_blocks) to n bytes; the rest becomes a free block after it.
+  void split(Block* b, size_t n) {
+    if (b->size == n) return;
+    Block* rest = new Block{b->ptr + n, b->size - n, false, b, b->next};
+    if (b->next) b->next->prev = rest;
+    b->next = rest;
+    b->size = n;
+    put_free(rest);
+  }
+  // b's free successor (not in free_blocks) joins b.
+  static void absorb_next(Block* b) {
+    Block* n = b->next;
+    b->size += n->size;
+    b->next = n->next;
+    if (b->next) b->next->prev = b;
+    delete n;
+  }
 };
 
 Cache& cache() {
@@ -42,40 +84,39 @@ Cache& cache() {
 }  // namespace
 
 std::shared_ptr<Storage> allocate_storage(size_t numel) {
-  const size_t bytes = size_class((numel ? numel : 1) * sizeof(float));
+  const size_t bytes = round_up((numel ? numel : 1) * sizeof(float), kAlign);
   auto s = std::make_shared<Storage>();
   s->numel = numel;
   s->capacity_bytes = bytes;
   Cache& c = cache();
+  bool fresh = false;
   {
     std::lock_guard<std::mutex> lock(c.mu);
-    // The block of this size class; failing that, for a large request, the smallest cached block of
-    // at most twice its size (a freed activation serving a gradient of another shape keeps the
-    // resident set near the live peak instead of caching blocks no later request fits).
-    auto it = c.free_blocks.find(bytes);
-    if ((it == c.free_blocks.end() || it->second.empty()) && bytes > kReuseLargerAbove) {
-      it = c.free_blocks.upper_bound(bytes);
-      while (it != c.free_blocks.end() && it->first <= 2 * bytes && it->second.empty()) ++it;
-      if (it != c.free_blocks.end() && it->first > 2 * bytes) it = c.free_blocks.end();
+#ifdef GENUDC_NO_ALLOC_CACHE  // sanitizer builds: every block is its own allocation, freed for real
+    s->data = static_cast<float*>(std::aligned_alloc(kAlign, bytes));
+    if (!s->data) throw std::bad_alloc();
+    fresh = true;
+#else
+    Block* b = nullptr;
+    const auto it = c.free_blocks.lower_bound({bytes, nullptr});
+    if (it != c.free_blocks.end()) {
+      b = it->second;
+      c.take_free(b);
+    } else {
+      const size_t seg = round_up(bytes, kPage);
+      char* p = static_cast<char*>(std::aligned_alloc(kAlign, seg));
+      if (!p) throw std::bad_alloc();
+      b = new Block{p, seg};
+      fresh = true;
     }
-    if (it != c.free_blocks.end() && !it->second.empty()) {
-      s->data = it->second.back();
-      it->second.pop_back();
-      s->capacity_bytes = it->first;
-      c.stats.cached_bytes -= it->first;
-    }
-    c.stats.live_bytes += s->capacity_bytes;
+    c.split(b, bytes);
+    s->data = reinterpret_cast<float*>(b->ptr);
+    s->block = b;
+#endif
+    c.stats.live_bytes += bytes;
     if (c.stats.live_bytes > c.stats.peak_live_bytes) c.stats.peak_live_bytes = c.stats.live_bytes;
   }
-  profiler::note_alloc(s->capacity_bytes, !s->data);
-  if (!s->data) {
-    s->data = static_cast<float*>(std::aligned_alloc(kAlign, bytes));
-    if (!s->data) {
-      std::lock_guard<std::mutex> lock(c.mu);
-      c.stats.live_bytes -= s->capacity_bytes;
-      throw std::bad_alloc();
-    }
-  }
+  profiler::note_alloc(bytes, fresh);
   return s;
 }
 
@@ -83,14 +124,22 @@ Storage::~Storage() {
   if (!data) return;
   Cache& c = cache();
   std::lock_guard<std::mutex> lock(c.mu);
-#ifdef GENUDC_NO_ALLOC_CACHE  // sanitizer builds: every free is real, so use-after-free is caught
+  c.stats.live_bytes -= capacity_bytes;
+#ifdef GENUDC_NO_ALLOC_CACHE
   std::free(data);
-  c.stats.live_bytes -= capacity_bytes;
-  return;
+#else
+  Block* b = static_cast<Block*>(block);
+  if (b->next && b->next->free) {
+    c.take_free(b->next);
+    Cache::absorb_next(b);
+  }
+  if (b->prev && b->prev->free) {
+    b = b->prev;
+    c.take_free(b);
+    Cache::absorb_next(b);
+  }
+  c.put_free(b);
 #endif
-  c.free_blocks[capacity_bytes].push_back(data);
-  c.stats.live_bytes -= capacity_bytes;
-  c.stats.cached_bytes += capacity_bytes;
 }
 
 AllocatorStats allocator_stats() {
@@ -102,10 +151,17 @@ AllocatorStats allocator_stats() {
 void allocator_release_cache() {
   Cache& c = cache();
   std::lock_guard<std::mutex> lock(c.mu);
-  for (auto& [bytes, blocks] : c.free_blocks)
-    for (float* p : blocks) std::free(p);
-  c.free_blocks.clear();
-  c.stats.cached_bytes = 0;
+  for (auto it = c.free_blocks.begin(); it != c.free_blocks.end();) {
+    Block* b = it->second;
+    if (b->prev || b->next) {  // a piece of a segment still in use
+      ++it;
+      continue;
+    }
+    c.stats.cached_bytes -= b->size;
+    std::free(b->ptr);
+    delete b;
+    it = c.free_blocks.erase(it);
+  }
 }
 
 void allocator_reset_peak() {
