@@ -88,7 +88,10 @@ void measure(const BenchTrainOptions& o) {
   sc.batch_size = o.batch;
   sc.shards = o.shards;
   sc.warmup_steps = 0;
-  const auto data = genudc::random_box_grids(cfg.model.resolution, std::max(8, o.batch), 1);
+  // The VAE's and refiner's grids; the diffusion stage trains on random latents and never reads them
+  // (8 grids at 64^3 are 30 MiB of its peak RSS; PyTorch's side holds no data set either).
+  const auto data = o.measure == "diffusion" ? std::vector<genudc::UdcGrid>()
+                                             : genudc::random_box_grids(cfg.model.resolution, std::max(8, o.batch), 1);
   genudc::StepRunner runner(o.measure, cfg, data, o.reduce);
   if (o.sizes) {
     std::printf("%s\n", genudc::json_text(json{{"stage", o.measure}, {"params", runner.parameter_count()},
