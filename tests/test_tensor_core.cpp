@@ -162,6 +162,27 @@ TEST_CASE("autograd: the leaf-final hook reports each leaf once, when nothing mo
   REQUIRE_FALSE(unused.grad().defined());
 }
 
+TEST_CASE("allocator: a freed block serves smaller requests, and its pieces merge again", "[tensor]") {
+#ifndef GENUDC_NO_ALLOC_CACHE
+  allocator_release_cache();
+  auto held = [] { return allocator_stats().live_bytes + allocator_stats().cached_bytes; };
+  { Tensor a = Tensor::empty({1 << 20}); }  // 4 MiB, then free
+  const size_t after_a = held();
+  {
+    const Tensor b = Tensor::empty({1 << 19}), c = Tensor::empty({1 << 19});  // 2 x 2 MiB: no new memory
+    REQUIRE(held() == after_a);
+  }
+  {
+    const Tensor d = Tensor::empty({1 << 20});  // the halves merged back: 4 MiB in one piece again
+    REQUIRE(held() == after_a);
+    const Tensor e = Tensor::empty({(1 << 18) + 5});  // rounded up to 64 bytes, nothing more
+    REQUIRE(e.impl()->storage->capacity_bytes == size_t((1 << 18) + 16) * sizeof(float));
+  }
+  allocator_release_cache();  // the whole segments nothing uses go back to the OS
+  REQUIRE(held() <= after_a - (4u << 20));
+#endif
+}
+
 TEST_CASE("autograd: saved buffers are released after backward", "[autograd]") {
   Tensor x = Tensor::ones({1 << 18}).set_requires_grad();
   const size_t before = allocator_stats().live_bytes;
