@@ -24,7 +24,7 @@
 // touched tensor memory at its peak for 828 MiB of live requests, best fit with splitting 834 (the
 // step's allocation trace replayed); measured peak RSS at batch 1 (`genudc bench train --config
 // paper-64 --measure STAGE --batch 1 --torch off`): diffusion 928 -> 879 MiB, VAE 826 -> 719, refiner
-// 1218 -> 1026, same losses, same CPU time per step.
+// 1218 -> 1026, same losses, same step times at batch 1 (at the preset batches see the docs).
 
 namespace genudc {
 namespace {
