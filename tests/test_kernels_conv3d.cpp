@@ -69,8 +69,6 @@ TEST_CASE("kernels conv3d: stride 2 with padding at every border, odd and even e
   check_conv3d(isas_here(), Conv3dShape{2, 17, 18, 7, 6, 9, 3, 2, 1}, rng);
   check_conv3d(isas_here(), Conv3dShape{1, 8, 16, 8, 8, 8, 3, 2, 1}, rng);
   check_conv3d(isas_here(), Conv3dShape{1, 6, 9, 5, 7, 6, 3, 2, 0}, rng);
-  // the forward in slabs of output planes (conv3d_fast.cpp slab_planes: 9 + 2 planes here)
-  check_conv3d(isas_here(), Conv3dShape{1, 16, 19, 21, 64, 48, 3, 2, 1}, rng);
 }
 
 // Stride 2 (k3 p1) against the double reference: every extent 1 .. 9 and rows past a 16-position tile

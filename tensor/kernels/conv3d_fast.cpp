@@ -23,28 +23,15 @@ using namespace conv3d_detail;
 
 namespace {
 
-// Output planes per slab of a strided forward (run_gather): about kSlabBytes of packed source each.
-// 1 thread, CPU time, 32 -> 32 64^3 stride 2 (a 37 MiB blocked copy of x): one slab 11.55-11.76 ms,
-// 4 MiB slabs 10.59-10.63 (3 alternating rounds), 1 MiB 11.2-11.5, 16 MiB 11.2-11.4; 64 -> 64 32^3,
-// 128 -> 128 16^3 and 16 -> 16 32^3 N = 4 (at most 10 MiB) within the noise either way.
-constexpr int64_t kSlabBytes = 4 << 20;
-int slab_planes(const Conv3dShape& s, int CBW) {
-  const int64_t plane = int64_t(s.N) * ((s.Cin + CBW - 1) / CBW) * (s.H + 2 * s.pad) * (s.W + 2 * s.pad) * CBW * 4;
-  return int(std::clamp<int64_t>(kSlabBytes / (s.stride * plane), 1, s.OD()));
-}
-
 // Forward (dst = y; up = 2: src is x before its nearest 2x upsampling, pack_grid), or backward-data
-// (dst = gx, += unless overwrite). The strided forward packs x slab by slab (slab_planes) and runs each
-// slab's output planes while it is in cache, instead of writing the whole blocked copy and reading it back.
+// (dst = gx, += unless overwrite).
 void run_gather(const Conv3dShape& s, bool avx512, const float* src, bool transposed, const float* w,
                 const float* bias, float* dst, bool overwrite = false, int up = 1) {
   const int VB = vector_floats(avx512);
   const int CBW = std::min(transposed ? s.Cout : s.Cin, VB);
-  const bool slabs = !transposed && up == 1 && s.stride > 1;
   GatherPlan p;
   Workspace src_ws(0);
-  if (!slabs) p.src = pack_gather_src(s, src, transposed, CBW, src_ws, up);
-  p.src.NB = ((transposed ? s.Cout : s.Cin) + CBW - 1) / CBW;
+  p.src = pack_gather_src(s, src, transposed, CBW, src_ws, up);
   plan_gather(s, transposed, VB, bias, dst, p);
   if (overwrite) p.accumulate = false;  // every destination row is stored, zero where no tap reaches it
   Workspace w_ws(int64_t(p.OB) * p.src.NB * s.K * s.K * s.K * CBW * VB);
@@ -52,16 +39,10 @@ void run_gather(const Conv3dShape& s, bool avx512, const float* src, bool transp
   p.w = w_ws.data;
   Workspace row_ws(p.rowbuf_floats * omp_get_max_threads());
   p.rowbuf = row_ws.data;
-  auto run = [&] { avx512 ? conv3d_gather_avx512(p) : conv3d_gather_avx2(p); };
-  if (!slabs) return run();
-  const int nz = slab_planes(s, CBW);
-  for (int z0 = 0; z0 < s.OD(); z0 += nz) {
-    const int z1 = std::min(s.OD(), z0 + nz);
-    const int lo = z0 * s.stride, count = (z1 - 1) * s.stride + s.K - lo;  // source planes, margin counted
-    p.src = pack_grid_planes(src, s.N, s.Cin, s.D, s.H, s.W, CBW, s.pad, lo, count, src_ws);
-    p.src_z0 = lo, p.z_begin = z0, p.z_end = z1;
-    run();
-  }
+  if (avx512)
+    conv3d_gather_avx512(p);
+  else
+    conv3d_gather_avx2(p);
 }
 
 // Layers with at most kSmallOut output channels (stride 1, K = 3, AVX-512): their forward is the

@@ -46,10 +46,8 @@ void transpose_row(const float* s, int64_t cs, int W, int cnt, int CBW, float* d
 // margins, channel tails and slack, into data: floats, or bf16 (uint16_t) elements in the same order,
 // rounded row by row (one pass over the operand instead of packing then rounding).
 // up = 2: src is (N, C, D / 2, H / 2, W / 2), read as its nearest 2x upsampling (fp32 only).
-// z_lo: the padded grid's plane that g's plane 0 holds (g.Z planes from it: pack_grid_planes).
 template <class E>
-void pack_rows(const float* src, int C, int D, int H, int W, int M, const BlockedGrid& g, E* data, int up = 1,
-               int z_lo = 0) {
+void pack_rows(const float* src, int C, int D, int H, int W, int M, const BlockedGrid& g, E* data, int up = 1) {
   const int CBW = g.CBW, N = g.N;
   const int64_t plane = int64_t(g.Y) * g.X * CBW, row = int64_t(g.X) * CBW;
   std::memset(data + g.batch() * N, 0, kSlackItems * sizeof(E));
@@ -61,9 +59,8 @@ void pack_rows(const float* src, int C, int D, int H, int W, int M, const Blocke
 #pragma omp parallel for collapse(3) schedule(guided) firstprivate(region)
   for (int n = 0; n < N; ++n)
     for (int nb = 0; nb < g.NB; ++nb)
-      for (int gz = 0; gz < g.Z; ++gz) {
-        const int z = z_lo + gz;  // the padded grid's plane
-        E* dz = data + n * g.batch() + nb * g.block() + gz * plane;
+      for (int z = 0; z < g.Z; ++z) {
+        E* dz = data + n * g.batch() + nb * g.block() + z * plane;
         const int cnt = std::min(CBW, C - nb * CBW);  // real channels in this block
         if (z < M || z >= D + M || cnt < CBW) {  // margin plane, or a channel tail to zero
           std::memset(dz, 0, plane * sizeof(E));
@@ -132,16 +129,6 @@ BlockedGrid pack_grid(const float* src, int N, int C, int D, int H, int W, int C
   ws = Workspace(g.batch() * N + kSlackItems);
   g.data = ws.data;
   pack_rows(src, C, D, H, W, M, g, g.data, up);
-  return g;
-}
-
-BlockedGrid pack_grid_planes(const float* src, int N, int C, int D, int H, int W, int CBW, int M, int z_lo, int nz,
-                             Workspace& ws) {
-  BlockedGrid g = grid_geometry(N, C, D, H, W, CBW, M);
-  g.Z = nz;
-  if (ws.t.numel() < g.batch() * N + kSlackItems) ws = Workspace(g.batch() * N + kSlackItems);
-  g.data = ws.data;
-  pack_rows(src, C, D, H, W, M, g, g.data, 1, z_lo);
   return g;
 }
 

@@ -33,10 +33,6 @@ struct Workspace {  // a caching-allocator buffer (4-byte items) and an aligned 
 // and channel tails, plus kSlackItems zeros at the end. up = 2: src is (N, C, D / 2, H / 2, W / 2) (even
 // D, H, W), packed as its nearest 2x upsampling without writing that (8x larger) tensor.
 BlockedGrid pack_grid(const float* src, int N, int C, int D, int H, int W, int CBW, int M, Workspace& ws, int up = 1);
-// Planes z_lo .. z_lo + nz - 1 of that grid (margins counted, M = the margin) alone: (N, NB, nz, H + 2M,
-// W + 2M, CBW) into ws, which is kept if it is large enough (the slabs of a strided forward, conv3d_fast.cpp).
-BlockedGrid pack_grid_planes(const float* src, int N, int C, int D, int H, int W, int CBW, int M, int z_lo, int nz,
-                             Workspace& ws);
 // The same grid rounded to bf16 while packing (CBW even): (N, NB, Z, Y, X, CBW / 2) channel pairs.
 BlockedGridT<Bf16Pair> pack_grid_bf16(const float* src, int N, int C, int D, int H, int W, int CBW, int M,
                                       Workspace& ws);
@@ -76,7 +72,6 @@ void plan_gather(const Conv3dShape& s, bool transposed, int VB, const float* bia
   p.margin = gather_margin(s, transposed), p.transposed = transposed;
   p.dst = dst, p.Oc = n_out, p.bias = bias, p.accumulate = transposed;
   p.DZ = transposed ? s.D : s.OD(), p.DY = transposed ? s.H : s.OH(), p.DX = transposed ? s.W : s.OW();
-  p.z_begin = 0, p.z_end = p.DZ, p.src_z0 = 0;
   p.rowbuf_floats = gather_row_floats(VB == 16, p.DX);
 }
 

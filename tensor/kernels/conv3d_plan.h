@@ -37,8 +37,6 @@ struct GatherPlanT {
   bool transposed = false;
   float* dst = nullptr;  // NCDHW (N, Oc, DZ, DY, DX)
   int Oc = 0, DZ = 0, DY = 0, DX = 0;
-  int z_begin = 0, z_end = 0;  // the destination planes computed (all: 0, DZ)
-  int src_z0 = 0;              // the (margin-counted) source plane held at src plane 0 (a slab of planes)
   const float* bias = nullptr;  // (Oc) or null; forward only
   bool accumulate = false;      // += into dst (backward) or = (forward)
   float* rowbuf = nullptr;      // per-thread scratch, rowbuf_floats each

@@ -260,8 +260,8 @@ struct Conv3dSimd {
       int8_t span[27];  // tap_pairs: 2 at the first tap of a pair (gather_tile_pairs), else 1
       int group_begin[4] = {0, 0, 0, 0}, ngroups = 0, ntaps = 0;  // taps of row y grouped by kd
       for (int kd = 0; kd < K; ++kd) {
-        const int sz = src_coord(p, z, kd) - p.src_z0;
-        if (sz < 0) continue;  // a tap that skips z (backward-data); a slab holds all planes its z reads
+        const int sz = src_coord(p, z, kd);
+        if (sz < 0) continue;
         group_begin[ngroups] = ntaps;
         for (int kh = 0; kh < K; ++kh) {
           const int sy = src_coord(p, y, kh);
@@ -389,12 +389,11 @@ struct Conv3dSimd {
     const int NOC = short_rows ? kGatherNocShort : kGatherNoc;
     const int rows = rows_per_pass(p, NOC, short_rows ? kShortRow : kUr2);
     const int groups = (p.OB + NOC - 1) / NOC;
-    const int nz = p.z_end - p.z_begin;
-    const int64_t tasks = int64_t(p.src.N) * groups * nz;
+    const int64_t tasks = int64_t(p.src.N) * groups * p.DZ;
     const profiler::Region region("conv3d.gather");  // a span per thread (profiler.h)
 #pragma omp parallel for schedule(dynamic) firstprivate(region)
     for (int64_t t = 0; t < tasks; ++t) {
-      const int z = p.z_begin + int(t % nz), g = int((t / nz) % groups), n = int(t / (int64_t(nz) * groups));
+      const int z = int(t % p.DZ), g = int((t / p.DZ) % groups), n = int(t / (int64_t(p.DZ) * groups));
       float* rowbuf = p.rowbuf + omp_get_thread_num() * p.rowbuf_floats;
       const int ob0 = g * NOC, nob = p.OB - ob0 < NOC ? p.OB - ob0 : NOC;
       const int ystep = p.transposed ? p.stride : 1;
