@@ -262,20 +262,10 @@ bool winograd_fwd_takes(const Conv3dShape& s) {
 // once per call), and, at 32 -> 32, on long rows where the direct kernel runs at its best (32^3, 64^3:
 // its rows are whole 16-position tiles) while it wins on grids up to 16^3 per item. Hence: at least 32
 // channels on either side, 512 positions over the batch, and 48 x 48 channel pairs or 16^3 per item.
-// Session 11 made the transforms and stores cheaper (docs/kernels.md, "Session 11: cheaper Winograd
-// transforms"); bf16 Winograd against the direct bf16 kernel, ms, then (1 thread, CPU time, median of 5,
-// 2 alternating rounds, `bench ops --split --precision bf16`, loaded machine), forward | backward-data:
-//   32 -> 32 64^3         38.1-39.5 -> 29.9-30.8 | 38.0-38.4 -> 30.4-31.5
-//   32 -> 16 32^3 N = 4   11.5-11.6 -> 9.0-9.8   | 10.5-11.1 -> 8.8-9.9
-//   16 -> 32 16^3 N = 4   1.30-1.32 -> 1.01      | 1.50 -> 0.91-0.97
-//   16 -> 16 32^3 N = 4   6.19-6.28 -> 5.13-5.18 | 6.43-6.65 -> 4.86-5.08
-// so it now takes 32 channels and more on either side from 512 positions over the batch, and 16 and
-// more from 16384 positions (the smallest measured; 16-channel shapes on fewer stay direct, unmeasured).
 bool winograd_bf16_takes(const Conv3dShape& s) {
-  const int64_t positions = int64_t(s.N) * s.D * s.H * s.W;
-  const int narrow = std::min(s.Cin, s.Cout);
-  return has_avx512_bf16() && winograd_shape(s) &&
-         ((narrow >= 32 && positions >= 512) || (narrow >= 16 && positions >= 16384));
+  const int64_t grid = int64_t(s.D) * s.H * s.W;
+  return has_avx512_bf16() && winograd_shape(s) && s.Cin >= 32 && s.Cout >= 32 && s.N * grid >= 512 &&
+         (s.Cin * s.Cout >= 48 * 48 || grid <= 16 * 16 * 16);
 }
 
 }  // namespace genudc
