@@ -12,7 +12,7 @@
 
 // The cache: every block is a piece of a segment (one aligned_alloc of the request that opened it,
 // rounded up to whole pages). A request of n bytes (rounded up to 64) takes the smallest free block of
-// at least n bytes, any block if it is n bytes larger, and splits the rest off as a free block; without
+// at least n bytes (the lowest address among equals) and splits the rest off as a free block; without
 // one it opens a segment. A freed block merges with the free blocks before and after it in its segment,
 // so the memory of the forward's activations and workspaces serves the backward's gradients of other
 // shapes. Blocks never move between segments, and a segment goes back to the OS only in
