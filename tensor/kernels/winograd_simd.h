@@ -69,12 +69,19 @@ struct WinogradSimd {
     const Tile c = tile_at(p, g);
     const conv3d_detail::BlockedGrid& s = p.src;
     const int64_t row = int64_t(s.X) * VB, plane = int64_t(s.Y) * row;
-    const float* first = s.data + c.n * s.batch() + (c.z + p.off) * plane + (c.y + p.off) * row + int64_t(c.x + p.off) * VB;
+    const auto cell = [&](const Tile& at) {
+      return s.data + at.n * s.batch() + (at.z + p.off) * plane + (at.y + p.off) * row + int64_t(at.x + p.off) * VB;
+    };
+    const float* first = cell(c);
+    // the cells the next tile adds: 16 rows x 2 cells along x, or x 4 where it starts a row of tiles
+    const bool row_starts = c.x + 2 >= p.OW && g + 1 < p.tiles();
+    const float* ahead = row_starts ? cell(tile_at(p, g + 1)) : first + 4 * VB;
+    const int ahead_cells = row_starts ? 4 : 2;
     for (int cb = 0; cb < s.NB; ++cb) {
       const float* src = first + cb * s.block();
       T* v = V + t * p.vtile + cb * (VB / CPI);
-      for (int ij = 0; ij < 16; ++ij)  // the cells the next tile along x adds: 16 rows x 2 cells
-        for (int k = 4; k < 6; ++k) __builtin_prefetch(src + ij / 4 * plane + ij % 4 * row + k * VB);
+      for (int ij = 0; ij < 16; ++ij)
+        for (int k = 0; k < ahead_cells; ++k) __builtin_prefetch(ahead + cb * s.block() + ij / 4 * plane + ij % 4 * row + k * VB);
       input_quarter<0>(src, plane, row, v, p.KP());
       input_quarter<1>(src, plane, row, v, p.KP());
       input_quarter<2>(src, plane, row, v, p.KP());
