@@ -190,27 +190,35 @@ struct WinogradSimd {
         const int nch = std::min(8, p.Oc - oc0 - o0);
         for (int i = 0; i < nz; ++i)
           for (int j = 0; j < ny; ++j) {
-            __m256 rows[2][8];  // [half][channel]: positions 8 h .. 8 h + 7
-            for (int h = 0; 8 * h < cnt; ++h) {
+            // [half][channel]: positions 8 h .. 8 h + 7. Fixed loop bounds (halves and channels past the
+            // run skipped by branches) keep it in registers: with run-time bounds it lived on the stack
+            __m256 rows[2][8];
+            const bool two = cnt > 8;
+            for (int h = 0; h < 2; ++h) {
+              if (h == 1 && !two) break;
               for (int x = 0; x < 8; ++x) rows[h][x] = _mm256_load_ps(out[2 * i + j][8 * h + x] + o0);
               transpose8x8(rows[h]);  // rows[h][l]: channel oc0 + o0 + l
             }
             float* d = first + (oc0 + o0) * chan + i * plane + j * p.OW;
-            for (int l = 0; l < nch; ++l, d += chan)
-              for (int h = 0; 8 * h < cnt; ++h) {  // both halves of a 64-byte row one after the other
-                const int n = cnt - 8 * h;
-                __m256 a = rows[h][l];
-                if (n >= 8) {
-                  if (p.accumulate) a = _mm256_add_ps(_mm256_loadu_ps(d + 8 * h), a);
-                  _mm256_storeu_ps(d + 8 * h, a);
-                } else {
-                  const __m256i mask = _mm256_cmpgt_epi32(_mm256_set1_epi32(n), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
-                  if (p.accumulate) a = _mm256_add_ps(_mm256_maskload_ps(d + 8 * h, mask), a);
-                  _mm256_maskstore_ps(d + 8 * h, mask, a);
-                }
-              }
+            for (int l = 0; l < 8; ++l) {
+              if (l == nch) break;
+              store8(d + l * chan, rows[0][l], std::min(cnt, 8), p.accumulate);  // both halves of a 64-byte row
+              if (two) store8(d + l * chan + 8, rows[1][l], cnt - 8, p.accumulate);
+            }
           }
       }
+    }
+  }
+
+  // d[0 .. n) (+)= a[0 .. n), n <= 8
+  static void store8(float* d, __m256 a, int n, bool accumulate) {
+    if (n >= 8) {
+      if (accumulate) a = _mm256_add_ps(_mm256_loadu_ps(d), a);
+      _mm256_storeu_ps(d, a);
+    } else {
+      const __m256i mask = _mm256_cmpgt_epi32(_mm256_set1_epi32(n), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
+      if (accumulate) a = _mm256_add_ps(_mm256_maskload_ps(d, mask), a);
+      _mm256_maskstore_ps(d, mask, a);
     }
   }
 
