@@ -159,6 +159,17 @@ struct WinogradSimd {
     for (int j = 0; j < 2; ++j) output_1d(b + j, 2, y + 2 * j + K, 4);  // along i
   }
 
+  // The destination rows of the run from tile g, output channels cc0 .. cc0 + cc (a line each).
+  static void prefetch_run(const Plan& p, int64_t g, int cc0, int cc) {
+    const Tile c = tile_at(p, g);
+    const int nz = std::min(2, p.OD - c.z), ny = std::min(2, p.OH - c.y);
+    const int64_t plane = int64_t(p.OH) * p.OW, chan = p.OD * plane;
+    const float* first = p.dst + int64_t(c.n) * p.Oc * chan + c.z * plane + int64_t(c.y) * p.OW + c.x;
+    for (int o = cc0; o < std::min(cc0 + cc, p.Oc); ++o)
+      for (int i = 0; i < nz; ++i)
+        for (int j = 0; j < ny; ++j) __builtin_prefetch(first + o * chan + i * plane + j * p.OW, 1);
+  }
+
   // dst <- A^T m A (+ bias) of the r <= kRunTiles tiles g .. g + r - 1 (rows t .. t + r - 1 of M), one
   // run along x of one tile row, output channels cc0 .. cc0 + cc. The 2 r output positions of a
   // destination row go out through 8 x 8 register transposes (positions x channels, transpose8.h),
@@ -174,9 +185,6 @@ struct WinogradSimd {
       if (oc0 >= p.Oc) break;  // padding channels
       alignas(64) float bias[VB] = {};
       if (p.bias) std::copy_n(p.bias + oc0, std::min(VB, p.Oc - oc0), bias);
-      for (int l = 0; l < std::min(VB, p.Oc - oc0); ++l)  // the rows stored below, while the tiles transform
-        for (int i = 0; i < nz; ++i)
-          for (int j = 0; j < ny; ++j) __builtin_prefetch(first + (oc0 + l) * chan + i * plane + j * p.OW, 1);
       alignas(64) float out[4][2 * kRunTiles][VB];  // [i][j] row, x position, channel
       for (int e = 0; e < r; ++e) {
         B y[8];
@@ -241,9 +249,14 @@ struct WinogradSimd {
       for (int cc0 = 0; cc0 < p.CoutP; cc0 += p.CC) {
         const int cc = std::min(p.CC, p.CoutP - cc0);
         gemms(p, V, rows, cc0, cc, M);
-        for (int t = 0, r; t < nt; t += r) {  // runs of tiles along x within one tile row
-          const int tx = int((g0 + t) % p.TW);
-          r = std::min({kRunTiles, nt - t, p.TW - tx});
+        // runs of tiles along x within one tile row, each run's destination rows prefetched while the run
+        // before it transforms (prefetched by the run itself, the stores took 9 % of the bf16 output's
+        // samples at 64 -> 64 32^3, perf)
+        const auto run_from = [&](int t) { return std::min({kRunTiles, nt - t, p.TW - int((g0 + t) % p.TW)}); };
+        prefetch_run(p, g0, cc0, cc);
+        for (int t = 0, r; t < nt; t += r) {
+          r = run_from(t);
+          if (t + r < nt) prefetch_run(p, g0 + t + r, cc0, cc);
           output_run(p, g0 + t, r, t, M, cc0, cc);
         }
       }
