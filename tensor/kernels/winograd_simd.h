@@ -144,19 +144,21 @@ struct WinogradSimd {
   }
 
   // y[4 i + 2 j + K] of A^T m A, the 2^3 outputs, from the 64 positions at m (position pos at pos * ld):
-  // output_1d's output K along k, then along j, then along i, read straight from M (the whole tile at
-  // once copied 64 vectors of M to the stack first).
-  template <int K>
-  static void output_half(const float* m, int64_t ld, B* y) {
-    B a[16];  // [i][j]
-    for (int ij = 0; ij < 16; ++ij) {
-      const float* r = m + 4 * ij * ld;
-      const auto at = [r, ld](int k) { return B::load_aligned(r + k * ld); };
-      a[ij] = K == 0 ? at(0) + at(1) + at(2) : at(1) - at(2) - at(3);
+  // output_1d along k, then along j, then along i, read straight from M, each position once, in 16
+  // registers between the passes (the whole tile at once copied 64 vectors of M to the stack; one call
+  // per output K of the k axis read the middle two positions of each row twice).
+  static void output_tile(const float* m, int64_t ld, B* y) {
+    B b[4][4];  // [i][2 j + K] after the k and j passes
+    for (int i = 0; i < 4; ++i) {
+      B a[4][2];  // [j][K]
+      for (int j = 0; j < 4; ++j) {
+        const float* r = m + (16 * i + 4 * j) * ld;
+        const B row[4] = {B::load_aligned(r), B::load_aligned(r + ld), B::load_aligned(r + 2 * ld), B::load_aligned(r + 3 * ld)};
+        output_1d(row, 1, a[j], 1);  // along k
+      }
+      for (int K = 0; K < 2; ++K) output_1d(&a[0][K], 2, &b[i][K], 2);  // along j
     }
-    B b[8];  // [i][j]
-    for (int i = 0; i < 4; ++i) output_1d(a + 4 * i, 1, b + 2 * i, 1);  // along j
-    for (int j = 0; j < 2; ++j) output_1d(b + j, 2, y + 2 * j + K, 4);  // along i
+    for (int jk = 0; jk < 4; ++jk) output_1d(&b[0][jk], 4, y + jk, 4);  // along i
   }
 
   // The destination rows of the run from tile g, output channels cc0 .. cc0 + cc (a line each).
@@ -188,8 +190,7 @@ struct WinogradSimd {
       alignas(64) float out[4][2 * kRunTiles][VB];  // [i][j] row, x position, channel
       for (int e = 0; e < r; ++e) {
         B y[8];
-        output_half<0>(M + (t + e) * p.mtile + v, p.CC, y);
-        output_half<1>(M + (t + e) * p.mtile + v, p.CC, y);
+        output_tile(M + (t + e) * p.mtile + v, p.CC, y);
         for (int q = 0; q < 8; ++q) (y[q] + B::load_aligned(bias)).store_aligned(out[q / 2][2 * e + q % 2]);
       }
       if (r < kRunTiles)  // positions past the run: transposed into lanes never stored

@@ -4,8 +4,8 @@
 //   weights G   (4x3): g (3) -> (g0, (g0 + g1 + g2) / 2, (g0 - g1 + g2) / 2, g2)
 //   output  A^T (2x4): m (4) -> (m0 + m1 + m2, m1 - m2 - m3)
 // so that for a 1-D correlation y_i = sum_k d_{i+k} g_k (i < 2): y = A^T [(G g) . (B^T d)].
-// The input and output transforms run along k, then j, then i (winograd_simd.h: input_quarter,
-// output_half, one output of the k axis at a time); the weights' along kw, then kh, then kd.
+// The input and output transforms run along k, then j, then i (winograd_simd.h: input_quarter, one
+// output of the k axis at a time, and output_tile); the weights' along kw, then kh, then kd.
 // V is a float, an xsimd batch or a lane array (anything with + and -, and * float for the weights).
 #pragma once
 
