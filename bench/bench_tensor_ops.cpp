@@ -87,6 +87,15 @@ std::vector<Case> make_cases(Rng& rng) {
   cases.push_back({"avg_pool2x 32^3->16^3", (n + n / 8) * f, [=] { avg_pool2x(x); }, {}});
   cases.push_back({"softmax (4096, 256)", 2 * 4096 * 256 * f, [=] { softmax(rows); }, {}});
   cases.push_back({"mse_loss", 2 * n * f, [=] { mse_loss(x, x2); }, {}});
+  // the DDPM noise of paper-64's diffusion at batch 16 (4M floats); the reference: one scalar Box-Muller in
+  // double per value (Rng::normal), what Tensor::normal drew before the chunked fill
+  const Shape noise{16, 64, 16, 16, 16};
+  auto gen = std::make_shared<Rng>(3);
+  auto noise_out = std::make_shared<std::vector<float>>(size_t(noise.numel()));
+  cases.push_back({"normal (16,64,16^3)", double(noise.numel()) * f, [=] { Tensor::normal(noise, 0, 1, *gen); },
+                   [=] {
+                     for (float& v : *noise_out) v = gen->normal();
+                   }});
   // forward + backward through the tape
   cases.push_back({"silu fwd+bwd", 5 * n * f, [=] {
                      Tensor xl = x.detach().set_requires_grad();

@@ -1,8 +1,11 @@
 // `genudc export --run RUN_DIR -o MODEL_DIR [--check-data UDC_DIR]`: a training run folder -> a model
 // folder to ship (train/pipeline.h): config.json and weights-only safetensors (the diffusion's EMA
 // weights). With --check-data it also records check.json, the figures the test suite checks the
-// shipped model against: 4 samples (seed 1), their mean flagged edges after the clean-up, and the
-// point clouds (256 points, normalised) of 8 shapes of UDC_DIR for the upright test.
+// shipped model against: the flagged edges per sample after the clean-up over 32 samples (mean and
+// standard deviation), and the point clouds (256 points, normalised) of 8 shapes of UDC_DIR for the
+// upright test of 4 samples (seed 1).
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -22,6 +25,8 @@ namespace {
 
 using namespace genudc;
 
+constexpr int kCheckSamples = 32;  // for the flagged edges' mean and spread (seed 1, batch 8)
+
 struct ExportOptions {
   std::string run, out, check_data;
 };
@@ -36,22 +41,33 @@ PointCloud cloud_of(const UdcGrid& g, int points) {
   return pc;
 }
 
+// n shapes (seed 1, batch b), each with its pieces below kSmallPieceRelative removed.
+std::vector<UdcGrid> check_shapes(const Pipeline& p, int n, int b) {
+  GenerateOptions g;
+  g.n = n;
+  g.seed = 1;
+  g.batch = b;
+  g.progress = false;
+  std::vector<UdcGrid> shapes = generate(p, g);
+  for (UdcGrid& s : shapes) remove_small_components(s, kSmallPieceRelative);
+  return shapes;
+}
+
+// check.json: the flagged edges per sample over 32 samples (mean, standard deviation: the test bounds
+// the mean of its own 4 by them, whatever noise they came from), the uprightness of 4 samples (seed 1)
+// against clouds of 8 training shapes.
 void write_check(const std::string& model_dir, const std::string& data_dir) {
   const Pipeline p = load_pipeline(model_dir);
-  GenerateOptions g;
-  g.n = 4;
-  g.seed = 1;
-  g.batch = 4;
-  g.progress = false;
-  const std::vector<UdcGrid> shapes = generate(p, g);
-  double flagged = 0;
-  std::vector<PointCloud> gen;
-  for (const UdcGrid& s : shapes) {
-    UdcGrid grid = s;
-    remove_small_components(grid, kSmallPieceRelative);
-    flagged += double(grid.flagged_edges()) / double(shapes.size());
-    gen.push_back(cloud_of(grid, 2048));
+  double sum = 0, sum2 = 0;
+  const std::vector<UdcGrid> many = check_shapes(p, kCheckSamples, 8);
+  for (const UdcGrid& s : many) {
+    const double f = double(s.flagged_edges());
+    sum += f, sum2 += f * f;
   }
+  const double mean = sum / kCheckSamples;
+  const double sd = std::sqrt(std::max(0.0, (sum2 - kCheckSamples * mean * mean) / (kCheckSamples - 1)));
+  std::vector<PointCloud> gen;
+  for (const UdcGrid& s : check_shapes(p, 4, 4)) gen.push_back(cloud_of(s, 2048));
   const std::vector<UdcGrid> data = load_udc_folder(data_dir);
   std::vector<PointCloud> ref;
   nlohmann::json clouds = nlohmann::json::array();
@@ -64,10 +80,12 @@ void write_check(const std::string& model_dir, const std::string& data_dir) {
     clouds.push_back(c);
   }
   const double upright = upright_fraction(gen, ref, p.cfg.data.up_axis);
-  const nlohmann::json j = {{"n", 4}, {"seed", 1}, {"mean_flagged_edges", flagged}, {"upright_measured", upright},
+  const nlohmann::json j = {{"n", 4}, {"seed", 1}, {"flagged_edges_samples", kCheckSamples},
+                            {"flagged_edges_mean", mean}, {"flagged_edges_sd", sd}, {"upright_measured", upright},
                             {"min_upright", std::max(0.0, upright - 0.25)}, {"reference_clouds", clouds}};
   write_file_atomic(model_dir + "/check.json", json_text(j, -1) + "\n");
-  std::printf("wrote %s/check.json: mean flagged edges %.1f, upright %.2f on 4 samples\n", model_dir.c_str(), flagged, upright);
+  std::printf("wrote %s/check.json: flagged edges %.1f +- %.1f over %d samples, upright %.2f on 4\n",
+              model_dir.c_str(), mean, sd, kCheckSamples, upright);
 }
 
 genudc::CommandRegistrar reg("export", "Write a model folder (weights only, EMA diffusion) from a training run",

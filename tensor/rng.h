@@ -14,7 +14,7 @@ class Rng {
   float uniform();                    // [0, 1)
   float uniform(float lo, float hi);  // [lo, hi)
   double uniform_double();            // [0, 1), 53 bits
-  float normal();                     // N(0, 1), Box-Muller (no cached spare: state is just s_)
+  float normal();                     // N(0, 1), Box-Muller in double (no cached spare: state is just s_)
   uint64_t below(uint64_t n);         // uniform integer in [0, n), n > 0
   std::array<uint64_t, 4> state() const { return s_; }
   void set_state(const std::array<uint64_t, 4>& s) { s_ = s; }

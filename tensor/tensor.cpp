@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "autograd.h"
+#include "kernels/normal.h"
 #include "profiler.h"
 #include "rng.h"
 #include "storage.h"
@@ -110,8 +111,7 @@ Tensor Tensor::uniform(const Shape& shape, float lo, float hi, Rng& rng) {
 
 Tensor Tensor::normal(const Shape& shape, float mean, float stddev, Rng& rng) {
   Tensor t = empty(shape);
-  float* p = t.data();
-  for (int64_t i = 0; i < t.numel(); ++i) p[i] = mean + stddev * rng.normal();
+  normal_fill(t.data(), t.numel(), rng.next_u64(), mean, stddev);
   return t;
 }
 

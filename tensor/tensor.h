@@ -73,6 +73,8 @@ class Tensor {
   static Tensor from_vector(const Shape& shape, const std::vector<float>& values);
   static Tensor scalar(float value);  // shape ()
   static Tensor uniform(const Shape& shape, float lo, float hi, Rng& rng);
+  // mean + stddev * N(0, 1): one word of rng seeds a chunked, vectorised fill (tensor/kernels/normal.h),
+  // the same bits for every thread count; not the values of per-element rng.normal() draws.
   static Tensor normal(const Shape& shape, float mean, float stddev, Rng& rng);
 
   // --- metadata ---

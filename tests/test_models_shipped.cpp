@@ -1,8 +1,11 @@
 // The shipped models (models/NAME, train/pipeline.h): each loads, samples a few shapes offline and
-// reaches the figures recorded in its check.json when it was exported (mean flagged edges per sample
-// within a tolerance, every sample non-empty, upright against the recorded reference clouds).
+// reaches the figures recorded in its check.json when it was exported (the mean flagged edges of its 4
+// samples within 3.5 standard errors of the mean recorded over 32 samples: a statement on the
+// distribution, not on the exact noise; every sample non-empty, upright against the recorded
+// reference clouds).
 #include <catch2/catch.hpp>
 
+#include <cmath>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
@@ -48,8 +51,8 @@ TEST_CASE("models: every shipped model loads, samples and reaches its recorded f
       normalize_cloud(pc, Normalization::paper, true);
       clouds.push_back(pc);
     }
-    // Other CPUs round differently (AVX2 vs AVX-512 kernels), so counts are compared with a tolerance.
-    CHECK(flagged == Approx(check.at("mean_flagged_edges").get<double>()).epsilon(0.2));
+    const double mean = check.at("flagged_edges_mean").get<double>(), sd = check.at("flagged_edges_sd").get<double>();
+    CHECK(std::abs(flagged - mean) <= 3.5 * sd / std::sqrt(double(g.n)));
     if (check.contains("reference_clouds")) {  // upright against a few training shapes' clouds
       std::vector<PointCloud> ref;
       for (const auto& c : check.at("reference_clouds")) {
