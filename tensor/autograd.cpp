@@ -66,6 +66,12 @@ void accumulate_grad(const GradRef& input, const Tensor& g) {
   for (int64_t i = 0; i < n; ++i) a[i] += b[i];
 }
 
+Tensor grad_accumulator(const GradRef& input) {
+  TensorImpl* impl = input.impl();
+  if (!impl->grad.defined()) impl->grad = Tensor::zeros(impl->shape);
+  return impl->grad;
+}
+
 namespace {
 // The leaf inputs of a node (tensors without a grad_fn), each once (an op may take the same leaf twice).
 std::vector<Tensor> leaf_inputs(const Node& node) {

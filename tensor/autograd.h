@@ -81,6 +81,12 @@ class GradRef {
 void accumulate_grad(const Tensor& input, const Tensor& g);
 void accumulate_grad(const GradRef& input, const Tensor& g);
 
+// For a backward kernel that ADDS (+=) its gradient for `input` into a buffer: input's gradient itself
+// when it has one (contiguous: accumulate_grad keeps it so), else a zeroed tensor installed as it. Saves
+// a zeroed buffer and accumulate_grad's pass over both. Not always the same bits as accumulate_grad: a
+// kernel whose last step is an FMA rounds a + b * c once instead of twice.
+Tensor grad_accumulator(const GradRef& input);
+
 // Called by run_backward after each node ran, in the calling thread, with the leaves (tensors without a
 // grad_fn, e.g. parameters) whose gradient became final at that node: every node of the graph that has
 // the leaf as an input has run, so nothing adds to leaf.grad() for the rest of this backward. Often

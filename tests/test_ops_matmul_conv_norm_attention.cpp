@@ -338,3 +338,28 @@ TEST_CASE("ops: after backward only the leaves' gradients remain (saved buffers 
   }
   REQUIRE(allocator_stats().live_bytes == live0);
 }
+
+TEST_CASE("group_norm: backward adds into an existing input gradient, within rounding of a separate buffer",
+          "[ops][norm][grad]") {
+  Rng rng(12);
+  for (const bool fused : {false, true}) {
+    const Tensor x0 = Tensor::normal({2, 6, 4, 3, 5}, 0, 1, rng), gamma = Tensor::normal({6}, 1, 0.3f, rng);
+    const Tensor beta = Tensor::normal({6}, 0, 0.3f, rng), w = Tensor::normal({6, 6, 3, 3, 3}, 0, 0.1f, rng);
+    const Tensor g = Tensor::normal({2, 6, 4, 3, 5}, 0, 1, rng);
+    auto norm = [&](const Tensor& x) {
+      return fused ? group_norm_conv3d(x, gamma, beta, w, Tensor(), NormConvOptions{3, 1e-5f, true, 1, 1})
+                   : group_norm(x, 3, gamma, beta);
+    };
+    // residual: x.grad = g (the skip, first) + the GroupNorm's gradient, added in place by the kernel's
+    // last FMA (one rounding instead of two: equal within an ulp of the sum, not bit for bit)
+    Tensor x = x0.detach().set_requires_grad();
+    (sum(norm(x) * g) + sum(x * g)).backward();
+    Tensor xs = x0.detach().set_requires_grad();  // the GroupNorm's gradient alone
+    sum(norm(xs) * g).backward();
+    INFO("fused " << fused);
+    for (int64_t i = 0; i < x0.numel(); ++i) {
+      const float sum = g.data()[i] + xs.grad().data()[i];
+      REQUIRE(x.grad().data()[i] == Approx(sum).epsilon(2e-7).margin(1e-7));
+    }
+  }
+}

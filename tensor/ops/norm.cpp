@@ -37,14 +37,13 @@ void group_norm_backward(const GroupNormShape& s, const Tensor& xc, const Tensor
   const bool want_x = x.requires_grad();
   const bool want_g = gamma.defined() && gamma.requires_grad();
   const bool want_b = beta.defined() && beta.requires_grad();
-  Tensor gx = want_x ? Tensor::zeros(x.shape()) : Tensor();
+  Tensor gx = want_x ? grad_accumulator(x) : Tensor();  // the kernel adds into x's gradient itself
   Tensor ggamma = want_g ? Tensor::zeros(gamma.shape()) : Tensor();
   Tensor gbeta = want_b ? Tensor::zeros(beta.shape()) : Tensor();
   group_norm_bwd(s, xc.data(), gc.defined() ? gc.data() : nullptr, bc.defined() ? bc.data() : nullptr, mean.data(),
                  rstd.data(), gy.data(), want_x ? gx.data() : nullptr, want_g ? ggamma.data() : nullptr,
                  want_b ? gbeta.data() : nullptr);
   profiler::add_float_traffic(3.0 * double(xc.numel()));  // x and gy read, gx written
-  if (want_x) accumulate_grad(x, gx);
   if (want_g) accumulate_grad(gamma, ggamma);
   if (want_b) accumulate_grad(beta, gbeta);
 }
