@@ -8,7 +8,9 @@
 // machine), both outputs kept: per 64 random bits two normals, z0 = r cos(theta) in out[8k..8k+7]
 // and z1 = r sin(theta) in out[8k+8..8k+15] of each group of 16, with r = sqrt(-2 log u1) from 31
 // bits (u1 = (k + 1/2) / 2^31 in (0, 1], so |z| reaches 6.66) and theta = 2 pi u2 from 24 bits.
-// Runs over the chunks with OpenMP from 8 chunks (32768 floats) up.
+// Runs over the chunks with OpenMP from 8 chunks (32768 floats) up. paper-64's diffusion noise at
+// batch 16 (4M floats): 126 ms CPU per value with Rng::normal, 5.7 ms here at 1 thread (docs/training.md,
+// "Session 12: the step's shared costs").
 #pragma once
 #include <cstdint>
 
