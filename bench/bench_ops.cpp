@@ -3,7 +3,7 @@
 // GroupNorm, GEMM; the list is bench/op_shapes.h, which the kernel tests check shape by shape), forward
 // and forward+backward, median of R repeats after a warm-up. Prints ms, GFLOP/s and % of the FMA peak measured at start; GroupNorm also in GB/s against
 // the measured copy bandwidth. --load K repeats each pass beside K competing busy loops (bench/busy_load.h)
-// and prints the slowdown against the quiet pass. --precision bf16 times the conv3d and GEMM cases in fp32
+// and prints the slowdown against the quiet pass. --precision bf16 times the conv3d, attention and GEMM cases in fp32
 // and in bf16 (AVX512-BF16), the two alternating repeat by repeat, and prints the bf16 / fp32 speed ratio.
 // bench/torch_compare.py runs the same shapes in PyTorch.
 #include <algorithm>
@@ -39,7 +39,7 @@ struct BenchOptions {
   int repeats = 5;
   int load = 0;                // competing busy loops for the second measurement of each pass
   std::string clock = "wall";  // or "cpu": this thread's CPU time (1 thread only)
-  std::string precision = "fp32";  // or "bf16": the conv3d and GEMM cases in fp32 and bf16, side by side
+  std::string precision = "fp32";  // or "bf16": the conv3d, attention and GEMM cases in fp32 and bf16, side by side
   bool split = false;              // conv3d: also time backward-data and backward-weights alone
 };
 
@@ -151,20 +151,27 @@ Case upconv_case(const std::string& name, const Conv3dShape& s, Rng& rng) {
 
 Case attention_case(const std::string& name, const AttentionShape& s, Rng& rng) {
   const int T = s.T, C = s.Dh;
-  const int64_t n = int64_t(C) * T;
+  const int64_t n = int64_t(s.B) * C * T;
   Tensor q = random_tensor(n, rng), k = random_tensor(n, rng), v = random_tensor(n, rng), go = random_tensor(n, rng);
-  Tensor o = Tensor::empty(Shape{n}), lse = Tensor::empty(Shape{T});
+  Tensor o = Tensor::empty(Shape{n}), lse = Tensor::empty(Shape{int64_t(s.B) * T});
   Tensor gq = Tensor::zeros(Shape{n}), gk = Tensor::zeros(Shape{n}), gv = Tensor::zeros(Shape{n});
   Case c;
   c.name = name;
-  c.fields = {{"op", "attention"}, {"n", 1}, {"tokens", T}, {"c", C}};
+  c.fields = {{"op", "attention"}, {"n", s.B}, {"tokens", T}, {"c", C}};
   c.flops_fwd = s.flops_fwd();
   c.flops_fwdbwd = 3 * s.flops_fwd();  // backward: dV, dP, dQ, dK (the score recompute is not counted)
-  c.fwd = [=]() mutable { attention_fwd(s, q.data(), k.data(), v.data(), o.data(), lse.data()); };
-  c.fwdbwd = [=]() mutable {
-    attention_fwd(s, q.data(), k.data(), v.data(), o.data(), lse.data());
-    attention_bwd(s, q.data(), k.data(), v.data(), o.data(), lse.data(), go.data(), gq.data(), gk.data(), gv.data());
+  auto fwd = [=](Precision prec) {
+    return [=]() mutable { attention_fwd(s, q.data(), k.data(), v.data(), o.data(), lse.data(), prec); };
   };
+  auto fwdbwd = [=](Precision prec) {
+    return [=]() mutable {
+      attention_fwd(s, q.data(), k.data(), v.data(), o.data(), lse.data(), prec);
+      attention_bwd(s, q.data(), k.data(), v.data(), o.data(), lse.data(), go.data(), gq.data(), gk.data(), gv.data(),
+                    prec);
+    };
+  };
+  c.fwd = fwd(Precision::fp32), c.fwdbwd = fwdbwd(Precision::fp32);
+  c.fwd_bf16 = fwd(Precision::bf16), c.fwdbwd_bf16 = fwdbwd(Precision::bf16);
   return c;
 }
 

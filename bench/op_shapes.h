@@ -87,19 +87,39 @@ inline const std::vector<ConvCase>& bench_conv3d_shapes() {
       {"conv3d_32-64_4^3_n8", {8, 32, 64, 4, 4, 4, 3, 1, 1}, false},
       {"conv3d_32-8_8^3_n8", {8, 32, 8, 8, 8, 8, 3, 1, 1}, false},
       {"conv3d_64-8_16^3_n16", {16, 64, 8, 16, 16, 16, 3, 1, 1}, false},  // the paper-64 diffusion output
+      // session 12, the paper-64 diffusion U-Net's layers outside its k3 stride-1 convs at batch 16: the
+      // stride-2 downsamples, the 1x1 skips (encoder, and decoder from the concatenated skip), the
+      // attention blocks' projections and qkv (group_norm_conv3d) at 8^3 (128 channels) and 4^3 (256)
+      {"conv3d_s2_64-64_16^3_n16", {16, 64, 64, 16, 16, 16, 3, 2, 1}, false},
+      {"conv3d_s2_128-128_8^3_n16", {16, 128, 128, 8, 8, 8, 3, 2, 1}, false},
+      {"conv3d_k1_128-64_16^3_n16", {16, 128, 64, 16, 16, 16, 1, 1, 0}, false},
+      {"conv3d_k1_192-64_16^3_n16", {16, 192, 64, 16, 16, 16, 1, 1, 0}, false},
+      {"conv3d_k1_64-128_8^3_n16", {16, 64, 128, 8, 8, 8, 1, 1, 0}, false},
+      {"conv3d_k1_256-128_8^3_n16", {16, 256, 128, 8, 8, 8, 1, 1, 0}, false},
+      {"conv3d_k1_128-128_8^3_n16", {16, 128, 128, 8, 8, 8, 1, 1, 0}, false},
+      {"conv3d_k1_128-384_8^3_n16", {16, 128, 384, 8, 8, 8, 1, 1, 0}, false},
+      {"conv3d_k1_128-256_4^3_n16", {16, 128, 256, 4, 4, 4, 1, 1, 0}, false},
+      {"conv3d_k1_512-256_4^3_n16", {16, 512, 256, 4, 4, 4, 1, 1, 0}, false},
+      {"conv3d_k1_256-256_4^3_n16", {16, 256, 256, 4, 4, 4, 1, 1, 0}, false},
+      {"conv3d_k1_256-768_4^3_n16", {16, 256, 768, 4, 4, 4, 1, 1, 0}, false},
   };
   return v;
 }
 
-// Self-attention over `tokens` tokens of `channels` channels, scale 1/sqrt(channels).
-inline AttentionShape self_attention(int tokens, int channels) {
-  return AttentionShape{1, channels, tokens, 1.f / std::sqrt(float(channels))};
+// B = batch x heads self-attentions over `tokens` tokens of `channels` channels, scale 1/sqrt(channels).
+inline AttentionShape heads_attention(int B, int tokens, int channels) {
+  return AttentionShape{B, channels, tokens, 1.f / std::sqrt(float(channels))};
 }
+inline AttentionShape self_attention(int tokens, int channels) { return heads_attention(1, tokens, channels); }
 
 inline const std::vector<NamedShape<AttentionShape>>& bench_attention_shapes() {
   static const std::vector<NamedShape<AttentionShape>> v = {
       {"attention_4096tok_c64", self_attention(4096, 64)},
       {"attention_512tok_c256", self_attention(512, 256)},
+      // the paper-64 diffusion U-Net's attention at batch 16, 4 heads: B = 64 heads of 32 channels over
+      // the 512 tokens of 8^3, of 64 channels over the 64 of 4^3
+      {"attention_512tok_c32_b64", heads_attention(64, 512, 32)},
+      {"attention_64tok_c64_b64", heads_attention(64, 64, 64)},
   };
   return v;
 }

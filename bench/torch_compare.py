@@ -57,15 +57,15 @@ def torch_case(torch, rec, bf16=False):
         with torch.no_grad():
             gy = torch.rand_like(f())
     elif op == "attention":
-        t, c = rec["tokens"], rec["c"]
-        q, k_, v = [(torch.rand(1, c, t) * 2 - 1).requires_grad_() for _ in range(3)]
+        t, c, nb = rec["tokens"], rec["c"], rec["n"]  # nb = batch x heads
+        q, k_, v = [(torch.rand(nb, c, t) * 2 - 1).requires_grad_() for _ in range(3)]
         scale = 1.0 / c ** 0.5
 
         def f():  # (B, Dh, T) channel-major, as genudc's kernel
             p = torch.softmax(torch.bmm(q.transpose(1, 2), k_) * scale, dim=-1)  # (B, T, T)
             return torch.bmm(v, p.transpose(1, 2))
 
-        gy = torch.rand(1, c, t)
+        gy = torch.rand(nb, c, t)
     elif op in ("group_norm", "group_norm_silu"):
         x = (torch.rand(rec["n"], rec["c"], rec["d"], rec["h"], rec["w"]) * 2 - 1).requires_grad_()
         g = (torch.rand(rec["c"]) * 2 - 1).requires_grad_()
@@ -105,7 +105,8 @@ def shape_str(rec):
         n = f" n{rec['n']}" if rec["n"] > 1 else ""
         return f"{up}conv3d k{rec['k']} s{rec['stride']} {rec['cin']}->{rec['cout']} {rec['d']}^3{n}"
     if op == "attention":
-        return f"attention {rec['tokens']} tok C={rec['c']}"
+        b = f" B={rec['n']}" if rec["n"] > 1 else ""
+        return f"attention {rec['tokens']} tok C={rec['c']}{b}"
     if op.startswith("group_norm"):
         return f"{op} {rec['groups']}g {rec['c']}ch {rec['d']}^3"
     return f"gemm {rec['m']}x{rec['n']}x{rec['k']}"

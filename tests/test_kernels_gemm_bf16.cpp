@@ -7,11 +7,13 @@
 // with their backward passes under PrecisionScope). Skipped where the CPU has no AVX512-BF16.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
 #include "tensor/cpu.h"
 #include "tensor/kernels/conv3d.h"
+#include "tensor/kernels/conv3d_pointwise.h"
 #include "tensor/kernels/gemm.h"
 #include "tensor/ops.h"
 #include "tensor/precision.h"
@@ -142,6 +144,51 @@ TEST_CASE("kernels conv3d bf16: the pointwise shape runs as bf16 GEMMs, all thre
   std::vector<float> y32(ny);
   conv3d_fwd(s, x.data(), w.data(), nullptr, y32.data(), Precision::fp32);
   CHECK(y != y32);  // the bf16 GEMM ran
+}
+
+// The pointwise bf16 passes (conv3d_pointwise_bf16.cpp: one region a call, B packed per task, wgrad in
+// phases of items) give the bits of one gemm_bf16 per batch item, on 1 and 2 threads: voxel chunks with
+// a tail panel, channels off the 32-column panels and 12-row tiles, odd voxel counts (a half pair),
+// bias, backward-data accumulating and overwriting, and a backward-weights of several phases (2100
+// voxels x 67 outputs: a phase is one item).
+TEST_CASE("kernels conv3d bf16: the pointwise passes give the bits of a bf16 GEMM per batch item", "[kernels][bf16]") {
+  if (!bf16_here()) return;
+  Rng rng(36);
+  for (const Conv3dShape s : {Conv3dShape{3, 45, 67, 7, 10, 30, 1, 1, 0}, Conv3dShape{2, 70, 19, 3, 5, 7, 1, 1, 0},
+                              Conv3dShape{4, 16, 40, 4, 4, 4, 1, 1, 0}}) {
+    INFO("Cin " << s.Cin << " Cout " << s.Cout);
+    const int64_t S = int64_t(s.D) * s.H * s.W;
+    const size_t nx = size_t(s.N * s.Cin * S), ny = size_t(s.N * s.Cout * S);
+    const auto x = random_vec<float>(nx, rng), w = random_vec<float>(size_t(s.Cout) * s.Cin, rng);
+    const auto b = random_vec<float>(size_t(s.Cout), rng), gy = random_vec<float>(ny, rng);
+    const auto gx0 = random_vec<float>(nx, rng), gw0 = random_vec<float>(w.size(), rng);
+    std::vector<float> y_ref(ny), gx_ref = gx0, gxo_ref(nx), gw_ref = gw0;
+    for (int64_t n = 0; n < s.N; ++n) {
+      float* yn = y_ref.data() + n * s.Cout * S;
+      for (int o = 0; o < s.Cout; ++o) std::fill(yn + o * S, yn + (o + 1) * S, b[size_t(o)]);
+      REQUIRE(gemm_bf16(false, false, s.Cout, S, s.Cin, 1.f, w.data(), s.Cin, x.data() + n * s.Cin * S, S, 1.f, yn, S));
+      for (float* gxr : {gx_ref.data(), gxo_ref.data()})
+        REQUIRE(gemm_bf16(true, false, s.Cin, S, s.Cout, 1.f, w.data(), s.Cin, gy.data() + n * s.Cout * S, S,
+                          gxr == gx_ref.data() ? 1.f : 0.f, gxr + n * s.Cin * S, S));
+      REQUIRE(gemm_bf16(false, true, s.Cout, s.Cin, S, 1.f, gy.data() + n * s.Cout * S, S, x.data() + n * s.Cin * S, S,
+                        1.f, gw_ref.data(), s.Cin));
+    }
+    for (int threads : {1, 2}) {
+      INFO("threads " << threads);
+      const int saved = num_threads();
+      set_num_threads(threads);
+      std::vector<float> y(ny, NAN), gx = gx0, gxo(nx, NAN), gw = gw0;
+      conv3d_detail::pointwise_fwd_bf16(s, x.data(), w.data(), b.data(), y.data());
+      conv3d_detail::pointwise_bwd_data_bf16(s, gy.data(), w.data(), gx.data(), false);
+      conv3d_detail::pointwise_bwd_data_bf16(s, gy.data(), w.data(), gxo.data(), true);
+      conv3d_detail::pointwise_bwd_weights_bf16(s, x.data(), gy.data(), gw.data());
+      set_num_threads(saved);
+      CHECK(y == y_ref);
+      CHECK(gx == gx_ref);
+      CHECK(gxo == gxo_ref);
+      CHECK(gw == gw_ref);
+    }
+  }
 }
 
 // Where the rule keeps fp32 under Precision::bf16: the same bits as Precision::fp32, pass by pass.

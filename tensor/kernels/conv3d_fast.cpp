@@ -62,15 +62,13 @@ void small_out_wgrad(const Conv3dShape& s, const float* x, const float* gy, floa
   conv3d_small_out_wgrad_avx512(p, gw);
 }
 
-// One GEMM of the pointwise shape (alpha 1): in bf16 (gemm_bf16) when asked for and the CPU has it, else
-// the ISA's fp32 one. On one thread below kSerialWork, as gemm() (the same bits on any thread count):
-// the backward-weights runs one GEMM per batch item, and at the latent grids each is 1-2 MFLOP with 2
-// (fp32) or 3 (bf16) parallel regions, 16-24 a call at N = 8 (tiny-32 diffusion step, 2 threads, loaded
-// machine: 64 -> 64 4^3 N = 8 backward 1.25 ms in bf16, 0.31 ms in fp32 through one pointwise kernel).
-void pointwise_gemm(Isa isa, Precision prec, bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K,
-                    const float* A, int64_t lda, const float* B, int64_t ldb, float beta, float* C, int64_t ldc) {
+// One fp32 GEMM of the pointwise shape (alpha 1) for the ISA. On one thread below kSerialWork, as gemm()
+// (the same bits on any thread count): the backward-weights runs one GEMM per batch item, and at the
+// latent grids each is 1-2 MFLOP with 2 parallel regions, 16 a call at N = 8. (The bf16 passes are one
+// region a call: conv3d_pointwise_bf16.cpp.)
+void pointwise_gemm(Isa isa, bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, const float* A, int64_t lda,
+                    const float* B, int64_t ldb, float beta, float* C, int64_t ldc) {
   const SerialIfSmall serial(2.0 * double(M) * double(N) * double(K));
-  if (prec == Precision::bf16 && gemm_bf16(trans_a, trans_b, M, N, K, 1.f, A, lda, B, ldb, beta, C, ldc)) return;
   gemm_simd(isa, trans_a, trans_b, M, N, K, 1.f, A, lda, B, ldb, beta, C, ldc);
 }
 
@@ -84,7 +82,8 @@ bool items_in_parallel(const Conv3dShape& s, int64_t M, int64_t N, int64_t K) {
 
 // y_n (Cout, S) = w (Cout, Cin) @ x_n (Cin, S) + b (fp32 on the grids it takes: conv3d_pointwise.h)
 void pointwise_fwd(Isa isa, Precision prec, const Conv3dShape& s, const float* x, const float* w, const float* b, float* y) {
-  if (prec == Precision::fp32 && pointwise_product_accepts(s)) return pointwise_fwd_simd(isa, s, x, w, b, y);
+  if (prec == Precision::bf16) return pointwise_fwd_bf16(s, x, w, b, y);
+  if (pointwise_product_accepts(s)) return pointwise_fwd_simd(isa, s, x, w, b, y);
   const int64_t S = int64_t(s.D) * s.H * s.W;
 #pragma omp parallel for schedule(static) if (items_in_parallel(s, s.Cout, S, s.Cin))
   for (int n = 0; n < s.N; ++n) {
@@ -92,26 +91,28 @@ void pointwise_fwd(Isa isa, Precision prec, const Conv3dShape& s, const float* x
     if (b) {
       for (int oc = 0; oc < s.Cout; ++oc) std::fill(yn + oc * S, yn + (oc + 1) * S, b[oc]);
     }
-    pointwise_gemm(isa, prec, false, false, s.Cout, S, s.Cin, w, s.Cin, x + n * s.Cin * S, S, b ? 1.f : 0.f, yn, S);
+    pointwise_gemm(isa, false, false, s.Cout, S, s.Cin, w, s.Cin, x + n * s.Cin * S, S, b ? 1.f : 0.f, yn, S);
   }
 }
 
 // gx_n (Cin, S) += w^T @ gy_n (Cout, S)   (= when overwrite)
 void pointwise_bwd_data(Isa isa, Precision prec, const Conv3dShape& s, const float* gy, const float* w, float* gx,
                         bool overwrite = false) {
-  if (prec == Precision::fp32 && pointwise_product_accepts(s)) return pointwise_bwd_data_simd(isa, s, gy, w, gx, overwrite);
+  if (prec == Precision::bf16) return pointwise_bwd_data_bf16(s, gy, w, gx, overwrite);
+  if (pointwise_product_accepts(s)) return pointwise_bwd_data_simd(isa, s, gy, w, gx, overwrite);
   const int64_t S = int64_t(s.D) * s.H * s.W;
   const float beta = overwrite ? 0.f : 1.f;
 #pragma omp parallel for schedule(static) if (items_in_parallel(s, s.Cin, S, s.Cout))
   for (int n = 0; n < s.N; ++n)
-    pointwise_gemm(isa, prec, true, false, s.Cin, S, s.Cout, w, s.Cin, gy + n * s.Cout * S, S, beta, gx + n * s.Cin * S, S);
+    pointwise_gemm(isa, true, false, s.Cin, S, s.Cout, w, s.Cin, gy + n * s.Cout * S, S, beta, gx + n * s.Cin * S, S);
 }
 
 // gw (Cout, Cin) += sum_n gy_n (Cout, S) @ x_n^T (bf16, and fp32 on short rows: bwd_weights_simd)
 void pointwise_bwd_weights(Isa isa, Precision prec, const Conv3dShape& s, const float* x, const float* gy, float* gw) {
+  if (prec == Precision::bf16) return pointwise_bwd_weights_bf16(s, x, gy, gw);
   const int64_t S = int64_t(s.D) * s.H * s.W;
   for (int n = 0; n < s.N; ++n)
-    pointwise_gemm(isa, prec, false, true, s.Cout, s.Cin, S, gy + n * s.Cout * S, S, x + n * s.Cin * S, S, 1.f, gw, s.Cin);
+    pointwise_gemm(isa, false, true, s.Cout, s.Cin, S, gy + n * s.Cout * S, S, x + n * s.Cin * S, S, 1.f, gw, s.Cin);
 }
 
 // Backward-weights through the channel-blocked layout (every shape; up as run_gather).
@@ -239,7 +240,8 @@ bool conv3d_bwd_weights_upsampled(const Conv3dShape& s, const float* x, const fl
 //   and from 32^3: 0.16-0.52x at 4^3 N = 8, 0.41-0.59x at 48 -> 16 32^3 N = 4, 0.47-0.74x at 96 -> 32
 //   64^3), and the fp32 GEMM between them below 128 x 64 channel pairs (0.80-0.91x at 96 -> 32 and
 //   64 -> 32 8^3 N = 8, where bf16 packing weighs as much as the products; 128 -> 64 16^3 and 256 -> 128
-//   8^3 run bf16 at 1.23-1.44x);
+//   8^3 run bf16 at 1.23-1.44x), and the fp32 GEMM where x and y hold over 8M floats (session 12, N = 16:
+//   0.82-0.90x at 128 -> 64 16^3, 12.6M floats; the 8^3 ones, 2.1-4.2M, run bf16 at 1.2-1.65x);
 // - pointwise backward-weights: the fp32 one on those grids up to 2048 channel pairs (0.67x at 48 -> 16
 //   32^3 N = 4, 0.73x at 32 -> 64 4^3 N = 8; 96 -> 32 64^3 stays bf16 at 1.09x, 8^3 and 16^3 at 1.37-1.56x);
 // - k3 forward with at most kDirectMaxCout outputs: the fp32 direct kernel (0.74x at 16 -> 3 32^3 N = 4,
@@ -258,7 +260,10 @@ bool pointwise_bf16(Precision prec, const Conv3dShape& s) {
 }
 // The precision the pointwise forward and backward-data run in under Precision::bf16 (the rule above).
 Precision pointwise_product_precision(const Conv3dShape& s) {
-  return !pointwise_product_accepts(s) && int64_t(s.Cin) * s.Cout >= 128 * 64 ? Precision::bf16 : Precision::fp32;
+  const int64_t operands = int64_t(s.N) * s.D * s.H * s.W * (s.Cin + s.Cout);  // floats of x and y
+  return !pointwise_product_accepts(s) && int64_t(s.Cin) * s.Cout >= 128 * 64 && operands <= (8 << 20)
+             ? Precision::bf16
+             : Precision::fp32;
 }
 bool pointwise_wgrad_in_bf16(const Conv3dShape& s) {
   return !(pointwise_product_accepts(s) && int64_t(s.Cin) * s.Cout <= 2048);

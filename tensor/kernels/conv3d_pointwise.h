@@ -78,4 +78,10 @@ void pointwise_fwd_simd(Isa isa, const Conv3dShape& s, const float* x, const flo
 void pointwise_bwd_data_simd(Isa isa, const Conv3dShape& s, const float* gy, const float* w, float* gx, bool overwrite);
 void pointwise_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw);
 
+// The same three in bf16 (conv3d_pointwise_bf16.cpp; only where has_avx512_bf16): operands rounded to
+// bf16, fp32 accumulation, the bits of one bf16 GEMM (gemm_bf16) per batch item.
+void pointwise_fwd_bf16(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y);
+void pointwise_bwd_data_bf16(const Conv3dShape& s, const float* gy, const float* w, float* gx, bool overwrite);
+void pointwise_bwd_weights_bf16(const Conv3dShape& s, const float* x, const float* gy, float* gw);
+
 }  // namespace genudc::conv3d_detail

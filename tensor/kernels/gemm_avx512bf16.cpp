@@ -12,7 +12,7 @@ namespace genudc::gemm_detail {
 
 namespace {
 
-constexpr int kMR = 12, kVB = 16, kNR = kBf16Panel;
+constexpr int kMR = kBf16Rows, kVB = 16, kNR = kBf16Panel;
 
 template <int R>
 void tile(const GemmBf16Plan& p, int64_t i0, int64_t jp) {
@@ -54,17 +54,17 @@ void tile_rows(const GemmBf16Plan& p, int rows, int64_t i0, int64_t jp) {
 
 }  // namespace
 
+void gemm_avx512bf16_task(const GemmBf16Plan& p, int64_t t) {
+  const int64_t row_tiles = bf16_row_tiles(p), rows = (p.M + row_tiles - 1) / row_tiles;
+  const int64_t jp = t / row_tiles, i0 = (t % row_tiles) * rows;
+  if (i0 < p.M) tile_rows<kMR>(p, int(p.M - i0 < rows ? p.M - i0 : rows), i0, jp);
+}
+
 void gemm_avx512bf16(const GemmBf16Plan& p) {
-  // Row tiles of equal height (at most kMR): M = 16 gives 8 + 8 rows, not 12 + 4, which on a single
-  // panel (the pointwise conv3d's weight gradient: M = Cout, N = Cin) is the two threads' whole work.
-  const int64_t panels = (p.N + kNR - 1) / kNR, row_tiles = (p.M + kMR - 1) / kMR;
-  const int64_t rows = (p.M + row_tiles - 1) / row_tiles;
+  const int64_t tasks = bf16_tasks(p);
   const profiler::Region region("gemm.bf16");
 #pragma omp parallel for schedule(guided) firstprivate(region)  // each C tile has one owner
-  for (int64_t t = 0; t < panels * row_tiles; ++t) {
-    const int64_t jp = t / row_tiles, i0 = (t % row_tiles) * rows;
-    if (i0 < p.M) tile_rows<kMR>(p, int(p.M - i0 < rows ? p.M - i0 : rows), i0, jp);
-  }
+  for (int64_t t = 0; t < tasks; ++t) gemm_avx512bf16_task(p, t);
 }
 
 }  // namespace genudc::gemm_detail
