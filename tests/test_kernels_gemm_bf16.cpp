@@ -9,11 +9,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <iterator>
 #include <vector>
 
 #include "tensor/cpu.h"
 #include "tensor/kernels/conv3d.h"
 #include "tensor/kernels/conv3d_pointwise.h"
+#include "tensor/kernels/gemm_bf16_plan.h"
 #include "tensor/kernels/gemm.h"
 #include "tensor/ops.h"
 #include "tensor/precision.h"
@@ -189,6 +192,31 @@ TEST_CASE("kernels conv3d bf16: the pointwise passes give the bits of a bf16 GEM
       CHECK(gw == gw_ref);
     }
   }
+}
+
+// The AVX-512 B pack of the pointwise chunks: bf16_pair's bits on any input bits (NaN, infinities, the
+// largest finite, denormals, ties), a partial last panel, odd K (no partner row), zeros past N.
+TEST_CASE("kernels gemm bf16: the AVX-512 B pack equals the scalar pairs on any bits", "[kernels][bf16]") {
+  if (!bf16_here()) return;
+  Rng rng(37);
+  const int64_t N = 45, K = 7, K2 = 4, ldb = 50, NR = gemm_detail::kBf16Panel, panels = 2;
+  std::vector<uint32_t> bits(size_t(K * ldb));
+  for (auto& u : bits) u = uint32_t(rng.uniform_double() * 4294967295.0);
+  const uint32_t specials[] = {0x7F800000, 0xFF800000, 0x7F800001, 0x7FFFFFFF, 0x00000001, 0x80008000, 0x7F7FFFFF, 0x3F808000};
+  for (size_t i = 0; i < std::size(specials); ++i) bits[37 * i] = specials[i];
+  std::vector<float> b(bits.size());
+  std::memcpy(b.data(), bits.data(), 4 * bits.size());
+  std::vector<uint32_t> bp(size_t(panels * K2 * NR), 0xdeadbeefu);
+  gemm_detail::pack_b_avx512bf16(N, K, b.data(), ldb, K2, bp.data());
+  size_t mismatches = 0;
+  for (int64_t jp = 0; jp < panels; ++jp)
+    for (int64_t kk = 0; kk < K2; ++kk)
+      for (int64_t jj = 0; jj < NR; ++jj) {
+        const int64_t j = jp * NR + jj, k = 2 * kk;
+        const uint32_t want = j < N ? bf16_pair(b[size_t(k * ldb + j)], k + 1 < K ? b[size_t((k + 1) * ldb + j)] : 0.f) : 0u;
+        mismatches += bp[size_t((jp * K2 + kk) * NR + jj)] != want;
+      }
+  CHECK(mismatches == 0);
 }
 
 // Where the rule keeps fp32 under Precision::bf16: the same bits as Precision::fp32, pass by pass.

@@ -52,8 +52,7 @@ void product_bf16(bool trans_a, const float* A, int64_t lda, int64_t M, int64_t 
       if (bias) {
         for (int64_t i = 0; i < M; ++i) std::fill(c + i * S, c + i * S + cols, bias[i]);
       }
-      const int64_t items = (cols + kBf16Panel - 1) / kBf16Panel * K2;
-      for (int64_t u = 0; u < items; ++u) gemm_detail::pack_b_item(cols, K, in + n * K * S + j0, S, K2, u, b_pairs);
+      gemm_detail::pack_b_avx512bf16(cols, K, in + n * K * S + j0, S, K2, b_pairs);
       GemmBf16Plan p;
       p.M = M, p.N = cols, p.K2 = K2, p.Ap = a_pairs, p.Bp = b_pairs;
       p.beta = bias ? 1.f : beta, p.C = c, p.ldc = S;

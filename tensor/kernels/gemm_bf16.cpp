@@ -15,6 +15,15 @@ using gemm_detail::kBf16Panel;
 
 namespace {
 uint32_t* pairs_in(Tensor& t) { return reinterpret_cast<uint32_t*>(t.data()); }  // 4-byte items
+
+// Item t = (panel, pair) of Bp (panels, K2, NR) for op(B)[k][j] = B[k * ldb + j], zero past N.
+void pack_b_item(int64_t N, int64_t K, const float* B, int64_t ldb, int64_t K2, int64_t t, uint32_t* Bp) {
+  const int64_t jp = t / K2, kk = t % K2, k = 2 * kk, j0 = jp * kBf16Panel;
+  const int64_t nr = std::min<int64_t>(kBf16Panel, N - j0);
+  uint32_t* dst = Bp + t * kBf16Panel;
+  bf16_pairs(B + k * ldb + j0, k + 1 < K ? B + (k + 1) * ldb + j0 : nullptr, nr, dst);
+  std::fill(dst + nr, dst + kBf16Panel, 0u);
+}
 }  // namespace
 
 namespace gemm_detail {
@@ -30,14 +39,6 @@ void pack_a_row(bool trans_a, int64_t K, const float* A, int64_t lda, int64_t K2
     const int64_t k = 2 * kk;
     dst[kk] = bf16_pair(A[k * lda + i], k + 1 < K ? A[(k + 1) * lda + i] : 0.f);
   }
-}
-
-void pack_b_item(int64_t N, int64_t K, const float* B, int64_t ldb, int64_t K2, int64_t t, uint32_t* Bp) {
-  const int64_t jp = t / K2, kk = t % K2, k = 2 * kk, j0 = jp * kBf16Panel;
-  const int64_t nr = std::min<int64_t>(kBf16Panel, N - j0);
-  uint32_t* dst = Bp + t * kBf16Panel;
-  bf16_pairs(B + k * ldb + j0, k + 1 < K ? B + (k + 1) * ldb + j0 : nullptr, nr, dst);
-  std::fill(dst + nr, dst + kBf16Panel, 0u);
 }
 
 // A row of B is pairs along k, so 8 rows x 8 pairs at a time are rounded and transposed in registers
@@ -83,7 +84,7 @@ bool gemm_bf16(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, floa
       for (int64_t t = 0; t < blocks; ++t) gemm_detail::pack_b_transposed_block(N, K, B, ldb, K2, t, b_pairs);
     } else {
 #pragma omp parallel for schedule(static)
-      for (int64_t t = 0; t < panels * K2; ++t) gemm_detail::pack_b_item(N, K, B, ldb, K2, t, b_pairs);
+      for (int64_t t = 0; t < panels * K2; ++t) pack_b_item(N, K, B, ldb, K2, t, b_pairs);
     }
   }
   gemm_detail::GemmBf16Plan p;

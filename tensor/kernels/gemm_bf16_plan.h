@@ -32,8 +32,10 @@ void gemm_avx512bf16_task(const GemmBf16Plan& p, int64_t t);
 // The packers of gemm_bf16.cpp (baseline flags; bf16.h's rounding), one piece each, for any thread:
 // row i of Ap (K2 pairs of op(A)[i][.], op(A)[i][k] = A[i * lda + k], or A[k * lda + i] if trans_a);
 void pack_a_row(bool trans_a, int64_t K, const float* A, int64_t lda, int64_t K2, int64_t i, uint32_t* Ap);
-// item t = (panel, pair) of Bp (panels, K2, NR) for op(B)[k][j] = B[k * ldb + j], zero past N;
-void pack_b_item(int64_t N, int64_t K, const float* B, int64_t ldb, int64_t K2, int64_t t, uint32_t* Bp);
+// all of Bp (panels, K2, NR) for op(B)[k][j] = B[k * ldb + j], zero past N: gemm_bf16's B pack (the same
+// bits), 16 columns at a time with AVX-512 (gemm_avx512bf16.cpp; the pointwise conv3d's per-task chunks,
+// where the AVX2 pairs took as long as the products at 64 output channels);
+void pack_b_avx512bf16(int64_t N, int64_t K, const float* B, int64_t ldb, int64_t K2, uint32_t* Bp);
 // block t = (panel, 8 pairs) of Bp for op(B)[k][j] = B[j * ldb + k], bf16_b_transposed_blocks(N, K2) of them.
 inline int64_t bf16_b_transposed_blocks(int64_t N, int64_t K2) { return (N + kBf16Panel - 1) / kBf16Panel * ((K2 + 7) / 8); }
 void pack_b_transposed_block(int64_t N, int64_t K, const float* B, int64_t ldb, int64_t K2, int64_t t, uint32_t* Bp);
