@@ -239,11 +239,12 @@ bool conv3d_bwd_weights_upsampled(const Conv3dShape& s, const float* x, const fl
 // - pointwise forward and backward-data: the fp32 NCDHW product kernel from 32^3 (0.41-0.59x at 48 -> 16
 //   32^3 N = 4, 0.47-0.74x at 96 -> 32 64^3), and the fp32 dispatch below 128 x 64 channel pairs
 //   (0.80-0.91x at 96 -> 32 and 64 -> 32 8^3 N = 8, where bf16 packing weighs as much as the products;
-//   session 12: 0.93-0.96x at 64 -> 64 4^3 N = 8, 0.78-0.81x at 32 -> 64) or where x and y hold over 8M
-//   floats (session 12, N = 16: 0.82-0.90x at 128 -> 64 16^3, 12.6M floats). Session 12's bf16 driver
-//   (one region a call, conv3d_pointwise_bf16.cpp) wins on the rest: 1.2-1.65x at 8^3 N = 16 (2.1-4.2M
-//   floats), 1.28-1.72x at 4^3 N = 16 with 128 -> 256 .. 256 -> 768 (the fp32 product kernel's grids
-//   below 8^3 ran 0.16-0.52x against the bf16 GEMM per item), 1.04-1.28x at 64 -> 192 4^3 N = 8;
+//   session 12: 0.93-0.96x at 64 -> 64 4^3 N = 8, 0.78-0.81x at 32 -> 64). Session 12's bf16 driver (one
+//   region a call, conv3d_pointwise_bf16.cpp) wins on the rest: forward / backward-data 1.5-1.8x /
+//   1.4-1.8x at 8^3 N = 16, 1.5-1.7x / 1.4-1.5x at 4^3 N = 16 with 128 -> 256 .. 256 -> 768 (the fp32
+//   product kernel's grids below 8^3 ran 0.16-0.52x against the bf16 GEMM per item), 1.11-1.25x /
+//   1.00-1.04x at 128 -> 64 and 192 -> 64 16^3 N = 16 (0.74-0.87x / 0.88-1.03x as a GEMM per item),
+//   1.04-1.28x at 64 -> 192 4^3 N = 8;
 // - pointwise backward-weights: the fp32 one on those grids up to 2048 channel pairs (0.67x at 48 -> 16
 //   32^3 N = 4, 0.73x at 32 -> 64 4^3 N = 8; 96 -> 32 64^3 stays bf16 at 1.09x, 8^3 and 16^3 at 1.37-1.56x);
 // - k3 forward with at most kDirectMaxCout outputs: the fp32 direct kernel (0.74x at 16 -> 3 32^3 N = 4,
@@ -262,9 +263,8 @@ bool pointwise_bf16(Precision prec, const Conv3dShape& s) {
 }
 // The precision the pointwise forward and backward-data run in under Precision::bf16 (the rule above).
 Precision pointwise_product_precision(const Conv3dShape& s) {
-  const int64_t S = int64_t(s.D) * s.H * s.W, operands = s.N * S * (s.Cin + s.Cout);  // floats of x and y
-  return S < 32 * 32 * 32 && int64_t(s.Cin) * s.Cout >= 128 * 64 && operands <= (8 << 20) ? Precision::bf16
-                                                                                          : Precision::fp32;
+  const int64_t S = int64_t(s.D) * s.H * s.W;
+  return S < 32 * 32 * 32 && int64_t(s.Cin) * s.Cout >= 128 * 64 ? Precision::bf16 : Precision::fp32;
 }
 bool pointwise_wgrad_in_bf16(const Conv3dShape& s) {
   return !(pointwise_product_accepts(s) && int64_t(s.Cin) * s.Cout <= 2048);
