@@ -8,7 +8,7 @@
 #include <immintrin.h>
 
 #include "attention_simd.h"
-#include "bf16.h"
+#include "bf16_avx512.h"
 
 namespace genudc::attention_detail {
 
@@ -49,14 +49,21 @@ struct Bf16Products {
   static const uint32_t* tokens(const AttnPlan& p, const uint32_t* x, int b, int64_t t0) {
     return x + (int64_t(b) * p.Tpad + t0) / 2 * p.Dpad;
   }
-  // (BLK, BLK) fp32 -> (BLK, BLK / 2) pairs along a row
+  // (BLK, BLK) fp32 -> (BLK, BLK / 2) pairs along a row (bf16_from_float's bits, 16 at a time:
+  // bf16_avx512.h; the AVX2 loop took 5 % of a 512-token, 32-channel call, perf, 1 thread)
   static uint32_t* row_pairs(const float* m, uint32_t* dst) {
-    bf16_from_float(m, int64_t(BLK) * BLK, reinterpret_cast<uint16_t*>(dst));
+    uint16_t* d = reinterpret_cast<uint16_t*>(dst);
+    for (int i = 0; i < BLK * BLK; i += VB) {
+      const __m512i r = bf16_round16(_mm512_loadu_si512(m + i));
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(d + i), _mm512_cvtepi32_epi16(r));  // each < 2^16
+    }
     return dst;
   }
   // (BLK, BLK) fp32 -> (BLK / 2, BLK) pairs of rows: dst[r2][j] = (m[2 r2][j], m[2 r2 + 1][j])
   static uint32_t* column_pairs(const float* m, uint32_t* dst) {
-    for (int r2 = 0; r2 < BLK / 2; ++r2) bf16_pairs(m + 2 * r2 * BLK, m + (2 * r2 + 1) * BLK, BLK, dst + r2 * BLK);
+    for (int r2 = 0; r2 < BLK / 2; ++r2)
+      for (int j = 0; j < BLK; j += VB)
+        bf16_pairs16(m + 2 * r2 * BLK + j, m + (2 * r2 + 1) * BLK + j, __mmask16(0xffff), dst + r2 * BLK + j);
     return dst;
   }
 

@@ -5,6 +5,7 @@
 // on the thread count. Same structure as the fp32 driver (gemm_simd.h).
 #include <immintrin.h>
 
+#include "bf16_avx512.h"
 #include "gemm_bf16_plan.h"
 #include "tensor/profiler.h"
 
@@ -44,16 +45,6 @@ void tile(const GemmBf16Plan& p, int64_t i0, int64_t jp) {
   }
 }
 
-// 16 fp32 (bits) -> their bf16 in the low halves of the 32-bit lanes: bf16_from_float's integer form
-// (bf16.cpp's round8, 16 lanes).
-inline __m512i round16(__m512i u) {
-  const __m512i hi = _mm512_srli_epi32(u, 16);
-  const __m512i lsb = _mm512_and_si512(hi, _mm512_set1_epi32(1));
-  const __m512i rounded = _mm512_srli_epi32(_mm512_add_epi32(_mm512_add_epi32(u, _mm512_set1_epi32(0x7fff)), lsb), 16);
-  const __mmask16 nan = _mm512_cmpgt_epi32_mask(_mm512_and_si512(u, _mm512_set1_epi32(0x7fffffff)), _mm512_set1_epi32(0x7f800000));
-  return _mm512_mask_mov_epi32(rounded, nan, _mm512_or_si512(hi, _mm512_set1_epi32(0x40)));
-}
-
 template <int R>
 void tile_rows(const GemmBf16Plan& p, int rows, int64_t i0, int64_t jp) {
   if constexpr (R > 1) {
@@ -76,13 +67,10 @@ void pack_b_avx512bf16(int64_t N, int64_t K, const float* B, int64_t ldb, int64_
       const float* lo = B + 2 * kk * ldb + jp * kNR;
       const bool has_hi = 2 * kk + 1 < K;
       uint32_t* dst = Bp + (jp * K2 + kk) * kNR;
-      for (int h = 0; h < 2; ++h) {  // columns past N: masked off, round16(0) = 0
+      for (int h = 0; h < 2; ++h) {  // columns past N: masked off, rounded 0 = 0
         const int64_t n = N - jp * kNR - h * kVB;
         const __mmask16 m = n >= kVB ? __mmask16(0xffff) : n > 0 ? __mmask16((1u << n) - 1u) : __mmask16(0);
-        const __m512i l = round16(_mm512_maskz_loadu_epi32(m, lo + h * kVB));
-        const __m512i u = has_hi ? _mm512_slli_epi32(round16(_mm512_maskz_loadu_epi32(m, lo + ldb + h * kVB)), 16)
-                                 : _mm512_setzero_si512();
-        _mm512_storeu_si512(dst + h * kVB, _mm512_or_si512(l, u));
+        bf16_pairs16(lo + h * kVB, has_hi ? lo + ldb + h * kVB : nullptr, m, dst + h * kVB);
       }
     }
 }
