@@ -38,12 +38,22 @@ void product_bf16(bool trans_a, const float* A, int64_t lda, int64_t M, int64_t 
                   const float* bias, float beta, float* out) {
   const int64_t K2 = (K + 1) / 2, chunk = chunk_voxels(N, S), chunks = (S + chunk - 1) / chunk;
   Tensor ap = Tensor::empty(Shape{M * K2}), bp = Tensor::empty(Shape{K2 * chunk * omp_get_max_threads()});
+  Tensor at = trans_a ? Tensor::empty(Shape{M * K}) : Tensor();  // A (M, K) copied out of A^T first
   uint32_t* a_pairs = pairs_in(ap);
+  float* a_t = trans_a ? at.data() : nullptr;
   const profiler::Region region("conv3d.pointwise_bf16");
 #pragma omp parallel firstprivate(region)
   {
+    if (trans_a) {  // 16 rows of A at a time: each k reads one cache line of A^T (the item-wise pairing of
+                    // pack_a_row read K lines a row, 1 KiB apart at 256 -> 768 4^3: 0.2-0.4 ms a call)
 #pragma omp for schedule(static)
-    for (int64_t i = 0; i < M; ++i) gemm_detail::pack_a_row(trans_a, K, A, lda, K2, i, a_pairs);
+      for (int64_t i0 = 0; i0 < M; i0 += 16)
+        for (int64_t k = 0; k < K; ++k)
+          for (int64_t i = i0; i < std::min(M, i0 + 16); ++i) a_t[i * K + k] = A[k * lda + i];
+    }
+#pragma omp for schedule(static)
+    for (int64_t i = 0; i < M; ++i)
+      gemm_detail::pack_a_row(false, K, trans_a ? a_t : A, trans_a ? K : lda, K2, i, a_pairs);
     uint32_t* b_pairs = pairs_in(bp) + omp_get_thread_num() * K2 * chunk;  // (chunk panels, K2, NR)
 #pragma omp for schedule(static)
     for (int64_t t = 0; t < N * chunks; ++t) {
