@@ -1,7 +1,8 @@
 // The Winograd F(2x2x2, 3x3x3) backward-weights (tensor/kernels/winograd_wgrad.h) against the double
 // reference over an edge sweep: extents 1, 2, 3, 5, 7, 9 (odd: a last tile half outside), channels
 // not multiples of 16, N 1..3, += into non-zero gw; the dispatched entry point with and without gb;
-// the same bits on 1 and 2 threads. AVX-512 only (the kernel's ISA); elsewhere the cases skip.
+// the same bits on 1 and 2 threads; on a 2x-upsampled x read from the half-size source (up = 2) the
+// same bits as on the upsampled tensor. AVX-512 only (the kernel's ISA); elsewhere the cases skip.
 #include <catch2/catch.hpp>
 
 #include <algorithm>
@@ -13,6 +14,7 @@
 #include "tensor/cpu.h"
 #include "tensor/kernels/conv3d.h"
 #include "tensor/kernels/winograd_wgrad.h"
+#include "tensor/ops/resample_ref.h"
 #include "conv3d_test_util.h"
 #include "test_kernels_util.h"
 
@@ -100,5 +102,26 @@ TEST_CASE("kernels winograd wgrad: same bits on 1 and 2 threads", "[kernels][win
     winograd_wgrad(s, x.data(), gy.data(), gw2.data());
     set_num_threads(saved);
     CHECK(gw1 == gw2);
+  }
+}
+
+TEST_CASE("kernels winograd wgrad: up = 2 reads the half-size x, the same bits as the upsampled x",
+          "[kernels][winograd]") {
+  if (best_isa() != Isa::avx512) return;
+  Rng rng(95);
+  // channel tails, W = 2 and a long row (groups of 16 tiles across rows, and within one), many blocks
+  for (const Conv3dShape& s : {Conv3dShape{2, 17, 20, 6, 4, 10, 3, 1, 1}, Conv3dShape{1, 16, 33, 4, 2, 2, 3, 1, 1},
+                               Conv3dShape{1, 16, 16, 2, 4, 38, 3, 1, 1}, Conv3dShape{3, 24, 40, 12, 10, 18, 3, 1, 1}}) {
+    INFO(wgrad_case_name(s));
+    const size_t nlow = size_t(s.N) * s.Cin * (s.D / 2) * (s.H / 2) * (s.W / 2);
+    const size_t ny = size_t(s.N) * s.Cout * s.D * s.H * s.W;
+    const auto x = random_vec<float>(nlow, rng), gy = random_vec<float>(ny, rng);
+    std::vector<float> up(nlow * 8);
+    upsample2x_fwd_ref<float>(int64_t(s.N) * s.Cin, s.D / 2, s.H / 2, s.W / 2, x.data(), up.data());
+    const auto gw0 = random_vec<float>(size_t(s.Cout) * s.Cin * 27, rng);
+    auto gw_up = gw0, gw = gw0;
+    winograd_wgrad(s, up.data(), gy.data(), gw_up.data());
+    winograd_wgrad(s, x.data(), gy.data(), gw.data(), 2);
+    CHECK(gw == gw_up);
   }
 }

@@ -1,8 +1,11 @@
 // Winograd F(2x2x2, 3x3x3) backward-weights, the bf16 part (winograd_wgrad.h), for CPUs with
 // AVX512-BF16: the driver of winograd_wgrad_simd.h on bf16 pairs along the tiles. The transforms stay
-// fp32 and are rounded (bf16_from_float's round to nearest even) as they are stored, tile 2k in the
-// low and tile 2k + 1 in the high half of item k; one vdpbf16ps = 2 tiles x 16 channel pairs, fp32
-// accumulation. This TU is built with the AVX-512 flags plus -mavx512bf16 and runs only where
+// fp32 and are rounded as they are stored, tile 2k in the low and tile 2k + 1 in the high half of item
+// k; one vdpbf16ps = 2 tiles x 16 channel pairs, fp32 accumulation. The rounding is vcvtneps2bf16's, as
+// in the bf16 Winograd forward (winograd_avx512bf16.cpp): bf16_from_float's (nearest, ties to even, NaN
+// quiet) except that fp32 denormals flush to zero, and vdpbf16ps reads bf16 denormals as zero anyway,
+// so only transforms in [2^-126 - 2^-134, 2^-126) (rounded up to the smallest normal by bf16.h) differ.
+// bf16.h's integer form in its place: 1.04-1.12x the kernel time (session 12, docs/kernels.md). This TU is built with the AVX-512 flags plus -mavx512bf16 and runs only where
 // has_avx512_bf16(); the inline fp32 helpers it shares with the AVX-512 TUs hold no AVX512-BF16
 // instruction (see conv3d_avx512bf16.cpp).
 #include "conv3d_plan.h"
@@ -12,26 +15,13 @@ namespace genudc::conv3d_detail {
 
 namespace {
 
-// v >> 16 per 32-bit lane (maskz: GCC 12's _mm512_srli_epi32 warns of its undefined pass-through).
-inline __m512i shift_right16(__m512i v) { return _mm512_maskz_srli_epi32(__mmask16(0xffff), v, 16); }
-
 struct Bf16Ops {
   using Item = Bf16Pair;
   using V = __m512bh;  // 16 bf16 pairs
   static constexpr int kTiles = 2;
-  // bf16_from_float's integer form (round to nearest even, NaN quiet) of v, in the upper half of each lane.
-  static __m512i round(__m512 v) {
-    const __m512i u = _mm512_castps_si512(v);
-    const __m512i lsb = _mm512_and_si512(shift_right16(u), _mm512_set1_epi32(1));
-    const __m512i r = _mm512_add_epi32(u, _mm512_add_epi32(lsb, _mm512_set1_epi32(0x7fff)));
-    const __mmask16 nan = _mm512_cmpgt_epi32_mask(_mm512_and_si512(u, _mm512_set1_epi32(0x7fffffff)),
-                                                  _mm512_set1_epi32(0x7f800000));
-    return _mm512_mask_or_epi32(r, nan, u, _mm512_set1_epi32(0x400000));
-  }
-  // 16 tiles rounded, in order: 8 pairs (tile 2k low, 2k + 1 high).
+  // 16 tiles rounded by vcvtneps2bf16, in order: 8 pairs (tile 2k low, 2k + 1 high).
   static void put_tiles(Bf16Pair* dst, __m512 v) {
-    const __m256i b = _mm512_maskz_cvtepi32_epi16(__mmask16(0xffff), shift_right16(round(v)));  // maskz: as above
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst), b);
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst), reinterpret_cast<__m256i>(_mm512_cvtneps_pbh(v)));
   }
   // The stage of one position: channel j's 8 pairs at slot(j), channels j and j + 8 in one 64-byte row.
   static constexpr int kStageQ = 16 * 8;
