@@ -8,29 +8,50 @@
 
 #include "bf16.h"
 #include "conv3d_pack.h"
+#include "transpose8.h"
 
 namespace genudc::conv3d_detail {
 
 namespace {
 
 // G^T (3 x 4) of F(2, 3): rows (1, 1/2, 1/2, 0), (0, 1/2, -1/2, 0), (0, 1/2, 1/2, 1), on rows of 16
-// channels: 4 rows at stride s -> 3 at stride s.
-inline void weight_transform_t(const float* m, int s, float* g) {
+// channels: 4 rows at stride ms -> 3 at stride gs.
+inline void weight_transform_t(const float* m, int ms, float* g, int gs) {
   for (int j = 0; j < 16; ++j) {
-    const float h = 0.5f * (m[s + j] + m[2 * s + j]);
-    g[j] = m[j] + h, g[s + j] = 0.5f * (m[s + j] - m[2 * s + j]), g[2 * s + j] = h + m[3 * s + j];
+    const float h = 0.5f * (m[ms + j] + m[2 * ms + j]);
+    g[j] = m[j] + h, g[gs + j] = 0.5f * (m[ms + j] - m[2 * ms + j]), g[2 * gs + j] = h + m[3 * ms + j];
   }
 }
 
-// g[27][16] = (G^T (x) G^T (x) G^T) m for m[64][16] (q = (a * 4 + b) * 4 + c), 16 channels at a time.
-void weight_grad_rows(const float* m, float* g) {
+// g[27][16] = (G^T (x) G^T (x) G^T) m for the 64 rows of 16 channels at m + q * ms (q = (a * 4 + b) * 4 +
+// c), 16 channels at a time.
+void weight_grad_rows(const float* m, int ms, float* g) {
   float u[4][4][3][16], v[4][3][3][16];
   for (int a = 0; a < 4; ++a)
-    for (int b = 0; b < 4; ++b) weight_transform_t(m + (a * 4 + b) * 4 * 16, 16, u[a][b][0]);
+    for (int b = 0; b < 4; ++b) weight_transform_t(m + (a * 4 + b) * 4 * ms, ms, u[a][b][0], 16);
   for (int a = 0; a < 4; ++a)
-    for (int k = 0; k < 3; ++k) weight_transform_t(u[a][0][k], 3 * 16, v[a][0][k]);
+    for (int k = 0; k < 3; ++k) weight_transform_t(u[a][0][k], 3 * 16, v[a][0][k], 3 * 16);
   for (int j = 0; j < 3; ++j)
-    for (int k = 0; k < 3; ++k) weight_transform_t(v[0][j][k], 9 * 16, g + (j * 3 + k) * 16);
+    for (int k = 0; k < 3; ++k) weight_transform_t(v[0][j][k], 9 * 16, g + (j * 3 + k) * 16, 9 * 16);
+}
+
+// gw[c * 27 + k] += g[k * 16 + c] for c < n (<= 16), k < 27: taps 0 .. 23 of 8 channels at a time
+// through 8 x 8 transposes (gw's rows written along them), the rest scalar. One tap at a time, 16 rows
+// apart, the adds had taken a fifth of the sum at 256 -> 256 4^3 N = 16 (1 thread, perf).
+void add_taps(const float* g, int n, float* gw) {
+  const int n8 = n / 8 * 8;
+  for (int k0 = 0; k0 + 8 <= 27; k0 += 8)
+    for (int c0 = 0; c0 < n8; c0 += 8) {
+      __m256 r[8];
+      for (int k = 0; k < 8; ++k) r[k] = _mm256_loadu_ps(g + (k0 + k) * 16 + c0);
+      transpose8x8(r);  // r[j]: taps k0 .. k0 + 7 of channel c0 + j
+      for (int j = 0; j < 8; ++j) {
+        float* row = gw + (c0 + j) * 27 + k0;
+        _mm256_storeu_ps(row, _mm256_add_ps(_mm256_loadu_ps(row), r[j]));
+      }
+    }
+  for (int c = 0; c < n; ++c)
+    for (int k = c < n8 ? 24 : 0; k < 27; ++k) gw[c * 27 + k] += g[k * 16 + c];
 }
 
 // Up to kSharedTiles tiles the threads share each block (chunks = 1): 128 items per position (T = 128
@@ -130,23 +151,26 @@ void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, f
   for (int64_t q = 0; q < kWinoP * scratches; ++q)
     std::fill(p.gt + q * p.gq + s.Cout * p.ldk, p.gt + q * p.gq + OW * p.ldk, 0.0f);
   bf16 ? winograd_wgrad_dw_avx512bf16(p) : winograd_wgrad_dw_avx512(p);
-  // gw[o][c] += G^T (sum over chunks, in chunk order, of dW~[.][o][c])
+  // gw[o][c] += G^T (sum over chunks, in chunk order, of dW~[.][o][c]): per output channel its 64 rows
+  // of dW~ (64 x chunks runs of CW floats) summed into m, then G^T 16 input channels at a time. Read 16
+  // floats of each of the 64 x chunks rows at a time (as many streams), the sum had been latency-bound:
+  // 40 % of the bf16 call at 256 -> 256 4^3 N = 16 (1 thread, perf, session 12).
+  Workspace m_ws(int64_t(kWinoP) * CW * threads);
   const profiler::Region region("conv3d.winograd_wgrad_sum");
 #pragma omp parallel for schedule(static) firstprivate(region)
   for (int o = 0; o < s.Cout; ++o) {
-    float m[kWinoP * 16];  // dW~[q][o][c0 .. c0 + 16)
+    float* m = m_ws.data + int64_t(omp_get_thread_num()) * kWinoP * CW;  // (64, CW): dW~[q][o][.]
+    for (int q = 0; q < kWinoP; ++q) {
+      const float* first = p.dw + q * p.dq + int64_t(o) * CW;
+      float* mq = m + q * CW;
+      std::copy(first, first + CW, mq);
+      for (int ch = 1; ch < p.chunks; ++ch)
+        for (int c = 0; c < CW; ++c) mq[c] += first[ch * p.dchunk + c];
+    }
     for (int c0 = 0; c0 < s.Cin; c0 += 16) {
-      for (int q = 0; q < kWinoP; ++q) {
-        float* mq = m + q * 16;
-        const float* first = p.dw + q * p.dq + int64_t(o) * CW + c0;
-        std::copy(first, first + 16, mq);
-        for (int ch = 1; ch < p.chunks; ++ch)
-          for (int j = 0; j < 16; ++j) mq[j] += first[ch * p.dchunk + j];
-      }
       float g[27 * 16];
-      weight_grad_rows(m, g);
-      for (int c = c0; c < std::min(s.Cin, c0 + 16); ++c)
-        for (int k = 0; k < 27; ++k) gw[(int64_t(o) * s.Cin + c) * 27 + k] += g[k * 16 + c - c0];
+      weight_grad_rows(m + c0, CW, g);
+      add_taps(g, std::min(16, s.Cin - c0), gw + (int64_t(o) * s.Cin + c0) * 27);
     }
   }
 }
