@@ -1,5 +1,6 @@
-// Winograd F(2x2x2, 3x3x3) backward-weights (winograd_wgrad.h): has the AVX-512 kernel fill dW~ from x
-// and gy as they are (NCDHW, winograd_wgrad_simd.h), then applies G^T per axis into gw.
+// Winograd F(2x2x2, 3x3x3) backward-weights (winograd_wgrad.h): packs x into the 16-channel blocked
+// grid, has the AVX-512 kernel fill dW~ from it and gy (winograd_wgrad_simd.h), then applies G^T per
+// axis into gw.
 #include "winograd_wgrad.h"
 
 #include <omp.h>
@@ -82,7 +83,7 @@ int chunk_count(int64_t blocks, int64_t part_floats) {
 // The plan's extents and tiles (2^3 outputs each: ceil(extent / 2) per axis) for s.
 WinoWgradPlan plan_tiles(const Conv3dShape& s) {
   WinoWgradPlan p;
-  p.N = s.N, p.D = s.D, p.H = s.H, p.W = s.W, p.Cin = s.Cin, p.Cout = s.Cout;
+  p.N = s.N, p.D = s.D, p.H = s.H, p.W = s.W, p.Cout = s.Cout;
   p.TD = (s.D + 1) / 2, p.TH = (s.H + 1) / 2, p.TW = (s.W + 1) / 2;
   return p;
 }
@@ -132,7 +133,9 @@ bool winograd_wgrad_preferred(const Conv3dShape& s) {
 namespace {
 void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up, bool bf16) {
   WinoWgradPlan p = plan_tiles(s);
-  p.x = x, p.gy = gy, p.up = up, p.CB = (s.Cin + 15) / 16, p.OB = (s.Cout + 15) / 16;
+  Workspace x_ws(0);
+  const BlockedGrid xg = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, 16, 1, x_ws, up);
+  p.x = xg.data, p.gy = gy, p.CB = xg.NB, p.OB = (s.Cout + 15) / 16;
   const int CW = p.CB * 16, OW = p.OB * 16, threads = omp_get_max_threads();
   const int64_t tiles = p.ntiles();
   p.dq = int64_t(OW) * CW + 16, p.dchunk = kWinoP * p.dq;

@@ -25,9 +25,9 @@ constexpr int kWinoP = 64;  // transform positions (4 x 4 x 4)
 // a block: taken for few blocks). chunks > 1: chunk ch takes blocks [ch * blocks / chunks, (ch + 1) *
 // blocks / chunks) into its own dW~, a thread whole chunks in its own scratch; summed after, in order.
 struct WinoWgradPlan {
-  const float* x = nullptr;   // (N, Cin, D / up, H / up, W / up), NCDHW; up = 2: its nearest 2x upsampling
+  const float* x = nullptr;   // blocked grid (N, CB, D + 2, H + 2, W + 2, 16), zero margin 1 (pack_grid)
   const float* gy = nullptr;  // (N, Cout, D, H, W), NCDHW
-  int N = 0, D = 0, H = 0, W = 0, Cin = 0, Cout = 0, up = 1;
+  int N = 0, D = 0, H = 0, W = 0, Cout = 0;
   int CB = 0, OB = 0;          // channel blocks of 16: Cin, Cout (rounded up, zero tails)
   int TD = 0, TH = 0, TW = 0;  // tiles per axis: ceil(extent / 2)
   int T = 0, chunks = 0;       // tiles per block, chunks of blocks
@@ -56,7 +56,7 @@ bool winograd_wgrad_accepts(const Conv3dShape& s);
 // than the direct backward-weights of the precision, and in bf16 than the fp32 Winograd).
 bool winograd_wgrad_preferred(const Conv3dShape& s);
 // gw (Cout, Cin, 3, 3, 3) += the weight gradient of s from x (N, Cin, D, H, W) and gy (N, Cout, D, H, W);
-// up = 2: x is (N, Cin, D / 2, H / 2, W / 2) (D, H, W even), read as its nearest 2x upsampling. The bias
+// up = 2: x is (N, Cin, D / 2, H / 2, W / 2), read as its nearest 2x upsampling (pack_grid). The bias
 // gradient is the caller's. The blocks and chunks depend on the shape only: the same bits on any
 // thread count.
 // Requires AVX-512 and winograd_wgrad_accepts(s).

@@ -5,7 +5,8 @@
 // in the bf16 Winograd forward (winograd_avx512bf16.cpp): bf16_from_float's (nearest, ties to even, NaN
 // quiet) except that fp32 denormals flush to zero, and vdpbf16ps reads bf16 denormals as zero anyway,
 // so only transforms in [2^-126 - 2^-134, 2^-126) (rounded up to the smallest normal by bf16.h) differ.
-// bf16.h's integer form in its place: 1.04-1.12x the kernel time (session 12, docs/kernels.md). This TU is built with the AVX-512 flags plus -mavx512bf16 and runs only where
+// bf16.h's integer form in its place: see docs/kernels.md "Session 12: Winograd backward-weights
+// without the x repack". This TU is built with the AVX-512 flags plus -mavx512bf16 and runs only where
 // has_avx512_bf16(); the inline fp32 helpers it shares with the AVX-512 TUs hold no AVX512-BF16
 // instruction (see conv3d_avx512bf16.cpp).
 #include "conv3d_plan.h"
@@ -19,34 +20,18 @@ struct Bf16Ops {
   using Item = Bf16Pair;
   using V = __m512bh;  // 16 bf16 pairs
   static constexpr int kTiles = 2;
-  // 16 tiles rounded by vcvtneps2bf16, in order: 8 pairs (tile 2k low, 2k + 1 high).
+  // v rounded, stored as half `half` of the 16 pairs at dst (16-bit masked stores: the other half is
+  // kept; maskz: GCC 12's _mm512_slli_epi32 warns of its undefined pass-through).
+  static void put(Bf16Pair* dst, __m512 v, int half) {
+    const __m512i r = _mm512_cvtepu16_epi32(reinterpret_cast<__m256i>(_mm512_cvtneps_pbh(v)));  // bf16 low
+    if (half == 0)
+      _mm512_mask_storeu_epi16(dst, 0x55555555u, r);
+    else
+      _mm512_mask_storeu_epi16(dst, 0xAAAAAAAAu, _mm512_maskz_slli_epi32(__mmask16(0xffff), r, 16));
+  }
+  // 16 tiles rounded, in order: 8 pairs (tile 2k low, 2k + 1 high).
   static void put_tiles(Bf16Pair* dst, __m512 v) {
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst), reinterpret_cast<__m256i>(_mm512_cvtneps_pbh(v)));
-  }
-  // The stage of one position: channel j's 8 pairs at slot(j), channels j and j + 8 in one 64-byte row.
-  static constexpr int kStageQ = 16 * 8;
-  static int slot(int j) { return (j % 8 * 2 + j / 8) * 8; }
-  // d[k * ld + j] = pair k of channel j for k < 8, j < 16: an 8 x 8 transpose in each 256-bit half of
-  // the stage's rows (unpacks and shuffles within the 128-bit lanes, then a lane permute).
-  static void transpose_rows(const Bf16Pair* s, Bf16Pair* d, int64_t ld) {
-    const __m512i lanes0 = _mm512_set_epi32(27, 26, 25, 24, 11, 10, 9, 8, 19, 18, 17, 16, 3, 2, 1, 0);
-    const __m512i lanes1 = _mm512_add_epi32(lanes0, _mm512_set1_epi32(4));
-    const float* f = reinterpret_cast<const float*>(s);
-    const __mmask16 all = 0xffff;  // maskz forms: GCC 12 warns of the plain ones' undefined pass-through
-    __m512 t[8], u[8];
-    for (int i = 0; i < 8; i += 2) {
-      const __m512 r0 = _mm512_load_ps(f + i * 16), r1 = _mm512_load_ps(f + i * 16 + 16);
-      t[i] = _mm512_maskz_unpacklo_ps(all, r0, r1), t[i + 1] = _mm512_maskz_unpackhi_ps(all, r0, r1);
-    }
-    for (int i = 0; i < 8; i += 4) {  // u[i + k], 128-bit lane l: pair 4 (l % 2) + k of rows i .. i + 3
-      u[i] = _mm512_maskz_shuffle_ps(all, t[i], t[i + 2], 0x44), u[i + 1] = _mm512_maskz_shuffle_ps(all, t[i], t[i + 2], 0xEE);
-      u[i + 2] = _mm512_maskz_shuffle_ps(all, t[i + 1], t[i + 3], 0x44), u[i + 3] = _mm512_maskz_shuffle_ps(all, t[i + 1], t[i + 3], 0xEE);
-    }
-    float* o = reinterpret_cast<float*>(d);
-    for (int k = 0; k < 4; ++k) {  // pair k: lanes 0 of u[k], u[4 + k] (rows 0 .. 7), lanes 2 (rows 8 .. 15)
-      _mm512_store_ps(o + k * ld, _mm512_permutex2var_ps(u[k], lanes0, u[4 + k]));
-      _mm512_store_ps(o + (4 + k) * ld, _mm512_permutex2var_ps(u[k], lanes1, u[4 + k]));
-    }
   }
   static V load(const Bf16Pair* p) { return reinterpret_cast<V>(_mm512_loadu_si512(p)); }
   static V bcast(const Bf16Pair* p) { return reinterpret_cast<V>(_mm512_set1_epi32(int(*p))); }

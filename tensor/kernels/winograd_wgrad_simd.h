@@ -1,17 +1,15 @@
 // Winograd F(2x2x2, 3x3x3) backward-weights, the AVX-512 driver (winograd_wgrad.h) over the item type
 // of its GEMM operands, instantiated in winograd_wgrad_avx512.cpp (fp32) and
 // winograd_wgrad_avx512bf16.cpp (bf16 pairs, built with -mavx512bf16). The tile transforms of x (B^T
-// per axis) and gy (A per axis) run in fp32, 16 tiles of one channel per vector straight from NCDHW,
-// and store through Ops (x through a per-position transpose to 16 channels per item row); then the 64
-// per-position GEMMs dW~[p] += dY~[p]^T X~[p] over each block of tiles.
+// per axis) and gy (A per axis) run in fp32, 16 channels per vector from the blocked grids, and store
+// through Ops; then the 64 per-position GEMMs dW~[p] += dY~[p]^T X~[p] over each block of tiles.
 //
 // Ops (the item type and its operations):
 //   Item, V            an operand item (float, or a uint32_t bf16 pair) and a vector of 16 of them
 //   kTiles             tiles per item along the GEMM's K (1, or 2: a pair (tile 2k, tile 2k + 1))
+//   put(dst, v, half)  stores the 16 fp32 channels v of one tile as half `half` (0 .. kTiles - 1) of
+//                      the 16 items at dst (64-byte aligned)
 //   put_tiles(dst, v)  stores 16 consecutive tiles v of one channel as 16 / kTiles items at dst
-//   kStageQ, slot(j)   a stage of 16 channels' put_tiles for one position: kStageQ items, channel j's
-//                      at slot(j) (64-byte aligned rows)
-//   transpose_rows(s, d, ld)  the stage s as 16 / kTiles rows of 16 channels' items, ld items apart at d
 //   load(p), bcast(p)  16 items from p, item *p in every lane
 //   madd(g, x, acc)    acc += sum over the item's tiles of g * x (16 fp32 lanes)
 #pragma once
@@ -34,6 +32,60 @@ struct WinoWgradSimd {
   static void output_grad_transform(__m512 e0, __m512 e1, __m512* o) {
     o[0] = e0, o[1] = _mm512_add_ps(e0, e1), o[2] = _mm512_sub_ps(e0, e1);
     o[3] = _mm512_sub_ps(_mm512_setzero_ps(), e1);
+  }
+
+  // Where a tile's cells start and how many of them lie inside the grid, per axis.
+  struct TileAt {
+    int64_t x_off;   // the first cell, in floats from one channel block's start
+    int nz, ny, nx;  // x cells inside the padded grid (4, or 3 at the end of an odd extent)
+  };
+
+  static TileAt tile_at(const WinoWgradPlan& p, int64_t t, int* n) {
+    const int tw = int(t % p.TW), th = int(t / p.TW % p.TH), td = int(t / p.TW / p.TH % p.TD);
+    *n = int(t / (int64_t(p.TW) * p.TH * p.TD));
+    const int XY = p.H + 2, XX = p.W + 2;
+    TileAt a;
+    a.x_off = ((int64_t(2 * td) * XY + 2 * th) * XX + 2 * tw) * 16;  // padded cell 2t is input 2t - 1
+    a.nz = std::min(4, p.D + 2 - 2 * td), a.ny = std::min(4, p.H + 2 - 2 * th), a.nx = std::min(4, p.W + 2 - 2 * tw);
+    return a;
+  }
+
+  // The cells 4 tiles further along the row (8 and 9 cells on) of each of the rows z < nz, y < ny from
+  // src: the grids are read once, from memory, the hardware prefetcher missing most of them (the first
+  // load of each tile took half the transforms' time). Past the row end they fetch other cells, harmless.
+  static void prefetch_ahead(const float* src, int64_t sz, int64_t sy, int nz, int ny) {
+    for (int a = 0; a < nz; ++a)
+      for (int b = 0; b < ny; ++b) {
+        const char* r = reinterpret_cast<const char*>(src + a * sz + b * sy + 8 * 16);
+        _mm_prefetch(r, _MM_HINT_T0), _mm_prefetch(r + 64, _MM_HINT_T0);
+      }
+  }
+
+  // X~[q][row] (q = (a * 4 + b) * 4 + c) of one tile and one block of 16 channels: (B^T (x) B^T (x) B^T) of
+  // its 4 x 4 x 4 cells, cells past the grid zero. dst: the tile's items at q = 0 (its half `half`),
+  // q-stride qs. Plane by plane (16 registers: the w and h passes), then the d pass from an L1 copy:
+  // the whole cube in one array (64 vectors) went through the stack on every pass.
+  static void x_tile(const float* src, int64_t sz, int64_t sy, int nz, int ny, int nx, Item* dst, int64_t qs,
+                     int half) {
+    alignas(64) float plane[4][16][16];  // [a][b * 4 + c] after the w and h passes
+    const __m512 zero = _mm512_setzero_ps();
+    prefetch_ahead(src, sz, sy, 4, 4);
+    for (int a = 0; a < 4; ++a) {
+      __m512 v[4][4];
+      for (int b = 0; b < 4; ++b)
+        for (int c = 0; c < 4; ++c)
+          v[b][c] = (a < nz && b < ny && c < nx) ? _mm512_load_ps(src + a * sz + b * sy + c * 16) : zero;
+      for (int b = 0; b < 4; ++b) winograd_detail::input_1d(v[b], 1);   // B^T along w
+      for (int c = 0; c < 4; ++c) winograd_detail::input_1d(&v[0][c], 4);  // along h
+      for (int b = 0; b < 4; ++b)
+        for (int c = 0; c < 4; ++c) _mm512_store_ps(plane[a][b * 4 + c], v[b][c]);
+    }
+    for (int bc = 0; bc < 16; ++bc) {
+      __m512 d[4];
+      for (int a = 0; a < 4; ++a) d[a] = _mm512_load_ps(plane[a][bc]);
+      winograd_detail::input_1d(d, 1);  // along d
+      for (int a = 0; a < 4; ++a) Ops::put(dst + (16 * a + bc) * qs, d[a], half);
+    }
   }
 
   // A run of a block's tiles within one row of tiles, inside one group of 16 (lanes i0 .. i0 + 15): its
@@ -112,147 +164,25 @@ struct WinoWgradSimd {
     }
   }
 
-  // A run of a block's tiles within one row of tiles, inside one group of 16 (lanes j0 .. j0 + run - 1
-  // of the group's tiles i0 ..), for x: rows z0 + a, y0 + b (a, b < 4) of its tiles' 4^3 cells, which
-  // start at cell (2td - 1, 2th - 1, 2tw - 1); cells outside the grid are the zero padding.
-  struct XRun {
-    int n, z0, y0;       // batch item; the first cell rows along d and h (2td - 1, 2th - 1)
-    int a0, a1, b0, b1;  // the rows inside the grid: a0 <= a < a1, b0 <= b < b1
-    int i0;              // the group's first tile
-    int64_t w0;          // the cell lane 0 reads along w: up = 1 of the 32 (2tw - 1 - 2j0), up = 2 of the 16
-                         // source cells (tw - j0), tw the run's first tile
-    // lanes read: up = 1 of the 32, cells (2tw - 1, 2tw) from w0 (lm), (2tw + 1, 2tw + 2) from w0 + 2 (lp);
-    // up = 2 of the 16, source cells tw - 1 (lm), tw + 1 (lp), tw (l1)
-    uint32_t lm, lp, l1;
-  };
-
-  // The x runs of the block's tiles t0 .. t0 + tb - 1, group by group.
-  static int x_runs(const WinoWgradPlan& p, int64_t t0, int tb, XRun* runs) {
-    int count = 0;
-    for (int i = 0; i < tb;) {
-      const int64_t t = t0 + i;
-      const int tw = int(t % p.TW), th = int(t / p.TW % p.TH), td = int(t / p.TW / p.TH % p.TD);
-      const int i0 = i / 16 * 16, j0 = i - i0, run = std::min({i0 + 16 - i, tb - i, p.TW - tw});
-      XRun& r = runs[count++];
-      r.n = int(t / (int64_t(p.TW) * p.TH * p.TD)), r.z0 = 2 * td - 1, r.y0 = 2 * th - 1, r.i0 = i0;
-      r.a0 = td == 0, r.a1 = std::min(4, p.D - r.z0), r.b0 = th == 0, r.b1 = std::min(4, p.H - r.y0);
-      const uint32_t tiles = uint32_t((uint64_t(1) << run) - 1) << j0;
-      if (p.up == 1) {
-        r.w0 = 2 * tw - 1 - 2 * j0;
-        r.lm = uint32_t(((uint64_t(1) << 2 * run) - 1) << 2 * j0) & ~(tw == 0 ? 1u << 2 * j0 : 0u);
-        const int inside = std::min(2 * run, p.W - 2 * tw - 1);  // of the cells 2tw + 1 ..
-        r.lp = uint32_t(((uint64_t(1) << inside) - 1) << 2 * j0), r.l1 = 0;
-      } else {
-        r.w0 = tw - j0, r.l1 = tiles;
-        r.lm = tiles & ~(tw == 0 ? 1u << j0 : 0u);
-        r.lp = tiles & ~(tw + run == p.TW ? 1u << (j0 + run - 1) : 0u);
-      }
-      i += run;
-    }
-    return count;
-  }
-
-  // X~[q][c][0 .. 16) of channel c for the group of 16 tiles of runs[0 .. nr), 16 tiles per vector,
-  // straight from x (N, Cin, D / up, H / up, W / up): per row of cells (z0 + a, y0 + b) the 4 cells of
-  // each tile along w by masked loads (up = 1: 2 x 32 floats split into even and odd cells by a
-  // permute each; up = 2: 3 x 16 source cells, the nearest upsampling), then (B^T (x) B^T (x) B^T) in
-  // the blocked transform's order (w, h, d: the same values), stored by put_tiles at stage + q * kStageQ.
-  // Plane by plane (the w and h passes in registers), then the d pass from an L1 copy.
-  template <int kUp>
-  static void x_channel(const WinoWgradPlan& p, const XRun* runs, int nr, int c, Item* stage) {
-    const __m512i even = _mm512_set_epi32(30, 28, 26, 24, 22, 20, 18, 16, 14, 12, 10, 8, 6, 4, 2, 0);
-    const __m512i odd = _mm512_add_epi32(even, _mm512_set1_epi32(1));
-    const int SD = p.D / kUp, SH = p.H / kUp, SW = p.W / kUp;
-    const int64_t cs = int64_t(SD) * SH * SW;
-    const uintptr_t src = reinterpret_cast<uintptr_t>(p.x + c * cs);  // batch item 0 (rows may lie outside)
-    alignas(64) float plane[4][16][16];  // [a][b * 4 + k] after the w and h passes
-    for (int a = 0; a < 4; ++a) {
-      __m512 r[4][4];  // [b]: up = 1 lanes 0 .. 15, 16 .. 31 from w0 and from w0 + 2; up = 2 cells tw - 1, tw, tw + 1
-      for (int b = 0; b < 4; ++b)
-        for (int k = 0; k < 4; ++k) r[b][k] = _mm512_setzero_ps();
-      for (int i = 0; i < nr; ++i) {
-        const XRun& run = runs[i];
-        const bool in_a = a >= run.a0 && a < run.a1;
-        const int64_t zrow = (int64_t(run.n) * p.Cin * SD + ((run.z0 + a) >> (kUp - 1))) * SH;
-        for (int b = 0; b < 4; ++b) {  // fixed bounds, the rows past the grid masked off: r stays in registers
-          const bool in = in_a && b >= run.b0 && b < run.b1;
-          const uintptr_t at = src + 4 * uint64_t((zrow + ((run.y0 + b) >> (kUp - 1))) * SW + run.w0);
-          const uint32_t lm = in ? run.lm : 0, lp = in ? run.lp : 0;
-          if (kUp == 1) {
-            r[b][0] = _mm512_mask_loadu_ps(r[b][0], __mmask16(lm), reinterpret_cast<const float*>(at));
-            r[b][1] = _mm512_mask_loadu_ps(r[b][1], __mmask16(lm >> 16), reinterpret_cast<const float*>(at + 64));
-            r[b][2] = _mm512_mask_loadu_ps(r[b][2], __mmask16(lp), reinterpret_cast<const float*>(at + 8));
-            r[b][3] = _mm512_mask_loadu_ps(r[b][3], __mmask16(lp >> 16), reinterpret_cast<const float*>(at + 72));
-          } else {
-            r[b][0] = _mm512_mask_loadu_ps(r[b][0], __mmask16(lm), reinterpret_cast<const float*>(at - 4));
-            r[b][1] = _mm512_mask_loadu_ps(r[b][1], __mmask16(in ? run.l1 : 0), reinterpret_cast<const float*>(at));
-            r[b][2] = _mm512_mask_loadu_ps(r[b][2], __mmask16(lp), reinterpret_cast<const float*>(at + 4));
-          }
-          if (!in) continue;
-          // the next channel's cells (as gy's: runs of up to 136 bytes H * W apart, which the hardware
-          // prefetcher misses)
-          const char* next = reinterpret_cast<const char*>(at + 4 * (cs + __builtin_ctz(kUp == 1 ? run.lm : run.l1)));
-          _mm_prefetch(next, _MM_HINT_T0), _mm_prefetch(next + 64, _MM_HINT_T0), _mm_prefetch(next + 128, _MM_HINT_T0);
-        }
-      }
-      __m512 v[4][4];  // [b][k]: cell 2tw - 1 + k of tile lane j, then transformed
-      for (int b = 0; b < 4; ++b) {
-        if (kUp == 1) {
-          v[b][0] = _mm512_permutex2var_ps(r[b][0], even, r[b][1]), v[b][1] = _mm512_permutex2var_ps(r[b][0], odd, r[b][1]);
-          v[b][2] = _mm512_permutex2var_ps(r[b][2], even, r[b][3]), v[b][3] = _mm512_permutex2var_ps(r[b][2], odd, r[b][3]);
-        } else {
-          v[b][0] = r[b][0], v[b][1] = v[b][2] = r[b][1], v[b][3] = r[b][2];
-        }
-        winograd_detail::input_1d(v[b], 1);  // B^T along w
-      }
-      for (int k = 0; k < 4; ++k) winograd_detail::input_1d(&v[0][k], 4);  // along h
-      for (int b = 0; b < 4; ++b)
-        for (int k = 0; k < 4; ++k) _mm512_store_ps(plane[a][b * 4 + k], v[b][k]);
-    }
-    for (int bk = 0; bk < 16; ++bk) {
-      __m512 d[4];
-      for (int a = 0; a < 4; ++a) d[a] = _mm512_load_ps(plane[a][bk]);
-      winograd_detail::input_1d(d, 1);  // along d
-      for (int a = 0; a < 4; ++a) Ops::put_tiles(stage + (16 * a + bk) * Ops::kStageQ, d[a]);
-    }
-  }
-
-  // X~ of the group of 16 tiles of runs[0 .. nr) (from tile i0 of the block) and the 16 channels of
-  // block cb into xt (64, K, CB * 16): the channels' transforms into a stage (per position 16 channels x
-  // 16 tiles), then per position a transpose into the 16 / kTiles items of 16 channels at rows i0 /
-  // kTiles ..; channels past Cin and tiles past the block's last are zero (the buffers may hold NaN
-  // bits, and 0 * NaN is NaN).
-  template <int kUp>
-  static void x_group(const WinoWgradPlan& p, const XRun* runs, int nr, int cb, Item* xt) {
-    alignas(64) Item stage[kWinoP * Ops::kStageQ];
-    for (int j = 0; j < 16; ++j) {
-      if (cb * 16 + j < p.Cin) {
-        x_channel<kUp>(p, runs, nr, cb * 16 + j, stage + Ops::slot(j));
-      } else {
-        for (int q = 0; q < kWinoP; ++q) Ops::put_tiles(stage + q * Ops::kStageQ + Ops::slot(j), _mm512_setzero_ps());
-      }
-    }
+  // X~ of item k (tiles t0 + k * kTiles ..) of a block of tb tiles into xt (64, K, CB * 16), K = ceil(tb /
+  // kTiles); halves past tile tb - 1 are zero (the buffers may hold NaN bits, and 0 * NaN is NaN). One
+  // thread writes all of an item's halves.
+  static void x_item(const WinoWgradPlan& p, int64_t t0, int tb, int64_t k, Item* xt) {
     const int CW = p.CB * 16;
-    Item* dst = xt + int64_t(runs[0].i0 / Ops::kTiles) * CW + cb * 16;
-    for (int q = 0; q < kWinoP; ++q) Ops::transpose_rows(stage + q * Ops::kStageQ, dst + q * p.xq, CW);
-  }
-
-  // The x work of a block: groups of 16 tiles (their runs from xr[gs[g]] on) times channel blocks, unit u
-  // = g * CB + cb.
-  static void x_unit(const WinoWgradPlan& p, const XRun* xr, const int* gs, int u, Item* xt) {
-    const int g = u / p.CB, cb = u % p.CB;
-    if (p.up == 2)
-      x_group<2>(p, xr + gs[g], gs[g + 1] - gs[g], cb, xt);
-    else
-      x_group<1>(p, xr + gs[g], gs[g + 1] - gs[g], cb, xt);
-  }
-  // gs[g] = the first run of group g, gs[groups] = nr; returns the groups.
-  static int x_groups(const XRun* xr, int nr, int* gs) {
-    int groups = 0;
-    for (int i = 0; i < nr; ++i)
-      if (i == 0 || xr[i].i0 != xr[i - 1].i0) gs[groups++] = i;
-    gs[groups] = nr;
-    return groups;
+    const int64_t xsy = int64_t(p.W + 2) * 16, xsz = xsy * (p.H + 2), xblock = xsz * (p.D + 2);
+    for (int half = 0; half < Ops::kTiles; ++half) {
+      const int i = int(k) * Ops::kTiles + half;
+      if (i >= tb) {
+        for (int q = 0; q < kWinoP; ++q)
+          for (int c = 0; c < CW; c += 16) Ops::put(xt + q * p.xq + k * CW + c, _mm512_setzero_ps(), half);
+        continue;
+      }
+      int n = 0;
+      const TileAt a = tile_at(p, t0 + i, &n);
+      for (int cb = 0; cb < p.CB; ++cb)
+        x_tile(p.x + (int64_t(n) * p.CB + cb) * xblock + a.x_off, xsz, xsy, a.nz, a.ny, a.nx, xt + k * CW + cb * 16,
+               p.xq, half);
+    }
   }
 
   // C[r][j * 16 ..] (8 rows of ldc, NV vectors) += sum over k < K of g[r * ldg + k] * x[k * ldx + j * 16 ..]:
@@ -323,11 +253,8 @@ struct WinoWgradSimd {
       for (int64_t b = 0; b < blocks; ++b) {
         int tb = 0, K = 0;
         block(b, &tb, &K);
-        XRun xr[kMaxRuns];
-        int gs[kMaxRuns / 16 + 1];
-        const int xunits = x_groups(xr, x_runs(p, b * p.T, tb, xr), gs) * p.CB;
-#pragma omp for schedule(dynamic, 1) nowait
-        for (int u = 0; u < xunits; ++u) x_unit(p, xr, gs, u, xt);
+#pragma omp for schedule(dynamic, 4) nowait  // 4 items a task: fewer of libgomp's atomics at 32 channels
+        for (int k = 0; k < K; ++k) x_item(p, b * p.T, tb, k, xt);
         GyRun runs[kMaxRuns];
         const int nruns = gy_runs(p, b * p.T, tb, runs);
 #pragma omp for schedule(dynamic, 4)
@@ -347,10 +274,7 @@ struct WinoWgradSimd {
       for (int64_t b = first; b < (ch + 1) * blocks / p.chunks; ++b) {
         int tb = 0, K = 0;
         block(b, &tb, &K);
-        XRun xr[kMaxRuns];
-        int gs[kMaxRuns / 16 + 1];
-        const int xunits = x_groups(xr, x_runs(p, b * p.T, tb, xr), gs) * p.CB;
-        for (int u = 0; u < xunits; ++u) x_unit(p, xr, gs, u, xt);
+        for (int k = 0; k < K; ++k) x_item(p, b * p.T, tb, k, xt);
         GyRun runs[kMaxRuns];
         const int nruns = gy_runs(p, b * p.T, tb, runs);
         for (int o = 0; o < p.Cout; ++o) gy_channel(p, runs, nruns, o, gt);
