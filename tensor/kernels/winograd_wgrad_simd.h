@@ -50,14 +50,16 @@ struct WinoWgradSimd {
     return a;
   }
 
-  // The cells 4 tiles further along the row (8 and 9 cells on) of each of the rows z < nz, y < ny from
-  // src: the grids are read once, from memory, the hardware prefetcher missing most of them (the first
-  // load of each tile took half the transforms' time). Past the row end they fetch other cells, harmless.
-  static void prefetch_ahead(const float* src, int64_t sz, int64_t sy, int nz, int ny) {
-    for (int a = 0; a < nz; ++a)
-      for (int b = 0; b < ny; ++b) {
-        const char* r = reinterpret_cast<const char*>(src + a * sz + b * sy + 8 * 16);
-        _mm_prefetch(r, _MM_HINT_T0), _mm_prefetch(r + 64, _MM_HINT_T0);
+  // The cells of the tile 4 further in the block order (ahead: its cells 2 and 3 along w, the new ones
+  // after the tile before it; all 4 at a row start, cells = 4) in each of its 4 x 4 rows: the grids are
+  // read once, from memory, the hardware prefetcher missing most of them (the first load of each tile
+  // took half the transforms' time). Prefetching 4 tiles further along the row instead fetched nothing
+  // useful near a row's end (all of it at TW = 4).
+  static void prefetch_ahead(const float* ahead, int cells, int64_t sz, int64_t sy) {
+    for (int a = 0; a < 4; ++a)
+      for (int b = 0; b < 4; ++b) {
+        const char* r = reinterpret_cast<const char*>(ahead + a * sz + b * sy);
+        for (int c = 0; c < cells; ++c) _mm_prefetch(r + 64 * c, _MM_HINT_T0);
       }
   }
 
@@ -66,10 +68,10 @@ struct WinoWgradSimd {
   // q-stride qs. Plane by plane (16 registers: the w and h passes), then the d pass from an L1 copy:
   // the whole cube in one array (64 vectors) went through the stack on every pass.
   static void x_tile(const float* src, int64_t sz, int64_t sy, int nz, int ny, int nx, Item* dst, int64_t qs,
-                     int half) {
+                     int half, const float* ahead, int ahead_cells) {
     alignas(64) float plane[4][16][16];  // [a][b * 4 + c] after the w and h passes
     const __m512 zero = _mm512_setzero_ps();
-    prefetch_ahead(src, sz, sy, 4, 4);
+    prefetch_ahead(ahead, ahead_cells, sz, sy);
     for (int a = 0; a < 4; ++a) {
       __m512 v[4][4];
       for (int b = 0; b < 4; ++b)
@@ -177,11 +179,16 @@ struct WinoWgradSimd {
           for (int c = 0; c < CW; c += 16) Ops::put(xt + q * p.xq + k * CW + c, _mm512_setzero_ps(), half);
         continue;
       }
-      int n = 0;
+      int n = 0, n4 = 0;
       const TileAt a = tile_at(p, t0 + i, &n);
-      for (int cb = 0; cb < p.CB; ++cb)
-        x_tile(p.x + (int64_t(n) * p.CB + cb) * xblock + a.x_off, xsz, xsy, a.nz, a.ny, a.nx, xt + k * CW + cb * 16,
-               p.xq, half);
+      const int64_t t4 = std::min(t0 + i + 4, p.ntiles() - 1);  // prefetched: the tile 4 on (the last one past)
+      const TileAt a4 = tile_at(p, t4, &n4);
+      const int cells4 = t4 % p.TW == 0 ? 4 : 2;
+      const int64_t ahead = (int64_t(n4) - n) * p.CB * xblock + a4.x_off + (4 - cells4) * 16;
+      for (int cb = 0; cb < p.CB; ++cb) {
+        const float* src = p.x + (int64_t(n) * p.CB + cb) * xblock;
+        x_tile(src + a.x_off, xsz, xsy, a.nz, a.ny, a.nx, xt + k * CW + cb * 16, p.xq, half, src + ahead, cells4);
+      }
     }
   }
 
