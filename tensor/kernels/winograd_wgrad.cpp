@@ -157,7 +157,8 @@ void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, f
   // gw[o][c] += G^T (sum over chunks, in chunk order, of dW~[.][o][c]): per output channel its 64 rows
   // of dW~ (64 x chunks runs of CW floats) summed into m, then G^T 16 input channels at a time. Read 16
   // floats of each of the 64 x chunks rows at a time (as many streams), the sum had been latency-bound:
-  // 40 % of the bf16 call at 256 -> 256 4^3 N = 16 (1 thread, perf, session 12).
+  // a third of the bf16 kernel at 256 -> 256 4^3 N = 16 (1 thread, perf; docs/kernels.md "Session 12:
+  // Winograd backward-weights without the x repack").
   Workspace m_ws(int64_t(kWinoP) * CW * threads);
   const profiler::Region region("conv3d.winograd_wgrad_sum");
 #pragma omp parallel for schedule(static) firstprivate(region)
