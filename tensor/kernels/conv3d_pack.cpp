@@ -18,8 +18,6 @@ bool simd_accepts(const Conv3dShape& s) {
          (s.pad == 0 || s.pad == 1) && s.OD() > 0 && s.OH() > 0 && s.OW() > 0;
 }
 
-namespace {
-
 // d[x * CBW + c] = s[c * cs + x] for x < W, c < cnt: one row of NCDHW into the blocked layout. Full
 // blocks of 8 channels go through 8x8 in-register transposes (AVX2, also the AVX-512 path's: the
 // copy is memory-bound); the tails are scalar.
@@ -41,6 +39,8 @@ void transpose_row(const float* s, int64_t cs, int W, int cnt, int CBW, float* d
   for (int x = 0; x < W; ++x)
     for (int c = c0; c < cnt; ++c) d[int64_t(x) * CBW + c] = s[c * cs + x];
 }
+
+namespace {
 
 // The rows of a blocked grid g (its geometry set, CBW channels per block) from NCDHW src, with zero
 // margins, channel tails and slack, into data: floats, or bf16 (uint16_t) elements in the same order,

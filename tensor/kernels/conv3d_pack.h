@@ -33,6 +33,9 @@ struct Workspace {  // a caching-allocator buffer (4-byte items) and an aligned 
 // and channel tails, plus kSlackItems zeros at the end. up = 2: src is (N, C, D / 2, H / 2, W / 2) (even
 // D, H, W), packed as its nearest 2x upsampling without writing that (8x larger) tensor.
 BlockedGrid pack_grid(const float* src, int N, int C, int D, int H, int W, int CBW, int M, Workspace& ws, int up = 1);
+// One row of it: d[x * CBW + c] = s[c * cs + x] for x < W, c < cnt (also declared in winograd_wgrad.h,
+// whose AVX-512 TUs take no inline code from here).
+void transpose_row(const float* s, int64_t cs, int W, int cnt, int CBW, float* d);
 // The same grid rounded to bf16 while packing (CBW even): (N, NB, Z, Y, X, CBW / 2) channel pairs.
 BlockedGridT<Bf16Pair> pack_grid_bf16(const float* src, int N, int C, int D, int H, int W, int CBW, int M,
                                       Workspace& ws);

@@ -1,6 +1,5 @@
-// Winograd F(2x2x2, 3x3x3) backward-weights (winograd_wgrad.h): packs x into the 16-channel blocked
-// grid, has the AVX-512 kernel fill dW~ from it and gy (winograd_wgrad_simd.h), then applies G^T per
-// axis into gw.
+// Winograd F(2x2x2, 3x3x3) backward-weights (winograd_wgrad.h): has the AVX-512 kernel fill dW~ from x
+// and gy as they are (NCDHW; winograd_wgrad_simd.h), then applies G^T per axis into gw.
 #include "winograd_wgrad.h"
 
 #include <omp.h>
@@ -83,7 +82,7 @@ int chunk_count(int64_t blocks, int64_t part_floats) {
 // The plan's extents and tiles (2^3 outputs each: ceil(extent / 2) per axis) for s.
 WinoWgradPlan plan_tiles(const Conv3dShape& s) {
   WinoWgradPlan p;
-  p.N = s.N, p.D = s.D, p.H = s.H, p.W = s.W, p.Cout = s.Cout;
+  p.N = s.N, p.D = s.D, p.H = s.H, p.W = s.W, p.Cin = s.Cin, p.Cout = s.Cout;
   p.TD = (s.D + 1) / 2, p.TH = (s.H + 1) / 2, p.TW = (s.W + 1) / 2;
   return p;
 }
@@ -133,9 +132,7 @@ bool winograd_wgrad_preferred(const Conv3dShape& s) {
 namespace {
 void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up, bool bf16) {
   WinoWgradPlan p = plan_tiles(s);
-  Workspace x_ws(0);
-  const BlockedGrid xg = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, 16, 1, x_ws, up);
-  p.x = xg.data, p.gy = gy, p.CB = xg.NB, p.OB = (s.Cout + 15) / 16;
+  p.x = x, p.gy = gy, p.up = up, p.CB = (s.Cin + 15) / 16, p.OB = (s.Cout + 15) / 16;
   const int CW = p.CB * 16, OW = p.OB * 16, threads = omp_get_max_threads();
   const int64_t tiles = p.ntiles();
   p.dq = int64_t(OW) * CW + 16, p.dchunk = kWinoP * p.dq;
@@ -148,8 +145,13 @@ void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, f
   const int scratches = p.chunks == 1 ? 1 : threads;
   p.ldk = bf16 ? p.T / 2 : p.T;  // items per position and channel (T: a multiple of 16 tiles)
   p.xq = p.ldk * CW + 16, p.gq = p.ldk * OW + 16;
+  // the slab: 4 x rows x (W + 2) x 16, rows = 2 (tile rows of a segment - 1) + 4, a segment spanning at most
+  // ceil(T / TW) + 1 tile rows; then one transposed source row (up = 2)
+  const int seg_rows = std::min<int>(p.TH, (p.T + p.TW - 1) / p.TW + 1);
+  p.slab_floats = int64_t(4) * (2 * seg_rows + 2) * (s.W + 2) * 16 + (s.W / 2 + 1) * 16;
   Workspace dw_ws(p.dchunk * p.chunks), xt_ws(kWinoP * p.xq * scratches), gt_ws(kWinoP * p.gq * scratches);
-  p.dw = dw_ws.data, p.xt = xt_ws.data, p.gt = gt_ws.data;
+  Workspace slab_ws(p.slab_floats * threads);
+  p.dw = dw_ws.data, p.xt = xt_ws.data, p.gt = gt_ws.data, p.slab = slab_ws.data;
   // dY~'s rows of the channel tail (Cout .. OW), read by the GEMMs into dW~ rows nobody reads: zero
   for (int64_t q = 0; q < kWinoP * scratches; ++q)
     std::fill(p.gt + q * p.gq + s.Cout * p.ldk, p.gt + q * p.gq + OW * p.ldk, 0.0f);

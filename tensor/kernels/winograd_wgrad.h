@@ -25,9 +25,9 @@ constexpr int kWinoP = 64;  // transform positions (4 x 4 x 4)
 // a block: taken for few blocks). chunks > 1: chunk ch takes blocks [ch * blocks / chunks, (ch + 1) *
 // blocks / chunks) into its own dW~, a thread whole chunks in its own scratch; summed after, in order.
 struct WinoWgradPlan {
-  const float* x = nullptr;   // blocked grid (N, CB, D + 2, H + 2, W + 2, 16), zero margin 1 (pack_grid)
+  const float* x = nullptr;   // (N, Cin, D / up, H / up, W / up), NCDHW; up = 2: read as its nearest 2x upsampling
   const float* gy = nullptr;  // (N, Cout, D, H, W), NCDHW
-  int N = 0, D = 0, H = 0, W = 0, Cout = 0;
+  int N = 0, D = 0, H = 0, W = 0, Cin = 0, Cout = 0, up = 1;
   int CB = 0, OB = 0;          // channel blocks of 16: Cin, Cout (rounded up, zero tails)
   int TD = 0, TH = 0, TW = 0;  // tiles per axis: ceil(extent / 2)
   int T = 0, chunks = 0;       // tiles per block, chunks of blocks
@@ -42,8 +42,15 @@ struct WinoWgradPlan {
   float* xt = nullptr;
   float* gt = nullptr;
   int64_t xq = 0, gq = 0, ldk = 0;
+  // x's cell rows of a segment of a block (one n, td) and 16 channels, channel-blocked, per thread
+  float* slab = nullptr;
+  int64_t slab_floats = 0;
   int64_t ntiles() const { return int64_t(N) * TD * TH * TW; }
 };
+
+// conv3d_pack.h's NCDHW row transpose (d[x * CBW + c] = s[c * cs + x] for x < W, c < cnt), declared
+// here too: the AVX-512 TUs take no inline code from conv3d_pack.h.
+void transpose_row(const float* s, int64_t cs, int W, int cnt, int CBW, float* d);
 
 // Fills p.dw: each dW~ summed over its blocks in order (the same bits on any thread count).
 // fp32 items; bf16 pairs (winograd_wgrad_avx512bf16.cpp, only where has_avx512_bf16()).
@@ -56,7 +63,7 @@ bool winograd_wgrad_accepts(const Conv3dShape& s);
 // than the direct backward-weights of the precision, and in bf16 than the fp32 Winograd).
 bool winograd_wgrad_preferred(const Conv3dShape& s);
 // gw (Cout, Cin, 3, 3, 3) += the weight gradient of s from x (N, Cin, D, H, W) and gy (N, Cout, D, H, W);
-// up = 2: x is (N, Cin, D / 2, H / 2, W / 2), read as its nearest 2x upsampling (pack_grid). The bias
+// up = 2: x is (N, Cin, D / 2, H / 2, W / 2) (D, H, W even), read as its nearest 2x upsampling. The bias
 // gradient is the caller's. The blocks and chunks depend on the shape only: the same bits on any
 // thread count.
 // Requires AVX-512 and winograd_wgrad_accepts(s).

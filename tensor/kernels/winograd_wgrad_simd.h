@@ -1,8 +1,9 @@
 // Winograd F(2x2x2, 3x3x3) backward-weights, the AVX-512 driver (winograd_wgrad.h) over the item type
 // of its GEMM operands, instantiated in winograd_wgrad_avx512.cpp (fp32) and
 // winograd_wgrad_avx512bf16.cpp (bf16 pairs, built with -mavx512bf16). The tile transforms of x (B^T
-// per axis) and gy (A per axis) run in fp32, 16 channels per vector from the blocked grids, and store
-// through Ops; then the 64 per-position GEMMs dW~[p] += dY~[p]^T X~[p] over each block of tiles.
+// per axis: 16 channels per vector, from a per-thread slab of x's rows transposed from NCDHW) and gy (A
+// per axis: 16 tiles of a channel per vector, straight from NCDHW) run in fp32 and store through Ops;
+// then the 64 per-position GEMMs dW~[p] += dY~[p]^T X~[p] over each block of tiles.
 //
 // Ops (the item type and its operations):
 //   Item, V            an operand item (float, or a uint32_t bf16 pair) and a vector of 16 of them
@@ -32,22 +33,6 @@ struct WinoWgradSimd {
   static void output_grad_transform(__m512 e0, __m512 e1, __m512* o) {
     o[0] = e0, o[1] = _mm512_add_ps(e0, e1), o[2] = _mm512_sub_ps(e0, e1);
     o[3] = _mm512_sub_ps(_mm512_setzero_ps(), e1);
-  }
-
-  // Where a tile's cells start and how many of them lie inside the grid, per axis.
-  struct TileAt {
-    int64_t x_off;   // the first cell, in floats from one channel block's start
-    int nz, ny, nx;  // x cells inside the padded grid (4, or 3 at the end of an odd extent)
-  };
-
-  static TileAt tile_at(const WinoWgradPlan& p, int64_t t, int* n) {
-    const int tw = int(t % p.TW), th = int(t / p.TW % p.TH), td = int(t / p.TW / p.TH % p.TD);
-    *n = int(t / (int64_t(p.TW) * p.TH * p.TD));
-    const int XY = p.H + 2, XX = p.W + 2;
-    TileAt a;
-    a.x_off = ((int64_t(2 * td) * XY + 2 * th) * XX + 2 * tw) * 16;  // padded cell 2t is input 2t - 1
-    a.nz = std::min(4, p.D + 2 - 2 * td), a.ny = std::min(4, p.H + 2 - 2 * th), a.nx = std::min(4, p.W + 2 - 2 * tw);
-    return a;
   }
 
   // The cells of the tile 4 further in the block order (ahead: its cells 2 and 3 along w, the new ones
@@ -166,30 +151,75 @@ struct WinoWgradSimd {
     }
   }
 
-  // X~ of item k (tiles t0 + k * kTiles ..) of a block of tb tiles into xt (64, K, CB * 16), K = ceil(tb /
-  // kTiles); halves past tile tb - 1 are zero (the buffers may hold NaN bits, and 0 * NaN is NaN). One
-  // thread writes all of an item's halves.
-  static void x_item(const WinoWgradPlan& p, int64_t t0, int tb, int64_t k, Item* xt) {
-    const int CW = p.CB * 16;
-    const int64_t xsy = int64_t(p.W + 2) * 16, xsz = xsy * (p.H + 2), xblock = xsz * (p.D + 2);
-    for (int half = 0; half < Ops::kTiles; ++half) {
-      const int i = int(k) * Ops::kTiles + half;
-      if (i >= tb) {
-        for (int q = 0; q < kWinoP; ++q)
-          for (int c = 0; c < CW; c += 16) Ops::put(xt + q * p.xq + k * CW + c, _mm512_setzero_ps(), half);
-        continue;
-      }
-      int n = 0, n4 = 0;
-      const TileAt a = tile_at(p, t0 + i, &n);
-      const int64_t t4 = std::min(t0 + i + 4, p.ntiles() - 1);  // prefetched: the tile 4 on (the last one past)
-      const TileAt a4 = tile_at(p, t4, &n4);
-      const int cells4 = t4 % p.TW == 0 ? 4 : 2;
-      const int64_t ahead = (int64_t(n4) - n) * p.CB * xblock + a4.x_off + (4 - cells4) * 16;
-      for (int cb = 0; cb < p.CB; ++cb) {
-        const float* src = p.x + (int64_t(n) * p.CB + cb) * xblock;
-        x_tile(src + a.x_off, xsz, xsy, a.nz, a.ny, a.nx, xt + k * CW + cb * 16, p.xq, half, src + ahead, cells4);
+  // A block's tiles within one (n, td): tiles t0 .. t1 - 1, rows of tiles th0 .. th1 (inclusive).
+  struct XSegment {
+    int64_t t0, t1;
+    int n, td, th0, th1;
+  };
+
+  // The segments of the block's tiles t0 .. t0 + tb - 1, in order; returns their count.
+  static int x_segments(const WinoWgradPlan& p, int64_t t0, int tb, XSegment* segs) {
+    const int64_t plane = int64_t(p.TH) * p.TW;  // tiles per (n, td)
+    int count = 0;
+    for (int64_t t = t0; t < t0 + tb;) {
+      const int64_t end = std::min(t0 + tb, (t / plane + 1) * plane);
+      const int64_t nd = t / plane;  // n * TD + td
+      segs[count++] = {t, end, int(nd / p.TD), int(nd % p.TD), int(t % plane / p.TW), int((end - 1) % plane / p.TW)};
+      t = end;
+    }
+    return count;
+  }
+
+  // X~ of a segment's tiles for the 16 channels of block cb (item rows from the block's first tile tb0),
+  // from x as it is (NCDHW): its cell rows (z = 2td - 1 .. 2td + 2, y = 2th0 - 1 .. 2th1 + 2) transposed
+  // once into a channel-blocked slab (4, rows, W + 2, 16) with zero margins, then x_tile on it. up = 2:
+  // each source row transposed once and its cells written twice (the nearest upsampling). The slab
+  // (per thread) replaces pack_grid's copy of all of x: the rows of a td are transposed for each of the
+  // two td that read them, the grid's round trip through memory is gone.
+  static void x_segment(const WinoWgradPlan& p, const XSegment& sg, int cb, int64_t tb0, int tb, Item* xt,
+                        float* slab) {
+    const int CW = p.CB * 16, rows = 2 * (sg.th1 - sg.th0) + 4, cnt = std::min(16, p.Cin - cb * 16);
+    const int SD = p.D / p.up, SH = p.H / p.up, SW = p.W / p.up;
+    const int64_t sy = int64_t(p.W + 2) * 16, sz = rows * sy, cs = int64_t(SD) * SH * SW;
+    float* tmp = slab + 4 * sz;  // up = 2: one transposed source row
+    const float* xc = p.x + (int64_t(sg.n) * p.Cin + cb * 16) * cs;
+    for (int a = 0; a < 4; ++a) {
+      const int z = 2 * sg.td - 1 + a;
+      for (int yy = 0; yy < rows; ++yy) {
+        const int y = 2 * sg.th0 - 1 + yy;
+        float* row = slab + a * sz + yy * sy;
+        if (z > p.D || y > p.H) continue;  // past the zero margin: read by no tile (x_tile's nz, ny)
+        if (z < 0 || z == p.D || y < 0 || y == p.H || cnt < 16) std::fill(row, row + sy, 0.0f);
+        if (z < 0 || z == p.D || y < 0 || y == p.H) continue;
+        std::fill(row, row + 16, 0.0f), std::fill(row + sy - 16, row + sy, 0.0f);
+        const float* src = xc + (int64_t(z / p.up) * SH + y / p.up) * SW;
+        if (p.up == 1) {
+          transpose_row(src, cs, p.W, cnt, 16, row + 16);
+        } else {
+          transpose_row(src, cs, SW, cnt, 16, tmp);
+          for (int w = 0; w < p.W; ++w) std::copy(tmp + w / 2 * 16, tmp + w / 2 * 16 + 16, row + (w + 1) * 16);
+        }
       }
     }
+    for (int64_t t = sg.t0; t < sg.t1; ++t) {
+      const int i = int(t - tb0), tw = int(t % p.TW), th = int(t / p.TW % p.TH);
+      const float* src = slab + 2 * (th - sg.th0) * sy + 2 * tw * 16;
+      const int nz = std::min(4, p.D + 2 - 2 * sg.td), ny = std::min(4, p.H + 2 - 2 * th), nx = std::min(4, p.W + 2 - 2 * tw);
+      // the tile 4 on, if in the segment: its 2 new cells (4 at a row start)
+      const int64_t t4 = t + 4;
+      const int cells4 = t4 >= sg.t1 ? 0 : t4 % p.TW == 0 ? 4 : 2;
+      const float* ahead = cells4 ? slab + 2 * (t4 / p.TW % p.TH - sg.th0) * sy + (2 * (t4 % p.TW) + 4 - cells4) * 16 : src;
+      x_tile(src, sz, sy, nz, ny, nx, xt + i / Ops::kTiles * CW + cb * 16, p.xq, i % Ops::kTiles, ahead, cells4);
+    }
+    if (sg.t1 == tb0 + tb && tb % Ops::kTiles)  // the last item's halves past the block's last tile: zero
+      for (int q = 0; q < kWinoP; ++q)
+        Ops::put(xt + q * p.xq + tb / Ops::kTiles * CW + cb * 16, _mm512_setzero_ps(), tb % Ops::kTiles);
+  }
+
+  // The x work of a block: its segments times the channel blocks, unit u = s * CB + cb.
+  static void x_unit(const WinoWgradPlan& p, const XSegment* segs, int u, int64_t tb0, int tb, Item* xt) {
+    float* slab = p.slab + omp_get_thread_num() * p.slab_floats;
+    x_segment(p, segs[u / p.CB], u % p.CB, tb0, tb, xt, slab);
   }
 
   // C[r][j * 16 ..] (8 rows of ldc, NV vectors) += sum over k < K of g[r * ldg + k] * x[k * ldx + j * 16 ..]:
@@ -260,8 +290,10 @@ struct WinoWgradSimd {
       for (int64_t b = 0; b < blocks; ++b) {
         int tb = 0, K = 0;
         block(b, &tb, &K);
-#pragma omp for schedule(dynamic, 4) nowait  // 4 items a task: fewer of libgomp's atomics at 32 channels
-        for (int k = 0; k < K; ++k) x_item(p, b * p.T, tb, k, xt);
+        XSegment segs[kMaxRuns + 1];
+        const int xunits = x_segments(p, b * p.T, tb, segs) * p.CB;
+#pragma omp for schedule(dynamic, 1) nowait
+        for (int u = 0; u < xunits; ++u) x_unit(p, segs, u, b * p.T, tb, xt);
         GyRun runs[kMaxRuns];
         const int nruns = gy_runs(p, b * p.T, tb, runs);
 #pragma omp for schedule(dynamic, 4)
@@ -281,7 +313,9 @@ struct WinoWgradSimd {
       for (int64_t b = first; b < (ch + 1) * blocks / p.chunks; ++b) {
         int tb = 0, K = 0;
         block(b, &tb, &K);
-        for (int k = 0; k < K; ++k) x_item(p, b * p.T, tb, k, xt);
+        XSegment segs[kMaxRuns + 1];
+        const int xunits = x_segments(p, b * p.T, tb, segs) * p.CB;
+        for (int u = 0; u < xunits; ++u) x_unit(p, segs, u, b * p.T, tb, xt);
         GyRun runs[kMaxRuns];
         const int nruns = gy_runs(p, b * p.T, tb, runs);
         for (int o = 0; o < p.Cout; ++o) gy_channel(p, runs, nruns, o, gt);
