@@ -21,9 +21,10 @@ struct Bf16Ops {
   using V = __m512bh;  // 16 bf16 pairs
   static constexpr int kTiles = 2;
   // v rounded, stored as half `half` of the 16 pairs at dst (16-bit masked stores: the other half is
-  // kept; maskz: GCC 12's _mm512_slli_epi32 warns of its undefined pass-through).
+  // kept; maskz: GCC 12's plain forms warn of their undefined pass-through).
   static void put(Bf16Pair* dst, __m512 v, int half) {
-    const __m512i r = _mm512_cvtepu16_epi32(reinterpret_cast<__m256i>(_mm512_cvtneps_pbh(v)));  // bf16 low
+    const __m256i b = reinterpret_cast<__m256i>(_mm512_cvtneps_pbh(v));
+    const __m512i r = _mm512_maskz_cvtepu16_epi32(__mmask16(0xffff), b);  // bf16 in the low halves
     if (half == 0)
       _mm512_mask_storeu_epi16(dst, 0x55555555u, r);
     else

@@ -35,28 +35,14 @@ struct WinoWgradSimd {
     o[3] = _mm512_sub_ps(_mm512_setzero_ps(), e1);
   }
 
-  // The cells of the tile 4 further in the block order (ahead: its cells 2 and 3 along w, the new ones
-  // after the tile before it; all 4 at a row start, cells = 4) in each of its 4 x 4 rows: the grids are
-  // read once, from memory, the hardware prefetcher missing most of them (the first load of each tile
-  // took half the transforms' time). Prefetching 4 tiles further along the row instead fetched nothing
-  // useful near a row's end (all of it at TW = 4).
-  static void prefetch_ahead(const float* ahead, int cells, int64_t sz, int64_t sy) {
-    for (int a = 0; a < 4; ++a)
-      for (int b = 0; b < 4; ++b) {
-        const char* r = reinterpret_cast<const char*>(ahead + a * sz + b * sy);
-        for (int c = 0; c < cells; ++c) _mm_prefetch(r + 64 * c, _MM_HINT_T0);
-      }
-  }
-
   // X~[q][row] (q = (a * 4 + b) * 4 + c) of one tile and one block of 16 channels: (B^T (x) B^T (x) B^T) of
   // its 4 x 4 x 4 cells, cells past the grid zero. dst: the tile's items at q = 0 (its half `half`),
   // q-stride qs. Plane by plane (16 registers: the w and h passes), then the d pass from an L1 copy:
   // the whole cube in one array (64 vectors) went through the stack on every pass.
   static void x_tile(const float* src, int64_t sz, int64_t sy, int nz, int ny, int nx, Item* dst, int64_t qs,
-                     int half, const float* ahead, int ahead_cells) {
+                     int half) {
     alignas(64) float plane[4][16][16];  // [a][b * 4 + c] after the w and h passes
     const __m512 zero = _mm512_setzero_ps();
-    prefetch_ahead(ahead, ahead_cells, sz, sy);
     for (int a = 0; a < 4; ++a) {
       __m512 v[4][4];
       for (int b = 0; b < 4; ++b)
@@ -175,7 +161,9 @@ struct WinoWgradSimd {
   // once into a channel-blocked slab (4, rows, W + 2, 16) with zero margins, then x_tile on it. up = 2:
   // each source row transposed once and its cells written twice (the nearest upsampling). The slab
   // (per thread) replaces pack_grid's copy of all of x: the rows of a td are transposed for each of the
-  // two td that read them, the grid's round trip through memory is gone.
+  // two td that read them, but the grid's round trip through memory is gone, and x_tile reads a slab
+  // just written (cache-resident: prefetching the tile 4 on, as the grid had needed, measured 0-10 %
+  // slower).
   static void x_segment(const WinoWgradPlan& p, const XSegment& sg, int cb, int64_t tb0, int tb, Item* xt,
                         float* slab) {
     const int CW = p.CB * 16, rows = 2 * (sg.th1 - sg.th0) + 4, cnt = std::min(16, p.Cin - cb * 16);
@@ -205,11 +193,7 @@ struct WinoWgradSimd {
       const int i = int(t - tb0), tw = int(t % p.TW), th = int(t / p.TW % p.TH);
       const float* src = slab + 2 * (th - sg.th0) * sy + 2 * tw * 16;
       const int nz = std::min(4, p.D + 2 - 2 * sg.td), ny = std::min(4, p.H + 2 - 2 * th), nx = std::min(4, p.W + 2 - 2 * tw);
-      // the tile 4 on, if in the segment: its 2 new cells (4 at a row start)
-      const int64_t t4 = t + 4;
-      const int cells4 = t4 >= sg.t1 ? 0 : t4 % p.TW == 0 ? 4 : 2;
-      const float* ahead = cells4 ? slab + 2 * (t4 / p.TW % p.TH - sg.th0) * sy + (2 * (t4 % p.TW) + 4 - cells4) * 16 : src;
-      x_tile(src, sz, sy, nz, ny, nx, xt + i / Ops::kTiles * CW + cb * 16, p.xq, i % Ops::kTiles, ahead, cells4);
+      x_tile(src, sz, sy, nz, ny, nx, xt + i / Ops::kTiles * CW + cb * 16, p.xq, i % Ops::kTiles);
     }
     if (sg.t1 == tb0 + tb && tb % Ops::kTiles)  // the last item's halves past the block's last tile: zero
       for (int q = 0; q < kWinoP; ++q)
