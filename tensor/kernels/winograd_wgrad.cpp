@@ -1,6 +1,5 @@
-// Winograd F(2x2x2, 3x3x3) backward-weights (winograd_wgrad.h): packs x into the 16-channel blocked
-// grid, has the AVX-512 kernel fill dW~ from it and gy (winograd_wgrad_simd.h), then applies G^T per
-// axis into gw.
+// Winograd F(2x2x2, 3x3x3) backward-weights (winograd_wgrad.h): has the AVX-512 kernel fill dW~ from x
+// and gy as they are (NCDHW; winograd_wgrad_simd.h), then applies G^T per axis into gw.
 #include "winograd_wgrad.h"
 
 #include <omp.h>
@@ -9,29 +8,50 @@
 
 #include "bf16.h"
 #include "conv3d_pack.h"
+#include "transpose8.h"
 
 namespace genudc::conv3d_detail {
 
 namespace {
 
 // G^T (3 x 4) of F(2, 3): rows (1, 1/2, 1/2, 0), (0, 1/2, -1/2, 0), (0, 1/2, 1/2, 1), on rows of 16
-// channels: 4 rows at stride s -> 3 at stride s.
-inline void weight_transform_t(const float* m, int s, float* g) {
+// channels: 4 rows at stride ms -> 3 at stride gs.
+inline void weight_transform_t(const float* m, int ms, float* g, int gs) {
   for (int j = 0; j < 16; ++j) {
-    const float h = 0.5f * (m[s + j] + m[2 * s + j]);
-    g[j] = m[j] + h, g[s + j] = 0.5f * (m[s + j] - m[2 * s + j]), g[2 * s + j] = h + m[3 * s + j];
+    const float h = 0.5f * (m[ms + j] + m[2 * ms + j]);
+    g[j] = m[j] + h, g[gs + j] = 0.5f * (m[ms + j] - m[2 * ms + j]), g[2 * gs + j] = h + m[3 * ms + j];
   }
 }
 
-// g[27][16] = (G^T (x) G^T (x) G^T) m for m[64][16] (q = (a * 4 + b) * 4 + c), 16 channels at a time.
-void weight_grad_rows(const float* m, float* g) {
+// g[27][16] = (G^T (x) G^T (x) G^T) m for the 64 rows of 16 channels at m + q * ms (q = (a * 4 + b) * 4 +
+// c), 16 channels at a time.
+void weight_grad_rows(const float* m, int ms, float* g) {
   float u[4][4][3][16], v[4][3][3][16];
   for (int a = 0; a < 4; ++a)
-    for (int b = 0; b < 4; ++b) weight_transform_t(m + (a * 4 + b) * 4 * 16, 16, u[a][b][0]);
+    for (int b = 0; b < 4; ++b) weight_transform_t(m + (a * 4 + b) * 4 * ms, ms, u[a][b][0], 16);
   for (int a = 0; a < 4; ++a)
-    for (int k = 0; k < 3; ++k) weight_transform_t(u[a][0][k], 3 * 16, v[a][0][k]);
+    for (int k = 0; k < 3; ++k) weight_transform_t(u[a][0][k], 3 * 16, v[a][0][k], 3 * 16);
   for (int j = 0; j < 3; ++j)
-    for (int k = 0; k < 3; ++k) weight_transform_t(v[0][j][k], 9 * 16, g + (j * 3 + k) * 16);
+    for (int k = 0; k < 3; ++k) weight_transform_t(v[0][j][k], 9 * 16, g + (j * 3 + k) * 16, 9 * 16);
+}
+
+// gw[c * 27 + k] += g[k * 16 + c] for c < n (<= 16), k < 27: taps 0 .. 23 of 8 channels at a time
+// through 8 x 8 transposes (gw's rows written along them), the rest scalar. One tap at a time, 16 rows
+// apart, the adds had taken a fifth of the sum at 256 -> 256 4^3 N = 16 (1 thread, perf).
+void add_taps(const float* g, int n, float* gw) {
+  const int n8 = n / 8 * 8;
+  for (int k0 = 0; k0 + 8 <= 27; k0 += 8)
+    for (int c0 = 0; c0 < n8; c0 += 8) {
+      __m256 r[8];
+      for (int k = 0; k < 8; ++k) r[k] = _mm256_loadu_ps(g + (k0 + k) * 16 + c0);
+      transpose8x8(r);  // r[j]: taps k0 .. k0 + 7 of channel c0 + j
+      for (int j = 0; j < 8; ++j) {
+        float* row = gw + (c0 + j) * 27 + k0;
+        _mm256_storeu_ps(row, _mm256_add_ps(_mm256_loadu_ps(row), r[j]));
+      }
+    }
+  for (int c = 0; c < n; ++c)
+    for (int k = c < n8 ? 24 : 0; k < 27; ++k) gw[c * 27 + k] += g[k * 16 + c];
 }
 
 // Up to kSharedTiles tiles the threads share each block (chunks = 1): 128 items per position (T = 128
@@ -62,7 +82,7 @@ int chunk_count(int64_t blocks, int64_t part_floats) {
 // The plan's extents and tiles (2^3 outputs each: ceil(extent / 2) per axis) for s.
 WinoWgradPlan plan_tiles(const Conv3dShape& s) {
   WinoWgradPlan p;
-  p.N = s.N, p.D = s.D, p.H = s.H, p.W = s.W, p.Cout = s.Cout;
+  p.N = s.N, p.D = s.D, p.H = s.H, p.W = s.W, p.Cin = s.Cin, p.Cout = s.Cout;
   p.TD = (s.D + 1) / 2, p.TH = (s.H + 1) / 2, p.TW = (s.W + 1) / 2;
   return p;
 }
@@ -112,9 +132,7 @@ bool winograd_wgrad_preferred(const Conv3dShape& s) {
 namespace {
 void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up, bool bf16) {
   WinoWgradPlan p = plan_tiles(s);
-  Workspace x_ws(0);
-  const BlockedGrid xg = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, 16, 1, x_ws, up);
-  p.x = xg.data, p.gy = gy, p.CB = xg.NB, p.OB = (s.Cout + 15) / 16;
+  p.x = x, p.gy = gy, p.up = up, p.CB = (s.Cin + 15) / 16, p.OB = (s.Cout + 15) / 16;
   const int CW = p.CB * 16, OW = p.OB * 16, threads = omp_get_max_threads();
   const int64_t tiles = p.ntiles();
   p.dq = int64_t(OW) * CW + 16, p.dchunk = kWinoP * p.dq;
@@ -127,29 +145,38 @@ void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, f
   const int scratches = p.chunks == 1 ? 1 : threads;
   p.ldk = bf16 ? p.T / 2 : p.T;  // items per position and channel (T: a multiple of 16 tiles)
   p.xq = p.ldk * CW + 16, p.gq = p.ldk * OW + 16;
+  // the slab: 4 x rows x (W + 2) x 16, rows = 2 (tile rows of a segment - 1) + 4, a segment spanning at most
+  // ceil(T / TW) + 1 tile rows; then one transposed source row (up = 2)
+  const int seg_rows = std::min<int>(p.TH, (p.T + p.TW - 1) / p.TW + 1);
+  p.slab_floats = int64_t(4) * (2 * seg_rows + 2) * (s.W + 2) * 16 + (s.W / 2 + 1) * 16;
   Workspace dw_ws(p.dchunk * p.chunks), xt_ws(kWinoP * p.xq * scratches), gt_ws(kWinoP * p.gq * scratches);
-  p.dw = dw_ws.data, p.xt = xt_ws.data, p.gt = gt_ws.data;
+  Workspace slab_ws(p.slab_floats * threads);
+  p.dw = dw_ws.data, p.xt = xt_ws.data, p.gt = gt_ws.data, p.slab = slab_ws.data;
   // dY~'s rows of the channel tail (Cout .. OW), read by the GEMMs into dW~ rows nobody reads: zero
   for (int64_t q = 0; q < kWinoP * scratches; ++q)
     std::fill(p.gt + q * p.gq + s.Cout * p.ldk, p.gt + q * p.gq + OW * p.ldk, 0.0f);
   bf16 ? winograd_wgrad_dw_avx512bf16(p) : winograd_wgrad_dw_avx512(p);
-  // gw[o][c] += G^T (sum over chunks, in chunk order, of dW~[.][o][c])
+  // gw[o][c] += G^T (sum over chunks, in chunk order, of dW~[.][o][c]): per output channel its 64 rows
+  // of dW~ (64 x chunks runs of CW floats) summed into m, then G^T 16 input channels at a time. Read 16
+  // floats of each of the 64 x chunks rows at a time (as many streams), the sum had been latency-bound:
+  // a third of the bf16 kernel at 256 -> 256 4^3 N = 16 (1 thread, perf; docs/kernels.md "Session 12:
+  // Winograd backward-weights without the x repack").
+  Workspace m_ws(int64_t(kWinoP) * CW * threads);
   const profiler::Region region("conv3d.winograd_wgrad_sum");
 #pragma omp parallel for schedule(static) firstprivate(region)
   for (int o = 0; o < s.Cout; ++o) {
-    float m[kWinoP * 16];  // dW~[q][o][c0 .. c0 + 16)
+    float* m = m_ws.data + int64_t(omp_get_thread_num()) * kWinoP * CW;  // (64, CW): dW~[q][o][.]
+    for (int q = 0; q < kWinoP; ++q) {
+      const float* first = p.dw + q * p.dq + int64_t(o) * CW;
+      float* mq = m + q * CW;
+      std::copy(first, first + CW, mq);
+      for (int ch = 1; ch < p.chunks; ++ch)
+        for (int c = 0; c < CW; ++c) mq[c] += first[ch * p.dchunk + c];
+    }
     for (int c0 = 0; c0 < s.Cin; c0 += 16) {
-      for (int q = 0; q < kWinoP; ++q) {
-        float* mq = m + q * 16;
-        const float* first = p.dw + q * p.dq + int64_t(o) * CW + c0;
-        std::copy(first, first + 16, mq);
-        for (int ch = 1; ch < p.chunks; ++ch)
-          for (int j = 0; j < 16; ++j) mq[j] += first[ch * p.dchunk + j];
-      }
       float g[27 * 16];
-      weight_grad_rows(m, g);
-      for (int c = c0; c < std::min(s.Cin, c0 + 16); ++c)
-        for (int k = 0; k < 27; ++k) gw[(int64_t(o) * s.Cin + c) * 27 + k] += g[k * 16 + c - c0];
+      weight_grad_rows(m + c0, CW, g);
+      add_taps(g, std::min(16, s.Cin - c0), gw + (int64_t(o) * s.Cin + c0) * 27);
     }
   }
 }
