@@ -12,6 +12,7 @@ add_library(genudc_fuzz_loaders STATIC
   ${src}/tensor/tensor.cpp ${src}/tensor/storage.cpp ${src}/tensor/autograd.cpp ${src}/tensor/rng.cpp
   ${src}/tensor/safetensors.cpp ${src}/tensor/profiler.cpp ${src}/tensor/cpu.cpp          # containers, op timing hooks
   ${src}/tensor/strided_copy.cpp ${src}/tensor/precision.cpp ${src}/tensor/kernels/bf16.cpp  # Tensor::copy_, precision
+  ${src}/tensor/kernels/normal.cpp                                                        # Tensor::normal
   ${src}/nn/module.cpp ${src}/nn/adamw.cpp ${src}/nn/adamw_kernel.cpp ${src}/nn/checkpoint.cpp      # checkpoints
   ${src}/nn/config.cpp
   ${src}/train/run_config.cpp ${src}/train/augment.cpp                                    # run configs
