@@ -30,15 +30,6 @@ struct Bf16Ops {
     else
       _mm512_mask_storeu_epi16(dst, 0xAAAAAAAAu, _mm512_maskz_slli_epi32(__mmask16(0xffff), r, 16));
   }
-  // v0, v1 (the 16 fp32 channels of tiles 2k, 2k + 1) rounded, stored as the 16 pairs at dst (64-byte
-  // aligned): vcvtne2ps2bf16 (v0 in bf16 lanes 0 .. 15, v1 in 16 .. 31; its rounding is vcvtneps2bf16's),
-  // then interleaved.
-  static void put_pair(Bf16Pair* dst, __m512 v0, __m512 v1) {
-    const __m512i idx = _mm512_set_epi16(31, 15, 30, 14, 29, 13, 28, 12, 27, 11, 26, 10, 25, 9, 24, 8, 23, 7, 22, 6, 21, 5,
-                                         20, 4, 19, 3, 18, 2, 17, 1, 16, 0);
-    const __m512i r = reinterpret_cast<__m512i>(_mm512_cvtne2ps_pbh(v1, v0));
-    _mm512_store_si512(dst, _mm512_permutexvar_epi16(idx, r));
-  }
   // 16 tiles rounded, in order: 8 pairs (tile 2k low, 2k + 1 high).
   static void put_tiles(Bf16Pair* dst, __m512 v) {
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst), reinterpret_cast<__m256i>(_mm512_cvtneps_pbh(v)));

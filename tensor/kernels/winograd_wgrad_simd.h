@@ -10,8 +10,6 @@
 //   kTiles             tiles per item along the GEMM's K (1, or 2: a pair (tile 2k, tile 2k + 1))
 //   put(dst, v, half)  stores the 16 fp32 channels v of one tile as half `half` (0 .. kTiles - 1) of
 //                      the 16 items at dst (64-byte aligned)
-//   put_pair(dst, v0, v1)  kTiles = 2 only: stores tiles 2k (v0) and 2k + 1 (v1) of 16 channels as the 16
-//                      items at dst (64-byte aligned)
 //   put_tiles(dst, v)  stores 16 consecutive tiles v of one channel as 16 / kTiles items at dst
 //   load(p), bcast(p)  16 items from p, item *p in every lane
 //   madd(g, x, acc)    acc += sum over the item's tiles of g * x (16 fp32 lanes)
@@ -37,47 +35,30 @@ struct WinoWgradSimd {
     o[3] = _mm512_sub_ps(_mm512_setzero_ps(), e1);
   }
 
-  // One tile of x_tiles: its cell (0, 0, 0) at planes[a] + at, ny x nx of its cells inside the grid.
-  struct XTileAt {
-    int64_t at;
-    int ny, nx;
-  };
-
-  // X~[q][row] (q = (a * 4 + b) * 4 + c) of kN tiles (1, or 2: an item's pair) and one block of 16
-  // channels: (B^T (x) B^T (x) B^T) of each tile's 4 x 4 x 4 cells (cell (a, b, c) at planes[a] + at +
-  // b * sy + c * 16), cells past the grid zero. dst: the tiles' items at q = 0 (kN = 1: its half `half`),
-  // q-stride qs. Plane by plane (16 registers: the w and h passes), then the d pass from an L1 copy:
-  // the whole cube in one array (64 vectors) went through the stack on every pass. kN = 2 (bf16): the
-  // pair rounded and stored at once, one full store a position instead of two 16-bit masked ones.
-  template <int kN>
-  static void x_tiles(const float* const planes[4], int64_t sy, int nz, const XTileAt* tiles, Item* dst,
-                      int64_t qs, int half) {
-    alignas(64) float plane[kN][4][16][16];  // [tile][a][b * 4 + c] after the w and h passes
+  // X~[q][row] (q = (a * 4 + b) * 4 + c) of one tile and one block of 16 channels: (B^T (x) B^T (x) B^T) of
+  // its 4 x 4 x 4 cells (cell (a, b, c) at src[a] + b * sy + c * 16), cells past the grid zero. dst: the
+  // tile's items at q = 0 (its half `half`), q-stride qs. Plane by plane (16 registers: the w and h
+  // passes), then the d pass from an L1 copy: the whole cube in one array (64 vectors) went through the
+  // stack on every pass.
+  static void x_tile(const float* const src[4], int64_t sy, int nz, int ny, int nx, Item* dst, int64_t qs,
+                     int half) {
+    alignas(64) float plane[4][16][16];  // [a][b * 4 + c] after the w and h passes
     const __m512 zero = _mm512_setzero_ps();
-    for (int j = 0; j < kN; ++j)
-      for (int a = 0; a < 4; ++a) {
-        __m512 v[4][4];
-        const float* src = planes[a] + tiles[j].at;
-        for (int b = 0; b < 4; ++b)
-          for (int c = 0; c < 4; ++c)
-            v[b][c] = (a < nz && b < tiles[j].ny && c < tiles[j].nx) ? _mm512_load_ps(src + b * sy + c * 16) : zero;
-        for (int b = 0; b < 4; ++b) winograd_detail::input_1d(v[b], 1);   // B^T along w
-        for (int c = 0; c < 4; ++c) winograd_detail::input_1d(&v[0][c], 4);  // along h
-        for (int b = 0; b < 4; ++b)
-          for (int c = 0; c < 4; ++c) _mm512_store_ps(plane[j][a][b * 4 + c], v[b][c]);
-      }
+    for (int a = 0; a < 4; ++a) {
+      __m512 v[4][4];
+      for (int b = 0; b < 4; ++b)
+        for (int c = 0; c < 4; ++c)
+          v[b][c] = (a < nz && b < ny && c < nx) ? _mm512_load_ps(src[a] + b * sy + c * 16) : zero;
+      for (int b = 0; b < 4; ++b) winograd_detail::input_1d(v[b], 1);   // B^T along w
+      for (int c = 0; c < 4; ++c) winograd_detail::input_1d(&v[0][c], 4);  // along h
+      for (int b = 0; b < 4; ++b)
+        for (int c = 0; c < 4; ++c) _mm512_store_ps(plane[a][b * 4 + c], v[b][c]);
+    }
     for (int bc = 0; bc < 16; ++bc) {
-      __m512 d[kN][4];
-      for (int j = 0; j < kN; ++j) {
-        for (int a = 0; a < 4; ++a) d[j][a] = _mm512_load_ps(plane[j][a][bc]);
-        winograd_detail::input_1d(d[j], 1);  // along d
-      }
-      for (int a = 0; a < 4; ++a) {
-        if constexpr (kN == 2)
-          Ops::put_pair(dst + (16 * a + bc) * qs, d[0][a], d[1][a]);
-        else
-          Ops::put(dst + (16 * a + bc) * qs, d[0][a], half);
-      }
+      __m512 d[4];
+      for (int a = 0; a < 4; ++a) d[a] = _mm512_load_ps(plane[a][bc]);
+      winograd_detail::input_1d(d, 1);  // along d
+      for (int a = 0; a < 4; ++a) Ops::put(dst + (16 * a + bc) * qs, d[a], half);
     }
   }
 
@@ -194,7 +175,7 @@ struct WinoWgradSimd {
   // Cell plane z (rows y = 2th0 - 1 .. 2th0 + rows - 2) of the 16 channels of block cb from x as it is
   // (NCDHW), transposed into dst (rows, W + 2, 16) with zero margins; up = 2: each source row transposed
   // once (into tmp) and its cells written twice (the nearest upsampling). Rows past the zero margin
-  // are read by no tile (x_tiles' nz, ny) and left as they are.
+  // are read by no tile (x_tile's nz, ny) and left as they are.
   static void x_plane(const WinoWgradPlan& p, int n, int z, int th0, int rows, int cb, float* dst, float* tmp) {
     const int cnt = std::min(16, p.Cin - cb * 16), SH = p.H / p.up, SW = p.W / p.up;
     const int64_t sy = int64_t(p.W + 2) * 16, cs = int64_t(p.D / p.up) * SH * SW;
@@ -219,10 +200,10 @@ struct WinoWgradSimd {
   // X~ of a chain's tiles (segments segs[0 .. count - 1]) for the 16 channels of block cb (item rows from
   // the block's first tile tb0), from x as it is (NCDHW): a segment's cell rows (z = 2td - 1 .. 2td + 2,
   // y = 2th0 - 1 .. 2th1 + 2) in a per-thread channel-blocked slab, a ring of 4 planes (rows, W + 2, 16),
-  // plane z in slot (z + 1) % 4, then x_tiles on it. Along a chain the 2 planes a segment shares with its
+  // plane z in slot (z + 1) % 4, then x_tile on it. Along a chain the 2 planes a segment shares with its
   // predecessor stay in the ring: each plane transposed once, not once for each of the two td that
   // read it (session 12 round 2). The slab replaces pack_grid's copy of all of x: the grid's round trip
-  // through memory is gone, and x_tiles reads a slab just written (cache-resident: prefetching the tile 4
+  // through memory is gone, and x_tile reads a slab just written (cache-resident: prefetching the tile 4
   // on, as the grid had needed, measured 0-10 % slower).
   static void x_chain(const WinoWgradPlan& p, const XSegment* segs, int count, int cb, int64_t tb0, int tb,
                       Item* xt, float* slab) {
@@ -238,25 +219,12 @@ struct WinoWgradSimd {
         if (s == 0 || a >= 2) x_plane(p, sg.n, z, sg.th0, rows, cb, slot, tmp);
         planes[a] = slot;
       }
-      const int nz = std::min(4, p.D + 2 - 2 * sg.td);
-      auto tile_at = [&](int64_t t) {
-        const int tw = int(t % p.TW), th = int(t / p.TW % p.TH);
-        return XTileAt{2 * (th - sg.th0) * sy + 2 * tw * 16, std::min(4, p.H + 2 - 2 * th), std::min(4, p.W + 2 - 2 * tw)};
-      };
-      for (int64_t t = sg.t0; t < sg.t1;) {
-        const int i = int(t - tb0);
-        Item* dst = xt + i / Ops::kTiles * CW + cb * 16;
-        if constexpr (Ops::kTiles == 2) {
-          if (i % 2 == 0 && t + 1 < sg.t1) {  // both tiles of the item
-            const XTileAt pair[2] = {tile_at(t), tile_at(t + 1)};
-            x_tiles<2>(planes, sy, nz, pair, dst, p.xq, 0);
-            t += 2;
-            continue;
-          }
-        }
-        const XTileAt one = tile_at(t);
-        x_tiles<1>(planes, sy, nz, &one, dst, p.xq, i % Ops::kTiles);
-        t += 1;
+      for (int64_t t = sg.t0; t < sg.t1; ++t) {
+        const int i = int(t - tb0), tw = int(t % p.TW), th = int(t / p.TW % p.TH);
+        const int64_t at = 2 * (th - sg.th0) * sy + 2 * tw * 16;
+        const float* src[4] = {planes[0] + at, planes[1] + at, planes[2] + at, planes[3] + at};
+        const int nz = std::min(4, p.D + 2 - 2 * sg.td), ny = std::min(4, p.H + 2 - 2 * th), nx = std::min(4, p.W + 2 - 2 * tw);
+        x_tile(src, sy, nz, ny, nx, xt + i / Ops::kTiles * CW + cb * 16, p.xq, i % Ops::kTiles);
       }
       if (sg.t1 == tb0 + tb && tb % Ops::kTiles)  // the last item's halves past the block's last tile: zero
         for (int q = 0; q < kWinoP; ++q)
