@@ -42,8 +42,7 @@ struct WinoWgradPlan {
   float* xt = nullptr;
   float* gt = nullptr;
   int64_t xq = 0, gq = 0, ldk = 0;
-  // x's cell rows of a segment of a block (one n, td) and 16 channels, channel-blocked, per thread: a
-  // ring of 4 cell planes, kept from segment to segment along a chain (winograd_wgrad_simd.h x_chain)
+  // x's cell rows of a segment of a block (one n, td) and 16 channels, channel-blocked, per thread
   float* slab = nullptr;
   int64_t slab_floats = 0;
   int64_t ntiles() const { return int64_t(N) * TD * TH * TW; }

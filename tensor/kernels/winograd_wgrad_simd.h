@@ -36,11 +36,10 @@ struct WinoWgradSimd {
   }
 
   // X~[q][row] (q = (a * 4 + b) * 4 + c) of one tile and one block of 16 channels: (B^T (x) B^T (x) B^T) of
-  // its 4 x 4 x 4 cells (cell (a, b, c) at src[a] + b * sy + c * 16), cells past the grid zero. dst: the
-  // tile's items at q = 0 (its half `half`), q-stride qs. Plane by plane (16 registers: the w and h
-  // passes), then the d pass from an L1 copy: the whole cube in one array (64 vectors) went through the
-  // stack on every pass.
-  static void x_tile(const float* const src[4], int64_t sy, int nz, int ny, int nx, Item* dst, int64_t qs,
+  // its 4 x 4 x 4 cells, cells past the grid zero. dst: the tile's items at q = 0 (its half `half`),
+  // q-stride qs. Plane by plane (16 registers: the w and h passes), then the d pass from an L1 copy:
+  // the whole cube in one array (64 vectors) went through the stack on every pass.
+  static void x_tile(const float* src, int64_t sz, int64_t sy, int nz, int ny, int nx, Item* dst, int64_t qs,
                      int half) {
     alignas(64) float plane[4][16][16];  // [a][b * 4 + c] after the w and h passes
     const __m512 zero = _mm512_setzero_ps();
@@ -48,7 +47,7 @@ struct WinoWgradSimd {
       __m512 v[4][4];
       for (int b = 0; b < 4; ++b)
         for (int c = 0; c < 4; ++c)
-          v[b][c] = (a < nz && b < ny && c < nx) ? _mm512_load_ps(src[a] + b * sy + c * 16) : zero;
+          v[b][c] = (a < nz && b < ny && c < nx) ? _mm512_load_ps(src + a * sz + b * sy + c * 16) : zero;
       for (int b = 0; b < 4; ++b) winograd_detail::input_1d(v[b], 1);   // B^T along w
       for (int c = 0; c < 4; ++c) winograd_detail::input_1d(&v[0][c], 4);  // along h
       for (int b = 0; b < 4; ++b)
@@ -157,87 +156,54 @@ struct WinoWgradSimd {
     return count;
   }
 
-  // The chains of segments 0 .. nsegs - 1: runs of segments of one n and the same rows of tiles, td
-  // rising by 1, where each segment's first 2 cell planes (z = 2td - 1, 2td) are its predecessor's last
-  // 2. chains[k] .. chains[k + 1] - 1 are chain k's segments; returns the count.
-  static int x_chains(const XSegment* segs, int nsegs, int* chains) {
-    int count = 0;
-    for (int s = 0; s < nsegs; ++s) {
-      const XSegment* prev = s > 0 ? &segs[s - 1] : nullptr;
-      if (!prev || prev->n != segs[s].n || prev->td + 1 != segs[s].td || prev->th0 != segs[s].th0 ||
-          prev->th1 != segs[s].th1)
-        chains[count++] = s;
-    }
-    chains[count] = nsegs;
-    return count;
-  }
-
-  // Cell plane z (rows y = 2th0 - 1 .. 2th0 + rows - 2) of the 16 channels of block cb from x as it is
-  // (NCDHW), transposed into dst (rows, W + 2, 16) with zero margins; up = 2: each source row transposed
-  // once (into tmp) and its cells written twice (the nearest upsampling). Rows past the zero margin
-  // are read by no tile (x_tile's nz, ny) and left as they are.
-  static void x_plane(const WinoWgradPlan& p, int n, int z, int th0, int rows, int cb, float* dst, float* tmp) {
-    const int cnt = std::min(16, p.Cin - cb * 16), SH = p.H / p.up, SW = p.W / p.up;
-    const int64_t sy = int64_t(p.W + 2) * 16, cs = int64_t(p.D / p.up) * SH * SW;
-    const float* xc = p.x + (int64_t(n) * p.Cin + cb * 16) * cs;
-    for (int yy = 0; yy < rows; ++yy) {
-      const int y = 2 * th0 - 1 + yy;
-      float* row = dst + yy * sy;
-      if (z > p.D || y > p.H) continue;
-      if (z < 0 || z == p.D || y < 0 || y == p.H || cnt < 16) std::fill(row, row + sy, 0.0f);
-      if (z < 0 || z == p.D || y < 0 || y == p.H) continue;
-      std::fill(row, row + 16, 0.0f), std::fill(row + sy - 16, row + sy, 0.0f);
-      const float* src = xc + (int64_t(z / p.up) * SH + y / p.up) * SW;
-      if (p.up == 1) {
-        transpose_row(src, cs, p.W, cnt, 16, row + 16);
-      } else {
-        transpose_row(src, cs, SW, cnt, 16, tmp);
-        for (int w = 0; w < p.W; ++w) std::copy(tmp + w / 2 * 16, tmp + w / 2 * 16 + 16, row + (w + 1) * 16);
-      }
-    }
-  }
-
-  // X~ of a chain's tiles (segments segs[0 .. count - 1]) for the 16 channels of block cb (item rows from
-  // the block's first tile tb0), from x as it is (NCDHW): a segment's cell rows (z = 2td - 1 .. 2td + 2,
-  // y = 2th0 - 1 .. 2th1 + 2) in a per-thread channel-blocked slab, a ring of 4 planes (rows, W + 2, 16),
-  // plane z in slot (z + 1) % 4, then x_tile on it. Along a chain the 2 planes a segment shares with its
-  // predecessor stay in the ring: each plane transposed once, not once for each of the two td that
-  // read it (session 12 round 2). The slab replaces pack_grid's copy of all of x: the grid's round trip
-  // through memory is gone, and x_tile reads a slab just written (cache-resident: prefetching the tile 4
-  // on, as the grid had needed, measured 0-10 % slower).
-  static void x_chain(const WinoWgradPlan& p, const XSegment* segs, int count, int cb, int64_t tb0, int tb,
-                      Item* xt, float* slab) {
-    const int CW = p.CB * 16, rows = 2 * (segs[0].th1 - segs[0].th0) + 4;
-    const int64_t sy = int64_t(p.W + 2) * 16, sz = rows * sy;
+  // X~ of a segment's tiles for the 16 channels of block cb (item rows from the block's first tile tb0),
+  // from x as it is (NCDHW): its cell rows (z = 2td - 1 .. 2td + 2, y = 2th0 - 1 .. 2th1 + 2) transposed
+  // once into a channel-blocked slab (4, rows, W + 2, 16) with zero margins, then x_tile on it. up = 2:
+  // each source row transposed once and its cells written twice (the nearest upsampling). The slab
+  // (per thread) replaces pack_grid's copy of all of x: the rows of a td are transposed for each of the
+  // two td that read them, but the grid's round trip through memory is gone, and x_tile reads a slab
+  // just written (cache-resident: prefetching the tile 4 on, as the grid had needed, measured 0-10 %
+  // slower).
+  static void x_segment(const WinoWgradPlan& p, const XSegment& sg, int cb, int64_t tb0, int tb, Item* xt,
+                        float* slab) {
+    const int CW = p.CB * 16, rows = 2 * (sg.th1 - sg.th0) + 4, cnt = std::min(16, p.Cin - cb * 16);
+    const int SD = p.D / p.up, SH = p.H / p.up, SW = p.W / p.up;
+    const int64_t sy = int64_t(p.W + 2) * 16, sz = rows * sy, cs = int64_t(SD) * SH * SW;
     float* tmp = slab + 4 * sz;  // up = 2: one transposed source row
-    for (int s = 0; s < count; ++s) {
-      const XSegment& sg = segs[s];
-      const float* planes[4];
-      for (int a = 0; a < 4; ++a) {
-        const int z = 2 * sg.td - 1 + a;
-        float* slot = slab + (z + 1) % 4 * sz;
-        if (s == 0 || a >= 2) x_plane(p, sg.n, z, sg.th0, rows, cb, slot, tmp);
-        planes[a] = slot;
+    const float* xc = p.x + (int64_t(sg.n) * p.Cin + cb * 16) * cs;
+    for (int a = 0; a < 4; ++a) {
+      const int z = 2 * sg.td - 1 + a;
+      for (int yy = 0; yy < rows; ++yy) {
+        const int y = 2 * sg.th0 - 1 + yy;
+        float* row = slab + a * sz + yy * sy;
+        if (z > p.D || y > p.H) continue;  // past the zero margin: read by no tile (x_tile's nz, ny)
+        if (z < 0 || z == p.D || y < 0 || y == p.H || cnt < 16) std::fill(row, row + sy, 0.0f);
+        if (z < 0 || z == p.D || y < 0 || y == p.H) continue;
+        std::fill(row, row + 16, 0.0f), std::fill(row + sy - 16, row + sy, 0.0f);
+        const float* src = xc + (int64_t(z / p.up) * SH + y / p.up) * SW;
+        if (p.up == 1) {
+          transpose_row(src, cs, p.W, cnt, 16, row + 16);
+        } else {
+          transpose_row(src, cs, SW, cnt, 16, tmp);
+          for (int w = 0; w < p.W; ++w) std::copy(tmp + w / 2 * 16, tmp + w / 2 * 16 + 16, row + (w + 1) * 16);
+        }
       }
-      for (int64_t t = sg.t0; t < sg.t1; ++t) {
-        const int i = int(t - tb0), tw = int(t % p.TW), th = int(t / p.TW % p.TH);
-        const int64_t at = 2 * (th - sg.th0) * sy + 2 * tw * 16;
-        const float* src[4] = {planes[0] + at, planes[1] + at, planes[2] + at, planes[3] + at};
-        const int nz = std::min(4, p.D + 2 - 2 * sg.td), ny = std::min(4, p.H + 2 - 2 * th), nx = std::min(4, p.W + 2 - 2 * tw);
-        x_tile(src, sy, nz, ny, nx, xt + i / Ops::kTiles * CW + cb * 16, p.xq, i % Ops::kTiles);
-      }
-      if (sg.t1 == tb0 + tb && tb % Ops::kTiles)  // the last item's halves past the block's last tile: zero
-        for (int q = 0; q < kWinoP; ++q)
-          Ops::put(xt + q * p.xq + tb / Ops::kTiles * CW + cb * 16, _mm512_setzero_ps(), tb % Ops::kTiles);
     }
+    for (int64_t t = sg.t0; t < sg.t1; ++t) {
+      const int i = int(t - tb0), tw = int(t % p.TW), th = int(t / p.TW % p.TH);
+      const float* src = slab + 2 * (th - sg.th0) * sy + 2 * tw * 16;
+      const int nz = std::min(4, p.D + 2 - 2 * sg.td), ny = std::min(4, p.H + 2 - 2 * th), nx = std::min(4, p.W + 2 - 2 * tw);
+      x_tile(src, sz, sy, nz, ny, nx, xt + i / Ops::kTiles * CW + cb * 16, p.xq, i % Ops::kTiles);
+    }
+    if (sg.t1 == tb0 + tb && tb % Ops::kTiles)  // the last item's halves past the block's last tile: zero
+      for (int q = 0; q < kWinoP; ++q)
+        Ops::put(xt + q * p.xq + tb / Ops::kTiles * CW + cb * 16, _mm512_setzero_ps(), tb % Ops::kTiles);
   }
 
-  // The x work of a block: its chains times the channel blocks, unit u = k * CB + cb.
-  static void x_unit(const WinoWgradPlan& p, const XSegment* segs, const int* chains, int u, int64_t tb0, int tb,
-                     Item* xt) {
+  // The x work of a block: its segments times the channel blocks, unit u = s * CB + cb.
+  static void x_unit(const WinoWgradPlan& p, const XSegment* segs, int u, int64_t tb0, int tb, Item* xt) {
     float* slab = p.slab + omp_get_thread_num() * p.slab_floats;
-    const int k = u / p.CB;
-    x_chain(p, segs + chains[k], chains[k + 1] - chains[k], u % p.CB, tb0, tb, xt, slab);
+    x_segment(p, segs[u / p.CB], u % p.CB, tb0, tb, xt, slab);
   }
 
   // C[r][j * 16 ..] (8 rows of ldc, NV vectors) += sum over k < K of g[r * ldg + k] * x[k * ldx + j * 16 ..]:
@@ -309,10 +275,9 @@ struct WinoWgradSimd {
         int tb = 0, K = 0;
         block(b, &tb, &K);
         XSegment segs[kMaxRuns + 1];
-        int chains[kMaxRuns + 2];
-        const int xunits = x_chains(segs, x_segments(p, b * p.T, tb, segs), chains) * p.CB;
+        const int xunits = x_segments(p, b * p.T, tb, segs) * p.CB;
 #pragma omp for schedule(dynamic, 1) nowait
-        for (int u = 0; u < xunits; ++u) x_unit(p, segs, chains, u, b * p.T, tb, xt);
+        for (int u = 0; u < xunits; ++u) x_unit(p, segs, u, b * p.T, tb, xt);
         GyRun runs[kMaxRuns];
         const int nruns = gy_runs(p, b * p.T, tb, runs);
 #pragma omp for schedule(dynamic, 4)
@@ -333,9 +298,8 @@ struct WinoWgradSimd {
         int tb = 0, K = 0;
         block(b, &tb, &K);
         XSegment segs[kMaxRuns + 1];
-        int chains[kMaxRuns + 2];
-        const int xunits = x_chains(segs, x_segments(p, b * p.T, tb, segs), chains) * p.CB;
-        for (int u = 0; u < xunits; ++u) x_unit(p, segs, chains, u, b * p.T, tb, xt);
+        const int xunits = x_segments(p, b * p.T, tb, segs) * p.CB;
+        for (int u = 0; u < xunits; ++u) x_unit(p, segs, u, b * p.T, tb, xt);
         GyRun runs[kMaxRuns];
         const int nruns = gy_runs(p, b * p.T, tb, runs);
         for (int o = 0; o < p.Cout; ++o) gy_channel(p, runs, nruns, o, gt);
