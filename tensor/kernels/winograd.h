@@ -30,10 +30,9 @@ bool winograd_fwd(Isa isa, const Conv3dShape& s, const float* x, const float* w,
 bool winograd_bwd_data(Isa isa, const Conv3dShape& s, const float* gy, const float* w, float* gx,
                        bool overwrite = false);
 
-// The same in bf16 (winograd_fwd.cpp, winograd_avx512bf16.cpp): the source (x, or gy) rounded to bf16 while
-// packed (as autocast would round it), the transforms in fp32 on those values as above, V and U rounded to
-// bf16 pairs along the input channels (round to nearest even: winograd_avx512bf16.cpp), the 64 GEMMs on
-// vdpbf16ps with fp32 sums. False, touching nothing, for other shapes or without AVX512-BF16 (has_avx512_bf16).
+// The same in bf16 (winograd_fwd.cpp, winograd_avx512bf16.cpp): the transforms in fp32 as above, V and U rounded to bf16 pairs
+// along the input channels (round to nearest even: winograd_avx512bf16.cpp), the 64 GEMMs on vdpbf16ps with
+// fp32 sums. False, touching nothing, for other shapes or without AVX512-BF16 (has_avx512_bf16).
 bool winograd_bf16_takes(const Conv3dShape& s);  // the dispatch rule for Precision::bf16 (measured)
 bool winograd_fwd_bf16(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y);
 bool winograd_bwd_data_bf16(const Conv3dShape& s, const float* gy, const float* w, float* gx, bool overwrite = false);
@@ -48,12 +47,11 @@ template <class Item>
 constexpr int kChannelsPerItem = std::is_same_v<Item, conv3d_detail::Bf16Pair> ? 2 : 1;
 
 // One call of the driver: dst (N, Oc, OD, OH, OW) NCDHW from the packed source (N, CinP / VB, Z, Y, X, VB)
-// with zero margins, in items (bf16: VB / 2 pairs a cell, the channels rounded while packed); the first
-// input of tile (tz, ty, tx) is src cell (2 tz + off, 2 ty + off, 2 tx + off).
+// with zero margins; the first input of tile (tz, ty, tx) is src cell (2 tz + off, 2 ty + off, 2 tx + off).
 // KP = CinP / kChannelsPerItem<Item>: items per row of V and U.
 template <class Item>
 struct WinogradPlanT {
-  conv3d_detail::BlockedGridT<Item> src;
+  conv3d_detail::BlockedGrid src;
   int off = 0;
   const Item* u = nullptr;         // (64, KP, CoutP) transformed weights, zero rows and columns past the
                                    // channels, positions upos items apart

@@ -1,5 +1,5 @@
 // Winograd F(2x2x2, 3x3x3) dispatcher (winograd.h), fp32 and bf16: packs the source channel-blocked
-// with zero margins (pack_grid; bf16: pack_grid_bf16), transforms the weights once per call (bf16: then rounds them to pairs),
+// with zero margins (pack_grid), transforms the weights once per call (bf16: then rounds them to pairs),
 // sizes the blocks for L2 and runs the driver of the ISA (winograd_simd.h).
 #include <omp.h>
 
@@ -153,10 +153,7 @@ void run(Isa isa, const Conv3dShape& s, const float* src, bool transposed, const
   // margins: 1 (the padding), 2 where an odd extent's last tile reads one cell past the padded grid
   const int margin = (s.D % 2) | (s.H % 2) | (s.W % 2) ? 2 : 1;
   Workspace src_ws(0);
-  if constexpr (kBf16)  // rounded while packed: half the bytes written, and read by the input transform
-    p.src = conv3d_detail::pack_grid_bf16(src, s.N, Ci, s.D, s.H, s.W, VB, margin, src_ws);
-  else
-    p.src = conv3d_detail::pack_grid(src, s.N, Ci, s.D, s.H, s.W, VB, margin, src_ws, up);
+  p.src = conv3d_detail::pack_grid(src, s.N, Ci, s.D, s.H, s.W, VB, margin, src_ws, up);
   p.off = margin - 1;
   p.CinP = p.src.NB * VB, p.CoutP = (Co + VB - 1) / VB * VB;
   p.TD = (s.D + 1) / 2, p.TH = (s.H + 1) / 2, p.TW = (s.W + 1) / 2;

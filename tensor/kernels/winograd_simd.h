@@ -7,7 +7,7 @@
 // do not depend on the thread count). Per block, in the calling thread's scratch:
 //   1. input transform (fp32): V (T, 64, KP) (tiles vtile apart), V[t][pos][c] = (B^T d B)[pos] of tile t,
 //      channel c (bf16: rounded, item c / 2), VB channels at a time from the channel-blocked source (its
-//      zero margins are the padding; bf16: its channels bf16 too, widened to fp32 in registers);
+//      zero margins are the padding);
 //   2. per pass over CC output channels, M (T, 64, CC) fp32 (tiles mtile apart): 64 GEMMs
 //      M[:, pos] (T, CC) = V[:, pos] (T, KP) @ U[pos] (KP, CC),
 //      register tiles of MR tiles x 2 vectors of output channels, the KP sum in registers (Ops::madd:
@@ -27,8 +27,8 @@
 
 namespace genudc::winograd_detail {
 
-// What the driver does with items T: load a source cell's VB channels as fp32 (load_src), store a
-// transformed input vector (VB channels) into V, and the GEMMs' operands: load (a vector of U), bcast (one item of V) and madd (acc += a * b over the item).
+// What the driver does with items T: store a transformed input vector (VB channels) into V, and the
+// GEMMs' operands: load (a vector of U), bcast (one item of V) and madd (acc += a * b over the item).
 template <class Arch, class T>
 struct WinogradOps;
 
@@ -37,7 +37,6 @@ struct WinogradOps<Arch, float> {
   using B = xsimd::batch<float, Arch>;
   using V = B;
   static void store_v(B a, float* v) { a.store_aligned(v); }
-  static B load_src(const float* p) { return B::load_aligned(p); }
   static V load(const float* p) { return B::load_aligned(p); }
   static V bcast(const float* p) { return B(*p); }
   static B madd(V a, V b, B acc) { return xsimd::fma(a, b, acc); }
@@ -67,40 +66,39 @@ struct WinogradSimd {
 
   // V[pos][t][*] <- the input transform of tile g, every channel block.
   static void input_tile(const Plan& p, int64_t g, int t, T* V) {
-    constexpr int kCell = VB / CPI;  // items per source cell
     const Tile c = tile_at(p, g);
-    const conv3d_detail::BlockedGridT<T>& s = p.src;
-    const int64_t row = int64_t(s.X) * kCell, plane = int64_t(s.Y) * row;
+    const conv3d_detail::BlockedGrid& s = p.src;
+    const int64_t row = int64_t(s.X) * VB, plane = int64_t(s.Y) * row;
     const auto cell = [&](const Tile& at) {
-      return s.data + at.n * s.batch() + (at.z + p.off) * plane + (at.y + p.off) * row + int64_t(at.x + p.off) * kCell;
+      return s.data + at.n * s.batch() + (at.z + p.off) * plane + (at.y + p.off) * row + int64_t(at.x + p.off) * VB;
     };
-    const T* first = cell(c);
+    const float* first = cell(c);
     // the cells the next tile adds: 16 rows x 2 cells along x, or x 4 where it starts a row of tiles
     const bool row_starts = c.x + 2 >= p.OW && g + 1 < p.tiles();
-    const T* ahead = row_starts ? cell(tile_at(p, g + 1)) : first + 4 * kCell;
+    const float* ahead = row_starts ? cell(tile_at(p, g + 1)) : first + 4 * VB;
     const int ahead_cells = row_starts ? 4 : 2;
     for (int cb = 0; cb < s.NB; ++cb) {
-      const T* src = first + cb * s.block();
-      T* v = V + t * p.vtile + cb * kCell;
+      const float* src = first + cb * s.block();
+      T* v = V + t * p.vtile + cb * (VB / CPI);
       for (int ij = 0; ij < 16; ++ij)
-        for (int k = 0; k < ahead_cells; ++k) __builtin_prefetch(ahead + cb * s.block() + ij / 4 * plane + ij % 4 * row + k * kCell);
+        for (int k = 0; k < ahead_cells; ++k) __builtin_prefetch(ahead + cb * s.block() + ij / 4 * plane + ij % 4 * row + k * VB);
       input_quarter<0>(src, plane, row, v, p.KP());
       input_quarter<1>(src, plane, row, v, p.KP());
       input_quarter<2>(src, plane, row, v, p.KP());
       input_quarter<3>(src, plane, row, v, p.KP());
     }
   }
-  // B^T d B at the positions (i, j, K) of the 4^3 cells at src (cell (i, j, k) at i plane + j row + k VB / CPI
-  // items, Ops::load_src: VB fp32 channels), stored at v + (16 i + 4 j + K) kp: input_1d's output K along
-  // k, then along j, then along i. In 16 registers; the whole 4^3 tile at once (64 vectors) went through
-  // the stack (perf: copies in and out of a 64-vector array, and spills).
+  // B^T d B at the positions (i, j, K) of the 4^3 cells at src (cell (i, j, k) at i plane + j row + k VB),
+  // stored at v + (16 i + 4 j + K) kp: input_1d's output K along k, then along j, then along i. In
+  // 16 registers; the whole 4^3 tile at once (64 vectors) went through the stack (perf: copies in
+  // and out of a 64-vector array, and spills).
   template <int K>
-  static void input_quarter(const T* src, int64_t plane, int64_t row, T* v, int kp) {
+  static void input_quarter(const float* src, int64_t plane, int64_t row, T* v, int kp) {
     B a[16];  // [i][j]
     for (int i = 0; i < 4; ++i)
       for (int j = 0; j < 4; ++j) {
-        const T* d = src + i * plane + j * row;
-        const auto at = [d](int k) { return Ops::load_src(d + k * (VB / CPI)); };
+        const float* d = src + i * plane + j * row;
+        const auto at = [d](int k) { return B::load_aligned(d + k * VB); };
         a[4 * i + j] = K == 0 ? at(0) - at(2) : K == 1 ? at(1) + at(2) : K == 2 ? at(2) - at(1) : at(1) - at(3);
       }
     for (int i = 0; i < 4; ++i) input_1d(a + 4 * i, 1);  // along j
