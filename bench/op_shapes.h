@@ -102,6 +102,10 @@ inline const std::vector<ConvCase>& bench_conv3d_shapes() {
       {"conv3d_k1_512-256_4^3_n16", {16, 512, 256, 4, 4, 4, 1, 1, 0}, false},
       {"conv3d_k1_256-256_4^3_n16", {16, 256, 256, 4, 4, 4, 1, 1, 0}, false},
       {"conv3d_k1_256-768_4^3_n16", {16, 256, 768, 4, 4, 4, 1, 1, 0}, false},
+      // session 12, the paper-64 VAE's and refiner's 32 <-> 64 channel transitions at batch 1 (encoder
+      // and refiner down path 32 -> 64 at 32^3; decoder and refiner up path 64 -> 32 at 64^3)
+      {"conv3d_32-64_32^3", {1, 32, 64, 32, 32, 32, 3, 1, 1}, false},
+      {"conv3d_64-32_64^3", {1, 64, 32, 64, 64, 64, 3, 1, 1}, false},
   };
   return v;
 }
