@@ -115,6 +115,7 @@ TEST_CASE("kernels conv3d: k1 (plain, stride 2, padded), k3 without padding", "[
   check_conv3d(isas_here(), Conv3dShape{2, 20, 12, 3, 4, 5, 1, 1, 0}, rng);   // rows below 8: GEMM bwd-weights
   check_conv3d(isas_here(), Conv3dShape{2, 21, 35, 3, 2, 19, 1, 1, 0}, rng);  // blocked bwd-weights, tails
   check_conv3d(isas_here(), Conv3dShape{5, 24, 40, 4, 4, 4, 1, 1, 0}, rng);   // batch items in parallel, odd N
+  check_conv3d(isas_here(), Conv3dShape{4, 64, 128, 8, 8, 8, 1, 1, 0}, rng);  // items in parallel above kSerialWork
   check_conv3d(isas_here(), Conv3dShape{1, 16, 33, 5, 6, 7, 1, 2, 0}, rng);
   check_conv3d(isas_here(), Conv3dShape{1, 7, 5, 3, 3, 4, 1, 1, 1}, rng);
   check_conv3d(isas_here(), Conv3dShape{2, 9, 17, 6, 5, 7, 3, 1, 0}, rng);
@@ -243,12 +244,14 @@ TEST_CASE("kernels conv3d: same result on 1 and 2 threads", "[kernels][conv3d]")
   // a plain shape, the short-row tile (4^3, 64 -> 72), stride 2 (and its paired-tap tiles of one
   // output block), whose backward-weights tiles span
   // planes and batch items, one output block (the kw-fused tiles) and 3 outputs (positions per vector);
-  // pointwise convs (the diffusion's qkv 1x1 at 4^3, an odd batch; chunks of 256 voxels and a tail)
+  // pointwise convs (the diffusion's qkv 1x1 at 4^3, an odd batch; chunks of 256 voxels and a tail; items
+  // in parallel above kSerialWork: 2 per thread)
   for (const Conv3dShape& s : {Conv3dShape{2, 24, 40, 6, 7, 8, 3, 1, 1}, Conv3dShape{4, 64, 72, 4, 4, 4, 3, 1, 1},
                                Conv3dShape{3, 40, 64, 5, 4, 7, 3, 2, 1}, Conv3dShape{3, 16, 16, 7, 6, 33, 3, 2, 1},
                                Conv3dShape{2, 16, 16, 5, 6, 19, 3, 1, 1},
                                Conv3dShape{2, 16, 3, 5, 6, 19, 3, 1, 1}, Conv3dShape{8, 64, 192, 4, 4, 4, 1, 1, 0},
-                               Conv3dShape{3, 32, 40, 8, 8, 8, 1, 1, 0}, Conv3dShape{2, 64, 48, 11, 11, 13, 1, 1, 0}}) {
+                               Conv3dShape{3, 32, 40, 8, 8, 8, 1, 1, 0}, Conv3dShape{2, 64, 48, 11, 11, 13, 1, 1, 0},
+                               Conv3dShape{4, 64, 128, 8, 8, 8, 1, 1, 0}}) {
     INFO(shape_name(s));
     const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * s.K * s.K * s.K;
     const size_t ny = size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW();

@@ -76,8 +76,12 @@ void pointwise_gemm(Isa isa, bool trans_a, bool trans_b, int64_t M, int64_t N, i
 // kSerialWork: a product that small takes a few microseconds, about what its own parallel region
 // costs (the qkv and projection 1x1 convs at the 4^3 latent, 8 regions per call before). Each GEMM
 // gives the same bits on any thread count (every C tile has one owner), so this changes no bits.
+// Also with at least two items per thread, whatever their size: split inside, the GEMMs of the paper-64
+// diffusion U-Net's skips at 8^3 N = 16 (512 columns, 2 regions each) ran slower on 2 threads than on 1
+// (session 12, quiet, `genudc bench ops --split --only 'conv3d_k1_64-128_8^3_n16'`: forward 1.69 ms on 2
+// threads, 0.83 on 1).
 bool items_in_parallel(const Conv3dShape& s, int64_t M, int64_t N, int64_t K) {
-  return s.N > 1 && 2.0 * double(M) * double(N) * double(K) < kSerialWork;
+  return s.N > 1 && (2.0 * double(M) * double(N) * double(K) < kSerialWork || s.N >= 2 * omp_get_max_threads());
 }
 
 // y_n (Cout, S) = w (Cout, Cin) @ x_n (Cin, S) + b (fp32 on the grids it takes: conv3d_pointwise.h)
