@@ -42,6 +42,30 @@ struct WinoWgradSimd {
   static void x_tile(const float* src, int64_t sz, int64_t sy, int nz, int ny, int nx, Item* dst, int64_t qs,
                      int half) {
     alignas(64) float plane[4][16][16];  // [a][b * 4 + c] after the w and h passes
+    x_planes(src, sz, sy, nz, ny, nx, plane);
+    for (int bc = 0; bc < 16; ++bc) {
+      __m512 d[4];
+      x_depth(plane, bc, d);
+      for (int a = 0; a < 4; ++a) Ops::put(dst + (16 * a + bc) * qs, d[a], half);
+    }
+  }
+  // The same for the two tiles of one item (bf16: tile 2k at src0, 2k + 1 at src1; the extents n*1 of the
+  // second): each position's 16 pairs rounded and interleaved at once (Ops::put_pair), one store, where
+  // put writes each half with a widening and a 16-bit masked store.
+  static void x_tile_pair(const float* src0, const float* src1, int64_t sz, int64_t sy, int nz, int ny, int nx,
+                          int nx1, Item* dst, int64_t qs) {
+    alignas(64) float plane[2][4][16][16];
+    x_planes(src0, sz, sy, nz, ny, nx, plane[0]);
+    x_planes(src1, sz, sy, nz, ny, nx1, plane[1]);
+    for (int bc = 0; bc < 16; ++bc) {
+      __m512 d0[4], d1[4];
+      x_depth(plane[0], bc, d0);
+      x_depth(plane[1], bc, d1);
+      for (int a = 0; a < 4; ++a) Ops::put_pair(dst + (16 * a + bc) * qs, d0[a], d1[a]);
+    }
+  }
+  // x_tile's w and h passes of the 4 planes into plane[a][b * 4 + c], and its d pass of column bc.
+  static void x_planes(const float* src, int64_t sz, int64_t sy, int nz, int ny, int nx, float (*plane)[16][16]) {
     const __m512 zero = _mm512_setzero_ps();
     for (int a = 0; a < 4; ++a) {
       __m512 v[4][4];
@@ -53,12 +77,10 @@ struct WinoWgradSimd {
       for (int b = 0; b < 4; ++b)
         for (int c = 0; c < 4; ++c) _mm512_store_ps(plane[a][b * 4 + c], v[b][c]);
     }
-    for (int bc = 0; bc < 16; ++bc) {
-      __m512 d[4];
-      for (int a = 0; a < 4; ++a) d[a] = _mm512_load_ps(plane[a][bc]);
-      winograd_detail::input_1d(d, 1);  // along d
-      for (int a = 0; a < 4; ++a) Ops::put(dst + (16 * a + bc) * qs, d[a], half);
-    }
+  }
+  static void x_depth(const float (*plane)[16][16], int bc, __m512* d) {
+    for (int a = 0; a < 4; ++a) d[a] = _mm512_load_ps(plane[a][bc]);
+    winograd_detail::input_1d(d, 1);  // along d
   }
 
   // A run of a block's tiles within one row of tiles, inside one group of 16 (lanes i0 .. i0 + 15): its
@@ -189,11 +211,22 @@ struct WinoWgradSimd {
         }
       }
     }
-    for (int64_t t = sg.t0; t < sg.t1; ++t) {
+    const int nz = std::min(4, p.D + 2 - 2 * sg.td);
+    for (int64_t t = sg.t0; t < sg.t1;) {
       const int i = int(t - tb0), tw = int(t % p.TW), th = int(t / p.TW % p.TH);
       const float* src = slab + 2 * (th - sg.th0) * sy + 2 * tw * 16;
-      const int nz = std::min(4, p.D + 2 - 2 * sg.td), ny = std::min(4, p.H + 2 - 2 * th), nx = std::min(4, p.W + 2 - 2 * tw);
-      x_tile(src, sz, sy, nz, ny, nx, xt + i / Ops::kTiles * CW + cb * 16, p.xq, i % Ops::kTiles);
+      const int ny = std::min(4, p.H + 2 - 2 * th), nx = std::min(4, p.W + 2 - 2 * tw);
+      Item* dst = xt + i / Ops::kTiles * CW + cb * 16;
+      if constexpr (Ops::kTiles == 2) {
+        if (i % 2 == 0 && t + 1 < sg.t1 && tw + 1 < p.TW) {  // both tiles of the item, in one row of tiles
+          const int nx1 = std::min(4, p.W - 2 * tw);
+          x_tile_pair(src, src + 32, sz, sy, nz, ny, nx, nx1, dst, p.xq);
+          t += 2;
+          continue;
+        }
+      }
+      x_tile(src, sz, sy, nz, ny, nx, dst, p.xq, i % Ops::kTiles);
+      ++t;
     }
     if (sg.t1 == tb0 + tb && tb % Ops::kTiles)  // the last item's halves past the block's last tile: zero
       for (int q = 0; q < kWinoP; ++q)
