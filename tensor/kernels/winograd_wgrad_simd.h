@@ -10,6 +10,8 @@
 //   kTiles             tiles per item along the GEMM's K (1, or 2: a pair (tile 2k, tile 2k + 1))
 //   put(dst, v, half)  stores the 16 fp32 channels v of one tile as half `half` (0 .. kTiles - 1) of
 //                      the 16 items at dst (64-byte aligned)
+//   put_pair(dst, v0, v1)  (kTiles = 2) stores tiles 2k (v0) and 2k + 1 (v1) of 16 channels as the 16
+//                      items at dst
 //   put_tiles(dst, v)  stores 16 consecutive tiles v of one channel as 16 / kTiles items at dst
 //   load(p), bcast(p)  16 items from p, item *p in every lane
 //   madd(g, x, acc)    acc += sum over the item's tiles of g * x (16 fp32 lanes)
@@ -49,9 +51,9 @@ struct WinoWgradSimd {
       for (int a = 0; a < 4; ++a) Ops::put(dst + (16 * a + bc) * qs, d[a], half);
     }
   }
-  // The same for the two tiles of one item (bf16: tile 2k at src0, 2k + 1 at src1; the extents n*1 of the
-  // second): each position's 16 pairs rounded and interleaved at once (Ops::put_pair), one store, where
-  // put writes each half with a widening and a 16-bit masked store.
+  // The same for both tiles of one item (kTiles = 2: tile 2k at src0, 2k + 1 at src1, nx1 the second's
+  // cells along w): each position's 16 pairs rounded and interleaved at once (Ops::put_pair), one store,
+  // where put writes each half with a widening and a 16-bit masked store (docs/kernels.md, "Session 13").
   static void x_tile_pair(const float* src0, const float* src1, int64_t sz, int64_t sy, int nz, int ny, int nx,
                           int nx1, Item* dst, int64_t qs) {
     alignas(64) float plane[2][4][16][16];
