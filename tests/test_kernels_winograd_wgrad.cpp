@@ -87,10 +87,19 @@ TEST_CASE("kernels winograd wgrad: the dispatched backward-weights adds gw and g
   CHECK(gw_nob == gw);
 }
 
+TEST_CASE("kernels winograd wgrad: the dispatch rule takes 64 tiles up to 64 x 64 channels", "[kernels][winograd]") {
+  CHECK(conv3d_detail::winograd_wgrad_preferred(Conv3dShape{8, 64, 64, 4, 4, 4, 3, 1, 1}));  // 64 tiles
+  CHECK(conv3d_detail::winograd_wgrad_preferred(Conv3dShape{8, 32, 64, 4, 4, 4, 3, 1, 1}));
+  CHECK_FALSE(conv3d_detail::winograd_wgrad_preferred(Conv3dShape{4, 64, 64, 4, 4, 4, 3, 1, 1}));  // 32 tiles
+  CHECK_FALSE(conv3d_detail::winograd_wgrad_preferred(Conv3dShape{1, 128, 128, 8, 8, 8, 3, 1, 1}));  // 64, 4 MiB dW~
+  CHECK(conv3d_detail::winograd_wgrad_preferred(Conv3dShape{2, 128, 128, 8, 8, 8, 3, 1, 1}));      // 128 tiles
+}
+
 TEST_CASE("kernels winograd wgrad: same bits on 1 and 2 threads", "[kernels][winograd]") {
   if (best_isa() != Isa::avx512) return;
   Rng rng(94);
-  for (const Conv3dShape& s : {Conv3dShape{2, 32, 32, 9, 8, 10, 3, 1, 1}, Conv3dShape{3, 24, 40, 13, 10, 18, 3, 1, 1}}) {
+  for (const Conv3dShape& s : {Conv3dShape{2, 32, 32, 9, 8, 10, 3, 1, 1}, Conv3dShape{3, 24, 40, 13, 10, 18, 3, 1, 1},
+                               Conv3dShape{8, 32, 64, 4, 4, 4, 3, 1, 1}}) {
     INFO(wgrad_case_name(s));
     const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, ny = size_t(s.N) * s.Cout * s.D * s.H * s.W;
     const auto x = random_vec<float>(nx, rng), gy = random_vec<float>(ny, rng);

@@ -129,13 +129,27 @@ constexpr int kMaxTiles = 48;
 constexpr int kPassChannels = 32;
 constexpr int kBlocksPerThread = 4;
 
-// T: the scratch rule above, and small enough for kBlocksPerThread blocks per thread on small grids
-// (each tile's sums run in the same order whatever its block: T changes no bits).
+// Session 13 (fp32): where U passes kBigU (more than 32768 channel pairs, 256 -> 256: 16 MiB) every
+// block streams all of it from memory for its T tiles, 12 at 256 -> 256 4^3 N = 16 (128 tiles, 11 blocks:
+// 176 MiB a call), hence one block per thread there, at most kBigUTiles (V 4.7 MiB a thread at 256
+// channels). 1 thread, CPU time, loaded machine, old / new alternating, 3 rounds: forward 9.8-13.8 /
+// 9.7-10.7 ms, backward-data 11.7-12.8 / 9.1-10.3 (the old one slows as others take memory bandwidth;
+// docs/kernels.md "Session 13: small k3 convs against PyTorch").
+constexpr int64_t kBigU = int64_t(8) << 20;
+constexpr int kBigUTiles = 72;
+
+// T: the scratch rule above, and small enough for kBlocksPerThread blocks per thread on small grids;
+// the kBigU rule (each tile's sums run in the same order whatever its block: T changes no bits).
 template <class T>
 int tiles_per_block(const WinogradPlanT<T>& p) {
+  const int64_t threads = omp_get_max_threads();
+  if (kChannelsPerItem<T> == 1 && int64_t(kPositions) * p.upos * 4 > kBigU) {
+    const int64_t per_thread = (p.tiles() + threads - 1) / threads;
+    return int(std::min<int64_t>(kBigUTiles / kRowTile, (per_thread + kRowTile - 1) / kRowTile)) * kRowTile;
+  }
   const int64_t tile_bytes = int64_t(kPositions) * (p.KP() + p.CC) * 4;
   const int64_t fit = std::clamp<int64_t>(kScratchBytes / tile_bytes / kRowTile, 1, kMaxTiles / kRowTile);
-  const int64_t blocks = int64_t(kBlocksPerThread) * omp_get_max_threads();
+  const int64_t blocks = kBlocksPerThread * threads;
   const int64_t balanced = ((p.tiles() + blocks - 1) / blocks + kRowTile - 1) / kRowTile;
   return int(std::max<int64_t>(1, std::min(fit, balanced))) * kRowTile;
 }
