@@ -87,9 +87,11 @@ TEST_CASE("kernels winograd wgrad: the dispatched backward-weights adds gw and g
   CHECK(gw_nob == gw);
 }
 
-TEST_CASE("kernels winograd wgrad: the dispatch rule takes 64 tiles up to 64 x 64 channels", "[kernels][winograd]") {
+TEST_CASE("kernels winograd wgrad: the dispatch rule takes 64 tiles up to 128 x 64 channels", "[kernels][winograd]") {
   CHECK(conv3d_detail::winograd_wgrad_preferred(Conv3dShape{8, 64, 64, 4, 4, 4, 3, 1, 1}));  // 64 tiles
   CHECK(conv3d_detail::winograd_wgrad_preferred(Conv3dShape{8, 32, 64, 4, 4, 4, 3, 1, 1}));
+  CHECK(conv3d_detail::winograd_wgrad_preferred(Conv3dShape{8, 128, 64, 4, 4, 4, 3, 1, 1}));
+  CHECK_FALSE(conv3d_detail::winograd_wgrad_preferred(Conv3dShape{8, 128, 128, 4, 4, 4, 3, 1, 1}));
   CHECK_FALSE(conv3d_detail::winograd_wgrad_preferred(Conv3dShape{4, 64, 64, 4, 4, 4, 3, 1, 1}));  // 32 tiles
   CHECK_FALSE(conv3d_detail::winograd_wgrad_preferred(Conv3dShape{1, 128, 128, 8, 8, 8, 3, 1, 1}));  // 64, 4 MiB dW~
   CHECK(conv3d_detail::winograd_wgrad_preferred(Conv3dShape{2, 128, 128, 8, 8, 8, 3, 1, 1}));      // 128 tiles

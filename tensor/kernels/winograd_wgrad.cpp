@@ -122,14 +122,15 @@ bool winograd_wgrad_accepts(const Conv3dShape& s) {
 // "Session 10"): direct bf16 / bf16 Winograd 1.67x at 64 -> 64 32^3 and 128 -> 128 16^3 N = 4, 1.72x at
 // 64 -> 64 16^3 N = 16, 1.35x at 128 -> 128 8^3 N = 16, 1.41x at 32 -> 32 64^3, 1.42x at 16 -> 16 32^3
 // N = 4, 1.50x at 32 -> 32 8^3 N = 4 (256 tiles), and 1.18-1.45x faster than the fp32 Winograd there.
-// Session 13: from 64 tiles too where dW~ is at most 1 MiB (64 x 64 channel pairs; paper-64's batch-1
-// shapes at 64 tiles have 128 or more channels and stay on the direct kernel): the diffusion U-Net's 4^3
-// N = 8 level. genudc bench ops --threads 1 --clock cpu --split, old / new alternating, 2 rounds, loaded
-// machine: bwdw 64 -> 64 4^3 N = 8 0.644-0.645 / 0.290-0.322 ms, 32 -> 64 4^3 N = 8 0.348-0.356 /
-// 0.168-0.173 (docs/kernels.md "Session 13: small k3 convs against PyTorch").
+// Session 13: from 64 tiles too where dW~ is at most 2 MiB (128 x 64 channel pairs; paper-64's batch-1
+// shapes at 64 tiles have 128 x 128 or more and stay on the direct kernel): the tiny-32 diffusion U-Net's
+// 4^3 N = 8 level (64 -> 64, 32 -> 64; decoder 128 -> 64, 96 -> 64). genudc bench ops --threads 1 --clock
+// cpu --split, old / new alternating, 2-3 rounds, loaded machine: bwdw 64 -> 64 4^3 N = 8 0.644-0.645 /
+// 0.290-0.322 ms, 32 -> 64 0.348-0.356 / 0.168-0.173, 128 -> 64 1.24-1.28 / 0.56 (docs/kernels.md
+// "Session 13: small k3 convs against PyTorch").
 constexpr int64_t kMinTiles = 128;
 constexpr int64_t kMinTilesFewPairs = 64;
-constexpr int64_t kFewPairs = 64 * 64;
+constexpr int64_t kFewPairs = 128 * 64;
 
 bool winograd_wgrad_preferred(const Conv3dShape& s) {
   const int64_t pairs = int64_t(s.Cin) * s.Cout;
