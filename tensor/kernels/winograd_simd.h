@@ -110,9 +110,12 @@ struct WinogradSimd {
     std::fill_n(V + t * p.vtile, kPositions * p.KP(), T(0));
   }
 
-  // c (R, NV * VB) = a (R, K) @ b (K, NV * VB): rows lda, ldb, ldc apart.
-  template <int R, int NV>
-  static void micro(const T* a, int64_t lda, const T* b, int64_t ldb, int K, float* c, int64_t ldc) {
+  // c (R, NV * VB) = a (R, K) @ b (K, NV * VB): rows lda, ldb, ldc apart. KPc > 0: K = KPc and lda = V's
+  // tile stride for it (vtile = 64 KPc + 16, winograd_fwd.cpp), compile-time constants.
+  template <int R, int NV, int KPc = 0>
+  static void micro(const T* a, int64_t lda_rt, const T* b, int64_t ldb, int K_rt, float* c, int64_t ldc) {
+    const int64_t lda = KPc ? int64_t(kPositions) * KPc + 16 : lda_rt;
+    const int K = KPc ? KPc : K_rt;
     B acc[R][NV];
     for (int r = 0; r < R; ++r)
       for (int v = 0; v < NV; ++v) acc[r][v] = B(0.f);
@@ -129,7 +132,20 @@ struct WinogradSimd {
   }
 
   // M[pos] (rows, cc) = V[pos] (rows, KP) @ U[pos][:, cc0 .. cc0 + cc) for the 64 positions; rows a multiple of MR.
+  // KP of 16, 32 and 64 items with V's tile stride a compile-time constant: the MR rows of a register tile are
+  // then one pointer and constant displacements. At run time the compiler kept the 12 rows' addresses in
+  // general registers and spilled them to vector registers and the stack (perf, 16 -> 16 32^3 N = 4:
+  // vmovq xmm -> gpr and a stack load took a quarter of the driver's samples inside micro<12, 1>).
   static void gemms(const Plan& p, const T* V, int rows, int cc0, int cc, float* M) {
+    switch (p.KP()) {
+      case 16: return gemms_kp<16>(p, V, rows, cc0, cc, M);
+      case 32: return gemms_kp<32>(p, V, rows, cc0, cc, M);
+      case 64: return gemms_kp<64>(p, V, rows, cc0, cc, M);
+      default: return gemms_kp<0>(p, V, rows, cc0, cc, M);
+    }
+  }
+  template <int KPc>
+  static void gemms_kp(const Plan& p, const T* V, int rows, int cc0, int cc, float* M) {
     const int KP = p.KP();
     for (int pos = 0; pos < kPositions; ++pos) {
       const T* a = V + pos * KP;
@@ -137,9 +153,11 @@ struct WinogradSimd {
       float* m = M + pos * p.CC;
       int j = 0;
       for (; j + 2 * VB <= cc; j += 2 * VB)
-        for (int r = 0; r < rows; r += MR) micro<MR, 2>(a + r * p.vtile, p.vtile, u + j, p.CoutP, KP, m + r * p.mtile + j, p.mtile);
+        for (int r = 0; r < rows; r += MR)
+          micro<MR, 2, KPc>(a + r * p.vtile, p.vtile, u + j, p.CoutP, KP, m + r * p.mtile + j, p.mtile);
       if (j < cc)  // one vector left
-        for (int r = 0; r < rows; r += MR) micro<MR, 1>(a + r * p.vtile, p.vtile, u + j, p.CoutP, KP, m + r * p.mtile + j, p.mtile);
+        for (int r = 0; r < rows; r += MR)
+          micro<MR, 1, KPc>(a + r * p.vtile, p.vtile, u + j, p.CoutP, KP, m + r * p.mtile + j, p.mtile);
     }
   }
 
