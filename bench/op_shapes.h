@@ -86,7 +86,9 @@ inline const std::vector<ConvCase>& bench_conv3d_shapes() {
       {"conv3d_k1_32-64_4^3_n8", {8, 32, 64, 4, 4, 4, 1, 1, 0}, false},
       {"conv3d_32-64_4^3_n8", {8, 32, 64, 4, 4, 4, 3, 1, 1}, false},
       {"conv3d_32-8_8^3_n8", {8, 32, 8, 8, 8, 8, 3, 1, 1}, false},
-      {"conv3d_128-64_4^3_n8", {8, 128, 64, 4, 4, 4, 3, 1, 1}, false},  // session 13: tiny-32 diffusion decoder, 4^3
+      // session 13: the tiny-32 diffusion decoder at 4^3, the refiner decoder's first conv at 32^3 (32 + 16 skip channels)
+      {"conv3d_128-64_4^3_n8", {8, 128, 64, 4, 4, 4, 3, 1, 1}, false},
+      {"conv3d_48-16_32^3_n4", {4, 48, 16, 32, 32, 32, 3, 1, 1}, false},
       {"conv3d_64-8_16^3_n16", {16, 64, 8, 16, 16, 16, 3, 1, 1}, false},  // the paper-64 diffusion output
       // session 12, the paper-64 diffusion U-Net's layers outside its k3 stride-1 convs at batch 16: the
       // stride-2 downsamples, the 1x1 skips (encoder, and decoder from the concatenated skip), the

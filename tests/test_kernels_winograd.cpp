@@ -180,7 +180,8 @@ TEST_CASE("kernels winograd: the values of the scalar model's sums in the kernel
   for (const Conv3dShape& s : {Conv3dShape{2, 19, 24, 3, 3, 35, 3, 1, 1}, Conv3dShape{1, 17, 20, 5, 4, 3, 3, 1, 1},
                                Conv3dShape{2, 33, 18, 6, 6, 6, 3, 1, 1}, Conv3dShape{1, 24, 17, 2, 5, 17, 3, 1, 1},
                                Conv3dShape{2, 140, 240, 3, 4, 5, 3, 1, 1},  // U past kBigU: one block per thread
-                               Conv3dShape{2, 16, 12, 4, 3, 5, 3, 1, 1}, Conv3dShape{1, 50, 64, 3, 4, 3, 3, 1, 1}}) {  // KP 16, 64
+                               Conv3dShape{2, 16, 12, 4, 3, 5, 3, 1, 1}, Conv3dShape{1, 50, 64, 3, 4, 3, 3, 1, 1},  // KP 16, 64
+                               Conv3dShape{1, 48, 16, 4, 5, 3, 3, 1, 1}}) {                                              // KP 48
     INFO(s.N << " x " << s.Cin << " -> " << s.Cout << ", " << s.D << " x " << s.H << " x " << s.W);
     const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, ny = size_t(s.N) * s.Cout * s.D * s.H * s.W;
     const auto x = random_vec<float>(nx, rng), w = random_vec<float>(size_t(s.Cout) * s.Cin * 27, rng);

@@ -132,7 +132,7 @@ struct WinogradSimd {
   }
 
   // M[pos] (rows, cc) = V[pos] (rows, KP) @ U[pos][:, cc0 .. cc0 + cc) for the 64 positions; rows a multiple of MR.
-  // KP of 16, 32 and 64 items with V's tile stride a compile-time constant: the MR rows of a register tile are
+  // KP of 16, 32, 48 and 64 items with V's tile stride a compile-time constant: the MR rows of a register tile are
   // then one pointer and constant displacements. At run time the compiler kept the 12 rows' addresses in
   // general registers and spilled them to vector registers and the stack (perf, 16 -> 16 32^3 N = 4:
   // vmovq xmm -> gpr and a stack load took a quarter of the driver's samples inside micro<12, 1>).
@@ -140,6 +140,7 @@ struct WinogradSimd {
     switch (p.KP()) {
       case 16: return gemms_kp<16>(p, V, rows, cc0, cc, M);
       case 32: return gemms_kp<32>(p, V, rows, cc0, cc, M);
+      case 48: return gemms_kp<48>(p, V, rows, cc0, cc, M);
       case 64: return gemms_kp<64>(p, V, rows, cc0, cc, M);
       default: return gemms_kp<0>(p, V, rows, cc0, cc, M);
     }
