@@ -138,10 +138,12 @@ TEST_CASE("kernels winograd: refuses what it does not compute, touching nothing"
     CHECK_FALSE(winograd_bwd_data(best_isa(), s, buf.data(), buf.data(), out.data()));
     CHECK_FALSE(winograd_takes(s));
   }
-  // the forward with few outputs takes it, its backward-data (winograd_takes) does not
+  // the forward and backward-data with few outputs take it (winograd_takes, the rule at 16 channels, does not)
   CHECK(winograd_fwd_takes(Conv3dShape{8, 32, 8, 8, 8, 8, 3, 1, 1}));
+  CHECK(winograd_bwd_data_takes(Conv3dShape{8, 32, 8, 8, 8, 8, 3, 1, 1}));
   CHECK_FALSE(winograd_takes(Conv3dShape{8, 32, 8, 8, 8, 8, 3, 1, 1}));
   CHECK_FALSE(winograd_fwd_takes(Conv3dShape{8, 16, 8, 8, 8, 8, 3, 1, 1}));
+  CHECK_FALSE(winograd_bwd_data_takes(Conv3dShape{8, 16, 8, 8, 8, 8, 3, 1, 1}));
   // up = 2 needs even extents
   CHECK_FALSE(winograd_fwd(best_isa(), Conv3dShape{1, 4, 4, 5, 4, 4, 3, 1, 1}, buf.data(), buf.data(), nullptr,
                            out.data(), 2));

@@ -233,7 +233,8 @@ bool conv3d_bwd_weights_upsampled(const Conv3dShape& s, const float* x, const fl
 
 // The ordered list: the bf16 kernel when asked for, the CPU has it and it is the faster one (bf16 GEMMs
 // for the pointwise shape, Winograd in bf16 where winograd_bf16_takes, else the direct bf16 kernel),
-// Winograd in fp32 for the forward and backward-data where winograd_takes (winograd.h), the SIMD kernel
+// Winograd in fp32 for the forward and backward-data where winograd_fwd_takes / winograd_bwd_data_takes
+// (winograd.h), the SIMD kernel
 // for the best ISA if it accepts the shape, else the reference. Each public entry point runs small
 // shapes on one thread (SerialIfSmall, tensor/cpu.h).
 //
@@ -299,14 +300,14 @@ void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, floa
   if (pointwise_bf16(prec, s)) return pointwise_bwd_data(best_isa(), pointwise_product_precision(s), s, gy, w, gx);
   if (prec == Precision::bf16 && winograd_bf16_takes(s) && winograd_bwd_data_bf16(s, gy, w, gx)) return;
   if (prec == Precision::bf16 && conv3d_bwd_data_bf16(s, gy, w, gx)) return;
-  if (prec == Precision::fp32 && winograd_takes(s) && winograd_bwd_data(best_isa(), s, gy, w, gx)) return;
+  if (prec == Precision::fp32 && winograd_bwd_data_takes(s) && winograd_bwd_data(best_isa(), s, gy, w, gx)) return;
   if (!conv3d_bwd_data_simd(best_isa(), s, gy, w, gx)) conv3d_bwd_data_ref<float>(s, gy, w, gx);
 }
 void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const float* w, float* gx, Precision prec) {
   prec = bwd_data_precision(prec, s);
   if (prec == Precision::fp32) {
     const SerialIfSmall serial(s.flops());
-    if (winograd_takes(s) && winograd_bwd_data(best_isa(), s, gy, w, gx, true)) return;
+    if (winograd_bwd_data_takes(s) && winograd_bwd_data(best_isa(), s, gy, w, gx, true)) return;
     if (conv3d_bwd_data_simd(best_isa(), s, gy, w, gx, true)) return;
   } else if (prec == Precision::bf16 && winograd_bf16_takes(s)) {
     const SerialIfSmall serial(s.flops());

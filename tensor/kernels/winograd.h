@@ -20,6 +20,8 @@ namespace genudc {
 bool winograd_takes(const Conv3dShape& s);
 // The forward's rule: winograd_takes, and also 8 .. 15 output channels from at least 32 input ones.
 bool winograd_fwd_takes(const Conv3dShape& s);
+// The backward-data's: the same shapes (from session 13; winograd_fwd.cpp quotes the measurements).
+bool winograd_bwd_data_takes(const Conv3dShape& s);
 
 // The Winograd kernels for one ISA, taken for any fp32 k3 s1 p1 shape (tests force them with these);
 // false, touching nothing, for other shapes. fwd OVERWRITES y (+ b, b may be null); up = 2: x is the

@@ -251,12 +251,16 @@ bool winograd_takes(const Conv3dShape& s) {
 
 // The forward with fewer output channels than a vector: Winograd's GEMMs fill half of each vector at
 // Cout = 8, yet 32 -> 8 8^3 N = 8 (bench/op_shapes.h) took 0.41 ms against the gather
-// kernel's 0.66 (1 thread, CPU time, median of 9, AVX-512). Its backward-data (8 -> 32) stays on
-// the gather kernel: 0.344 ms against Winograd's 0.37-0.38.
+// kernel's 0.66 (1 thread, CPU time, median of 9, AVX-512). Its backward-data (8 -> 32) stayed on
+// the gather kernel (0.344 ms against Winograd's 0.37-0.38) until session 13's GEMMs with V's stride
+// a constant (winograd_simd.h): Winograd / gather backward-data 32 -> 8 8^3 N = 8 0.291-0.294 / 0.333-0.335
+// ms, 64 -> 8 16^3 N = 16 (the paper-64 diffusion output) 9.5-10.1 / 11.4-12.4 ms (1 thread, CPU time,
+// median of 9 and 5, 3 alternating rounds, loaded machine).
 bool winograd_fwd_takes(const Conv3dShape& s) {
   return winograd_takes(s) ||
          (winograd_shape(s) && s.Cin >= 32 && s.Cout >= 8 && int64_t(s.N) * s.D * s.H * s.W >= 256);
 }
+bool winograd_bwd_data_takes(const Conv3dShape& s) { return winograd_fwd_takes(s); }
 
 // bf16 Winograd / fp32 Winograd and bf16 Winograd / direct bf16 kernel time (1 thread, CPU time,
 // median of 7, the three run alternately, AVX-512 + AVX512-BF16, loaded machine), forward | backward-data:
