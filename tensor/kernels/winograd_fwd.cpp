@@ -138,7 +138,23 @@ constexpr int kBlocksPerThread = 4;
 constexpr int64_t kBigU = int64_t(8) << 20;
 constexpr int kBigUTiles = 72;
 
-// T: the scratch rule above, and small enough for kBlocksPerThread blocks per thread on small grids;
+// Session 13: with few blocks per thread the last round of blocks leaves threads idle (256 tiles in
+// 11 blocks of 24 on 2 threads: 6 blocks, 144 tiles, on one of them): the largest smaller T (a multiple of
+// kRowTile) whose busiest thread gets at least 5 % fewer tiles (on 1 thread every T computes the same rows).
+// On 2 threads it moves, fwd and bwd-data, fp32 32 -> 32 8^3 N = 4 (T 24 -> 12) and 32 -> 8 8^3 N = 8 (36 -> 24),
+// bf16 32 -> 32 8^3 N = 4 (36 -> 12) and N = 8 (36 -> 24) of the bench cases. On 1 thread
+// (CPU time, median of 9, 3 alternating rounds, T forced) those T run alike: 32 -> 32 8^3 N = 4 fwd
+// 0.303-0.313 / 0.297-0.307 ms (24 / 12), 32 -> 8 8^3 N = 8 fwd 0.339-0.373 / 0.329-0.335 (36 / 24).
+int evened(int64_t tiles, int64_t threads, int T) {
+  if (threads == 1) return T;
+  const auto busiest = [&](int64_t t) { return ((tiles + t - 1) / t + threads - 1) / threads * t; };
+  int best = T;
+  for (int t = T - kRowTile; t > 0; t -= kRowTile)
+    if (busiest(t) * 20 < busiest(best) * 19) best = t;
+  return best;
+}
+
+// T: the scratch rule above, and small enough for kBlocksPerThread blocks per thread on small grids, evened;
 // the kBigU rule (each tile's sums run in the same order whatever its block: T changes no bits).
 template <class T>
 int tiles_per_block(const WinogradPlanT<T>& p) {
@@ -151,7 +167,7 @@ int tiles_per_block(const WinogradPlanT<T>& p) {
   const int64_t fit = std::clamp<int64_t>(kScratchBytes / tile_bytes / kRowTile, 1, kMaxTiles / kRowTile);
   const int64_t blocks = kBlocksPerThread * threads;
   const int64_t balanced = ((p.tiles() + blocks - 1) / blocks + kRowTile - 1) / kRowTile;
-  return int(std::max<int64_t>(1, std::min(fit, balanced))) * kRowTile;
+  return evened(p.tiles(), threads, int(std::max<int64_t>(1, std::min(fit, balanced))) * kRowTile);
 }
 
 // dst (N, Co, D, H, W) (+)= the k3 s1 p1 conv of src (N, Ci, D, H, W) (up = 2: of its 2x upsampling),
