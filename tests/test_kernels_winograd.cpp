@@ -138,10 +138,12 @@ TEST_CASE("kernels winograd: refuses what it does not compute, touching nothing"
     CHECK_FALSE(winograd_bwd_data(best_isa(), s, buf.data(), buf.data(), out.data()));
     CHECK_FALSE(winograd_takes(s));
   }
-  // the forward with few outputs takes it, its backward-data (winograd_takes) does not
+  // the forward and backward-data with few outputs take it (winograd_takes, the rule at 16 channels, does not)
   CHECK(winograd_fwd_takes(Conv3dShape{8, 32, 8, 8, 8, 8, 3, 1, 1}));
+  CHECK(winograd_bwd_data_takes(Conv3dShape{8, 32, 8, 8, 8, 8, 3, 1, 1}));
   CHECK_FALSE(winograd_takes(Conv3dShape{8, 32, 8, 8, 8, 8, 3, 1, 1}));
   CHECK_FALSE(winograd_fwd_takes(Conv3dShape{8, 16, 8, 8, 8, 8, 3, 1, 1}));
+  CHECK_FALSE(winograd_bwd_data_takes(Conv3dShape{8, 16, 8, 8, 8, 8, 3, 1, 1}));
   // up = 2 needs even extents
   CHECK_FALSE(winograd_fwd(best_isa(), Conv3dShape{1, 4, 4, 5, 4, 4, 3, 1, 1}, buf.data(), buf.data(), nullptr,
                            out.data(), 2));
@@ -178,7 +180,10 @@ TEST_CASE("kernels winograd: same bits on 1 and 2 threads, and upsampled while p
 TEST_CASE("kernels winograd: the values of the scalar model's sums in the kernel's order", "[kernels][winograd]") {
   Rng rng(35);
   for (const Conv3dShape& s : {Conv3dShape{2, 19, 24, 3, 3, 35, 3, 1, 1}, Conv3dShape{1, 17, 20, 5, 4, 3, 3, 1, 1},
-                               Conv3dShape{2, 33, 18, 6, 6, 6, 3, 1, 1}, Conv3dShape{1, 24, 17, 2, 5, 17, 3, 1, 1}}) {
+                               Conv3dShape{2, 33, 18, 6, 6, 6, 3, 1, 1}, Conv3dShape{1, 24, 17, 2, 5, 17, 3, 1, 1},
+                               Conv3dShape{2, 140, 240, 3, 4, 5, 3, 1, 1},  // U past kBigU: one block per thread
+                               Conv3dShape{2, 16, 12, 4, 3, 5, 3, 1, 1}, Conv3dShape{1, 50, 64, 3, 4, 3, 3, 1, 1},  // KP 16, 64
+                               Conv3dShape{1, 48, 16, 4, 5, 3, 3, 1, 1}}) {                                              // KP 48
     INFO(s.N << " x " << s.Cin << " -> " << s.Cout << ", " << s.D << " x " << s.H << " x " << s.W);
     const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, ny = size_t(s.N) * s.Cout * s.D * s.H * s.W;
     const auto x = random_vec<float>(nx, rng), w = random_vec<float>(size_t(s.Cout) * s.Cin * 27, rng);

@@ -129,15 +129,45 @@ constexpr int kMaxTiles = 48;
 constexpr int kPassChannels = 32;
 constexpr int kBlocksPerThread = 4;
 
-// T: the scratch rule above, and small enough for kBlocksPerThread blocks per thread on small grids
-// (each tile's sums run in the same order whatever its block: T changes no bits).
+// Session 13 (fp32): where U passes kBigU (more than 32768 channel pairs, 256 -> 256: 16 MiB) every
+// block streams all of it from memory for its T tiles, 12 at 256 -> 256 4^3 N = 16 (128 tiles, 11 blocks:
+// 176 MiB a call), hence one block per thread there, at most kBigUTiles (V 4.7 MiB a thread at 256
+// channels). 1 thread, CPU time, loaded machine, old / new alternating, 3 rounds: forward 9.8-13.8 /
+// 9.7-10.7 ms, backward-data 11.7-12.8 / 9.1-10.3 (the old one slows as others take memory bandwidth;
+// docs/kernels.md "Session 13: small k3 convs against PyTorch").
+constexpr int64_t kBigU = int64_t(8) << 20;
+constexpr int kBigUTiles = 72;
+
+// Session 13: with few blocks per thread the last round of blocks leaves threads idle (256 tiles in
+// 11 blocks of 24 on 2 threads: 6 blocks, 144 tiles, on one of them): the largest smaller T (a multiple of
+// kRowTile) whose busiest thread gets at least 5 % fewer tiles (on 1 thread every T computes the same rows).
+// On 2 threads it moves, fwd and bwd-data, fp32 32 -> 32 8^3 N = 4 (T 24 -> 12) and 32 -> 8 8^3 N = 8 (36 -> 24),
+// bf16 32 -> 32 8^3 N = 4 (36 -> 12) and N = 8 (36 -> 24) of the bench cases. On 1 thread
+// (CPU time, median of 9, 3 alternating rounds, T forced) those T run alike: 32 -> 32 8^3 N = 4 fwd
+// 0.303-0.313 / 0.297-0.307 ms (24 / 12), 32 -> 8 8^3 N = 8 fwd 0.339-0.373 / 0.329-0.335 (36 / 24).
+int evened(int64_t tiles, int64_t threads, int T) {
+  if (threads == 1) return T;
+  const auto busiest = [&](int64_t t) { return ((tiles + t - 1) / t + threads - 1) / threads * t; };
+  int best = T;
+  for (int t = T - kRowTile; t > 0; t -= kRowTile)
+    if (busiest(t) * 20 < busiest(best) * 19) best = t;
+  return best;
+}
+
+// T: the scratch rule above, and small enough for kBlocksPerThread blocks per thread on small grids, evened;
+// the kBigU rule (each tile's sums run in the same order whatever its block: T changes no bits).
 template <class T>
 int tiles_per_block(const WinogradPlanT<T>& p) {
+  const int64_t threads = omp_get_max_threads();
+  if (kChannelsPerItem<T> == 1 && int64_t(kPositions) * p.upos * 4 > kBigU) {
+    const int64_t per_thread = (p.tiles() + threads - 1) / threads;
+    return int(std::min<int64_t>(kBigUTiles / kRowTile, (per_thread + kRowTile - 1) / kRowTile)) * kRowTile;
+  }
   const int64_t tile_bytes = int64_t(kPositions) * (p.KP() + p.CC) * 4;
   const int64_t fit = std::clamp<int64_t>(kScratchBytes / tile_bytes / kRowTile, 1, kMaxTiles / kRowTile);
-  const int64_t blocks = int64_t(kBlocksPerThread) * omp_get_max_threads();
+  const int64_t blocks = kBlocksPerThread * threads;
   const int64_t balanced = ((p.tiles() + blocks - 1) / blocks + kRowTile - 1) / kRowTile;
-  return int(std::max<int64_t>(1, std::min(fit, balanced))) * kRowTile;
+  return evened(p.tiles(), threads, int(std::max<int64_t>(1, std::min(fit, balanced))) * kRowTile);
 }
 
 // dst (N, Co, D, H, W) (+)= the k3 s1 p1 conv of src (N, Ci, D, H, W) (up = 2: of its 2x upsampling),
@@ -237,12 +267,16 @@ bool winograd_takes(const Conv3dShape& s) {
 
 // The forward with fewer output channels than a vector: Winograd's GEMMs fill half of each vector at
 // Cout = 8, yet 32 -> 8 8^3 N = 8 (bench/op_shapes.h) took 0.41 ms against the gather
-// kernel's 0.66 (1 thread, CPU time, median of 9, AVX-512). Its backward-data (8 -> 32) stays on
-// the gather kernel: 0.344 ms against Winograd's 0.37-0.38.
+// kernel's 0.66 (1 thread, CPU time, median of 9, AVX-512). Its backward-data (8 -> 32) stayed on
+// the gather kernel (0.344 ms against Winograd's 0.37-0.38) until session 13's GEMMs with V's stride
+// a constant (winograd_simd.h): Winograd / gather backward-data 32 -> 8 8^3 N = 8 0.291-0.294 / 0.333-0.335
+// ms, 64 -> 8 16^3 N = 16 (the paper-64 diffusion output) 9.5-10.1 / 11.4-12.4 ms (1 thread, CPU time,
+// median of 9 and 5, 3 alternating rounds, loaded machine).
 bool winograd_fwd_takes(const Conv3dShape& s) {
   return winograd_takes(s) ||
          (winograd_shape(s) && s.Cin >= 32 && s.Cout >= 8 && int64_t(s.N) * s.D * s.H * s.W >= 256);
 }
+bool winograd_bwd_data_takes(const Conv3dShape& s) { return winograd_fwd_takes(s); }
 
 // bf16 Winograd / fp32 Winograd and bf16 Winograd / direct bf16 kernel time (1 thread, CPU time,
 // median of 7, the three run alternately, AVX-512 + AVX512-BF16, loaded machine), forward | backward-data:
