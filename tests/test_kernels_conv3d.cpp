@@ -73,11 +73,12 @@ TEST_CASE("kernels conv3d: stride 2 with padding at every border, odd and even e
 
 // Stride 2 (k3 p1) against the double reference: every extent 1 .. 9 and rows past a 16-position tile
 // (odd and even: the parity classes of backward-data, rows and x positions no tap reaches), channel
-// tails and one to three output blocks (the paired-tap tiles of one block, conv3d_simd.h), N 1 .. 3;
+// tails and one to five output blocks (the paired-tap tiles of one block, conv3d_simd.h; backward-data's
+// short-row tiles of 4 x 4 blocks on classes of at most 4 positions), N 1 .. 3;
 // backward-data both adding into gx and overwriting it (NaN-filled).
 TEST_CASE("kernels conv3d: stride 2 edge sweep against the double reference", "[kernels][conv3d]") {
   Rng rng(12);
-  const int channels[][2] = {{16, 16}, {19, 17}, {33, 16}, {16, 33}, {5, 20}, {48, 40}};
+  const int channels[][2] = {{16, 16}, {19, 17}, {33, 16}, {16, 33}, {5, 20}, {48, 40}, {70, 18}};
   const int rows[] = {1, 2, 3, 4, 5, 6, 7, 8, 9, 31, 32, 33, 34};
   int i = 0;
   for (int W : rows)
@@ -242,12 +243,13 @@ TEST_CASE("kernels conv3d: on the 2x upsampling of x, packed from x, the same bi
 TEST_CASE("kernels conv3d: same result on 1 and 2 threads", "[kernels][conv3d]") {
   Rng rng(5);
   // a plain shape, the short-row tile (4^3, 64 -> 72), stride 2 (and its paired-tap tiles of one
-  // output block), whose backward-weights tiles span
+  // output block; backward-data's short-row tiles on 8-wide rows, 72 -> 24), whose backward-weights tiles span
   // planes and batch items, one output block (the kw-fused tiles) and 3 outputs (positions per vector);
   // pointwise convs (the diffusion's qkv 1x1 at 4^3, an odd batch; chunks of 256 voxels and a tail; items
   // in parallel above kSerialWork: 2 per thread)
   for (const Conv3dShape& s : {Conv3dShape{2, 24, 40, 6, 7, 8, 3, 1, 1}, Conv3dShape{4, 64, 72, 4, 4, 4, 3, 1, 1},
                                Conv3dShape{3, 40, 64, 5, 4, 7, 3, 2, 1}, Conv3dShape{3, 16, 16, 7, 6, 33, 3, 2, 1},
+                               Conv3dShape{3, 72, 24, 6, 8, 8, 3, 2, 1},
                                Conv3dShape{2, 16, 16, 5, 6, 19, 3, 1, 1},
                                Conv3dShape{2, 16, 3, 5, 6, 19, 3, 1, 1}, Conv3dShape{8, 64, 192, 4, 4, 4, 1, 1, 0},
                                Conv3dShape{3, 32, 40, 8, 8, 8, 1, 1, 0}, Conv3dShape{2, 64, 48, 11, 11, 13, 1, 1, 0},

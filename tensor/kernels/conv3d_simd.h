@@ -234,7 +234,7 @@ struct Conv3dSimd {
 
   // Destination rows (n, blocks ob0 .. ob0+NOC-1, z, y, y + ystep, .., y + (nrows-1) * ystep) into
   // rowbuf, then a transposing store into NCDHW (+ bias, or += when accumulating). Loop order: source
-  // block, kd, row, x tile, so the weights of one (block, kd) (NOC x 9 x CBW x VB floats, 18 KiB on
+  // block, kd (or (kd, kh): kh_groups), row, x tile, so the weights of one (block, kd) (NOC x 9 x CBW x VB floats, 18 KiB on
   // AVX-512 with NOC = 2) stay in L1 across nrows rows, which need the same taps: ystep = 1, or for
   // backward-data with stride 2 (row parities have their own taps) ystep = 2, whose destination rows
   // read consecutive source rows. That pass's x positions of one parity (class) share their taps too:
@@ -258,11 +258,13 @@ struct Conv3dSimd {
       float* cls_buf = rowbuf + cls * cls_floats;
       int64_t src_off[27], w_off[27];
       int8_t span[27];  // tap_pairs: 2 at the first tap of a pair (gather_tile_pairs), else 1
-      int group_begin[4] = {0, 0, 0, 0}, ngroups = 0, ntaps = 0;  // taps of row y grouped by kd
+      int group_begin[10] = {}, ngroups = 0, ntaps = 0;  // taps of row y grouped by kd, or (kd, kh): kh_groups
+      auto close_group = [&] {
+        if (ntaps > group_begin[ngroups]) group_begin[++ngroups] = ntaps;
+      };
       for (int kd = 0; kd < K; ++kd) {
         const int sz = src_coord(p, z, kd);
         if (sz < 0) continue;
-        group_begin[ngroups] = ntaps;
         for (int kh = 0; kh < K; ++kh) {
           const int sy = src_coord(p, y, kh);
           if (sy < 0) continue;
@@ -276,10 +278,10 @@ struct Conv3dSimd {
             ++ntaps;
           }
           if (tap_pairs) pair_taps(src_off + kh_begin, w_off + kh_begin, span + kh_begin, ntaps - kh_begin, jstep);
+          if (kh_groups(p, NOC)) close_group();
         }
-        if (ntaps > group_begin[ngroups]) ++ngroups;
+        close_group();
       }
-      group_begin[ngroups] = ntaps;
       // stride 1, K = 3: every kd group holds whole (kh) triples of kw taps; ordered by source offset
       // (backward-data's run backwards) they feed gather_tile_kw
       const bool kw_triples = kKwFusion && K == 3 && s == 1;
@@ -303,6 +305,15 @@ struct Conv3dSimd {
       store_row<NOC>(p, n, ob0, z, y + r * ystep, rowbuf + r * buf_row, classes, cls_floats);
   }
 
+  // The weight chunk of a pass: the taps of one kd (NOC x 9 x CBW x VB floats; at most 4 taps reach a
+  // backward-data class with stride 2), or of one (kd, kh) for the stride-2 forward's short-row tiles of
+  // 4 blocks, whose kd chunk (36 KiB on AVX-512) left no room in L1 for a second row, so each tile
+  // streamed its weights from L2 (session 13: 128 -> 128 8^3 N = 16 forward, 4-wide rows, 1 thread, CPU
+  // time, 5.9-6.3 -> 5.3-5.8 ms).
+  static bool kh_groups(const GatherPlanT<T>& p, int NOC) {
+    return NOC == kGatherNocShort && p.stride == 2 && !p.transposed;
+  }
+
   // Destination rows per pass over the weights: enough for kTilesPerWeightPass tiles of UR positions
   // (kTilesPerWeightPassS2 per class for backward-data with stride 2) to reuse each (block, kd) weight
   // chunk from L1, as long as the chunk, the source rows and the rowbuf rows of a pass fit in 3/4 of the
@@ -310,7 +321,8 @@ struct Conv3dSimd {
   static int rows_per_pass(const GatherPlanT<T>& p, int NOC, int UR) {
     const int classes = p.transposed ? p.stride : 1;  // gather_rows: tiles per class of x positions
     const int tiles = ((p.DX + classes - 1) / classes + UR - 1) / UR;
-    const int64_t chunk = int64_t(NOC) * p.K * p.K * p.src.CBW * VB * sizeof(T);
+    const int kh_taps = (p.K + classes - 1) / classes;  // taps per kh (kw) that reach one row (class)
+    const int64_t chunk = int64_t(NOC) * kh_taps * (kh_groups(p, NOC) ? 1 : kh_taps) * p.src.CBW * VB * sizeof(T);
     const int64_t src_row = int64_t(p.src.X) * p.src.CBW * sizeof(T);
     const int64_t buf_row = int64_t(classes) * tiles * UR * NOC * VB * 4;
     const int pass_tiles = classes > 1 ? kTilesPerWeightPassS2 : kTilesPerWeightPass;
@@ -383,9 +395,14 @@ struct Conv3dSimd {
   // (kUr1 / 2 on rows that short: at 32 -> 8 8^3 the full tile left half its positions idle, 2x faster);
   // on short rows on AVX-512, kShortRow positions x up to 4 blocks (4 x 4: the same 16 accumulators;
   // AVX2's 16 registers do not hold it), gather_short_rows. Backward-data with stride 2 takes the rows
-  // of each parity in passes of `rows` (ystep = 2, gather_rows).
+  // of each parity in passes of `rows` (ystep = 2, gather_rows), and a row's tiles cover one class of
+  // x positions, so rows and tiles go by the positions per class: at 128 -> 128 8^3 N = 16 (8 gx
+  // positions a row, 4 a class) the 8 x 2 tile left half its positions idle (session 13, see
+  // docs/kernels.md "Session 13: stride 2 on batched small grids").
   static void gather(const GatherPlanT<T>& p) {
-    const bool short_rows = VB == 16 && p.DX <= kShortRow;
+    const int classes = p.transposed ? p.stride : 1;  // gather_rows: x positions of a class share their taps
+    const int class_pos = (p.DX + classes - 1) / classes;
+    const bool short_rows = VB == 16 && class_pos <= kShortRow;
     const int NOC = short_rows ? kGatherNocShort : kGatherNoc;
     const int rows = rows_per_pass(p, NOC, short_rows ? kShortRow : kUr2);
     const int groups = (p.OB + NOC - 1) / NOC;
@@ -402,7 +419,7 @@ struct Conv3dSimd {
           const int nr = std::min(rows, (p.DY - y + ystep - 1) / ystep);
           if (short_rows) {
             if constexpr (VB == 16) gather_short_rows(p, n, ob0, nob, z, y, nr, ystep, rowbuf);
-          } else if (nob < NOC && p.DX <= kUr1 / 2) {  // rows of 5 .. 8 positions (AVX-512): half-width tiles
+          } else if (nob < NOC && class_pos <= kUr1 / 2) {  // rows of 5 .. 8 positions (AVX-512): half-width tiles
             for (int b = 0; b < nob; ++b) gather_rows<kUr1 / 2, 1>(p, n, ob0 + b, z, y, nr, ystep, rowbuf);
           } else if (nob < NOC) {
             for (int b = 0; b < nob; ++b) gather_rows<kUr1, 1>(p, n, ob0 + b, z, y, nr, ystep, rowbuf);
