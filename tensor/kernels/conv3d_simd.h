@@ -241,7 +241,8 @@ struct Conv3dSimd {
   // each class fills its own part of a row's rowbuf, (class, position / classes, NOC, VB), and the store
   // interleaves them.
   template <int UR, int NOC>
-  static void gather_rows(const GatherPlanT<T>& p, int n, int ob0, int z, int y, int nrows, int ystep, float* rowbuf) {
+  static void gather_rows(const GatherPlanT<T>& p, int n, int ob0, int z, int y, int nrows, int ystep, float* rowbuf,
+                          int nplanes = 1) {
     const int K = p.K, CBW = p.src.CBW, s = p.stride;
     const int classes = p.transposed ? s : 1;  // bwd_data: x positions of one parity share their taps
     const int64_t src_block = p.src.block(), w_block = int64_t(K) * K * K * CBW * VB, w_ob = w_block * p.src.NB;
@@ -249,6 +250,10 @@ struct Conv3dSimd {
     const T* w = p.w + ob0 * w_ob;
     const int64_t jstep = p.transposed ? CBW : int64_t(s) * CBW;  // source items per destination step
     const int64_t src_row = (p.transposed ? 1 : s) * int64_t(p.src.X) * CBW;  // source items per row of the pass
+    // nplanes > 1 (forward only, whose taps are the same on every plane): the pass takes nrows rows of
+    // each of nplanes planes from z, pass row r = plane r / nrows, row r % nrows
+    const int64_t src_plane = int64_t(s) * p.src.Y * p.src.X * CBW;
+    const int prows = nrows * nplanes;
     const int64_t cls_floats = int64_t((p.DX + classes - 1) / classes + UR - 1) / UR * UR * NOC * VB;  // class 0's
     const int64_t buf_row = classes * cls_floats;  // rowbuf floats per row
     const bool tap_pairs = kKwFusion && NOC == 1 && K == 3 && s == 2 && CBW == kFullCbw;  // gather_tile_any
@@ -288,21 +293,22 @@ struct Conv3dSimd {
       if (kw_triples && p.transposed)
         for (int t = 0; t < ntaps; t += 3) std::swap(src_off[t], src_off[t + 2]), std::swap(w_off[t], w_off[t + 2]);
       if (ntaps == 0) {  // no tap reaches these rows (bwd_data, stride 2): the contribution is zero
-        for (int r = 0; r < nrows; ++r) std::fill(cls_buf + r * buf_row, cls_buf + r * buf_row + cls_floats, 0.f);
+        for (int r = 0; r < prows; ++r) std::fill(cls_buf + r * buf_row, cls_buf + r * buf_row + cls_floats, 0.f);
       }
       for (int sb = 0; sb < p.src.NB; ++sb)
         for (int g = 0; g < ngroups; ++g) {
           const int t0 = group_begin[g], nt = group_begin[g + 1] - t0;
-          for (int r = 0; r < nrows; ++r)
+          for (int r = 0; r < prows; ++r)
             for (int x0 = 0; x0 < npos; x0 += UR)
-              gather_tile_any<UR, NOC>(src_n + sb * src_block + r * src_row + x0 * jstep, w + sb * w_block, w_ob, CBW,
+              gather_tile_any<UR, NOC>(src_n + sb * src_block + (r / nrows) * src_plane + (r % nrows) * src_row + x0 * jstep,
+                                       w + sb * w_block, w_ob, CBW,
                                        nt, src_off + t0, w_off + t0, jstep, sb == 0 && g == 0,
                                        cls_buf + r * buf_row + x0 * NOC * VB, kw_triples,
                                        tap_pairs ? span + t0 : nullptr);
         }
     }
-    for (int r = 0; r < nrows; ++r)
-      store_row<NOC>(p, n, ob0, z, y + r * ystep, rowbuf + r * buf_row, classes, cls_floats);
+    for (int r = 0; r < prows; ++r)
+      store_row<NOC>(p, n, ob0, z + r / nrows, y + (r % nrows) * ystep, rowbuf + r * buf_row, classes, cls_floats);
   }
 
   // The weight chunk of a pass: the taps of one kd (NOC x 9 x CBW x VB floats; at most 4 taps reach a
@@ -379,17 +385,25 @@ struct Conv3dSimd {
   // Short rows (at most kShortRow positions, the 4^3 latent grids), where most of an 8-position tile
   // would be discarded: tiles of kShortRow positions x 4, 2 or 1 blocks over the nob blocks from ob0.
   static void gather_short_rows(const GatherPlanT<T>& p, int n, int ob0, int nob, int z, int y, int nr, int ystep,
-                                float* rowbuf) {
+                                float* rowbuf, int nplanes) {
     int b = 0;
-    for (; nob - b >= 4; b += 4) gather_rows<kShortRow, 4>(p, n, ob0 + b, z, y, nr, ystep, rowbuf);
+    for (; nob - b >= 4; b += 4) gather_rows<kShortRow, 4>(p, n, ob0 + b, z, y, nr, ystep, rowbuf, nplanes);
     if (nob - b >= 2) {
-      gather_rows<kShortRow, 2>(p, n, ob0 + b, z, y, nr, ystep, rowbuf);
+      gather_rows<kShortRow, 2>(p, n, ob0 + b, z, y, nr, ystep, rowbuf, nplanes);
       b += 2;
     }
-    if (nob - b == 1) gather_rows<kShortRow, 1>(p, n, ob0 + b, z, y, nr, ystep, rowbuf);
+    if (nob - b == 1) gather_rows<kShortRow, 1>(p, n, ob0 + b, z, y, nr, ystep, rowbuf, nplanes);
   }
 
-  // Parallel over (n, group of NOC output blocks, z): each task owns its destination rows. Dynamic
+  // The stride-2 forward on short rows whose pass takes a whole plane (rows_per_pass = DY) takes
+  // kShortPassRows rows of several planes per pass instead (gather_rows' nplanes), so each (kd, kh)
+  // weight chunk serves 16 tiles instead of 4, and a task streams its group's weights (884 KiB at
+  // 128 -> 128) once per 4 planes. 1 thread, CPU time, 128 -> 128 8^3 N = 16 forward, 4 alternating
+  // rounds: 4.94 / 5.97 / 5.22 / 5.44 -> 4.57 / 5.62 / 4.73 / 5.33 ms (session 13).
+  static constexpr int kShortPassRows = 16;
+  static_assert(kShortPassRows * kShortRow <= kMaxRowsPerPass * 16, "the pass rows fit in rowbuf (gather_row_floats)");
+
+  // Parallel over (n, group of NOC output blocks, z, or z chunk: planes): each task owns its destination rows. Dynamic
   // schedule: a thread preempted by another program leaves its tasks to the running one.
   // The tile: kUr2 positions x 2 blocks, groups short of 2 blocks block by block with kUr1 positions
   // (kUr1 / 2 on rows that short: at 32 -> 8 8^3 the full tile left half its positions idle, 2x faster);
@@ -406,11 +420,16 @@ struct Conv3dSimd {
     const int NOC = short_rows ? kGatherNocShort : kGatherNoc;
     const int rows = rows_per_pass(p, NOC, short_rows ? kShortRow : kUr2);
     const int groups = (p.OB + NOC - 1) / NOC;
-    const int64_t tasks = int64_t(p.src.N) * groups * p.DZ;
+    const int planes = short_rows && !p.transposed && p.stride == 2 && rows == p.DY  // planes per task and pass
+                           ? std::clamp(kShortPassRows / p.DY, 1, p.DZ)
+                           : 1;
+    const int zchunks = (p.DZ + planes - 1) / planes;
+    const int64_t tasks = int64_t(p.src.N) * groups * zchunks;
     const profiler::Region region("conv3d.gather");  // a span per thread (profiler.h)
 #pragma omp parallel for schedule(dynamic) firstprivate(region)
     for (int64_t t = 0; t < tasks; ++t) {
-      const int z = int(t % p.DZ), g = int((t / p.DZ) % groups), n = int(t / (int64_t(p.DZ) * groups));
+      const int zc = int(t % zchunks), g = int((t / zchunks) % groups), n = int(t / (int64_t(zchunks) * groups));
+      const int z = zc * planes, nplanes = std::min(planes, p.DZ - z);
       float* rowbuf = p.rowbuf + omp_get_thread_num() * p.rowbuf_floats;
       const int ob0 = g * NOC, nob = p.OB - ob0 < NOC ? p.OB - ob0 : NOC;
       const int ystep = p.transposed ? p.stride : 1;
@@ -418,7 +437,7 @@ struct Conv3dSimd {
         for (int y = y_block; y < std::min(p.DY, y_block + ystep); ++y) {  // one pass per row parity
           const int nr = std::min(rows, (p.DY - y + ystep - 1) / ystep);
           if (short_rows) {
-            if constexpr (VB == 16) gather_short_rows(p, n, ob0, nob, z, y, nr, ystep, rowbuf);
+            if constexpr (VB == 16) gather_short_rows(p, n, ob0, nob, z, y, nr, ystep, rowbuf, nplanes);
           } else if (nob < NOC && class_pos <= kUr1 / 2) {  // rows of 5 .. 8 positions (AVX-512): half-width tiles
             for (int b = 0; b < nob; ++b) gather_rows<kUr1 / 2, 1>(p, n, ob0 + b, z, y, nr, ystep, rowbuf);
           } else if (nob < NOC) {
