@@ -327,7 +327,10 @@ struct Conv3dSimd {
   static int rows_per_pass(const GatherPlanT<T>& p, int NOC, int UR) {
     const int classes = p.transposed ? p.stride : 1;  // gather_rows: tiles per class of x positions
     const int tiles = ((p.DX + classes - 1) / classes + UR - 1) / UR;
-    const int kh_taps = (p.K + classes - 1) / classes;  // taps per kh (kw) that reach one row (class)
+    // taps per kh (kw) that reach one row (class) with stride 2: counted only for the short-row tiles
+    // (session 13); the others keep main's count of K (32 -> 32 64^3 backward-data went from 1 to 2 rows
+    // and 64 -> 64 32^3 from 3 to 4 with it, within the noise at 1 thread, not checked at 2)
+    const int kh_taps = NOC == kGatherNocShort ? (p.K + classes - 1) / classes : p.K;
     const int64_t chunk = int64_t(NOC) * kh_taps * (kh_groups(p, NOC) ? 1 : kh_taps) * p.src.CBW * VB * sizeof(T);
     const int64_t src_row = int64_t(p.src.X) * p.src.CBW * sizeof(T);
     const int64_t buf_row = int64_t(classes) * tiles * UR * NOC * VB * 4;
