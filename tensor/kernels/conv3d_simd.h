@@ -234,7 +234,7 @@ struct Conv3dSimd {
 
   // Destination rows (n, blocks ob0 .. ob0+NOC-1, z, y, y + ystep, .., y + (nrows-1) * ystep) into
   // rowbuf, then a transposing store into NCDHW (+ bias, or += when accumulating). Loop order: source
-  // block, kd (or (kd, kh): kh_groups), row, x tile, so the weights of one (block, kd) (NOC x 9 x CBW x VB floats, 18 KiB on
+  // block, kd (kh_groups: kd, kh), row, x tile, so the weights of one (block, kd) (NOC x 9 x CBW x VB floats, 18 KiB on
   // AVX-512 with NOC = 2) stay in L1 across nrows rows, which need the same taps: ystep = 1, or for
   // backward-data with stride 2 (row parities have their own taps) ystep = 2, whose destination rows
   // read consecutive source rows. That pass's x positions of one parity (class) share their taps too:
@@ -311,11 +311,8 @@ struct Conv3dSimd {
       store_row<NOC>(p, n, ob0, z + r / nrows, y + (r % nrows) * ystep, rowbuf + r * buf_row, classes, cls_floats);
   }
 
-  // The weight chunk of a pass: the taps of one kd (NOC x 9 x CBW x VB floats; at most 4 taps reach a
-  // backward-data class with stride 2), or of one (kd, kh) for the stride-2 forward's short-row tiles of
-  // 4 blocks, whose kd chunk (36 KiB on AVX-512) left no room in L1 for a second row, so each tile
-  // streamed its weights from L2 (session 13: 128 -> 128 8^3 N = 16 forward, 4-wide rows, 1 thread, CPU
-  // time, 5.9-6.3 -> 5.3-5.8 ms).
+  // The weight chunk of a pass: the taps of one kd, or of one (kd, kh) for the stride-2 forward's
+  // short-row tiles of 4 blocks, whose kd chunk (36 KiB) left no room in L1 for a second row (session 13).
   static bool kh_groups(const GatherPlanT<T>& p, int NOC) {
     return NOC == kGatherNocShort && p.stride == 2 && !p.transposed;
   }
@@ -327,9 +324,7 @@ struct Conv3dSimd {
   static int rows_per_pass(const GatherPlanT<T>& p, int NOC, int UR) {
     const int classes = p.transposed ? p.stride : 1;  // gather_rows: tiles per class of x positions
     const int tiles = ((p.DX + classes - 1) / classes + UR - 1) / UR;
-    // taps per kh (kw) that reach one row (class) with stride 2: counted only for the short-row tiles
-    // (session 13); the others keep main's count of K (32 -> 32 64^3 backward-data went from 1 to 2 rows
-    // and 64 -> 64 32^3 from 3 to 4 with it, within the noise at 1 thread, not checked at 2)
+    // taps per kh that reach a class: counted for the short-row tiles only (docs/kernels.md, session 13)
     const int kh_taps = NOC == kGatherNocShort ? (p.K + classes - 1) / classes : p.K;
     const int64_t chunk = int64_t(NOC) * kh_taps * (kh_groups(p, NOC) ? 1 : kh_taps) * p.src.CBW * VB * sizeof(T);
     const int64_t src_row = int64_t(p.src.X) * p.src.CBW * sizeof(T);
@@ -398,24 +393,14 @@ struct Conv3dSimd {
     if (nob - b == 1) gather_rows<kShortRow, 1>(p, n, ob0 + b, z, y, nr, ystep, rowbuf, nplanes);
   }
 
-  // The stride-2 forward on short rows whose pass takes a whole plane (rows_per_pass = DY) takes
-  // kShortPassRows rows of several planes per pass instead (gather_rows' nplanes), so each (kd, kh)
-  // weight chunk serves 16 tiles instead of 4, and a task streams its group's weights (884 KiB at
-  // 128 -> 128) once per 4 planes. 1 thread, CPU time, 128 -> 128 8^3 N = 16 forward, 4 alternating
-  // rounds: 4.94 / 5.97 / 5.22 / 5.44 -> 4.57 / 5.62 / 4.73 / 5.33 ms (session 13).
-  static constexpr int kShortPassRows = 16;
-  static_assert(kShortPassRows * kShortRow <= kMaxRowsPerPass * 16, "the pass rows fit in rowbuf (gather_row_floats)");
-
-  // Parallel over (n, group of NOC output blocks, z, or z chunk: planes): each task owns its destination rows. Dynamic
+  // Parallel over (n, group of NOC output blocks, z or kShortPassRows chunk): each task owns its rows. Dynamic
   // schedule: a thread preempted by another program leaves its tasks to the running one.
   // The tile: kUr2 positions x 2 blocks, groups short of 2 blocks block by block with kUr1 positions
   // (kUr1 / 2 on rows that short: at 32 -> 8 8^3 the full tile left half its positions idle, 2x faster);
   // on short rows on AVX-512, kShortRow positions x up to 4 blocks (4 x 4: the same 16 accumulators;
   // AVX2's 16 registers do not hold it), gather_short_rows. Backward-data with stride 2 takes the rows
-  // of each parity in passes of `rows` (ystep = 2, gather_rows), and a row's tiles cover one class of
-  // x positions, so rows and tiles go by the positions per class: at 128 -> 128 8^3 N = 16 (8 gx
-  // positions a row, 4 a class) the 8 x 2 tile left half its positions idle (session 13, see
-  // docs/kernels.md "Session 13: stride 2 on batched small grids").
+  // of each parity in passes of `rows` (ystep = 2, gather_rows); its tiles go by the positions per class
+  // (at 8 gx positions a row the 8 x 2 tile left half idle: docs/kernels.md, session 13).
   static void gather(const GatherPlanT<T>& p) {
     const int classes = p.transposed ? p.stride : 1;  // gather_rows: x positions of a class share their taps
     const int class_pos = (p.DX + classes - 1) / classes;
