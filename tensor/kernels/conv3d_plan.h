@@ -74,13 +74,14 @@ constexpr int kTilesPerWeightPass = 4;
 // 2.59 -> 2.57 ms); counting them per class (before: per row, twice as many) 2.41 -> 2.22, 5.07 -> 4.85,
 // 2.76 -> 2.59 ms.
 constexpr int kTilesPerWeightPassS2 = 8;
-// The stride-2 forward on short rows whose pass takes a whole plane (rows_per_pass = DY) takes this many
-// rows of several planes per pass (Conv3dSimd::gather_rows' nplanes), so a (kd, kh) weight chunk serves
-// 16 tiles, not 4, and a task streams its group's weights (884 KiB at 128 -> 128) once per 4 planes
-// (session 13: 1 thread, CPU time, 128 -> 128 8^3 N = 16 forward 4.94 / 5.97 / 5.22 / 5.44 -> 4.57 /
-// 5.62 / 4.73 / 5.33 ms, 4 alternating rounds). The rows fit in rowbuf (gather_row_floats).
+// The stride-2 forward on rows of one tile whose pass takes a whole plane (rows_per_pass = DY) takes
+// this many rows of several planes per pass (Conv3dSimd::gather_rows' nplanes), so a (kd, kh) weight
+// chunk serves 16 tiles, not 4, and a task streams its group's weights (884 KiB at 128 -> 128) once per
+// 4 planes (session 13: 1 thread, CPU time, 128 -> 128 8^3 N = 16 forward 4.94 / 5.97 / 5.22 / 5.44 ->
+// 4.57 / 5.62 / 4.73 / 5.33 ms, 4 alternating rounds). A row of one tile holds at most 16 (position,
+// block) vectors, so the rows fit in rowbuf (gather_row_floats).
 constexpr int kShortPassRows = 16;
-static_assert(kShortPassRows * kShortRow <= kMaxRowsPerPass * 16, "gather_row_floats holds the rows");
+static_assert(kShortPassRows * 16 <= kMaxRowsPerPass * 16 * kGatherNocShort, "gather_row_floats holds the rows");
 inline int vector_floats(bool avx512) { return avx512 ? 16 : 8; }  // VB
 // rowbuf floats per thread: the rows of one pass, each rounded up to whole tiles (UR <= 16) of the widest tile.
 inline int64_t gather_row_floats(bool avx512, int DX) {

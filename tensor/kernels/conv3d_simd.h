@@ -311,11 +311,12 @@ struct Conv3dSimd {
       store_row<NOC>(p, n, ob0, z + r / nrows, y + (r % nrows) * ystep, rowbuf + r * buf_row, classes, cls_floats);
   }
 
-  // The weight chunk of a pass: the taps of one kd, or of one (kd, kh) for the stride-2 forward's
-  // short-row tiles of 4 blocks, whose kd chunk (36 KiB) left no room in L1 for a second row (session 13).
-  static bool kh_groups(const GatherPlanT<T>& p, int NOC) {
-    return NOC == kGatherNocShort && p.stride == 2 && !p.transposed;
-  }
+  // The stride-2 forward on rows of one tile (at most kUr2 outputs): weight chunks of one (kd, kh) (the
+  // kd chunk of the 4 x 4 short-row tile, 36 KiB, left no room in L1 for a second row), passes of
+  // kTilesPerWeightPassS2 rows and, over whole planes, of kShortPassRows (session 13, 1 thread, CPU time:
+  // 64 -> 64 16^3 N = 16 forward 11.8-12.3 -> 10.4-11.8 ms, 128 -> 128 16^3 2.28-2.52 -> 2.27-2.62).
+  static bool one_tile_rows(const GatherPlanT<T>& p) { return p.stride == 2 && !p.transposed && p.DX <= kUr2; }
+  static bool kh_groups(const GatherPlanT<T>& p, int) { return one_tile_rows(p); }
 
   // Destination rows per pass over the weights: enough for kTilesPerWeightPass tiles of UR positions
   // (kTilesPerWeightPassS2 per class for backward-data with stride 2) to reuse each (block, kd) weight
@@ -329,7 +330,7 @@ struct Conv3dSimd {
     const int64_t chunk = int64_t(NOC) * kh_taps * (kh_groups(p, NOC) ? 1 : kh_taps) * p.src.CBW * VB * sizeof(T);
     const int64_t src_row = int64_t(p.src.X) * p.src.CBW * sizeof(T);
     const int64_t buf_row = int64_t(classes) * tiles * UR * NOC * VB * 4;
-    const int pass_tiles = classes > 1 ? kTilesPerWeightPassS2 : kTilesPerWeightPass;
+    const int pass_tiles = classes > 1 || one_tile_rows(p) ? kTilesPerWeightPassS2 : kTilesPerWeightPass;
     const int step = p.transposed ? 1 : p.stride;  // source rows per row of the pass
     const int64_t budget = l1d_cache_bytes() * 3 / 4;
     const int pass_rows = p.transposed ? (p.DY + p.stride - 1) / p.stride : p.DY;  // rows of one parity
@@ -408,9 +409,7 @@ struct Conv3dSimd {
     const int NOC = short_rows ? kGatherNocShort : kGatherNoc;
     const int rows = rows_per_pass(p, NOC, short_rows ? kShortRow : kUr2);
     const int groups = (p.OB + NOC - 1) / NOC;
-    const int planes = short_rows && !p.transposed && p.stride == 2 && rows == p.DY  // planes per task and pass
-                           ? std::clamp(kShortPassRows / p.DY, 1, p.DZ)
-                           : 1;
+    const int planes = one_tile_rows(p) && rows == p.DY ? std::clamp(kShortPassRows / p.DY, 1, p.DZ) : 1;
     const int zchunks = (p.DZ + planes - 1) / planes;
     const int64_t tasks = int64_t(p.src.N) * groups * zchunks;
     const profiler::Region region("conv3d.gather");  // a span per thread (profiler.h)
@@ -427,11 +426,11 @@ struct Conv3dSimd {
           if (short_rows) {
             if constexpr (VB == 16) gather_short_rows(p, n, ob0, nob, z, y, nr, ystep, rowbuf, nplanes);
           } else if (nob < NOC && class_pos <= kUr1 / 2) {  // rows of 5 .. 8 positions (AVX-512): half-width tiles
-            for (int b = 0; b < nob; ++b) gather_rows<kUr1 / 2, 1>(p, n, ob0 + b, z, y, nr, ystep, rowbuf);
+            for (int b = 0; b < nob; ++b) gather_rows<kUr1 / 2, 1>(p, n, ob0 + b, z, y, nr, ystep, rowbuf, nplanes);
           } else if (nob < NOC) {
-            for (int b = 0; b < nob; ++b) gather_rows<kUr1, 1>(p, n, ob0 + b, z, y, nr, ystep, rowbuf);
+            for (int b = 0; b < nob; ++b) gather_rows<kUr1, 1>(p, n, ob0 + b, z, y, nr, ystep, rowbuf, nplanes);
           } else {
-            gather_rows<kUr2, kGatherNoc>(p, n, ob0, z, y, nr, ystep, rowbuf);
+            gather_rows<kUr2, kGatherNoc>(p, n, ob0, z, y, nr, ystep, rowbuf, nplanes);
           }
         }
     }
