@@ -234,7 +234,7 @@ struct Conv3dSimd {
 
   // Destination rows (n, blocks ob0 .. ob0+NOC-1, z, y, y + ystep, .., y + (nrows-1) * ystep) into
   // rowbuf, then a transposing store into NCDHW (+ bias, or += when accumulating). Loop order: source
-  // block, kd (kh_groups: kd, kh), row, x tile, so the weights of one (block, kd) (NOC x 9 x CBW x VB floats, 18 KiB on
+  // block, kd (one_tile_rows: kd, kh), row, x tile, so the weights of one (block, kd) (NOC x 9 x CBW x VB floats, 18 KiB on
   // AVX-512 with NOC = 2) stay in L1 across nrows rows, which need the same taps: ystep = 1, or for
   // backward-data with stride 2 (row parities have their own taps) ystep = 2, whose destination rows
   // read consecutive source rows. That pass's x positions of one parity (class) share their taps too:
@@ -263,7 +263,7 @@ struct Conv3dSimd {
       float* cls_buf = rowbuf + cls * cls_floats;
       int64_t src_off[27], w_off[27];
       int8_t span[27];  // tap_pairs: 2 at the first tap of a pair (gather_tile_pairs), else 1
-      int group_begin[10] = {}, ngroups = 0, ntaps = 0;  // taps of row y grouped by kd, or (kd, kh): kh_groups
+      int group_begin[10] = {}, ngroups = 0, ntaps = 0;  // taps of row y grouped by kd, or (kd, kh): one_tile_rows
       auto close_group = [&] {
         if (ntaps > group_begin[ngroups]) group_begin[++ngroups] = ntaps;
       };
@@ -283,7 +283,7 @@ struct Conv3dSimd {
             ++ntaps;
           }
           if (tap_pairs) pair_taps(src_off + kh_begin, w_off + kh_begin, span + kh_begin, ntaps - kh_begin, jstep);
-          if (kh_groups(p, NOC)) close_group();
+          if (one_tile_rows(p)) close_group();
         }
         close_group();
       }
@@ -316,7 +316,6 @@ struct Conv3dSimd {
   // kTilesPerWeightPassS2 rows and, over whole planes, of kShortPassRows (session 13, 1 thread, CPU time:
   // 64 -> 64 16^3 N = 16 forward 11.8-12.3 -> 10.4-11.8 ms, 128 -> 128 16^3 2.28-2.52 -> 2.27-2.62).
   static bool one_tile_rows(const GatherPlanT<T>& p) { return p.stride == 2 && !p.transposed && p.DX <= kUr2; }
-  static bool kh_groups(const GatherPlanT<T>& p, int) { return one_tile_rows(p); }
 
   // Destination rows per pass over the weights: enough for kTilesPerWeightPass tiles of UR positions
   // (kTilesPerWeightPassS2 per class for backward-data with stride 2) to reuse each (block, kd) weight
@@ -327,7 +326,7 @@ struct Conv3dSimd {
     const int tiles = ((p.DX + classes - 1) / classes + UR - 1) / UR;
     // taps per kh that reach a class: counted for the short-row tiles only (docs/kernels.md, session 13)
     const int kh_taps = NOC == kGatherNocShort ? (p.K + classes - 1) / classes : p.K;
-    const int64_t chunk = int64_t(NOC) * kh_taps * (kh_groups(p, NOC) ? 1 : kh_taps) * p.src.CBW * VB * sizeof(T);
+    const int64_t chunk = int64_t(NOC) * kh_taps * (one_tile_rows(p) ? 1 : kh_taps) * p.src.CBW * VB * sizeof(T);
     const int64_t src_row = int64_t(p.src.X) * p.src.CBW * sizeof(T);
     const int64_t buf_row = int64_t(classes) * tiles * UR * NOC * VB * 4;
     const int pass_tiles = classes > 1 || one_tile_rows(p) ? kTilesPerWeightPassS2 : kTilesPerWeightPass;
