@@ -234,14 +234,15 @@ struct Conv3dSimd {
 
   // Destination rows (n, blocks ob0 .. ob0+NOC-1, z, y, y + ystep, .., y + (nrows-1) * ystep) into
   // rowbuf, then a transposing store into NCDHW (+ bias, or += when accumulating). Loop order: source
-  // block, kd, row, x tile, so the weights of one (block, kd) (NOC x 9 x CBW x VB floats, 18 KiB on
+  // block, kd (one_tile_rows: kd, kh), row, x tile, so the weights of one (block, kd) (NOC x 9 x CBW x VB floats, 18 KiB on
   // AVX-512 with NOC = 2) stay in L1 across nrows rows, which need the same taps: ystep = 1, or for
   // backward-data with stride 2 (row parities have their own taps) ystep = 2, whose destination rows
   // read consecutive source rows. That pass's x positions of one parity (class) share their taps too:
   // each class fills its own part of a row's rowbuf, (class, position / classes, NOC, VB), and the store
   // interleaves them.
   template <int UR, int NOC>
-  static void gather_rows(const GatherPlanT<T>& p, int n, int ob0, int z, int y, int nrows, int ystep, float* rowbuf) {
+  static void gather_rows(const GatherPlanT<T>& p, int n, int ob0, int z, int y, int nrows, int ystep, float* rowbuf,
+                          int nplanes = 1) {
     const int K = p.K, CBW = p.src.CBW, s = p.stride;
     const int classes = p.transposed ? s : 1;  // bwd_data: x positions of one parity share their taps
     const int64_t src_block = p.src.block(), w_block = int64_t(K) * K * K * CBW * VB, w_ob = w_block * p.src.NB;
@@ -249,6 +250,10 @@ struct Conv3dSimd {
     const T* w = p.w + ob0 * w_ob;
     const int64_t jstep = p.transposed ? CBW : int64_t(s) * CBW;  // source items per destination step
     const int64_t src_row = (p.transposed ? 1 : s) * int64_t(p.src.X) * CBW;  // source items per row of the pass
+    // nplanes > 1 (forward only, whose taps are the same on every plane): the pass takes nrows rows of
+    // each of nplanes planes from z, pass row r = plane r / nrows, row r % nrows
+    const int64_t src_plane = int64_t(s) * p.src.Y * p.src.X * CBW;
+    const int prows = nrows * nplanes;
     const int64_t cls_floats = int64_t((p.DX + classes - 1) / classes + UR - 1) / UR * UR * NOC * VB;  // class 0's
     const int64_t buf_row = classes * cls_floats;  // rowbuf floats per row
     const bool tap_pairs = kKwFusion && NOC == 1 && K == 3 && s == 2 && CBW == kFullCbw;  // gather_tile_any
@@ -258,11 +263,13 @@ struct Conv3dSimd {
       float* cls_buf = rowbuf + cls * cls_floats;
       int64_t src_off[27], w_off[27];
       int8_t span[27];  // tap_pairs: 2 at the first tap of a pair (gather_tile_pairs), else 1
-      int group_begin[4] = {0, 0, 0, 0}, ngroups = 0, ntaps = 0;  // taps of row y grouped by kd
+      int group_begin[10] = {}, ngroups = 0, ntaps = 0;  // taps of row y grouped by kd, or (kd, kh): one_tile_rows
+      auto close_group = [&] {
+        if (ntaps > group_begin[ngroups]) group_begin[++ngroups] = ntaps;
+      };
       for (int kd = 0; kd < K; ++kd) {
         const int sz = src_coord(p, z, kd);
         if (sz < 0) continue;
-        group_begin[ngroups] = ntaps;
         for (int kh = 0; kh < K; ++kh) {
           const int sy = src_coord(p, y, kh);
           if (sy < 0) continue;
@@ -276,32 +283,39 @@ struct Conv3dSimd {
             ++ntaps;
           }
           if (tap_pairs) pair_taps(src_off + kh_begin, w_off + kh_begin, span + kh_begin, ntaps - kh_begin, jstep);
+          if (one_tile_rows(p)) close_group();
         }
-        if (ntaps > group_begin[ngroups]) ++ngroups;
+        close_group();
       }
-      group_begin[ngroups] = ntaps;
       // stride 1, K = 3: every kd group holds whole (kh) triples of kw taps; ordered by source offset
       // (backward-data's run backwards) they feed gather_tile_kw
       const bool kw_triples = kKwFusion && K == 3 && s == 1;
       if (kw_triples && p.transposed)
         for (int t = 0; t < ntaps; t += 3) std::swap(src_off[t], src_off[t + 2]), std::swap(w_off[t], w_off[t + 2]);
       if (ntaps == 0) {  // no tap reaches these rows (bwd_data, stride 2): the contribution is zero
-        for (int r = 0; r < nrows; ++r) std::fill(cls_buf + r * buf_row, cls_buf + r * buf_row + cls_floats, 0.f);
+        for (int r = 0; r < prows; ++r) std::fill(cls_buf + r * buf_row, cls_buf + r * buf_row + cls_floats, 0.f);
       }
       for (int sb = 0; sb < p.src.NB; ++sb)
         for (int g = 0; g < ngroups; ++g) {
           const int t0 = group_begin[g], nt = group_begin[g + 1] - t0;
-          for (int r = 0; r < nrows; ++r)
+          for (int r = 0; r < prows; ++r)
             for (int x0 = 0; x0 < npos; x0 += UR)
-              gather_tile_any<UR, NOC>(src_n + sb * src_block + r * src_row + x0 * jstep, w + sb * w_block, w_ob, CBW,
+              gather_tile_any<UR, NOC>(src_n + sb * src_block + (r / nrows) * src_plane + (r % nrows) * src_row + x0 * jstep,
+                                       w + sb * w_block, w_ob, CBW,
                                        nt, src_off + t0, w_off + t0, jstep, sb == 0 && g == 0,
                                        cls_buf + r * buf_row + x0 * NOC * VB, kw_triples,
                                        tap_pairs ? span + t0 : nullptr);
         }
     }
-    for (int r = 0; r < nrows; ++r)
-      store_row<NOC>(p, n, ob0, z, y + r * ystep, rowbuf + r * buf_row, classes, cls_floats);
+    for (int r = 0; r < prows; ++r)
+      store_row<NOC>(p, n, ob0, z + r / nrows, y + (r % nrows) * ystep, rowbuf + r * buf_row, classes, cls_floats);
   }
+
+  // The stride-2 forward on rows of one tile (at most kUr2 outputs): weight chunks of one (kd, kh) (the
+  // kd chunk of the 4 x 4 short-row tile, 36 KiB, left no room in L1 for a second row), passes of
+  // kTilesPerWeightPassS2 rows and, over whole planes, of kShortPassRows (session 13, 1 thread, CPU time:
+  // 64 -> 64 16^3 N = 16 forward 11.8-12.3 -> 10.4-11.8 ms, 128 -> 128 16^3 2.28-2.52 -> 2.27-2.62).
+  static bool one_tile_rows(const GatherPlanT<T>& p) { return p.stride == 2 && !p.transposed && p.DX <= kUr2; }
 
   // Destination rows per pass over the weights: enough for kTilesPerWeightPass tiles of UR positions
   // (kTilesPerWeightPassS2 per class for backward-data with stride 2) to reuse each (block, kd) weight
@@ -310,10 +324,12 @@ struct Conv3dSimd {
   static int rows_per_pass(const GatherPlanT<T>& p, int NOC, int UR) {
     const int classes = p.transposed ? p.stride : 1;  // gather_rows: tiles per class of x positions
     const int tiles = ((p.DX + classes - 1) / classes + UR - 1) / UR;
-    const int64_t chunk = int64_t(NOC) * p.K * p.K * p.src.CBW * VB * sizeof(T);
+    // taps per kh that reach a class: counted for the short-row tiles only (docs/kernels.md, session 13)
+    const int kh_taps = NOC == kGatherNocShort ? (p.K + classes - 1) / classes : p.K;
+    const int64_t chunk = int64_t(NOC) * kh_taps * (one_tile_rows(p) ? 1 : kh_taps) * p.src.CBW * VB * sizeof(T);
     const int64_t src_row = int64_t(p.src.X) * p.src.CBW * sizeof(T);
     const int64_t buf_row = int64_t(classes) * tiles * UR * NOC * VB * 4;
-    const int pass_tiles = classes > 1 ? kTilesPerWeightPassS2 : kTilesPerWeightPass;
+    const int pass_tiles = classes > 1 || one_tile_rows(p) ? kTilesPerWeightPassS2 : kTilesPerWeightPass;
     const int step = p.transposed ? 1 : p.stride;  // source rows per row of the pass
     const int64_t budget = l1d_cache_bytes() * 3 / 4;
     const int pass_rows = p.transposed ? (p.DY + p.stride - 1) / p.stride : p.DY;  // rows of one parity
@@ -367,33 +383,39 @@ struct Conv3dSimd {
   // Short rows (at most kShortRow positions, the 4^3 latent grids), where most of an 8-position tile
   // would be discarded: tiles of kShortRow positions x 4, 2 or 1 blocks over the nob blocks from ob0.
   static void gather_short_rows(const GatherPlanT<T>& p, int n, int ob0, int nob, int z, int y, int nr, int ystep,
-                                float* rowbuf) {
+                                float* rowbuf, int nplanes) {
     int b = 0;
-    for (; nob - b >= 4; b += 4) gather_rows<kShortRow, 4>(p, n, ob0 + b, z, y, nr, ystep, rowbuf);
+    for (; nob - b >= 4; b += 4) gather_rows<kShortRow, 4>(p, n, ob0 + b, z, y, nr, ystep, rowbuf, nplanes);
     if (nob - b >= 2) {
-      gather_rows<kShortRow, 2>(p, n, ob0 + b, z, y, nr, ystep, rowbuf);
+      gather_rows<kShortRow, 2>(p, n, ob0 + b, z, y, nr, ystep, rowbuf, nplanes);
       b += 2;
     }
-    if (nob - b == 1) gather_rows<kShortRow, 1>(p, n, ob0 + b, z, y, nr, ystep, rowbuf);
+    if (nob - b == 1) gather_rows<kShortRow, 1>(p, n, ob0 + b, z, y, nr, ystep, rowbuf, nplanes);
   }
 
-  // Parallel over (n, group of NOC output blocks, z): each task owns its destination rows. Dynamic
+  // Parallel over (n, group of NOC output blocks, z or kShortPassRows chunk): each task owns its rows. Dynamic
   // schedule: a thread preempted by another program leaves its tasks to the running one.
   // The tile: kUr2 positions x 2 blocks, groups short of 2 blocks block by block with kUr1 positions
   // (kUr1 / 2 on rows that short: at 32 -> 8 8^3 the full tile left half its positions idle, 2x faster);
   // on short rows on AVX-512, kShortRow positions x up to 4 blocks (4 x 4: the same 16 accumulators;
   // AVX2's 16 registers do not hold it), gather_short_rows. Backward-data with stride 2 takes the rows
-  // of each parity in passes of `rows` (ystep = 2, gather_rows).
+  // of each parity in passes of `rows` (ystep = 2, gather_rows); its tiles go by the positions per class
+  // (at 8 gx positions a row the 8 x 2 tile left half idle: docs/kernels.md, session 13).
   static void gather(const GatherPlanT<T>& p) {
-    const bool short_rows = VB == 16 && p.DX <= kShortRow;
+    const int classes = p.transposed ? p.stride : 1;  // gather_rows: x positions of a class share their taps
+    const int class_pos = (p.DX + classes - 1) / classes;
+    const bool short_rows = VB == 16 && class_pos <= kShortRow;
     const int NOC = short_rows ? kGatherNocShort : kGatherNoc;
     const int rows = rows_per_pass(p, NOC, short_rows ? kShortRow : kUr2);
     const int groups = (p.OB + NOC - 1) / NOC;
-    const int64_t tasks = int64_t(p.src.N) * groups * p.DZ;
+    const int planes = one_tile_rows(p) && rows == p.DY ? std::clamp(kShortPassRows / p.DY, 1, p.DZ) : 1;
+    const int zchunks = (p.DZ + planes - 1) / planes;
+    const int64_t tasks = int64_t(p.src.N) * groups * zchunks;
     const profiler::Region region("conv3d.gather");  // a span per thread (profiler.h)
 #pragma omp parallel for schedule(dynamic) firstprivate(region)
     for (int64_t t = 0; t < tasks; ++t) {
-      const int z = int(t % p.DZ), g = int((t / p.DZ) % groups), n = int(t / (int64_t(p.DZ) * groups));
+      const int zc = int(t % zchunks), g = int((t / zchunks) % groups), n = int(t / (int64_t(zchunks) * groups));
+      const int z = zc * planes, nplanes = std::min(planes, p.DZ - z);
       float* rowbuf = p.rowbuf + omp_get_thread_num() * p.rowbuf_floats;
       const int ob0 = g * NOC, nob = p.OB - ob0 < NOC ? p.OB - ob0 : NOC;
       const int ystep = p.transposed ? p.stride : 1;
@@ -401,13 +423,13 @@ struct Conv3dSimd {
         for (int y = y_block; y < std::min(p.DY, y_block + ystep); ++y) {  // one pass per row parity
           const int nr = std::min(rows, (p.DY - y + ystep - 1) / ystep);
           if (short_rows) {
-            if constexpr (VB == 16) gather_short_rows(p, n, ob0, nob, z, y, nr, ystep, rowbuf);
-          } else if (nob < NOC && p.DX <= kUr1 / 2) {  // rows of 5 .. 8 positions (AVX-512): half-width tiles
-            for (int b = 0; b < nob; ++b) gather_rows<kUr1 / 2, 1>(p, n, ob0 + b, z, y, nr, ystep, rowbuf);
+            if constexpr (VB == 16) gather_short_rows(p, n, ob0, nob, z, y, nr, ystep, rowbuf, nplanes);
+          } else if (nob < NOC && class_pos <= kUr1 / 2) {  // rows of 5 .. 8 positions (AVX-512): half-width tiles
+            for (int b = 0; b < nob; ++b) gather_rows<kUr1 / 2, 1>(p, n, ob0 + b, z, y, nr, ystep, rowbuf, nplanes);
           } else if (nob < NOC) {
-            for (int b = 0; b < nob; ++b) gather_rows<kUr1, 1>(p, n, ob0 + b, z, y, nr, ystep, rowbuf);
+            for (int b = 0; b < nob; ++b) gather_rows<kUr1, 1>(p, n, ob0 + b, z, y, nr, ystep, rowbuf, nplanes);
           } else {
-            gather_rows<kUr2, kGatherNoc>(p, n, ob0, z, y, nr, ystep, rowbuf);
+            gather_rows<kUr2, kGatherNoc>(p, n, ob0, z, y, nr, ystep, rowbuf, nplanes);
           }
         }
     }
