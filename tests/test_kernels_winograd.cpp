@@ -194,3 +194,25 @@ TEST_CASE("kernels winograd: the values of the scalar model's sums in the kernel
     }
   }
 }
+
+TEST_CASE("kernels winograd: outputs of 8 MiB and more, stored non-temporally, equal the scalar model",
+          "[kernels][winograd]") {
+  Rng rng(37);
+  // 64-byte rows (streamed), and rows of 66 floats (streamed where a run's row is a whole line)
+  for (const Conv3dShape& s : {Conv3dShape{4, 16, 16, 32, 32, 32, 3, 1, 1}, Conv3dShape{1, 16, 16, 33, 64, 66, 3, 1, 1}}) {
+    INFO(s.N << " x " << s.Cin << " -> " << s.Cout << ", " << s.D << " x " << s.H << " x " << s.W);
+    const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, ny = size_t(s.N) * s.Cout * s.D * s.H * s.W;
+    REQUIRE(ny * 4 >= (size_t(8) << 20));
+    const auto x = random_vec<float>(nx, rng), w = random_vec<float>(size_t(s.Cout) * s.Cin * 27, rng);
+    const auto b = random_vec<float>(s.Cout, rng), gy = random_vec<float>(ny, rng);
+    for (Isa isa : isas_here()) {
+      INFO(isa_name(isa));
+      const int VB = isa == Isa::avx512 ? 16 : 8;
+      std::vector<float> y(ny, NAN), gx(nx, NAN);
+      REQUIRE(winograd_fwd(isa, s, x.data(), w.data(), b.data(), y.data()));
+      CHECK(y == winograd_model(s, x.data(), w.data(), b.data(), false, VB, std::vector<float>(ny, NAN).data()));
+      REQUIRE(winograd_bwd_data(isa, s, gy.data(), w.data(), gx.data(), true));  // overwrite: streamed too
+      CHECK(gx == winograd_model(s, gy.data(), w.data(), nullptr, true, VB, std::vector<float>(nx, 0.f).data()));
+    }
+  }
+}

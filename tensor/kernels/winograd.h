@@ -64,6 +64,7 @@ struct WinogradPlanT {
   float* dst = nullptr;
   const float* bias = nullptr;  // (Oc) or null
   bool accumulate = false;      // dst += (backward-data) or = (forward, overwrite)
+  bool stream = false;          // =: whole 64-byte destination rows by non-temporal stores (winograd_fwd.cpp)
   float* scratch = nullptr;     // per thread: V (T, 64, KP) items, then M (T, 64, CC) floats: each tile's transform one run
   int64_t vtile = 0, mtile = 0; // items per tile of V and M: 64 KP, 64 CC and a cache line (the GEMMs'
                                 // rows, which would otherwise share a few L1 sets)

@@ -129,6 +129,14 @@ constexpr int kMaxTiles = 48;
 constexpr int kPassChannels = 32;
 constexpr int kBlocksPerThread = 4;
 
+// Non-temporal output stores (=, forward and overwriting backward-data) from an output of 8 MiB: the
+// lines are written whole, so the store skips the read for ownership, and an output that large leaves
+// L3 anyway. Measured (session 13, 1 thread, CPU time, genudc bench ops --split --precision bf16,
+// forward, 2 alternating rounds, normal / streamed, ms): 32 -> 32 64^3 fp32 34.8-35.0 / 31.4-31.6;
+// 64 -> 64 16^3 N = 16 fp32 27.0-27.1 / 26.4-26.9, bf16 17.2-17.3 / 16.1-16.3; 64 -> 64 32^3 bf16
+// 8.09-8.17 / 7.75-7.78; 16 -> 16 32^3 N = 4 fp32 6.48-6.61 / 6.28; 128 -> 128 16^3 N = 4 level.
+constexpr int64_t kStreamBytes = int64_t(8) << 20;
+
 // T: the scratch rule above, and small enough for kBlocksPerThread blocks per thread on small grids
 // (each tile's sums run in the same order whatever its block: T changes no bits).
 template <class T>
@@ -173,6 +181,7 @@ void run(Isa isa, const Conv3dShape& s, const float* src, bool transposed, const
   p.Oc = Co, p.OD = s.D, p.OH = s.H, p.OW = s.W;
   p.T = tiles_per_block(p);
   p.dst = dst, p.bias = bias, p.accumulate = accumulate;
+  p.stream = !accumulate && int64_t(s.N) * Co * s.D * s.H * s.W * 4 >= kStreamBytes;
   p.vtile = int64_t(kPositions) * p.KP() + 16, p.mtile = int64_t(kPositions) * p.CC + 16;
   p.scratch_floats = p.T * (p.vtile + p.mtile);
   Workspace scratch_ws(p.scratch_floats * omp_get_max_threads());

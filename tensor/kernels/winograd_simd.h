@@ -211,8 +211,14 @@ struct WinogradSimd {
             float* d = first + (oc0 + o0) * chan + i * plane + j * p.OW;
             for (int l = 0; l < 8; ++l) {
               if (l == nch) break;
-              store8(d + l * chan, rows[0][l], std::min(cnt, 8), p.accumulate);  // both halves of a 64-byte row
-              if (two) store8(d + l * chan + 8, rows[1][l], cnt - 8, p.accumulate);
+              float* row = d + l * chan;
+              if (p.stream && cnt == 2 * kRunTiles && reinterpret_cast<uintptr_t>(row) % 64 == 0) {
+                _mm256_stream_ps(row, rows[0][l]);  // a whole line: no read for ownership
+                _mm256_stream_ps(row + 8, rows[1][l]);
+                continue;
+              }
+              store8(row, rows[0][l], std::min(cnt, 8), p.accumulate);  // both halves of a 64-byte row
+              if (two) store8(row + 8, rows[1][l], cnt - 8, p.accumulate);
             }
           }
       }
@@ -261,6 +267,7 @@ struct WinogradSimd {
           output_run(p, g0 + t, r, t, M, cc0, cc);
         }
       }
+      if (p.stream) _mm_sfence();  // the block's non-temporal stores ordered before the loop's end
     }
   }
 };
