@@ -130,11 +130,12 @@ constexpr int kPassChannels = 32;
 constexpr int kBlocksPerThread = 4;
 
 // Non-temporal output stores (=, forward and overwriting backward-data) from an output of 8 MiB: the
-// lines are written whole, so the store skips the read for ownership, and an output that large leaves
-// L3 anyway. Measured (session 13, 1 thread, CPU time, genudc bench ops --split --precision bf16,
-// forward, 2 runs of 2 alternating rounds, normal / streamed, ms): 32 -> 32 64^3 fp32 34.4-36.1 / 31.4-32.9;
-// 64 -> 64 16^3 N = 16 fp32 27.0-27.2 / 26.4-26.9, bf16 17.0-17.3 / 16.0-16.3; 64 -> 64 32^3 bf16
-// 7.96-8.17 / 7.66-7.78; 16 -> 16 32^3 N = 4 fp32 6.34-6.64 / 6.15-6.28; 128 -> 128 16^3 N = 4 level.
+// lines are written whole, so the store skips the read for ownership (and the next op reads y from
+// memory, not L3: the tiny-32 steps measured level, docs/kernels.md "Session 13: Winograd output
+// stores"). Measured (session 13, 1 thread, CPU time, genudc bench ops --split --precision bf16,
+// forward, 2 runs of 2 alternating rounds, normal / streamed, ms): 32 -> 32 64^3 fp32 34.4-36.1 /
+// 31.4-32.9; 64 -> 64 16^3 N = 16 fp32 27.0-27.2 / 26.4-26.9, bf16 17.0-17.3 / 16.0-16.3; 64 -> 64 32^3
+// bf16 7.96-8.17 / 7.66-7.78; 16 -> 16 32^3 N = 4 fp32 6.34-6.64 / 6.15-6.28; 128 -> 128 16^3 N = 4 level.
 // A driver calling conv3d_fwd (min of 9) saw 1-3 %: 64 -> 64 16^3 N = 16 bf16 17.40-17.76 / 16.99-17.32,
 // 128 -> 128 16^3 N = 4 bf16 14.87-15.37 / 14.48-15.21; the overwriting backward-data level to -1.5 %.
 constexpr int64_t kStreamBytes = int64_t(8) << 20;
