@@ -129,6 +129,17 @@ constexpr int kMaxTiles = 48;
 constexpr int kPassChannels = 32;
 constexpr int kBlocksPerThread = 4;
 
+// Non-temporal output stores (=, forward and overwriting backward-data) from an output of 8 MiB: the
+// lines are written whole, so the store skips the read for ownership (and the next op reads y from
+// memory, not L3: the tiny-32 steps measured level, docs/kernels.md "Session 13: Winograd output
+// stores"). Measured (session 13, 1 thread, CPU time, genudc bench ops --split --precision bf16,
+// forward, 2 runs of 2 alternating rounds, normal / streamed, ms): 32 -> 32 64^3 fp32 34.4-36.1 /
+// 31.4-32.9; 64 -> 64 16^3 N = 16 fp32 27.0-27.2 / 26.4-26.9, bf16 17.0-17.3 / 16.0-16.3; 64 -> 64 32^3
+// bf16 7.96-8.17 / 7.66-7.78; 16 -> 16 32^3 N = 4 fp32 6.34-6.64 / 6.15-6.28; 128 -> 128 16^3 N = 4 level.
+// A driver calling conv3d_fwd (min of 9) saw 1-3 %: 64 -> 64 16^3 N = 16 bf16 17.40-17.76 / 16.99-17.32,
+// 128 -> 128 16^3 N = 4 bf16 14.87-15.37 / 14.48-15.21; the overwriting backward-data level to -1.5 %.
+constexpr int64_t kStreamBytes = int64_t(8) << 20;
+
 // Session 13 (fp32): where U passes kBigU (more than 32768 channel pairs, 256 -> 256: 16 MiB) every
 // block streams all of it from memory for its T tiles, 12 at 256 -> 256 4^3 N = 16 (128 tiles, 11 blocks:
 // 176 MiB a call), hence one block per thread there, at most kBigUTiles (V 4.7 MiB a thread at 256
@@ -203,6 +214,7 @@ void run(Isa isa, const Conv3dShape& s, const float* src, bool transposed, const
   p.Oc = Co, p.OD = s.D, p.OH = s.H, p.OW = s.W;
   p.T = tiles_per_block(p);
   p.dst = dst, p.bias = bias, p.accumulate = accumulate;
+  p.stream = !accumulate && int64_t(s.N) * Co * s.D * s.H * s.W * 4 >= kStreamBytes;
   p.vtile = int64_t(kPositions) * p.KP() + 16, p.mtile = int64_t(kPositions) * p.CC + 16;
   p.scratch_floats = p.T * (p.vtile + p.mtile);
   Workspace scratch_ws(p.scratch_floats * omp_get_max_threads());
