@@ -12,6 +12,7 @@
 #include "bench/op_shapes.h"
 #include "tensor/cpu.h"
 #include "tensor/kernels/conv3d.h"
+#include "tensor/kernels/conv3d_pack.h"
 #include "tensor/ops/resample_ref.h"
 #include "conv3d_test_util.h"
 #include "test_kernels_util.h"
@@ -69,6 +70,51 @@ TEST_CASE("kernels conv3d: stride 2 with padding at every border, odd and even e
   check_conv3d(isas_here(), Conv3dShape{2, 17, 18, 7, 6, 9, 3, 2, 1}, rng);
   check_conv3d(isas_here(), Conv3dShape{1, 8, 16, 8, 8, 8, 3, 2, 1}, rng);
   check_conv3d(isas_here(), Conv3dShape{1, 6, 9, 5, 7, 6, 3, 2, 0}, rng);
+}
+
+// The packed source of a gather carries the zero cells its taps read, per side and dimension
+// (gather_margins), and pack_grid lays the grid out by them: x at offset lo, zeros elsewhere.
+TEST_CASE("kernels conv3d: packed grids carry the margins the taps read (low and high per dimension)",
+          "[kernels][conv3d]") {
+  using conv3d_detail::BlockedGrid, conv3d_detail::GridMargins, conv3d_detail::gather_margins;
+  struct Case {
+    Conv3dShape s;
+    bool transposed;
+    int lo, hi[3];
+  };
+  const Case cases[] = {
+      {{1, 4, 4, 8, 7, 6, 3, 1, 1}, false, 1, {1, 1, 1}},   // stride 1: one cell each side
+      {{1, 4, 4, 16, 7, 6, 3, 2, 1}, false, 1, {0, 1, 0}},  // stride 2: even extents read no high cell
+      {{1, 4, 4, 9, 8, 5, 3, 2, 0}, false, 0, {0, 0, 0}},   // no padding
+      {{1, 4, 4, 6, 6, 6, 3, 1, 0}, true, 2, {2, 2, 2}},    // backward-data, k3 p0 s1
+      {{1, 4, 4, 16, 7, 6, 3, 2, 1}, true, 0, {1, 0, 1}},   // backward-data, stride 2: (z + 1 - k) / 2 >= 0
+      {{1, 4, 4, 9, 8, 5, 3, 2, 0}, true, 1, {1, 1, 1}},  // x cells the forward never reads get gradient 0
+  };
+  for (const Case& c : cases) {
+    INFO(shape_name(c.s) << (c.transposed ? " transposed" : ""));
+    const GridMargins m = gather_margins(c.s, c.transposed);
+    CHECK(m.lo == c.lo);
+    for (int i = 0; i < 3; ++i) CHECK(m.hi[i] == c.hi[i]);
+  }
+  Rng rng(30);
+  const int N = 2, C = 19, D = 5, H = 4, W = 6, CBW = 16;  // a channel tail in the second block
+  const GridMargins m = gather_margins(Conv3dShape{N, C, 8, D, H, W, 3, 2, 1}, false);  // lo 1, hi {1, 0, 0}
+  REQUIRE((m.hi[0] == 1 && m.hi[1] == 0 && m.hi[2] == 0));
+  const auto x = to_float(random_vec<double>(size_t(N) * C * D * H * W, rng));
+  conv3d_detail::Workspace ws(0);
+  const BlockedGrid g = conv3d_detail::pack_grid(x.data(), N, C, D, H, W, CBW, m, ws);
+  REQUIRE((g.Z == D + 2 && g.Y == H + 1 && g.X == W + 1 && g.NB == 2));
+  for (int n = 0; n < N; ++n)
+    for (int c = 0; c < g.NB * CBW; ++c)
+      for (int z = 0; z < g.Z; ++z)
+        for (int y = 0; y < g.Y; ++y)
+          for (int xx = 0; xx < g.X; ++xx) {
+            const int sz = z - m.lo, sy = y - m.lo, sx = xx - m.lo;
+            const bool inside = c < C && sz >= 0 && sz < D && sy >= 0 && sy < H && sx >= 0 && sx < W;
+            const float want = inside ? x[(((size_t(n) * C + c) * D + sz) * H + sy) * W + sx] : 0.f;
+            REQUIRE(g.data[n * g.batch() + (c / CBW) * g.block() + ((int64_t(z) * g.Y + y) * g.X + xx) * CBW +
+                           c % CBW] == want);
+          }
 }
 
 // Stride 2 (k3 p1) against the double reference: every extent 1 .. 9 and rows past a 16-position tile

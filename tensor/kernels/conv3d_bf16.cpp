@@ -66,7 +66,9 @@ bool conv3d_bwd_weights_bf16(const Conv3dShape& s, const float* x, const float* 
   if (!bf16_accepts(s)) return false;
   Workspace x_ws(0), gy_ws(0);
   WgradPlanT<Bf16Pair> p;  // paired along x while packing (conv3d_pack.h)
-  p.x = pack_grid_pairs_x(x, s.N, s.Cin, s.D, s.H, s.W, std::min(s.Cin, kVB), s.pad, 1, s.stride, s.W + 2 * s.pad, x_ws);
+  const GridMargins xm = gather_margins(s, false);  // the cells the forward's taps read
+  p.x = pack_grid_pairs_x(x, s.N, s.Cin, s.D, s.H, s.W, std::min(s.Cin, kVB), xm, 1, s.stride, s.W + xm.lo + xm.hi[2],
+                          x_ws);
   p.gy = pack_grid_pairs_x(gy, s.N, s.Cout, s.OD(), s.OH(), s.OW(), kVB, 0, 2, 1, (s.OW() + 1) / 2, gy_ws);
   wgrad_with_parts(s, kVB, p, conv3d_wgrad_avx512bf16, gw);
   if (gb) add_bias_grad(s, gy, gb);  // fp32: a sum, no products

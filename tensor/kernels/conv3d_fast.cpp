@@ -124,7 +124,7 @@ void wgrad_blocked(bool avx512, const Conv3dShape& s, const float* x, const floa
   const int VB = vector_floats(avx512);
   WgradPlan p;
   Workspace x_ws(0), gy_ws(0);
-  p.x = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, std::min(s.Cin, VB), s.pad, x_ws, up);
+  p.x = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, std::min(s.Cin, VB), gather_margins(s, false), x_ws, up);
   p.gy = pack_grid(gy, s.N, s.Cout, s.OD(), s.OH(), s.OW(), VB, 0, gy_ws);
   wgrad_with_parts(s, VB, p, avx512 ? conv3d_wgrad_avx512 : conv3d_wgrad_avx2, gw);
 }

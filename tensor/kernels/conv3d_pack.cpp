@@ -47,8 +47,9 @@ namespace {
 // rounded row by row (one pass over the operand instead of packing then rounding).
 // up = 2: src is (N, C, D / 2, H / 2, W / 2), read as its nearest 2x upsampling (fp32 only).
 template <class E>
-void pack_rows(const float* src, int C, int D, int H, int W, int M, const BlockedGrid& g, E* data, int up = 1) {
-  const int CBW = g.CBW, N = g.N;
+void pack_rows(const float* src, int C, int D, int H, int W, const GridMargins& M, const BlockedGrid& g, E* data,
+               int up = 1) {
+  const int CBW = g.CBW, N = g.N, lo = M.lo;
   const int64_t plane = int64_t(g.Y) * g.X * CBW, row = int64_t(g.X) * CBW;
   std::memset(data + g.batch() * N, 0, kSlackItems * sizeof(E));
   constexpr bool kRound = std::is_same_v<E, uint16_t>;
@@ -62,21 +63,21 @@ void pack_rows(const float* src, int C, int D, int H, int W, int M, const Blocke
       for (int z = 0; z < g.Z; ++z) {
         E* dz = data + n * g.batch() + nb * g.block() + z * plane;
         const int cnt = std::min(CBW, C - nb * CBW);  // real channels in this block
-        if (z < M || z >= D + M || cnt < CBW) {  // margin plane, or a channel tail to zero
+        if (z < lo || z >= D + lo || cnt < CBW) {  // margin plane, or a channel tail to zero
           std::memset(dz, 0, plane * sizeof(E));
-          if (z < M || z >= D + M) continue;
-        } else if (M > 0) {  // zero only the margins the copy below leaves
-          std::memset(dz, 0, M * row * sizeof(E));
-          std::memset(dz + (H + M) * row, 0, M * row * sizeof(E));
-          for (int y = M; y < H + M; ++y) {
-            std::memset(dz + y * row, 0, int64_t(M) * CBW * sizeof(E));
-            std::memset(dz + y * row + int64_t(W + M) * CBW, 0, int64_t(M) * CBW * sizeof(E));
+          if (z < lo || z >= D + lo) continue;
+        } else if (g.Y > H || g.X > W) {  // zero only the margins the copy below leaves
+          std::memset(dz, 0, lo * row * sizeof(E));
+          std::memset(dz + (H + lo) * row, 0, M.hi[1] * row * sizeof(E));
+          for (int y = lo; y < H + lo; ++y) {
+            std::memset(dz + y * row, 0, int64_t(lo) * CBW * sizeof(E));
+            std::memset(dz + y * row + int64_t(W + lo) * CBW, 0, int64_t(M.hi[2]) * CBW * sizeof(E));
           }
         }
-        for (int y = M; y < H + M; ++y) {
-          const float* s = src + (((int64_t(n) * C + nb * CBW) * SD + (z - M) / up) * SH + (y - M) / up) * SW;
+        for (int y = lo; y < H + lo; ++y) {
+          const float* s = src + (((int64_t(n) * C + nb * CBW) * SD + (z - lo) / up) * SH + (y - lo) / up) * SW;
           const int64_t cs = int64_t(SD) * SH * SW;  // channel stride of the source
-          E* d = dz + (int64_t(y) * g.X + M) * CBW;
+          E* d = dz + (int64_t(y) * g.X + lo) * CBW;
           if constexpr (!kRound) {
             if (up > 1) {  // the source row's SW positions, each written twice
               float* f = rows_ws.data + int64_t(omp_get_thread_num()) * W * CBW;
@@ -116,15 +117,17 @@ void pair_row(const float* f, int X, int C, int step, int partner, int out_X, Bf
   }
 }
 
-BlockedGrid grid_geometry(int N, int C, int D, int H, int W, int CBW, int M) {
+BlockedGrid grid_geometry(int N, int C, int D, int H, int W, int CBW, const GridMargins& M) {
   BlockedGrid g;
-  g.N = N, g.CBW = CBW, g.NB = (C + CBW - 1) / CBW, g.Z = D + 2 * M, g.Y = H + 2 * M, g.X = W + 2 * M;
+  g.N = N, g.CBW = CBW, g.NB = (C + CBW - 1) / CBW;
+  g.Z = D + M.lo + M.hi[0], g.Y = H + M.lo + M.hi[1], g.X = W + M.lo + M.hi[2];
   return g;
 }
 
 }  // namespace
 
-BlockedGrid pack_grid(const float* src, int N, int C, int D, int H, int W, int CBW, int M, Workspace& ws, int up) {
+BlockedGrid pack_grid(const float* src, int N, int C, int D, int H, int W, int CBW, GridMargins M, Workspace& ws,
+                      int up) {
   BlockedGrid g = grid_geometry(N, C, D, H, W, CBW, M);
   ws = Workspace(g.batch() * N + kSlackItems);
   g.data = ws.data;
@@ -132,7 +135,7 @@ BlockedGrid pack_grid(const float* src, int N, int C, int D, int H, int W, int C
   return g;
 }
 
-BlockedGridT<Bf16Pair> pack_grid_bf16(const float* src, int N, int C, int D, int H, int W, int CBW, int M,
+BlockedGridT<Bf16Pair> pack_grid_bf16(const float* src, int N, int C, int D, int H, int W, int CBW, GridMargins M,
                                       Workspace& ws) {
   const BlockedGrid g = grid_geometry(N, C, D, H, W, CBW, M);
   const int64_t elements = g.batch() * N + kSlackItems;  // even: CBW and kSlackItems are
@@ -141,8 +144,8 @@ BlockedGridT<Bf16Pair> pack_grid_bf16(const float* src, int N, int C, int D, int
   return {reinterpret_cast<Bf16Pair*>(ws.data), g.N, g.NB, g.CBW / 2, g.Z, g.Y, g.X};
 }
 
-BlockedGridT<Bf16Pair> pack_grid_pairs_x(const float* src, int N, int C, int D, int H, int W, int CBW, int M, int step,
-                                         int partner, int out_X, Workspace& ws) {
+BlockedGridT<Bf16Pair> pack_grid_pairs_x(const float* src, int N, int C, int D, int H, int W, int CBW, GridMargins M,
+                                         int step, int partner, int out_X, Workspace& ws) {
   const BlockedGrid g = grid_geometry(N, C, D, H, W, CBW, M);
   BlockedGridT<Bf16Pair> o{nullptr, g.N, g.NB, g.CBW, g.Z, g.Y, out_X};
   ws = Workspace(o.batch() * o.N);
@@ -155,50 +158,56 @@ BlockedGridT<Bf16Pair> pack_grid_pairs_x(const float* src, int N, int C, int D, 
     for (int nb = 0; nb < g.NB; ++nb)
       for (int z = 0; z < g.Z; ++z) {
         Bf16Pair* dz = o.data + n * o.batch() + nb * o.block() + int64_t(z) * g.Y * out_row;
-        if (z < M || z >= D + M) {  // margin plane
+        if (z < M.lo || z >= D + M.lo) {  // margin plane
           std::memset(dz, 0, g.Y * out_row * sizeof(Bf16Pair));
           continue;
         }
         const int cnt = std::min(CBW, C - nb * CBW);  // real channels in this block
         float* f = rows_ws.data + int64_t(omp_get_thread_num()) * g.X * CBW;
         for (int y = 0; y < g.Y; ++y) {
-          if (y < M || y >= H + M) {  // margin row
+          if (y < M.lo || y >= H + M.lo) {  // margin row
             std::memset(dz + y * out_row, 0, out_row * sizeof(Bf16Pair));
             continue;
           }
-          std::memset(f, 0, int64_t(M) * CBW * sizeof(float));
-          std::memset(f + int64_t(W + M) * CBW, 0, int64_t(M) * CBW * sizeof(float));
-          if (cnt < CBW) std::memset(f + int64_t(M) * CBW, 0, int64_t(W) * CBW * sizeof(float));
-          const float* s = src + (((int64_t(n) * C + nb * CBW) * D + (z - M)) * H + (y - M)) * W;
-          transpose_row(s, cs, W, cnt, CBW, f + int64_t(M) * CBW);
+          std::memset(f, 0, int64_t(M.lo) * CBW * sizeof(float));
+          std::memset(f + int64_t(W + M.lo) * CBW, 0, int64_t(M.hi[2]) * CBW * sizeof(float));
+          if (cnt < CBW) std::memset(f + int64_t(M.lo) * CBW, 0, int64_t(W) * CBW * sizeof(float));
+          const float* s = src + (((int64_t(n) * C + nb * CBW) * D + (z - M.lo)) * H + (y - M.lo)) * W;
+          transpose_row(s, cs, W, cnt, CBW, f + int64_t(M.lo) * CBW);
           pair_row(f, g.X, CBW, step, partner, out_X, dz + y * out_row);
         }
       }
   return o;
 }
 
-int gather_margin(const Conv3dShape& s, bool transposed) {
-  if (!transposed) return s.pad;
-  int m = 0;
+GridMargins gather_margins(const Conv3dShape& s, bool transposed) {
+  GridMargins m;
   const std::pair<int, int> extents[3] = {{s.D, s.OD()}, {s.H, s.OH()}, {s.W, s.OW()}};  // (in, out)
-  for (const auto& [in, out] : extents) {
+  for (int i = 0; i < 3; ++i) {
+    const auto [in, out] = extents[i];
+    if (!transposed) {  // output o reads input o * stride - pad + k, k < K
+      m.lo = s.pad;
+      m.hi[i] = std::max(0, (out - 1) * s.stride - s.pad + s.K - 1 - (in - 1));
+      continue;
+    }
     // destination d in [0, in) reads source (d + pad - k) / stride for the taps k with an exact division
     const int t_lo = s.pad - (s.K - 1), t_hi = in - 1 + s.pad;
     const int q_lo = t_lo < 0 ? -(-t_lo / s.stride) : (t_lo + s.stride - 1) / s.stride;  // ceil(t_lo / stride)
-    m = std::max({m, -q_lo, t_hi / s.stride - (out - 1)});
+    m.lo = std::max(0, -q_lo);  // the same for z, y, x
+    m.hi[i] = std::max(0, t_hi / s.stride - (out - 1));
   }
   return m;
 }
 
 BlockedGrid pack_gather_src(const Conv3dShape& s, const float* src, bool transposed, int CBW, Workspace& ws, int up) {
-  const int M = gather_margin(s, transposed);
+  const GridMargins M = gather_margins(s, transposed);
   if (transposed) return pack_grid(src, s.N, s.Cout, s.OD(), s.OH(), s.OW(), CBW, M, ws);
   return pack_grid(src, s.N, s.Cin, s.D, s.H, s.W, CBW, M, ws, up);
 }
 
 BlockedGridT<Bf16Pair> pack_gather_src_bf16(const Conv3dShape& s, const float* src, bool transposed, int CBW,
                                             Workspace& ws) {
-  const int M = gather_margin(s, transposed);
+  const GridMargins M = gather_margins(s, transposed);
   if (transposed) return pack_grid_bf16(src, s.N, s.Cout, s.OD(), s.OH(), s.OW(), CBW, M, ws);
   return pack_grid_bf16(src, s.N, s.Cin, s.D, s.H, s.W, CBW, M, ws);
 }

@@ -29,30 +29,33 @@ struct Workspace {  // a caching-allocator buffer (4-byte items) and an aligned 
   explicit Workspace(int64_t items) : t(Tensor::empty(Shape{std::max<int64_t>(items, 1)})), data(t.data()) {}
 };
 
-// src: (N, C, D, H, W) NCDHW  ->  grid (N, ceil(C / CBW), D + 2M, H + 2M, W + 2M, CBW), zero margins
-// and channel tails, plus kSlackItems zeros at the end. up = 2: src is (N, C, D / 2, H / 2, W / 2) (even
+// src: (N, C, D, H, W) NCDHW  ->  grid (N, ceil(C / CBW), D + M.lo + M.hi[0], H + M.lo + M.hi[1],
+// W + M.lo + M.hi[2], CBW), zero margins and channel tails, plus kSlackItems zeros at the end. up = 2: src is (N, C, D / 2, H / 2, W / 2) (even
 // D, H, W), packed as its nearest 2x upsampling without writing that (8x larger) tensor.
-BlockedGrid pack_grid(const float* src, int N, int C, int D, int H, int W, int CBW, int M, Workspace& ws, int up = 1);
+BlockedGrid pack_grid(const float* src, int N, int C, int D, int H, int W, int CBW, GridMargins M, Workspace& ws,
+                      int up = 1);
 // One row of it: d[x * CBW + c] = s[c * cs + x] for x < W, c < cnt (also declared in winograd_wgrad.h,
 // whose AVX-512 TUs take no inline code from here).
 void transpose_row(const float* s, int64_t cs, int W, int cnt, int CBW, float* d);
 // The same grid rounded to bf16 while packing (CBW even): (N, NB, Z, Y, X, CBW / 2) channel pairs.
-BlockedGridT<Bf16Pair> pack_grid_bf16(const float* src, int N, int C, int D, int H, int W, int CBW, int M,
+BlockedGridT<Bf16Pair> pack_grid_bf16(const float* src, int N, int C, int D, int H, int W, int CBW, GridMargins M,
                                       Workspace& ws);
 
-// The zero cells per side of a gather's source: pad (forward), or for backward-data (transposed) the
-// fewest that every tap reaching a destination cell reads inside: max over D, H, W of how far
-// (z + pad - k) / stride falls below 0 or past the last output cell (1 for k3 p1 s1|2, 2 for k3 p0 s1).
-int gather_margin(const Conv3dShape& s, bool transposed);
+// The zero cells of a gather's source that its taps read (also backward-weights' x: the forward's
+// taps): forward, lo = pad and hi[d] how far (out - 1) * stride - pad + K - 1 falls past the last input
+// cell (k3 p1: 1 at stride 1, 0 at stride 2 with an even extent, 1 with an odd one); backward-data
+// (transposed, source gy), how far (z + pad - k) / stride falls below 0 (lo) or past the last output
+// cell (hi) over the taps reaching a cell z of x (k3 p1: 1 / 1 at stride 1, 0 / 1 at stride 2 even).
+GridMargins gather_margins(const Conv3dShape& s, bool transposed);
 
 // The operands of the bf16 backward-weights: src packed as pack_grid would (CBW any) and paired along
-// x while packing, (N, NB, D + 2M, H + 2M, out_X, CBW) items (g[m * step][c], g[m * step + partner][c])
+// x while packing, (N, NB, D + M.lo + M.hi[0], H + M.lo + M.hi[1], out_X, CBW) items (g[m * step][c], g[m * step + partner][c])
 // of the padded row g, a partner past the row zero.
-BlockedGridT<Bf16Pair> pack_grid_pairs_x(const float* src, int N, int C, int D, int H, int W, int CBW, int M, int step,
-                                         int partner, int out_X, Workspace& ws);
+BlockedGridT<Bf16Pair> pack_grid_pairs_x(const float* src, int N, int C, int D, int H, int W, int CBW, GridMargins M,
+                                         int step, int partner, int out_X, Workspace& ws);
 
 // The source of a gather: x (N, Cin, D, H, W) (forward), or gy (N, Cout, OD, OH, OW) (transposed:
-// backward-data), with gather_margin zero cells per side; up as pack_grid (forward only).
+// backward-data), with gather_margins' zero cells; up as pack_grid (forward only).
 BlockedGrid pack_gather_src(const Conv3dShape& s, const float* src, bool transposed, int CBW, Workspace& ws,
                             int up = 1);
 BlockedGridT<Bf16Pair> pack_gather_src_bf16(const Conv3dShape& s, const float* src, bool transposed, int CBW,
@@ -72,7 +75,7 @@ template <class T>
 void plan_gather(const Conv3dShape& s, bool transposed, int VB, const float* bias, float* dst, GatherPlanT<T>& p) {
   const int n_out = transposed ? s.Cin : s.Cout;
   p.OB = (n_out + VB - 1) / VB, p.K = s.K, p.stride = s.stride, p.pad = s.pad;
-  p.margin = gather_margin(s, transposed), p.transposed = transposed;
+  p.margin = gather_margins(s, transposed).lo, p.transposed = transposed;
   p.dst = dst, p.Oc = n_out, p.bias = bias, p.accumulate = transposed;
   p.DZ = transposed ? s.D : s.OD(), p.DY = transposed ? s.H : s.OH(), p.DX = transposed ? s.W : s.OW();
   p.rowbuf_floats = gather_row_floats(VB == 16, p.DX);

@@ -14,6 +14,17 @@ namespace genudc::conv3d_detail {
 // A bf16 operand pair (bf16.h, bf16_pair): the 32-bit item of the bf16 kernels' buffers.
 using Bf16Pair = uint32_t;
 
+// The zero cells a blocked grid carries around its volume: lo before the first cell of z, y and x (the
+// same in all three: the forward's pad, or how far backward-data's taps reach below 0), hi[0..2] past
+// the last cell of z, y, x: the cells the taps of the layer's outputs actually read (gather_margins).
+// With stride 2 and even extents the forward's last tap reads the last cell (hi = 0). One int m: m
+// cells on every side.
+struct GridMargins {
+  int lo = 0, hi[3] = {0, 0, 0};
+  GridMargins() = default;
+  GridMargins(int m) : lo(m), hi{m, m, m} {}  // implicit: an int margin means m per side
+};
+
 // Items T: float (fp32 kernels) or Bf16Pair (bf16 kernels: CBW then counts items, see conv3d_bf16.cpp).
 template <class T>
 struct BlockedGridT {  // (N, NB, Z, Y, X, CBW), 64-byte aligned
@@ -28,12 +39,12 @@ using BlockedGrid = BlockedGridT<float>;
 //   forward  (transposed = false): dst[n, o, z, y, x] = sum src[n, c, z*s - P + kd, ...] * w[o, c, kd, kh, kw]
 //   bwd_data (transposed = true):  dst[n, o, z, y, x] += sum over taps with (z + P - kd) % s == 0 of
 //                                  src[n, c, (z + P - kd) / s, ...] * w[o, c, kd, kh, kw]
-// src carries `margin` zero cells per side, so every tap of every row reads inside the buffer.
+// src carries gather_margins' zero cells (margin = their lo), so every tap of every row reads inside it.
 template <class T>
 struct GatherPlanT {
   BlockedGridT<T> src;
   const T* w = nullptr;  // (OB, SB = src.NB, K*K*K, src.CBW, VB)
-  int OB = 0, K = 0, stride = 1, pad = 0, margin = 0;
+  int OB = 0, K = 0, stride = 1, pad = 0, margin = 0;  // margin: src's zero cells before z, y, x
   bool transposed = false;
   float* dst = nullptr;  // NCDHW (N, Oc, DZ, DY, DX)
   int Oc = 0, DZ = 0, DY = 0, DX = 0;
@@ -48,7 +59,7 @@ using GatherPlan = GatherPlanT<float>;
 // bf16: gy items pair two output positions along x (gy.X = ceil(OW / 2)), x items pair x[p], x[p + s].
 template <class T>
 struct WgradPlanT {
-  BlockedGridT<T> x;   // margin = pad
+  BlockedGridT<T> x;   // margins: gather_margins(s, false) (lo = pad)
   BlockedGridT<T> gy;  // (N, OB, OD, OH, OW, VB), no margin
   int K = 0, stride = 1;
   int chunks = 1;        // row chunks per (oc group, ic block): tasks = groups * x.NB * chunks
