@@ -45,7 +45,10 @@ BlockedGridT<Bf16Pair> pack_grid_bf16(const float* src, int N, int C, int D, int
 // taps): forward, lo = pad and hi[d] how far (out - 1) * stride - pad + K - 1 falls past the last input
 // cell (k3 p1: 1 at stride 1, 0 at stride 2 with an even extent, 1 with an odd one); backward-data
 // (transposed, source gy), how far (z + pad - k) / stride falls below 0 (lo) or past the last output
-// cell (hi) over the taps reaching a cell z of x (k3 p1: 1 / 1 at stride 1, 0 / 1 at stride 2 even).
+// cell (hi) over the taps reaching a cell z of x (k3 p1: 1 / 1 at stride 1; at stride 2 lo 0, hi 1 at
+// an even extent, 0 at an odd one). Session 13 (docs/kernels.md "stride-2 packing margins"): at
+// 64 -> 64 16^3 N = 16 stride 2 the x pack 1.60 -> 1.20 ms, the forward 10.2-11.0 -> 9.7-10.3 ms
+// (1 thread, CPU time), the same bits.
 GridMargins gather_margins(const Conv3dShape& s, bool transposed);
 
 // The operands of the bf16 backward-weights: src packed as pack_grid would (CBW any) and paired along
