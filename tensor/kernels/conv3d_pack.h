@@ -30,8 +30,9 @@ struct Workspace {  // a caching-allocator buffer (4-byte items) and an aligned 
 };
 
 // src: (N, C, D, H, W) NCDHW  ->  grid (N, ceil(C / CBW), D + M.lo + M.hi[0], H + M.lo + M.hi[1],
-// W + M.lo + M.hi[2], CBW), zero margins and channel tails, plus kSlackItems zeros at the end. up = 2: src is (N, C, D / 2, H / 2, W / 2) (even
-// D, H, W), packed as its nearest 2x upsampling without writing that (8x larger) tensor.
+// W + M.lo + M.hi[2], CBW), zero margins and channel tails, plus kSlackItems zeros at the end. up = 2:
+// src is (N, C, D / 2, H / 2, W / 2) (even D, H, W), packed as its nearest 2x upsampling without
+// writing that (8x larger) tensor.
 BlockedGrid pack_grid(const float* src, int N, int C, int D, int H, int W, int CBW, GridMargins M, Workspace& ws,
                       int up = 1);
 // One row of it: d[x * CBW + c] = s[c * cs + x] for x < W, c < cnt (also declared in winograd_wgrad.h,
@@ -52,8 +53,8 @@ BlockedGridT<Bf16Pair> pack_grid_bf16(const float* src, int N, int C, int D, int
 GridMargins gather_margins(const Conv3dShape& s, bool transposed);
 
 // The operands of the bf16 backward-weights: src packed as pack_grid would (CBW any) and paired along
-// x while packing, (N, NB, D + M.lo + M.hi[0], H + M.lo + M.hi[1], out_X, CBW) items (g[m * step][c], g[m * step + partner][c])
-// of the padded row g, a partner past the row zero.
+// x while packing, (N, NB, D + M.lo + M.hi[0], H + M.lo + M.hi[1], out_X, CBW) items
+// (g[m * step][c], g[m * step + partner][c]) of the padded row g, a partner past the row zero.
 BlockedGridT<Bf16Pair> pack_grid_pairs_x(const float* src, int N, int C, int D, int H, int W, int CBW, GridMargins M,
                                          int step, int partner, int out_X, Workspace& ws);
 
