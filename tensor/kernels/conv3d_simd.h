@@ -550,30 +550,37 @@ struct Conv3dSimd {
       const int64_t r_begin = rows * chunk / p.chunks, r_end = rows * (chunk + 1) / p.chunks;
       const int64_t plane_rows = int64_t(OD) * OH;  // output rows per batch item
       const int tile_rows = wgrad_rows(OW);
-      for (int64_t r = r_begin; r < r_end;) {
-        const int n = int(r / plane_rows);
-        const int64_t r_n = r % plane_rows;  // row within batch item n: gy rows of one n are contiguous
+      // The tile of rows from r: batch item n, `rows` rows of it (gy rows of one n are contiguous),
+      // x_row[i] the x row of output row (od, oh) at tap 0 (margin = pad cancels -pad).
+      auto tile_at = [&](int64_t r, int& n, int64_t* x_row) {
+        const int64_t r_n = r % plane_rows;
         const int rows = int(std::min<int64_t>({tile_rows, plane_rows - r_n, r_end - r}));
-        int64_t x_row[kWgradMaxRows];  // x row of output row (od, oh) at tap 0 (margin = pad cancels -pad)
-        for (int i = 0; i < rows; ++i) {
-          const int64_t od = (r_n + i) / OH, oh = (r_n + i) % OH;
-          x_row[i] = (od * p.stride * p.x.Y + oh * p.stride) * p.x.X * CBW;
-        }
-        const T* gys = p.gy.data + n * p.gy.batch() + ob0 * p.gy.block() + r_n * OW * VB;
+        for (int i = 0; i < rows; ++i) x_row[i] = ((r_n + i) / OH * p.x.Y + (r_n + i) % OH) * p.stride * p.x.X * CBW;
+        n = int(r / plane_rows);
+        return rows;
+      };
+      // Stride 2: the next tile's x rows to L2 while this one runs the tap (docs/kernels.md, session 13)
+      const int64_t x_row_bytes = ((int64_t(OW) * Ops::kPositionsPerGyItem - 1) * p.stride + K) * CBW * int64_t(sizeof(T));
+      for (int64_t r = r_begin; r < r_end;) {
+        int n, next_n = 0;
+        int64_t x_row[kWgradMaxRows], next_row[kWgradMaxRows];
+        const int rows = tile_at(r, n, x_row);
+        const int next_rows = p.stride == 2 && r + rows < r_end ? tile_at(r + rows, next_n, next_row) : 0;
+        const T* gys = p.gy.data + n * p.gy.batch() + ob0 * p.gy.block() + r % plane_rows * OW * VB;
         const T* x_nb = p.x.data + n * p.x.batch() + ib * p.x.block();
+        const T* next_nb = p.x.data + next_n * p.x.batch() + ib * p.x.block();
         const bool kw_fused = kKwFusion && K == 3 && p.stride == 1 && OW >= 2;
         for (int kd = 0; kd < K; ++kd)
           for (int kh = 0; kh < K; ++kh)
             for (int kw = 0; kw < K; ++kw) {
+              for (int i = kw; i < next_rows; i += K) {  // (kd, kh)'s rows of the next tile, a third at each kw
+                const char* row = reinterpret_cast<const char*>(next_nb + (int64_t(kd) * p.x.Y + kh) * p.x.X * CBW + next_row[i]);
+                for (int64_t b = 0; b < x_row_bytes; b += 64) _mm_prefetch(row + b, _MM_HINT_T1);
+              }
               const int tap = (kd * K + kh) * K + kw;
               const WgradRows a{x_nb + ((int64_t(kd) * p.x.Y + kh) * p.x.X + kw) * CBW,
-                                int64_t(p.stride) * CBW * Ops::kPositionsPerGyItem,
-                                x_row,
-                                gys,
-                                p.gy.block(),
-                                int64_t(OW) * VB,
-                                rows,
-                                OW};
+                                int64_t(p.stride) * CBW * Ops::kPositionsPerGyItem, x_row, gys, p.gy.block(),
+                                int64_t(OW) * VB, rows, OW};
               float* pt = part + int64_t(tap) * CBW * pstride;
               if (kw_fused && nob == 1) {  // the three kw taps at once
                 wgrad_channels<1, true>(CBW, a, pt, pstride, int64_t(CBW) * pstride);
