@@ -75,6 +75,17 @@ constexpr int kGatherNoc = 2;
 constexpr int kGatherNocShort = 4;
 constexpr int kShortRow = 4;
 constexpr int kWgradNoc = 2;
+// Stride-2 backward-weights prefetches the next row tile's x rows into L2 (Conv3dSimd::wgrad) when the
+// packed x grid exceeds kWgradPrefetchBytes: its first reads of each plane, at 2-position steps, stalled
+// on memory (perf: 24 % of the tile's samples on one FMA). Session 13, 1 thread, CPU time, main / new:
+// 64 -> 64 16^3 N = 16 (x packed 20 MB) 11.3-11.7 / 10.8-10.9 ms, 32 -> 32 64^3 (35 MB) 13.4-13.8 /
+// 13.0-13.3; on the 6-9 MB grids (64 -> 64 32^3, 16 -> 16 32^3 N = 4, 128 -> 128 8^3 N = 16) and 128 -> 128
+// 16^3 (2.5 MB), which the caches hold, it cost 2-6 %.
+constexpr int64_t kWgradPrefetchBytes = int64_t(16) << 20;
+template <class T>
+inline bool wgrad_prefetches_x(const WgradPlanT<T>& p) {
+  return p.stride == 2 && int64_t(p.x.N) * p.x.batch() * int64_t(sizeof(T)) > kWgradPrefetchBytes;
+}
 // A gather pass over one weight chunk covers up to kMaxRowsPerPass destination rows, enough rows for
 // kTilesPerWeightPass tiles when the cache allows (Conv3dSimd::rows_per_pass).
 constexpr int kMaxRowsPerPass = 8;

@@ -559,13 +559,13 @@ struct Conv3dSimd {
         n = int(r / plane_rows);
         return rows;
       };
-      // Stride 2: the next tile's x rows to L2 while this one runs the tap (docs/kernels.md, session 13)
+      // Large stride-2 grids: the next tile's x rows to L2 while this one runs the tap (wgrad_prefetches_x)
       const int64_t x_row_bytes = ((int64_t(OW) * Ops::kPositionsPerGyItem - 1) * p.stride + K) * CBW * int64_t(sizeof(T));
       for (int64_t r = r_begin; r < r_end;) {
         int n, next_n = 0;
         int64_t x_row[kWgradMaxRows], next_row[kWgradMaxRows];
         const int rows = tile_at(r, n, x_row);
-        const int next_rows = p.stride == 2 && r + rows < r_end ? tile_at(r + rows, next_n, next_row) : 0;
+        const int next_rows = wgrad_prefetches_x(p) && r + rows < r_end ? tile_at(r + rows, next_n, next_row) : 0;
         const T* gys = p.gy.data + n * p.gy.batch() + ob0 * p.gy.block() + r % plane_rows * OW * VB;
         const T* x_nb = p.x.data + n * p.x.batch() + ib * p.x.block();
         const T* next_nb = p.x.data + next_n * p.x.batch() + ib * p.x.block();
