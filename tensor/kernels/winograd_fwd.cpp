@@ -7,6 +7,7 @@
 #include <cstring>
 
 #include "bf16.h"
+#include "tensor/profiler.h"
 #include "conv3d_pack.h"
 #include "winograd.h"
 #include "winograd_transform.h"
@@ -70,7 +71,8 @@ void transform_lanes(const Conv3dShape& s, const float* w, bool transposed, int 
 // apart: CinP * CoutP, and a cache line more where the transform weighs (kFewTiles).
 void transform_weights(const Conv3dShape& s, const float* w, bool transposed, int CinP, int CoutP,
                        int64_t pos_stride, float* u) {
-#pragma omp parallel for collapse(2) schedule(static)
+  const profiler::Region region("conv3d.winograd_weights");
+#pragma omp parallel for collapse(2) schedule(static) firstprivate(region)
   for (int i = 0; i < CinP; ++i)
     for (int o0 = 0; o0 < CoutP; o0 += kLanes) {
       const int n = std::min(kLanes, CoutP - o0);
@@ -93,7 +95,8 @@ void transform_weights(const Conv3dShape& s, const float* w, bool transposed, in
 void transform_weights_pairs(const Conv3dShape& s, const float* w, bool transposed, int CinP, int CoutP,
                              int64_t pos_stride, Bf16Pair* u2) {
   const int KP = CinP / 2;
-#pragma omp parallel for collapse(2) schedule(static)
+  const profiler::Region region("conv3d.winograd_weights");
+#pragma omp parallel for collapse(2) schedule(static) firstprivate(region)
   for (int ip = 0; ip < KP; ++ip)
     for (int o0 = 0; o0 < CoutP; o0 += kLanes) {
       const int n = std::min(kLanes, CoutP - o0);

@@ -19,6 +19,8 @@
 #include <immintrin.h>
 #include <omp.h>
 
+#include "tensor/profiler.h"
+
 #include <algorithm>
 
 #include "winograd_transform.h"
@@ -302,10 +304,11 @@ struct WinoWgradSimd {
     auto block = [&](int64_t b, int* tb, int* K) {
       *tb = int(std::min<int64_t>(p.T, tiles - b * p.T)), *K = (*tb + Ops::kTiles - 1) / Ops::kTiles;
     };
+    const profiler::Region region(!std::is_same_v<Item, float> ? "conv3d.winograd_wgrad_bf16" : "conv3d.winograd_wgrad");
     if (p.chunks == 1) {  // the threads share each block: its items, then its positions
       Item* xt = reinterpret_cast<Item*>(p.xt);
       Item* gt = reinterpret_cast<Item*>(p.gt);
-#pragma omp parallel
+#pragma omp parallel firstprivate(region)
       for (int64_t b = 0; b < blocks; ++b) {
         int tb = 0, K = 0;
         block(b, &tb, &K);
@@ -323,7 +326,7 @@ struct WinoWgradSimd {
       return;
     }
     // a thread takes whole chunks, in its own scratch
-#pragma omp parallel for schedule(dynamic, 1)
+#pragma omp parallel for schedule(dynamic, 1) firstprivate(region)
     for (int ch = 0; ch < p.chunks; ++ch) {
       float* dw = p.dw + ch * p.dchunk;
       Item* xt = reinterpret_cast<Item*>(p.xt) + omp_get_thread_num() * kWinoP * p.xq;
