@@ -119,12 +119,23 @@ void pointwise_bwd_weights(Isa isa, Precision prec, const Conv3dShape& s, const 
     pointwise_gemm(isa, false, true, s.Cout, s.Cin, S, gy + n * s.Cout * S, S, x + n * s.Cin * S, S, 1.f, gw, s.Cin);
 }
 
+// Backward-weights reads x as it is (NCDHW, Conv3dWgradSimd::wgrad_ncdhw_x) instead of a packed copy: fp32
+// AVX-512, k3 stride 2, x not upsampled.
+bool reads_x_unpacked(bool avx512, const Conv3dShape& s, int up) {
+  return avx512 && s.K == 3 && s.stride == 2 && up == 1;
+}
+
 // Backward-weights through the channel-blocked layout (every shape; up as run_gather).
 void wgrad_blocked(bool avx512, const Conv3dShape& s, const float* x, const float* gy, float* gw, int up) {
   const int VB = vector_floats(avx512);
   WgradPlan p;
   Workspace x_ws(0), gy_ws(0);
-  p.x = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, std::min(s.Cin, VB), gather_margins(s, false), x_ws, up);
+  if (reads_x_unpacked(avx512, s, up)) {
+    p.x.data = const_cast<float*>(x), p.x.N = s.N, p.x.CBW = std::min(s.Cin, VB), p.x.NB = (s.Cin + VB - 1) / VB;
+    p.x.Z = s.D, p.x.Y = s.H, p.x.X = s.W, p.x_channels = s.Cin;
+  } else {
+    p.x = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, std::min(s.Cin, VB), gather_margins(s, false), x_ws, up);
+  }
   p.gy = pack_grid(gy, s.N, s.Cout, s.OD(), s.OH(), s.OW(), VB, 0, gy_ws);
   wgrad_with_parts(s, VB, p, avx512 ? conv3d_wgrad_avx512 : conv3d_wgrad_avx2, gw);
 }

@@ -92,7 +92,7 @@ template <class T, class Run>
 void wgrad_with_parts(const Conv3dShape& s, int VB, WgradPlanT<T>& p, Run run, float* gw) {
   constexpr int NOC = kWgradNoc;
   const int KK = s.K * s.K * s.K, OB = p.gy.NB, groups = (OB + NOC - 1) / NOC, CBW = p.x.CBW;
-  p.K = s.K, p.stride = s.stride;
+  p.K = s.K, p.stride = s.stride, p.pad = s.pad;
   const int64_t rows = int64_t(s.N) * s.OD() * s.OH(), base = int64_t(groups) * p.x.NB;
   p.chunks = int(std::min<int64_t>(rows, std::max<int64_t>(1, (16 + base - 1) / base)));
   const int64_t part_task = int64_t(KK) * CBW * NOC * VB, tasks = base * p.chunks;

@@ -59,9 +59,12 @@ using GatherPlan = GatherPlanT<float>;
 // bf16: gy items pair two output positions along x (gy.X = ceil(OW / 2)), x items pair x[p], x[p + s].
 template <class T>
 struct WgradPlanT {
-  BlockedGridT<T> x;   // margins: gather_margins(s, false) (lo = pad)
+  BlockedGridT<T> x;   // margins: gather_margins(s, false) (lo = pad); or NCDHW (x_channels > 0)
   BlockedGridT<T> gy;  // (N, OB, OD, OH, OW, VB), no margin
-  int K = 0, stride = 1;
+  int K = 0, stride = 1, pad = 0;
+  // > 0 (fp32): x.data is x itself, (N, x_channels, Z, Y, X) NCDHW without margins; NB and CBW only
+  // split the input channels into tasks (wgrad_ncdhw_x)
+  int x_channels = 0;
   int chunks = 1;        // row chunks per (oc group, ic block): tasks = groups * x.NB * chunks
   float* part = nullptr; // (tasks, KK, CBW, NOC * VB), zeroed by the task that fills it
 };
@@ -75,7 +78,7 @@ constexpr int kGatherNoc = 2;
 constexpr int kGatherNocShort = 4;
 constexpr int kShortRow = 4;
 constexpr int kWgradNoc = 2;
-// Stride-2 backward-weights prefetches the next row tile's x rows into L2 (Conv3dSimd::wgrad) when the
+// Stride-2 backward-weights prefetches the next row tile's x rows into L2 (Conv3dWgradSimd::wgrad) when the
 // packed x grid exceeds kWgradPrefetchBytes: its first reads of each plane, at 2-position steps, stalled
 // on memory (perf: 24 % of the tile's samples on one FMA). Session 13, 1 thread, CPU time, main / new:
 // 64 -> 64 16^3 N = 16 (x packed 20 MB) 11.3-11.7 / 10.8-10.9 ms, 32 -> 32 64^3 (35 MB) 13.4-13.8 /

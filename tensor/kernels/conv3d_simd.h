@@ -1,4 +1,5 @@
-// conv3d SIMD drivers, written once over the xsimd Arch and the item type T, and instantiated in
+// conv3d SIMD drivers (the gather: forward and backward-data; backward-weights in conv3d_wgrad_simd.h),
+// written once over the xsimd Arch and the item type T, and instantiated in
 // conv3d_avx512.cpp and conv3d_avx2.cpp (T = float) and conv3d_avx512bf16.cpp (T = Bf16Pair), each
 // TU built with its own flags. Everything here is a template over (Arch, T), so the instantiations
 // never share a symbol. Buffers and layouts: conv3d_plan.h. The one multiply-add of the tiles comes
@@ -42,16 +43,6 @@ struct Conv3dSimd {
   static constexpr int VB = int(B::size);
   static constexpr int kUr2 = VB == 16 ? 8 : 6;   // positions per tile with 2 output blocks
   static constexpr int kUr1 = VB == 16 ? 16 : 12; // positions per tile with 1 output block
-  // Output rows per backward-weights tile: at least kWgradRows, and on short rows enough for about
-  // kWgradItems gy items (at most kWgradMaxRows), so that the accumulator loads and stores of a tile
-  // are amortised over as many multiply-adds as on a 16-wide row. bf16 rows hold half the gy items,
-  // so twice the rows (measured A/B, 1 thread: 128->128 16^3 N=4 -12 %).
-  static constexpr int kWgradRows = 4 * Ops::kPositionsPerGyItem;
-  static constexpr int kWgradItems = 64, kWgradMaxRows = 16;
-  static int wgrad_rows(int gy_items_per_row) {
-    return std::clamp((kWgradItems + gy_items_per_row - 1) / gy_items_per_row, kWgradRows, kWgradMaxRows);
-  }
-
   // Items of a full source block (VB channels): the block width of every layer with C >= VB.
   static constexpr int kFullCbw = VB / Ops::kChannelsPerItem;
   // The kw-fused tiles (gather_tile_kw, wgrad_tile_kw): fp32 on AVX-512, whose 32 registers hold their
@@ -432,167 +423,6 @@ struct Conv3dSimd {
             gather_rows<kUr2, kGatherNoc>(p, n, ob0, z, y, nr, ystep, rowbuf, nplanes);
           }
         }
-    }
-  }
-
-  // Backward-weights tile: part[i][b] (VB outputs) += sum over `rows` output rows and gy items ow of
-  // x[x_row[r] + ow * xstep + i] * gy[b][r * gy_row + ow]. part rows are `pstride` floats apart (one
-  // row per input channel). Several output rows per call amortise the accumulator loads and stores.
-  template <int ICT, int NOC>
-  static void wgrad_tile(const T* xs, int64_t xstep, const int64_t* x_row, const T* gys, int64_t gy_ob,
-                         int64_t gy_row, int rows, int OW, float* part, int64_t pstride) {
-    B acc[ICT][NOC];
-    for (int i = 0; i < ICT; ++i)
-      for (int b = 0; b < NOC; ++b) acc[i][b] = B::load_aligned(part + i * pstride + b * VB);
-    for (int r = 0; r < rows; ++r) {
-      const T* xr = xs + x_row[r];
-      const T* gr = gys + r * gy_row;
-      for (int ow = 0; ow < OW; ++ow) {
-        V g_oc[NOC];
-        for (int b = 0; b < NOC; ++b) g_oc[b] = Ops::load(gr + b * gy_ob + ow * VB);
-        for (int i = 0; i < ICT; ++i) {
-          const V x_bcast = Ops::bcast(xr + ow * xstep + i);
-          for (int b = 0; b < NOC; ++b) acc[i][b] = Ops::madd(x_bcast, g_oc[b], acc[i][b]);
-        }
-      }
-    }
-    for (int i = 0; i < ICT; ++i)
-      for (int b = 0; b < NOC; ++b) acc[i][b].store_aligned(part + i * pstride + b * VB);
-  }
-
-  // wgrad_tile for the three kw taps of one (kd, kh) at stride 1, fused: x position q of a row feeds
-  // the taps kw = s through gy[q - s], so each broadcast of x serves 3 * NOC multiply-adds (3 gy vectors
-  // per block kept in registers, sliding along the row). part[s] of tap kw = s is `tstride` floats after
-  // part[0]. Needs OW >= 2 (the head and tail steps below).
-  template <int ICT, int NOC>
-  static void wgrad_tile_kw(const T* xs, int64_t xstep, const int64_t* x_row, const T* gys, int64_t gy_ob,
-                            int64_t gy_row, int rows, int OW, float* part, int64_t pstride, int64_t tstride) {
-    B acc[3][ICT][NOC];
-    for (int sh = 0; sh < 3; ++sh)
-      for (int i = 0; i < ICT; ++i)
-        for (int b = 0; b < NOC; ++b) acc[sh][i][b] = B::load_aligned(part + sh * tstride + i * pstride + b * VB);
-    for (int r = 0; r < rows; ++r) {
-      const T* xr = xs + x_row[r];
-      const T* gr = gys + r * gy_row;
-      V g[3][NOC];  // g[s]: gy at position q - s
-      // x position q against the taps s in [LO, HI] (those with 0 <= q - s < OW)
-      auto step = [&](int q, auto lo, auto hi, bool load) {
-        for (int sh = 2; sh > 0; --sh)
-          for (int b = 0; b < NOC; ++b) g[sh][b] = g[sh - 1][b];
-        if (load)
-          for (int b = 0; b < NOC; ++b) g[0][b] = Ops::load(gr + b * gy_ob + q * VB);
-        for (int i = 0; i < ICT; ++i) {
-          const V x_bcast = Ops::bcast(xr + q * xstep + i);
-          for (int sh = decltype(lo)::value; sh <= decltype(hi)::value; ++sh)
-            for (int b = 0; b < NOC; ++b) acc[sh][i][b] = Ops::madd(x_bcast, g[sh][b], acc[sh][i][b]);
-        }
-      };
-      for_each_kw_window(OW, step);
-    }
-    for (int sh = 0; sh < 3; ++sh)
-      for (int i = 0; i < ICT; ++i)
-        for (int b = 0; b < NOC; ++b) acc[sh][i][b].store_aligned(part + sh * tstride + i * pstride + b * VB);
-  }
-
-  struct WgradRows {  // the operands of one wgrad_channels call
-    const T* xs;
-    int64_t xstep;
-    const int64_t* x_row;  // per output row: its x row's offset from xs
-    const T* gys;
-    int64_t gy_ob, gy_row;
-    int rows, OW;
-  };
-
-  // wgrad_tile over cnt input channels, 8 at a time; KW: wgrad_tile_kw (one output block, 24
-  // accumulators; the taps kw = 0, 1, 2 of part `tstride` floats apart).
-  template <int NOC, bool KW = false>
-  static void wgrad_channels(int cnt, const WgradRows& a, float* part, int64_t pstride, int64_t tstride = 0) {
-    for (int ic0 = 0; ic0 < cnt; ic0 += 8) {
-      const T* x = a.xs + ic0;
-      float* pt = part + ic0 * pstride;
-      auto tile = [&](auto ict) {
-        constexpr int ICT = decltype(ict)::value;
-        if constexpr (KW)
-          wgrad_tile_kw<ICT, NOC>(x, a.xstep, a.x_row, a.gys, a.gy_ob, a.gy_row, a.rows, a.OW, pt, pstride, tstride);
-        else
-          wgrad_tile<ICT, NOC>(x, a.xstep, a.x_row, a.gys, a.gy_ob, a.gy_row, a.rows, a.OW, pt, pstride);
-      };
-      switch (cnt - ic0 < 8 ? cnt - ic0 : 8) {
-        case 1: tile(std::integral_constant<int, 1>{}); break;
-        case 2: tile(std::integral_constant<int, 2>{}); break;
-        case 3: tile(std::integral_constant<int, 3>{}); break;
-        case 4: tile(std::integral_constant<int, 4>{}); break;
-        case 5: tile(std::integral_constant<int, 5>{}); break;
-        case 6: tile(std::integral_constant<int, 6>{}); break;
-        case 7: tile(std::integral_constant<int, 7>{}); break;
-        default: tile(std::integral_constant<int, 8>{}); break;
-      }
-    }
-  }
-
-  // Parallel over (group of NOC output blocks, input block, row chunk); each task owns its part
-  // (dynamic schedule, as gather).
-  static void wgrad(const WgradPlanT<T>& p) {
-    constexpr int NOC = kWgradNoc;
-    const int K = p.K, KK = K * K * K, CBW = p.x.CBW, OB = p.gy.NB;
-    const int OD = p.gy.Z, OH = p.gy.Y, OW = p.gy.X;
-    const int groups = (OB + NOC - 1) / NOC;
-    const int64_t rows = int64_t(p.gy.N) * OD * OH, part_task = int64_t(KK) * CBW * NOC * VB;
-    const int64_t tasks = int64_t(groups) * p.x.NB * p.chunks;
-    const profiler::Region region("conv3d.wgrad");  // a span per thread (profiler.h)
-#pragma omp parallel for schedule(dynamic) firstprivate(region)
-    for (int64_t t = 0; t < tasks; ++t) {
-      const int chunk = int(t % p.chunks), ib = int((t / p.chunks) % p.x.NB), g = int(t / (int64_t(p.chunks) * p.x.NB));
-      const int ob0 = g * NOC, nob = OB - ob0 < NOC ? OB - ob0 : NOC;
-      const int64_t pstride = int64_t(nob) * VB;
-      float* part = p.part + t * part_task;
-      std::fill(part, part + part_task, 0.f);  // each task zeroes its own partial sums (in parallel, into cache)
-      const int64_t r_begin = rows * chunk / p.chunks, r_end = rows * (chunk + 1) / p.chunks;
-      const int64_t plane_rows = int64_t(OD) * OH;  // output rows per batch item
-      const int tile_rows = wgrad_rows(OW);
-      // The tile of rows from r: batch item n, `rows` rows of it (gy rows of one n are contiguous),
-      // x_row[i] the x row of output row (od, oh) at tap 0 (margin = pad cancels -pad).
-      auto tile_at = [&](int64_t r, int& n, int64_t* x_row) {
-        const int64_t r_n = r % plane_rows;
-        const int rows = int(std::min<int64_t>({tile_rows, plane_rows - r_n, r_end - r}));
-        for (int i = 0; i < rows; ++i) x_row[i] = ((r_n + i) / OH * p.x.Y + (r_n + i) % OH) * p.stride * p.x.X * CBW;
-        n = int(r / plane_rows);
-        return rows;
-      };
-      // Large stride-2 grids: the next tile's x rows to L2 while this one runs the tap (wgrad_prefetches_x)
-      const int64_t x_row_bytes = ((int64_t(OW) * Ops::kPositionsPerGyItem - 1) * p.stride + K) * CBW * int64_t(sizeof(T));
-      for (int64_t r = r_begin; r < r_end;) {
-        int n, next_n = 0;
-        int64_t x_row[kWgradMaxRows], next_row[kWgradMaxRows];
-        const int rows = tile_at(r, n, x_row);
-        const int next_rows = wgrad_prefetches_x(p) && r + rows < r_end ? tile_at(r + rows, next_n, next_row) : 0;
-        const T* gys = p.gy.data + n * p.gy.batch() + ob0 * p.gy.block() + r % plane_rows * OW * VB;
-        const T* x_nb = p.x.data + n * p.x.batch() + ib * p.x.block();
-        const T* next_nb = p.x.data + next_n * p.x.batch() + ib * p.x.block();
-        const bool kw_fused = kKwFusion && K == 3 && p.stride == 1 && OW >= 2;
-        for (int kd = 0; kd < K; ++kd)
-          for (int kh = 0; kh < K; ++kh)
-            for (int kw = 0; kw < K; ++kw) {
-              for (int i = kw; i < next_rows; i += K) {  // (kd, kh)'s rows of the next tile, a third at each kw
-                const char* row = reinterpret_cast<const char*>(next_nb + (int64_t(kd) * p.x.Y + kh) * p.x.X * CBW + next_row[i]);
-                for (int64_t b = 0; b < x_row_bytes; b += 64) _mm_prefetch(row + b, _MM_HINT_T1);
-              }
-              const int tap = (kd * K + kh) * K + kw;
-              const WgradRows a{x_nb + ((int64_t(kd) * p.x.Y + kh) * p.x.X + kw) * CBW,
-                                int64_t(p.stride) * CBW * Ops::kPositionsPerGyItem, x_row, gys, p.gy.block(),
-                                int64_t(OW) * VB, rows, OW};
-              float* pt = part + int64_t(tap) * CBW * pstride;
-              if (kw_fused && nob == 1) {  // the three kw taps at once
-                wgrad_channels<1, true>(CBW, a, pt, pstride, int64_t(CBW) * pstride);
-                break;
-              }
-              if (nob == NOC)
-                wgrad_channels<NOC>(CBW, a, pt, pstride);
-              else
-                wgrad_channels<1>(CBW, a, pt, pstride);
-            }
-        r += rows;
-      }
     }
   }
 };
