@@ -120,7 +120,11 @@ void pointwise_bwd_weights(Isa isa, Precision prec, const Conv3dShape& s, const 
 }
 
 // Backward-weights reads x as it is (NCDHW, Conv3dWgradSimd::wgrad_ncdhw_x) instead of a packed copy: fp32
-// AVX-512, k3 stride 2, x not upsampled.
+// AVX-512, k3 stride 2, x not upsampled. The same bits; 1 thread, CPU time, 3 alternating rounds, main ->
+// unpacked, ms: conv3d_s2_64-64_16^3_n16 10.8-11.0 -> 8.7-9.1, _128-128_8^3_n16 4.8-5.0 -> 4.0, _64-64_32^3
+// 4.7-4.8 -> 4.2, _128-128_16^3 2.34-2.38 -> 2.12-2.16, _16-16_32^3_n4 1.8-2.0 -> 1.54-1.56, _32-32_64^3
+// 13.2-13.6 -> 8.9-9.4 (the pack gone, and the kernel's x rows, one 64-byte run per channel at 16-wide
+// rows, stream better than the packed grid's). Stride 1 (not tried: its kw-fused tiles) keeps the pack.
 bool reads_x_unpacked(bool avx512, const Conv3dShape& s, int up) {
   return avx512 && s.K == 3 && s.stride == 2 && up == 1;
 }

@@ -83,7 +83,9 @@ constexpr int kWgradNoc = 2;
 // on memory (perf: 24 % of the tile's samples on one FMA). Session 13, 1 thread, CPU time, main / new:
 // 64 -> 64 16^3 N = 16 (x packed 20 MB) 11.3-11.7 / 10.8-10.9 ms, 32 -> 32 64^3 (35 MB) 13.4-13.8 /
 // 13.0-13.3; on the 6-9 MB grids (64 -> 64 32^3, 16 -> 16 32^3 N = 4, 128 -> 128 8^3 N = 16) and 128 -> 128
-// 16^3 (2.5 MB), which the caches hold, it cost 2-6 %.
+// 16^3 (2.5 MB), which the caches hold, it cost 2-6 %. Since session 14 the fp32 AVX-512 stride-2 k3
+// backward-weights reads x unpacked (conv3d_fast.cpp reads_x_unpacked), so this serves bf16 and AVX2; a
+// prefetch of the next tile's NCDHW rows gave no gain there (docs/kernels.md, session 14).
 constexpr int64_t kWgradPrefetchBytes = int64_t(16) << 20;
 template <class T>
 inline bool wgrad_prefetches_x(const WgradPlanT<T>& p) {
