@@ -1,4 +1,4 @@
-// `genudc bench ops [--threads T] [--only NAME] [--repeats R] [--json FILE] [--load K] [--precision P] [--split]`: the kernel shapes of
+// `genudc bench ops [--threads T] [--only NAME [--exact]] [--list] [--repeats R] [--json FILE] [--load K] [--precision P] [--split]`: the kernel shapes of
 // the models that docs/kernels.md states its speed targets for (conv3d, upsample + conv, attention,
 // GroupNorm, GEMM; the list is bench/op_shapes.h, which the kernel tests check shape by shape), forward
 // and forward+backward, median of R repeats after a warm-up. Prints ms, GFLOP/s and % of the FMA peak measured at start; GroupNorm also in GB/s against
@@ -41,6 +41,8 @@ struct BenchOptions {
   std::string clock = "wall";  // or "cpu": this thread's CPU time (1 thread only)
   std::string precision = "fp32";  // or "bf16": the conv3d, attention and GEMM cases in fp32 and bf16, side by side
   bool split = false;              // conv3d: also time backward-data and backward-weights alone
+  bool exact = false;              // --only names one case exactly (bench/torch_compare.py runs them one by one)
+  bool list = false;               // print the selected case names and exit
 };
 
 // One benchmark case: a name, its JSON fields, and the work of each pass.
@@ -293,7 +295,7 @@ void run_bf16_rows(const BenchOptions& opt, const std::vector<std::pair<std::str
       nlohmann::json r = c.fields;
       r["pass"] = pass.name;
       r["threads"] = num_threads(), r["precision"] = "bf16", r["ms"] = ms16, r["gflops"] = flops / (ms16 * 1e6);
-      r["fp32_ms"] = ms32, r["speedup"] = ms32 / ms16;
+      r["fp32_ms"] = ms32, r["speedup"] = ms32 / ms16, r["case"] = c.name;
       std::printf("%-30s %-7s %10.3f %10.3f %10.1f %10.1f %9.2fx %10.1f%%\n", c.name.c_str(), pass.name,
                   ms32, ms16, flops / (ms32 * 1e6), flops / (ms16 * 1e6), ms32 / ms16,
                   100 * flops / (ms16 * 1e6) / bf16_peak);
@@ -314,9 +316,16 @@ void run_bench_ops(const BenchOptions& opt) {
     throw std::invalid_argument("--precision bf16: this CPU has no AVX512-BF16 (or GENUDC_ISA=avx2 is set)");
   if (opt.precision == "bf16" && opt.load > 0) throw std::invalid_argument("--precision bf16 does not take --load");
   const auto cases = all_cases();
-  auto selected = [&opt](const std::string& name) { return opt.only.empty() || name.find(opt.only) != std::string::npos; };
+  auto selected = [&opt](const std::string& name) {
+    return opt.only.empty() || (opt.exact ? name == opt.only : name.find(opt.only) != std::string::npos);
+  };
   if (std::none_of(cases.begin(), cases.end(), [&](const auto& c) { return selected(c.first); }))
     throw std::invalid_argument("--only " + opt.only + ": no benchmark case matches");
+  if (opt.list) {
+    for (const auto& c : cases)
+      if (selected(c.first)) std::printf("%s\n", c.first.c_str());
+    return;
+  }
   const double peak = measure_fma_peak_gflops(isa, threads, cpu_clock), bw = measure_copy_bandwidth_gbs(threads, cpu_clock);
   std::printf("genudc bench ops: isa=%s threads=%d clock=%s  FMA peak %.0f GFLOP/s  copy bandwidth %.1f GB/s  "
               "(median of %d after a warm-up)\n",
@@ -346,6 +355,7 @@ void run_bench_ops(const BenchOptions& opt) {
       const double gflops = flops / (ms * 1e6);
       nlohmann::json r = c.fields;
       r["pass"] = pass.name;
+      r["case"] = c.name;
       r["threads"] = threads;
       r["ms"] = ms;
       r["gflops"] = gflops;
@@ -380,6 +390,8 @@ CommandRegistrar reg("bench", "ops", "Kernel benchmarks (conv3d, attention, Grou
                        auto opt = std::make_shared<BenchOptions>();
                        add_threads_option(cmd);
                        cmd.add_option("--only", opt->only, "Run only the cases whose name contains this");
+                       cmd.add_flag("--exact", opt->exact, "--only is a whole case name (not a part of names)");
+                       cmd.add_flag("--list", opt->list, "Print the names of the selected cases, one a line, and exit");
                        cmd.add_option("--repeats", opt->repeats, "Timed repeats per pass (median)")
                            ->check(CLI::Range(1, 1000));
                        cmd.add_option("--json", opt->json, "Write the records as JSON to this file");

@@ -1,6 +1,9 @@
 #!/usr/bin/python3
-"""Runs `genudc bench ops --json` and the same shapes in PyTorch, in one session, and prints
-PyTorch ms / genudc ms per op and pass (> 1: genudc is faster).
+"""Runs `genudc bench ops --json` and the same shapes in PyTorch, case by case (a genudc process for
+the case, then the case in PyTorch, so both sides run in the same state of the machine), and prints
+PyTorch ms / genudc ms per op and pass (> 1: genudc is faster) and the copy bandwidth genudc measured
+at the case's start (at 2 threads ~53 or ~100 GB/s: the machine's two states, docs/kernels.md
+"Session 14: the stride-2 position effect").
 
     LD_LIBRARY_PATH=/usr/lib/x86_64-linux-gnu/openblas-openmp /usr/bin/python3 bench/torch_compare.py \
         [--genudc build/genudc] [--threads 2] [--only NAME] [--repeats 5] [--markdown] [--clock cpu]
@@ -138,47 +141,56 @@ def main():
     torch.manual_seed(0)
     print(torch_setup.describe(torch))
 
-    with tempfile.TemporaryDirectory() as tmp:
-        out_json = os.path.join(tmp, "genudc.json")
-        cmd = [args.genudc, "bench", "ops", "--threads", str(args.threads), "--repeats", str(args.repeats),
-               "--json", out_json, "--clock", args.clock, "--precision", args.precision] + \
-            (["--only", args.only] if args.only else [])
-        env = dict(os.environ, OMP_NUM_THREADS=str(args.threads))
-        run = subprocess.run(cmd, capture_output=True, text=True, env=env)
-        if run.returncode != 0:
-            sys.exit(f"torch_compare.py: error: {' '.join(cmd)} failed:\n{run.stderr}")
-        sys.stderr.write(run.stdout)
-        records = json.load(open(out_json))
-    peak = float(re.search(r"FMA peak ([0-9.]+)", run.stdout).group(1))
-    if bf16:  # "% peak" is then of the vdpbf16ps peak
-        peak = float(re.search(r"bf16 peak ([0-9.]+)", run.stdout).group(1))
-
-    rows = []
-    cache = {}
-    for rec in records:
-        key = json.dumps({k: v for k, v in rec.items()
-                          if k not in ("pass", "ms", "gflops", "gbs", "threads", "precision", "fp32_ms", "speedup")})
-        if key not in cache:
-            cache[key] = torch_case(torch, rec, bf16)
-        fns = cache[key]
+    # One genudc process per case, the case's PyTorch passes right after it: this machine switches
+    # between two states (copy bandwidth ~53 or ~100 GB/s at 2 threads, genudc's kernels up to 2x
+    # slower in the second) every few minutes, so timing all of genudc's cases and then all of
+    # PyTorch's (minutes later) could compare the two sides in different states (docs/kernels.md
+    # "Session 14: the stride-2 position effect"). Each row shows the copy bandwidth its genudc
+    # process measured at start, the state both sides ran in.
+    env = dict(os.environ, OMP_NUM_THREADS=str(args.threads))
+    base = [args.genudc, "bench", "ops", "--threads", str(args.threads)]
+    listing = subprocess.run(base + ["--list"] + (["--only", args.only] if args.only else []),
+                             capture_output=True, text=True, env=env)
+    if listing.returncode != 0:
+        sys.exit(f"torch_compare.py: error: {' '.join(base)} --list failed:\n{listing.stderr}")
+    rows, peaks = [], []
+    peak_name = "bf16" if bf16 else "FMA"  # bf16: "% peak" is of the vdpbf16ps peak
+    for name in listing.stdout.split():
+        with tempfile.TemporaryDirectory() as tmp:
+            out_json = os.path.join(tmp, "genudc.json")
+            cmd = base + ["--repeats", str(args.repeats), "--json", out_json, "--clock", args.clock,
+                          "--precision", args.precision, "--only", name, "--exact"]
+            run = subprocess.run(cmd, capture_output=True, text=True, env=env)
+            if run.returncode != 0:
+                sys.exit(f"torch_compare.py: error: {' '.join(cmd)} failed:\n{run.stderr}")
+            sys.stderr.write(run.stdout)
+            records = json.load(open(out_json))
+        peak = float(re.search(rf"{peak_name} peak ([0-9.]+)", run.stdout).group(1))
+        copy_gbs = float(re.search(r"copy bandwidth ([0-9.]+)", run.stdout).group(1))
+        peaks.append(peak)
+        fns = torch_case(torch, records[0], bf16) if records else None
         if fns is None:
             continue
-        t_ms = median_ms(fns[0] if rec["pass"] == "fwd" else fns[1], args.repeats, clock)
-        pct = f"{100 * rec['gflops'] / peak:.0f}%" if "gbs" not in rec else f"{rec['gbs']:.1f} GB/s"
-        rows.append((shape_str(rec), rec["pass"], rec["ms"], t_ms, t_ms / rec["ms"], pct))
+        for rec in records:
+            t_ms = median_ms(fns[0] if rec["pass"] == "fwd" else fns[1], args.repeats, clock)
+            pct = f"{100 * rec['gflops'] / peak:.0f}%" if "gbs" not in rec else f"{rec['gbs']:.1f} GB/s"
+            rows.append((shape_str(rec), rec["pass"], rec["ms"], t_ms, t_ms / rec["ms"], pct, copy_gbs))
+        del fns  # the case's PyTorch tensors go, as genudc's do at the end of its process
+    peak = statistics.median(peaks)
 
-    peak_name = "bf16" if bf16 else "FMA"
     print(f"threads={args.threads} clock={args.clock} precision={args.precision}  genudc {peak_name} peak {peak:.0f} "
           f"GFLOP/s  {torch_setup.describe(torch)}" + ("  (torch: autocast bf16)" if bf16 else ""))
+    print("case by case: a genudc process, then the same case in PyTorch (both in the same machine state); copy GB/s: "
+          "genudc's copy bandwidth at the case's start (at 2 threads ~53 or ~100: the machine's two states)")
     if args.markdown:
-        print("| op | pass | genudc ms | PyTorch ms | PyTorch / genudc | genudc % of peak |")
-        print("|---|---|---:|---:|---:|---:|")
+        print("| op | pass | genudc ms | PyTorch ms | PyTorch / genudc | genudc % of peak | copy GB/s |")
+        print("|---|---|---:|---:|---:|---:|---:|")
         for r in rows:
-            print(f"| {r[0]} | {r[1]} | {r[2]:.2f} | {r[3]:.2f} | {r[4]:.2f}x | {r[5]} |")
+            print(f"| {r[0]} | {r[1]} | {r[2]:.2f} | {r[3]:.2f} | {r[4]:.2f}x | {r[5]} | {r[6]:.0f} |")
     else:
-        print(f"{'op':42} {'pass':7} {'genudc ms':>10} {'torch ms':>10} {'torch/genudc':>13} {'% peak':>10}")
+        print(f"{'op':42} {'pass':7} {'genudc ms':>10} {'torch ms':>10} {'torch/genudc':>13} {'% peak':>10} {'copy GB/s':>10}")
         for r in rows:
-            print(f"{r[0]:42} {r[1]:7} {r[2]:10.2f} {r[3]:10.2f} {r[4]:12.2f}x {r[5]:>10}")
+            print(f"{r[0]:42} {r[1]:7} {r[2]:10.2f} {r[3]:10.2f} {r[4]:12.2f}x {r[5]:>10} {r[6]:10.0f}")
 
 
 if __name__ == "__main__":
