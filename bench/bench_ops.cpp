@@ -327,9 +327,10 @@ void run_bench_ops(const BenchOptions& opt) {
     return;
   }
   const double peak = measure_fma_peak_gflops(isa, threads, cpu_clock), bw = measure_copy_bandwidth_gbs(threads, cpu_clock);
+  const double round_trip = measure_core_round_trip_ns();  // the machine's state (tensor/kernels/fma_peak.h)
   std::printf("genudc bench ops: isa=%s threads=%d clock=%s  FMA peak %.0f GFLOP/s  copy bandwidth %.1f GB/s  "
-              "(median of %d after a warm-up)\n",
-              isa_name(isa), threads, opt.clock.c_str(), peak, bw, opt.repeats);
+              "core round trip %.0f ns  (median of %d after a warm-up)\n",
+              isa_name(isa), threads, opt.clock.c_str(), peak, bw, round_trip, opt.repeats);
   if (opt.precision == "bf16") {
     const double bf16_peak = measure_bf16_peak_gflops(threads, cpu_clock);
     std::printf("precision bf16: AVX512-BF16 vdpbf16ps, bf16 operands, fp32 accumulation and output; "

@@ -1,9 +1,10 @@
 #!/usr/bin/python3
 """Runs `genudc bench ops --json` and the same shapes in PyTorch, case by case (a genudc process for
 the case, then the case in PyTorch, so both sides run in the same state of the machine), and prints
-PyTorch ms / genudc ms per op and pass (> 1: genudc is faster) and the copy bandwidth genudc measured
-at the case's start (at 2 threads ~53 or ~100 GB/s: the machine's two states, docs/kernels.md
-"Session 14: the stride-2 position effect").
+PyTorch ms / genudc ms per op and pass (> 1: genudc is faster) and the state of the machine genudc
+measured at the case's start: the core-to-core round trip (~60 or ~300 ns) and the 2-thread copy
+bandwidth (~53 or ~100 GB/s) of the VM's two states (docs/kernels.md "Session 14: the stride-2
+position effect": genudc's kernels run up to 2x slower in the second).
 
     LD_LIBRARY_PATH=/usr/lib/x86_64-linux-gnu/openblas-openmp /usr/bin/python3 bench/torch_compare.py \
         [--genudc build/genudc] [--threads 2] [--only NAME] [--repeats 5] [--markdown] [--clock cpu]
@@ -142,11 +143,9 @@ def main():
     print(torch_setup.describe(torch))
 
     # One genudc process per case, the case's PyTorch passes right after it: this machine switches
-    # between two states (copy bandwidth ~53 or ~100 GB/s at 2 threads, genudc's kernels up to 2x
-    # slower in the second) every few minutes, so timing all of genudc's cases and then all of
-    # PyTorch's (minutes later) could compare the two sides in different states (docs/kernels.md
-    # "Session 14: the stride-2 position effect"). Each row shows the copy bandwidth its genudc
-    # process measured at start, the state both sides ran in.
+    # between two states every few minutes (its vCPUs sharing an L3 or not), so timing all of genudc's
+    # cases and then all of PyTorch's (minutes later) could compare the two sides in different states.
+    # Each row shows the state its genudc process measured at start, the state both sides ran in.
     env = dict(os.environ, OMP_NUM_THREADS=str(args.threads))
     base = [args.genudc, "bench", "ops", "--threads", str(args.threads)]
     listing = subprocess.run(base + ["--list"] + (["--only", args.only] if args.only else []),
@@ -167,6 +166,7 @@ def main():
             records = json.load(open(out_json))
         peak = float(re.search(rf"{peak_name} peak ([0-9.]+)", run.stdout).group(1))
         copy_gbs = float(re.search(r"copy bandwidth ([0-9.]+)", run.stdout).group(1))
+        trip_ns = re.search(r"core round trip (\S+) ns", run.stdout).group(1)
         peaks.append(peak)
         fns = torch_case(torch, records[0], bf16) if records else None
         if fns is None:
@@ -174,23 +174,24 @@ def main():
         for rec in records:
             t_ms = median_ms(fns[0] if rec["pass"] == "fwd" else fns[1], args.repeats, clock)
             pct = f"{100 * rec['gflops'] / peak:.0f}%" if "gbs" not in rec else f"{rec['gbs']:.1f} GB/s"
-            rows.append((shape_str(rec), rec["pass"], rec["ms"], t_ms, t_ms / rec["ms"], pct, copy_gbs))
+            rows.append((shape_str(rec), rec["pass"], rec["ms"], t_ms, t_ms / rec["ms"], pct, copy_gbs, trip_ns))
         del fns  # the case's PyTorch tensors go, as genudc's do at the end of its process
     peak = statistics.median(peaks)
 
     print(f"threads={args.threads} clock={args.clock} precision={args.precision}  genudc {peak_name} peak {peak:.0f} "
           f"GFLOP/s  {torch_setup.describe(torch)}" + ("  (torch: autocast bf16)" if bf16 else ""))
-    print("case by case: a genudc process, then the same case in PyTorch (both in the same machine state); copy GB/s: "
-          "genudc's copy bandwidth at the case's start (at 2 threads ~53 or ~100: the machine's two states)")
+    print("case by case: a genudc process, then the same case in PyTorch (both in the same machine state); the state "
+          "at the case's start: trip = core round trip (~60 or ~300 ns), copy = genudc's copy bandwidth (2 threads: ~53 or ~100 GB/s)")
     if args.markdown:
-        print("| op | pass | genudc ms | PyTorch ms | PyTorch / genudc | genudc % of peak | copy GB/s |")
-        print("|---|---|---:|---:|---:|---:|---:|")
+        print("| op | pass | genudc ms | PyTorch ms | PyTorch / genudc | genudc % of peak | trip ns | copy GB/s |")
+        print("|---|---|---:|---:|---:|---:|---:|---:|")
         for r in rows:
-            print(f"| {r[0]} | {r[1]} | {r[2]:.2f} | {r[3]:.2f} | {r[4]:.2f}x | {r[5]} | {r[6]:.0f} |")
+            print(f"| {r[0]} | {r[1]} | {r[2]:.2f} | {r[3]:.2f} | {r[4]:.2f}x | {r[5]} | {r[7]} | {r[6]:.0f} |")
     else:
-        print(f"{'op':42} {'pass':7} {'genudc ms':>10} {'torch ms':>10} {'torch/genudc':>13} {'% peak':>10} {'copy GB/s':>10}")
+        print(f"{'op':42} {'pass':7} {'genudc ms':>10} {'torch ms':>10} {'torch/genudc':>13} {'% peak':>10} {'trip ns':>8} "
+              f"{'copy GB/s':>10}")
         for r in rows:
-            print(f"{r[0]:42} {r[1]:7} {r[2]:10.2f} {r[3]:10.2f} {r[4]:12.2f}x {r[5]:>10} {r[6]:10.0f}")
+            print(f"{r[0]:42} {r[1]:7} {r[2]:10.2f} {r[3]:10.2f} {r[4]:12.2f}x {r[5]:>10} {r[7]:>8} {r[6]:10.0f}")
 
 
 if __name__ == "__main__":

@@ -4,7 +4,9 @@
 #include <time.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstring>
 
 #include "fma_peak_simd.h"
@@ -73,6 +75,40 @@ double measure_copy_bandwidth_gbs(int threads, bool cpu_clock) {
     for (int64_t i = 0; i < n; i += 16384) std::memcpy(dst + i, src + i, std::min<int64_t>(16384, n - i) * 4);
     const double s = cpu_clock ? thread_cpu_seconds() - c0 : seconds_since(t0);
     best = std::max(best, 2.0 * n * 4 / s * 1e-9);
+  }
+  return best;
+}
+
+double measure_core_round_trip_ns() {
+  if (omp_get_num_procs() < 2) return NAN;  // two threads whatever the thread count: a probe of the machine
+  constexpr int kTrips = 1000;
+  constexpr double kBudget = 0.05;  // seconds
+  alignas(64) std::atomic<long> ball{0};  // odd: thread 0 served trip (ball + 1) / 2; even: thread 1 answered
+  alignas(64) std::atomic<bool> stop{false};
+  double best = NAN;
+  const auto t0 = std::chrono::steady_clock::now();
+#pragma omp parallel num_threads(2)
+  {
+    if (omp_get_thread_num() == 1) {
+      for (long i = 0; !stop.load(std::memory_order_relaxed);)
+        if (ball.load(std::memory_order_acquire) == 2 * i + 1) ball.store(2 * ++i, std::memory_order_release);
+    } else {
+      for (long i = 0; seconds_since(t0) < kBudget;) {
+        const auto b0 = std::chrono::steady_clock::now();
+        bool done = true;
+        for (int k = 0; k < kTrips && done; ++k, ++i) {
+          ball.store(2 * i + 1, std::memory_order_release);
+          for (unsigned spin = 1; ball.load(std::memory_order_acquire) != 2 * i + 2; ++spin)
+            if (spin % 4096 == 0 && seconds_since(t0) > kBudget) {  // the partner is not running
+              done = false;
+              break;
+            }
+        }
+        const double ns = std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - b0).count() / kTrips;
+        if (done && !(ns >= best)) best = ns;
+      }
+      stop.store(true, std::memory_order_relaxed);
+    }
   }
   return best;
 }
