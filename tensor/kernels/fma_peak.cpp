@@ -1,6 +1,8 @@
 #include "fma_peak.h"
 
 #include <omp.h>
+#include <pthread.h>
+#include <sched.h>
 #include <time.h>
 
 #include <algorithm>
@@ -80,20 +82,33 @@ double measure_copy_bandwidth_gbs(int threads, bool cpu_clock) {
 }
 
 double measure_core_round_trip_ns() {
-  if (omp_get_num_procs() < 2) return NAN;  // two threads whatever the thread count: a probe of the machine
-  constexpr int kTrips = 1000;
-  constexpr double kBudget = 0.05;  // seconds
+  constexpr int kTrips = 1000, kBatches = 20;  // ~6 ms at 300 ns a trip
+  constexpr double kBudget = 0.2;               // seconds, for a loaded machine
   alignas(64) std::atomic<long> ball{0};  // odd: thread 0 served trip (ball + 1) / 2; even: thread 1 answered
   alignas(64) std::atomic<bool> stop{false};
   double best = NAN;
   const auto t0 = std::chrono::steady_clock::now();
+  // The two threads go to two different CPUs of the caller's for the probe (else, on a loaded
+  // machine, both may spin on one), and back to their own CPU sets after it.
+  cpu_set_t allowed;
+  CPU_ZERO(&allowed);
+  sched_getaffinity(0, sizeof allowed, &allowed);
+  int cpus[2] = {-1, -1};
+  for (int c = 0, k = 0; c < CPU_SETSIZE && k < 2; ++c)
+    if (CPU_ISSET(c, &allowed)) cpus[k++] = c;
+  if (cpus[1] < 0) return NAN;
 #pragma omp parallel num_threads(2)
   {
+    cpu_set_t own, one;
+    pthread_getaffinity_np(pthread_self(), sizeof own, &own);
+    CPU_ZERO(&one);
+    CPU_SET(cpus[omp_get_thread_num()], &one);
+    pthread_setaffinity_np(pthread_self(), sizeof one, &one);
     if (omp_get_thread_num() == 1) {
       for (long i = 0; !stop.load(std::memory_order_relaxed);)
         if (ball.load(std::memory_order_acquire) == 2 * i + 1) ball.store(2 * ++i, std::memory_order_release);
     } else {
-      for (long i = 0; seconds_since(t0) < kBudget;) {
+      for (long i = 0, batches = 0; batches < kBatches && seconds_since(t0) < kBudget;) {
         const auto b0 = std::chrono::steady_clock::now();
         bool done = true;
         for (int k = 0; k < kTrips && done; ++k, ++i) {
@@ -105,10 +120,14 @@ double measure_core_round_trip_ns() {
             }
         }
         const double ns = std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - b0).count() / kTrips;
-        if (done && !(ns >= best)) best = ns;
+        if (done) {
+          best = std::isnan(best) ? ns : std::min(best, ns);
+          ++batches;
+        }
       }
       stop.store(true, std::memory_order_relaxed);
     }
+    pthread_setaffinity_np(pthread_self(), sizeof own, &own);
   }
   return best;
 }
