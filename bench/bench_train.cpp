@@ -30,6 +30,7 @@
 #include "tensor/fileio.h"
 #include "tensor/json_text.h"
 #include "tensor/kernels/bf16.h"
+#include "tensor/kernels/fma_peak.h"
 #include "tensor/profiler.h"
 #include "cli/command.h"
 #include "train/toy_grids.h"
@@ -111,6 +112,9 @@ void measure(const BenchTrainOptions& o) {
     times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
   }
   genudc::profiler::stop();  // cli/main.cpp writes the outputs
+  // The machine's state, right after the timed steps (tensor/kernels/fma_peak.h: this VM's far state
+  // makes 2-thread steps up to 1.5x slower).
+  const double round_trip = genudc::measure_core_round_trip_ns();
   std::sort(times.begin(), times.end());
   std::sort(cpu_times.begin(), cpu_times.end());
   json j = {{"stage", o.measure},        {"batch", o.batch},
@@ -121,7 +125,8 @@ void measure(const BenchTrainOptions& o) {
             {"threads", genudc::num_threads()},         {"ranks", genudc::dist::size()},
             {"shards", o.shards},                       {"reduced_bytes_per_step", runner.reduced_bytes()},
             {"overlap", o.reduce.overlap},              {"bucket_mb", o.reduce.bucket_mb},
-            {"buckets", runner.buckets()},              {"precision", genudc::precision_name(genudc::compute_precision())}};
+            {"buckets", runner.buckets()},              {"precision", genudc::precision_name(genudc::compute_precision())},
+            {"core_round_trip_ns", genudc::json_number_or_null(round_trip)}};
   if (genudc::dist::is_root()) std::printf("%s\n", genudc::json_text(j).c_str());
 }
 
@@ -202,7 +207,7 @@ void run_bench(const BenchTrainOptions& o) {
   std::printf("%-10s %5s %12s %12s %7s %11s %11s %7s", "stage", "batch", "genudc s", "torch s", "ratio",
               "genudc MiB", "torch MiB", "ratio");
   if (o.load > 0) std::printf(" %12s %7s", ("s, load " + std::to_string(o.load)).c_str(), "speed");
-  std::printf("\n");
+  std::printf(" %8s\n", "trip ns");
   json rows = json::array();
   std::string torch_setup;  // the PyTorch configuration, as torch_compare_train.py reports it
   std::vector<std::string> stages{"vae", "diffusion"};
@@ -246,13 +251,15 @@ void run_bench(const BenchTrainOptions& o) {
         const double sl = loaded["sec_per_step"];
         std::printf(" %12.4f %6.0f%%", sl, 100 * s / sl);
       }
-      std::printf("\n");
+      const json& trip = ours["core_round_trip_ns"];
+      std::printf(" %8s\n", trip.is_number() ? std::to_string(int(trip.get<double>())).c_str() : "-");
       std::fflush(stdout);
       rows.push_back({{"stage", stage}, {"batch", b}, {"genudc", ours}, {"torch", theirs}});
       if (o.load > 0) rows.back()["genudc_loaded"] = loaded;
     }
   }
-  std::printf("ratio = genudc / torch (targets: time < 1, memory <= 0.70)\n");
+  std::printf("ratio = genudc / torch (targets: time < 1, memory <= 0.70); trip ns = the core round trip after "
+              "genudc's steps (~60 or ~300 ns: this VM's two states, docs/kernels.md session 14)\n");
   if (!torch_setup.empty()) std::printf("torch: %s\n", torch_setup.c_str());
   if (!profile.empty())
     std::printf("profiled: the genudc times include the profiler's overhead; traces %s, tables beside them (.txt)\n",
