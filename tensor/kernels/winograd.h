@@ -76,6 +76,23 @@ struct WinogradPlanT {
 };
 using WinogradPlan = WinogradPlanT<float>;
 
+// The weight transform of one call: u (64, CinP, CoutP), positions pos_stride items apart (a multiple of
+// 16), u[pos][i][o] = (G g G^T)[pos] of the kernel from source channel i to destination channel o:
+// w[o][i] (forward), or w[i][o] flipped (transposed: backward-data, whose sources are the forward's
+// outputs); zero past Ci, Co. Pairs: u2 (64, CinP / 2, CoutP), the pairs (u[pos][2i][o], u[pos][2i + 1][o])
+// rounded (bf16_pair). stream: stored non-temporally (winograd_fwd.cpp). Both ISAs give the same bits.
+struct WeightsJob {
+  const float* w = nullptr;  // (Cout, Cin, 27) of the conv
+  bool transposed = false;
+  int Ci = 0, Co = 0;        // source and destination channels: (Cin, Cout), transposed (Cout, Cin)
+  int CinP = 0, CoutP = 0;   // rounded up to the ISA's vector (16 or 8)
+  int64_t pos_stride = 0;
+  bool stream = false;
+};
+void winograd_weights_avx512(const WeightsJob& j, float* u);
+void winograd_weights_avx2(const WeightsJob& j, float* u);
+void winograd_weight_pairs_avx512(const WeightsJob& j, conv3d_detail::Bf16Pair* u2);
+
 void winograd_avx512(const WinogradPlan& p);
 void winograd_avx2(const WinogradPlan& p);
 void winograd_avx512bf16(const WinogradPlanT<conv3d_detail::Bf16Pair>& p);  // only where has_avx512_bf16()

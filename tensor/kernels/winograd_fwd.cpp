@@ -4,10 +4,8 @@
 #include <omp.h>
 
 #include <algorithm>
-#include <cstring>
 
 #include "bf16.h"
-#include "tensor/profiler.h"
 #include "conv3d_pack.h"
 #include "winograd.h"
 #include "winograd_transform.h"
@@ -25,89 +23,6 @@ bool winograd_shape(const Conv3dShape& s) {
          s.pad == 1;
 }
 
-// kLanes floats: the weights are transformed kLanes destination channels at a time (the loops over
-// lanes vectorise), each position's kLanes values one contiguous store.
-constexpr int kLanes = 16;
-struct Lanes {
-  float v[kLanes];
-};
-inline Lanes operator+(const Lanes& a, const Lanes& b) {
-  Lanes r;
-  for (int l = 0; l < kLanes; ++l) r.v[l] = a.v[l] + b.v[l];
-  return r;
-}
-inline Lanes operator-(const Lanes& a, const Lanes& b) {
-  Lanes r;
-  for (int l = 0; l < kLanes; ++l) r.v[l] = a.v[l] - b.v[l];
-  return r;
-}
-inline Lanes operator*(const Lanes& a, float f) {
-  Lanes r;
-  for (int l = 0; l < kLanes; ++l) r.v[l] = a.v[l] * f;
-  return r;
-}
-
-// t[pos] (lanes l < n) = (G g G^T)[pos] of the kernel from source channel i to destination channel
-// o0 + l: w[o][i] (forward), or w[i][o] flipped (transposed: backward-data, whose sources are the
-// forward's outputs). Zero past Ci, Co.
-void transform_lanes(const Conv3dShape& s, const float* w, bool transposed, int i, int o0, int n, Lanes* t) {
-  const int Ci = transposed ? s.Cout : s.Cin, Co = transposed ? s.Cin : s.Cout;
-  const int lanes = i < Ci ? std::clamp(Co - o0, 0, n) : 0;
-  if (lanes == 0) {  // a padding row or column block
-    std::memset(t, 0, kPositions * sizeof(Lanes));
-    return;
-  }
-  Lanes g[27];
-  if (lanes < kLanes) std::memset(g, 0, sizeof g);
-  for (int l = 0; l < lanes; ++l) {
-    const int o = o0 + l;
-    const float* k = w + (transposed ? int64_t(i) * s.Cin + o : int64_t(o) * s.Cin + i) * 27;
-    for (int q = 0; q < 27; ++q) g[q].v[l] = k[transposed ? 26 - q : q];
-  }
-  weights_3d(g, t);
-}
-
-// u (64, CinP, CoutP): u[pos][i][o] = transform_lanes' t[pos] of (i, o). Positions pos_stride floats
-// apart: CinP * CoutP, and a cache line more where the transform weighs (kFewTiles).
-void transform_weights(const Conv3dShape& s, const float* w, bool transposed, int CinP, int CoutP,
-                       int64_t pos_stride, float* u) {
-  const profiler::Region region("conv3d.winograd_weights");
-#pragma omp parallel for collapse(2) schedule(static) firstprivate(region)
-  for (int i = 0; i < CinP; ++i)
-    for (int o0 = 0; o0 < CoutP; o0 += kLanes) {
-      const int n = std::min(kLanes, CoutP - o0);
-      Lanes t[kPositions];
-      transform_lanes(s, w, transposed, i, o0, n, t);
-      float* at = u + int64_t(i) * CoutP + o0;
-      if (n == kLanes) {
-        for (int pos = 0; pos < kPositions; ++pos) std::memcpy(at + pos * pos_stride, t[pos].v, sizeof(Lanes));
-      } else {
-        for (int pos = 0; pos < kPositions; ++pos) std::copy_n(t[pos].v, n, at + pos * pos_stride);
-      }
-    }
-}
-
-// u2 (64, CinP / 2, CoutP), positions pos_stride items apart: the pairs (u[pos][2i][o], u[pos][2i + 1][o])
-// of transform_weights' u, rounded straight from the two rows' transforms (bf16_pairs: the bits of
-// rounding u). Before, u was written in fp32 (4 MiB at 128 -> 128) and paired in a second pass: perf
-// samples of the 128 -> 128 16^3 N = 4 bf16 forward (1 thread) in the weight transform and pairing,
-// 6.2 % -> 2.4 %.
-void transform_weights_pairs(const Conv3dShape& s, const float* w, bool transposed, int CinP, int CoutP,
-                             int64_t pos_stride, Bf16Pair* u2) {
-  const int KP = CinP / 2;
-  const profiler::Region region("conv3d.winograd_weights");
-#pragma omp parallel for collapse(2) schedule(static) firstprivate(region)
-  for (int ip = 0; ip < KP; ++ip)
-    for (int o0 = 0; o0 < CoutP; o0 += kLanes) {
-      const int n = std::min(kLanes, CoutP - o0);
-      Lanes lo[kPositions], hi[kPositions];
-      transform_lanes(s, w, transposed, 2 * ip, o0, n, lo);
-      transform_lanes(s, w, transposed, 2 * ip + 1, o0, n, hi);
-      Bf16Pair* at = u2 + int64_t(ip) * CoutP + o0;
-      for (int pos = 0; pos < kPositions; ++pos) bf16_pairs(lo[pos].v, hi[pos].v, n, at + pos * pos_stride);
-    }
-}
-
 // Once per call, the weight transform weighs against the GEMMs as 1 / tiles. Where positions are a
 // multiple of 4 KiB apart, the 64 stores of each transform land in one L1 set; a cache line between
 // positions makes it 2x faster, but the GEMMs reading U slower. Measured (1 thread, CPU time, median
@@ -121,6 +36,32 @@ constexpr int64_t kFewTiles = 128;
 // forward 0.252-0.256 / 0.248-0.254 ms, 32 -> 32 8^3 N = 8 (512) 0.397-0.404 / 0.385-0.388, 32 -> 64
 // 4^3 N = 8 0.159 / 0.150; backward-data the same or 1-3 % faster. Same bits (a layout only).
 constexpr int64_t kFewTilesBf16 = 512;
+
+// Session 14: U of kStreamU bytes and more (256 -> 256: 16 MiB fp32, 8 MiB bf16) is stored
+// non-temporally: it passes L2 whatever the stores, and the GEMMs stream it from memory anyway
+// (kBigU); the stores skip the read for ownership. Measured: docs/kernels.md "Session 14: Winograd
+// weight transforms".
+constexpr int64_t kStreamU = int64_t(8) << 20;
+
+// u (transform_weights) or u2 (bf16 pairs) of the call, by the ISA's transform (winograd_weights_simd.h).
+// The pairs are rounded straight from the two rows' transforms: before session 11, u was written in fp32
+// (4 MiB at 128 -> 128) and paired in a second pass: perf samples of the 128 -> 128 16^3 N = 4 bf16
+// forward (1 thread) in the weight transform and pairing, 6.2 % -> 2.4 %.
+template <class T>
+void transform_weights(Isa isa, const Conv3dShape& s, const float* w, bool transposed, int CinP, int CoutP,
+                       int64_t pos_stride, T* u) {
+  WeightsJob j;
+  j.w = w, j.transposed = transposed;
+  j.Ci = transposed ? s.Cout : s.Cin, j.Co = transposed ? s.Cin : s.Cout;
+  j.CinP = CinP, j.CoutP = CoutP, j.pos_stride = pos_stride;
+  j.stream = kPositions * pos_stride * 4 >= kStreamU;
+  if constexpr (kChannelsPerItem<T> == 2)
+    winograd_weight_pairs_avx512(j, u);
+  else if (isa == Isa::avx512)
+    winograd_weights_avx512(j, u);
+  else
+    winograd_weights_avx2(j, u);
+}
 
 // Scratch per thread (V and M of a block) held to about half of a 1 MiB L2; at least one register
 // tile of tiles, at most kMaxTiles. Output channels per pass over the 64 GEMMs (M's width): 32.
@@ -205,12 +146,12 @@ void run(Isa isa, const Conv3dShape& s, const float* src, bool transposed, const
   if constexpr (kBf16) {
     p.upos = int64_t(p.KP()) * p.CoutP + (p.tiles() <= kFewTilesBf16 ? 16 : 0);  // transform_weights_pairs
     u_ws = Workspace(kPositions * p.upos);
-    transform_weights_pairs(s, w, transposed, p.CinP, p.CoutP, p.upos, reinterpret_cast<Bf16Pair*>(u_ws.data));
+    transform_weights(isa, s, w, transposed, p.CinP, p.CoutP, p.upos, reinterpret_cast<Bf16Pair*>(u_ws.data));
     p.u = reinterpret_cast<const Bf16Pair*>(u_ws.data);
   } else {
     p.upos = int64_t(p.CinP) * p.CoutP + (p.tiles() <= kFewTiles ? 16 : 0);  // transform_weights
     u_ws = Workspace(kPositions * p.upos);
-    transform_weights(s, w, transposed, p.CinP, p.CoutP, p.upos, u_ws.data);
+    transform_weights(isa, s, w, transposed, p.CinP, p.CoutP, p.upos, u_ws.data);
     p.u = u_ws.data;
   }
   p.CC = std::min(p.CoutP, kPassChannels);
