@@ -121,7 +121,7 @@ TEST_CASE("kernels winograd weights: the scalar model's bits, fp32 and bf16 pair
               WeightsJob jp = j;
               jp.pos_stride = int64_t(j.CinP / 2) * j.CoutP + pad;
               Aligned<uint32_t> got2(kPositions * size_t(jp.pos_stride), 0xdeadbeef);
-              winograd_weight_pairs_avx512(jp, got2.data);
+              winograd_weight_pairs_avx512bf16(jp, got2.data);
               CHECK(same_bits(got2.data, pairs_model(j, jp, want)));
             }
   }

@@ -91,7 +91,7 @@ struct WeightsJob {
 };
 void winograd_weights_avx512(const WeightsJob& j, float* u);
 void winograd_weights_avx2(const WeightsJob& j, float* u);
-void winograd_weight_pairs_avx512(const WeightsJob& j, conv3d_detail::Bf16Pair* u2);
+void winograd_weight_pairs_avx512bf16(const WeightsJob& j, conv3d_detail::Bf16Pair* u2);
 
 void winograd_avx512(const WinogradPlan& p);
 void winograd_avx2(const WinogradPlan& p);

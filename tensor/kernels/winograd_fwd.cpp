@@ -56,7 +56,7 @@ void transform_weights(Isa isa, const Conv3dShape& s, const float* w, bool trans
   j.CinP = CinP, j.CoutP = CoutP, j.pos_stride = pos_stride;
   j.stream = kPositions * pos_stride * 4 >= kStreamU;
   if constexpr (kChannelsPerItem<T> == 2)
-    winograd_weight_pairs_avx512(j, u);
+    winograd_weight_pairs_avx512bf16(j, u);
   else if (isa == Isa::avx512)
     winograd_weights_avx512(j, u);
   else

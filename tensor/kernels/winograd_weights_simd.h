@@ -9,7 +9,6 @@
 
 #include <algorithm>
 #include <cstdint>
-#include <utility>
 #include <xsimd/xsimd.hpp>
 
 #include "tensor/profiler.h"
@@ -24,46 +23,85 @@ struct WinogradWeights {
   using B = xsimd::batch<float, Arch>;
   static constexpr int L = int(B::size);
 
-  // g[q] = tap q (flip: 26 - q) of kernel l in lane l, kernel l the 27 floats at k + l * stride, zero for
-  // l >= lanes: per 8 kernels, 8 x 8 transposes of their taps 0 .. 7, 8 .. 15, 16 .. 23 and 19 .. 26, the
-  // two halves of a 16-lane vector joined in registers (through memory, each 64-byte load of two 32-byte
-  // stores missed the store forwarding).
-  static void taps(const float* k, int64_t stride, int lanes, bool flip, B* g) {
-    for (const int q0 : {0, 8, 16, 19}) {
-      __m256 r[L / 8][8];  // [half][x]: tap q0 + x of kernels 8 half .. 8 half + 7
-      for (int h = 0; h < L / 8; ++h) {
-        for (int l = 0; l < 8; ++l)
-          r[h][l] = 8 * h + l < lanes ? _mm256_loadu_ps(k + (8 * h + l) * stride + q0) : _mm256_setzero_ps();
-        transpose8x8(r[h]);
-      }
-      for (int x = q0 == 19 ? 5 : 0; x < 8; ++x) {
-        B v;
-        if constexpr (L == 16)
-          v = _mm512_insertf32x8(_mm512_castps256_ps512(r[0][x]), r[1][x], 1);
-        else
-          v = r[0][x];
-        g[flip ? 26 - q0 - x : q0 + x] = v;
-      }
+  // g[q] = tap q (kFlip: 26 - q) of kernel l in lane l, kernel l the 27 floats at k + l * stride, zero for
+  // l >= lanes (read from kZeros): per 8 kernels, 8 x 8 transposes of their taps 0 .. 7, 8 .. 15, 16 .. 23
+  // and 19 .. 26, the two halves of a 16-lane vector joined in registers (through memory, each 64-byte
+  // load of two 32-byte stores missed the store forwarding).
+  template <bool kFlip>
+  static void taps(const float* k, int64_t stride, int lanes, B* g) {
+    alignas(64) static const float kZeros[27] = {};
+    const float* row[L];
+    for (int l = 0; l < L; ++l) row[l] = l < lanes ? k + l * stride : kZeros;
+    taps_from<kFlip, 0>(row, g);
+    taps_from<kFlip, 8>(row, g);
+    taps_from<kFlip, 16>(row, g);
+    taps_from<kFlip, 19>(row, g);
+  }
+  template <bool kFlip, int q0>  // taps q0 .. q0 + 7 (19: the last three); compile-time indices throughout
+  static void taps_from(const float* const* row, B* g) {
+    __m256 r[L / 8][8];  // [half][x]: tap q0 + x of kernels 8 half .. 8 half + 7
+    for (int h = 0; h < L / 8; ++h) {
+      for (int l = 0; l < 8; ++l) r[h][l] = _mm256_loadu_ps(row[8 * h + l] + q0);
+      transpose8x8(r[h]);
+    }
+#pragma GCC unroll 8
+    for (int x = q0 == 19 ? 5 : 0; x < 8; ++x) {
+      B v;
+      if constexpr (L == 16)
+        v = _mm512_insertf32x8(_mm512_castps256_ps512(r[0][x]), r[1][x], 1);
+      else
+        v = r[0][x];
+      g[kFlip ? 26 - q0 - x : q0 + x] = v;
     }
   }
 
-  // u[pos] = (G g G^T)[pos] of the item's kernels (zero past Ci, Co).
-  static void item(const WeightsJob& j, int i, int o0, B* u) {
+  // g <- the taps of the kernels from source channel i to destination channels o0 .. o0 + L - 1 (zeros
+  // past Ci, Co, whose transform is +0)
+  static void load_taps(const WeightsJob& j, int i, int o0, B* g) {
     const int lanes = i < j.Ci ? std::clamp(j.Co - o0, 0, L) : 0;
-    if (lanes == 0) {  // a padding row or column block
-      std::fill(u, u + kPositions, B(0.f));
-      return;
-    }
     // forward: w[o][i], kernels Cin * 27 floats apart; transposed: w[i][o] flipped, 27 apart
-    const float* k = j.w + (j.transposed ? int64_t(i) * j.Co + o0 : int64_t(o0) * j.Ci + i) * 27;
-    B g[27];
-    taps(k, j.transposed ? 27 : int64_t(j.Ci) * 27, lanes, j.transposed, g);
-    weights_3d(g, u);
+    if (j.transposed)
+      taps<true>(j.w + (int64_t(i) * j.Co + o0) * 27, 27, lanes, g);
+    else
+      taps<false>(j.w + (int64_t(o0) * j.Ci + i) * 27, int64_t(j.Ci) * 27, lanes, g);
   }
 
-  // v[pos] (aligned) <- a, non-temporally where stream
-  static void store(float* v, B a, bool stream) {
-    if (!stream)
+  // output n of weights_1d (winograd_transform.h: the same sums) of g[0], g[1], g[2]
+  static B weights_1d_at(const B* g, int n) {
+    return n == 0 ? g[0] : n == 1 ? (g[0] + g[1] + g[2]) * 0.5f : n == 2 ? (g[0] - g[1] + g[2]) * 0.5f : g[2];
+  }
+
+  // put(pos * stride, u) for the 64 positions of G g G^T, u[c] that of the R kernels g[c]: weights_3d's sums
+  // (along kw, then kh, then kd), one column (j, k) of 4 positions at a time in registers. Through weights_3d's
+  // arrays (36 + 48 + 64 vectors) the stores held the transform back: a 64-byte store takes two cycles.
+  template <int R, class Put>
+  static void transform(const B (*g)[27], int64_t stride, Put put) {
+#pragma GCC unroll 4
+    for (int k = 0; k < 4; ++k) {
+      const int64_t at_k = k * stride;
+      B t1[R][9];  // [c][a][b]: output k along kw
+      for (int c = 0; c < R; ++c)
+#pragma GCC unroll 9
+        for (int ab = 0; ab < 9; ++ab) t1[c][ab] = weights_1d_at(g[c] + 3 * ab, k);
+#pragma GCC unroll 4
+      for (int jj = 0; jj < 4; ++jj) {
+        B u[4][R];  // [i][c]
+        for (int c = 0; c < R; ++c) {
+          const B t2[3] = {weights_1d_at(t1[c], jj), weights_1d_at(t1[c] + 3, jj), weights_1d_at(t1[c] + 6, jj)};
+#pragma GCC unroll 4
+          for (int i = 0; i < 4; ++i) u[i][c] = weights_1d_at(t2, i);  // along kd
+        }
+        int64_t at = at_k + jj * 4 * stride;
+#pragma GCC unroll 4
+        for (int i = 0; i < 4; ++i, at += 16 * stride) put(at, u[i]);
+      }
+    }
+  }
+
+  // v[pos] (aligned) <- a, non-temporally where kStream
+  template <bool kStream>
+  static void store(float* v, B a) {
+    if constexpr (!kStream)
       a.store_aligned(v);
     else if constexpr (L == 16)
       _mm512_stream_ps(v, a);
@@ -71,35 +109,25 @@ struct WinogradWeights {
       _mm256_stream_ps(v, a);
   }
 
-  // put(r, o0, pos, t) for the items of R source channels R r .. R r + R - 1 and destination channels
-  // o0 .. o0 + L - 1, t[c][pos] the transform of channel R r + c. The forward runs o0 outer and r inner
-  // (each kernel row w[o] read in order), the transposed one r outer (w[i] in order). Items go in groups
-  // of kGroupBytes (consecutive along the inner loop), each group's transforms then stored position by
-  // position; each thread's non-temporal stores fenced at its end.
-  static constexpr int kGroupBytes = 32 * 1024;
+  // put(r, o0, pos * j.pos_stride, u) for the items of R source channels R r .. R r + R - 1 and destination
+  // channels o0 .. o0 + L - 1, u[c] position pos of channel R r + c's transform. The forward runs o0 outer and r
+  // inner (each kernel row w[o] read in order), the transposed one r outer (w[i] in order). Each thread's
+  // non-temporal stores fenced at its end.
   template <int R, class Put>
   static void run(const WeightsJob& j, Put put) {
-    constexpr int G = std::max<int>(1, kGroupBytes / int(R * kPositions * sizeof(B)));
     const int rows = j.CinP / R, cols = j.CoutP / L;
-    const int outer = j.transposed ? rows : cols, inner = j.transposed ? cols : rows, groups = (inner + G - 1) / G;
-    const auto channels = [&](int a, int b) { return j.transposed ? std::pair(a, b * L) : std::pair(b, a * L); };
+    const int outer = j.transposed ? rows : cols, inner = j.transposed ? cols : rows;
     const profiler::Region region("conv3d.winograd_weights");
+    const WeightsJob job = j;  // a local: the vector stores may alias anything behind a reference
 #pragma omp parallel firstprivate(region)
     {
 #pragma omp for collapse(2) schedule(static) nowait
       for (int a = 0; a < outer; ++a)
-        for (int bg = 0; bg < groups; ++bg) {
-          B t[G][R][kPositions];
-          const int b0 = bg * G, n = std::min(G, inner - b0);
-          for (int e = 0; e < n; ++e) {
-            const auto [r, o0] = channels(a, b0 + e);
-            for (int c = 0; c < R; ++c) item(j, R * r + c, o0, t[e][c]);
-          }
-          for (int pos = 0; pos < kPositions; ++pos)
-            for (int e = 0; e < n; ++e) {
-              const auto [r, o0] = channels(a, b0 + e);
-              put(r, o0, pos, t[e]);
-            }
+        for (int b = 0; b < inner; ++b) {
+          const int r = job.transposed ? a : b, o0 = (job.transposed ? b : a) * L;
+          B g[R][27];
+          for (int c = 0; c < R; ++c) load_taps(job, R * r + c, o0, g[c]);
+          transform<R>(g, job.pos_stride, [&](int64_t at, const B* u) { put(r, o0, at, u); });
         }
       _mm_sfence();
     }

@@ -1,0 +1,47 @@
+// The Winograd weight transform (winograd_weights_simd.h) rounded to bf16 pairs, for CPUs with
+// AVX512-BF16 (this TU is built with the AVX-512 flags plus -mavx512bf16; run only where
+// has_avx512_bf16()). No FP contraction: see winograd_weights_avx512.cpp.
+#pragma GCC optimize("fp-contract=off")
+#include "bf16_avx512.h"
+#include "winograd_weights_simd.h"
+
+namespace genudc::winograd_detail {
+
+namespace {
+
+using Weights512 = WinogradWeights<xsimd::avx512bw>;
+using B512 = Weights512::B;
+
+// The pairs (lo[o], hi[o]) rounded as bf16_pair: vcvtne2ps2bf16 (two vectors in one instruction, then
+// interleaved by vpermw) rounds as bf16.h (nearest even, NaN quiet with its sign) but flushes
+// denormal inputs to zero; a vector holding one takes bf16_round16, bf16.h's integer form. The integer
+// form alone took 40 % of the bf16 transform's samples (perf, 32 -> 32, warm caches).
+__m512 round_pairs(__m512 lo, __m512 hi) {
+  if (_mm512_fpclass_ps_mask(lo, 0x20) | _mm512_fpclass_ps_mask(hi, 0x20)) {  // 0x20: denormal
+    const __m512i l = bf16_round16(_mm512_castps_si512(lo));
+    return _mm512_castsi512_ps(_mm512_or_si512(l, _mm512_slli_epi32(bf16_round16(_mm512_castps_si512(hi)), 16)));
+  }
+  // halves [0, 16): lo, [16, 32): hi -> 16-bit elements 2 o: lo[o], 2 o + 1: hi[o]
+  const __m512i both = reinterpret_cast<__m512i>(_mm512_cvtne2ps_pbh(hi, lo));
+  const __m512i order = _mm512_set_epi16(31, 15, 30, 14, 29, 13, 28, 12, 27, 11, 26, 10, 25, 9, 24, 8, 23, 7, 22, 6,
+                                         21, 5, 20, 4, 19, 3, 18, 2, 17, 1, 16, 0);
+  return _mm512_castsi512_ps(_mm512_permutexvar_epi16(order, both));
+}
+
+}  // namespace
+
+void winograd_weight_pairs_avx512bf16(const WeightsJob& j, conv3d_detail::Bf16Pair* u2) {
+  const int64_t CoutP = j.CoutP;
+  const auto put = [u2, CoutP](auto stream) {  // by value: see winograd_weights_avx512.cpp
+    return [u2, CoutP](int ip, int o0, int64_t at, const B512* t) {
+      float* d = reinterpret_cast<float*>(u2 + at + ip * CoutP + o0);
+      Weights512::store<decltype(stream)::value>(d, B512(round_pairs(t[0], t[1])));
+    };
+  };
+  if (j.stream)
+    Weights512::run<2>(j, put(std::true_type()));
+  else
+    Weights512::run<2>(j, put(std::false_type()));
+}
+
+}  // namespace genudc::winograd_detail
