@@ -90,7 +90,7 @@ TEST_CASE("kernels winograd weights: the scalar model's bits, fp32 and bf16 pair
   struct Case {
     int Cin, Cout;
   };
-  for (const Case c : {Case{16, 16}, Case{19, 24}, Case{33, 18}, Case{8, 40}, Case{48, 17}, Case{64, 64}}) {
+  for (const Case c : {Case{16, 16}, Case{19, 24}, Case{33, 18}, Case{8, 40}, Case{48, 17}, Case{64, 64}, Case{40, 128}}) {
     std::vector<float> w = random_vec<float>(size_t(c.Cout) * c.Cin * 27, rng);
     // denormals (whose halves round), the smallest normals, infinities and NaN
     const float specials[] = {std::numeric_limits<float>::denorm_min() * 3, -std::numeric_limits<float>::min() * 1.5f,

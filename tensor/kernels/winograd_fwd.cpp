@@ -38,9 +38,10 @@ constexpr int64_t kFewTiles = 128;
 constexpr int64_t kFewTilesBf16 = 512;
 
 // Session 14: U of kStreamU bytes and more (256 -> 256: 16 MiB fp32, 8 MiB bf16) is stored
-// non-temporally: it passes L2 whatever the stores, and the GEMMs stream it from memory anyway
-// (kBigU); the stores skip the read for ownership. Measured: docs/kernels.md "Session 14: Winograd
-// weight transforms".
+// non-temporally where its positions are not a multiple of 4 KiB apart: it passes L2 whatever the
+// stores, the GEMMs stream it from memory anyway (kBigU), and the stores skip the read for ownership.
+// With positions a multiple of 4 KiB apart the non-temporal stores ran slower than plain ones (each
+// item's 64 lines in one DRAM bank). Measured: docs/kernels.md "Session 14: Winograd weight transforms".
 constexpr int64_t kStreamU = int64_t(8) << 20;
 
 // u (transform_weights) or u2 (bf16 pairs) of the call, by the ISA's transform (winograd_weights_simd.h).
@@ -54,7 +55,7 @@ void transform_weights(Isa isa, const Conv3dShape& s, const float* w, bool trans
   j.w = w, j.transposed = transposed;
   j.Ci = transposed ? s.Cout : s.Cin, j.Co = transposed ? s.Cin : s.Cout;
   j.CinP = CinP, j.CoutP = CoutP, j.pos_stride = pos_stride;
-  j.stream = kPositions * pos_stride * 4 >= kStreamU;
+  j.stream = kPositions * pos_stride * 4 >= kStreamU && pos_stride % 1024 != 0;
   if constexpr (kChannelsPerItem<T> == 2)
     winograd_weight_pairs_avx512bf16(j, u);
   else if (isa == Isa::avx512)

@@ -7,16 +7,11 @@ namespace genudc::winograd_detail {
 
 void winograd_weights_avx2(const WeightsJob& j, float* u) {
   using Weights = WinogradWeights<xsimd::fma3<xsimd::avx2>>;
-  const int64_t CoutP = j.CoutP;
-  const auto put = [u, CoutP](auto stream) {  // by value: see winograd_weights_avx512.cpp
-    return [u, CoutP](int i, int o0, int64_t at, const Weights::B* t) {
-      Weights::store<decltype(stream)::value>(u + at + i * CoutP + o0, t[0]);
-    };
-  };
+  const auto finish = [](const Weights::B* t) { return t[0]; };
   if (j.stream)
-    Weights::run<1>(j, put(std::true_type()));
+    Weights::run<1, true>(j, finish, u);
   else
-    Weights::run<1>(j, put(std::false_type()));
+    Weights::run<1, false>(j, finish, u);
 }
 
 }  // namespace genudc::winograd_detail

@@ -7,22 +7,13 @@
 
 namespace genudc::winograd_detail {
 
-using Weights512 = WinogradWeights<xsimd::avx512bw>;
-using B512 = Weights512::B;
-
-// The stores' targets by value: through references, every vector store (which may alias anything)
-// made the compiler reload them.
 void winograd_weights_avx512(const WeightsJob& j, float* u) {
-  const int64_t CoutP = j.CoutP;
-  const auto put = [u, CoutP](auto stream) {
-    return [u, CoutP](int i, int o0, int64_t at, const B512* t) {
-      Weights512::store<decltype(stream)::value>(u + at + i * CoutP + o0, t[0]);
-    };
-  };
+  using Weights = WinogradWeights<xsimd::avx512bw>;
+  const auto finish = [](const Weights::B* t) { return t[0]; };
   if (j.stream)
-    Weights512::run<1>(j, put(std::true_type()));
+    Weights::run<1, true>(j, finish, u);
   else
-    Weights512::run<1>(j, put(std::false_type()));
+    Weights::run<1, false>(j, finish, u);
 }
 
 }  // namespace genudc::winograd_detail

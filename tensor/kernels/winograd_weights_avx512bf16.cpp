@@ -31,17 +31,12 @@ __m512 round_pairs(__m512 lo, __m512 hi) {
 }  // namespace
 
 void winograd_weight_pairs_avx512bf16(const WeightsJob& j, conv3d_detail::Bf16Pair* u2) {
-  const int64_t CoutP = j.CoutP;
-  const auto put = [u2, CoutP](auto stream) {  // by value: see winograd_weights_avx512.cpp
-    return [u2, CoutP](int ip, int o0, int64_t at, const B512* t) {
-      float* d = reinterpret_cast<float*>(u2 + at + ip * CoutP + o0);
-      Weights512::store<decltype(stream)::value>(d, B512(round_pairs(t[0], t[1])));
-    };
-  };
+  const auto finish = [](const B512* t) { return B512(round_pairs(t[0], t[1])); };
+  float* dst = reinterpret_cast<float*>(u2);  // 4-byte items
   if (j.stream)
-    Weights512::run<2>(j, put(std::true_type()));
+    Weights512::run<2, true>(j, finish, dst);
   else
-    Weights512::run<2>(j, put(std::false_type()));
+    Weights512::run<2, false>(j, finish, dst);
 }
 
 }  // namespace genudc::winograd_detail

@@ -98,7 +98,7 @@ struct WinogradWeights {
     }
   }
 
-  // v[pos] (aligned) <- a, non-temporally where kStream
+  // v (aligned) <- a, non-temporally where kStream
   template <bool kStream>
   static void store(float* v, B a) {
     if constexpr (!kStream)
@@ -109,25 +109,47 @@ struct WinogradWeights {
       _mm256_stream_ps(v, a);
   }
 
-  // put(r, o0, pos * j.pos_stride, u) for the items of R source channels R r .. R r + R - 1 and destination
-  // channels o0 .. o0 + L - 1, u[c] position pos of channel R r + c's transform. The forward runs o0 outer and r
-  // inner (each kernel row w[o] read in order), the transposed one r outer (w[i] in order). Each thread's
-  // non-temporal stores fenced at its end.
-  template <int R, class Put>
-  static void run(const WeightsJob& j, Put put) {
+  // dst[pos * pos_stride + r * CoutP + o0 ..] <- finish(u) (4-byte items, one vector), u[c] position pos
+  // of the transform of source channel R r + c to destination channels o0 .. o0 + L - 1, for the items
+  // (r, o0). The forward runs o0 outer and r inner (each kernel row w[o] read in order), the transposed
+  // one r outer (w[i] in order). Where positions are a multiple of 4 KiB apart (kFewTiles' layout
+  // without the extra line), the 64 stores of an item fall into one L1 set and one DRAM bank: kGroup
+  // items then go through the stack, stored position by position (adjacent lines for the transposed
+  // one). Each thread's non-temporal stores fenced at its end.
+  static constexpr int kGroup = 4;
+  template <int R, bool kStream, class Finish>
+  static void run(const WeightsJob& j, Finish finish, float* dst) {
     const int rows = j.CinP / R, cols = j.CoutP / L;
     const int outer = j.transposed ? rows : cols, inner = j.transposed ? cols : rows;
+    const bool grouped = j.pos_stride % 1024 == 0;
+    const int G = grouped ? kGroup : 1, groups = (inner + G - 1) / G;
     const profiler::Region region("conv3d.winograd_weights");
     const WeightsJob job = j;  // a local: the vector stores may alias anything behind a reference
 #pragma omp parallel firstprivate(region)
     {
 #pragma omp for collapse(2) schedule(static) nowait
       for (int a = 0; a < outer; ++a)
-        for (int b = 0; b < inner; ++b) {
-          const int r = job.transposed ? a : b, o0 = (job.transposed ? b : a) * L;
-          B g[R][27];
-          for (int c = 0; c < R; ++c) load_taps(job, R * r + c, o0, g[c]);
-          transform<R>(g, job.pos_stride, [&](int64_t at, const B* u) { put(r, o0, at, u); });
+        for (int bg = 0; bg < groups; ++bg) {
+          alignas(64) B staged[kGroup][kPositions];
+          const int n = std::min(G, inner - bg * G);
+          for (int e = 0; e < n; ++e) {
+            const int b = bg * G + e;
+            const int r = job.transposed ? a : b, o0 = (job.transposed ? b : a) * L;
+            float* d = dst + int64_t(r) * job.CoutP + o0;
+            B g[R][27];
+            for (int c = 0; c < R; ++c) load_taps(job, R * r + c, o0, g[c]);
+            if (grouped)
+              transform<R>(g, 1, [&](int64_t pos, const B* u) { staged[e][pos] = finish(u); });
+            else
+              transform<R>(g, job.pos_stride, [&](int64_t at, const B* u) { store<kStream>(d + at, finish(u)); });
+          }
+          if (grouped)
+            for (int pos = 0; pos < kPositions; ++pos)
+              for (int e = 0; e < n; ++e) {
+                const int b = bg * G + e;
+                const int r = job.transposed ? a : b, o0 = (job.transposed ? b : a) * L;
+                store<kStream>(dst + pos * job.pos_stride + int64_t(r) * job.CoutP + o0, staged[e][pos]);
+              }
         }
       _mm_sfence();
     }
