@@ -8,7 +8,6 @@
 #include "bf16.h"
 #include "conv3d_pack.h"
 #include "winograd.h"
-#include "winograd_transform.h"
 
 namespace genudc {
 
@@ -28,7 +27,9 @@ bool winograd_shape(const Conv3dShape& s) {
 // positions makes it 2x faster, but the GEMMs reading U slower. Measured (1 thread, CPU time, median
 // of 15, AVX-512, line / none): faster at <= 128 tiles, 64 -> 64 4^3 N = 8 forward 0.33 / 0.41 ms,
 // 32 -> 64 4^3 N = 8 0.18 / 0.21, 64 -> 64 8^3 0.34 / 0.39, 256 -> 256 4^3 N = 16 10.4 / 12.0; slower
-// above: 32 -> 32 8^3 N = 4, 8 (256, 512 tiles) 3-5 %, 128 -> 128 8^3 N = 16 (1024) 7 %.
+// above: 32 -> 32 8^3 N = 4, 8 (256, 512 tiles) 3-5 %, 128 -> 128 8^3 N = 16 (1024) 7 %. (Measured with
+// the transform of session 13; since session 14 it groups items where positions alias,
+// winograd_weights_simd.h, and costs 2-4x less.)
 constexpr int64_t kFewTiles = 128;
 // bf16 (session 11): the same cache line between positions of U2 (pairs; before, none) up to 512 tiles,
 // where its GEMMs are faster and the transform weighs more. Measured (1 thread, CPU time, median of 7,

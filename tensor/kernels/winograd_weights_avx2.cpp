@@ -4,14 +4,5 @@
 #include "winograd_weights_simd.h"
 
 namespace genudc::winograd_detail {
-
-void winograd_weights_avx2(const WeightsJob& j, float* u) {
-  using Weights = WinogradWeights<xsimd::fma3<xsimd::avx2>>;
-  const auto finish = [](const Weights::B* t) { return t[0]; };
-  if (j.stream)
-    Weights::run<1, true>(j, finish, u);
-  else
-    Weights::run<1, false>(j, finish, u);
-}
-
+void winograd_weights_avx2(const WeightsJob& j, float* u) { WinogradWeights<xsimd::fma3<xsimd::avx2>>::run_fp32(j, u); }
 }  // namespace genudc::winograd_detail

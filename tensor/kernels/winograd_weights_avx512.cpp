@@ -6,14 +6,5 @@
 #include "winograd_weights_simd.h"
 
 namespace genudc::winograd_detail {
-
-void winograd_weights_avx512(const WeightsJob& j, float* u) {
-  using Weights = WinogradWeights<xsimd::avx512bw>;
-  const auto finish = [](const Weights::B* t) { return t[0]; };
-  if (j.stream)
-    Weights::run<1, true>(j, finish, u);
-  else
-    Weights::run<1, false>(j, finish, u);
-}
-
+void winograd_weights_avx512(const WeightsJob& j, float* u) { WinogradWeights<xsimd::avx512bw>::run_fp32(j, u); }
 }  // namespace genudc::winograd_detail

@@ -1,9 +1,10 @@
-// The Winograd weight transform U = G g G^T (winograd_transform.h: weights_3d) over the xsimd Arch,
-// included by winograd_weights_avx512.cpp and winograd_weights_avx2.cpp (each with its own flags). Contract: winograd.h,
-// WeightsJob. One item: a source channel i and one vector of destination channels o0 .. o0 + L - 1 (the
-// lanes); its 16 or 8 kernels' 27 taps, 27 contiguous floats each, come in through 8 x 8 register
-// transposes (before, 27 scalar moves per kernel), the transform runs on vectors, and its 64
-// positions go out as 64 aligned vector stores.
+// The Winograd weight transform U = G g G^T (winograd_transform.h: weights_3d's sums) over the xsimd
+// Arch, included by winograd_weights_avx512.cpp, _avx2.cpp and _avx512bf16.cpp (each with its own
+// flags). Contract: winograd.h, WeightsJob. One item: a source channel i and one vector of destination
+// channels o0 .. o0 + L - 1 (the lanes); its 16 or 8 kernels' 27 taps, 27 contiguous floats each, come
+// in through 8 x 8 register transposes (before, 27 scalar moves per kernel), the transform runs on
+// vectors in registers, and its 64 positions go out as 64 aligned vector stores. Figures:
+// docs/kernels.md "Session 14: Winograd weight transforms".
 #pragma once
 #include <omp.h>
 
@@ -73,7 +74,8 @@ struct WinogradWeights {
 
   // put(pos * stride, u) for the 64 positions of G g G^T, u[c] that of the R kernels g[c]: weights_3d's sums
   // (along kw, then kh, then kd), one column (j, k) of 4 positions at a time in registers. Through weights_3d's
-  // arrays (36 + 48 + 64 vectors) the stores held the transform back: a 64-byte store takes two cycles.
+  // arrays (36 + 48 + 64 vectors) the stores held the transform back (Zen 4: one 64-byte store per two
+  // cycles).
   template <int R, class Put>
   static void transform(const B (*g)[27], int64_t stride, Put put) {
 #pragma GCC unroll 4
@@ -153,6 +155,15 @@ struct WinogradWeights {
         }
       _mm_sfence();
     }
+  }
+
+  // The fp32 transform of a call (winograd_weights_avx512.cpp, _avx2.cpp).
+  static void run_fp32(const WeightsJob& j, float* u) {
+    const auto finish = [](const B* t) { return t[0]; };
+    if (j.stream)
+      run<1, true>(j, finish, u);
+    else
+      run<1, false>(j, finish, u);
   }
 };
 
