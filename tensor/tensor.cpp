@@ -266,7 +266,8 @@ void Tensor::copy_(const Tensor& src) {
     if (n > (1 << 17) && impl_->storage != src.impl()->storage) {  // a large copy between buffers: split
       const float* s = src.data();
       constexpr int64_t kChunk = 1 << 14;  // floats
-#pragma omp parallel for schedule(static)
+      const profiler::Region region("tensor.copy");
+#pragma omp parallel for schedule(static) firstprivate(region)
       for (int64_t i = 0; i < n; i += kChunk) std::memcpy(dst + i, s + i, size_t(std::min(kChunk, n - i)) * sizeof(float));
       return;
     }
@@ -287,7 +288,8 @@ void Tensor::fill_(float value) {
   profiler::add_float_traffic(double(numel()));
   if (is_contiguous()) {
     const int64_t n = numel();
-#pragma omp parallel for simd schedule(static) if (n > (1 << 18))
+    const profiler::Region region("tensor.fill");
+#pragma omp parallel for simd schedule(static) if (n > (1 << 18)) firstprivate(region)
     for (int64_t i = 0; i < n; ++i) p[i] = value;
     return;
   }
