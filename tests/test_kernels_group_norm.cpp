@@ -1,10 +1,12 @@
 // GroupNorm (+ fused SiLU) SIMD kernels (both ISAs) against the reference: spatial sizes below, at
 // and above the vector width (tails), one and several channels per group, N > 1, null affine,
-// outputs pre-filled with NaN, gradients accumulated onto random values; every benchmarked shape
+// outputs pre-filled with NaN, gradients accumulated onto random values (or gx overwritten: the bits of
+// accumulating onto zeros); every benchmarked shape
 // (bench/op_shapes.h).
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <cstring>
 #include <vector>
 
 #include "bench/op_shapes.h"
@@ -16,6 +18,10 @@ using namespace genudc;
 using namespace genudc::testing;
 
 namespace {
+
+bool same_bits(const std::vector<float>& a, const std::vector<float>& b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
+}
 
 void check_group_norm(Isa isa, const GroupNormShape& s, bool affine, Rng& rng) {
   INFO(isa_name(isa) << " N" << s.N << " C" << s.C << " G" << s.G << " S" << s.S << " silu " << s.silu << " affine "
@@ -40,6 +46,16 @@ void check_group_norm(Isa isa, const GroupNormShape& s, bool affine, Rng& rng) {
   GENUDC_CHECK_CLOSE(gx, gx_ref, 1e-5, 1e-4);
   GENUDC_CHECK_CLOSE(gg, gg_ref, 1e-4, 1e-4);
   GENUDC_CHECK_CLOSE(gb, gb_ref, 1e-4, 1e-4);
+  // overwrite_gx over NaN: the bits of accumulating onto zeros (ggamma, gbeta still accumulate)
+  std::vector<float> gx_zero(n, 0.f), gx_over(n, NAN), gg_over = gg0, gb_over = gb0;
+  gg = gg0, gb = gb0;
+  REQUIRE(group_norm_bwd_simd(isa, s, x.data(), ga, be, m_ref.data(), r_ref.data(), gy.data(), gx_zero.data(),
+                              gg.data(), gb.data()));
+  REQUIRE(group_norm_bwd_simd(isa, s, x.data(), ga, be, m_ref.data(), r_ref.data(), gy.data(), gx_over.data(),
+                              gg_over.data(), gb_over.data(), true));
+  REQUIRE(same_bits(gx_over, gx_zero));
+  REQUIRE(same_bits(gg_over, gg));
+  REQUIRE(same_bits(gb_over, gb));
 }
 
 }  // namespace

@@ -9,7 +9,7 @@ void group_norm_fwd_avx512(const GroupNormShape& s, const float* x, const float*
 }
 void group_norm_bwd_avx512(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
                            const float* mean, const float* rstd, const float* gy, float* gx, float* part,
-                           float* scratch) {
-  GroupNormSimd<xsimd::avx512bw>::bwd(s, x, gamma, beta, mean, rstd, gy, gx, part, scratch);
+                           float* scratch, bool overwrite_gx) {
+  GroupNormSimd<xsimd::avx512bw>::bwd(s, x, gamma, beta, mean, rstd, gy, gx, part, scratch, overwrite_gx);
 }
 }  // namespace genudc::group_norm_detail

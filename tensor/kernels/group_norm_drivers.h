@@ -5,16 +5,17 @@
 
 namespace genudc::group_norm_detail {
 
-// bwd writes per-(n, c) partial sums to part (N, C, 2): sum gz, sum gz * xhat; gx += (may be null).
+// bwd writes per-(n, c) partial sums to part (N, C, 2): sum gz, sum gz * xhat; gx += (may be null; = with
+// overwrite_gx).
 void group_norm_fwd_avx512(const GroupNormShape& s, const float* x, const float* gamma, const float* beta, float* y,
                            float* mean, float* rstd);
 void group_norm_bwd_avx512(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
                            const float* mean, const float* rstd, const float* gy, float* gx, float* part,
-                           float* scratch);
+                           float* scratch, bool overwrite_gx);
 void group_norm_fwd_avx2(const GroupNormShape& s, const float* x, const float* gamma, const float* beta, float* y,
                          float* mean, float* rstd);
 void group_norm_bwd_avx2(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
                          const float* mean, const float* rstd, const float* gy, float* gx, float* part,
-                           float* scratch);
+                           float* scratch, bool overwrite_gx);
 
 }  // namespace genudc::group_norm_detail

@@ -2,6 +2,8 @@
 // per-(n, c) sums into ggamma / gbeta.
 #include <omp.h>
 
+#include <algorithm>
+
 #include "group_norm.h"
 #include "group_norm_drivers.h"
 #include "tensor/cpu.h"
@@ -37,7 +39,7 @@ bool group_norm_fwd_simd(Isa isa, const GroupNormShape& s, const float* x, const
 
 bool group_norm_bwd_simd(Isa isa, const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
                          const float* mean, const float* rstd, const float* gy, float* gx, float* ggamma,
-                         float* gbeta) {
+                         float* gbeta, bool overwrite_gx) {
   if (!simd_accepts(s)) return false;
   Tensor part_t = Tensor::empty(Shape{int64_t(s.N) * s.C * 2});
   float* part = part_t.data();  // (N, C, 2): sum gz, sum gz * xhat
@@ -45,9 +47,9 @@ bool group_norm_bwd_simd(Isa isa, const GroupNormShape& s, const float* x, const
   Tensor scratch_t = Tensor::empty(Shape{s.silu ? group_floats * omp_get_max_threads() : 1});
   float* scratch = scratch_t.data();
   if (isa == Isa::avx512)
-    group_norm_detail::group_norm_bwd_avx512(s, x, gamma, beta, mean, rstd, gy, gx, part, scratch);
+    group_norm_detail::group_norm_bwd_avx512(s, x, gamma, beta, mean, rstd, gy, gx, part, scratch, overwrite_gx);
   else
-    group_norm_detail::group_norm_bwd_avx2(s, x, gamma, beta, mean, rstd, gy, gx, part, scratch);
+    group_norm_detail::group_norm_bwd_avx2(s, x, gamma, beta, mean, rstd, gy, gx, part, scratch, overwrite_gx);
   for (int c = 0; c < s.C; ++c) {
     float sgz = 0.f, sgzx = 0.f;
     for (int n = 0; n < s.N; ++n) {
@@ -68,10 +70,12 @@ void group_norm_fwd(const GroupNormShape& s, const float* x, const float* gamma,
 }
 
 void group_norm_bwd(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
-                    const float* mean, const float* rstd, const float* gy, float* gx, float* ggamma, float* gbeta) {
+                    const float* mean, const float* rstd, const float* gy, float* gx, float* ggamma, float* gbeta,
+                    bool overwrite_gx) {
   const SerialIfSmall serial(work_per_element(s, true) * s.N * s.C * double(s.S));
-  if (!group_norm_bwd_simd(best_isa(), s, x, gamma, beta, mean, rstd, gy, gx, ggamma, gbeta))
-    group_norm_bwd_ref<float>(s, x, gamma, beta, mean, rstd, gy, gx, ggamma, gbeta);
+  if (group_norm_bwd_simd(best_isa(), s, x, gamma, beta, mean, rstd, gy, gx, ggamma, gbeta, overwrite_gx)) return;
+  if (gx && overwrite_gx) std::fill_n(gx, int64_t(s.N) * s.C * s.S, 0.f);
+  group_norm_bwd_ref<float>(s, x, gamma, beta, mean, rstd, gy, gx, ggamma, gbeta);
 }
 
 }  // namespace genudc

@@ -93,10 +93,11 @@ struct GroupNormSimd {
     return gy * sg * (1.f + z * (1.f - sg));
   }
 
-  // part: (N, C, 2) = per (n, c): sum gz, sum gz * xhat.   gx (+=) may be null. With silu, the first
+  // part: (N, C, 2) = per (n, c): sum gz, sum gz * xhat.   gx (+=, or = with overwrite_gx: 0 + d, the
+  // same bits as a zeroed gx) may be null. With silu, the first
   // pass keeps gz in scratch (CG * S floats per thread) so the second does not recompute the exps.
   static void bwd(const GroupNormShape& s, const float* x, const float* gamma, const float* beta, const float* mean,
-                  const float* rstd, const float* gy, float* gx, float* part, float* scratch) {
+                  const float* rstd, const float* gy, float* gx, float* part, float* scratch, bool overwrite_gx) {
     const int CG = s.C / s.G;
     const int64_t S = s.S, GS = CG * S;
     const profiler::Region region("group_norm.bwd");  // a span per thread (profiler.h)
@@ -149,11 +150,11 @@ struct GroupNormSimd {
           const B gz = B::load_unaligned(gzc + i);
           const B xhat = (B::load_unaligned(xc + i) - B(mu)) * B(rs);
           const B d = B(rs) * (gz * B(ga) - B(m1) - xhat * B(m2));
-          (B::load_unaligned(gxc + i) + d).store_unaligned(gxc + i);
+          ((overwrite_gx ? B(0.f) : B::load_unaligned(gxc + i)) + d).store_unaligned(gxc + i);
         }
         for (; i < S; ++i) {
           const float gz = gzc[i];
-          gxc[i] += rs * (gz * ga - m1 - (xc[i] - mu) * rs * m2);
+          gxc[i] = (overwrite_gx ? 0.f : gxc[i]) + rs * (gz * ga - m1 - (xc[i] - mu) * rs * m2);
         }
       }
     }

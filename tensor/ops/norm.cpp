@@ -37,13 +37,18 @@ void group_norm_backward(const GroupNormShape& s, const Tensor& xc, const Tensor
   const bool want_x = x.requires_grad();
   const bool want_g = gamma.defined() && gamma.requires_grad();
   const bool want_b = beta.defined() && beta.requires_grad();
-  Tensor gx = want_x ? grad_accumulator(x) : Tensor();  // the kernel adds into x's gradient itself
+  // The kernel adds into x's gradient itself, or, while x has none, writes a new one (what adding into
+  // zeros gives, without the zeroing: 1.0 ms a call at 128 ch 16^3 N = 16 on 2 threads, docs/kernels.md
+  // "Session 14: time outside the kernels").
+  const bool fresh = want_x && !x.impl()->grad.defined();
+  Tensor gx = !want_x ? Tensor() : fresh ? Tensor::empty(x.shape()) : grad_accumulator(x);
   Tensor ggamma = want_g ? Tensor::zeros(gamma.shape()) : Tensor();
   Tensor gbeta = want_b ? Tensor::zeros(beta.shape()) : Tensor();
   group_norm_bwd(s, xc.data(), gc.defined() ? gc.data() : nullptr, bc.defined() ? bc.data() : nullptr, mean.data(),
                  rstd.data(), gy.data(), want_x ? gx.data() : nullptr, want_g ? ggamma.data() : nullptr,
-                 want_b ? gbeta.data() : nullptr);
+                 want_b ? gbeta.data() : nullptr, fresh);
   profiler::add_float_traffic(3.0 * double(xc.numel()));  // x and gy read, gx written
+  if (fresh) accumulate_grad(x, gx);  // adopted: gx's only handle
   if (want_g) accumulate_grad(gamma, ggamma);
   if (want_b) accumulate_grad(beta, gbeta);
 }
