@@ -123,8 +123,16 @@ Tensor add(const Tensor& a, const Tensor& b) {
   Tensor y = binary_forward<BinaryOp::add>("add", a, b);
   if (needs_grad({&a, &b}))
     record(y, "add", {a, b}, [a = GradRef(a), b = GradRef(b)](const Tensor& g) {
-      if (a.requires_grad()) accumulate_grad(a, reduce_to_shape(g, a.shape()));
-      if (b.requires_grad()) accumulate_grad(b, reduce_to_shape(g, b.shape()));
+      // An input of g's shape gets g itself, not a second handle from reduce_to_shape: g's only other
+      // handle is run_backward's, so accumulate_grad adopts its buffer for the first input without a
+      // gradient and copies it for the second (the residual add: one copy of g instead of two).
+      for (const GradRef* in : {&a, &b})
+        if (in->requires_grad()) {
+          if (in->shape() == g.shape())
+            accumulate_grad(*in, g);
+          else
+            accumulate_grad(*in, reduce_to_shape(g, in->shape()));
+        }
     });
   return y;
 }
