@@ -6,6 +6,7 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <cstring>
 #include <string>
 #include <vector>
 
@@ -230,8 +231,10 @@ TEST_CASE("kernels conv3d: every shape genudc bench ops measures, at its test si
 
 TEST_CASE("kernels conv3d: backward-data overwriting gx equals zeroing it and adding", "[kernels][conv3d]") {
   Rng rng(9);
-  // pointwise (GEMM), k3 s1, stride 2 (rows and positions no tap reaches), k1 s2 and k3 p0 (gather), Cin = 3
-  for (const Conv3dShape& s : {Conv3dShape{2, 20, 12, 3, 4, 5, 1, 1, 0}, Conv3dShape{1, 19, 33, 5, 6, 7, 3, 1, 1},
+  // pointwise (GEMM; 130 x 66 channels: the bf16 GEMM under bf16), k3 s1, stride 2 (rows and positions no
+  // tap reaches), k1 s2 and k3 p0 (gather), Cin = 3
+  for (const Conv3dShape& s : {Conv3dShape{2, 20, 12, 3, 4, 5, 1, 1, 0}, Conv3dShape{2, 130, 66, 3, 4, 5, 1, 1, 0},
+                               Conv3dShape{1, 19, 33, 5, 6, 7, 3, 1, 1},
                                Conv3dShape{2, 17, 18, 7, 6, 9, 3, 2, 1}, Conv3dShape{1, 16, 33, 5, 6, 7, 1, 2, 0},
                                Conv3dShape{1, 9, 17, 6, 5, 7, 3, 1, 0}, Conv3dShape{1, 3, 20, 4, 3, 37, 3, 2, 1}}) {
     INFO(shape_name(s));
@@ -248,7 +251,7 @@ TEST_CASE("kernels conv3d: backward-data overwriting gx equals zeroing it and ad
       std::vector<float> added(nx, 0.f), stored(nx, NAN);
       conv3d_bwd_data(s, gy.data(), w.data(), added.data(), prec);
       conv3d_bwd_data_overwrite(s, gy.data(), w.data(), stored.data(), prec);
-      CHECK(stored == added);
+      CHECK(std::memcmp(stored.data(), added.data(), nx * sizeof(float)) == 0);  // the bits (signs of zeros too)
     }
   }
 }

@@ -16,6 +16,7 @@
 #include "winograd.h"
 #include "winograd_wgrad.h"
 #include "tensor/cpu.h"
+#include "tensor/profiler.h"
 
 namespace genudc {
 
@@ -305,6 +306,13 @@ void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, floa
 }
 void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const float* w, float* gx, Precision prec) {
   prec = bwd_data_precision(prec, s);
+  // The bf16 pointwise product with beta 0: its accumulators start at +0 and are stored times alpha = 1, so
+  // the bits of beta 1 onto zeros (before: the zeroing pass below, 0.5-1.8 ms a call at 128 -> 64 16^3
+  // N = 16 on 2 threads, docs/kernels.md "Session 14: time outside the kernels").
+  if (pointwise_bf16(prec, s)) {
+    const SerialIfSmall serial(s.flops());
+    return pointwise_bwd_data(best_isa(), pointwise_product_precision(s), s, gy, w, gx, true);
+  }
   if (prec == Precision::fp32) {
     const SerialIfSmall serial(s.flops());
     if (winograd_bwd_data_takes(s) && winograd_bwd_data(best_isa(), s, gy, w, gx, true)) return;
@@ -314,7 +322,8 @@ void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const floa
     if (winograd_bwd_data_bf16(s, gy, w, gx, true)) return;
   }
   const int64_t n = int64_t(s.N) * s.Cin * s.D * s.H * s.W;
-#pragma omp parallel for simd schedule(static) if (n > (1 << 18))
+  const profiler::Region region("conv3d.zero_gx");
+#pragma omp parallel for simd schedule(static) if (n > (1 << 18)) firstprivate(region)
   for (int64_t i = 0; i < n; ++i) gx[i] = 0.f;
   conv3d_bwd_data(s, gy, w, gx, prec);
 }
