@@ -50,6 +50,25 @@ BroadcastGeom broadcast_geometry(const char* op, const Shape& a, const Shape& b)
   return g;
 }
 
+// py[0 .. n) = f(pa[i * ia], pb[i * ib]): one run of the innermost dim, vectorised where a stride is 0 or 1.
+template <class F>
+static void broadcast_run(const float* pa, int64_t ia, const float* pb, int64_t ib, float* py, int64_t n, F f) {
+  if (ia == 1 && ib == 1) {
+#pragma omp simd
+    for (int64_t i = 0; i < n; ++i) py[i] = f(pa[i], pb[i]);
+  } else if (ia == 1) {
+    const float vb = pb[0];
+#pragma omp simd
+    for (int64_t i = 0; i < n; ++i) py[i] = f(pa[i], vb);
+  } else if (ib == 1) {
+    const float va = pa[0];
+#pragma omp simd
+    for (int64_t i = 0; i < n; ++i) py[i] = f(va, pb[i]);
+  } else {
+    for (int64_t i = 0; i < n; ++i) py[i] = f(pa[i * ia], pb[i * ib]);
+  }
+}
+
 // y[...] = f(a[...], b[...]) over the coalesced geometry; the innermost dim is the vector loop.
 template <class F>
 static void broadcast_loop(const BroadcastGeom& g, const float* a, const float* b, float* y, F f) {
@@ -57,18 +76,15 @@ static void broadcast_loop(const BroadcastGeom& g, const float* a, const float* 
   const int64_t inner = g.ext[r - 1], ia = g.sa[r - 1], ib = g.sb[r - 1];
   int64_t outer = 1;
   for (int d = 0; d < r - 1; ++d) outer *= g.ext[d];
+  const profiler::Region region("elementwise");
   if (outer == 1 && inner > kParallelGrain) {  // one long run (same shapes coalesce to one dim): split it
     constexpr int64_t kChunk = 1 << 13;
-#pragma omp parallel for schedule(static)
-    for (int64_t i0 = 0; i0 < inner; i0 += kChunk) {
-      const int64_t n = inner - i0 < kChunk ? inner - i0 : kChunk;
-      BroadcastGeom part;
-      part.rank = 1, part.ext[0] = n, part.sa[0] = ia, part.sb[0] = ib;
-      broadcast_loop(part, a + i0 * ia, b + i0 * ib, y + i0, f);
-    }
+#pragma omp parallel for schedule(static) firstprivate(region)
+    for (int64_t i0 = 0; i0 < inner; i0 += kChunk)
+      broadcast_run(a + i0 * ia, ia, b + i0 * ib, ib, y + i0, inner - i0 < kChunk ? inner - i0 : kChunk, f);
     return;
   }
-#pragma omp parallel for schedule(static) if (outer * inner > kParallelGrain && outer > 1)
+#pragma omp parallel for schedule(static) if (outer * inner > kParallelGrain && outer > 1) firstprivate(region)
   for (int64_t o = 0; o < outer; ++o) {
     int64_t oa = 0, ob = 0, rest = o;
     for (int d = r - 2; d >= 0; --d) {
@@ -77,23 +93,7 @@ static void broadcast_loop(const BroadcastGeom& g, const float* a, const float* 
       oa += idx * g.sa[d];
       ob += idx * g.sb[d];
     }
-    const float* pa = a + oa;
-    const float* pb = b + ob;
-    float* py = y + o * inner;
-    if (ia == 1 && ib == 1) {
-#pragma omp simd
-      for (int64_t i = 0; i < inner; ++i) py[i] = f(pa[i], pb[i]);
-    } else if (ia == 1) {
-      const float vb = pb[0];
-#pragma omp simd
-      for (int64_t i = 0; i < inner; ++i) py[i] = f(pa[i], vb);
-    } else if (ib == 1) {
-      const float va = pa[0];
-#pragma omp simd
-      for (int64_t i = 0; i < inner; ++i) py[i] = f(va, pb[i]);
-    } else {
-      for (int64_t i = 0; i < inner; ++i) py[i] = f(pa[i * ia], pb[i * ib]);
-    }
+    broadcast_run(a + oa, ia, b + ob, ib, y + o * inner, inner, f);
   }
 }
 

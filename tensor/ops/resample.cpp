@@ -30,7 +30,8 @@ Tensor upsample2x_forward(const Tensor& x) {
 // out, N = 4, 1 thread CPU time; it reads 16 MiB, near the memory bandwidth).
 static void upsample2x_bwd_rows(int64_t P, int64_t D, int64_t H, int64_t W, const float* gy, float* gx) {
   const int64_t OH = 2 * H, OW = 2 * W, rows = P * D * H;
-#pragma omp parallel for schedule(static) if (rows * W > kParallelGrain)
+  const profiler::Region region("upsample2x.bwd");
+#pragma omp parallel for schedule(static) if (rows * W > kParallelGrain) firstprivate(region)
   for (int64_t r = 0; r < rows; ++r) {  // r = (p * D + z) * H + y
     const int64_t pz = r / H, y = r % H;
     const float* g00 = gy + (2 * pz * OH + 2 * y) * OW;  // (dz, dy) = (0, 0); gy plane 2 z of item p
