@@ -256,6 +256,32 @@ TEST_CASE("kernels conv3d: backward-data overwriting gx equals zeroing it and ad
   }
 }
 
+TEST_CASE("kernels conv3d: where backward-data adds last, += onto gx is gx + the overwrite, bit for bit",
+          "[kernels][conv3d]") {
+  Rng rng(11);
+  // pointwise on the fp32 GEMM grid (8^3 .. 32^3) and off it, with the bf16 GEMM's channel pairs; Winograd
+  // (fp32 and bf16); the gather kernel (never adds last)
+  const std::vector<std::pair<Conv3dShape, bool>> cases = {
+      {Conv3dShape{2, 130, 66, 8, 8, 9, 1, 1, 0}, true}, {Conv3dShape{2, 20, 12, 8, 9, 8, 1, 1, 0}, true},
+      {Conv3dShape{2, 130, 66, 3, 4, 5, 1, 1, 0}, false}, {Conv3dShape{2, 33, 40, 6, 5, 7, 3, 1, 1}, true},
+      {Conv3dShape{1, 9, 17, 6, 5, 7, 3, 1, 0}, false}};
+  for (const auto& [s, winograd_or_gemm] : cases)
+    for (Precision prec : {Precision::fp32, Precision::bf16}) {
+      INFO(shape_name(s) << (prec == Precision::bf16 ? " bf16" : " fp32"));
+      const bool adds_last = conv3d_bwd_data_adds_last(s, prec);
+      if (prec == Precision::fp32) CHECK(adds_last == winograd_or_gemm);
+      if (!adds_last) continue;
+      const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * s.K * s.K * s.K;
+      const auto w = random_vec<float>(nw, rng), gy = random_vec<float>(size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW(), rng);
+      const auto gx0 = random_vec<float>(nx, rng);
+      std::vector<float> added = gx0, stored(nx, NAN);
+      conv3d_bwd_data(s, gy.data(), w.data(), added.data(), prec);
+      conv3d_bwd_data_overwrite(s, gy.data(), w.data(), stored.data(), prec);
+      for (size_t i = 0; i < nx; ++i) stored[i] = gx0[i] + stored[i];
+      CHECK(std::memcmp(stored.data(), added.data(), nx * sizeof(float)) == 0);
+    }
+}
+
 TEST_CASE("kernels conv3d: on the 2x upsampling of x, packed from x, the same bits as upsampling first",
           "[kernels][conv3d]") {
   Rng rng(10);

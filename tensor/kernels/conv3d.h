@@ -33,6 +33,11 @@ void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, floa
 // the zeroing pass (the fp32 SIMD kernels store instead of adding; the others zero gx first).
 void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const float* w, float* gx,
                                Precision prec = Precision::fp32);
+// True where conv3d_bwd_data's += gives, onto any gx, the bits of gx + what conv3d_bwd_data_overwrite
+// stores: the kernel it runs adds its finished value last (Winograd's stores; the pointwise GEMMs, fp32
+// and bf16, whose beta-1 store is one FMA 1 * gx + v). A gradient that exists already can then take gx
+// directly instead of from a buffer and an add pass over both (ops/conv3d.cpp).
+bool conv3d_bwd_data_adds_last(const Conv3dShape& s, Precision prec = Precision::fp32);
 // x, gy  ->  gw: (Cout, Cin, K, K, K) +=,  gb: (Cout) += (gb may be null; its sum stays fp32)
 void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb,
                         Precision prec = Precision::fp32);

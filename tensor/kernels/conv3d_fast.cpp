@@ -304,6 +304,14 @@ void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, floa
   if (prec == Precision::fp32 && winograd_bwd_data_takes(s) && winograd_bwd_data(best_isa(), s, gy, w, gx)) return;
   if (!conv3d_bwd_data_simd(best_isa(), s, gy, w, gx)) conv3d_bwd_data_ref<float>(s, gy, w, gx);
 }
+bool conv3d_bwd_data_adds_last(const Conv3dShape& s, Precision prec) {  // conv3d_bwd_data's order
+  prec = bwd_data_precision(prec, s);
+  if (pointwise_bf16(prec, s))
+    return pointwise_product_precision(s) == Precision::bf16 || !pointwise_product_accepts(s);
+  if (prec == Precision::bf16) return winograd_bf16_takes(s);
+  if (winograd_bwd_data_takes(s)) return true;
+  return is_pointwise(s) && simd_accepts(s) && !pointwise_product_accepts(s);  // the fp32 GEMM per item
+}
 void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const float* w, float* gx, Precision prec) {
   prec = bwd_data_precision(prec, s);
   // The bf16 pointwise product with beta 0: its accumulators start at +0 and are stored times alpha = 1, so

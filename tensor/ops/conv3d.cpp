@@ -43,6 +43,14 @@ Tensor conv3d_backward_data(const Conv3dShape& s, const Tensor& w, const Tensor&
   return gx;
 }
 
+void conv3d_accumulate_data_grad(const Conv3dShape& s, const Tensor& w, const Tensor& gy, Precision prec,
+                                 const GradRef& x) {
+  if (!x.impl()->grad.defined() || !conv3d_bwd_data_adds_last(s, prec))
+    return accumulate_grad(x, conv3d_backward_data(s, w, gy, prec));
+  conv3d_bwd_data(s, gy.data(), w.data(), grad_accumulator(x).data(), prec);
+  profiler::add_flops(s.flops());
+}
+
 void conv3d_backward_weights(const Conv3dShape& s, const Tensor& x, const Tensor& gy, Precision prec,
                              const GradRef& weight, const GradRef& bias, bool upsampled) {
   const bool want_w = weight.requires_grad(), want_b = bias.defined() && bias.requires_grad();
@@ -72,7 +80,7 @@ Tensor conv3d(const Tensor& x, const Tensor& weight, const Tensor& bias, int str
     record(y, "conv3d", {x, weight, bias},
            [x = GradRef(x), weight = GradRef(weight), bias = GradRef(bias), xc, wc, s, prec](const Tensor& g) {
              const Tensor gy = g.contiguous();
-             if (x.requires_grad()) accumulate_grad(x, conv3d_backward_data(s, wc, gy, prec));
+             if (x.requires_grad()) conv3d_accumulate_data_grad(s, wc, gy, prec, x);
              conv3d_backward_weights(s, xc, gy, prec, weight, bias);
            });
   return y;

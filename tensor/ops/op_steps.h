@@ -22,6 +22,10 @@ Tensor conv3d_forward(const Conv3dShape& s, const Tensor& x, const Tensor& w, co
 void conv3d_backward_weights(const Conv3dShape& s, const Tensor& x, const Tensor& gy, Precision prec,
                              const GradRef& weight, const GradRef& bias, bool upsampled = false);
 Tensor conv3d_backward_data(const Conv3dShape& s, const Tensor& w, const Tensor& gy, Precision prec);
+// x.grad += gx: into x's gradient directly where it exists and conv3d_bwd_data_adds_last (the same bits),
+// else through conv3d_backward_data and accumulate_grad.
+void conv3d_accumulate_data_grad(const Conv3dShape& s, const Tensor& w, const Tensor& gy, Precision prec,
+                                 const GradRef& x);
 
 // group_norm's checks (ops.h), naming the op `name`: the kernel shape, or std::invalid_argument.
 GroupNormShape group_norm_checked_shape(const char* name, const Tensor& x, int groups, const Tensor& gamma,
