@@ -315,8 +315,8 @@ bool conv3d_bwd_data_adds_last(const Conv3dShape& s, Precision prec) {  // conv3
 void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const float* w, float* gx, Precision prec) {
   prec = bwd_data_precision(prec, s);
   // The bf16 pointwise product with beta 0: its accumulators start at +0 and are stored times alpha = 1, so
-  // the bits of beta 1 onto zeros (before: the zeroing pass below, 0.5-1.8 ms a call at 128 -> 64 16^3
-  // N = 16 on 2 threads, docs/kernels.md "Session 14: time outside the kernels").
+  // the bits of beta 1 onto zeros (before: the zeroing pass below, 0.6 / 2.2 ms a call at 128 / 192 -> 64
+  // 16^3 N = 16 on 2 threads, docs/kernels.md "Session 14: time outside the kernels").
   if (pointwise_bf16(prec, s)) {
     const SerialIfSmall serial(s.flops());
     return pointwise_bwd_data(best_isa(), pointwise_product_precision(s), s, gy, w, gx, true);

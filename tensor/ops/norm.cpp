@@ -38,8 +38,8 @@ void group_norm_backward(const GroupNormShape& s, const Tensor& xc, const Tensor
   const bool want_g = gamma.defined() && gamma.requires_grad();
   const bool want_b = beta.defined() && beta.requires_grad();
   // The kernel adds into x's gradient itself, or, while x has none, writes a new one (what adding into
-  // zeros gives, without the zeroing: 1.0 ms a call at 128 ch 16^3 N = 16 on 2 threads, docs/kernels.md
-  // "Session 14: time outside the kernels").
+  // zeros gives, without the zeroing: 0.7 ms a call at 64 ch 16^3 N = 16, 2.0 at 128 ch, on 2 threads;
+  // docs/kernels.md "Session 14: time outside the kernels").
   const bool fresh = want_x && !x.impl()->grad.defined();
   Tensor gx = !want_x ? Tensor() : fresh ? Tensor::empty(x.shape()) : grad_accumulator(x);
   Tensor ggamma = want_g ? Tensor::zeros(gamma.shape()) : Tensor();
