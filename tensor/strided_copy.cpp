@@ -2,6 +2,8 @@
 
 #include <cstring>
 
+#include "tensor/profiler.h"
+
 namespace genudc {
 
 CopyGeom coalesce_copy(const Shape& shape, const std::array<int64_t, kMaxRank>& dst_strides,
@@ -37,7 +39,8 @@ void for_each_row(const Shape& shape, float* dst, const std::array<int64_t, kMax
   const int inner = g.rank - 1;
   const int64_t row = g.ext[inner], rows = n / row;
   const int64_t dstep = g.dst[inner], sstep = g.src[inner];
-#pragma omp parallel for schedule(static) if (n > (1 << 17) && rows > 1)
+  const profiler::Region region("tensor.strided");  // the copies and adds of views (concat, slice, contiguous)
+#pragma omp parallel for schedule(static) if (n > (1 << 17) && rows > 1) firstprivate(region)
   for (int64_t r = 0; r < rows; ++r) {
     int64_t rest = r, doff = 0, soff = 0;  // row r's offsets: its index over the outer dims, last fastest
     for (int d = inner - 1; d >= 0; --d) {
