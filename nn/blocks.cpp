@@ -31,8 +31,8 @@ Tensor ResBlock::forward(const Tensor& x, const Tensor& temb) const {
     const Tensor e = temb_proj_->forward(silu(temb));  // (N, Cout)
     h = h + reshape(e, {e.size(0), e.size(1), 1, 1, 1});
   }
-  h = norm_conv(*norm2_, *conv2_, h);
-  return (skip_ ? skip_->forward(x) : x) + h;
+  // (skip(x) or x) + conv2(silu(norm2(h))) as one op (the residual added as the conv stores)
+  return norm_conv_add(*norm2_, *conv2_, h, skip_ ? skip_->forward(x) : x);
 }
 
 Downsample::Downsample(int channels, Rng& rng) {

@@ -74,14 +74,23 @@ Tensor GroupNorm::forward(const Tensor& x) const {
   return group_norm(x, opt_.num_groups(), weight, bias, opt_.eps());
 }
 
-Tensor norm_conv(const GroupNorm& norm, const Conv3d& conv, const Tensor& x, bool silu) {
+static NormConvOptions norm_conv_options(const GroupNorm& norm, const Conv3d& conv, bool silu) {
   NormConvOptions o;
   o.groups = norm.options().num_groups();
   o.eps = norm.options().eps();
   o.silu = silu;
   o.stride = conv.options().stride();
   o.padding = conv.options().padding();
-  return group_norm_conv3d(x, norm.weight, norm.bias, conv.weight, conv.bias, o);
+  return o;
+}
+
+Tensor norm_conv(const GroupNorm& norm, const Conv3d& conv, const Tensor& x, bool silu) {
+  return group_norm_conv3d(x, norm.weight, norm.bias, conv.weight, conv.bias, norm_conv_options(norm, conv, silu));
+}
+
+Tensor norm_conv_add(const GroupNorm& norm, const Conv3d& conv, const Tensor& x, const Tensor& res) {
+  return group_norm_conv3d_add(x, norm.weight, norm.bias, conv.weight, conv.bias, norm_conv_options(norm, conv, true),
+                               res);
 }
 
 }  // namespace genudc::nn

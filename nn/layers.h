@@ -82,5 +82,8 @@ class GroupNorm : public Module {
 // conv(silu(norm(x))) (silu) or conv(norm(x)) as one op (ops group_norm_conv3d): the normalised tensor
 // is recomputed in backward instead of kept. Same values and gradients as the modules one after another.
 Tensor norm_conv(const GroupNorm& norm, const Conv3d& conv, const Tensor& x, bool silu = true);
+// res + norm_conv(norm, conv, x) as one op (ops group_norm_conv3d_add): the residual add without a pass of its
+// own where the conv runs Winograd; the same values and gradients as the add after norm_conv.
+Tensor norm_conv_add(const GroupNorm& norm, const Conv3d& conv, const Tensor& x, const Tensor& res);
 
 }  // namespace genudc::nn

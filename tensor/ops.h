@@ -91,6 +91,10 @@ struct NormConvOptions {
 };
 Tensor group_norm_conv3d(const Tensor& x, const Tensor& gamma, const Tensor& beta, const Tensor& weight,
                          const Tensor& bias, const NormConvOptions& o);
+// res + group_norm_conv3d(x, ...) (res: the conv's output shape) as one op: the same values and gradients as
+// add(res, group_norm_conv3d(...)), the residual added as the Winograd kernels store (no pass of its own).
+Tensor group_norm_conv3d_add(const Tensor& x, const Tensor& gamma, const Tensor& beta, const Tensor& weight,
+                             const Tensor& bias, const NormConvOptions& o, const Tensor& res);
 Tensor upsample_conv3d(const Tensor& x, const Tensor& weight, const Tensor& bias, int stride = 1, int padding = 0);
 
 // ---------------------------------------------------------------- attention (ops/attention.cpp)

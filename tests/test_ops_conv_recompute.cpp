@@ -4,6 +4,9 @@
 // and the memory they exist for: one conv-input-sized tensor less kept by the tape.
 #include <catch2/catch.hpp>
 
+#include <functional>
+#include <vector>
+
 #include "gradcheck.h"
 #include "tensor/kernels/bf16.h"
 #include "tensor/kernels/conv3d.h"
@@ -103,39 +106,68 @@ gc::OpCase upsample_conv_case(const Conv3dShape& c, bool bias) {
   return oc;
 }
 
-// A fused op (fused = 1) and the two ops it stands for on the same inputs: forward values and every
-// gradient, compared bit for bit. G = 0: upsample_conv3d, else group_norm_conv3d with G groups.
-void check_same_bits_as_two_ops(const Shape& xs, int G, int Cout, int K, int stride, bool silu) {
-  Rng rng(7);
-  Tensor x = Tensor::normal(xs, 0.5f, 2, rng).set_requires_grad();
-  Tensor gamma = Tensor::uniform({xs[1]}, 0.5f, 1.5f, rng).set_requires_grad();
-  Tensor beta = Tensor::uniform({xs[1]}, -1, 1, rng).set_requires_grad();
-  Tensor w = Tensor::normal({Cout, xs[1], K, K, K}, 0, 0.2f, rng).set_requires_grad();
-  Tensor b = Tensor::normal({Cout}, 0, 1, rng).set_requires_grad();
-  const int pad = K == 3 ? 1 : 0;
-  NormConvOptions o;
-  o.groups = G, o.silu = silu, o.stride = stride, o.padding = pad;
-  const std::vector<Tensor*> leaves = {&x, &gamma, &beta, &w, &b};
+// The operands of a norm + conv of Cout outputs, kernel K, on x of shape xs; all require grad.
+struct NormConvOperands {
+  Tensor x, gamma, beta, w, b;
+  NormConvOperands(const Shape& xs, int Cout, int K, Rng& rng)
+      : x(Tensor::normal(xs, 0.5f, 2, rng).set_requires_grad()),
+        gamma(Tensor::uniform({xs[1]}, 0.5f, 1.5f, rng).set_requires_grad()),
+        beta(Tensor::uniform({xs[1]}, -1, 1, rng).set_requires_grad()),
+        w(Tensor::normal({Cout, xs[1], K, K, K}, 0, 0.2f, rng).set_requires_grad()),
+        b(Tensor::normal({Cout}, 0, 1, rng).set_requires_grad()) {}
+};
+
+// y = run(fused) for fused = 0 (the ops one after another) and 1 (the fused op): forward values and the
+// gradients of every leaf, compared bit for bit.
+void require_same_bits(const std::vector<Tensor*>& leaves, const std::function<Tensor(bool)>& run) {
   std::vector<std::vector<float>> grads[2];
   std::vector<float> ys[2];
   for (int fused = 0; fused < 2; ++fused) {
-    Tensor y;
-    if (G == 0)
-      y = fused ? upsample_conv3d(x, w, b, stride, pad) : conv3d(upsample_nearest2x(x), w, b, stride, pad);
-    else if (fused)
-      y = group_norm_conv3d(x, gamma, beta, w, b, o);
-    else
-      y = conv3d(silu ? group_norm_silu(x, G, gamma, beta) : group_norm(x, G, gamma, beta), w, b, stride, pad);
+    const Tensor y = run(fused == 1);
     ys[fused] = y.to_vector();
     Rng rg(9);
     sum(y * Tensor::normal(y.shape(), 0, 1, rg)).backward();
-    for (Tensor* t : leaves) {  // (gamma and beta get none at G = 0)
+    for (Tensor* t : leaves) {  // (gamma and beta get none for upsample_conv3d)
       grads[fused].push_back(t->grad().defined() ? t->grad().to_vector() : std::vector<float>());
       t->zero_grad();
     }
   }
   REQUIRE(ys[0] == ys[1]);
   for (size_t i = 0; i < leaves.size(); ++i) REQUIRE(grads[0][i] == grads[1][i]);
+}
+
+// A fused op and the two ops it stands for on the same inputs. G = 0: upsample_conv3d, else
+// group_norm_conv3d with G groups.
+void check_same_bits_as_two_ops(const Shape& xs, int G, int Cout, int K, int stride, bool silu) {
+  Rng rng(7);
+  NormConvOperands p(xs, Cout, K, rng);
+  const int pad = K == 3 ? 1 : 0;
+  NormConvOptions o;
+  o.groups = G, o.silu = silu, o.stride = stride, o.padding = pad;
+  require_same_bits({&p.x, &p.gamma, &p.beta, &p.w, &p.b}, [&](bool fused) {
+    if (G == 0)
+      return fused ? upsample_conv3d(p.x, p.w, p.b, stride, pad) : conv3d(upsample_nearest2x(p.x), p.w, p.b, stride, pad);
+    if (fused) return group_norm_conv3d(p.x, p.gamma, p.beta, p.w, p.b, o);
+    return conv3d(silu ? group_norm_silu(p.x, G, p.gamma, p.beta) : group_norm(p.x, G, p.gamma, p.beta), p.w, p.b,
+                  stride, pad);
+  });
+}
+
+// group_norm_conv3d_add and add(res, group_norm_conv3d(...)). identity: res = x itself (times 1: a node of
+// its own; Cout = Cin, stride 1: the ResBlock without a skip conv), so x gets two gradients; else res a leaf.
+void check_add_same_bits_as_two_ops(const Shape& xs, int Cout, int K, int stride, bool identity) {
+  Rng rng(8);
+  NormConvOperands p(xs, Cout, K, rng);
+  const int pad = K == 3 ? 1 : 0;
+  NormConvOptions o;
+  o.groups = 4, o.stride = stride, o.padding = pad;
+  const Conv3dShape cs{int(xs[0]), int(xs[1]), Cout, int(xs[2]), int(xs[3]), int(xs[4]), K, stride, pad};
+  Tensor r = Tensor::normal({cs.N, Cout, cs.OD(), cs.OH(), cs.OW()}, 0, 1, rng).set_requires_grad();
+  require_same_bits({&p.x, &p.gamma, &p.beta, &p.w, &p.b, &r}, [&](bool fused) {
+    const Tensor res = identity ? p.x * 1.0f : r;
+    return fused ? group_norm_conv3d_add(p.x, p.gamma, p.beta, p.w, p.b, o, res)
+                 : add(res, group_norm_conv3d(p.x, p.gamma, p.beta, p.w, p.b, o));
+  });
 }
 
 }  // namespace
@@ -165,6 +197,23 @@ TEST_CASE("group_norm_conv3d, upsample_conv3d: the same bits as the two ops, for
     const PrecisionScope bf16(Precision::bf16);
     check_same_bits_as_two_ops({2, 16, 9, 7, 11}, 4, 24, 3, 1, true);
     check_same_bits_as_two_ops({2, 16, 5, 4, 7}, 0, 24, 3, 1, true);
+  }
+}
+
+TEST_CASE("group_norm_conv3d_add: the same bits as add(res, group_norm_conv3d), forward and every gradient",
+          "[ops][norm][conv3d]") {
+  // Winograd (the residual added as it stores), a gather kernel (stride 2) and the pointwise GEMM (added after)
+  for (bool identity : {false, true}) check_add_same_bits_as_two_ops({2, 32, 9, 7, 11}, 32, 3, 1, identity);
+  check_add_same_bits_as_two_ops({1, 32, 8, 8, 8}, 16, 3, 2, false);
+  check_add_same_bits_as_two_ops({2, 16, 5, 6, 7}, 48, 1, 1, false);
+  // the first shape runs the residual store (else both sides would be add)
+  const Conv3dShape wino{2, 32, 32, 9, 7, 11, 3, 1, 1};
+  const std::vector<float> xin(size_t(2 * 32 * 693), 0.5f), win(size_t(32 * 32 * 27), 0.1f);
+  std::vector<float> y(xin.size()), res(xin.size(), 1.f);
+  REQUIRE(conv3d_fwd_residual(wino, xin.data(), win.data(), nullptr, res.data(), y.data()));
+  if (has_avx512_bf16()) {
+    const PrecisionScope bf16(Precision::bf16);
+    for (bool identity : {false, true}) check_add_same_bits_as_two_ops({2, 32, 9, 7, 11}, 32, 3, 1, identity);
   }
 }
 

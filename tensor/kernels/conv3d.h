@@ -26,6 +26,11 @@ struct Conv3dShape {
 // x: (N, Cin, D, H, W)  w: (Cout, Cin, K, K, K)  b: (Cout) or null  y: (N, Cout, OD, OH, OW)
 void conv3d_fwd(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y,
                 Precision prec = Precision::fp32);
+// y = res + conv3d(x, w, b) (res: y's shape) where conv3d_fwd runs Winograd (fp32 or bf16), the residual
+// added as each value is stored: the bits of conv3d_fwd and then res + y, without the pass over y.
+// False, touching nothing, where conv3d_fwd runs another kernel (the caller adds).
+bool conv3d_fwd_residual(const Conv3dShape& s, const float* x, const float* w, const float* b, const float* res,
+                         float* y, Precision prec = Precision::fp32);
 // gy: (N, Cout, OD, OH, OW)  w  ->  gx: (N, Cin, D, H, W) +=
 void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, float* gx,
                      Precision prec = Precision::fp32);

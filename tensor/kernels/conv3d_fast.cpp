@@ -295,6 +295,15 @@ void conv3d_fwd(const Conv3dShape& s, const float* x, const float* w, const floa
   if (prec == Precision::fp32 && winograd_fwd_takes(s) && winograd_fwd(best_isa(), s, x, w, b, y)) return;
   if (!conv3d_fwd_simd(best_isa(), s, x, w, b, y)) conv3d_fwd_ref<float>(s, x, w, b, y);
 }
+bool conv3d_fwd_residual(const Conv3dShape& s, const float* x, const float* w, const float* b, const float* res,
+                         float* y, Precision prec) {  // conv3d_fwd's order, up to its first non-Winograd kernel
+  prec = fwd_precision(prec, s);
+  if (pointwise_bf16(prec, s)) return false;
+  const SerialIfSmall serial(s.flops());
+  if (prec == Precision::bf16 && winograd_bf16_takes(s)) return winograd_fwd_bf16(s, x, w, b, y, res);
+  if (prec == Precision::fp32 && winograd_fwd_takes(s)) return winograd_fwd(best_isa(), s, x, w, b, y, 1, res);
+  return false;
+}
 void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, float* gx, Precision prec) {
   const SerialIfSmall serial(s.flops());
   prec = bwd_data_precision(prec, s);

@@ -26,9 +26,10 @@ bool winograd_bwd_data_takes(const Conv3dShape& s);
 // The Winograd kernels for one ISA, taken for any fp32 k3 s1 p1 shape (tests force them with these);
 // false, touching nothing, for other shapes. fwd OVERWRITES y (+ b, b may be null); up = 2: x is the
 // (N, Cin, D / 2, H / 2, W / 2) grid whose nearest 2x upsampling is convolved (even D, H, W), packed
-// as pack_grid does (the same bits as upsampling first). bwd_data ADDS into gx, or overwrites it.
+// as pack_grid does (the same bits as upsampling first). res (y's shape, or null): y = res + (conv + b),
+// added as each value is stored (the bits of conv then add(res, y)). bwd_data ADDS into gx, or overwrites it.
 bool winograd_fwd(Isa isa, const Conv3dShape& s, const float* x, const float* w, const float* b, float* y,
-                  int up = 1);
+                  int up = 1, const float* res = nullptr);
 bool winograd_bwd_data(Isa isa, const Conv3dShape& s, const float* gy, const float* w, float* gx,
                        bool overwrite = false);
 
@@ -36,7 +37,8 @@ bool winograd_bwd_data(Isa isa, const Conv3dShape& s, const float* gy, const flo
 // along the input channels (round to nearest even: winograd_avx512bf16.cpp), the 64 GEMMs on vdpbf16ps with
 // fp32 sums. False, touching nothing, for other shapes or without AVX512-BF16 (has_avx512_bf16).
 bool winograd_bf16_takes(const Conv3dShape& s);  // the dispatch rule for Precision::bf16 (measured)
-bool winograd_fwd_bf16(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y);
+bool winograd_fwd_bf16(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y,
+                       const float* res = nullptr);
 bool winograd_bwd_data_bf16(const Conv3dShape& s, const float* gy, const float* w, float* gx, bool overwrite = false);
 
 namespace winograd_detail {
@@ -66,6 +68,7 @@ struct WinogradPlanT {
   float* dst = nullptr;
   const float* bias = nullptr;  // (Oc) or null
   bool accumulate = false;      // dst += (backward-data) or = (forward, overwrite)
+  const float* residual = nullptr;  // forward: dst = residual + conv (dst's shape), added last, or null
   bool stream = false;          // =: whole 64-byte destination rows by non-temporal stores (winograd_fwd.cpp)
   float* scratch = nullptr;     // per thread: V (T, 64, KP) items, then M (T, 64, CC) floats: each tile's transform one run
   int64_t vtile = 0, mtile = 0; // items per tile of V and M: 64 KP, 64 CC and a cache line (the GEMMs'

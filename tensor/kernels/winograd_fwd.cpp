@@ -188,7 +188,7 @@ int tiles_per_block(const WinogradPlanT<T>& p) {
 // with items T (float, or Bf16Pair: AVX-512 only).
 template <class T>
 void run(Isa isa, const Conv3dShape& s, const float* src, bool transposed, const float* w, const float* bias,
-         float* dst, bool accumulate, int up) {
+         float* dst, bool accumulate, int up, const float* residual = nullptr) {
   constexpr bool kBf16 = kChannelsPerItem<T> == 2;
   const bool avx512 = kBf16 || isa == Isa::avx512;
   const int VB = conv3d_detail::vector_floats(avx512);
@@ -216,7 +216,7 @@ void run(Isa isa, const Conv3dShape& s, const float* src, bool transposed, const
   p.CC = std::min(p.CoutP, kPassChannels);
   p.Oc = Co, p.OD = s.D, p.OH = s.H, p.OW = s.W;
   p.T = tiles_per_block(p);
-  p.dst = dst, p.bias = bias, p.accumulate = accumulate;
+  p.dst = dst, p.bias = bias, p.accumulate = accumulate, p.residual = residual;
   p.stream = !accumulate && int64_t(s.N) * Co * s.D * s.H * s.W * 4 >= kStreamBytes;
   p.vtile = int64_t(kPositions) * p.KP() + 16, p.mtile = int64_t(kPositions) * p.CC + 16;
   p.scratch_floats = p.T * (p.vtile + p.mtile);
@@ -232,9 +232,10 @@ void run(Isa isa, const Conv3dShape& s, const float* src, bool transposed, const
 
 }  // namespace
 
-bool winograd_fwd(Isa isa, const Conv3dShape& s, const float* x, const float* w, const float* b, float* y, int up) {
+bool winograd_fwd(Isa isa, const Conv3dShape& s, const float* x, const float* w, const float* b, float* y, int up,
+                  const float* res) {
   if (!winograd_shape(s) || (up == 2 && (s.D % 2 || s.H % 2 || s.W % 2))) return false;
-  run<float>(isa, s, x, false, w, b, y, false, up);
+  run<float>(isa, s, x, false, w, b, y, false, up, res);
   return true;
 }
 
@@ -244,9 +245,10 @@ bool winograd_bwd_data(Isa isa, const Conv3dShape& s, const float* gy, const flo
   return true;
 }
 
-bool winograd_fwd_bf16(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y) {
+bool winograd_fwd_bf16(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y,
+                       const float* res) {
   if (!has_avx512_bf16() || !winograd_shape(s)) return false;
-  run<Bf16Pair>(Isa::avx512, s, x, false, w, b, y, false, 1);
+  run<Bf16Pair>(Isa::avx512, s, x, false, w, b, y, false, 1, res);
   return true;
 }
 

@@ -231,26 +231,31 @@ struct WinogradSimd {
             for (int l = 0; l < 8; ++l) {
               if (l == nch) break;
               float* row = d + l * chan;
+              const float* res = p.residual ? p.residual + (row - p.dst) : nullptr;  // the same element of res
               if (p.stream && cnt == 2 * kRunTiles && reinterpret_cast<uintptr_t>(row) % 64 == 0) {
+                if (res) rows[0][l] = _mm256_add_ps(_mm256_loadu_ps(res), rows[0][l]);
+                if (res) rows[1][l] = _mm256_add_ps(_mm256_loadu_ps(res + 8), rows[1][l]);
                 _mm256_stream_ps(row, rows[0][l]);  // a whole line: no read for ownership
                 _mm256_stream_ps(row + 8, rows[1][l]);
                 continue;
               }
-              store8(row, rows[0][l], std::min(cnt, 8), p.accumulate);  // both halves of a 64-byte row
-              if (two) store8(row + 8, rows[1][l], cnt - 8, p.accumulate);
+              store8(row, rows[0][l], std::min(cnt, 8), p.accumulate, res);  // both halves of a 64-byte row
+              if (two) store8(row + 8, rows[1][l], cnt - 8, p.accumulate, res ? res + 8 : nullptr);
             }
           }
       }
     }
   }
 
-  // d[0 .. n) (+)= a[0 .. n), n <= 8
-  static void store8(float* d, __m256 a, int n, bool accumulate) {
+  // d[0 .. n) (+)= res[0 .. n) + a[0 .. n) (res may be null), n <= 8
+  static void store8(float* d, __m256 a, int n, bool accumulate, const float* res) {
     if (n >= 8) {
+      if (res) a = _mm256_add_ps(_mm256_loadu_ps(res), a);
       if (accumulate) a = _mm256_add_ps(_mm256_loadu_ps(d), a);
       _mm256_storeu_ps(d, a);
     } else {
       const __m256i mask = _mm256_cmpgt_epi32(_mm256_set1_epi32(n), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
+      if (res) a = _mm256_add_ps(_mm256_maskload_ps(res, mask), a);
       if (accumulate) a = _mm256_add_ps(_mm256_maskload_ps(d, mask), a);
       _mm256_maskstore_ps(d, mask, a);
     }

@@ -36,6 +36,19 @@ Tensor conv3d_forward(const Conv3dShape& s, const Tensor& x, const Tensor& w, co
   return y;
 }
 
+Tensor conv3d_forward_add(const Conv3dShape& s, const Tensor& x, const Tensor& w, const Tensor& b, const Tensor& res,
+                          Precision prec) {
+  if (!res.defined()) return conv3d_forward(s, x, w, b, prec);
+  check_same_shape("conv3d residual", res.shape(), Shape{s.N, s.Cout, s.OD(), s.OH(), s.OW()});
+  const Tensor rc = res.contiguous().detach();
+  Tensor y = Tensor::empty(rc.shape());
+  if (conv3d_fwd_residual(s, x.data(), w.data(), b.defined() ? b.data() : nullptr, rc.data(), y.data(), prec)) {
+    profiler::add_flops(s.flops());
+    return y;
+  }
+  return add(rc, conv3d_forward(s, x, w, b, prec));  // nothing requires grad here: add records nothing
+}
+
 Tensor conv3d_backward_data(const Conv3dShape& s, const Tensor& w, const Tensor& gy, Precision prec) {
   Tensor gx = Tensor::empty({s.N, s.Cin, s.D, s.H, s.W});
   conv3d_bwd_data_overwrite(s, gy.data(), w.data(), gx.data(), prec);  // no zeroing pass

@@ -7,6 +7,7 @@
 // bit (the same kernels in the same order). The fp32 SIMD conv kernels read the upsampling from x
 // while they pack it (conv3d_fwd_upsampled), so there the upsampled a is never written at all.
 #include <stdexcept>
+#include <vector>
 
 #include "../ops.h"
 #include "../profiler.h"
@@ -14,9 +15,11 @@
 
 namespace genudc {
 
-Tensor group_norm_conv3d(const Tensor& x, const Tensor& gamma, const Tensor& beta, const Tensor& weight,
-                         const Tensor& bias, const NormConvOptions& o) {
-  const char* name = o.silu ? "group_norm_silu_conv3d" : "group_norm_conv3d";
+// res + conv3d(group_norm(x)) with res undefined: no residual. With one, the inputs start with res as
+// add(res, conv) had them (the tape's order of nodes stays the same), and res gets gy last, after every
+// read of gy: while res has no gradient it adopts gy's buffer (add's backward copied it for the conv).
+static Tensor norm_conv(const char* name, const Tensor& x, const Tensor& gamma, const Tensor& beta,
+                        const Tensor& weight, const Tensor& bias, const NormConvOptions& o, const Tensor& res) {
   const profiler::OpScope prof(name);
   const GroupNormShape ns = group_norm_checked_shape(name, x, o.groups, gamma, beta, o.eps, o.silu);
   const Conv3dShape cs = conv3d_checked_shape(x.shape(), weight, bias, o.stride, o.padding);
@@ -27,22 +30,41 @@ Tensor group_norm_conv3d(const Tensor& x, const Tensor& gamma, const Tensor& bet
   const Tensor cbc = bias.defined() ? bias.contiguous().detach() : Tensor();
   const Precision prec = compute_precision();  // the backward runs in the forward's precision
   Tensor mean, rstd;
-  Tensor y = conv3d_forward(cs, group_norm_forward(ns, xc, gc, bc, mean, rstd), wc, cbc, prec);  // a freed here
-  if (needs_grad({&x, &gamma, &beta, &weight, &bias}))
-    record(y, name, {x, gamma, beta, weight, bias},
+  Tensor y = conv3d_forward_add(cs, group_norm_forward(ns, xc, gc, bc, mean, rstd), wc, cbc, res, prec);  // a freed here
+  std::vector<Tensor> inputs = {x, gamma, beta, weight, bias};
+  if (res.defined()) inputs.insert(inputs.begin(), res);
+  if (needs_grad(inputs))
+    record(y, name, inputs,
            [x = GradRef(x), gamma = GradRef(gamma), beta = GradRef(beta), weight = GradRef(weight),
-            bias = GradRef(bias), xc, gc, bc, wc, mean, rstd, ns, cs, prec](const Tensor& g) {
+            bias = GradRef(bias), res = res.defined() ? GradRef(res) : GradRef(), xc, gc, bc, wc, mean, rstd, ns, cs,
+            prec](const Tensor& g) {
              const bool want_a = x.requires_grad() || (gamma.defined() && gamma.requires_grad()) ||
                                  (beta.defined() && beta.requires_grad());
-             const Tensor gy = g.contiguous();
-             Tensor m, r;  // the same statistics again (the kernel is deterministic)
-             // a again, used and freed before d loss / d a is made
-             conv3d_backward_weights(cs, group_norm_forward(ns, xc, gc, bc, m, r), gy, prec, weight, bias);
-             if (!want_a) return;
-             const Tensor ga = conv3d_backward_data(cs, wc, gy, prec);
-             group_norm_backward(ns, xc, gc, bc, mean, rstd, ga, x, gamma, beta);
+             {
+               const Tensor gy = g.contiguous();
+               Tensor m, r;  // the same statistics again (the kernel is deterministic)
+               // a again, used and freed before d loss / d a is made
+               conv3d_backward_weights(cs, group_norm_forward(ns, xc, gc, bc, m, r), gy, prec, weight, bias);
+               if (want_a) {
+                 const Tensor ga = conv3d_backward_data(cs, wc, gy, prec);
+                 group_norm_backward(ns, xc, gc, bc, mean, rstd, ga, x, gamma, beta);
+               }
+             }
+             if (res.defined() && res.requires_grad()) accumulate_grad(res, g);
            });
   return y;
+}
+
+Tensor group_norm_conv3d(const Tensor& x, const Tensor& gamma, const Tensor& beta, const Tensor& weight,
+                         const Tensor& bias, const NormConvOptions& o) {
+  return norm_conv(o.silu ? "group_norm_silu_conv3d" : "group_norm_conv3d", x, gamma, beta, weight, bias, o, Tensor());
+}
+
+Tensor group_norm_conv3d_add(const Tensor& x, const Tensor& gamma, const Tensor& beta, const Tensor& weight,
+                             const Tensor& bias, const NormConvOptions& o, const Tensor& res) {
+  if (!res.defined()) throw std::invalid_argument("group_norm_conv3d_add: no residual");
+  return norm_conv(o.silu ? "group_norm_silu_conv3d_add" : "group_norm_conv3d_add", x, gamma, beta, weight, bias, o,
+                   res);
 }
 
 Tensor upsample_conv3d(const Tensor& x, const Tensor& weight, const Tensor& bias, int stride, int padding) {

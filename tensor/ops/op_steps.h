@@ -16,6 +16,10 @@ Conv3dShape conv3d_checked_shape(const Shape& x, const Tensor& weight, const Ten
 // SIMD kernels read from x directly (conv3d_fwd_upsampled) and the others get written first.
 Tensor conv3d_forward(const Conv3dShape& s, const Tensor& x, const Tensor& w, const Tensor& b, Precision prec,
                       bool upsampled = false);
+// y = res + conv3d_forward(s, x, w, b, prec) (res undefined: conv3d_forward; else of y's shape): res added
+// as the Winograd kernels store y (conv3d_fwd_residual), elsewhere by add's kernel after; the bits of add.
+Tensor conv3d_forward_add(const Conv3dShape& s, const Tensor& x, const Tensor& w, const Tensor& b, const Tensor& res,
+                          Precision prec);
 // The backward of y = conv3d(x, weight, bias) for a contiguous gy, in two halves: from the forward
 // input x (upsampled as conv3d_forward), accumulates into weight and bias (those that require grad);
 // from the forward weight w, returns gx (x's shape).
