@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "tensor/cpu.h"
+#include "tensor/kernels/bf16.h"
 #include "tensor/kernels/conv3d.h"
 #include "tensor/kernels/winograd.h"
 #include "tensor/kernels/winograd_transform.h"
@@ -218,6 +219,33 @@ TEST_CASE("kernels winograd: outputs of 8 MiB and more, stored non-temporally, e
       CHECK(y == winograd_model(s, x.data(), w.data(), b.data(), false, VB, std::vector<float>(ny, NAN).data()));
       REQUIRE(winograd_bwd_data(isa, s, gy.data(), w.data(), gx.data(), true));  // overwrite: streamed too
       CHECK(gx == winograd_model(s, gy.data(), w.data(), nullptr, true, VB, std::vector<float>(nx, 0.f).data()));
+    }
+  }
+}
+
+TEST_CASE("kernels winograd: with a residual, y = res + the forward, bit for bit (streamed and tail rows too)",
+          "[kernels][winograd]") {
+  Rng rng(38);
+  // odd extents (masked tails), a Cout tail, and an output of 8 MiB (non-temporal stores)
+  for (const Conv3dShape& s : {Conv3dShape{2, 16, 20, 5, 7, 9, 3, 1, 1}, Conv3dShape{4, 16, 16, 32, 32, 32, 3, 1, 1}}) {
+    INFO(s.N << " x " << s.Cin << " -> " << s.Cout << ", " << s.D << " x " << s.H << " x " << s.W);
+    const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, ny = size_t(s.N) * s.Cout * s.D * s.H * s.W;
+    const auto x = random_vec<float>(nx, rng), w = random_vec<float>(size_t(s.Cout) * s.Cin * 27, rng);
+    const auto b = random_vec<float>(s.Cout, rng), res = random_vec<float>(ny, rng);
+    for (Isa isa : isas_here()) {
+      INFO(isa_name(isa));
+      std::vector<float> y(ny, NAN), y_res(ny, NAN);
+      REQUIRE(winograd_fwd(isa, s, x.data(), w.data(), b.data(), y.data()));
+      REQUIRE(winograd_fwd(isa, s, x.data(), w.data(), b.data(), y_res.data(), 1, res.data()));
+      for (size_t i = 0; i < ny; ++i) y[i] = res[i] + y[i];
+      CHECK(y == y_res);
+    }
+    if (has_avx512_bf16()) {
+      std::vector<float> y(ny, NAN), y_res(ny, NAN);
+      REQUIRE(winograd_fwd_bf16(s, x.data(), w.data(), b.data(), y.data()));
+      REQUIRE(winograd_fwd_bf16(s, x.data(), w.data(), b.data(), y_res.data(), res.data()));
+      for (size_t i = 0; i < ny; ++i) y[i] = res[i] + y[i];
+      CHECK(y == y_res);
     }
   }
 }
