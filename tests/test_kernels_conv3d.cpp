@@ -6,6 +6,7 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <cstring>
 #include <string>
 #include <vector>
 
@@ -230,8 +231,10 @@ TEST_CASE("kernels conv3d: every shape genudc bench ops measures, at its test si
 
 TEST_CASE("kernels conv3d: backward-data overwriting gx equals zeroing it and adding", "[kernels][conv3d]") {
   Rng rng(9);
-  // pointwise (GEMM), k3 s1, stride 2 (rows and positions no tap reaches), k1 s2 and k3 p0 (gather), Cin = 3
-  for (const Conv3dShape& s : {Conv3dShape{2, 20, 12, 3, 4, 5, 1, 1, 0}, Conv3dShape{1, 19, 33, 5, 6, 7, 3, 1, 1},
+  // pointwise (GEMM; 130 x 66 channels: the bf16 GEMM under bf16), k3 s1, stride 2 (rows and positions no
+  // tap reaches), k1 s2 and k3 p0 (gather), Cin = 3
+  for (const Conv3dShape& s : {Conv3dShape{2, 20, 12, 3, 4, 5, 1, 1, 0}, Conv3dShape{2, 130, 66, 3, 4, 5, 1, 1, 0},
+                               Conv3dShape{1, 19, 33, 5, 6, 7, 3, 1, 1},
                                Conv3dShape{2, 17, 18, 7, 6, 9, 3, 2, 1}, Conv3dShape{1, 16, 33, 5, 6, 7, 1, 2, 0},
                                Conv3dShape{1, 9, 17, 6, 5, 7, 3, 1, 0}, Conv3dShape{1, 3, 20, 4, 3, 37, 3, 2, 1}}) {
     INFO(shape_name(s));
@@ -248,9 +251,35 @@ TEST_CASE("kernels conv3d: backward-data overwriting gx equals zeroing it and ad
       std::vector<float> added(nx, 0.f), stored(nx, NAN);
       conv3d_bwd_data(s, gy.data(), w.data(), added.data(), prec);
       conv3d_bwd_data_overwrite(s, gy.data(), w.data(), stored.data(), prec);
-      CHECK(stored == added);
+      CHECK(std::memcmp(stored.data(), added.data(), nx * sizeof(float)) == 0);  // the bits (signs of zeros too)
     }
   }
+}
+
+TEST_CASE("kernels conv3d: where backward-data adds last, += onto gx is gx + the overwrite, bit for bit",
+          "[kernels][conv3d]") {
+  Rng rng(11);
+  // pointwise on the fp32 GEMM grid (8^3 .. 32^3) and off it, with the bf16 GEMM's channel pairs; Winograd
+  // (fp32 and bf16); the gather kernel (never adds last)
+  const std::vector<std::pair<Conv3dShape, bool>> cases = {
+      {Conv3dShape{2, 130, 66, 8, 8, 9, 1, 1, 0}, true}, {Conv3dShape{2, 20, 12, 8, 9, 8, 1, 1, 0}, true},
+      {Conv3dShape{2, 130, 66, 3, 4, 5, 1, 1, 0}, false}, {Conv3dShape{2, 33, 40, 6, 5, 7, 3, 1, 1}, true},
+      {Conv3dShape{1, 9, 17, 6, 5, 7, 3, 1, 0}, false}};
+  for (const auto& [s, winograd_or_gemm] : cases)
+    for (Precision prec : {Precision::fp32, Precision::bf16}) {
+      INFO(shape_name(s) << (prec == Precision::bf16 ? " bf16" : " fp32"));
+      const bool adds_last = conv3d_bwd_data_adds_last(s, prec);
+      if (prec == Precision::fp32) CHECK(adds_last == winograd_or_gemm);
+      if (!adds_last) continue;
+      const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * s.K * s.K * s.K;
+      const auto w = random_vec<float>(nw, rng), gy = random_vec<float>(size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW(), rng);
+      const auto gx0 = random_vec<float>(nx, rng);
+      std::vector<float> added = gx0, stored(nx, NAN);
+      conv3d_bwd_data(s, gy.data(), w.data(), added.data(), prec);
+      conv3d_bwd_data_overwrite(s, gy.data(), w.data(), stored.data(), prec);
+      for (size_t i = 0; i < nx; ++i) stored[i] = gx0[i] + stored[i];
+      CHECK(std::memcmp(stored.data(), added.data(), nx * sizeof(float)) == 0);
+    }
 }
 
 TEST_CASE("kernels conv3d: on the 2x upsampling of x, packed from x, the same bits as upsampling first",

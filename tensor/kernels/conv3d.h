@@ -26,6 +26,11 @@ struct Conv3dShape {
 // x: (N, Cin, D, H, W)  w: (Cout, Cin, K, K, K)  b: (Cout) or null  y: (N, Cout, OD, OH, OW)
 void conv3d_fwd(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y,
                 Precision prec = Precision::fp32);
+// y = res + conv3d(x, w, b) (res: y's shape) where conv3d_fwd runs Winograd (fp32 or bf16), the residual
+// added as each value is stored: the bits of conv3d_fwd and then res + y, without the pass over y.
+// False, touching nothing, where conv3d_fwd runs another kernel (the caller adds).
+bool conv3d_fwd_residual(const Conv3dShape& s, const float* x, const float* w, const float* b, const float* res,
+                         float* y, Precision prec = Precision::fp32);
 // gy: (N, Cout, OD, OH, OW)  w  ->  gx: (N, Cin, D, H, W) +=
 void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, float* gx,
                      Precision prec = Precision::fp32);
@@ -33,6 +38,11 @@ void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, floa
 // the zeroing pass (the fp32 SIMD kernels store instead of adding; the others zero gx first).
 void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const float* w, float* gx,
                                Precision prec = Precision::fp32);
+// True where conv3d_bwd_data's += gives, onto any gx, the bits of gx + what conv3d_bwd_data_overwrite
+// stores: the kernel it runs adds its finished value last (Winograd's stores; the pointwise GEMMs, fp32
+// and bf16, whose beta-1 store is one FMA 1 * gx + v). A gradient that exists already can then take gx
+// directly instead of from a buffer and an add pass over both (ops/conv3d.cpp).
+bool conv3d_bwd_data_adds_last(const Conv3dShape& s, Precision prec = Precision::fp32);
 // x, gy  ->  gw: (Cout, Cin, K, K, K) +=,  gb: (Cout) += (gb may be null; its sum stays fp32)
 void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb,
                         Precision prec = Precision::fp32);

@@ -16,6 +16,7 @@
 #include "winograd.h"
 #include "winograd_wgrad.h"
 #include "tensor/cpu.h"
+#include "tensor/profiler.h"
 
 namespace genudc {
 
@@ -309,6 +310,15 @@ void conv3d_fwd(const Conv3dShape& s, const float* x, const float* w, const floa
   if (prec == Precision::fp32 && winograd_fwd_takes(s) && winograd_fwd(best_isa(), s, x, w, b, y)) return;
   if (!conv3d_fwd_simd(best_isa(), s, x, w, b, y)) conv3d_fwd_ref<float>(s, x, w, b, y);
 }
+bool conv3d_fwd_residual(const Conv3dShape& s, const float* x, const float* w, const float* b, const float* res,
+                         float* y, Precision prec) {  // conv3d_fwd's order, up to its first non-Winograd kernel
+  prec = fwd_precision(prec, s);
+  if (pointwise_bf16(prec, s)) return false;
+  const SerialIfSmall serial(s.flops());
+  if (prec == Precision::bf16 && winograd_bf16_takes(s)) return winograd_fwd_bf16(s, x, w, b, y, res);
+  if (prec == Precision::fp32 && winograd_fwd_takes(s)) return winograd_fwd(best_isa(), s, x, w, b, y, 1, res);
+  return false;
+}
 void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, float* gx, Precision prec) {
   const SerialIfSmall serial(s.flops());
   prec = bwd_data_precision(prec, s);
@@ -318,8 +328,23 @@ void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, floa
   if (prec == Precision::fp32 && winograd_bwd_data_takes(s) && winograd_bwd_data(best_isa(), s, gy, w, gx)) return;
   if (!conv3d_bwd_data_simd(best_isa(), s, gy, w, gx)) conv3d_bwd_data_ref<float>(s, gy, w, gx);
 }
+bool conv3d_bwd_data_adds_last(const Conv3dShape& s, Precision prec) {  // conv3d_bwd_data's order
+  prec = bwd_data_precision(prec, s);
+  if (pointwise_bf16(prec, s))
+    return pointwise_product_precision(s) == Precision::bf16 || !pointwise_product_accepts(s);
+  if (prec == Precision::bf16) return winograd_bf16_takes(s);
+  if (winograd_bwd_data_takes(s)) return true;
+  return is_pointwise(s) && simd_accepts(s) && !pointwise_product_accepts(s);  // the fp32 GEMM per item
+}
 void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const float* w, float* gx, Precision prec) {
   prec = bwd_data_precision(prec, s);
+  // The bf16 pointwise product with beta 0: its accumulators start at +0 and are stored times alpha = 1, so
+  // the bits of beta 1 onto zeros (before: the zeroing pass below, 0.6 / 2.2 ms a call at 128 / 192 -> 64
+  // 16^3 N = 16 on 2 threads, docs/kernels.md "Session 14: time outside the kernels").
+  if (pointwise_bf16(prec, s)) {
+    const SerialIfSmall serial(s.flops());
+    return pointwise_bwd_data(best_isa(), pointwise_product_precision(s), s, gy, w, gx, true);
+  }
   if (prec == Precision::fp32) {
     const SerialIfSmall serial(s.flops());
     if (winograd_bwd_data_takes(s) && winograd_bwd_data(best_isa(), s, gy, w, gx, true)) return;
@@ -329,7 +354,8 @@ void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const floa
     if (winograd_bwd_data_bf16(s, gy, w, gx, true)) return;
   }
   const int64_t n = int64_t(s.N) * s.Cin * s.D * s.H * s.W;
-#pragma omp parallel for simd schedule(static) if (n > (1 << 18))
+  const profiler::Region region("conv3d.zero_gx");
+#pragma omp parallel for simd schedule(static) if (n > (1 << 18)) firstprivate(region)
   for (int64_t i = 0; i < n; ++i) gx[i] = 0.f;
   conv3d_bwd_data(s, gy, w, gx, prec);
 }

@@ -231,26 +231,31 @@ struct WinogradSimd {
             for (int l = 0; l < 8; ++l) {
               if (l == nch) break;
               float* row = d + l * chan;
+              const float* res = p.residual ? p.residual + (row - p.dst) : nullptr;  // the same element of res
               if (p.stream && cnt == 2 * kRunTiles && reinterpret_cast<uintptr_t>(row) % 64 == 0) {
+                if (res) rows[0][l] = _mm256_add_ps(_mm256_loadu_ps(res), rows[0][l]);
+                if (res) rows[1][l] = _mm256_add_ps(_mm256_loadu_ps(res + 8), rows[1][l]);
                 _mm256_stream_ps(row, rows[0][l]);  // a whole line: no read for ownership
                 _mm256_stream_ps(row + 8, rows[1][l]);
                 continue;
               }
-              store8(row, rows[0][l], std::min(cnt, 8), p.accumulate);  // both halves of a 64-byte row
-              if (two) store8(row + 8, rows[1][l], cnt - 8, p.accumulate);
+              store8(row, rows[0][l], std::min(cnt, 8), p.accumulate, res);  // both halves of a 64-byte row
+              if (two) store8(row + 8, rows[1][l], cnt - 8, p.accumulate, res ? res + 8 : nullptr);
             }
           }
       }
     }
   }
 
-  // d[0 .. n) (+)= a[0 .. n), n <= 8
-  static void store8(float* d, __m256 a, int n, bool accumulate) {
+  // d[0 .. n) (+)= res[0 .. n) + a[0 .. n) (res may be null), n <= 8
+  static void store8(float* d, __m256 a, int n, bool accumulate, const float* res) {
     if (n >= 8) {
+      if (res) a = _mm256_add_ps(_mm256_loadu_ps(res), a);
       if (accumulate) a = _mm256_add_ps(_mm256_loadu_ps(d), a);
       _mm256_storeu_ps(d, a);
     } else {
       const __m256i mask = _mm256_cmpgt_epi32(_mm256_set1_epi32(n), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
+      if (res) a = _mm256_add_ps(_mm256_maskload_ps(res, mask), a);
       if (accumulate) a = _mm256_add_ps(_mm256_maskload_ps(d, mask), a);
       _mm256_maskstore_ps(d, mask, a);
     }
@@ -259,7 +264,11 @@ struct WinogradSimd {
   static void run(const Plan& p) {
     const int64_t tiles = p.tiles(), blocks = (tiles + p.T - 1) / p.T;
     const profiler::Region region(CPI == 2 ? "conv3d.winograd_bf16" : "conv3d.winograd");
-#pragma omp parallel for schedule(guided) firstprivate(region)  // each block has one owner: any schedule, same bits
+    // Dynamic, not guided (session 14): guided's first chunk is half of the blocks, and when the thread that took
+    // it ran slower the other one waited at the end: 1.2-1.4 ms of 12.8 at 64 -> 64 16^3 N = 16 forward, one thread
+    // idle 137 (fp32) / 111 (bf16) ms per 2 paper-64 diffusion steps at batch 16 (quiet, 2 threads, trace spans;
+    // docs/kernels.md "Session 14: time outside the kernels"). Dynamic leaves at most one block.
+#pragma omp parallel for schedule(dynamic) firstprivate(region)  // each block has one owner: any schedule, same bits
     for (int64_t blk = 0; blk < blocks; ++blk) {
       float* V_at = p.scratch + omp_get_thread_num() * p.scratch_floats;
       T* V = reinterpret_cast<T*>(V_at);  // 4-byte items

@@ -36,11 +36,32 @@ Tensor conv3d_forward(const Conv3dShape& s, const Tensor& x, const Tensor& w, co
   return y;
 }
 
+Tensor conv3d_forward_add(const Conv3dShape& s, const Tensor& x, const Tensor& w, const Tensor& b, const Tensor& res,
+                          Precision prec) {
+  if (!res.defined()) return conv3d_forward(s, x, w, b, prec);
+  check_same_shape("conv3d residual", res.shape(), Shape{s.N, s.Cout, s.OD(), s.OH(), s.OW()});
+  const Tensor rc = res.contiguous().detach();
+  Tensor y = Tensor::empty(rc.shape());
+  if (conv3d_fwd_residual(s, x.data(), w.data(), b.defined() ? b.data() : nullptr, rc.data(), y.data(), prec)) {
+    profiler::add_flops(s.flops());
+    return y;
+  }
+  return add(rc, conv3d_forward(s, x, w, b, prec));  // nothing requires grad here: add records nothing
+}
+
 Tensor conv3d_backward_data(const Conv3dShape& s, const Tensor& w, const Tensor& gy, Precision prec) {
   Tensor gx = Tensor::empty({s.N, s.Cin, s.D, s.H, s.W});
   conv3d_bwd_data_overwrite(s, gy.data(), w.data(), gx.data(), prec);  // no zeroing pass
   profiler::add_flops(s.flops());
   return gx;
+}
+
+void conv3d_accumulate_data_grad(const Conv3dShape& s, const Tensor& w, const Tensor& gy, Precision prec,
+                                 const GradRef& x) {
+  if (!x.impl()->grad.defined() || !conv3d_bwd_data_adds_last(s, prec))
+    return accumulate_grad(x, conv3d_backward_data(s, w, gy, prec));
+  conv3d_bwd_data(s, gy.data(), w.data(), grad_accumulator(x).data(), prec);
+  profiler::add_flops(s.flops());
 }
 
 void conv3d_backward_weights(const Conv3dShape& s, const Tensor& x, const Tensor& gy, Precision prec,
@@ -72,7 +93,7 @@ Tensor conv3d(const Tensor& x, const Tensor& weight, const Tensor& bias, int str
     record(y, "conv3d", {x, weight, bias},
            [x = GradRef(x), weight = GradRef(weight), bias = GradRef(bias), xc, wc, s, prec](const Tensor& g) {
              const Tensor gy = g.contiguous();
-             if (x.requires_grad()) accumulate_grad(x, conv3d_backward_data(s, wc, gy, prec));
+             if (x.requires_grad()) conv3d_accumulate_data_grad(s, wc, gy, prec, x);
              conv3d_backward_weights(s, xc, gy, prec, weight, bias);
            });
   return y;
