@@ -63,12 +63,15 @@ double median_ms(const std::function<void()>& f, int repeats, bool cpu_clock) {
 }
 
 // conv3d forward; forward+backward = forward, backward-data (skipped for the Cin = 3 input layer,
-// whose input never needs a gradient) and backward-weights with bias.
+// whose input never needs a gradient) and backward-weights with bias. Backward-data is the training
+// op's entry point (ops/conv3d.cpp conv3d_backward_data): conv3d_bwd_data_overwrite into a fresh gx
+// (from the caching allocator, as there), which it writes without reading; PyTorch's also writes a
+// fresh gx.
 Case conv_case(const std::string& name, Conv3dShape s, Rng& rng) {
   const int64_t nx = int64_t(s.N) * s.Cin * s.D * s.H * s.W, nw = int64_t(s.Cout) * s.Cin * s.K * s.K * s.K;
   const int64_t ny = int64_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW();
   Tensor x = random_tensor(nx, rng), w = random_tensor(nw, rng), b = random_tensor(s.Cout, rng);
-  Tensor gy = random_tensor(ny, rng), y = Tensor::empty(Shape{ny}), gx = Tensor::zeros(Shape{nx});
+  Tensor gy = random_tensor(ny, rng), y = Tensor::empty(Shape{ny});
   Tensor gw = Tensor::zeros(Shape{nw}), gb = Tensor::zeros(Shape{s.Cout});
   const bool data_grad = s.Cin > 3;
   Case c;
@@ -83,14 +86,14 @@ Case conv_case(const std::string& name, Conv3dShape s, Rng& rng) {
   auto fwdbwd = [=](Precision prec) {
     return [=]() mutable {
       conv3d_fwd(s, x.data(), w.data(), b.data(), y.data(), prec);
-      if (data_grad) conv3d_bwd_data(s, gy.data(), w.data(), gx.data(), prec);
+      if (data_grad) conv3d_bwd_data_overwrite(s, gy.data(), w.data(), Tensor::empty(Shape{nx}).data(), prec);
       conv3d_bwd_weights(s, x.data(), gy.data(), gw.data(), gb.data(), prec);
     };
   };
   c.fwd = fwd(Precision::fp32), c.fwdbwd = fwdbwd(Precision::fp32);
   c.fwd_bf16 = fwd(Precision::bf16), c.fwdbwd_bf16 = fwdbwd(Precision::bf16);
   auto bwd_data = [=](Precision prec) {
-    return [=]() mutable { conv3d_bwd_data(s, gy.data(), w.data(), gx.data(), prec); };
+    return [=]() mutable { conv3d_bwd_data_overwrite(s, gy.data(), w.data(), Tensor::empty(Shape{nx}).data(), prec); };
   };
   auto bwd_weights = [=](Precision prec) {
     return [=]() mutable { conv3d_bwd_weights(s, x.data(), gy.data(), gw.data(), gb.data(), prec); };
@@ -128,7 +131,7 @@ Case upconv_case(const std::string& name, const Conv3dShape& s, Rng& rng) {
   const int64_t nsmall = int64_t(C) * D * D * D, nbig = nsmall * 8, nw = int64_t(C) * C * 27;
   Tensor xs = random_tensor(nsmall, rng), xb = Tensor::empty(Shape{nbig}), w = random_tensor(nw, rng);
   Tensor b = random_tensor(C, rng), y = Tensor::empty(Shape{nbig}), gy = random_tensor(nbig, rng);
-  Tensor gxb = Tensor::zeros(Shape{nbig}), gxs = Tensor::zeros(Shape{nsmall}), gw = Tensor::zeros(Shape{nw});
+  Tensor gxs = Tensor::zeros(Shape{nsmall}), gw = Tensor::zeros(Shape{nw});
   Tensor gb = Tensor::zeros(Shape{C});
   c.fields = {{"op", "upsample_conv3d"}, {"n", 1}, {"cin", C}, {"cout", C}, {"d", D}, {"h", D}, {"w", D},
               {"k", 3}, {"stride", 1}};
@@ -141,8 +144,8 @@ Case upconv_case(const std::string& name, const Conv3dShape& s, Rng& rng) {
   c.fwdbwd = [=]() mutable {
     upsample2x(xs.data(), C, D, D, D, xb.data());
     conv3d_fwd(s, xb.data(), w.data(), b.data(), y.data());
-    gxb.fill_(0.f);
-    conv3d_bwd_data(s, gy.data(), w.data(), gxb.data());
+    Tensor gxb = Tensor::empty(Shape{nbig});
+    conv3d_bwd_data_overwrite(s, gy.data(), w.data(), gxb.data());
     conv3d_bwd_weights(s, xb.data(), gy.data(), gw.data(), gb.data());
     upsample2x_bwd(gxb.data(), C, D, D, D, gxs.data());
   };
@@ -321,6 +324,8 @@ void run_bench_ops(const BenchOptions& opt) {
   std::printf("genudc bench ops: isa=%s threads=%d clock=%s  FMA peak %.0f GFLOP/s  copy bandwidth %.1f GB/s  "
               "(median of %d after a warm-up)\n",
               isa_name(isa), threads, opt.clock.c_str(), peak, bw, opt.repeats);
+  std::printf("conv3d backward-data (in fwdbwd, bwdd): conv3d_bwd_data_overwrite, the training op's entry point "
+              "(a fresh gx, written, not read)\n");
   if (opt.precision == "bf16") {
     const double bf16_peak = measure_bf16_peak_gflops(threads, cpu_clock);
     std::printf("precision bf16: AVX512-BF16 vdpbf16ps, bf16 operands, fp32 accumulation and output; "
