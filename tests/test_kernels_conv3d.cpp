@@ -208,6 +208,10 @@ TEST_CASE("kernels conv3d: rows of at most 4 positions (the short-row tiles) wit
   check_conv3d(isas_here(), Conv3dShape{2, 96, 33, 2, 3, 1, 3, 1, 1}, rng);   // bwd-data: 6 blocks, rows of 1
   check_conv3d(isas_here(), Conv3dShape{1, 64, 65, 5, 6, 7, 3, 2, 1}, rng);   // stride 2: fwd rows of 4
   check_conv3d(isas_here(), Conv3dShape{1, 67, 20, 4, 4, 3, 3, 2, 1}, rng);   // stride 2: bwd-data classes of 2 and 1
+  // stride 2, the forward reading x unpacked (conv3d_fast.cpp fwd_reads_x_unpacked): 4 + 2 blocks, and
+  // one output plane and row (every tap of kd, kh = 0 skipped)
+  check_conv3d(isas_here(), Conv3dShape{2, 32, 96, 4, 6, 8, 3, 2, 1}, rng);
+  check_conv3d(isas_here(), Conv3dShape{3, 16, 32, 2, 2, 8, 3, 2, 1}, rng);
   check_conv3d(isas_here(), Conv3dShape{1, 64, 64, 4, 4, 4, 3, 1, 0}, rng);   // no padding: rows of 2 / full conv rows
 }
 

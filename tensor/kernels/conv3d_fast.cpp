@@ -23,6 +23,19 @@ using namespace conv3d_detail;
 
 namespace {
 
+// The stride-2 forward reads x unpacked (GatherPlanT::src_channel): fp32 AVX-512, k3 p1, full input
+// blocks, rows of 4 outputs (one short-row tile a row, gather_short_rows: every tile position inside
+// the row), even extents (no tap past the grid's end), output blocks in pairs (no tap-pair tiles). The
+// same bits. 1 thread, CPU time, 3 alternating rounds, forward, ms: conv3d_s2_128-128_8^3_n16
+// 4.80-5.17 -> 4.01-4.44 (the x pack gone, ~96 % of peak). Rows of 8 (one 8 x 2 tile) lost:
+// _64-64_16^3_n16 10.4-10.7 -> 11.4-12.8, _128-128_16^3 2.25-2.31 -> 2.72-2.80: a tile's 16 channel
+// rows are 16 KiB apart, all in one set of the 12-way L1 (4 KiB a way); hence also channels under 4 KiB.
+bool fwd_reads_x_unpacked(bool avx512, const Conv3dShape& s, bool transposed, int up) {
+  return avx512 && !transposed && up == 1 && s.K == 3 && s.stride == 2 && s.pad == 1 && s.Cin % 16 == 0 &&
+         s.Cout % 32 == 0 && s.D % 2 == 0 && s.H % 2 == 0 && s.W % 2 == 0 && s.OW() == 4 &&
+         int64_t(s.D) * s.H * s.W * sizeof(float) < 4096;
+}
+
 // Forward (dst = y; up = 2: src is x before its nearest 2x upsampling, pack_grid), or backward-data
 // (dst = gx, += unless overwrite).
 void run_gather(const Conv3dShape& s, bool avx512, const float* src, bool transposed, const float* w,
@@ -31,8 +44,15 @@ void run_gather(const Conv3dShape& s, bool avx512, const float* src, bool transp
   const int CBW = std::min(transposed ? s.Cout : s.Cin, VB);
   GatherPlan p;
   Workspace src_ws(0);
-  p.src = pack_gather_src(s, src, transposed, CBW, src_ws, up);
+  const bool unpacked = fwd_reads_x_unpacked(avx512, s, transposed, up);
+  if (unpacked) {
+    p.src.data = const_cast<float*>(src), p.src.N = s.N, p.src.NB = s.Cin / VB, p.src.CBW = VB;
+    p.src.Z = s.D, p.src.Y = s.H, p.src.X = s.W;  // block() = VB channels, batch() = Cin channels
+  } else {
+    p.src = pack_gather_src(s, src, transposed, CBW, src_ws, up);
+  }
   plan_gather(s, transposed, VB, bias, dst, p);
+  if (unpacked) p.margin = 0, p.src_channel = int64_t(s.D) * s.H * s.W;
   if (overwrite) p.accumulate = false;  // every destination row is stored, zero where no tap reaches it
   Workspace w_ws(int64_t(p.OB) * p.src.NB * s.K * s.K * s.K * CBW * VB);
   pack_weights(s, w, transposed, VB, CBW, p.OB, p.src.NB, w_ws.data);

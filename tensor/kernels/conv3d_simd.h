@@ -54,11 +54,14 @@ struct Conv3dSimd {
   // to what `out` holds unless `first`. out: (UR, NOC, VB). CB > 0: a full block (CBW = CB) and
   // jstep = JSM * CB, known at compile time, so the channel loop unrolls and every source and weight
   // address of a tap is its base plus a constant; CB = 0: CBW and jstep as given (channel tails, Cin = 3).
-  template <int UR, int NOC, int CB = 0, int JSM = 1>
+  // NCDHW (a full block; GatherPlanT::src_channel): channel c at c * cstride, jstep = JSM, and with
+  // skip0 the first tap (kw = 0 of the row's first tile, whose position 0 reads x = -1) skips position 0.
+  template <int UR, int NOC, int CB = 0, int JSM = 1, bool NCDHW = false>
   static void gather_tile(const T* xs0, const T* ws0, int64_t w_ob, int CBW_rt, int ntaps,
-                          const int64_t* src_off, const int64_t* w_off, int64_t jstep_rt, bool first, float* out) {
+                          const int64_t* src_off, const int64_t* w_off, int64_t jstep_rt, bool first, float* out,
+                          int64_t cstride = 1, bool skip0 = false) {
     const int CBW = CB > 0 ? CB : CBW_rt;
-    const int64_t jstep = CB > 0 ? int64_t(JSM) * CB : jstep_rt;
+    const int64_t jstep = CB > 0 ? int64_t(JSM) * (NCDHW ? 1 : CB) : jstep_rt;
     B acc[UR][NOC];
     for (int j = 0; j < UR; ++j)
       for (int b = 0; b < NOC; ++b) acc[j][b] = first ? B(0.f) : B::load_aligned(out + (j * NOC + b) * VB);
@@ -66,12 +69,14 @@ struct Conv3dSimd {
       const T* xs = xs0 + src_off[t];
       const T* ws[NOC];
       for (int b = 0; b < NOC; ++b) ws[b] = ws0 + w_off[t] + b * w_ob;
+      const int j0 = NCDHW && skip0 && t == 0;
 #pragma GCC unroll 16
       for (int c = 0; c < CBW; ++c) {
         V w_oc[NOC];
         for (int b = 0; b < NOC; ++b) w_oc[b] = Ops::load(ws[b] + c * VB);
         for (int j = 0; j < UR; ++j) {
-          const V x_bcast = Ops::bcast(xs + j * jstep + c);
+          if (NCDHW && j < j0) continue;
+          const V x_bcast = Ops::bcast(xs + j * jstep + (NCDHW ? c * cstride : c));
           for (int b = 0; b < NOC; ++b) acc[j][b] = Ops::madd(x_bcast, w_oc[b], acc[j][b]);
         }
       }
@@ -239,15 +244,21 @@ struct Conv3dSimd {
     const int64_t src_block = p.src.block(), w_block = int64_t(K) * K * K * CBW * VB, w_ob = w_block * p.src.NB;
     const T* src_n = p.src.data + n * p.src.batch();
     const T* w = p.w + ob0 * w_ob;
-    const int64_t jstep = p.transposed ? CBW : int64_t(s) * CBW;  // source items per destination step
-    const int64_t src_row = (p.transposed ? 1 : s) * int64_t(p.src.X) * CBW;  // source items per row of the pass
+    // ncdhw: the forward reads x itself (GatherPlanT::src_channel, one_tile_rows). The tap lists keep
+    // the taps that read the border (source -1: kd, kh = 0 at plane, row 0; kw = 0 at position 0) and
+    // each row and tile skips them: the packed copy's zero margins added nothing there (acc + 0 * w =
+    // acc for finite w; acc starts at +0), so the same bits
+    const bool ncdhw = kKwFusion && p.src_channel > 0;
+    const int64_t item = ncdhw ? 1 : CBW;  // source items per position
+    const int64_t jstep = p.transposed ? CBW : int64_t(s) * item;  // source items per destination step
+    const int64_t src_row = (p.transposed ? 1 : s) * int64_t(p.src.X) * item;  // source items per row of the pass
     // nplanes > 1 (forward only, whose taps are the same on every plane): the pass takes nrows rows of
     // each of nplanes planes from z, pass row r = plane r / nrows, row r % nrows
-    const int64_t src_plane = int64_t(s) * p.src.Y * p.src.X * CBW;
+    const int64_t src_plane = int64_t(s) * p.src.Y * p.src.X * item;
     const int prows = nrows * nplanes;
     const int64_t cls_floats = int64_t((p.DX + classes - 1) / classes + UR - 1) / UR * UR * NOC * VB;  // class 0's
     const int64_t buf_row = classes * cls_floats;  // rowbuf floats per row
-    const bool tap_pairs = kKwFusion && NOC == 1 && K == 3 && s == 2 && CBW == kFullCbw;  // gather_tile_any
+    const bool tap_pairs = kKwFusion && NOC == 1 && K == 3 && s == 2 && CBW == kFullCbw && !ncdhw;  // gather_tile_any
     for (int cls = 0; cls < classes; ++cls) {
       const int npos = (p.DX - cls + classes - 1) / classes;
       if (npos <= 0) continue;
@@ -260,15 +271,15 @@ struct Conv3dSimd {
       };
       for (int kd = 0; kd < K; ++kd) {
         const int sz = src_coord(p, z, kd);
-        if (sz < 0) continue;
+        if (sz < 0 && !ncdhw) continue;
         for (int kh = 0; kh < K; ++kh) {
           const int sy = src_coord(p, y, kh);
-          if (sy < 0) continue;
+          if (sy < 0 && !ncdhw) continue;
           const int kh_begin = ntaps;
           for (int kw = 0; kw < K; ++kw) {
             const int sx = src_coord(p, cls, kw);  // source x of the class's first position
-            if (sx < 0) continue;
-            src_off[ntaps] = ((int64_t(sz) * p.src.Y + sy) * p.src.X + sx) * CBW;
+            if (sx < 0 && !ncdhw) continue;
+            src_off[ntaps] = ((int64_t(sz) * p.src.Y + sy) * p.src.X + sx) * item;
             w_off[ntaps] = int64_t((kd * K + kh) * K + kw) * CBW * VB;
             span[ntaps] = 1;
             ++ntaps;
@@ -289,13 +300,24 @@ struct Conv3dSimd {
       for (int sb = 0; sb < p.src.NB; ++sb)
         for (int g = 0; g < ngroups; ++g) {
           const int t0 = group_begin[g], nt = group_begin[g + 1] - t0;
-          for (int r = 0; r < prows; ++r)
+          for (int r = 0; r < prows; ++r) {
+            const T* src_r = src_n + sb * src_block + (r / nrows) * src_plane + (r % nrows) * src_row;
+            float* buf_r = cls_buf + r * buf_row;
+            if (ncdhw) {  // one_tile_rows: group g is (kd, kh) = (g / K, g % K), all 9 present
+              const bool z0 = z + r / nrows == 0, y0 = y + r % nrows == 0;
+              if ((z0 && g / K == 0) || (y0 && g % K == 0)) continue;
+              const bool first = sb == 0 && g == int(z0) * K + int(y0);
+              for (int x0 = 0; x0 < npos; x0 += UR)
+                gather_tile<UR, NOC, kFullCbw, 2, true>(src_r + x0 * jstep, w + sb * w_block, w_ob, CBW, nt, src_off + t0,
+                                                        w_off + t0, jstep, first, buf_r + x0 * NOC * VB, p.src_channel,
+                                                        x0 == 0);
+              continue;
+            }
             for (int x0 = 0; x0 < npos; x0 += UR)
-              gather_tile_any<UR, NOC>(src_n + sb * src_block + (r / nrows) * src_plane + (r % nrows) * src_row + x0 * jstep,
-                                       w + sb * w_block, w_ob, CBW,
-                                       nt, src_off + t0, w_off + t0, jstep, sb == 0 && g == 0,
-                                       cls_buf + r * buf_row + x0 * NOC * VB, kw_triples,
+              gather_tile_any<UR, NOC>(src_r + x0 * jstep, w + sb * w_block, w_ob, CBW, nt, src_off + t0, w_off + t0,
+                                       jstep, sb == 0 && g == 0, buf_r + x0 * NOC * VB, kw_triples,
                                        tap_pairs ? span + t0 : nullptr);
+          }
         }
     }
     for (int r = 0; r < prows; ++r)
