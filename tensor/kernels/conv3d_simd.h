@@ -297,27 +297,29 @@ struct Conv3dSimd {
       if (ntaps == 0) {  // no tap reaches these rows (bwd_data, stride 2): the contribution is zero
         for (int r = 0; r < prows; ++r) std::fill(cls_buf + r * buf_row, cls_buf + r * buf_row + cls_floats, 0.f);
       }
-      for (int sb = 0; sb < p.src.NB; ++sb)
+      for (int sb = 0; sb < p.src.NB && ncdhw; ++sb)  // one_tile_rows: group g is (kd, kh) = (g / K, g % K)
+        for (int g = 0; g < ngroups; ++g)
+          for (int r = 0; r < prows; ++r) {
+            const bool z0 = z + r / nrows == 0, y0 = y + r % nrows == 0;
+            if ((z0 && g / K == 0) || (y0 && g % K == 0)) continue;
+            const int t0 = group_begin[g], nt = group_begin[g + 1] - t0;
+            const bool first = sb == 0 && g == int(z0) * K + int(y0);
+            for (int x0 = 0; x0 < npos; x0 += UR)
+              gather_tile<UR, NOC, kFullCbw, 2, true>(
+                  src_n + sb * src_block + (r / nrows) * src_plane + (r % nrows) * src_row + x0 * jstep, w + sb * w_block,
+                  w_ob, CBW, nt, src_off + t0, w_off + t0, jstep, first, cls_buf + r * buf_row + x0 * NOC * VB,
+                  p.src_channel, x0 == 0);
+          }
+      for (int sb = 0; sb < p.src.NB && !ncdhw; ++sb)
         for (int g = 0; g < ngroups; ++g) {
           const int t0 = group_begin[g], nt = group_begin[g + 1] - t0;
-          for (int r = 0; r < prows; ++r) {
-            const T* src_r = src_n + sb * src_block + (r / nrows) * src_plane + (r % nrows) * src_row;
-            float* buf_r = cls_buf + r * buf_row;
-            if (ncdhw) {  // one_tile_rows: group g is (kd, kh) = (g / K, g % K), all 9 present
-              const bool z0 = z + r / nrows == 0, y0 = y + r % nrows == 0;
-              if ((z0 && g / K == 0) || (y0 && g % K == 0)) continue;
-              const bool first = sb == 0 && g == int(z0) * K + int(y0);
-              for (int x0 = 0; x0 < npos; x0 += UR)
-                gather_tile<UR, NOC, kFullCbw, 2, true>(src_r + x0 * jstep, w + sb * w_block, w_ob, CBW, nt, src_off + t0,
-                                                        w_off + t0, jstep, first, buf_r + x0 * NOC * VB, p.src_channel,
-                                                        x0 == 0);
-              continue;
-            }
+          for (int r = 0; r < prows; ++r)
             for (int x0 = 0; x0 < npos; x0 += UR)
-              gather_tile_any<UR, NOC>(src_r + x0 * jstep, w + sb * w_block, w_ob, CBW, nt, src_off + t0, w_off + t0,
-                                       jstep, sb == 0 && g == 0, buf_r + x0 * NOC * VB, kw_triples,
+              gather_tile_any<UR, NOC>(src_n + sb * src_block + (r / nrows) * src_plane + (r % nrows) * src_row + x0 * jstep,
+                                       w + sb * w_block, w_ob, CBW,
+                                       nt, src_off + t0, w_off + t0, jstep, sb == 0 && g == 0,
+                                       cls_buf + r * buf_row + x0 * NOC * VB, kw_triples,
                                        tap_pairs ? span + t0 : nullptr);
-          }
         }
     }
     for (int r = 0; r < prows; ++r)
