@@ -27,9 +27,10 @@ namespace {
 // blocks, rows of 4 outputs (one short-row tile a row, gather_short_rows: every tile position inside
 // the row), even extents (no tap past the grid's end), output blocks in pairs (no tap-pair tiles). The
 // same bits. 1 thread, CPU time, 3 alternating rounds, forward, ms: conv3d_s2_128-128_8^3_n16
-// 4.80-5.17 -> 4.01-4.44 (the x pack gone, ~96 % of peak). Rows of 8 (one 8 x 2 tile) lost:
-// _64-64_16^3_n16 10.4-10.7 -> 11.4-12.8, _128-128_16^3 2.25-2.31 -> 2.72-2.80: a tile's 16 channel
-// rows are 16 KiB apart, all in one set of the 12-way L1 (4 KiB a way); hence also channels under 4 KiB.
+// 4.04-4.08 against 4.72-5.06 (4 rounds; the x pack gone, ~96 % of peak). Rows of 8 (the 8 x 2 tile)
+// did not pay at 16^3: 64 -> 64 16^3 N = 16 forward 10.1-11.0 -> 10.9-11.3 ms (3 rounds), where a
+// tile's 16 channel rows are 16 KiB apart, in one set of the 12-way L1 (4 KiB a way); at 12 x 12 x 16
+// (9 KiB apart) 5.2-5.8 -> 5.0-5.3. Hence also channels under 4 KiB (docs/kernels.md, session 14).
 bool fwd_reads_x_unpacked(bool avx512, const Conv3dShape& s, bool transposed, int up) {
   return avx512 && !transposed && up == 1 && s.K == 3 && s.stride == 2 && s.pad == 1 && s.Cin % 16 == 0 &&
          s.Cout % 32 == 0 && s.D % 2 == 0 && s.H % 2 == 0 && s.W % 2 == 0 && s.OW() == 4 &&
