@@ -264,11 +264,7 @@ struct WinogradSimd {
   static void run(const Plan& p) {
     const int64_t tiles = p.tiles(), blocks = (tiles + p.T - 1) / p.T;
     const profiler::Region region(CPI == 2 ? "conv3d.winograd_bf16" : "conv3d.winograd");
-    // Dynamic, not guided (session 14): guided's first chunk is half of the blocks, and when the thread that took
-    // it ran slower the other one waited at the end: 1.2-1.4 ms of 12.8 at 64 -> 64 16^3 N = 16 forward, one thread
-    // idle 137 (fp32) / 111 (bf16) ms per 2 paper-64 diffusion steps at batch 16 (quiet, 2 threads, trace spans;
-    // docs/kernels.md "Session 14: time outside the kernels"). Dynamic leaves at most one block.
-#pragma omp parallel for schedule(dynamic) firstprivate(region)  // each block has one owner: any schedule, same bits
+#pragma omp parallel for schedule(guided) firstprivate(region)  // each block has one owner: any schedule, same bits
     for (int64_t blk = 0; blk < blocks; ++blk) {
       float* V_at = p.scratch + omp_get_thread_num() * p.scratch_floats;
       T* V = reinterpret_cast<T*>(V_at);  // 4-byte items

@@ -172,9 +172,7 @@ void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, f
   // Winograd backward-weights without the x repack").
   Workspace m_ws(int64_t(kWinoP) * CW * threads);
   const profiler::Region region("conv3d.winograd_wgrad_sum");
-  // dynamic (session 14): with static halves one thread sat idle for 30 % of this loop's span in the 2-thread
-  // paper-64 diffusion trace (docs/kernels.md "Session 14: time outside the kernels"); each o has one owner: same bits
-#pragma omp parallel for schedule(dynamic) firstprivate(region)
+#pragma omp parallel for schedule(static) firstprivate(region)
   for (int o = 0; o < s.Cout; ++o) {
     float* m = m_ws.data + int64_t(omp_get_thread_num()) * kWinoP * CW;  // (64, CW): dW~[q][o][.]
     for (int q = 0; q < kWinoP; ++q) {
