@@ -57,10 +57,12 @@ void pack_rows(const float* src, int C, int D, int H, int W, const GridMargins& 
   Workspace rows_ws(kRound || up > 1 ? int64_t(W) * CBW * omp_get_max_threads() : 0);
   const int SD = D / up, SH = H / up, SW = W / up;  // source extents
   const profiler::Region region("conv3d.pack_grid");
-#pragma omp parallel for collapse(3) schedule(guided) firstprivate(region)
-  for (int n = 0; n < N; ++n)
-    for (int nb = 0; nb < g.NB; ++nb)
-      for (int z = 0; z < g.Z; ++z) {
+#pragma omp parallel firstprivate(region)
+  {
+    const auto [begin, end] = thread_share(int64_t(N) * g.Z, omp_get_thread_num(), omp_get_num_threads());
+    for (int64_t slab = begin; slab < end; ++slab)
+      for (int nb = 0; nb < g.NB; ++nb) {
+        const int n = int(slab / g.Z), z = int(slab % g.Z);
         E* dz = data + n * g.batch() + nb * g.block() + z * plane;
         const int cnt = std::min(CBW, C - nb * CBW);  // real channels in this block
         if (z < lo || z >= D + lo || cnt < CBW) {  // margin plane, or a channel tail to zero
@@ -100,6 +102,7 @@ void pack_rows(const float* src, int C, int D, int H, int W, const GridMargins& 
           }
         }
       }
+  }
 }
 
 // d[m][c] = bf16 pair (f[m * step][c], f[m * step + partner][c]) for m < out_X, c < C, of one grid row

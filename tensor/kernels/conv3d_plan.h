@@ -8,6 +8,7 @@
 #pragma once
 #include <cstdint>
 #include <type_traits>
+#include <utility>
 
 namespace genudc::conv3d_detail {
 
@@ -109,6 +110,13 @@ constexpr int kTilesPerWeightPassS2 = 8;
 // block) vectors, so the rows fit in rowbuf (gather_row_floats).
 constexpr int kShortPassRows = 16;
 static_assert(kShortPassRows * 16 <= kMaxRowsPerPass * 16 * kGatherNocShort, "gather_row_floats holds the rows");
+// Thread t's share [begin, end) of `total` slabs (batch item x plane) among T threads: the packs and
+// the gather split their (item, plane) space by the same fraction, so each thread reads back mostly the
+// lines it packed (the far state's cross-L3 traffic, docs/kernels.md "Session 14: thread-local packs").
+inline std::pair<int64_t, int64_t> thread_share(int64_t total, int t, int T) {
+  return {total * t / T, total * (t + 1) / T};
+}
+
 inline int vector_floats(bool avx512) { return avx512 ? 16 : 8; }  // VB
 // rowbuf floats per thread: the rows of one pass, each rounded up to whole tiles (UR <= 16) of the widest tile.
 inline int64_t gather_row_floats(bool avx512, int DX) {

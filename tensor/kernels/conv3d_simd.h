@@ -384,8 +384,9 @@ struct Conv3dSimd {
     if (nob - b == 1) gather_rows<kShortRow, 1>(p, n, ob0 + b, z, y, nr, ystep, rowbuf, nplanes);
   }
 
-  // Parallel over (n, group of NOC output blocks, z or kShortPassRows chunk): each task owns its rows. Dynamic
-  // schedule: a thread preempted by another program leaves its tasks to the running one.
+  // Parallel over (n, z or kShortPassRows chunk) slabs, each thread its thread_share of them (the split the
+  // packs use, so it reads the source lines it packed), every group of NOC output blocks in turn; each
+  // task owns its rows.
   // The tile: kUr2 positions x 2 blocks, groups short of 2 blocks block by block with kUr1 positions
   // (kUr1 / 2 on rows that short: at 32 -> 8 8^3 the full tile left half its positions idle, 2x faster);
   // on short rows on AVX-512, kShortRow positions x up to 4 blocks (4 x 4: the same 16 accumulators;
@@ -401,27 +402,30 @@ struct Conv3dSimd {
     const int groups = (p.OB + NOC - 1) / NOC;
     const int planes = one_tile_rows(p) && rows == p.DY ? std::clamp(kShortPassRows / p.DY, 1, p.DZ) : 1;
     const int zchunks = (p.DZ + planes - 1) / planes;
-    const int64_t tasks = int64_t(p.src.N) * groups * zchunks;
     const profiler::Region region("conv3d.gather");  // a span per thread (profiler.h)
-#pragma omp parallel for schedule(dynamic) firstprivate(region)
-    for (int64_t t = 0; t < tasks; ++t) {
-      const int zc = int(t % zchunks), g = int((t / zchunks) % groups), n = int(t / (int64_t(zchunks) * groups));
-      const int z = zc * planes, nplanes = std::min(planes, p.DZ - z);
+#pragma omp parallel firstprivate(region)
+    {
+      const auto [begin, end] = thread_share(int64_t(p.src.N) * zchunks, omp_get_thread_num(), omp_get_num_threads());
       float* rowbuf = p.rowbuf + omp_get_thread_num() * p.rowbuf_floats;
-      const int ob0 = g * NOC, nob = p.OB - ob0 < NOC ? p.OB - ob0 : NOC;
-      const int ystep = p.transposed ? p.stride : 1;
-      for (int y_block = 0; y_block < p.DY; y_block += rows * ystep)
-        for (int y = y_block; y < std::min(p.DY, y_block + ystep); ++y) {  // one pass per row parity
-          const int nr = std::min(rows, (p.DY - y + ystep - 1) / ystep);
-          if (short_rows) {
-            if constexpr (VB == 16) gather_short_rows(p, n, ob0, nob, z, y, nr, ystep, rowbuf, nplanes);
-          } else if (nob < NOC && class_pos <= kUr1 / 2) {  // rows of 5 .. 8 positions (AVX-512): half-width tiles
-            for (int b = 0; b < nob; ++b) gather_rows<kUr1 / 2, 1>(p, n, ob0 + b, z, y, nr, ystep, rowbuf, nplanes);
-          } else if (nob < NOC) {
-            for (int b = 0; b < nob; ++b) gather_rows<kUr1, 1>(p, n, ob0 + b, z, y, nr, ystep, rowbuf, nplanes);
-          } else {
-            gather_rows<kUr2, kGatherNoc>(p, n, ob0, z, y, nr, ystep, rowbuf, nplanes);
-          }
+      for (int g = 0; g < groups; ++g)
+        for (int64_t slab = begin; slab < end; ++slab) {
+          const int n = int(slab / zchunks), zc = int(slab % zchunks);
+          const int z = zc * planes, nplanes = std::min(planes, p.DZ - z);
+          const int ob0 = g * NOC, nob = p.OB - ob0 < NOC ? p.OB - ob0 : NOC;
+          const int ystep = p.transposed ? p.stride : 1;
+          for (int y_block = 0; y_block < p.DY; y_block += rows * ystep)
+            for (int y = y_block; y < std::min(p.DY, y_block + ystep); ++y) {  // one pass per row parity
+              const int nr = std::min(rows, (p.DY - y + ystep - 1) / ystep);
+              if (short_rows) {
+                if constexpr (VB == 16) gather_short_rows(p, n, ob0, nob, z, y, nr, ystep, rowbuf, nplanes);
+              } else if (nob < NOC && class_pos <= kUr1 / 2) {  // rows of 5 .. 8 positions (AVX-512): half-width tiles
+                for (int b = 0; b < nob; ++b) gather_rows<kUr1 / 2, 1>(p, n, ob0 + b, z, y, nr, ystep, rowbuf, nplanes);
+              } else if (nob < NOC) {
+                for (int b = 0; b < nob; ++b) gather_rows<kUr1, 1>(p, n, ob0 + b, z, y, nr, ystep, rowbuf, nplanes);
+              } else {
+                gather_rows<kUr2, kGatherNoc>(p, n, ob0, z, y, nr, ystep, rowbuf, nplanes);
+              }
+            }
         }
     }
   }
