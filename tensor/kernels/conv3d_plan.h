@@ -112,7 +112,9 @@ constexpr int kShortPassRows = 16;
 static_assert(kShortPassRows * 16 <= kMaxRowsPerPass * 16 * kGatherNocShort, "gather_row_floats holds the rows");
 // Thread t's share [begin, end) of `total` slabs (batch item x plane) among T threads: the packs and
 // the gather split their (item, plane) space by the same fraction, so each thread reads back mostly the
-// lines it packed (the far state's cross-L3 traffic, docs/kernels.md "Session 14: thread-local packs").
+// lines it packed (the far state's cross-L3 traffic, docs/kernels.md "Session 14: thread-local packs in
+// the far state": 2 threads, far, s2 16 -> 16 32^3 N = 4 fwd 1.76-1.81 -> 0.96 ms, s2 64 -> 64 32^3 3.08-3.22
+// -> 2.45-2.47, Winograd 64 -> 64 32^3 7.67-7.91 -> 7.39-7.59; the tiny-32 training step level).
 inline std::pair<int64_t, int64_t> thread_share(int64_t total, int t, int T) {
   return {total * t / T, total * (t + 1) / T};
 }
