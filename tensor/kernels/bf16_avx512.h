@@ -24,4 +24,16 @@ inline void bf16_pairs16(const float* lo, const float* hi, __mmask16 m, uint32_t
   _mm512_storeu_si512(dst, _mm512_or_si512(l, h));
 }
 
+#ifdef __AVX512BF16__
+// The pairs (lo[c], hi[c]) of 16 lanes (lo in the low half of each 32-bit item) by vcvtne2ps2bf16, then
+// vpermw interleaving its two halves: bf16_round16's bits, except that denormal inputs become zero.
+// Only for files built with -mavx512bf16.
+inline __m512i bf16_pairs_ne2(__m512 lo, __m512 hi) {
+  const __m512i both = reinterpret_cast<__m512i>(_mm512_cvtne2ps_pbh(hi, lo));  // lo's 16 bf16, then hi's
+  const __m512i order = _mm512_set_epi16(31, 15, 30, 14, 29, 13, 28, 12, 27, 11, 26, 10, 25, 9, 24, 8, 23, 7, 22, 6,
+                                         21, 5, 20, 4, 19, 3, 18, 2, 17, 1, 16, 0);
+  return _mm512_permutexvar_epi16(order, both);
+}
+#endif
+
 }  // namespace genudc

@@ -12,8 +12,8 @@ namespace {
 using Weights512 = WinogradWeights<xsimd::avx512bw>;
 using B512 = Weights512::B;
 
-// The pairs (lo[o], hi[o]) rounded as bf16_pair: vcvtne2ps2bf16 (two vectors in one instruction, then
-// interleaved by vpermw) rounds as bf16.h (nearest even, NaN quiet with its sign) but flushes
+// The pairs (lo[o], hi[o]) rounded as bf16_pair: bf16_pairs_ne2 (vcvtne2ps2bf16, two vectors in one
+// instruction, then interleaved by vpermw) rounds as bf16.h (nearest even, NaN quiet with its sign) but flushes
 // denormal inputs to zero; a vector holding one takes bf16_round16, bf16.h's integer form. The integer
 // form alone took 40 % of the bf16 transform's samples (perf, 32 -> 32, warm caches).
 __m512 round_pairs(__m512 lo, __m512 hi) {
@@ -21,11 +21,7 @@ __m512 round_pairs(__m512 lo, __m512 hi) {
     const __m512i l = bf16_round16(_mm512_castps_si512(lo));
     return _mm512_castsi512_ps(_mm512_or_si512(l, _mm512_slli_epi32(bf16_round16(_mm512_castps_si512(hi)), 16)));
   }
-  // halves [0, 16): lo, [16, 32): hi -> 16-bit elements 2 o: lo[o], 2 o + 1: hi[o]
-  const __m512i both = reinterpret_cast<__m512i>(_mm512_cvtne2ps_pbh(hi, lo));
-  const __m512i order = _mm512_set_epi16(31, 15, 30, 14, 29, 13, 28, 12, 27, 11, 26, 10, 25, 9, 24, 8, 23, 7, 22, 6,
-                                         21, 5, 20, 4, 19, 3, 18, 2, 17, 1, 16, 0);
-  return _mm512_castsi512_ps(_mm512_permutexvar_epi16(order, both));
+  return _mm512_castsi512_ps(bf16_pairs_ne2(lo, hi));
 }
 
 }  // namespace

@@ -9,6 +9,7 @@
 // without the x repack". This TU is built with the AVX-512 flags plus -mavx512bf16 and runs only where
 // has_avx512_bf16(); the inline fp32 helpers it shares with the AVX-512 TUs hold no AVX512-BF16
 // instruction (see conv3d_avx512bf16.cpp).
+#include "bf16_avx512.h"
 #include "conv3d_plan.h"
 #include "winograd_wgrad_simd.h"
 
@@ -31,12 +32,9 @@ struct Bf16Ops {
       _mm512_mask_storeu_epi16(dst, 0xAAAAAAAAu, _mm512_maskz_slli_epi32(__mmask16(0xffff), r, 16));
   }
   // The pairs (v0[c], v1[c]) of 16 channels rounded, at dst: vcvtne2ps2bf16 (the rounding of put's
-  // vcvtneps2bf16: the same bits), then the two halves interleaved.
+  // vcvtneps2bf16: the same bits), then the two halves interleaved (bf16_pairs_ne2).
   static void put_pair(Bf16Pair* dst, __m512 v0, __m512 v1) {
-    const __m512i b = reinterpret_cast<__m512i>(_mm512_cvtne2ps_pbh(v1, v0));  // v0's 16 bf16, then v1's
-    const __m512i interleave = _mm512_set_epi16(31, 15, 30, 14, 29, 13, 28, 12, 27, 11, 26, 10, 25, 9, 24, 8, 23,
-                                                7, 22, 6, 21, 5, 20, 4, 19, 3, 18, 2, 17, 1, 16, 0);
-    _mm512_storeu_si512(dst, _mm512_permutexvar_epi16(interleave, b));
+    _mm512_storeu_si512(dst, bf16_pairs_ne2(v0, v1));
   }
   // 16 tiles rounded, in order: 8 pairs (tile 2k low, 2k + 1 high).
   static void put_tiles(Bf16Pair* dst, __m512 v) {
