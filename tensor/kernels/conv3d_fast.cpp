@@ -47,12 +47,8 @@ void run_gather(const Conv3dShape& s, bool avx512, const float* src, bool transp
   GatherPlan p;
   Workspace src_ws(0);
   const bool unpacked = fwd_reads_x_unpacked(avx512, s, transposed, up);
-  if (unpacked) {
-    p.src.data = const_cast<float*>(src), p.src.N = s.N, p.src.NB = s.Cin / VB, p.src.CBW = VB;
-    p.src.Z = s.D, p.src.Y = s.H, p.src.X = s.W;  // block() = VB channels, batch() = Cin channels
-  } else {
-    p.src = pack_gather_src(s, src, transposed, CBW, src_ws, up);
-  }
+  // unpacked: block() = VB channels, batch() = Cin channels (the rule takes Cin a multiple of VB)
+  p.src = unpacked ? ncdhw_grid(src, s.N, s.Cin, s.D, s.H, s.W, VB) : pack_gather_src(s, src, transposed, CBW, src_ws, up);
   plan_gather(s, transposed, VB, bias, dst, p);
   if (unpacked) p.margin = 0, p.src_channel = int64_t(s.D) * s.H * s.W;
   if (overwrite) p.accumulate = false;  // every destination row is stored, zero where no tap reaches it
@@ -157,8 +153,7 @@ void wgrad_blocked(bool avx512, const Conv3dShape& s, const float* x, const floa
   WgradPlan p;
   Workspace x_ws(0), gy_ws(0);
   if (reads_x_unpacked(avx512, s, up)) {
-    p.x.data = const_cast<float*>(x), p.x.N = s.N, p.x.CBW = std::min(s.Cin, VB), p.x.NB = (s.Cin + VB - 1) / VB;
-    p.x.Z = s.D, p.x.Y = s.H, p.x.X = s.W, p.x_channels = s.Cin;
+    p.x = ncdhw_grid(x, s.N, s.Cin, s.D, s.H, s.W, VB), p.x_channels = s.Cin;
   } else {
     p.x = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, std::min(s.Cin, VB), gather_margins(s, false), x_ws, up);
   }

@@ -6,6 +6,7 @@
 // then packs densely). Packed weights: (OB, SB, K*K*K, CBW, VB): VB output channels innermost, so one
 // aligned load gives the weights of VB outputs for one (input channel, tap).
 #pragma once
+#include <algorithm>
 #include <cstdint>
 #include <type_traits>
 #include <utility>
@@ -35,6 +36,15 @@ struct BlockedGridT {  // (N, NB, Z, Y, X, CBW), 64-byte aligned
   int64_t batch() const { return block() * NB; }               // items per batch item
 };
 using BlockedGrid = BlockedGridT<float>;
+
+// x (N, C, D, H, W) as it is, described as a grid of channel blocks of VB (no margins, no copy): for the
+// kernels that read NCDHW rows (their plans carry the channel stride D * H * W beside it).
+inline BlockedGrid ncdhw_grid(const float* x, int N, int C, int D, int H, int W, int VB) {
+  BlockedGrid g;
+  g.data = const_cast<float*>(x);  // read only
+  g.N = N, g.NB = (C + VB - 1) / VB, g.CBW = std::min(C, VB), g.Z = D, g.Y = H, g.X = W;
+  return g;
+}
 
 // A gather convolution, the shared core of forward and backward-data:
 //   forward  (transposed = false): dst[n, o, z, y, x] = sum src[n, c, z*s - P + kd, ...] * w[o, c, kd, kh, kw]
