@@ -252,14 +252,26 @@ bool winograd_bwd_data_takes(const Conv3dShape& s) { return winograd_fwd_takes(s
 //   16 -> 16 32^3 N = 4     0.90 1.49 | 0.87 1.50     128 -> 128 4^3         1.02 1.58 | 1.10 1.58
 // bf16 Winograd beats fp32 Winograd wherever it is taken; against the direct bf16 kernel it loses
 // below 32 channels on either side (one or two vectors of output channels per GEMM tile, and the
-// transforms weigh as much as the products), on grids of fewer than 512 positions (the weight transform
-// once per call), and, at 32 -> 32, on long rows where the direct kernel runs at its best (32^3, 64^3:
-// its rows are whole 16-position tiles) while it wins on grids up to 16^3 per item. Hence: at least 32
-// channels on either side, 512 positions over the batch, and 48 x 48 channel pairs or 16^3 per item.
+// transforms weigh as much as the products) and on grids of fewer than 512 positions (the weight
+// transform once per call). Hence: at least 32 channels on either side and 512 positions over the batch.
+// Until session 15 also 48 x 48 channel pairs or 16^3 per item: at 1 thread (above) the direct kernel won
+// at 32 -> 32 on long rows, and session 12's wider rule lost at 2 threads (docs/kernels.md "Session 12: bf16
+// at 32 channels"). Session 15, 2 threads, wall time (a throw-away driver calling conv3d_fwd (fp32),
+// conv3d_fwd_bf16 and winograd_fwd_bf16, the backward-data overwriting, round robin, median of 7, in
+// SCHED_FIFO bursts; docs/kernels.md "Session 15: bf16 dispatch at 2 threads"), ms fp32 Winograd / direct
+// bf16 / bf16 Winograd, VM near state (core round trip 55-130 ns) | far (290-410 ns):
+//   32 -> 32 64^3  fwd   17.7-18.8 / 19.0-19.4 / 12.8-14.2  | 23.4-25.8 / 19.8-20.4 / 18.5-20.7
+//                  bwdd  17.5-18.8 / 20.6-21.4 / 12.8-14.2  | 23.0-25.7 / 21.3-22.3 / 18.4-21.0
+//   64 -> 32 64^3  fwd   32.5-34.0 / 36.4-36.8 / 22.6-25.3  | 34.9-37.8 / 38.0-38.8 / 28.5-32.0
+//                  bwdd  31.2-33.7 / 39.9-40.4 / 21.2-22.5  | 39.2-42.4 / 40.2-41.6 / 29.9-32.7
+//   32 -> 64 32^3  fwd   3.73-3.78 / 4.60-4.65 / 2.38-2.44  | 4.95-5.19 / 4.68-4.77 / 3.56-3.67
+//                  bwdd  3.89-3.96 / 4.71-4.79 / 2.48-2.54  | 4.40-4.68 / 5.02-5.14 / 3.21-3.42
+// (16-channel shapes flip to the direct kernel in the far state, direct bf16 / bf16 Winograd: 16 -> 16
+// 32^3 N = 4 fwd 3.10-3.19 / 3.01-3.25 near, 3.64-3.71 / 4.88-5.28 far; 48 -> 16 32^3 N = 4 bwdd 9.14-9.46 /
+// 6.93-7.16 near, 9.41-9.55 / 12.37-13.19 far: they stay direct.)
 bool winograd_bf16_takes(const Conv3dShape& s) {
   const int64_t grid = int64_t(s.D) * s.H * s.W;
-  return has_avx512_bf16() && winograd_shape(s) && s.Cin >= 32 && s.Cout >= 32 && s.N * grid >= 512 &&
-         (s.Cin * s.Cout >= 48 * 48 || grid <= 16 * 16 * 16);
+  return has_avx512_bf16() && winograd_shape(s) && s.Cin >= 32 && s.Cout >= 32 && s.N * grid >= 512;
 }
 
 }  // namespace genudc
