@@ -109,6 +109,12 @@ inline const std::vector<ConvCase>& bench_conv3d_shapes() {
       // and refiner down path 32 -> 64 at 32^3; decoder and refiner up path 64 -> 32 at 64^3)
       {"conv3d_32-64_32^3", {1, 32, 64, 32, 32, 32, 3, 1, 1}, false},
       {"conv3d_64-32_64^3", {1, 64, 32, 64, 64, 64, 3, 1, 1}, false},
+      // session 15, the paper-64 VAE's and refiner's 1x1 skips at batch 1 besides 96 -> 32 64^3 and 96 / 192 ->
+      // 64 32^3: encoder 32 -> 64 32^3 and 64 -> 128 16^3, decoder 128 -> 64 32^3 and 64 -> 32 64^3
+      {"conv3d_k1_32-64_32^3", {1, 32, 64, 32, 32, 32, 1, 1, 0}, false},
+      {"conv3d_k1_64-128_16^3", {1, 64, 128, 16, 16, 16, 1, 1, 0}, false},
+      {"conv3d_k1_128-64_32^3", {1, 128, 64, 32, 32, 32, 1, 1, 0}, false},
+      {"conv3d_k1_64-32_64^3", {1, 64, 32, 64, 64, 64, 1, 1, 0}, false},
   };
   return v;
 }

@@ -283,7 +283,8 @@ bool conv3d_bwd_weights_upsampled(const Conv3dShape& s, const float* x, const fl
 //   1.00-1.04x at 128 -> 64 and 192 -> 64 16^3 N = 16 (0.74-0.87x / 0.88-1.03x as a GEMM per item),
 //   1.04-1.28x at 64 -> 192 4^3 N = 8;
 // - pointwise backward-weights: the fp32 one on those grids up to 2048 channel pairs (0.67x at 48 -> 16
-//   32^3 N = 4, 0.73x at 32 -> 64 4^3 N = 8; 96 -> 32 64^3 stays bf16 at 1.09x, 8^3 and 16^3 at 1.37-1.56x);
+//   32^3 N = 4, 0.73x at 32 -> 64 4^3 N = 8; 96 -> 32 64^3 stayed bf16 at 1.09x, 8^3 and 16^3 at 1.37-1.56x;
+//   at 2 threads 96 -> 32 64^3 lost, below);
 // - k3 forward with at most kDirectMaxCout outputs: the fp32 direct kernel (0.74x at 16 -> 3 32^3 N = 4,
 //   0.77x at 32 -> 3 64^3); and k3 backward-weights with fewer outputs than a vector and more inputs
 //   (swaps_wgrad): the fp32 small-output or swapped kernel (0.32-0.34x at 16 -> 3 32^3 N = 4 and 32 -> 3
@@ -303,8 +304,15 @@ Precision pointwise_product_precision(const Conv3dShape& s) {
   const int64_t S = int64_t(s.D) * s.H * s.W;
   return S < 32 * 32 * 32 && int64_t(s.Cin) * s.Cout >= 128 * 64 ? Precision::bf16 : Precision::fp32;
 }
+// Session 15 (2 threads, wall time, genudc bench ops --threads 2 --repeats 5 --split --precision bf16 in
+// SCHED_FIFO bursts, bwdw fp32 / bf16 ms; docs/kernels.md "Session 15: bf16 dispatch at 2 threads"): also the
+// fp32 NCDHW kernel on grids of at least 32^3 up to kPointwiseWgradPairs, 96 -> 32 64^3 (the paper-64
+// refiner's decoder skip) 10.9 / 19.3 near, 14.0-14.7 / 18.0-19.7 far (the step's profile: 9.5 / 17.8 ms a
+// call); not above them (96 -> 64 32^3, 6144 pairs: 2.33 / 2.71 near, 2.61-2.75 / 2.61-2.68 far, the fp32
+// blocked kernel) nor below 32^3 (64 -> 64 4^3 N = 8, 4096 pairs: 0.103 / 0.046).
 bool pointwise_wgrad_in_bf16(const Conv3dShape& s) {
-  return !(pointwise_product_accepts(s) && int64_t(s.Cin) * s.Cout <= 2048);
+  const int64_t S = int64_t(s.D) * s.H * s.W, pairs = int64_t(s.Cin) * s.Cout;
+  return !(pointwise_product_accepts(s) && (pairs <= 2048 || (S >= 32 * 32 * 32 && pointwise_wgrad_accepts(s))));
 }
 // The session-11 rules above: fp32 (its whole dispatch, Winograd included) for those k3 passes.
 Precision fwd_precision(Precision prec, const Conv3dShape& s) {
