@@ -115,6 +115,8 @@ inline const std::vector<ConvCase>& bench_conv3d_shapes() {
       {"conv3d_k1_64-128_16^3", {1, 64, 128, 16, 16, 16, 1, 1, 0}, false},
       {"conv3d_k1_128-64_32^3", {1, 128, 64, 32, 32, 32, 1, 1, 0}, false},
       {"conv3d_k1_64-32_64^3", {1, 64, 32, 64, 64, 64, 1, 1, 0}, false},
+      // session 15, the paper-64 refiner's 8^3 level at batch 1 (64 Winograd tiles)
+      {"conv3d_128-128_8^3", {1, 128, 128, 8, 8, 8, 3, 1, 1}, false},
   };
   return v;
 }

@@ -150,3 +150,19 @@ TEST_CASE("kernels winograd wgrad bf16: dispatched by Precision with gb, same bi
   CHECK(gw == gw_wino);  // the bf16 Winograd kernel ran
   CHECK(gb == gb_fp32);  // the bias gradient: the fp32 sum
 }
+
+TEST_CASE("kernels winograd wgrad bf16: the bf16 rule takes 64 tiles at any channel count, and dispatch follows it",
+          "[kernels][bf16][winograd]") {
+  const Conv3dShape s{1, 128, 128, 8, 8, 8, 3, 1, 1};  // 64 tiles, 128 x 128 channels: fp32 keeps the direct kernel
+  CHECK(conv3d_detail::winograd_wgrad_bf16_preferred(s));
+  CHECK_FALSE(conv3d_detail::winograd_wgrad_preferred(s));
+  CHECK_FALSE(conv3d_detail::winograd_wgrad_bf16_preferred(Conv3dShape{4, 64, 64, 4, 4, 4, 3, 1, 1}));  // 32 tiles
+  CHECK_FALSE(conv3d_detail::winograd_wgrad_bf16_preferred(Conv3dShape{1, 512, 512, 8, 8, 8, 3, 1, 1}));
+  if (!bf16_here()) return;
+  Rng rng(105);
+  const Operands o = operands(s, rng, false);
+  auto gw = o.gw0, gw_wino = o.gw0;
+  conv3d_bwd_weights(s, o.x.data(), o.gy.data(), gw.data(), nullptr, Precision::bf16);
+  REQUIRE(winograd_wgrad_bf16(s, o.x.data(), o.gy.data(), gw_wino.data()));
+  CHECK(gw == gw_wino);  // the bf16 Winograd kernel ran
+}

@@ -391,7 +391,7 @@ void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, f
     if (gb) add_bias_grad(s, gy, gb);  // fp32: a sum, no products
     return;
   }
-  if (prec == Precision::bf16 && winograd_wgrad_preferred(s) && winograd_wgrad_bf16(s, x, gy, gw)) {
+  if (prec == Precision::bf16 && winograd_wgrad_bf16_preferred(s) && winograd_wgrad_bf16(s, x, gy, gw)) {
     if (gb) add_bias_grad(s, gy, gb);  // winograd_wgrad.cpp: the measured rule; gb fp32 (a sum)
     return;
   }

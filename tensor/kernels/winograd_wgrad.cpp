@@ -138,6 +138,17 @@ bool winograd_wgrad_preferred(const Conv3dShape& s) {
          plan_tiles(s).ntiles() >= (pairs <= kFewPairs ? kMinTilesFewPairs : kMinTiles);
 }
 
+// bf16 from 64 tiles at any channel count up to kMaxChannelPairs (fp32 keeps 128 above kFewPairs: the
+// peak RSS above). Session 15, 2 threads, wall time (a throw-away driver calling conv3d_bwd_weights_bf16 and
+// winograd_wgrad_bf16 round robin, median of 9, SCHED_FIFO bursts; docs/kernels.md "Session 15: bf16
+// dispatch at 2 threads"), direct bf16 / bf16 Winograd ms: 128 -> 128 8^3 (64 tiles, the paper-64 refiner's
+// 8^3 level) 0.64-0.66 / 0.35-0.36 in the VM's near state, 0.92 / 0.87 far; 256 -> 128 8^3 1.28-1.37 /
+// 0.69-0.81 near.
+bool winograd_wgrad_bf16_preferred(const Conv3dShape& s) {
+  return winograd_wgrad_accepts(s) && int64_t(s.Cin) * s.Cout <= kMaxChannelPairs &&
+         plan_tiles(s).ntiles() >= kMinTilesFewPairs;
+}
+
 namespace {
 void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up, bool bf16) {
   WinoWgradPlan p = plan_tiles(s);

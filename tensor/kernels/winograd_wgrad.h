@@ -62,6 +62,7 @@ bool winograd_wgrad_accepts(const Conv3dShape& s);
 // Where the dispatcher runs it, fp32 on AVX-512 and bf16 where has_avx512_bf16() (measured faster
 // than the direct backward-weights of the precision, and in bf16 than the fp32 Winograd).
 bool winograd_wgrad_preferred(const Conv3dShape& s);
+bool winograd_wgrad_bf16_preferred(const Conv3dShape& s);  // the same for Precision::bf16
 // gw (Cout, Cin, 3, 3, 3) += the weight gradient of s from x (N, Cin, D, H, W) and gy (N, Cout, D, H, W);
 // up = 2: x is (N, Cin, D / 2, H / 2, W / 2) (D, H, W even), read as its nearest 2x upsampling. The bias
 // gradient is the caller's. The blocks and chunks depend on the shape only: the same bits on any
