@@ -259,13 +259,15 @@ bool winograd_bwd_data_takes(const Conv3dShape& s) { return winograd_fwd_takes(s
 // at 32 channels"). Session 15, 2 threads, wall time (a throw-away driver calling conv3d_fwd (fp32),
 // conv3d_fwd_bf16 and winograd_fwd_bf16, the backward-data overwriting, round robin, median of 7, in
 // SCHED_FIFO bursts; docs/kernels.md "Session 15: bf16 dispatch at 2 threads"), ms fp32 Winograd / direct
-// bf16 / bf16 Winograd, VM near state (core round trip 55-130 ns) | far (290-410 ns):
-//   32 -> 32 64^3  fwd   17.7-18.8 / 19.0-19.4 / 12.8-14.2  | 23.4-25.8 / 19.8-20.4 / 18.5-20.7
-//                  bwdd  17.5-18.8 / 20.6-21.4 / 12.8-14.2  | 23.0-25.7 / 21.3-22.3 / 18.4-21.0
-//   64 -> 32 64^3  fwd   32.5-34.0 / 36.4-36.8 / 22.6-25.3  | 34.9-37.8 / 38.0-38.8 / 28.5-32.0
-//                  bwdd  31.2-33.7 / 39.9-40.4 / 21.2-22.5  | 39.2-42.4 / 40.2-41.6 / 29.9-32.7
-//   32 -> 64 32^3  fwd   3.73-3.78 / 4.60-4.65 / 2.38-2.44  | 4.95-5.19 / 4.68-4.77 / 3.56-3.67
-//                  bwdd  3.89-3.96 / 4.71-4.79 / 2.48-2.54  | 4.40-4.68 / 5.02-5.14 / 3.21-3.42
+// bf16 / bf16 Winograd, VM near state (core round trip 53-114 ns, 3-4 rounds) | far (280-361 ns, 5 rounds):
+//   32 -> 32 64^3  fwd   17.7-18.0 / 19.0-19.4 / 13.0-13.5  | 23.4-28.9 / 19.8-21.9 / 18.5-23.2
+//                  bwdd  17.6-17.8 / 20.6-20.8 / 12.8-12.9  | 23.0-28.6 / 21.3-24.5 / 18.4-23.1
+//   64 -> 32 64^3  fwd   32.5-32.8 / 36.4-36.7 / 22.6-22.9  | 34.9-37.8 / 38.0-41.1 / 28.5-32.0
+//                  bwdd  31.2-31.6 / 39.9-40.4 / 21.2-21.8  | 39.2-42.4 / 40.2-46.1 / 29.9-38.4
+//   32 -> 64 32^3  fwd   3.73-3.78 / 4.60-4.65 / 2.38-2.44  | 4.95-5.26 / 4.68-4.77 / 3.56-3.67
+//                  bwdd  3.89-3.96 / 4.71-4.79 / 2.48-2.54  | 4.40-4.70 / 5.02-5.14 / 3.21-3.52
+// (the far state's 32 -> 32 64^3 forward is a tie, bf16 Winograd ahead by 4-6 % in 3 rounds of 5, behind
+// by 2 and 6 % in 2), and the steps: paper-64 bf16 VAE 1 0.87-0.88 -> 0.70-0.71 s near, refiner 1 1.07-1.08 -> 0.97-0.99.
 // (16-channel shapes flip to the direct kernel in the far state, direct bf16 / bf16 Winograd: 16 -> 16
 // 32^3 N = 4 fwd 3.10-3.19 / 3.01-3.25 near, 3.64-3.71 / 4.88-5.28 far; 48 -> 16 32^3 N = 4 bwdd 9.14-9.46 /
 // 6.93-7.16 near, 9.41-9.55 / 12.37-13.19 far: they stay direct.)
