@@ -267,7 +267,8 @@ bool winograd_bwd_data_takes(const Conv3dShape& s) { return winograd_fwd_takes(s
 //   32 -> 64 32^3  fwd   3.73-3.78 / 4.60-4.65 / 2.38-2.44  | 4.95-5.26 / 4.68-4.77 / 3.56-3.67
 //                  bwdd  3.89-3.96 / 4.71-4.79 / 2.48-2.54  | 4.40-4.70 / 5.02-5.14 / 3.21-3.52
 // (the far state's 32 -> 32 64^3 forward is a tie, bf16 Winograd ahead by 4-6 % in 3 rounds of 5, behind
-// by 2 and 6 % in 2), and the steps: paper-64 bf16 VAE 1 0.87-0.88 -> 0.70-0.71 s near, refiner 1 1.07-1.08 -> 0.97-0.99.
+// by 2 and 6 % in 2), and the steps: paper-64 bf16 VAE 1 0.87-0.93 -> 0.68-0.71 s near, 0.95-0.99 -> 0.81-0.85
+// far; refiner 1 1.07-1.12 -> 0.97-0.99 near, 1.21-1.25 -> 1.17-1.21 far.
 // (16-channel shapes flip to the direct kernel in the far state, direct bf16 / bf16 Winograd: 16 -> 16
 // 32^3 N = 4 fwd 3.10-3.19 / 3.01-3.25 near, 3.64-3.71 / 4.88-5.28 far; 48 -> 16 32^3 N = 4 bwdd 9.14-9.46 /
 // 6.93-7.16 near, 9.41-9.55 / 12.37-13.19 far: they stay direct.)
