@@ -5,6 +5,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <vector>
 
 #include "bf16.h"
 #include "conv3d_pack.h"
@@ -71,9 +72,10 @@ int tiles_per_block(int CB, int OB, int64_t tiles) {
   return int(std::min<int64_t>(std::clamp(16384 / ((CB + OB) * 16) / 16 * 16, 32, 128), quarter));
 }
 
-// The chunks: 4 (2 threads: a second pair of chunks evens out a preempted thread), fewer where their
-// dW~ (64 * Cin * Cout floats each) would pass 16 MiB together, but 2 at least (2 threads); never
-// more than the blocks. The shape alone fixes them.
+// The chunks: 4 (a thread a contiguous pair on 2 threads; under dynamic scheduling, before session 15,
+// the second pair had evened out a preempted thread), fewer where their dW~ (64 * Cin * Cout floats
+// each) would pass 16 MiB together, but 2 at least (2 threads); never more than the blocks. The shape
+// alone fixes them.
 int chunk_count(int64_t blocks, int64_t part_floats) {
   const int64_t budget = (int64_t(16) << 20) / 4;  // floats
   return int(std::min<int64_t>(blocks, std::clamp<int64_t>(budget / part_floats, 2, 4)));
@@ -138,6 +140,12 @@ bool winograd_wgrad_preferred(const Conv3dShape& s) {
          plan_tiles(s).ntiles() >= (pairs <= kFewPairs ? kMinTilesFewPairs : kMinTiles);
 }
 
+float* thread_scratch(int64_t floats) {
+  thread_local std::vector<float> buf;
+  if (int64_t(buf.size()) < floats + 16) buf = std::vector<float>(floats + 16);  // first touched here
+  return reinterpret_cast<float*>((reinterpret_cast<uintptr_t>(buf.data()) + 63) / 64 * 64);
+}
+
 namespace {
 void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up, bool bf16) {
   WinoWgradPlan p = plan_tiles(s);
@@ -151,19 +159,15 @@ void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, f
     p.T = tiles_per_block(p.CB, p.OB, tiles);
     p.chunks = chunk_count((tiles + p.T - 1) / p.T, int64_t(kWinoP) * OW * CW);
   }
-  const int scratches = p.chunks == 1 ? 1 : threads;
   p.ldk = bf16 ? p.T / 2 : p.T;  // items per position and channel (T: a multiple of 16 tiles)
   p.xq = p.ldk * CW + 16, p.gq = p.ldk * OW + 16;
   // the slab: 4 x rows x (W + 2) x 16, rows = 2 (tile rows of a segment - 1) + 4, a segment spanning at most
   // ceil(T / TW) + 1 tile rows; then one transposed source row (up = 2)
   const int seg_rows = std::min<int>(p.TH, (p.T + p.TW - 1) / p.TW + 1);
   p.slab_floats = int64_t(4) * (2 * seg_rows + 2) * (s.W + 2) * 16 + (s.W / 2 + 1) * 16;
-  Workspace dw_ws(p.dchunk * p.chunks), xt_ws(kWinoP * p.xq * scratches), gt_ws(kWinoP * p.gq * scratches);
-  Workspace slab_ws(p.slab_floats * threads);
-  p.dw = dw_ws.data, p.xt = xt_ws.data, p.gt = gt_ws.data, p.slab = slab_ws.data;
-  // dY~'s rows of the channel tail (Cout .. OW), read by the GEMMs into dW~ rows nobody reads: zero
-  for (int64_t q = 0; q < kWinoP * scratches; ++q)
-    std::fill(p.gt + q * p.gq + s.Cout * p.ldk, p.gt + q * p.gq + OW * p.ldk, 0.0f);
+  const int shared = p.chunks == 1;  // the shared block's X~ and dY~ (per thread ones: thread_scratch)
+  Workspace dw_ws(p.dchunk * p.chunks), xt_ws(kWinoP * p.xq * shared), gt_ws(kWinoP * p.gq * shared);
+  p.dw = dw_ws.data, p.xt = xt_ws.data, p.gt = gt_ws.data;
   bf16 ? winograd_wgrad_dw_avx512bf16(p) : winograd_wgrad_dw_avx512(p);
   // gw[o][c] += G^T (sum over chunks, in chunk order, of dW~[.][o][c]): per output channel its 64 rows
   // of dW~ (64 x chunks runs of CW floats) summed into m, then G^T 16 input channels at a time. Read 16

@@ -23,7 +23,8 @@ constexpr int kWinoP = 64;  // transform positions (4 x 4 x 4)
 // Tiles t = ((n * TD + td) * TH + th) * TW + tw, in blocks of T. chunks = 1: the threads share each
 // block (its transforms, then its 64 position GEMMs), summed into one dW~ block after block (2 barriers
 // a block: taken for few blocks). chunks > 1: chunk ch takes blocks [ch * blocks / chunks, (ch + 1) *
-// blocks / chunks) into its own dW~, a thread whole chunks in its own scratch; summed after, in order.
+// blocks / chunks) into its own dW~, a thread a contiguous run of chunks in its thread_scratch; summed
+// after, in order.
 struct WinoWgradPlan {
   const float* x = nullptr;   // (N, Cin, D / up, H / up, W / up), NCDHW; up = 2: read as its nearest 2x upsampling
   const float* gy = nullptr;  // (N, Cout, D, H, W), NCDHW
@@ -35,7 +36,7 @@ struct WinoWgradPlan {
   // OB * CB * 256: the G^T reads 64 positions at once), chunks dchunk = 64 dq apart
   float* dw = nullptr;
   int64_t dq = 0, dchunk = 0;
-  // X~ and dY~ of one block, shared (chunks = 1) or per thread: (64, K, CB * 16) and (64, OB * 16, ldk)
+  // X~ and dY~ of one block, shared (chunks = 1: xt, gt) or per thread: (64, K, CB * 16) and (64, OB * 16, ldk)
   // items (fp32: K = ldk = T; bf16: K = ldk = T / 2 pairs of tiles, 4 bytes each too) with the positions
   // q xq / gq items apart, a cache line more than K or OB * 16 rows: a power-of-two q-stride put a
   // tile's 64 stores in one L1 set (the transforms took 2x the GEMMs' time at 64 -> 64 16^3).
@@ -43,7 +44,6 @@ struct WinoWgradPlan {
   float* gt = nullptr;
   int64_t xq = 0, gq = 0, ldk = 0;
   // x's cell rows of a segment of a block (one n, td) and 16 channels, channel-blocked, per thread
-  float* slab = nullptr;
   int64_t slab_floats = 0;
   int64_t ntiles() const { return int64_t(N) * TD * TH * TW; }
 };
@@ -51,6 +51,12 @@ struct WinoWgradPlan {
 // conv3d_pack.h's NCDHW row transpose (d[x * CBW + c] = s[c * cs + x] for x < W, c < cnt), declared
 // here too: the AVX-512 TUs take no inline code from conv3d_pack.h.
 void transpose_row(const float* s, int64_t cs, int W, int cnt, int CBW, float* d);
+
+// The calling thread's own scratch of at least `floats` floats (64-byte aligned; kept and grown across
+// calls, its contents undefined): pages no other thread writes. Per-thread parts of a shared workspace
+// were handed to either thread call after call, and in the VM's far state (docs/kernels.md "Session 14:
+// the stride-2 position effect") a line last written by the other vCPU costs a trip across the L3s.
+float* thread_scratch(int64_t floats);
 
 // Fills p.dw: each dW~ summed over its blocks in order (the same bits on any thread count).
 // fp32 items; bf16 pairs (winograd_wgrad_avx512bf16.cpp, only where has_avx512_bf16()).

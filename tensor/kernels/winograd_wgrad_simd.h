@@ -238,9 +238,15 @@ struct WinoWgradSimd {
   }
 
   // The x work of a block: its segments times the channel blocks, unit u = s * CB + cb.
-  static void x_unit(const WinoWgradPlan& p, const XSegment* segs, int u, int64_t tb0, int tb, Item* xt) {
-    float* slab = p.slab + omp_get_thread_num() * p.slab_floats;
+  static void x_unit(const WinoWgradPlan& p, const XSegment* segs, int u, int64_t tb0, int tb, Item* xt,
+                     float* slab) {
     x_segment(p, segs[u / p.CB], u % p.CB, tb0, tb, xt, slab);
+  }
+
+  // dY~'s rows of the channel tail (Cout .. OB * 16), read by the GEMMs into dW~ rows nobody reads: zero.
+  static void zero_gy_tail(const WinoWgradPlan& p, Item* gt) {
+    for (int q = 0; q < kWinoP; ++q)
+      std::fill(gt + q * p.gq + p.Cout * p.ldk, gt + q * p.gq + p.OB * 16 * p.ldk, Item(0));
   }
 
   // C[r][j * 16 ..] (8 rows of ldc, NV vectors) += sum over k < K of g[r * ldg + k] * x[k * ldx + j * 16 ..]:
@@ -308,36 +314,44 @@ struct WinoWgradSimd {
     if (p.chunks == 1) {  // the threads share each block: its items, then its positions
       Item* xt = reinterpret_cast<Item*>(p.xt);
       Item* gt = reinterpret_cast<Item*>(p.gt);
+      zero_gy_tail(p, gt);
 #pragma omp parallel firstprivate(region)
-      for (int64_t b = 0; b < blocks; ++b) {
-        int tb = 0, K = 0;
-        block(b, &tb, &K);
-        XSegment segs[kMaxRuns + 1];
-        const int xunits = x_segments(p, b * p.T, tb, segs) * p.CB;
+      {
+        float* slab = thread_scratch(p.slab_floats);
+        for (int64_t b = 0; b < blocks; ++b) {
+          int tb = 0, K = 0;
+          block(b, &tb, &K);
+          XSegment segs[kMaxRuns + 1];
+          const int xunits = x_segments(p, b * p.T, tb, segs) * p.CB;
 #pragma omp for schedule(dynamic, 1) nowait
-        for (int u = 0; u < xunits; ++u) x_unit(p, segs, u, b * p.T, tb, xt);
-        GyRun runs[kMaxRuns];
-        const int nruns = gy_runs(p, b * p.T, tb, runs);
+          for (int u = 0; u < xunits; ++u) x_unit(p, segs, u, b * p.T, tb, xt, slab);
+          GyRun runs[kMaxRuns];
+          const int nruns = gy_runs(p, b * p.T, tb, runs);
 #pragma omp for schedule(dynamic, 4)
-        for (int o = 0; o < p.Cout; ++o) gy_channel(p, runs, nruns, o, gt);
+          for (int o = 0; o < p.Cout; ++o) gy_channel(p, runs, nruns, o, gt);
 #pragma omp for schedule(dynamic, 1)
-        for (int q = 0; q < kWinoP; ++q) gemm(p, q, K, xt, gt, p.dw, b == 0);
+          for (int q = 0; q < kWinoP; ++q) gemm(p, q, K, xt, gt, p.dw, b == 0);
+        }
       }
       return;
     }
-    // a thread takes whole chunks, in its own scratch
-#pragma omp parallel for schedule(dynamic, 1) firstprivate(region)
+    // a thread takes a contiguous run of whole chunks (schedule(static): the batch items thread_share
+    // gives it in the ops before and after), its X~, dY~ and slab in thread_scratch
+#pragma omp parallel for schedule(static) firstprivate(region)
     for (int ch = 0; ch < p.chunks; ++ch) {
       float* dw = p.dw + ch * p.dchunk;
-      Item* xt = reinterpret_cast<Item*>(p.xt) + omp_get_thread_num() * kWinoP * p.xq;
-      Item* gt = reinterpret_cast<Item*>(p.gt) + omp_get_thread_num() * kWinoP * p.gq;
+      float* own = thread_scratch(kWinoP * (p.xq + p.gq) + p.slab_floats);
+      Item* xt = reinterpret_cast<Item*>(own);
+      Item* gt = reinterpret_cast<Item*>(own + kWinoP * p.xq);
+      float* slab = own + kWinoP * (p.xq + p.gq);
+      zero_gy_tail(p, gt);
       const int64_t first = ch * blocks / p.chunks;
       for (int64_t b = first; b < (ch + 1) * blocks / p.chunks; ++b) {
         int tb = 0, K = 0;
         block(b, &tb, &K);
         XSegment segs[kMaxRuns + 1];
         const int xunits = x_segments(p, b * p.T, tb, segs) * p.CB;
-        for (int u = 0; u < xunits; ++u) x_unit(p, segs, u, b * p.T, tb, xt);
+        for (int u = 0; u < xunits; ++u) x_unit(p, segs, u, b * p.T, tb, xt, slab);
         GyRun runs[kMaxRuns];
         const int nruns = gy_runs(p, b * p.T, tb, runs);
         for (int o = 0; o < p.Cout; ++o) gy_channel(p, runs, nruns, o, gt);
