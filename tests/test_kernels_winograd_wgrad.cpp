@@ -63,7 +63,7 @@ TEST_CASE("kernels winograd wgrad: odd and even extents 1 .. 9, channel tails, b
 TEST_CASE("kernels winograd wgrad: many tiles (blocks, chunks) and wide channels", "[kernels][winograd]") {
   if (best_isa() != Isa::avx512) return;
   Rng rng(92);
-  check_winograd(Conv3dShape{3, 24, 40, 13, 10, 18, 3, 1, 1}, rng);  // 1323 tiles: 11 blocks (the last 43), 4 chunks
+  check_winograd(Conv3dShape{3, 24, 40, 13, 10, 18, 3, 1, 1}, rng);  // 1323 tiles: 11 blocks (the last 43), 2 chunks
   check_winograd(Conv3dShape{1, 130, 96, 6, 5, 7, 3, 1, 1}, rng);    // 9 and 6 blocks of channels
 }
 

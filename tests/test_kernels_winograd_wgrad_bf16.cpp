@@ -92,7 +92,7 @@ TEST_CASE("kernels winograd wgrad bf16: many tiles (blocks, chunks, an odd last 
           "[kernels][bf16][winograd]") {
   if (!bf16_here()) return;
   Rng rng(102);
-  check_winograd_bf16(Conv3dShape{3, 24, 40, 13, 10, 18, 3, 1, 1}, rng);  // 945 tiles: 8 blocks (the last 49), 4 chunks
+  check_winograd_bf16(Conv3dShape{3, 24, 40, 13, 10, 18, 3, 1, 1}, rng);  // 945 tiles: 8 blocks (the last 49), 2 chunks
   check_winograd_bf16(Conv3dShape{1, 130, 96, 6, 5, 7, 3, 1, 1}, rng);    // 9 and 6 blocks of channels
 }
 

@@ -66,19 +66,23 @@ constexpr int64_t kSharedTiles = 256;
 
 // Above: chunks of blocks of T tiles, the transforms of a block (64 x T x (Cin + Cout) floats, per
 // thread) near 4 MiB, T within [32, 128] (1 thread, CPU time: T = 16 .. 128 within 5 % of each other at
-// 32 -> 32 48^3 and 128 -> 128 16^3), and at most a quarter of the tiles (rounded up to 16): 4 chunks.
+// 32 -> 32 48^3 and 128 -> 128 16^3), and at most a quarter of the tiles (rounded up to 16): 4 blocks at least.
 int tiles_per_block(int CB, int OB, int64_t tiles) {
   const int64_t quarter = (tiles + 63) / 64 * 16;
   return int(std::min<int64_t>(std::clamp(16384 / ((CB + OB) * 16) / 16 * 16, 32, 128), quarter));
 }
 
-// The chunks: 4 (a thread a contiguous pair on 2 threads; under dynamic scheduling, before session 15,
-// the second pair had evened out a preempted thread), fewer where their dW~ (64 * Cin * Cout floats
-// each) would pass 16 MiB together, but 2 at least (2 threads); never more than the blocks. The shape
-// alone fixes them.
-int chunk_count(int64_t blocks, int64_t part_floats) {
+// The chunks: one a thread, 2 at least (so 1 and 2 threads sum the same partials: the same bits), more
+// threads only while their dW~ (64 * Cin * Cout floats each) stay within 16 MiB together; never more than
+// the blocks. Until session 15 4 (2 a thread, scheduled dynamically: a preempted thread's second chunk
+// went to the other); 2 read half the partials in the sum and, a thread's chunks now static,
+// lost no balance: 2 threads under chrt, far state, a throw-away driver timing winograd_wgrad_bf16 (median
+// of 29 calls), 4 / 2 chunks: 128 -> 128 8^3 N = 16 4.20 / 3.91 and 3.65 / 3.33 ms, 64 -> 64 16^3 N =
+// 16 8.70 / 8.57 and 8.57 / 8.73; near state 128 -> 128 16^3 N = 16 27.4 / 26.6 and 27.1 / 26.9
+// (docs/kernels.md "Session 15: Winograd backward-weights in the diffusion step").
+int chunk_count(int64_t blocks, int64_t part_floats, int threads) {
   const int64_t budget = (int64_t(16) << 20) / 4;  // floats
-  return int(std::min<int64_t>(blocks, std::clamp<int64_t>(budget / part_floats, 2, 4)));
+  return int(std::min<int64_t>(blocks, std::max<int64_t>(2, std::min<int64_t>(threads, budget / part_floats))));
 }
 
 // The plan's extents and tiles (2^3 outputs each: ceil(extent / 2) per axis) for s.
@@ -157,7 +161,7 @@ void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, f
     p.T = int(std::min<int64_t>(bf16 ? 256 : 128, (tiles + 15) / 16 * 16)), p.chunks = 1;
   } else {
     p.T = tiles_per_block(p.CB, p.OB, tiles);
-    p.chunks = chunk_count((tiles + p.T - 1) / p.T, int64_t(kWinoP) * OW * CW);
+    p.chunks = chunk_count((tiles + p.T - 1) / p.T, int64_t(kWinoP) * OW * CW, threads);
   }
   p.ldk = bf16 ? p.T / 2 : p.T;  // items per position and channel (T: a multiple of 16 tiles)
   p.xq = p.ldk * CW + 16, p.gq = p.ldk * OW + 16;

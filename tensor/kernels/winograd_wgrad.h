@@ -70,8 +70,8 @@ bool winograd_wgrad_accepts(const Conv3dShape& s);
 bool winograd_wgrad_preferred(const Conv3dShape& s);
 // gw (Cout, Cin, 3, 3, 3) += the weight gradient of s from x (N, Cin, D, H, W) and gy (N, Cout, D, H, W);
 // up = 2: x is (N, Cin, D / 2, H / 2, W / 2) (D, H, W even), read as its nearest 2x upsampling. The bias
-// gradient is the caller's. The blocks and chunks depend on the shape only: the same bits on any
-// thread count.
+// gradient is the caller's. The blocks depend on the shape only, the chunks past 2 threads on the
+// thread count too: the same bits on 1 and 2 threads.
 // Requires AVX-512 and winograd_wgrad_accepts(s).
 void winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up = 1);
 // The same in bf16 (X~ and dY~ rounded); false, touching nothing, unless has_avx512_bf16() and
