@@ -150,7 +150,33 @@ float* thread_scratch(int64_t floats) {
   return reinterpret_cast<float*>((reinterpret_cast<uintptr_t>(buf.data()) + 63) / 64 * 64);
 }
 
+void winograd_wgrad_rows(const WinoWgradPlan& p, int t, int T, int* o0, int* o1) {
+  const int panels = p.OB * 2;
+  *o0 = panels * t / T * 8, *o1 = panels * (t + 1) / T * 8;
+}
+
 namespace {
+// gw[o][.] += G^T (the sum over chunks, in chunk order, of dW~[.][o][.]): its 64 rows of dW~ (64 x
+// chunks runs of CW floats) summed into m (64, CW), then G^T 16 input channels at a time. Read 16 floats
+// of each of the 64 x chunks rows at a time (as many streams), the sum had been latency-bound: a third
+// of the bf16 kernel at 256 -> 256 4^3 N = 16 (1 thread, perf; docs/kernels.md "Session 12: Winograd
+// backward-weights without the x repack").
+void sum_row(const WinoWgradPlan& p, const Conv3dShape& s, int o, float* m, float* gw) {
+  const int CW = p.CB * 16;
+  for (int q = 0; q < kWinoP; ++q) {
+    const float* first = p.dw + q * p.dq + int64_t(o) * CW;
+    float* mq = m + q * CW;
+    std::copy(first, first + CW, mq);
+    for (int ch = 1; ch < p.chunks; ++ch)
+      for (int c = 0; c < CW; ++c) mq[c] += first[ch * p.dchunk + c];
+  }
+  for (int c0 = 0; c0 < s.Cin; c0 += 16) {
+    float g[27 * 16];
+    weight_grad_rows(m + c0, CW, g);
+    add_taps(g, std::min(16, s.Cin - c0), gw + (int64_t(o) * s.Cin + c0) * 27);
+  }
+}
+
 void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up, bool bf16) {
   WinoWgradPlan p = plan_tiles(s);
   p.x = x, p.gy = gy, p.up = up, p.CB = (s.Cin + 15) / 16, p.OB = (s.Cout + 15) / 16;
@@ -173,28 +199,14 @@ void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, f
   Workspace dw_ws(p.dchunk * p.chunks), xt_ws(kWinoP * p.xq * shared), gt_ws(kWinoP * p.gq * shared);
   p.dw = dw_ws.data, p.xt = xt_ws.data, p.gt = gt_ws.data;
   bf16 ? winograd_wgrad_dw_avx512bf16(p) : winograd_wgrad_dw_avx512(p);
-  // gw[o][c] += G^T (sum over chunks, in chunk order, of dW~[.][o][c]): per output channel its 64 rows
-  // of dW~ (64 x chunks runs of CW floats) summed into m, then G^T 16 input channels at a time. Read 16
-  // floats of each of the 64 x chunks rows at a time (as many streams), the sum had been latency-bound:
-  // a third of the bf16 kernel at 256 -> 256 4^3 N = 16 (1 thread, perf; docs/kernels.md "Session 12:
-  // Winograd backward-weights without the x repack").
-  Workspace m_ws(int64_t(kWinoP) * CW * threads);
+  // gw[o][.] += sum_row(o), a thread the rows of dW~ it computed (chunks = 1) or its share of them
   const profiler::Region region("conv3d.winograd_wgrad_sum");
-#pragma omp parallel for schedule(static) firstprivate(region)
-  for (int o = 0; o < s.Cout; ++o) {
-    float* m = m_ws.data + int64_t(omp_get_thread_num()) * kWinoP * CW;  // (64, CW): dW~[q][o][.]
-    for (int q = 0; q < kWinoP; ++q) {
-      const float* first = p.dw + q * p.dq + int64_t(o) * CW;
-      float* mq = m + q * CW;
-      std::copy(first, first + CW, mq);
-      for (int ch = 1; ch < p.chunks; ++ch)
-        for (int c = 0; c < CW; ++c) mq[c] += first[ch * p.dchunk + c];
-    }
-    for (int c0 = 0; c0 < s.Cin; c0 += 16) {
-      float g[27 * 16];
-      weight_grad_rows(m + c0, CW, g);
-      add_taps(g, std::min(16, s.Cin - c0), gw + (int64_t(o) * s.Cin + c0) * 27);
-    }
+#pragma omp parallel firstprivate(region)
+  {
+    int o0 = 0, o1 = 0;
+    winograd_wgrad_rows(p, omp_get_thread_num(), omp_get_num_threads(), &o0, &o1);
+    float* m = thread_scratch(int64_t(kWinoP) * CW);
+    for (int o = o0; o < std::min(o1, s.Cout); ++o) sum_row(p, s, o, m, gw);
   }
 }
 

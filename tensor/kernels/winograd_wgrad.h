@@ -58,6 +58,10 @@ void transpose_row(const float* s, int64_t cs, int W, int cnt, int CBW, float* d
 // the stride-2 position effect") a line last written by the other vCPU costs a trip across the L3s.
 float* thread_scratch(int64_t floats);
 
+// The rows [*o0, *o1) of dW~ thread t of T computes (chunks = 1) and sums (both modes): a contiguous
+// share of the OB * 16 rows in 8s, so that the sum reads the rows its thread wrote.
+void winograd_wgrad_rows(const WinoWgradPlan& p, int t, int T, int* o0, int* o1);
+
 // Fills p.dw: each dW~ summed over its blocks in order (the same bits on any thread count).
 // fp32 items; bf16 pairs (winograd_wgrad_avx512bf16.cpp, only where has_avx512_bf16()).
 void winograd_wgrad_dw_avx512(const WinoWgradPlan& p);

@@ -270,10 +270,11 @@ struct WinoWgradSimd {
   }
 
   // dW~[q] (OB * 16, CB * 16) += gt[q] (OB * 16, K of ldk) xt[q] (K, CB * 16) for one position q, K items (=
-  // when kFirst).
+  // when kFirst), its rows o0 .. o1 - 1 (multiples of 8).
   template <bool kFirst>
-  static void position_gemm(const WinoWgradPlan& p, int q, int K, const Item* xt, const Item* gt, float* dw) {
-    const int CW = p.CB * 16, OW = p.OB * 16;
+  static void position_gemm(const WinoWgradPlan& p, int q, int K, const Item* xt, const Item* gt, float* dw, int o0,
+                            int o1) {
+    const int CW = p.CB * 16;
     const Item* xq = xt + q * p.xq;
     const Item* gq = gt + q * p.gq;
     float* cq = dw + q * p.dq;
@@ -281,9 +282,9 @@ struct WinoWgradSimd {
     // the FMAs per load), 1 only at 16 input channels
     for (int c0 = 0; c0 < CW;) {
       const int left = (CW - c0) / 16, nv = left == 4 || left == 2 ? 2 : left == 1 ? 1 : 3;
-      for (int o0 = 0; o0 < OW; o0 += 8) {
-        const Item* g = gq + o0 * p.ldk;
-        float* c = cq + int64_t(o0) * CW + c0;
+      for (int o = o0; o < o1; o += 8) {
+        const Item* g = gq + o * p.ldk;
+        float* c = cq + int64_t(o) * CW + c0;
         if (nv == 3)
           micro_kernel<3, kFirst>(K, g, p.ldk, xq + c0, CW, c, CW);
         else if (nv == 2)
@@ -295,11 +296,13 @@ struct WinoWgradSimd {
     }
   }
 
-  static void gemm(const WinoWgradPlan& p, int q, int K, const Item* xt, const Item* gt, float* dw, bool first) {
+  static void gemm(const WinoWgradPlan& p, int q, int K, const Item* xt, const Item* gt, float* dw, bool first,
+                   int o0 = 0, int o1 = -1) {
+    if (o1 < 0) o1 = p.OB * 16;
     if (first)
-      position_gemm<true>(p, q, K, xt, gt, dw);
+      position_gemm<true>(p, q, K, xt, gt, dw, o0, o1);
     else
-      position_gemm<false>(p, q, K, xt, gt, dw);
+      position_gemm<false>(p, q, K, xt, gt, dw, o0, o1);
   }
 
   // Fills p.dw (winograd_wgrad.h: one dW~, or one per chunk), blocks in order; the first block's GEMMs
@@ -311,13 +314,15 @@ struct WinoWgradSimd {
       *tb = int(std::min<int64_t>(p.T, tiles - b * p.T)), *K = (*tb + Ops::kTiles - 1) / Ops::kTiles;
     };
     const profiler::Region region(!std::is_same_v<Item, float> ? "conv3d.winograd_wgrad_bf16" : "conv3d.winograd_wgrad");
-    if (p.chunks == 1) {  // the threads share each block: its items, then its positions
+    if (p.chunks == 1) {  // the threads share each block's X~; a thread owns its rows of dY~ and dW~
       Item* xt = reinterpret_cast<Item*>(p.xt);
       Item* gt = reinterpret_cast<Item*>(p.gt);
       zero_gy_tail(p, gt);
 #pragma omp parallel firstprivate(region)
       {
         float* slab = thread_scratch(p.slab_floats);
+        int o0 = 0, o1 = 0;
+        winograd_wgrad_rows(p, omp_get_thread_num(), omp_get_num_threads(), &o0, &o1);
         for (int64_t b = 0; b < blocks; ++b) {
           int tb = 0, K = 0;
           block(b, &tb, &K);
@@ -327,10 +332,10 @@ struct WinoWgradSimd {
           for (int u = 0; u < xunits; ++u) x_unit(p, segs, u, b * p.T, tb, xt, slab);
           GyRun runs[kMaxRuns];
           const int nruns = gy_runs(p, b * p.T, tb, runs);
-#pragma omp for schedule(dynamic, 4)
-          for (int o = 0; o < p.Cout; ++o) gy_channel(p, runs, nruns, o, gt);
-#pragma omp for schedule(dynamic, 1)
-          for (int q = 0; q < kWinoP; ++q) gemm(p, q, K, xt, gt, p.dw, b == 0);
+          for (int o = o0; o < std::min(o1, p.Cout); ++o) gy_channel(p, runs, nruns, o, gt);
+#pragma omp barrier
+          for (int q = 0; q < kWinoP; ++q) gemm(p, q, K, xt, gt, p.dw, b == 0, o0, o1);
+#pragma omp barrier
         }
       }
       return;
