@@ -97,6 +97,13 @@ TEST_CASE("kernels winograd wgrad: the dispatch rule takes 64 tiles up to 128 x 
   CHECK(conv3d_detail::winograd_wgrad_preferred(Conv3dShape{2, 128, 128, 8, 8, 8, 3, 1, 1}));      // 128 tiles
 }
 
+TEST_CASE("kernels winograd wgrad: the dispatch rule takes up to 512 x 256 channel pairs", "[kernels][winograd]") {
+  CHECK(conv3d_detail::winograd_wgrad_preferred(Conv3dShape{16, 512, 256, 4, 4, 4, 3, 1, 1}));  // 128 tiles
+  CHECK(conv3d_detail::winograd_wgrad_preferred(Conv3dShape{16, 384, 256, 4, 4, 4, 3, 1, 1}));
+  CHECK_FALSE(conv3d_detail::winograd_wgrad_preferred(Conv3dShape{16, 512, 512, 4, 4, 4, 3, 1, 1}));
+  CHECK_FALSE(conv3d_detail::winograd_wgrad_preferred(Conv3dShape{8, 512, 256, 4, 4, 4, 3, 1, 1}));  // 64 tiles
+}
+
 TEST_CASE("kernels winograd wgrad: same bits on 1 and 2 threads", "[kernels][winograd]") {
   if (best_isa() != Isa::avx512) return;
   Rng rng(94);

@@ -105,7 +105,12 @@ WinoWgradPlan plan_tiles(const Conv3dShape& s) {
 // time, direct / Winograd fp32 and bf16: 256 -> 256 4^3 N = 16 (128 tiles) 20.2 / 10.6 ms and 11.8 /
 // 6.4, 8^3 N = 4 39.0 / 18.3 and 20.2 / 10.5, 8^3 N = 16 145 / 65 and 78 / 38. (Also 1.4-2x at 256 ->
 // 512 and 512 -> 512, not taken: 32-64 MiB of dW~ and transforms for shapes of 16-128 tiles.)
-constexpr int64_t kMaxChannelPairs = 256 * 256;
+// Session 15: up to 512 x 256 (dW~ 32 MiB, with the shared block's transforms 44 MiB bf16 / 56 MiB fp32, a
+// workspace of those calls only): paper-64's diffusion decoder at 4^3 N = 16 (128 tiles), 512 -> 256 and
+// 384 -> 256. A throw-away driver, 2 threads under chrt, far state, median of 19 calls, dispatched (direct)
+// / winograd_wgrad(_bf16), 2 rounds: 512 -> 256 bf16 12.25 / 7.08 and 11.86 / 7.30 ms, fp32 20.11 / 10.10
+// and 20.40 / 10.74; 384 -> 256 bf16 9.20 / 4.38 and 9.12 / 4.45, fp32 15.21 / 6.79 and 15.38 / 6.98.
+constexpr int64_t kMaxChannelPairs = 512 * 256;
 
 bool winograd_wgrad_accepts(const Conv3dShape& s) {
   return s.K == 3 && s.stride == 1 && s.pad == 1 && s.Cin >= 16 && s.Cout >= 16 && s.N > 0 && s.D > 0 &&
