@@ -63,7 +63,7 @@ TEST_CASE("kernels winograd wgrad: odd and even extents 1 .. 9, channel tails, b
 TEST_CASE("kernels winograd wgrad: many tiles (blocks, chunks) and wide channels", "[kernels][winograd]") {
   if (best_isa() != Isa::avx512) return;
   Rng rng(92);
-  check_winograd(Conv3dShape{3, 24, 40, 13, 10, 18, 3, 1, 1}, rng);  // 1323 tiles: 11 blocks (the last 43), 4 chunks
+  check_winograd(Conv3dShape{3, 24, 40, 13, 10, 18, 3, 1, 1}, rng);  // 1323 tiles: 11 blocks (the last 43), 2 chunks
   check_winograd(Conv3dShape{1, 130, 96, 6, 5, 7, 3, 1, 1}, rng);    // 9 and 6 blocks of channels
 }
 
@@ -95,6 +95,13 @@ TEST_CASE("kernels winograd wgrad: the dispatch rule takes 64 tiles up to 128 x 
   CHECK_FALSE(conv3d_detail::winograd_wgrad_preferred(Conv3dShape{4, 64, 64, 4, 4, 4, 3, 1, 1}));  // 32 tiles
   CHECK_FALSE(conv3d_detail::winograd_wgrad_preferred(Conv3dShape{1, 128, 128, 8, 8, 8, 3, 1, 1}));  // 64, 4 MiB dW~
   CHECK(conv3d_detail::winograd_wgrad_preferred(Conv3dShape{2, 128, 128, 8, 8, 8, 3, 1, 1}));      // 128 tiles
+}
+
+TEST_CASE("kernels winograd wgrad: the dispatch rule takes up to 512 x 256 channel pairs", "[kernels][winograd]") {
+  CHECK(conv3d_detail::winograd_wgrad_preferred(Conv3dShape{16, 512, 256, 4, 4, 4, 3, 1, 1}));  // 128 tiles
+  CHECK(conv3d_detail::winograd_wgrad_preferred(Conv3dShape{16, 384, 256, 4, 4, 4, 3, 1, 1}));
+  CHECK_FALSE(conv3d_detail::winograd_wgrad_preferred(Conv3dShape{16, 512, 512, 4, 4, 4, 3, 1, 1}));
+  CHECK_FALSE(conv3d_detail::winograd_wgrad_preferred(Conv3dShape{8, 512, 256, 4, 4, 4, 3, 1, 1}));  // 64 tiles
 }
 
 TEST_CASE("kernels winograd wgrad: same bits on 1 and 2 threads", "[kernels][winograd]") {

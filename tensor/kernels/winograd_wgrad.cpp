@@ -5,6 +5,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <vector>
 
 #include "bf16.h"
 #include "conv3d_pack.h"
@@ -65,18 +66,23 @@ constexpr int64_t kSharedTiles = 256;
 
 // Above: chunks of blocks of T tiles, the transforms of a block (64 x T x (Cin + Cout) floats, per
 // thread) near 4 MiB, T within [32, 128] (1 thread, CPU time: T = 16 .. 128 within 5 % of each other at
-// 32 -> 32 48^3 and 128 -> 128 16^3), and at most a quarter of the tiles (rounded up to 16): 4 chunks.
+// 32 -> 32 48^3 and 128 -> 128 16^3), and at most a quarter of the tiles (rounded up to 16): 4 blocks at least.
 int tiles_per_block(int CB, int OB, int64_t tiles) {
   const int64_t quarter = (tiles + 63) / 64 * 16;
   return int(std::min<int64_t>(std::clamp(16384 / ((CB + OB) * 16) / 16 * 16, 32, 128), quarter));
 }
 
-// The chunks: 4 (2 threads: a second pair of chunks evens out a preempted thread), fewer where their
-// dW~ (64 * Cin * Cout floats each) would pass 16 MiB together, but 2 at least (2 threads); never
-// more than the blocks. The shape alone fixes them.
-int chunk_count(int64_t blocks, int64_t part_floats) {
+// The chunks: one a thread, 2 at least (so 1 and 2 threads sum the same partials: the same bits), more
+// threads only while their dW~ (64 * Cin * Cout floats each) stay within 16 MiB together; never more than
+// the blocks. Until session 15 4 (2 a thread, scheduled dynamically: a preempted thread's second chunk
+// went to the other); 2 read half the partials in the sum and, a thread's chunks now static,
+// lost no balance: 2 threads under chrt, far state, a throw-away driver timing winograd_wgrad_bf16 (median
+// of 29 calls), 4 / 2 chunks: 128 -> 128 8^3 N = 16 4.20 / 3.91 and 3.65 / 3.33 ms, 64 -> 64 16^3 N =
+// 16 8.70 / 8.57 and 8.57 / 8.73; near state 128 -> 128 16^3 N = 16 27.4 / 26.6 and 27.1 / 26.9
+// (docs/kernels.md "Session 15: Winograd backward-weights in the diffusion step").
+int chunk_count(int64_t blocks, int64_t part_floats, int threads) {
   const int64_t budget = (int64_t(16) << 20) / 4;  // floats
-  return int(std::min<int64_t>(blocks, std::clamp<int64_t>(budget / part_floats, 2, 4)));
+  return int(std::min<int64_t>(blocks, std::max<int64_t>(2, std::min<int64_t>(threads, budget / part_floats))));
 }
 
 // The plan's extents and tiles (2^3 outputs each: ceil(extent / 2) per axis) for s.
@@ -99,7 +105,12 @@ WinoWgradPlan plan_tiles(const Conv3dShape& s) {
 // time, direct / Winograd fp32 and bf16: 256 -> 256 4^3 N = 16 (128 tiles) 20.2 / 10.6 ms and 11.8 /
 // 6.4, 8^3 N = 4 39.0 / 18.3 and 20.2 / 10.5, 8^3 N = 16 145 / 65 and 78 / 38. (Also 1.4-2x at 256 ->
 // 512 and 512 -> 512, not taken: 32-64 MiB of dW~ and transforms for shapes of 16-128 tiles.)
-constexpr int64_t kMaxChannelPairs = 256 * 256;
+// Session 15: up to 512 x 256 (dW~ 32 MiB, with the shared block's transforms 44 MiB bf16 / 56 MiB fp32, a
+// workspace of those calls only): paper-64's diffusion decoder at 4^3 N = 16 (128 tiles), 512 -> 256 and
+// 384 -> 256. A throw-away driver, 2 threads under chrt, far state, median of 19 calls, dispatched (direct)
+// / winograd_wgrad(_bf16), 2 rounds: 512 -> 256 bf16 12.25 / 7.08 and 11.86 / 7.30 ms, fp32 20.11 / 10.10
+// and 20.40 / 10.74; 384 -> 256 bf16 9.20 / 4.38 and 9.12 / 4.45, fp32 15.21 / 6.79 and 15.38 / 6.98.
+constexpr int64_t kMaxChannelPairs = 512 * 256;
 
 bool winograd_wgrad_accepts(const Conv3dShape& s) {
   return s.K == 3 && s.stride == 1 && s.pad == 1 && s.Cin >= 16 && s.Cout >= 16 && s.N > 0 && s.D > 0 &&
@@ -149,7 +160,39 @@ bool winograd_wgrad_bf16_preferred(const Conv3dShape& s) {
          plan_tiles(s).ntiles() >= kMinTilesFewPairs;
 }
 
+float* thread_scratch(int64_t floats) {
+  thread_local std::vector<float> buf;
+  if (int64_t(buf.size()) < floats + 16) buf = std::vector<float>(floats + 16);  // first touched here
+  return reinterpret_cast<float*>((reinterpret_cast<uintptr_t>(buf.data()) + 63) / 64 * 64);
+}
+
+void winograd_wgrad_rows(const WinoWgradPlan& p, int t, int T, int* o0, int* o1) {
+  const int panels = p.OB * 2;
+  *o0 = panels * t / T * 8, *o1 = panels * (t + 1) / T * 8;
+}
+
 namespace {
+// gw[o][.] += G^T (the sum over chunks, in chunk order, of dW~[.][o][.]): its 64 rows of dW~ (64 x
+// chunks runs of CW floats) summed into m (64, CW), then G^T 16 input channels at a time. Read 16 floats
+// of each of the 64 x chunks rows at a time (as many streams), the sum had been latency-bound: a third
+// of the bf16 kernel at 256 -> 256 4^3 N = 16 (1 thread, perf; docs/kernels.md "Session 12: Winograd
+// backward-weights without the x repack").
+void sum_row(const WinoWgradPlan& p, const Conv3dShape& s, int o, float* m, float* gw) {
+  const int CW = p.CB * 16;
+  for (int q = 0; q < kWinoP; ++q) {
+    const float* first = p.dw + q * p.dq + int64_t(o) * CW;
+    float* mq = m + q * CW;
+    std::copy(first, first + CW, mq);
+    for (int ch = 1; ch < p.chunks; ++ch)
+      for (int c = 0; c < CW; ++c) mq[c] += first[ch * p.dchunk + c];
+  }
+  for (int c0 = 0; c0 < s.Cin; c0 += 16) {
+    float g[27 * 16];
+    weight_grad_rows(m + c0, CW, g);
+    add_taps(g, std::min(16, s.Cin - c0), gw + (int64_t(o) * s.Cin + c0) * 27);
+  }
+}
+
 void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up, bool bf16) {
   WinoWgradPlan p = plan_tiles(s);
   p.x = x, p.gy = gy, p.up = up, p.CB = (s.Cin + 15) / 16, p.OB = (s.Cout + 15) / 16;
@@ -160,44 +203,26 @@ void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, f
     p.T = int(std::min<int64_t>(bf16 ? 256 : 128, (tiles + 15) / 16 * 16)), p.chunks = 1;
   } else {
     p.T = tiles_per_block(p.CB, p.OB, tiles);
-    p.chunks = chunk_count((tiles + p.T - 1) / p.T, int64_t(kWinoP) * OW * CW);
+    p.chunks = chunk_count((tiles + p.T - 1) / p.T, int64_t(kWinoP) * OW * CW, threads);
   }
-  const int scratches = p.chunks == 1 ? 1 : threads;
   p.ldk = bf16 ? p.T / 2 : p.T;  // items per position and channel (T: a multiple of 16 tiles)
   p.xq = p.ldk * CW + 16, p.gq = p.ldk * OW + 16;
   // the slab: 4 x rows x (W + 2) x 16, rows = 2 (tile rows of a segment - 1) + 4, a segment spanning at most
   // ceil(T / TW) + 1 tile rows; then one transposed source row (up = 2)
   const int seg_rows = std::min<int>(p.TH, (p.T + p.TW - 1) / p.TW + 1);
   p.slab_floats = int64_t(4) * (2 * seg_rows + 2) * (s.W + 2) * 16 + (s.W / 2 + 1) * 16;
-  Workspace dw_ws(p.dchunk * p.chunks), xt_ws(kWinoP * p.xq * scratches), gt_ws(kWinoP * p.gq * scratches);
-  Workspace slab_ws(p.slab_floats * threads);
-  p.dw = dw_ws.data, p.xt = xt_ws.data, p.gt = gt_ws.data, p.slab = slab_ws.data;
-  // dY~'s rows of the channel tail (Cout .. OW), read by the GEMMs into dW~ rows nobody reads: zero
-  for (int64_t q = 0; q < kWinoP * scratches; ++q)
-    std::fill(p.gt + q * p.gq + s.Cout * p.ldk, p.gt + q * p.gq + OW * p.ldk, 0.0f);
+  const int shared = p.chunks == 1;  // the shared block's X~ and dY~ (per thread ones: thread_scratch)
+  Workspace dw_ws(p.dchunk * p.chunks), xt_ws(kWinoP * p.xq * shared), gt_ws(kWinoP * p.gq * shared);
+  p.dw = dw_ws.data, p.xt = xt_ws.data, p.gt = gt_ws.data;
   bf16 ? winograd_wgrad_dw_avx512bf16(p) : winograd_wgrad_dw_avx512(p);
-  // gw[o][c] += G^T (sum over chunks, in chunk order, of dW~[.][o][c]): per output channel its 64 rows
-  // of dW~ (64 x chunks runs of CW floats) summed into m, then G^T 16 input channels at a time. Read 16
-  // floats of each of the 64 x chunks rows at a time (as many streams), the sum had been latency-bound:
-  // a third of the bf16 kernel at 256 -> 256 4^3 N = 16 (1 thread, perf; docs/kernels.md "Session 12:
-  // Winograd backward-weights without the x repack").
-  Workspace m_ws(int64_t(kWinoP) * CW * threads);
+  // gw[o][.] += sum_row(o), a thread the rows of dW~ it computed (chunks = 1) or its share of them
   const profiler::Region region("conv3d.winograd_wgrad_sum");
-#pragma omp parallel for schedule(static) firstprivate(region)
-  for (int o = 0; o < s.Cout; ++o) {
-    float* m = m_ws.data + int64_t(omp_get_thread_num()) * kWinoP * CW;  // (64, CW): dW~[q][o][.]
-    for (int q = 0; q < kWinoP; ++q) {
-      const float* first = p.dw + q * p.dq + int64_t(o) * CW;
-      float* mq = m + q * CW;
-      std::copy(first, first + CW, mq);
-      for (int ch = 1; ch < p.chunks; ++ch)
-        for (int c = 0; c < CW; ++c) mq[c] += first[ch * p.dchunk + c];
-    }
-    for (int c0 = 0; c0 < s.Cin; c0 += 16) {
-      float g[27 * 16];
-      weight_grad_rows(m + c0, CW, g);
-      add_taps(g, std::min(16, s.Cin - c0), gw + (int64_t(o) * s.Cin + c0) * 27);
-    }
+#pragma omp parallel firstprivate(region)
+  {
+    int o0 = 0, o1 = 0;
+    winograd_wgrad_rows(p, omp_get_thread_num(), omp_get_num_threads(), &o0, &o1);
+    float* m = thread_scratch(int64_t(kWinoP) * CW);
+    for (int o = o0; o < std::min(o1, s.Cout); ++o) sum_row(p, s, o, m, gw);
   }
 }
 
