@@ -20,6 +20,7 @@
 #include <cstdint>
 #include <xsimd/xsimd.hpp>
 
+#include "share_queue.h"
 #include "tensor/profiler.h"
 #include "transpose8.h"
 #include "winograd.h"
@@ -265,39 +266,38 @@ struct WinogradSimd {
     const int64_t tiles = p.tiles(), blocks = (tiles + p.T - 1) / p.T;
     const profiler::Region region(CPI == 2 ? "conv3d.winograd_bf16" : "conv3d.winograd");
     // Each block has one owner: any schedule, same bits. Blocks run in (item, tile plane) order, each thread its
-    // conv3d_detail::thread_share of them: about the planes pack_grid gave it, so it reads the lines it packed.
+    // conv3d_detail::thread_share of them first (about the planes pack_grid gave it, so it reads the lines it
+    // packed), then what is left of the others' shares from their ends (share_queue.h).
+    conv3d_detail::ShareQueue queue(blocks, omp_get_max_threads());
 #pragma omp parallel firstprivate(region)
-    {
-      const auto [begin, end] = conv3d_detail::thread_share(blocks, omp_get_thread_num(), omp_get_num_threads());
-      for (int64_t blk = begin; blk < end; ++blk) {
-        float* V_at = p.scratch + omp_get_thread_num() * p.scratch_floats;
-        T* V = reinterpret_cast<T*>(V_at);  // 4-byte items
-        float* M = V_at + p.T * p.vtile;
-        const int64_t g0 = blk * p.T;
-        const int nt = int(std::min<int64_t>(p.T, tiles - g0)), rows = (nt + MR - 1) / MR * MR;
-        for (int t = 0; t < rows; ++t) {
-          if (t < nt)
-            input_tile(p, g0 + t, t, V);
-          else
-            zero_tile(p, t, V);
-        }
-        for (int cc0 = 0; cc0 < p.CoutP; cc0 += p.CC) {
-          const int cc = std::min(p.CC, p.CoutP - cc0);
-          gemms(p, V, rows, cc0, cc, M);
-          // runs of tiles along x within one tile row, each run's destination rows prefetched while the run
-          // before it transforms (prefetched by the run itself, the stores took 9 % of the bf16 output's
-          // samples at 64 -> 64 32^3, perf)
-          const auto run_from = [&](int t) { return std::min({kRunTiles, nt - t, p.TW - int((g0 + t) % p.TW)}); };
-          prefetch_run(p, g0, cc0, cc);
-          for (int t = 0, r; t < nt; t += r) {
-            r = run_from(t);
-            if (t + r < nt) prefetch_run(p, g0 + t + r, cc0, cc);
-            output_run(p, g0 + t, r, t, M, cc0, cc);
-          }
-        }
-        if (p.stream) _mm_sfence();  // the block's non-temporal stores ordered before the loop's end
+    queue.run([&](int64_t blk) {
+      float* V_at = p.scratch + omp_get_thread_num() * p.scratch_floats;
+      T* V = reinterpret_cast<T*>(V_at);  // 4-byte items
+      float* M = V_at + p.T * p.vtile;
+      const int64_t g0 = blk * p.T;
+      const int nt = int(std::min<int64_t>(p.T, tiles - g0)), rows = (nt + MR - 1) / MR * MR;
+      for (int t = 0; t < rows; ++t) {
+        if (t < nt)
+          input_tile(p, g0 + t, t, V);
+        else
+          zero_tile(p, t, V);
       }
-    }
+      for (int cc0 = 0; cc0 < p.CoutP; cc0 += p.CC) {
+        const int cc = std::min(p.CC, p.CoutP - cc0);
+        gemms(p, V, rows, cc0, cc, M);
+        // runs of tiles along x within one tile row, each run's destination rows prefetched while the run
+        // before it transforms (prefetched by the run itself, the stores took 9 % of the bf16 output's
+        // samples at 64 -> 64 32^3, perf)
+        const auto run_from = [&](int t) { return std::min({kRunTiles, nt - t, p.TW - int((g0 + t) % p.TW)}); };
+        prefetch_run(p, g0, cc0, cc);
+        for (int t = 0, r; t < nt; t += r) {
+          r = run_from(t);
+          if (t + r < nt) prefetch_run(p, g0 + t + r, cc0, cc);
+          output_run(p, g0 + t, r, t, M, cc0, cc);
+        }
+      }
+      if (p.stream) _mm_sfence();  // the block's non-temporal stores ordered before the region's end
+    });
   }
 };
 
