@@ -157,24 +157,33 @@ void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, f
   // the slab: 4 x rows x (W + 2) x 16, rows = 2 (tile rows of a segment - 1) + 4, a segment spanning at most
   // ceil(T / TW) + 1 tile rows; then one transposed source row (up = 2)
   const int seg_rows = std::min<int>(p.TH, (p.T + p.TW - 1) / p.TW + 1);
-  p.slab_floats = int64_t(4) * (2 * seg_rows + 2) * (s.W + 2) * 16 + (s.W / 2 + 1) * 16;
-  Workspace dw_ws(p.dchunk * p.chunks), xt_ws(kWinoP * p.xq * scratches), gt_ws(kWinoP * p.gq * scratches);
+  // the threads' scratch slots a gap apart: docs/kernels.md "Session 15: balancing the threads in the far
+  // state" (2 threads, far state, bf16 bench ops bwd-weights 64 -> 64 32^3 5.89-6.15 -> 4.21 ms, 64 -> 64
+  // 16^3 N = 16 11.2-11.6 -> 8.29; fp32 9.47-10.3 -> 7.53, 19.2 -> 14.8)
+  using conv3d_detail::thread_slot_stride;
+  p.slab_floats = thread_slot_stride(int64_t(4) * (2 * seg_rows + 2) * (s.W + 2) * 16 + (s.W / 2 + 1) * 16);
+  p.xt_slot = thread_slot_stride(kWinoP * p.xq), p.gt_slot = thread_slot_stride(kWinoP * p.gq);
+  Workspace dw_ws(p.dchunk * p.chunks), xt_ws(p.xt_slot * scratches), gt_ws(p.gt_slot * scratches);
   Workspace slab_ws(p.slab_floats * threads);
   p.dw = dw_ws.data, p.xt = xt_ws.data, p.gt = gt_ws.data, p.slab = slab_ws.data;
   // dY~'s rows of the channel tail (Cout .. OW), read by the GEMMs into dW~ rows nobody reads: zero
-  for (int64_t q = 0; q < kWinoP * scratches; ++q)
-    std::fill(p.gt + q * p.gq + s.Cout * p.ldk, p.gt + q * p.gq + OW * p.ldk, 0.0f);
+  for (int sc = 0; sc < scratches; ++sc)
+    for (int64_t q = 0; q < kWinoP; ++q) {
+      float* row = p.gt + sc * p.gt_slot + q * p.gq;
+      std::fill(row + s.Cout * p.ldk, row + OW * p.ldk, 0.0f);
+    }
   bf16 ? winograd_wgrad_dw_avx512bf16(p) : winograd_wgrad_dw_avx512(p);
   // gw[o][c] += G^T (sum over chunks, in chunk order, of dW~[.][o][c]): per output channel its 64 rows
   // of dW~ (64 x chunks runs of CW floats) summed into m, then G^T 16 input channels at a time. Read 16
   // floats of each of the 64 x chunks rows at a time (as many streams), the sum had been latency-bound:
   // a third of the bf16 kernel at 256 -> 256 4^3 N = 16 (1 thread, perf; docs/kernels.md "Session 12:
   // Winograd backward-weights without the x repack").
-  Workspace m_ws(int64_t(kWinoP) * CW * threads);
+  const int64_t m_slot = thread_slot_stride(int64_t(kWinoP) * CW);
+  Workspace m_ws(m_slot * threads);
   const profiler::Region region("conv3d.winograd_wgrad_sum");
 #pragma omp parallel for schedule(static) firstprivate(region)
   for (int o = 0; o < s.Cout; ++o) {
-    float* m = m_ws.data + int64_t(omp_get_thread_num()) * kWinoP * CW;  // (64, CW): dW~[q][o][.]
+    float* m = m_ws.data + omp_get_thread_num() * m_slot;  // (64, CW): dW~[q][o][.]
     for (int q = 0; q < kWinoP; ++q) {
       const float* first = p.dw + q * p.dq + int64_t(o) * CW;
       float* mq = m + q * CW;

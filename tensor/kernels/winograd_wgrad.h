@@ -39,10 +39,13 @@ struct WinoWgradPlan {
   // items (fp32: K = ldk = T; bf16: K = ldk = T / 2 pairs of tiles, 4 bytes each too) with the positions
   // q xq / gq items apart, a cache line more than K or OB * 16 rows: a power-of-two q-stride put a
   // tile's 64 stores in one L1 set (the transforms took 2x the GEMMs' time at 64 -> 64 16^3).
+  // Per thread (chunks > 1), thread t's at t xt_slot / gt_slot items (conv3d_detail::thread_slot_stride: a
+  // gap between the threads' scratch).
   float* xt = nullptr;
   float* gt = nullptr;
-  int64_t xq = 0, gq = 0, ldk = 0;
-  // x's cell rows of a segment of a block (one n, td) and 16 channels, channel-blocked, per thread
+  int64_t xq = 0, gq = 0, ldk = 0, xt_slot = 0, gt_slot = 0;
+  // x's cell rows of a segment of a block (one n, td) and 16 channels, channel-blocked, per thread, thread
+  // t's at t slab_floats (its rows and the gap of thread_slot_stride)
   float* slab = nullptr;
   int64_t slab_floats = 0;
   int64_t ntiles() const { return int64_t(N) * TD * TH * TW; }

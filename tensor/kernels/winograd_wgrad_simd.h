@@ -329,8 +329,8 @@ struct WinoWgradSimd {
 #pragma omp parallel for schedule(dynamic, 1) firstprivate(region)
     for (int ch = 0; ch < p.chunks; ++ch) {
       float* dw = p.dw + ch * p.dchunk;
-      Item* xt = reinterpret_cast<Item*>(p.xt) + omp_get_thread_num() * kWinoP * p.xq;
-      Item* gt = reinterpret_cast<Item*>(p.gt) + omp_get_thread_num() * kWinoP * p.gq;
+      Item* xt = reinterpret_cast<Item*>(p.xt) + omp_get_thread_num() * p.xt_slot;
+      Item* gt = reinterpret_cast<Item*>(p.gt) + omp_get_thread_num() * p.gt_slot;
       const int64_t first = ch * blocks / p.chunks;
       for (int64_t b = first; b < (ch + 1) * blocks / p.chunks; ++b) {
         int tb = 0, K = 0;
