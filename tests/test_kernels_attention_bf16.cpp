@@ -1,7 +1,7 @@
 // The bf16 fused attention (vdpbf16ps) against the reference, over the fp32 attention test's edges
-// (token counts below, at and above the 96-token block, channels below / above the vector width and
-// odd, B > 1, outputs pre-filled with NaN, gradients accumulated onto random values). Each output is
-// checked twice:
+// (token counts below, at and above the 64- and 96-token blocks, T = 150 a tie run in 96s, channels
+// below / above the vector width and odd, B > 1, outputs pre-filled with NaN, gradients accumulated
+// onto random values). Each output is checked twice:
 //   exact:    against the double reference on the bf16-rounded q, k, v, go, element by element within
 //             what the kernel rounds on top: P and dS to bf16 before their products (u relative per
 //             term: u sum_j P_ij |v_j| for o, u sum_i P_ij |go_i| for dV, u sum |dS| |q| or |k| for dK,
@@ -157,7 +157,7 @@ TEST_CASE("kernels attention bf16: matches the reference (blocks, tails, odd cha
   Rng rng(51);
   for (const AttentionShape s : {AttentionShape{1, 4, 7, 0.5f}, AttentionShape{2, 16, 96, 0.25f},
                                  AttentionShape{2, 19, 200, 0.23f}, AttentionShape{1, 33, 97, 0.17f},
-                                 AttentionShape{1, 8, 64, 3.0f}})
+                                 AttentionShape{1, 8, 64, 3.0f}, AttentionShape{1, 32, 150, 0.2f}})
     check_attention_bf16(s, rng);
 }
 

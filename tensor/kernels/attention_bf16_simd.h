@@ -1,9 +1,10 @@
 // The bf16 products of the fused attention (AttentionSimd<avx512bw, Bf16Products>, attention_simd.h):
 // vdpbf16ps on bf16 pairs, fp32 accumulation. The operands come as pairs along the reduced index
 // (channels for S = Q^T K and dP = GO^T V, tokens for the others, attention_plan.h); P and dS, made in
-// fp32 by the softmax, are rounded into the per-thread pair buffer before each product: along keys
-// (a row of bf16 is already pairs) for P V and dS K, across queries (pairs of rows) for P^T GO and
-// dS^T Q. Only attention_avx512bf16.cpp (built with -mavx512bf16) includes this.
+// fp32 by the softmax, are rounded straight into the per-thread pair buffer as the softmax makes them
+// (put_p, put_grad_operands; no fp32 P or dS stored): along keys (a row of bf16 is already pairs) for
+// P V and dS K, across queries (pairs of rows) for P^T GO and dS^T Q. For 96- and 64-token blocks
+// (attention_plan.h). Only attention_avx512bf16.cpp (built with -mavx512bf16) includes this.
 #pragma once
 #include <immintrin.h>
 
@@ -12,15 +13,23 @@
 
 namespace genudc::attention_detail {
 
+template <int BLK_ = kAttnBlock>
 struct Bf16Products {
-  static constexpr int VB = 16, MR = 6, BLK = kAttnBlock;
-  static_assert(BLK % MR == 0 && BLK % (2 * VB) == 0, "blocks must hold whole register tiles and pairs");
+  static constexpr int VB = 16, BLK = BLK_;
+  static_assert(BLK % (2 * VB) == 0, "blocks must hold whole pairs");
+
+  // rows of the register tile of NV vectors: 24 accumulators at 96-token blocks, 16 at 64 (the 2- and
+  // 1-vector tiles of the 32-channel heads' P V and gradient products hide vdpbf16ps' latency too)
+  template <int NV>
+  static constexpr int rows() { return (BLK % 6 == 0 ? 6 : 4) * 4 / NV; }
+  static_assert(BLK % rows<1>() == 0, "blocks must hold whole register tiles");
 
   // C (M, N) (+)= A (M, K2 pairs) @ Bm (K2 pairs, N): A[i][kk] = a[i * ars + kk * acs], Bm and C
-  // row-major (ldb, ldc). M % MR == 0, N % VB == 0. Register tile MR x NV vectors.
+  // row-major (ldb, ldc). M = BLK, N % VB == 0. Register tile rows<NV>() x NV vectors.
   template <int NV>
   static void mm_tile(int64_t K2, const uint32_t* a, int64_t ars, int64_t acs, const uint32_t* bm, int64_t ldb,
                       float* c, int64_t ldc, bool accumulate) {
+    constexpr int MR = rows<NV>();
     __m512 acc[MR][NV];
     for (int r = 0; r < MR; ++r)
       for (int v = 0; v < NV; ++v) acc[r][v] = accumulate ? _mm512_loadu_ps(c + r * ldc + v * VB) : _mm512_setzero_ps();
@@ -35,11 +44,18 @@ struct Bf16Products {
     for (int r = 0; r < MR; ++r)
       for (int v = 0; v < NV; ++v) _mm512_storeu_ps(c + r * ldc + v * VB, acc[r][v]);
   }
-  static void mm(int64_t M, int64_t N, int64_t K2, const uint32_t* a, int64_t ars, int64_t acs, const uint32_t* bm,
-                 int64_t ldb, float* c, int64_t ldc, bool accumulate) {
-    register_tiles<MR, VB>(M, N, [&](auto nv, int64_t i, int64_t j) {
-      mm_tile<decltype(nv)::value>(K2, a + i * ars, ars, acs, bm + j, ldb, c + i * ldc + j, ldc, accumulate);
-    });
+  // columns in 4-, then 2-, then 1-vector strips, each strip down all BLK rows
+  static void mm(int64_t N, int64_t K2, const uint32_t* a, int64_t ars, int64_t acs, const uint32_t* bm, int64_t ldb,
+                 float* c, int64_t ldc, bool accumulate) {
+    auto strip = [&](auto nv, int64_t j) {
+      constexpr int NV = decltype(nv)::value;
+      for (int64_t i = 0; i < BLK; i += rows<NV>())
+        mm_tile<NV>(K2, a + i * ars, ars, acs, bm + j, ldb, c + i * ldc + j, ldc, accumulate);
+    };
+    int64_t j = 0;
+    for (; j + 4 * VB <= N; j += 4 * VB) strip(std::integral_constant<int, 4>{}, j);
+    for (; j + 2 * VB <= N; j += 2 * VB) strip(std::integral_constant<int, 2>{}, j);
+    for (; j < N; j += VB) strip(std::integral_constant<int, 1>{}, j);
   }
 
   static const uint32_t* block(const AttnPlan& p, const uint32_t* x, int b, int64_t t0) {
@@ -49,41 +65,44 @@ struct Bf16Products {
   static const uint32_t* tokens(const AttnPlan& p, const uint32_t* x, int b, int64_t t0) {
     return x + (int64_t(b) * p.Tpad + t0) / 2 * p.Dpad;
   }
-  // (BLK, BLK) fp32 -> (BLK, BLK / 2) pairs along a row (bf16_from_float's bits, 16 at a time:
-  // bf16_avx512.h; the AVX2 loop took 5 % of a 512-token, 32-channel call, perf, 1 thread)
-  static uint32_t* row_pairs(const float* m, uint32_t* dst) {
-    uint16_t* d = reinterpret_cast<uint16_t*>(dst);
-    for (int i = 0; i < BLK * BLK; i += VB) {
-      const __m512i r = bf16_round16(_mm512_loadu_si512(m + i));
-      _mm256_storeu_si256(reinterpret_cast<__m256i*>(d + i), _mm512_cvtepi32_epi16(r));  // each < 2^16
-    }
-    return dst;
+  // The softmax's P and scale * dS straight into the pair buffer ws (bf16_from_float's bits, 16 at a time,
+  // bf16_avx512.h): the forward's P as pairs along keys, (BLK, BLK / 2); the backward's P and dS as pairs
+  // across queries, (BLK / 2, BLK) each, then dS along keys (BLK, BLK / 2).
+  static constexpr int64_t kHalf = int64_t(BLK) * BLK / 2;  // items of one pair matrix
+  static void put_p(float*, void* ws, int64_t e, const __m512& pv) {
+    const __m256i h = _mm512_cvtepi32_epi16(bf16_round16(_mm512_castps_si512(pv)));  // each < 2^16
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(static_cast<uint16_t*>(ws) + e), h);
   }
-  // (BLK, BLK) fp32 -> (BLK / 2, BLK) pairs of rows: dst[r2][j] = (m[2 r2][j], m[2 r2 + 1][j])
-  static uint32_t* column_pairs(const float* m, uint32_t* dst) {
-    for (int r2 = 0; r2 < BLK / 2; ++r2)
-      for (int j = 0; j < BLK; j += VB)
-        bf16_pairs16(m + 2 * r2 * BLK + j, m + (2 * r2 + 1) * BLK + j, __mmask16(0xffff), dst + r2 * BLK + j);
-    return dst;
+  template <class Vec>
+  static void put_grad_operands(float*, float*, void* ws, int r, int j, const Vec* pv, const Vec* dsv) {
+    uint32_t* buf = static_cast<uint32_t*>(ws);
+    auto across = [&](const Vec* x, uint32_t* dst) {  // rows r, r + 1 -> one row of pairs
+      const __m512i lo = bf16_round16(_mm512_castps_si512(x[0]));
+      const __m512i hi = _mm512_slli_epi32(bf16_round16(_mm512_castps_si512(x[1])), 16);
+      _mm512_storeu_si512(dst + r / 2 * BLK + j, _mm512_or_si512(lo, hi));
+    };
+    across(pv, buf);
+    across(dsv, buf + kHalf);
+    for (int h = 0; h < 2; ++h) put_p(nullptr, buf + 2 * kHalf, (r + h) * BLK + j, dsv[h]);
   }
 
   static void scores(const AttnPlan& p, int b, int64_t i0, int64_t j0, float* s, void*) {
-    mm(BLK, BLK, p.Dpad / 2, block(p, p.qp, b, i0), 1, BLK, block(p, p.kp, b, j0), BLK, s, BLK, false);
+    mm(BLK, p.Dpad / 2, block(p, p.qp, b, i0), 1, BLK, block(p, p.kp, b, j0), BLK, s, BLK, false);
   }
   static void dp(const AttnPlan& p, int b, int64_t i0, int64_t j0, float* dp, void*) {
-    mm(BLK, BLK, p.Dpad / 2, block(p, p.gop, b, i0), 1, BLK, block(p, p.vp, b, j0), BLK, dp, BLK, false);
+    mm(BLK, p.Dpad / 2, block(p, p.gop, b, i0), 1, BLK, block(p, p.vp, b, j0), BLK, dp, BLK, false);
   }
-  static void pv(const AttnPlan& p, int b, int64_t j0, const float* pm, float* o, void* ws) {
-    const uint32_t* pp = row_pairs(pm, static_cast<uint32_t*>(ws));
-    mm(BLK, p.Dpad, BLK / 2, pp, BLK / 2, 1, tokens(p, p.vtp, b, j0), p.Dpad, o, p.Dpad, true);
+  static void pv(const AttnPlan& p, int b, int64_t j0, const float*, float* o, void* ws) {
+    const uint32_t* pp = static_cast<const uint32_t*>(ws);
+    mm(p.Dpad, BLK / 2, pp, BLK / 2, 1, tokens(p, p.vtp, b, j0), p.Dpad, o, p.Dpad, true);
   }
-  static void grads(const AttnPlan& p, int b, int64_t i0, int64_t j0, const float* pm, const float* ds, float* dqt,
+  static void grads(const AttnPlan& p, int b, int64_t i0, int64_t j0, const float*, const float*, float* dqt,
                     void* ws) {
-    const int64_t D = p.Dpad, row0 = (b * p.Tpad + i0) * D, key0 = (b * p.Tpad + j0) * D, half = int64_t(BLK) * BLK / 2;
-    uint32_t* buf = static_cast<uint32_t*>(ws);
-    mm(BLK, D, BLK / 2, column_pairs(pm, buf), 1, BLK, tokens(p, p.gotp, b, i0), D, p.dvt + key0, D, true);
-    mm(BLK, D, BLK / 2, column_pairs(ds, buf), 1, BLK, tokens(p, p.qtp, b, i0), D, p.dkt + key0, D, true);
-    mm(BLK, D, BLK / 2, row_pairs(ds, buf + half), BLK / 2, 1, tokens(p, p.ktp, b, j0), D, dqt + row0, D, true);
+    const int64_t D = p.Dpad, row0 = (b * p.Tpad + i0) * D, key0 = (b * p.Tpad + j0) * D;
+    const uint32_t* buf = static_cast<const uint32_t*>(ws);
+    mm(D, BLK / 2, buf, 1, BLK, tokens(p, p.gotp, b, i0), D, p.dvt + key0, D, true);
+    mm(D, BLK / 2, buf + kHalf, 1, BLK, tokens(p, p.qtp, b, i0), D, p.dkt + key0, D, true);
+    mm(D, BLK / 2, buf + 2 * kHalf, BLK / 2, 1, tokens(p, p.ktp, b, j0), D, dqt + row0, D, true);
   }
 };
 

@@ -28,10 +28,19 @@ struct Padded {
   int64_t floats() const { return int64_t(B) * Dpad * Tpad; }
 };
 
+int round_up(int n, int m) { return (n + m - 1) / m * m; }
+
+// Tokens per block (attention_plan.h): fp32 64 up to 64 tokens, else 96; bf16 the one that pads fewer
+// tokens, ties to 96 (1 thread, CPU time, bf16 attention_512tok_c32_b64: 64-token blocks, 512 tokens
+// unpadded instead of 576, fwd 18.4 -> 16.5 ms, fwd+bwd 54.8 -> 48.2 ms; attention_4096tok_c64 ties:
+// fwd 18.3 / 18.3, fwd+bwd 54.4 / 53.7 ms at 96 / 64).
 Padded padded_dims(const AttentionShape& s, bool avx512, bool bf16) {
+  using attention_detail::kAttnSmallBlock;
   const int VB = avx512 ? 16 : 8;
-  const int blk = !bf16 && s.T <= attention_detail::kAttnSmallBlock ? attention_detail::kAttnSmallBlock : kAttnBlock;
-  return {s.B, s.Dh, s.T, (s.Dh + VB - 1) / VB * VB, (s.T + blk - 1) / blk * blk, blk};
+  const int blk = (bf16 ? round_up(s.T, kAttnSmallBlock) < round_up(s.T, kAttnBlock) : s.T <= kAttnSmallBlock)
+                      ? kAttnSmallBlock
+                      : kAttnBlock;
+  return {s.B, s.Dh, s.T, round_up(s.Dh, VB), round_up(s.T, blk), blk};
 }
 
 // The copies below are orphaned `omp for nowait` loops: called inside one `omp parallel` region they
@@ -142,7 +151,7 @@ bool run_fwd(Isa isa, bool bf16, const AttentionShape& s, const float* q, const 
   p.q = qc.data(), p.k = kc.data(), p.vt = vt.data(), p.ot = ot.data(), p.lse_out = lse_p.data();
   std::vector<Tensor> keep;
   if (bf16) {
-    p.qp = row_pairs(qc, kAttnBlock, keep), p.kp = row_pairs(kc, kAttnBlock, keep), p.vtp = row_pairs(vt, d.Dpad, keep);
+    p.qp = row_pairs(qc, d.blk, keep), p.kp = row_pairs(kc, d.blk, keep), p.vtp = row_pairs(vt, d.Dpad, keep);
     attention_detail::attention_fwd_avx512bf16(p);
   } else if (avx512) {
     attention_detail::attention_fwd_avx512(p);
@@ -220,8 +229,8 @@ bool run_bwd(Isa isa, bool bf16, const AttentionShape& s, const float* q, const 
   p.dkt = dkt.data(), p.dvt = dvt.data(), p.dqt_priv = dq_priv.data(), p.bwd_per_batch = per_batch;
   std::vector<Tensor> keep;
   if (bf16) {
-    p.qp = row_pairs(qc, kAttnBlock, keep), p.kp = row_pairs(kc, kAttnBlock, keep);
-    p.vp = row_pairs(vc, kAttnBlock, keep), p.gop = row_pairs(goc, kAttnBlock, keep);
+    p.qp = row_pairs(qc, d.blk, keep), p.kp = row_pairs(kc, d.blk, keep);
+    p.vp = row_pairs(vc, d.blk, keep), p.gop = row_pairs(goc, d.blk, keep);
     p.qtp = row_pairs(qt, d.Dpad, keep), p.ktp = row_pairs(kt, d.Dpad, keep), p.gotp = row_pairs(got, d.Dpad, keep);
     attention_detail::attention_bwd_avx512bf16(p);
   } else if (avx512) {

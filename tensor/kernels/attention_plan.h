@@ -7,13 +7,14 @@
 namespace genudc::attention_detail {
 
 constexpr int kAttnBlock = 96;  // queries per query block = keys per key block
-// fp32 with T <= 64 (the 4^3 latent): 64-token blocks, so 64 tokens are not padded to 96 (2.25x the
-// products). The plan's blk says which; the drivers are instantiated for both.
+// fp32 with T <= 64 (the 4^3 latent), and bf16 where it pads fewer tokens (512 tokens: none, not 576):
+// 64-token blocks, so 64 tokens are not padded to 96 (2.25x the products). The plan's blk says which;
+// the drivers are instantiated for both.
 constexpr int kAttnSmallBlock = 64;
 
 struct AttnPlan {
   int B = 0, T = 0, Tpad = 0, Dpad = 0;
-  int blk = kAttnBlock;  // tokens per block: kAttnBlock or kAttnSmallBlock (fp32 only)
+  int blk = kAttnBlock;  // tokens per block: kAttnBlock or kAttnSmallBlock
   float scale = 1.f;
   // channel-major in token blocks (B, Tpad / kAttnBlock, Dpad, kAttnBlock) and token-major
   // (B, Tpad, Dpad) padded copies
@@ -32,8 +33,8 @@ struct AttnPlan {
   float* scratch = nullptr;  // per thread: scratch_floats
   int64_t scratch_floats = 0;
   // bf16 only (attention_bf16_simd.h): the same copies as bf16 pairs (two bf16 in 32 bits, the lower
-  // index in the low half). Channel pairs (B, Tpad / kAttnBlock, Dpad / 2, kAttnBlock) of q, k, v, go;
-  // token pairs (B, Tpad / 2, Dpad) of qt, kt, vt, got. Per-thread pair buffers for P and dS.
+  // index in the low half). Channel pairs (B, Tpad / blk, Dpad / 2, blk) of q, k, v, go; token pairs
+  // (B, Tpad / 2, Dpad) of qt, kt, vt, got. Per-thread pair buffers for P and dS.
   const uint32_t *qp = nullptr, *kp = nullptr, *vp = nullptr, *gop = nullptr;
   const uint32_t *qtp = nullptr, *ktp = nullptr, *vtp = nullptr, *gotp = nullptr;
   uint32_t* pair_scratch = nullptr;  // per thread: pair_scratch_items

@@ -77,6 +77,12 @@ struct Fp32Products {
   static const float* block(const AttnPlan& p, const float* x, int b, int64_t t0) {
     return token_block(p, x, b, t0, p.Dpad);
   }
+  // The softmax's results where the products below read them: P (BLK, BLK) in s (item e = row * BLK +
+  // key), and in the backward P and scale * dS of query rows r, r + 1 at keys j.. in pm, ds.
+  static void put_p(float* s, void*, int64_t e, const B& pv) { pv.store_aligned(s + e); }
+  static void put_grad_operands(float* pm, float* ds, void*, int r, int j, const B* pv, const B* dsv) {
+    for (int h = 0; h < 2; ++h) pv[h].store_aligned(pm + (r + h) * BLK + j), dsv[h].store_aligned(ds + (r + h) * BLK + j);
+  }
   // s (BLK, BLK) = scores of query block i0 against key block j0 (unscaled): Q^T K over channels.
   static void scores(const AttnPlan& p, int b, int64_t i0, int64_t j0, float* s, void*) {
     mm(BLK, BLK, p.Dpad, block(p, p.q, b, i0), 1, BLK, block(p, p.k, b, j0), BLK, s, BLK, false);
@@ -105,12 +111,21 @@ struct AttentionSimd {
   using B = xsimd::batch<float, Arch>;
   static constexpr int VB = int(B::size), BLK = P::BLK;  // p.blk must be BLK (the dispatch sees to it)
 
-  static float hmax(const B& v) {
+  static B lanes() {  // 0, 1, .., VB - 1
     alignas(64) float t[VB];
-    v.store_aligned(t);
-    float m = t[0];
-    for (int i = 1; i < VB; ++i) m = t[i] > m ? t[i] : m;
-    return m;
+    for (int i = 0; i < VB; ++i) t[i] = float(i);
+    return B::load_aligned(t);
+  }
+  static float hmax(const B& v) {
+    if constexpr (VB == 16) {
+      return _mm512_reduce_max_ps(v);  // a shuffle tree (max is exact: the order does not matter)
+    } else {
+      alignas(64) float t[VB];
+      v.store_aligned(t);
+      float m = t[0];
+      for (int i = 1; i < VB; ++i) m = t[i] > m ? t[i] : m;
+      return m;
+    }
   }
 
   static void fwd(const AttnPlan& p) {
@@ -136,11 +151,11 @@ struct AttentionSimd {
           B mx_v(-INFINITY);
           for (int j = 0; j < BLK; j += VB) mx_v = xsimd::max(mx_v, B::load_aligned(sr + j));
           const float mx = std::fmax(m[r], p.scale * hmax(mx_v));
-          const float alpha = std::exp(m[r] - mx);  // 0 on the first block (m = -inf)
+          const float alpha = mx == m[r] ? 1.f : std::exp(m[r] - mx);  // 0 on the first block (m = -inf)
           B sum_v(0.f);
           for (int j = 0; j < BLK; j += VB) {
             const B e = xsimd::exp(xsimd::fms(B(p.scale), B::load_aligned(sr + j), B(mx)));
-            e.store_aligned(sr + j);
+            P::put_p(s, ws, r * BLK + j, e);
             sum_v += e;
           }
           l[r] = l[r] * alpha + xsimd::hadd(sum_v);
@@ -165,16 +180,22 @@ struct AttentionSimd {
     for (int64_t i0 = 0; i0 < p.Tpad; i0 += BLK) {
       P::scores(p, b, i0, j0, pm, ws);
       P::dp(p, b, i0, j0, ds, ws);
-      for (int r = 0; r < BLK; ++r) {
-        const B lse(p.lse[b * p.Tpad + i0 + r]), delta(p.delta[b * p.Tpad + i0 + r]);
-        float* pr = pm + r * BLK;
-        float* dr = ds + r * BLK;
+      for (int r = 0; r < BLK; r += 2) {  // two query rows at a time (the bf16 pairs across queries)
+        const float* lse = p.lse + b * p.Tpad + i0 + r;
+        const float* delta = p.delta + b * p.Tpad + i0 + r;
         for (int j = 0; j < BLK; j += VB) {
-          const B pv = xsimd::exp(xsimd::fms(B(p.scale), B::load_aligned(pr + j), lse));
-          pv.store_aligned(pr + j);
-          (B(p.scale) * pv * (B::load_aligned(dr + j) - delta)).store_aligned(dr + j);
+          B pv[2], dsv[2];
+          for (int h = 0; h < 2; ++h) {
+            const int64_t e = (r + h) * BLK + j;
+            pv[h] = xsimd::exp(xsimd::fms(B(p.scale), B::load_aligned(pm + e), B(lse[h])));
+            dsv[h] = B(p.scale) * pv[h] * (B::load_aligned(ds + e) - B(delta[h]));
+            if (j + VB > valid) {  // padded keys: P = dS = 0
+              const auto live = lanes() < B(float(valid - j));
+              pv[h] = xsimd::select(live, pv[h], B(0.f)), dsv[h] = xsimd::select(live, dsv[h], B(0.f));
+            }
+          }
+          P::put_grad_operands(pm, ds, ws, r, j, pv, dsv);
         }
-        for (int j = valid; j < BLK; ++j) pr[j] = dr[j] = 0.f;  // padded keys
       }
       P::grads(p, b, i0, j0, pm, ds, dqt, ws);
     }
