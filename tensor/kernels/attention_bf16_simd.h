@@ -65,25 +65,40 @@ struct Bf16Products {
   static const uint32_t* tokens(const AttnPlan& p, const uint32_t* x, int b, int64_t t0) {
     return x + (int64_t(b) * p.Tpad + t0) / 2 * p.Dpad;
   }
-  // The softmax's P and scale * dS straight into the pair buffer ws (bf16_from_float's bits, 16 at a time,
-  // bf16_avx512.h): the forward's P as pairs along keys, (BLK, BLK / 2); the backward's P and dS as pairs
-  // across queries, (BLK / 2, BLK) each, then dS along keys (BLK, BLK / 2).
+  // exp(scale * s - m) as 2^t, t = s scale log2(e) - m log2(e): 2^(t - n), n = round(t), by Cephes' exp2f
+  // polynomial (|t - n| <= 1/2, a few ulp), times 2^n by vscalefps; t >= -150 (-inf: 0). Half of
+  // xsimd::exp's instructions: P is rounded to bf16 (2^-9) anyway.
+  static __m512 exp_scaled(const __m512& s, float scale, float m) {
+    constexpr float kLog2e = 1.4426950408889634f;
+    const __m512 t = _mm512_max_ps(_mm512_fmsub_ps(s, _mm512_set1_ps(scale * kLog2e), _mm512_set1_ps(m * kLog2e)),
+                                   _mm512_set1_ps(-150.f));
+    const __m512 n = _mm512_roundscale_ps(t, _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+    const __m512 f = _mm512_sub_ps(t, n);
+    __m512 y = _mm512_set1_ps(1.535336188319500e-4f);
+    for (const float c : {1.339887440266574e-3f, 9.618437357674640e-3f, 5.550332471162809e-2f, 2.402264791363012e-1f,
+                          6.931472028550421e-1f, 1.f})
+      y = _mm512_fmadd_ps(y, f, _mm512_set1_ps(c));
+    return _mm512_scalef_ps(y, n);
+  }
+  // The softmax's P and scale * dS straight into the pair buffer ws by vcvtne2ps2bf16 (bf16_from_float's
+  // bits but for denormals, which become zero: bf16_pairs_ne2, bf16_avx512.h): the forward's P as pairs
+  // along keys, (BLK, BLK / 2), 32 keys e.. of a row at a time; the backward's P and dS of rows r, r + 1
+  // as pairs across queries, (BLK / 2, BLK) each, then dS along keys (BLK, BLK / 2).
   static constexpr int64_t kHalf = int64_t(BLK) * BLK / 2;  // items of one pair matrix
-  static void put_p(float*, void* ws, int64_t e, const __m512& pv) {
-    const __m256i h = _mm512_cvtepi32_epi16(bf16_round16(_mm512_castps_si512(pv)));  // each < 2^16
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(static_cast<uint16_t*>(ws) + e), h);
+  template <class Vec>
+  static void put_p(float*, void* ws, int64_t e, const Vec* pv) {
+    const __m512i h = reinterpret_cast<__m512i>(_mm512_cvtne2ps_pbh(pv[1], pv[0]));  // 32 keys in order
+    _mm512_storeu_si512(static_cast<uint16_t*>(ws) + e, h);
   }
   template <class Vec>
   static void put_grad_operands(float*, float*, void* ws, int r, int j, const Vec* pv, const Vec* dsv) {
     uint32_t* buf = static_cast<uint32_t*>(ws);
-    auto across = [&](const Vec* x, uint32_t* dst) {  // rows r, r + 1 -> one row of pairs
-      const __m512i lo = bf16_round16(_mm512_castps_si512(x[0]));
-      const __m512i hi = _mm512_slli_epi32(bf16_round16(_mm512_castps_si512(x[1])), 16);
-      _mm512_storeu_si512(dst + r / 2 * BLK + j, _mm512_or_si512(lo, hi));
-    };
-    across(pv, buf);
-    across(dsv, buf + kHalf);
-    for (int h = 0; h < 2; ++h) put_p(nullptr, buf + 2 * kHalf, (r + h) * BLK + j, dsv[h]);
+    _mm512_storeu_si512(buf + r / 2 * BLK + j, bf16_pairs_ne2(pv[0], pv[1]));
+    _mm512_storeu_si512(buf + kHalf + r / 2 * BLK + j, bf16_pairs_ne2(dsv[0], dsv[1]));
+    const __m512i rows = reinterpret_cast<__m512i>(_mm512_cvtne2ps_pbh(dsv[1], dsv[0]));  // row r's 16, r + 1's
+    uint16_t* along = reinterpret_cast<uint16_t*>(buf + 2 * kHalf) + r * BLK + j;
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(along), _mm512_castsi512_si256(rows));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(along + BLK), _mm512_extracti64x4_epi64(rows, 1));
   }
 
   static void scores(const AttnPlan& p, int b, int64_t i0, int64_t j0, float* s, void*) {

@@ -77,9 +77,11 @@ struct Fp32Products {
   static const float* block(const AttnPlan& p, const float* x, int b, int64_t t0) {
     return token_block(p, x, b, t0, p.Dpad);
   }
-  // The softmax's results where the products below read them: P (BLK, BLK) in s (item e = row * BLK +
-  // key), and in the backward P and scale * dS of query rows r, r + 1 at keys j.. in pm, ds.
-  static void put_p(float* s, void*, int64_t e, const B& pv) { pv.store_aligned(s + e); }
+  // exp(scale * s - m), the softmax's exponentials
+  static B exp_scaled(const B& s, float scale, float m) { return xsimd::exp(xsimd::fms(B(scale), s, B(m))); }
+  // The softmax's results where the products below read them: P (BLK, BLK) in s (items e.. e + 2 VB,
+  // e = row * BLK + key), and in the backward P and scale * dS of query rows r, r + 1 at keys j.. in pm, ds.
+  static void put_p(float* s, void*, int64_t e, const B* pv) { pv[0].store_aligned(s + e), pv[1].store_aligned(s + e + VB); }
   static void put_grad_operands(float* pm, float* ds, void*, int r, int j, const B* pv, const B* dsv) {
     for (int h = 0; h < 2; ++h) pv[h].store_aligned(pm + (r + h) * BLK + j), dsv[h].store_aligned(ds + (r + h) * BLK + j);
   }
@@ -153,10 +155,12 @@ struct AttentionSimd {
           const float mx = std::fmax(m[r], p.scale * hmax(mx_v));
           const float alpha = mx == m[r] ? 1.f : std::exp(m[r] - mx);  // 0 on the first block (m = -inf)
           B sum_v(0.f);
-          for (int j = 0; j < BLK; j += VB) {
-            const B e = xsimd::exp(xsimd::fms(B(p.scale), B::load_aligned(sr + j), B(mx)));
+          for (int j = 0; j < BLK; j += 2 * VB) {  // BLK % (2 VB) == 0
+            const B e[2] = {P::exp_scaled(B::load_aligned(sr + j), p.scale, mx),
+                            P::exp_scaled(B::load_aligned(sr + j + VB), p.scale, mx)};
             P::put_p(s, ws, r * BLK + j, e);
-            sum_v += e;
+            sum_v += e[0];
+            sum_v += e[1];
           }
           l[r] = l[r] * alpha + xsimd::hadd(sum_v);
           m[r] = mx;
@@ -187,7 +191,7 @@ struct AttentionSimd {
           B pv[2], dsv[2];
           for (int h = 0; h < 2; ++h) {
             const int64_t e = (r + h) * BLK + j;
-            pv[h] = xsimd::exp(xsimd::fms(B(p.scale), B::load_aligned(pm + e), B(lse[h])));
+            pv[h] = P::exp_scaled(B::load_aligned(pm + e), p.scale, lse[h]);
             dsv[h] = B(p.scale) * pv[h] * (B::load_aligned(ds + e) - B(delta[h]));
             if (j + VB > valid) {  // padded keys: P = dS = 0
               const auto live = lanes() < B(float(valid - j));
