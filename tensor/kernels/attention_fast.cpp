@@ -104,17 +104,46 @@ void add_from_token_major(const Padded& d, const float* const* src, int n, float
       }
 }
 
-// The bf16 pairs of a padded copy seen as (rows, cols), rows even: dst[r2][c] = (src[2 r2][c],
-// src[2 r2 + 1][c]): channel pairs of a channel-major copy (rows = channels), token pairs of a
-// token-major one (rows = tokens). Kept alive in `keep`.
-const uint32_t* row_pairs(const Tensor& src, int64_t cols, std::vector<Tensor>& keep) {
-  const int64_t rows = src.numel() / cols;
-  keep.push_back(Tensor::empty(Shape{std::max<int64_t>(1, rows / 2 * cols)}));
-  uint32_t* dst = reinterpret_cast<uint32_t*>(keep.back().data());
-  const float* s = src.data();
-#pragma omp parallel for schedule(static)
-  for (int64_t r2 = 0; r2 < rows / 2; ++r2) bf16_pairs(s + 2 * r2 * cols, s + (2 * r2 + 1) * cols, cols, dst + r2 * cols);
-  return dst;
+// The bf16 kernels' operands straight from src (B, Dh, T), without the fp32 copies (bf16.h's bits, zeros
+// in the padding), orphaned `omp for nowait` loops as above. Channel pairs (B, Tpad / blk, Dpad / 2,
+// blk): dst[b][t / blk][c2][t % blk] = bf16_pair(src[b][2 c2][t], src[b][2 c2 + 1][t]).
+void channel_pairs_into(const Padded& d, const float* src, uint32_t* dst) {
+  const int blocks = d.Tpad / d.blk;
+#pragma omp for collapse(2) schedule(static) nowait
+  for (int b = 0; b < d.B; ++b)
+    for (int c2 = 0; c2 < d.Dpad / 2; ++c2)
+      for (int blk = 0; blk < blocks; ++blk) {
+        uint32_t* out = dst + ((int64_t(b) * blocks + blk) * (d.Dpad / 2) + c2) * d.blk;
+        const int n = 2 * c2 < d.Dh ? std::max(0, std::min(d.blk, d.T - blk * d.blk)) : 0;
+        const float* lo = src + (int64_t(b) * d.Dh + 2 * c2) * d.T + int64_t(blk) * d.blk;
+        if (n > 0) bf16_pairs(lo, 2 * c2 + 1 < d.Dh ? lo + d.T : nullptr, n, out);
+        for (int i = n; i < d.blk; ++i) out[i] = 0;
+      }
+}
+
+// Token pairs (B, Tpad / 2, Dpad): dst[b][t2][c] = bf16_pair(src[b][c][2 t2], src[b][c][2 t2 + 1]).
+// 16 tokens x 8 channels at a time (bf16_pairs_8x8_transposed) where they come in whole tiles.
+void token_pairs_into(const Padded& d, const float* src, uint32_t* dst) {
+  const bool tiles = d.Dh % 8 == 0 && d.T % 16 == 0;
+#pragma omp for collapse(2) schedule(static) nowait
+  for (int b = 0; b < d.B; ++b)
+    for (int i0 = 0; i0 < d.Tpad; i0 += 16) {  // Tpad is a multiple of 16
+      uint32_t* out = dst + (int64_t(b) * d.Tpad + i0) / 2 * d.Dpad;  // (8 pairs, Dpad)
+      const float* in = src + int64_t(b) * d.Dh * d.T;                 // (Dh, T)
+      int c_done = 0;
+      if (tiles && i0 < d.T) {
+        for (int c0 = 0; c0 < d.Dh; c0 += 8) bf16_pairs_8x8_transposed(in + int64_t(c0) * d.T + i0, d.T, out + c0, d.Dpad);
+        c_done = d.Dh;
+      }
+      for (int kk = 0; kk < 8; ++kk) {
+        const int i = i0 + 2 * kk, n = i < d.T ? d.Dh : 0;
+        for (int c = c_done; c < n; ++c) {
+          const float* x = in + int64_t(c) * d.T + i;
+          out[int64_t(kk) * d.Dpad + c] = bf16_pair(x[0], i + 1 < d.T ? x[1] : 0.f);
+        }
+        for (int c = std::max(n, c_done); c < d.Dpad; ++c) out[int64_t(kk) * d.Dpad + c] = 0;
+      }
+    }
 }
 
 AttnPlan base_plan(const AttentionShape& s, const Padded& d, bool bf16, Tensor& scratch, Tensor& pair_scratch) {
@@ -137,26 +166,34 @@ bool run_fwd(Isa isa, bool bf16, const AttentionShape& s, const float* q, const 
   if (s.B <= 0 || s.Dh <= 0 || s.T <= 0) return false;
   const bool avx512 = isa == Isa::avx512;
   const Padded d = padded_dims(s, avx512, bf16);
-  Tensor scratch, pair_scratch, qc = Tensor::empty(Shape{d.floats()}), kc = Tensor::empty(Shape{d.floats()});
-  Tensor vt = Tensor::empty(Shape{d.floats()});
+  // fp32: channel-major q, k, token-major v; bf16: their pairs (half the floats)
+  auto buffer = [&](int64_t floats) { return Tensor::empty(Shape{floats}); };
+  auto pairs = [](Tensor& t) { return reinterpret_cast<uint32_t*>(t.data()); };
+  const int64_t copy_floats = bf16 ? d.floats() / 2 : d.floats();
+  Tensor scratch, pair_scratch, qc = buffer(copy_floats), kc = buffer(copy_floats), vt = buffer(copy_floats);
   const profiler::Region span("attention.fwd.copies");  // a span per thread
 #pragma omp parallel firstprivate(span)
-  {
+  if (bf16) {
+    channel_pairs_into(d, q, pairs(qc));
+    channel_pairs_into(d, k, pairs(kc));
+    token_pairs_into(d, v, pairs(vt));
+  } else {
     channel_major_into(d, q, qc.data());
     channel_major_into(d, k, kc.data());
     token_major_into(d, v, vt.data());
   }
-  Tensor ot = Tensor::empty(Shape{d.floats()}), lse_p = Tensor::empty(Shape{int64_t(d.B) * d.Tpad});
+  Tensor ot = buffer(d.floats()), lse_p = buffer(int64_t(d.B) * d.Tpad);
   AttnPlan p = base_plan(s, d, bf16, scratch, pair_scratch);
-  p.q = qc.data(), p.k = kc.data(), p.vt = vt.data(), p.ot = ot.data(), p.lse_out = lse_p.data();
-  std::vector<Tensor> keep;
+  p.ot = ot.data(), p.lse_out = lse_p.data();
   if (bf16) {
-    p.qp = row_pairs(qc, d.blk, keep), p.kp = row_pairs(kc, d.blk, keep), p.vtp = row_pairs(vt, d.Dpad, keep);
+    p.qp = pairs(qc), p.kp = pairs(kc), p.vtp = pairs(vt);
     attention_detail::attention_fwd_avx512bf16(p);
-  } else if (avx512) {
-    attention_detail::attention_fwd_avx512(p);
   } else {
-    attention_detail::attention_fwd_avx2(p);
+    p.q = qc.data(), p.k = kc.data(), p.vt = vt.data();
+    if (avx512)
+      attention_detail::attention_fwd_avx512(p);
+    else
+      attention_detail::attention_fwd_avx2(p);
   }
   const float* ot_src = ot.data();
   const profiler::Region span_out("attention.fwd.writeback");  // a span per thread
@@ -188,8 +225,11 @@ bool run_bwd(Isa isa, bool bf16, const AttentionShape& s, const float* q, const 
   const bool per_batch = d.B % threads == 0 || d.B >= 4 * threads;
   const int dq_copies = per_batch ? 1 : threads;
   auto buffer = [&](int64_t floats) { return Tensor::empty(Shape{floats}); };
-  Tensor scratch, pair_scratch, qc = buffer(d.floats()), kc = buffer(d.floats()), vc = buffer(d.floats());
-  Tensor goc = buffer(d.floats()), qt = buffer(d.floats()), kt = buffer(d.floats()), got = buffer(d.floats());
+  auto pairs = [](Tensor& t) { return reinterpret_cast<uint32_t*>(t.data()); };
+  // fp32: q, k, v, go channel-major, q, k, go token-major; bf16: their pairs (half the floats)
+  const int64_t copy_floats = bf16 ? d.floats() / 2 : d.floats();
+  Tensor scratch, pair_scratch, qc = buffer(copy_floats), kc = buffer(copy_floats), vc = buffer(copy_floats);
+  Tensor goc = buffer(copy_floats), qt = buffer(copy_floats), kt = buffer(copy_floats), got = buffer(copy_floats);
   Tensor lse_p = buffer(int64_t(d.B) * d.Tpad), delta = buffer(int64_t(d.B) * d.Tpad);
   Tensor dkt = buffer(d.floats()), dvt = buffer(d.floats()), dq_priv = buffer(d.floats() * dq_copies);
   float* lp = lse_p.data();
@@ -197,13 +237,23 @@ bool run_bwd(Isa isa, bool bf16, const AttentionShape& s, const float* q, const 
   const profiler::Region span("attention.bwd.copies");  // a span per thread
 #pragma omp parallel firstprivate(span)
   {
-    channel_major_into(d, q, qc.data());
-    channel_major_into(d, k, kc.data());
-    channel_major_into(d, v, vc.data());
-    channel_major_into(d, go, goc.data());
-    token_major_into(d, q, qt.data());
-    token_major_into(d, k, kt.data());
-    token_major_into(d, go, got.data());
+    if (bf16) {
+      channel_pairs_into(d, q, pairs(qc));
+      channel_pairs_into(d, k, pairs(kc));
+      channel_pairs_into(d, v, pairs(vc));
+      channel_pairs_into(d, go, pairs(goc));
+      token_pairs_into(d, q, pairs(qt));
+      token_pairs_into(d, k, pairs(kt));
+      token_pairs_into(d, go, pairs(got));
+    } else {
+      channel_major_into(d, q, qc.data());
+      channel_major_into(d, k, kc.data());
+      channel_major_into(d, v, vc.data());
+      channel_major_into(d, go, goc.data());
+      token_major_into(d, q, qt.data());
+      token_major_into(d, k, kt.data());
+      token_major_into(d, go, got.data());
+    }
     // lse padded with +inf (P = 0 on padded queries); delta[b, i] = sum_c go[b, c, i] * o[b, c, i]
 #pragma omp for schedule(static) nowait
     for (int b = 0; b < d.B; ++b)
@@ -224,19 +274,19 @@ bool run_bwd(Isa isa, bool bf16, const AttentionShape& s, const float* q, const 
     }
   }
   AttnPlan p = base_plan(s, d, bf16, scratch, pair_scratch);
-  p.q = qc.data(), p.k = kc.data(), p.v = vc.data(), p.go = goc.data();
-  p.qt = qt.data(), p.kt = kt.data(), p.got = got.data(), p.lse = lp, p.delta = dl;
+  p.lse = lp, p.delta = dl;
   p.dkt = dkt.data(), p.dvt = dvt.data(), p.dqt_priv = dq_priv.data(), p.bwd_per_batch = per_batch;
-  std::vector<Tensor> keep;
   if (bf16) {
-    p.qp = row_pairs(qc, d.blk, keep), p.kp = row_pairs(kc, d.blk, keep);
-    p.vp = row_pairs(vc, d.blk, keep), p.gop = row_pairs(goc, d.blk, keep);
-    p.qtp = row_pairs(qt, d.Dpad, keep), p.ktp = row_pairs(kt, d.Dpad, keep), p.gotp = row_pairs(got, d.Dpad, keep);
+    p.qp = pairs(qc), p.kp = pairs(kc), p.vp = pairs(vc), p.gop = pairs(goc);
+    p.qtp = pairs(qt), p.ktp = pairs(kt), p.gotp = pairs(got);
     attention_detail::attention_bwd_avx512bf16(p);
-  } else if (avx512) {
-    attention_detail::attention_bwd_avx512(p);
   } else {
-    attention_detail::attention_bwd_avx2(p);
+    p.q = qc.data(), p.k = kc.data(), p.v = vc.data(), p.go = goc.data();
+    p.qt = qt.data(), p.kt = kt.data(), p.got = got.data();
+    if (avx512)
+      attention_detail::attention_bwd_avx512(p);
+    else
+      attention_detail::attention_bwd_avx2(p);
   }
   std::vector<const float*> dq_src(static_cast<size_t>(dq_copies));
   for (int c = 0; c < dq_copies; ++c) dq_src[size_t(c)] = dq_priv.data() + c * d.floats();
