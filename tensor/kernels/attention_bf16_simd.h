@@ -112,12 +112,12 @@ struct Bf16Products {
     mm(p.Dpad, BLK / 2, pp, BLK / 2, 1, tokens(p, p.vtp, b, j0), p.Dpad, o, p.Dpad, true);
   }
   static void grads(const AttnPlan& p, int b, int64_t i0, int64_t j0, const float*, const float*, float* dqt,
-                    void* ws) {
+                    void* ws, bool kv_first, bool q_first) {
     const int64_t D = p.Dpad, row0 = (b * p.Tpad + i0) * D, key0 = (b * p.Tpad + j0) * D;
     const uint32_t* buf = static_cast<const uint32_t*>(ws);
-    mm(D, BLK / 2, buf, 1, BLK, tokens(p, p.gotp, b, i0), D, p.dvt + key0, D, true);
-    mm(D, BLK / 2, buf + kHalf, 1, BLK, tokens(p, p.qtp, b, i0), D, p.dkt + key0, D, true);
-    mm(D, BLK / 2, buf + 2 * kHalf, BLK / 2, 1, tokens(p, p.ktp, b, j0), D, dqt + row0, D, true);
+    mm(D, BLK / 2, buf, 1, BLK, tokens(p, p.gotp, b, i0), D, p.dvt + key0, D, !kv_first);
+    mm(D, BLK / 2, buf + kHalf, 1, BLK, tokens(p, p.qtp, b, i0), D, p.dkt + key0, D, !kv_first);
+    mm(D, BLK / 2, buf + 2 * kHalf, BLK / 2, 1, tokens(p, p.ktp, b, j0), D, dqt + row0, D, !q_first);
   }
 };
 

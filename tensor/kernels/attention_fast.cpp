@@ -90,18 +90,41 @@ void token_major_into(const Padded& d, const float* src, float* dst) {
     }
 }
 
-// dst (B, Dh, T) (+)= the sum of the token-major copies src[0..n) (B, Tpad, Dpad), added in order
+// dst (B, Dh, T) (+)= the sum of the token-major copies src[0..n) (B, Tpad, Dpad), added in order.
+// Eight tokens at a time: 8 x 8 register transposes where the channels and tokens come in whole tiles,
+// else scalar (the same additions in the same order either way).
 void add_from_token_major(const Padded& d, const float* const* src, int n, float* dst, bool accumulate) {
+  const bool tiles = d.Dh % 8 == 0 && d.T % 8 == 0;
 #pragma omp for collapse(2) schedule(static) nowait
   for (int b = 0; b < d.B; ++b)
-    for (int c = 0; c < d.Dh; ++c)
-      for (int i = 0; i < d.T; ++i) {
-        float& out = dst[(int64_t(b) * d.Dh + c) * d.T + i];
-        const int64_t e = (int64_t(b) * d.Tpad + i) * d.Dpad + c;
-        float v = accumulate ? out + src[0][e] : src[0][e];
-        for (int s = 1; s < n; ++s) v += src[s][e];
-        out = v;
+    for (int i0 = 0; i0 < d.T; i0 += 8) {
+      float* out = dst + int64_t(b) * d.Dh * d.T + i0;  // (Dh, T)
+      const int64_t e0 = (int64_t(b) * d.Tpad + i0) * d.Dpad;
+      if (tiles) {
+        for (int c0 = 0; c0 < d.Dh; c0 += 8) {
+          __m256 acc[8];
+          for (int s = 0; s < n; ++s) {
+            __m256 r[8];
+            for (int j = 0; j < 8; ++j) r[j] = _mm256_loadu_ps(src[s] + e0 + int64_t(j) * d.Dpad + c0);
+            transpose8x8(r);  // r[k]: channel c0 + k, tokens i0 .. i0 + 7
+            for (int k = 0; k < 8; ++k) {
+              const __m256 base = s > 0 ? acc[k] : accumulate ? _mm256_loadu_ps(out + int64_t(c0 + k) * d.T) : r[k];
+              acc[k] = s > 0 || accumulate ? _mm256_add_ps(base, r[k]) : base;
+            }
+          }
+          for (int k = 0; k < 8; ++k) _mm256_storeu_ps(out + int64_t(c0 + k) * d.T, acc[k]);
+        }
+        continue;
       }
+      for (int c = 0; c < d.Dh; ++c)
+        for (int j = 0; j < 8 && i0 + j < d.T; ++j) {
+          float& o = out[int64_t(c) * d.T + j];
+          const int64_t e = e0 + int64_t(j) * d.Dpad + c;
+          float v = accumulate ? o + src[0][e] : src[0][e];
+          for (int s = 1; s < n; ++s) v += src[s][e];
+          o = v;
+        }
+    }
 }
 
 // The bf16 kernels' operands straight from src (B, Dh, T), without the fp32 copies (bf16.h's bits, zeros
@@ -256,19 +279,18 @@ bool run_bwd(Isa isa, bool bf16, const AttentionShape& s, const float* q, const 
     }
     // lse padded with +inf (P = 0 on padded queries); delta[b, i] = sum_c go[b, c, i] * o[b, c, i]
 #pragma omp for schedule(static) nowait
-    for (int b = 0; b < d.B; ++b)
-      for (int i = 0; i < d.Tpad; ++i) {
-        lp[int64_t(b) * d.Tpad + i] = i < d.T ? lse[int64_t(b) * d.T + i] : INFINITY;
-        float acc = 0.f;
-        for (int c = 0; c < d.Dh && i < d.T; ++c) {
-          const int64_t e = (int64_t(b) * d.Dh + c) * d.T + i;
-          acc += go[e] * o[e];
-        }
-        dl[int64_t(b) * d.Tpad + i] = acc;
+    for (int b = 0; b < d.B; ++b) {
+      float* lb = lp + int64_t(b) * d.Tpad;
+      float* db = dl + int64_t(b) * d.Tpad;
+      for (int i = 0; i < d.Tpad; ++i) lb[i] = i < d.T ? lse[int64_t(b) * d.T + i] : INFINITY, db[i] = 0.f;
+      for (int c = 0; c < d.Dh; ++c) {  // channels in order for each token, tokens side by side
+        const float *gr = go + (int64_t(b) * d.Dh + c) * d.T, *orow = o + (int64_t(b) * d.Dh + c) * d.T;
+        for (int i = 0; i < d.T; ++i) db[i] += gr[i] * orow[i];
       }
-    for (Tensor* t : {&dkt, &dvt, &dq_priv}) {  // the outputs start at zero
-      float* x = t->data();
-      const int64_t n = t->numel();
+    }
+    if (!per_batch) {  // the per-thread dQ copies start at zero (attention_plan.h)
+      float* x = dq_priv.data();
+      const int64_t n = dq_priv.numel();
 #pragma omp for schedule(static) nowait
       for (int64_t e = 0; e < n; ++e) x[e] = 0.f;
     }

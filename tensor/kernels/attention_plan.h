@@ -25,9 +25,9 @@ struct AttnPlan {
   float* lse_out = nullptr;
   // backward inputs (B, Tpad): lse (+inf on padded queries), delta = sum_d go * o
   const float *lse = nullptr, *delta = nullptr;
-  // backward outputs, token-major (B, Tpad, Dpad), zeroed by the caller: dkt, dvt owned per key
-  // block; dqt_priv one copy per thread (threads, B, Tpad, Dpad), summed by the caller in thread order,
-  // or with bwd_per_batch (one task per b) a single copy
+  // backward outputs, token-major (B, Tpad, Dpad): dkt, dvt owned per key block, written by its first
+  // query block; dqt_priv one copy per thread (threads, B, Tpad, Dpad), zeroed by the caller, summed by
+  // it in thread order, or with bwd_per_batch (one task per b) a single copy, written by key block 0
   float *dkt = nullptr, *dvt = nullptr, *dqt_priv = nullptr;
   bool bwd_per_batch = false;
   float* scratch = nullptr;  // per thread: scratch_floats

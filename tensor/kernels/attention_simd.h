@@ -97,13 +97,14 @@ struct Fp32Products {
   static void pv(const AttnPlan& p, int b, int64_t j0, const float* pm, float* o, void*) {
     mm(BLK, p.Dpad, BLK, pm, BLK, 1, p.vt + (b * p.Tpad + j0) * p.Dpad, p.Dpad, o, p.Dpad, true);
   }
-  // dVt (keys, D) += P^T @ GOt;  dKt += dS^T @ Qt;  dQt (queries, D) += dS @ Kt
+  // dVt (keys, D) += P^T @ GOt;  dKt += dS^T @ Qt;  dQt (queries, D) += dS @ Kt; = where kv_first,
+  // q_first (their first terms: the buffers start unwritten)
   static void grads(const AttnPlan& p, int b, int64_t i0, int64_t j0, const float* pm, const float* ds, float* dqt,
-                    void*) {
+                    void*, bool kv_first, bool q_first) {
     const int64_t D = p.Dpad, row0 = (b * p.Tpad + i0) * D, key0 = (b * p.Tpad + j0) * D;
-    mm(BLK, D, BLK, pm, 1, BLK, p.got + row0, D, p.dvt + key0, D, true);
-    mm(BLK, D, BLK, ds, 1, BLK, p.qt + row0, D, p.dkt + key0, D, true);
-    mm(BLK, D, BLK, ds, BLK, 1, p.kt + key0, D, dqt + row0, D, true);
+    mm(BLK, D, BLK, pm, 1, BLK, p.got + row0, D, p.dvt + key0, D, !kv_first);
+    mm(BLK, D, BLK, ds, 1, BLK, p.qt + row0, D, p.dkt + key0, D, !kv_first);
+    mm(BLK, D, BLK, ds, BLK, 1, p.kt + key0, D, dqt + row0, D, !q_first);
   }
 };
 
@@ -201,7 +202,7 @@ struct AttentionSimd {
           P::put_grad_operands(pm, ds, ws, r, j, pv, dsv);
         }
       }
-      P::grads(p, b, i0, j0, pm, ds, dqt, ws);
+      P::grads(p, b, i0, j0, pm, ds, dqt, ws, i0 == 0, p.bwd_per_batch && j0 == 0);
     }
   }
 
