@@ -12,6 +12,7 @@
 
 #include "bench/op_shapes.h"
 #include "tensor/cpu.h"
+#include "tensor/kernels/bf16.h"
 #include "tensor/kernels/conv3d.h"
 #include "tensor/kernels/conv3d_pack.h"
 #include "tensor/ops/resample_ref.h"
@@ -289,11 +290,7 @@ TEST_CASE("kernels conv3d: where backward-data adds last, += onto gx is gx + the
 TEST_CASE("kernels conv3d: on the 2x upsampling of x, packed from x, the same bits as upsampling first",
           "[kernels][conv3d]") {
   Rng rng(10);
-  // s: the conv on the upsampled grid. Channel tails, Cout below the vector (swapped backward-weights),
-  // long rows, stride 2, no padding.
-  for (const Conv3dShape& s : {Conv3dShape{2, 17, 18, 6, 4, 8, 3, 1, 1}, Conv3dShape{1, 16, 3, 8, 8, 8, 3, 1, 1},
-                               Conv3dShape{1, 5, 20, 4, 6, 38, 3, 1, 1}, Conv3dShape{1, 16, 16, 8, 6, 10, 3, 2, 1},
-                               Conv3dShape{1, 9, 17, 6, 4, 6, 3, 1, 0}}) {
+  auto check = [&rng](const Conv3dShape& s, Precision prec) {
     INFO(shape_name(s));
     const size_t nlow = size_t(s.N) * s.Cin * (s.D / 2) * (s.H / 2) * (s.W / 2), nw = size_t(s.Cout) * s.Cin * 27;
     const size_t ny = size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW();
@@ -302,14 +299,25 @@ TEST_CASE("kernels conv3d: on the 2x upsampling of x, packed from x, the same bi
     std::vector<float> up(nlow * 8);
     upsample2x_fwd_ref<float>(int64_t(s.N) * s.Cin, s.D / 2, s.H / 2, s.W / 2, x.data(), up.data());
     std::vector<float> y_ref(ny), y(ny, NAN), gw_ref(nw, 0.f), gb_ref(s.Cout, 0.f), gw(nw, 0.f), gb(s.Cout, 0.f);
-    conv3d_fwd(s, up.data(), w.data(), b.data(), y_ref.data());
-    REQUIRE(conv3d_fwd_upsampled(s, x.data(), w.data(), b.data(), y.data()));
+    conv3d_fwd(s, up.data(), w.data(), b.data(), y_ref.data(), prec);
+    REQUIRE(conv3d_fwd_upsampled(s, x.data(), w.data(), b.data(), y.data(), prec));
     CHECK(y == y_ref);
-    conv3d_bwd_weights(s, up.data(), gy.data(), gw_ref.data(), gb_ref.data());
-    REQUIRE(conv3d_bwd_weights_upsampled(s, x.data(), gy.data(), gw.data(), gb.data()));
+    conv3d_bwd_weights(s, up.data(), gy.data(), gw_ref.data(), gb_ref.data(), prec);
+    REQUIRE(conv3d_bwd_weights_upsampled(s, x.data(), gy.data(), gw.data(), gb.data(), prec));
     CHECK(gw == gw_ref);
     CHECK(gb == gb_ref);
-  }
+  };
+  // s: the conv on the upsampled grid. Channel tails, Cout below the vector (swapped backward-weights),
+  // long rows, stride 2, no padding.
+  for (const Conv3dShape& s : {Conv3dShape{2, 17, 18, 6, 4, 8, 3, 1, 1}, Conv3dShape{1, 16, 3, 8, 8, 8, 3, 1, 1},
+                               Conv3dShape{1, 5, 20, 4, 6, 38, 3, 1, 1}, Conv3dShape{1, 16, 16, 8, 6, 10, 3, 2, 1},
+                               Conv3dShape{1, 9, 17, 6, 4, 6, 3, 1, 0}})
+    check(s, Precision::fp32);
+  // bf16 where its dispatch runs bf16 Winograd in both passes (>= 32 channels, 512 positions, 64 tiles;
+  // a channel tail): conv3d_fwd and conv3d_bwd_weights under bf16 on the upsampled x
+  if (has_avx512_bf16())
+    for (const Conv3dShape& s : {Conv3dShape{2, 32, 32, 8, 6, 10, 3, 1, 1}, Conv3dShape{1, 33, 40, 8, 8, 12, 3, 1, 1}})
+      check(s, Precision::bf16);
   // refused, touching nothing: the pointwise shape, odd extents, bf16 operands
   std::vector<float> buf(4096, 1.f), out(4096, 2.f);
   CHECK_FALSE(conv3d_fwd_upsampled(Conv3dShape{1, 4, 4, 4, 4, 4, 1, 1, 0}, buf.data(), buf.data(), nullptr, out.data()));

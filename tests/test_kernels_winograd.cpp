@@ -243,7 +243,7 @@ TEST_CASE("kernels winograd: with a residual, y = res + the forward, bit for bit
     if (has_avx512_bf16()) {
       std::vector<float> y(ny, NAN), y_res(ny, NAN);
       REQUIRE(winograd_fwd_bf16(s, x.data(), w.data(), b.data(), y.data()));
-      REQUIRE(winograd_fwd_bf16(s, x.data(), w.data(), b.data(), y_res.data(), res.data()));
+      REQUIRE(winograd_fwd_bf16(s, x.data(), w.data(), b.data(), y_res.data(), 1, res.data()));
       for (size_t i = 0; i < ny; ++i) y[i] = res[i] + y[i];
       CHECK(y == y_res);
     }

@@ -50,7 +50,7 @@ void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, f
 // conv3d of the nearest 2x upsampling of x without writing it: x (N, Cin, D / 2, H / 2, W / 2), s the
 // conv on the upsampled (N, Cin, D, H, W); the same bits as upsampling and calling conv3d_fwd /
 // conv3d_bwd_weights. Only where the fp32 SIMD kernels run (prec fp32, a SIMD ISA, K = 3, even D, H,
-// W); false, touching nothing, elsewhere (the caller upsamples).
+// W) or, under bf16, bf16 Winograd (even D, H, W); false, touching nothing, elsewhere (the caller upsamples).
 bool conv3d_fwd_upsampled(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y,
                           Precision prec = Precision::fp32);
 bool conv3d_bwd_weights_upsampled(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb,

@@ -228,10 +228,19 @@ void bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float
   if (gb) add_bias_grad(s, gy, gb);
 }
 // The upsampled entry points take what the fp32 SIMD kernels take, but not the pointwise shape
-// (its forward is a GEMM on the tensor itself) nor odd extents.
+// (its forward is a GEMM on the tensor itself) nor odd extents; and under bf16 the shapes whose
+// dispatch runs bf16 Winograd (forward, backward-weights), which reads the upsampling while packing too
+// (session 15: the paper-64 bf16 refiner 1 step 0.5-2 % faster, median of 5 steps, peak RSS 1029 -> 1013 MiB;
+// docs/kernels.md "Session 15: bf16 dispatch at 2 threads").
+bool even_extents(const Conv3dShape& s) { return s.D % 2 == 0 && s.H % 2 == 0 && s.W % 2 == 0; }
 bool upsampled_simd(const Conv3dShape& s, Precision prec) {
-  return prec == Precision::fp32 && simd_accepts(s) && !is_pointwise(s) &&
-         s.D % 2 == 0 && s.H % 2 == 0 && s.W % 2 == 0;
+  return prec == Precision::fp32 && simd_accepts(s) && !is_pointwise(s) && even_extents(s);
+}
+bool upsampled_fwd_bf16(const Conv3dShape& s, Precision prec) {
+  return prec == Precision::bf16 && even_extents(s) && winograd_bf16_takes(s);
+}
+bool upsampled_wgrad_bf16(const Conv3dShape& s, Precision prec) {
+  return prec == Precision::bf16 && even_extents(s) && has_avx512_bf16() && winograd_wgrad_bf16_preferred(s);
 }
 }  // namespace
 
@@ -243,10 +252,13 @@ bool conv3d_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, cons
 
 bool conv3d_fwd_upsampled(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y,
                           Precision prec) {
-  if (!upsampled_simd(s, prec)) return false;
+  const bool bf16 = upsampled_fwd_bf16(s, prec);
+  if (!bf16 && !upsampled_simd(s, prec)) return false;
   const SerialIfSmall serial(s.flops());
   const bool avx512 = best_isa() == Isa::avx512;
-  if (winograd_fwd_takes(s))  // as conv3d_fwd on the upsampled grid (the same bits)
+  if (bf16)  // as conv3d_fwd on the upsampled grid (the same bits)
+    winograd_fwd_bf16(s, x, w, b, y, 2);
+  else if (winograd_fwd_takes(s))
     winograd_fwd(best_isa(), s, x, w, b, y, 2);
   else if (avx512 && direct_accepts(s))
     conv3d_direct_fwd_avx512(s, x, w, b, y, 2);
@@ -257,9 +269,15 @@ bool conv3d_fwd_upsampled(const Conv3dShape& s, const float* x, const float* w, 
 
 bool conv3d_bwd_weights_upsampled(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb,
                                   Precision prec) {
-  if (!upsampled_simd(s, prec)) return false;
+  const bool bf16 = upsampled_wgrad_bf16(s, prec);
+  if (!bf16 && !upsampled_simd(s, prec)) return false;
   const SerialIfSmall serial(s.flops());
-  bwd_weights_simd(best_isa(), s, x, gy, gw, gb, 2);
+  if (!bf16) {
+    bwd_weights_simd(best_isa(), s, x, gy, gw, gb, 2);
+  } else {  // as conv3d_bwd_weights on the upsampled grid
+    winograd_wgrad_bf16(s, x, gy, gw, 2);
+    if (gb) add_bias_grad(s, gy, gb);
+  }
   return true;
 }
 
@@ -339,7 +357,7 @@ bool conv3d_fwd_residual(const Conv3dShape& s, const float* x, const float* w, c
   prec = fwd_precision(prec, s);
   if (pointwise_bf16(prec, s)) return false;
   const SerialIfSmall serial(s.flops());
-  if (prec == Precision::bf16 && winograd_bf16_takes(s)) return winograd_fwd_bf16(s, x, w, b, y, res);
+  if (prec == Precision::bf16 && winograd_bf16_takes(s)) return winograd_fwd_bf16(s, x, w, b, y, 1, res);
   if (prec == Precision::fp32 && winograd_fwd_takes(s)) return winograd_fwd(best_isa(), s, x, w, b, y, 1, res);
   return false;
 }

@@ -35,9 +35,10 @@ bool winograd_bwd_data(Isa isa, const Conv3dShape& s, const float* gy, const flo
 
 // The same in bf16 (winograd_fwd.cpp, winograd_avx512bf16.cpp): the transforms in fp32 as above, V and U rounded to bf16 pairs
 // along the input channels (round to nearest even: winograd_avx512bf16.cpp), the 64 GEMMs on vdpbf16ps with
-// fp32 sums. False, touching nothing, for other shapes or without AVX512-BF16 (has_avx512_bf16).
+// fp32 sums; up and res as above. False, touching nothing, for other shapes or without AVX512-BF16
+// (has_avx512_bf16).
 bool winograd_bf16_takes(const Conv3dShape& s);  // the dispatch rule for Precision::bf16 (measured)
-bool winograd_fwd_bf16(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y,
+bool winograd_fwd_bf16(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y, int up = 1,
                        const float* res = nullptr);
 bool winograd_bwd_data_bf16(const Conv3dShape& s, const float* gy, const float* w, float* gx, bool overwrite = false);
 

@@ -188,10 +188,10 @@ bool winograd_bwd_data(Isa isa, const Conv3dShape& s, const float* gy, const flo
   return true;
 }
 
-bool winograd_fwd_bf16(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y,
+bool winograd_fwd_bf16(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y, int up,
                        const float* res) {
-  if (!has_avx512_bf16() || !winograd_shape(s)) return false;
-  run<Bf16Pair>(Isa::avx512, s, x, false, w, b, y, false, 1, res);
+  if (!has_avx512_bf16() || !winograd_shape(s) || (up == 2 && (s.D % 2 || s.H % 2 || s.W % 2))) return false;
+  run<Bf16Pair>(Isa::avx512, s, x, false, w, b, y, false, up, res);
   return true;
 }
 

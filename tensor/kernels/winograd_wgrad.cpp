@@ -207,9 +207,9 @@ void winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float
   run_winograd_wgrad(s, x, gy, gw, up, false);
 }
 
-bool winograd_wgrad_bf16(const Conv3dShape& s, const float* x, const float* gy, float* gw) {
-  if (!has_avx512_bf16() || !winograd_wgrad_accepts(s)) return false;
-  run_winograd_wgrad(s, x, gy, gw, 1, true);
+bool winograd_wgrad_bf16(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up) {
+  if (!has_avx512_bf16() || !winograd_wgrad_accepts(s) || (up == 2 && (s.D % 2 || s.H % 2 || s.W % 2))) return false;
+  run_winograd_wgrad(s, x, gy, gw, up, true);
   return true;
 }
 

@@ -70,7 +70,7 @@ bool winograd_wgrad_bf16_preferred(const Conv3dShape& s);  // the same for Preci
 // Requires AVX-512 and winograd_wgrad_accepts(s).
 void winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up = 1);
 // The same in bf16 (X~ and dY~ rounded); false, touching nothing, unless has_avx512_bf16() and
-// winograd_wgrad_accepts(s).
-bool winograd_wgrad_bf16(const Conv3dShape& s, const float* x, const float* gy, float* gw);
+// winograd_wgrad_accepts(s) (and even D, H, W for up = 2).
+bool winograd_wgrad_bf16(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up = 1);
 
 }  // namespace genudc::conv3d_detail
