@@ -30,16 +30,14 @@ struct Padded {
 
 int round_up(int n, int m) { return (n + m - 1) / m * m; }
 
-// Tokens per block (attention_plan.h): fp32 64 up to 64 tokens, else 96; bf16 the one that pads fewer
-// tokens, ties to 96 (1 thread, CPU time, bf16 attention_512tok_c32_b64: 64-token blocks, 512 tokens
-// unpadded instead of 576, fwd 18.4 -> 16.5 ms, fwd+bwd 54.8 -> 48.2 ms; attention_4096tok_c64 ties:
-// fwd 18.3 / 18.3, fwd+bwd 54.4 / 53.7 ms at 96 / 64).
-Padded padded_dims(const AttentionShape& s, bool avx512, bool bf16) {
+// Tokens per block (attention_plan.h): the one that pads fewer tokens, ties to 96 (1 thread, CPU time,
+// attention_512tok_c32_b64 at 64 / 96: 512 tokens unpadded instead of 576, fwd | fwd+bwd bf16 16.5 /
+// 18.4 | 48.2 / 54.8 ms, fp32 19.4 / 22.8 | 59.0 / 66.3; attention_4096tok_c64 ties: bf16 18.3 / 18.3 |
+// 53.7 / 54.4, fp32 29.3 / 29.5 | 87.9 / 84.9).
+Padded padded_dims(const AttentionShape& s, bool avx512) {
   using attention_detail::kAttnSmallBlock;
   const int VB = avx512 ? 16 : 8;
-  const int blk = (bf16 ? round_up(s.T, kAttnSmallBlock) < round_up(s.T, kAttnBlock) : s.T <= kAttnSmallBlock)
-                      ? kAttnSmallBlock
-                      : kAttnBlock;
+  const int blk = round_up(s.T, kAttnSmallBlock) < round_up(s.T, kAttnBlock) ? kAttnSmallBlock : kAttnBlock;
   return {s.B, s.Dh, s.T, round_up(s.Dh, VB), round_up(s.T, blk), blk};
 }
 
@@ -188,7 +186,7 @@ bool run_fwd(Isa isa, bool bf16, const AttentionShape& s, const float* q, const 
              float* lse) {
   if (s.B <= 0 || s.Dh <= 0 || s.T <= 0) return false;
   const bool avx512 = isa == Isa::avx512;
-  const Padded d = padded_dims(s, avx512, bf16);
+  const Padded d = padded_dims(s, avx512);
   // fp32: channel-major q, k, token-major v; bf16: their pairs (half the floats)
   auto buffer = [&](int64_t floats) { return Tensor::empty(Shape{floats}); };
   auto pairs = [](Tensor& t) { return reinterpret_cast<uint32_t*>(t.data()); };
@@ -242,7 +240,7 @@ bool run_bwd(Isa isa, bool bf16, const AttentionShape& s, const float* q, const 
              const float* lse, const float* go, float* gq, float* gk, float* gv) {
   if (s.B <= 0 || s.Dh <= 0 || s.T <= 0) return false;
   const bool avx512 = isa == Isa::avx512;
-  const Padded d = padded_dims(s, avx512, bf16);
+  const Padded d = padded_dims(s, avx512);
   const int threads = omp_get_max_threads();
   // one task per b when that balances the threads: no per-thread dQ copies (attention_simd.h)
   const bool per_batch = d.B % threads == 0 || d.B >= 4 * threads;

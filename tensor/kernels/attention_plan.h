@@ -7,9 +7,9 @@
 namespace genudc::attention_detail {
 
 constexpr int kAttnBlock = 96;  // queries per query block = keys per key block
-// fp32 with T <= 64 (the 4^3 latent), and bf16 where it pads fewer tokens (512 tokens: none, not 576):
-// 64-token blocks, so 64 tokens are not padded to 96 (2.25x the products). The plan's blk says which;
-// the drivers are instantiated for both.
+// 64-token blocks where they pad fewer tokens (attention_fast.cpp padded_dims): 64 tokens (the 4^3
+// latent) not padded to 96 (2.25x the products), 512 (8^3) not to 576. The plan's blk says which; the
+// drivers are instantiated for both.
 constexpr int kAttnSmallBlock = 64;
 
 struct AttnPlan {

@@ -1,6 +1,6 @@
 // Fused attention SIMD drivers over the xsimd Arch (instantiated in attention_avx512.cpp /
-// attention_avx2.cpp). Blocks of BLK queries x BLK keys (kAttnBlock, or kAttnSmallBlock for fp32
-// with T <= 64): scores live only in a per-thread block buffer (never T x T). Forward: online
+// attention_avx2.cpp). Blocks of BLK queries x BLK keys (kAttnBlock, or kAttnSmallBlock where it pads
+// fewer tokens): scores live only in a per-thread block buffer (never T x T). Forward: online
 // softmax (running max m and sum l per query, output rescaled when the max grows). Backward
 // (FlashAttention-2 style): one task per key block recomputes P from the saved lse, owns dK and dV
 // of its keys, and adds dQ into a per-thread copy; with enough batch x heads for the threads, one
