@@ -1,11 +1,11 @@
 // Fused attention SIMD drivers over the xsimd Arch (instantiated in attention_avx512.cpp /
 // attention_avx2.cpp). Blocks of BLK queries x BLK keys (kAttnBlock, or kAttnSmallBlock where it pads
 // fewer tokens): scores live only in a per-thread block buffer (never T x T). Forward: online
-// softmax (running max m and sum l per query, output rescaled when the max grows). Backward
-// (FlashAttention-2 style): one task per key block recomputes P from the saved lse, owns dK and dV
-// of its keys, and adds dQ into a per-thread copy; with enough batch x heads for the threads, one
-// task per b (FlashAttention's batch-head parallelism) owns all three, no per-thread copies. The
-// products are a policy: Fp32Products (every product the one small GEMM below) or Bf16Products
+// softmax (running max m and sum l per query, l kept per vector lane; output rescaled when the max
+// grows). Backward (FlashAttention-2 style): one task per key block recomputes P from the saved
+// lse, owns dK and dV of its keys, and adds dQ into a per-thread copy; with enough batch x heads for
+// the threads, one task per b (FlashAttention's batch-head parallelism) owns all three, no
+// per-thread copies. The products are a policy: Fp32Products (every product the one small GEMM below) or Bf16Products
 // (vdpbf16ps on bf16 pairs, attention_bf16_simd.h); the softmax is fp32 in both.
 #pragma once
 #include <omp.h>
@@ -140,11 +140,14 @@ struct AttentionSimd {
       const int64_t i0 = (t % blocks) * BLK;
       float* s = p.scratch + omp_get_thread_num() * p.scratch_floats;  // (BLK, BLK) scores, then P
       float* o = s + 2 * BLK * BLK;                                  // (BLK, D) unnormalised output
+      float* lv = s + BLK * BLK;                                     // (BLK, VB) running sums, per lane
       float* m = o + 2 * BLK * D;                                    // (BLK) running max (scaled)
-      float* l = m + BLK;                                            // (BLK) running sum
       void* ws = p.pair_scratch ? p.pair_scratch + omp_get_thread_num() * p.pair_scratch_items : nullptr;
       for (int64_t e = 0; e < BLK * D; ++e) o[e] = 0.f;
-      for (int r = 0; r < BLK; ++r) m[r] = -INFINITY, l[r] = 0.f;
+      for (int r = 0; r < BLK; ++r) {
+        m[r] = -INFINITY;
+        B(0.f).store_aligned(lv + r * VB);
+      }
       for (int64_t j0 = 0; j0 < p.Tpad; j0 += BLK) {
         P::scores(p, b, i0, j0, s, ws);
         const int valid = int(p.T - j0 < BLK ? p.T - j0 : BLK);  // keys past T are padding
@@ -153,7 +156,9 @@ struct AttentionSimd {
           for (int j = valid; j < BLK; ++j) sr[j] = -INFINITY;
           B mx_v(-INFINITY);
           for (int j = 0; j < BLK; j += VB) mx_v = xsimd::max(mx_v, B::load_aligned(sr + j));
-          const float mx = std::fmax(m[r], p.scale * hmax(mx_v));
+          // the max grows only if a lane passes it (then reduced; scale * max = max of scale *)
+          const bool grows = xsimd::any(B(p.scale) * mx_v > B(m[r]));
+          const float mx = grows ? std::fmax(m[r], p.scale * hmax(mx_v)) : m[r];
           const float alpha = mx == m[r] ? 1.f : std::exp(m[r] - mx);  // 0 on the first block (m = -inf)
           B sum_v(0.f);
           for (int j = 0; j < BLK; j += 2 * VB) {  // BLK % (2 VB) == 0
@@ -163,7 +168,7 @@ struct AttentionSimd {
             sum_v += e[0];
             sum_v += e[1];
           }
-          l[r] = l[r] * alpha + xsimd::hadd(sum_v);
+          xsimd::fma(B::load_aligned(lv + r * VB), B(alpha), sum_v).store_aligned(lv + r * VB);
           m[r] = mx;
           if (alpha != 1.f)
             for (int64_t d = 0; d < D; d += VB) (B::load_aligned(o + r * D + d) * B(alpha)).store_aligned(o + r * D + d);
@@ -171,10 +176,11 @@ struct AttentionSimd {
         P::pv(p, b, j0, s, o, ws);
       }
       for (int r = 0; r < BLK; ++r) {
-        const B inv(1.f / l[r]);
+        const float l = xsimd::hadd(B::load_aligned(lv + r * VB));
+        const B inv(1.f / l);
         for (int64_t d = 0; d < D; d += VB)
           (B::load_aligned(o + r * D + d) * inv).store_unaligned(p.ot + (b * p.Tpad + i0 + r) * D + d);
-        p.lse_out[b * p.Tpad + i0 + r] = m[r] + std::log(l[r]);
+        p.lse_out[b * p.Tpad + i0 + r] = m[r] + std::log(l);
       }
     }
   }
