@@ -40,8 +40,10 @@ bool attention_bwd_bf16(const AttentionShape& s, const float* q, const float* k,
 // The measured rule (1 thread, CPU time, fp32 / bf16 forward | backward; docs/kernels.md "Session 10: bf16
 // dispatch on small shapes"): up to kAttnSmallBlock tokens the fp32 kernel's single small block beat the
 // bf16 one's padded 96-token blocks (0.52x | 0.58x at 64 tokens, 16 x 32 channels; 0.56x | 0.55x at 64 x
-// 64), and ties with its 64-token block since session 15 (about 1.0x at 64 x 64, B 64); at 16 channels a head the bf16 pairs are too few (0.93x | 0.88x at 250 tokens). Bf16 wins from 512
-// tokens (1.08x | 1.13x at 32 channels, 1.26x | 1.33x at 64) and ties at 128 (0.98x | 0.99x).
+// 64), and ties with its 64-token block since session 15 (about 1.0x at 64 x 64, B 64); at 16 channels a
+// head the bf16 pairs are too few (0.93x | 0.88x at 250 tokens). Bf16 wins from 512 tokens (1.08x | 1.13x
+// at 32 channels, 1.26x | 1.33x at 64; session 15, 2 threads: 1.57x fwd, 1.60x fwd+bwd at 32) and ties at 128
+// (0.98x | 0.99x).
 bool attention_bf16_preferred(const AttentionShape& s);
 
 template <class T>

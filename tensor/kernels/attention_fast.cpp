@@ -153,7 +153,8 @@ void token_pairs_into(const Padded& d, const float* src, uint32_t* dst) {
       const float* in = src + int64_t(b) * d.Dh * d.T;                 // (Dh, T)
       int c_done = 0;
       if (tiles && i0 < d.T) {
-        for (int c0 = 0; c0 < d.Dh; c0 += 8) bf16_pairs_8x8_transposed(in + int64_t(c0) * d.T + i0, d.T, out + c0, d.Dpad);
+        for (int c0 = 0; c0 < d.Dh; c0 += 8)
+          bf16_pairs_8x8_transposed(in + int64_t(c0) * d.T + i0, d.T, out + c0, d.Dpad);
         c_done = d.Dh;
       }
       for (int kk = 0; kk < 8; ++kk) {

@@ -5,8 +5,9 @@
 // grows). Backward (FlashAttention-2 style): one task per key block recomputes P from the saved
 // lse, owns dK and dV of its keys, and adds dQ into a per-thread copy; with enough batch x heads for
 // the threads, one task per b (FlashAttention's batch-head parallelism) owns all three, no
-// per-thread copies. The products are a policy: Fp32Products (every product the one small GEMM below) or Bf16Products
-// (vdpbf16ps on bf16 pairs, attention_bf16_simd.h); the softmax is fp32 in both.
+// per-thread copies. The products are a policy: Fp32Products (every product the one small GEMM
+// below) or Bf16Products (vdpbf16ps on bf16 pairs, attention_bf16_simd.h), with the softmax's
+// exponentials and where it puts P and dS; the softmax is fp32 in both.
 #pragma once
 #include <omp.h>
 
@@ -80,10 +81,17 @@ struct Fp32Products {
   // exp(scale * s - m), the softmax's exponentials
   static B exp_scaled(const B& s, float scale, float m) { return xsimd::exp(xsimd::fms(B(scale), s, B(m))); }
   // The softmax's results where the products below read them: P (BLK, BLK) in s (items e.. e + 2 VB,
-  // e = row * BLK + key), and in the backward P and scale * dS of query rows r, r + 1 at keys j.. in pm, ds.
-  static void put_p(float* s, void*, int64_t e, const B* pv) { pv[0].store_aligned(s + e), pv[1].store_aligned(s + e + VB); }
+  // e = row * BLK + key), and in the backward P and scale * dS of query rows r, r + 1 at keys j.. in
+  // pm, ds.
+  static void put_p(float* s, void*, int64_t e, const B* pv) {
+    pv[0].store_aligned(s + e);
+    pv[1].store_aligned(s + e + VB);
+  }
   static void put_grad_operands(float* pm, float* ds, void*, int r, int j, const B* pv, const B* dsv) {
-    for (int h = 0; h < 2; ++h) pv[h].store_aligned(pm + (r + h) * BLK + j), dsv[h].store_aligned(ds + (r + h) * BLK + j);
+    for (int h = 0; h < 2; ++h) {
+      pv[h].store_aligned(pm + (r + h) * BLK + j);
+      dsv[h].store_aligned(ds + (r + h) * BLK + j);
+    }
   }
   // s (BLK, BLK) = scores of query block i0 against key block j0 (unscaled): Q^T K over channels.
   static void scores(const AttnPlan& p, int b, int64_t i0, int64_t j0, float* s, void*) {
