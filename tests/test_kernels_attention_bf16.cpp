@@ -213,3 +213,21 @@ TEST_CASE("kernels attention bf16: small shapes keep fp32 under Precision::bf16"
   }
   CHECK(attention_bf16_preferred(AttentionShape{1, 32, 65, 0.2f}));
 }
+
+// A NaN in one key reaches every query's outputs in both precisions (the bf16 exp clamps its argument
+// from below: the clamp must not turn a NaN score into a zero weight while the row's max stays finite).
+TEST_CASE("kernels attention: a NaN key gives NaN outputs, fp32 and bf16", "[kernels][bf16]") {
+  Rng rng(54);
+  const AttentionShape s{1, 32, 200, 0.2f};
+  const size_t n = size_t(s.Dh) * s.T;
+  const auto q = random_vec<float>(n, rng), v = random_vec<float>(n, rng);
+  auto k = random_vec<float>(n, rng);
+  k[size_t(5) * s.T + 77] = NAN;  // key 77's channel 5: k is (B, Dh, T)
+  for (const Precision prec : {Precision::fp32, Precision::bf16}) {
+    if (prec == Precision::bf16 && !bf16_here()) continue;
+    INFO((prec == Precision::bf16 ? "bf16" : "fp32"));
+    std::vector<float> o(n), lse(size_t(s.T));
+    attention_fwd(s, q.data(), k.data(), v.data(), o.data(), lse.data(), prec);
+    CHECK(std::all_of(o.begin(), o.end(), [](float x) { return std::isnan(x); }));
+  }
+}

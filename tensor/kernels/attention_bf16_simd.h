@@ -70,8 +70,9 @@ struct Bf16Products {
   // xsimd::exp's instructions: P is rounded to bf16 (2^-9) anyway.
   static __m512 exp_scaled(const __m512& s, float scale, float m) {
     constexpr float kLog2e = 1.4426950408889634f;
-    const __m512 t = _mm512_max_ps(_mm512_fmsub_ps(s, _mm512_set1_ps(scale * kLog2e), _mm512_set1_ps(m * kLog2e)),
-                                   _mm512_set1_ps(-150.f));
+    // max(-150, t) returns its second operand when one is NaN: a NaN score stays NaN (the other order made it 0)
+    const __m512 t = _mm512_max_ps(_mm512_set1_ps(-150.f),
+                                   _mm512_fmsub_ps(s, _mm512_set1_ps(scale * kLog2e), _mm512_set1_ps(m * kLog2e)));
     const __m512 n = _mm512_roundscale_ps(t, _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
     const __m512 f = _mm512_sub_ps(t, n);
     __m512 y = _mm512_set1_ps(1.535336188319500e-4f);
