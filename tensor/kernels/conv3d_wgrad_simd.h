@@ -211,8 +211,11 @@ struct Conv3dWgradSimd {
     }
   }
 
-  // Parallel over (group of NOC output blocks, input block, row chunk); each task owns its part
-  // (dynamic schedule, as gather).
+  // Parallel over (group of NOC output blocks, input block, row chunk); each task owns its part.
+  // schedule(static): thread t's tasks are the t-th contiguous share of (group, input block), the
+  // share wgrad_with_parts' sum (static over (group, input block, channel)) gives thread t, so each
+  // thread sums the parts it wrote (with schedule(dynamic) half of them came from the other thread's
+  // cache: across the L3s in the far state).
   static void wgrad(const WgradPlanT<T>& p) {
     constexpr int NOC = kWgradNoc;
     const int K = p.K, KK = K * K * K, CBW = p.x.CBW, OB = p.gy.NB;
@@ -221,7 +224,7 @@ struct Conv3dWgradSimd {
     const int64_t rows = int64_t(p.gy.N) * OD * OH, part_task = int64_t(KK) * CBW * NOC * VB;
     const int64_t tasks = int64_t(groups) * p.x.NB * p.chunks;
     const profiler::Region region("conv3d.wgrad");  // a span per thread (profiler.h)
-#pragma omp parallel for schedule(dynamic) firstprivate(region)
+#pragma omp parallel for schedule(static) firstprivate(region)
     for (int64_t t = 0; t < tasks; ++t) {
       const int chunk = int(t % p.chunks), ib = int((t / p.chunks) % p.x.NB), g = int(t / (int64_t(p.chunks) * p.x.NB));
       const int ob0 = g * NOC, nob = OB - ob0 < NOC ? OB - ob0 : NOC;
