@@ -24,12 +24,6 @@ using namespace genudc::testing;
 
 namespace {
 
-std::string shape_name(const Conv3dShape& s) {
-  return "n" + std::to_string(s.N) + "_ic" + std::to_string(s.Cin) + "oc" + std::to_string(s.Cout) + "_d" +
-         std::to_string(s.D) + "h" + std::to_string(s.H) + "w" + std::to_string(s.W) + "_k" + std::to_string(s.K) +
-         "s" + std::to_string(s.stride) + "p" + std::to_string(s.pad);
-}
-
 // The SIMD kernels of every ISA in `isas` against the reference (computed once) on random data.
 void check_conv3d(const std::vector<Isa>& isas, const Conv3dShape& s, Rng& rng) {
   INFO(shape_name(s));

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "tensor/cpu.h"
+#include "tensor/kernels/conv3d.h"
 #include "compare.h"
 #include "tensor/rng.h"
 
@@ -38,6 +39,13 @@ inline std::vector<double> numeric_grad(std::vector<double>& x, const std::vecto
   std::vector<double> g(x.size());
   for (size_t i = 0; i < x.size(); ++i) g[i] = central_difference(x[i], eps, R, f);
   return g;
+}
+
+// A conv shape for INFO lines: n2_ic16oc20_d5h7w9_k3s1p1.
+inline std::string shape_name(const Conv3dShape& s) {
+  return "n" + std::to_string(s.N) + "_ic" + std::to_string(s.Cin) + "oc" + std::to_string(s.Cout) + "_d" +
+         std::to_string(s.D) + "h" + std::to_string(s.H) + "w" + std::to_string(s.W) + "_k" + std::to_string(s.K) +
+         "s" + std::to_string(s.stride) + "p" + std::to_string(s.pad);
 }
 
 }  // namespace genudc::testing

@@ -185,7 +185,7 @@ TEST_CASE("kernels winograd: the values of the scalar model's sums in the kernel
                                Conv3dShape{2, 140, 240, 3, 4, 5, 3, 1, 1},  // U past kBigU: one block per thread
                                Conv3dShape{2, 16, 12, 4, 3, 5, 3, 1, 1}, Conv3dShape{1, 50, 64, 3, 4, 3, 3, 1, 1},  // KP 16, 64
                                Conv3dShape{1, 48, 16, 4, 5, 3, 3, 1, 1}}) {                                              // KP 48
-    INFO(s.N << " x " << s.Cin << " -> " << s.Cout << ", " << s.D << " x " << s.H << " x " << s.W);
+    INFO(shape_name(s));
     const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, ny = size_t(s.N) * s.Cout * s.D * s.H * s.W;
     const auto x = random_vec<float>(nx, rng), w = random_vec<float>(size_t(s.Cout) * s.Cin * 27, rng);
     const auto b = random_vec<float>(s.Cout, rng), gy = random_vec<float>(ny, rng), gx0 = random_vec<float>(nx, rng);
@@ -206,7 +206,7 @@ TEST_CASE("kernels winograd: outputs of 8 MiB and more, stored non-temporally, e
   Rng rng(37);
   // 64-byte rows (streamed), and rows of 66 floats (streamed where a run's row is a whole line)
   for (const Conv3dShape& s : {Conv3dShape{4, 16, 16, 32, 32, 32, 3, 1, 1}, Conv3dShape{1, 16, 16, 33, 64, 66, 3, 1, 1}}) {
-    INFO(s.N << " x " << s.Cin << " -> " << s.Cout << ", " << s.D << " x " << s.H << " x " << s.W);
+    INFO(shape_name(s));
     const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, ny = size_t(s.N) * s.Cout * s.D * s.H * s.W;
     REQUIRE(ny * 4 >= (size_t(8) << 20));
     const auto x = random_vec<float>(nx, rng), w = random_vec<float>(size_t(s.Cout) * s.Cin * 27, rng);
@@ -228,7 +228,7 @@ TEST_CASE("kernels winograd: with a residual, y = res + the forward, bit for bit
   Rng rng(38);
   // odd extents (masked tails), a Cout tail, and an output of 8 MiB (non-temporal stores)
   for (const Conv3dShape& s : {Conv3dShape{2, 16, 20, 5, 7, 9, 3, 1, 1}, Conv3dShape{4, 16, 16, 32, 32, 32, 3, 1, 1}}) {
-    INFO(s.N << " x " << s.Cin << " -> " << s.Cout << ", " << s.D << " x " << s.H << " x " << s.W);
+    INFO(shape_name(s));
     const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, ny = size_t(s.N) * s.Cout * s.D * s.H * s.W;
     const auto x = random_vec<float>(nx, rng), w = random_vec<float>(size_t(s.Cout) * s.Cin * 27, rng);
     const auto b = random_vec<float>(s.Cout, rng), res = random_vec<float>(ny, rng);
