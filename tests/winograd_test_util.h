@@ -85,6 +85,7 @@ inline WinogradOperands winograd_operands(const WinogradCase& c, Rng& rng) {
 inline std::vector<Conv3dShape> winograd_thread_shapes() {
   return {Conv3dShape{2, 24, 40, 6, 8, 10, 3, 1, 1}, Conv3dShape{3, 64, 64, 8, 8, 8, 3, 1, 1},
           Conv3dShape{1, 16, 16, 5, 7, 9, 3, 1, 1}, Conv3dShape{3, 32, 8, 6, 5, 7, 3, 1, 1}, Conv3dShape{1, 32, 32, 4, 6, 34, 3, 1, 1},
+          Conv3dShape{1, 16, 24, 16, 32, 32, 3, 1, 1},  // 16 channels on 16384 positions: bf16 Winograd too
           Conv3dShape{2, 140, 240, 3, 4, 5, 3, 1, 1}};  // U past kBigU (winograd_fwd.cpp): T of 24 tiles on 1 thread, 12 on 2
 }
 

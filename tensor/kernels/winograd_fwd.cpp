@@ -271,10 +271,23 @@ bool winograd_bwd_data_takes(const Conv3dShape& s) { return winograd_fwd_takes(s
 // far; refiner 1 1.07-1.12 -> 0.97-0.99 near, 1.21-1.25 -> 1.17-1.21 far.
 // (16-channel shapes flip to the direct kernel in the far state, direct bf16 / bf16 Winograd: 16 -> 16
 // 32^3 N = 4 fwd 3.10-3.19 / 3.01-3.25 near, 3.64-3.71 / 4.88-5.28 far; 48 -> 16 32^3 N = 4 bwdd 9.14-9.46 /
-// 6.93-7.16 near, 9.41-9.55 / 12.37-13.19 far: they stay direct.)
+// 6.93-7.16 near, 9.41-9.55 / 12.37-13.19 far: they stayed direct.)
+// Session 16 (h163): since session 15's per-thread scratch the far state no longer flips them, and at 16
+// channels the direct bf16 kernel ran slower than even the fp32 Winograd, so from 16 channels on either side
+// on 16384 positions over the batch (the tiny-32 shapes measured; smaller 16-channel grids not). 2 threads,
+// wall time, genudc bench ops --threads 2 --repeats 5 --split --precision bf16 in SCHED_FIFO bursts
+// (/work/s16/rt_ab.sh), ms fp32 Winograd (the fp32 column) / direct bf16 (before) / bf16 Winograd (now),
+// far state (263-300 ns; 48 -> 16 round 1 near, 86 ns), 2 rounds:
+//   16 -> 16 32^3 N = 4  fwd  3.38-5.49 / 3.71-5.69 / 3.02-4.67   bwdd 3.19-5.26 / 3.89-5.92 / 3.05-4.68
+//   32 -> 16 32^3 N = 4  fwd  5.76-5.88 / 5.94-6.79 / 4.01-4.06   bwdd 5.03-5.08 / 6.02-6.45 / 4.22-4.32
+//   48 -> 16 32^3 N = 4  fwd  7.96-8.08 / 9.69-9.84 / 6.89-7.05   bwdd 7.61-7.62 / 9.15-9.59 / 6.53-6.64
+//   16 -> 32 16^3 N = 4  fwd  0.77-0.82 / 0.80-0.83 / 0.61-0.63   bwdd 0.85-0.86 / 1.04-1.06 / 0.60-0.64
+// (the tiny-32 VAE's and refiner's 16-channel level; docs/kernels.md "Session 16: the tiny-32 bf16 step").
 bool winograd_bf16_takes(const Conv3dShape& s) {
-  const int64_t grid = int64_t(s.D) * s.H * s.W;
-  return has_avx512_bf16() && winograd_shape(s) && s.Cin >= 32 && s.Cout >= 32 && s.N * grid >= 512;
+  const int64_t positions = int64_t(s.N) * s.D * s.H * s.W;
+  const bool wide = s.Cin >= 32 && s.Cout >= 32 && positions >= 512;
+  const bool narrow = s.Cin >= 16 && s.Cout >= 16 && positions >= 16384;
+  return has_avx512_bf16() && winograd_shape(s) && (wide || narrow);
 }
 
 }  // namespace genudc
