@@ -137,9 +137,13 @@ struct WinogradSimd {
   // then one pointer and constant displacements. At run time the compiler kept the 12 rows' addresses in
   // general registers and spilled them to vector registers and the stack (perf, 16 -> 16 32^3 N = 4:
   // vmovq xmm -> gpr and a stack load took a quarter of the driver's samples inside micro<12, 1>).
+  // bf16 pairs: KP 8 and 24 too (16 and 48 channels; session 16, docs/kernels.md "Session 16: the tiny-32
+  // bf16 step": they had run the run-time strides since bf16 Winograd took them).
   static void gemms(const Plan& p, const T* V, int rows, int cc0, int cc, float* M) {
     switch (p.KP()) {
+      case 8: return gemms_kp<8>(p, V, rows, cc0, cc, M);
       case 16: return gemms_kp<16>(p, V, rows, cc0, cc, M);
+      case 24: return gemms_kp<24>(p, V, rows, cc0, cc, M);
       case 32: return gemms_kp<32>(p, V, rows, cc0, cc, M);
       case 48: return gemms_kp<48>(p, V, rows, cc0, cc, M);
       case 64: return gemms_kp<64>(p, V, rows, cc0, cc, M);
