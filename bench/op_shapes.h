@@ -60,6 +60,7 @@ inline const std::vector<ConvCase>& bench_conv3d_shapes() {
       {"conv3d_s2_16-16_32^3_n4", {4, 16, 16, 32, 32, 32, 3, 2, 1}, false},
       {"conv3d_32-16_32^3_n4", {4, 32, 16, 32, 32, 32, 3, 1, 1}, false},
       {"conv3d_16-3_32^3_n4", {4, 16, 3, 32, 32, 32, 3, 1, 1}, false},
+      {"conv3d_3-16_32^3_n4", {4, 3, 16, 32, 32, 32, 3, 1, 1}, false},  // session 16: the VAE's and refiner's input conv
       {"conv3d_16-32_16^3_n4", {4, 16, 32, 16, 16, 16, 3, 1, 1}, false},
       {"conv3d_32-32_16^3_n4", {4, 32, 32, 16, 16, 16, 3, 1, 1}, false},
       {"conv3d_32-32_8^3_n4", {4, 32, 32, 8, 8, 8, 3, 1, 1}, false},
