@@ -67,6 +67,9 @@ inline const std::vector<ConvCase>& bench_conv3d_shapes() {
       // the paper-64 diffusion U-Net's levels at its batch 16: 64 channels at 16^3, 128 at 8^3, 256 at 4^3
       {"conv3d_64-64_16^3_n16", {16, 64, 64, 16, 16, 16, 3, 1, 1}, false},
       {"conv3d_128-128_8^3_n16", {16, 128, 128, 8, 8, 8, 3, 1, 1}, false},
+      // session 16: the paper-64 diffusion U-Net's largest k3 convs at batch 16 (decoder 16^3, after the 2x upsampling)
+      {"conv3d_128-128_16^3_n16", {16, 128, 128, 16, 16, 16, 3, 1, 1}, false},
+      {"conv3d_128-64_16^3_n16", {16, 128, 64, 16, 16, 16, 3, 1, 1}, false},
       {"conv3d_256-256_4^3_n16", {16, 256, 256, 4, 4, 4, 3, 1, 1}, false},
       // session 9, the layers outside the big 3^3 convs: the paper-64 refiner's input, output, stride-2
       // and 1x1 skip convs at batch 1, the tiny-32 refiner's skip and the diffusion U-Net's latent 1x1s
