@@ -191,7 +191,7 @@ TEST_CASE("kernels conv3d bf16: dispatched by Precision, same bits on 1 and 2 th
 }
 
 // The layers with few output channels keep fp32 kernels under Precision::bf16 where those were faster
-// (conv3d_fast.cpp): the forward at Cout <= 4 (the direct kernel) and at Cout <= 8 on rows of at most 8,
+// (conv3d_fast.cpp): the forward at Cout <= 8 on rows of at most 8 (over 8: the bf16 direct kernel at Cout <= 4),
 // the backward-data from Cout <= 4 into Cin <= 16, the backward-weights below 16 outputs with more
 // inputs (the small-output and swapped kernels); the other passes stay bf16.
 TEST_CASE("kernels conv3d bf16: few output channels keep the fp32 forward / backward-weights", "[kernels][bf16]") {
@@ -216,5 +216,37 @@ TEST_CASE("kernels conv3d bf16: few output channels keep the fp32 forward / back
     CHECK((part(a, 0, ny) == part(b, 0, ny)) == c.fwd_fp32);
     CHECK((part(a, ny, nx) == part(b, ny, nx)) == c.bwd_data_fp32);
     CHECK(part(a, ny + nx, nw) == part(b, ny + nx, nw));  // backward-weights: fp32
+  }
+}
+
+// The bf16 direct forward at Cout <= 4 on rows over 8 positions (conv3d_direct_avx512bf16.cpp, through
+// conv3d_fwd): odd Cin (the last pair's hi zero), Cin = 4, every Cout, rows ending inside a vector and
+// inside a 32-position tile, H past a 16-row band and not a multiple of the tile's rows, D past a
+// 16-plane slab, N = 2; NaN-filled outputs; the same bits on 1 and 2 threads.
+TEST_CASE("kernels conv3d bf16: the direct forward with few outputs (pairs of input channels)", "[kernels][bf16]") {
+  if (!bf16_here()) return;
+  Rng rng(17);
+  for (const Conv3dShape& s : {Conv3dShape{2, 19, 3, 18, 19, 37, 3, 1, 1}, Conv3dShape{1, 4, 1, 3, 5, 9, 3, 1, 1},
+                               Conv3dShape{1, 5, 2, 4, 6, 17, 3, 1, 1}, Conv3dShape{2, 32, 4, 3, 7, 64, 3, 1, 1},
+                               Conv3dShape{1, 33, 3, 5, 17, 33, 3, 1, 1}}) {
+    INFO(shape_name(s));
+    const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * 27;
+    const size_t ny = size_t(s.N) * s.Cout * s.D * s.H * s.W;
+    const auto x = random_vec<float>(nx, rng), w = random_vec<float>(nw, rng), b = random_vec<float>(s.Cout, rng);
+    std::vector<float> y(ny, NAN);
+    conv3d_fwd(s, x.data(), w.data(), b.data(), y.data(), Precision::bf16);
+    std::vector<double> y_exact(ny), y_ref(ny), y_abs(ny);
+    const std::vector<double> xr = rounded(x), wr = rounded(w), bd = as_double(b);
+    conv3d_fwd_ref<double>(s, xr.data(), wr.data(), bd.data(), y_exact.data());
+    conv3d_fwd_ref<double>(s, as_double(x).data(), as_double(w).data(), bd.data(), y_ref.data());
+    conv3d_fwd_ref<double>(s, magnitudes(x).data(), magnitudes(w).data(), nullptr, y_abs.data());
+    GENUDC_CHECK_CLOSE(y, y_exact, 2e-5 * std::sqrt(double(s.Cin * 27)), 1e-5);
+    check_bf16_bound(y, y_ref, y_abs, std::vector<float>(ny, 0.f));
+    const auto gy = random_vec<float>(ny, rng);
+    const std::vector<float> one = conv3d_all_outputs(s, x, w, gy, 1, Precision::bf16);
+    CHECK(one == conv3d_all_outputs(s, x, w, gy, 2, Precision::bf16));
+    std::vector<float> y32(ny);
+    conv3d_fwd(s, x.data(), w.data(), b.data(), y32.data(), Precision::fp32);
+    CHECK(y32 != y);  // the bf16 kernel ran
   }
 }

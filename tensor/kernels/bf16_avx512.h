@@ -17,11 +17,15 @@ inline __m512i bf16_round16(__m512i u) {
   return _mm512_mask_mov_epi32(rounded, nan, _mm512_or_si512(hi, _mm512_set1_epi32(0x40)));
 }
 
-// dst[i] = bf16_pair(lo[i], hi[i]) for the 16 lanes of m (others: loaded as zero, stored as 0).
-inline void bf16_pairs16(const float* lo, const float* hi, __mmask16 m, uint32_t* dst) {
+// bf16_pair(lo[i], hi[i]) (hi null: 0) in the 16 lanes of m, the other lanes 0 (not loaded).
+inline __m512i bf16_pairs16(const float* lo, const float* hi, __mmask16 m) {
   const __m512i l = bf16_round16(_mm512_maskz_loadu_epi32(m, lo));
   const __m512i h = hi ? _mm512_slli_epi32(bf16_round16(_mm512_maskz_loadu_epi32(m, hi)), 16) : _mm512_setzero_si512();
-  _mm512_storeu_si512(dst, _mm512_or_si512(l, h));
+  return _mm512_or_si512(l, h);
+}
+// dst[i] = bf16_pair(lo[i], hi[i]) for the 16 lanes of m (others: loaded as zero, stored as 0).
+inline void bf16_pairs16(const float* lo, const float* hi, __mmask16 m, uint32_t* dst) {
+  _mm512_storeu_si512(dst, bf16_pairs16(lo, hi, m));
 }
 
 #ifdef __AVX512BF16__

@@ -67,7 +67,7 @@ bool conv3d_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, cons
 // The bf16 kernels (vdpbf16ps, conv3d_bf16.cpp), same contracts; false, touching nothing, without
 // AVX512-BF16 (has_avx512_bf16, bf16.h) or for the pointwise 1x1x1 shape (a GEMM in fp32).
 bool conv3d_fwd_bf16(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y);
-bool conv3d_bwd_data_bf16(const Conv3dShape& s, const float* gy, const float* w, float* gx);
+bool conv3d_bwd_data_bf16(const Conv3dShape& s, const float* gy, const float* w, float* gx, bool overwrite = false);
 bool conv3d_bwd_weights_bf16(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb);
 
 template <class T> void conv3d_fwd_ref(const Conv3dShape& s, const T* x, const T* w, const T* b, T* y);

@@ -30,14 +30,16 @@ bool bf16_accepts(const Conv3dShape& s) { return has_avx512_bf16() && simd_accep
 
 Bf16Pair* pairs_of(Workspace& ws) { return reinterpret_cast<Bf16Pair*>(ws.data); }
 
+// Forward (dst = y), or backward-data (dst = gx, += unless overwrite: every row stored, as run_gather's).
 void run_gather_bf16(const Conv3dShape& s, const float* src, bool transposed, const float* w, const float* bias,
-                     float* dst) {
+                     float* dst, bool overwrite = false) {
   const int n_in = transposed ? s.Cout : s.Cin;
   const int CBW = std::min(n_in + (n_in & 1), kVB);  // channels per block, even (whole pairs)
   Workspace src_ws(0);
   GatherPlanT<Bf16Pair> p;
   p.src = pack_gather_src_bf16(s, src, transposed, CBW, src_ws);  // rounded while packing
   plan_gather(s, transposed, kVB, bias, dst, p);
+  if (overwrite) p.accumulate = false;
   const int64_t items = int64_t(p.OB) * p.src.NB * s.K * s.K * s.K * (CBW / 2) * kVB;
   Workspace w_ws(items);
   Bf16Pair* wp = pairs_of(w_ws);
@@ -56,9 +58,9 @@ bool conv3d_fwd_bf16(const Conv3dShape& s, const float* x, const float* w, const
   return true;
 }
 
-bool conv3d_bwd_data_bf16(const Conv3dShape& s, const float* gy, const float* w, float* gx) {
+bool conv3d_bwd_data_bf16(const Conv3dShape& s, const float* gy, const float* w, float* gx, bool overwrite) {
   if (!bf16_accepts(s)) return false;
-  run_gather_bf16(s, gy, true, w, nullptr, gx);
+  run_gather_bf16(s, gy, true, w, nullptr, gx, overwrite);
   return true;
 }
 

@@ -19,5 +19,8 @@ inline bool direct_accepts(const Conv3dShape& s) {
 // (N, Cin, D / 2, H / 2, W / 2) and the conv's input its nearest 2x upsampling (even D, H, W).
 void conv3d_direct_fwd_avx512(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y,
                               int up = 1);
+// The same in bf16 (conv3d_direct_avx512bf16.cpp, only where has_avx512_bf16): x and w rounded to bf16,
+// input channels in pairs, fp32 accumulation and output.
+void conv3d_direct_fwd_avx512bf16(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y);
 
 }  // namespace genudc::conv3d_detail

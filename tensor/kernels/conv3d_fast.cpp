@@ -304,7 +304,10 @@ bool conv3d_bwd_weights_upsampled(const Conv3dShape& s, const float* x, const fl
 //   32^3 N = 4, 0.73x at 32 -> 64 4^3 N = 8; 96 -> 32 64^3 stayed bf16 at 1.09x, 8^3 and 16^3 at 1.37-1.56x;
 //   at 2 threads 96 -> 32 64^3 lost, below);
 // - k3 forward with at most kDirectMaxCout outputs: the fp32 direct kernel (0.74x at 16 -> 3 32^3 N = 4,
-//   0.77x at 32 -> 3 64^3); and k3 backward-weights with fewer outputs than a vector and more inputs
+//   0.77x at 32 -> 3 64^3, against the bf16 gather). Since session 16 the bf16 direct kernel there
+//   (conv3d_direct.h), where fwd_precision keeps bf16 (rows over 8): 2 threads, SCHED_FIFO bursts, far state
+//   (291-308 ns), `rt_ab.sh` fwd fp32 direct / bf16 direct ms: 32 -> 3 64^3 10.0 / 3.34-3.36, 16 -> 3 32^3 N = 4
+//   1.95 / 0.90-1.00; and k3 backward-weights with fewer outputs than a vector and more inputs
 //   (swaps_wgrad): the fp32 small-output or swapped kernel (0.32-0.34x at 16 -> 3 32^3 N = 4 and 32 -> 3
 //   64^3, 0.65x at 32 -> 8 and 16 -> 8 8^3);
 // - session 11 (1 thread, CPU time, genudc bench ops --split --precision bf16, fp32 / bf16 time): the k3
@@ -348,6 +351,8 @@ void conv3d_fwd(const Conv3dShape& s, const float* x, const float* w, const floa
   prec = fwd_precision(prec, s);
   if (pointwise_bf16(prec, s)) return pointwise_fwd(best_isa(), pointwise_product_precision(s), s, x, w, b, y);
   if (prec == Precision::bf16 && winograd_bf16_takes(s) && winograd_fwd_bf16(s, x, w, b, y)) return;
+  if (prec == Precision::bf16 && direct_accepts(s) && has_avx512_bf16())
+    return conv3d_direct_fwd_avx512bf16(s, x, w, b, y);
   if (prec == Precision::bf16 && !direct_accepts(s) && conv3d_fwd_bf16(s, x, w, b, y)) return;
   if (prec == Precision::fp32 && winograd_fwd_takes(s) && winograd_fwd(best_isa(), s, x, w, b, y)) return;
   if (!conv3d_fwd_simd(best_isa(), s, x, w, b, y)) conv3d_fwd_ref<float>(s, x, w, b, y);
@@ -391,9 +396,10 @@ void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const floa
     const SerialIfSmall serial(s.flops());
     if (winograd_bwd_data_takes(s) && winograd_bwd_data(best_isa(), s, gy, w, gx, true)) return;
     if (conv3d_bwd_data_simd(best_isa(), s, gy, w, gx, true)) return;
-  } else if (prec == Precision::bf16 && winograd_bf16_takes(s)) {
+  } else if (prec == Precision::bf16) {  // conv3d_bwd_data's order; the gather stores (before: zeroed first)
     const SerialIfSmall serial(s.flops());
-    if (winograd_bwd_data_bf16(s, gy, w, gx, true)) return;
+    if (winograd_bf16_takes(s) && winograd_bwd_data_bf16(s, gy, w, gx, true)) return;
+    if (conv3d_bwd_data_bf16(s, gy, w, gx, true)) return;
   }
   const int64_t n = int64_t(s.N) * s.Cin * s.D * s.H * s.W;
   const profiler::Region region("conv3d.zero_gx");
