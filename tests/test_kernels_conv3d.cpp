@@ -172,6 +172,7 @@ TEST_CASE("kernels conv3d: pointwise on NCDHW (conv3d_pointwise.h): voxel tails,
   check_conv3d(isas_here(), Conv3dShape{2, 9, 11, 5, 7, 11, 1, 1, 0}, rng);    // 385 voxels: chunks of 256 + 129
   check_conv3d(isas_here(), Conv3dShape{1, 130, 250, 2, 3, 3, 1, 1, 0}, rng);  // row tails of 6 / 4 / 2 outputs
   check_conv3d(isas_here(), Conv3dShape{5, 64, 64, 4, 4, 4, 1, 1, 0}, rng);    // the 4^3 latent, odd batch
+  check_conv3d(isas_here(), Conv3dShape{2, 6, 5, 31, 33, 33, 1, 1, 0}, rng);   // >= 32^3: chunks of 4096 + 991
 }
 
 TEST_CASE("kernels conv3d: the Cin = 3 input layer and a long row (W > tile)", "[kernels][conv3d]") {

@@ -47,7 +47,7 @@ void pointwise_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, c
   const int VB = vector_floats(isa == Isa::avx512);
   PointwiseWgradPlan p;
   p.x = x, p.gy = gy, p.N = s.N, p.Cin = s.Cin, p.Cout = s.Cout, p.S = int64_t(s.D) * s.H * s.W;
-  p.chunk = int(std::min<int64_t>(kPointwiseChunk, p.S));
+  p.chunk = int(std::min<int64_t>(p.S >= kPointwiseLongGrid ? kPointwiseLongChunk : kPointwiseChunk, p.S));
   p.items = std::max(1, kPointwiseChunk / ((p.chunk + 15) / 16 * 16));  // short rows: whole items per chunk
   const int64_t part_task = int64_t(s.Cout) * s.Cin * VB;
   p.tasks = int(std::clamp<int64_t>(p.chunks() / kMinChunksPerTask, 1, kMaxTasks));

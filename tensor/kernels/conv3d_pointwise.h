@@ -46,9 +46,16 @@ struct PointwiseWgradPlan {
   int64_t chunks() const { return items > 1 ? (N + items - 1) / items : N * ((S + chunk - 1) / chunk); }
 };
 
-// Positions per forward tile and per backward-weights chunk (multiples of 16).
+// Positions per forward tile and per backward-weights chunk (multiples of 16): kPointwiseLongChunk on grids
+// of at least kPointwiseLongGrid voxels. There a chunk reads Cin + Cout rows, each from its own page at 64^3;
+// 1 KiB rows (256 positions) streamed at ~10 GB/s. Session 16, 2 threads, SCHED_FIFO bursts (`rt_ab.sh`,
+// fp32 bwdw ms, 256 / 1024 / 4096 positions; docs/kernels.md "Session 16: the VAE's few-channel convs"): far
+// (299-346 ns) 64 -> 32 64^3 10.4 / 5.9 / 5.35, 96 -> 32 64^3 13.1 / 7.3 / 7.0, 48 -> 16 32^3 N = 4 1.71 / 1.07 /
+// 0.85, 32 -> 64 32^3 1.13 / 0.61 / 0.67; near (79-81 ns, 1024 / 2048 / 4096) 5.77 / 5.66 / 5.26, 7.70 / 8.36 /
+// 7.50, 1.01 / 0.99 / 0.91, 0.50 / 0.59 / 0.63. Smaller grids keep 256 (their chunks, tasks and bits).
 constexpr int kPointwiseTile = 64;
-constexpr int kPointwiseChunk = 256;
+constexpr int kPointwiseChunk = 256, kPointwiseLongChunk = 4096;
+constexpr int64_t kPointwiseLongGrid = 32 * 32 * 32;
 inline int64_t pointwise_scratch_floats(int M, int K) { return int64_t(M + K) * kPointwiseTile; }
 inline int64_t pointwise_wgrad_scratch_floats(const PointwiseWgradPlan& p) {
   return int64_t(p.Cin + p.Cout) * p.items * ((p.chunk + 15) / 16 * 16);  // items padded to whole vectors (VB <= 16)
