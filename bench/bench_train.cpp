@@ -31,6 +31,7 @@
 #include "tensor/json_text.h"
 #include "tensor/kernels/bf16.h"
 #include "tensor/kernels/fma_peak.h"
+#include "tensor/kernels/thread_scratch.h"
 #include "tensor/profiler.h"
 #include "cli/command.h"
 #include "train/toy_grids.h"
@@ -121,6 +122,7 @@ void measure(const BenchTrainOptions& o) {
             {"sec_per_step", times[times.size() / 2]}, {"cpu_sec_per_step", cpu_times[cpu_times.size() / 2]},
             {"peak_rss_mb", peak_rss_mb()},
             {"peak_live_tensor_mb", double(genudc::allocator_stats().peak_live_bytes) / (1 << 20)},
+            {"thread_scratch_mb", double(genudc::conv3d_detail::thread_scratch_bytes()) / (1 << 20)},
             {"params", runner.parameter_count()},       {"loss", loss},
             {"threads", genudc::num_threads()},         {"ranks", genudc::dist::size()},
             {"shards", o.shards},                       {"reduced_bytes_per_step", runner.reduced_bytes()},

@@ -133,17 +133,6 @@ inline std::pair<int64_t, int64_t> thread_share(int64_t total, int t, int T) {
   return {total * t / T, total * (t + 1) / T};
 }
 
-// Per-thread scratch slots (one Workspace, thread t's at t * thread_slot_stride(floats)) are kept
-// kThreadSlotGap 4-byte items apart: with thread 1's slot right after thread 0's, the thread using the
-// second slot ran its Winograd input transform 2.2x and its GEMMs 1.14x slower in the far state,
-// whichever thread, CPU or half of the blocks it was (docs/kernels.md "Session 15: balancing the threads
-// in the far state"; likely the hardware prefetch of the first thread running past the end of its slot,
-// so the second thread's stores there invalidate lines in the other die's cache). 2 threads, far state,
-// 64 -> 64 32^3 bf16 forward, the second slot's input transform against the first's (cycles): gap 0
-// 2.2x, 16 KiB 2.0x, 64 KiB 1.45x, 256 KiB 1.0x.
-constexpr int64_t kThreadSlotGap = 256 * 1024 / 4;
-inline int64_t thread_slot_stride(int64_t floats) { return floats + kThreadSlotGap; }
-
 inline int vector_floats(bool avx512) { return avx512 ? 16 : 8; }  // VB
 // rowbuf floats per thread: the rows of one pass, each rounded up to whole tiles (UR <= 16) of the widest tile.
 inline int64_t gather_row_floats(bool avx512, int DX) {

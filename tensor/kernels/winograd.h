@@ -71,10 +71,10 @@ struct WinogradPlanT {
   bool accumulate = false;      // dst += (backward-data) or = (forward, overwrite)
   const float* residual = nullptr;  // forward: dst = residual + conv (dst's shape), added last, or null
   bool stream = false;          // =: whole 64-byte destination rows by non-temporal stores (winograd_fwd.cpp)
-  float* scratch = nullptr;     // per thread: V (T, 64, KP) items, then M (T, 64, CC) floats: each tile's transform one run
   int64_t vtile = 0, mtile = 0; // items per tile of V and M: 64 KP, 64 CC and a cache line (the GEMMs'
                                 // rows, which would otherwise share a few L1 sets)
-  int64_t scratch_floats = 0;   // 4-byte items from one thread's scratch to the next (conv3d_detail::thread_slot_stride)
+  // each thread's scratch (conv3d_detail::thread_scratch): V (T, 64, KP) items, then M (T, 64, CC) floats
+  int64_t scratch_floats() const { return T * (vtile + mtile); }
   int64_t tiles() const { return int64_t(src.N) * TD * TH * TW; }
   int KP() const { return CinP / kChannelsPerItem<Item>; }
 };

@@ -162,9 +162,6 @@ void run(Isa isa, const Conv3dShape& s, const float* src, bool transposed, const
   p.dst = dst, p.bias = bias, p.accumulate = accumulate, p.residual = residual;
   p.stream = !accumulate && int64_t(s.N) * Co * s.D * s.H * s.W * 4 >= kStreamBytes;
   p.vtile = int64_t(kPositions) * p.KP() + 16, p.mtile = int64_t(kPositions) * p.CC + 16;
-  p.scratch_floats = conv3d_detail::thread_slot_stride(p.T * (p.vtile + p.mtile));
-  Workspace scratch_ws(p.scratch_floats * omp_get_max_threads());
-  p.scratch = scratch_ws.data;
   if constexpr (kBf16)
     winograd_avx512bf16(p);
   else if (avx512)

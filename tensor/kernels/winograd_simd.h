@@ -22,6 +22,7 @@
 
 #include "share_queue.h"
 #include "tensor/profiler.h"
+#include "thread_scratch.h"
 #include "transpose8.h"
 #include "winograd.h"
 #include "winograd_transform.h"
@@ -271,7 +272,7 @@ struct WinogradSimd {
     conv3d_detail::ShareQueue queue(blocks, omp_get_max_threads());
 #pragma omp parallel firstprivate(region)
     queue.run([&](int64_t blk) {
-      float* V_at = p.scratch + omp_get_thread_num() * p.scratch_floats;
+      float* V_at = conv3d_detail::thread_scratch(p.scratch_floats());
       T* V = reinterpret_cast<T*>(V_at);  // 4-byte items
       float* M = V_at + p.T * p.vtile;
       const int64_t g0 = blk * p.T;

@@ -5,7 +5,6 @@
 #include <omp.h>
 
 #include <algorithm>
-#include <vector>
 
 #include "bf16.h"
 #include "conv3d_pack.h"
@@ -158,12 +157,6 @@ bool winograd_wgrad_preferred(const Conv3dShape& s) {
 bool winograd_wgrad_bf16_preferred(const Conv3dShape& s) {
   return winograd_wgrad_accepts(s) && int64_t(s.Cin) * s.Cout <= kMaxChannelPairs &&
          plan_tiles(s).ntiles() >= kMinTilesFewPairs;
-}
-
-float* thread_scratch(int64_t floats) {
-  thread_local std::vector<float> buf;
-  if (int64_t(buf.size()) < floats + 16) buf = std::vector<float>(floats + 16);  // first touched here
-  return reinterpret_cast<float*>((reinterpret_cast<uintptr_t>(buf.data()) + 63) / 64 * 64);
 }
 
 void winograd_wgrad_rows(const WinoWgradPlan& p, int t, int T, int* o0, int* o1) {

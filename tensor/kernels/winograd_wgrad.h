@@ -14,6 +14,7 @@
 #include <cstdint>
 
 #include "conv3d.h"
+#include "thread_scratch.h"  // X~, dY~, the slab and the sum's rows: per thread
 
 namespace genudc::conv3d_detail {
 
@@ -23,8 +24,8 @@ constexpr int kWinoP = 64;  // transform positions (4 x 4 x 4)
 // Tiles t = ((n * TD + td) * TH + th) * TW + tw, in blocks of T. chunks = 1: the threads share each
 // block (its transforms, then its 64 position GEMMs), summed into one dW~ block after block (2 barriers
 // a block: taken for few blocks). chunks > 1: chunk ch takes blocks [ch * blocks / chunks, (ch + 1) *
-// blocks / chunks) into its own dW~, a thread a contiguous run of chunks in its thread_scratch; summed
-// after, in order.
+// blocks / chunks) into its own dW~, a thread a contiguous run of chunks in its thread_scratch
+// (thread_scratch.h); summed after, in order.
 struct WinoWgradPlan {
   const float* x = nullptr;   // (N, Cin, D / up, H / up, W / up), NCDHW; up = 2: read as its nearest 2x upsampling
   const float* gy = nullptr;  // (N, Cout, D, H, W), NCDHW
@@ -51,12 +52,6 @@ struct WinoWgradPlan {
 // conv3d_pack.h's NCDHW row transpose (d[x * CBW + c] = s[c * cs + x] for x < W, c < cnt), declared
 // here too: the AVX-512 TUs take no inline code from conv3d_pack.h.
 void transpose_row(const float* s, int64_t cs, int W, int cnt, int CBW, float* d);
-
-// The calling thread's own scratch of at least `floats` floats (64-byte aligned; kept and grown across
-// calls, its contents undefined): pages no other thread writes. Per-thread parts of a shared workspace
-// were handed to either thread call after call, and in the VM's far state (docs/kernels.md "Session 14:
-// the stride-2 position effect") a line last written by the other vCPU costs a trip across the L3s.
-float* thread_scratch(int64_t floats);
 
 // The rows [*o0, *o1) of dW~ thread t of T computes (chunks = 1) and sums (both modes): a contiguous
 // share of the OB * 16 rows in 8s, so that the sum reads the rows its thread wrote.
