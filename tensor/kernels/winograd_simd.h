@@ -182,15 +182,22 @@ struct WinogradSimd {
     for (int jk = 0; jk < 4; ++jk) output_1d(&b[0][jk], 4, y + jk, 4);  // along i
   }
 
-  // The destination rows of the run from tile g, output channels cc0 .. cc0 + cc (a line each).
-  static void prefetch_run(const Plan& p, int64_t g, int cc0, int cc) {
+  // The residual's rows of the run from tile g (a line each), output channels cc0 .. cc0 + cc, into L2. It had
+  // been read by demand loads, 2.7-2.8 ms of a 32 -> 32 64^3 forward (2 threads); prefetched into L1, with the
+  // destination's rows for writing as well, 0-1 ms less (docs/kernels.md "Session 16: one per-thread scratch,
+  // and the residual add"). The empty asm keeps the loop: GCC 12's dead-code pass removes a loop of nothing
+  // but __builtin_prefetch once inlined (it had removed the destination prefetch that stood here).
+  static void prefetch_residual(const Plan& p, int64_t g, int cc0, int cc) {
     const Tile c = tile_at(p, g);
     const int nz = std::min(2, p.OD - c.z), ny = std::min(2, p.OH - c.y);
     const int64_t plane = int64_t(p.OH) * p.OW, chan = p.OD * plane;
-    const float* first = p.dst + int64_t(c.n) * p.Oc * chan + c.z * plane + int64_t(c.y) * p.OW + c.x;
+    const float* first = p.residual + int64_t(c.n) * p.Oc * chan + c.z * plane + int64_t(c.y) * p.OW + c.x;
     for (int o = cc0; o < std::min(cc0 + cc, p.Oc); ++o)
       for (int i = 0; i < nz; ++i)
-        for (int j = 0; j < ny; ++j) __builtin_prefetch(first + o * chan + i * plane + j * p.OW, 1);
+        for (int j = 0; j < ny; ++j) {
+          __builtin_prefetch(first + o * chan + i * plane + j * p.OW, 0, 2);
+          asm volatile("");
+        }
   }
 
   // dst <- A^T m A (+ bias) of the r <= kRunTiles tiles g .. g + r - 1 (rows t .. t + r - 1 of M), one
@@ -286,14 +293,13 @@ struct WinogradSimd {
       for (int cc0 = 0; cc0 < p.CoutP; cc0 += p.CC) {
         const int cc = std::min(p.CC, p.CoutP - cc0);
         gemms(p, V, rows, cc0, cc, M);
-        // runs of tiles along x within one tile row, each run's destination rows prefetched while the run
-        // before it transforms (prefetched by the run itself, the stores took 9 % of the bf16 output's
-        // samples at 64 -> 64 32^3, perf)
+        // runs of tiles along x within one tile row, each run's residual rows prefetched while the run before
+        // it transforms
         const auto run_from = [&](int t) { return std::min({kRunTiles, nt - t, p.TW - int((g0 + t) % p.TW)}); };
-        prefetch_run(p, g0, cc0, cc);
+        if (p.residual) prefetch_residual(p, g0, cc0, cc);
         for (int t = 0, r; t < nt; t += r) {
           r = run_from(t);
-          if (t + r < nt) prefetch_run(p, g0 + t + r, cc0, cc);
+          if (p.residual && t + r < nt) prefetch_residual(p, g0 + t + r, cc0, cc);
           output_run(p, g0 + t, r, t, M, cc0, cc);
         }
       }
