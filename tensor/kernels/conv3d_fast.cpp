@@ -52,10 +52,23 @@ void run_gather(const Conv3dShape& s, bool avx512, const float* src, bool transp
   plan_gather(s, transposed, VB, bias, dst, p);
   if (unpacked) p.margin = 0, p.src_channel = int64_t(s.D) * s.H * s.W;
   if (overwrite) p.accumulate = false;  // every destination row is stored, zero where no tap reaches it
-  Workspace w_ws(int64_t(p.OB) * p.src.NB * s.K * s.K * s.K * CBW * VB);
-  pack_weights(s, w, transposed, VB, CBW, p.OB, p.src.NB, w_ws.data);
+  // The weights: at 2+ threads a copy per thread, each packed in full by its thread (its slot kThreadSlotGap
+  // from the next), since every thread's slabs read all of them. One shared copy, packed half by each
+  // thread, was read half from the other thread's cache and rewritten at every call against the other's
+  // copies of its lines (in the far state both across the two L3s). 2 threads, far state (trip 270-330 ns),
+  // SCHED_FIFO bursts, 2 rounds, ms: conv3d_s2_128-128_16^3 fwd 1.42-1.45 -> 1.34-1.38, bwd-data 1.51 ->
+  // 1.33, fwd+bwd 4.36-4.45 -> 4.11; conv3d_s2_16-16_32^3_n4 fwd 0.92-0.95 -> 0.82-0.86 (docs/kernels.md
+  // "Session 16: stride 2 in the far state"). The same bits (a copy).
+  const int64_t w_floats = int64_t(p.OB) * p.src.NB * s.K * s.K * s.K * CBW * VB;
+  const int T = omp_get_max_threads();
+  p.w_thread = T > 1 ? thread_slot_stride(w_floats) : 0;
+  Workspace w_ws(T > 1 ? p.w_thread * T : w_floats);
+  if (T > 1)
+    pack_weights_per_thread(s, w, transposed, VB, CBW, p.OB, p.src.NB, w_ws.data, p.w_thread);
+  else
+    pack_weights(s, w, transposed, VB, CBW, p.OB, p.src.NB, w_ws.data);
   p.w = w_ws.data;
-  Workspace row_ws(p.rowbuf_floats * omp_get_max_threads());
+  Workspace row_ws(p.rowbuf_floats * T);
   p.rowbuf = row_ws.data;
   if (avx512)
     conv3d_gather_avx512(p);

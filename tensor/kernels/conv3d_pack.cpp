@@ -215,42 +215,59 @@ BlockedGridT<Bf16Pair> pack_gather_src_bf16(const Conv3dShape& s, const float* s
   return pack_grid_bf16(src, s.N, s.Cin, s.D, s.H, s.W, CBW, M, ws);
 }
 
-void pack_weights(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int OB, int SB,
-                  float* wp) {
+namespace {
+// Chunk (ob, sb) of pack_weights: KK x CBW x VB floats at wp's (ob, sb). Loop order (c, 8 outputs, k): each
+// (out, in) pair's KK taps are read as one contiguous run of w, 8 pairs at a time through 8x8 in-register
+// transposes (8 taps x 8 outputs), and the chunk written (27 KiB at K = 3 on AVX-512) stays in L1. One float
+// at a time, the packing took 10 % of 128 -> 128 16^3 stride-2 forward and backward-data (1 thread, perf),
+// 3-4 % after.
+void pack_weight_chunk(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int SB, int ob, int sb,
+                       float* wp) {
   const int KK = s.K * s.K * s.K;
   const int n_out = transposed ? s.Cin : s.Cout, n_in = transposed ? s.Cout : s.Cin;
+  float* chunk = wp + (int64_t(ob) * SB + sb) * KK * CBW * VB;
+  const int64_t k_step = int64_t(CBW) * VB;  // floats between the taps of one (c, o) in the chunk
+  for (int c = 0; c < CBW; ++c)
+    for (int o0 = 0; o0 < VB; o0 += 8) {
+      const int in = sb * CBW + c;
+      const float* taps[8];  // w's KK taps of outputs o0 .. o0 + 7, null past n_out or n_in
+      for (int j = 0; j < 8; ++j) {
+        const int out = ob * VB + o0 + j;
+        const int oc = transposed ? in : out, ic = transposed ? out : in;
+        taps[j] = out < n_out && in < n_in ? w + (int64_t(oc) * s.Cin + ic) * KK : nullptr;
+      }
+      float* d = chunk + int64_t(c) * VB + o0;  // tap k of output o0 + j at d[k * k_step + j]
+      int k0 = 0;
+      if (std::all_of(taps, taps + 8, [](const float* t) { return t != nullptr; }))
+        for (; k0 + 8 <= KK; k0 += 8) {
+          __m256 r[8];
+          for (int j = 0; j < 8; ++j) r[j] = _mm256_loadu_ps(taps[j] + k0);
+          transpose8x8(r);  // r[k]: tap k0 + k of the 8 outputs
+          for (int k = 0; k < 8; ++k) _mm256_storeu_ps(d + (k0 + k) * k_step, r[k]);
+        }
+      for (int j = 0; j < 8; ++j)
+        for (int k = k0; k < KK; ++k) d[k * k_step + j] = taps[j] ? taps[j][k] : 0.f;
+    }
+}
+}  // namespace
+
+void pack_weights(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int OB, int SB,
+                  float* wp) {
   const profiler::Region region("conv3d.pack_weights");
-  // Loop order (c, 8 outputs, k): each (out, in) pair's KK taps are read as one contiguous run of w, 8
-  // pairs at a time through 8x8 in-register transposes (8 taps x 8 outputs), and the (ob, sb) chunk
-  // written (KK x CBW x VB floats, 27 KiB at K = 3 on AVX-512) stays in L1. One float at a time, the
-  // packing took 10 % of 128 -> 128 16^3 stride-2 forward and backward-data (1 thread, perf), 3-4 % after.
 #pragma omp parallel for collapse(2) schedule(static) firstprivate(region)
   for (int ob = 0; ob < OB; ++ob)
-    for (int sb = 0; sb < SB; ++sb) {
-      float* chunk = wp + (int64_t(ob) * SB + sb) * KK * CBW * VB;
-      const int64_t k_step = int64_t(CBW) * VB;  // floats between the taps of one (c, o) in the chunk
-      for (int c = 0; c < CBW; ++c)
-        for (int o0 = 0; o0 < VB; o0 += 8) {
-          const int in = sb * CBW + c;
-          const float* taps[8];  // w's KK taps of outputs o0 .. o0 + 7, null past n_out or n_in
-          for (int j = 0; j < 8; ++j) {
-            const int out = ob * VB + o0 + j;
-            const int oc = transposed ? in : out, ic = transposed ? out : in;
-            taps[j] = out < n_out && in < n_in ? w + (int64_t(oc) * s.Cin + ic) * KK : nullptr;
-          }
-          float* d = chunk + int64_t(c) * VB + o0;  // tap k of output o0 + j at d[k * k_step + j]
-          int k0 = 0;
-          if (std::all_of(taps, taps + 8, [](const float* t) { return t != nullptr; }))
-            for (; k0 + 8 <= KK; k0 += 8) {
-              __m256 r[8];
-              for (int j = 0; j < 8; ++j) r[j] = _mm256_loadu_ps(taps[j] + k0);
-              transpose8x8(r);  // r[k]: tap k0 + k of the 8 outputs
-              for (int k = 0; k < 8; ++k) _mm256_storeu_ps(d + (k0 + k) * k_step, r[k]);
-            }
-          for (int j = 0; j < 8; ++j)
-            for (int k = k0; k < KK; ++k) d[k * k_step + j] = taps[j] ? taps[j][k] : 0.f;
-        }
-    }
+    for (int sb = 0; sb < SB; ++sb) pack_weight_chunk(s, w, transposed, VB, CBW, SB, ob, sb, wp);
+}
+
+void pack_weights_per_thread(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int OB, int SB,
+                             float* wp, int64_t stride) {
+  const profiler::Region region("conv3d.pack_weights");
+#pragma omp parallel firstprivate(region)
+  {
+    float* own = wp + omp_get_thread_num() * stride;
+    for (int ob = 0; ob < OB; ++ob)
+      for (int sb = 0; sb < SB; ++sb) pack_weight_chunk(s, w, transposed, VB, CBW, SB, ob, sb, own);
+  }
 }
 
 void pack_weights_bf16(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int OB, int SB,

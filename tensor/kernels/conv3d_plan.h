@@ -63,6 +63,7 @@ struct GatherPlanT {
   bool accumulate = false;      // += into dst (backward) or = (forward)
   float* rowbuf = nullptr;      // per-thread scratch, rowbuf_floats each
   int64_t rowbuf_floats = 0;
+  int64_t w_thread = 0;         // > 0: thread t reads its own copy of the weights at w + t * w_thread
   // > 0 (fp32 forward): src.data is x itself, (N, Cin, Z, Y, X) NCDHW without margins, channels this
   // many floats apart (src.CBW full blocks); the taps that read the zero border are skipped per row
   // (Conv3dSimd::gather_rows)

@@ -431,6 +431,8 @@ struct Conv3dSimd {
     {
       const auto [begin, end] = thread_share(int64_t(p.src.N) * zchunks, omp_get_thread_num(), omp_get_num_threads());
       float* rowbuf = p.rowbuf + omp_get_thread_num() * p.rowbuf_floats;
+      GatherPlanT<T> own = p;
+      own.w += omp_get_thread_num() * p.w_thread;
       for (int g = 0; g < groups; ++g)
         for (int64_t slab = begin; slab < end; ++slab) {
           const int n = int(slab / zchunks), zc = int(slab % zchunks);
@@ -441,13 +443,13 @@ struct Conv3dSimd {
             for (int y = y_block; y < std::min(p.DY, y_block + ystep); ++y) {  // one pass per row parity
               const int nr = std::min(rows, (p.DY - y + ystep - 1) / ystep);
               if (short_rows) {
-                if constexpr (VB == 16) gather_short_rows(p, n, ob0, nob, z, y, nr, ystep, rowbuf, nplanes);
+                if constexpr (VB == 16) gather_short_rows(own, n, ob0, nob, z, y, nr, ystep, rowbuf, nplanes);
               } else if (nob < NOC && class_pos <= kUr1 / 2) {  // rows of 5 .. 8 positions (AVX-512): half-width tiles
-                for (int b = 0; b < nob; ++b) gather_rows<kUr1 / 2, 1>(p, n, ob0 + b, z, y, nr, ystep, rowbuf, nplanes);
+                for (int b = 0; b < nob; ++b) gather_rows<kUr1 / 2, 1>(own, n, ob0 + b, z, y, nr, ystep, rowbuf, nplanes);
               } else if (nob < NOC) {
-                for (int b = 0; b < nob; ++b) gather_rows<kUr1, 1>(p, n, ob0 + b, z, y, nr, ystep, rowbuf, nplanes);
+                for (int b = 0; b < nob; ++b) gather_rows<kUr1, 1>(own, n, ob0 + b, z, y, nr, ystep, rowbuf, nplanes);
               } else {
-                gather_rows<kUr2, kGatherNoc>(p, n, ob0, z, y, nr, ystep, rowbuf, nplanes);
+                gather_rows<kUr2, kGatherNoc>(own, n, ob0, z, y, nr, ystep, rowbuf, nplanes);
               }
             }
         }
