@@ -52,22 +52,19 @@ void run_gather(const Conv3dShape& s, bool avx512, const float* src, bool transp
   plan_gather(s, transposed, VB, bias, dst, p);
   if (unpacked) p.margin = 0, p.src_channel = int64_t(s.D) * s.H * s.W;
   if (overwrite) p.accumulate = false;  // every destination row is stored, zero where no tap reaches it
-  // The weights: at 2+ threads a copy per thread, each packed in full by its thread (its slot kThreadSlotGap
-  // from the next), since every thread's slabs read all of them. One shared copy, packed half by each
-  // thread, was read half from the other thread's cache and rewritten at every call against the other's
-  // copies of its lines (in the far state both across the two L3s). 2 threads, far state (trip 270-330 ns),
-  // SCHED_FIFO bursts, 2 rounds, ms: conv3d_s2_128-128_16^3 fwd 1.42-1.45 -> 1.34-1.38, bwd-data 1.51 ->
-  // 1.33, fwd+bwd 4.36-4.45 -> 4.11; conv3d_s2_16-16_32^3_n4 fwd 0.92-0.95 -> 0.82-0.86 (docs/kernels.md
-  // "Session 16: stride 2 in the far state"). The same bits (a copy).
-  const int64_t w_floats = int64_t(p.OB) * p.src.NB * s.K * s.K * s.K * CBW * VB;
+  // The weights: every thread of the gather packs its own copy in full into its thread_scratch (its
+  // slabs read all of them) inside the gather's region. One shared copy in a workspace, packed half by
+  // each thread, was read half from the other thread's cache and rewritten at every call against the
+  // other's copies of its lines (in the far state both across the two L3s); per-thread copies in a
+  // workspace (kThreadSlotGap apart) still paid part of that, the allocator handing the block to other
+  // buffers between calls. 2 threads, far state (trip 310-400 ns), SCHED_FIFO bursts, fwd+bwd against
+  // PyTorch (bench/torch_compare.py --only conv3d_s2_), main -> this: 128 -> 128 16^3 1.00 -> 1.15x (4.65 ->
+  // 4.04 ms), 16 -> 16 32^3 N = 4 0.88 -> 0.97x, 64 -> 64 16^3 N = 16 1.08 -> 1.14x; near state (60-90 ns)
+  // 128 -> 128 16^3 3.45-3.50 -> 3.51-3.64 ms (each thread packs all the weights: ~90 us a call there).
+  // docs/kernels.md "Session 16: stride 2 in the far state". The same bits (a copy).
+  const WeightPack pack{s, w, transposed, VB, CBW, p.OB, p.src.NB};
+  p.pack_w = pack_weights_serial, p.pack_ctx = &pack, p.w_floats = pack.floats();
   const int T = omp_get_max_threads();
-  p.w_thread = T > 1 ? thread_slot_stride(w_floats) : 0;
-  Workspace w_ws(T > 1 ? p.w_thread * T : w_floats);
-  if (T > 1)
-    pack_weights_per_thread(s, w, transposed, VB, CBW, p.OB, p.src.NB, w_ws.data, p.w_thread);
-  else
-    pack_weights(s, w, transposed, VB, CBW, p.OB, p.src.NB, w_ws.data);
-  p.w = w_ws.data;
   Workspace row_ws(p.rowbuf_floats * T);
   p.rowbuf = row_ws.data;
   if (avx512)

@@ -259,15 +259,10 @@ void pack_weights(const Conv3dShape& s, const float* w, bool transposed, int VB,
     for (int sb = 0; sb < SB; ++sb) pack_weight_chunk(s, w, transposed, VB, CBW, SB, ob, sb, wp);
 }
 
-void pack_weights_per_thread(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int OB, int SB,
-                             float* wp, int64_t stride) {
-  const profiler::Region region("conv3d.pack_weights");
-#pragma omp parallel firstprivate(region)
-  {
-    float* own = wp + omp_get_thread_num() * stride;
-    for (int ob = 0; ob < OB; ++ob)
-      for (int sb = 0; sb < SB; ++sb) pack_weight_chunk(s, w, transposed, VB, CBW, SB, ob, sb, own);
-  }
+void pack_weights_serial(const void* weight_pack, float* wp) {
+  const WeightPack& k = *static_cast<const WeightPack*>(weight_pack);
+  for (int ob = 0; ob < k.OB; ++ob)
+    for (int sb = 0; sb < k.SB; ++sb) pack_weight_chunk(k.s, k.w, k.transposed, k.VB, k.CBW, k.SB, ob, sb, wp);
 }
 
 void pack_weights_bf16(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int OB, int SB,

@@ -68,9 +68,16 @@ BlockedGridT<Bf16Pair> pack_gather_src_bf16(const Conv3dShape& s, const float* s
 // wp: (OB, SB, K^3, CBW, VB) with wp[ob][sb][k][c][o] = w[out = ob*VB + o][in = sb*CBW + c][k] (forward)
 // or w[in][out][k] (transposed: backward-data, whose outputs are the forward's input channels).
 void pack_weights(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int OB, int SB, float* wp);
-// The same packed by every thread of a parallel region into its own copy, thread t's at wp + t * stride.
-void pack_weights_per_thread(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int OB, int SB,
-                             float* wp, int64_t stride);
+// pack_weights' arguments, for a gather whose threads each pack their own copy (GatherPlanT::pack_w):
+// pack_weights_serial(this, wp) packs them all on the calling thread.
+struct WeightPack {
+  Conv3dShape s;
+  const float* w;
+  bool transposed;
+  int VB, CBW, OB, SB;
+  int64_t floats() const { return int64_t(OB) * SB * s.K * s.K * s.K * CBW * VB; }
+};
+void pack_weights_serial(const void* weight_pack, float* wp);
 // The same rounded to bf16 pairs of neighbouring input channels (CBW even): (OB, SB, K^3, CBW / 2, VB)
 // items (w[o][c], w[o][c + 1]), c even.
 void pack_weights_bf16(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int OB, int SB,

@@ -63,7 +63,11 @@ struct GatherPlanT {
   bool accumulate = false;      // += into dst (backward) or = (forward)
   float* rowbuf = nullptr;      // per-thread scratch, rowbuf_floats each
   int64_t rowbuf_floats = 0;
-  int64_t w_thread = 0;         // > 0: thread t reads its own copy of the weights at w + t * w_thread
+  // Set (fp32; w then unset): each thread of the gather's region packs the weights itself,
+  // pack_w(pack_ctx, its thread_scratch of w_floats), and reads that copy
+  void (*pack_w)(const void* ctx, T* wp) = nullptr;
+  const void* pack_ctx = nullptr;
+  int64_t w_floats = 0;
   // > 0 (fp32 forward): src.data is x itself, (N, Cin, Z, Y, X) NCDHW without margins, channels this
   // many floats apart (src.CBW full blocks); the taps that read the zero border are skipped per row
   // (Conv3dSimd::gather_rows)
@@ -144,6 +148,9 @@ inline std::pair<int64_t, int64_t> thread_share(int64_t total, int t, int T) {
 // 2.2x, 16 KiB 2.0x, 64 KiB 1.45x, 256 KiB 1.0x.
 constexpr int64_t kThreadSlotGap = 256 * 1024 / 4;
 inline int64_t thread_slot_stride(int64_t floats) { return floats + kThreadSlotGap; }
+
+// winograd_wgrad.h's per-thread scratch (the calling thread's own, kept across calls), declared here too
+float* thread_scratch(int64_t floats);
 
 inline int vector_floats(bool avx512) { return avx512 ? 16 : 8; }  // VB
 // rowbuf floats per thread: the rows of one pass, each rounded up to whole tiles (UR <= 16) of the widest tile.

@@ -431,8 +431,12 @@ struct Conv3dSimd {
     {
       const auto [begin, end] = thread_share(int64_t(p.src.N) * zchunks, omp_get_thread_num(), omp_get_num_threads());
       float* rowbuf = p.rowbuf + omp_get_thread_num() * p.rowbuf_floats;
-      GatherPlanT<T> own = p;
-      own.w += omp_get_thread_num() * p.w_thread;
+      GatherPlanT<T> own = p;  // own.w: this thread's copy of the weights when it packs them (pack_w)
+      if (p.pack_w) {
+        T* wp = reinterpret_cast<T*>(thread_scratch(int64_t(p.w_floats * sizeof(T) / sizeof(float))));
+        p.pack_w(p.pack_ctx, wp);
+        own.w = wp;
+      }
       for (int g = 0; g < groups; ++g)
         for (int64_t slab = begin; slab < end; ++slab) {
           const int n = int(slab / zchunks), zc = int(slab % zchunks);
