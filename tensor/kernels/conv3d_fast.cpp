@@ -52,10 +52,20 @@ void run_gather(const Conv3dShape& s, bool avx512, const float* src, bool transp
   plan_gather(s, transposed, VB, bias, dst, p);
   if (unpacked) p.margin = 0, p.src_channel = int64_t(s.D) * s.H * s.W;
   if (overwrite) p.accumulate = false;  // every destination row is stored, zero where no tap reaches it
-  Workspace w_ws(int64_t(p.OB) * p.src.NB * s.K * s.K * s.K * CBW * VB);
-  pack_weights(s, w, transposed, VB, CBW, p.OB, p.src.NB, w_ws.data);
-  p.w = w_ws.data;
-  Workspace row_ws(p.rowbuf_floats * omp_get_max_threads());
+  // The weights: every thread of the gather packs its own copy in full into its thread_scratch (its
+  // slabs read all of them) inside the gather's region. One shared copy in a workspace, packed half by
+  // each thread, was read half from the other thread's cache and rewritten at every call against the
+  // other's copies of its lines (in the far state both across the two L3s); per-thread copies in a
+  // workspace (256 KiB apart, session 15) still paid part of that, the allocator handing the block to other
+  // buffers between calls. 2 threads, far state (trip 310-400 ns), SCHED_FIFO bursts, fwd+bwd against
+  // PyTorch (bench/torch_compare.py --only conv3d_s2_), main -> this: 128 -> 128 16^3 1.00 -> 1.15x (4.65 ->
+  // 4.04 ms), 16 -> 16 32^3 N = 4 0.88 -> 0.97x, 64 -> 64 16^3 N = 16 1.08 -> 1.14x; near state (60-90 ns)
+  // 128 -> 128 16^3 3.45-3.50 -> 3.51-3.64 ms (each thread packs all the weights: ~90 us a call there).
+  // docs/kernels.md "Session 16: stride 2 in the far state". The same bits (a copy).
+  const WeightPack pack{s, w, transposed, VB, CBW, p.OB, p.src.NB};
+  p.pack_w = pack_weights_serial, p.pack_ctx = &pack, p.w_floats = pack.floats();
+  const int T = omp_get_max_threads();
+  Workspace row_ws(p.rowbuf_floats * T);
   p.rowbuf = row_ws.data;
   if (avx512)
     conv3d_gather_avx512(p);

@@ -63,6 +63,11 @@ struct GatherPlanT {
   bool accumulate = false;      // += into dst (backward) or = (forward)
   float* rowbuf = nullptr;      // per-thread scratch, rowbuf_floats each
   int64_t rowbuf_floats = 0;
+  // Set (fp32; w then unset): each thread of the gather's region packs the weights itself,
+  // pack_w(pack_ctx, its thread_scratch of w_floats), and reads that copy
+  void (*pack_w)(const void* ctx, T* wp) = nullptr;
+  const void* pack_ctx = nullptr;
+  int64_t w_floats = 0;
   // > 0 (fp32 forward): src.data is x itself, (N, Cin, Z, Y, X) NCDHW without margins, channels this
   // many floats apart (src.CBW full blocks); the taps that read the zero border are skipped per row
   // (Conv3dSimd::gather_rows)
