@@ -1,7 +1,7 @@
 // GroupNorm (+ fused SiLU) SIMD kernels (both ISAs) against the reference: spatial sizes below, at
 // and above the vector width (tails), one and several channels per group, N > 1, null affine,
 // outputs pre-filled with NaN, gradients accumulated onto random values (or gx overwritten: the bits of
-// accumulating onto zeros); every benchmarked shape
+// accumulating onto zeros); apply against fwd's y, bit for bit; every benchmarked shape
 // (bench/op_shapes.h).
 #include <catch2/catch.hpp>
 
@@ -37,6 +37,9 @@ void check_group_norm(Isa isa, const GroupNormShape& s, bool affine, Rng& rng) {
   GENUDC_CHECK_CLOSE(y, y_ref, 1e-5, 1e-5);
   GENUDC_CHECK_CLOSE(m, m_ref, 1e-6, 1e-5);
   GENUDC_CHECK_CLOSE(r, r_ref, 1e-6, 1e-5);
+  std::vector<float> y_apply(n, NAN);  // y again from fwd's statistics: fwd's bits
+  REQUIRE(group_norm_apply_simd(isa, s, x.data(), ga, be, m.data(), r.data(), y_apply.data()));
+  REQUIRE(same_bits(y_apply, y));
   const auto gx0 = random_vec<float>(n, rng), gg0 = random_vec<float>(s.C, rng), gb0 = random_vec<float>(s.C, rng);
   auto gx_ref = gx0, gx = gx0, gg_ref = gg0, gg = gg0, gb_ref = gb0, gb = gb0;
   group_norm_bwd_ref<float>(s, x.data(), ga, be, m_ref.data(), r_ref.data(), gy.data(), gx_ref.data(), gg_ref.data(),

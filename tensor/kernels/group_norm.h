@@ -1,7 +1,8 @@
 // GroupNorm kernels: x, y: (N, C, S) with S = prod of spatial extents, C % G == 0.
 // y = (x - mean_g) * rstd_g * gamma_c + beta_c; mean, rstd: (N, G) saved for backward.
 // gamma / beta may be null (1 and 0). With `silu` set, y = silu(norm(x)) (the fused ResBlock pattern).
-// fwd OVERWRITES y, mean, rstd; bwd ACCUMULATES into gx, ggamma, gbeta (each may be null: not wanted),
+// fwd OVERWRITES y, mean, rstd; apply OVERWRITES y from fwd's mean and rstd (fwd's y, bit for bit,
+// without the statistics passes: the fused norm-conv ops' recomputed forward); bwd ACCUMULATES into gx, ggamma, gbeta (each may be null: not wanted),
 // or with overwrite_gx sets gx: the bits of zeroing gx and accumulating, without the zeroing pass (the
 // SIMD kernels add their value to 0 instead of to the loaded gx; the reference zeroes gx first).
 #pragma once
@@ -20,6 +21,8 @@ struct GroupNormShape {
 
 void group_norm_fwd(const GroupNormShape& s, const float* x, const float* gamma, const float* beta, float* y,
                     float* mean, float* rstd);
+void group_norm_apply(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
+                      const float* mean, const float* rstd, float* y);
 void group_norm_bwd(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
                     const float* mean, const float* rstd, const float* gy, float* gx, float* ggamma, float* gbeta,
                     bool overwrite_gx = false);
@@ -27,6 +30,8 @@ void group_norm_bwd(const GroupNormShape& s, const float* x, const float* gamma,
 // The SIMD kernels for one ISA (what the entry points run for best_isa()); false = shape refused.
 bool group_norm_fwd_simd(Isa isa, const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
                          float* y, float* mean, float* rstd);
+bool group_norm_apply_simd(Isa isa, const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
+                           const float* mean, const float* rstd, float* y);
 bool group_norm_bwd_simd(Isa isa, const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
                          const float* mean, const float* rstd, const float* gy, float* gx, float* ggamma,
                          float* gbeta, bool overwrite_gx = false);

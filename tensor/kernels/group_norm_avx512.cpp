@@ -7,6 +7,10 @@ void group_norm_fwd_avx512(const GroupNormShape& s, const float* x, const float*
                            float* mean, float* rstd) {
   GroupNormSimd<xsimd::avx512bw>::fwd(s, x, gamma, beta, y, mean, rstd);
 }
+void group_norm_apply_avx512(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
+                         const float* mean, const float* rstd, float* y) {
+  GroupNormSimd<xsimd::avx512bw>::apply(s, x, gamma, beta, mean, rstd, y);
+}
 void group_norm_bwd_avx512(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
                            const float* mean, const float* rstd, const float* gy, float* gx, float* part,
                            float* scratch, bool overwrite_gx) {

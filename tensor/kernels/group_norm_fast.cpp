@@ -3,6 +3,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <vector>
 
 #include "group_norm.h"
 #include "group_norm_drivers.h"
@@ -37,6 +38,16 @@ bool group_norm_fwd_simd(Isa isa, const GroupNormShape& s, const float* x, const
   return true;
 }
 
+bool group_norm_apply_simd(Isa isa, const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
+                           const float* mean, const float* rstd, float* y) {
+  if (!simd_accepts(s)) return false;
+  if (isa == Isa::avx512)
+    group_norm_detail::group_norm_apply_avx512(s, x, gamma, beta, mean, rstd, y);
+  else
+    group_norm_detail::group_norm_apply_avx2(s, x, gamma, beta, mean, rstd, y);
+  return true;
+}
+
 bool group_norm_bwd_simd(Isa isa, const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
                          const float* mean, const float* rstd, const float* gy, float* gx, float* ggamma,
                          float* gbeta, bool overwrite_gx) {
@@ -67,6 +78,14 @@ void group_norm_fwd(const GroupNormShape& s, const float* x, const float* gamma,
   const SerialIfSmall serial(work_per_element(s, false) * s.N * s.C * double(s.S));
   if (!group_norm_fwd_simd(best_isa(), s, x, gamma, beta, y, mean, rstd))
     group_norm_fwd_ref<float>(s, x, gamma, beta, y, mean, rstd);
+}
+
+void group_norm_apply(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
+                      const float* mean, const float* rstd, float* y) {
+  const SerialIfSmall serial(work_per_element(s, false) * s.N * s.C * double(s.S));
+  if (group_norm_apply_simd(best_isa(), s, x, gamma, beta, mean, rstd, y)) return;
+  std::vector<float> m(size_t(s.N) * s.G), r(m.size());  // refused shapes: the reference's own statistics
+  group_norm_fwd_ref<float>(s, x, gamma, beta, y, m.data(), r.data());
 }
 
 void group_norm_bwd(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,

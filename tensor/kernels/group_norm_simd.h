@@ -51,34 +51,48 @@ struct GroupNormSimd {
     return s;
   }
 
+  // y of group t = (n, g) (CG * S floats at t * CG * S) from its mean mu and rstd rs
+  static void apply_group(const GroupNormShape& s, int64_t t, const float* x, const float* gamma, const float* beta,
+                          float mu, float rs, float* y) {
+    const int CG = s.C / s.G, g = int(t % s.G);
+    const int64_t S = s.S, base = t * CG * S;  // (n, g) groups are contiguous and in task order
+    for (int cg = 0; cg < CG; ++cg) {
+      const int c = g * CG + cg;
+      const float a = rs * (gamma ? gamma[c] : 1.f), b = (beta ? beta[c] : 0.f) - mu * a;
+      const float* xc = x + base + cg * S;
+      float* yc = y + base + cg * S;
+      int64_t i = 0;
+      for (; i + VB <= S; i += VB) {
+        const B z = xsimd::fma(B::load_unaligned(xc + i), B(a), B(b));
+        (s.silu ? silu(z) : z).store_unaligned(yc + i);
+      }
+      for (; i < S; ++i) {
+        const float z = xc[i] * a + b;
+        yc[i] = s.silu ? z / (1.f + std::exp(-z)) : z;
+      }
+    }
+  }
+
   static void fwd(const GroupNormShape& s, const float* x, const float* gamma, const float* beta, float* y,
                   float* mean, float* rstd) {
-    const int CG = s.C / s.G;
-    const int64_t S = s.S, GS = CG * S;
+    const int64_t GS = int64_t(s.C / s.G) * s.S;
     const profiler::Region region("group_norm.fwd");  // a span per thread (profiler.h)
 #pragma omp parallel for schedule(dynamic) firstprivate(region)
     for (int64_t t = 0; t < int64_t(s.N) * s.G; ++t) {
-      const int g = int(t % s.G);
-      const int64_t base = t * GS;  // (n, g) groups are contiguous and in task order
-      const float mu = float(sum(x + base, GS) / double(GS));
-      const float rs = float(1.0 / std::sqrt(sum_sq_dev(x + base, GS, mu) / double(GS) + double(s.eps)));
+      const float* xg = x + t * GS;
+      const float mu = float(sum(xg, GS) / double(GS));
+      const float rs = float(1.0 / std::sqrt(sum_sq_dev(xg, GS, mu) / double(GS) + double(s.eps)));
       mean[t] = mu, rstd[t] = rs;
-      for (int cg = 0; cg < CG; ++cg) {
-        const int c = g * CG + cg;
-        const float a = rs * (gamma ? gamma[c] : 1.f), b = (beta ? beta[c] : 0.f) - mu * a;
-        const float* xc = x + base + cg * S;
-        float* yc = y + base + cg * S;
-        int64_t i = 0;
-        for (; i + VB <= S; i += VB) {
-          const B z = xsimd::fma(B::load_unaligned(xc + i), B(a), B(b));
-          (s.silu ? silu(z) : z).store_unaligned(yc + i);
-        }
-        for (; i < S; ++i) {
-          const float z = xc[i] * a + b;
-          yc[i] = s.silu ? z / (1.f + std::exp(-z)) : z;
-        }
-      }
+      apply_group(s, t, x, gamma, beta, mu, rs, y);
     }
+  }
+
+  // fwd's y from fwd's mean and rstd (the same bits), without the statistics passes
+  static void apply(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
+                    const float* mean, const float* rstd, float* y) {
+    const profiler::Region region("group_norm.apply");  // a span per thread (profiler.h)
+#pragma omp parallel for schedule(dynamic) firstprivate(region)
+    for (int64_t t = 0; t < int64_t(s.N) * s.G; ++t) apply_group(s, t, x, gamma, beta, mean[t], rstd[t], y);
   }
 
   // gz = dL/dz at (channel c, positions [i, i + VB)), z = x * a + b the affine output

@@ -2,7 +2,8 @@
 // SiLU) and conv3d(upsample_nearest2x(x)). With the two ops in turn, conv3d's node keeps its input a
 // (the normalised or upsampled tensor) for the weight gradient; here the node keeps x instead (alive
 // anyway: the block's input or its residual; for the upsampling 8x smaller than a) and the backward
-// recomputes a with the same kernel, uses it and frees it. One tensor of a's size less on the tape,
+// recomputes a with the same kernel (group norm: only its apply pass, from the saved mean and rstd),
+// uses it and frees it. One tensor of a's size less on the tape,
 // for one more prologue forward in the backward; the values and gradients are the two ops', bit for
 // bit (the same kernels in the same order). The fp32 SIMD conv kernels read the upsampling from x
 // while they pack it (conv3d_fwd_upsampled), so there the upsampled a is never written at all.
@@ -42,9 +43,10 @@ static Tensor norm_conv(const char* name, const Tensor& x, const Tensor& gamma, 
                                  (beta.defined() && beta.requires_grad());
              {
                const Tensor gy = g.contiguous();
-               Tensor m, r;  // the same statistics again (the kernel is deterministic)
-               // a again, used and freed before d loss / d a is made
-               conv3d_backward_weights(cs, group_norm_forward(ns, xc, gc, bc, m, r), gy, prec, weight, bias);
+               // a again from the saved statistics (the forward's bits), used and freed before d loss / d a
+               // is made
+               conv3d_backward_weights(cs, group_norm_apply_forward(ns, xc, gc, bc, mean, rstd), gy, prec, weight,
+                                       bias);
                if (want_a) {
                  const Tensor ga = conv3d_backward_data(cs, wc, gy, prec);
                  group_norm_backward(ns, xc, gc, bc, mean, rstd, ga, x, gamma, beta);

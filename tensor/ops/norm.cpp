@@ -31,6 +31,15 @@ Tensor group_norm_forward(const GroupNormShape& s, const Tensor& x, const Tensor
   return y;
 }
 
+Tensor group_norm_apply_forward(const GroupNormShape& s, const Tensor& x, const Tensor& gamma, const Tensor& beta,
+                                const Tensor& mean, const Tensor& rstd) {
+  Tensor y = Tensor::empty(x.shape());
+  group_norm_apply(s, x.data(), gamma.defined() ? gamma.data() : nullptr, beta.defined() ? beta.data() : nullptr,
+                   mean.data(), rstd.data(), y.data());
+  profiler::add_float_traffic(2.0 * double(x.numel()));  // x read, y written
+  return y;
+}
+
 void group_norm_backward(const GroupNormShape& s, const Tensor& xc, const Tensor& gc, const Tensor& bc,
                          const Tensor& mean, const Tensor& rstd, const Tensor& gy, const GradRef& x,
                          const GradRef& gamma, const GradRef& beta) {

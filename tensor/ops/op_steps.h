@@ -38,6 +38,10 @@ GroupNormShape group_norm_checked_shape(const char* name, const Tensor& x, int g
 // undefined); writes mean and rstd (N, G).
 Tensor group_norm_forward(const GroupNormShape& s, const Tensor& x, const Tensor& gamma, const Tensor& beta,
                           Tensor& mean, Tensor& rstd);
+// The same y again from the mean and rstd group_norm_forward wrote (its bits, without the statistics
+// passes).
+Tensor group_norm_apply_forward(const GroupNormShape& s, const Tensor& x, const Tensor& gamma, const Tensor& beta,
+                                const Tensor& mean, const Tensor& rstd);
 // The backward of y = group_norm(x, gamma, beta) for gy, from the contiguous forward operands (xc, gc,
 // bc) and the statistics: accumulates into x, gamma and beta (those that require grad).
 void group_norm_backward(const GroupNormShape& s, const Tensor& xc, const Tensor& gc, const Tensor& bc,
