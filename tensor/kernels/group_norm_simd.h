@@ -1,7 +1,12 @@
 // GroupNorm (+ fused SiLU) SIMD drivers over the xsimd Arch (instantiated in group_norm_avx512.cpp /
 // group_norm_avx2.cpp). One task per (n, group): the group's CG * S contiguous floats stay in L2
-// between its passes. Channel sums for ggamma / gbeta go to part (N, C, 2) and are added up over n
-// in a fixed order by the caller, so the result does not depend on the thread count.
+// between its passes. fwd's and apply's tasks go owner-first (share_queue.h): thread t takes its
+// contiguous thread_share of the (n, group)s first, at N > 1 the batch items whose x the conv before
+// wrote on that thread and whose y the conv after packs on it (their blocks and packs split the
+// (item, plane) space the same way); another thread reads them at about half the bandwidth in the
+// VM's far state (docs/kernels.md "Session 16: group norm in the training steps"). Channel sums for
+// ggamma / gbeta go to part (N, C, 2) and are added up over n in a fixed order by the caller, so the
+// result does not depend on the thread count.
 #pragma once
 #include <omp.h>
 
@@ -10,6 +15,7 @@
 #include <xsimd/xsimd.hpp>
 
 #include "group_norm.h"
+#include "share_queue.h"
 #include "tensor/profiler.h"
 
 namespace genudc::group_norm_detail {
@@ -77,22 +83,24 @@ struct GroupNormSimd {
                   float* mean, float* rstd) {
     const int64_t GS = int64_t(s.C / s.G) * s.S;
     const profiler::Region region("group_norm.fwd");  // a span per thread (profiler.h)
-#pragma omp parallel for schedule(dynamic) firstprivate(region)
-    for (int64_t t = 0; t < int64_t(s.N) * s.G; ++t) {
+    conv3d_detail::ShareQueue queue(int64_t(s.N) * s.G, omp_get_max_threads());
+#pragma omp parallel firstprivate(region)
+    queue.run([&](int64_t t) {
       const float* xg = x + t * GS;
       const float mu = float(sum(xg, GS) / double(GS));
       const float rs = float(1.0 / std::sqrt(sum_sq_dev(xg, GS, mu) / double(GS) + double(s.eps)));
       mean[t] = mu, rstd[t] = rs;
       apply_group(s, t, x, gamma, beta, mu, rs, y);
-    }
+    });
   }
 
   // fwd's y from fwd's mean and rstd (the same bits), without the statistics passes
   static void apply(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
                     const float* mean, const float* rstd, float* y) {
     const profiler::Region region("group_norm.apply");  // a span per thread (profiler.h)
-#pragma omp parallel for schedule(dynamic) firstprivate(region)
-    for (int64_t t = 0; t < int64_t(s.N) * s.G; ++t) apply_group(s, t, x, gamma, beta, mean[t], rstd[t], y);
+    conv3d_detail::ShareQueue queue(int64_t(s.N) * s.G, omp_get_max_threads());
+#pragma omp parallel firstprivate(region)
+    queue.run([&](int64_t t) { apply_group(s, t, x, gamma, beta, mean[t], rstd[t], y); });
   }
 
   // gz = dL/dz at (channel c, positions [i, i + VB)), z = x * a + b the affine output
@@ -115,6 +123,9 @@ struct GroupNormSimd {
     const int CG = s.C / s.G;
     const int64_t S = s.S, GS = CG * S;
     const profiler::Region region("group_norm.bwd");  // a span per thread (profiler.h)
+    // Not owner-first (yet): this body moved into ShareQueue's lambda compiled to other gx bits (last
+    // bits of ~1 in 10^7, both ISAs; the compiler fuses the xsimd products and sums into FMAs where it
+    // chooses), which would change every trained model's bits.
 #pragma omp parallel for schedule(dynamic) firstprivate(region)
     for (int64_t t = 0; t < int64_t(s.N) * s.G; ++t) {
       const int n = int(t / s.G), g = int(t % s.G);
