@@ -123,10 +123,11 @@ struct GroupNormSimd {
     const int CG = s.C / s.G;
     const int64_t S = s.S, GS = CG * S;
     const profiler::Region region("group_norm.bwd");  // a span per thread (profiler.h)
-    // Not owner-first (yet): this body moved into ShareQueue's lambda compiled to other gx bits (last
-    // bits of ~1 in 10^7, both ISAs; the compiler fuses the xsimd products and sums into FMAs where it
-    // chooses), which would change every trained model's bits.
-#pragma omp parallel for schedule(dynamic) firstprivate(region)
+    // Each thread its contiguous half, as fwd's owner-first shares (the tasks are alike, so no stealing):
+    // this body moved into ShareQueue's lambda compiled to other gx bits (last bits, ~1 in 10^7, both
+    // ISAs: the compiler fuses the xsimd products and sums into FMAs where it chooses), which would have
+    // changed every trained model's bits; the loop with schedule(static) keeps them.
+#pragma omp parallel for schedule(static) firstprivate(region)
     for (int64_t t = 0; t < int64_t(s.N) * s.G; ++t) {
       const int n = int(t / s.G), g = int(t % s.G);
       const int64_t base = t * GS;
