@@ -1,7 +1,12 @@
 // GroupNorm (+ fused SiLU) SIMD drivers over the xsimd Arch (instantiated in group_norm_avx512.cpp /
 // group_norm_avx2.cpp). One task per (n, group): the group's CG * S contiguous floats stay in L2
-// between its passes. Channel sums for ggamma / gbeta go to part (N, C, 2) and are added up over n
-// in a fixed order by the caller, so the result does not depend on the thread count.
+// between its passes. fwd's and apply's tasks go owner-first (share_queue.h): thread t takes its
+// contiguous thread_share of the (n, group)s first, at N > 1 the batch items whose x the conv before
+// wrote on that thread and whose y the conv after packs on it (their blocks and packs split the
+// (item, plane) space the same way); another thread reads them at about half the bandwidth in the
+// VM's far state (docs/kernels.md "Session 16: group norm in the training steps"). Channel sums for
+// ggamma / gbeta go to part (N, C, 2) and are added up over n in a fixed order by the caller, so the
+// result does not depend on the thread count.
 #pragma once
 #include <omp.h>
 
@@ -10,6 +15,7 @@
 #include <xsimd/xsimd.hpp>
 
 #include "group_norm.h"
+#include "share_queue.h"
 #include "tensor/profiler.h"
 
 namespace genudc::group_norm_detail {
@@ -51,34 +57,50 @@ struct GroupNormSimd {
     return s;
   }
 
-  static void fwd(const GroupNormShape& s, const float* x, const float* gamma, const float* beta, float* y,
-                  float* mean, float* rstd) {
-    const int CG = s.C / s.G;
-    const int64_t S = s.S, GS = CG * S;
-    const profiler::Region region("group_norm.fwd");  // a span per thread (profiler.h)
-#pragma omp parallel for schedule(dynamic) firstprivate(region)
-    for (int64_t t = 0; t < int64_t(s.N) * s.G; ++t) {
-      const int g = int(t % s.G);
-      const int64_t base = t * GS;  // (n, g) groups are contiguous and in task order
-      const float mu = float(sum(x + base, GS) / double(GS));
-      const float rs = float(1.0 / std::sqrt(sum_sq_dev(x + base, GS, mu) / double(GS) + double(s.eps)));
-      mean[t] = mu, rstd[t] = rs;
-      for (int cg = 0; cg < CG; ++cg) {
-        const int c = g * CG + cg;
-        const float a = rs * (gamma ? gamma[c] : 1.f), b = (beta ? beta[c] : 0.f) - mu * a;
-        const float* xc = x + base + cg * S;
-        float* yc = y + base + cg * S;
-        int64_t i = 0;
-        for (; i + VB <= S; i += VB) {
-          const B z = xsimd::fma(B::load_unaligned(xc + i), B(a), B(b));
-          (s.silu ? silu(z) : z).store_unaligned(yc + i);
-        }
-        for (; i < S; ++i) {
-          const float z = xc[i] * a + b;
-          yc[i] = s.silu ? z / (1.f + std::exp(-z)) : z;
-        }
+  // y of group t = (n, g) (CG * S floats at t * CG * S) from its mean mu and rstd rs
+  static void apply_group(const GroupNormShape& s, int64_t t, const float* x, const float* gamma, const float* beta,
+                          float mu, float rs, float* y) {
+    const int CG = s.C / s.G, g = int(t % s.G);
+    const int64_t S = s.S, base = t * CG * S;  // (n, g) groups are contiguous and in task order
+    for (int cg = 0; cg < CG; ++cg) {
+      const int c = g * CG + cg;
+      const float a = rs * (gamma ? gamma[c] : 1.f), b = (beta ? beta[c] : 0.f) - mu * a;
+      const float* xc = x + base + cg * S;
+      float* yc = y + base + cg * S;
+      int64_t i = 0;
+      for (; i + VB <= S; i += VB) {
+        const B z = xsimd::fma(B::load_unaligned(xc + i), B(a), B(b));
+        (s.silu ? silu(z) : z).store_unaligned(yc + i);
+      }
+      for (; i < S; ++i) {
+        const float z = xc[i] * a + b;
+        yc[i] = s.silu ? z / (1.f + std::exp(-z)) : z;
       }
     }
+  }
+
+  static void fwd(const GroupNormShape& s, const float* x, const float* gamma, const float* beta, float* y,
+                  float* mean, float* rstd) {
+    const int64_t GS = int64_t(s.C / s.G) * s.S;
+    const profiler::Region region("group_norm.fwd");  // a span per thread (profiler.h)
+    conv3d_detail::ShareQueue queue(int64_t(s.N) * s.G, omp_get_max_threads());
+#pragma omp parallel firstprivate(region)
+    queue.run([&](int64_t t) {
+      const float* xg = x + t * GS;
+      const float mu = float(sum(xg, GS) / double(GS));
+      const float rs = float(1.0 / std::sqrt(sum_sq_dev(xg, GS, mu) / double(GS) + double(s.eps)));
+      mean[t] = mu, rstd[t] = rs;
+      apply_group(s, t, x, gamma, beta, mu, rs, y);
+    });
+  }
+
+  // fwd's y from fwd's mean and rstd (the same bits), without the statistics passes
+  static void apply(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
+                    const float* mean, const float* rstd, float* y) {
+    const profiler::Region region("group_norm.apply");  // a span per thread (profiler.h)
+    conv3d_detail::ShareQueue queue(int64_t(s.N) * s.G, omp_get_max_threads());
+#pragma omp parallel firstprivate(region)
+    queue.run([&](int64_t t) { apply_group(s, t, x, gamma, beta, mean[t], rstd[t], y); });
   }
 
   // gz = dL/dz at (channel c, positions [i, i + VB)), z = x * a + b the affine output
@@ -101,7 +123,11 @@ struct GroupNormSimd {
     const int CG = s.C / s.G;
     const int64_t S = s.S, GS = CG * S;
     const profiler::Region region("group_norm.bwd");  // a span per thread (profiler.h)
-#pragma omp parallel for schedule(dynamic) firstprivate(region)
+    // Each thread its contiguous half, as fwd's owner-first shares (the tasks are alike, so no stealing):
+    // this body moved into ShareQueue's lambda compiled to other gx bits (last bits, ~1 in 10^7, both
+    // ISAs: the compiler fuses the xsimd products and sums into FMAs where it chooses), which would have
+    // changed every trained model's bits; the loop with schedule(static) keeps them.
+#pragma omp parallel for schedule(static) firstprivate(region)
     for (int64_t t = 0; t < int64_t(s.N) * s.G; ++t) {
       const int n = int(t / s.G), g = int(t % s.G);
       const int64_t base = t * GS;
