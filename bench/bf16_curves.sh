@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # bench/bf16_curves.sh GENUDC DATA OUT [STEPS] [THREADS] [CONFIG]: short training runs in fp32 and in
-# bf16 (`genudc train --precision`), two seeds each, for the VAE and then the latent diffusion (on the
-# fp32 seed-1 VAE, so the four diffusion runs share their latents), and one plot per stage with the
-# four curves (OUT/bf16_vae.png, OUT/bf16_diffusion.png; `genudc bench plot`). Prints the mean loss of
+# bf16 (`genudc train --precision`), two seeds each, for the VAE, the latent diffusion (on the fp32
+# seed-1 VAE, so the four diffusion runs share their latents) and the vertex refiner, and one plot per
+# stage with the four curves (OUT/bf16_vae.png, OUT/bf16_diffusion.png, OUT/bf16_refiner.png; `genudc
+# bench plot`). STAGES="vae refiner" (environment) runs a subset; diffusion needs vae. Prints the mean loss of
 # the last 10 % of the steps of each run. DATA: a folder of .udc files at CONFIG's resolution
 # (default configs/tiny-32.json). docs/training.md, "bf16 mixed precision".
 set -euo pipefail
@@ -44,7 +45,7 @@ train() {  # STAGE PREC SEED RUN
 }
 
 for seed in 1 2; do make_config $seed; done
-for stage in vae diffusion; do
+for stage in ${STAGES:-vae diffusion refiner}; do
   curves=()
   for seed in 1 2; do
     for prec in fp32 bf16; do
