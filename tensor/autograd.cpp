@@ -63,7 +63,7 @@ void accumulate_grad(const GradRef& input, const Tensor& g) {
   const int64_t n = acc.numel();
   profiler::add_float_traffic(3.0 * double(n));
   const profiler::Region region("autograd.accumulate");
-#pragma omp parallel for simd schedule(static) if (n > 65536) firstprivate(region)
+#pragma omp parallel for simd schedule(static) if (parallel: n > 65536) firstprivate(region)
   for (int64_t i = 0; i < n; ++i) a[i] += b[i];
 }
 

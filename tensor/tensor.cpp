@@ -289,7 +289,7 @@ void Tensor::fill_(float value) {
   if (is_contiguous()) {
     const int64_t n = numel();
     const profiler::Region region("tensor.fill");
-#pragma omp parallel for simd schedule(static) if (n > (1 << 18)) firstprivate(region)
+#pragma omp parallel for simd schedule(static) if (parallel: n > (1 << 18)) firstprivate(region)
     for (int64_t i = 0; i < n; ++i) p[i] = value;
     return;
   }

@@ -413,7 +413,7 @@ void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const floa
   }
   const int64_t n = int64_t(s.N) * s.Cin * s.D * s.H * s.W;
   const profiler::Region region("conv3d.zero_gx");
-#pragma omp parallel for simd schedule(static) if (n > (1 << 18)) firstprivate(region)
+#pragma omp parallel for simd schedule(static) if (parallel: n > (1 << 18)) firstprivate(region)
   for (int64_t i = 0; i < n; ++i) gx[i] = 0.f;
   conv3d_bwd_data(s, gy, w, gx, prec);
 }

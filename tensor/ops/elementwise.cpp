@@ -178,7 +178,7 @@ Tensor div(const Tensor& a, const Tensor& b) {
 template <class F>
 static void map_loop(int64_t n, const float* x, float* y, F f) {
   profiler::add_float_traffic(2.0 * double(n));
-#pragma omp parallel for simd schedule(static) if (n > kParallelGrain)
+#pragma omp parallel for simd schedule(static) if (parallel: n > kParallelGrain)
   for (int64_t i = 0; i < n; ++i) y[i] = f(x[i]);
 }
 
@@ -192,7 +192,7 @@ static Tensor map2(const Tensor& g, const Tensor& s, F f) {
   float* po = out.data();
   const int64_t n = out.numel();
   profiler::add_float_traffic(3.0 * double(n));
-#pragma omp parallel for simd schedule(static) if (n > kParallelGrain)
+#pragma omp parallel for simd schedule(static) if (parallel: n > kParallelGrain)
   for (int64_t i = 0; i < n; ++i) po[i] = f(pg[i], ps[i]);
   return out;
 }

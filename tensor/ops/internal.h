@@ -8,7 +8,9 @@
 
 namespace genudc {
 
-// Loops shorter than this run on one thread (OpenMP start-up costs more than the work).
+// Loops shorter than this run on one thread (OpenMP start-up costs more than the work). On a combined
+// `parallel for simd` the condition is written `if (parallel: ...)`: a bare `if` applies to the simd
+// construct too, and GCC then compiles the short loops scalar (session 16, docs/kernels.md).
 constexpr int64_t kParallelGrain = 32768;
 
 // Broadcast geometry of a binary op, coalesced: adjacent dims merge when both operands walk them

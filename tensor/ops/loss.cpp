@@ -30,7 +30,7 @@ static Tensor loss_impl(const char* name, const Tensor& a, const Tensor& b, Redu
       const float* xa = ac.data();
       const float* xb = bc.data();
       profiler::add_float_traffic(double(n) * (2 + (pa ? 1 : 0) + (pb ? 1 : 0)));
-#pragma omp parallel for simd schedule(static) if (n > kParallelGrain)
+#pragma omp parallel for simd schedule(static) if (parallel: n > kParallelGrain)
       for (int64_t i = 0; i < n; ++i) {
         float da, db;
         loss_term_grad<k>(xa[i], xb[i], da, db);
