@@ -175,35 +175,6 @@ TEST_CASE("kernels conv3d: pointwise on NCDHW (conv3d_pointwise.h): voxel tails,
   check_conv3d(isas_here(), Conv3dShape{2, 6, 5, 31, 33, 33, 1, 1, 0}, rng);   // >= 32^3: chunks of 4096 + 991
 }
 
-// At 64^3 the pointwise forward and overwriting backward-data store past the caches from 64-byte aligned
-// outputs (conv3d_pointwise.h pointwise_streams): the bits of the same kernel storing one float off
-// alignment (cached stores), and of the reference within tolerance.
-TEST_CASE("kernels conv3d: pointwise outputs streamed at 64^3, the bits of cached stores", "[kernels][conv3d]") {
-  Rng rng(12);
-  const Conv3dShape s{2, 5, 3, 64, 64, 64, 1, 1, 0};
-  const size_t nx = size_t(s.N) * s.Cin * 64 * 64 * 64, ny = size_t(s.N) * s.Cout * 64 * 64 * 64;
-  const auto x = random_vec<float>(nx, rng), w = random_vec<float>(size_t(s.Cout) * s.Cin, rng);
-  const auto b = random_vec<float>(s.Cout, rng), gy = random_vec<float>(ny, rng);
-  std::vector<float> y_ref(ny), gx_ref(nx, 0.f);
-  conv3d_fwd_ref<float>(s, x.data(), w.data(), b.data(), y_ref.data());
-  conv3d_bwd_data_ref<float>(s, gy.data(), w.data(), gx_ref.data());
-  Tensor y = Tensor::empty(Shape{int64_t(ny) + 1}), gx = Tensor::empty(Shape{int64_t(nx) + 1});  // 64-byte aligned
-  for (Isa isa : isas_here()) {
-    INFO(isa_name(isa));
-    REQUIRE(conv3d_fwd_simd(isa, s, x.data(), w.data(), b.data(), y.data()));
-    std::vector<float> streamed(y.data(), y.data() + ny);
-    GENUDC_CHECK_CLOSE(streamed, y_ref, 2e-5 * std::sqrt(5.0), 1e-5);
-    REQUIRE(conv3d_fwd_simd(isa, s, x.data(), w.data(), b.data(), y.data() + 1));
-    CHECK(std::memcmp(streamed.data(), y.data() + 1, ny * sizeof(float)) == 0);
-    REQUIRE(conv3d_bwd_data_simd(isa, s, gy.data(), w.data(), gx.data(), true));
-    streamed.assign(gx.data(), gx.data() + nx);
-    GENUDC_CHECK_CLOSE(streamed, gx_ref, 2e-5 * std::sqrt(3.0), 1e-5);
-    std::fill(gx.data(), gx.data() + nx + 1, 0.f);
-    REQUIRE(conv3d_bwd_data_simd(isa, s, gy.data(), w.data(), gx.data()));  // += onto zeros: cached stores
-    CHECK(std::memcmp(streamed.data(), gx.data(), nx * sizeof(float)) == 0);
-  }
-}
-
 TEST_CASE("kernels conv3d: the Cin = 3 input layer and a long row (W > tile)", "[kernels][conv3d]") {
   Rng rng(4);
   check_conv3d(isas_here(), Conv3dShape{2, 3, 32, 6, 5, 9, 3, 1, 1}, rng);

@@ -20,7 +20,6 @@ void run_product(Isa isa, const Conv3dShape& s, int M, int K, const float* in, c
   p.in = in, p.A = A, p.a_row = a_row, p.a_col = a_col, p.bias = bias, p.out = out;
   p.N = s.N, p.M = M, p.K = K, p.S = int64_t(s.D) * s.H * s.W, p.accumulate = accumulate;
   p.narrow = int64_t(K) * kPointwiseTile * 4 > l1d_cache_bytes() / 2;
-  p.stream = pointwise_streams(p.S, out, accumulate);
   Workspace scratch(pointwise_scratch_floats(M, K) * omp_get_max_threads());
   p.scratch = scratch.data;
   if (isa == Isa::avx512)

@@ -28,7 +28,6 @@ struct PointwisePlan {
   int64_t S = 0;
   bool accumulate = false;
   bool narrow = false;       // K rows of a kPointwiseTile-voxel column would fill over half of L1: half as wide
-  bool stream = false;       // pointwise_streams: the outputs stored past the caches (non-temporal)
   float* scratch = nullptr;  // per thread, pointwise_scratch_floats(M, K) each: the last tile of a row
 };
 
@@ -79,17 +78,6 @@ inline bool pointwise_wgrad_accepts(const Conv3dShape& s) { return int64_t(s.Cou
 inline bool pointwise_product_accepts(const Conv3dShape& s) {
   const int64_t S = int64_t(s.D) * s.H * s.W;
   return S >= 32 * 32 * 32 || S < 8 * 8 * 8;
-}
-
-// Outputs written, not added, at 64^3 and above (32 MiB and more at 32 channels, past the caches the next
-// op could read them from) in whole columns from 64-byte aligned rows: stored non-temporally, so the write
-// reads no lines for ownership. There the product is bound by memory, not FMAs (~25 GB/s, 40 % of peak):
-// session 16, 2 threads, SCHED_FIFO bursts (`rt_ab.sh`, fp32 ms, old -> streamed, far 301-378 ns;
-// docs/kernels.md "Session 16: the 1x1 convs at 64^3"): bwdd 64 -> 32 64^3 5.4-5.5 -> 4.1-4.4,
-// 96 -> 32 64^3 7.7-8.5 -> 6.0-6.3; fwd 5.4-5.8 -> 4.9-5.4, 8.5-9.1 -> 8.4-9.0.
-constexpr int64_t kPointwiseStreamGrid = 64 * 64 * 64;
-inline bool pointwise_streams(int64_t S, const float* out, bool accumulate) {
-  return !accumulate && S >= kPointwiseStreamGrid && S % kPointwiseTile == 0 && reinterpret_cast<uintptr_t>(out) % 64 == 0;
 }
 
 // The dispatcher's three entry points (conv3d_pointwise.cpp), fp32 on the given SIMD ISA.

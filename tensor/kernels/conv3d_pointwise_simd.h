@@ -7,7 +7,6 @@
 #include <cstdint>
 #include <cstring>
 #include <type_traits>
-#include <immintrin.h>
 #include <xsimd/xsimd.hpp>
 
 #include "conv3d_pointwise.h"
@@ -59,14 +58,7 @@ struct PointwiseSimd {
       }
     }
     for (int r = 0; r < R; ++r)
-      for (int v = 0; v < NV; ++v) {
-        if (!p.stream)
-          acc[r][v].store_unaligned(out + r * out_row + v * VB);
-        else if constexpr (VB == 16)
-          _mm512_stream_ps(out + r * out_row + v * VB, acc[r][v]);
-        else
-          _mm256_stream_ps(out + r * out_row + v * VB, acc[r][v]);
-      }
+      for (int v = 0; v < NV; ++v) acc[r][v].store_unaligned(out + r * out_row + v * VB);
   }
 
   // Every output row of one column of NV vectors (MT rows per tile).
@@ -110,7 +102,6 @@ struct PointwiseSimd {
       else
         short_column<MT, NV>(p, in, out, int(p.S - s0),
                              p.scratch + omp_get_thread_num() * pointwise_scratch_floats(p.M, p.K));
-      if (p.stream) _mm_sfence();  // the streamed stores ordered before the loop's end
     }
   }
   static void run(const PointwisePlan& p) {
