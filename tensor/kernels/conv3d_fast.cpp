@@ -38,6 +38,8 @@ bool fwd_reads_x_unpacked(bool avx512, const Conv3dShape& s, bool transposed, in
          int64_t(s.D) * s.H * s.W * sizeof(float) < 4096;
 }
 
+constexpr int64_t kOwnWeightsPositions = 512;  // run_gather: each thread packs its own weights from here
+
 // Forward (dst = y; up = 2: src is x before its nearest 2x upsampling, pack_grid), or backward-data
 // (dst = gx, += unless overwrite).
 void run_gather(const Conv3dShape& s, bool avx512, const float* src, bool transposed, const float* w,
@@ -62,9 +64,21 @@ void run_gather(const Conv3dShape& s, bool avx512, const float* src, bool transp
   // 4.04 ms), 16 -> 16 32^3 N = 4 0.88 -> 0.97x, 64 -> 64 16^3 N = 16 1.08 -> 1.14x; near state (60-90 ns)
   // 128 -> 128 16^3 3.45-3.50 -> 3.51-3.64 ms (each thread packs all the weights: ~90 us a call there).
   // docs/kernels.md "Session 16: stride 2 in the far state". The same bits (a copy).
-  const WeightPack pack{s, w, transposed, VB, CBW, p.OB, p.src.NB};
-  p.pack_w = pack_weights_serial, p.pack_ctx = &pack, p.w_floats = pack.floats();
+  // Only where the pass has kOwnWeightsPositions outputs or more (each packed weight used that many
+  // times): on the paper-64 diffusion's 4^3 convs at batch 1 (64 outputs, 256 x 256 x 27 weights, 7 MiB
+  // packed per thread) the doubled pack made the fp32 step 7-14 % slower in the near state (0.251-0.262 ->
+  // 0.280-0.286 s, peak RSS +25 MiB; /work/s16/final.sh, 2 threads, chrt bursts, 78-116 ns).
   const int T = omp_get_max_threads();
+  const int64_t outputs = transposed ? int64_t(s.N) * s.D * s.H * s.W : int64_t(s.N) * s.OD() * s.OH() * s.OW();
+  const WeightPack pack{s, w, transposed, VB, CBW, p.OB, p.src.NB};
+  Workspace w_ws(0);
+  if (T > 1 && outputs >= kOwnWeightsPositions) {
+    p.pack_w = pack_weights_serial, p.pack_ctx = &pack, p.w_floats = pack.floats();
+  } else {
+    w_ws = Workspace(pack.floats());
+    pack_weights(s, w, transposed, VB, CBW, p.OB, p.src.NB, w_ws.data);
+    p.w = w_ws.data;
+  }
   Workspace row_ws(p.rowbuf_floats * T);
   p.rowbuf = row_ws.data;
   if (avx512)
