@@ -2,9 +2,10 @@
 // y = (x - mean_g) * rstd_g * gamma_c + beta_c; mean, rstd: (N, G) saved for backward.
 // gamma / beta may be null (1 and 0). With `silu` set, y = silu(norm(x)) (the fused ResBlock pattern).
 // fwd OVERWRITES y, mean, rstd; apply OVERWRITES y from fwd's mean and rstd (fwd's y, bit for bit,
-// without the statistics passes: the fused norm-conv ops' recomputed forward); bwd ACCUMULATES into gx, ggamma, gbeta (each may be null: not wanted),
-// or with overwrite_gx sets gx: the bits of zeroing gx and accumulating, without the zeroing pass (the
-// SIMD kernels add their value to 0 instead of to the loaded gx; the reference zeroes gx first).
+// without the statistics passes: the fused norm-conv ops' recomputed forward); bwd ACCUMULATES into
+// gx, ggamma, gbeta (each may be null: not wanted), or with overwrite_gx sets gx: the bits of zeroing
+// gx and accumulating, without the zeroing pass (the SIMD kernels add their value to 0 instead of to
+// the loaded gx; the reference zeroes gx first).
 #pragma once
 #include <cstdint>
 

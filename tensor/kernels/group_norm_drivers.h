@@ -10,14 +10,14 @@ namespace genudc::group_norm_detail {
 void group_norm_fwd_avx512(const GroupNormShape& s, const float* x, const float* gamma, const float* beta, float* y,
                            float* mean, float* rstd);
 void group_norm_apply_avx512(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
-                         const float* mean, const float* rstd, float* y);
+                             const float* mean, const float* rstd, float* y);
 void group_norm_bwd_avx512(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
                            const float* mean, const float* rstd, const float* gy, float* gx, float* part,
                            float* scratch, bool overwrite_gx);
 void group_norm_fwd_avx2(const GroupNormShape& s, const float* x, const float* gamma, const float* beta, float* y,
                          float* mean, float* rstd);
 void group_norm_apply_avx2(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
-                         const float* mean, const float* rstd, float* y);
+                           const float* mean, const float* rstd, float* y);
 void group_norm_bwd_avx2(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
                          const float* mean, const float* rstd, const float* gy, float* gx, float* part,
                            float* scratch, bool overwrite_gx);
