@@ -151,7 +151,7 @@ TEST_CASE("kernels winograd: refuses what it does not compute, touching nothing"
   CHECK(out == std::vector<float>(4096, 2.f));
 }
 
-TEST_CASE("kernels winograd: same bits on 1 and 2 threads, and upsampled while packed as upsampled first",
+TEST_CASE("kernels winograd: same bits on 1, 2 and 3 threads, and upsampled while packed as upsampled first",
           "[kernels][winograd]") {
   Rng rng(33);
   for (const Conv3dShape& s : winograd_thread_shapes()) {
@@ -162,7 +162,11 @@ TEST_CASE("kernels winograd: same bits on 1 and 2 threads, and upsampled while p
       INFO(isa_name(isa));
       auto fwd = [&](float* y) { return winograd_fwd(isa, s, x.data(), w.data(), b.data(), y); };
       auto bwd = [&](float* gx) { return winograd_bwd_data(isa, s, gy.data(), w.data(), gx); };
-      CHECK(winograd_outputs_on(1, ny, nx, fwd, bwd) == winograd_outputs_on(2, ny, nx, fwd, bwd));
+      // 3 threads on this machine's 2 cores: blocks taken from a preempted thread's share (share_queue.h), whose
+      // planes the taker's ring packs again, out of order (winograd_simd.h)
+      const auto one = winograd_outputs_on(1, ny, nx, fwd, bwd);
+      CHECK(one == winograd_outputs_on(2, ny, nx, fwd, bwd));
+      CHECK(one == winograd_outputs_on(3, ny, nx, fwd, bwd));
     }
     if (s.D % 2 || s.H % 2 || s.W % 2) continue;
     // s on the upsampled grid: x taken as the low-resolution grid

@@ -83,7 +83,7 @@ TEST_CASE("kernels winograd bf16: refuses what it does not compute, touching not
   CHECK(out == std::vector<float>(4096, 2.f));
 }
 
-TEST_CASE("kernels winograd bf16: same bits on 1 and 2 threads, and dispatched by Precision",
+TEST_CASE("kernels winograd bf16: same bits on 1, 2 and 3 threads, and dispatched by Precision",
           "[kernels][winograd][bf16]") {
   if (!bf16_here()) return;
   Rng rng(43);
@@ -95,6 +95,7 @@ TEST_CASE("kernels winograd bf16: same bits on 1 and 2 threads, and dispatched b
     auto bwd = [&](float* gx) { return winograd_bwd_data_bf16(s, gy.data(), w.data(), gx); };
     const std::vector<float> out = winograd_outputs_on(1, ny, nx, fwd, bwd);
     CHECK(out == winograd_outputs_on(2, ny, nx, fwd, bwd));
+    CHECK(out == winograd_outputs_on(3, ny, nx, fwd, bwd));  // blocks taken out of order (test_kernels_winograd.cpp)
     if (!winograd_bf16_takes(s)) continue;
     auto dispatched_fwd = [&](float* y) { return conv3d_fwd(s, x.data(), w.data(), b.data(), y, Precision::bf16), true; };
     auto dispatched_bwd = [&](float* gx) { return conv3d_bwd_data(s, gy.data(), w.data(), gx, Precision::bf16), true; };

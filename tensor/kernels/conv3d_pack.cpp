@@ -42,65 +42,74 @@ void transpose_row(const float* s, int64_t cs, int W, int cnt, int CBW, float* d
 
 namespace {
 
-// The rows of a blocked grid g (its geometry set, CBW channels per block) from NCDHW src, with zero
-// margins, channel tails and slack, into data: floats, or bf16 (uint16_t) elements in the same order,
-// rounded row by row (one pass over the operand instead of packing then rounding).
-// up = 2: src is (N, C, D / 2, H / 2, W / 2), read as its nearest 2x upsampling (fp32 only).
+// Channel block nb of plane z (margins included) of item n of a blocked grid g (its geometry set, CBW
+// channels per block) from NCDHW src into dz (Y * X * CBW elements): floats, or bf16 (uint16_t) elements in
+// the same order, rounded row by row (one pass over the operand instead of packing then rounding), zero
+// margins and channel tails. f: W * CBW floats of scratch (bf16, or up = 2). up = 2: src is
+// (N, C, D / 2, H / 2, W / 2), read as its nearest 2x upsampling (fp32 only).
+template <class E>
+void pack_block_plane(const float* src, int C, int D, int H, int W, const GridMargins& M, const BlockedGrid& g,
+                      int n, int z, int nb, E* dz, float* f, int up) {
+  const int CBW = g.CBW, lo = M.lo;
+  const int64_t plane = int64_t(g.Y) * g.X * CBW, row = int64_t(g.X) * CBW;
+  constexpr bool kRound = std::is_same_v<E, uint16_t>;
+  const int SD = D / up, SH = H / up, SW = W / up;  // source extents
+  const int cnt = std::min(CBW, C - nb * CBW);     // real channels in this block
+  if (z < lo || z >= D + lo || cnt < CBW) {  // margin plane, or a channel tail to zero
+    std::memset(dz, 0, plane * sizeof(E));
+    if (z < lo || z >= D + lo) return;
+  } else if (g.Y > H || g.X > W) {  // zero only the margins the copy below leaves
+    std::memset(dz, 0, lo * row * sizeof(E));
+    std::memset(dz + (H + lo) * row, 0, M.hi[1] * row * sizeof(E));
+    for (int y = lo; y < H + lo; ++y) {
+      std::memset(dz + y * row, 0, int64_t(lo) * CBW * sizeof(E));
+      std::memset(dz + y * row + int64_t(W + lo) * CBW, 0, int64_t(M.hi[2]) * CBW * sizeof(E));
+    }
+  }
+  for (int y = lo; y < H + lo; ++y) {
+    const float* s = src + (((int64_t(n) * C + nb * CBW) * SD + (z - lo) / up) * SH + (y - lo) / up) * SW;
+    const int64_t cs = int64_t(SD) * SH * SW;  // channel stride of the source
+    E* d = dz + (int64_t(y) * g.X + lo) * CBW;
+    if constexpr (!kRound) {
+      if (up > 1) {  // the source row's SW positions, each written twice
+        if (cnt < CBW) std::memset(f, 0, int64_t(SW) * CBW * sizeof(float));
+        transpose_row(s, cs, SW, cnt, CBW, f);
+        for (int x = 0; x < SW; ++x) {
+          std::memcpy(d + int64_t(2 * x) * CBW, f + int64_t(x) * CBW, CBW * sizeof(float));
+          std::memcpy(d + int64_t(2 * x + 1) * CBW, f + int64_t(x) * CBW, CBW * sizeof(float));
+        }
+        continue;
+      }
+    }
+    if constexpr (kRound) {
+      if (cnt < CBW) std::memset(f, 0, int64_t(W) * CBW * sizeof(float));
+      transpose_row(s, cs, W, cnt, CBW, f);
+      bf16_from_float(f, int64_t(W) * CBW, d);
+    } else {
+      transpose_row(s, cs, W, cnt, CBW, d);
+    }
+  }
+}
+
+// Every row of g (pack_block_plane's arguments) into data, plus kSlackItems zeros at the end, the planes
+// split over the threads.
 template <class E>
 void pack_rows(const float* src, int C, int D, int H, int W, const GridMargins& M, const BlockedGrid& g, E* data,
                int up = 1) {
-  const int CBW = g.CBW, N = g.N, lo = M.lo;
-  const int64_t plane = int64_t(g.Y) * g.X * CBW, row = int64_t(g.X) * CBW;
-  std::memset(data + g.batch() * N, 0, kSlackItems * sizeof(E));
+  const int64_t plane = int64_t(g.Y) * g.X * g.CBW;
+  std::memset(data + g.batch() * g.N, 0, kSlackItems * sizeof(E));
   constexpr bool kRound = std::is_same_v<E, uint16_t>;
   // bf16: a float row per thread; upsampled: a transposed source row per thread
-  Workspace rows_ws(kRound || up > 1 ? int64_t(W) * CBW * omp_get_max_threads() : 0);
-  const int SD = D / up, SH = H / up, SW = W / up;  // source extents
+  Workspace rows_ws(kRound || up > 1 ? int64_t(W) * g.CBW * omp_get_max_threads() : 0);
   const profiler::Region region("conv3d.pack_grid");
 #pragma omp parallel firstprivate(region)
   {
-    const auto [begin, end] = thread_share(int64_t(N) * g.Z, omp_get_thread_num(), omp_get_num_threads());
+    const auto [begin, end] = thread_share(int64_t(g.N) * g.Z, omp_get_thread_num(), omp_get_num_threads());
+    float* f = kRound || up > 1 ? rows_ws.data + int64_t(omp_get_thread_num()) * W * g.CBW : nullptr;
     for (int64_t slab = begin; slab < end; ++slab)
       for (int nb = 0; nb < g.NB; ++nb) {
         const int n = int(slab / g.Z), z = int(slab % g.Z);
-        E* dz = data + n * g.batch() + nb * g.block() + z * plane;
-        const int cnt = std::min(CBW, C - nb * CBW);  // real channels in this block
-        if (z < lo || z >= D + lo || cnt < CBW) {  // margin plane, or a channel tail to zero
-          std::memset(dz, 0, plane * sizeof(E));
-          if (z < lo || z >= D + lo) continue;
-        } else if (g.Y > H || g.X > W) {  // zero only the margins the copy below leaves
-          std::memset(dz, 0, lo * row * sizeof(E));
-          std::memset(dz + (H + lo) * row, 0, M.hi[1] * row * sizeof(E));
-          for (int y = lo; y < H + lo; ++y) {
-            std::memset(dz + y * row, 0, int64_t(lo) * CBW * sizeof(E));
-            std::memset(dz + y * row + int64_t(W + lo) * CBW, 0, int64_t(M.hi[2]) * CBW * sizeof(E));
-          }
-        }
-        for (int y = lo; y < H + lo; ++y) {
-          const float* s = src + (((int64_t(n) * C + nb * CBW) * SD + (z - lo) / up) * SH + (y - lo) / up) * SW;
-          const int64_t cs = int64_t(SD) * SH * SW;  // channel stride of the source
-          E* d = dz + (int64_t(y) * g.X + lo) * CBW;
-          if constexpr (!kRound) {
-            if (up > 1) {  // the source row's SW positions, each written twice
-              float* f = rows_ws.data + int64_t(omp_get_thread_num()) * W * CBW;
-              if (cnt < CBW) std::memset(f, 0, int64_t(SW) * CBW * sizeof(float));
-              transpose_row(s, cs, SW, cnt, CBW, f);
-              for (int x = 0; x < SW; ++x) {
-                std::memcpy(d + int64_t(2 * x) * CBW, f + int64_t(x) * CBW, CBW * sizeof(float));
-                std::memcpy(d + int64_t(2 * x + 1) * CBW, f + int64_t(x) * CBW, CBW * sizeof(float));
-              }
-              continue;
-            }
-          }
-          if constexpr (kRound) {
-            float* f = rows_ws.data + int64_t(omp_get_thread_num()) * W * CBW;
-            if (cnt < CBW) std::memset(f, 0, int64_t(W) * CBW * sizeof(float));
-            transpose_row(s, cs, W, cnt, CBW, f);
-            bf16_from_float(f, int64_t(W) * CBW, d);
-          } else {
-            transpose_row(s, cs, W, cnt, CBW, d);
-          }
-        }
+        pack_block_plane(src, C, D, H, W, M, g, n, z, nb, data + n * g.batch() + nb * g.block() + z * plane, f, up);
       }
   }
 }
@@ -136,6 +145,11 @@ BlockedGrid pack_grid(const float* src, int N, int C, int D, int H, int W, int C
   g.data = ws.data;
   pack_rows(src, C, D, H, W, M, g, g.data, up);
   return g;
+}
+
+void pack_grid_plane(const float* src, int C, int D, int H, int W, const GridMargins& M, const BlockedGrid& g, int n,
+                     int z, float* d, float* f, int up) {
+  for (int nb = 0; nb < g.NB; ++nb) pack_block_plane(src, C, D, H, W, M, g, n, z, nb, d + nb * g.plane(), f, up);
 }
 
 BlockedGridT<Bf16Pair> pack_grid_bf16(const float* src, int N, int C, int D, int H, int W, int CBW, GridMargins M,

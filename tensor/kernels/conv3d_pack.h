@@ -35,6 +35,11 @@ struct Workspace {  // a caching-allocator buffer (4-byte items) and an aligned 
 // writing that (8x larger) tensor.
 BlockedGrid pack_grid(const float* src, int N, int C, int D, int H, int W, int CBW, GridMargins M, Workspace& ws,
                       int up = 1);
+// Plane z (margins included) of item n of that grid (g: its geometry, pack_grid's result without data),
+// every channel block: block nb at d + nb * g.plane(). f: W * CBW floats of scratch (up = 2). Also declared
+// in winograd.h (the Winograd drivers pack their source plane by plane, winograd_simd.h).
+void pack_grid_plane(const float* src, int C, int D, int H, int W, const GridMargins& M, const BlockedGrid& g, int n,
+                     int z, float* d, float* f, int up);
 // One row of it: d[x * CBW + c] = s[c * cs + x] for x < W, c < cnt (also declared in winograd_wgrad.h,
 // whose AVX-512 TUs take no inline code from here).
 void transpose_row(const float* s, int64_t cs, int W, int cnt, int CBW, float* d);

@@ -32,6 +32,7 @@ template <class T>
 struct BlockedGridT {  // (N, NB, Z, Y, X, CBW), 64-byte aligned
   T* data = nullptr;
   int N = 0, NB = 0, CBW = 0, Z = 0, Y = 0, X = 0;
+  int64_t plane() const { return int64_t(Y) * X * CBW; }      // items per z-plane of a channel block
   int64_t block() const { return int64_t(Z) * Y * X * CBW; }  // items per channel block
   int64_t batch() const { return block() * NB; }               // items per batch item
 };

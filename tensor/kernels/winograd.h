@@ -42,22 +42,34 @@ bool winograd_fwd_bf16(const Conv3dShape& s, const float* x, const float* w, con
                        const float* res = nullptr);
 bool winograd_bwd_data_bf16(const Conv3dShape& s, const float* gy, const float* w, float* gx, bool overwrite = false);
 
+namespace conv3d_detail {
+// conv3d_pack.h's (defined in conv3d_pack.cpp): plane z of item n of pack_grid's grid g, block nb at d + nb * g.plane()
+void pack_grid_plane(const float* src, int C, int D, int H, int W, const GridMargins& M, const BlockedGrid& g, int n,
+                     int z, float* d, float* f, int up);
+}  // namespace conv3d_detail
+
 namespace winograd_detail {
 
 constexpr int kPositions = 64;  // 4^3 transform-domain positions per tile
+constexpr int kRingSlots = 4;  // z-planes of the packed source per thread: the 4 a tile reads
 constexpr int kRowTile = 12;    // tiles per GEMM register tile (AVX-512: 12 x 2 vectors; AVX2 runs 2 x 6)
 
 // Items of V and U: float, or Bf16Pair (two consecutive input channels, the lower in the low half).
 template <class Item>
 constexpr int kChannelsPerItem = std::is_same_v<Item, conv3d_detail::Bf16Pair> ? 2 : 1;
 
-// One call of the driver: dst (N, Oc, OD, OH, OW) NCDHW from the packed source (N, CinP / VB, Z, Y, X, VB)
-// with zero margins; the first input of tile (tz, ty, tx) is src cell (2 tz + off, 2 ty + off, 2 tx + off).
-// KP = CinP / kChannelsPerItem<Item>: items per row of V and U.
+// One call of the driver: dst (N, Oc, OD, OH, OW) NCDHW from the source x (N, Ci, D / up, H / up, W / up) NCDHW,
+// read as the grid pack_grid(x, N, Ci, D, H, W, VB, margin, up) would write, (N, CinP / VB, Z, Y, X, VB) with
+// zero margins: the first input of tile (tz, ty, tx) is its cell (2 tz + off, 2 ty + off, 2 tx + off). That grid
+// is never written whole: each thread packs the z-planes its tiles read into a ring of kRingSlots planes in
+// its scratch (winograd_simd.h). KP = CinP / kChannelsPerItem<Item>: items per row of V and U.
 template <class Item>
 struct WinogradPlanT {
-  conv3d_detail::BlockedGrid src;
+  conv3d_detail::BlockedGrid src;  // the packed grid's geometry (data null)
+  const float* x = nullptr;
+  int Ci = 0, D = 0, H = 0, W = 0, up = 1, margin = 1;
   int off = 0;
+  int64_t slot = 0;                // floats per ring slot, one z-plane of every channel block: NB * Y * X * VB
   const Item* u = nullptr;         // (64, KP, CoutP) transformed weights, zero rows and columns past the
                                    // channels, positions upos items apart
   int64_t upos = 0;                // KP * CoutP, and a cache line more on few tiles (winograd_fwd.cpp)
@@ -73,8 +85,9 @@ struct WinogradPlanT {
   bool stream = false;          // =: whole 64-byte destination rows by non-temporal stores (winograd_fwd.cpp)
   int64_t vtile = 0, mtile = 0; // items per tile of V and M: 64 KP, 64 CC and a cache line (the GEMMs'
                                 // rows, which would otherwise share a few L1 sets)
-  // each thread's scratch (conv3d_detail::thread_scratch): V (T, 64, KP) items, then M (T, 64, CC) floats
-  int64_t scratch_floats() const { return T * (vtile + mtile); }
+  // each thread's scratch (conv3d_detail::thread_scratch): V (T, 64, KP) items, M (T, 64, CC) floats, the ring's
+  // slots, and a row of W * VB floats for pack_grid_plane
+  int64_t scratch_floats() const { return T * (vtile + mtile) + kRingSlots * slot + int64_t(W) * src.CBW; }
   int64_t tiles() const { return int64_t(src.N) * TD * TH * TW; }
   int KP() const { return CinP / kChannelsPerItem<Item>; }
 };

@@ -1,6 +1,6 @@
-// Winograd F(2x2x2, 3x3x3) dispatcher (winograd.h), fp32 and bf16: packs the source channel-blocked
-// with zero margins (pack_grid), transforms the weights once per call (bf16: then rounds them to pairs),
-// sizes the blocks for L2 and runs the driver of the ISA (winograd_simd.h).
+// Winograd F(2x2x2, 3x3x3) dispatcher (winograd.h), fp32 and bf16: describes the source's channel-blocked
+// grid with zero margins (the driver packs it plane by plane), transforms the weights once per call (bf16:
+// then rounds them to pairs), sizes the blocks for L2 and runs the driver of the ISA (winograd_simd.h).
 #include <omp.h>
 
 #include <algorithm>
@@ -139,8 +139,10 @@ void run(Isa isa, const Conv3dShape& s, const float* src, bool transposed, const
   WinogradPlanT<T> p;
   // margins: 1 (the padding), 2 where an odd extent's last tile reads one cell past the padded grid
   const int margin = (s.D % 2) | (s.H % 2) | (s.W % 2) ? 2 : 1;
-  Workspace src_ws(0);
-  p.src = conv3d_detail::pack_grid(src, s.N, Ci, s.D, s.H, s.W, VB, margin, src_ws, up);
+  p.src.N = s.N, p.src.NB = (Ci + VB - 1) / VB, p.src.CBW = VB;  // pack_grid's geometry: packed by the driver
+  p.src.Z = s.D + 2 * margin, p.src.Y = s.H + 2 * margin, p.src.X = s.W + 2 * margin;
+  p.x = src, p.Ci = Ci, p.D = s.D, p.H = s.H, p.W = s.W, p.up = up, p.margin = margin;
+  p.slot = p.src.NB * p.src.plane();
   p.off = margin - 1;
   p.CinP = p.src.NB * VB, p.CoutP = (Co + VB - 1) / VB * VB;
   p.TD = (s.D + 1) / 2, p.TH = (s.H + 1) / 2, p.TW = (s.W + 1) / 2;

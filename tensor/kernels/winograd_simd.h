@@ -66,40 +66,68 @@ struct WinogradSimd {
     return {int(g / p.TD), 2 * tz, 2 * ty, 2 * tx};
   }
 
-  // V[pos][t][*] <- the input transform of tile g, every channel block.
-  static void input_tile(const Plan& p, int64_t g, int t, T* V) {
+  // The calling thread's ring of the source's packed z-planes (pack_grid's grid, plane by plane): plane z of
+  // item n lives in slot z % kRingSlots (layout (NB, Y, X, VB)), packed by conv3d_detail::pack_grid_plane when a
+  // tile first reads it and no slot holds it. A tile reads 4 consecutive planes, so 4 distinct slots; a thread
+  // running its blocks in order packs each plane of its share once (2 new planes per tile plane), a block
+  // taken from another thread's share (share_queue.h) its first planes again. Replaces the whole packed grid
+  // (24 MiB at 64 -> 64 16^3 N = 16) written to memory and read back: docs/kernels.md "Session 17: the
+  // Winograd source packed in a ring of planes".
+  struct Ring {
+    float* slots;  // kRingSlots * p.slot floats
+    float* row;    // W * VB floats: pack_grid_plane's scratch (up = 2)
+    int64_t held[kRingSlots] = {-1, -1, -1, -1};  // n * Z + z of the plane in each slot, -1: none
+
+    // zp[i] <- plane z0 + i of item n, i < 4, packed if no slot holds it
+    void planes(const Plan& p, int n, int z0, const float* zp[4]) {
+      for (int i = 0; i < 4; ++i) {
+        const int z = z0 + i, k = z % kRingSlots;
+        const int64_t key = int64_t(n) * p.src.Z + z;
+        float* slot = slots + k * p.slot;
+        if (held[k] != key) {
+          conv3d_detail::pack_grid_plane(p.x, p.Ci, p.D, p.H, p.W, p.margin, p.src, n, z, slot, row, p.up);
+          held[k] = key;
+        }
+        zp[i] = slot;
+      }
+    }
+  };
+
+  // V[pos][t][*] <- the input transform of tile g, every channel block, from the ring's planes.
+  static void input_tile(const Plan& p, int64_t g, int t, T* V, Ring& ring) {
     const Tile c = tile_at(p, g);
     const conv3d_detail::BlockedGrid& s = p.src;
-    const int64_t row = int64_t(s.X) * VB, plane = int64_t(s.Y) * row;
-    const auto cell = [&](const Tile& at) {
-      return s.data + at.n * s.batch() + (at.z + p.off) * plane + (at.y + p.off) * row + int64_t(at.x + p.off) * VB;
-    };
-    const float* first = cell(c);
-    // the cells the next tile adds: 16 rows x 2 cells along x, or x 4 where it starts a row of tiles
-    const bool row_starts = c.x + 2 >= p.OW && g + 1 < p.tiles();
-    const float* ahead = row_starts ? cell(tile_at(p, g + 1)) : first + 4 * VB;
-    const int ahead_cells = row_starts ? 4 : 2;
+    const int64_t row = int64_t(s.X) * VB, block = s.plane();
+    const float* zp[4];  // the tile's 4 planes
+    ring.planes(p, c.n, c.z + p.off, zp);
+    const int64_t first = (c.y + p.off) * row + int64_t(c.x + p.off) * VB;  // the tile's first cell in a plane
+    // the cells the next tile adds in the same planes: 16 rows x 2 cells along x, or x 4 where it starts the
+    // next row of tiles; none where it starts the next tile plane
+    const bool row_starts = c.x + 2 >= p.OW;
+    const int64_t ahead = row_starts ? (c.y + 2 + p.off) * row + int64_t(p.off) * VB : first + 4 * VB;
+    const int ahead_cells = !row_starts ? 2 : c.y + 2 < p.OH ? 4 : 0;
     for (int cb = 0; cb < s.NB; ++cb) {
-      const float* src = first + cb * s.block();
+      const int64_t at = first + cb * block;
       T* v = V + t * p.vtile + cb * (VB / CPI);
       for (int ij = 0; ij < 16; ++ij)
-        for (int k = 0; k < ahead_cells; ++k) __builtin_prefetch(ahead + cb * s.block() + ij / 4 * plane + ij % 4 * row + k * VB);
-      input_quarter<0>(src, plane, row, v, p.KP());
-      input_quarter<1>(src, plane, row, v, p.KP());
-      input_quarter<2>(src, plane, row, v, p.KP());
-      input_quarter<3>(src, plane, row, v, p.KP());
+        for (int k = 0; k < ahead_cells; ++k) __builtin_prefetch(zp[ij / 4] + ahead + cb * block + ij % 4 * row + k * VB);
+      input_quarter<0>(zp, at, row, v, p.KP());
+      input_quarter<1>(zp, at, row, v, p.KP());
+      input_quarter<2>(zp, at, row, v, p.KP());
+      input_quarter<3>(zp, at, row, v, p.KP());
     }
   }
-  // B^T d B at the positions (i, j, K) of the 4^3 cells at src (cell (i, j, k) at i plane + j row + k VB),
+  // B^T d B at the positions (i, j, K) of the 4^3 cells at offset at of the planes zp (cell (i, j, k) at
+  // zp[i] + at + j row + k VB),
   // stored at v + (16 i + 4 j + K) kp: input_1d's output K along k, then along j, then along i. In
   // 16 registers; the whole 4^3 tile at once (64 vectors) went through the stack (perf: copies in
   // and out of a 64-vector array, and spills).
   template <int K>
-  static void input_quarter(const float* src, int64_t plane, int64_t row, T* v, int kp) {
+  static void input_quarter(const float* const* zp, int64_t at, int64_t row, T* v, int kp) {
     B a[16];  // [i][j]
     for (int i = 0; i < 4; ++i)
       for (int j = 0; j < 4; ++j) {
-        const float* d = src + i * plane + j * row;
+        const float* d = zp[i] + at + j * row;
         const auto at = [d](int k) { return B::load_aligned(d + k * VB); };
         a[4 * i + j] = K == 0 ? at(0) - at(2) : K == 1 ? at(1) + at(2) : K == 2 ? at(2) - at(1) : at(1) - at(3);
       }
@@ -278,37 +306,43 @@ struct WinogradSimd {
     const int64_t tiles = p.tiles(), blocks = (tiles + p.T - 1) / p.T;
     const profiler::Region region(CPI == 2 ? "conv3d.winograd_bf16" : "conv3d.winograd");
     // Each block has one owner: any schedule, same bits. Blocks run in (item, tile plane) order, each thread its
-    // conv3d_detail::thread_share of them first (about the planes pack_grid gave it, so it reads the lines it
-    // packed), then what is left of the others' shares from their ends (share_queue.h).
+    // conv3d_detail::thread_share of them first (in order: its ring packs each plane once), then what is left of
+    // the others' shares from their ends (share_queue.h).
     conv3d_detail::ShareQueue queue(blocks, omp_get_max_threads());
 #pragma omp parallel firstprivate(region)
-    queue.run([&](int64_t blk) {
-      float* V_at = conv3d_detail::thread_scratch(p.scratch_floats());
-      T* V = reinterpret_cast<T*>(V_at);  // 4-byte items
-      float* M = V_at + p.T * p.vtile;
-      const int64_t g0 = blk * p.T;
-      const int nt = int(std::min<int64_t>(p.T, tiles - g0)), rows = (nt + MR - 1) / MR * MR;
-      for (int t = 0; t < rows; ++t) {
-        if (t < nt)
-          input_tile(p, g0 + t, t, V);
-        else
-          zero_tile(p, t, V);
+    {
+      float* scratch = conv3d_detail::thread_scratch(p.scratch_floats());
+      T* V = reinterpret_cast<T*>(scratch);  // 4-byte items
+      float* M = scratch + p.T * p.vtile;
+      Ring ring{M + p.T * p.mtile, M + p.T * p.mtile + kRingSlots * p.slot};
+      queue.run([&](int64_t blk) { block(p, blk, V, M, ring); });
+    }
+  }
+
+  // One block of T tiles: input transforms into V, then per pass the GEMMs into M and the output transforms.
+  static void block(const Plan& p, int64_t blk, T* V, float* M, Ring& ring) {
+    const int64_t tiles = p.tiles(), g0 = blk * p.T;
+    const int nt = int(std::min<int64_t>(p.T, tiles - g0)), rows = (nt + MR - 1) / MR * MR;
+    for (int t = 0; t < rows; ++t) {
+      if (t < nt)
+        input_tile(p, g0 + t, t, V, ring);
+      else
+        zero_tile(p, t, V);
+    }
+    for (int cc0 = 0; cc0 < p.CoutP; cc0 += p.CC) {
+      const int cc = std::min(p.CC, p.CoutP - cc0);
+      gemms(p, V, rows, cc0, cc, M);
+      // runs of tiles along x within one tile row, each run's residual rows prefetched while the run before
+      // it transforms
+      const auto run_from = [&](int t) { return std::min({kRunTiles, nt - t, p.TW - int((g0 + t) % p.TW)}); };
+      if (p.residual) prefetch_residual(p, g0, cc0, cc);
+      for (int t = 0, r; t < nt; t += r) {
+        r = run_from(t);
+        if (p.residual && t + r < nt) prefetch_residual(p, g0 + t + r, cc0, cc);
+        output_run(p, g0 + t, r, t, M, cc0, cc);
       }
-      for (int cc0 = 0; cc0 < p.CoutP; cc0 += p.CC) {
-        const int cc = std::min(p.CC, p.CoutP - cc0);
-        gemms(p, V, rows, cc0, cc, M);
-        // runs of tiles along x within one tile row, each run's residual rows prefetched while the run before
-        // it transforms
-        const auto run_from = [&](int t) { return std::min({kRunTiles, nt - t, p.TW - int((g0 + t) % p.TW)}); };
-        if (p.residual) prefetch_residual(p, g0, cc0, cc);
-        for (int t = 0, r; t < nt; t += r) {
-          r = run_from(t);
-          if (p.residual && t + r < nt) prefetch_residual(p, g0 + t + r, cc0, cc);
-          output_run(p, g0 + t, r, t, M, cc0, cc);
-        }
-      }
-      if (p.stream) _mm_sfence();  // the block's non-temporal stores ordered before the region's end
-    });
+    }
+    if (p.stream) _mm_sfence();  // the block's non-temporal stores ordered before the region's end
   }
 };
 
