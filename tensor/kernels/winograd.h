@@ -51,7 +51,7 @@ void pack_grid_plane(const float* src, int C, int D, int H, int W, const GridMar
 namespace winograd_detail {
 
 constexpr int kPositions = 64;  // 4^3 transform-domain positions per tile
-constexpr int kRingSlots = 4;  // z-planes of the packed source per thread: the 4 a tile reads
+constexpr int kRingSlots = 4;   // z-planes of the packed source per thread: the 4 a tile reads
 constexpr int kRowTile = 12;    // tiles per GEMM register tile (AVX-512: 12 x 2 vectors; AVX2 runs 2 x 6)
 
 // Items of V and U: float, or Bf16Pair (two consecutive input channels, the lower in the low half).
@@ -66,8 +66,8 @@ constexpr int kChannelsPerItem = std::is_same_v<Item, conv3d_detail::Bf16Pair> ?
 template <class Item>
 struct WinogradPlanT {
   conv3d_detail::BlockedGrid src;  // the packed grid's geometry (data null)
-  const float* x = nullptr;
-  int Ci = 0, D = 0, H = 0, W = 0, up = 1, margin = 1;
+  const float* x = nullptr;        // the source, NCDHW (N, Ci, D / up, H / up, W / up)
+  int Ci = 0, D = 0, H = 0, W = 0, up = 1, margin = 1;  // pack_grid's arguments (margin: per side)
   int off = 0;
   int64_t slot = 0;                // floats per ring slot, one z-plane of every channel block: NB * Y * X * VB
   const Item* u = nullptr;         // (64, KP, CoutP) transformed weights, zero rows and columns past the
