@@ -24,6 +24,36 @@ long l1d_cache_bytes();
 // Returns only when nothing had to change (or the exec failed: then the run continues unchanged).
 constexpr const char* kDefaultSpinCount = "1000";
 void reexec_with_default_wait_policy(char** argv);
+// While the process runs alone on its cores, though, 1000 spins (~20 us of pause) run out in the main
+// thread's serial stretches between regions (op glue, the SerialIfSmall kernels), and the next region
+// waits for a futex wake of the sleeping worker, ~25-30 us on the 2-vCPU VM: 10000 spins took 12-15 %
+// off the tiny-32 diffusion 8 step (docs/kernels.md "Session 17: an adaptive OpenMP spin"). So with the
+// genudc default, adapt_spin_count() sets libgomp's count from the threads' run delay (time runnable
+// but not running, /proc/self/task/*/schedstat) over windows of kSpinWindowNs: kLongSpinCount while the
+// delay stays under 1/kSpinDelayShare of the window, else kShortSpinCount, held for a back-off that
+// doubles (kSpinBackoffMinNs..kSpinBackoffMaxNs) each time a window at the long count ends contended.
+// SerialIfSmall calls it (every dispatched kernel); a no-op once checked within the window, with the
+// user's own OMP_WAIT_POLICY / GOMP_SPINCOUNT, on one thread, or where libgomp is linked shared
+// (third_party/deps.cmake). The spin count never changes results.
+constexpr unsigned long long kShortSpinCount = 1000;
+constexpr unsigned long long kLongSpinCount = 10000;
+constexpr long long kSpinWindowNs = 20'000'000;
+constexpr long long kSpinDelayShare = 20;
+constexpr long long kSpinBackoffMinNs = 50'000'000;
+constexpr long long kSpinBackoffMaxNs = 1'600'000'000;
+void adapt_spin_count();
+// adapt_spin_count's decision, apart from the clock and /proc: update() takes the time now and the run
+// delay summed over the process's threads since the previous call, and returns the spin count to use.
+class SpinPolicy {
+ public:
+  unsigned long long update(long long now_ns, long long delay_ns);
+
+ private:
+  long long last_ns_ = -1;       // time of the previous update (-1: none yet)
+  long long long_from_ns_ = 0;   // the long count is allowed again from this time
+  long long backoff_ns_ = kSpinBackoffMinNs;
+  bool long_ = false;            // starts short: the first window is measured at libgomp's count
+};
 // True when this process runs with the spin count set by reexec_with_default_wait_policy (so child
 // processes of other programs, e.g. PyTorch in the benchmarks, can be given the user's own settings).
 bool wait_policy_is_genudc_default();
@@ -36,7 +66,7 @@ void set_num_threads(int n);  // clamped to 1..kMaxThreads
 // a kernel takes ~20 us on one core, while each of its parallel regions costs a wake-up on a quiet
 // machine and, on a busy one, can wait a whole time slice for a preempted thread. Sets the calling
 // thread's OpenMP thread count to 1 and restores it. The choice depends on the shape only, so the
-// same shape and thread count still give the same bits.
+// same shape and thread count still give the same bits. Also the place adapt_spin_count() runs.
 constexpr double kSerialWork = 4e6;
 class SerialIfSmall {
  public:

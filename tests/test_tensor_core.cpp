@@ -1,5 +1,6 @@
 // Tensor core: shapes, views, allocator, RNG, autograd tape mechanics, safetensors container.
 #include <catch2/catch.hpp>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <omp.h>
@@ -305,4 +306,33 @@ TEST_CASE("threads: SerialIfSmall runs small work on one thread and restores the
   }
   REQUIRE(num_threads() == 2);
   set_num_threads(saved);
+}
+
+TEST_CASE("threads: SpinPolicy spins long while the run delay is small and backs off when it is not", "[tensor][threads]") {
+  SpinPolicy policy;
+  const long long w = kSpinWindowNs;
+  long long t = 0;
+  auto window = [&](long long delay) { return policy.update(t += w, delay); };
+  REQUIRE(policy.update(t, 0) == kShortSpinCount);  // the first call only starts the window
+  REQUIRE(window(0) == kLongSpinCount);             // a quiet window: long
+  REQUIRE(window(w / kSpinDelayShare) == kLongSpinCount);  // a delay of 1/kSpinDelayShare still counts as quiet
+  REQUIRE(window(w / kSpinDelayShare + 1) == kShortSpinCount);  // contended: short for 2 * the minimum back-off
+  long long quiet = 0;  // quiet windows until the long count is back
+  while (window(0) == kShortSpinCount) ++quiet;
+  REQUIRE(quiet == 2 * kSpinBackoffMinNs / w - 1);
+  // Contended again at the long count: the hold doubles each time, up to the maximum.
+  for (long long hold = 4 * kSpinBackoffMinNs; hold <= 2 * kSpinBackoffMaxNs; hold *= 2) {
+    REQUIRE(window(w) == kShortSpinCount);
+    quiet = 0;
+    while (window(0) == kShortSpinCount) ++quiet;
+    REQUIRE(quiet == std::min(hold, kSpinBackoffMaxNs) / w - 1);
+  }
+  // Contended while short: the hold restarts from that window (no doubling).
+  REQUIRE(window(0) == kLongSpinCount);  // a quiet window at the long count resets the back-off
+  REQUIRE(window(w) == kShortSpinCount);
+  REQUIRE(window(0) == kShortSpinCount);
+  REQUIRE(window(w) == kShortSpinCount);
+  quiet = 0;
+  while (window(0) == kShortSpinCount) ++quiet;
+  REQUIRE(quiet == 2 * kSpinBackoffMinNs / w - 1);
 }
