@@ -80,7 +80,7 @@ long long steady_ns() {
 }
 
 // The run delay (schedstat's second field, ns) summed over the process's threads; -1 where /proc
-// does not have it. ~10 us for 3 threads.
+// does not have it. ~30 us for 3 threads on the VM (0.15 % of a window).
 long long process_run_delay_ns() {
   DIR* dir = opendir("/proc/self/task");
   if (!dir) return -1;
