@@ -65,16 +65,16 @@ double median_ms(const std::function<void()>& f, int repeats, bool cpu_clock) {
 }
 
 // conv3d forward; forward+backward = forward, backward-data (skipped for the Cin = 3 input layer,
-// whose input never needs a gradient) and backward-weights with bias. Backward-data is the training
-// op's entry point (ops/conv3d.cpp conv3d_backward_data): conv3d_bwd_data_overwrite into a fresh gx
-// (from the caching allocator, as there), which it writes without reading; PyTorch's also writes a
-// fresh gx.
+// whose input never needs a gradient) and backward-weights with bias. Backward-data and backward-weights
+// are the training op's entry points (ops/conv3d.cpp conv3d_backward_data, conv3d_backward_weights):
+// conv3d_bwd_data_overwrite into a fresh gx and conv3d_bwd_weights(..., overwrite) into a fresh gw (from
+// the caching allocator, as there), which they write without reading; PyTorch's also writes fresh ones.
 Case conv_case(const std::string& name, Conv3dShape s, Rng& rng) {
   const int64_t nx = int64_t(s.N) * s.Cin * s.D * s.H * s.W, nw = int64_t(s.Cout) * s.Cin * s.K * s.K * s.K;
   const int64_t ny = int64_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW();
   Tensor x = random_tensor(nx, rng), w = random_tensor(nw, rng), b = random_tensor(s.Cout, rng);
   Tensor gy = random_tensor(ny, rng), y = Tensor::empty(Shape{ny});
-  Tensor gw = Tensor::zeros(Shape{nw}), gb = Tensor::zeros(Shape{s.Cout});
+  Tensor gb = Tensor::zeros(Shape{s.Cout});
   const bool data_grad = s.Cin > 3;
   Case c;
   c.name = name;
@@ -89,7 +89,7 @@ Case conv_case(const std::string& name, Conv3dShape s, Rng& rng) {
     return [=]() mutable {
       conv3d_fwd(s, x.data(), w.data(), b.data(), y.data(), prec);
       if (data_grad) conv3d_bwd_data_overwrite(s, gy.data(), w.data(), Tensor::empty(Shape{nx}).data(), prec);
-      conv3d_bwd_weights(s, x.data(), gy.data(), gw.data(), gb.data(), prec);
+      conv3d_bwd_weights(s, x.data(), gy.data(), Tensor::empty(Shape{nw}).data(), gb.data(), prec, true);
     };
   };
   c.fwd = fwd(Precision::fp32), c.fwdbwd = fwdbwd(Precision::fp32);
@@ -98,7 +98,9 @@ Case conv_case(const std::string& name, Conv3dShape s, Rng& rng) {
     return [=]() mutable { conv3d_bwd_data_overwrite(s, gy.data(), w.data(), Tensor::empty(Shape{nx}).data(), prec); };
   };
   auto bwd_weights = [=](Precision prec) {
-    return [=]() mutable { conv3d_bwd_weights(s, x.data(), gy.data(), gw.data(), gb.data(), prec); };
+    return [=]() mutable {
+      conv3d_bwd_weights(s, x.data(), gy.data(), Tensor::empty(Shape{nw}).data(), gb.data(), prec, true);
+    };
   };
   if (data_grad) c.bwd_data = bwd_data(Precision::fp32), c.bwd_data_bf16 = bwd_data(Precision::bf16);
   c.bwd_weights = bwd_weights(Precision::fp32), c.bwd_weights_bf16 = bwd_weights(Precision::bf16);

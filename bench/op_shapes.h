@@ -121,6 +121,8 @@ inline const std::vector<ConvCase>& bench_conv3d_shapes() {
       {"conv3d_k1_64-32_64^3", {1, 64, 32, 64, 64, 64, 1, 1, 0}, false},
       // session 15, the paper-64 refiner's 8^3 level at batch 1 (64 Winograd tiles)
       {"conv3d_128-128_8^3", {1, 128, 128, 8, 8, 8, 3, 1, 1}, false},
+      // session 17, the paper-64 diffusion U-Net at batch 1: its 4^3 level (7 MiB of weights for 64 outputs)
+      {"conv3d_256-256_4^3", {1, 256, 256, 4, 4, 4, 3, 1, 1}, false},
   };
   return v;
 }

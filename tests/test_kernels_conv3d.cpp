@@ -15,6 +15,7 @@
 #include "tensor/kernels/bf16.h"
 #include "tensor/kernels/conv3d.h"
 #include "tensor/kernels/conv3d_pack.h"
+#include "tensor/kernels/winograd_wgrad.h"
 #include "tensor/ops/resample_ref.h"
 #include "conv3d_test_util.h"
 #include "test_kernels_util.h"
@@ -252,6 +253,51 @@ TEST_CASE("kernels conv3d: backward-data overwriting gx equals zeroing it and ad
       conv3d_bwd_data(s, gy.data(), w.data(), added.data(), prec);
       conv3d_bwd_data_overwrite(s, gy.data(), w.data(), stored.data(), prec);
       CHECK(std::memcmp(stored.data(), added.data(), nx * sizeof(float)) == 0);  // the bits (signs of zeros too)
+    }
+  }
+}
+
+TEST_CASE("kernels conv3d: backward-weights overwriting gw equals zeroing it and adding", "[kernels][conv3d]") {
+  Rng rng(12);
+  // pointwise (NCDHW kernel; short 4^3 rows: GEMMs per item), Winograd (>= 128 tiles, 17 input channels),
+  // Cout <= 4 (small-out kernel), Cout < 16 < Cin (swapped), the blocked direct kernel at 4^3 and stride 2
+  for (const Conv3dShape& s : {Conv3dShape{2, 20, 12, 3, 4, 9, 1, 1, 0}, Conv3dShape{2, 130, 66, 4, 4, 4, 1, 1, 0},
+                               Conv3dShape{2, 17, 20, 8, 8, 16, 3, 1, 1}, Conv3dShape{1, 19, 3, 5, 6, 7, 3, 1, 1},
+                               Conv3dShape{1, 20, 8, 5, 6, 7, 3, 1, 1}, Conv3dShape{1, 40, 36, 4, 4, 4, 3, 1, 1},
+                               Conv3dShape{2, 17, 18, 7, 6, 9, 3, 2, 1}, Conv3dShape{1, 9, 17, 6, 5, 7, 3, 1, 0}}) {
+    INFO(shape_name(s));
+    const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * s.K * s.K * s.K;
+    const auto x = random_vec<float>(nx, rng), gy = random_vec<float>(size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW(), rng);
+    auto same_bits = [nw](const std::vector<float>& a, const std::vector<float>& b) {
+      return std::memcmp(a.data(), b.data(), nw * sizeof(float)) == 0;  // signs of zeros too
+    };
+    for (Isa isa : isas_here()) {
+      INFO(isa_name(isa));
+      std::vector<float> added(nw, 0.f), stored(nw, NAN);
+      REQUIRE(conv3d_bwd_weights_simd(isa, s, x.data(), gy.data(), added.data(), nullptr));
+      REQUIRE(conv3d_bwd_weights_simd(isa, s, x.data(), gy.data(), stored.data(), nullptr, true));
+      CHECK(same_bits(stored, added));
+    }
+    for (Precision prec : {Precision::fp32, Precision::bf16}) {
+      INFO((prec == Precision::bf16 ? "bf16" : "fp32"));
+      std::vector<float> added(nw, 0.f), stored(nw, NAN), gb_added(s.Cout, 0.5f), gb_stored(s.Cout, 0.5f);
+      conv3d_bwd_weights(s, x.data(), gy.data(), added.data(), gb_added.data(), prec);
+      conv3d_bwd_weights(s, x.data(), gy.data(), stored.data(), gb_stored.data(), prec, true);
+      CHECK(same_bits(stored, added));
+      CHECK(gb_stored == gb_added);  // gb still accumulates
+    }
+    using conv3d_detail::winograd_wgrad, conv3d_detail::winograd_wgrad_bf16;
+    if (best_isa() == Isa::avx512 && conv3d_detail::winograd_wgrad_accepts(s)) {  // Winograd whatever the rule
+      std::vector<float> added(nw, 0.f), stored(nw, NAN);
+      winograd_wgrad(s, x.data(), gy.data(), added.data());
+      winograd_wgrad(s, x.data(), gy.data(), stored.data(), 1, true);
+      CHECK(same_bits(stored, added));
+      if (has_avx512_bf16()) {
+        std::vector<float> added16(nw, 0.f), stored16(nw, NAN);
+        REQUIRE(winograd_wgrad_bf16(s, x.data(), gy.data(), added16.data()));
+        REQUIRE(winograd_wgrad_bf16(s, x.data(), gy.data(), stored16.data(), 1, true));
+        CHECK(same_bits(stored16, added16));
+      }
     }
   }
 }

@@ -43,9 +43,12 @@ void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const floa
 // and bf16, whose beta-1 store is one FMA 1 * gx + v). A gradient that exists already can then take gx
 // directly instead of from a buffer and an add pass over both (ops/conv3d.cpp).
 bool conv3d_bwd_data_adds_last(const Conv3dShape& s, Precision prec = Precision::fp32);
-// x, gy  ->  gw: (Cout, Cin, K, K, K) +=,  gb: (Cout) += (gb may be null; its sum stays fp32)
+// x, gy  ->  gw: (Cout, Cin, K, K, K) +=,  gb: (Cout) += (gb may be null; its sum stays fp32).
+// overwrite: gw = (gb still +=), the bits of zeroing gw and accumulating, without the zeroing pass where
+// the kernel sums into gw (the direct and Winograd backward-weights, fp32 and bf16, store 0 + their sum);
+// the others zero gw first.
 void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb,
-                        Precision prec = Precision::fp32);
+                        Precision prec = Precision::fp32, bool overwrite = false);
 
 // conv3d of the nearest 2x upsampling of x without writing it: x (N, Cin, D / 2, H / 2, W / 2), s the
 // conv on the upsampled (N, Cin, D, H, W); the same bits as upsampling and calling conv3d_fwd /
@@ -54,7 +57,7 @@ void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, f
 bool conv3d_fwd_upsampled(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y,
                           Precision prec = Precision::fp32);
 bool conv3d_bwd_weights_upsampled(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb,
-                                  Precision prec = Precision::fp32);
+                                  Precision prec = Precision::fp32, bool overwrite = false);
 
 // The SIMD kernels for one ISA (what the dispatchers call for best_isa()); tests use them to cover
 // both ISAs. They return false, touching nothing, when they do not accept the shape.
@@ -62,13 +65,15 @@ bool conv3d_fwd_simd(Isa isa, const Conv3dShape& s, const float* x, const float*
 // overwrite: gx = instead of += (conv3d_bwd_data_overwrite).
 bool conv3d_bwd_data_simd(Isa isa, const Conv3dShape& s, const float* gy, const float* w, float* gx,
                           bool overwrite = false);
-bool conv3d_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb);
+bool conv3d_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb,
+                             bool overwrite = false);
 
 // The bf16 kernels (vdpbf16ps, conv3d_bf16.cpp), same contracts; false, touching nothing, without
 // AVX512-BF16 (has_avx512_bf16, bf16.h) or for the pointwise 1x1x1 shape (a GEMM in fp32).
 bool conv3d_fwd_bf16(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y);
 bool conv3d_bwd_data_bf16(const Conv3dShape& s, const float* gy, const float* w, float* gx, bool overwrite = false);
-bool conv3d_bwd_weights_bf16(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb);
+bool conv3d_bwd_weights_bf16(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb,
+                             bool overwrite = false);
 
 template <class T> void conv3d_fwd_ref(const Conv3dShape& s, const T* x, const T* w, const T* b, T* y);
 template <class T> void conv3d_bwd_data_ref(const Conv3dShape& s, const T* gy, const T* w, T* gx);

@@ -64,7 +64,8 @@ bool conv3d_bwd_data_bf16(const Conv3dShape& s, const float* gy, const float* w,
   return true;
 }
 
-bool conv3d_bwd_weights_bf16(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb) {
+bool conv3d_bwd_weights_bf16(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb,
+                             bool overwrite) {
   if (!bf16_accepts(s)) return false;
   Workspace x_ws(0), gy_ws(0);
   WgradPlanT<Bf16Pair> p;  // paired along x while packing (conv3d_pack.h)
@@ -72,7 +73,7 @@ bool conv3d_bwd_weights_bf16(const Conv3dShape& s, const float* x, const float* 
   p.x = pack_grid_pairs_x(x, s.N, s.Cin, s.D, s.H, s.W, std::min(s.Cin, kVB), xm, 1, s.stride, s.W + xm.lo + xm.hi[2],
                           x_ws);
   p.gy = pack_grid_pairs_x(gy, s.N, s.Cout, s.OD(), s.OH(), s.OW(), kVB, 0, 2, 1, (s.OW() + 1) / 2, gy_ws);
-  wgrad_with_parts(s, kVB, p, conv3d_wgrad_avx512bf16, gw);
+  wgrad_with_parts(s, kVB, p, conv3d_wgrad_avx512bf16, gw, overwrite);
   if (gb) add_bias_grad(s, gy, gb);  // fp32: a sum, no products
   return true;
 }

@@ -172,7 +172,8 @@ bool reads_x_unpacked(bool avx512, const Conv3dShape& s, int up) {
 }
 
 // Backward-weights through the channel-blocked layout (every shape; up as run_gather).
-void wgrad_blocked(bool avx512, const Conv3dShape& s, const float* x, const float* gy, float* gw, int up) {
+void wgrad_blocked(bool avx512, const Conv3dShape& s, const float* x, const float* gy, float* gw, int up,
+                   bool overwrite) {
   const int VB = vector_floats(avx512);
   WgradPlan p;
   Workspace x_ws(0), gy_ws(0);
@@ -182,7 +183,7 @@ void wgrad_blocked(bool avx512, const Conv3dShape& s, const float* x, const floa
     p.x = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, std::min(s.Cin, VB), gather_margins(s, false), x_ws, up);
   }
   p.gy = pack_grid(gy, s.N, s.Cout, s.OD(), s.OH(), s.OW(), VB, 0, gy_ws);
-  wgrad_with_parts(s, VB, p, avx512 ? conv3d_wgrad_avx512 : conv3d_wgrad_avx2, gw);
+  wgrad_with_parts(s, VB, p, avx512 ? conv3d_wgrad_avx512 : conv3d_wgrad_avx2, gw, overwrite);
 }
 
 // Backward-weights of a k3 s1 p1 conv with fewer output channels than a vector and more input ones
@@ -193,7 +194,8 @@ void wgrad_blocked(bool avx512, const Conv3dShape& s, const float* x, const floa
 bool swaps_wgrad(const Conv3dShape& s, int VB) {
   return s.K == 3 && s.stride == 1 && s.pad == 1 && s.Cout < VB && s.Cin > s.Cout;
 }
-void wgrad_swapped(bool avx512, const Conv3dShape& s, const float* x, const float* gy, float* gw, int up) {
+void wgrad_swapped(bool avx512, const Conv3dShape& s, const float* x, const float* gy, float* gw, int up,
+                   bool overwrite) {
   const int VB = vector_floats(avx512), KK = 27;
   const Conv3dShape t{s.N, s.Cout, s.Cin, s.OD(), s.OH(), s.OW(), 3, 1, 1};  // gy -> x, same extents
   WgradPlan p;
@@ -204,7 +206,18 @@ void wgrad_swapped(bool avx512, const Conv3dShape& s, const float* x, const floa
   wgrad_with_parts(t, VB, p, avx512 ? conv3d_wgrad_avx512 : conv3d_wgrad_avx2, gw_t.data);
   for (int o = 0; o < s.Cout; ++o)
     for (int c = 0; c < s.Cin; ++c)
-      for (int k = 0; k < KK; ++k) gw[(int64_t(o) * s.Cin + c) * KK + k] += gw_t.data[(int64_t(c) * s.Cout + o) * KK + 26 - k];
+      for (int k = 0; k < KK; ++k) {
+        float& g = gw[(int64_t(o) * s.Cin + c) * KK + k];
+        g = (overwrite ? 0.f : g) + gw_t.data[(int64_t(c) * s.Cout + o) * KK + 26 - k];
+      }
+}
+
+// gw = 0 before a backward-weights that adds into it (the overwrite entry points' kernels that do not store)
+void zero_gw(const Conv3dShape& s, float* gw) {
+  const int64_t n = int64_t(s.Cout) * s.Cin * s.K * s.K * s.K;
+  const profiler::Region region("conv3d.zero_gw");
+#pragma omp parallel for simd schedule(static) if (parallel: n > (1 << 18)) firstprivate(region)
+  for (int64_t i = 0; i < n; ++i) gw[i] = 0.f;
 }
 
 }  // namespace
@@ -231,24 +244,29 @@ bool conv3d_bwd_data_simd(Isa isa, const Conv3dShape& s, const float* gy, const 
 }
 
 namespace {
-void bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb, int up) {
+void bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb, int up,
+                      bool overwrite) {
   // The pointwise shape: with few channel pairs on NCDHW (conv3d_pointwise.h), else through the blocked
   // layout, unless its rows are short (the 4^3 latent grids): its GEMM (M = Cout, N = Cin, K = N * voxels)
   // spent most of its time packing panels; the blocked kernel took 0.4-0.7x the time at 8^3 .. 32^3, but
   // 1.1-1.6x at 4^3 (1 thread, CPU time).
   const bool avx512 = isa == Isa::avx512;
-  if (is_pointwise(s) && pointwise_wgrad_accepts(s))
+  const bool pointwise_simd = is_pointwise(s) && pointwise_wgrad_accepts(s), pointwise_gemms = is_pointwise(s) && s.W < 8;
+  const bool winograd = !pointwise_simd && !pointwise_gemms && avx512 && winograd_wgrad_preferred(s);
+  const bool small_out = !pointwise_simd && !pointwise_gemms && !winograd && small_out_accepts(isa, s) && s.OW() >= 2;
+  if (overwrite && (pointwise_simd || pointwise_gemms || small_out)) zero_gw(s, gw);  // these add into gw
+  if (pointwise_simd)
     pointwise_bwd_weights_simd(isa, s, x, gy, gw);
-  else if (is_pointwise(s) && s.W < 8)
+  else if (pointwise_gemms)
     pointwise_bwd_weights(isa, Precision::fp32, s, x, gy, gw);
-  else if (avx512 && winograd_wgrad_preferred(s))  // winograd_wgrad.cpp: the measured rule
-    winograd_wgrad(s, x, gy, gw, up);
-  else if (small_out_accepts(isa, s) && s.OW() >= 2)  // Cout <= 4: 2.3x the swapped kernel (16 -> 3 32^3 N = 4)
+  else if (winograd)  // winograd_wgrad.cpp: the measured rule
+    winograd_wgrad(s, x, gy, gw, up, overwrite);
+  else if (small_out)  // Cout <= 4: 2.3x the swapped kernel (16 -> 3 32^3 N = 4)
     small_out_wgrad(s, x, gy, gw, up);
   else if (swaps_wgrad(s, vector_floats(avx512)))
-    wgrad_swapped(avx512, s, x, gy, gw, up);
+    wgrad_swapped(avx512, s, x, gy, gw, up, overwrite);
   else
-    wgrad_blocked(avx512, s, x, gy, gw, up);
+    wgrad_blocked(avx512, s, x, gy, gw, up, overwrite);
   if (gb) add_bias_grad(s, gy, gb);
 }
 // The upsampled entry points take what the fp32 SIMD kernels take, but not the pointwise shape
@@ -268,9 +286,10 @@ bool upsampled_wgrad_bf16(const Conv3dShape& s, Precision prec) {
 }
 }  // namespace
 
-bool conv3d_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb) {
+bool conv3d_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb,
+                             bool overwrite) {
   if (!simd_accepts(s)) return false;
-  bwd_weights_simd(isa, s, x, gy, gw, gb, 1);
+  bwd_weights_simd(isa, s, x, gy, gw, gb, 1, overwrite);
   return true;
 }
 
@@ -292,14 +311,14 @@ bool conv3d_fwd_upsampled(const Conv3dShape& s, const float* x, const float* w, 
 }
 
 bool conv3d_bwd_weights_upsampled(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb,
-                                  Precision prec) {
+                                  Precision prec, bool overwrite) {
   const bool bf16 = upsampled_wgrad_bf16(s, prec);
   if (!bf16 && !upsampled_simd(s, prec)) return false;
   const SerialIfSmall serial(s.flops());
   if (!bf16) {
-    bwd_weights_simd(best_isa(), s, x, gy, gw, gb, 2);
+    bwd_weights_simd(best_isa(), s, x, gy, gw, gb, 2, overwrite);
   } else {  // as conv3d_bwd_weights on the upsampled grid
-    winograd_wgrad_bf16(s, x, gy, gw, 2);
+    winograd_wgrad_bf16(s, x, gy, gw, 2, overwrite);
     if (gb) add_bias_grad(s, gy, gb);
   }
   return true;
@@ -432,19 +451,22 @@ void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const floa
   conv3d_bwd_data(s, gy, w, gx, prec);
 }
 void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb,
-                        Precision prec) {
+                        Precision prec, bool overwrite) {
   const SerialIfSmall serial(s.flops());
   if (pointwise_bf16(prec, s) && pointwise_wgrad_in_bf16(s)) {
+    if (overwrite) zero_gw(s, gw);  // the bf16 GEMMs add into gw
     pointwise_bwd_weights(best_isa(), prec, s, x, gy, gw);
     if (gb) add_bias_grad(s, gy, gb);  // fp32: a sum, no products
     return;
   }
-  if (prec == Precision::bf16 && winograd_wgrad_bf16_preferred(s) && winograd_wgrad_bf16(s, x, gy, gw)) {
+  if (prec == Precision::bf16 && winograd_wgrad_bf16_preferred(s) && winograd_wgrad_bf16(s, x, gy, gw, 1, overwrite)) {
     if (gb) add_bias_grad(s, gy, gb);  // winograd_wgrad.cpp: the measured rule; gb fp32 (a sum)
     return;
   }
-  if (prec == Precision::bf16 && !swaps_wgrad(s, 16) && conv3d_bwd_weights_bf16(s, x, gy, gw, gb)) return;
-  if (!conv3d_bwd_weights_simd(best_isa(), s, x, gy, gw, gb)) conv3d_bwd_weights_ref<float>(s, x, gy, gw, gb);
+  if (prec == Precision::bf16 && !swaps_wgrad(s, 16) && conv3d_bwd_weights_bf16(s, x, gy, gw, gb, overwrite)) return;
+  if (conv3d_bwd_weights_simd(best_isa(), s, x, gy, gw, gb, overwrite)) return;
+  if (overwrite) zero_gw(s, gw);
+  conv3d_bwd_weights_ref<float>(s, x, gy, gw, gb);
 }
 
 }  // namespace genudc

@@ -9,6 +9,7 @@
 #include <utility>
 
 #include "bf16.h"
+#include "thread_scratch.h"
 #include "transpose8.h"
 
 namespace genudc::conv3d_detail {
@@ -216,16 +217,15 @@ BlockedGridT<Bf16Pair> pack_gather_src_bf16(const Conv3dShape& s, const float* s
 }
 
 namespace {
-// Chunk (ob, sb) of pack_weights: KK x CBW x VB floats at wp's (ob, sb). Loop order (c, 8 outputs, k): each
+// Chunk (ob, sb) of pack_weights: KK x CBW x VB floats at chunk (wp's (ob, sb)). Loop order (c, 8 outputs, k): each
 // (out, in) pair's KK taps are read as one contiguous run of w, 8 pairs at a time through 8x8 in-register
 // transposes (8 taps x 8 outputs), and the chunk written (27 KiB at K = 3 on AVX-512) stays in L1. One float
 // at a time, the packing took 10 % of 128 -> 128 16^3 stride-2 forward and backward-data (1 thread, perf),
 // 3-4 % after.
-void pack_weight_chunk(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int SB, int ob, int sb,
-                       float* wp) {
+void pack_weight_chunk(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int ob, int sb,
+                       float* chunk) {
   const int KK = s.K * s.K * s.K;
   const int n_out = transposed ? s.Cin : s.Cout, n_in = transposed ? s.Cout : s.Cin;
-  float* chunk = wp + (int64_t(ob) * SB + sb) * KK * CBW * VB;
   const int64_t k_step = int64_t(CBW) * VB;  // floats between the taps of one (c, o) in the chunk
   for (int c = 0; c < CBW; ++c)
     for (int o0 = 0; o0 < VB; o0 += 8) {
@@ -256,28 +256,39 @@ void pack_weights(const Conv3dShape& s, const float* w, bool transposed, int VB,
   const profiler::Region region("conv3d.pack_weights");
 #pragma omp parallel for collapse(2) schedule(static) firstprivate(region)
   for (int ob = 0; ob < OB; ++ob)
-    for (int sb = 0; sb < SB; ++sb) pack_weight_chunk(s, w, transposed, VB, CBW, SB, ob, sb, wp);
+    for (int sb = 0; sb < SB; ++sb)
+      pack_weight_chunk(s, w, transposed, VB, CBW, ob, sb, wp + (int64_t(ob) * SB + sb) * s.K * s.K * s.K * CBW * VB);
 }
 
 void pack_weights_serial(const void* weight_pack, float* wp) {
   const WeightPack& k = *static_cast<const WeightPack*>(weight_pack);
   for (int ob = 0; ob < k.OB; ++ob)
-    for (int sb = 0; sb < k.SB; ++sb) pack_weight_chunk(k.s, k.w, k.transposed, k.VB, k.CBW, k.SB, ob, sb, wp);
+    for (int sb = 0; sb < k.SB; ++sb)
+      pack_weight_chunk(k.s, k.w, k.transposed, k.VB, k.CBW, ob, sb, wp + (int64_t(ob) * k.SB + sb) * k.s.K * k.s.K * k.s.K * k.CBW * k.VB);
 }
 
 void pack_weights_bf16(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int OB, int SB,
                        Bf16Pair* wp) {
-  const int64_t blocks = int64_t(OB) * SB * s.K * s.K * s.K, half = CBW / 2;
-  Workspace wf(blocks * CBW * VB);
-  pack_weights(s, w, transposed, VB, CBW, OB, SB, wf.data);
-  // fp32 (blocks, CBW, VB) -> pairs (blocks, CBW / 2, VB): item (c2, o) = (w[o][2 c2], w[o][2 c2 + 1]),
-  // 8 at a time (bf16_pairs): a scalar pairing inside the packing loop made 64->64 8^3 bf16 forward 18 %
-  // slower (A/B, 1 thread), the weight packing of such a small conv costing about as much as its products
-#pragma omp parallel for schedule(static)
-  for (int64_t b = 0; b < blocks; ++b)
-    for (int c2 = 0; c2 < half; ++c2) {
-      const float* lo = wf.data + (b * CBW + 2 * c2) * VB;
-      bf16_pairs(lo, lo + VB, VB, wp + (b * half + c2) * VB);
+  const int KK = s.K * s.K * s.K, half = CBW / 2;
+  const profiler::Region region("conv3d.pack_weights");
+  // Each chunk packed in fp32 into the thread's scratch (KK x CBW x VB floats, 27 KiB at K = 3, in L1),
+  // then paired from there: fp32 (KK, CBW, VB) -> pairs (KK, CBW / 2, VB), item (c2, o) = (w[o][2 c2],
+  // w[o][2 c2 + 1]), 8 at a time (bf16_pairs). The same bits as packing all of fp32 into a workspace
+  // first and pairing that (before session 17), which wrote and read back a buffer twice the size of the
+  // pairs: at 256 -> 256 4^3 N = 1 (7 MiB of fp32 weights for 64 outputs) those two took 0.8 ms of a
+  // 1.3-ms bf16 forward (paper-64 diffusion batch 1 profile, far state). (A scalar pairing inside the
+  // packing loop made 64->64 8^3 bf16 forward 18 % slower.)
+#pragma omp parallel for collapse(2) schedule(static) firstprivate(region)
+  for (int ob = 0; ob < OB; ++ob)
+    for (int sb = 0; sb < SB; ++sb) {
+      float* chunk = thread_scratch(int64_t(KK) * CBW * VB);
+      pack_weight_chunk(s, w, transposed, VB, CBW, ob, sb, chunk);
+      Bf16Pair* out = wp + (int64_t(ob) * SB + sb) * KK * half * VB;
+      for (int k = 0; k < KK; ++k)
+        for (int c2 = 0; c2 < half; ++c2) {
+          const float* lo = chunk + (int64_t(k) * CBW + 2 * c2) * VB;
+          bf16_pairs(lo, lo + VB, VB, out + (int64_t(k) * half + c2) * VB);
+        }
     }
 }
 

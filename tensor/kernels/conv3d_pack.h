@@ -95,61 +95,90 @@ void plan_gather(const Conv3dShape& s, bool transposed, int VB, const float* bia
   p.rowbuf_floats = gather_row_floats(VB == 16, p.DX);
 }
 
+// gw[oc][ic][k] += sum over chunks of part[(group, ib, chunk)][k][c][b * VB + o] for input channel
+// ic = ib * CBW + c and the nob output blocks b of group g (first: the task's chunk 0, chunks part_task
+// floats apart; overwrite: gw = 0 + the sum), VB outputs o at a time: each chunk's VB partial sums are
+// one contiguous run, added in chunk order from 0 for every output (the same bits), without reading the
+// parts one float per cache line. The sums of one (input channel, output block) go through a (KK, VB)
+// tile so that gw is written along its rows (KK taps per (oc, ic)), 8 x 8 at a time: written tap by tap,
+// VB rows apart, the sums took 17 % of 128 -> 128 16^3 stride-2 backward-weights (1 thread, perf), 7.7 %
+// after.
+struct WgradSum {
+  const Conv3dShape* s;
+  int VB, CBW, NB, OB, chunks;
+  int64_t part_task;
+  float* gw;
+  bool overwrite;
+  void channel(int g, int ib, int c, const float* first) const {
+    constexpr int NOC = kWgradNoc;
+    const int KK = s->K * s->K * s->K, nob = std::min(NOC, OB - g * NOC);
+    for (int b = 0; b < nob; ++b) {
+      float acc[27][16] = {};  // (KK, VB), KK <= 27, VB <= 16
+      for (int k = 0; k < KK; ++k)
+        for (int ch = 0; ch < chunks; ++ch) {
+          const float* run = first + ch * part_task + ((int64_t(k) * CBW + c) * nob + b) * VB;
+          for (int o = 0; o < VB; ++o) acc[k][o] += run[o];
+        }
+      const int oc0 = (g * NOC + b) * VB, ic = ib * CBW + c;
+      for (int o0 = 0; o0 < VB; o0 += 8) {  // 8 outputs x 8 taps at a time through an 8x8 transpose
+        float* row[8];                      // gw's taps of output oc0 + o0 + j, null past Cout
+        for (int j = 0; j < 8; ++j)
+          row[j] = oc0 + o0 + j < s->Cout ? gw + (int64_t(oc0 + o0 + j) * s->Cin + ic) * KK : nullptr;
+        int k0 = 0;
+        if (row[7])
+          for (; k0 + 8 <= KK; k0 += 8) {
+            __m256 r[8];
+            for (int k = 0; k < 8; ++k) r[k] = _mm256_loadu_ps(&acc[k0 + k][o0]);
+            transpose8x8(r);  // r[j]: taps k0 .. k0 + 7 of output o0 + j
+            for (int j = 0; j < 8; ++j) {
+              const __m256 old = overwrite ? _mm256_setzero_ps() : _mm256_loadu_ps(row[j] + k0);
+              _mm256_storeu_ps(row[j] + k0, _mm256_add_ps(old, r[j]));
+            }
+          }
+        for (int j = 0; j < 8 && row[j]; ++j)
+          for (int k = k0; k < KK; ++k) row[j][k] = (overwrite ? 0.f : row[j][k]) + acc[k][o0 + j];
+      }
+    }
+  }
+  // every input channel of block ib (chunks = 1: a task's finished part; WgradPlanT::store_part)
+  static void task(const void* ctx, int g, int ib, const float* part) {
+    const WgradSum& sum = *static_cast<const WgradSum*>(ctx);
+    const int cnt = std::min(sum.CBW, sum.s->Cin - ib * sum.CBW);
+    for (int c = 0; c < cnt; ++c) sum.channel(g, ib, c, part);
+  }
+};
+
 // Backward-weights with p.x and p.gy packed: per-task partial sums, which run(p) zeroes and fills, then
-// gw[oc][ic][k] += their sum over row chunks in a fixed order. The number of chunks depends only on
-// the shape (enough tasks for any thread count here), so the result does not depend on the threads.
+// gw[oc][ic][k] += their sum over row chunks in a fixed order (overwrite: gw = 0 + the sum, the bits of
+// adding it to a zeroed gw, without reading gw). The number of chunks depends only on the shape (enough
+// tasks for any thread count here), so the result does not depend on the threads. With one chunk (from
+// 16 (output group, input block) tasks: 128 -> 128 and wider, 128 -> 64) each task's part is its thread's
+// scratch, stored to gw as the task ends (WgradPlanT::store_part) while it is in L2, the same bits: a
+// part workspace the size of gw (7 MiB at 256 -> 256) was written and read back, and the sum over it,
+// a separate pass, took 0.4-0.6 ms a call at 256 -> 256 4^3 N = 1 (far state; docs/kernels.md "Session 17:
+// ...").
 template <class T, class Run>
-void wgrad_with_parts(const Conv3dShape& s, int VB, WgradPlanT<T>& p, Run run, float* gw) {
+void wgrad_with_parts(const Conv3dShape& s, int VB, WgradPlanT<T>& p, Run run, float* gw, bool overwrite = false) {
   constexpr int NOC = kWgradNoc;
-  const int KK = s.K * s.K * s.K, OB = p.gy.NB, groups = (OB + NOC - 1) / NOC, CBW = p.x.CBW;
+  const int KK = s.K * s.K * s.K, OB = p.gy.NB, groups = (OB + NOC - 1) / NOC, CBW = p.x.CBW, NB = p.x.NB;
   p.K = s.K, p.stride = s.stride, p.pad = s.pad;
-  const int64_t rows = int64_t(s.N) * s.OD() * s.OH(), base = int64_t(groups) * p.x.NB;
+  const int64_t rows = int64_t(s.N) * s.OD() * s.OH(), base = int64_t(groups) * NB;
   p.chunks = int(std::min<int64_t>(rows, std::max<int64_t>(1, (16 + base - 1) / base)));
   const int64_t part_task = int64_t(KK) * CBW * NOC * VB, tasks = base * p.chunks;
+  const WgradSum sum{&s, VB, CBW, NB, OB, p.chunks, part_task, gw, overwrite};
+  if (p.chunks == 1) {
+    p.store_part = WgradSum::task, p.store_ctx = &sum;
+    return run(p);
+  }
   Workspace part_ws(part_task * tasks);
   p.part = part_ws.data;
   run(p);
-  // gw[oc][ic][k] += sum over chunks of part[(group, ib, chunk)][k][c][b * VB + o], VB outputs o at a
-  // time: each chunk's VB partial sums are one contiguous run, added in chunk order from 0 for every
-  // output as before (the same bits), without reading the parts one float per cache line. The sums of
-  // one (input channel, output block) go through a (KK, VB) tile so that gw is written along its rows
-  // (KK taps per (oc, ic)), 8 x 8 at a time: written tap by tap, VB rows apart, the sums took 17 % of
-  // 128 -> 128 16^3 stride-2 backward-weights (1 thread, perf), 7.7 % after.
   const profiler::Region region("conv3d.wgrad_sum");
-  const int NB = p.x.NB;
 #pragma omp parallel for collapse(3) schedule(static) firstprivate(region)
   for (int g = 0; g < groups; ++g)
     for (int ib = 0; ib < NB; ++ib)
-      for (int c = 0; c < CBW; ++c) {
-        const int nob = std::min(NOC, OB - g * NOC), cnt = std::min(CBW, s.Cin - ib * CBW);
-        if (c >= cnt) continue;
-        const float* first = p.part + (int64_t(g) * NB + ib) * p.chunks * part_task;
-        for (int b = 0; b < nob; ++b) {
-          float acc[27][16] = {};  // (KK, VB), KK <= 27, VB <= 16
-          for (int k = 0; k < KK; ++k)
-            for (int ch = 0; ch < p.chunks; ++ch) {
-              const float* run = first + ch * part_task + ((int64_t(k) * CBW + c) * nob + b) * VB;
-              for (int o = 0; o < VB; ++o) acc[k][o] += run[o];
-            }
-          const int oc0 = (g * NOC + b) * VB, ic = ib * CBW + c;
-          for (int o0 = 0; o0 < VB; o0 += 8) {  // 8 outputs x 8 taps at a time through an 8x8 transpose
-            float* row[8];                      // gw's taps of output oc0 + o0 + j, null past Cout
-            for (int j = 0; j < 8; ++j)
-              row[j] = oc0 + o0 + j < s.Cout ? gw + (int64_t(oc0 + o0 + j) * s.Cin + ic) * KK : nullptr;
-            int k0 = 0;
-            if (row[7])
-              for (; k0 + 8 <= KK; k0 += 8) {
-                __m256 r[8];
-                for (int k = 0; k < 8; ++k) r[k] = _mm256_loadu_ps(&acc[k0 + k][o0]);
-                transpose8x8(r);  // r[j]: taps k0 .. k0 + 7 of output o0 + j
-                for (int j = 0; j < 8; ++j)
-                  _mm256_storeu_ps(row[j] + k0, _mm256_add_ps(_mm256_loadu_ps(row[j] + k0), r[j]));
-              }
-            for (int j = 0; j < 8 && row[j]; ++j)
-              for (int k = k0; k < KK; ++k) row[j][k] += acc[k][o0 + j];
-          }
-        }
-      }
+      for (int c = 0; c < CBW; ++c)
+        if (c < std::min(CBW, s.Cin - ib * CBW)) sum.channel(g, ib, c, p.part + (int64_t(g) * NB + ib) * p.chunks * part_task);
 }
 
 // sum of x[0..n): 32 float partial sums (a fixed order: the same bits for any thread count), added in double

@@ -87,6 +87,10 @@ struct WgradPlanT {
   int x_channels = 0;
   int chunks = 1;        // row chunks per (oc group, ic block): tasks = groups * x.NB * chunks
   float* part = nullptr; // (tasks, KK, CBW, NOC * VB), zeroed by the task that fills it
+  // Set (chunks = 1 only): each task's part is its thread's scratch (part unused), and the task ends with
+  // store_part(store_ctx, group, input block, its part), which takes the finished sums to gw (wgrad_with_parts)
+  void (*store_part)(const void* ctx, int g, int ib, const float* part) = nullptr;
+  const void* store_ctx = nullptr;
 };
 using WgradPlan = WgradPlanT<float>;
 

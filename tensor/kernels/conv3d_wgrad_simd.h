@@ -211,7 +211,8 @@ struct Conv3dWgradSimd {
     }
   }
 
-  // Parallel over (group of NOC output blocks, input block, row chunk); each task owns its part.
+  // Parallel over (group of NOC output blocks, input block, row chunk); each task owns its part (with
+  // p.store_part, its thread's scratch, stored to gw as the task ends: wgrad_with_parts).
   // schedule(static): thread t's tasks are the t-th contiguous share of (group, input block), the
   // share wgrad_with_parts' sum (static over (group, input block, channel)) gives thread t, so each
   // thread sums the parts it wrote (with schedule(dynamic) half of them came from the other thread's
@@ -229,12 +230,13 @@ struct Conv3dWgradSimd {
       const int chunk = int(t % p.chunks), ib = int((t / p.chunks) % p.x.NB), g = int(t / (int64_t(p.chunks) * p.x.NB));
       const int ob0 = g * NOC, nob = OB - ob0 < NOC ? OB - ob0 : NOC;
       const int64_t pstride = int64_t(nob) * VB;
-      float* part = p.part + t * part_task;
+      float* part = p.store_part ? thread_scratch(part_task) : p.part + t * part_task;
       std::fill(part, part + part_task, 0.f);  // each task zeroes its own partial sums (in parallel, into cache)
       const int64_t r_begin = rows * chunk / p.chunks, r_end = rows * (chunk + 1) / p.chunks;
       if constexpr (std::is_same_v<T, float>) {
         if (p.x_channels > 0) {
           wgrad_ncdhw_x(p, ib, ob0, nob, r_begin, r_end, part);
+          if (p.store_part) p.store_part(p.store_ctx, g, ib, part);
           continue;
         }
       }
@@ -283,6 +285,7 @@ struct Conv3dWgradSimd {
             }
         r += rows;
       }
+      if (p.store_part) p.store_part(p.store_ctx, g, ib, part);
     }
   }
 };

@@ -35,10 +35,11 @@ void weight_grad_rows(const float* m, int ms, float* g) {
     for (int k = 0; k < 3; ++k) weight_transform_t(v[0][j][k], 9 * 16, g + (j * 3 + k) * 16, 9 * 16);
 }
 
-// gw[c * 27 + k] += g[k * 16 + c] for c < n (<= 16), k < 27: taps 0 .. 23 of 8 channels at a time
-// through 8 x 8 transposes (gw's rows written along them), the rest scalar. One tap at a time, 16 rows
-// apart, the adds had taken a fifth of the sum at 256 -> 256 4^3 N = 16 (1 thread, perf).
-void add_taps(const float* g, int n, float* gw) {
+// gw[c * 27 + k] += g[k * 16 + c] for c < n (<= 16), k < 27 (overwrite: gw = 0 + g, gw not read): taps
+// 0 .. 23 of 8 channels at a time through 8 x 8 transposes (gw's rows written along them), the rest
+// scalar. One tap at a time, 16 rows apart, the adds had taken a fifth of the sum at 256 -> 256 4^3
+// N = 16 (1 thread, perf).
+void add_taps(const float* g, int n, float* gw, bool overwrite) {
   const int n8 = n / 8 * 8;
   for (int k0 = 0; k0 + 8 <= 27; k0 += 8)
     for (int c0 = 0; c0 < n8; c0 += 8) {
@@ -47,11 +48,11 @@ void add_taps(const float* g, int n, float* gw) {
       transpose8x8(r);  // r[j]: taps k0 .. k0 + 7 of channel c0 + j
       for (int j = 0; j < 8; ++j) {
         float* row = gw + (c0 + j) * 27 + k0;
-        _mm256_storeu_ps(row, _mm256_add_ps(_mm256_loadu_ps(row), r[j]));
+        _mm256_storeu_ps(row, _mm256_add_ps(overwrite ? _mm256_setzero_ps() : _mm256_loadu_ps(row), r[j]));
       }
     }
   for (int c = 0; c < n; ++c)
-    for (int k = c < n8 ? 24 : 0; k < 27; ++k) gw[c * 27 + k] += g[k * 16 + c];
+    for (int k = c < n8 ? 24 : 0; k < 27; ++k) gw[c * 27 + k] = (overwrite ? 0.f : gw[c * 27 + k]) + g[k * 16 + c];
 }
 
 // Up to kSharedTiles tiles the threads share each block (chunks = 1): 128 items per position (T = 128
@@ -170,7 +171,7 @@ namespace {
 // of each of the 64 x chunks rows at a time (as many streams), the sum had been latency-bound: a third
 // of the bf16 kernel at 256 -> 256 4^3 N = 16 (1 thread, perf; docs/kernels.md "Session 12: Winograd
 // backward-weights without the x repack").
-void sum_row(const WinoWgradPlan& p, const Conv3dShape& s, int o, float* m, float* gw) {
+void sum_row(const WinoWgradPlan& p, const Conv3dShape& s, int o, float* m, float* gw, bool overwrite) {
   const int CW = p.CB * 16;
   for (int q = 0; q < kWinoP; ++q) {
     const float* first = p.dw + q * p.dq + int64_t(o) * CW;
@@ -182,11 +183,12 @@ void sum_row(const WinoWgradPlan& p, const Conv3dShape& s, int o, float* m, floa
   for (int c0 = 0; c0 < s.Cin; c0 += 16) {
     float g[27 * 16];
     weight_grad_rows(m + c0, CW, g);
-    add_taps(g, std::min(16, s.Cin - c0), gw + (int64_t(o) * s.Cin + c0) * 27);
+    add_taps(g, std::min(16, s.Cin - c0), gw + (int64_t(o) * s.Cin + c0) * 27, overwrite);
   }
 }
 
-void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up, bool bf16) {
+void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up, bool bf16,
+                        bool overwrite) {
   WinoWgradPlan p = plan_tiles(s);
   p.x = x, p.gy = gy, p.up = up, p.CB = (s.Cin + 15) / 16, p.OB = (s.Cout + 15) / 16;
   const int CW = p.CB * 16, OW = p.OB * 16, threads = omp_get_max_threads();
@@ -215,19 +217,19 @@ void run_winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, f
     int o0 = 0, o1 = 0;
     winograd_wgrad_rows(p, omp_get_thread_num(), omp_get_num_threads(), &o0, &o1);
     float* m = thread_scratch(int64_t(kWinoP) * CW);
-    for (int o = o0; o < std::min(o1, s.Cout); ++o) sum_row(p, s, o, m, gw);
+    for (int o = o0; o < std::min(o1, s.Cout); ++o) sum_row(p, s, o, m, gw, overwrite);
   }
 }
 
 }  // namespace
 
-void winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up) {
-  run_winograd_wgrad(s, x, gy, gw, up, false);
+void winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up, bool overwrite) {
+  run_winograd_wgrad(s, x, gy, gw, up, false, overwrite);
 }
 
-bool winograd_wgrad_bf16(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up) {
+bool winograd_wgrad_bf16(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up, bool overwrite) {
   if (!has_avx512_bf16() || !winograd_wgrad_accepts(s) || (up == 2 && (s.D % 2 || s.H % 2 || s.W % 2))) return false;
-  run_winograd_wgrad(s, x, gy, gw, up, true);
+  run_winograd_wgrad(s, x, gy, gw, up, true, overwrite);
   return true;
 }
 

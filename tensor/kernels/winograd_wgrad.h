@@ -71,11 +71,13 @@ bool winograd_wgrad_bf16_preferred(const Conv3dShape& s);  // the same for Preci
 // gw (Cout, Cin, 3, 3, 3) += the weight gradient of s from x (N, Cin, D, H, W) and gy (N, Cout, D, H, W);
 // up = 2: x is (N, Cin, D / 2, H / 2, W / 2) (D, H, W even), read as its nearest 2x upsampling. The bias
 // gradient is the caller's. The blocks depend on the shape only, the chunks past 2 threads on the
-// thread count too: the same bits on 1 and 2 threads.
-// Requires AVX-512 and winograd_wgrad_accepts(s).
-void winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up = 1);
+// thread count too: the same bits on 1 and 2 threads. overwrite: gw = 0 + the gradient (the bits of += onto
+// zeros, gw not read). Requires AVX-512 and winograd_wgrad_accepts(s).
+void winograd_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up = 1,
+                    bool overwrite = false);
 // The same in bf16 (X~ and dY~ rounded); false, touching nothing, unless has_avx512_bf16() and
 // winograd_wgrad_accepts(s) (and even D, H, W for up = 2).
-bool winograd_wgrad_bf16(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up = 1);
+bool winograd_wgrad_bf16(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up = 1,
+                         bool overwrite = false);
 
 }  // namespace genudc::conv3d_detail

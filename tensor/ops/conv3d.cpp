@@ -68,14 +68,16 @@ void conv3d_backward_weights(const Conv3dShape& s, const Tensor& x, const Tensor
                              const GradRef& weight, const GradRef& bias, bool upsampled) {
   const bool want_w = weight.requires_grad(), want_b = bias.defined() && bias.requires_grad();
   if (want_w || want_b) {
-    // the kernel computes both in one pass over gy; gw is needed as a buffer either way
-    Tensor gw = Tensor::zeros(weight.shape());
+    // the kernel computes both in one pass over gy; gw is needed as a buffer either way, overwritten
+    // (the bits of zeros and +=, without the zeroing pass: 0.4-0.6 ms a call at 256 -> 256 4^3 N = 1, whose
+    // gw is 7 MiB, in the paper-64 diffusion batch-1 step; docs/kernels.md "Session 17: ...")
+    Tensor gw = Tensor::empty(weight.shape());
     Tensor gb = want_b ? Tensor::zeros(bias.shape()) : Tensor();
     float* gbp = want_b ? gb.data() : nullptr;
     if (!upsampled)
-      conv3d_bwd_weights(s, x.data(), gy.data(), gw.data(), gbp, prec);
-    else if (!conv3d_bwd_weights_upsampled(s, x.data(), gy.data(), gw.data(), gbp, prec))
-      conv3d_bwd_weights(s, upsample2x_forward(x).data(), gy.data(), gw.data(), gbp, prec);
+      conv3d_bwd_weights(s, x.data(), gy.data(), gw.data(), gbp, prec, true);
+    else if (!conv3d_bwd_weights_upsampled(s, x.data(), gy.data(), gw.data(), gbp, prec, true))
+      conv3d_bwd_weights(s, upsample2x_forward(x).data(), gy.data(), gw.data(), gbp, prec, true);
     profiler::add_flops(s.flops());
     if (want_w) accumulate_grad(weight, gw);
     if (want_b) accumulate_grad(bias, gb);
