@@ -427,10 +427,16 @@ struct Conv3dSimd {
     const int groups = (p.OB + NOC - 1) / NOC;
     const int planes = one_tile_rows(p) && rows == p.DY ? std::clamp(kShortPassRows / p.DY, 1, p.DZ) : 1;
     const int zchunks = (p.DZ + planes - 1) / planes;
+    const int64_t slabs = int64_t(p.src.N) * zchunks;
+    // Where the packed weights outweigh the packed source (few positions, many channels: the 4^3 latent at
+    // batch 1, 7 MiB of fp32 weights for 64 outputs), the tasks are (group, slab) in group order instead:
+    // each thread reads only its groups' weights, the half pack_weights' (ob-major) split packed on it.
+    const int64_t weight_items = int64_t(p.OB) * p.src.NB * p.K * p.K * p.K * p.src.CBW * VB;
+    const bool by_group = !p.pack_w && groups >= omp_get_max_threads() && weight_items > int64_t(p.src.N) * p.src.batch();
     const profiler::Region region("conv3d.gather");  // a span per thread (profiler.h)
 #pragma omp parallel firstprivate(region)
     {
-      const auto [begin, end] = thread_share(int64_t(p.src.N) * zchunks, omp_get_thread_num(), omp_get_num_threads());
+      const auto [begin, end] = thread_share(by_group ? groups * slabs : slabs, omp_get_thread_num(), omp_get_num_threads());
       float* rowbuf = p.rowbuf + omp_get_thread_num() * p.rowbuf_floats;
       GatherPlanT<T> own = p;  // own.w: this thread's copy of the weights when it packs them (pack_w)
       if (p.pack_w) {
@@ -438,26 +444,30 @@ struct Conv3dSimd {
         p.pack_w(p.pack_ctx, wp);
         own.w = wp;
       }
-      for (int g = 0; g < groups; ++g)
-        for (int64_t slab = begin; slab < end; ++slab) {
-          const int n = int(slab / zchunks), zc = int(slab % zchunks);
-          const int z = zc * planes, nplanes = std::min(planes, p.DZ - z);
-          const int ob0 = g * NOC, nob = p.OB - ob0 < NOC ? p.OB - ob0 : NOC;
-          const int ystep = p.transposed ? p.stride : 1;
-          for (int y_block = 0; y_block < p.DY; y_block += rows * ystep)
-            for (int y = y_block; y < std::min(p.DY, y_block + ystep); ++y) {  // one pass per row parity
-              const int nr = std::min(rows, (p.DY - y + ystep - 1) / ystep);
-              if (short_rows) {
-                if constexpr (VB == 16) gather_short_rows(own, n, ob0, nob, z, y, nr, ystep, rowbuf, nplanes);
-              } else if (nob < NOC && class_pos <= kUr1 / 2) {  // rows of 5 .. 8 positions (AVX-512): half-width tiles
-                for (int b = 0; b < nob; ++b) gather_rows<kUr1 / 2, 1>(own, n, ob0 + b, z, y, nr, ystep, rowbuf, nplanes);
-              } else if (nob < NOC) {
-                for (int b = 0; b < nob; ++b) gather_rows<kUr1, 1>(own, n, ob0 + b, z, y, nr, ystep, rowbuf, nplanes);
-              } else {
-                gather_rows<kUr2, kGatherNoc>(own, n, ob0, z, y, nr, ystep, rowbuf, nplanes);
-              }
+      auto task = [&](int g, int64_t slab) {
+        const int n = int(slab / zchunks), zc = int(slab % zchunks);
+        const int z = zc * planes, nplanes = std::min(planes, p.DZ - z);
+        const int ob0 = g * NOC, nob = p.OB - ob0 < NOC ? p.OB - ob0 : NOC;
+        const int ystep = p.transposed ? p.stride : 1;
+        for (int y_block = 0; y_block < p.DY; y_block += rows * ystep)
+          for (int y = y_block; y < std::min(p.DY, y_block + ystep); ++y) {  // one pass per row parity
+            const int nr = std::min(rows, (p.DY - y + ystep - 1) / ystep);
+            if (short_rows) {
+              if constexpr (VB == 16) gather_short_rows(own, n, ob0, nob, z, y, nr, ystep, rowbuf, nplanes);
+            } else if (nob < NOC && class_pos <= kUr1 / 2) {  // rows of 5 .. 8 positions (AVX-512): half-width tiles
+              for (int b = 0; b < nob; ++b) gather_rows<kUr1 / 2, 1>(own, n, ob0 + b, z, y, nr, ystep, rowbuf, nplanes);
+            } else if (nob < NOC) {
+              for (int b = 0; b < nob; ++b) gather_rows<kUr1, 1>(own, n, ob0 + b, z, y, nr, ystep, rowbuf, nplanes);
+            } else {
+              gather_rows<kUr2, kGatherNoc>(own, n, ob0, z, y, nr, ystep, rowbuf, nplanes);
             }
-        }
+          }
+      };
+      if (by_group)
+        for (int64_t t = begin; t < end; ++t) task(int(t / slabs), t % slabs);
+      else
+        for (int g = 0; g < groups; ++g)
+          for (int64_t slab = begin; slab < end; ++slab) task(g, slab);
     }
   }
 };
