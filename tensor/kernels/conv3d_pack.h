@@ -154,9 +154,9 @@ struct WgradSum {
 // tasks for any thread count here), so the result does not depend on the threads. With one chunk (from
 // 16 (output group, input block) tasks: 128 -> 128 and wider, 128 -> 64) each task's part is its thread's
 // scratch, stored to gw as the task ends (WgradPlanT::store_part) while it is in L2, the same bits: a
-// part workspace the size of gw (7 MiB at 256 -> 256) was written and read back, and the sum over it,
-// a separate pass, took 0.4-0.6 ms a call at 256 -> 256 4^3 N = 1 (far state; docs/kernels.md "Session 17:
-// ...").
+// part workspace the size of gw (7 MiB at 256 -> 256) was written and read back, and the sum over it, a
+// separate pass, took 0.4-0.6 ms a call at 256 -> 256 4^3 N = 1 (paper-64 diffusion batch-1 step, far
+// state; docs/kernels.md "Session 17: the diffusion step at batch 1").
 template <class T, class Run>
 void wgrad_with_parts(const Conv3dShape& s, int VB, WgradPlanT<T>& p, Run run, float* gw, bool overwrite = false) {
   constexpr int NOC = kWgradNoc;

@@ -70,7 +70,8 @@ void conv3d_backward_weights(const Conv3dShape& s, const Tensor& x, const Tensor
   if (want_w || want_b) {
     // the kernel computes both in one pass over gy; gw is needed as a buffer either way, overwritten
     // (the bits of zeros and +=, without the zeroing pass: 0.4-0.6 ms a call at 256 -> 256 4^3 N = 1, whose
-    // gw is 7 MiB, in the paper-64 diffusion batch-1 step; docs/kernels.md "Session 17: ...")
+    // gw is 7 MiB, in the paper-64 diffusion batch-1 step; docs/kernels.md "Session 17: the diffusion
+    // step at batch 1")
     Tensor gw = Tensor::empty(weight.shape());
     Tensor gb = want_b ? Tensor::zeros(bias.shape()) : Tensor();
     float* gbp = want_b ? gb.data() : nullptr;
