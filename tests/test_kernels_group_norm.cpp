@@ -1,7 +1,7 @@
 // GroupNorm (+ fused SiLU) SIMD kernels (both ISAs) against the reference: spatial sizes below, at
 // and above the vector width (tails), one and several channels per group, N > 1, null affine,
 // outputs pre-filled with NaN, gradients accumulated onto random values (or gx overwritten: the bits of
-// accumulating onto zeros); apply against fwd's y, bit for bit; every benchmarked shape
+// accumulating onto zeros); apply, and bwd's y, against fwd's y, bit for bit; every benchmarked shape
 // (bench/op_shapes.h).
 #include <catch2/catch.hpp>
 
@@ -59,6 +59,18 @@ void check_group_norm(Isa isa, const GroupNormShape& s, bool affine, Rng& rng) {
   REQUIRE(same_bits(gx_over, gx_zero));
   REQUIRE(same_bits(gg_over, gg));
   REQUIRE(same_bits(gb_over, gb));
+  // bwd writing y too (the fused norm-conv ops' backward): fwd's y and the same gradients, bit for bit
+  std::vector<float> y_bwd(n, NAN);
+  auto gx_y = gx0, gg_y = gg0, gb_y = gb0;
+  gx = gx0, gg = gg0, gb = gb0;
+  REQUIRE(group_norm_bwd_simd(isa, s, x.data(), ga, be, m.data(), r.data(), gy.data(), gx.data(), gg.data(),
+                              gb.data()));
+  REQUIRE(group_norm_bwd_simd(isa, s, x.data(), ga, be, m.data(), r.data(), gy.data(), gx_y.data(), gg_y.data(),
+                              gb_y.data(), false, y_bwd.data()));
+  REQUIRE(same_bits(y_bwd, y));
+  REQUIRE(same_bits(gx_y, gx));
+  REQUIRE(same_bits(gg_y, gg));
+  REQUIRE(same_bits(gb_y, gb));
 }
 
 }  // namespace

@@ -5,7 +5,8 @@
 // without the statistics passes: the fused norm-conv ops' recomputed forward); bwd ACCUMULATES into
 // gx, ggamma, gbeta (each may be null: not wanted), or with overwrite_gx sets gx: the bits of zeroing
 // gx and accumulating, without the zeroing pass (the SIMD kernels add their value to 0 instead of to
-// the loaded gx; the reference zeroes gx first).
+// the loaded gx; the reference zeroes gx first). bwd with y not null also OVERWRITES y with fwd's y
+// (apply's bits) from the pass over x it makes anyway: the fused norm-conv ops' backward.
 #pragma once
 #include <cstdint>
 
@@ -26,7 +27,7 @@ void group_norm_apply(const GroupNormShape& s, const float* x, const float* gamm
                       const float* mean, const float* rstd, float* y);
 void group_norm_bwd(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
                     const float* mean, const float* rstd, const float* gy, float* gx, float* ggamma, float* gbeta,
-                    bool overwrite_gx = false);
+                    bool overwrite_gx = false, float* y = nullptr);
 
 // The SIMD kernels for one ISA (what the entry points run for best_isa()); false = shape refused.
 bool group_norm_fwd_simd(Isa isa, const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
@@ -35,7 +36,7 @@ bool group_norm_apply_simd(Isa isa, const GroupNormShape& s, const float* x, con
                            const float* mean, const float* rstd, float* y);
 bool group_norm_bwd_simd(Isa isa, const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
                          const float* mean, const float* rstd, const float* gy, float* gx, float* ggamma,
-                         float* gbeta, bool overwrite_gx = false);
+                         float* gbeta, bool overwrite_gx = false, float* y = nullptr);
 
 template <class T>
 void group_norm_fwd_ref(const GroupNormShape& s, const T* x, const T* gamma, const T* beta, T* y, T* mean, T* rstd);

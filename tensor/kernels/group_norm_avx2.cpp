@@ -13,7 +13,7 @@ void group_norm_apply_avx2(const GroupNormShape& s, const float* x, const float*
 }
 void group_norm_bwd_avx2(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
                            const float* mean, const float* rstd, const float* gy, float* gx, float* part,
-                           float* scratch, bool overwrite_gx) {
-  GroupNormSimd<xsimd::fma3<xsimd::avx2>>::bwd(s, x, gamma, beta, mean, rstd, gy, gx, part, scratch, overwrite_gx);
+                           bool overwrite_gx, float* y) {
+  GroupNormSimd<xsimd::fma3<xsimd::avx2>>::bwd(s, x, gamma, beta, mean, rstd, gy, gx, part, overwrite_gx, y);
 }
 }  // namespace genudc::group_norm_detail

@@ -13,7 +13,7 @@ void group_norm_apply_avx512(const GroupNormShape& s, const float* x, const floa
 }
 void group_norm_bwd_avx512(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
                            const float* mean, const float* rstd, const float* gy, float* gx, float* part,
-                           float* scratch, bool overwrite_gx) {
-  GroupNormSimd<xsimd::avx512bw>::bwd(s, x, gamma, beta, mean, rstd, gy, gx, part, scratch, overwrite_gx);
+                           bool overwrite_gx, float* y) {
+  GroupNormSimd<xsimd::avx512bw>::bwd(s, x, gamma, beta, mean, rstd, gy, gx, part, overwrite_gx, y);
 }
 }  // namespace genudc::group_norm_detail

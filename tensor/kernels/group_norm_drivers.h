@@ -13,13 +13,13 @@ void group_norm_apply_avx512(const GroupNormShape& s, const float* x, const floa
                              const float* mean, const float* rstd, float* y);
 void group_norm_bwd_avx512(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
                            const float* mean, const float* rstd, const float* gy, float* gx, float* part,
-                           float* scratch, bool overwrite_gx);
+                           bool overwrite_gx, float* y);
 void group_norm_fwd_avx2(const GroupNormShape& s, const float* x, const float* gamma, const float* beta, float* y,
                          float* mean, float* rstd);
 void group_norm_apply_avx2(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
                            const float* mean, const float* rstd, float* y);
 void group_norm_bwd_avx2(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
                          const float* mean, const float* rstd, const float* gy, float* gx, float* part,
-                           float* scratch, bool overwrite_gx);
+                         bool overwrite_gx, float* y);
 
 }  // namespace genudc::group_norm_detail

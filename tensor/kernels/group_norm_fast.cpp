@@ -1,6 +1,5 @@
 // GroupNorm dispatcher: the SIMD drivers for the best ISA, then the fixed-order reduction of the
 // per-(n, c) sums into ggamma / gbeta.
-#include <omp.h>
 
 #include <algorithm>
 #include <vector>
@@ -50,17 +49,14 @@ bool group_norm_apply_simd(Isa isa, const GroupNormShape& s, const float* x, con
 
 bool group_norm_bwd_simd(Isa isa, const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
                          const float* mean, const float* rstd, const float* gy, float* gx, float* ggamma,
-                         float* gbeta, bool overwrite_gx) {
+                         float* gbeta, bool overwrite_gx, float* y) {
   if (!simd_accepts(s)) return false;
   Tensor part_t = Tensor::empty(Shape{int64_t(s.N) * s.C * 2});
   float* part = part_t.data();  // (N, C, 2): sum gz, sum gz * xhat
-  const int64_t group_floats = int64_t(s.C / s.G) * s.S;
-  Tensor scratch_t = Tensor::empty(Shape{s.silu ? group_floats * omp_get_max_threads() : 1});
-  float* scratch = scratch_t.data();
   if (isa == Isa::avx512)
-    group_norm_detail::group_norm_bwd_avx512(s, x, gamma, beta, mean, rstd, gy, gx, part, scratch, overwrite_gx);
+    group_norm_detail::group_norm_bwd_avx512(s, x, gamma, beta, mean, rstd, gy, gx, part, overwrite_gx, y);
   else
-    group_norm_detail::group_norm_bwd_avx2(s, x, gamma, beta, mean, rstd, gy, gx, part, scratch, overwrite_gx);
+    group_norm_detail::group_norm_bwd_avx2(s, x, gamma, beta, mean, rstd, gy, gx, part, overwrite_gx, y);
   for (int c = 0; c < s.C; ++c) {
     float sgz = 0.f, sgzx = 0.f;
     for (int n = 0; n < s.N; ++n) {
@@ -90,9 +86,10 @@ void group_norm_apply(const GroupNormShape& s, const float* x, const float* gamm
 
 void group_norm_bwd(const GroupNormShape& s, const float* x, const float* gamma, const float* beta,
                     const float* mean, const float* rstd, const float* gy, float* gx, float* ggamma, float* gbeta,
-                    bool overwrite_gx) {
+                    bool overwrite_gx, float* y) {
   const SerialIfSmall serial(work_per_element(s, true) * s.N * s.C * double(s.S));
-  if (group_norm_bwd_simd(best_isa(), s, x, gamma, beta, mean, rstd, gy, gx, ggamma, gbeta, overwrite_gx)) return;
+  if (group_norm_bwd_simd(best_isa(), s, x, gamma, beta, mean, rstd, gy, gx, ggamma, gbeta, overwrite_gx, y)) return;
+  if (y) group_norm_apply(s, x, gamma, beta, mean, rstd, y);  // refused shapes: apply's own fallback
   if (gx && overwrite_gx) std::fill_n(gx, int64_t(s.N) * s.C * s.S, 0.f);
   group_norm_bwd_ref<float>(s, x, gamma, beta, mean, rstd, gy, gx, ggamma, gbeta);
 }

@@ -16,6 +16,7 @@
 
 #include "group_norm.h"
 #include "share_queue.h"
+#include "thread_scratch.h"
 #include "tensor/profiler.h"
 
 namespace genudc::group_norm_detail {
@@ -109,6 +110,20 @@ struct GroupNormSimd {
     if (!s.silu) return gyv;
     return gyv * silu_grad(xsimd::fma(B::load_unaligned(xc + i), B(a), B(b)));
   }
+  // gz_at's gz, and fwd's y at the same positions (apply_group's bits) into yc: the SiLU's exp shared
+  static B gz_y_at(const GroupNormShape& s, const float* xc, const float* gyc, int64_t i, float a, float b,
+                   float* yc) {
+    const B gyv = B::load_unaligned(gyc + i);
+    const B z = xsimd::fma(B::load_unaligned(xc + i), B(a), B(b));
+    if (!s.silu) {
+      z.store_unaligned(yc + i);
+      return gyv;
+    }
+    const B d = B(1.f) + xsimd::exp(-z);
+    (z / d).store_unaligned(yc + i);
+    const B sg = B(1.f) / d;
+    return gyv * (sg * (B(1.f) + z * (B(1.f) - sg)));
+  }
   static float gz_scalar(const GroupNormShape& s, float x, float gy, float a, float b) {
     if (!s.silu) return gy;
     const float z = x * a + b, sg = 1.f / (1.f + std::exp(-z));
@@ -116,10 +131,13 @@ struct GroupNormSimd {
   }
 
   // part: (N, C, 2) = per (n, c): sum gz, sum gz * xhat.   gx (+=, or = with overwrite_gx: 0 + d, the
-  // same bits as a zeroed gx) may be null. With silu, the first
-  // pass keeps gz in scratch (CG * S floats per thread) so the second does not recompute the exps.
+  // same bits as a zeroed gx) may be null. y, when not null, gets fwd's y (apply's bits) from the first
+  // pass, which reads x anyway: the fused norm-conv ops' recomputed forward without a pass of its own.
+  // With silu, the first pass keeps gz in the thread's own scratch (thread_scratch.h: CG * S floats, its
+  // own pages, not right after the other thread's, the layout that slowed the second thread in the far
+  // state) so the second does not recompute the exps.
   static void bwd(const GroupNormShape& s, const float* x, const float* gamma, const float* beta, const float* mean,
-                  const float* rstd, const float* gy, float* gx, float* part, float* scratch, bool overwrite_gx) {
+                  const float* rstd, const float* gy, float* gx, float* part, bool overwrite_gx, float* y) {
     const int CG = s.C / s.G;
     const int64_t S = s.S, GS = CG * S;
     const profiler::Region region("group_norm.bwd");  // a span per thread (profiler.h)
@@ -132,7 +150,7 @@ struct GroupNormSimd {
       const int n = int(t / s.G), g = int(t % s.G);
       const int64_t base = t * GS;
       const float mu = mean[t], rs = rstd[t];
-      float* gz_keep = scratch + omp_get_thread_num() * GS;  // (CG, S): gz of this group (silu only)
+      float* gz_keep = s.silu ? conv3d_detail::thread_scratch(GS) : nullptr;  // (CG, S): gz of this group
       double sum_gxhat = 0.0, sum_gxhat_xhat = 0.0;  // over the group
       for (int cg = 0; cg < CG; ++cg) {
         const int c = g * CG + cg;
@@ -142,8 +160,9 @@ struct GroupNormSimd {
         B acc_gz(0.f), acc_gz_xhat(0.f);
         int64_t i = 0;
         float* gzc = gz_keep + cg * S;
+        float* yc = y ? y + base + cg * S : nullptr;
         for (; i + VB <= S; i += VB) {
-          const B gz = gz_at(s, xc, gyc, i, a, b);
+          const B gz = yc ? gz_y_at(s, xc, gyc, i, a, b, yc) : gz_at(s, xc, gyc, i, a, b);
           if (s.silu) gz.store_unaligned(gzc + i);
           const B xhat = (B::load_unaligned(xc + i) - B(mu)) * B(rs);
           acc_gz += gz;
@@ -151,6 +170,10 @@ struct GroupNormSimd {
         }
         double sgz = xsimd::hadd(acc_gz), sgzx = xsimd::hadd(acc_gz_xhat);
         for (; i < S; ++i) {
+          if (yc) {
+            const float z = xc[i] * a + b;
+            yc[i] = s.silu ? z / (1.f + std::exp(-z)) : z;
+          }
           const float gz = gz_scalar(s, xc[i], gyc[i], a, b);
           if (s.silu) gzc[i] = gz;
           sgz += gz;

@@ -2,10 +2,10 @@
 // SiLU) and conv3d(upsample_nearest2x(x)). With the two ops in turn, conv3d's node keeps its input a
 // (the normalised or upsampled tensor) for the weight gradient; here the node keeps x instead (alive
 // anyway: the block's input or its residual; for the upsampling 8x smaller than a) and the backward
-// recomputes a with the same kernel (group norm: only its apply pass, from the saved mean and rstd),
-// uses it and frees it. One tensor of a's size less on the tape,
-// for one more prologue forward in the backward; the values and gradients are the two ops', bit for
-// bit (the same kernels in the same order). The fp32 SIMD conv kernels read the upsampling from x
+// recomputes a with the same kernel (group norm: from the saved mean and rstd, inside its backward's
+// first pass over x when x's or the affine's gradient is wanted, else its apply pass), uses it and
+// frees it. One tensor of a's size less on the tape, for one more prologue forward in the backward;
+// the values and gradients are the two ops', bit for bit (the same arithmetic). The fp32 SIMD conv kernels read the upsampling from x
 // while they pack it (conv3d_fwd_upsampled), so there the upsampled a is never written at all.
 #include <stdexcept>
 #include <vector>
@@ -43,13 +43,18 @@ static Tensor norm_conv(const char* name, const Tensor& x, const Tensor& gamma, 
                                  (beta.defined() && beta.requires_grad());
              {
                const Tensor gy = g.contiguous();
-               // a again from the saved statistics (the forward's bits), used and freed before d loss / d a
-               // is made
-               conv3d_backward_weights(cs, group_norm_apply_forward(ns, xc, gc, bc, mean, rstd), gy, prec, weight,
-                                       bias);
                if (want_a) {
-                 const Tensor ga = conv3d_backward_data(cs, wc, gy, prec);
-                 group_norm_backward(ns, xc, gc, bc, mean, rstd, ga, x, gamma, beta);
+                 // d loss / d a first; group norm's backward then writes a again (the forward's bits, from
+                 // the saved statistics) in its first pass over x, sharing the SiLU's exp: no pass over x
+                 // of its own for the weight gradient's a, at one tensor of a's size more alive meanwhile
+                 // (a with d loss / d a)
+                 Tensor a;
+                 group_norm_backward(ns, xc, gc, bc, mean, rstd, conv3d_backward_data(cs, wc, gy, prec), x, gamma,
+                                     beta, &a);
+                 conv3d_backward_weights(cs, a, gy, prec, weight, bias);
+               } else {  // a again from the saved statistics alone
+                 conv3d_backward_weights(cs, group_norm_apply_forward(ns, xc, gc, bc, mean, rstd), gy, prec, weight,
+                                         bias);
                }
              }
              if (res.defined() && res.requires_grad()) accumulate_grad(res, g);

@@ -41,8 +41,8 @@ Tensor group_norm_apply_forward(const GroupNormShape& s, const Tensor& x, const 
 }
 
 void group_norm_backward(const GroupNormShape& s, const Tensor& xc, const Tensor& gc, const Tensor& bc,
-                         const Tensor& mean, const Tensor& rstd, const Tensor& gy, const GradRef& x,
-                         const GradRef& gamma, const GradRef& beta) {
+                         const Tensor& mean, const Tensor& rstd, Tensor gy, const GradRef& x,
+                         const GradRef& gamma, const GradRef& beta, Tensor* y) {
   const bool want_x = x.requires_grad();
   const bool want_g = gamma.defined() && gamma.requires_grad();
   const bool want_b = beta.defined() && beta.requires_grad();
@@ -50,13 +50,19 @@ void group_norm_backward(const GroupNormShape& s, const Tensor& xc, const Tensor
   // zeros gives, without the zeroing: 0.7 ms a call at 64 ch 16^3 N = 16, 2.0 at 128 ch, on 2 threads;
   // docs/kernels.md "Session 14: time outside the kernels").
   const bool fresh = want_x && !x.impl()->grad.defined();
-  Tensor gx = !want_x ? Tensor() : fresh ? Tensor::empty(x.shape()) : grad_accumulator(x);
+  // A new gradient goes over gy itself when nobody else sees gy (the fused norm-conv ops' d loss / d a,
+  // moved in): each group's gy is read before its gx is written, and one tensor of x's size less is alive
+  // (there, with the recomputed y as well).
+  const bool over_gy = fresh && gy.impl_ptr().use_count() == 1 && gy.impl()->storage.use_count() == 1;
+  Tensor gx = !want_x ? Tensor() : fresh ? (over_gy ? gy : Tensor::empty(x.shape())) : grad_accumulator(x);
   Tensor ggamma = want_g ? Tensor::zeros(gamma.shape()) : Tensor();
   Tensor gbeta = want_b ? Tensor::zeros(beta.shape()) : Tensor();
+  if (y) *y = Tensor::empty(xc.shape());
   group_norm_bwd(s, xc.data(), gc.defined() ? gc.data() : nullptr, bc.defined() ? bc.data() : nullptr, mean.data(),
                  rstd.data(), gy.data(), want_x ? gx.data() : nullptr, want_g ? ggamma.data() : nullptr,
-                 want_b ? gbeta.data() : nullptr, fresh);
-  profiler::add_float_traffic(3.0 * double(xc.numel()));  // x and gy read, gx written
+                 want_b ? gbeta.data() : nullptr, fresh, y ? y->data() : nullptr);
+  profiler::add_float_traffic((y ? 4.0 : 3.0) * double(xc.numel()));  // x and gy read, gx (and y) written
+  gy = Tensor();  // gx's only handle now, when it is gy's buffer
   if (fresh) accumulate_grad(x, gx);  // adopted: gx's only handle
   if (want_g) accumulate_grad(gamma, ggamma);
   if (want_b) accumulate_grad(beta, gbeta);

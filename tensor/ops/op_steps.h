@@ -43,10 +43,12 @@ Tensor group_norm_forward(const GroupNormShape& s, const Tensor& x, const Tensor
 Tensor group_norm_apply_forward(const GroupNormShape& s, const Tensor& x, const Tensor& gamma, const Tensor& beta,
                                 const Tensor& mean, const Tensor& rstd);
 // The backward of y = group_norm(x, gamma, beta) for gy, from the contiguous forward operands (xc, gc,
-// bc) and the statistics: accumulates into x, gamma and beta (those that require grad).
+// bc) and the statistics: accumulates into x, gamma and beta (those that require grad). With y not
+// null, also sets *y to the forward's y (group_norm_apply_forward's bits) from the same pass over x.
+// A contiguous gy nobody else holds (moved in) may become x's gradient, overwritten.
 void group_norm_backward(const GroupNormShape& s, const Tensor& xc, const Tensor& gc, const Tensor& bc,
-                         const Tensor& mean, const Tensor& rstd, const Tensor& gy, const GradRef& x,
-                         const GradRef& gamma, const GradRef& beta);
+                         const Tensor& mean, const Tensor& rstd, Tensor gy, const GradRef& x,
+                         const GradRef& gamma, const GradRef& beta, Tensor* y = nullptr);
 
 // y (N, C, 2D, 2H, 2W) = nearest upsampling of a contiguous x (N, C, D, H, W).
 Tensor upsample2x_forward(const Tensor& x);
