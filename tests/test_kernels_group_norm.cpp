@@ -1,8 +1,8 @@
 // GroupNorm (+ fused SiLU) SIMD kernels (both ISAs) against the reference: spatial sizes below, at
 // and above the vector width (tails), one and several channels per group, N > 1, null affine,
 // outputs pre-filled with NaN, gradients accumulated onto random values (or gx overwritten: the bits of
-// accumulating onto zeros); apply, and bwd's y, against fwd's y, bit for bit; every benchmarked shape
-// (bench/op_shapes.h).
+// accumulating onto zeros; or written over gy's buffer); apply, and bwd's y, against fwd's y, bit for
+// bit; every benchmarked shape (bench/op_shapes.h).
 #include <catch2/catch.hpp>
 
 #include <cmath>
@@ -59,6 +59,14 @@ void check_group_norm(Isa isa, const GroupNormShape& s, bool affine, Rng& rng) {
   REQUIRE(same_bits(gx_over, gx_zero));
   REQUIRE(same_bits(gg_over, gg));
   REQUIRE(same_bits(gb_over, gb));
+  // gx written over gy's own buffer (the fused norm-conv ops' d loss / d a; with silu gz is kept there
+  // too): the bits of a separate gx
+  auto gy_in = gy, gg_in = gg0, gb_in = gb0;
+  REQUIRE(group_norm_bwd_simd(isa, s, x.data(), ga, be, m_ref.data(), r_ref.data(), gy_in.data(), gy_in.data(),
+                              gg_in.data(), gb_in.data(), true));
+  REQUIRE(same_bits(gy_in, gx_over));
+  REQUIRE(same_bits(gg_in, gg_over));
+  REQUIRE(same_bits(gb_in, gb_over));
   // bwd writing y too (the fused norm-conv ops' backward): fwd's y and the same gradients, bit for bit
   std::vector<float> y_bwd(n, NAN);
   auto gx_y = gx0, gg_y = gg0, gb_y = gb0;

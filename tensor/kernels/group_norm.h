@@ -5,8 +5,9 @@
 // without the statistics passes: the fused norm-conv ops' recomputed forward); bwd ACCUMULATES into
 // gx, ggamma, gbeta (each may be null: not wanted), or with overwrite_gx sets gx: the bits of zeroing
 // gx and accumulating, without the zeroing pass (the SIMD kernels add their value to 0 instead of to
-// the loaded gx; the reference zeroes gx first). bwd with y not null also OVERWRITES y with fwd's y
-// (apply's bits) from the pass over x it makes anyway: the fused norm-conv ops' backward.
+// the loaded gx; the reference zeroes gx first); gx may be gy itself (with overwrite_gx; gy is lost).
+// bwd with y not null also OVERWRITES y with fwd's y (apply's bits) from the pass over x it makes
+// anyway: the fused norm-conv ops' backward.
 #pragma once
 #include <cstdint>
 

@@ -90,7 +90,10 @@ void group_norm_bwd(const GroupNormShape& s, const float* x, const float* gamma,
   const SerialIfSmall serial(work_per_element(s, true) * s.N * s.C * double(s.S));
   if (group_norm_bwd_simd(best_isa(), s, x, gamma, beta, mean, rstd, gy, gx, ggamma, gbeta, overwrite_gx, y)) return;
   if (y) group_norm_apply(s, x, gamma, beta, mean, rstd, y);  // refused shapes: apply's own fallback
-  if (gx && overwrite_gx) std::fill_n(gx, int64_t(s.N) * s.C * s.S, 0.f);
+  const int64_t n = int64_t(s.N) * s.C * s.S;
+  std::vector<float> gy_copy;  // gx over gy: the reference reads gy after gx is zeroed
+  if (gx && gx == gy) gy_copy.assign(gy, gy + n), gy = gy_copy.data();
+  if (gx && overwrite_gx) std::fill_n(gx, n, 0.f);
   group_norm_bwd_ref<float>(s, x, gamma, beta, mean, rstd, gy, gx, ggamma, gbeta);
 }
 

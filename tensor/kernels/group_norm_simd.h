@@ -150,7 +150,9 @@ struct GroupNormSimd {
       const int n = int(t / s.G), g = int(t % s.G);
       const int64_t base = t * GS;
       const float mu = mean[t], rs = rstd[t];
-      float* gz_keep = s.silu ? conv3d_detail::thread_scratch(GS) : nullptr;  // (CG, S): gz of this group
+      // (CG, S): gz of this group; over gy's group when gx is gy's buffer (the fused norm-conv ops': that
+      // group's gy is dead once its gz is made, and no fourth tensor's lines pass through the caches)
+      float* gz_keep = !s.silu ? nullptr : gx == gy ? gx + base : conv3d_detail::thread_scratch(GS);
       double sum_gxhat = 0.0, sum_gxhat_xhat = 0.0;  // over the group
       for (int cg = 0; cg < CG; ++cg) {
         const int c = g * CG + cg;
