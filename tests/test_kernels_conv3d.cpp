@@ -259,12 +259,13 @@ TEST_CASE("kernels conv3d: backward-data overwriting gx equals zeroing it and ad
 TEST_CASE("kernels conv3d: where backward-data adds last, += onto gx is gx + the overwrite, bit for bit",
           "[kernels][conv3d]") {
   Rng rng(11);
-  // pointwise on the fp32 GEMM grid (8^3 .. 32^3) and off it, with the bf16 GEMM's channel pairs; Winograd
-  // (fp32 and bf16); the gather kernel (never adds last)
+  // pointwise on the fp32 GEMM grid (8^3 .. 32^3) and off it (the NCDHW product: latent rows, and a grid of
+  // 32^3 with a short last column), with the bf16 GEMM's channel pairs; Winograd (fp32 and bf16); the gather
+  // kernel (never adds last)
   const std::vector<std::pair<Conv3dShape, bool>> cases = {
-      {Conv3dShape{2, 130, 66, 8, 8, 9, 1, 1, 0}, true}, {Conv3dShape{2, 20, 12, 8, 9, 8, 1, 1, 0}, true},
-      {Conv3dShape{2, 130, 66, 3, 4, 5, 1, 1, 0}, false}, {Conv3dShape{2, 33, 40, 6, 5, 7, 3, 1, 1}, true},
-      {Conv3dShape{1, 9, 17, 6, 5, 7, 3, 1, 0}, false}};
+      {Conv3dShape{2, 130, 66, 8, 8, 9, 1, 1, 0}, true},  {Conv3dShape{2, 20, 12, 8, 9, 8, 1, 1, 0}, true},
+      {Conv3dShape{2, 130, 66, 3, 4, 5, 1, 1, 0}, true},  {Conv3dShape{1, 13, 7, 33, 33, 31, 1, 1, 0}, true},
+      {Conv3dShape{2, 33, 40, 6, 5, 7, 3, 1, 1}, true},   {Conv3dShape{1, 9, 17, 6, 5, 7, 3, 1, 0}, false}};
   for (const auto& [s, winograd_or_gemm] : cases)
     for (Precision prec : {Precision::fp32, Precision::bf16}) {
       INFO(shape_name(s) << (prec == Precision::bf16 ? " bf16" : " fp32"));

@@ -401,11 +401,13 @@ void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, floa
 }
 bool conv3d_bwd_data_adds_last(const Conv3dShape& s, Precision prec) {  // conv3d_bwd_data's order
   prec = bwd_data_precision(prec, s);
-  if (pointwise_bf16(prec, s))
-    return pointwise_product_precision(s) == Precision::bf16 || !pointwise_product_accepts(s);
+  // The pointwise shapes in either precision: the bf16 or fp32 GEMM per item (beta 1), or the fp32 NCDHW
+  // product, which adds the old gx to its finished sums (session 17: the 64 -> 32 64^3 skip's gradient add,
+  // `autograd.accumulate` 1.9 ms a call on 2 threads, went; docs/kernels.md "Session 17: the VAE's skip").
+  if (pointwise_bf16(prec, s)) return true;
   if (prec == Precision::bf16) return winograd_bf16_takes(s);
   if (winograd_bwd_data_takes(s)) return true;
-  return is_pointwise(s) && simd_accepts(s) && !pointwise_product_accepts(s);  // the fp32 GEMM per item
+  return is_pointwise(s) && simd_accepts(s);
 }
 void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const float* w, float* gx, Precision prec) {
   prec = bwd_data_precision(prec, s);

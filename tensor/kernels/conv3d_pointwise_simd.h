@@ -41,13 +41,17 @@ struct PointwiseSimd {
     int ni, nvec;
   };
 
-  // out rows m0 .. m0 + R - 1 at TP voxels (rows out_row floats apart) from the K rows of `in`.
+  // out rows m0 .. m0 + R - 1 at TP voxels (rows out_row floats apart) from the K rows of `in`. Accumulating,
+  // the old out is added to the finished sum (out + the overwrite's value, bit for bit: the backward-data adds
+  // into an existing gradient instead of a separate add, conv3d_bwd_data_adds_last).
   template <int R, int NV>
   static void tile(const PointwisePlan& p, const float* in, int64_t in_row, float* out, int64_t out_row, int m0) {
     B acc[R][NV];
     for (int r = 0; r < R; ++r)
-      for (int v = 0; v < NV; ++v)
-        acc[r][v] = p.accumulate ? B::load_unaligned(out + r * out_row + v * VB) : B(p.bias ? p.bias[m0 + r] : 0.f);
+      for (int v = 0; v < NV; ++v) {
+        acc[r][v] = B(p.bias && !p.accumulate ? p.bias[m0 + r] : 0.f);
+        if (p.accumulate) __builtin_prefetch(out + r * out_row + v * VB, 1);  // on its way while the sums run
+      }
     const float* a = p.A + m0 * p.a_row;
     for (int k = 0; k < p.K; ++k) {
       B xv[NV];
@@ -58,7 +62,10 @@ struct PointwiseSimd {
       }
     }
     for (int r = 0; r < R; ++r)
-      for (int v = 0; v < NV; ++v) acc[r][v].store_unaligned(out + r * out_row + v * VB);
+      for (int v = 0; v < NV; ++v) {
+        if (p.accumulate) acc[r][v] += B::load_unaligned(out + r * out_row + v * VB);
+        acc[r][v].store_unaligned(out + r * out_row + v * VB);
+      }
   }
 
   // Every output row of one column of NV vectors (MT rows per tile).
