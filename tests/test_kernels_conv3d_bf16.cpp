@@ -250,3 +250,36 @@ TEST_CASE("kernels conv3d bf16: the direct forward with few outputs (pairs of in
     CHECK(y32 != y);  // the bf16 kernel ran
   }
 }
+
+// The bf16 backward-weights with few outputs on rows over 8 positions (conv3d_small_out_avx512bf16.cpp,
+// through conv3d_bwd_weights): every Cout, Cin past a 16-channel block (zero lanes), odd rows (the padded
+// row's last position pair half past it), N = 2, pad 0 and 1; += onto random gw and gb; the same bits on
+// 1 and 2 threads; not the fp32 kernel's bits.
+TEST_CASE("kernels conv3d bf16: the backward-weights with few outputs (pairs of positions)", "[kernels][bf16]") {
+  if (!bf16_here()) return;
+  Rng rng(18);
+  for (const Conv3dShape& s : {Conv3dShape{2, 19, 3, 4, 5, 17, 3, 1, 1}, Conv3dShape{1, 32, 1, 3, 4, 9, 3, 1, 1},
+                               Conv3dShape{1, 16, 2, 5, 3, 12, 3, 1, 1}, Conv3dShape{2, 33, 4, 3, 6, 21, 3, 1, 0},
+                               Conv3dShape{1, 32, 3, 6, 7, 64, 3, 1, 1}}) {
+    INFO(shape_name(s));
+    const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * 27;
+    const size_t ny = size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW();
+    const auto x = random_vec<float>(nx, rng), w = random_vec<float>(nw, rng), gy = random_vec<float>(ny, rng);
+    const auto gw0 = random_vec<float>(nw, rng), gb0 = random_vec<float>(s.Cout, rng);
+    auto gw = gw0, gb = gb0;
+    conv3d_bwd_weights(s, x.data(), gy.data(), gw.data(), gb.data(), Precision::bf16);
+    std::vector<double> gw_exact = as_double(gw0), gw_ref = as_double(gw0), gw_abs(nw, 0.0), gb_ref = as_double(gb0);
+    conv3d_bwd_weights_ref<double>(s, rounded(x).data(), rounded(gy).data(), gw_exact.data(), nullptr);
+    conv3d_bwd_weights_ref<double>(s, as_double(x).data(), as_double(gy).data(), gw_ref.data(), gb_ref.data());
+    conv3d_bwd_weights_ref<double>(s, magnitudes(x).data(), magnitudes(gy).data(), gw_abs.data(), nullptr);
+    const double tol_w = 2e-5 * std::sqrt(double(ny / s.Cout));
+    GENUDC_CHECK_CLOSE(gw, gw_exact, tol_w, 1e-5);
+    check_bf16_bound(gw, gw_ref, gw_abs, gw0);
+    GENUDC_CHECK_CLOSE(gb, gb_ref, tol_w, 1e-5);
+    const std::vector<float> one = conv3d_all_outputs(s, x, w, gy, 1, Precision::bf16);
+    CHECK(one == conv3d_all_outputs(s, x, w, gy, 2, Precision::bf16));
+    auto gw32 = gw0;
+    conv3d_bwd_weights(s, x.data(), gy.data(), gw32.data(), nullptr, Precision::fp32);
+    CHECK(gw32 != gw);  // the bf16 kernel ran
+  }
+}

@@ -92,7 +92,8 @@ void run_gather(const Conv3dShape& s, bool avx512, const float* src, bool transp
 bool small_out_accepts(Isa isa, const Conv3dShape& s) {
   return isa == Isa::avx512 && s.Cout <= kSmallOut && s.K == 3 && s.stride == 1;
 }
-void small_out_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up) {
+// bf16: conv3d_small_out_avx512bf16.cpp (the same pack, tasks and parts; products of rounded pairs).
+void small_out_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up, bool bf16 = false) {
   SmallOutWgradPlan p;
   Workspace x_ws(0);
   p.x = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, 16, s.pad, x_ws, up);
@@ -101,7 +102,10 @@ void small_out_wgrad(const Conv3dShape& s, const float* x, const float* gy, floa
   p.chunks = int(std::min<int64_t>(rows, std::max(1, (16 + p.x.NB - 1) / p.x.NB)));
   Workspace part_ws(int64_t(p.x.NB) * p.chunks * 27 * s.Cout * 16);
   p.part = part_ws.data;
-  conv3d_small_out_wgrad_avx512(p, gw);
+  if (!bf16) return conv3d_small_out_wgrad_avx512(p, gw);
+  Workspace pairs_ws(small_out_pairs_floats(p) * omp_get_max_threads());
+  p.gy_pairs = reinterpret_cast<uint32_t*>(pairs_ws.data);
+  conv3d_small_out_wgrad_avx512bf16(p, gw);
 }
 
 // One fp32 GEMM of the pointwise shape (alpha 1) for the ISA. On one thread below kSerialWork, as gemm()
@@ -359,6 +363,11 @@ bool pointwise_wgrad_in_bf16(const Conv3dShape& s) {
   const int64_t S = int64_t(s.D) * s.H * s.W, pairs = int64_t(s.Cin) * s.Cout;
   return !(pointwise_product_accepts(s) && (pairs <= 2048 || (S >= 32 * 32 * 32 && pointwise_wgrad_accepts(s))));
 }
+// Session 17: the small-output backward-weights in bf16 on rows over 8 (conv3d_small_out_avx512bf16.cpp;
+// MEASUREMENT PENDING).
+bool small_out_wgrad_in_bf16(const Conv3dShape& s) {
+  return has_avx512_bf16() && small_out_accepts(best_isa(), s) && s.OW() > 8;
+}
 // The session-11 rules above: fp32 (its whole dispatch, Winograd included) for those k3 passes.
 Precision fwd_precision(Precision prec, const Conv3dShape& s) {
   const bool fp32_faster = s.K == 3 && s.stride == 1 && !winograd_bf16_takes(s) && s.Cout <= 8 && s.OW() <= 8;
@@ -443,6 +452,11 @@ void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, f
   }
   if (prec == Precision::bf16 && winograd_wgrad_bf16_preferred(s) && winograd_wgrad_bf16(s, x, gy, gw)) {
     if (gb) add_bias_grad(s, gy, gb);  // winograd_wgrad.cpp: the measured rule; gb fp32 (a sum)
+    return;
+  }
+  if (prec == Precision::bf16 && small_out_wgrad_in_bf16(s)) {
+    small_out_wgrad(s, x, gy, gw, 1, true);
+    if (gb) add_bias_grad(s, gy, gb);
     return;
   }
   if (prec == Precision::bf16 && !swaps_wgrad(s, 16) && conv3d_bwd_weights_bf16(s, x, gy, gw, gb)) return;

@@ -171,8 +171,12 @@ struct SmallOutWgradPlan {
   int Cin = 0, Cout = 0, OD = 0, OH = 0, OW = 0;
   int chunks = 1;             // row chunks per input block: tasks = x.NB * chunks
   float* part = nullptr;      // (tasks, 27, Cout, VB)
+  uint32_t* gy_pairs = nullptr;  // the bf16 kernel's: per thread, small_out_pairs_floats (Cout rows of OW + 4
+                                 // bf16 pairs, then a padded fp32 row)
 };
+inline int64_t small_out_pairs_floats(const SmallOutWgradPlan& p) { return int64_t(p.Cout + 1) * (p.OW + 4) + 16; }
 void conv3d_small_out_wgrad_avx512(const SmallOutWgradPlan& p, float* gw);
+void conv3d_small_out_wgrad_avx512bf16(const SmallOutWgradPlan& p, float* gw);  // VB = 16
 
 void conv3d_gather_avx512(const GatherPlan& p);
 void conv3d_gather_avx2(const GatherPlan& p);
