@@ -337,7 +337,8 @@ bool conv3d_bwd_weights_upsampled(const Conv3dShape& s, const float* x, const fl
 //   (291-308 ns), `rt_ab.sh` fwd fp32 direct / bf16 direct ms: 32 -> 3 64^3 10.0 / 3.34-3.36, 16 -> 3 32^3 N = 4
 //   1.95 / 0.90-1.00; and k3 backward-weights with fewer outputs than a vector and more inputs
 //   (swaps_wgrad): the fp32 small-output or swapped kernel (0.32-0.34x at 16 -> 3 32^3 N = 4 and 32 -> 3
-//   64^3, 0.65x at 32 -> 8 and 16 -> 8 8^3);
+//   64^3, 0.65x at 32 -> 8 and 16 -> 8 8^3; since session 17 a bf16 small-output kernel at Cout <= 4 on
+//   rows over 8, small_out_wgrad_in_bf16);
 // - session 11 (1 thread, CPU time, genudc bench ops --split --precision bf16, fp32 / bf16 time): the k3
 //   stride-1 forward with at most 8 outputs on rows of at most 8 (0.76-0.77x at 32 -> 8 8^3 N = 8, the
 //   tiny-32 diffusion output; 64 -> 8 16^3 N = 16 stays bf16 at 1.12x) and the k3 stride-1 backward-data
@@ -363,8 +364,11 @@ bool pointwise_wgrad_in_bf16(const Conv3dShape& s) {
   const int64_t S = int64_t(s.D) * s.H * s.W, pairs = int64_t(s.Cin) * s.Cout;
   return !(pointwise_product_accepts(s) && (pairs <= 2048 || (S >= 32 * 32 * 32 && pointwise_wgrad_accepts(s))));
 }
-// Session 17: the small-output backward-weights in bf16 on rows over 8 (conv3d_small_out_avx512bf16.cpp;
-// MEASUREMENT PENDING).
+// Session 17: the small-output backward-weights in bf16 on rows over 8 (conv3d_small_out_avx512bf16.cpp). 2
+// threads, SCHED_FIFO bursts (`BINS="main new" P=bf16 rt_ab.sh`), bwdw ms main (the fp32 kernel) / new: 32 -> 3
+// 64^3 near (87 ns) 7.15 / 6.21, unprobed rounds 7.04, 7.21 / 6.51, 6.74; 16 -> 3 32^3 N = 4 near 1.49 / 1.22,
+// unprobed 1.32, 1.33 / 1.24, 1.26 (docs/kernels.md "Session 17: the VAE's skip and output conv (h172)").
+// Rows of at most 8 keep fp32 (not measured; the forward's rule).
 bool small_out_wgrad_in_bf16(const Conv3dShape& s) {
   return has_avx512_bf16() && small_out_accepts(best_isa(), s) && s.OW() > 8;
 }
@@ -412,7 +416,8 @@ bool conv3d_bwd_data_adds_last(const Conv3dShape& s, Precision prec) {  // conv3
   prec = bwd_data_precision(prec, s);
   // The pointwise shapes in either precision: the bf16 or fp32 GEMM per item (beta 1), or the fp32 NCDHW
   // product, which adds the old gx to its finished sums (session 17: the 64 -> 32 64^3 skip's gradient add,
-  // `autograd.accumulate` 1.9 ms a call on 2 threads, went; docs/kernels.md "Session 17: the VAE's skip").
+  // `autograd.accumulate` 1.9 ms a call on 2 threads, went; docs/kernels.md "Session 17: the VAE's skip and
+  // output conv (h172)").
   if (pointwise_bf16(prec, s)) return true;
   if (prec == Precision::bf16) return winograd_bf16_takes(s);
   if (winograd_bwd_data_takes(s)) return true;
