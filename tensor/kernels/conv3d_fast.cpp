@@ -102,10 +102,27 @@ void small_out_wgrad(const Conv3dShape& s, const float* x, const float* gy, floa
   p.chunks = int(std::min<int64_t>(rows, std::max(1, (16 + p.x.NB - 1) / p.x.NB)));
   Workspace part_ws(int64_t(p.x.NB) * p.chunks * 27 * s.Cout * 16);
   p.part = part_ws.data;
-  if (!bf16) return conv3d_small_out_wgrad_avx512(p, gw);
-  Workspace pairs_ws(small_out_pairs_floats(p) * omp_get_max_threads());
+  Workspace pairs_ws(bf16 ? small_out_pairs_floats(p) * omp_get_max_threads() : 0);
   p.gy_pairs = reinterpret_cast<uint32_t*>(pairs_ws.data);
-  conv3d_small_out_wgrad_avx512bf16(p, gw);
+  if (bf16)
+    conv3d_small_out_wgrad_avx512bf16(p);
+  else
+    conv3d_small_out_wgrad_avx512(p);
+  // gw[o][ic][tap] += sum over chunks (in order) of part[(ib, chunk)][tap][o][c], ic = ib * 16 + c
+  constexpr int VB = 16;
+  const int64_t part_task = 27 * s.Cout * VB;
+  const profiler::Region region("conv3d.wgrad_sum");
+#pragma omp parallel for schedule(static) firstprivate(region)
+  for (int ib = 0; ib < p.x.NB; ++ib)
+    for (int tap = 0; tap < 27; ++tap)
+      for (int o = 0; o < s.Cout; ++o) {
+        float sum[VB] = {};
+        for (int ch = 0; ch < p.chunks; ++ch) {
+          const float* pc = p.part + (int64_t(ib) * p.chunks + ch) * part_task + (tap * s.Cout + o) * VB;
+          for (int c = 0; c < VB; ++c) sum[c] += pc[c];
+        }
+        for (int c = 0; c < VB && ib * VB + c < s.Cin; ++c) gw[(int64_t(o) * s.Cin + ib * VB + c) * 27 + tap] += sum[c];
+      }
 }
 
 // One fp32 GEMM of the pointwise shape (alpha 1) for the ISA. On one thread below kSerialWork, as gemm()

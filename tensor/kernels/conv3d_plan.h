@@ -175,8 +175,9 @@ struct SmallOutWgradPlan {
                                  // bf16 pairs, then a padded fp32 row)
 };
 inline int64_t small_out_pairs_floats(const SmallOutWgradPlan& p) { return int64_t(p.Cout + 1) * (p.OW + 4) + 16; }
-void conv3d_small_out_wgrad_avx512(const SmallOutWgradPlan& p, float* gw);
-void conv3d_small_out_wgrad_avx512bf16(const SmallOutWgradPlan& p, float* gw);  // VB = 16
+// Each fills the plan's parts; the caller sums them into gw (conv3d_fast.cpp).
+void conv3d_small_out_wgrad_avx512(const SmallOutWgradPlan& p);
+void conv3d_small_out_wgrad_avx512bf16(const SmallOutWgradPlan& p);  // VB = 16
 
 void conv3d_gather_avx512(const GatherPlan& p);
 void conv3d_gather_avx2(const GatherPlan& p);

@@ -70,60 +70,44 @@ void row(const float* xr, int X, const uint32_t* gp, int OW, __m512 (&acc)[3][CO
 }
 
 template <int CO>
-void wgrad_co(const SmallOutWgradPlan& p, float* gw) {
+void wgrad_co(const SmallOutWgradPlan& p) {
   const BlockedGrid& x = p.x;
   const int64_t rows = int64_t(x.N) * p.OD * p.OH, part_task = 27 * CO * kLanes, tasks = int64_t(x.NB) * p.chunks;
   const int64_t gy_o = int64_t(p.OD) * p.OH * p.OW;  // gy channel stride
-  {
-    const profiler::Region region("conv3d.wgrad_bf16");
+  const profiler::Region region("conv3d.wgrad_bf16");
 #pragma omp parallel for schedule(dynamic) firstprivate(region)
-    for (int64_t t = 0; t < tasks; ++t) {
-      const int chunk = int(t % p.chunks), ib = int(t / p.chunks);
-      float* part = p.part + t * part_task;
-      std::fill(part, part + part_task, 0.f);
-      uint32_t* gp = p.gy_pairs + int64_t(omp_get_thread_num()) * small_out_pairs_floats(p);
-      float* f = reinterpret_cast<float*>(gp + CO * (p.OW + 4));
-      for (int64_t r = rows * chunk / p.chunks; r < rows * (chunk + 1) / p.chunks; ++r) {
-        const int oh = int(r % p.OH), od = int(r / p.OH % p.OD), n = int(r / (int64_t(p.OH) * p.OD));
-        gy_pairs<CO>(p.gy + ((int64_t(n) * p.Cout * p.OD + od) * p.OH + oh) * p.OW, gy_o, p.OW, f, gp);
-        const float* xn = x.data + n * x.batch() + ib * x.block();
-        for (int kd = 0; kd < 3; ++kd)
-          for (int kh = 0; kh < 3; ++kh) {
-            float* pt = part + (kd * 3 + kh) * 3 * CO * kLanes;  // taps (kd, kh, 0..2)
-            __m512 acc[3][CO];
-            for (int kw = 0; kw < 3; ++kw)
-              for (int o = 0; o < CO; ++o) acc[kw][o] = _mm512_load_ps(pt + (kw * CO + o) * kLanes);
-            row<CO>(xn + ((int64_t(od + kd) * x.Y + oh + kh) * x.X) * kLanes, x.X, gp, p.OW, acc);
-            for (int kw = 0; kw < 3; ++kw)
-              for (int o = 0; o < CO; ++o) _mm512_store_ps(pt + (kw * CO + o) * kLanes, acc[kw][o]);
-          }
-      }
+  for (int64_t t = 0; t < tasks; ++t) {
+    const int chunk = int(t % p.chunks), ib = int(t / p.chunks);
+    float* part = p.part + t * part_task;
+    std::fill(part, part + part_task, 0.f);
+    uint32_t* gp = p.gy_pairs + int64_t(omp_get_thread_num()) * small_out_pairs_floats(p);
+    float* f = reinterpret_cast<float*>(gp + CO * (p.OW + 4));
+    for (int64_t r = rows * chunk / p.chunks; r < rows * (chunk + 1) / p.chunks; ++r) {
+      const int oh = int(r % p.OH), od = int(r / p.OH % p.OD), n = int(r / (int64_t(p.OH) * p.OD));
+      gy_pairs<CO>(p.gy + ((int64_t(n) * p.Cout * p.OD + od) * p.OH + oh) * p.OW, gy_o, p.OW, f, gp);
+      const float* xn = x.data + n * x.batch() + ib * x.block();
+      for (int kd = 0; kd < 3; ++kd)
+        for (int kh = 0; kh < 3; ++kh) {
+          float* pt = part + (kd * 3 + kh) * 3 * CO * kLanes;  // taps (kd, kh, 0..2)
+          __m512 acc[3][CO];
+          for (int kw = 0; kw < 3; ++kw)
+            for (int o = 0; o < CO; ++o) acc[kw][o] = _mm512_load_ps(pt + (kw * CO + o) * kLanes);
+          row<CO>(xn + ((int64_t(od + kd) * x.Y + oh + kh) * x.X) * kLanes, x.X, gp, p.OW, acc);
+          for (int kw = 0; kw < 3; ++kw)
+            for (int o = 0; o < CO; ++o) _mm512_store_ps(pt + (kw * CO + o) * kLanes, acc[kw][o]);
+        }
     }
   }
-  // gw[o][ic][tap] += sum over chunks (in order) of part[(ib, chunk)][tap][o][c], ic = ib * 16 + c
-  const profiler::Region region("conv3d.wgrad_sum");
-#pragma omp parallel for schedule(static) firstprivate(region)
-  for (int ib = 0; ib < x.NB; ++ib)
-    for (int tap = 0; tap < 27; ++tap)
-      for (int o = 0; o < CO; ++o) {
-        float sum[kLanes] = {};
-        for (int ch = 0; ch < p.chunks; ++ch) {
-          const float* pc = p.part + (int64_t(ib) * p.chunks + ch) * part_task + (tap * CO + o) * kLanes;
-          for (int c = 0; c < kLanes; ++c) sum[c] += pc[c];
-        }
-        for (int c = 0; c < kLanes && ib * kLanes + c < p.Cin; ++c)
-          gw[(int64_t(o) * p.Cin + ib * kLanes + c) * 27 + tap] += sum[c];
-      }
 }
 
 }  // namespace
 
-void conv3d_small_out_wgrad_avx512bf16(const SmallOutWgradPlan& p, float* gw) {
+void conv3d_small_out_wgrad_avx512bf16(const SmallOutWgradPlan& p) {
   switch (p.Cout) {
-    case 1: return wgrad_co<1>(p, gw);
-    case 2: return wgrad_co<2>(p, gw);
-    case 3: return wgrad_co<3>(p, gw);
-    default: return wgrad_co<4>(p, gw);
+    case 1: return wgrad_co<1>(p);
+    case 2: return wgrad_co<2>(p);
+    case 3: return wgrad_co<3>(p);
+    default: return wgrad_co<4>(p);
   }
 }
 

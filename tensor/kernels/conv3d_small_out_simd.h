@@ -39,57 +39,42 @@ struct Conv3dSmallOutSimd {
     for_each_kw_window(OW, step);
   }
 
-  // Parallel over (input block, row chunk), each task owning its part; then gw += the chunks' sum.
+  // Parallel over (input block, row chunk), each task owning its part (summed into gw by conv3d_fast.cpp).
   template <int CO>
-  static void small_out_wgrad_co(const SmallOutWgradPlan& p, float* gw) {
+  static void small_out_wgrad_co(const SmallOutWgradPlan& p) {
     const BlockedGrid& x = p.x;
     const int64_t rows = int64_t(x.N) * p.OD * p.OH, part_task = 27 * CO * VB, tasks = int64_t(x.NB) * p.chunks;
     const int64_t gy_o = int64_t(p.OD) * p.OH * p.OW;  // gy channel stride
-    {
-      const profiler::Region region("conv3d.wgrad");
+    const profiler::Region region("conv3d.wgrad");
 #pragma omp parallel for schedule(dynamic) firstprivate(region)
-      for (int64_t t = 0; t < tasks; ++t) {
-        const int chunk = int(t % p.chunks), ib = int(t / p.chunks);
-        float* part = p.part + t * part_task;
-        std::fill(part, part + part_task, 0.f);
-        for (int64_t r = rows * chunk / p.chunks; r < rows * (chunk + 1) / p.chunks; ++r) {
-          const int oh = int(r % p.OH), od = int(r / p.OH % p.OD), n = int(r / (int64_t(p.OH) * p.OD));
-          const float* gr = p.gy + ((int64_t(n) * p.Cout * p.OD + od) * p.OH + oh) * p.OW;
-          const float* xn = x.data + n * x.batch() + ib * x.block();
-          for (int kd = 0; kd < 3; ++kd)
-            for (int kh = 0; kh < 3; ++kh) {
-              float* pt = part + (kd * 3 + kh) * 3 * CO * VB;  // taps (kd, kh, 0..2)
-              B acc[3][CO];
-              for (int sh = 0; sh < 3; ++sh)
-                for (int o = 0; o < CO; ++o) acc[sh][o] = B::load_aligned(pt + (sh * CO + o) * VB);
-              small_out_wgrad_row<CO>(xn + ((int64_t(od + kd) * x.Y + oh + kh) * x.X) * VB, gr, gy_o, p.OW, acc);
-              for (int sh = 0; sh < 3; ++sh)
-                for (int o = 0; o < CO; ++o) acc[sh][o].store_aligned(pt + (sh * CO + o) * VB);
-            }
-        }
+    for (int64_t t = 0; t < tasks; ++t) {
+      const int chunk = int(t % p.chunks), ib = int(t / p.chunks);
+      float* part = p.part + t * part_task;
+      std::fill(part, part + part_task, 0.f);
+      for (int64_t r = rows * chunk / p.chunks; r < rows * (chunk + 1) / p.chunks; ++r) {
+        const int oh = int(r % p.OH), od = int(r / p.OH % p.OD), n = int(r / (int64_t(p.OH) * p.OD));
+        const float* gr = p.gy + ((int64_t(n) * p.Cout * p.OD + od) * p.OH + oh) * p.OW;
+        const float* xn = x.data + n * x.batch() + ib * x.block();
+        for (int kd = 0; kd < 3; ++kd)
+          for (int kh = 0; kh < 3; ++kh) {
+            float* pt = part + (kd * 3 + kh) * 3 * CO * VB;  // taps (kd, kh, 0..2)
+            B acc[3][CO];
+            for (int sh = 0; sh < 3; ++sh)
+              for (int o = 0; o < CO; ++o) acc[sh][o] = B::load_aligned(pt + (sh * CO + o) * VB);
+            small_out_wgrad_row<CO>(xn + ((int64_t(od + kd) * x.Y + oh + kh) * x.X) * VB, gr, gy_o, p.OW, acc);
+            for (int sh = 0; sh < 3; ++sh)
+              for (int o = 0; o < CO; ++o) acc[sh][o].store_aligned(pt + (sh * CO + o) * VB);
+          }
       }
     }
-    // gw[o][ic][tap] += sum over chunks (in order) of part[(ib, chunk)][tap][o][c], ic = ib * VB + c
-    const profiler::Region region("conv3d.wgrad_sum");
-#pragma omp parallel for schedule(static) firstprivate(region)
-    for (int ib = 0; ib < x.NB; ++ib)
-      for (int tap = 0; tap < 27; ++tap)
-        for (int o = 0; o < CO; ++o) {
-          float sum[VB] = {};
-          for (int ch = 0; ch < p.chunks; ++ch) {
-            const float* pc = p.part + (int64_t(ib) * p.chunks + ch) * part_task + (tap * CO + o) * VB;
-            for (int c = 0; c < VB; ++c) sum[c] += pc[c];
-          }
-          for (int c = 0; c < VB && ib * VB + c < p.Cin; ++c) gw[(int64_t(o) * p.Cin + ib * VB + c) * 27 + tap] += sum[c];
-        }
   }
 
-  static void small_out_wgrad(const SmallOutWgradPlan& p, float* gw) {
+  static void small_out_wgrad(const SmallOutWgradPlan& p) {
     switch (p.Cout) {
-      case 1: return small_out_wgrad_co<1>(p, gw);
-      case 2: return small_out_wgrad_co<2>(p, gw);
-      case 3: return small_out_wgrad_co<3>(p, gw);
-      default: return small_out_wgrad_co<4>(p, gw);
+      case 1: return small_out_wgrad_co<1>(p);
+      case 2: return small_out_wgrad_co<2>(p);
+      case 3: return small_out_wgrad_co<3>(p);
+      default: return small_out_wgrad_co<4>(p);
     }
   }
 
