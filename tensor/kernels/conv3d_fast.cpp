@@ -92,7 +92,10 @@ void run_gather(const Conv3dShape& s, bool avx512, const float* src, bool transp
 bool small_out_accepts(Isa isa, const Conv3dShape& s) {
   return isa == Isa::avx512 && s.Cout <= kSmallOut && s.K == 3 && s.stride == 1;
 }
-void small_out_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up) {
+// bf16: conv3d_small_out_avx512bf16.cpp (the same pack, tasks and parts; products of rounded pairs).
+// overwrite: gw = 0 + the sum (the bits of adding onto zeros), else gw += the sum.
+void small_out_wgrad(const Conv3dShape& s, const float* x, const float* gy, float* gw, int up, bool overwrite,
+                     bool bf16 = false) {
   SmallOutWgradPlan p;
   Workspace x_ws(0);
   p.x = pack_grid(x, s.N, s.Cin, s.D, s.H, s.W, 16, s.pad, x_ws, up);
@@ -101,7 +104,30 @@ void small_out_wgrad(const Conv3dShape& s, const float* x, const float* gy, floa
   p.chunks = int(std::min<int64_t>(rows, std::max(1, (16 + p.x.NB - 1) / p.x.NB)));
   Workspace part_ws(int64_t(p.x.NB) * p.chunks * 27 * s.Cout * 16);
   p.part = part_ws.data;
-  conv3d_small_out_wgrad_avx512(p, gw);
+  Workspace pairs_ws(bf16 ? small_out_pairs_floats(p) * omp_get_max_threads() : 0);
+  p.gy_pairs = reinterpret_cast<uint32_t*>(pairs_ws.data);
+  if (bf16)
+    conv3d_small_out_wgrad_avx512bf16(p);
+  else
+    conv3d_small_out_wgrad_avx512(p);
+  // gw[o][ic][tap] (+)= sum over chunks (in order) of part[(ib, chunk)][tap][o][c], ic = ib * 16 + c
+  constexpr int VB = 16;
+  const int64_t part_task = 27 * s.Cout * VB;
+  const profiler::Region region("conv3d.wgrad_sum");
+#pragma omp parallel for schedule(static) firstprivate(region)
+  for (int ib = 0; ib < p.x.NB; ++ib)
+    for (int tap = 0; tap < 27; ++tap)
+      for (int o = 0; o < s.Cout; ++o) {
+        float sum[VB] = {};
+        for (int ch = 0; ch < p.chunks; ++ch) {
+          const float* pc = p.part + (int64_t(ib) * p.chunks + ch) * part_task + (tap * s.Cout + o) * VB;
+          for (int c = 0; c < VB; ++c) sum[c] += pc[c];
+        }
+        for (int c = 0; c < VB && ib * VB + c < s.Cin; ++c) {
+          float& g = gw[(int64_t(o) * s.Cin + ib * VB + c) * 27 + tap];
+          g = (overwrite ? 0.f : g) + sum[c];
+        }
+      }
 }
 
 // One fp32 GEMM of the pointwise shape (alpha 1) for the ISA. On one thread below kSerialWork, as gemm()
@@ -254,7 +280,7 @@ void bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float
   const bool pointwise_simd = is_pointwise(s) && pointwise_wgrad_accepts(s), pointwise_gemms = is_pointwise(s) && s.W < 8;
   const bool winograd = !pointwise_simd && !pointwise_gemms && avx512 && winograd_wgrad_preferred(s);
   const bool small_out = !pointwise_simd && !pointwise_gemms && !winograd && small_out_accepts(isa, s) && s.OW() >= 2;
-  if (overwrite && (pointwise_simd || pointwise_gemms || small_out)) zero_gw(s, gw);  // these add into gw
+  if (overwrite && (pointwise_simd || pointwise_gemms)) zero_gw(s, gw);  // these add into gw
   if (pointwise_simd)
     pointwise_bwd_weights_simd(isa, s, x, gy, gw);
   else if (pointwise_gemms)
@@ -262,7 +288,7 @@ void bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float
   else if (winograd)  // winograd_wgrad.cpp: the measured rule
     winograd_wgrad(s, x, gy, gw, up, overwrite);
   else if (small_out)  // Cout <= 4: 2.3x the swapped kernel (16 -> 3 32^3 N = 4)
-    small_out_wgrad(s, x, gy, gw, up);
+    small_out_wgrad(s, x, gy, gw, up, overwrite);
   else if (swaps_wgrad(s, vector_floats(avx512)))
     wgrad_swapped(avx512, s, x, gy, gw, up, overwrite);
   else
@@ -352,7 +378,8 @@ bool conv3d_bwd_weights_upsampled(const Conv3dShape& s, const float* x, const fl
 //   (291-308 ns), `rt_ab.sh` fwd fp32 direct / bf16 direct ms: 32 -> 3 64^3 10.0 / 3.34-3.36, 16 -> 3 32^3 N = 4
 //   1.95 / 0.90-1.00; and k3 backward-weights with fewer outputs than a vector and more inputs
 //   (swaps_wgrad): the fp32 small-output or swapped kernel (0.32-0.34x at 16 -> 3 32^3 N = 4 and 32 -> 3
-//   64^3, 0.65x at 32 -> 8 and 16 -> 8 8^3);
+//   64^3, 0.65x at 32 -> 8 and 16 -> 8 8^3; since session 17 a bf16 small-output kernel at Cout <= 4 on
+//   rows over 8, small_out_wgrad_in_bf16);
 // - session 11 (1 thread, CPU time, genudc bench ops --split --precision bf16, fp32 / bf16 time): the k3
 //   stride-1 forward with at most 8 outputs on rows of at most 8 (0.76-0.77x at 32 -> 8 8^3 N = 8, the
 //   tiny-32 diffusion output; 64 -> 8 16^3 N = 16 stays bf16 at 1.12x) and the k3 stride-1 backward-data
@@ -377,6 +404,14 @@ Precision pointwise_product_precision(const Conv3dShape& s) {
 bool pointwise_wgrad_in_bf16(const Conv3dShape& s) {
   const int64_t S = int64_t(s.D) * s.H * s.W, pairs = int64_t(s.Cin) * s.Cout;
   return !(pointwise_product_accepts(s) && (pairs <= 2048 || (S >= 32 * 32 * 32 && pointwise_wgrad_accepts(s))));
+}
+// Session 17: the small-output backward-weights in bf16 on rows over 8 (conv3d_small_out_avx512bf16.cpp). 2
+// threads, SCHED_FIFO bursts (`BINS="main new" P=bf16 rt_ab.sh`), bwdw ms main (the fp32 kernel) / new: 32 -> 3
+// 64^3 near (87 ns) 7.15 / 6.21, unprobed rounds 7.04, 7.21 / 6.51, 6.74; 16 -> 3 32^3 N = 4 near 1.49 / 1.22,
+// unprobed 1.32, 1.33 / 1.24, 1.26 (docs/kernels.md "Session 17: the VAE's skip and output conv (h172)").
+// Rows of at most 8 keep fp32 (not measured; the forward's rule).
+bool small_out_wgrad_in_bf16(const Conv3dShape& s) {
+  return has_avx512_bf16() && small_out_accepts(best_isa(), s) && s.OW() > 8;
 }
 // The session-11 rules above: fp32 (its whole dispatch, Winograd included) for those k3 passes.
 Precision fwd_precision(Precision prec, const Conv3dShape& s) {
@@ -420,11 +455,14 @@ void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, floa
 }
 bool conv3d_bwd_data_adds_last(const Conv3dShape& s, Precision prec) {  // conv3d_bwd_data's order
   prec = bwd_data_precision(prec, s);
-  if (pointwise_bf16(prec, s))
-    return pointwise_product_precision(s) == Precision::bf16 || !pointwise_product_accepts(s);
+  // The pointwise shapes in either precision: the bf16 or fp32 GEMM per item (beta 1), or the fp32 NCDHW
+  // product, which adds the old gx to its finished sums (session 17: the 64 -> 32 64^3 skip's gradient add,
+  // `autograd.accumulate` 1.9 ms a call on 2 threads, went; docs/kernels.md "Session 17: the VAE's skip and
+  // output conv (h172)").
+  if (pointwise_bf16(prec, s)) return true;
   if (prec == Precision::bf16) return winograd_bf16_takes(s);
   if (winograd_bwd_data_takes(s)) return true;
-  return is_pointwise(s) && simd_accepts(s) && !pointwise_product_accepts(s);  // the fp32 GEMM per item
+  return is_pointwise(s) && simd_accepts(s);
 }
 void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const float* w, float* gx, Precision prec) {
   prec = bwd_data_precision(prec, s);
@@ -461,6 +499,11 @@ void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, f
   }
   if (prec == Precision::bf16 && winograd_wgrad_bf16_preferred(s) && winograd_wgrad_bf16(s, x, gy, gw, 1, overwrite)) {
     if (gb) add_bias_grad(s, gy, gb);  // winograd_wgrad.cpp: the measured rule; gb fp32 (a sum)
+    return;
+  }
+  if (prec == Precision::bf16 && small_out_wgrad_in_bf16(s)) {
+    small_out_wgrad(s, x, gy, gw, 1, overwrite, true);
+    if (gb) add_bias_grad(s, gy, gb);
     return;
   }
   if (prec == Precision::bf16 && !swaps_wgrad(s, 16) && conv3d_bwd_weights_bf16(s, x, gy, gw, gb, overwrite)) return;
