@@ -40,6 +40,24 @@ bool fwd_reads_x_unpacked(bool avx512, const Conv3dShape& s, bool transposed, in
 
 constexpr int64_t kOwnWeightsPositions = 512;  // run_gather: each thread packs its own weights from here
 
+// The stride-2 gathers with one group of output blocks (gather: at most kGatherNoc blocks, passes of one
+// plane) pack their source themselves (GatherPlanT::pack_src): each thread the planes its slabs read, a
+// window of destination planes at a time into its thread_scratch, as large as kSrcWindowBytes of source
+// planes allows; none when not even one plane's do. Instead of one packed grid in a workspace, written
+// by both threads in its own region, then read back by the gather from memory (and in the far state
+// across the L3s where the allocator's block last held the other thread's lines).
+constexpr int64_t kSrcWindowBytes = int64_t(512) << 10;
+int src_window(bool avx512, const Conv3dShape& s, bool transposed, int up, const BlockedGrid& g, int OB) {
+  if (!avx512 || s.K != 3 || s.stride != 2 || up != 1 || OB > kGatherNoc) return 0;
+  if (!transposed && s.OW() <= 8) return 0;  // one_tile_rows (conv3d_simd.h): passes over several planes
+  const int DZ = transposed ? s.D : s.OD();
+  const int64_t plane_bytes = int64_t(g.NB) * g.Y * g.X * g.CBW * sizeof(float);
+  int window = 0;
+  while (window < DZ && gather_window_planes(window + 1, s.K, s.stride, transposed) * plane_bytes <= kSrcWindowBytes)
+    ++window;
+  return window;
+}
+
 // Forward (dst = y; up = 2: src is x before its nearest 2x upsampling, pack_grid), or backward-data
 // (dst = gx, += unless overwrite).
 void run_gather(const Conv3dShape& s, bool avx512, const float* src, bool transposed, const float* w,
@@ -49,9 +67,15 @@ void run_gather(const Conv3dShape& s, bool avx512, const float* src, bool transp
   GatherPlan p;
   Workspace src_ws(0);
   const bool unpacked = fwd_reads_x_unpacked(avx512, s, transposed, up);
-  // unpacked: block() = VB channels, batch() = Cin channels (the rule takes Cin a multiple of VB)
-  p.src = unpacked ? ncdhw_grid(src, s.N, s.Cin, s.D, s.H, s.W, VB) : pack_gather_src(s, src, transposed, CBW, src_ws, up);
   plan_gather(s, transposed, VB, bias, dst, p);
+  const SrcPlanes planes(s, src, transposed, CBW);
+  const int window = unpacked ? 0 : src_window(avx512, s, transposed, up, planes.g, p.OB);
+  if (window > 0) {  // a window of planes.g per thread
+    p.src = planes.g, p.src.Z = gather_window_planes(window, s.K, s.stride, transposed);
+    p.pack_src = pack_src_planes, p.pack_src_ctx = &planes, p.src_window = window;
+  } else {  // unpacked: block() = VB channels, batch() = Cin channels (the rule takes Cin a multiple of VB)
+    p.src = unpacked ? ncdhw_grid(src, s.N, s.Cin, s.D, s.H, s.W, VB) : pack_gather_src(s, src, transposed, CBW, src_ws, up);
+  }
   if (unpacked) p.margin = 0, p.src_channel = int64_t(s.D) * s.H * s.W;
   if (overwrite) p.accumulate = false;  // every destination row is stored, zero where no tap reaches it
   // The weights: every thread of the gather packs its own copy in full into its thread_scratch (its

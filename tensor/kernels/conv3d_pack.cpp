@@ -42,65 +42,73 @@ void transpose_row(const float* s, int64_t cs, int W, int cnt, int CBW, float* d
 
 namespace {
 
-// The rows of a blocked grid g (its geometry set, CBW channels per block) from NCDHW src, with zero
-// margins, channel tails and slack, into data: floats, or bf16 (uint16_t) elements in the same order,
-// rounded row by row (one pass over the operand instead of packing then rounding).
-// up = 2: src is (N, C, D / 2, H / 2, W / 2), read as its nearest 2x upsampling (fp32 only).
+// Plane z (grid coordinates, margins included) of channel block nb of batch item n of a blocked grid g
+// (its geometry set, CBW channels per block) from NCDHW src into dz: zero margins and channel tails;
+// floats, or bf16 (uint16_t) elements in the same order, rounded row by row (one pass over the operand
+// instead of packing then rounding). f: a row of W * CBW floats (bf16, or up > 1). up = 2: src is
+// (N, C, D / 2, H / 2, W / 2), read as its nearest 2x upsampling (fp32 only).
+template <class E>
+void pack_plane(const float* src, int C, int D, int H, int W, const GridMargins& M, const BlockedGrid& g, int n, int nb,
+                int z, E* dz, float* f, int up) {
+  const int CBW = g.CBW, lo = M.lo;
+  const int64_t plane = int64_t(g.Y) * g.X * CBW, row = int64_t(g.X) * CBW;
+  constexpr bool kRound = std::is_same_v<E, uint16_t>;
+  const int SD = D / up, SH = H / up, SW = W / up;  // source extents
+  const int cnt = std::min(CBW, C - nb * CBW);      // real channels in this block
+  if (z < lo || z >= D + lo || cnt < CBW) {  // margin plane, or a channel tail to zero
+    std::memset(dz, 0, plane * sizeof(E));
+    if (z < lo || z >= D + lo) return;
+  } else if (g.Y > H || g.X > W) {  // zero only the margins the copy below leaves
+    std::memset(dz, 0, lo * row * sizeof(E));
+    std::memset(dz + (H + lo) * row, 0, M.hi[1] * row * sizeof(E));
+    for (int y = lo; y < H + lo; ++y) {
+      std::memset(dz + y * row, 0, int64_t(lo) * CBW * sizeof(E));
+      std::memset(dz + y * row + int64_t(W + lo) * CBW, 0, int64_t(M.hi[2]) * CBW * sizeof(E));
+    }
+  }
+  for (int y = lo; y < H + lo; ++y) {
+    const float* s = src + (((int64_t(n) * C + nb * CBW) * SD + (z - lo) / up) * SH + (y - lo) / up) * SW;
+    const int64_t cs = int64_t(SD) * SH * SW;  // channel stride of the source
+    E* d = dz + (int64_t(y) * g.X + lo) * CBW;
+    if constexpr (!kRound) {
+      if (up > 1) {  // the source row's SW positions, each written twice
+        if (cnt < CBW) std::memset(f, 0, int64_t(SW) * CBW * sizeof(float));
+        transpose_row(s, cs, SW, cnt, CBW, f);
+        for (int x = 0; x < SW; ++x) {
+          std::memcpy(d + int64_t(2 * x) * CBW, f + int64_t(x) * CBW, CBW * sizeof(float));
+          std::memcpy(d + int64_t(2 * x + 1) * CBW, f + int64_t(x) * CBW, CBW * sizeof(float));
+        }
+        continue;
+      }
+    }
+    if constexpr (kRound) {
+      if (cnt < CBW) std::memset(f, 0, int64_t(W) * CBW * sizeof(float));
+      transpose_row(s, cs, W, cnt, CBW, f);
+      bf16_from_float(f, int64_t(W) * CBW, d);
+    } else {
+      transpose_row(s, cs, W, cnt, CBW, d);
+    }
+  }
+}
+
+// The rows of a blocked grid g from NCDHW src (pack_plane), plus kSlackItems zeros, into data.
 template <class E>
 void pack_rows(const float* src, int C, int D, int H, int W, const GridMargins& M, const BlockedGrid& g, E* data,
                int up = 1) {
-  const int CBW = g.CBW, N = g.N, lo = M.lo;
-  const int64_t plane = int64_t(g.Y) * g.X * CBW, row = int64_t(g.X) * CBW;
-  std::memset(data + g.batch() * N, 0, kSlackItems * sizeof(E));
+  const int64_t plane = int64_t(g.Y) * g.X * g.CBW;
+  std::memset(data + g.batch() * g.N, 0, kSlackItems * sizeof(E));
   constexpr bool kRound = std::is_same_v<E, uint16_t>;
   // bf16: a float row per thread; upsampled: a transposed source row per thread
-  Workspace rows_ws(kRound || up > 1 ? int64_t(W) * CBW * omp_get_max_threads() : 0);
-  const int SD = D / up, SH = H / up, SW = W / up;  // source extents
+  Workspace rows_ws(kRound || up > 1 ? int64_t(W) * g.CBW * omp_get_max_threads() : 0);
   const profiler::Region region("conv3d.pack_grid");
 #pragma omp parallel firstprivate(region)
   {
-    const auto [begin, end] = thread_share(int64_t(N) * g.Z, omp_get_thread_num(), omp_get_num_threads());
+    const auto [begin, end] = thread_share(int64_t(g.N) * g.Z, omp_get_thread_num(), omp_get_num_threads());
+    float* f = kRound || up > 1 ? rows_ws.data + int64_t(omp_get_thread_num()) * W * g.CBW : nullptr;
     for (int64_t slab = begin; slab < end; ++slab)
       for (int nb = 0; nb < g.NB; ++nb) {
         const int n = int(slab / g.Z), z = int(slab % g.Z);
-        E* dz = data + n * g.batch() + nb * g.block() + z * plane;
-        const int cnt = std::min(CBW, C - nb * CBW);  // real channels in this block
-        if (z < lo || z >= D + lo || cnt < CBW) {  // margin plane, or a channel tail to zero
-          std::memset(dz, 0, plane * sizeof(E));
-          if (z < lo || z >= D + lo) continue;
-        } else if (g.Y > H || g.X > W) {  // zero only the margins the copy below leaves
-          std::memset(dz, 0, lo * row * sizeof(E));
-          std::memset(dz + (H + lo) * row, 0, M.hi[1] * row * sizeof(E));
-          for (int y = lo; y < H + lo; ++y) {
-            std::memset(dz + y * row, 0, int64_t(lo) * CBW * sizeof(E));
-            std::memset(dz + y * row + int64_t(W + lo) * CBW, 0, int64_t(M.hi[2]) * CBW * sizeof(E));
-          }
-        }
-        for (int y = lo; y < H + lo; ++y) {
-          const float* s = src + (((int64_t(n) * C + nb * CBW) * SD + (z - lo) / up) * SH + (y - lo) / up) * SW;
-          const int64_t cs = int64_t(SD) * SH * SW;  // channel stride of the source
-          E* d = dz + (int64_t(y) * g.X + lo) * CBW;
-          if constexpr (!kRound) {
-            if (up > 1) {  // the source row's SW positions, each written twice
-              float* f = rows_ws.data + int64_t(omp_get_thread_num()) * W * CBW;
-              if (cnt < CBW) std::memset(f, 0, int64_t(SW) * CBW * sizeof(float));
-              transpose_row(s, cs, SW, cnt, CBW, f);
-              for (int x = 0; x < SW; ++x) {
-                std::memcpy(d + int64_t(2 * x) * CBW, f + int64_t(x) * CBW, CBW * sizeof(float));
-                std::memcpy(d + int64_t(2 * x + 1) * CBW, f + int64_t(x) * CBW, CBW * sizeof(float));
-              }
-              continue;
-            }
-          }
-          if constexpr (kRound) {
-            float* f = rows_ws.data + int64_t(omp_get_thread_num()) * W * CBW;
-            if (cnt < CBW) std::memset(f, 0, int64_t(W) * CBW * sizeof(float));
-            transpose_row(s, cs, W, cnt, CBW, f);
-            bf16_from_float(f, int64_t(W) * CBW, d);
-          } else {
-            transpose_row(s, cs, W, cnt, CBW, d);
-          }
-        }
+        pack_plane(src, C, D, H, W, M, g, n, nb, z, data + n * g.batch() + nb * g.block() + z * plane, f, up);
       }
   }
 }
@@ -206,6 +214,24 @@ BlockedGrid pack_gather_src(const Conv3dShape& s, const float* src, bool transpo
   const GridMargins M = gather_margins(s, transposed);
   if (transposed) return pack_grid(src, s.N, s.Cout, s.OD(), s.OH(), s.OW(), CBW, M, ws);
   return pack_grid(src, s.N, s.Cin, s.D, s.H, s.W, CBW, M, ws, up);
+}
+
+SrcPlanes::SrcPlanes(const Conv3dShape& s, const float* src, bool transposed, int CBW)
+    : src(src), M(gather_margins(s, transposed)) {
+  C = transposed ? s.Cout : s.Cin, D = transposed ? s.OD() : s.D, H = transposed ? s.OH() : s.H;
+  W = transposed ? s.OW() : s.W;
+  g = grid_geometry(s.N, C, D, H, W, CBW, M);
+}
+
+void pack_src_planes(const void* src_planes, int n, int z0, int nz, int zmax, float* data) {
+  const SrcPlanes& sp = *static_cast<const SrcPlanes*>(src_planes);
+  const BlockedGrid& g = sp.g;
+  const int64_t plane = int64_t(g.Y) * g.X * g.CBW;
+  for (int nb = 0; nb < g.NB; ++nb)
+    for (int z = z0; z < z0 + nz; ++z)
+      pack_plane(sp.src, sp.C, sp.D, sp.H, sp.W, sp.M, g, n, nb, z, data + (int64_t(nb) * zmax + z - z0) * plane,
+                 static_cast<float*>(nullptr), 1);
+  std::memset(data + g.NB * zmax * plane, 0, kSlackItems * sizeof(float));
 }
 
 BlockedGridT<Bf16Pair> pack_gather_src_bf16(const Conv3dShape& s, const float* src, bool transposed, int CBW,

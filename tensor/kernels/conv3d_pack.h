@@ -16,9 +16,6 @@
 
 namespace genudc::conv3d_detail {
 
-// Items read past the last row by the final tile of a gather (UR <= 16 positions, stride <= 2).
-constexpr int64_t kSlackItems = (16 * 2 + 4) * 16;
-
 bool simd_accepts(const Conv3dShape& s);
 // 1x1x1, stride 1, no padding: per batch item a GEMM over (channels, voxels), no repacking.
 inline bool is_pointwise(const Conv3dShape& s) { return s.K == 1 && s.stride == 1 && s.pad == 0; }
@@ -62,6 +59,19 @@ BlockedGridT<Bf16Pair> pack_grid_pairs_x(const float* src, int N, int C, int D, 
 // backward-data), with gather_margins' zero cells; up as pack_grid (forward only).
 BlockedGrid pack_gather_src(const Conv3dShape& s, const float* src, bool transposed, int CBW, Workspace& ws,
                             int up = 1);
+// A gather's source packed by its own threads, a window of planes at a time (GatherPlanT::pack_src): the
+// geometry pack_gather_src's grid would have (g, data unset) and what pack_src_planes reads.
+struct SrcPlanes {
+  const float* src;
+  int C = 0, D = 0, H = 0, W = 0;
+  GridMargins M;
+  BlockedGrid g;
+  SrcPlanes(const Conv3dShape& s, const float* src, bool transposed, int CBW);
+};
+// Planes [z0, z0 + nz) (grid coordinates, margins included) of batch item n of that grid into data as a
+// grid of zmax planes per channel block, (NB, zmax, Y, X, CBW), then kSlackItems zeros; on the calling
+// thread. The same values as pack_gather_src's (fp32, up = 1).
+void pack_src_planes(const void* src_planes, int n, int z0, int nz, int zmax, float* data);
 BlockedGridT<Bf16Pair> pack_gather_src_bf16(const Conv3dShape& s, const float* src, bool transposed, int CBW,
                                             Workspace& ws);
 

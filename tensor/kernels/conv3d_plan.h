@@ -46,6 +46,9 @@ inline BlockedGrid ncdhw_grid(const float* x, int N, int C, int D, int H, int W,
   return g;
 }
 
+// Items read past the last row by the final tile of a gather (UR <= 16 positions, stride <= 2).
+constexpr int64_t kSlackItems = (16 * 2 + 4) * 16;
+
 // A gather convolution, the shared core of forward and backward-data:
 //   forward  (transposed = false): dst[n, o, z, y, x] = sum src[n, c, z*s - P + kd, ...] * w[o, c, kd, kh, kw]
 //   bwd_data (transposed = true):  dst[n, o, z, y, x] += sum over taps with (z + P - kd) % s == 0 of
@@ -72,8 +75,22 @@ struct GatherPlanT {
   // many floats apart (src.CBW full blocks); the taps that read the zero border are skipped per row
   // (Conv3dSimd::gather_rows)
   int64_t src_channel = 0;
+  // Set (fp32; src.data then unset, src.Z the planes of a window): each thread packs the source planes
+  // its slabs read itself, for src_window destination planes at a time (one item), pack_src(pack_src_ctx,
+  // n, first grid plane, planes, src.Z, buffer) into its thread_scratch after its weights, and reads them
+  // there (passes of one plane: not one_tile_rows' several). src_n0, src_z0: the batch item and the grid
+  // plane src.data starts at (0 for the whole grid).
+  void (*pack_src)(const void* ctx, int n, int z0, int nz, int zmax, T* data) = nullptr;
+  const void* pack_src_ctx = nullptr;
+  int src_window = 0;
+  int src_n0 = 0, src_z0 = 0;
 };
 using GatherPlan = GatherPlanT<float>;
+
+// The most source planes a window of nz destination planes of a gather reads (GatherPlanT::pack_src)
+inline int gather_window_planes(int nz, int K, int stride, bool transposed) {
+  return transposed ? (nz + K - 2) / stride + 2 : (nz - 1) * stride + K;
+}
 
 // Backward-weights: part[task] (KK, CBW, NOC * VB) accumulates x (x) gy over the rows of one chunk.
 // bf16: gy items pair two output positions along x (gy.X = ceil(OW / 2)), x items pair x[p], x[p + s].

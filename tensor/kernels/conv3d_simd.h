@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <limits>
 #include <type_traits>
 #include <xsimd/xsimd.hpp>
 
@@ -243,7 +244,7 @@ struct Conv3dSimd {
     const int K = p.K, CBW = p.src.CBW, s = p.stride;
     const int classes = p.transposed ? s : 1;  // bwd_data: x positions of one parity share their taps
     const int64_t src_block = p.src.block(), w_block = int64_t(K) * K * K * CBW * VB, w_ob = w_block * p.src.NB;
-    const T* src_n = p.src.data + n * p.src.batch();
+    const T* src_n = p.src.data + (n - p.src_n0) * p.src.batch();
     const T* w = p.w + ob0 * w_ob;
     // ncdhw: the forward reads x itself (GatherPlanT::src_channel, one_tile_rows). The tap lists keep
     // the taps that read the border (source -1: kd, kh = 0 at plane, row 0; kw = 0 at position 0) and
@@ -280,7 +281,7 @@ struct Conv3dSimd {
           for (int kw = 0; kw < K; ++kw) {
             const int sx = src_coord(p, cls, kw);  // source x of the class's first position
             if (sx < 0 && !ncdhw) continue;
-            src_off[ntaps] = ((int64_t(sz) * p.src.Y + sy) * p.src.X + sx) * item;
+            src_off[ntaps] = ((int64_t(sz - p.src_z0) * p.src.Y + sy) * p.src.X + sx) * item;
             w_off[ntaps] = int64_t((kd * K + kh) * K + kw) * CBW * VB;
             span[ntaps] = 1;
             ++ntaps;
@@ -409,6 +410,19 @@ struct Conv3dSimd {
     if (nob - b == 1) gather_rows<kShortRow, 1>(p, n, ob0 + b, z, y, nr, ystep, rowbuf, nplanes);
   }
 
+  // pack_src: the source planes destination planes [z, z_end) of item n read into own.src.data, own.src_z0
+  // the first of them
+  static void pack_window(const GatherPlanT<T>& p, int n, int z, int z_end, GatherPlanT<T>& own) {
+    int lo = std::numeric_limits<int>::max(), hi = -1;  // over the taps reaching the first and last plane
+    for (int k = 0; k < p.K; ++k) {
+      const int a = src_coord(p, z, k), b = src_coord(p, z_end - 1, k);
+      if (a >= 0) lo = std::min(lo, a);
+      if (b >= 0) hi = std::max(hi, b);
+    }
+    own.src_n0 = n, own.src_z0 = lo;
+    if (hi >= lo) p.pack_src(p.pack_src_ctx, n, lo, hi - lo + 1, p.src.Z, own.src.data);
+  }
+
   // Parallel over (n, z or kShortPassRows chunk) slabs, each thread its thread_share of them (the split the
   // packs use, so it reads the source lines it packed), every group of NOC output blocks in turn; each
   // task owns its rows.
@@ -432,16 +446,28 @@ struct Conv3dSimd {
     {
       const auto [begin, end] = thread_share(int64_t(p.src.N) * zchunks, omp_get_thread_num(), omp_get_num_threads());
       float* rowbuf = p.rowbuf + omp_get_thread_num() * p.rowbuf_floats;
-      GatherPlanT<T> own = p;  // own.w: this thread's copy of the weights when it packs them (pack_w)
+      // own.w, own.src: this thread's copy of the weights and window of the source when it packs them
+      // (pack_w, pack_src), in its thread_scratch: the weights, then the window
+      GatherPlanT<T> own = p;
+      const int64_t w_items = p.pack_w ? (p.w_floats + 15) / 16 * 16 : 0;
+      const int64_t src_items = p.pack_src ? p.src.batch() + kSlackItems : 0;
+      T* scratch = w_items + src_items > 0
+                       ? reinterpret_cast<T*>(thread_scratch(int64_t((w_items + src_items) * sizeof(T) / sizeof(float))))
+                       : nullptr;
       if (p.pack_w) {
-        T* wp = reinterpret_cast<T*>(thread_scratch(int64_t(p.w_floats * sizeof(T) / sizeof(float))));
-        p.pack_w(p.pack_ctx, wp);
-        own.w = wp;
+        p.pack_w(p.pack_ctx, scratch);
+        own.w = scratch;
       }
+      if (p.pack_src) own.src.data = scratch + w_items;
+      int window_begin = 0, window_end = 0;  // pack_src: the window's destination planes, of item own.src_n0
       for (int g = 0; g < groups; ++g)
         for (int64_t slab = begin; slab < end; ++slab) {
           const int n = int(slab / zchunks), zc = int(slab % zchunks);
           const int z = zc * planes, nplanes = std::min(planes, p.DZ - z);
+          if (p.pack_src && (n != own.src_n0 || z < window_begin || z >= window_end)) {  // planes = 1
+            window_begin = z, window_end = std::min({z + p.src_window, p.DZ, z + int(end - slab)});
+            pack_window(p, n, z, window_end, own);
+          }
           const int ob0 = g * NOC, nob = p.OB - ob0 < NOC ? p.OB - ob0 : NOC;
           const int ystep = p.transposed ? p.stride : 1;
           for (int y_block = 0; y_block < p.DY; y_block += rows * ystep)
