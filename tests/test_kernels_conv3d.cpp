@@ -214,15 +214,15 @@ TEST_CASE("kernels conv3d: rows of at most 4 positions (the short-row tiles) wit
 
 // Stride 2 with one or two output blocks: each thread packs the source planes its slabs read, a window
 // of planes at a time (conv3d_fast.cpp src_window, GatherPlanT::pack_src): several windows an item
-// (forward: x planes of 78 KiB, 2 output planes a window; backward-data: 6 blocks of gy, 3 gx planes a
+// (forward: x planes of 70 KiB, 3 output planes a window; backward-data: 6 blocks of gy, 4 gx planes a
 // window; at 2 threads thread 1's first window starts inside the item), windows cut short, two blocks
-// with a channel tail and odd extents (166 KiB planes, 1 output plane a window).
+// with a channel tail and odd extents (41 KiB planes, 5 output planes a window).
 TEST_CASE("kernels conv3d: stride 2, the source packed by each thread a window of planes at a time",
           "[kernels][conv3d]") {
   Rng rng(17);
-  check_conv3d(isas_here(), Conv3dShape{1, 16, 32, 14, 34, 34, 3, 2, 1}, rng);  // fwd: 7 planes, windows of 2
-  check_conv3d(isas_here(), Conv3dShape{1, 32, 96, 8, 32, 32, 3, 2, 1}, rng);   // bwd-data: windows of 3
-  check_conv3d(isas_here(), Conv3dShape{1, 19, 17, 9, 35, 33, 3, 2, 1}, rng);   // fwd: 5 windows
+  check_conv3d(isas_here(), Conv3dShape{1, 16, 32, 14, 32, 32, 3, 2, 1}, rng);  // fwd: 7 planes, windows of 3
+  check_conv3d(isas_here(), Conv3dShape{1, 32, 96, 8, 32, 32, 3, 2, 1}, rng);   // bwd-data: windows of 4
+  check_conv3d(isas_here(), Conv3dShape{1, 19, 17, 21, 15, 17, 3, 2, 1}, rng);  // fwd: windows of 5
 }
 
 TEST_CASE("kernels conv3d: at most 4 output channels (forward with positions per vector), tails and padding",
@@ -346,7 +346,7 @@ TEST_CASE("kernels conv3d: same result on 1 and 2 threads", "[kernels][conv3d]")
   for (const Conv3dShape& s : {Conv3dShape{2, 24, 40, 6, 7, 8, 3, 1, 1}, Conv3dShape{4, 64, 72, 4, 4, 4, 3, 1, 1},
                                Conv3dShape{3, 40, 64, 5, 4, 7, 3, 2, 1}, Conv3dShape{3, 16, 16, 7, 6, 33, 3, 2, 1},
                                Conv3dShape{3, 72, 24, 6, 8, 8, 3, 2, 1}, Conv3dShape{2, 24, 72, 10, 8, 8, 3, 2, 1},
-                               Conv3dShape{2, 16, 32, 14, 34, 34, 3, 2, 1}, Conv3dShape{2, 32, 96, 12, 32, 32, 3, 2, 1},
+                               Conv3dShape{2, 16, 32, 14, 32, 32, 3, 2, 1}, Conv3dShape{2, 32, 96, 12, 32, 32, 3, 2, 1},
                                Conv3dShape{2, 16, 16, 5, 6, 19, 3, 1, 1},
                                Conv3dShape{2, 16, 3, 5, 6, 19, 3, 1, 1}, Conv3dShape{8, 64, 192, 4, 4, 4, 1, 1, 0},
                                Conv3dShape{3, 32, 40, 8, 8, 8, 1, 1, 0}, Conv3dShape{2, 64, 48, 11, 11, 13, 1, 1, 0},

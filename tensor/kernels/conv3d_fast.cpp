@@ -43,10 +43,18 @@ constexpr int64_t kOwnWeightsPositions = 512;  // run_gather: each thread packs 
 // The stride-2 gathers with one group of output blocks (gather: at most kGatherNoc blocks, passes of one
 // plane) pack their source themselves (GatherPlanT::pack_src): each thread the planes its slabs read, a
 // window of destination planes at a time into its thread_scratch, as large as kSrcWindowBytes of source
-// planes allows; none when not even one plane's do. Instead of one packed grid in a workspace, written
-// by both threads in its own region, then read back by the gather from memory (and in the far state
-// across the L3s where the allocator's block last held the other thread's lines).
+// planes allows, and only with windows of at least kMinSrcWindow destination planes (a window packs
+// again the source plane it shares with the next: 1 in 2k + 1 of the forward's, about 2 in k / 2 + 2 of
+// backward-data's). Instead of one packed grid in a workspace, written by both threads in its own region,
+// then read back by the gather from memory (and in the far state across the L3s where the allocator's
+// block last held the other thread's lines). 2 threads, SCHED_FIFO bursts, far state (315-330 ns), 16 ->
+// 16 32^3 N = 4 (windows of 3 output planes; backward-data 32, a whole item), `rt_ab.sh`, fwd+bwd ms: 3.12-3.18
+// -> 2.70-2.72; against PyTorch (bench/torch_compare.py --only conv3d_s2_, 3 rounds, 299-416 ns) 1.00,
+// 1.08, 1.10x -> 1.08, 1.14, 1.21x. docs/kernels.md "Session 17: the stride-2 source packed per thread".
+// The same bits (a copy). Not measured apart from the noise: 32 -> 32 64^3's backward-data (windows of 2
+// planes: kept out).
 constexpr int64_t kSrcWindowBytes = int64_t(512) << 10;
+constexpr int kMinSrcWindow = 3;
 int src_window(bool avx512, const Conv3dShape& s, bool transposed, int up, const BlockedGrid& g, int OB) {
   if (!avx512 || s.K != 3 || s.stride != 2 || up != 1 || OB > kGatherNoc) return 0;
   if (!transposed && s.OW() <= 8) return 0;  // one_tile_rows (conv3d_simd.h): passes over several planes
@@ -55,7 +63,7 @@ int src_window(bool avx512, const Conv3dShape& s, bool transposed, int up, const
   int window = 0;
   while (window < DZ && gather_window_planes(window + 1, s.K, s.stride, transposed) * plane_bytes <= kSrcWindowBytes)
     ++window;
-  return window;
+  return window >= kMinSrcWindow ? window : 0;
 }
 
 // Forward (dst = y; up = 2: src is x before its nearest 2x upsampling, pack_grid), or backward-data
