@@ -223,6 +223,24 @@ BlockedGrid pack_gather_src(const Conv3dShape& s, const float* src, bool transpo
   return pack_grid(src, s.N, s.Cin, s.D, s.H, s.W, CBW, M, ws, up);
 }
 
+SrcPlanes::SrcPlanes(const Conv3dShape& s, const float* src, bool transposed, int CBW)
+    : src(src), M(gather_margins(s, transposed)) {
+  C = transposed ? s.Cout : s.Cin, D = transposed ? s.OD() : s.D, H = transposed ? s.OH() : s.H;
+  W = transposed ? s.OW() : s.W;
+  g = grid_geometry(s.N, C, D, H, W, CBW, M);
+}
+
+void pack_src_planes(const void* src_planes, int n, int z0, int nz, int zmax, float* data) {
+  const SrcPlanes& sp = *static_cast<const SrcPlanes*>(src_planes);
+  const BlockedGrid& g = sp.g;
+  const int64_t plane = int64_t(g.Y) * g.X * g.CBW;
+  for (int nb = 0; nb < g.NB; ++nb)
+    for (int z = z0; z < z0 + nz; ++z)
+      pack_block_plane(sp.src, sp.C, sp.D, sp.H, sp.W, sp.M, g, n, z, nb, data + (int64_t(nb) * zmax + z - z0) * plane,
+                 static_cast<float*>(nullptr), 1);
+  std::memset(data + g.NB * zmax * plane, 0, kSlackItems * sizeof(float));
+}
+
 BlockedGridT<Bf16Pair> pack_gather_src_bf16(const Conv3dShape& s, const float* src, bool transposed, int CBW,
                                             Workspace& ws) {
   const GridMargins M = gather_margins(s, transposed);
