@@ -273,9 +273,11 @@ TEST_CASE("kernels conv3d: backward-data overwriting gx equals zeroing it and ad
 TEST_CASE("kernels conv3d: backward-weights overwriting gw equals zeroing it and adding", "[kernels][conv3d]") {
   Rng rng(12);
   // pointwise (NCDHW kernel; short 4^3 rows: GEMMs per item), Winograd (>= 128 tiles, 17 input channels),
-  // Cout <= 4 (small-out kernel), Cout < 16 < Cin (swapped), the blocked direct kernel at 4^3 and stride 2
+  // Cout <= 4 (small-out kernel; rows over 8: its bf16 kernel under bf16), Cout < 16 < Cin (swapped), the
+  // blocked direct kernel at 4^3 and stride 2
   for (const Conv3dShape& s : {Conv3dShape{2, 20, 12, 3, 4, 9, 1, 1, 0}, Conv3dShape{2, 130, 66, 4, 4, 4, 1, 1, 0},
                                Conv3dShape{2, 17, 20, 8, 8, 16, 3, 1, 1}, Conv3dShape{1, 19, 3, 5, 6, 7, 3, 1, 1},
+                               Conv3dShape{2, 19, 3, 4, 5, 11, 3, 1, 1},
                                Conv3dShape{1, 20, 8, 5, 6, 7, 3, 1, 1}, Conv3dShape{1, 40, 36, 4, 4, 4, 3, 1, 1},
                                Conv3dShape{2, 17, 18, 7, 6, 9, 3, 2, 1}, Conv3dShape{1, 9, 17, 6, 5, 7, 3, 1, 0}}) {
     INFO(shape_name(s));
