@@ -123,6 +123,10 @@ inline const std::vector<ConvCase>& bench_conv3d_shapes() {
       {"conv3d_128-128_8^3", {1, 128, 128, 8, 8, 8, 3, 1, 1}, false},
       // session 17, the paper-64 diffusion U-Net at batch 1: its 4^3 level (7 MiB of weights for 64 outputs)
       {"conv3d_256-256_4^3", {1, 256, 256, 4, 4, 4, 3, 1, 1}, false},
+      // session 17, its 1x1s at 4^3 N = 1: the attention's qkv and projection, the decoder's 512 -> 256 skip
+      {"conv3d_k1_256-768_4^3", {1, 256, 768, 4, 4, 4, 1, 1, 0}, false},
+      {"conv3d_k1_256-256_4^3", {1, 256, 256, 4, 4, 4, 1, 1, 0}, false},
+      {"conv3d_k1_512-256_4^3", {1, 512, 256, 4, 4, 4, 1, 1, 0}, false},
   };
   return v;
 }

@@ -228,7 +228,8 @@ TEST_CASE("kernels conv3d bf16: the pointwise shape keeps fp32 on small grids an
     bool wgrad_fp32;
   };
   for (const Case& c : {Case{{2, 19, 21, 3, 4, 5, 1, 1, 0}, true},    // below 8^3: the NCDHW product kernels
-                        Case{{2, 40, 24, 8, 8, 9, 1, 1, 0}, false}}) {  // 8^3, 40 x 24 pairs: fp32 GEMMs, bf16 wgrad
+                        Case{{2, 40, 24, 8, 8, 9, 1, 1, 0}, false},  // 8^3, 40 x 24 pairs: fp32 GEMMs, bf16 wgrad
+                        Case{{1, 75, 66, 31, 33, 33, 1, 1, 0}, true}}) {  // 32^3, 4950 pairs: the fp32 blocked wgrad
     const Conv3dShape& s = c.s;
     const size_t S = size_t(s.D) * s.H * s.W, nx = s.N * s.Cin * S, nw = size_t(s.Cout) * s.Cin, ny = s.N * s.Cout * S;
     const auto x = random_vec<float>(nx, rng), w = random_vec<float>(nw, rng), gy = random_vec<float>(ny, rng);
@@ -244,6 +245,29 @@ TEST_CASE("kernels conv3d bf16: the pointwise shape keeps fp32 on small grids an
     CHECK(gx[1] == gx[0]);
     CHECK((gw[1] == gw[0]) == c.wgrad_fp32);
   }
+}
+
+// The backward-data on fewer than 8^3 columns in all keeps fp32 (the 4^3 latent at batch 1), the forward
+// and backward-weights run bf16 (at least 128 x 64 pairs).
+TEST_CASE("kernels conv3d bf16: the pointwise backward-data keeps fp32 on few columns", "[kernels][bf16]") {
+  if (!bf16_here()) return;
+  Rng rng(36);
+  const Conv3dShape s{1, 130, 66, 3, 4, 5, 1, 1, 0};
+  const size_t S = 60, nx = s.Cin * S, nw = size_t(s.Cout) * s.Cin, ny = s.Cout * S;
+  const auto x = random_vec<float>(nx, rng), w = random_vec<float>(nw, rng), gy = random_vec<float>(ny, rng);
+  std::vector<float> y[2], gx[2], gxo[2], gw[2];
+  for (int i = 0; i < 2; ++i) {
+    const Precision prec = i ? Precision::bf16 : Precision::fp32;
+    y[i].resize(ny), gx[i].assign(nx, 0.5f), gxo[i].assign(nx, 7.f), gw[i].assign(nw, 0.f);
+    conv3d_fwd(s, x.data(), w.data(), nullptr, y[i].data(), prec);
+    conv3d_bwd_data(s, gy.data(), w.data(), gx[i].data(), prec);
+    conv3d_bwd_data_overwrite(s, gy.data(), w.data(), gxo[i].data(), prec);
+    conv3d_bwd_weights(s, x.data(), gy.data(), gw[i].data(), nullptr, prec);
+  }
+  CHECK(gx[1] == gx[0]);
+  CHECK(gxo[1] == gxo[0]);
+  CHECK(y[1] != y[0]);
+  CHECK(gw[1] != gw[0]);
 }
 
 TEST_CASE("ops linear and matmul under PrecisionScope(bf16): bf16 forward and backward, fp32 after", "[kernels][bf16]") {

@@ -423,9 +423,16 @@ bool pointwise_bf16(Precision prec, const Conv3dShape& s) {
   return prec == Precision::bf16 && has_avx512_bf16() && is_pointwise(s) && simd_accepts(s);
 }
 // The precision the pointwise forward and backward-data run in under Precision::bf16 (the rule above).
-Precision pointwise_product_precision(const Conv3dShape& s) {
+// Session 17: the backward-data also fp32 on fewer than 8^3 columns in all (N * S; the paper-64 diffusion
+// U-Net's 4^3 level at batch 1), where the bf16 driver's transpose and pairing of w (Cin x Cout) weighs as
+// much as the products. 2 threads, SCHED_FIFO bursts, far (347-381 ns), `rt_ab.sh` bwdd fp32 / bf16 ms: 256 ->
+// 768 4^3 (the attention's qkv) 0.125 / 0.142, 256 -> 256 0.040 / 0.052, 512 -> 256 0.077 / 0.092 (the step's
+// profile, far: 287 us a qkv call in bf16); the forward stays bf16 there (0.111 / 0.097, 0.039 / 0.041,
+// 0.075 / 0.066), as does the backward-data at 4^3 N = 16 (1.46-1.69x).
+Precision pointwise_product_precision(const Conv3dShape& s, bool bwd_data) {
   const int64_t S = int64_t(s.D) * s.H * s.W;
-  return S < 32 * 32 * 32 && int64_t(s.Cin) * s.Cout >= 128 * 64 ? Precision::bf16 : Precision::fp32;
+  const bool bf16 = S < 32 * 32 * 32 && int64_t(s.Cin) * s.Cout >= 128 * 64 && !(bwd_data && s.N * S < 8 * 8 * 8);
+  return bf16 ? Precision::bf16 : Precision::fp32;
 }
 // Session 15 (2 threads, wall time, genudc bench ops --threads 2 --repeats 5 --split --precision bf16 in
 // SCHED_FIFO bursts, bwdw fp32 / bf16 ms; docs/kernels.md "Session 15: bf16 dispatch at 2 threads"): also the
@@ -433,9 +440,15 @@ Precision pointwise_product_precision(const Conv3dShape& s) {
 // refiner's decoder skip) 10.9 / 19.3 near, 14.0-14.7 / 18.0-19.7 far (the step's profile: 9.5 / 17.8 ms a
 // call); not above them (96 -> 64 32^3, 6144 pairs: 2.33 / 2.71 near, 2.61-2.75 / 2.61-2.68 far, the fp32
 // blocked kernel) nor below 32^3 (64 -> 64 4^3 N = 8, 4096 pairs: 0.103 / 0.046).
+// Session 17: also the fp32 blocked kernel on those grids up to 6144 pairs, where the bf16 driver packs each
+// 32-channel panel of x twice (3 panels on 2 threads: each packed by 2 tasks of half its row tiles), so 96 ->
+// 64 32^3 (the refiner's decoder skip) took as long as 128 -> 64. 2 threads, SCHED_FIFO bursts, far (342-389
+// ns), `BINS=main P=bf16 rt_ab.sh`, bwdw fp32 / bf16 ms: 96 -> 64 32^3 2.81 / 3.47, 3.51 / 3.50; the step's
+// profile (far, 331-381 ns, medians of 3 calls) 1.95 (pack_grid + wgrad) / 2.91. Not 128 -> 64 32^3 (8192
+// pairs: 3.46, 3.54 / 2.74, 3.06) nor 192 -> 64 32^3 (12288: 4.96, 5.14 / 4.12, 4.12), where bf16 stays.
 bool pointwise_wgrad_in_bf16(const Conv3dShape& s) {
   const int64_t S = int64_t(s.D) * s.H * s.W, pairs = int64_t(s.Cin) * s.Cout;
-  return !(pointwise_product_accepts(s) && (pairs <= 2048 || (S >= 32 * 32 * 32 && pointwise_wgrad_accepts(s))));
+  return !(pointwise_product_accepts(s) && (pairs <= 2048 || (S >= 32 * 32 * 32 && pairs <= 6144)));
 }
 // Session 17: the small-output backward-weights in bf16 on rows over 8 (conv3d_small_out_avx512bf16.cpp). 2
 // threads, SCHED_FIFO bursts (`BINS="main new" P=bf16 rt_ab.sh`), bwdw ms main (the fp32 kernel) / new: 32 -> 3
@@ -459,7 +472,7 @@ Precision bwd_data_precision(Precision prec, const Conv3dShape& s) {
 void conv3d_fwd(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y, Precision prec) {
   const SerialIfSmall serial(s.flops());
   prec = fwd_precision(prec, s);
-  if (pointwise_bf16(prec, s)) return pointwise_fwd(best_isa(), pointwise_product_precision(s), s, x, w, b, y);
+  if (pointwise_bf16(prec, s)) return pointwise_fwd(best_isa(), pointwise_product_precision(s, false), s, x, w, b, y);
   if (prec == Precision::bf16 && winograd_bf16_takes(s) && winograd_fwd_bf16(s, x, w, b, y)) return;
   if (prec == Precision::bf16 && direct_accepts(s) && has_avx512_bf16())
     return conv3d_direct_fwd_avx512bf16(s, x, w, b, y);
@@ -479,7 +492,7 @@ bool conv3d_fwd_residual(const Conv3dShape& s, const float* x, const float* w, c
 void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, float* gx, Precision prec) {
   const SerialIfSmall serial(s.flops());
   prec = bwd_data_precision(prec, s);
-  if (pointwise_bf16(prec, s)) return pointwise_bwd_data(best_isa(), pointwise_product_precision(s), s, gy, w, gx);
+  if (pointwise_bf16(prec, s)) return pointwise_bwd_data(best_isa(), pointwise_product_precision(s, true), s, gy, w, gx);
   if (prec == Precision::bf16 && winograd_bf16_takes(s) && winograd_bwd_data_bf16(s, gy, w, gx)) return;
   if (prec == Precision::bf16 && conv3d_bwd_data_bf16(s, gy, w, gx)) return;
   if (prec == Precision::fp32 && winograd_bwd_data_takes(s) && winograd_bwd_data(best_isa(), s, gy, w, gx)) return;
@@ -503,7 +516,7 @@ void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const floa
   // 16^3 N = 16 on 2 threads, docs/kernels.md "Session 14: time outside the kernels").
   if (pointwise_bf16(prec, s)) {
     const SerialIfSmall serial(s.flops());
-    return pointwise_bwd_data(best_isa(), pointwise_product_precision(s), s, gy, w, gx, true);
+    return pointwise_bwd_data(best_isa(), pointwise_product_precision(s, true), s, gy, w, gx, true);
   }
   if (prec == Precision::fp32) {
     const SerialIfSmall serial(s.flops());
