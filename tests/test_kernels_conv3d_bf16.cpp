@@ -17,6 +17,7 @@
 #include "tensor/cpu.h"
 #include "tensor/kernels/bf16.h"
 #include "tensor/kernels/conv3d.h"
+#include "tensor/kernels/conv3d_pack.h"
 #include "bf16_test_util.h"
 #include "conv3d_test_util.h"
 #include "test_kernels_util.h"
@@ -122,6 +123,45 @@ TEST_CASE("bf16 rounding: the AVX2 loops equal the scalar ones on any bits", "[k
   CHECK(mismatches == 0);
   for (float f : random_vec<float>(1000, rng, -1e6, 1e6))  // rounding, not truncation: <= u = 2^-8 relative
     CHECK(std::abs(bf16_round(f) - f) <= std::ldexp(std::abs(f), -8));
+}
+
+// pack_grid_pairs_x (AVX-512 pairing, masked tails): its items are bf16_pair of pack_grid's fp32 grid, on any bits (NaN, infinities, denormals, ties), for the x of
+// stride 1 and 2 (step 1, partner = stride) and gy (step 2, partner 1, an odd row's last half zero);
+// channel tails, a block of 3 channels, rows shorter and longer than 8 with scalar tails.
+TEST_CASE("bf16 rounding: the paired packs are bf16_pair of the fp32 pack on any bits", "[kernels][bf16]") {
+  if (!bf16_here()) return;  // pack_grid_pairs_x pairs with AVX-512
+  Rng rng(8);
+  struct Case {
+    int C, D, H, W, CBW, step, partner, lo, hi_y;  // margins: lo per side, hi = (lo, hi_y, lo)
+  };
+  const Case cases[] = {{19, 3, 4, 13, 16, 1, 1, 1, 1}, {16, 2, 3, 17, 16, 1, 2, 1, 0}, {3, 2, 5, 21, 3, 1, 2, 1, 1},
+                        {32, 2, 2, 11, 16, 2, 1, 0, 0}, {17, 1, 3, 6, 16, 2, 1, 0, 0}};
+  for (const Case& c : cases) {
+    conv3d_detail::GridMargins m(c.lo);
+    m.hi[1] = c.hi_y;
+    INFO("C " << c.C << " W " << c.W << " CBW " << c.CBW << " step " << c.step << " partner " << c.partner);
+    const int N = 2;
+    std::vector<float> x(size_t(N) * c.C * c.D * c.H * c.W);
+    for (auto& f : x) f = from_bits(uint32_t(rng.uniform_double() * 4294967295.0));
+    const uint32_t specials[] = {0x7F800000, 0xFF800000, 0x7F800001, 0x7FFFFFFF, 0x00000001, 0x80008000, 0x3F808000};
+    for (size_t i = 0; i < std::size(specials); ++i) x[37 * i] = from_bits(specials[i]);
+    conv3d_detail::Workspace fp_ws(0), pair_ws(0);
+    const auto g = conv3d_detail::pack_grid(x.data(), N, c.C, c.D, c.H, c.W, c.CBW, m, fp_ws);
+    const int out_X = c.step == 1 ? g.X : (g.X + 1) / 2;
+    const auto p = conv3d_detail::pack_grid_pairs_x(x.data(), N, c.C, c.D, c.H, c.W, c.CBW, m, c.step, c.partner,
+                                                    out_X, pair_ws);
+    REQUIRE((p.Z == g.Z && p.Y == g.Y && p.X == out_X && p.NB == g.NB));
+    size_t mismatches = 0;
+    for (int64_t row = 0; row < int64_t(N) * g.NB * g.Z * g.Y; ++row)  // (n, nb, z, y): both grids' row order
+      for (int mx = 0; mx < out_X; ++mx)
+        for (int ch = 0; ch < c.CBW; ++ch) {
+          const float* r = g.data + row * g.X * c.CBW;
+          const int q = mx * c.step + c.partner;
+          const uint32_t want = bf16_pair(r[mx * c.step * c.CBW + ch], q < g.X ? r[q * c.CBW + ch] : 0.f);
+          mismatches += p.data[(row * out_X + mx) * c.CBW + ch] != want;
+        }
+    CHECK(mismatches == 0);
+  }
 }
 
 TEST_CASE("kernels conv3d bf16: channels below, at and above the block (k3 s1 p1, odd extents)", "[kernels][bf16]") {

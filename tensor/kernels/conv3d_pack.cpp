@@ -115,21 +115,6 @@ void pack_rows(const float* src, int C, int D, int H, int W, const GridMargins& 
   }
 }
 
-// d[m][c] = bf16 pair (f[m * step][c], f[m * step + partner][c]) for m < out_X, c < C, of one grid row
-// f (X positions of C floats); a partner past the row is zero.
-void pair_row(const float* f, int X, int C, int step, int partner, int out_X, Bf16Pair* d) {
-  if (step == 1) {  // one run over the positions whose partner is in the row, then the rest
-    const int full = std::max(0, std::min(out_X, X - partner));
-    bf16_pairs(f, f + int64_t(partner) * C, int64_t(full) * C, d);
-    bf16_pairs(f + int64_t(full) * C, nullptr, int64_t(out_X - full) * C, d + int64_t(full) * C);
-    return;
-  }
-  for (int m = 0; m < out_X; ++m) {
-    const int p = m * step, q = p + partner;
-    bf16_pairs(f + int64_t(p) * C, q < X ? f + int64_t(q) * C : nullptr, C, d + int64_t(m) * C);
-  }
-}
-
 BlockedGrid grid_geometry(int N, int C, int D, int H, int W, int CBW, const GridMargins& M) {
   BlockedGrid g;
   g.N = N, g.CBW = CBW, g.NB = (C + CBW - 1) / CBW;
@@ -192,7 +177,7 @@ BlockedGridT<Bf16Pair> pack_grid_pairs_x(const float* src, int N, int C, int D, 
           if (cnt < CBW) std::memset(f + int64_t(M.lo) * CBW, 0, int64_t(W) * CBW * sizeof(float));
           const float* s = src + (((int64_t(n) * C + nb * CBW) * D + (z - M.lo)) * H + (y - M.lo)) * W;
           transpose_row(s, cs, W, cnt, CBW, f + int64_t(M.lo) * CBW);
-          pair_row(f, g.X, CBW, step, partner, out_X, dz + y * out_row);
+          pair_row_avx512(f, g.X, CBW, step, partner, out_X, dz + y * out_row);
         }
       }
   return o;

@@ -57,8 +57,15 @@ GridMargins gather_margins(const Conv3dShape& s, bool transposed);
 // The operands of the bf16 backward-weights: src packed as pack_grid would (CBW any) and paired along
 // x while packing, (N, NB, D + M.lo + M.hi[0], H + M.lo + M.hi[1], out_X, CBW) items
 // (g[m * step][c], g[m * step + partner][c]) of the padded row g, a partner past the row zero.
+// AVX-512 only (its pairing step is pair_row_avx512): the bf16 kernels' operands, so where has_avx512_bf16().
 BlockedGridT<Bf16Pair> pack_grid_pairs_x(const float* src, int N, int C, int D, int H, int W, int CBW, GridMargins M,
                                          int step, int partner, int out_X, Workspace& ws);
+// Its pairing of one padded grid row f (X positions of C floats, conv3d_pack_avx512.cpp): d[m][c] = bf16 pair
+// (f[m * step][c], f[m * step + partner][c]) for m < out_X, c < C, a partner past the row zero; 16 pairs a
+// vector. With the AVX2 form (bf16_pairs, 8 a vector) the x pack of 32 -> 32 64^3 stride 2 took 3.2-3.4 ms
+// (1 thread; 2.1-2.2 with a plain copy in place of the pairing), with this one 2.6-2.8 (docs/kernels.md
+// "Session 17: the paired bf16 packs").
+void pair_row_avx512(const float* f, int X, int C, int step, int partner, int out_X, Bf16Pair* d);
 
 // The source of a gather: x (N, Cin, D, H, W) (forward), or gy (N, Cout, OD, OH, OW) (transposed:
 // backward-data), with gather_margins' zero cells; up as pack_grid (forward only).
