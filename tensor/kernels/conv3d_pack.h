@@ -62,9 +62,10 @@ BlockedGridT<Bf16Pair> pack_grid_pairs_x(const float* src, int N, int C, int D, 
                                          int step, int partner, int out_X, Workspace& ws);
 // Its pairing of one padded grid row f (X positions of C floats, conv3d_pack_avx512.cpp): d[m][c] = bf16 pair
 // (f[m * step][c], f[m * step + partner][c]) for m < out_X, c < C, a partner past the row zero; 16 pairs a
-// vector. With the AVX2 form (bf16_pairs, 8 a vector) the x pack of 32 -> 32 64^3 stride 2 took 3.2-3.4 ms
-// (1 thread; 2.1-2.2 with a plain copy in place of the pairing), with this one 2.6-2.8 (docs/kernels.md
-// "Session 17: the paired bf16 packs").
+// vector where C is a multiple of 16. With the AVX2 form (bf16_pairs, 8 a vector) the x pack of 32 -> 32
+// 64^3 stride 2 took 3.2-3.4 ms (1 thread; 2.1-2.2 with a plain copy in place of the pairing), with this
+// one 2.6-2.8; in the refiner 1 bf16 step 1.82-1.94 -> 1.63-1.79 (docs/kernels.md "Session 17: the paired
+// bf16 packs").
 void pair_row_avx512(const float* f, int X, int C, int step, int partner, int out_X, Bf16Pair* d);
 
 // The source of a gather: x (N, Cin, D, H, W) (forward), or gy (N, Cout, OD, OH, OW) (transposed:
