@@ -125,9 +125,10 @@ TEST_CASE("bf16 rounding: the AVX2 loops equal the scalar ones on any bits", "[k
     CHECK(std::abs(bf16_round(f) - f) <= std::ldexp(std::abs(f), -8));
 }
 
-// pack_grid_pairs_x (AVX-512 pairing, masked tails): its items are bf16_pair of pack_grid's fp32 grid, on any bits (NaN, infinities, denormals, ties), for the x of
-// stride 1 and 2 (step 1, partner = stride) and gy (step 2, partner 1, an odd row's last half zero);
-// channel tails, a block of 3 channels, rows shorter and longer than 8 with scalar tails.
+// pack_grid_pairs_x (its AVX-512 pairing): its items are bf16_pair of pack_grid's fp32 grid, on any bits
+// (NaN, infinities, denormals, ties), for the x of stride 1 and 2 (step 1, partner = stride) and gy (step 2,
+// partner 1, an odd row's last half zero); channel tails, a block of 3 channels (the 8-wide pairing), row
+// runs that are not a multiple of 16 (masked stores).
 TEST_CASE("bf16 rounding: the paired packs are bf16_pair of the fp32 pack on any bits", "[kernels][bf16]") {
   if (!bf16_here()) return;  // pack_grid_pairs_x pairs with AVX-512
   Rng rng(8);
