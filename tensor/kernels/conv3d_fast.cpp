@@ -551,7 +551,15 @@ void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, f
     if (gb) add_bias_grad(s, gy, gb);
     return;
   }
-  if (prec == Precision::bf16 && !swaps_wgrad(s, 16) && conv3d_bwd_weights_bf16(s, x, gy, gw, gb, overwrite)) return;
+  // Stride 2 stays fp32 under bf16: the bf16 kernel packs x paired along rows into a grid the fp32 one never
+  // builds (it reads x unpacked). bf16 / fp32 bwd-weights ms, 2 threads, far state (core round trip 319-351 ns),
+  // `genudc bench ops --threads 2 --repeats 5 --split --precision bf16 --only conv3d_s2_...`, 2 rounds:
+  // 32 -> 32 64^3 8.08 / 4.84, 7.82 / 4.90; 64 -> 64 32^3 2.99 / 2.46, 2.92 / 2.42; 16 -> 16 32^3 N4 1.95 / 0.92,
+  // 2.00 / 0.90; 64 -> 64 16^3 N16 6.08 / 5.09; 128 -> 128 8^3 N16 2.86 / 2.18; 128 -> 128 16^3 1.20 / 1.18,
+  // 1.15 / 1.17 (docs/kernels.md "Session 17: the paired bf16 packs (h177)").
+  if (prec == Precision::bf16 && s.stride == 1 && !swaps_wgrad(s, 16) &&
+      conv3d_bwd_weights_bf16(s, x, gy, gw, gb, overwrite))
+    return;
   if (conv3d_bwd_weights_simd(best_isa(), s, x, gy, gw, gb, overwrite)) return;
   if (overwrite) zero_gw(s, gw);
   conv3d_bwd_weights_ref<float>(s, x, gy, gw, gb);
