@@ -221,8 +221,8 @@ void pack_src_planes(const void* src_planes, int n, int z0, int nz, int zmax, fl
   const int64_t plane = int64_t(g.Y) * g.X * g.CBW;
   for (int nb = 0; nb < g.NB; ++nb)
     for (int z = z0; z < z0 + nz; ++z)
-      pack_block_plane(sp.src, sp.C, sp.D, sp.H, sp.W, sp.M, g, n, z, nb, data + (int64_t(nb) * zmax + z - z0) * plane,
-                 static_cast<float*>(nullptr), 1);
+      pack_block_plane(sp.src, sp.C, sp.D, sp.H, sp.W, sp.M, g, n, z, nb,
+                       data + (int64_t(nb) * zmax + z - z0) * plane, static_cast<float*>(nullptr), 1);
   std::memset(data + g.NB * zmax * plane, 0, kSlackItems * sizeof(float));
 }
 
