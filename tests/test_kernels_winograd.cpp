@@ -66,7 +66,7 @@ void check_case(const WinogradCase& c, Rng& rng) {
 // The fp32 kernel's sums in its order, scalar, one output at a time: dst (N, Co, D, H, W) (+)= the k3 s1 p1
 // conv of src (N, Ci, D, H, W) with channels padded to CinP = a multiple of VB (zeros, as the packed grid).
 // U = G g G^T (weights_3d; transposed: w[i][o] flipped, backward-data), V = B^T d B (input_1d along
-// k, then j, then i), M = the sum over c = 0 .. CinP - 1 of V U by fma from 0 (the GEMM's register
+// i, then j, then k), M = the sum over c = 0 .. CinP - 1 of V U by fma from 0 (the GEMM's register
 // tile), y = A^T M A (output_1d along k, then j, then i) + bias. The kernels' transforms, loops and
 // stores may move but not change these sums: the kernel must give the same values.
 std::vector<float> winograd_model(const Conv3dShape& s, const float* src, const float* w, const float* bias,
@@ -97,10 +97,10 @@ std::vector<float> winograd_model(const Conv3dShape& s, const float* src, const 
                   const bool in = z >= 0 && z < s.D && y >= 0 && y < s.H && x >= 0 && x < s.W;
                   a[16 * i + 4 * j + k] = in ? src[((int64_t(n) * Ci + c) * s.D + z) * s.H * s.W + int64_t(y) * s.W + x] : 0.f;
                 }
-            for (int ij = 0; ij < 16; ++ij) input_1d(a + 4 * ij, 1);
+            for (int jk = 0; jk < 16; ++jk) input_1d(a + jk, 16);
             for (int i = 0; i < 4; ++i)
               for (int k = 0; k < 4; ++k) input_1d(a + 16 * i + k, 4);
-            for (int jk = 0; jk < 16; ++jk) input_1d(a + jk, 16);
+            for (int ij = 0; ij < 16; ++ij) input_1d(a + 4 * ij, 1);
           }
           for (int o = 0; o < Co; ++o) {
             float m[64], t1[32], t2[16], out[8];

@@ -7,7 +7,7 @@
 // do not depend on the thread count). Per block, in the calling thread's scratch:
 //   1. input transform (fp32): V (T, 64, KP) (tiles vtile apart), V[t][pos][c] = (B^T d B)[pos] of tile t,
 //      channel c (bf16: rounded, item c / 2), VB channels at a time from the channel-blocked source (its
-//      zero margins are the padding);
+//      zero margins are the padding), run by run of tiles along x (input_run);
 //   2. per pass over CC output channels, M (T, 64, CC) fp32 (tiles mtile apart): 64 GEMMs
 //      M[:, pos] (T, CC) = V[:, pos] (T, KP) @ U[pos] (KP, CC),
 //      register tiles of MR tiles x 2 vectors of output channels, the KP sum in registers (Ops::madd:
@@ -93,48 +93,72 @@ struct WinogradSimd {
     }
   };
 
-  // V[pos][t][*] <- the input transform of tile g, every channel block, from the ring's planes.
-  static void input_tile(const Plan& p, int64_t g, int t, T* V, Ring& ring) {
+  // V[t + e][pos][*] <- the input transforms of the r tiles g .. g + r - 1 (e < r), one run along x of one
+  // tile row, every channel block, from the ring's planes: B^T d B along i (z), then j (y), then k (x). Tile e
+  // reads the run's x-columns 2 e .. 2 e + 3 (column k: the 4 x 4 cells (i, j) at zp[i] + at + j row + k VB),
+  // the last two of which are tile e + 1's first two, so each column is transformed along i and j once (8 1-D
+  // transforms) and each tile adds 2 columns and its 16 transforms along k: 32 1-D transforms and 48 loads a
+  // tile and channel block (AVX-512; AVX2 64). Until session 18 each tile transformed its own 4^3 cells along
+  // k, j, then i (48 transforms, 128 loads): docs/kernels.md "Session 18: the Winograd input transform by
+  // columns".
+  static void input_run(const Plan& p, int64_t g, int r, int t, T* V, Ring& ring) {
     const Tile c = tile_at(p, g);
     const conv3d_detail::BlockedGrid& s = p.src;
     const int64_t row = int64_t(s.X) * VB, block = s.plane();
-    const float* zp[4];  // the tile's 4 planes
+    const float* zp[4];  // the run's 4 planes
     ring.planes(p, c.n, c.z + p.off, zp);
-    const int64_t first = (c.y + p.off) * row + int64_t(c.x + p.off) * VB;  // the tile's first cell in a plane
-    // the cells the next tile adds in the same planes: 16 rows x 2 cells along x, or x 4 where it starts the
-    // next row of tiles; none where it starts the next tile plane
-    const bool row_starts = c.x + 2 >= p.OW;
-    const int64_t ahead = row_starts ? (c.y + 2 + p.off) * row + int64_t(p.off) * VB : first + 4 * VB;
-    const int ahead_cells = !row_starts ? 2 : c.y + 2 < p.OH ? 4 : 0;
+    const int64_t first = (c.y + p.off) * row + int64_t(c.x + p.off) * VB;  // the run's first cell in a plane
     for (int cb = 0; cb < s.NB; ++cb) {
-      const int64_t at = first + cb * block;
+      const float* d[4];  // the run's first column, plane i
+      for (int i = 0; i < 4; ++i) d[i] = zp[i] + first + cb * block;
       T* v = V + t * p.vtile + cb * (VB / CPI);
-      for (int ij = 0; ij < 16; ++ij)
-        for (int k = 0; k < ahead_cells; ++k) __builtin_prefetch(zp[ij / 4] + ahead + cb * block + ij % 4 * row + k * VB);
-      input_quarter<0>(zp, at, row, v, p.KP());
-      input_quarter<1>(zp, at, row, v, p.KP());
-      input_quarter<2>(zp, at, row, v, p.KP());
-      input_quarter<3>(zp, at, row, v, p.KP());
+      if constexpr (VB == 16) {  // outputs 1 and 2 along i read the same two planes
+        input_pass<0, 1>(d, row, r, v, p);
+        input_pass<1, 2>(d, row, r, v, p);
+        input_pass<3, 1>(d, row, r, v, p);
+      } else {  // 16 registers
+        input_pass<0, 1>(d, row, r, v, p);
+        input_pass<1, 1>(d, row, r, v, p);
+        input_pass<2, 1>(d, row, r, v, p);
+        input_pass<3, 1>(d, row, r, v, p);
+      }
     }
   }
-  // B^T d B at the positions (i, j, K) of the 4^3 cells at offset at of the planes zp (cell (i, j, k) at
-  // zp[i] + at + j row + k VB),
-  // stored at v + (16 i + 4 j + K) kp: input_1d's output K along k, then along j, then along i. In
-  // 16 registers; the whole 4^3 tile at once (64 vectors) went through the stack (perf: copies in
-  // and out of a 64-vector array, and spills).
-  template <int K>
-  static void input_quarter(const float* const* zp, int64_t at, int64_t row, T* v, int kp) {
-    B a[16];  // [i][j]
-    for (int i = 0; i < 4; ++i)
+  // Outputs I0 .. I0 + NI - 1 along i of the run's r tiles, stored at v + e vtile + (16 I + 4 J + K) kp for
+  // tile e. Per column, its NI x 4 values c[n][J] (input_at<I0 + n> along i, then input_1d along j); per tile,
+  // input_1d along k over its columns c0 .. c3. In 3 NI x 4 registers: c0 and c1 (the previous tile's last two
+  // columns) and the new column (c2, then c3).
+  template <int I0, int NI>  // NI 1 or 2
+  static void input_pass(const float* const* d, int64_t row, int r, T* v, const Plan& p) {
+    const int kp = p.KP();
+    const auto column = [d, row](int k, B (&col)[NI][4]) {
       for (int j = 0; j < 4; ++j) {
-        const float* d = zp[i] + at + j * row;
-        const auto at = [d](int k) { return B::load_aligned(d + k * VB); };
-        a[4 * i + j] = K == 0 ? at(0) - at(2) : K == 1 ? at(1) + at(2) : K == 2 ? at(2) - at(1) : at(1) - at(3);
+        const auto at = [&](int i) { return B::load_aligned(d[i] + j * row + k * VB); };
+        col[0][j] = input_at<I0>(at);
+        if constexpr (NI == 2) col[1][j] = input_at<I0 + 1>(at);
       }
-    for (int i = 0; i < 4; ++i) input_1d(a + 4 * i, 1);  // along j
-    for (int j = 0; j < 4; ++j) input_1d(a + j, 4);      // along i
-    for (int i = 0; i < 4; ++i)
-      for (int j = 0; j < 4; ++j) Ops::store_v(a[4 * i + j], v + (16 * i + 4 * j + K) * kp);
+      for (int n = 0; n < NI; ++n) input_1d(col[n], 1);
+    };
+    const auto store = [kp](B a, T* ve, int n, int J, int K) { Ops::store_v(a, ve + (16 * (I0 + n) + 4 * J + K) * kp); };
+    B c0[NI][4], c1[NI][4], cn[NI][4];
+    column(0, c0);
+    column(1, c1);
+    for (int e = 0; e < r; ++e, v += p.vtile) {
+      column(2 * e + 2, cn);
+      for (int n = 0; n < NI; ++n)
+        for (int J = 0; J < 4; ++J) {
+          store(c0[n][J] - cn[n][J], v, n, J, 0);
+          store(c1[n][J] + cn[n][J], v, n, J, 1);
+          store(cn[n][J] - c1[n][J], v, n, J, 2);
+          c0[n][J] = cn[n][J];  // the next tile's column 0
+        }
+      column(2 * e + 3, cn);
+      for (int n = 0; n < NI; ++n)
+        for (int J = 0; J < 4; ++J) {
+          store(c1[n][J] - cn[n][J], v, n, J, 3);
+          c1[n][J] = cn[n][J];  // its column 1
+        }
+    }
   }
   static void zero_tile(const Plan& p, int t, T* V) {
     std::fill_n(V + t * p.vtile, kPositions * p.KP(), T(0));
@@ -323,12 +347,11 @@ struct WinogradSimd {
   static void block(const Plan& p, int64_t blk, T* V, float* M, Ring& ring) {
     const int64_t tiles = p.tiles(), g0 = blk * p.T;
     const int nt = int(std::min<int64_t>(p.T, tiles - g0)), rows = (nt + MR - 1) / MR * MR;
-    for (int t = 0; t < rows; ++t) {
-      if (t < nt)
-        input_tile(p, g0 + t, t, V, ring);
-      else
-        zero_tile(p, t, V);
+    for (int t = 0, r; t < nt; t += r) {  // runs of tiles along x within one tile row
+      r = std::min<int>(nt - t, p.TW - int((g0 + t) % p.TW));
+      input_run(p, g0 + t, r, t, V, ring);
     }
+    for (int t = nt; t < rows; ++t) zero_tile(p, t, V);
     for (int cc0 = 0; cc0 < p.CoutP; cc0 += p.CC) {
       const int cc = std::min(p.CC, p.CoutP - cc0);
       gemms(p, V, rows, cc0, cc, M);

@@ -4,8 +4,8 @@
 //   weights G   (4x3): g (3) -> (g0, (g0 + g1 + g2) / 2, (g0 - g1 + g2) / 2, g2)
 //   output  A^T (2x4): m (4) -> (m0 + m1 + m2, m1 - m2 - m3)
 // so that for a 1-D correlation y_i = sum_k d_{i+k} g_k (i < 2): y = A^T [(G g) . (B^T d)].
-// The input and output transforms run along k, then j, then i (winograd_simd.h: input_quarter, one
-// output of the k axis at a time, and output_tile); the weights' along kw, then kh, then kd.
+// The input transform runs along i, then j, then k (winograd_simd.h: input_run, by x-columns of the
+// tile), the output transform along k, then j, then i (output_tile); the weights' along kw, then kh, then kd.
 // V is a float, an xsimd batch or a lane array (anything with + and -, and * float for the weights).
 #pragma once
 
@@ -16,6 +16,19 @@ template <class V>
 inline void input_1d(V* a, int s) {
   const V d0 = a[0], d1 = a[s], d2 = a[2 * s], d3 = a[3 * s];
   a[0] = d0 - d2, a[s] = d1 + d2, a[2 * s] = d2 - d1, a[3 * s] = d1 - d3;
+}
+
+// Output K of B^T (d(0), d(1), d(2), d(3)) (input_1d's a[K s]), calling d for the two inputs it reads only
+template <int K, class F>
+inline auto input_at(F d) {
+  if constexpr (K == 0)
+    return d(0) - d(2);
+  else if constexpr (K == 1)
+    return d(1) + d(2);
+  else if constexpr (K == 2)
+    return d(2) - d(1);
+  else
+    return d(1) - d(3);
 }
 
 // u[0], u[s], u[2s], u[3s] <- G (g[0], g[gs], g[2gs])
