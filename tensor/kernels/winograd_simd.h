@@ -112,25 +112,37 @@ struct WinogradSimd {
       const float* d[4];  // the run's first column, plane i
       for (int i = 0; i < 4; ++i) d[i] = zp[i] + first + cb * block;
       T* v = V + t * p.vtile + cb * (VB / CPI);
-      if constexpr (VB == 16) {  // outputs 1 and 2 along i read the same two planes
-        input_pass<0, 1>(d, row, r, v, p);
-        input_pass<1, 2>(d, row, r, v, p);
-        input_pass<3, 1>(d, row, r, v, p);
-      } else {  // 16 registers
-        input_pass<0, 1>(d, row, r, v, p);
-        input_pass<1, 1>(d, row, r, v, p);
-        input_pass<2, 1>(d, row, r, v, p);
-        input_pass<3, 1>(d, row, r, v, p);
+      switch (p.KP()) {  // V's position stride a constant, as in gemms
+        case 8: input_passes<8>(d, row, r, v, p); break;
+        case 16: input_passes<16>(d, row, r, v, p); break;
+        case 24: input_passes<24>(d, row, r, v, p); break;
+        case 32: input_passes<32>(d, row, r, v, p); break;
+        case 48: input_passes<48>(d, row, r, v, p); break;
+        case 64: input_passes<64>(d, row, r, v, p); break;
+        default: input_passes<0>(d, row, r, v, p);
       }
+    }
+  }
+  template <int KPc>
+  static void input_passes(const float* const* d, int64_t row, int r, T* v, const Plan& p) {
+    if constexpr (VB == 16) {  // outputs 1 and 2 along i read the same two planes
+      input_pass<0, 1, KPc>(d, row, r, v, p);
+      input_pass<1, 2, KPc>(d, row, r, v, p);
+      input_pass<3, 1, KPc>(d, row, r, v, p);
+    } else {  // 16 registers
+      input_pass<0, 1, KPc>(d, row, r, v, p);
+      input_pass<1, 1, KPc>(d, row, r, v, p);
+      input_pass<2, 1, KPc>(d, row, r, v, p);
+      input_pass<3, 1, KPc>(d, row, r, v, p);
     }
   }
   // Outputs I0 .. I0 + NI - 1 along i of the run's r tiles, stored at v + e vtile + (16 I + 4 J + K) kp for
   // tile e. Per column, its NI x 4 values c[n][J] (input_at<I0 + n> along i, then input_1d along j); per tile,
   // input_1d along k over its columns c0 .. c3. In 3 NI x 4 registers: c0 and c1 (the previous tile's last two
   // columns) and the new column (c2, then c3).
-  template <int I0, int NI>  // NI 1 or 2
+  template <int I0, int NI, int KPc>  // NI 1 or 2; KPc: KP, or 0 (run time)
   static void input_pass(const float* const* d, int64_t row, int r, T* v, const Plan& p) {
-    const int kp = p.KP();
+    const int kp = KPc ? KPc : p.KP();
     const auto column = [d, row](int k, B (&col)[NI][4]) {
       for (int j = 0; j < 4; ++j) {
         const auto at = [&](int i) { return B::load_aligned(d[i] + j * row + k * VB); };
