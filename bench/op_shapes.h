@@ -127,6 +127,16 @@ inline const std::vector<ConvCase>& bench_conv3d_shapes() {
       {"conv3d_k1_256-768_4^3", {1, 256, 768, 4, 4, 4, 1, 1, 0}, false},
       {"conv3d_k1_256-256_4^3", {1, 256, 256, 4, 4, 4, 1, 1, 0}, false},
       {"conv3d_k1_512-256_4^3", {1, 512, 256, 4, 4, 4, 1, 1, 0}, false},
+      // session 18, the tiny-32 refiner's and VAE's plain convs not above (batch 4): the encoder's 16 -> 32 skip and
+      // second downsample at 16^3, the decoder's skips from the concatenated inputs (64 / 48 -> 32 at 16^3, 64 -> 32
+      // at 8^3, 32 -> 16 at 32^3); the diffusion decoder's 64 -> 32 8^3 skip at its batch 8
+      {"conv3d_k1_16-32_16^3_n4", {4, 16, 32, 16, 16, 16, 1, 1, 0}, false},
+      {"conv3d_s2_32-32_16^3_n4", {4, 32, 32, 16, 16, 16, 3, 2, 1}, false},
+      {"conv3d_k1_64-32_16^3_n4", {4, 64, 32, 16, 16, 16, 1, 1, 0}, false},
+      {"conv3d_k1_48-32_16^3_n4", {4, 48, 32, 16, 16, 16, 1, 1, 0}, false},
+      {"conv3d_k1_64-32_8^3_n4", {4, 64, 32, 8, 8, 8, 1, 1, 0}, false},
+      {"conv3d_k1_32-16_32^3_n4", {4, 32, 16, 32, 32, 32, 1, 1, 0}, false},
+      {"conv3d_k1_64-32_8^3_n8", {8, 64, 32, 8, 8, 8, 1, 1, 0}, false},
   };
   return v;
 }

@@ -446,9 +446,15 @@ Precision pointwise_product_precision(const Conv3dShape& s, bool bwd_data) {
 // ns), `BINS=main P=bf16 rt_ab.sh`, bwdw fp32 / bf16 ms: 96 -> 64 32^3 2.81 / 3.47, 3.51 / 3.50; the step's
 // profile (far, 331-381 ns, medians of 3 calls) 1.95 (pack_grid + wgrad) / 2.91. Not 128 -> 64 32^3 (8192
 // pairs: 3.46, 3.54 / 2.74, 3.06) nor 192 -> 64 32^3 (12288: 4.96, 5.14 / 4.12, 4.12), where bf16 stays.
+// Session 18: also the fp32 NCDHW kernel from 16^3 up to 1536 pairs, the tiny-32 refiner's and VAE's 16^3 skips
+// at batch 4, where the bf16 GEMMs' packing weighs as much as their products. 2 threads, SCHED_FIFO bursts, far
+// (358-373 ns), `rt_ab.sh` bwdw fp32 / bf16 ms, 2 rounds: 16 -> 32 0.191 / 0.473, 0.189 / 0.448; 48 -> 32 0.421
+// / 0.497, 0.420 / 0.499; not 64 -> 32 16^3 N = 4 (2048 pairs: 0.689 / 0.527, 0.691 / 0.514) nor 64 -> 32 8^3
+// N = 4 and 8 (0.133, 0.192 / 0.066, 0.063; 0.222, 0.494 / 0.123, 0.145), where bf16 stays.
 bool pointwise_wgrad_in_bf16(const Conv3dShape& s) {
   const int64_t S = int64_t(s.D) * s.H * s.W, pairs = int64_t(s.Cin) * s.Cout;
-  return !(pointwise_product_accepts(s) && (pairs <= 2048 || (S >= 32 * 32 * 32 && pairs <= 6144)));
+  const bool fp32_product = pointwise_product_accepts(s) && (pairs <= 2048 || (S >= 32 * 32 * 32 && pairs <= 6144));
+  return !fp32_product && !(S >= 16 * 16 * 16 && pairs <= 1536);
 }
 // Session 17: the small-output backward-weights in bf16 on rows over 8 (conv3d_small_out_avx512bf16.cpp). 2
 // threads, SCHED_FIFO bursts (`BINS="main new" P=bf16 rt_ab.sh`), bwdw ms main (the fp32 kernel) / new: 32 -> 3
@@ -459,9 +465,17 @@ bool small_out_wgrad_in_bf16(const Conv3dShape& s) {
   return has_avx512_bf16() && small_out_accepts(best_isa(), s) && s.OW() > 8;
 }
 // The session-11 rules above: fp32 (its whole dispatch, Winograd included) for those k3 passes.
+// Session 18: also two tiny-32 forwards where the bf16 gather's pack (channels rounded into pairs) costs more
+// than its products save. 2 threads, SCHED_FIFO bursts, far (341-377 ns), `BINS=main P=bf16 rt_ab.sh`, fwd
+// fp32 / bf16 ms, 2 rounds: the input conv 3 -> 16 32^3 N = 4 (one output block, 3 channels padded to 2
+// pairs) 1.59 / 2.14, 1.57 / 2.05, while 3 -> 32 64^3 stays bf16 (5.41 / 4.91, 5.43 / 4.86); the stride-2
+// 16 -> 16 32^3 N = 4 (fp32 reads x unpacked, bf16 packs it) 0.75 / 0.81, 0.77 / 0.88 (docs/kernels.md
+// "Session 18: tiny-32 outside Winograd (h184)").
 Precision fwd_precision(Precision prec, const Conv3dShape& s) {
-  const bool fp32_faster = s.K == 3 && s.stride == 1 && !winograd_bf16_takes(s) && s.Cout <= 8 && s.OW() <= 8;
-  return fp32_faster ? Precision::fp32 : prec;
+  const bool few_outputs = s.K == 3 && s.stride == 1 && !winograd_bf16_takes(s) && s.Cout <= 8 && s.OW() <= 8;
+  const bool rgb_input = s.K == 3 && s.stride == 1 && s.Cin <= 3 && s.Cout <= 16;
+  const bool stride2_one_block = s.K == 3 && s.stride == 2 && s.Cin <= 16;
+  return few_outputs || rgb_input || stride2_one_block ? Precision::fp32 : prec;
 }
 Precision bwd_data_precision(Precision prec, const Conv3dShape& s) {
   const bool fp32_faster =
