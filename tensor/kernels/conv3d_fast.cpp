@@ -465,17 +465,16 @@ bool small_out_wgrad_in_bf16(const Conv3dShape& s) {
   return has_avx512_bf16() && small_out_accepts(best_isa(), s) && s.OW() > 8;
 }
 // The session-11 rules above: fp32 (its whole dispatch, Winograd included) for those k3 passes.
-// Session 18: also two tiny-32 forwards where the bf16 gather's pack (channels rounded into pairs) costs more
-// than its products save. 2 threads, SCHED_FIFO bursts, far (341-377 ns), `BINS=main P=bf16 rt_ab.sh`, fwd
-// fp32 / bf16 ms, 2 rounds: the input conv 3 -> 16 32^3 N = 4 (one output block, 3 channels padded to 2
-// pairs) 1.59 / 2.14, 1.57 / 2.05, while 3 -> 32 64^3 stays bf16 (5.41 / 4.91, 5.43 / 4.86); the stride-2
-// 16 -> 16 32^3 N = 4 (fp32 reads x unpacked, bf16 packs it) 0.75 / 0.81, 0.77 / 0.88 (docs/kernels.md
-// "Session 18: tiny-32 outside Winograd (h184)").
+// Session 18: also the tiny-32 stride-2 16 -> 16 32^3 N = 4 forward, where the fp32 gather reads x unpacked
+// and the bf16 one packs it into channel pairs first. 2 threads, SCHED_FIFO bursts, far (341-377 ns),
+// `BINS=main P=bf16 rt_ab.sh`, fwd fp32 / bf16 ms: 0.75 / 0.81, 0.77 / 0.88; in the VAE 4 bf16 step (profiles,
+// medians of 5 calls) 1.04-1.19 (5 runs) -> 0.88-1.01 ms a call. Not the input conv 3 -> 16 32^3 N = 4 (1.59 /
+// 2.14, 1.57 / 2.05 in the bursts), whose fp32 forward took the VAE step's stride-2 and input convs' backward
+// 0.6 ms slower (docs/kernels.md "Session 18: tiny-32 outside Winograd (h184)").
 Precision fwd_precision(Precision prec, const Conv3dShape& s) {
   const bool few_outputs = s.K == 3 && s.stride == 1 && !winograd_bf16_takes(s) && s.Cout <= 8 && s.OW() <= 8;
-  const bool rgb_input = s.K == 3 && s.stride == 1 && s.Cin <= 3 && s.Cout <= 16;
   const bool stride2_one_block = s.K == 3 && s.stride == 2 && s.Cin <= 16;
-  return few_outputs || rgb_input || stride2_one_block ? Precision::fp32 : prec;
+  return few_outputs || stride2_one_block ? Precision::fp32 : prec;
 }
 Precision bwd_data_precision(Precision prec, const Conv3dShape& s) {
   const bool fp32_faster =
