@@ -8,6 +8,7 @@
 // Skipped, with a warning, where the CPU has no AVX512-BF16.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <iterator>
@@ -257,6 +258,36 @@ TEST_CASE("kernels conv3d bf16: few output channels keep the fp32 forward / back
     CHECK((part(a, 0, ny) == part(b, 0, ny)) == c.fwd_fp32);
     CHECK((part(a, ny, nx) == part(b, ny, nx)) == c.bwd_data_fp32);
     CHECK(part(a, ny + nx, nw) == part(b, ny + nx, nw));  // backward-weights: fp32
+  }
+}
+
+// Session 18's fp32 passes under bf16 (conv3d_fast.cpp fwd_precision, pointwise_wgrad_in_bf16): the stride-2
+// forward from at most 16 input channels (32 stay bf16), the 1x1 backward-weights on grids from 16^3 with at
+// most 1536 channel pairs (2048 stay bf16). Each pass is compared bit for bit with the fp32 dispatch.
+TEST_CASE("kernels conv3d bf16: fp32 stride-2 forwards from 16 channels, 1x1 backward-weights with few pairs", "[kernels][bf16]") {
+  if (!bf16_here()) return;
+  Rng rng(18);
+  struct Case {
+    Conv3dShape s;
+    bool fwd_fp32, bwd_data_fp32, bwd_weights_fp32;
+  };
+  for (const Case& c : {Case{{2, 16, 16, 4, 5, 6, 3, 2, 1}, true, false, true},
+                        Case{{2, 32, 16, 4, 5, 6, 3, 2, 1}, false, false, true},
+                        Case{{1, 48, 32, 16, 16, 16, 1, 1, 0}, true, true, true},
+                        Case{{1, 64, 32, 16, 16, 16, 1, 1, 0}, true, true, false}}) {
+    const Conv3dShape& s = c.s;
+    INFO(shape_name(s));
+    const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * s.K * s.K * s.K;
+    const size_t ny = size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW();
+    const auto x = random_vec<float>(nx, rng), w = random_vec<float>(nw, rng), gy = random_vec<float>(ny, rng);
+    const std::vector<float> a = conv3d_all_outputs(s, x, w, gy, 2, Precision::bf16);
+    const std::vector<float> b = conv3d_all_outputs(s, x, w, gy, 2, Precision::fp32);
+    auto same = [&](size_t from, size_t n) {
+      return std::equal(a.begin() + long(from), a.begin() + long(from + n), b.begin() + long(from));
+    };
+    CHECK(same(0, ny) == c.fwd_fp32);
+    CHECK(same(ny, nx) == c.bwd_data_fp32);
+    CHECK(same(ny + nx, nw) == c.bwd_weights_fp32);
   }
 }
 
