@@ -39,52 +39,55 @@ struct WinoWgradSimd {
     o[3] = _mm512_sub_ps(_mm512_setzero_ps(), e1);
   }
 
-  // X~[q][row] (q = (a * 4 + b) * 4 + c) of one tile and one block of 16 channels: (B^T (x) B^T (x) B^T) of
-  // its 4 x 4 x 4 cells, cells past the grid zero. dst: the tile's items at q = 0 (its half `half`),
-  // q-stride qs. Plane by plane (16 registers: the w and h passes), then the d pass from an L1 copy:
-  // the whole cube in one array (64 vectors) went through the stack on every pass.
-  static void x_tile(const float* src, int64_t sz, int64_t sy, int nz, int ny, int nx, Item* dst, int64_t qs,
-                     int half) {
-    alignas(64) float plane[4][16][16];  // [a][b * 4 + c] after the w and h passes
-    x_planes(src, sz, sy, nz, ny, nx, plane);
-    for (int bc = 0; bc < 16; ++bc) {
-      __m512 d[4];
-      x_depth(plane, bc, d);
-      for (int a = 0; a < 4; ++a) Ops::put(dst + (16 * a + bc) * qs, d[a], half);
-    }
+  // B^T along h of slab column x of one plane (4 rows of cells sy floats apart at col; rows ny .. 3 and
+  // columns from cols on, past the grid, read as zero): v[b].
+  static void x_column(const float* col, int64_t sy, int ny, int x, int cols, __m512* v) {
+    for (int b = 0; b < 4; ++b) v[b] = b < ny && x < cols ? _mm512_load_ps(col + b * sy + x * 16) : _mm512_setzero_ps();
+    winograd_detail::input_1d(v, 1);
   }
-  // The same for both tiles of one item (kTiles = 2: tile 2k at src0, 2k + 1 at src1, nx1 the second's
-  // cells along w): each position's 16 pairs rounded and interleaved at once (Ops::put_pair), one store,
-  // where put writes each half with a widening and a 16-bit masked store (docs/kernels.md, "Session 13").
-  static void x_tile_pair(const float* src0, const float* src1, int64_t sz, int64_t sy, int nz, int ny, int nx,
-                          int nx1, Item* dst, int64_t qs) {
-    alignas(64) float plane[2][4][16][16];
-    x_planes(src0, sz, sy, nz, ny, nx, plane[0]);
-    x_planes(src1, sz, sy, nz, ny, nx1, plane[1]);
-    for (int bc = 0; bc < 16; ++bc) {
-      __m512 d0[4], d1[4];
-      x_depth(plane[0], bc, d0);
-      x_depth(plane[1], bc, d1);
-      for (int a = 0; a < 4; ++a) Ops::put_pair(dst + (16 * a + bc) * qs, d0[a], d1[a]);
-    }
-  }
-  // x_tile's w and h passes of the 4 planes into plane[a][b * 4 + c], and its d pass of column bc.
-  static void x_planes(const float* src, int64_t sz, int64_t sy, int nz, int ny, int nx, float (*plane)[16][16]) {
-    const __m512 zero = _mm512_setzero_ps();
+  // X~[q] (q = (a * 4 + b) * 4 + c) of the tiles tw0 .. tw1 - 1 of one row of tiles and one block of 16
+  // channels (block item i0 the first), from the slab's 4 planes already transformed along d (src: the
+  // tile row's first cell row, plane stride sz, rows sy, cols = W + 2 columns of cells): per plane a, B^T
+  // along h of each column once (the two tiles along w sharing it reuse it in registers), then along w
+  // per tile. dst: item 0 of the block at q = 0 for these channels, items CW apart, q-stride qs. Was
+  // (to session 17) B^T along w, h, d per tile from its 64 cells: 128 loads, 48 1-D transforms and 64
+  // stores of a plane buffer a tile; now ~32 loads and 24 1-D transforms a tile (and the d pass's ~4
+  // cells a tile), other sums: new bits.
+  static void x_row(const float* src, int64_t sz, int64_t sy, int ny, int cols, int tw0, int tw1, int i0, Item* dst,
+                    int CW, int64_t qs) {
     for (int a = 0; a < 4; ++a) {
-      __m512 v[4][4];
-      for (int b = 0; b < 4; ++b)
-        for (int c = 0; c < 4; ++c)
-          v[b][c] = (a < nz && b < ny && c < nx) ? _mm512_load_ps(src + a * sz + b * sy + c * 16) : zero;
-      for (int b = 0; b < 4; ++b) winograd_detail::input_1d(v[b], 1);   // B^T along w
-      for (int c = 0; c < 4; ++c) winograd_detail::input_1d(&v[0][c], 4);  // along h
-      for (int b = 0; b < 4; ++b)
-        for (int c = 0; c < 4; ++c) _mm512_store_ps(plane[a][b * 4 + c], v[b][c]);
+      const float* pl = src + a * sz;
+      __m512 c[6][4];  // the h-transformed columns 2tw .. 2tw + 5
+      x_column(pl, sy, ny, 2 * tw0, cols, c[0]);
+      x_column(pl, sy, ny, 2 * tw0 + 1, cols, c[1]);
+      for (int tw = tw0; tw < tw1;) {
+        const int i = i0 + tw - tw0;
+        Item* d = dst + int64_t(i / Ops::kTiles) * CW + 16 * a * qs;
+        x_column(pl, sy, ny, 2 * tw + 2, cols, c[2]);
+        x_column(pl, sy, ny, 2 * tw + 3, cols, c[3]);
+        if constexpr (Ops::kTiles == 2) {
+          if (i % 2 == 0 && tw + 1 < tw1) {  // both tiles of the item: each position's pairs stored at once
+            x_column(pl, sy, ny, 2 * tw + 4, cols, c[4]);
+            x_column(pl, sy, ny, 2 * tw + 5, cols, c[5]);
+            for (int b = 0; b < 4; ++b) {
+              __m512 v0[4] = {c[0][b], c[1][b], c[2][b], c[3][b]}, v1[4] = {c[2][b], c[3][b], c[4][b], c[5][b]};
+              winograd_detail::input_1d(v0, 1), winograd_detail::input_1d(v1, 1);  // along w
+              for (int k = 0; k < 4; ++k) Ops::put_pair(d + (4 * b + k) * qs, v0[k], v1[k]);
+            }
+            std::copy(c[4], c[4] + 4, c[0]), std::copy(c[5], c[5] + 4, c[1]);
+            tw += 2;
+            continue;
+          }
+        }
+        for (int b = 0; b < 4; ++b) {
+          __m512 v[4] = {c[0][b], c[1][b], c[2][b], c[3][b]};
+          winograd_detail::input_1d(v, 1);
+          for (int k = 0; k < 4; ++k) Ops::put(d + (4 * b + k) * qs, v[k], i % Ops::kTiles);
+        }
+        std::copy(c[2], c[2] + 4, c[0]), std::copy(c[3], c[3] + 4, c[1]);
+        ++tw;
+      }
     }
-  }
-  static void x_depth(const float (*plane)[16][16], int bc, __m512* d) {
-    for (int a = 0; a < 4; ++a) d[a] = _mm512_load_ps(plane[a][bc]);
-    winograd_detail::input_1d(d, 1);  // along d
   }
 
   // A run of a block's tiles within one row of tiles, inside one group of 16 (lanes i0 .. i0 + 15): its
@@ -184,25 +187,27 @@ struct WinoWgradSimd {
 
   // X~ of a segment's tiles for the 16 channels of block cb (item rows from the block's first tile tb0),
   // from x as it is (NCDHW): its cell rows (z = 2td - 1 .. 2td + 2, y = 2th0 - 1 .. 2th1 + 2) transposed
-  // once into a channel-blocked slab (4, rows, W + 2, 16) with zero margins, then x_tile on it. up = 2:
-  // each source row transposed once and its cells written twice (the nearest upsampling). The slab
-  // (per thread) replaces pack_grid's copy of all of x: the rows of a td are transposed for each of the
-  // two td that read them, but the grid's round trip through memory is gone, and x_tile reads a slab
-  // just written (cache-resident: prefetching the tile 4 on, as the grid had needed, measured 0-10 %
-  // slower).
+  // once into a channel-blocked slab (4, rows, W + 2, 16) with zero margins, each row of cells transformed
+  // along d (B^T over its 4 planes, in place, planes past the grid zero) once its 4 planes are in, then
+  // x_row per row of tiles. up = 2: each source row transposed once and its cells written twice (the
+  // nearest upsampling). The slab (per thread) replaces pack_grid's copy of all of x: the rows of a td are
+  // transposed for each of the two td that read them, but the grid's round trip through memory is gone,
+  // and x_row reads a slab just written (cache-resident: prefetching the tile 4 on, as the grid had
+  // needed, measured 0-10 % slower).
   static void x_segment(const WinoWgradPlan& p, const XSegment& sg, int cb, int64_t tb0, int tb, Item* xt,
                         float* slab) {
     const int CW = p.CB * 16, rows = 2 * (sg.th1 - sg.th0) + 4, cnt = std::min(16, p.Cin - cb * 16);
     const int SD = p.D / p.up, SH = p.H / p.up, SW = p.W / p.up;
     const int64_t sy = int64_t(p.W + 2) * 16, sz = rows * sy, cs = int64_t(SD) * SH * SW;
+    const int nz = std::min(4, p.D + 2 - 2 * sg.td);  // planes z <= D (the rest: past the zero margin, read as zero)
     float* tmp = slab + 4 * sz;  // up = 2: one transposed source row
     const float* xc = p.x + (int64_t(sg.n) * p.Cin + cb * 16) * cs;
-    for (int a = 0; a < 4; ++a) {
-      const int z = 2 * sg.td - 1 + a;
-      for (int yy = 0; yy < rows; ++yy) {
-        const int y = 2 * sg.th0 - 1 + yy;
+    for (int yy = 0; yy < rows; ++yy) {
+      const int y = 2 * sg.th0 - 1 + yy;
+      if (y > p.H) break;  // past the zero margin: read by no tile (x_row's ny)
+      for (int a = 0; a < nz; ++a) {
+        const int z = 2 * sg.td - 1 + a;
         float* row = slab + a * sz + yy * sy;
-        if (z > p.D || y > p.H) continue;  // past the zero margin: read by no tile (x_tile's nz, ny)
         if (z < 0 || z == p.D || y < 0 || y == p.H || cnt < 16) std::fill(row, row + sy, 0.0f);
         if (z < 0 || z == p.D || y < 0 || y == p.H) continue;
         std::fill(row, row + 16, 0.0f), std::fill(row + sy - 16, row + sy, 0.0f);
@@ -214,23 +219,20 @@ struct WinoWgradSimd {
           for (int w = 0; w < p.W; ++w) std::copy(tmp + w / 2 * 16, tmp + w / 2 * 16 + 16, row + (w + 1) * 16);
         }
       }
-    }
-    const int nz = std::min(4, p.D + 2 - 2 * sg.td);
-    for (int64_t t = sg.t0; t < sg.t1;) {
-      const int i = int(t - tb0), tw = int(t % p.TW), th = int(t / p.TW % p.TH);
-      const float* src = slab + 2 * (th - sg.th0) * sy + 2 * tw * 16;
-      const int ny = std::min(4, p.H + 2 - 2 * th), nx = std::min(4, p.W + 2 - 2 * tw);
-      Item* dst = xt + i / Ops::kTiles * CW + cb * 16;
-      if constexpr (Ops::kTiles == 2) {
-        if (i % 2 == 0 && t + 1 < sg.t1 && tw + 1 < p.TW) {  // both tiles of the item, in one row of tiles
-          const int nx1 = std::min(4, p.W - 2 * tw);
-          x_tile_pair(src, src + 32, sz, sy, nz, ny, nx, nx1, dst, p.xq);
-          t += 2;
-          continue;
-        }
+      for (int x = 0; x < p.W + 2; ++x) {  // B^T along d, the row's 4 planes still in L1
+        float* cell = slab + yy * sy + x * 16;
+        __m512 v[4];
+        for (int a = 0; a < 4; ++a) v[a] = a < nz ? _mm512_load_ps(cell + a * sz) : _mm512_setzero_ps();
+        winograd_detail::input_1d(v, 1);
+        for (int a = 0; a < 4; ++a) _mm512_store_ps(cell + a * sz, v[a]);
       }
-      x_tile(src, sz, sy, nz, ny, nx, dst, p.xq, i % Ops::kTiles);
-      ++t;
+    }
+    const int64_t plane0 = sg.t0 - sg.t0 % (int64_t(p.TH) * p.TW);  // tile (n, td, 0, 0)
+    for (int th = sg.th0; th <= sg.th1; ++th) {
+      const int64_t r0 = plane0 + int64_t(th) * p.TW;  // tile (n, td, th, 0)
+      const int tw0 = int(std::max(sg.t0, r0) - r0), tw1 = int(std::min(sg.t1, r0 + p.TW) - r0);
+      x_row(slab + 2 * (th - sg.th0) * sy, sz, sy, std::min(4, p.H + 2 - 2 * th), p.W + 2, tw0, tw1,
+            int(r0 + tw0 - tb0), xt + cb * 16, CW, p.xq);
     }
     if (sg.t1 == tb0 + tb && tb % Ops::kTiles)  // the last item's halves past the block's last tile: zero
       for (int q = 0; q < kWinoP; ++q)
