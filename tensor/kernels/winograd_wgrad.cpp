@@ -170,19 +170,27 @@ namespace {
 // chunks runs of CW floats) summed into m (64, CW), then G^T 16 input channels at a time. Read 16 floats
 // of each of the 64 x chunks rows at a time (as many streams), the sum had been latency-bound: a third
 // of the bf16 kernel at 256 -> 256 4^3 N = 16 (1 thread, perf; docs/kernels.md "Session 12: Winograd
-// backward-weights without the x repack").
+// backward-weights without the x repack"). One chunk (the shared mode: the rows this thread's GEMMs just
+// wrote) G^T reads dW~ in place, and two or more sum the first two in one pass: until session 18 m was a
+// copy of chunk 0 first, the copy (memmove) more than the bf16 GEMMs at 64 -> 64 4^3 N = 8 (1 thread,
+// perf). The same sums: the same bits.
 void sum_row(const WinoWgradPlan& p, const Conv3dShape& s, int o, float* m, float* gw, bool overwrite) {
   const int CW = p.CB * 16;
-  for (int q = 0; q < kWinoP; ++q) {
-    const float* first = p.dw + q * p.dq + int64_t(o) * CW;
-    float* mq = m + q * CW;
-    std::copy(first, first + CW, mq);
-    for (int ch = 1; ch < p.chunks; ++ch)
-      for (int c = 0; c < CW; ++c) mq[c] += first[ch * p.dchunk + c];
+  const float* rows = p.dw + int64_t(o) * CW;
+  int ms = int(p.dq);
+  if (p.chunks > 1) {
+    for (int q = 0; q < kWinoP; ++q) {
+      const float* first = rows + q * p.dq;
+      float* mq = m + q * CW;
+      for (int c = 0; c < CW; ++c) mq[c] = first[c] + first[p.dchunk + c];
+      for (int ch = 2; ch < p.chunks; ++ch)
+        for (int c = 0; c < CW; ++c) mq[c] += first[ch * p.dchunk + c];
+    }
+    rows = m, ms = CW;
   }
   for (int c0 = 0; c0 < s.Cin; c0 += 16) {
     float g[27 * 16];
-    weight_grad_rows(m + c0, CW, g);
+    weight_grad_rows(rows + c0, ms, g);
     add_taps(g, std::min(16, s.Cin - c0), gw + (int64_t(o) * s.Cin + c0) * 27, overwrite);
   }
 }
