@@ -187,9 +187,10 @@ struct WinoWgradSimd {
 
   // X~ of a segment's tiles for the 16 channels of block cb (item rows from the block's first tile tb0),
   // from x as it is (NCDHW): its cell rows (z = 2td - 1 .. 2td + 2, y = 2th0 - 1 .. 2th1 + 2) transposed
-  // once into a channel-blocked slab (4, rows, W + 2, 16) with zero margins, each row of cells transformed
-  // along d (B^T over its 4 planes, in place, planes past the grid zero) once its 4 planes are in, then
-  // x_row per row of tiles. up = 2: each source row transposed once and its cells written twice (the
+  // once into a channel-blocked slab (4, rows, W + 2, 16) with zero margins, plane by plane (the planes
+  // of a row first, each row read z-strided from x, made 64 -> 64 16^3 N = 16 7 % slower), its cells
+  // transformed along d (B^T over the 4 planes, in place, planes past the grid zero), then x_row per row
+  // of tiles. up = 2: each source row transposed once and its cells written twice (the
   // nearest upsampling). The slab (per thread) replaces pack_grid's copy of all of x: the rows of a td are
   // transposed for each of the two td that read them, but the grid's round trip through memory is gone,
   // and x_row reads a slab just written (cache-resident: prefetching the tile 4 on, as the grid had
@@ -202,11 +203,11 @@ struct WinoWgradSimd {
     const int nz = std::min(4, p.D + 2 - 2 * sg.td);  // planes z <= D (the rest: past the zero margin, read as zero)
     float* tmp = slab + 4 * sz;  // up = 2: one transposed source row
     const float* xc = p.x + (int64_t(sg.n) * p.Cin + cb * 16) * cs;
-    for (int yy = 0; yy < rows; ++yy) {
-      const int y = 2 * sg.th0 - 1 + yy;
-      if (y > p.H) break;  // past the zero margin: read by no tile (x_row's ny)
-      for (int a = 0; a < nz; ++a) {
-        const int z = 2 * sg.td - 1 + a;
+    const int ry = std::min(rows, p.H + 2 - 2 * sg.th0);  // rows y <= H (the rest: read by no tile, x_row's ny)
+    for (int a = 0; a < nz; ++a) {  // plane by plane: each channel's rows of a plane are contiguous in x
+      const int z = 2 * sg.td - 1 + a;
+      for (int yy = 0; yy < ry; ++yy) {
+        const int y = 2 * sg.th0 - 1 + yy;
         float* row = slab + a * sz + yy * sy;
         if (z < 0 || z == p.D || y < 0 || y == p.H || cnt < 16) std::fill(row, row + sy, 0.0f);
         if (z < 0 || z == p.D || y < 0 || y == p.H) continue;
@@ -219,13 +220,12 @@ struct WinoWgradSimd {
           for (int w = 0; w < p.W; ++w) std::copy(tmp + w / 2 * 16, tmp + w / 2 * 16 + 16, row + (w + 1) * 16);
         }
       }
-      for (int x = 0; x < p.W + 2; ++x) {  // B^T along d, the row's 4 planes still in L1
-        float* cell = slab + yy * sy + x * 16;
-        __m512 v[4];
-        for (int a = 0; a < 4; ++a) v[a] = a < nz ? _mm512_load_ps(cell + a * sz) : _mm512_setzero_ps();
-        winograd_detail::input_1d(v, 1);
-        for (int a = 0; a < 4; ++a) _mm512_store_ps(cell + a * sz, v[a]);
-      }
+    }
+    for (int64_t cell = 0; cell < ry * sy; cell += 16) {  // B^T along d over the 4 planes, in place
+      __m512 v[4];
+      for (int a = 0; a < 4; ++a) v[a] = a < nz ? _mm512_load_ps(slab + a * sz + cell) : _mm512_setzero_ps();
+      winograd_detail::input_1d(v, 1);
+      for (int a = 0; a < 4; ++a) _mm512_store_ps(slab + a * sz + cell, v[a]);
     }
     const int64_t plane0 = sg.t0 - sg.t0 % (int64_t(p.TH) * p.TW);  // tile (n, td, 0, 0)
     for (int th = sg.th0; th <= sg.th1; ++th) {
