@@ -188,7 +188,8 @@ struct WinoWgradSimd {
   // X~ of a segment's tiles for the 16 channels of block cb (item rows from the block's first tile tb0),
   // from x as it is (NCDHW): its cell rows (z = 2td - 1 .. 2td + 2, y = 2th0 - 1 .. 2th1 + 2) transposed
   // once into a channel-blocked slab (4, rows, W + 2, 16) with zero margins, plane by plane (the planes
-  // of a row first, each row read z-strided from x, made 64 -> 64 16^3 N = 16 7 % slower), its cells
+  // of a row first, x read z-strided, was slower: 64 -> 64 16^3 N = 16 bwdw fp32 27.3 / 27.0 -> 29.0 ms,
+  // bf16 16.1 / 15.9 -> 17.5, bench ops --split, 1 thread under chrt), its cells
   // transformed along d (B^T over the 4 planes, in place, planes past the grid zero), then x_row per row
   // of tiles. up = 2: each source row transposed once and its cells written twice (the
   // nearest upsampling). The slab (per thread) replaces pack_grid's copy of all of x: the rows of a td are
