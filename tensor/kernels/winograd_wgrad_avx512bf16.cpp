@@ -40,6 +40,10 @@ struct Bf16Ops {
   static void put_tiles(Bf16Pair* dst, __m512 v) {
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst), reinterpret_cast<__m256i>(_mm512_cvtneps_pbh(v)));
   }
+  // 32 tiles rounded, in order (v0 the first 16): 16 pairs; vcvtne2ps2bf16 puts its second operand low.
+  static void put_tiles2(Bf16Pair* dst, __m512 v0, __m512 v1) {
+    _mm512_storeu_si512(dst, reinterpret_cast<__m512i>(_mm512_cvtne2ps_pbh(v1, v0)));
+  }
   static V load(const Bf16Pair* p) { return reinterpret_cast<V>(_mm512_loadu_si512(p)); }
   static V bcast(const Bf16Pair* p) { return reinterpret_cast<V>(_mm512_set1_epi32(int(*p))); }
   static __m512 madd(V g, V x, __m512 acc) { return _mm512_dpbf16_ps(acc, g, x); }

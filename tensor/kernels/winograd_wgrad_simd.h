@@ -13,6 +13,7 @@
 //   put_pair(dst, v0, v1)  (kTiles = 2) stores tiles 2k (v0) and 2k + 1 (v1) of 16 channels as the 16
 //                      items at dst
 //   put_tiles(dst, v)  stores 16 consecutive tiles v of one channel as 16 / kTiles items at dst
+//   put_tiles2(dst, v0, v1)  (kTiles = 2) stores 32 consecutive tiles (v0 the first 16) as 16 items at dst
 //   load(p), bcast(p)  16 items from p, item *p in every lane
 //   madd(g, x, acc)    acc += sum over the item's tiles of g * x (16 fp32 lanes)
 #pragma once
@@ -117,51 +118,77 @@ struct WinoWgradSimd {
     return count;
   }
 
-  // dY~[q][o][0 .. tb) (fp32 tiles, or bf16 pairs of them) of output channel o, 16 tiles per vector,
-  // straight from gy (N, Cout, D, H, W): each of a group's 2 x 2 rows of gy cells holds its 16 tiles'
-  // even and odd cells in 32 floats (one run at TW >= 16, two at TW = 8), split by a permute each, then
-  // (A (x) A (x) A); cells past the grid and lanes past tile tb - 1 zero. gt: (64, OB * 16, ldk).
-  static void gy_channel(const WinoWgradPlan& p, const GyRun* runs, int nruns, int o, Item* gt) {
+  // The (A (x) A) along d and h of one group of 16 tiles (the runs from r on with its i0; r advanced past
+  // them) of channel src: each of its 2 x 2 rows of gy cells holds its 16 tiles' even and odd cells in 32
+  // floats (one run at TW >= 16, two at TW = 8), split by a permute each, then A along w. u[a][b][c]: the
+  // tiles' transform before A along h and d; cells past the grid and lanes past the block's tiles zero.
+  static void gy_group(const WinoWgradPlan& p, const float* src, const GyRun* runs, int nruns, int* r,
+                       __m512 (*u)[2][4]) {
     const __m512i even = _mm512_set_epi32(30, 28, 26, 24, 22, 20, 18, 16, 14, 12, 10, 8, 6, 4, 2, 0);
     const __m512i odd = _mm512_add_epi32(even, _mm512_set1_epi32(1));
-    const int64_t sz = int64_t(p.H) * p.W;
-    const float* src = p.gy + o * p.D * sz;
-    const int64_t next_channel = p.D * sz;  // floats
+    const int64_t sz = int64_t(p.H) * p.W, next_channel = p.D * sz;  // floats
+    const int i0 = runs[*r].i0;
+    __m512 lo[2][2], hi[2][2];  // [a][b]: lanes 2j, 2j + 1 of (lo, hi) = cells 2tw, 2tw + 1 of tile i0 + j
+    for (int a = 0; a < 2; ++a)
+      for (int b = 0; b < 2; ++b) lo[a][b] = hi[a][b] = _mm512_setzero_ps();
+    for (; *r < nruns && runs[*r].i0 == i0; ++*r) {
+      const GyRun& run = runs[*r];
+      for (int a = 0; a < 2; ++a)  // fixed bounds, the rows past the grid masked off: lo, hi stay in registers
+        for (int b = 0; b < 2; ++b) {
+          const uint32_t lanes = a < run.na && b < run.nb ? run.lanes : 0;
+          // lane j reads cell 2tw + j - j0: masked loads from j0 floats before the run's first cell (the
+          // lanes before j0 read nothing; expand loads, which need no offset, measured within noise of these)
+          const uintptr_t at = reinterpret_cast<uintptr_t>(src) + 4 * uint64_t(run.off + a * sz + b * p.W);
+          lo[a][b] = _mm512_mask_loadu_ps(lo[a][b], __mmask16(lanes), reinterpret_cast<const float*>(at));
+          hi[a][b] = _mm512_mask_loadu_ps(hi[a][b], __mmask16(lanes >> 16), reinterpret_cast<const float*>(at + 64));
+          // the next channel's cells: runs of up to 128 bytes, H * W apart, which the hardware prefetcher
+          // missed (without, one of these loads took 16 % of the bf16 kernel's samples at 32 -> 32 64^3;
+          // first and last line only measured the same)
+          const char* next = reinterpret_cast<const char*>(at + 4 * (next_channel + __builtin_ctz(run.lanes)));
+          _mm_prefetch(next, _MM_HINT_T0), _mm_prefetch(next + 64, _MM_HINT_T0), _mm_prefetch(next + 124, _MM_HINT_T0);
+        }
+    }
+    for (int a = 0; a < 2; ++a)
+      for (int b = 0; b < 2; ++b)
+        output_grad_transform(_mm512_permutex2var_ps(lo[a][b], even, hi[a][b]),
+                              _mm512_permutex2var_ps(lo[a][b], odd, hi[a][b]), u[a][b]);
+  }
+  // v[b][a] = position (a, b, c) of the group's 16 tiles: A along h and d of u's column c.
+  static void gy_column(__m512 (*u)[2][4], int c, __m512 (*v)[4]) {
+    __m512 w[2][4];
+    for (int a = 0; a < 2; ++a) output_grad_transform(u[a][0][c], u[a][1][c], w[a]);
+    for (int b = 0; b < 4; ++b) output_grad_transform(w[0][b], w[1][b], v[b]);
+  }
+
+  // dY~[q][o][0 .. tb) (fp32 tiles, or bf16 pairs of them) of output channel o, 16 tiles per vector,
+  // straight from gy (N, Cout, D, H, W): (A (x) A (x) A) per group of 16 tiles (gy_group, gy_column). bf16:
+  // two groups at once where the next run starts the next group, their 32 tiles rounded by one
+  // vcvtne2ps2bf16 (the rounding of put_tiles' vcvtneps2bf16: the same bits) and stored as 64 bytes (put_tiles2).
+  // gt: (64, OB * 16, ldk).
+  static void gy_channel(const WinoWgradPlan& p, const GyRun* runs, int nruns, int o, Item* gt) {
+    const float* src = p.gy + o * p.D * int64_t(p.H) * p.W;
     for (int r = 0; r < nruns;) {
       const int i0 = runs[r].i0;
-      __m512 lo[2][2], hi[2][2];  // [a][b]: lanes 2j, 2j + 1 of (lo, hi) = cells 2tw, 2tw + 1 of tile i0 + j
-      for (int a = 0; a < 2; ++a)
-        for (int b = 0; b < 2; ++b) lo[a][b] = hi[a][b] = _mm512_setzero_ps();
-      for (; r < nruns && runs[r].i0 == i0; ++r) {
-        const GyRun& run = runs[r];
-        for (int a = 0; a < 2; ++a)  // fixed bounds, the rows past the grid masked off: lo, hi stay in registers
-          for (int b = 0; b < 2; ++b) {
-            const uint32_t lanes = a < run.na && b < run.nb ? run.lanes : 0;
-            // lane j reads cell 2tw + j - j0: masked loads from j0 floats before the run's first cell (the
-            // lanes before j0 read nothing; expand loads, which need no offset, measured within noise of these)
-            const uintptr_t at = reinterpret_cast<uintptr_t>(src) + 4 * uint64_t(run.off + a * sz + b * p.W);
-            lo[a][b] = _mm512_mask_loadu_ps(lo[a][b], __mmask16(lanes), reinterpret_cast<const float*>(at));
-            hi[a][b] = _mm512_mask_loadu_ps(hi[a][b], __mmask16(lanes >> 16), reinterpret_cast<const float*>(at + 64));
-            // the next channel's cells: runs of up to 128 bytes, H * W apart, which the hardware prefetcher
-            // missed (without, one of these loads took 16 % of the bf16 kernel's samples at 32 -> 32 64^3;
-            // first and last line only measured the same)
-            const char* next = reinterpret_cast<const char*>(at + 4 * (next_channel + __builtin_ctz(run.lanes)));
-            _mm_prefetch(next, _MM_HINT_T0), _mm_prefetch(next + 64, _MM_HINT_T0), _mm_prefetch(next + 124, _MM_HINT_T0);
-          }
-      }
-      __m512 u[2][2][4];
-      for (int a = 0; a < 2; ++a)
-        for (int b = 0; b < 2; ++b)
-          output_grad_transform(_mm512_permutex2var_ps(lo[a][b], even, hi[a][b]),
-                                _mm512_permutex2var_ps(lo[a][b], odd, hi[a][b]), u[a][b]);
       Item* dst = gt + int64_t(o) * p.ldk + i0 / Ops::kTiles;
-      for (int c = 0; c < 4; ++c) {
-        __m512 w[2][4], v[4];
-        for (int a = 0; a < 2; ++a) output_grad_transform(u[a][0][c], u[a][1][c], w[a]);
-        for (int b = 0; b < 4; ++b) {
-          output_grad_transform(w[0][b], w[1][b], v);
-          for (int a = 0; a < 4; ++a) Ops::put_tiles(dst + ((a * 4 + b) * 4 + c) * p.gq, v[a]);
+      __m512 u[2][2][2][4];  // [group][a][b][c]
+      gy_group(p, src, runs, nruns, &r, u[0]);
+      if constexpr (Ops::kTiles == 2) {
+        if (r < nruns && runs[r].i0 == i0 + 16) {
+          gy_group(p, src, runs, nruns, &r, u[1]);
+          for (int c = 0; c < 4; ++c) {
+            __m512 v0[4][4], v1[4][4];
+            gy_column(u[0], c, v0), gy_column(u[1], c, v1);
+            for (int b = 0; b < 4; ++b)
+              for (int a = 0; a < 4; ++a) Ops::put_tiles2(dst + ((a * 4 + b) * 4 + c) * p.gq, v0[b][a], v1[b][a]);
+          }
+          continue;
         }
+      }
+      for (int c = 0; c < 4; ++c) {
+        __m512 v[4][4];
+        gy_column(u[0], c, v);
+        for (int b = 0; b < 4; ++b)
+          for (int a = 0; a < 4; ++a) Ops::put_tiles(dst + ((a * 4 + b) * 4 + c) * p.gq, v[b][a]);
       }
     }
   }
