@@ -13,6 +13,7 @@
 //   put_pair(dst, v0, v1)  (kTiles = 2) stores tiles 2k (v0) and 2k + 1 (v1) of 16 channels as the 16
 //                      items at dst
 //   put_tiles(dst, v)  stores 16 consecutive tiles v of one channel as 16 / kTiles items at dst
+//   put_tiles2(dst, v0, v1)  (kTiles = 2) stores 32 consecutive tiles (v0 the first 16) as 16 items at dst
 //   load(p), bcast(p)  16 items from p, item *p in every lane
 //   madd(g, x, acc)    acc += sum over the item's tiles of g * x (16 fp32 lanes)
 #pragma once
@@ -39,52 +40,55 @@ struct WinoWgradSimd {
     o[3] = _mm512_sub_ps(_mm512_setzero_ps(), e1);
   }
 
-  // X~[q][row] (q = (a * 4 + b) * 4 + c) of one tile and one block of 16 channels: (B^T (x) B^T (x) B^T) of
-  // its 4 x 4 x 4 cells, cells past the grid zero. dst: the tile's items at q = 0 (its half `half`),
-  // q-stride qs. Plane by plane (16 registers: the w and h passes), then the d pass from an L1 copy:
-  // the whole cube in one array (64 vectors) went through the stack on every pass.
-  static void x_tile(const float* src, int64_t sz, int64_t sy, int nz, int ny, int nx, Item* dst, int64_t qs,
-                     int half) {
-    alignas(64) float plane[4][16][16];  // [a][b * 4 + c] after the w and h passes
-    x_planes(src, sz, sy, nz, ny, nx, plane);
-    for (int bc = 0; bc < 16; ++bc) {
-      __m512 d[4];
-      x_depth(plane, bc, d);
-      for (int a = 0; a < 4; ++a) Ops::put(dst + (16 * a + bc) * qs, d[a], half);
-    }
+  // B^T along h of slab column x of one plane (4 rows of cells sy floats apart at col; rows ny .. 3 and
+  // columns from cols on, past the grid, read as zero): v[b].
+  static void x_column(const float* col, int64_t sy, int ny, int x, int cols, __m512* v) {
+    for (int b = 0; b < 4; ++b) v[b] = b < ny && x < cols ? _mm512_load_ps(col + b * sy + x * 16) : _mm512_setzero_ps();
+    winograd_detail::input_1d(v, 1);
   }
-  // The same for both tiles of one item (kTiles = 2: tile 2k at src0, 2k + 1 at src1, nx1 the second's
-  // cells along w): each position's 16 pairs rounded and interleaved at once (Ops::put_pair), one store,
-  // where put writes each half with a widening and a 16-bit masked store (docs/kernels.md, "Session 13").
-  static void x_tile_pair(const float* src0, const float* src1, int64_t sz, int64_t sy, int nz, int ny, int nx,
-                          int nx1, Item* dst, int64_t qs) {
-    alignas(64) float plane[2][4][16][16];
-    x_planes(src0, sz, sy, nz, ny, nx, plane[0]);
-    x_planes(src1, sz, sy, nz, ny, nx1, plane[1]);
-    for (int bc = 0; bc < 16; ++bc) {
-      __m512 d0[4], d1[4];
-      x_depth(plane[0], bc, d0);
-      x_depth(plane[1], bc, d1);
-      for (int a = 0; a < 4; ++a) Ops::put_pair(dst + (16 * a + bc) * qs, d0[a], d1[a]);
-    }
-  }
-  // x_tile's w and h passes of the 4 planes into plane[a][b * 4 + c], and its d pass of column bc.
-  static void x_planes(const float* src, int64_t sz, int64_t sy, int nz, int ny, int nx, float (*plane)[16][16]) {
-    const __m512 zero = _mm512_setzero_ps();
+  // X~[q] (q = (a * 4 + b) * 4 + c) of the tiles tw0 .. tw1 - 1 of one row of tiles and one block of 16
+  // channels (block item i0 the first), from the slab's 4 planes already transformed along d (src: the
+  // tile row's first cell row, plane stride sz, rows sy, cols = W + 2 columns of cells): per plane a, B^T
+  // along h of each column once (the two tiles along w sharing it reuse it in registers), then along w
+  // per tile. dst: item 0 of the block at q = 0 for these channels, items CW apart, q-stride qs. Was
+  // (to session 17) B^T along w, h, d per tile from its 64 cells: 128 loads, 48 1-D transforms and 64
+  // stores of a plane buffer a tile; now ~32 loads and 24 1-D transforms a tile (and the d pass's ~4
+  // cells a tile), other sums: new bits.
+  static void x_row(const float* src, int64_t sz, int64_t sy, int ny, int cols, int tw0, int tw1, int i0, Item* dst,
+                    int CW, int64_t qs) {
     for (int a = 0; a < 4; ++a) {
-      __m512 v[4][4];
-      for (int b = 0; b < 4; ++b)
-        for (int c = 0; c < 4; ++c)
-          v[b][c] = (a < nz && b < ny && c < nx) ? _mm512_load_ps(src + a * sz + b * sy + c * 16) : zero;
-      for (int b = 0; b < 4; ++b) winograd_detail::input_1d(v[b], 1);   // B^T along w
-      for (int c = 0; c < 4; ++c) winograd_detail::input_1d(&v[0][c], 4);  // along h
-      for (int b = 0; b < 4; ++b)
-        for (int c = 0; c < 4; ++c) _mm512_store_ps(plane[a][b * 4 + c], v[b][c]);
+      const float* pl = src + a * sz;
+      __m512 c[6][4];  // the h-transformed columns 2tw .. 2tw + 5
+      x_column(pl, sy, ny, 2 * tw0, cols, c[0]);
+      x_column(pl, sy, ny, 2 * tw0 + 1, cols, c[1]);
+      for (int tw = tw0; tw < tw1;) {
+        const int i = i0 + tw - tw0;
+        Item* d = dst + int64_t(i / Ops::kTiles) * CW + 16 * a * qs;
+        x_column(pl, sy, ny, 2 * tw + 2, cols, c[2]);
+        x_column(pl, sy, ny, 2 * tw + 3, cols, c[3]);
+        if constexpr (Ops::kTiles == 2) {
+          if (i % 2 == 0 && tw + 1 < tw1) {  // both tiles of the item: each position's pairs stored at once
+            x_column(pl, sy, ny, 2 * tw + 4, cols, c[4]);
+            x_column(pl, sy, ny, 2 * tw + 5, cols, c[5]);
+            for (int b = 0; b < 4; ++b) {
+              __m512 v0[4] = {c[0][b], c[1][b], c[2][b], c[3][b]}, v1[4] = {c[2][b], c[3][b], c[4][b], c[5][b]};
+              winograd_detail::input_1d(v0, 1), winograd_detail::input_1d(v1, 1);  // along w
+              for (int k = 0; k < 4; ++k) Ops::put_pair(d + (4 * b + k) * qs, v0[k], v1[k]);
+            }
+            std::copy(c[4], c[4] + 4, c[0]), std::copy(c[5], c[5] + 4, c[1]);
+            tw += 2;
+            continue;
+          }
+        }
+        for (int b = 0; b < 4; ++b) {
+          __m512 v[4] = {c[0][b], c[1][b], c[2][b], c[3][b]};
+          winograd_detail::input_1d(v, 1);
+          for (int k = 0; k < 4; ++k) Ops::put(d + (4 * b + k) * qs, v[k], i % Ops::kTiles);
+        }
+        std::copy(c[2], c[2] + 4, c[0]), std::copy(c[3], c[3] + 4, c[1]);
+        ++tw;
+      }
     }
-  }
-  static void x_depth(const float (*plane)[16][16], int bc, __m512* d) {
-    for (int a = 0; a < 4; ++a) d[a] = _mm512_load_ps(plane[a][bc]);
-    winograd_detail::input_1d(d, 1);  // along d
   }
 
   // A run of a block's tiles within one row of tiles, inside one group of 16 (lanes i0 .. i0 + 15): its
@@ -114,51 +118,77 @@ struct WinoWgradSimd {
     return count;
   }
 
-  // dY~[q][o][0 .. tb) (fp32 tiles, or bf16 pairs of them) of output channel o, 16 tiles per vector,
-  // straight from gy (N, Cout, D, H, W): each of a group's 2 x 2 rows of gy cells holds its 16 tiles'
-  // even and odd cells in 32 floats (one run at TW >= 16, two at TW = 8), split by a permute each, then
-  // (A (x) A (x) A); cells past the grid and lanes past tile tb - 1 zero. gt: (64, OB * 16, ldk).
-  static void gy_channel(const WinoWgradPlan& p, const GyRun* runs, int nruns, int o, Item* gt) {
+  // The (A (x) A) along d and h of one group of 16 tiles (the runs from r on with its i0; r advanced past
+  // them) of channel src: each of its 2 x 2 rows of gy cells holds its 16 tiles' even and odd cells in 32
+  // floats (one run at TW >= 16, two at TW = 8), split by a permute each, then A along w. u[a][b][c]: the
+  // tiles' transform before A along h and d; cells past the grid and lanes past the block's tiles zero.
+  static void gy_group(const WinoWgradPlan& p, const float* src, const GyRun* runs, int nruns, int* r,
+                       __m512 (*u)[2][4]) {
     const __m512i even = _mm512_set_epi32(30, 28, 26, 24, 22, 20, 18, 16, 14, 12, 10, 8, 6, 4, 2, 0);
     const __m512i odd = _mm512_add_epi32(even, _mm512_set1_epi32(1));
-    const int64_t sz = int64_t(p.H) * p.W;
-    const float* src = p.gy + o * p.D * sz;
-    const int64_t next_channel = p.D * sz;  // floats
+    const int64_t sz = int64_t(p.H) * p.W, next_channel = p.D * sz;  // floats
+    const int i0 = runs[*r].i0;
+    __m512 lo[2][2], hi[2][2];  // [a][b]: lanes 2j, 2j + 1 of (lo, hi) = cells 2tw, 2tw + 1 of tile i0 + j
+    for (int a = 0; a < 2; ++a)
+      for (int b = 0; b < 2; ++b) lo[a][b] = hi[a][b] = _mm512_setzero_ps();
+    for (; *r < nruns && runs[*r].i0 == i0; ++*r) {
+      const GyRun& run = runs[*r];
+      for (int a = 0; a < 2; ++a)  // fixed bounds, the rows past the grid masked off: lo, hi stay in registers
+        for (int b = 0; b < 2; ++b) {
+          const uint32_t lanes = a < run.na && b < run.nb ? run.lanes : 0;
+          // lane j reads cell 2tw + j - j0: masked loads from j0 floats before the run's first cell (the
+          // lanes before j0 read nothing; expand loads, which need no offset, measured within noise of these)
+          const uintptr_t at = reinterpret_cast<uintptr_t>(src) + 4 * uint64_t(run.off + a * sz + b * p.W);
+          lo[a][b] = _mm512_mask_loadu_ps(lo[a][b], __mmask16(lanes), reinterpret_cast<const float*>(at));
+          hi[a][b] = _mm512_mask_loadu_ps(hi[a][b], __mmask16(lanes >> 16), reinterpret_cast<const float*>(at + 64));
+          // the next channel's cells: runs of up to 128 bytes, H * W apart, which the hardware prefetcher
+          // missed (without, one of these loads took 16 % of the bf16 kernel's samples at 32 -> 32 64^3;
+          // first and last line only measured the same)
+          const char* next = reinterpret_cast<const char*>(at + 4 * (next_channel + __builtin_ctz(run.lanes)));
+          _mm_prefetch(next, _MM_HINT_T0), _mm_prefetch(next + 64, _MM_HINT_T0), _mm_prefetch(next + 124, _MM_HINT_T0);
+        }
+    }
+    for (int a = 0; a < 2; ++a)
+      for (int b = 0; b < 2; ++b)
+        output_grad_transform(_mm512_permutex2var_ps(lo[a][b], even, hi[a][b]),
+                              _mm512_permutex2var_ps(lo[a][b], odd, hi[a][b]), u[a][b]);
+  }
+  // v[b][a] = position (a, b, c) of the group's 16 tiles: A along h and d of u's column c.
+  static void gy_column(__m512 (*u)[2][4], int c, __m512 (*v)[4]) {
+    __m512 w[2][4];
+    for (int a = 0; a < 2; ++a) output_grad_transform(u[a][0][c], u[a][1][c], w[a]);
+    for (int b = 0; b < 4; ++b) output_grad_transform(w[0][b], w[1][b], v[b]);
+  }
+
+  // dY~[q][o][0 .. tb) (fp32 tiles, or bf16 pairs of them) of output channel o, 16 tiles per vector,
+  // straight from gy (N, Cout, D, H, W): (A (x) A (x) A) per group of 16 tiles (gy_group, gy_column). bf16:
+  // two groups at once where the next run starts the next group, their 32 tiles rounded by one
+  // vcvtne2ps2bf16 (the rounding of put_tiles' vcvtneps2bf16: the same bits) and stored as 64 bytes (put_tiles2).
+  // gt: (64, OB * 16, ldk).
+  static void gy_channel(const WinoWgradPlan& p, const GyRun* runs, int nruns, int o, Item* gt) {
+    const float* src = p.gy + o * p.D * int64_t(p.H) * p.W;
     for (int r = 0; r < nruns;) {
       const int i0 = runs[r].i0;
-      __m512 lo[2][2], hi[2][2];  // [a][b]: lanes 2j, 2j + 1 of (lo, hi) = cells 2tw, 2tw + 1 of tile i0 + j
-      for (int a = 0; a < 2; ++a)
-        for (int b = 0; b < 2; ++b) lo[a][b] = hi[a][b] = _mm512_setzero_ps();
-      for (; r < nruns && runs[r].i0 == i0; ++r) {
-        const GyRun& run = runs[r];
-        for (int a = 0; a < 2; ++a)  // fixed bounds, the rows past the grid masked off: lo, hi stay in registers
-          for (int b = 0; b < 2; ++b) {
-            const uint32_t lanes = a < run.na && b < run.nb ? run.lanes : 0;
-            // lane j reads cell 2tw + j - j0: masked loads from j0 floats before the run's first cell (the
-            // lanes before j0 read nothing; expand loads, which need no offset, measured within noise of these)
-            const uintptr_t at = reinterpret_cast<uintptr_t>(src) + 4 * uint64_t(run.off + a * sz + b * p.W);
-            lo[a][b] = _mm512_mask_loadu_ps(lo[a][b], __mmask16(lanes), reinterpret_cast<const float*>(at));
-            hi[a][b] = _mm512_mask_loadu_ps(hi[a][b], __mmask16(lanes >> 16), reinterpret_cast<const float*>(at + 64));
-            // the next channel's cells: runs of up to 128 bytes, H * W apart, which the hardware prefetcher
-            // missed (without, one of these loads took 16 % of the bf16 kernel's samples at 32 -> 32 64^3;
-            // first and last line only measured the same)
-            const char* next = reinterpret_cast<const char*>(at + 4 * (next_channel + __builtin_ctz(run.lanes)));
-            _mm_prefetch(next, _MM_HINT_T0), _mm_prefetch(next + 64, _MM_HINT_T0), _mm_prefetch(next + 124, _MM_HINT_T0);
-          }
-      }
-      __m512 u[2][2][4];
-      for (int a = 0; a < 2; ++a)
-        for (int b = 0; b < 2; ++b)
-          output_grad_transform(_mm512_permutex2var_ps(lo[a][b], even, hi[a][b]),
-                                _mm512_permutex2var_ps(lo[a][b], odd, hi[a][b]), u[a][b]);
       Item* dst = gt + int64_t(o) * p.ldk + i0 / Ops::kTiles;
-      for (int c = 0; c < 4; ++c) {
-        __m512 w[2][4], v[4];
-        for (int a = 0; a < 2; ++a) output_grad_transform(u[a][0][c], u[a][1][c], w[a]);
-        for (int b = 0; b < 4; ++b) {
-          output_grad_transform(w[0][b], w[1][b], v);
-          for (int a = 0; a < 4; ++a) Ops::put_tiles(dst + ((a * 4 + b) * 4 + c) * p.gq, v[a]);
+      __m512 u[2][2][2][4];  // [group][a][b][c]
+      gy_group(p, src, runs, nruns, &r, u[0]);
+      if constexpr (Ops::kTiles == 2) {
+        if (r < nruns && runs[r].i0 == i0 + 16) {
+          gy_group(p, src, runs, nruns, &r, u[1]);
+          for (int c = 0; c < 4; ++c) {
+            __m512 v0[4][4], v1[4][4];
+            gy_column(u[0], c, v0), gy_column(u[1], c, v1);
+            for (int b = 0; b < 4; ++b)
+              for (int a = 0; a < 4; ++a) Ops::put_tiles2(dst + ((a * 4 + b) * 4 + c) * p.gq, v0[b][a], v1[b][a]);
+          }
+          continue;
         }
+      }
+      for (int c = 0; c < 4; ++c) {
+        __m512 v[4][4];
+        gy_column(u[0], c, v);
+        for (int b = 0; b < 4; ++b)
+          for (int a = 0; a < 4; ++a) Ops::put_tiles(dst + ((a * 4 + b) * 4 + c) * p.gq, v[b][a]);
       }
     }
   }
@@ -184,25 +214,29 @@ struct WinoWgradSimd {
 
   // X~ of a segment's tiles for the 16 channels of block cb (item rows from the block's first tile tb0),
   // from x as it is (NCDHW): its cell rows (z = 2td - 1 .. 2td + 2, y = 2th0 - 1 .. 2th1 + 2) transposed
-  // once into a channel-blocked slab (4, rows, W + 2, 16) with zero margins, then x_tile on it. up = 2:
-  // each source row transposed once and its cells written twice (the nearest upsampling). The slab
-  // (per thread) replaces pack_grid's copy of all of x: the rows of a td are transposed for each of the
-  // two td that read them, but the grid's round trip through memory is gone, and x_tile reads a slab
-  // just written (cache-resident: prefetching the tile 4 on, as the grid had needed, measured 0-10 %
-  // slower).
+  // once into a channel-blocked slab (4, rows, W + 2, 16) with zero margins, plane by plane (the planes
+  // of a row first, x read z-strided, was slower: 64 -> 64 16^3 N = 16 bwdw fp32 27.3 / 27.0 -> 29.0 ms,
+  // bf16 16.1 / 15.9 -> 17.5, bench ops --split, 1 thread under chrt), its cells
+  // transformed along d (B^T over the 4 planes, in place, planes past the grid zero), then x_row per row
+  // of tiles. up = 2: each source row transposed once and its cells written twice (the
+  // nearest upsampling). The slab (per thread) replaces pack_grid's copy of all of x: the rows of a td are
+  // transposed for each of the two td that read them, but the grid's round trip through memory is gone,
+  // and x_row reads a slab just written (cache-resident: prefetching the tile 4 on, as the grid had
+  // needed, measured 0-10 % slower).
   static void x_segment(const WinoWgradPlan& p, const XSegment& sg, int cb, int64_t tb0, int tb, Item* xt,
                         float* slab) {
     const int CW = p.CB * 16, rows = 2 * (sg.th1 - sg.th0) + 4, cnt = std::min(16, p.Cin - cb * 16);
     const int SD = p.D / p.up, SH = p.H / p.up, SW = p.W / p.up;
     const int64_t sy = int64_t(p.W + 2) * 16, sz = rows * sy, cs = int64_t(SD) * SH * SW;
+    const int nz = std::min(4, p.D + 2 - 2 * sg.td);  // planes z <= D (the rest: past the zero margin, read as zero)
     float* tmp = slab + 4 * sz;  // up = 2: one transposed source row
     const float* xc = p.x + (int64_t(sg.n) * p.Cin + cb * 16) * cs;
-    for (int a = 0; a < 4; ++a) {
+    const int ry = std::min(rows, p.H + 2 - 2 * sg.th0);  // rows y <= H (the rest: read by no tile, x_row's ny)
+    for (int a = 0; a < nz; ++a) {  // plane by plane: each channel's rows of a plane are contiguous in x
       const int z = 2 * sg.td - 1 + a;
-      for (int yy = 0; yy < rows; ++yy) {
+      for (int yy = 0; yy < ry; ++yy) {
         const int y = 2 * sg.th0 - 1 + yy;
         float* row = slab + a * sz + yy * sy;
-        if (z > p.D || y > p.H) continue;  // past the zero margin: read by no tile (x_tile's nz, ny)
         if (z < 0 || z == p.D || y < 0 || y == p.H || cnt < 16) std::fill(row, row + sy, 0.0f);
         if (z < 0 || z == p.D || y < 0 || y == p.H) continue;
         std::fill(row, row + 16, 0.0f), std::fill(row + sy - 16, row + sy, 0.0f);
@@ -215,22 +249,18 @@ struct WinoWgradSimd {
         }
       }
     }
-    const int nz = std::min(4, p.D + 2 - 2 * sg.td);
-    for (int64_t t = sg.t0; t < sg.t1;) {
-      const int i = int(t - tb0), tw = int(t % p.TW), th = int(t / p.TW % p.TH);
-      const float* src = slab + 2 * (th - sg.th0) * sy + 2 * tw * 16;
-      const int ny = std::min(4, p.H + 2 - 2 * th), nx = std::min(4, p.W + 2 - 2 * tw);
-      Item* dst = xt + i / Ops::kTiles * CW + cb * 16;
-      if constexpr (Ops::kTiles == 2) {
-        if (i % 2 == 0 && t + 1 < sg.t1 && tw + 1 < p.TW) {  // both tiles of the item, in one row of tiles
-          const int nx1 = std::min(4, p.W - 2 * tw);
-          x_tile_pair(src, src + 32, sz, sy, nz, ny, nx, nx1, dst, p.xq);
-          t += 2;
-          continue;
-        }
-      }
-      x_tile(src, sz, sy, nz, ny, nx, dst, p.xq, i % Ops::kTiles);
-      ++t;
+    for (int64_t cell = 0; cell < ry * sy; cell += 16) {  // B^T along d over the 4 planes, in place
+      __m512 v[4];
+      for (int a = 0; a < 4; ++a) v[a] = a < nz ? _mm512_load_ps(slab + a * sz + cell) : _mm512_setzero_ps();
+      winograd_detail::input_1d(v, 1);
+      for (int a = 0; a < 4; ++a) _mm512_store_ps(slab + a * sz + cell, v[a]);
+    }
+    const int64_t plane0 = sg.t0 - sg.t0 % (int64_t(p.TH) * p.TW);  // tile (n, td, 0, 0)
+    for (int th = sg.th0; th <= sg.th1; ++th) {
+      const int64_t r0 = plane0 + int64_t(th) * p.TW;  // tile (n, td, th, 0)
+      const int tw0 = int(std::max(sg.t0, r0) - r0), tw1 = int(std::min(sg.t1, r0 + p.TW) - r0);
+      x_row(slab + 2 * (th - sg.th0) * sy, sz, sy, std::min(4, p.H + 2 - 2 * th), p.W + 2, tw0, tw1,
+            int(r0 + tw0 - tb0), xt + cb * 16, CW, p.xq);
     }
     if (sg.t1 == tb0 + tb && tb % Ops::kTiles)  // the last item's halves past the block's last tile: zero
       for (int q = 0; q < kWinoP; ++q)
