@@ -68,7 +68,8 @@ double median_ms(const std::function<void()>& f, int repeats, bool cpu_clock) {
 // whose input never needs a gradient) and backward-weights with bias. Backward-data and backward-weights
 // are the training op's entry points (ops/conv3d.cpp conv3d_backward_data, conv3d_backward_weights):
 // conv3d_bwd_data_overwrite into a fresh gx and conv3d_bwd_weights(..., overwrite) into a fresh gw (from
-// the caching allocator, as there), which they write without reading; PyTorch's also writes fresh ones.
+// the caching allocator, as there), which they write without reading; PyTorch's also writes fresh ones. The
+// pointwise shapes conv3d_bwd_pointwise_takes run both in that one pass, as the op does (--split: still apart).
 Case conv_case(const std::string& name, Conv3dShape s, Rng& rng) {
   const int64_t nx = int64_t(s.N) * s.Cin * s.D * s.H * s.W, nw = int64_t(s.Cout) * s.Cin * s.K * s.K * s.K;
   const int64_t ny = int64_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW();
@@ -88,6 +89,9 @@ Case conv_case(const std::string& name, Conv3dShape s, Rng& rng) {
   auto fwdbwd = [=](Precision prec) {
     return [=]() mutable {
       conv3d_fwd(s, x.data(), w.data(), b.data(), y.data(), prec);
+      if (data_grad && conv3d_bwd_pointwise_takes(s, prec))
+        return conv3d_bwd_pointwise(s, x.data(), gy.data(), w.data(), Tensor::empty(Shape{nx}).data(), true,
+                                    Tensor::empty(Shape{nw}).data(), gb.data(), prec);
       if (data_grad) conv3d_bwd_data_overwrite(s, gy.data(), w.data(), Tensor::empty(Shape{nx}).data(), prec);
       conv3d_bwd_weights(s, x.data(), gy.data(), Tensor::empty(Shape{nw}).data(), gb.data(), prec, true);
     };

@@ -50,6 +50,13 @@ bool conv3d_bwd_data_adds_last(const Conv3dShape& s, Precision prec = Precision:
 // the others zero gw first.
 void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb,
                         Precision prec = Precision::fp32, bool overwrite = false);
+// Both backward passes of a pointwise conv in one: gx += (= with overwrite_gx) what conv3d_bwd_data gives, gw =
+// and gb += what conv3d_bwd_weights(overwrite) gives, bit for bit, gy read from memory once (the weight sums of a
+// chunk of voxels, then its gx columns), where conv3d_bwd_pointwise_takes: the fp32 NCDHW kernels run both in
+// that precision (conv3d_pointwise.h: grids of at least 32^3 voxels, up to kPointwiseWgradPairs channel pairs).
+bool conv3d_bwd_pointwise_takes(const Conv3dShape& s, Precision prec = Precision::fp32);
+void conv3d_bwd_pointwise(const Conv3dShape& s, const float* x, const float* gy, const float* w, float* gx,
+                          bool overwrite_gx, float* gw, float* gb, Precision prec = Precision::fp32);
 
 // conv3d of the nearest 2x upsampling of x without writing it: x (N, Cin, D / 2, H / 2, W / 2), s the
 // conv on the upsampled (N, Cin, D, H, W); the same bits as upsampling and calling conv3d_fwd /

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <stdexcept>
 
 #include "conv3d.h"
 #include "conv3d_direct.h"
@@ -563,6 +564,26 @@ void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, f
   if (conv3d_bwd_weights_simd(best_isa(), s, x, gy, gw, gb, overwrite)) return;
   if (overwrite) zero_gw(s, gw);
   conv3d_bwd_weights_ref<float>(s, x, gy, gw, gb);
+}
+
+// Session 18: the 1x1 skips at 64^3 (the paper-64 refiner's 96 -> 32 and 64 -> 32, the VAE's 64 -> 32) ran
+// their backward-data and backward-weights as two passes over gy, both the fp32 NCDHW kernels in either
+// precision (the rules above: pointwise_product_precision, pointwise_wgrad_in_bf16). One pass, the same bits:
+// 2 threads, SCHED_FIFO bursts, far (335-357 ns), `BINS="main new" P=bf16 rt_ab.sh`, fwdbwd ms main / new (fwd
+// ~9.1 / ~5.5 of it): 96 -> 32 64^3 25.8, 25.0 / 23.5, 23.4; 64 -> 32 64^3 17.5, 17.3 / 15.5, 16.0.
+bool conv3d_bwd_pointwise_takes(const Conv3dShape& s, Precision prec) {
+  const bool fp32_kernels = prec == Precision::fp32 || !pointwise_bf16(prec, s) ||
+                            (pointwise_product_precision(s, true) == Precision::fp32 && !pointwise_wgrad_in_bf16(s));
+  return is_pointwise(s) && simd_accepts(s) &&
+         int64_t(s.D) * s.H * s.W >= kPointwiseLongGrid && pointwise_wgrad_accepts(s) && fp32_kernels;
+}
+void conv3d_bwd_pointwise(const Conv3dShape& s, const float* x, const float* gy, const float* w, float* gx,
+                          bool overwrite_gx, float* gw, float* gb, Precision prec) {
+  if (!conv3d_bwd_pointwise_takes(s, prec)) throw std::logic_error("conv3d_bwd_pointwise: not its shape");
+  const SerialIfSmall serial(2 * s.flops());
+  zero_gw(s, gw);  // the product adds into gw
+  pointwise_bwd_simd(best_isa(), s, x, gy, w, gx, overwrite_gx, gw);
+  if (gb) add_bias_grad(s, gy, gb);
 }
 
 }  // namespace genudc

@@ -65,6 +65,9 @@ void conv3d_pointwise_avx512(const PointwisePlan& p);
 void conv3d_pointwise_avx2(const PointwisePlan& p);
 void conv3d_pointwise_wgrad_avx512(const PointwiseWgradPlan& p, float* gw);
 void conv3d_pointwise_wgrad_avx2(const PointwiseWgradPlan& p, float* gw);
+// The backward-weights p and the backward-data dp over the same gy in one pass (PointwiseSimd::wgrad_and_data).
+void conv3d_pointwise_bwd_avx512(const PointwiseWgradPlan& p, const PointwisePlan& dp, float* gw);
+void conv3d_pointwise_bwd_avx2(const PointwiseWgradPlan& p, const PointwisePlan& dp, float* gw);
 
 // The backward-weights here only for at most kPointwiseWgradPairs (Cout, Cin) pairs: each task keeps a
 // vector of partial sums per pair, whose traffic grows past the operands' above that (1 thread, CPU time:
@@ -84,6 +87,11 @@ inline bool pointwise_product_accepts(const Conv3dShape& s) {
 void pointwise_fwd_simd(Isa isa, const Conv3dShape& s, const float* x, const float* w, const float* b, float* y);
 void pointwise_bwd_data_simd(Isa isa, const Conv3dShape& s, const float* gy, const float* w, float* gx, bool overwrite);
 void pointwise_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw);
+// Both backward passes, the bits of pointwise_bwd_data_simd and pointwise_bwd_weights_simd (gw +=), gy read
+// once: on grids of at least kPointwiseLongGrid voxels (whole items of columns per chunk) where
+// pointwise_wgrad_accepts.
+void pointwise_bwd_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, const float* w, float* gx,
+                        bool overwrite, float* gw);
 
 // The same three in bf16 (conv3d_pointwise_bf16.cpp; only where has_avx512_bf16): operands rounded to
 // bf16, fp32 accumulation, the bits of one bf16 GEMM (gemm_bf16) per batch item.

@@ -93,6 +93,20 @@ struct PointwiseSimd {
     for (int m = 0; m < p.M; ++m) std::memcpy(out + m * p.S, os + m * W, cnt * sizeof(float));
   }
 
+  // The column of item n at voxels s0 .. s0 + NV * VB - 1 (or to S; scratch: the thread's).
+  template <int MT, int NV>
+  static void column_at(const PointwisePlan& p, int64_t n, int64_t s0, float* scratch) {
+    const float* in = p.in + n * p.K * p.S + s0;
+    float* out = p.out + n * p.M * p.S + s0;
+    if (s0 + NV * VB <= p.S)
+      column<MT, NV>(p, in, p.S, out, p.S);
+    else
+      short_column<MT, NV>(p, in, out, int(p.S - s0), scratch);
+  }
+  static float* thread_scratch(const PointwisePlan& p) {
+    return p.scratch + omp_get_thread_num() * pointwise_scratch_floats(p.M, p.K);
+  }
+
   // Parallel over (item, column); each column owns its outputs.
   template <int MT, int NV>
   static void run_columns(const PointwisePlan& p) {
@@ -100,16 +114,7 @@ struct PointwiseSimd {
     const int64_t cols = (p.S + W - 1) / W, tasks = int64_t(p.N) * cols;
     const profiler::Region region("conv3d.pointwise");
 #pragma omp parallel for schedule(dynamic, 4) firstprivate(region)
-    for (int64_t t = 0; t < tasks; ++t) {
-      const int64_t n = t / cols, s0 = (t % cols) * W;
-      const float* in = p.in + n * p.K * p.S + s0;
-      float* out = p.out + n * p.M * p.S + s0;
-      if (s0 + W <= p.S)
-        column<MT, NV>(p, in, p.S, out, p.S);
-      else
-        short_column<MT, NV>(p, in, out, int(p.S - s0),
-                             p.scratch + omp_get_thread_num() * pointwise_scratch_floats(p.M, p.K));
-    }
+    for (int64_t t = 0; t < tasks; ++t) column_at<MT, NV>(p, t / cols, (t % cols) * W, thread_scratch(p));
   }
   static void run(const PointwisePlan& p) {
     if (p.narrow)
@@ -173,19 +178,58 @@ struct PointwiseSimd {
     wgrad_chunk(p, Rows{padded, item, item, ni, padded / VB}, scratch, scratch + int64_t(p.Cout) * padded, part);
   }
 
-  static void wgrad(const PointwiseWgradPlan& p, float* gw) {
+  // Task t's chunks into its part (zeroed here); after each chunk, data(chunk) (the fused backward's columns).
+  template <class Data>
+  static void wgrad_task(const PointwiseWgradPlan& p, int t, Data&& data) {
     const int64_t chunks = p.chunks(), part_task = int64_t(p.Cout) * p.Cin * VB;
+    float* part = p.part + t * part_task;
+    std::fill(part, part + part_task, 0.f);
+    float* scratch = p.scratch + omp_get_thread_num() * pointwise_wgrad_scratch_floats(p);
+    for (int64_t ch = chunks * t / p.tasks; ch < chunks * (t + 1) / p.tasks; ++ch) {
+      wgrad_one(p, ch, part, scratch);
+      data(ch);
+    }
+  }
+
+  static void wgrad(const PointwiseWgradPlan& p, float* gw) {
     {
       const profiler::Region region("conv3d.pointwise_wgrad");
 #pragma omp parallel for schedule(dynamic) firstprivate(region)
-      for (int t = 0; t < p.tasks; ++t) {
-        float* part = p.part + t * part_task;
-        std::fill(part, part + part_task, 0.f);
-        float* scratch = p.scratch + omp_get_thread_num() * pointwise_wgrad_scratch_floats(p);
-        for (int64_t ch = chunks * t / p.tasks; ch < chunks * (t + 1) / p.tasks; ++ch) wgrad_one(p, ch, part, scratch);
-      }
+      for (int t = 0; t < p.tasks; ++t) wgrad_task(p, t, [](int64_t) {});
     }
-    // gw[o][c] += the tasks' lanes, tasks in order, then lanes in order
+    wgrad_sum(p, gw);
+  }
+
+  // wgrad(wp, gw) and run(dp) (dp the backward-data over the same gy, wp.items = 1) in one pass: each chunk's
+  // weight sums, then the gx columns of the chunk's voxels while its gy rows are still in L2 / L3 (gy read from
+  // memory once, not twice). The chunks are whole columns of one item: the bits of both, in either order.
+  template <int MT, int NV>
+  static void wgrad_data(const PointwiseWgradPlan& wp, const PointwisePlan& dp, float* gw) {
+    constexpr int W = NV * VB;
+    static_assert(kPointwiseChunk % W == 0 && kPointwiseLongChunk % W == 0);
+    const int64_t per_item = (wp.S + wp.chunk - 1) / wp.chunk;
+    {
+      const profiler::Region region("conv3d.pointwise_bwd");
+#pragma omp parallel for schedule(dynamic) firstprivate(region)
+      for (int t = 0; t < wp.tasks; ++t)
+        wgrad_task(wp, t, [&](int64_t ch) {
+          const int64_t n = ch / per_item, s0 = (ch % per_item) * wp.chunk, s1 = std::min(wp.S, s0 + wp.chunk);
+          float* scratch = thread_scratch(dp);
+          for (int64_t s = s0; s < s1; s += W) column_at<MT, NV>(dp, n, s, scratch);
+        });
+    }
+    wgrad_sum(wp, gw);
+  }
+  static void wgrad_and_data(const PointwiseWgradPlan& wp, const PointwisePlan& dp, float* gw) {
+    if (dp.narrow)
+      wgrad_data<kNarrowMt, kNarrowNv>(wp, dp, gw);
+    else
+      wgrad_data<MT, NV>(wp, dp, gw);
+  }
+
+  // gw[o][c] += the tasks' lanes, tasks in order, then lanes in order
+  static void wgrad_sum(const PointwiseWgradPlan& p, float* gw) {
+    const int64_t part_task = int64_t(p.Cout) * p.Cin * VB;
     const profiler::Region region("conv3d.pointwise_wgrad_sum");
 #pragma omp parallel for schedule(static) firstprivate(region)
     for (int o = 0; o < p.Cout; ++o)

@@ -85,6 +85,26 @@ void conv3d_backward_weights(const Conv3dShape& s, const Tensor& x, const Tensor
   }
 }
 
+namespace {
+// Both gradients of a pointwise conv in one kernel pass where conv3d_bwd_pointwise_takes (x and w both
+// wanted): the bits of conv3d_accumulate_data_grad and conv3d_backward_weights. False, touching nothing, elsewhere.
+bool conv3d_backward_pointwise(const Conv3dShape& s, const Tensor& xc, const Tensor& w, const Tensor& gy, Precision prec,
+                               const GradRef& x, const GradRef& weight, const GradRef& bias) {
+  if (!x.requires_grad() || !weight.requires_grad() || !conv3d_bwd_pointwise_takes(s, prec)) return false;
+  const bool into_grad = x.impl()->grad.defined() && conv3d_bwd_data_adds_last(s, prec);
+  Tensor gx = into_grad ? grad_accumulator(x) : Tensor::empty({s.N, s.Cin, s.D, s.H, s.W});
+  const bool want_b = bias.defined() && bias.requires_grad();
+  Tensor gw = Tensor::empty(weight.shape()), gb = want_b ? Tensor::zeros(bias.shape()) : Tensor();
+  conv3d_bwd_pointwise(s, xc.data(), gy.data(), w.data(), gx.data(), !into_grad, gw.data(), want_b ? gb.data() : nullptr,
+                       prec);
+  profiler::add_flops(2 * s.flops());
+  if (!into_grad) accumulate_grad(x, gx);
+  accumulate_grad(weight, gw);
+  if (want_b) accumulate_grad(bias, gb);
+  return true;
+}
+}  // namespace
+
 Tensor conv3d(const Tensor& x, const Tensor& weight, const Tensor& bias, int stride, int padding) {
   const profiler::OpScope prof("conv3d");
   const Conv3dShape s = conv3d_checked_shape(x.shape(), weight, bias, stride, padding);
@@ -96,6 +116,7 @@ Tensor conv3d(const Tensor& x, const Tensor& weight, const Tensor& bias, int str
     record(y, "conv3d", {x, weight, bias},
            [x = GradRef(x), weight = GradRef(weight), bias = GradRef(bias), xc, wc, s, prec](const Tensor& g) {
              const Tensor gy = g.contiguous();
+             if (conv3d_backward_pointwise(s, xc, wc, gy, prec, x, weight, bias)) return;
              if (x.requires_grad()) conv3d_accumulate_data_grad(s, wc, gy, prec, x);
              conv3d_backward_weights(s, xc, gy, prec, weight, bias);
            });
