@@ -15,6 +15,7 @@
 #include "tensor/kernels/bf16.h"
 #include "tensor/kernels/conv3d.h"
 #include "tensor/kernels/conv3d_pack.h"
+#include "tensor/kernels/conv3d_pointwise.h"
 #include "tensor/kernels/winograd_wgrad.h"
 #include "tensor/ops/resample_ref.h"
 #include "conv3d_test_util.h"
@@ -344,43 +345,50 @@ TEST_CASE("kernels conv3d: where backward-data adds last, += onto gx is gx + the
     }
 }
 
-TEST_CASE("kernels conv3d: the pointwise backward in one pass has the bits of backward-data and backward-weights",
+TEST_CASE("kernels conv3d: the pointwise backward in one pass has the bits of the NCDHW backward kernels",
           "[kernels][conv3d]") {
   Rng rng(12);
   auto same_bits = [](const std::vector<float>& a, const std::vector<float>& b) {
     return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
   };
-  // grids of 32^3 and over: a short last column, two items, the narrow data tile (Cout 100), 4096 pairs;
-  // not taken past 4096 pairs or below 32^3
+  // grids of 32^3 and over: a short last column, two items, the narrow data tile (Cout 100), past the separate
+  // backward-weights' kPointwiseWgradPairs (65 x 64) up to 12288 pairs; not taken past them or below 32^3
   const std::vector<std::pair<Conv3dShape, bool>> cases = {
-      {Conv3dShape{1, 13, 7, 33, 33, 31, 1, 1, 0}, true},  {Conv3dShape{2, 20, 12, 32, 32, 32, 1, 1, 0}, true},
-      {Conv3dShape{1, 20, 100, 32, 32, 33, 1, 1, 0}, true}, {Conv3dShape{1, 64, 64, 32, 32, 32, 1, 1, 0}, true},
-      {Conv3dShape{1, 65, 64, 32, 32, 32, 1, 1, 0}, false}, {Conv3dShape{2, 20, 12, 16, 16, 16, 1, 1, 0}, false}};
-  for (const auto& [s, takes] : cases)
+      {Conv3dShape{1, 13, 7, 33, 33, 31, 1, 1, 0}, true},    {Conv3dShape{2, 20, 12, 32, 32, 32, 1, 1, 0}, true},
+      {Conv3dShape{1, 20, 100, 32, 32, 33, 1, 1, 0}, true},  {Conv3dShape{1, 65, 64, 32, 32, 32, 1, 1, 0}, true},
+      {Conv3dShape{1, 97, 128, 32, 32, 32, 1, 1, 0}, false}, {Conv3dShape{2, 20, 12, 16, 16, 16, 1, 1, 0}, false}};
+  for (const auto& [s, takes] : cases) {
+    INFO(shape_name(s));
+    const bool wgrad_bf16 = int64_t(s.Cin) * s.Cout > 6144;  // conv3d_fast.cpp pointwise_wgrad_in_bf16 at 32^3
+    CHECK(conv3d_bwd_pointwise_takes(s) == takes);
+    CHECK(conv3d_bwd_pointwise_takes(s, Precision::bf16) == (takes && (!wgrad_bf16 || !has_avx512_bf16())));
+    if (!takes) continue;
+    const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin;
+    const auto x = random_vec<float>(nx, rng), w = random_vec<float>(nw, rng), gx0 = random_vec<float>(nx, rng);
+    const auto gy = random_vec<float>(size_t(s.N) * s.Cout * s.D * s.H * s.W, rng), gb0 = random_vec<float>(s.Cout, rng);
+    std::vector<float> gx_ref = gx0, gw_ref(nw, 0.f), gb_ref = gb0, stored(nx, NAN);
+    conv3d_detail::pointwise_bwd_data_simd(best_isa(), s, gy.data(), w.data(), gx_ref.data(), false);
+    conv3d_detail::pointwise_bwd_data_simd(best_isa(), s, gy.data(), w.data(), stored.data(), true);
+    conv3d_detail::pointwise_bwd_weights_simd(best_isa(), s, x.data(), gy.data(), gw_ref.data());
+    conv3d_detail::add_bias_grad(s, gy.data(), gb_ref.data());
+    std::vector<float> gx_f = gx0, gw_f(nw, 0.f), gb_f = gb0;  // the float reference, to tolerances
+    conv3d_bwd_data_ref<float>(s, gy.data(), w.data(), gx_f.data());
+    conv3d_bwd_weights_ref<float>(s, x.data(), gy.data(), gw_f.data(), gb_f.data());
+    const double tol_w = 2e-5 * std::sqrt(double(s.N) * s.D * s.H * s.W);
     for (Precision prec : {Precision::fp32, Precision::bf16}) {
-      INFO(shape_name(s) << (prec == Precision::bf16 ? " bf16" : " fp32"));
-      CHECK(conv3d_bwd_pointwise_takes(s, prec) == takes);
-      if (!takes) continue;
-      const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin;
-      const auto x = random_vec<float>(nx, rng), w = random_vec<float>(nw, rng), gx0 = random_vec<float>(nx, rng);
-      const auto gy = random_vec<float>(size_t(s.N) * s.Cout * s.D * s.H * s.W, rng), gb0 = random_vec<float>(s.Cout, rng);
-      std::vector<float> gx_ref = gx0, gw_ref(nw, NAN), gb_ref = gb0;
-      conv3d_bwd_data(s, gy.data(), w.data(), gx_ref.data(), prec);
-      conv3d_bwd_weights(s, x.data(), gy.data(), gw_ref.data(), gb_ref.data(), prec, true);
+      if (!conv3d_bwd_pointwise_takes(s, prec)) continue;
+      INFO((prec == Precision::bf16 ? "bf16" : "fp32"));
       for (bool overwrite_gx : {false, true}) {
         std::vector<float> gx = overwrite_gx ? std::vector<float>(nx, NAN) : gx0, gw(nw, NAN), gb = gb0;
         conv3d_bwd_pointwise(s, x.data(), gy.data(), w.data(), gx.data(), overwrite_gx, gw.data(), gb.data(), prec);
-        if (overwrite_gx) {
-          std::vector<float> stored(nx, NAN);
-          conv3d_bwd_data_overwrite(s, gy.data(), w.data(), stored.data(), prec);
-          CHECK(same_bits(gx, stored));
-        } else {
-          CHECK(same_bits(gx, gx_ref));
-        }
+        CHECK(same_bits(gx, overwrite_gx ? stored : gx_ref));
         CHECK(same_bits(gw, gw_ref));
         CHECK(same_bits(gb, gb_ref));
+        if (!overwrite_gx) GENUDC_CHECK_CLOSE(gx, gx_f, 2e-5 * std::sqrt(double(s.Cout)), 1e-5);
+        GENUDC_CHECK_CLOSE(gw, gw_f, tol_w, 1e-5);
       }
     }
+  }
 }
 
 TEST_CASE("kernels conv3d: on the 2x upsampling of x, packed from x, the same bits as upsampling first",

@@ -566,16 +566,24 @@ void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, f
   conv3d_bwd_weights_ref<float>(s, x, gy, gw, gb);
 }
 
-// Session 18: the 1x1 skips at 64^3 (the paper-64 refiner's 96 -> 32 and 64 -> 32, the VAE's 64 -> 32) ran
-// their backward-data and backward-weights as two passes over gy, both the fp32 NCDHW kernels in either
-// precision (the rules above: pointwise_product_precision, pointwise_wgrad_in_bf16). One pass, the same bits:
-// 2 threads, SCHED_FIFO bursts, far (335-357 ns), `BINS="main new" P=bf16 rt_ab.sh`, fwdbwd ms main / new (fwd
-// ~9.1 / ~5.5 of it): 96 -> 32 64^3 25.8, 25.0 / 23.5, 23.4; 64 -> 32 64^3 17.5, 17.3 / 15.5, 16.0.
+// Session 18: the pointwise backward-data and backward-weights in one pass over gy where the fp32 NCDHW
+// product runs the backward-data in either precision (grids of at least 32^3: pointwise_product_precision) and
+// the backward-weights is fp32 (not pointwise_wgrad_in_bf16), up to kPointwiseFusedPairs: the one pass takes
+// the NCDHW backward-weights past kPointwiseWgradPairs too (there the blocked kernel ran, other bits). 2
+// threads, SCHED_FIFO bursts, far (327-366 ns), `BINS="main new" P=bf16 rt_ab.sh`, fwdbwd (forward, one pass
+// or the two backward kernels) ms main / new, fp32 and bf16 columns, 2 rounds:
+//   96 -> 32 64^3 (the refiner's decoder skip)   bf16 25.8, 25.0 / 23.5, 23.4   (forward ~9.1 of it)
+//   64 -> 32 64^3 (refiner, VAE skips)           bf16 17.5, 17.3 / 15.5, 16.0   (forward ~5.5)
+//   96 -> 64 32^3 (refiner; 6144 pairs)          fp32 5.06, 5.00 / 4.50, 4.19   bf16 5.05, 5.06 / 4.28, 4.18
+//   128 -> 64 32^3 (VAE, refiner; 8192)          fp32 6.91, 6.81 / 6.57, 6.40   (bf16: the bf16 GEMMs, unmoved)
+//   192 -> 64 32^3 (refiner; 12288)              fp32 10.55, 9.81 / 9.59, 9.72  (bf16 unmoved)
+//   32 -> 64 32^3                                fp32 1.77, 1.74 / 1.68, 1.69
+//   48 -> 16 32^3 N = 4 (tiny-32)                fp32 4.14, 3.91 / 3.47, 3.50   bf16 4.04, 3.89 / 3.42, 3.45
 bool conv3d_bwd_pointwise_takes(const Conv3dShape& s, Precision prec) {
   const bool fp32_kernels = prec == Precision::fp32 || !pointwise_bf16(prec, s) ||
                             (pointwise_product_precision(s, true) == Precision::fp32 && !pointwise_wgrad_in_bf16(s));
   return is_pointwise(s) && simd_accepts(s) &&
-         int64_t(s.D) * s.H * s.W >= kPointwiseLongGrid && pointwise_wgrad_accepts(s) && fp32_kernels;
+         int64_t(s.D) * s.H * s.W >= kPointwiseLongGrid && int64_t(s.Cin) * s.Cout <= kPointwiseFusedPairs && fp32_kernels;
 }
 void conv3d_bwd_pointwise(const Conv3dShape& s, const float* x, const float* gy, const float* w, float* gx,
                           bool overwrite_gx, float* gw, float* gb, Precision prec) {

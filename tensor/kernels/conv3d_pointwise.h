@@ -88,8 +88,9 @@ void pointwise_fwd_simd(Isa isa, const Conv3dShape& s, const float* x, const flo
 void pointwise_bwd_data_simd(Isa isa, const Conv3dShape& s, const float* gy, const float* w, float* gx, bool overwrite);
 void pointwise_bwd_weights_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, float* gw);
 // Both backward passes, the bits of pointwise_bwd_data_simd and pointwise_bwd_weights_simd (gw +=), gy read
-// once: on grids of at least kPointwiseLongGrid voxels (whole items of columns per chunk) where
-// pointwise_wgrad_accepts.
+// once: on grids of at least kPointwiseLongGrid voxels (whole items of columns per chunk), up to
+// kPointwiseFusedPairs channel pairs (conv3d_fast.cpp conv3d_bwd_pointwise_takes: the measured rule).
+constexpr int kPointwiseFusedPairs = 12288;
 void pointwise_bwd_simd(Isa isa, const Conv3dShape& s, const float* x, const float* gy, const float* w, float* gx,
                         bool overwrite, float* gw);
 
