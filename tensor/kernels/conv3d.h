@@ -50,10 +50,12 @@ bool conv3d_bwd_data_adds_last(const Conv3dShape& s, Precision prec = Precision:
 // the others zero gw first.
 void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb,
                         Precision prec = Precision::fp32, bool overwrite = false);
-// Both backward passes of a pointwise conv in one: gx += (= with overwrite_gx) what conv3d_bwd_data gives, gw =
-// and gb += what conv3d_bwd_weights(overwrite) gives, bit for bit, gy read from memory once (the weight sums of a
-// chunk of voxels, then its gx columns), where conv3d_bwd_pointwise_takes: the fp32 NCDHW kernels run both in
-// that precision (conv3d_pointwise.h: grids of at least 32^3 voxels, up to kPointwiseWgradPairs channel pairs).
+// Both backward passes of a pointwise conv in one, gy read from memory once (per chunk of voxels the weight
+// sums, then its gx columns): gx += (= with overwrite_gx) what conv3d_bwd_data gives, bit for bit; gw = the
+// fp32 NCDHW backward-weights' sums (conv3d_bwd_weights' bits up to kPointwiseWgradPairs channel pairs, past
+// them it runs the blocked kernel); gb += what conv3d_bwd_weights adds. Where conv3d_bwd_pointwise_takes: the
+// fp32 NCDHW product runs the backward-data in that precision and the backward-weights is fp32 (grids of at
+// least 32^3 voxels, up to kPointwiseFusedPairs, conv3d_pointwise.h).
 bool conv3d_bwd_pointwise_takes(const Conv3dShape& s, Precision prec = Precision::fp32);
 void conv3d_bwd_pointwise(const Conv3dShape& s, const float* x, const float* gy, const float* w, float* gx,
                           bool overwrite_gx, float* gw, float* gb, Precision prec = Precision::fp32);
