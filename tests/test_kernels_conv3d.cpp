@@ -323,17 +323,19 @@ TEST_CASE("kernels conv3d: where backward-data adds last, += onto gx is gx + the
   Rng rng(11);
   // pointwise on the fp32 GEMM grid (8^3 .. 32^3) and off it (the NCDHW product: latent rows, and a grid of
   // 32^3 with a short last column), with the bf16 GEMM's channel pairs; Winograd (fp32 and bf16); the gather
-  // kernel (never adds last)
-  const std::vector<std::pair<Conv3dShape, bool>> cases = {
-      {Conv3dShape{2, 130, 66, 8, 8, 9, 1, 1, 0}, true},  {Conv3dShape{2, 20, 12, 8, 9, 8, 1, 1, 0}, true},
-      {Conv3dShape{2, 130, 66, 3, 4, 5, 1, 1, 0}, true},  {Conv3dShape{1, 13, 7, 33, 33, 31, 1, 1, 0}, true},
-      {Conv3dShape{2, 33, 40, 6, 5, 7, 3, 1, 1}, true},   {Conv3dShape{1, 9, 17, 6, 5, 7, 3, 1, 0}, false}};
-  for (const auto& [s, winograd_or_gemm] : cases)
+  // kernels: no padding, stride 2 (odd and even extents, taps that reach no row, source blocks past one, few
+  // outputs), the Cin = 3 input conv's shape
+  const std::vector<Conv3dShape> cases = {
+      Conv3dShape{2, 130, 66, 8, 8, 9, 1, 1, 0}, Conv3dShape{2, 20, 12, 8, 9, 8, 1, 1, 0},
+      Conv3dShape{2, 130, 66, 3, 4, 5, 1, 1, 0}, Conv3dShape{1, 13, 7, 33, 33, 31, 1, 1, 0},
+      Conv3dShape{2, 33, 40, 6, 5, 7, 3, 1, 1},  Conv3dShape{1, 9, 17, 6, 5, 7, 3, 1, 0},
+      Conv3dShape{1, 32, 32, 12, 10, 14, 3, 2, 1}, Conv3dShape{2, 17, 40, 9, 7, 11, 3, 2, 1},
+      Conv3dShape{1, 40, 3, 8, 9, 10, 3, 2, 1},  Conv3dShape{1, 5, 6, 7, 6, 9, 3, 2, 0},
+      Conv3dShape{1, 32, 3, 10, 9, 12, 3, 1, 1}, Conv3dShape{1, 16, 16, 4, 4, 4, 3, 2, 1}};
+  for (const Conv3dShape& s : cases)
     for (Precision prec : {Precision::fp32, Precision::bf16}) {
       INFO(shape_name(s) << (prec == Precision::bf16 ? " bf16" : " fp32"));
-      const bool adds_last = conv3d_bwd_data_adds_last(s, prec);
-      if (prec == Precision::fp32) CHECK(adds_last == winograd_or_gemm);
-      if (!adds_last) continue;
+      REQUIRE(conv3d_bwd_data_adds_last(s, prec));
       const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * s.K * s.K * s.K;
       const auto w = random_vec<float>(nw, rng), gy = random_vec<float>(size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW(), rng);
       const auto gx0 = random_vec<float>(nx, rng);

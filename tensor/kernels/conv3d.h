@@ -40,8 +40,8 @@ void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const floa
                                Precision prec = Precision::fp32);
 // True where conv3d_bwd_data's += gives, onto any gx, the bits of gx + what conv3d_bwd_data_overwrite
 // stores: the kernel it runs adds its finished value last (Winograd's stores; the pointwise GEMMs, fp32
-// and bf16, whose beta-1 store is one FMA 1 * gx + v; the fp32 NCDHW pointwise product, every pointwise
-// shape then). A gradient that exists already can then take gx
+// and bf16, whose beta-1 store is one FMA 1 * gx + v; the fp32 NCDHW pointwise product; the gather kernels'
+// row stores, fp32 and bf16: every shape the SIMD kernels take). A gradient that exists already can then take gx
 // directly instead of from a buffer and an add pass over both (ops/conv3d.cpp).
 bool conv3d_bwd_data_adds_last(const Conv3dShape& s, Precision prec = Precision::fp32);
 // x, gy  ->  gw: (Cout, Cin, K, K, K) +=,  gb: (Cout) += (gb may be null; its sum stays fp32).

@@ -499,16 +499,15 @@ void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, floa
   if (prec == Precision::fp32 && winograd_bwd_data_takes(s) && winograd_bwd_data(best_isa(), s, gy, w, gx)) return;
   if (!conv3d_bwd_data_simd(best_isa(), s, gy, w, gx)) conv3d_bwd_data_ref<float>(s, gy, w, gx);
 }
-bool conv3d_bwd_data_adds_last(const Conv3dShape& s, Precision prec) {  // conv3d_bwd_data's order
-  prec = bwd_data_precision(prec, s);
-  // The pointwise shapes in either precision: the bf16 or fp32 GEMM per item (beta 1), or the fp32 NCDHW
-  // product, which adds the old gx to its finished sums (session 17: the 64 -> 32 64^3 skip's gradient add,
-  // `autograd.accumulate` 1.9 ms a call on 2 threads, went; docs/kernels.md "Session 17: the VAE's skip and
-  // output conv (h172)").
-  if (pointwise_bf16(prec, s)) return true;
-  if (prec == Precision::bf16) return winograd_bf16_takes(s);
-  if (winograd_bwd_data_takes(s)) return true;
-  return is_pointwise(s) && simd_accepts(s);
+bool conv3d_bwd_data_adds_last(const Conv3dShape& s, Precision) {  // conv3d_bwd_data's kernels
+  // Every kernel conv3d_bwd_data runs but the reference, in either precision: the pointwise shapes' bf16 or
+  // fp32 GEMM per item (beta 1) or fp32 NCDHW product, which adds the old gx to its finished sums (session 17:
+  // the 64 -> 32 64^3 skip's gradient add, `autograd.accumulate` 1.9 ms a call on 2 threads, went; docs/kernels.md
+  // "Session 17: the VAE's skip and output conv (h172)"); Winograd's stores; the gather kernels (fp32 and bf16,
+  // conv3d_simd.h store_row), which sum every tap and source block of a row first (session 18: the refiner's
+  // stride-2 backward-data, whose x already has the decoder skip's gradient: its `autograd.accumulate`, 0.95-1.0
+  // ms a call at 32 -> 32 64^3, went).
+  return simd_accepts(s);
 }
 void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const float* w, float* gx, Precision prec) {
   prec = bwd_data_precision(prec, s);
