@@ -40,8 +40,8 @@ void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const floa
                                Precision prec = Precision::fp32);
 // True where conv3d_bwd_data's += gives, onto any gx, the bits of gx + what conv3d_bwd_data_overwrite
 // stores: the kernel it runs adds its finished value last (Winograd's stores; the pointwise GEMMs, fp32
-// and bf16, whose beta-1 store is one FMA 1 * gx + v; the fp32 NCDHW pointwise product, every pointwise
-// shape then). A gradient that exists already can then take gx
+// and bf16, whose beta-1 store is one FMA 1 * gx + v; the fp32 NCDHW pointwise product; the gather kernels'
+// row stores, fp32 and bf16: every shape the SIMD kernels take). A gradient that exists already can then take gx
 // directly instead of from a buffer and an add pass over both (ops/conv3d.cpp).
 bool conv3d_bwd_data_adds_last(const Conv3dShape& s, Precision prec = Precision::fp32);
 // x, gy  ->  gw: (Cout, Cin, K, K, K) +=,  gb: (Cout) += (gb may be null; its sum stays fp32).
@@ -50,6 +50,15 @@ bool conv3d_bwd_data_adds_last(const Conv3dShape& s, Precision prec = Precision:
 // the others zero gw first.
 void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, float* gw, float* gb,
                         Precision prec = Precision::fp32, bool overwrite = false);
+// Both backward passes of a pointwise conv in one, gy read from memory once (per chunk of voxels the weight
+// sums, then its gx columns): gx += (= with overwrite_gx) what conv3d_bwd_data gives, bit for bit; gw = the
+// fp32 NCDHW backward-weights' sums (conv3d_bwd_weights' bits up to kPointwiseWgradPairs channel pairs, past
+// them it runs the blocked kernel); gb += what conv3d_bwd_weights adds. Where conv3d_bwd_pointwise_takes: the
+// fp32 NCDHW product runs the backward-data in that precision and the backward-weights is fp32 (grids of at
+// least 32^3 voxels, up to kPointwiseFusedPairs, conv3d_pointwise.h).
+bool conv3d_bwd_pointwise_takes(const Conv3dShape& s, Precision prec = Precision::fp32);
+void conv3d_bwd_pointwise(const Conv3dShape& s, const float* x, const float* gy, const float* w, float* gx,
+                          bool overwrite_gx, float* gw, float* gb, Precision prec = Precision::fp32);
 
 // conv3d of the nearest 2x upsampling of x without writing it: x (N, Cin, D / 2, H / 2, W / 2), s the
 // conv on the upsampled (N, Cin, D, H, W); the same bits as upsampling and calling conv3d_fwd /

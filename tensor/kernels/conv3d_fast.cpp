@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <stdexcept>
 
 #include "conv3d.h"
 #include "conv3d_direct.h"
@@ -511,16 +512,15 @@ void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, floa
   if (prec == Precision::fp32 && winograd_bwd_data_takes(s) && winograd_bwd_data(best_isa(), s, gy, w, gx)) return;
   if (!conv3d_bwd_data_simd(best_isa(), s, gy, w, gx)) conv3d_bwd_data_ref<float>(s, gy, w, gx);
 }
-bool conv3d_bwd_data_adds_last(const Conv3dShape& s, Precision prec) {  // conv3d_bwd_data's order
-  prec = bwd_data_precision(prec, s);
-  // The pointwise shapes in either precision: the bf16 or fp32 GEMM per item (beta 1), or the fp32 NCDHW
-  // product, which adds the old gx to its finished sums (session 17: the 64 -> 32 64^3 skip's gradient add,
-  // `autograd.accumulate` 1.9 ms a call on 2 threads, went; docs/kernels.md "Session 17: the VAE's skip and
-  // output conv (h172)").
-  if (pointwise_bf16(prec, s)) return true;
-  if (prec == Precision::bf16) return winograd_bf16_takes(s);
-  if (winograd_bwd_data_takes(s)) return true;
-  return is_pointwise(s) && simd_accepts(s);
+bool conv3d_bwd_data_adds_last(const Conv3dShape& s, Precision) {  // conv3d_bwd_data's kernels
+  // Every kernel conv3d_bwd_data runs but the reference, in either precision: the pointwise shapes' bf16 or
+  // fp32 GEMM per item (beta 1) or fp32 NCDHW product, which adds the old gx to its finished sums (session 17:
+  // the 64 -> 32 64^3 skip's gradient add, `autograd.accumulate` 1.9 ms a call on 2 threads, went; docs/kernels.md
+  // "Session 17: the VAE's skip and output conv (h172)"); Winograd's stores; the gather kernels (fp32 and bf16,
+  // conv3d_simd.h store_row), which sum every tap and source block of a row first (session 18: the refiner's
+  // stride-2 backward-data, whose x already has the decoder skip's gradient: its `autograd.accumulate`, 0.95-1.0
+  // ms a call at 32 -> 32 64^3, went).
+  return simd_accepts(s);
 }
 void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const float* w, float* gx, Precision prec) {
   prec = bwd_data_precision(prec, s);
@@ -576,6 +576,34 @@ void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, f
   if (conv3d_bwd_weights_simd(best_isa(), s, x, gy, gw, gb, overwrite)) return;
   if (overwrite) zero_gw(s, gw);
   conv3d_bwd_weights_ref<float>(s, x, gy, gw, gb);
+}
+
+// Session 18: the pointwise backward-data and backward-weights in one pass over gy where the fp32 NCDHW
+// product runs the backward-data in either precision (grids of at least 32^3: pointwise_product_precision) and
+// the backward-weights is fp32 (not pointwise_wgrad_in_bf16), up to kPointwiseFusedPairs: the one pass takes
+// the NCDHW backward-weights past kPointwiseWgradPairs too (there the blocked kernel ran, other bits). 2
+// threads, SCHED_FIFO bursts, far (327-366 ns), `BINS="main new" P=bf16 rt_ab.sh`, fwdbwd (forward, one pass
+// or the two backward kernels) ms main / new, fp32 and bf16 columns, 2 rounds:
+//   96 -> 32 64^3 (the refiner's decoder skip)   bf16 25.8, 25.0 / 23.5, 23.4   (forward ~9.1 of it)
+//   64 -> 32 64^3 (refiner, VAE skips)           bf16 17.5, 17.3 / 15.5, 16.0   (forward ~5.5)
+//   96 -> 64 32^3 (refiner; 6144 pairs)          fp32 5.06, 5.00 / 4.50, 4.19   bf16 5.05, 5.06 / 4.28, 4.18
+//   128 -> 64 32^3 (VAE, refiner; 8192)          fp32 6.91, 6.81 / 6.57, 6.40   (bf16: the bf16 GEMMs, unmoved)
+//   192 -> 64 32^3 (refiner; 12288)              fp32 10.55, 9.81 / 9.59, 9.72  (bf16 unmoved)
+//   32 -> 64 32^3                                fp32 1.77, 1.74 / 1.68, 1.69
+//   48 -> 16 32^3 N = 4 (tiny-32)                fp32 4.14, 3.91 / 3.47, 3.50   bf16 4.04, 3.89 / 3.42, 3.45
+bool conv3d_bwd_pointwise_takes(const Conv3dShape& s, Precision prec) {
+  const bool fp32_kernels = prec == Precision::fp32 || !pointwise_bf16(prec, s) ||
+                            (pointwise_product_precision(s, true) == Precision::fp32 && !pointwise_wgrad_in_bf16(s));
+  return is_pointwise(s) && simd_accepts(s) &&
+         int64_t(s.D) * s.H * s.W >= kPointwiseLongGrid && int64_t(s.Cin) * s.Cout <= kPointwiseFusedPairs && fp32_kernels;
+}
+void conv3d_bwd_pointwise(const Conv3dShape& s, const float* x, const float* gy, const float* w, float* gx,
+                          bool overwrite_gx, float* gw, float* gb, Precision prec) {
+  if (!conv3d_bwd_pointwise_takes(s, prec)) throw std::logic_error("conv3d_bwd_pointwise: not its shape");
+  const SerialIfSmall serial(2 * s.flops());
+  zero_gw(s, gw);  // the product adds into gw
+  pointwise_bwd_simd(best_isa(), s, x, gy, w, gx, overwrite_gx, gw);
+  if (gb) add_bias_grad(s, gy, gb);
 }
 
 }  // namespace genudc
