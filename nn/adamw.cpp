@@ -25,8 +25,14 @@ namespace {
 // Every parameter cut into pieces of at most kChunk elements, in parameter order. The partition
 // depends on the shapes only (not on the thread count), so per-chunk partial sums combined in chunk
 // order give the same bits for any number of threads; element-wise passes are exact anyway. The
-// loops over chunks are schedule(dynamic): a preempted thread's chunks go to the others.
+// loops over chunks are schedule(dynamic): a preempted thread's chunks go to the others, kGrab chunks
+// (2 MiB of each array) at a time. One chunk at a time, the two threads took alternate 64-KiB pieces of
+// every array, and the passes ran below the bandwidth each thread gets on a contiguous range: 42M floats,
+// 2 threads, SCHED_FIFO bursts, far state, the sum of squares 4.5 -> 2.3 ms, the AdamW + EMA update 15.4 ->
+// 13.0 ms (8 at a time: 2.5, 13.3 ms; schedule(static) 2.4, 13.2; docs/kernels.md "Session 18: the optimizer
+// passes").
 constexpr int64_t kChunk = 16384;
+constexpr int kGrab = 32;
 struct Chunk {
   int tensor;
   int64_t lo, hi;
@@ -46,7 +52,7 @@ template <class Fn>
 void for_each_chunk(const std::vector<Chunk>& chunks, int64_t total, const char* region, Fn&& fn) {
   profiler::Region span(region);
   const int64_t nc = int64_t(chunks.size());
-#pragma omp parallel for schedule(dynamic) firstprivate(span) if (total > kParallelFloats)
+#pragma omp parallel for schedule(dynamic, kGrab) firstprivate(span) if (total > kParallelFloats)
   for (int64_t c = 0; c < nc; ++c) fn(chunks[size_t(c)], c);
 }
 
@@ -149,11 +155,7 @@ float grad_norm(const std::vector<Tensor>& params) {
   std::vector<double> part(chunks.size());
   profiler::add_float_traffic(double(total));
   for_each_chunk(chunks, total, "grad_norm.sum", [&](const Chunk& k, int64_t c) {
-    const float* G = grads[size_t(k.tensor)].data();
-    double s = 0;
-#pragma omp simd reduction(+ : s)
-    for (int64_t j = k.lo; j < k.hi; ++j) s += double(G[j]) * G[j];
-    part[size_t(c)] = s;
+    part[size_t(c)] = sum_squares(grads[size_t(k.tensor)].data() + k.lo, k.hi - k.lo);
   });
   double sq = 0;
   for (double s : part) sq += s;  // chunk order: the same bits for any thread count

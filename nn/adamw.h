@@ -60,8 +60,8 @@ class AdamW {
   int64_t step_ = 0;
 };
 
-// The global L2 norm of the defined gradients: squares summed in double per chunk, the chunk sums
-// added in order (the same bits for any thread count).
+// The global L2 norm of the defined gradients: squares summed in double per chunk (sum_squares,
+// nn/adamw_kernel.h), the chunk sums added in order (the same bits for any thread count).
 float grad_norm(const std::vector<Tensor>& params);
 // The clipping factor for that norm: max_norm / (norm + 1e-6) when below 1, else 1.
 float clip_scale(float norm, float max_norm);

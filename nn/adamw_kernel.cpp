@@ -68,4 +68,30 @@ void ema_blend(float d, const float* P, float* S, int64_t n) {
   ema_blend_ref(d, P + j, S + j, n - j);
 }
 
+double sum_squares_ref(const float* G, int64_t n) {
+  double lane[kSquareLanes] = {};
+  for (int64_t j = 0; j < n; ++j) lane[j % kSquareLanes] = std::fma(double(G[j]), double(G[j]), lane[j % kSquareLanes]);
+  double s = 0;
+  for (double l : lane) s += l;
+  return s;
+}
+
+double sum_squares(const float* G, int64_t n) {
+  static_assert(kSquareLanes == 32, "8 vectors of 4 doubles");
+  __m256d acc[8];  // acc[v][i]: lane 4 v + i
+  for (__m256d& a : acc) a = _mm256_setzero_pd();
+  int64_t j = 0;
+  for (; j + kSquareLanes <= n; j += kSquareLanes)
+    for (int v = 0; v < 8; ++v) {
+      const __m256d g = _mm256_cvtps_pd(_mm_loadu_ps(G + j + 4 * v));
+      acc[v] = _mm256_fmadd_pd(g, g, acc[v]);
+    }
+  alignas(32) double lane[kSquareLanes];
+  for (int v = 0; v < 8; ++v) _mm256_store_pd(lane + 4 * v, acc[v]);
+  for (int l = 0; j < n; ++j, ++l) lane[l] = std::fma(double(G[j]), double(G[j]), lane[l]);
+  double s = 0;
+  for (double l : lane) s += l;
+  return s;
+}
+
 }  // namespace genudc::nn

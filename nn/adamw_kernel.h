@@ -30,4 +30,14 @@ void adamw_update_ref(const AdamWScalars& k, float* P, float* M, float* V, const
 void ema_blend(float d, const float* P, float* S, int64_t n);
 void ema_blend_ref(float d, const float* P, float* S, int64_t n);
 
+// sum of G[j]^2 (j < n) in double: kSquareLanes partial sums, lane l taking the j = l mod kSquareLanes (exact
+// products, fma), added in lane order; sum_squares_ref is its scalar reference (the same bits). AVX2: 8
+// independent chains of 4 doubles. The `omp simd reduction` loop before it (one chain of a vector's width, its
+// order the compiler's) was latency-bound: 42M floats in 16384-float chunks, 1 thread 6.4-6.7 -> 4.2-4.3 ms,
+// 2 threads (with grad_norm's schedule, nn/adamw.cpp) 3.2 -> 2.2-2.3 ms (SCHED_FIFO bursts, far state;
+// docs/kernels.md "Session 18: the optimizer passes"). A new reduction order: the norm's last bits changed.
+constexpr int kSquareLanes = 32;
+double sum_squares(const float* G, int64_t n);
+double sum_squares_ref(const float* G, int64_t n);
+
 }  // namespace genudc::nn

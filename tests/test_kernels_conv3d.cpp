@@ -5,9 +5,11 @@
 // (the kernels must add to them).
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "bench/op_shapes.h"
@@ -112,6 +114,33 @@ TEST_CASE("kernels conv3d: packed grids carry the margins the taps read (low and
             REQUIRE(g.data[n * g.batch() + (c / CBW) * g.block() + ((int64_t(z) * g.Y + y) * g.X + xx) * CBW +
                            c % CBW] == want);
           }
+}
+
+TEST_CASE("kernels conv3d: packed weights (both layouts, full and partial 16 x 16 chunks, VB 8 and 16)",
+          "[kernels][conv3d]") {
+  Rng rng(31);
+  for (int VB : {8, 16}) {
+    if (VB == 16 && best_isa() != Isa::avx512) continue;  // the AVX-512 kernels' layout
+    for (auto [Cin, Cout] : {std::pair{32, 48}, {40, 16}, {16, 21}, {3, 32}})
+      for (bool transposed : {false, true}) {
+        INFO("VB " << VB << " Cin " << Cin << " Cout " << Cout << " transposed " << transposed);
+        const Conv3dShape s{1, Cin, Cout, 4, 4, 4, 3, 1, 1};
+        const int n_out = transposed ? Cin : Cout, n_in = transposed ? Cout : Cin;
+        const int CBW = std::min(n_in, VB), OB = (n_out + VB - 1) / VB, SB = (n_in + CBW - 1) / CBW;
+        const auto w = to_float(random_vec<double>(size_t(Cout) * Cin * 27, rng));
+        std::vector<float> wp(size_t(OB) * SB * 27 * CBW * VB, NAN);
+        conv3d_detail::pack_weights(s, w.data(), transposed, VB, CBW, OB, SB, wp.data());
+        for (int ob = 0; ob < OB; ++ob)
+          for (int sb = 0; sb < SB; ++sb)
+            for (int k = 0; k < 27; ++k)
+              for (int c = 0; c < CBW; ++c)
+                for (int o = 0; o < VB; ++o) {
+                  const int out = ob * VB + o, in = sb * CBW + c, oc = transposed ? in : out, ic = transposed ? out : in;
+                  const float want = out < n_out && in < n_in ? w[(size_t(oc) * Cin + ic) * 27 + k] : 0.f;
+                  REQUIRE(wp[(((size_t(ob) * SB + sb) * 27 + k) * CBW + c) * VB + o] == want);
+                }
+      }
+  }
 }
 
 // Stride 2 (k3 p1) against the double reference: every extent 1 .. 9 and rows past a 16-position tile

@@ -156,6 +156,20 @@ TEST_CASE("optimizer kernel: AVX2 adamw_update and ema_blend match the scalar re
       }
 }
 
+TEST_CASE("optimizer kernel: AVX2 sum_squares matches its scalar reference bit for bit", "[nn]") {
+  Rng rng(6);
+  for (int64_t n : {0, 1, 5, 31, 32, 33, 64, 95, 1000, 16384}) {
+    INFO("n " << n);
+    std::vector<float> G(static_cast<size_t>(n));
+    for (float& e : G) e = rng.uniform(-3, 3);
+    const double s = sum_squares(G.data(), n);
+    REQUIRE(s == sum_squares_ref(G.data(), n));
+    double plain = 0;
+    for (float g : G) plain += double(g) * g;
+    REQUIRE(s == Approx(plain).epsilon(1e-12));
+  }
+}
+
 TEST_CASE("optimizer: the fused step (clip scale, AdamW, EMA) gives the separate passes' bits", "[nn][threads]") {
   const int threads = num_threads();
   for (int t : {1, 2}) {

@@ -238,12 +238,22 @@ namespace {
 // (out, in) pair's KK taps are read as one contiguous run of w, 8 pairs at a time through 8x8 in-register
 // transposes (8 taps x 8 outputs), and the chunk written (27 KiB at K = 3 on AVX-512) stays in L1. One float
 // at a time, the packing took 10 % of 128 -> 128 16^3 stride-2 forward and backward-data (1 thread, perf),
-// 3-4 % after.
+// 3-4 % after. Full 16 x 16 chunks at K = 3 (AVX-512) go through 16 x 16 transposes instead
+// (pack_weight_chunk16_avx512: about 2x faster).
 void pack_weight_chunk(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int ob, int sb,
                        float* chunk) {
   const int KK = s.K * s.K * s.K;
   const int n_out = transposed ? s.Cin : s.Cout, n_in = transposed ? s.Cout : s.Cin;
   const int64_t k_step = int64_t(CBW) * VB;  // floats between the taps of one (c, o) in the chunk
+  // VB = 16 is the AVX-512 kernels' layout (vector_floats), so AVX-512 is there
+  if (VB == 16 && CBW == 16 && KK == 27 && (ob + 1) * VB <= n_out && (sb + 1) * CBW <= n_in) {
+    const float* taps[16];  // w's taps of output ob * VB + o and input sb * CBW
+    for (int o = 0; o < 16; ++o) {
+      const int out = ob * VB + o, in = sb * CBW;
+      taps[o] = w + (transposed ? int64_t(in) * s.Cin + out : int64_t(out) * s.Cin + in) * KK;
+    }
+    return pack_weight_chunk16_avx512(taps, transposed ? int64_t(s.Cin) * KK : KK, chunk);
+  }
   for (int c = 0; c < CBW; ++c)
     for (int o0 = 0; o0 < VB; o0 += 8) {
       const int in = sb * CBW + c;

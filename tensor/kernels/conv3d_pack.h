@@ -91,6 +91,14 @@ BlockedGridT<Bf16Pair> pack_gather_src_bf16(const Conv3dShape& s, const float* s
 // wp: (OB, SB, K^3, CBW, VB) with wp[ob][sb][k][c][o] = w[out = ob*VB + o][in = sb*CBW + c][k] (forward)
 // or w[in][out][k] (transposed: backward-data, whose outputs are the forward's input channels).
 void pack_weights(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int OB, int SB, float* wp);
+// A chunk of it at VB = CBW = 16, K = 3 with all 16 x 16 (out, in) pairs real (conv3d_pack_avx512.cpp):
+// chunk[k][c][o] = taps[o][c * c_step + k] for k < 27, c, o < 16 (taps[o]: w's taps of output o and input c = 0).
+// Through 16 x 16 register transposes, taps 0 .. 15 and 16 .. 26 of 16 outputs at a time: 2 threads,
+// SCHED_FIFO bursts, far state, 256 -> 256 (7 MiB) with w out of the caches (after a 128-MiB write), the
+// forward's pack 441-461 -> 187-224 us, the transposed (backward-data) 596-698 -> 182-221 us (the 8 x 8
+// AVX2 form of pack_weight_chunk before; a memcpy of the same 7 MiB on 1 thread 511 us; docs/kernels.md
+// "Session 18: the weight packs"). The same bits (a copy).
+void pack_weight_chunk16_avx512(const float* const taps[16], int64_t c_step, float* chunk);
 // pack_weights' arguments, for a gather whose threads each pack their own copy (GatherPlanT::pack_w):
 // pack_weights_serial(this, wp) packs them all on the calling thread.
 struct WeightPack {
