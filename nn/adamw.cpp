@@ -29,8 +29,8 @@ namespace {
 // (2 MiB of each array) at a time. One chunk at a time, the two threads took alternate 64-KiB pieces of
 // every array, and the passes ran below the bandwidth each thread gets on a contiguous range: 42M floats,
 // 2 threads, SCHED_FIFO bursts, far state, the sum of squares 4.5 -> 2.3 ms, the AdamW + EMA update 15.4 ->
-// 13.0 ms (8 at a time: 2.5, 13.3 ms; schedule(static) 2.4, 13.2; docs/kernels.md "Session 18: the optimizer
-// passes").
+// 13.0 ms (8 at a time: 2.5, 13.3 ms; schedule(static) 2.4, 13.2; docs/kernels.md "Session 18: the weight
+// packs and the optimizer passes").
 constexpr int64_t kChunk = 16384;
 constexpr int kGrab = 32;
 struct Chunk {

@@ -35,7 +35,7 @@ void ema_blend_ref(float d, const float* P, float* S, int64_t n);
 // independent chains of 4 doubles. The `omp simd reduction` loop before it (one chain of a vector's width, its
 // order the compiler's) was latency-bound: 42M floats in 16384-float chunks, 1 thread 6.4-6.7 -> 4.2-4.3 ms,
 // 2 threads (with grad_norm's schedule, nn/adamw.cpp) 3.2 -> 2.2-2.3 ms (SCHED_FIFO bursts, far state;
-// docs/kernels.md "Session 18: the optimizer passes"). A new reduction order: the norm's last bits changed.
+// docs/kernels.md "Session 18: the weight packs and the optimizer passes"). A new order: new norm bits.
 constexpr int kSquareLanes = 32;
 double sum_squares(const float* G, int64_t n);
 double sum_squares_ref(const float* G, int64_t n);

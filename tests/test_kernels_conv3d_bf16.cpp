@@ -8,10 +8,12 @@
 // Skipped, with a warning, where the CPU has no AVX512-BF16.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <iterator>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "tensor/cpu.h"
@@ -163,6 +165,40 @@ TEST_CASE("bf16 rounding: the paired packs are bf16_pair of the fp32 pack on any
         }
     CHECK(mismatches == 0);
   }
+}
+
+// pack_weights_bf16 (its full 16 x 16 chunks paired in registers, pack_weight_pairs16_avx512, and the other
+// chunks paired from the fp32 chunk): bf16_pair of the weights of input channels (2 c2, 2 c2 + 1), zero past
+// the channels, on any bits, both layouts.
+TEST_CASE("bf16 rounding: the paired weight packs are bf16_pair of the weights on any bits", "[kernels][bf16]") {
+  if (!bf16_here()) return;
+  Rng rng(9);
+  for (auto [Cin, Cout] : {std::pair{32, 48}, {40, 16}, {16, 21}, {3, 32}})
+    for (bool transposed : {false, true}) {
+      INFO("Cin " << Cin << " Cout " << Cout << " transposed " << transposed);
+      const Conv3dShape s{1, Cin, Cout, 4, 4, 4, 3, 1, 1};
+      const int n_out = transposed ? Cin : Cout, n_in = transposed ? Cout : Cin;
+      const int CBW = std::min(n_in + (n_in & 1), 16), half = CBW / 2, OB = (n_out + 15) / 16, SB = (n_in + CBW - 1) / CBW;
+      std::vector<float> w(size_t(Cout) * Cin * 27);
+      for (auto& f : w) f = from_bits(uint32_t(rng.uniform_double() * 4294967295.0));
+      std::vector<conv3d_detail::Bf16Pair> wp(size_t(OB) * SB * 27 * half * 16);
+      conv3d_detail::pack_weights_bf16(s, w.data(), transposed, 16, CBW, OB, SB, wp.data());
+      const auto weight = [&](int out, int in, int k) {
+        if (out >= n_out || in >= n_in) return 0.f;
+        return w[(size_t(transposed ? in : out) * Cin + (transposed ? out : in)) * 27 + k];
+      };
+      size_t mismatches = 0;
+      for (int ob = 0; ob < OB; ++ob)
+        for (int sb = 0; sb < SB; ++sb)
+          for (int k = 0; k < 27; ++k)
+            for (int c2 = 0; c2 < half; ++c2)
+              for (int o = 0; o < 16; ++o) {
+                const int out = ob * 16 + o, in = sb * CBW + 2 * c2;
+                const uint32_t want = bf16_pair(weight(out, in, k), weight(out, in + 1, k));
+                mismatches += wp[(((size_t(ob) * SB + sb) * 27 + k) * half + c2) * 16 + o] != want;
+              }
+      CHECK(mismatches == 0);
+    }
 }
 
 TEST_CASE("kernels conv3d bf16: channels below, at and above the block (k3 s1 p1, odd extents)", "[kernels][bf16]") {

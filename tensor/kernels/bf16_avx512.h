@@ -8,11 +8,14 @@
 
 namespace genudc {
 
-// 16 fp32 (bits) -> their bf16 in the low halves of the 32-bit lanes.
+// 16 fp32 (bits) -> their bf16 in the low halves of the 32-bit lanes. (The shifts in their all-lanes
+// zero-masked form, the same instruction: inlined into pack_weight_pairs16_avx512, GCC 12's unmasked form
+// warned of its undefined pass-through operand under -Wall.)
 inline __m512i bf16_round16(__m512i u) {
-  const __m512i hi = _mm512_srli_epi32(u, 16);
+  const __m512i hi = _mm512_maskz_srli_epi32(0xffff, u, 16);
   const __m512i lsb = _mm512_and_si512(hi, _mm512_set1_epi32(1));
-  const __m512i rounded = _mm512_srli_epi32(_mm512_add_epi32(_mm512_add_epi32(u, _mm512_set1_epi32(0x7fff)), lsb), 16);
+  const __m512i rounded =
+      _mm512_maskz_srli_epi32(0xffff, _mm512_add_epi32(_mm512_add_epi32(u, _mm512_set1_epi32(0x7fff)), lsb), 16);
   const __mmask16 nan = _mm512_cmpgt_epi32_mask(_mm512_and_si512(u, _mm512_set1_epi32(0x7fffffff)), _mm512_set1_epi32(0x7f800000));
   return _mm512_mask_mov_epi32(rounded, nan, _mm512_or_si512(hi, _mm512_set1_epi32(0x40)));
 }

@@ -234,6 +234,21 @@ BlockedGridT<Bf16Pair> pack_gather_src_bf16(const Conv3dShape& s, const float* s
 }
 
 namespace {
+// Chunk (ob, sb) of pack_weights as pack_weight_chunk16_avx512's arguments (taps, c_step) where it is a
+// full 16 x 16 chunk at K = 3 (VB = 16 is the AVX-512 kernels' layout, vector_floats: AVX-512 is there);
+// false otherwise.
+bool full_chunk16(const Conv3dShape& s, const float* w, bool transposed, int VB, int CBW, int ob, int sb,
+                  const float* taps[16], int64_t& c_step) {
+  const int n_out = transposed ? s.Cin : s.Cout, n_in = transposed ? s.Cout : s.Cin;
+  if (VB != 16 || CBW != 16 || s.K != 3 || (ob + 1) * VB > n_out || (sb + 1) * CBW > n_in) return false;
+  for (int o = 0; o < 16; ++o) {  // w's taps of output ob * VB + o and input sb * CBW
+    const int out = ob * VB + o, in = sb * CBW;
+    taps[o] = w + (transposed ? int64_t(in) * s.Cin + out : int64_t(out) * s.Cin + in) * 27;
+  }
+  c_step = transposed ? int64_t(s.Cin) * 27 : 27;
+  return true;
+}
+
 // Chunk (ob, sb) of pack_weights: KK x CBW x VB floats at chunk (wp's (ob, sb)). Loop order (c, 8 outputs, k): each
 // (out, in) pair's KK taps are read as one contiguous run of w, 8 pairs at a time through 8x8 in-register
 // transposes (8 taps x 8 outputs), and the chunk written (27 KiB at K = 3 on AVX-512) stays in L1. One float
@@ -245,15 +260,10 @@ void pack_weight_chunk(const Conv3dShape& s, const float* w, bool transposed, in
   const int KK = s.K * s.K * s.K;
   const int n_out = transposed ? s.Cin : s.Cout, n_in = transposed ? s.Cout : s.Cin;
   const int64_t k_step = int64_t(CBW) * VB;  // floats between the taps of one (c, o) in the chunk
-  // VB = 16 is the AVX-512 kernels' layout (vector_floats), so AVX-512 is there
-  if (VB == 16 && CBW == 16 && KK == 27 && (ob + 1) * VB <= n_out && (sb + 1) * CBW <= n_in) {
-    const float* taps[16];  // w's taps of output ob * VB + o and input sb * CBW
-    for (int o = 0; o < 16; ++o) {
-      const int out = ob * VB + o, in = sb * CBW;
-      taps[o] = w + (transposed ? int64_t(in) * s.Cin + out : int64_t(out) * s.Cin + in) * KK;
-    }
-    return pack_weight_chunk16_avx512(taps, transposed ? int64_t(s.Cin) * KK : KK, chunk);
-  }
+  const float* taps16[16];
+  int64_t c_step = 0;
+  if (full_chunk16(s, w, transposed, VB, CBW, ob, sb, taps16, c_step))
+    return pack_weight_chunk16_avx512(taps16, c_step, chunk);
   for (int c = 0; c < CBW; ++c)
     for (int o0 = 0; o0 < VB; o0 += 8) {
       const int in = sb * CBW + c;
@@ -304,13 +314,20 @@ void pack_weights_bf16(const Conv3dShape& s, const float* w, bool transposed, in
   // first and pairing that (before session 17), which wrote and read back a buffer twice the size of the
   // pairs: at 256 -> 256 4^3 N = 1 (7 MiB of fp32 weights for 64 outputs) those two took 0.8 ms of a
   // 1.3-ms bf16 forward (paper-64 diffusion batch 1 profile, far state). (A scalar pairing inside the
-  // packing loop made 64->64 8^3 bf16 forward 18 % slower.)
+  // packing loop made 64->64 8^3 bf16 forward 18 % slower.) Full 16 x 16 chunks at K = 3 are rounded and
+  // paired in registers as they are transposed instead (pack_weight_pairs16_avx512), the same bits.
 #pragma omp parallel for collapse(2) schedule(static) firstprivate(region)
   for (int ob = 0; ob < OB; ++ob)
     for (int sb = 0; sb < SB; ++sb) {
+      Bf16Pair* out = wp + (int64_t(ob) * SB + sb) * KK * half * VB;
+      const float* taps16[16];
+      int64_t c_step = 0;
+      if (full_chunk16(s, w, transposed, VB, CBW, ob, sb, taps16, c_step)) {
+        pack_weight_pairs16_avx512(taps16, c_step, out);
+        continue;
+      }
       float* chunk = thread_scratch(int64_t(KK) * CBW * VB);
       pack_weight_chunk(s, w, transposed, VB, CBW, ob, sb, chunk);
-      Bf16Pair* out = wp + (int64_t(ob) * SB + sb) * KK * half * VB;
       for (int k = 0; k < KK; ++k)
         for (int c2 = 0; c2 < half; ++c2) {
           const float* lo = chunk + (int64_t(k) * CBW + 2 * c2) * VB;

@@ -97,8 +97,15 @@ void pack_weights(const Conv3dShape& s, const float* w, bool transposed, int VB,
 // SCHED_FIFO bursts, far state, 256 -> 256 (7 MiB) with w out of the caches (after a 128-MiB write), the
 // forward's pack 441-461 -> 187-224 us, the transposed (backward-data) 596-698 -> 182-221 us (the 8 x 8
 // AVX2 form of pack_weight_chunk before; a memcpy of the same 7 MiB on 1 thread 511 us; docs/kernels.md
-// "Session 18: the weight packs"). The same bits (a copy).
+// "Session 18: the weight packs and the optimizer passes"). The same bits (a copy).
 void pack_weight_chunk16_avx512(const float* const taps[16], int64_t c_step, float* chunk);
+// Its bf16 form, pack_weights_bf16's chunk: pairs[k][c2][o] = bf16 pair (taps[o][2 c2 * c_step + k],
+// taps[o][(2 c2 + 1) * c_step + k]) for c2 < 8, rounded as bf16_pairs (the same bits), channel by channel
+// (the even channel's low halves stored, the odd one's added into them). 2 threads, SCHED_FIFO bursts, far
+// state, 256 -> 256 with w out of the caches: forward 317-367 -> 248-265 us, transposed 325-369 -> 232-268
+// (the fp32 chunk in scratch, then bf16_pairs before; both channels of a pair held in registers at once,
+// 64 vectors: 301-342 and 306-363; docs/kernels.md "Session 18: the weight packs and the optimizer passes").
+void pack_weight_pairs16_avx512(const float* const taps[16], int64_t c_step, Bf16Pair* pairs);
 // pack_weights' arguments, for a gather whose threads each pack their own copy (GatherPlanT::pack_w):
 // pack_weights_serial(this, wp) packs them all on the calling thread.
 struct WeightPack {

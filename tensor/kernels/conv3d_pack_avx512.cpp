@@ -47,9 +47,20 @@ void pairs16(const float* lo, const float* hi, int64_t n, Bf16Pair* d) {
   }
 }
 
-}  // namespace
+// The 16 items at pairs: their low (high = 0: stored) or high (high = 1: added) bf16 halves from v, rounded
+// as bf16_pairs16 rounds.
+[[gnu::always_inline]] inline void put_pair_half(Bf16Pair* pairs, __m512 v, int high) {
+  const __m512i r = bf16_round16(_mm512_castps_si512(v));
+  if (!high)
+    _mm512_storeu_si512(pairs, r);
+  else
+    _mm512_storeu_si512(pairs, _mm512_or_si512(_mm512_loadu_si512(pairs), _mm512_maskz_slli_epi32(0xffff, r, 16)));
+}
 
-void pack_weight_chunk16_avx512(const float* const taps[16], int64_t c_step, float* chunk) {
+// For each input channel c < 16 of a full weight chunk (pack_weight_chunk16_avx512's taps, c_step):
+// put(c, lo, hi) with lo[k], hi[k] taps k and 16 + k (k < 11) of the 16 outputs.
+template <class Put>
+[[gnu::always_inline]] inline void for_each_channel_transposed(const float* const taps[16], int64_t c_step, Put put) {
   for (int c = 0; c < 16; ++c) {
     __m512 lo[16], hi[16];  // taps 0 .. 15 and 16 .. 26 of output o
     for (int o = 0; o < 16; ++o) {
@@ -58,10 +69,27 @@ void pack_weight_chunk16_avx512(const float* const taps[16], int64_t c_step, flo
     }
     transpose16x16(lo);  // lo[k]: tap k of the 16 outputs
     transpose16x16(hi);
+    put(c, lo, hi);
+  }
+}
+
+}  // namespace
+
+void pack_weight_chunk16_avx512(const float* const taps[16], int64_t c_step, float* chunk) {
+  for_each_channel_transposed(taps, c_step, [chunk](int c, const __m512* lo, const __m512* hi) {
     float* d = chunk + c * 16;
     for (int k = 0; k < 16; ++k) _mm512_storeu_ps(d + k * 256, lo[k]);
     for (int k = 0; k < 11; ++k) _mm512_storeu_ps(d + (16 + k) * 256, hi[k]);
-  }
+  });
+}
+
+void pack_weight_pairs16_avx512(const float* const taps[16], int64_t c_step, Bf16Pair* pairs) {
+  // even c: the low halves of pair c / 2, odd c: its high halves
+  for_each_channel_transposed(taps, c_step, [pairs](int c, const __m512* lo, const __m512* hi) {
+    Bf16Pair* d = pairs + (c / 2) * 16;  // item (k, c / 2, o) at d[k * 128 + o]
+    for (int k = 0; k < 16; ++k) put_pair_half(d + k * 128, lo[k], c % 2);
+    for (int k = 0; k < 11; ++k) put_pair_half(d + (16 + k) * 128, hi[k], c % 2);
+  });
 }
 
 void pair_row_avx512(const float* f, int X, int C, int step, int partner, int out_X, Bf16Pair* d) {
