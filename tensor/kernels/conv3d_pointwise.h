@@ -100,4 +100,11 @@ void pointwise_fwd_bf16(const Conv3dShape& s, const float* x, const float* w, co
 void pointwise_bwd_data_bf16(const Conv3dShape& s, const float* gy, const float* w, float* gx, bool overwrite);
 void pointwise_bwd_weights_bf16(const Conv3dShape& s, const float* x, const float* gy, float* gw);
 
+// The pointwise passes in the given precision (conv3d_pointwise.cpp): bf16 -> the *_bf16 drivers; fp32 -> the
+// NCDHW products where pointwise_product_accepts, else one fp32 GEMM per batch item.
+void pointwise_fwd(Isa isa, Precision prec, const Conv3dShape& s, const float* x, const float* w, const float* b, float* y);
+void pointwise_bwd_data(Isa isa, Precision prec, const Conv3dShape& s, const float* gy, const float* w, float* gx,
+                        bool overwrite = false);
+void pointwise_bwd_weights(Isa isa, Precision prec, const Conv3dShape& s, const float* x, const float* gy, float* gw);
+
 }  // namespace genudc::conv3d_detail
