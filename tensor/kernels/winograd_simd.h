@@ -236,7 +236,9 @@ struct WinogradSimd {
   // output_1d along k, then along j, then along i, read straight from M, each position once, in 16
   // registers between the passes (the whole tile at once copied 64 vectors of M to the stack; one call
   // per output K of the k axis read the middle two positions of each row twice).
-  static void output_tile(const float* m, int64_t ld, B* y) {
+  template <int LD>  // ld, when LD > 0 (M's width CC a compile-time constant: the 64 loads' displacements immediates)
+  static void output_tile(const float* m, int64_t ld_rt, B* y) {
+    const int64_t ld = LD ? LD : ld_rt;
     B b[4][4];  // [i][2 j + K] after the k and j passes
     for (int i = 0; i < 4; ++i) {
       B a[4][2];  // [j][K]
@@ -272,8 +274,13 @@ struct WinogradSimd {
   // run along x of one tile row, output channels cc0 .. cc0 + cc. The 2 r output positions of a
   // destination row go out through 8 x 8 register transposes (positions x channels, transpose8.h),
   // masked at the grid's end, each row's halves one after the other; before, one scalar store (and
-  // load, for +=) per element.
+  // load, for +=) per element. CCc: M's width p.CC as a constant (0: at run time). At run time GCC kept
+  // output_tile's 64 load offsets on the stack and in vector registers and spilled the transform's vectors
+  // (perf, bf16 64 -> 64 16^3 N = 16: most of output_run's samples on those reloads): docs/kernels.md
+  // "Session 18: the Winograd output transform with M's width a constant".
+  template <int CCc>
   static void output_run(const Plan& p, int64_t g, int r, int t, const float* M, int cc0, int cc) {
+    const int64_t ld = CCc ? CCc : p.CC, mtile = CCc ? int64_t(kPositions) * CCc + 16 : p.mtile;
     const Tile c = tile_at(p, g);
     const int nz = std::min(2, p.OD - c.z), ny = std::min(2, p.OH - c.y), cnt = std::min(2 * r, p.OW - c.x);
     const int64_t plane = int64_t(p.OH) * p.OW, chan = p.OD * plane;
@@ -286,7 +293,7 @@ struct WinogradSimd {
       alignas(64) float out[4][2 * kRunTiles][VB];  // [i][j] row, x position, channel
       for (int e = 0; e < r; ++e) {
         B y[8];
-        output_tile(M + (t + e) * p.mtile + v, p.CC, y);
+        output_tile<CCc>(M + (t + e) * mtile + v, ld, y);
         for (int q = 0; q < 8; ++q) (y[q] + B::load_aligned(bias)).store_aligned(out[q / 2][2 * e + q % 2]);
       }
       if (r < kRunTiles)  // positions past the run: transposed into lanes never stored
@@ -374,7 +381,11 @@ struct WinogradSimd {
       for (int t = 0, r; t < nt; t += r) {
         r = run_from(t);
         if (p.residual && t + r < nt) prefetch_residual(p, g0 + t + r, cc0, cc);
-        output_run(p, g0 + t, r, t, M, cc0, cc);
+        switch (p.CC) {  // M's width a constant, as V's position stride in gemms
+          case 16: output_run<16>(p, g0 + t, r, t, M, cc0, cc); break;
+          case 32: output_run<32>(p, g0 + t, r, t, M, cc0, cc); break;
+          default: output_run<0>(p, g0 + t, r, t, M, cc0, cc);
+        }
       }
     }
     if (p.stream) _mm_sfence();  // the block's non-temporal stores ordered before the region's end
