@@ -469,7 +469,8 @@ TEST_CASE("kernels conv3d: same result on 1 and 2 threads", "[kernels][conv3d]")
   // planes of 4-wide rows and a tail plane, 24 -> 72), whose backward-weights tiles span
   // planes and batch items, one output block (the kw-fused tiles) and 3 outputs (positions per vector);
   // pointwise convs (the diffusion's qkv 1x1 at 4^3, an odd batch; chunks of 256 voxels and a tail; items
-  // in parallel above kSerialWork: 2 per thread)
+  // in parallel above kSerialWork: 2 per thread; one column at batch 1, its output rows split between the
+  // threads, a full column and a short one)
   for (const Conv3dShape& s : {Conv3dShape{2, 24, 40, 6, 7, 8, 3, 1, 1}, Conv3dShape{4, 64, 72, 4, 4, 4, 3, 1, 1},
                                Conv3dShape{3, 40, 64, 5, 4, 7, 3, 2, 1}, Conv3dShape{3, 16, 16, 7, 6, 33, 3, 2, 1},
                                Conv3dShape{3, 72, 24, 6, 8, 8, 3, 2, 1}, Conv3dShape{2, 24, 72, 10, 8, 8, 3, 2, 1},
@@ -477,7 +478,8 @@ TEST_CASE("kernels conv3d: same result on 1 and 2 threads", "[kernels][conv3d]")
                                Conv3dShape{2, 16, 16, 5, 6, 19, 3, 1, 1},
                                Conv3dShape{2, 16, 3, 5, 6, 19, 3, 1, 1}, Conv3dShape{8, 64, 192, 4, 4, 4, 1, 1, 0},
                                Conv3dShape{3, 32, 40, 8, 8, 8, 1, 1, 0}, Conv3dShape{2, 64, 48, 11, 11, 13, 1, 1, 0},
-                               Conv3dShape{4, 64, 128, 8, 8, 8, 1, 1, 0}}) {
+                               Conv3dShape{4, 64, 128, 8, 8, 8, 1, 1, 0}, Conv3dShape{1, 256, 200, 4, 4, 4, 1, 1, 0},
+                               Conv3dShape{1, 130, 66, 3, 4, 5, 1, 1, 0}}) {
     INFO(shape_name(s));
     const size_t nx = size_t(s.N) * s.Cin * s.D * s.H * s.W, nw = size_t(s.Cout) * s.Cin * s.K * s.K * s.K;
     const size_t ny = size_t(s.N) * s.Cout * s.OD() * s.OH() * s.OW();

@@ -249,7 +249,7 @@ TEST_CASE("kernels conv3d bf16: the pointwise shape keeps fp32 on small grids an
 
 // The backward-data on fewer than 8^3 columns in all keeps fp32 (the 4^3 latent at batch 1), the forward
 // and backward-weights run bf16 (at least 128 x 64 pairs).
-TEST_CASE("kernels conv3d bf16: the pointwise backward-data keeps fp32 on few columns", "[kernels][bf16]") {
+TEST_CASE("kernels conv3d bf16: the pointwise forward and backward-data keep fp32 on few columns", "[kernels][bf16]") {
   if (!bf16_here()) return;
   Rng rng(36);
   const Conv3dShape s{1, 130, 66, 3, 4, 5, 1, 1, 0};
@@ -264,10 +264,10 @@ TEST_CASE("kernels conv3d bf16: the pointwise backward-data keeps fp32 on few co
     conv3d_bwd_data_overwrite(s, gy.data(), w.data(), gxo[i].data(), prec);
     conv3d_bwd_weights(s, x.data(), gy.data(), gw[i].data(), nullptr, prec);
   }
+  CHECK(y[1] == y[0]);
   CHECK(gx[1] == gx[0]);
   CHECK(gxo[1] == gxo[0]);
-  CHECK(y[1] != y[0]);
-  CHECK(gw[1] != gw[0]);
+  CHECK(gw[1] != gw[0]);  // the backward-weights stays bf16
 }
 
 TEST_CASE("ops linear and matmul under PrecisionScope(bf16): bf16 forward and backward, fp32 after", "[kernels][bf16]") {

@@ -372,9 +372,13 @@ bool pointwise_bf16(Precision prec, const Conv3dShape& s) {
 // 768 4^3 (the attention's qkv) 0.125 / 0.142, 256 -> 256 0.040 / 0.052, 512 -> 256 0.077 / 0.092 (the step's
 // profile, far: 287 us a qkv call in bf16); the forward stays bf16 there (0.111 / 0.097, 0.039 / 0.041,
 // 0.075 / 0.066), as does the backward-data at 4^3 N = 16 (1.46-1.69x).
-Precision pointwise_product_precision(const Conv3dShape& s, bool bwd_data) {
+// Session 18: the forward too, once the fp32 product split its one column's output rows between the threads
+// (conv3d_pointwise_simd.h run_columns): `BINS=new P=bf16 rt_ab.sh`, 2 threads, far (339-370 ns), fwd fp32 /
+// bf16 ms, 2 rounds: 256 -> 768 4^3 0.060 / 0.087, 0.061 / 0.093; 512 -> 256 0.041 / 0.064 (both rounds); 256 ->
+// 256 0.023 / 0.041 (both); bwd-data level (0.061 / 0.061, 0.042 / 0.042, 0.023 / 0.023).
+Precision pointwise_product_precision(const Conv3dShape& s) {
   const int64_t S = int64_t(s.D) * s.H * s.W;
-  const bool bf16 = S < 32 * 32 * 32 && int64_t(s.Cin) * s.Cout >= 128 * 64 && !(bwd_data && s.N * S < 8 * 8 * 8);
+  const bool bf16 = S < 32 * 32 * 32 && int64_t(s.Cin) * s.Cout >= 128 * 64 && s.N * S >= 8 * 8 * 8;
   return bf16 ? Precision::bf16 : Precision::fp32;
 }
 // Session 15 (2 threads, wall time, genudc bench ops --threads 2 --repeats 5 --split --precision bf16 in
@@ -428,7 +432,7 @@ Precision bwd_data_precision(Precision prec, const Conv3dShape& s) {
 void conv3d_fwd(const Conv3dShape& s, const float* x, const float* w, const float* b, float* y, Precision prec) {
   const SerialIfSmall serial(s.flops());
   prec = fwd_precision(prec, s);
-  if (pointwise_bf16(prec, s)) return pointwise_fwd(best_isa(), pointwise_product_precision(s, false), s, x, w, b, y);
+  if (pointwise_bf16(prec, s)) return pointwise_fwd(best_isa(), pointwise_product_precision(s), s, x, w, b, y);
   if (prec == Precision::bf16 && winograd_bf16_takes(s) && winograd_fwd_bf16(s, x, w, b, y)) return;
   if (prec == Precision::bf16 && direct_accepts(s) && has_avx512_bf16())
     return conv3d_direct_fwd_avx512bf16(s, x, w, b, y);
@@ -448,7 +452,7 @@ bool conv3d_fwd_residual(const Conv3dShape& s, const float* x, const float* w, c
 void conv3d_bwd_data(const Conv3dShape& s, const float* gy, const float* w, float* gx, Precision prec) {
   const SerialIfSmall serial(s.flops());
   prec = bwd_data_precision(prec, s);
-  if (pointwise_bf16(prec, s)) return pointwise_bwd_data(best_isa(), pointwise_product_precision(s, true), s, gy, w, gx);
+  if (pointwise_bf16(prec, s)) return pointwise_bwd_data(best_isa(), pointwise_product_precision(s), s, gy, w, gx);
   if (prec == Precision::bf16 && winograd_bf16_takes(s) && winograd_bwd_data_bf16(s, gy, w, gx)) return;
   if (prec == Precision::bf16 && conv3d_bwd_data_bf16(s, gy, w, gx)) return;
   if (prec == Precision::fp32 && winograd_bwd_data_takes(s) && winograd_bwd_data(best_isa(), s, gy, w, gx)) return;
@@ -471,7 +475,7 @@ void conv3d_bwd_data_overwrite(const Conv3dShape& s, const float* gy, const floa
   // 16^3 N = 16 on 2 threads, docs/kernels.md "Session 14: time outside the kernels").
   if (pointwise_bf16(prec, s)) {
     const SerialIfSmall serial(s.flops());
-    return pointwise_bwd_data(best_isa(), pointwise_product_precision(s, true), s, gy, w, gx, true);
+    return pointwise_bwd_data(best_isa(), pointwise_product_precision(s), s, gy, w, gx, true);
   }
   if (prec == Precision::fp32) {
     const SerialIfSmall serial(s.flops());
@@ -535,7 +539,7 @@ void conv3d_bwd_weights(const Conv3dShape& s, const float* x, const float* gy, f
 //   48 -> 16 32^3 N = 4 (tiny-32)                fp32 4.14, 3.91 / 3.47, 3.50   bf16 4.04, 3.89 / 3.42, 3.45
 bool conv3d_bwd_pointwise_takes(const Conv3dShape& s, Precision prec) {
   const bool fp32_kernels = prec == Precision::fp32 || !pointwise_bf16(prec, s) ||
-                            (pointwise_product_precision(s, true) == Precision::fp32 && !pointwise_wgrad_in_bf16(s));
+                            (pointwise_product_precision(s) == Precision::fp32 && !pointwise_wgrad_in_bf16(s));
   return is_pointwise(s) && simd_accepts(s) &&
          int64_t(s.D) * s.H * s.W >= kPointwiseLongGrid && int64_t(s.Cin) * s.Cout <= kPointwiseFusedPairs && fp32_kernels;
 }

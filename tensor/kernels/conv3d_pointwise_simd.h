@@ -68,18 +68,19 @@ struct PointwiseSimd {
       }
   }
 
-  // Every output row of one column of NV vectors (MT rows per tile).
+  // Output rows mb .. me - 1 of one column of NV vectors (MT rows per tile; mb a multiple of MT).
   template <int MT, int NV>
-  static void column(const PointwisePlan& p, const float* in, int64_t in_row, float* out, int64_t out_row) {
-    int m0 = 0;
-    for (; m0 + MT <= p.M; m0 += MT) tile<MT, NV>(p, in, in_row, out + m0 * out_row, out_row, m0);
-    if (m0 < p.M)
-      with_count<MT>(p.M - m0, [&](auto r) { tile<decltype(r)::value, NV>(p, in, in_row, out + m0 * out_row, out_row, m0); });
+  static void column(const PointwisePlan& p, const float* in, int64_t in_row, float* out, int64_t out_row, int mb,
+                     int me) {
+    int m0 = mb;
+    for (; m0 + MT <= me; m0 += MT) tile<MT, NV>(p, in, in_row, out + m0 * out_row, out_row, m0);
+    if (m0 < me)
+      with_count<MT>(me - m0, [&](auto r) { tile<decltype(r)::value, NV>(p, in, in_row, out + m0 * out_row, out_row, m0); });
   }
 
   // The last column of an item, cnt < NV * VB voxels: through zero-padded copies in the thread's scratch.
   template <int MT, int NV>
-  static void short_column(const PointwisePlan& p, const float* in, float* out, int cnt, float* scratch) {
+  static void short_column(const PointwisePlan& p, const float* in, float* out, int cnt, int mb, int me, float* scratch) {
     constexpr int W = NV * VB;
     float* xs = scratch;
     float* os = scratch + int64_t(p.K) * W;
@@ -88,33 +89,45 @@ struct PointwiseSimd {
       std::fill(xs + k * W + cnt, xs + (k + 1) * W, 0.f);
     }
     if (p.accumulate)
-      for (int m = 0; m < p.M; ++m) std::memcpy(os + m * W, out + m * p.S, cnt * sizeof(float));
-    column<MT, NV>(p, xs, W, os, W);
-    for (int m = 0; m < p.M; ++m) std::memcpy(out + m * p.S, os + m * W, cnt * sizeof(float));
+      for (int m = mb; m < me; ++m) std::memcpy(os + m * W, out + m * p.S, cnt * sizeof(float));
+    column<MT, NV>(p, xs, W, os, W, mb, me);
+    for (int m = mb; m < me; ++m) std::memcpy(out + m * p.S, os + m * W, cnt * sizeof(float));
   }
 
-  // The column of item n at voxels s0 .. s0 + NV * VB - 1 (or to S; scratch: the thread's).
+  // Rows mb .. me - 1 of the column of item n at voxels s0 .. s0 + NV * VB - 1 (or to S; scratch: the thread's).
   template <int MT, int NV>
-  static void column_at(const PointwisePlan& p, int64_t n, int64_t s0, float* scratch) {
+  static void column_at(const PointwisePlan& p, int64_t n, int64_t s0, int mb, int me, float* scratch) {
     const float* in = p.in + n * p.K * p.S + s0;
     float* out = p.out + n * p.M * p.S + s0;
     if (s0 + NV * VB <= p.S)
-      column<MT, NV>(p, in, p.S, out, p.S);
+      column<MT, NV>(p, in, p.S, out, p.S, mb, me);
     else
-      short_column<MT, NV>(p, in, out, int(p.S - s0), scratch);
+      short_column<MT, NV>(p, in, out, int(p.S - s0), mb, me, scratch);
   }
   static float* thread_scratch(const PointwisePlan& p) {
     return p.scratch + omp_get_thread_num() * pointwise_scratch_floats(p.M, p.K);
   }
 
-  // Parallel over (item, column); each column owns its outputs.
+  // Parallel over (item, column, group of output rows); each task owns its outputs, so the bits do not depend on
+  // the split. The rows are split only where there are fewer columns than threads: the paper-64 diffusion
+  // U-Net's 4^3 1x1s at batch 1 (64 voxels, one column) had run on one thread while the other waited (180-210 us
+  // a 256 -> 768 backward-data; docs/kernels.md "Session 18: the weight packs and the optimizer passes (h183)").
   template <int MT, int NV>
   static void run_columns(const PointwisePlan& p) {
     constexpr int W = NV * VB;
-    const int64_t cols = (p.S + W - 1) / W, tasks = int64_t(p.N) * cols;
+    const int64_t cols = (p.S + W - 1) / W, columns = int64_t(p.N) * cols, threads = omp_get_max_threads();
+    const int64_t row_tiles = (p.M + MT - 1) / MT;
+    const int64_t groups = columns >= threads ? 1 : std::min(row_tiles, (threads + columns - 1) / columns);
+    const int rows = int((row_tiles + groups - 1) / groups) * MT, tasks_per_thread = int(columns * groups / threads);
+    const int64_t tasks = columns * groups;
+    const int grab = tasks_per_thread >= 16 ? 4 : 1;  // a grab of 4 had given both tasks of 2 to one thread
     const profiler::Region region("conv3d.pointwise");
-#pragma omp parallel for schedule(dynamic, 4) firstprivate(region)
-    for (int64_t t = 0; t < tasks; ++t) column_at<MT, NV>(p, t / cols, (t % cols) * W, thread_scratch(p));
+#pragma omp parallel for schedule(dynamic, grab) firstprivate(region)
+    for (int64_t t = 0; t < tasks; ++t) {
+      const int64_t c = t / groups;
+      const int mb = int(t % groups) * rows;
+      column_at<MT, NV>(p, c / cols, (c % cols) * W, mb, std::min(p.M, mb + rows), thread_scratch(p));
+    }
   }
   static void run(const PointwisePlan& p) {
     if (p.narrow)
@@ -215,7 +228,7 @@ struct PointwiseSimd {
         wgrad_task(wp, t, [&](int64_t ch) {
           const int64_t n = ch / per_item, s0 = (ch % per_item) * wp.chunk, s1 = std::min(wp.S, s0 + wp.chunk);
           float* scratch = thread_scratch(dp);
-          for (int64_t s = s0; s < s1; s += W) column_at<MT, NV>(dp, n, s, scratch);
+          for (int64_t s = s0; s < s1; s += W) column_at<MT, NV>(dp, n, s, 0, dp.M, scratch);
         });
     }
     wgrad_sum(wp, gw);
